@@ -1,0 +1,57 @@
+//! `tandem`: the command-line front of the tandem workspace. Thin by design: every algorithm lives in
+//! a library crate; this binary parses flags, reads and writes files, draws progress and reports.
+
+use clap::{Parser, Subcommand};
+
+mod experiment;
+mod learn;
+mod plan;
+mod run;
+
+/// tandem: symbolic planning joined with learned motion primitives for assistive dressing
+/// (Canal, Pignat, Alenyà, Calinon, Torras, ICRA 2018).
+#[derive(Parser)]
+#[command(name = "tandem", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run shoe-fitting episodes in the simulated world (the main job).
+    Run(run::RunArgs),
+    /// Reproduce the paper's experiments (recovery, ask, speed).
+    Experiment(experiment::ExperimentArgs),
+    /// Solve a PPDDL problem and report the policy.
+    Plan(plan::PlanArgs),
+    /// Learn a (task-parameterized) HSMM motion primitive from demonstrations.
+    Learn(learn::LearnArgs),
+    /// Reproduce a learned primitive for new frames and a speed.
+    Reproduce(learn::ReproduceArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("TANDEM_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(a) => run::main(a),
+        Command::Experiment(a) => experiment::main(a),
+        Command::Plan(a) => plan::main(a),
+        Command::Learn(a) => learn::main(a),
+        Command::Reproduce(a) => learn::reproduce(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}

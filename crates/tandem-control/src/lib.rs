@@ -1,0 +1,1 @@
+//! tandem-control (under construction).

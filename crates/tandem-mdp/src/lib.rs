@@ -1,0 +1,1 @@
+//! tandem-mdp (under construction).

@@ -1,0 +1,1 @@
+//! tandem-sim (under construction).
