@@ -1,1 +1,9 @@
-//! tandem-exec (under construction).
+//! tandem-exec: the two-level executive (under construction).
+#![warn(missing_docs)]
+
+pub mod abstraction;
+pub mod dispatch;
+pub mod log;
+pub mod monitor;
+pub mod outcome;
+pub mod user;

@@ -1,0 +1,295 @@
+//! Monitors that watch a motion while it runs and stop it safely.
+//!
+//! Each control tick the executive feeds a [`MonitorInput`] to [`Monitors::check`]; the first
+//! monitor that trips returns a [`Trip`], the executive then decelerates the arm to a hold and hands
+//! over to replanning. The monitors (bounds in [`MonitorConfig`]):
+//!
+//! - **foot lost**: perception has not seen the foot for longer than `lost_after` seconds;
+//! - **foot moving fast**: the filtered foot speed exceeds `foot_fast` (m/s) while the shoe is
+//!   near the foot (closer than `near_radius`);
+//! - **shoe slipping**: the shoe should be held but it is farther than `slip_dist` from the gripper;
+//! - **safety**: the end-effector speed near the foot exceeds `trip_fraction` of the safety bound
+//!   `ee_speed_bound`, or the contact-force proxy exceeds `trip_fraction` of `force_bound`.
+//!
+//! The safety monitor trips *below* the bounds, so that the bounds themselves are never crossed;
+//! [`SafetyCheck`] records any actual crossing of the bounds as a violation, which fails the
+//! experiments.
+
+use serde::{Deserialize, Serialize};
+
+/// Bounds of the monitors.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MonitorConfig {
+    /// Foot unseen for longer than this trips `foot_lost`, seconds.
+    pub lost_after: f64,
+    /// Foot speed above this trips `foot_fast`, m/s.
+    pub foot_fast: f64,
+    /// Shoe farther than this from the gripper while it should be held trips `shoe_slip`, metres.
+    pub slip_dist: f64,
+    /// "Near the foot": end-effector (or held shoe) closer than this to the foot, metres.
+    pub near_radius: f64,
+    /// Safety bound on the end-effector speed near the foot, m/s.
+    pub ee_speed_bound: f64,
+    /// Safety bound on the shoe-foot contact-force proxy, newtons.
+    pub force_bound: f64,
+    /// The safety monitor trips at this fraction of the bounds (< 1).
+    pub trip_fraction: f64,
+}
+
+impl Default for MonitorConfig {
+    fn default() -> Self {
+        MonitorConfig {
+            lost_after: 0.3,
+            foot_fast: 0.25,
+            slip_dist: 0.04,
+            near_radius: 0.20,
+            ee_speed_bound: 0.25,
+            force_bound: 30.0,
+            trip_fraction: 0.9,
+        }
+    }
+}
+
+/// What the monitors look at, each tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MonitorInput {
+    /// Seconds since perception last saw the foot.
+    pub foot_unseen_for: f64,
+    /// Filtered foot speed, m/s.
+    pub foot_speed: f64,
+    /// Whether the motion requires the shoe to be held.
+    pub expect_holding: bool,
+    /// Distance between gripper and shoe, metres.
+    pub gripper_to_shoe: f64,
+    /// End-effector speed, m/s.
+    pub ee_speed: f64,
+    /// Distance of the end-effector (or the held shoe) to the foot, metres.
+    pub dist_to_foot: f64,
+    /// Contact-force proxy between shoe and foot, newtons.
+    pub force: f64,
+    /// Whether the foot matters for this motion (approach, insert): enables foot monitors.
+    pub foot_relevant: bool,
+}
+
+/// Which monitor tripped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MonitorKind {
+    /// The foot has not been seen for too long.
+    FootLost,
+    /// The foot moves fast near the shoe.
+    FootFast,
+    /// The held shoe slipped out of the gripper.
+    ShoeSlip,
+    /// End-effector speed near the foot approaching its bound.
+    SafetySpeed,
+    /// Contact force approaching its bound.
+    SafetyForce,
+}
+
+impl MonitorKind {
+    /// The name used in the log.
+    pub fn name(self) -> &'static str {
+        match self {
+            MonitorKind::FootLost => "foot_lost",
+            MonitorKind::FootFast => "foot_fast",
+            MonitorKind::ShoeSlip => "shoe_slip",
+            MonitorKind::SafetySpeed => "safety_speed",
+            MonitorKind::SafetyForce => "safety_force",
+        }
+    }
+}
+
+/// A monitor trip: which monitor, the value and the bound it crossed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trip {
+    /// The monitor.
+    pub kind: MonitorKind,
+    /// The measured value.
+    pub value: f64,
+    /// The bound crossed.
+    pub bound: f64,
+}
+
+impl Trip {
+    /// Human-readable description with units.
+    pub fn describe(&self) -> String {
+        match self.kind {
+            MonitorKind::FootLost => format!(
+                "foot not seen for {:.2} s (> {:.2} s)",
+                self.value, self.bound
+            ),
+            MonitorKind::FootFast => format!(
+                "foot moving at {:.2} m/s (> {:.2} m/s)",
+                self.value, self.bound
+            ),
+            MonitorKind::ShoeSlip => {
+                format!(
+                    "shoe {:.3} m from the gripper (> {:.3} m): slipping",
+                    self.value, self.bound
+                )
+            }
+            MonitorKind::SafetySpeed => format!(
+                "end-effector at {:.3} m/s near the foot (> {:.3} m/s)",
+                self.value, self.bound
+            ),
+            MonitorKind::SafetyForce => {
+                format!("contact force {:.1} N (> {:.1} N)", self.value, self.bound)
+            }
+        }
+    }
+}
+
+/// The monitors.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Monitors {
+    /// Their bounds.
+    pub cfg: MonitorConfig,
+}
+
+impl Monitors {
+    /// Checks all monitors; returns the first trip (safety first, then slip, then foot).
+    pub fn check(&self, m: &MonitorInput) -> Option<Trip> {
+        let c = &self.cfg;
+        let near = m.dist_to_foot < c.near_radius;
+        let v_trip = c.trip_fraction * c.ee_speed_bound;
+        if near && m.ee_speed > v_trip {
+            return Some(Trip {
+                kind: MonitorKind::SafetySpeed,
+                value: m.ee_speed,
+                bound: v_trip,
+            });
+        }
+        let f_trip = c.trip_fraction * c.force_bound;
+        if m.force > f_trip {
+            return Some(Trip {
+                kind: MonitorKind::SafetyForce,
+                value: m.force,
+                bound: f_trip,
+            });
+        }
+        if m.expect_holding && m.gripper_to_shoe > c.slip_dist {
+            return Some(Trip {
+                kind: MonitorKind::ShoeSlip,
+                value: m.gripper_to_shoe,
+                bound: c.slip_dist,
+            });
+        }
+        if m.foot_relevant {
+            if m.foot_unseen_for > c.lost_after {
+                return Some(Trip {
+                    kind: MonitorKind::FootLost,
+                    value: m.foot_unseen_for,
+                    bound: c.lost_after,
+                });
+            }
+            if near && m.foot_unseen_for == 0.0 && m.foot_speed > c.foot_fast {
+                return Some(Trip {
+                    kind: MonitorKind::FootFast,
+                    value: m.foot_speed,
+                    bound: c.foot_fast,
+                });
+            }
+        }
+        None
+    }
+}
+
+/// Records crossings of the safety bounds themselves (ground truth, every tick).
+#[derive(Clone, Debug, Default)]
+pub struct SafetyCheck {
+    /// Highest end-effector speed seen near the foot, m/s.
+    pub max_speed_near_foot: f64,
+    /// Highest contact force seen, N.
+    pub max_force: f64,
+    /// Ticks on which a bound was crossed.
+    pub violations: usize,
+}
+
+impl SafetyCheck {
+    /// Checks one tick against the bounds of `cfg`; returns `Some((what, value, bound))` when a
+    /// bound is crossed.
+    pub fn check(
+        &mut self,
+        cfg: &MonitorConfig,
+        ee_speed: f64,
+        dist_to_foot: f64,
+        force: f64,
+    ) -> Option<(&'static str, f64, f64)> {
+        if dist_to_foot < cfg.near_radius {
+            self.max_speed_near_foot = self.max_speed_near_foot.max(ee_speed);
+            if ee_speed > cfg.ee_speed_bound {
+                self.violations += 1;
+                return Some(("ee_speed_near_foot", ee_speed, cfg.ee_speed_bound));
+            }
+        }
+        self.max_force = self.max_force.max(force);
+        if force > cfg.force_bound {
+            self.violations += 1;
+            return Some(("contact_force", force, cfg.force_bound));
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quiet() -> MonitorInput {
+        MonitorInput {
+            foot_unseen_for: 0.0,
+            foot_speed: 0.0,
+            expect_holding: true,
+            gripper_to_shoe: 0.0,
+            ee_speed: 0.05,
+            dist_to_foot: 0.1,
+            force: 1.0,
+            foot_relevant: true,
+        }
+    }
+
+    #[test]
+    fn quiet_motion_does_not_trip() {
+        assert_eq!(Monitors::default().check(&quiet()), None);
+    }
+
+    #[test]
+    fn each_monitor_trips_on_its_cue() {
+        let m = Monitors::default();
+        let mut i = quiet();
+        i.ee_speed = 0.24; // above 0.9 * 0.25 near the foot
+        assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::SafetySpeed));
+        i.dist_to_foot = 0.5; // far from the foot: fast is fine
+        assert_eq!(m.check(&i), None);
+        let mut i = quiet();
+        i.force = 28.0;
+        assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::SafetyForce));
+        let mut i = quiet();
+        i.gripper_to_shoe = 0.05;
+        assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::ShoeSlip));
+        i.expect_holding = false;
+        assert_eq!(m.check(&i), None);
+        let mut i = quiet();
+        i.foot_unseen_for = 0.4;
+        assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::FootLost));
+        i.foot_relevant = false;
+        assert_eq!(m.check(&i), None);
+        let mut i = quiet();
+        i.foot_speed = 0.3;
+        let t = m.check(&i).unwrap();
+        assert_eq!(t.kind, MonitorKind::FootFast);
+        assert!(t.describe().contains("m/s"));
+    }
+
+    #[test]
+    fn safety_check_counts_only_real_crossings() {
+        let cfg = MonitorConfig::default();
+        let mut s = SafetyCheck::default();
+        assert!(s.check(&cfg, 0.24, 0.1, 5.0).is_none());
+        assert!(s.check(&cfg, 0.5, 0.5, 5.0).is_none(), "far from the foot");
+        assert!(s.check(&cfg, 0.26, 0.1, 5.0).is_some());
+        assert!(s.check(&cfg, 0.1, 0.1, 31.0).is_some());
+        assert_eq!(s.violations, 2);
+    }
+}
