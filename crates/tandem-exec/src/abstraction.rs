@@ -15,6 +15,7 @@
 //! | `(foot-moving)` | filtered foot speed | > 0.10 m/s | < 0.05 m/s |
 //! | `(shoe-fitted)` | fraction of the foot inside the shoe | > 0.90 | < 0.60 |
 //! | `(shoe-released)` | gripper open, shoe fitted and the gripper at least `release_dist` from the shoe | 0.05 m | 0.03 m |
+//! | `(shoe-near-foot)` | shoe not held, not fitted, its distance to the foot's entry pose (foot not away) | < 0.10 m | > 0.14 m |
 //!
 //! The memory predicates `(informed)`, `(failed)`, `(repeated-failure)` are not observable: the
 //! executive keeps them (see `Executive`).
@@ -71,6 +72,10 @@ pub struct Thresholds {
     pub release_on: f64,
     /// Released: distance below which it has not (off), metres.
     pub release_off: f64,
+    /// Shoe-near-foot: a loose shoe closer than this to the entry pose is near the foot (on), metres.
+    pub near_on: f64,
+    /// Shoe-near-foot: farther than this it is not (off), metres.
+    pub near_off: f64,
 }
 
 impl Default for Thresholds {
@@ -89,6 +94,8 @@ impl Default for Thresholds {
             fitted_off: 0.60,
             release_on: 0.05,
             release_off: 0.03,
+            near_on: 0.10,
+            near_off: 0.14,
         }
     }
 }
@@ -108,6 +115,8 @@ pub struct Predicates {
     pub shoe_fitted: bool,
     /// `(shoe-released)`.
     pub shoe_released: bool,
+    /// `(shoe-near-foot)`: the loose shoe lies (or is held by the user) right in front of the foot.
+    pub shoe_near_foot: bool,
 }
 
 /// A Schmitt trigger: true above `on`, false below `off` (for `on > off`); for `on < off` the
@@ -171,7 +180,12 @@ impl Abstractor {
                 th.release_on,
                 th.release_off,
             );
+        let shoe_near_foot = !shoe_grasped
+            && !shoe_fitted
+            && !foot_away
+            && schmitt(p.shoe_near_foot, c.shoe_to_entry, th.near_on, th.near_off);
         self.prev = Predicates {
+            shoe_near_foot,
             shoe_grasped,
             at_foot: at_foot && !foot_away,
             foot_away,

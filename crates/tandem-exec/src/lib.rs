@@ -7,3 +7,5 @@ pub mod log;
 pub mod monitor;
 pub mod outcome;
 pub mod user;
+pub mod symbolic;
+pub mod stats;

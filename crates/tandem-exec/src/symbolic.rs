@@ -1,0 +1,174 @@
+//! The symbolic side of the executive: mapping predicates and the executive's memory to the grounded
+//! task's [`State`] bitset and back.
+//!
+//! Observable facts come from the abstraction ([`Predicates`]); the memory facts `(informed)`,
+//! `(failed)` and `(repeated-failure)` cannot be observed and are kept by the executive
+//! ([`Memory`]). After an action the executive takes the memory facts from the most probable
+//! predicted successor that agrees with the observation on every observable fact (the model's own
+//! bookkeeping); when the observation was not predicted at all it applies the domain's rules
+//! directly ([`Memory::after_unpredicted`]).
+
+use crate::abstraction::Predicates;
+use crate::outcome::Successor;
+use tandem_ppddl::{State, Task};
+
+/// Error: the task lacks a fact the executive needs.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("the shoe domain's task has no fluent fact {0} (the executive's contract, targets/SHOE.md)")]
+pub struct MissingFact(pub String);
+
+/// The executive's memory facts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Memory {
+    /// `(informed)`: the robot has just told the user what it will do.
+    pub informed: bool,
+    /// `(failed)`: a motion failed once in this episode.
+    pub failed: bool,
+    /// `(repeated-failure)`: a second motion failed.
+    pub repeated_failure: bool,
+}
+
+impl Memory {
+    /// The domain's rules, for an outcome the model did not predict: inform sets `(informed)`, a
+    /// motion clears it; a failed motion sets `(failed)`, and `(repeated-failure)` if `(failed)` was
+    /// already set.
+    pub fn after_unpredicted(self, was_inform: bool, was_motion: bool, motion_failed: bool) -> Memory {
+        let mut m = self;
+        if was_inform {
+            m.informed = true;
+        }
+        if was_motion {
+            m.informed = false;
+            if motion_failed {
+                if m.failed {
+                    m.repeated_failure = true;
+                }
+                m.failed = true;
+            }
+        }
+        m
+    }
+}
+
+/// Indices of the shoe domain's fluent facts in a grounded [`Task`].
+#[derive(Clone, Debug)]
+pub struct FactMap {
+    n_facts: usize,
+    shoe_grasped: u32,
+    at_foot: u32,
+    foot_away: u32,
+    foot_moving: u32,
+    shoe_fitted: u32,
+    shoe_released: u32,
+    informed: u32,
+    failed: u32,
+    repeated_failure: u32,
+    /// Optional helper fact of the domain.
+    shoe_near_foot: Option<u32>,
+}
+
+impl FactMap {
+    /// Looks the facts up in `task`; fails if one of the contract's facts is missing.
+    pub fn new(task: &Task) -> Result<FactMap, MissingFact> {
+        let get = |n: &str| task.fact_index(n).ok_or_else(|| MissingFact(n.to_string()));
+        Ok(FactMap {
+            n_facts: task.facts.len(),
+            shoe_grasped: get("(shoe-grasped)")?,
+            at_foot: get("(at-foot)")?,
+            foot_away: get("(foot-away)")?,
+            foot_moving: get("(foot-moving)")?,
+            shoe_fitted: get("(shoe-fitted)")?,
+            shoe_released: get("(shoe-released)")?,
+            informed: get("(informed)")?,
+            failed: get("(failed)")?,
+            repeated_failure: get("(repeated-failure)")?,
+            shoe_near_foot: task.fact_index("(shoe-near-foot)"),
+        })
+    }
+
+    /// The state for observed predicates and memory.
+    pub fn to_state(&self, p: &Predicates, m: &Memory) -> State {
+        let mut s = State::empty(self.n_facts);
+        s.set(self.shoe_grasped, p.shoe_grasped);
+        s.set(self.at_foot, p.at_foot);
+        s.set(self.foot_away, p.foot_away);
+        s.set(self.foot_moving, p.foot_moving);
+        s.set(self.shoe_fitted, p.shoe_fitted);
+        s.set(self.shoe_released, p.shoe_released);
+        s.set(self.informed, m.informed);
+        s.set(self.failed, m.failed);
+        s.set(self.repeated_failure, m.repeated_failure);
+        if let Some(i) = self.shoe_near_foot {
+            s.set(i, p.shoe_near_foot);
+        }
+        s
+    }
+
+    /// The observable predicates of a state.
+    pub fn predicates(&self, s: &State) -> Predicates {
+        Predicates {
+            shoe_grasped: s.get(self.shoe_grasped),
+            at_foot: s.get(self.at_foot),
+            foot_away: s.get(self.foot_away),
+            foot_moving: s.get(self.foot_moving),
+            shoe_fitted: s.get(self.shoe_fitted),
+            shoe_released: s.get(self.shoe_released),
+            shoe_near_foot: self.shoe_near_foot.is_some_and(|i| s.get(i)),
+        }
+    }
+
+    /// The memory facts of a state.
+    pub fn memory(&self, s: &State) -> Memory {
+        Memory {
+            informed: s.get(self.informed),
+            failed: s.get(self.failed),
+            repeated_failure: s.get(self.repeated_failure),
+        }
+    }
+
+    /// Whether two states agree on every observable fact.
+    pub fn same_observables(&self, a: &State, b: &State) -> bool {
+        self.predicates(a) == self.predicates(b)
+    }
+
+    /// The memory after an action: from the most probable predicted successor that agrees with the
+    /// observed predicates, else by [`Memory::after_unpredicted`].
+    pub fn memory_after(
+        &self,
+        predicted: &[Successor],
+        observed: &Predicates,
+        before: Memory,
+        was_inform: bool,
+        was_motion: bool,
+        motion_failed: bool,
+    ) -> Memory {
+        let obs = self.to_state(observed, &before);
+        predicted
+            .iter()
+            .find(|x| self.same_observables(&x.state, &obs))
+            .map(|x| self.memory(&x.state))
+            .unwrap_or_else(|| before.after_unpredicted(was_inform, was_motion, motion_failed))
+    }
+}
+
+/// The printable true facts of a state.
+pub fn facts_of(task: &Task, s: &State) -> Vec<String> {
+    s.true_facts()
+        .filter_map(|i| task.facts.get(i as usize).cloned())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn memory_rules() {
+        let m = Memory::default().after_unpredicted(true, false, false);
+        assert!(m.informed);
+        let m = m.after_unpredicted(false, true, true);
+        assert!(!m.informed && m.failed && !m.repeated_failure);
+        let m = m.after_unpredicted(false, true, true);
+        assert!(m.repeated_failure);
+    }
+}
