@@ -9,3 +9,4 @@ pub mod outcome;
 pub mod user;
 pub mod symbolic;
 pub mod stats;
+pub mod trace;
