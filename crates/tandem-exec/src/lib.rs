@@ -10,3 +10,5 @@ pub mod user;
 pub mod symbolic;
 pub mod stats;
 pub mod trace;
+pub mod narrate;
+pub mod speech;

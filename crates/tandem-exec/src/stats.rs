@@ -243,3 +243,32 @@ mod tests {
         assert!(run_parallel(&[], 2, |s: u64| s).is_empty());
     }
 }
+
+/// One experiment's results: a titled table of rows and the checks it must pass.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentTable {
+    /// Short name (`recovery`, `ask`, `speed`).
+    pub name: String,
+    /// One-line description of the experiment.
+    pub title: String,
+    /// The rows (conditions).
+    pub rows: Vec<Row>,
+    /// Checks: a description and whether it passed.
+    pub checks: Vec<Check>,
+}
+
+/// A pass/fail check of an experiment (e.g. "success rate with replanning >= 98 %").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Check {
+    /// What is checked, with the measured figure.
+    pub what: String,
+    /// Whether it holds.
+    pub passed: bool,
+}
+
+impl ExperimentTable {
+    /// Total safety violations over all rows.
+    pub fn violations(&self) -> usize {
+        self.rows.iter().map(|r| r.violations).sum()
+    }
+}
