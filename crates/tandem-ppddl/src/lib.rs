@@ -1,6 +1,188 @@
-//! tandem-ppddl: PPDDL 1.0 (Younes & Littman, CMU-CS-04-167) text to an AST with source spans, and
-//! grounding into a compact [`Task`] (under construction: the task types are in place).
+#![warn(missing_docs)]
+//! tandem-ppddl: PPDDL 1.0 (Younes & Littman 2004, CMU-CS-04-167) text to an AST with source
+//! spans, and grounding into a compact [`Task`] that the solvers of `tandem-mdp` consume.
+//!
+//! Pipeline: [`parse`] (lexer with spans, s-expressions, [`ast`]) → [`ground`] (name/type checks,
+//! relaxed reachability, static folding, outcome flattening) → [`Task`]. Every bad input is a
+//! [`Diagnostic`] naming file, line and column with a caret under the offending text.
+//!
+//! ```
+//! let src = "(define (domain d) (:requirements :probabilistic-effects)
+//!   (:predicates (done))
+//!   (:action try :effect (probabilistic 0.25 (done))))
+//! (define (problem p) (:domain d) (:goal (done)))";
+//! let task = tandem_ppddl::load_str(src, "d.pddl", None).unwrap();
+//! assert_eq!(task.facts, vec!["(done)"]);
+//! assert_eq!(task.actions[0].outcomes.len(), 2); // done with 0.25, no change with 0.75
+//! ```
 
+pub mod ast;
+pub mod diag;
+mod ground;
+pub mod lexer;
+mod parser;
+mod pretty;
+mod resolve;
 pub mod task;
 
+pub use ast::{Ast, Domain, Problem};
+pub use diag::{Diagnostic, Source, Span};
+pub use ground::{MAX_OUTCOMES, ground};
+pub use parser::parse;
 pub use task::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
+
+use std::path::{Path, PathBuf};
+
+/// Why loading a task failed: the file could not be read, or its content is wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// Reading a file failed.
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The text is not valid PPDDL (or not supported); the diagnostic says where.
+    #[error("{0}")]
+    Diagnostic(Box<Diagnostic>),
+}
+
+impl From<Diagnostic> for LoadError {
+    fn from(d: Diagnostic) -> Self {
+        LoadError::Diagnostic(Box::new(d))
+    }
+}
+
+/// Picks the problem named `name` (or the first problem) from `ast` and the domain it names.
+/// `file` names the input in the diagnostic when there is no problem.
+pub fn select<'a>(
+    ast: &'a Ast,
+    name: Option<&str>,
+    fallback: &Source,
+) -> Result<(&'a Domain, &'a Problem), Diagnostic> {
+    let problem = match name {
+        None => ast.problems.first().ok_or_else(|| {
+            fallback.diag(
+                Span::default(),
+                "no `(define (problem ...))` found: give a problem file or append a problem",
+            )
+        })?,
+        Some(n) => {
+            let n = n.to_ascii_lowercase();
+            ast.problems
+                .iter()
+                .find(|p| p.name.text == n)
+                .ok_or_else(|| {
+                    let names: Vec<&str> =
+                        ast.problems.iter().map(|p| p.name.text.as_str()).collect();
+                    fallback.diag(
+                        Span::default(),
+                        format!(
+                            "no problem named `{n}` (problems found: {})",
+                            names.join(", ")
+                        ),
+                    )
+                })?
+        }
+    };
+    let domain = ast
+        .domains
+        .iter()
+        .find(|d| d.name.text == problem.domain.text)
+        .ok_or_else(|| {
+            let names: Vec<&str> = ast.domains.iter().map(|d| d.name.text.as_str()).collect();
+            problem.source.diag(
+                problem.domain.span,
+                format!(
+                    "unknown domain `{}` (domains found: {})",
+                    problem.domain.text,
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ),
+            )
+        })?;
+    Ok((domain, problem))
+}
+
+/// Parses a domain text and optionally a separate problem text `(text, file name)`, and merges
+/// them into one [`Ast`] (the domain file's own problems come after the problem file's).
+pub fn parse_pair(
+    domain_src: &str,
+    domain_file: &str,
+    problem: Option<(&str, &str)>,
+) -> Result<Ast, Diagnostic> {
+    let mut ast = parse(domain_src, domain_file)?;
+    if let Some((psrc, pfile)) = problem {
+        let past = parse(psrc, pfile)?;
+        let mut problems = past.problems;
+        problems.append(&mut ast.problems);
+        ast.problems = problems;
+        for d in past.domains {
+            if !ast.domains.iter().any(|e| e.name.text == d.name.text) {
+                ast.domains.push(d);
+            }
+        }
+    }
+    Ok(ast)
+}
+
+/// Loads a task from text: the domain (possibly with problems appended) and an optional separate
+/// problem `(text, file name)`. Takes the first problem; see [`load_str_named`] to pick one.
+pub fn load_str(
+    domain_src: &str,
+    domain_file: &str,
+    problem: Option<(&str, &str)>,
+) -> Result<Task, LoadError> {
+    load_str_named(domain_src, domain_file, problem, None)
+}
+
+/// As [`load_str`], selecting the problem by name when `problem_name` is given.
+pub fn load_str_named(
+    domain_src: &str,
+    domain_file: &str,
+    problem: Option<(&str, &str)>,
+    problem_name: Option<&str>,
+) -> Result<Task, LoadError> {
+    let ast = parse_pair(domain_src, domain_file, problem)?;
+    let fallback = match problem {
+        Some((s, f)) => Source::new(f, s),
+        None => Source::new(domain_file, domain_src),
+    };
+    let (d, p) = select(&ast, problem_name, &fallback)?;
+    Ok(ground(d, p)?)
+}
+
+fn read(path: &Path) -> Result<String, LoadError> {
+    std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Loads a task from a domain file (possibly holding the problem too, as the IPPC files do) and an
+/// optional problem file. Takes the first problem; see [`load_files_named`].
+pub fn load_files(domain: &Path, problem: Option<&Path>) -> Result<Task, LoadError> {
+    load_files_named(domain, problem, None)
+}
+
+/// As [`load_files`], selecting the problem by name when `problem_name` is given.
+pub fn load_files_named(
+    domain: &Path,
+    problem: Option<&Path>,
+    problem_name: Option<&str>,
+) -> Result<Task, LoadError> {
+    let dsrc = read(domain)?;
+    let psrc = problem.map(read).transpose()?;
+    let dname = domain.display().to_string();
+    let pname = problem.map(|p| p.display().to_string());
+    let prob = match (&psrc, &pname) {
+        (Some(s), Some(n)) => Some((s.as_str(), n.as_str())),
+        _ => None,
+    };
+    load_str_named(&dsrc, &dname, prob, problem_name)
+}

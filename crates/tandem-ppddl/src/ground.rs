@@ -1,0 +1,924 @@
+//! Grounding: resolved schemas to a compact [`Task`].
+//!
+//! 1. Relaxed reachability (the delete relaxation, as in the planning graph of Blum & Furst 1997 and
+//!    the h+ fixpoint of Hoffmann & Nebel 2001): starting from the initial facts, instantiate every
+//!    action whose precondition can hold when negative literals are ignored, add all atoms its
+//!    effects can add (every probabilistic branch, every `when` whose condition can hold), repeat to
+//!    a fixpoint. Bindings are enumerated by joining the precondition's positive atoms with the
+//!    reached facts, so only plausible instantiations are tried.
+//! 2. Static predicates (in no effect) are evaluated against `:init` and folded away; fluent atoms
+//!    never reached are folded to false; `=` is decided at grounding; quantifiers are expanded over
+//!    the objects of their type.
+//! 3. Effects are flattened into outcome lists (PPDDL 1.0 semantics, Younes & Littman 2004 §2.4):
+//!    independent probabilistic choices multiply, effects under `when` keep their condition, the
+//!    probability remainder is an explicit no-change outcome, identical outcomes are merged and
+//!    zero-probability outcomes dropped.
+
+use crate::ast::{BinOp, Domain, Problem};
+use crate::diag::{Diagnostic, Span};
+use crate::parser::PROB_TOLERANCE;
+use crate::resolve::{IAction, IAtom, ICond, IEff, INum, QVar, Resolved, T, resolve};
+use crate::task::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
+use std::collections::{BTreeMap, HashMap, HashSet};
+
+/// At most this many outcomes per ground action (independent probabilistic effects multiply).
+pub const MAX_OUTCOMES: usize = 1 << 16;
+
+const UNBOUND: u32 = u32::MAX;
+
+/// A ground condition in negation normal form over atom ids (or fact indices after remapping).
+#[derive(Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
+enum Gc {
+    True,
+    False,
+    Lits(Vec<u32>, Vec<u32>),
+    And(Vec<Gc>),
+    Or(Vec<Gc>),
+}
+
+fn lit(a: u32, positive: bool) -> Gc {
+    if positive {
+        Gc::Lits(vec![a], vec![])
+    } else {
+        Gc::Lits(vec![], vec![a])
+    }
+}
+
+fn gc_and(items: Vec<Gc>) -> Gc {
+    let mut pos = Vec::new();
+    let mut neg = Vec::new();
+    let mut rest = Vec::new();
+    let mut stack = items;
+    while let Some(c) = stack.pop() {
+        match c {
+            Gc::True => {}
+            Gc::False => return Gc::False,
+            Gc::Lits(p, n) => {
+                pos.extend(p);
+                neg.extend(n);
+            }
+            Gc::And(xs) => stack.extend(xs),
+            other => rest.push(other),
+        }
+    }
+    pos.sort_unstable();
+    pos.dedup();
+    neg.sort_unstable();
+    neg.dedup();
+    if pos.iter().any(|p| neg.binary_search(p).is_ok()) {
+        return Gc::False;
+    }
+    rest.sort();
+    rest.dedup();
+    let lits = !(pos.is_empty() && neg.is_empty());
+    match (lits, rest.len()) {
+        (false, 0) => Gc::True,
+        (true, 0) => Gc::Lits(pos, neg),
+        (false, 1) => rest.pop().unwrap_or(Gc::True),
+        _ => {
+            if lits {
+                rest.insert(0, Gc::Lits(pos, neg));
+            }
+            Gc::And(rest)
+        }
+    }
+}
+
+fn gc_or(items: Vec<Gc>) -> Gc {
+    let mut rest = Vec::new();
+    let mut stack = items;
+    while let Some(c) = stack.pop() {
+        match c {
+            Gc::True => return Gc::True,
+            Gc::False => {}
+            Gc::Or(xs) => stack.extend(xs),
+            other => rest.push(other),
+        }
+    }
+    rest.sort();
+    rest.dedup();
+    match rest.len() {
+        0 => Gc::False,
+        1 => rest.pop().unwrap_or(Gc::False),
+        _ => Gc::Or(rest),
+    }
+}
+
+fn gc_not(c: Gc) -> Gc {
+    match c {
+        Gc::True => Gc::False,
+        Gc::False => Gc::True,
+        Gc::Lits(p, n) => {
+            if p.len() + n.len() == 1 {
+                Gc::Lits(n, p)
+            } else {
+                gc_or(
+                    p.into_iter()
+                        .map(|a| lit(a, false))
+                        .chain(n.into_iter().map(|a| lit(a, true)))
+                        .collect(),
+                )
+            }
+        }
+        Gc::And(xs) => gc_or(xs.into_iter().map(gc_not).collect()),
+        Gc::Or(xs) => gc_and(xs.into_iter().map(gc_not).collect()),
+    }
+}
+
+/// Whether `c` can hold in the delete relaxation given the reached atoms (negative literals
+/// are assumed satisfiable).
+fn possible(c: &Gc, reached: &[bool]) -> bool {
+    match c {
+        Gc::True => true,
+        Gc::False => false,
+        Gc::Lits(p, _) => p.iter().all(|&a| reached[a as usize]),
+        Gc::And(xs) => xs.iter().all(|x| possible(x, reached)),
+        Gc::Or(xs) => xs.iter().any(|x| possible(x, reached)),
+    }
+}
+
+/// Maps atom ids to fact indices (`u32::MAX`: never true), folding unreachable atoms.
+fn remap(c: &Gc, map: &[u32]) -> Gc {
+    match c {
+        Gc::True => Gc::True,
+        Gc::False => Gc::False,
+        Gc::Lits(p, n) => {
+            let mut pos = Vec::with_capacity(p.len());
+            for &a in p {
+                match map[a as usize] {
+                    UNBOUND => return Gc::False,
+                    f => pos.push(f),
+                }
+            }
+            let neg = n
+                .iter()
+                .map(|&a| map[a as usize])
+                .filter(|&f| f != UNBOUND)
+                .collect();
+            gc_and(vec![Gc::Lits(pos, neg)])
+        }
+        Gc::And(xs) => gc_and(xs.iter().map(|x| remap(x, map)).collect()),
+        Gc::Or(xs) => gc_or(xs.iter().map(|x| remap(x, map)).collect()),
+    }
+}
+
+fn to_condition(c: &Gc) -> Condition {
+    match c {
+        Gc::True => Condition::True,
+        Gc::False => Condition::False,
+        Gc::Lits(p, n) => Condition::Lits {
+            pos: p.clone(),
+            neg: n.clone(),
+        },
+        Gc::And(xs) => Condition::And(xs.iter().map(to_condition).collect()),
+        Gc::Or(xs) => Condition::Or(xs.iter().map(to_condition).collect()),
+    }
+}
+
+/// A ground effect tree over atom ids.
+#[derive(Clone, Debug)]
+enum Ge {
+    And(Vec<Ge>),
+    Add(u32),
+    Del(u32),
+    When(Gc, Box<Ge>),
+    Prob(Vec<(f64, Ge)>),
+    Reward(f64),
+}
+
+/// Interned ground atoms and the set reached so far.
+struct Atoms {
+    index: HashMap<Box<[u32]>, u32>,
+    keys: Vec<Box<[u32]>>,
+    reached: Vec<bool>,
+    by_pred: Vec<Vec<u32>>,
+}
+
+impl Atoms {
+    fn intern(&mut self, key: &[u32]) -> u32 {
+        if let Some(&id) = self.index.get(key) {
+            return id;
+        }
+        let id = self.keys.len() as u32;
+        self.keys.push(key.into());
+        self.index.insert(key.into(), id);
+        self.reached.push(false);
+        id
+    }
+
+    /// Marks `id` reached; returns whether it is new.
+    fn reach(&mut self, id: u32) -> bool {
+        if std::mem::replace(&mut self.reached[id as usize], true) {
+            return false;
+        }
+        let pred = self.keys[id as usize][0];
+        self.by_pred[pred as usize].push(id);
+        true
+    }
+}
+
+struct GAct {
+    schema: usize,
+    args: Vec<u32>,
+    pre: Gc,
+    eff: Ge,
+    /// All conditional effects were already relaxed-applicable: no need to revisit.
+    done: bool,
+}
+
+/// A callback grounding one instance of a quantified body.
+type GroundFn<'f, 'r, X> =
+    dyn FnMut(&mut Grounder<'r>, &mut Vec<u32>) -> Result<X, Diagnostic> + 'f;
+
+struct Grounder<'r> {
+    r: &'r Resolved,
+    atoms: Atoms,
+    key: Vec<u32>,
+    dsrc: &'r crate::diag::Source,
+}
+
+fn value(t: T, b: &[u32]) -> u32 {
+    match t {
+        T::V(v) => b[v as usize],
+        T::O(o) => o,
+    }
+}
+
+impl<'r> Grounder<'r> {
+    fn atom_key(&mut self, a: &IAtom, b: &[u32]) {
+        self.key.clear();
+        self.key.push(a.pred);
+        self.key.extend(a.args.iter().map(|&t| value(t, b)));
+    }
+
+    fn ground_atom(&mut self, a: &IAtom, b: &[u32]) -> Gc {
+        self.atom_key(a, b);
+        if self.r.pred_static[a.pred as usize] {
+            match self.atoms.index.get(self.key.as_slice()) {
+                Some(&id) if self.atoms.reached[id as usize] => Gc::True,
+                _ => Gc::False,
+            }
+        } else {
+            let key = std::mem::take(&mut self.key);
+            let id = self.atoms.intern(&key);
+            self.key = key;
+            lit(id, true)
+        }
+    }
+
+    fn fluent_atom(&mut self, a: &IAtom, b: &[u32]) -> u32 {
+        self.atom_key(a, b);
+        let key = std::mem::take(&mut self.key);
+        let id = self.atoms.intern(&key);
+        self.key = key;
+        id
+    }
+
+    fn quant<X>(
+        &mut self,
+        vars: &[QVar],
+        b: &mut Vec<u32>,
+        out: &mut Vec<X>,
+        f: &mut GroundFn<'_, 'r, X>,
+    ) -> Result<(), Diagnostic> {
+        let Some(((slot, objs), rest)) = vars.split_first() else {
+            out.push(f(self, b)?);
+            return Ok(());
+        };
+        for &o in objs {
+            b[*slot as usize] = o;
+            self.quant(rest, b, out, f)?;
+        }
+        b[*slot as usize] = UNBOUND;
+        Ok(())
+    }
+
+    fn cond(&mut self, c: &ICond, b: &mut Vec<u32>) -> Gc {
+        match c {
+            ICond::Atom(a) => self.ground_atom(a, b),
+            ICond::Not(x) => gc_not(self.cond(x, b)),
+            ICond::And(xs) => {
+                let mut out = Vec::with_capacity(xs.len());
+                for x in xs {
+                    let g = self.cond(x, b);
+                    if g == Gc::False {
+                        return Gc::False;
+                    }
+                    out.push(g);
+                }
+                gc_and(out)
+            }
+            ICond::Or(xs) => {
+                let v = xs.iter().map(|x| self.cond(x, b)).collect();
+                gc_or(v)
+            }
+            ICond::Eq(x, y) => {
+                if value(*x, b) == value(*y, b) {
+                    Gc::True
+                } else {
+                    Gc::False
+                }
+            }
+            ICond::Quant { forall, vars, body } => {
+                let mut out = Vec::new();
+                // Infallible closure: conditions never fail.
+                let _ = self.quant(vars, b, &mut out, &mut |g, b| Ok(g.cond(body, b)));
+                if *forall { gc_and(out) } else { gc_or(out) }
+            }
+        }
+    }
+
+    fn num(&self, e: &INum, b: &[u32]) -> Result<f64, Diagnostic> {
+        Ok(match e {
+            INum::C(v) => *v,
+            INum::F(f, args, span) => {
+                let objs: Vec<u32> = args.iter().map(|&t| value(t, b)).collect();
+                match self.r.fn_values.get(&(*f, objs)) {
+                    Some(v) => *v,
+                    None => {
+                        let term = std::iter::once(self.r.func_names[*f as usize].as_str())
+                            .chain(
+                                args.iter()
+                                    .map(|&t| self.r.object_names[value(t, b) as usize].as_str()),
+                            )
+                            .collect::<Vec<_>>()
+                            .join(" ");
+                        return Err(self.dsrc.diag(
+                            *span,
+                            format!(
+                                "undefined static function value: `({term})` has no value; give it in \
+                                 the problem's :init as `(= ({term}) number)`"
+                            ),
+                        ));
+                    }
+                }
+            }
+            INum::Bin(op, x, y, span) => {
+                let (x, y) = (self.num(x, b)?, self.num(y, b)?);
+                let v = match op {
+                    BinOp::Add => x + y,
+                    BinOp::Sub => x - y,
+                    BinOp::Mul => x * y,
+                    BinOp::Div => {
+                        if y == 0.0 {
+                            return Err(self
+                                .dsrc
+                                .diag(*span, "division by zero in a reward expression"));
+                        }
+                        x / y
+                    }
+                };
+                if !v.is_finite() {
+                    return Err(self.dsrc.diag(*span, "reward expression is not finite"));
+                }
+                v
+            }
+            INum::Neg(x) => -self.num(x, b)?,
+        })
+    }
+
+    fn effect(&mut self, e: &IEff, b: &mut Vec<u32>) -> Result<Ge, Diagnostic> {
+        Ok(match e {
+            IEff::And(es) => {
+                let mut out = Vec::with_capacity(es.len());
+                for e in es {
+                    out.push(self.effect(e, b)?);
+                }
+                Ge::And(out)
+            }
+            IEff::Add(a) => Ge::Add(self.fluent_atom(a, b)),
+            IEff::Del(a) => Ge::Del(self.fluent_atom(a, b)),
+            IEff::When(c, e) => {
+                let c = self.cond(c, b);
+                if c == Gc::False {
+                    Ge::And(vec![])
+                } else {
+                    Ge::When(c, Box::new(self.effect(e, b)?))
+                }
+            }
+            IEff::Forall(vars, e) => {
+                let mut out = Vec::new();
+                self.quant(vars, b, &mut out, &mut |g, b| g.effect(e, b))?;
+                Ge::And(out)
+            }
+            IEff::Prob(bs) => {
+                let mut out = Vec::with_capacity(bs.len());
+                for (p, e) in bs {
+                    if *p > 0.0 {
+                        out.push((*p, self.effect(e, b)?));
+                    }
+                }
+                Ge::Prob(out)
+            }
+            IEff::Reward(sign, amount) => Ge::Reward(sign * self.num(amount, b)?),
+        })
+    }
+
+    /// Adds the atoms `e` can add in the relaxation; returns whether every `when` was applicable.
+    fn relax(atoms: &mut Atoms, e: &Ge, changed: &mut bool) -> bool {
+        match e {
+            Ge::And(es) => {
+                // No short-circuit: every branch must add its atoms.
+                let mut all = true;
+                for e in es {
+                    all &= Self::relax(atoms, e, changed);
+                }
+                all
+            }
+            Ge::Add(a) => {
+                *changed |= atoms.reach(*a);
+                true
+            }
+            Ge::Del(_) | Ge::Reward(_) => true,
+            Ge::When(c, e) => possible(c, &atoms.reached) && Self::relax(atoms, e, changed),
+            Ge::Prob(bs) => {
+                let mut all = true;
+                for (_, e) in bs {
+                    all &= Self::relax(atoms, e, changed);
+                }
+                all
+            }
+        }
+    }
+}
+
+/// The positive atoms of a precondition's top-level conjunction (used to join bindings).
+fn join_atoms<'a>(c: &'a ICond, out: &mut Vec<&'a IAtom>) {
+    match c {
+        ICond::And(xs) => xs.iter().for_each(|x| join_atoms(x, out)),
+        ICond::Atom(a) => out.push(a),
+        _ => {}
+    }
+}
+
+/// Orders join atoms greedily: most already-bound variables first, static atoms before fluent.
+fn order_atoms<'a>(mut atoms: Vec<&'a IAtom>, r: &Resolved) -> Vec<&'a IAtom> {
+    let mut bound: HashSet<u32> = HashSet::new();
+    let mut out = Vec::with_capacity(atoms.len());
+    while !atoms.is_empty() {
+        let score = |a: &IAtom| {
+            let unbound = a
+                .args
+                .iter()
+                .filter(|t| matches!(t, T::V(v) if !bound.contains(v)))
+                .count();
+            (unbound, !r.pred_static[a.pred as usize])
+        };
+        let (k, _) = atoms
+            .iter()
+            .enumerate()
+            .min_by_key(|(_, a)| score(a))
+            .unwrap_or((0, &atoms[0]));
+        let a = atoms.remove(k);
+        for t in &a.args {
+            if let T::V(v) = t {
+                bound.insert(*v);
+            }
+        }
+        out.push(a);
+    }
+    out
+}
+
+struct Join<'a> {
+    atoms: Vec<&'a IAtom>,
+    /// Per parameter: membership of each object in its type.
+    allowed: Vec<Vec<bool>>,
+    n_params: usize,
+}
+
+fn join_rec(
+    j: &Join,
+    atoms: &Atoms,
+    k: usize,
+    b: &mut Vec<u32>,
+    act: &IAction,
+    out: &mut Vec<Vec<u32>>,
+) {
+    if k == j.atoms.len() {
+        fill_rest(j, 0, b, act, out);
+        return;
+    }
+    let a = j.atoms[k];
+    let mut newly: Vec<u32> = Vec::with_capacity(a.args.len());
+    for &id in &atoms.by_pred[a.pred as usize] {
+        let args = &atoms.keys[id as usize][1..];
+        let mut ok = true;
+        for (&t, &o) in a.args.iter().zip(args) {
+            match t {
+                T::O(c) => ok = c == o,
+                T::V(v) => {
+                    let vu = v as usize;
+                    if b[vu] == UNBOUND {
+                        if vu < j.n_params && j.allowed[vu][o as usize] {
+                            b[vu] = o;
+                            newly.push(v);
+                        } else {
+                            ok = false;
+                        }
+                    } else {
+                        ok = b[vu] == o;
+                    }
+                }
+            }
+            if !ok {
+                break;
+            }
+        }
+        if ok {
+            join_rec(j, atoms, k + 1, b, act, out);
+        }
+        for v in newly.drain(..) {
+            b[v as usize] = UNBOUND;
+        }
+    }
+}
+
+fn fill_rest(j: &Join, p: usize, b: &mut Vec<u32>, act: &IAction, out: &mut Vec<Vec<u32>>) {
+    if p == j.n_params {
+        out.push(b[..j.n_params].to_vec());
+        return;
+    }
+    if b[p] != UNBOUND {
+        fill_rest(j, p + 1, b, act, out);
+        return;
+    }
+    for &o in &act.param_objects[p] {
+        b[p] = o;
+        fill_rest(j, p + 1, b, act, out);
+    }
+    b[p] = UNBOUND;
+}
+
+type Piece = (Gc, Vec<u32>, Vec<u32>, f64);
+type Dist = Vec<(f64, Vec<Piece>)>;
+type PieceKey = (Gc, Vec<u32>, Vec<u32>, u64);
+
+/// Canonical form of one outcome: effects grouped by condition, add-wins-over-delete applied,
+/// no-op effects dropped; sorted by condition.
+fn canon_pieces(pieces: Vec<Piece>) -> Vec<Piece> {
+    let mut groups: BTreeMap<Gc, (Vec<u32>, Vec<u32>, f64)> = BTreeMap::new();
+    for (c, add, del, rw) in pieces {
+        if c == Gc::False {
+            continue;
+        }
+        let g = groups.entry(c).or_default();
+        g.0.extend(add);
+        g.1.extend(del);
+        g.2 += rw;
+    }
+    let always_add: Vec<u32> = groups
+        .get(&Gc::True)
+        .map(|g| {
+            let mut v = g.0.clone();
+            v.sort_unstable();
+            v.dedup();
+            v
+        })
+        .unwrap_or_default();
+    groups
+        .into_iter()
+        .filter_map(|(c, (mut add, mut del, rw))| {
+            add.sort_unstable();
+            add.dedup();
+            del.sort_unstable();
+            del.dedup();
+            del.retain(|d| add.binary_search(d).is_err() && always_add.binary_search(d).is_err());
+            let rw = if rw == 0.0 { 0.0 } else { rw };
+            if add.is_empty() && del.is_empty() && rw == 0.0 {
+                None
+            } else {
+                Some((c, add, del, rw))
+            }
+        })
+        .collect()
+}
+
+/// Merges identical outcomes (summing probabilities) and drops zero-probability ones, keeping
+/// first-appearance order.
+fn merge(dist: Dist) -> Dist {
+    let mut out: Dist = Vec::with_capacity(dist.len());
+    let mut seen: HashMap<Vec<PieceKey>, usize> = HashMap::new();
+    for (p, pieces) in dist {
+        if p <= 0.0 {
+            continue;
+        }
+        let pieces = canon_pieces(pieces);
+        let key: Vec<_> = pieces
+            .iter()
+            .map(|(c, a, d, r)| (c.clone(), a.clone(), d.clone(), r.to_bits()))
+            .collect();
+        match seen.get(&key) {
+            Some(&i) => out[i].0 += p,
+            None => {
+                seen.insert(key, out.len());
+                out.push((p, pieces));
+            }
+        }
+    }
+    out
+}
+
+fn flatten(e: &Ge, ctx: &Gc, map: &[u32], span: Span, g: &Grounder) -> Result<Dist, Diagnostic> {
+    let unit = |piece: Option<Piece>| Ok(vec![(1.0, piece.into_iter().collect())]);
+    match e {
+        Ge::Add(a) => match map[*a as usize] {
+            UNBOUND => unit(None),
+            f => unit(Some((ctx.clone(), vec![f], vec![], 0.0))),
+        },
+        Ge::Del(a) => match map[*a as usize] {
+            UNBOUND => unit(None),
+            f => unit(Some((ctx.clone(), vec![], vec![f], 0.0))),
+        },
+        Ge::Reward(r) => unit(Some((ctx.clone(), vec![], vec![], *r))),
+        Ge::When(c, e) => {
+            let c = gc_and(vec![ctx.clone(), remap(c, map)]);
+            if c == Gc::False {
+                unit(None)
+            } else {
+                flatten(e, &c, map, span, g)
+            }
+        }
+        Ge::And(es) => {
+            let mut acc: Dist = vec![(1.0, vec![])];
+            for e in es {
+                let d = flatten(e, ctx, map, span, g)?;
+                if d.len() == 1 {
+                    for (_, pieces) in acc.iter_mut() {
+                        pieces.extend(d[0].1.iter().cloned());
+                    }
+                    continue;
+                }
+                if acc.len() * d.len() > MAX_OUTCOMES {
+                    return Err(g.dsrc.diag(
+                        span,
+                        format!(
+                            "a ground action of this schema has more than {MAX_OUTCOMES} outcomes"
+                        ),
+                    ));
+                }
+                let mut next = Vec::with_capacity(acc.len() * d.len());
+                for (p, a) in &acc {
+                    for (q, b) in &d {
+                        let mut pieces = a.clone();
+                        pieces.extend(b.iter().cloned());
+                        next.push((p * q, pieces));
+                    }
+                }
+                acc = merge(next);
+            }
+            Ok(acc)
+        }
+        Ge::Prob(bs) => {
+            let mut out: Dist = Vec::new();
+            let mut total = 0.0;
+            for (p, e) in bs {
+                total += p;
+                for (q, pieces) in flatten(e, ctx, map, span, g)? {
+                    out.push((p * q, pieces));
+                }
+            }
+            let rest = 1.0 - total;
+            if rest > PROB_TOLERANCE {
+                out.push((rest, vec![]));
+            }
+            Ok(merge(out))
+        }
+    }
+}
+
+/// Grounds `problem` of `domain` into a [`Task`] (see the module doc for the steps).
+pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
+    let r = resolve(domain, problem)?;
+    let mut g = Grounder {
+        r: &r,
+        atoms: Atoms {
+            index: HashMap::new(),
+            keys: Vec::new(),
+            reached: Vec::new(),
+            by_pred: vec![Vec::new(); r.pred_names.len()],
+        },
+        key: Vec::new(),
+        dsrc: &domain.source,
+    };
+    for (p, args) in &r.init {
+        let mut key = Vec::with_capacity(args.len() + 1);
+        key.push(*p);
+        key.extend_from_slice(args);
+        let id = g.atoms.intern(&key);
+        g.atoms.reach(id);
+    }
+
+    let n_objects = r.object_names.len();
+    let joins: Vec<Join> = r
+        .actions
+        .iter()
+        .map(|a| {
+            let mut atoms = Vec::new();
+            if let Some(pre) = &a.pre {
+                join_atoms(pre, &mut atoms);
+            }
+            let allowed = a
+                .param_objects
+                .iter()
+                .map(|objs| {
+                    let mut m = vec![false; n_objects];
+                    objs.iter().for_each(|&o| m[o as usize] = true);
+                    m
+                })
+                .collect();
+            Join {
+                atoms: order_atoms(atoms, &r),
+                allowed,
+                n_params: a.param_objects.len(),
+            }
+        })
+        .collect();
+
+    // Relaxed reachability fixpoint.
+    let mut seen: HashSet<(usize, Vec<u32>)> = HashSet::new();
+    let mut acts: Vec<GAct> = Vec::new();
+    let mut bindings = Vec::new();
+    loop {
+        let mut changed = false;
+        for (s, act) in r.actions.iter().enumerate() {
+            bindings.clear();
+            let mut b = vec![UNBOUND; act.n_vars.max(act.param_objects.len())];
+            join_rec(&joins[s], &g.atoms, 0, &mut b, act, &mut bindings);
+            for args in bindings.drain(..) {
+                if seen.contains(&(s, args.clone())) {
+                    continue;
+                }
+                let mut b = vec![UNBOUND; act.n_vars.max(args.len())];
+                b[..args.len()].copy_from_slice(&args);
+                let pre = match &act.pre {
+                    Some(c) => g.cond(c, &mut b),
+                    None => Gc::True,
+                };
+                if !possible(&pre, &g.atoms.reached) {
+                    continue;
+                }
+                let eff = match &act.eff {
+                    Some(e) => g.effect(e, &mut b)?,
+                    None => Ge::And(vec![]),
+                };
+                seen.insert((s, args.clone()));
+                acts.push(GAct {
+                    schema: s,
+                    args,
+                    pre,
+                    eff,
+                    done: false,
+                });
+                changed = true;
+            }
+        }
+        for a in acts.iter_mut().filter(|a| !a.done) {
+            a.done = Grounder::relax(&mut g.atoms, &a.eff, &mut changed);
+        }
+        if !changed {
+            break;
+        }
+    }
+
+    // Fluent facts: reached atoms of fluent predicates, sorted by predicate then arguments.
+    let mut fluent: Vec<u32> = (0..g.atoms.keys.len() as u32)
+        .filter(|&id| {
+            g.atoms.reached[id as usize] && !r.pred_static[g.atoms.keys[id as usize][0] as usize]
+        })
+        .collect();
+    fluent.sort_by(|&a, &b| g.atoms.keys[a as usize].cmp(&g.atoms.keys[b as usize]));
+    let mut map = vec![UNBOUND; g.atoms.keys.len()];
+    for (i, &id) in fluent.iter().enumerate() {
+        map[id as usize] = i as u32;
+    }
+    let fact_name = |id: u32| {
+        let key = &g.atoms.keys[id as usize];
+        let mut s = format!("({}", r.pred_names[key[0] as usize]);
+        for &o in &key[1..] {
+            s.push(' ');
+            s.push_str(&r.object_names[o as usize]);
+        }
+        s.push(')');
+        s
+    };
+    let facts: Vec<String> = fluent.iter().map(|&id| fact_name(id)).collect();
+    let mut init = State::empty(facts.len());
+    for (p, args) in &r.init {
+        let key: Vec<u32> = std::iter::once(*p).chain(args.iter().copied()).collect();
+        if let Some(&id) = g.atoms.index.get(key.as_slice())
+            && map[id as usize] != UNBOUND
+        {
+            init.set(map[id as usize], true);
+        }
+    }
+
+    // Goal.
+    let goal = match &r.goal {
+        Some(c) => {
+            let mut b = Vec::new();
+            let gc = g.cond(c, &mut b);
+            // Atoms interned only now were never reached.
+            map.resize(g.atoms.keys.len(), UNBOUND);
+            if !possible(&gc, &g.atoms.reached) {
+                let span = problem
+                    .goal
+                    .as_ref()
+                    .map(|g| g.span())
+                    .unwrap_or(problem.span);
+                let missing = r.goal_atoms.iter().find_map(|(a, _)| {
+                    let key: Vec<u32> = std::iter::once(a.pred)
+                        .chain(a.args.iter().map(|&t| value(t, &[])))
+                        .collect();
+                    let hit = g
+                        .atoms
+                        .index
+                        .get(key.as_slice())
+                        .is_some_and(|&id| g.atoms.reached[id as usize]);
+                    (!hit).then(|| {
+                        let mut s = format!("({}", r.pred_names[a.pred as usize]);
+                        for &o in &key[1..] {
+                            s.push(' ');
+                            s.push_str(&r.object_names[o as usize]);
+                        }
+                        s + ")"
+                    })
+                });
+                let msg = match missing {
+                    Some(f) => format!(
+                        "goal cannot be reached even in the delete relaxation: {f} is never true"
+                    ),
+                    None => "goal cannot be reached even in the delete relaxation".to_string(),
+                };
+                return Err(problem.source.diag(span, msg));
+            }
+            remap(&gc, &map)
+        }
+        None => Gc::True,
+    };
+
+    // Ground actions.
+    let mut actions = Vec::with_capacity(acts.len());
+    acts.sort_by(|a, b| (a.schema, &a.args).cmp(&(b.schema, &b.args)));
+    let mut has_reward_effects = false;
+    for a in &acts {
+        let pre = remap(&a.pre, &map);
+        if pre == Gc::False {
+            continue;
+        }
+        let span = domain.actions[a.schema].span;
+        let dist = merge(flatten(&a.eff, &Gc::True, &map, span, &g)?);
+        let outcomes: Vec<Outcome> = dist
+            .into_iter()
+            .map(|(prob, pieces)| Outcome {
+                prob,
+                effects: pieces
+                    .into_iter()
+                    .map(|(c, add, del, reward)| {
+                        has_reward_effects |= reward != 0.0;
+                        Effect {
+                            cond: to_condition(&c),
+                            add,
+                            del,
+                            reward,
+                        }
+                    })
+                    .collect(),
+            })
+            .collect();
+        let args: Vec<String> = a
+            .args
+            .iter()
+            .map(|&o| r.object_names[o as usize].clone())
+            .collect();
+        let schema_name = &r.actions[a.schema].name;
+        let name = if args.is_empty() {
+            schema_name.clone()
+        } else {
+            format!("{schema_name} {}", args.join(" "))
+        };
+        actions.push(GroundAction {
+            name,
+            schema: a.schema,
+            args,
+            pre: to_condition(&pre),
+            outcomes,
+        });
+    }
+
+    Ok(Task {
+        domain: domain.name.text.clone(),
+        problem: problem.name.text.clone(),
+        facts,
+        actions,
+        init,
+        goal: to_condition(&goal),
+        goal_reward: problem.goal_reward.map(|g| g.0).unwrap_or(0.0),
+        metric: match problem.metric {
+            Some(crate::ast::MetricDecl::MaximizeReward) => Metric::MaximizeReward,
+            Some(crate::ast::MetricDecl::MinimizeReward) => Metric::MinimizeReward,
+            None => Metric::None,
+        },
+        has_rewards: r.has_reward_requirement || has_reward_effects,
+    })
+}
