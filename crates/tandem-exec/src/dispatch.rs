@@ -3,10 +3,10 @@
 //!
 //! | ground action | dispatch |
 //! |---|---|
-//! | `grasp_shoe ?s` | primitive `grasp` (then close the gripper) |
-//! | `approach_foot ?s` | primitive `approach` |
-//! | `insert_foot ?s` | primitive `insert` |
-//! | `release_shoe ?s` | open the gripper, then primitive `retreat` (the `release` primitive is the short opening move) |
+//! | `grasp_shoe ?s` | primitive `grasp_shoe` (then close the gripper) |
+//! | `approach_foot ?s` | primitive `approach_foot` |
+//! | `insert_foot ?s` | primitive `insert_foot` |
+//! | `release_shoe ?s` | open the gripper, primitive `release_shoe` (up off the heel loop), then `retreat` |
 //! | `inform` | say what the next motion will be |
 //! | `ask_bring_foot` | ask the user to bring the foot back |
 //! | `ask_hold_still` | ask the user to keep the foot still |
@@ -14,43 +14,9 @@
 use crate::user::Speed;
 use serde::{Deserialize, Serialize};
 
-/// A learned motion primitive (one TP-HSMM each).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Primitive {
-    /// Reach the shoe on its stand (or in the user's hand) to a grasp pose.
-    Grasp,
-    /// Bring the held shoe in front of the foot, aligned for insertion.
-    Approach,
-    /// Slide the shoe onto the foot.
-    Insert,
-    /// Short opening move off the fitted shoe.
-    Release,
-    /// Move away from the foot to the rest pose.
-    Retreat,
-}
-
-impl Primitive {
-    /// All primitives.
-    pub const ALL: [Primitive; 5] = [
-        Primitive::Grasp,
-        Primitive::Approach,
-        Primitive::Insert,
-        Primitive::Release,
-        Primitive::Retreat,
-    ];
-
-    /// The name used in the log and model file.
-    pub fn name(self) -> &'static str {
-        match self {
-            Primitive::Grasp => "grasp",
-            Primitive::Approach => "approach",
-            Primitive::Insert => "insert",
-            Primitive::Release => "release",
-            Primitive::Retreat => "retreat",
-        }
-    }
-}
+/// A learned motion primitive (one TP-HSMM each): the teacher's primitives of `tandem-sim`
+/// (`grasp_shoe`, `approach_foot`, `insert_foot`, `release_shoe`, `retreat`).
+pub use tandem_sim::Primitive;
 
 /// What a ground action means for the robot.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -170,10 +136,10 @@ pub fn dispatch(ground_name: &str) -> Result<Dispatch, UnknownAction> {
         .find_map(|a| Speed::from_name(a))
         .ok_or_else(unknown)?;
     let primitives = match schema {
-        Schema::GraspShoe => vec![Primitive::Grasp],
-        Schema::ApproachFoot => vec![Primitive::Approach],
-        Schema::InsertFoot => vec![Primitive::Insert],
-        Schema::ReleaseShoe => vec![Primitive::Release, Primitive::Retreat],
+        Schema::GraspShoe => vec![Primitive::GraspShoe],
+        Schema::ApproachFoot => vec![Primitive::ApproachFoot],
+        Schema::InsertFoot => vec![Primitive::InsertFoot],
+        Schema::ReleaseShoe => vec![Primitive::ReleaseShoe, Primitive::Retreat],
         _ => return Err(unknown()),
     };
     Ok(Dispatch::Motion {
@@ -194,14 +160,14 @@ mod tests {
             Dispatch::Motion {
                 schema: Schema::ApproachFoot,
                 speed: Speed::Slow,
-                primitives: vec![Primitive::Approach]
+                primitives: vec![Primitive::ApproachFoot]
             }
         );
         match dispatch("RELEASE-SHOE quick").unwrap() {
             Dispatch::Motion {
                 primitives, speed, ..
             } => {
-                assert_eq!(primitives, vec![Primitive::Release, Primitive::Retreat]);
+                assert_eq!(primitives, vec![Primitive::ReleaseShoe, Primitive::Retreat]);
                 assert_eq!(speed, Speed::Quick);
             }
             d => panic!("{d:?}"),

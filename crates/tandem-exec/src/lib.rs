@@ -3,12 +3,14 @@
 
 pub mod abstraction;
 pub mod dispatch;
+pub mod executive;
 pub mod log;
 pub mod monitor;
-pub mod outcome;
-pub mod user;
-pub mod symbolic;
-pub mod stats;
-pub mod trace;
 pub mod narrate;
+pub mod outcome;
+pub mod planner;
 pub mod speech;
+pub mod stats;
+pub mod symbolic;
+pub mod trace;
+pub mod user;

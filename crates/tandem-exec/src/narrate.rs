@@ -16,7 +16,11 @@ pub fn narrate(l: &LogLine) -> Option<String> {
             replanning,
         } => format!(
             "episode seed {seed}: planner believes the user is {user_model} (problem {problem}); the simulated user is {user_true}{}",
-            if *replanning { "" } else { "; FIXED PLAN, no replanning" }
+            if *replanning {
+                ""
+            } else {
+                "; FIXED PLAN, no replanning"
+            }
         ),
         Record::Observe { .. } => return None,
         Record::Action {
@@ -28,9 +32,14 @@ pub fn narrate(l: &LogLine) -> Option<String> {
             format!("robot: {action}  (primitives: {})", primitives.join(" + "))
         }
         Record::Utterance { text, spoken, .. } => {
-            format!("robot says: \"{text}\"{}", if *spoken { " (spoken)" } else { "" })
+            format!(
+                "robot says: \"{text}\"{}",
+                if *spoken { " (spoken)" } else { "" }
+            )
         }
-        Record::MonitorTrip { monitor, detail, .. } => {
+        Record::MonitorTrip {
+            monitor, detail, ..
+        } => {
             format!("robot: STOP ({monitor}): {detail}; holding and replanning")
         }
         Record::UserEvent { event } => format!("user:  {event}"),

@@ -24,7 +24,11 @@ impl Speaker {
     /// A speaker; `enabled` is the `--speak` flag.
     pub fn new(enabled: bool) -> Speaker {
         Speaker {
-            program: if enabled { find_on_path("espeak-ng") } else { None },
+            program: if enabled {
+                find_on_path("espeak-ng")
+            } else {
+                None
+            },
             enabled,
             warned: false,
         }
@@ -44,7 +48,9 @@ impl Speaker {
         }
         let Some(p) = &self.program else {
             if !self.warned {
-                eprintln!("warning: --speak given but espeak-ng is not on PATH; utterances are printed only");
+                eprintln!(
+                    "warning: --speak given but espeak-ng is not on PATH; utterances are printed only"
+                );
                 self.warned = true;
             }
             return false;

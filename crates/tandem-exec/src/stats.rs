@@ -122,12 +122,21 @@ impl Row {
         let mut share = [0.0; 3];
         for (i, s) in share.iter_mut().enumerate() {
             let c: usize = eps.iter().map(|e| e.speeds[i]).sum();
-            *s = if motions > 0 { c as f64 / motions as f64 } else { 0.0 };
+            *s = if motions > 0 {
+                c as f64 / motions as f64
+            } else {
+                0.0
+            };
         }
         let mut reasons = BTreeMap::new();
         for e in eps {
             *reasons
-                .entry(serde_json::to_value(e.reason).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default())
+                .entry(
+                    serde_json::to_value(e.reason)
+                        .ok()
+                        .and_then(|v| v.as_str().map(String::from))
+                        .unwrap_or_default(),
+                )
                 .or_insert(0) += 1;
         }
         let wall: f64 = eps.iter().map(|e| e.wall_time).sum();
@@ -148,7 +157,10 @@ impl Row {
             regrasps: mean(&|e| e.regrasps as f64),
             mean_duration: mean(&|e| e.sim_time),
             violations: eps.iter().map(|e| e.violations).sum(),
-            max_speed_near_foot: eps.iter().map(|e| e.max_speed_near_foot).fold(0.0, f64::max),
+            max_speed_near_foot: eps
+                .iter()
+                .map(|e| e.max_speed_near_foot)
+                .fold(0.0, f64::max),
             max_force: eps.iter().map(|e| e.max_force).fold(0.0, f64::max),
             speed_share: share,
             reasons,
@@ -201,7 +213,11 @@ mod tests {
         EpisodeSummary {
             seed,
             fitted,
-            reason: if fitted { EndReason::Fitted } else { EndReason::Timeout },
+            reason: if fitted {
+                EndReason::Fitted
+            } else {
+                EndReason::Timeout
+            },
             actions: 4,
             motions: 4,
             replans: if fitted { 0 } else { 2 },

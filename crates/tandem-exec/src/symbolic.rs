@@ -14,7 +14,9 @@ use tandem_ppddl::{State, Task};
 
 /// Error: the task lacks a fact the executive needs.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("the shoe domain's task has no fluent fact {0} (the executive's contract, targets/SHOE.md)")]
+#[error(
+    "the shoe domain's task has no fluent fact {0} (the executive's contract, targets/SHOE.md)"
+)]
 pub struct MissingFact(pub String);
 
 /// The executive's memory facts.
@@ -32,7 +34,12 @@ impl Memory {
     /// The domain's rules, for an outcome the model did not predict: inform sets `(informed)`, a
     /// motion clears it; a failed motion sets `(failed)`, and `(repeated-failure)` if `(failed)` was
     /// already set.
-    pub fn after_unpredicted(self, was_inform: bool, was_motion: bool, motion_failed: bool) -> Memory {
+    pub fn after_unpredicted(
+        self,
+        was_inform: bool,
+        was_motion: bool,
+        motion_failed: bool,
+    ) -> Memory {
         let mut m = self;
         if was_inform {
             m.informed = true;

@@ -81,14 +81,20 @@ pub fn actions_dot(lines: &[LogLine]) -> String {
             } => {
                 if let Some((from, label)) = pending.take() {
                     let to = node_of(observed, &mut nodes);
-                    edges.push((from, to, format!("{label} ({status})"), status == "expected"));
+                    edges.push((
+                        from,
+                        to,
+                        format!("{label} ({status})"),
+                        status == "expected",
+                    ));
                     cur = Some(to);
                 }
             }
             _ => {}
         }
     }
-    let mut s = String::from("digraph episode {\n  rankdir=LR;\n  node [shape=box, fontsize=10];\n");
+    let mut s =
+        String::from("digraph episode {\n  rankdir=LR;\n  node [shape=box, fontsize=10];\n");
     for (i, n) in nodes.iter().enumerate() {
         let label = if n.is_empty() {
             "(no facts)".to_string()
@@ -98,8 +104,16 @@ pub fn actions_dot(lines: &[LogLine]) -> String {
         let _ = writeln!(s, "  s{i} [label=\"{}\"];", label.replace('"', "'"));
     }
     for (a, b, label, expected) in &edges {
-        let style = if *expected { "" } else { ", style=dashed, color=red" };
-        let _ = writeln!(s, "  s{a} -> s{b} [label=\"{}\"{style}];", label.replace('"', "'"));
+        let style = if *expected {
+            ""
+        } else {
+            ", style=dashed, color=red"
+        };
+        let _ = writeln!(
+            s,
+            "  s{a} -> s{b} [label=\"{}\"{style}];",
+            label.replace('"', "'")
+        );
     }
     s.push_str("}\n");
     s

@@ -1,0 +1,477 @@
+//! The executive's symbolic loop: observe -> abstract -> state -> policy -> dispatch -> compare the
+//! outcome with the prediction -> replan when it is not the expected one.
+//!
+//! The loop is written against the [`Body`] trait (what the robot can do in its world); the shipped
+//! body is [`crate::body::SimBody`], the simulated world of `tandem-sim` driven by the learned
+//! primitives, the LQT tracker and operational-space control. The loop itself only deals with
+//! symbols, the log and the counters.
+//!
+//! Episode end: the goal `(and (shoe-fitted) (shoe-released))` observed and still holding after a
+//! settle period (`settle_time`: the user may pull the shoe off right after the fit, which the
+//! executive must see and recover from), or a clear reason ([`EndReason`]).
+
+use crate::abstraction::Predicates;
+use crate::dispatch::{Dispatch, Primitive, Schema, dispatch};
+use crate::log::{EndReason, EpisodeLog, PredictedOutcome, Record};
+use crate::monitor::Trip;
+use crate::outcome::{compare, successors};
+use crate::stats::EpisodeSummary;
+use crate::symbolic::{FactMap, Memory, facts_of};
+use crate::user::{Speed, UserModel};
+use tandem_mdp::Policy;
+use tandem_ppddl::{State, Task};
+
+/// What a motion did.
+#[derive(Clone, Debug, Default)]
+pub struct MotionReport {
+    /// The monitor that stopped the motion, if one did.
+    pub trip: Option<Trip>,
+    /// A fault that makes the body unable to continue (e.g. the gripper is stuck), if any.
+    pub fault: Option<String>,
+}
+
+/// What the executive needs from the robot and its world.
+pub trait Body {
+    /// Simulated time, seconds.
+    fn now(&self) -> f64;
+    /// Observes the world and abstracts it to the domain's predicates (runs the hysteresis).
+    fn observe(&mut self) -> Predicates;
+    /// Runs `primitives` at `speed` for the action `schema`, monitoring; logs trips and user events.
+    fn run_motion(
+        &mut self,
+        schema: Schema,
+        speed: Speed,
+        primitives: &[Primitive],
+        log: &mut EpisodeLog,
+    ) -> MotionReport;
+    /// Lets the world run for up to `max_wait` seconds while the arm holds still, stopping early
+    /// when `done(predicates)` holds for `confirm` seconds; logs user events. Returns the last
+    /// predicates.
+    fn wait_until(
+        &mut self,
+        max_wait: f64,
+        confirm: f64,
+        done: &dyn Fn(&Predicates) -> bool,
+        log: &mut EpisodeLog,
+    ) -> Predicates;
+    /// Tells the user something (the simulated user hears asks and informs); returns whether it
+    /// was also spoken aloud.
+    fn utter(&mut self, schema: Schema, text: &str) -> bool;
+    /// Ground truth: is the shoe on the foot and released?
+    fn truly_fitted(&self) -> bool;
+    /// Ground-truth counters for the summary: (scares, pull-offs).
+    fn user_counts(&self) -> (usize, usize);
+    /// Safety figures: (violations, max speed near foot m/s, max force N).
+    fn safety(&self) -> (usize, f64, f64);
+}
+
+/// Options of one episode.
+#[derive(Clone, Debug)]
+pub struct ExecConfig {
+    /// The planner's belief of the user (picks the problem); used for the log only here.
+    pub user_model: UserModel,
+    /// The simulated user's true profile (for the log).
+    pub user_true: UserModel,
+    /// Seed (for the log).
+    pub seed: u64,
+    /// Replan on unexpected outcomes (true) or execute the nominal plan open-loop (false).
+    pub replanning: bool,
+    /// Action budget.
+    pub max_actions: usize,
+    /// Simulated-time budget, seconds.
+    pub max_time: f64,
+    /// After the goal is observed, watch this long for a pull-off before ending, seconds.
+    pub settle_time: f64,
+    /// After an ask, wait at most this long for the user to react, seconds.
+    pub ask_wait: f64,
+}
+
+impl Default for ExecConfig {
+    fn default() -> Self {
+        ExecConfig {
+            user_model: UserModel::default(),
+            user_true: UserModel::default(),
+            seed: 0,
+            replanning: true,
+            max_actions: 40,
+            max_time: 150.0,
+            settle_time: 3.0,
+            ask_wait: 4.0,
+        }
+    }
+}
+
+/// The nominal plan: follow the policy from the initial state along the most probable outcome of
+/// each action until the goal (at most `max_len` actions). This is the "fixed plan" baseline.
+pub fn nominal_plan(policy: &mut Policy, max_len: usize) -> Vec<usize> {
+    let mut s = policy.task().init.clone();
+    let mut plan = Vec::new();
+    while plan.len() < max_len && !policy.task().is_goal(&s) {
+        let Some(a) = policy.best_action(&s) else {
+            break;
+        };
+        plan.push(a);
+        match successors(policy.task(), a, &s).into_iter().next() {
+            Some(x) => s = x.state,
+            None => break,
+        }
+    }
+    plan
+}
+
+/// The intended effect of a motion, to tell success from failure.
+fn achieved(schema: Schema, p: &Predicates) -> bool {
+    match schema {
+        Schema::GraspShoe => p.shoe_grasped,
+        Schema::ApproachFoot => p.at_foot,
+        Schema::InsertFoot => p.shoe_fitted,
+        Schema::ReleaseShoe => p.shoe_released,
+        _ => true,
+    }
+}
+
+/// Runs one episode. `policy` is the solved task for `cfg.user_model`; it is consulted (and, for
+/// states it never saw, extended) after every outcome.
+pub fn run_episode(
+    policy: &mut Policy,
+    body: &mut dyn Body,
+    cfg: &ExecConfig,
+    log: &mut EpisodeLog,
+) -> EpisodeSummary {
+    let task: Task = policy.task().clone();
+    let wall = std::time::Instant::now();
+    log.restart_clock();
+    let mut sum = EpisodeSummary {
+        seed: cfg.seed,
+        fitted: false,
+        reason: EndReason::Timeout,
+        actions: 0,
+        motions: 0,
+        replans: 0,
+        asks_bring_foot: 0,
+        asks_hold_still: 0,
+        informs: 0,
+        informs_after_repeated_failure: 0,
+        scares: 0,
+        pull_offs: 0,
+        regrasps: 0,
+        trips: 0,
+        violations: 0,
+        max_speed_near_foot: 0.0,
+        max_force: 0.0,
+        sim_time: 0.0,
+        wall_time: 0.0,
+        speeds: [0; 3],
+    };
+    log.push(
+        body.now(),
+        Record::EpisodeStart {
+            seed: cfg.seed,
+            user_model: cfg.user_model.to_string(),
+            user_true: cfg.user_true.to_string(),
+            problem: task.problem.clone(),
+            replanning: cfg.replanning,
+        },
+    );
+    let facts = match FactMap::new(&task) {
+        Ok(f) => f,
+        Err(e) => {
+            return finish(body, log, sum, EndReason::Fault, e.to_string());
+        }
+    };
+    let fixed: Vec<usize> = if cfg.replanning {
+        Vec::new()
+    } else {
+        nominal_plan(policy, cfg.max_actions)
+    };
+    let mut memory = Memory::default();
+    let mut pred = body.observe();
+    let mut state: State = facts.to_state(&pred, &memory);
+    let mut fitted_once = false;
+    let end: (EndReason, String);
+    loop {
+        if body.now() > cfg.max_time {
+            end = (
+                EndReason::Timeout,
+                format!("{:.0} s of simulated time used", cfg.max_time),
+            );
+            break;
+        }
+        if task.is_goal(&state) {
+            // Watch for a pull-off before declaring success.
+            let p = body.wait_until(
+                cfg.settle_time,
+                cfg.settle_time,
+                &|p| p.shoe_fitted && p.shoe_released,
+                log,
+            );
+            let after = facts.to_state(&p, &memory);
+            if task.is_goal(&after) {
+                end = (EndReason::Fitted, "shoe on the foot and released".into());
+                break;
+            }
+            pred = p;
+            state = after;
+            let next = if cfg.replanning {
+                policy
+                    .best_action(&state)
+                    .map(|a| task.actions[a].name.clone())
+            } else {
+                None
+            };
+            log.push(
+                body.now(),
+                Record::Replan {
+                    reason: "the goal no longer holds (shoe pulled off after the fit)".into(),
+                    next_action: next,
+                },
+            );
+            sum.replans += 1;
+            if !cfg.replanning && sum.actions >= fixed.len() {
+                end = (
+                    EndReason::PlanExhausted,
+                    "the fixed plan has no action for a pulled-off shoe".into(),
+                );
+                break;
+            }
+            continue;
+        }
+        if sum.actions >= cfg.max_actions {
+            end = (
+                EndReason::MaxActions,
+                format!("{} actions executed", cfg.max_actions),
+            );
+            break;
+        }
+        log.push(
+            body.now(),
+            Record::Observe {
+                facts: facts_of(&task, &state),
+            },
+        );
+        let a = if cfg.replanning {
+            policy.best_action(&state)
+        } else {
+            fixed.get(sum.actions).copied()
+        };
+        let Some(a) = a else {
+            end = if cfg.replanning {
+                (
+                    EndReason::NoAction,
+                    "the policy has no action in the observed state".into(),
+                )
+            } else {
+                (
+                    EndReason::PlanExhausted,
+                    format!("all {} actions of the fixed plan executed", fixed.len()),
+                )
+            };
+            break;
+        };
+        let name = task.actions[a].name.clone();
+        let predicted = successors(&task, a, &state);
+        let d = match dispatch(&name) {
+            Ok(d) => d,
+            Err(e) => {
+                end = (EndReason::Fault, e.to_string());
+                break;
+            }
+        };
+        let (schema, speed, prims) = match &d {
+            Dispatch::Motion {
+                schema,
+                speed,
+                primitives,
+            } => (*schema, Some(*speed), primitives.clone()),
+            Dispatch::Say { schema } => (*schema, None, Vec::new()),
+        };
+        log.push(
+            body.now(),
+            Record::Action {
+                step: sum.actions,
+                action: name.clone(),
+                speed: speed.map(|s| s.name().to_string()),
+                primitives: prims.iter().map(|p| p.name().to_string()).collect(),
+                predicted: predicted
+                    .iter()
+                    .map(|x| PredictedOutcome {
+                        prob: x.prob,
+                        facts: facts_of(&task, &x.state),
+                    })
+                    .collect(),
+            },
+        );
+        sum.actions += 1;
+        let t0 = body.now();
+        let mut trip = None;
+        let mut fault = None;
+        match (schema, speed) {
+            (s, Some(sp)) if s.is_motion() => {
+                sum.motions += 1;
+                sum.count_speed(sp);
+                if s == Schema::GraspShoe && fitted_once {
+                    sum.regrasps += 1;
+                }
+                let r = body.run_motion(s, sp, &prims, log);
+                if r.trip.is_some() {
+                    sum.trips += 1;
+                }
+                trip = r.trip;
+                fault = r.fault;
+            }
+            _ => {
+                let text = match schema {
+                    Schema::Inform => {
+                        // Announce what the policy will do after informing.
+                        let (after, _) = predicted
+                            .first()
+                            .map(|x| (x.state.clone(), x.prob))
+                            .unwrap_or((state.clone(), 1.0));
+                        let next = if cfg.replanning {
+                            policy.best_action(&after)
+                        } else {
+                            fixed.get(sum.actions).copied()
+                        };
+                        match next.and_then(|n| dispatch(&task.actions[n].name).ok()) {
+                            Some(Dispatch::Motion { schema, speed, .. }) => {
+                                schema.announce(Some(speed))
+                            }
+                            _ => Schema::Inform.announce(None),
+                        }
+                    }
+                    s => s.announce(None),
+                };
+                sum.informs += usize::from(schema == Schema::Inform);
+                if schema == Schema::Inform && memory.repeated_failure {
+                    sum.informs_after_repeated_failure += 1;
+                }
+                sum.asks_bring_foot += usize::from(schema == Schema::AskBringFoot);
+                sum.asks_hold_still += usize::from(schema == Schema::AskHoldStill);
+                let spoken = body.utter(schema, &text);
+                log.push(
+                    body.now(),
+                    Record::Utterance {
+                        text,
+                        action: name.clone(),
+                        spoken,
+                    },
+                );
+                match schema {
+                    Schema::AskBringFoot => {
+                        body.wait_until(cfg.ask_wait, 0.3, &|p| !p.foot_away, log);
+                    }
+                    Schema::AskHoldStill => {
+                        body.wait_until(cfg.ask_wait, 0.3, &|p| !p.foot_moving, log);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        pred = body.observe();
+        if pred.shoe_fitted {
+            fitted_once = true;
+        }
+        let failed = schema.is_motion() && (trip.is_some() || !achieved(schema, &pred));
+        memory = facts.memory_after(
+            &predicted,
+            &pred,
+            memory,
+            schema == Schema::Inform,
+            schema.is_motion(),
+            failed,
+        );
+        let observed = facts.to_state(&pred, &memory);
+        let verdict = compare(&predicted, &observed);
+        log.push(
+            body.now(),
+            Record::Outcome {
+                action: name.clone(),
+                observed: facts_of(&task, &observed),
+                expected: predicted
+                    .first()
+                    .map(|x| facts_of(&task, &x.state))
+                    .unwrap_or_default(),
+                status: verdict.label().to_string(),
+                prob: verdict.prob(),
+                duration: body.now() - t0,
+            },
+        );
+        state = observed;
+        if let Some(f) = fault {
+            end = (EndReason::Fault, f);
+            break;
+        }
+        if !verdict.is_expected() || trip.is_some() {
+            sum.replans += 1;
+            let reason = match &trip {
+                Some(t) => format!("monitor {}: {}", t.kind.name(), t.describe()),
+                None => format!("{} outcome of {name}", verdict.label()),
+            };
+            let next = if cfg.replanning {
+                policy
+                    .best_action(&state)
+                    .map(|a| task.actions[a].name.clone())
+            } else {
+                fixed
+                    .get(sum.actions)
+                    .map(|&a| format!("{} (fixed plan, no replanning)", task.actions[a].name))
+            };
+            log.push(
+                body.now(),
+                Record::Replan {
+                    reason,
+                    next_action: next,
+                },
+            );
+        }
+    }
+    let _ = pred;
+    let (reason, detail) = end;
+    sum.wall_time = wall.elapsed().as_secs_f64();
+    finish(body, log, sum, reason, detail)
+}
+
+fn finish(
+    body: &mut dyn Body,
+    log: &mut EpisodeLog,
+    mut sum: EpisodeSummary,
+    reason: EndReason,
+    detail: String,
+) -> EpisodeSummary {
+    sum.fitted = body.truly_fitted();
+    // The verdict is the world's: a belief of "fitted" that the world contradicts is a fault.
+    sum.reason = if reason == EndReason::Fitted && !sum.fitted {
+        EndReason::Fault
+    } else {
+        reason
+    };
+    let (scares, pull_offs) = body.user_counts();
+    sum.scares = scares;
+    sum.pull_offs = pull_offs;
+    let (violations, vmax, fmax) = body.safety();
+    sum.violations = violations;
+    sum.max_speed_near_foot = vmax;
+    sum.max_force = fmax;
+    sum.sim_time = body.now();
+    let detail = if sum.reason != reason {
+        format!("{detail}; but the world says the shoe is not fitted")
+    } else {
+        detail
+    };
+    log.push(
+        body.now(),
+        Record::EpisodeEnd {
+            fitted: sum.fitted,
+            reason: sum.reason,
+            detail,
+            actions: sum.actions,
+            replans: sum.replans,
+            asks: sum.asks(),
+            informs: sum.informs,
+            scares: sum.scares,
+            trips: sum.trips,
+            violations: sum.violations,
+        },
+    );
+    sum
+}
