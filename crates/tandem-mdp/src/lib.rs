@@ -1,1 +1,53 @@
-//! tandem-mdp (under construction).
+//! tandem-mdp: solvers for the grounded probabilistic planning tasks of `tandem-ppddl`, the high
+//! level of tandem (Canal et al., ICRA 2018).
+//!
+//! A [`tandem_ppddl::Task`] is an MDP given implicitly (bitset states, ground actions with
+//! probabilistic outcomes and rewards). This crate turns it into a [`Policy`]:
+//!
+//! - [`StateStore`]: states interned to dense [`StateId`]s, successor lists cached per (state, action),
+//!   shared by every solver;
+//! - [`Objective`]: the `reward` or `cost` [`Criterion`] and the dead-end model [`DeadEnds`]
+//!   (lexicographic MaxProb-then-criterion by default, or a fixed penalty);
+//! - solvers behind one [`Solver`] trait: [`ValueIteration`] (exact reference), [`Lrtdp`] (Labeled
+//!   RTDP with h_max on the all-outcomes determinisation) and [`Replanner`] (FF-Replan baseline);
+//! - [`evaluate`] (exact goal probability, expected reward/cost/steps of any closed-loop
+//!   [`Controller`], including the replanner) and [`simulate`] (seeded Monte Carlo);
+//! - [`export`]: the policy as JSON and its graph as Graphviz DOT;
+//! - [`tireworld::triangle_tireworld`]: a generator of the IPPC 2008 triangle-tireworld family.
+//!
+//! ```
+//! use tandem_mdp::{Policy, PlanConfig, SolverKind, Criterion};
+//! # fn demo(task: tandem_ppddl::Task) -> Result<(), tandem_mdp::MdpError> {
+//! let mut policy = Policy::solve(task, PlanConfig { solver: SolverKind::Lrtdp,
+//!     criterion: Criterion::Reward, ..PlanConfig::default() })?;
+//! let s = policy.task().init.clone();
+//! let a = policy.best_action(&s);              // replans from unknown states
+//! let eval = policy.evaluate()?;               // exact goal probability, expected steps
+//! # let _ = (a, eval); Ok(()) }
+//! ```
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod eval;
+pub mod export;
+pub mod heuristic;
+pub mod lrtdp;
+pub mod objective;
+pub mod policy;
+pub mod replan;
+pub mod solver;
+pub mod store;
+pub mod tireworld;
+pub mod values;
+pub mod vi;
+
+pub use error::MdpError;
+pub use eval::{Controller, Evaluation, PolicyController, Simulation, evaluate, simulate};
+pub use lrtdp::Lrtdp;
+pub use objective::{Criterion, DeadEnds, Objective};
+pub use policy::{PlanConfig, Policy, SolverKind};
+pub use replan::{Plan, Replanner};
+pub use solver::{SolveStats, Solver};
+pub use store::{StateId, StateStore, Transition};
+pub use values::Values;
+pub use vi::ValueIteration;

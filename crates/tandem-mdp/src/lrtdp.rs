@@ -1,0 +1,384 @@
+//! Labeled RTDP (Bonet & Geffner, "Labeled RTDP: improving the convergence of real-time dynamic
+//! programming", ICAPS 2003) with the admissible h_max heuristic on the all-outcomes determinisation
+//! ([`crate::heuristic::HMax`]).
+//!
+//! Trials follow the greedy policy from the start, sampling outcomes, and back values up; on the way
+//! back `check_solved` labels a state solved once every state its greedy policy can reach has a
+//! residual below `epsilon`. Only the states the greedy (eventually optimal) policy visits are
+//! expanded.
+//!
+//! Dead ends: with the penalty model V = min(D, min_a Q) and h is capped at D. With the lexicographic
+//! model, a state with h_max = +inf (or no applicable action) has V = +inf; LRTDP then minimises the
+//! cost over the policies that reach the goal with probability 1 (every other policy costs +inf). If
+//! the start itself gets V = +inf, no policy reaches the goal surely (P* < 1) and the solver falls back
+//! to exact value iteration ([`crate::vi`]) over the unsolved states reachable from the start, keeping
+//! the solved ones as boundary ([`SolveStats::fallback`] says so). The same fallback is used when the
+//! task has zero-cost transitions, where LRTDP's trials can cycle without their values growing.
+
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use tandem_ppddl::Task;
+
+use crate::error::MdpError;
+use crate::heuristic::HMax;
+use crate::objective::{Criterion, DeadEnds, Objective};
+use crate::solver::{SolveStats, Solver};
+use crate::store::{StateId, StateStore};
+use crate::values::{NO_ACTION, Values};
+use crate::vi::{P_EPSILON, ValueIteration};
+
+/// Labeled RTDP with h_max.
+#[derive(Debug)]
+pub struct Lrtdp {
+    obj: Objective,
+    h: HMax,
+    vi: ValueIteration,
+    /// Residual threshold for labelling a state solved (absolute, in criterion units).
+    pub epsilon: f64,
+    /// Longest trial (steps) before it is cut short.
+    pub max_trial_len: usize,
+    rng: StdRng,
+    stamp: Vec<u32>,
+    epoch: u32,
+}
+
+impl Lrtdp {
+    /// LRTDP for `criterion` with `dead_ends` on `task`; `seed` drives the trial sampling.
+    pub fn new(
+        task: &Task,
+        criterion: Criterion,
+        dead_ends: DeadEnds,
+        seed: u64,
+    ) -> Result<Self, MdpError> {
+        let obj = Objective::new(task, criterion, dead_ends)?;
+        if obj.has_negative_cost {
+            let (action, reward) = crate::objective::first_positive_reward(task);
+            return Err(MdpError::NegativeCost {
+                action,
+                reward,
+                what: "LRTDP (admissible heuristic)",
+            });
+        }
+        Ok(Lrtdp {
+            h: HMax::new(task, &obj),
+            vi: ValueIteration::with_objective(obj),
+            obj,
+            epsilon: 1e-9,
+            max_trial_len: 100_000,
+            rng: StdRng::seed_from_u64(seed),
+            stamp: Vec::new(),
+            epoch: 0,
+        })
+    }
+
+    fn vals(&mut self) -> &mut Values {
+        self.vi.values_mut()
+    }
+
+    /// Makes sure `s` has a value estimate: terminal values for goals, h otherwise.
+    fn init_value(&mut self, store: &StateStore, s: StateId) {
+        let goal_value = self.obj.goal_value;
+        let cap = self.obj.penalty();
+        let need = !self.vi.values().known[s as usize];
+        if !need {
+            return;
+        }
+        let (v, solved, p) = if store.is_goal(s) {
+            (goal_value, true, 1.0)
+        } else {
+            let h = self.h.eval(store.state(s));
+            match cap {
+                Some(d) => ((goal_value + h).min(d), h.is_infinite(), 0.0),
+                None => (goal_value + h, h.is_infinite(), 0.0),
+            }
+        };
+        let vals = self.vals();
+        let i = s as usize;
+        vals.v[i] = v;
+        vals.known[i] = true;
+        vals.p[i] = p;
+        if solved {
+            vals.solved[i] = true;
+            vals.act[i] = NO_ACTION;
+        }
+    }
+
+    /// Expands `s` and initialises its successors.
+    fn ensure(&mut self, task: &Task, store: &mut StateStore, s: StateId) -> Result<(), MdpError> {
+        if !store.is_expanded(s) {
+            store.expand(task, s)?;
+            self.vi.values_mut().grow(store.len());
+            let succ: Vec<StateId> = store
+                .actions(s)
+                .iter()
+                .flat_map(|a| store.transitions(a).iter().map(|t| t.next))
+                .collect();
+            for t in succ {
+                self.init_value(store, t);
+            }
+        }
+        Ok(())
+    }
+
+    /// Best Q and its action entry index at an expanded state (+inf / none without actions);
+    /// capped at D in the penalty model (then no action means "give up").
+    fn greedy(&self, store: &StateStore, s: StateId) -> (f64, Option<usize>) {
+        let v = &self.vi.values().v;
+        let mut best = f64::INFINITY;
+        let mut arg = None;
+        for (k, a) in store.actions(s).iter().enumerate() {
+            let mut q = 0.0;
+            for t in store.transitions(a) {
+                q += t.prob * (self.obj.cost(t) + v[t.next as usize]);
+            }
+            if q < best {
+                best = q;
+                arg = Some(k);
+            }
+        }
+        if let Some(d) = self.obj.penalty()
+            && best > d
+        {
+            return (d, None);
+        }
+        (best, arg)
+    }
+
+    /// Bellman backup; returns the residual.
+    fn update(&mut self, store: &StateStore, s: StateId) -> f64 {
+        let (q, arg) = self.greedy(store, s);
+        let i = s as usize;
+        let old = self.vi.values().v[i];
+        let vals = self.vi.values_mut();
+        vals.v[i] = q;
+        vals.act[i] = arg.map_or(NO_ACTION, |k| store.actions(s)[k].action);
+        residual(old, q)
+    }
+
+    fn next_epoch(&mut self, n: usize) -> u32 {
+        if self.stamp.len() < n {
+            self.stamp.resize(n, 0);
+        }
+        self.epoch = self.epoch.wrapping_add(1);
+        if self.epoch == 0 {
+            self.stamp.iter_mut().for_each(|x| *x = 0);
+            self.epoch = 1;
+        }
+        self.epoch
+    }
+
+    fn check_solved(
+        &mut self,
+        task: &Task,
+        store: &mut StateStore,
+        s: StateId,
+    ) -> Result<bool, MdpError> {
+        let mut rv = true;
+        let mut open = Vec::new();
+        let mut closed = Vec::new();
+        let ep = self.next_epoch(store.len());
+        if !self.vi.values().is_solved(s) {
+            open.push(s);
+            self.stamp[s as usize] = ep;
+        }
+        while let Some(x) = open.pop() {
+            closed.push(x);
+            self.ensure(task, store, x)?;
+            let (q, arg) = self.greedy(store, x);
+            if residual(self.vi.values().v[x as usize], q) > self.epsilon {
+                rv = false;
+                continue;
+            }
+            let Some(k) = arg else { continue };
+            let a = store.actions(x)[k];
+            if self.stamp.len() < store.len() {
+                self.stamp.resize(store.len(), 0);
+            }
+            for t in store.transitions(&a) {
+                let n = t.next;
+                if !self.vi.values().is_solved(n) && self.stamp[n as usize] != ep {
+                    self.stamp[n as usize] = ep;
+                    open.push(n);
+                }
+            }
+        }
+        if rv {
+            for &x in &closed {
+                self.update(store, x);
+                let vals = self.vi.values_mut();
+                vals.solved[x as usize] = true;
+                vals.p[x as usize] =
+                    if vals.v[x as usize].is_finite() && vals.act[x as usize] != NO_ACTION {
+                        1.0
+                    } else {
+                        0.0
+                    };
+            }
+        } else {
+            while let Some(x) = closed.pop() {
+                self.update(store, x);
+            }
+        }
+        Ok(rv)
+    }
+
+    fn trial(&mut self, task: &Task, store: &mut StateStore, s0: StateId) -> Result<(), MdpError> {
+        let mut visited = Vec::new();
+        let mut s = s0;
+        while !self.vi.values().is_solved(s) {
+            visited.push(s);
+            if visited.len() > self.max_trial_len {
+                break;
+            }
+            self.ensure(task, store, s)?;
+            self.update(store, s);
+            let i = s as usize;
+            let a = self.vi.values().act[i];
+            if a == NO_ACTION
+                || (self.obj.penalty().is_none() && self.vi.values().v[i].is_infinite())
+            {
+                // Dead end (lexicographic: no sure way to the goal) or give up (penalty).
+                let vals = self.vi.values_mut();
+                vals.solved[i] = true;
+                vals.act[i] = NO_ACTION;
+                vals.p[i] = 0.0;
+                break;
+            }
+            let ts = store.transitions_of(s, a as usize).unwrap_or(&[]);
+            let mut u: f64 = self.rng.random::<f64>();
+            let mut next = ts.last().map_or(s, |t| t.next);
+            for t in ts {
+                if u < t.prob {
+                    next = t.next;
+                    break;
+                }
+                u -= t.prob;
+            }
+            s = next;
+        }
+        while let Some(x) = visited.pop() {
+            if !self.check_solved(task, store, x)? {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Goal probabilities of the decided policy over its envelope from `from` (penalty model).
+    fn policy_goal_prob(&mut self, store: &StateStore, from: StateId) {
+        let vals = self.vi.values_mut();
+        let mut env = vec![from];
+        let mut seen = std::collections::HashSet::new();
+        seen.insert(from);
+        let mut k = 0;
+        while k < env.len() {
+            let s = env[k];
+            k += 1;
+            let a = vals.act[s as usize];
+            if a == NO_ACTION {
+                continue;
+            }
+            for t in store.transitions_of(s, a as usize).unwrap_or(&[]) {
+                if seen.insert(t.next) && !store.is_goal(t.next) {
+                    env.push(t.next);
+                }
+            }
+        }
+        for &s in &env {
+            vals.p[s as usize] = 0.0;
+        }
+        for _ in 0..1_000_000 {
+            let mut res: f64 = 0.0;
+            for &s in env.iter().rev() {
+                let a = vals.act[s as usize];
+                let np = if a == NO_ACTION {
+                    0.0
+                } else {
+                    store
+                        .transitions_of(s, a as usize)
+                        .map(|ts| ts.iter().map(|t| t.prob * vals.p[t.next as usize]).sum())
+                        .unwrap_or(0.0)
+                };
+                res = res.max((np - vals.p[s as usize]).abs());
+                vals.p[s as usize] = np;
+            }
+            if res < P_EPSILON {
+                break;
+            }
+        }
+    }
+}
+
+fn residual(old: f64, new: f64) -> f64 {
+    if old == new { 0.0 } else { (old - new).abs() }
+}
+
+impl Solver for Lrtdp {
+    fn name(&self) -> &'static str {
+        "lrtdp"
+    }
+
+    fn objective(&self) -> &Objective {
+        &self.obj
+    }
+
+    fn values(&self) -> &Values {
+        self.vi.values()
+    }
+
+    fn solve(
+        &mut self,
+        task: &Task,
+        store: &mut StateStore,
+        from: StateId,
+    ) -> Result<SolveStats, MdpError> {
+        self.vi.values_mut().grow(store.len());
+        if self.vi.values().is_solved(from) {
+            return Ok(SolveStats {
+                states_expanded: store.expanded_count(),
+                ..Default::default()
+            });
+        }
+        let solved_before = self.vi.values().solved.iter().filter(|&&b| b).count();
+        let mut fallback = None;
+        let mut trials = 0;
+        if self.obj.has_zero_cost {
+            fallback = Some("zero-cost transitions: solved by value iteration".to_string());
+        } else {
+            self.init_value(store, from);
+            while !self.vi.values().is_solved(from) {
+                self.trial(task, store, from)?;
+                trials += 1;
+            }
+            if self.obj.dead_ends == DeadEnds::Lexicographic
+                && self.vi.values().v[from as usize].is_infinite()
+            {
+                fallback = Some(
+                    "the goal cannot be reached with certainty (P* < 1): value iteration over the reachable states".to_string(),
+                );
+            }
+        }
+        if fallback.is_some() {
+            // Un-solve the states LRTDP found to be (possibly partial) dead ends; keep the sure ones.
+            let vals = self.vi.values_mut();
+            for i in 0..vals.v.len() {
+                if vals.solved[i]
+                    && !store.is_goal(i as StateId)
+                    && !(vals.v[i].is_finite() && vals.p[i] == 1.0)
+                {
+                    vals.solved[i] = false;
+                }
+            }
+            trials += self.vi.solve(task, store, from)?.iterations;
+        } else if self.obj.penalty().is_some() {
+            self.policy_goal_prob(store, from);
+        }
+        let solved_after = self.vi.values().solved.iter().filter(|&&b| b).count();
+        Ok(SolveStats {
+            states_expanded: store.expanded_count(),
+            states_solved: solved_after - solved_before,
+            iterations: trials,
+            fallback,
+        })
+    }
+}
