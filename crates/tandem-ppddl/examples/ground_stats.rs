@@ -1,8 +1,13 @@
-//! Prints fact, action and outcome counts of PPDDL files: `cargo run --example ground_stats -- FILE...`.
+//! Prints fact, action and outcome counts of PPDDL files:
+//! `cargo run --example ground_stats -- FILE... DOMAIN,PROBLEM...` (`DESCRIBE=1` lists the task).
 fn main() {
     for f in std::env::args().skip(1) {
         let t0 = std::time::Instant::now();
-        match tandem_ppddl::load_files(std::path::Path::new(&f), None) {
+        let (d, p) = match f.split_once(',') {
+            Some((d, p)) => (d, Some(std::path::Path::new(p))),
+            None => (f.as_str(), None),
+        };
+        match tandem_ppddl::load_files(std::path::Path::new(d), p) {
             Ok(t) => {
                 if std::env::var_os("DESCRIBE").is_some() {
                     print!("{}", t.describe());

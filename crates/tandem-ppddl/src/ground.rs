@@ -816,7 +816,7 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
     // Goal.
     let goal = match &r.goal {
         Some(c) => {
-            let mut b = Vec::new();
+            let mut b = vec![UNBOUND; r.goal_vars];
             let gc = g.cond(c, &mut b);
             // Atoms interned only now were never reached.
             map.resize(g.atoms.keys.len(), UNBOUND);

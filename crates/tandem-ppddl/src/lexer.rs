@@ -208,21 +208,50 @@ impl Sexp {
     }
 }
 
+/// Lists may nest at most this deep (deeper input is rejected, not a stack overflow).
+pub const MAX_DEPTH: usize = 256;
+
 /// Reads all top-level s-expressions of `src`. Unbalanced parentheses are diagnosed at the
 /// unmatched `(` (the innermost one still open at end of input) or at the stray `)`.
 pub fn read_sexps(src: &Source) -> Result<Vec<Sexp>, Diagnostic> {
     let toks = tokenize(src)?;
     let mut stack: Vec<(Vec<Sexp>, usize)> = Vec::new();
-    let mut top = Vec::new();
+    let mut top: Vec<Sexp> = Vec::new();
     for t in toks {
         let item = match t.tok {
             Tok::Open => {
+                if stack.len() >= MAX_DEPTH {
+                    return Err(src.diag(
+                        t.span,
+                        format!("parentheses nested deeper than {MAX_DEPTH} levels"),
+                    ));
+                }
                 stack.push((Vec::new(), t.span.start));
                 continue;
             }
             Tok::Close => match stack.pop() {
                 Some((items, start)) => Sexp::List(items, Span::new(start, t.span.end)),
-                None => return Err(src.diag(t.span, "unbalanced parentheses: unmatched `)`")),
+                None => {
+                    let is_define = |s: &&Sexp| {
+                        matches!(s, Sexp::List(items, _)
+                            if matches!(items.first(), Some(Sexp::Sym(h, _)) if h == "define"))
+                    };
+                    let hint = match top.iter().rev().find(is_define).or(top.last()) {
+                        Some(prev @ Sexp::List(..)) => {
+                            let (l, c) = src.line_col(prev.span().start);
+                            let (el, ec) = src.line_col(prev.span().end.saturating_sub(1));
+                            format!(
+                                " (the form opened at {l}:{c} was already closed at {el}:{ec}; \
+                                 an extra `)` may be before that)"
+                            )
+                        }
+                        _ => String::new(),
+                    };
+                    return Err(src.diag(
+                        t.span,
+                        format!("unbalanced parentheses: unmatched `)`{hint}"),
+                    ));
+                }
             },
             Tok::Sym(s) => Sexp::Sym(s, t.span),
             Tok::Num(v) => Sexp::Num(v, t.span),

@@ -90,6 +90,8 @@ pub(crate) struct Resolved {
     /// Static function values.
     pub fn_values: HashMap<(u32, Vec<u32>), f64>,
     pub goal: Option<ICond>,
+    /// Variable slots the goal's quantifiers need.
+    pub goal_vars: usize,
     pub goal_atoms: Vec<(IAtom, Span)>,
     pub has_reward_requirement: bool,
 }
@@ -128,7 +130,7 @@ struct Scope {
     max: u32,
 }
 
-struct Resolver<'a> {
+struct Resolver {
     types: Types,
     type_names: Vec<String>,
     objects: HashMap<String, u32>,
@@ -139,8 +141,6 @@ struct Resolver<'a> {
     pred_decls: Vec<Decl>,
     funcs: HashMap<String, u32>,
     func_decls: Vec<Decl>,
-    dsrc: &'a Source,
-    psrc: &'a Source,
 }
 
 fn plural(n: usize, w: &str) -> String {
@@ -151,7 +151,7 @@ fn plural(n: usize, w: &str) -> String {
     }
 }
 
-impl<'a> Resolver<'a> {
+impl Resolver {
     fn type_ref(&self, src: &Source, t: &TypeRef) -> Result<Vec<u32>, Diagnostic> {
         if t.is_empty() {
             return Ok(vec![OBJECT]);
@@ -497,8 +497,6 @@ pub(crate) fn resolve(domain: &Domain, problem: &Problem) -> Result<Resolved, Di
         pred_decls: vec![],
         funcs: HashMap::new(),
         func_decls: vec![],
-        dsrc,
-        psrc,
     };
 
     // Objects: constants, then problem objects (a problem may repeat a constant with its type).
@@ -682,16 +680,15 @@ pub(crate) fn resolve(domain: &Domain, problem: &Problem) -> Result<Resolved, Di
     init.sort();
     init.dedup();
     let mut goal_atoms = Vec::new();
+    let mut scope = empty;
     let goal = match &problem.goal {
         Some(g) => {
-            let mut scope = empty;
             let c = r.cond(psrc, g, &mut scope, false)?;
             collect_positive_atoms(g, &c, &mut goal_atoms);
             Some(c)
         }
         None => None,
     };
-    let _ = (r.dsrc, r.psrc);
     Ok(Resolved {
         object_names,
         pred_names,
@@ -701,6 +698,7 @@ pub(crate) fn resolve(domain: &Domain, problem: &Problem) -> Result<Resolved, Di
         init,
         fn_values,
         goal,
+        goal_vars: scope.max as usize,
         goal_atoms,
         has_reward_requirement: has_requirement(
             &domain.requirements,
