@@ -1,0 +1,357 @@
+//! Hidden semi-Markov models: an [`Hmm`] learned by EM plus explicit duration models fitted from
+//! the Viterbi paths; the forward variable with and without observations; the state sequence for
+//! a horizon; speed scaling.
+//!
+//! The forward variable follows the explicit-duration recursion of Yu 2010 (§3.1) / Murphy 2002,
+//! as used by Calinon 2016 (eq. 12) and pbdlib-python: with `P_i(d)` the duration pmf and
+//! `ALPHA_t(i, d)` the probability of being in state i at step t with d further steps to go,
+//!
+//! ```text
+//! ALPHA_0(i, d) = π_i P_i(d) B_0(i)
+//! ALPHA_t(i, d) = [ S_{t-1}(i) P_i(d) + ALPHA_{t-1}(i, d+1) ] B_t(i),   S_t(i) = Σ_j ALPHA_t(j, 0) a^d_ji
+//! h_t(i) ∝ Σ_d ALPHA_t(i, d)
+//! ```
+//!
+//! with `B_t(i) = 1` for the durations-only variable. Implementation: one ring buffer per state
+//! (the shift is an index move), a lazy per-state scale for the observation factor, and an O(1)
+//! running occupancy, so a step costs one vectorised `axpy` of length D per entered state.
+
+use crate::demo::{Demo, PackedDemos};
+use crate::duration::{DurationKind, Durations};
+use crate::error::{MotionError, Result};
+use crate::hmm::{EmOptions, EmReport, Hmm};
+use crate::layout::Layout;
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+/// Options of [`Hsmm::fit`]: EM options plus the duration model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HsmmOptions {
+    /// Baum–Welch options (states, initialisation, regularisation, stopping rule).
+    pub em: EmOptions,
+    /// Duration density family.
+    pub duration_kind: DurationKind,
+    /// Added to every duration standard deviation (steps; pbdlib uses 2.0).
+    pub dur_reg: f64,
+}
+
+impl Default for HsmmOptions {
+    fn default() -> Self {
+        HsmmOptions {
+            em: EmOptions::default(),
+            duration_kind: DurationKind::Gaussian,
+            dur_reg: 2.0,
+        }
+    }
+}
+
+/// A hidden semi-Markov model: emissions, initial priors and (HMM) transitions in `hmm`,
+/// per-state durations in `durations`, and the duration-level transition matrix `trans_d`
+/// (no self-transitions except for a final absorbing state).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Hsmm {
+    /// The underlying HMM (emissions `mu`/`sigma`, `init_priors`, `trans`).
+    pub hmm: Hmm,
+    /// Per-state duration densities (steps).
+    pub durations: Durations,
+    /// Transitions between state segments: `trans_d[(i, j)]` = P(next segment j | segment i ends).
+    pub trans_d: DMatrix<f64>,
+}
+
+impl Hsmm {
+    /// Fits an HSMM: EM on the HMM (see [`Hmm::fit`]), then durations counted on the Viterbi path
+    /// of every demo ([`Durations::fit_from_paths`]).
+    pub fn fit(demos: &[Demo], layout: &Layout, opts: &HsmmOptions) -> Result<(Hsmm, EmReport)> {
+        Self::fit_with_progress(demos, layout, opts, &mut |_, _| {})
+    }
+
+    /// As [`Hsmm::fit`], reporting `(iteration, mean log-likelihood per demo)` after each EM step.
+    pub fn fit_with_progress(
+        demos: &[Demo],
+        layout: &Layout,
+        opts: &HsmmOptions,
+        progress: &mut dyn FnMut(usize, f64),
+    ) -> Result<(Hsmm, EmReport)> {
+        let packed = PackedDemos::new(demos, layout)?;
+        let mut hmm = Hmm::init(&packed, &opts.em)?;
+        let report = hmm.em(&packed, &opts.em, progress)?;
+        let hsmm = Self::from_hmm(hmm, demos, opts.duration_kind, opts.dur_reg)?;
+        Ok((hsmm, report))
+    }
+
+    /// Adds durations to a learned HMM from the Viterbi paths of `demos`.
+    pub fn from_hmm(hmm: Hmm, demos: &[Demo], kind: DurationKind, dur_reg: f64) -> Result<Hsmm> {
+        let paths = demos
+            .iter()
+            .map(|d| hmm.viterbi(d))
+            .collect::<Result<Vec<_>>>()?;
+        let (durations, trans_d) =
+            Durations::fit_from_paths(&paths, hmm.n_states(), kind, dur_reg)?;
+        let h = Hsmm {
+            hmm,
+            durations,
+            trans_d,
+        };
+        h.validate()?;
+        Ok(h)
+    }
+
+    /// Checks shapes and values of every parameter.
+    pub fn validate(&self) -> Result<()> {
+        self.hmm.validate()?;
+        let k = self.n_states();
+        if self.durations.mu_d.len() != k || self.durations.sigma_d.len() != k {
+            return Err(MotionError::DimensionMismatch {
+                what: "durations vs states".into(),
+                expected: k,
+                found: self.durations.mu_d.len().min(self.durations.sigma_d.len()),
+            });
+        }
+        if self.trans_d.nrows() != k || self.trans_d.ncols() != k {
+            return Err(MotionError::DimensionMismatch {
+                what: "trans_d".into(),
+                expected: k,
+                found: self.trans_d.nrows(),
+            });
+        }
+        let d = &self.durations;
+        if d.mu_d.iter().any(|v| !v.is_finite())
+            || d.sigma_d.iter().any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return Err(MotionError::NonFiniteParameter {
+                what: "durations (sigma_d must be > 0)".into(),
+            });
+        }
+        if self.trans_d.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(MotionError::NonFiniteParameter {
+                what: "trans_d".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Number of states.
+    pub fn n_states(&self) -> usize {
+        self.hmm.n_states()
+    }
+
+    /// The maximum duration D (steps) used for a horizon of `horizon` steps at `speed_factor`:
+    /// pbdlib's `round(4 T / K)`, raised if needed to cover every state's mean + 4 standard
+    /// deviations after scaling.
+    pub fn max_duration(&self, horizon: usize, speed_factor: f64) -> usize {
+        let k = self.n_states().max(1);
+        let base = (4.0 * horizon as f64 / k as f64).round_ties_even() as usize;
+        let scaled = self
+            .durations
+            .scaled(speed_factor)
+            .unwrap_or_else(|_| self.durations.clone());
+        let need = (0..k)
+            .map(|i| scaled.upper_steps(i).ceil())
+            .fold(0.0, f64::max);
+        base.max(need.min(1e6) as usize).max(1)
+    }
+
+    /// The HSMM forward variable from durations alone (no observations) for `horizon` steps, with
+    /// every duration scaled by `speed_factor` (see [`crate::Speed::duration_factor`]):
+    /// a K x horizon matrix whose column t is P(z_t = i), starting from `init_priors`.
+    pub fn forward_variable(&self, horizon: usize, speed_factor: f64) -> Result<DMatrix<f64>> {
+        let d = self.max_duration(horizon, speed_factor);
+        let mut fw = ForwardVariable::new(self, d, speed_factor)?;
+        fw.run(horizon, None)
+    }
+
+    /// The forward variable with observations: B_t(i) is the emission likelihood of sample t of
+    /// `demo` in state i (Yu 2010 eq. 3.1). Column t is P(z_t = i | y_0..y_t).
+    pub fn forward_variable_obs(&self, demo: &Demo, speed_factor: f64) -> Result<DMatrix<f64>> {
+        let logb = self.hmm.emission_loglik(demo)?;
+        let d = self.max_duration(demo.len(), speed_factor);
+        let mut fw = ForwardVariable::new(self, d, speed_factor)?;
+        fw.run(demo.len(), Some(&logb))
+    }
+
+    /// The most likely state at each of `horizon` steps under the durations-only forward variable
+    /// (argmax over states of each column; Calinon 2016 §3.2), with durations scaled by
+    /// `speed_factor`.
+    pub fn state_sequence(&self, horizon: usize, speed_factor: f64) -> Result<Vec<usize>> {
+        let h = self.forward_variable(horizon, speed_factor)?;
+        Ok(argmax_columns(&h))
+    }
+}
+
+/// Argmax over rows of each column.
+pub fn argmax_columns(h: &DMatrix<f64>) -> Vec<usize> {
+    (0..h.ncols())
+        .map(|t| {
+            (0..h.nrows())
+                .max_by(|&a, &b| h[(a, t)].total_cmp(&h[(b, t)]))
+                .unwrap_or(0)
+        })
+        .collect()
+}
+
+/// Reusable state of the HSMM forward recursion (see the module doc). Build once with
+/// [`ForwardVariable::new`], call [`ForwardVariable::run`] as often as needed.
+#[derive(Clone, Debug)]
+pub struct ForwardVariable {
+    k: usize,
+    d: usize,
+    /// Duration pmfs, K x D.
+    pd: Vec<f64>,
+    priors: Vec<f64>,
+    trans_d: Vec<f64>,
+    ring: Vec<f64>,
+    head: Vec<usize>,
+    scale: Vec<f64>,
+    occ: Vec<f64>,
+    s: Vec<f64>,
+    end: Vec<f64>,
+}
+
+impl ForwardVariable {
+    /// Precomputes the duration pmfs (scaled by `speed_factor`) with maximum duration `d` steps.
+    pub fn new(h: &Hsmm, d: usize, speed_factor: f64) -> Result<Self> {
+        h.validate()?;
+        if d == 0 {
+            return Err(MotionError::InvalidArgument(
+                "maximum duration must be >= 1".into(),
+            ));
+        }
+        let k = h.n_states();
+        let durs = h.durations.scaled(speed_factor)?;
+        let mut pd = vec![0.0; k * d];
+        for i in 0..k {
+            durs.pmf_into(i, &mut pd[i * d..(i + 1) * d]);
+        }
+        let trans_d = (0..k * k).map(|x| h.trans_d[(x / k, x % k)]).collect();
+        Ok(ForwardVariable {
+            k,
+            d,
+            pd,
+            priors: h.hmm.init_priors.iter().copied().collect(),
+            trans_d,
+            ring: vec![0.0; k * d],
+            head: vec![0; k],
+            scale: vec![1.0; k],
+            occ: vec![0.0; k],
+            s: vec![0.0; k],
+            end: vec![0.0; k],
+        })
+    }
+
+    /// Injects `w * P_i(·)` into state i's ring (logical index d ↦ physical (head + d) mod D).
+    #[inline]
+    fn inject(&mut self, i: usize, w: f64) {
+        let d = self.d;
+        let h = self.head[i];
+        let ring = &mut self.ring[i * d..(i + 1) * d];
+        let pd = &self.pd[i * d..(i + 1) * d];
+        let (lo, hi) = ring.split_at_mut(h);
+        let (p_hi, p_lo) = pd.split_at(d - h);
+        for (r, p) in hi.iter_mut().zip(p_hi) {
+            *r += w * p;
+        }
+        for (r, p) in lo.iter_mut().zip(p_lo) {
+            *r += w * p;
+        }
+    }
+
+    /// Runs `horizon` steps; `logb` (horizon x K, row-major) gives observation log-likelihoods,
+    /// `None` for the durations-only variable. Returns the K x horizon matrix of normalised state
+    /// probabilities.
+    pub fn run(&mut self, horizon: usize, logb: Option<&[f64]>) -> Result<DMatrix<f64>> {
+        let (k, d) = (self.k, self.d);
+        if let Some(lb) = logb
+            && lb.len() != horizon * k
+        {
+            return Err(MotionError::DimensionMismatch {
+                what: "observation log-likelihoods".into(),
+                expected: horizon * k,
+                found: lb.len(),
+            });
+        }
+        let mut out = DMatrix::zeros(k, horizon);
+        self.ring.iter_mut().for_each(|v| *v = 0.0);
+        self.head.iter_mut().for_each(|v| *v = 0);
+        self.scale.iter_mut().for_each(|v| *v = 1.0);
+        self.occ.iter_mut().for_each(|v| *v = 0.0);
+        let mut bt = vec![1.0; k];
+        for t in 0..horizon {
+            if let Some(lb) = logb {
+                let row = &lb[t * k..(t + 1) * k];
+                let mx = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                for i in 0..k {
+                    bt[i] = if mx.is_finite() {
+                        (row[i] - mx).exp()
+                    } else {
+                        1.0
+                    };
+                }
+            }
+            if t == 0 {
+                for i in 0..k {
+                    let w = self.priors[i];
+                    if w > 0.0 {
+                        self.inject(i, w);
+                        self.occ[i] += w;
+                    }
+                }
+            } else {
+                // Entering mass S_{t-1}(i) = Σ_j ALPHA_{t-1}(j, 0) a^d_ji, computed before the shift.
+                for i in 0..k {
+                    self.end[i] = self.ring[i * d + self.head[i]] * self.scale[i];
+                }
+                for i in 0..k {
+                    let mut s = 0.0;
+                    for j in 0..k {
+                        s += self.end[j] * self.trans_d[j * k + i];
+                    }
+                    self.s[i] = s;
+                }
+                for i in 0..k {
+                    // Shift: the logical entry 0 leaves; its slot becomes logical D-1 (empty).
+                    let h = self.head[i];
+                    self.occ[i] -= self.end[i];
+                    self.ring[i * d + h] = 0.0;
+                    self.head[i] = (h + 1) % d;
+                    if self.s[i] > 0.0 {
+                        let w = self.s[i] / self.scale[i];
+                        self.inject(i, w);
+                        self.occ[i] += self.s[i];
+                    }
+                }
+            }
+            // Observation factor, lazily on the scale.
+            let mut total = 0.0;
+            for i in 0..k {
+                if logb.is_some() {
+                    self.scale[i] *= bt[i];
+                    self.occ[i] *= bt[i];
+                }
+                self.occ[i] = self.occ[i].max(0.0);
+                total += self.occ[i];
+            }
+            if !(total > 0.0 && total.is_finite()) {
+                return Err(MotionError::InvalidArgument(format!(
+                    "HSMM forward variable vanished at step {t}: no state can explain the observations"
+                )));
+            }
+            for i in 0..k {
+                self.scale[i] /= total;
+                self.occ[i] /= total;
+                out[(i, t)] = self.occ[i];
+                // Keep the lazy scale in range by folding it into the ring.
+                let sc = self.scale[i];
+                if !(1e-150..=1e150).contains(&sc) {
+                    self.ring[i * d..(i + 1) * d]
+                        .iter_mut()
+                        .for_each(|v| *v *= sc);
+                    self.scale[i] = 1.0;
+                    if sc == 0.0 {
+                        self.occ[i] = 0.0;
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+}
