@@ -66,3 +66,19 @@ pub(crate) fn check_finite<'a>(
         Err(ControlError::NonFinite { what: what() })
     }
 }
+
+/// Returns an error naming the first parameter that is not finite and ≥ 0 (`strict = false`) or
+/// not finite and > 0 (`strict = true`).
+pub(crate) fn check_params(params: &[(&'static str, f64)], strict: bool) -> Result<()> {
+    for &(name, v) in params {
+        let ok = v.is_finite() && if strict { v > 0.0 } else { v >= 0.0 };
+        if !ok {
+            let bound = if strict { "> 0" } else { ">= 0" };
+            return Err(ControlError::InvalidParameter {
+                name,
+                reason: format!("must be finite and {bound}, got {v}"),
+            });
+        }
+    }
+    Ok(())
+}

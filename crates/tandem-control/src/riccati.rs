@@ -207,7 +207,7 @@ impl<const N: usize, const M: usize> Riccati<N, M> {
         let qmu: &dyn Fn(usize) -> SVector<f64, N> = &|t| q[t] * mu[t];
         let (horizon, acl_t, hinv_bt, ff) =
             (self.horizon, &self.acl_t, &self.hinv_bt, &mut self.ff);
-        let ok = Self::ff_pass(horizon, acl_t, hinv_bt, ff, qmu);
+        let ok = Self::ff_pass(horizon, 0, acl_t, hinv_bt, ff, qmu);
         self.ff_ready = ok && self.gains_ready;
         if ok {
             Ok(())
@@ -225,6 +225,16 @@ impl<const N: usize, const M: usize> Riccati<N, M> {
         &mut self,
         qmu_of: impl Fn(usize) -> SVector<f64, N>,
     ) -> Result<()> {
+        self.solve_feedforward_from(0, qmu_of)
+    }
+
+    /// Like [`Riccati::solve_feedforward_with`] but stops at step `from`: only the feed-forward
+    /// terms k_t for t ≥ `from` are recomputed (a receding-horizon re-solve from step `from`).
+    pub fn solve_feedforward_from(
+        &mut self,
+        from: usize,
+        qmu_of: impl Fn(usize) -> SVector<f64, N>,
+    ) -> Result<()> {
         if !self.gains_ready {
             return Err(ControlError::InvalidParameter {
                 name: "feed-forward pass",
@@ -233,6 +243,7 @@ impl<const N: usize, const M: usize> Riccati<N, M> {
         }
         let ok = Self::ff_pass(
             self.horizon,
+            from,
             &self.acl_t,
             &self.hinv_bt,
             &mut self.ff,
@@ -250,6 +261,7 @@ impl<const N: usize, const M: usize> Riccati<N, M> {
 
     fn ff_pass(
         horizon: usize,
+        from: usize,
         acl_t: &[SMatrix<f64, N, N>],
         hinv_bt: &[SMatrix<f64, M, N>],
         ff: &mut [SVector<f64, M>],
@@ -259,11 +271,14 @@ impl<const N: usize, const M: usize> Riccati<N, M> {
             return false;
         }
         let mut p = qmu_of(horizon - 1);
-        for t in (0..horizon - 1).rev() {
+        for t in (from.min(horizon - 1)..horizon - 1).rev() {
             ff[t] = hinv_bt[t] * p;
-            p = qmu_of(t) + acl_t[t] * p;
+            if t > from {
+                p = qmu_of(t) + acl_t[t] * p;
+            }
         }
-        p.iter().all(|v| v.is_finite())
+        let first_ok = horizon < 2 || ff[from.min(horizon - 2)].iter().all(|v| v.is_finite());
+        first_ok && p.iter().all(|v| v.is_finite())
     }
 
     /// Gain K_t (t < T − 1); the last one is used beyond the end.
