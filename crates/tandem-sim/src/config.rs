@@ -1,0 +1,234 @@
+//! World configuration: the scene (where the foot, the shoe stand and the user's hand are), and the
+//! parameters of every part of the world.
+
+use crate::error::{SimError, check_pos, check_prob, check_range};
+use crate::foot::FootConfig;
+use crate::geom::{Pose, pose, pose_is_finite, ypr};
+use crate::perception::PerceptionConfig;
+use crate::shoe::{ContactModel, ShoeGeometry};
+use nalgebra::Vector3;
+use rand::RngExt;
+use rand::rngs::SmallRng;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Where things are (world = robot base frame, metres).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    /// The foot frame (toe tip, x towards the toes, z up) when the user holds the foot out.
+    pub foot_rest: Pose,
+    /// The shoe frame on its stand.
+    pub shoe_stand: Pose,
+    /// The shoe frame when the user holds it out by their side (after picking it up, or a pull-off
+    /// with the foot going away).
+    pub user_hand: Pose,
+}
+
+impl Default for Scene {
+    /// Foot toes at (0.42, 0.05, 0.22) pointing at the robot; stand at (0.32, -0.34, 0.10); the
+    /// user's hand at (0.34, 0.32, 0.22); every shoe facing the robot (yaw pi).
+    fn default() -> Self {
+        Scene {
+            foot_rest: pose(Vector3::new(0.42, 0.05, 0.22), ypr(PI, 0.0, 0.0)),
+            shoe_stand: pose(Vector3::new(0.32, -0.34, 0.10), ypr(PI, 0.0, 0.0)),
+            user_hand: pose(Vector3::new(0.34, 0.32, 0.22), ypr(PI, 0.0, 0.0)),
+        }
+    }
+}
+
+/// Ranges of random scenes (uniform), for the teacher and for randomised episodes.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneRanges {
+    /// Foot toe-tip position box: lower corner, metres.
+    pub foot_min: Vector3<f64>,
+    /// Foot toe-tip position box: upper corner, metres.
+    pub foot_max: Vector3<f64>,
+    /// Foot orientation: yaw about pi, pitch, roll half-ranges, radians.
+    pub foot_ypr: Vector3<f64>,
+    /// Shoe stand position box: lower corner.
+    pub stand_min: Vector3<f64>,
+    /// Shoe stand position box: upper corner.
+    pub stand_max: Vector3<f64>,
+    /// Shoe stand yaw half-range about pi, radians.
+    pub stand_yaw: f64,
+    /// User's hand position box: lower corner.
+    pub hand_min: Vector3<f64>,
+    /// User's hand position box: upper corner.
+    pub hand_max: Vector3<f64>,
+}
+
+impl Default for SceneRanges {
+    /// Foot toes in [0.38, 0.46] x [-0.05, 0.15] x [0.18, 0.27] m, yaw +-0.3, pitch +-0.15,
+    /// roll +-0.08 rad; stand in [0.28, 0.36] x [-0.40, -0.28] x [0.08, 0.14] m, yaw +-0.3 rad;
+    /// hand in [0.30, 0.38] x [0.26, 0.36] x [0.18, 0.28] m.
+    fn default() -> Self {
+        SceneRanges {
+            foot_min: Vector3::new(0.38, -0.05, 0.18),
+            foot_max: Vector3::new(0.46, 0.15, 0.27),
+            foot_ypr: Vector3::new(0.3, 0.15, 0.08),
+            stand_min: Vector3::new(0.28, -0.40, 0.08),
+            stand_max: Vector3::new(0.36, -0.28, 0.14),
+            stand_yaw: 0.3,
+            hand_min: Vector3::new(0.30, 0.26, 0.18),
+            hand_max: Vector3::new(0.38, 0.36, 0.28),
+        }
+    }
+}
+
+fn uniform_box(rng: &mut SmallRng, lo: &Vector3<f64>, hi: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::from_fn(|i, _| lo[i] + (hi[i] - lo[i]) * rng.random::<f64>())
+}
+
+fn sym(rng: &mut SmallRng, half: f64) -> f64 {
+    half * (2.0 * rng.random::<f64>() - 1.0)
+}
+
+impl SceneRanges {
+    /// Draws a scene uniformly from the ranges.
+    pub fn sample(&self, rng: &mut SmallRng) -> Scene {
+        let fp = uniform_box(rng, &self.foot_min, &self.foot_max);
+        let fq = ypr(
+            PI + sym(rng, self.foot_ypr.x),
+            sym(rng, self.foot_ypr.y),
+            sym(rng, self.foot_ypr.z),
+        );
+        let sp = uniform_box(rng, &self.stand_min, &self.stand_max);
+        let sq = ypr(PI + sym(rng, self.stand_yaw), 0.0, 0.0);
+        let hp = uniform_box(rng, &self.hand_min, &self.hand_max);
+        let hq = ypr(PI + sym(rng, self.stand_yaw), 0.0, 0.0);
+        Scene {
+            foot_rest: pose(fp, fq),
+            shoe_stand: pose(sp, sq),
+            user_hand: pose(hp, hq),
+        }
+    }
+}
+
+/// Gripper and grasp parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GripperConfig {
+    /// Time to close or open, seconds.
+    pub move_time: f64,
+    /// The grasp succeeds when the end-effector is within this distance of the grasp pose, metres.
+    pub grasp_pos_tol: f64,
+    /// ... and within this angle of it, radians.
+    pub grasp_angle_tol: f64,
+    /// ... and slower than this, m/s.
+    pub grasp_max_speed: f64,
+    /// Probability that an otherwise good grasp slips (natural failures).
+    pub grasp_slip_prob: f64,
+    /// Contact force above which the shoe slips in the gripper, N.
+    pub slip_force: f64,
+    /// Slipping for this long (accumulated) makes the gripper lose the shoe, seconds.
+    pub slip_time: f64,
+}
+
+impl Default for GripperConfig {
+    /// 0.2 s to close/open; grasp within 2 cm, 15 deg, below 0.05 m/s; 3 % natural slips; slips
+    /// above 25 N, lost after 0.3 s of slipping.
+    fn default() -> Self {
+        GripperConfig {
+            move_time: 0.2,
+            grasp_pos_tol: 0.02,
+            grasp_angle_tol: 15f64.to_radians(),
+            grasp_max_speed: 0.05,
+            grasp_slip_prob: 0.03,
+            slip_force: 25.0,
+            slip_time: 0.3,
+        }
+    }
+}
+
+impl GripperConfig {
+    /// Validates the parameters.
+    pub fn validate(&self) -> Result<(), SimError> {
+        check_pos("gripper.move_time", self.move_time)?;
+        check_pos("gripper.grasp_pos_tol", self.grasp_pos_tol)?;
+        check_pos("gripper.grasp_angle_tol", self.grasp_angle_tol)?;
+        check_pos("gripper.grasp_max_speed", self.grasp_max_speed)?;
+        check_prob("gripper.grasp_slip_prob", self.grasp_slip_prob)?;
+        check_pos("gripper.slip_force", self.slip_force)?;
+        check_pos("gripper.slip_time", self.slip_time)?;
+        Ok(())
+    }
+}
+
+/// Everything about the world except the user and the faults.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WorldConfig {
+    /// Simulation time step, seconds (1 ms: the 1 kHz control rate).
+    pub dt: f64,
+    /// Where things are.
+    pub scene: Scene,
+    /// Shoe geometry and grasp handle.
+    pub shoe: ShoeGeometry,
+    /// Contact-force proxy and fit.
+    pub contact: ContactModel,
+    /// Foot motion.
+    pub foot: FootConfig,
+    /// Camera.
+    pub perception: PerceptionConfig,
+    /// Gripper.
+    pub gripper: GripperConfig,
+    /// Time after which the user picks a fallen shoe up and holds it out, seconds.
+    pub pick_up_delay: f64,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        WorldConfig {
+            dt: 1e-3,
+            scene: Scene::default(),
+            shoe: ShoeGeometry::default(),
+            contact: ContactModel::default(),
+            foot: FootConfig::default(),
+            perception: PerceptionConfig::default(),
+            gripper: GripperConfig::default(),
+            pick_up_delay: 3.0,
+        }
+    }
+}
+
+impl WorldConfig {
+    /// The default configuration with a scene drawn from [`SceneRanges::default`] by `seed`.
+    pub fn with_random_scene(seed: u64) -> WorldConfig {
+        use rand::SeedableRng;
+        let mut rng = SmallRng::seed_from_u64(seed ^ 0x5ce9_e5ce_9e5c_e9e5);
+        WorldConfig {
+            scene: SceneRanges::default().sample(&mut rng),
+            ..WorldConfig::default()
+        }
+    }
+
+    /// Validates every part; the error names the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        check_range("dt", self.dt, 1e-5, 0.01)?;
+        for (f, p) in [
+            ("scene.foot_rest", &self.scene.foot_rest),
+            ("scene.shoe_stand", &self.scene.shoe_stand),
+            ("scene.user_hand", &self.scene.user_hand),
+        ] {
+            if !pose_is_finite(p) {
+                return Err(SimError::InvalidConfig {
+                    field: f,
+                    value: f64::NAN,
+                    reason: "must be finite",
+                });
+            }
+        }
+        self.shoe.validate()?;
+        self.contact.validate()?;
+        self.foot.validate()?;
+        self.perception.validate()?;
+        self.gripper.validate()?;
+        check_range("pick_up_delay", self.pick_up_delay, 0.0, 1e4)?;
+        Ok(())
+    }
+
+    /// The shoe pose the user holds out in front of the foot after pulling it off with the foot
+    /// staying close: the entry pose, 3 cm further out.
+    pub fn shoe_in_front_of(&self, foot: &Pose) -> Pose {
+        let e = self.shoe.entry_shoe_pose(foot);
+        e * nalgebra::Translation3::new(0.03, 0.0, 0.0)
+    }
+}

@@ -1,0 +1,106 @@
+//! Ground-truth events of the world, for logs, tests and experiment tables (the robot does not see
+//! these; it sees [`crate::Observation`]s).
+
+use serde::{Deserialize, Serialize};
+
+/// Why the user was startled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ScareCause {
+    /// The end-effector moved faster than the user's comfort speed near the foot.
+    TooFast,
+    /// An informative user was not told before the motion started.
+    Unannounced,
+}
+
+/// Which request the user heard.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum AskKind {
+    /// "Please bring your foot back."
+    BringFoot,
+    /// "Please keep your foot still."
+    HoldStill,
+}
+
+/// Something that happened in the world.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum EventKind {
+    /// The user was startled and jerks the foot away.
+    Scared(ScareCause),
+    /// The tired user started moving the foot about.
+    FidgetStarted,
+    /// The user stopped fidgeting on their own.
+    FidgetEnded,
+    /// The tired user let the foot sink.
+    FootDropped,
+    /// The user brought the foot back without being asked.
+    CameBackUnasked,
+    /// The user heard an inform utterance.
+    Informed,
+    /// The user will comply with a request (the reaction follows after the reaction time).
+    WillComply(AskKind),
+    /// The user does not comply with a request.
+    Refused(AskKind),
+    /// The user's reaction to a request starts now.
+    Complied(AskKind),
+    /// The user pulled the fitted shoe off; `foot_away`: the foot goes away too.
+    PulledOff {
+        /// Whether the foot is withdrawn as well.
+        foot_away: bool,
+    },
+    /// The gripper closed on the shoe and holds it.
+    Grasped,
+    /// The gripper closed but did not get the shoe (pose, speed, or an injected fault).
+    GraspFailed,
+    /// The gripper opened and let the shoe go.
+    Released,
+    /// The shoe became fitted on the foot.
+    Fitted,
+    /// The shoe slipped out of the gripper under a large contact force.
+    SlippedOut,
+    /// The shoe fell to the floor.
+    ShoeFell,
+    /// The user picked the fallen shoe up and holds it out.
+    PickedUp,
+    /// The foot jumped (injected fault).
+    FootJumped,
+    /// The gripper is stuck from now on (injected fault).
+    GripperStuck,
+}
+
+/// A time-stamped event.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Simulated time, seconds.
+    pub t: f64,
+    /// What happened.
+    pub kind: EventKind,
+}
+
+/// Counters over an episode (ground truth).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Stats {
+    /// Scares for any cause.
+    pub scares: u32,
+    /// Scares caused by a fast robot.
+    pub scares_fast: u32,
+    /// Scares caused by an unannounced motion.
+    pub scares_unannounced: u32,
+    /// Fidget episodes.
+    pub fidgets: u32,
+    /// Foot drops.
+    pub drops: u32,
+    /// Requests complied with.
+    pub complied: u32,
+    /// Requests refused.
+    pub refused: u32,
+    /// Pull-offs after a fit.
+    pub pull_offs: u32,
+    /// Successful grasps.
+    pub grasps: u32,
+    /// Failed grasps.
+    pub grasp_failures: u32,
+    /// Times the shoe became fitted.
+    pub fits: u32,
+    /// Shoe slipped out of the gripper.
+    pub slips: u32,
+}

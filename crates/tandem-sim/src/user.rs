@@ -1,0 +1,610 @@
+//! The simulated user: preferences (speed, verbosity) and hazard-based reactions.
+//!
+//! Every reaction is a point process with a hazard rate h(t) (events per second) computed each tick
+//! from the situation; an event fires when the integrated hazard since the last event of that kind
+//! exceeds a unit exponential draw (`Lambda(t) = integral h >= E`, `E ~ Exp(1)`), which samples the
+//! inhomogeneous Poisson process exactly at any time step: reactions do not depend on dt.
+//!
+//! Reactions (all rates and probabilities are fields of [`UserParams`]):
+//! - **Scare** (the foot jerks away): `h = prox(d) * (scare_rate_fast * max(0, v / v_comfort - 1) +
+//!   scare_rate_unannounced * [informative user, motion started without an inform])`, with
+//!   `prox(d) = exp(-d / proximity_scale)`, `v` the end-effector speed, `d` the distance from the
+//!   gripper or held shoe to the foot (so scares are likelier near contact).
+//! - **Tiring**: fatigue (seconds) grows at rate 1 while a motion has lasted `tiring_grace` and its
+//!   peak speed so far is below the user's `bored_speed`, and at `idle_tiring_rate` while the robot
+//!   has been still for `idle_grace`; it drives the hazards of **fidgeting** (`fidget_rate_base +
+//!   fidget_rate_per_fatigue * fatigue`, the foot moves about; ends at rate `1 / fidget_duration_mean`)
+//!   and of **dropping** the foot (`drop_rate_base + drop_rate_per_fatigue * fatigue`).
+//! - **Asks**: "bring the foot back" (foot withdrawn or dropped) and "hold still" are complied with
+//!   with probability `comply_bring_prob` / `comply_still_prob`, after a log-normal reaction time
+//!   (median `reaction_time_median`, log-std `reaction_time_log_sigma`); compliance relieves fatigue.
+//!   A withdrawn or dropped foot also comes back unasked at `spontaneous_return_rate`.
+//! - **Pull-off**: when the gripper lets go of a fitted shoe, the user pulls it off with probability
+//!   `pull_off_prob` (`pull_off_prob_hurried` if the robot moves faster than the user's comfort speed
+//!   before it happens) after a delay uniform in `pull_off_delay`; the foot then goes away with
+//!   probability `pull_off_foot_away_prob`.
+//!
+//! The defaults are the simulated *population*, deliberately not the planner's model in
+//! `domains/shoe-fitting/domain.ppddl` (which assumes e.g. 0.8 compliance and 0.1 / 0.3 pull-offs).
+
+use crate::error::{SimError, check_pos, check_prob, check_range};
+use crate::events::{AskKind, EventKind, ScareCause};
+use crate::foot::{Foot, FootMode};
+use rand::RngExt;
+use rand::rngs::SmallRng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+/// The speed a user is comfortable with (the planner's `slow | medium | quick`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeedPref {
+    /// Likes a slow robot.
+    Slow,
+    /// Likes a medium-speed robot.
+    Medium,
+    /// Likes a quick robot.
+    Quick,
+}
+
+impl SpeedPref {
+    /// Index 0, 1, 2 (slow, medium, quick), for the per-preference arrays of [`UserParams`].
+    pub fn index(self) -> usize {
+        match self {
+            SpeedPref::Slow => 0,
+            SpeedPref::Medium => 1,
+            SpeedPref::Quick => 2,
+        }
+    }
+}
+
+/// Who the simulated user is: the true preferences (which the planner's model may get wrong).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct UserProfile {
+    /// Preferred speed.
+    pub speed: SpeedPref,
+    /// Whether the user wants to be told before each motion.
+    pub informative: bool,
+}
+
+impl Default for UserProfile {
+    /// Medium speed, informative.
+    fn default() -> Self {
+        UserProfile {
+            speed: SpeedPref::Medium,
+            informative: true,
+        }
+    }
+}
+
+/// The reaction parameters of the simulated user (see the module doc for the formulas).
+///
+/// Speed thresholds refer to the end-effector's linear speed. They are set for primitives whose
+/// nominal ("medium", duration factor 1.0) peak speed near the foot is about 0.2 m/s, as the teacher's
+/// demonstrations are: with duration factors 1.6 (slow) and 0.6 (quick) the peaks are about 0.13 and
+/// 0.33 m/s, so each user is comfortable at their own speed, scared one step faster, bored one step
+/// slower.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UserParams {
+    /// Comfort speed per preference [slow, medium, quick], m/s: faster is scary near the foot.
+    pub comfort_speed: [f64; 3],
+    /// Bored speed per preference, m/s: a motion whose peak speed stays below it tires the user.
+    pub bored_speed: [f64; 3],
+    /// Scare hazard per unit of relative excess speed `v / v_comfort - 1`, 1/s, at contact.
+    pub scare_rate_fast: f64,
+    /// Scare hazard during an unannounced motion (informative users only), 1/s, at contact.
+    pub scare_rate_unannounced: f64,
+    /// Length scale of the proximity factor `exp(-d / proximity_scale)`, metres.
+    pub proximity_scale: f64,
+    /// End-effector speed above which the robot counts as moving, m/s.
+    pub motion_speed: f64,
+    /// Stillness needed before a movement counts as a new motion (which needs a new inform), s.
+    pub motion_still_time: f64,
+    /// An inform covers a motion that starts within this time, s.
+    pub inform_valid_for: f64,
+    /// Fatigue added when a non-informative user is talked to (annoyance), s.
+    pub inform_annoyance: f64,
+    /// A motion tires only after it has lasted this long, s.
+    pub tiring_grace: f64,
+    /// Fatigue rate while the robot stands still (after `idle_grace`), s per s.
+    pub idle_tiring_rate: f64,
+    /// Stillness after which waiting tires, s.
+    pub idle_grace: f64,
+    /// Fidget hazard with no fatigue, 1/s.
+    pub fidget_rate_base: f64,
+    /// Fidget hazard per second of fatigue, 1/s^2.
+    pub fidget_rate_per_fatigue: f64,
+    /// Mean duration of a fidget episode, s.
+    pub fidget_duration_mean: f64,
+    /// Drop hazard with no fatigue, 1/s.
+    pub drop_rate_base: f64,
+    /// Drop hazard per second of fatigue, 1/s^2.
+    pub drop_rate_per_fatigue: f64,
+    /// Probability of complying with "bring the foot back".
+    pub comply_bring_prob: f64,
+    /// Probability of complying with "hold still".
+    pub comply_still_prob: f64,
+    /// Median reaction time to a request, s.
+    pub reaction_time_median: f64,
+    /// Log-standard deviation of the reaction time.
+    pub reaction_time_log_sigma: f64,
+    /// How long a user who complied with "hold still" holds still, s.
+    pub hold_still_duration: f64,
+    /// Fatigue is multiplied by this when the user complies with a request (0..1).
+    pub comply_fatigue_relief: f64,
+    /// Hazard of a withdrawn or dropped foot coming back unasked, 1/s.
+    pub spontaneous_return_rate: f64,
+    /// Probability of pulling a fitted shoe off after the release.
+    pub pull_off_prob: f64,
+    /// The same when the robot moved faster than the user's comfort speed after the release.
+    pub pull_off_prob_hurried: f64,
+    /// Delay of the pull-off after the release, uniform in [lo, hi], s.
+    pub pull_off_delay: [f64; 2],
+    /// Probability that the foot goes away with a pulled-off shoe.
+    pub pull_off_foot_away_prob: f64,
+}
+
+impl Default for UserParams {
+    /// The simulated population (differs from the planner's model on purpose):
+    /// comfort speeds 0.16 / 0.26 / 0.50 m/s, bored below 0 / 0.15 / 0.26 m/s; scare rates 4 /s
+    /// (fast, per unit excess) and 0.6 /s (unannounced) at contact with a 12 cm proximity scale;
+    /// fidget 0.01 /s + 0.04 /s^2 * fatigue for 3 s on average; drop 0.002 /s + 0.008 /s^2 * fatigue;
+    /// compliance 0.7 (bring back) and 0.65 (hold still) after 0.7 s (median); spontaneous return
+    /// 0.03 /s; pull-off 0.2 (hurried 0.4) after 0.5-2.5 s, foot away with it in 40 % of the cases.
+    fn default() -> Self {
+        UserParams {
+            comfort_speed: [0.16, 0.26, 0.50],
+            bored_speed: [0.0, 0.15, 0.26],
+            scare_rate_fast: 4.0,
+            scare_rate_unannounced: 0.6,
+            proximity_scale: 0.12,
+            motion_speed: 0.02,
+            motion_still_time: 0.5,
+            inform_valid_for: 15.0,
+            inform_annoyance: 2.0,
+            tiring_grace: 0.8,
+            idle_tiring_rate: 0.2,
+            idle_grace: 2.0,
+            fidget_rate_base: 0.01,
+            fidget_rate_per_fatigue: 0.04,
+            fidget_duration_mean: 3.0,
+            drop_rate_base: 0.002,
+            drop_rate_per_fatigue: 0.008,
+            comply_bring_prob: 0.7,
+            comply_still_prob: 0.65,
+            reaction_time_median: 0.7,
+            reaction_time_log_sigma: 0.35,
+            hold_still_duration: 6.0,
+            comply_fatigue_relief: 0.5,
+            spontaneous_return_rate: 0.03,
+            pull_off_prob: 0.2,
+            pull_off_prob_hurried: 0.4,
+            pull_off_delay: [0.5, 2.5],
+            pull_off_foot_away_prob: 0.4,
+        }
+    }
+}
+
+impl UserParams {
+    /// A calm user for tests: never startled, never tired, never pulls the shoe off, always
+    /// complies, never comes back unasked (the foot still drifts and trembles).
+    pub fn calm() -> UserParams {
+        UserParams {
+            scare_rate_fast: 0.0,
+            scare_rate_unannounced: 0.0,
+            inform_annoyance: 0.0,
+            idle_tiring_rate: 0.0,
+            fidget_rate_base: 0.0,
+            fidget_rate_per_fatigue: 0.0,
+            drop_rate_base: 0.0,
+            drop_rate_per_fatigue: 0.0,
+            comply_bring_prob: 1.0,
+            comply_still_prob: 1.0,
+            spontaneous_return_rate: 0.0,
+            pull_off_prob: 0.0,
+            pull_off_prob_hurried: 0.0,
+            ..UserParams::default()
+        }
+    }
+
+    /// Validates every field (probabilities in [0, 1], rates finite and >= 0, times > 0).
+    pub fn validate(&self) -> Result<(), SimError> {
+        for i in 0..3 {
+            check_pos("user.comfort_speed", self.comfort_speed[i])?;
+            check_range("user.bored_speed", self.bored_speed[i], 0.0, 10.0)?;
+        }
+        let rates = [
+            ("user.scare_rate_fast", self.scare_rate_fast),
+            ("user.scare_rate_unannounced", self.scare_rate_unannounced),
+            ("user.inform_annoyance", self.inform_annoyance),
+            ("user.idle_tiring_rate", self.idle_tiring_rate),
+            ("user.fidget_rate_base", self.fidget_rate_base),
+            ("user.fidget_rate_per_fatigue", self.fidget_rate_per_fatigue),
+            ("user.drop_rate_base", self.drop_rate_base),
+            ("user.drop_rate_per_fatigue", self.drop_rate_per_fatigue),
+            ("user.spontaneous_return_rate", self.spontaneous_return_rate),
+            ("user.reaction_time_log_sigma", self.reaction_time_log_sigma),
+            ("user.tiring_grace", self.tiring_grace),
+            ("user.idle_grace", self.idle_grace),
+        ];
+        for (f, v) in rates {
+            check_range(f, v, 0.0, 1e6)?;
+        }
+        check_pos("user.proximity_scale", self.proximity_scale)?;
+        check_pos("user.motion_speed", self.motion_speed)?;
+        check_pos("user.motion_still_time", self.motion_still_time)?;
+        check_pos("user.inform_valid_for", self.inform_valid_for)?;
+        check_pos("user.fidget_duration_mean", self.fidget_duration_mean)?;
+        check_pos("user.reaction_time_median", self.reaction_time_median)?;
+        check_pos("user.hold_still_duration", self.hold_still_duration)?;
+        check_prob("user.comply_fatigue_relief", self.comply_fatigue_relief)?;
+        check_prob("user.comply_bring_prob", self.comply_bring_prob)?;
+        check_prob("user.comply_still_prob", self.comply_still_prob)?;
+        check_prob("user.pull_off_prob", self.pull_off_prob)?;
+        check_prob("user.pull_off_prob_hurried", self.pull_off_prob_hurried)?;
+        check_prob("user.pull_off_foot_away_prob", self.pull_off_foot_away_prob)?;
+        check_range("user.pull_off_delay[0]", self.pull_off_delay[0], 0.0, 1e3)?;
+        check_range(
+            "user.pull_off_delay[1]",
+            self.pull_off_delay[1],
+            self.pull_off_delay[0],
+            1e3,
+        )?;
+        Ok(())
+    }
+}
+
+/// An inhomogeneous Poisson event sampled by integrating the hazard up to an Exp(1) threshold.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Hazard {
+    acc: f64,
+    threshold: f64,
+}
+
+fn exp1(rng: &mut SmallRng) -> f64 {
+    let u: f64 = rng.random();
+    -(1.0 - u).ln()
+}
+
+impl Hazard {
+    pub(crate) fn new(rng: &mut SmallRng) -> Hazard {
+        Hazard {
+            acc: 0.0,
+            threshold: exp1(rng),
+        }
+    }
+
+    /// Integrates `rate` (1/s) over `dt`; true when the event fires (then re-arms).
+    #[inline]
+    pub(crate) fn advance(&mut self, rate: f64, dt: f64, rng: &mut SmallRng) -> bool {
+        if rate.is_nan() || rate <= 0.0 {
+            return false;
+        }
+        self.acc += rate * dt;
+        if self.acc >= self.threshold {
+            self.acc = 0.0;
+            self.threshold = exp1(rng);
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// What the world tells the user each tick.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct UserInput {
+    pub t: f64,
+    pub dt: f64,
+    /// End-effector linear speed, m/s.
+    pub ee_speed: f64,
+    /// Distance from the gripper / held shoe to the foot, m.
+    pub dist_to_foot: f64,
+}
+
+/// What the user does to the shoe (the world carries it out).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum UserAct {
+    PullOff { foot_away: bool },
+}
+
+#[derive(Clone, Copy, Debug)]
+struct PendingPullOff {
+    t_fire: f64,
+    u: f64,
+    hurried: bool,
+}
+
+/// The simulated user's internal state.
+#[derive(Clone, Debug)]
+pub(crate) struct User {
+    pub profile: UserProfile,
+    pub params: UserParams,
+    rng: SmallRng,
+    scare: Hazard,
+    fidget: Hazard,
+    fidget_end: Hazard,
+    drop: Hazard,
+    comeback: Hazard,
+    moving: bool,
+    still_since: f64,
+    segment_start: f64,
+    segment_peak: f64,
+    unannounced: bool,
+    told_at: Option<f64>,
+    pub fatigue: f64,
+    pending: [Option<f64>; 2],
+    hold_until: Option<f64>,
+    pull_off: Option<PendingPullOff>,
+}
+
+impl User {
+    pub(crate) fn new(profile: UserProfile, params: UserParams, mut rng: SmallRng) -> User {
+        User {
+            profile,
+            params,
+            scare: Hazard::new(&mut rng),
+            fidget: Hazard::new(&mut rng),
+            fidget_end: Hazard::new(&mut rng),
+            drop: Hazard::new(&mut rng),
+            comeback: Hazard::new(&mut rng),
+            rng,
+            moving: false,
+            still_since: 0.0,
+            segment_start: 0.0,
+            segment_peak: 0.0,
+            unannounced: false,
+            told_at: None,
+            fatigue: 0.0,
+            pending: [None, None],
+            hold_until: None,
+            pull_off: None,
+        }
+    }
+
+    fn comfort(&self) -> f64 {
+        self.params.comfort_speed[self.profile.speed.index()]
+    }
+
+    fn reaction_time(&mut self) -> f64 {
+        let n: f64 = self.rng.sample(StandardNormal);
+        self.params.reaction_time_median * (self.params.reaction_time_log_sigma * n).exp()
+    }
+
+    /// The user hears an utterance; returns the event to record.
+    pub(crate) fn hear(&mut self, ask: Option<AskKind>, t: f64, foot: &Foot) -> EventKind {
+        let Some(kind) = ask else {
+            self.told_at = Some(t);
+            if !self.profile.informative {
+                self.fatigue += self.params.inform_annoyance;
+            }
+            return EventKind::Informed;
+        };
+        let (slot, p) = match kind {
+            AskKind::BringFoot => (0, self.params.comply_bring_prob),
+            AskKind::HoldStill => (1, self.params.comply_still_prob),
+        };
+        let relevant = match kind {
+            AskKind::BringFoot => matches!(
+                foot.mode(),
+                FootMode::Withdrawing | FootMode::Withdrawn | FootMode::Dropped
+            ),
+            AskKind::HoldStill => true,
+        };
+        let u: f64 = self.rng.random();
+        if relevant && u < p {
+            if self.pending[slot].is_none() {
+                let delay = self.reaction_time();
+                self.pending[slot] = Some(t + delay);
+            }
+            EventKind::WillComply(kind)
+        } else {
+            EventKind::Refused(kind)
+        }
+    }
+
+    /// The gripper let go of a fitted shoe at time `t`: arm a possible pull-off.
+    pub(crate) fn fitted_shoe_released(&mut self, t: f64) {
+        let [lo, hi] = self.params.pull_off_delay;
+        let d: f64 = lo + (hi - lo) * self.rng.random::<f64>();
+        let u: f64 = self.rng.random();
+        self.pull_off = Some(PendingPullOff {
+            t_fire: t + d,
+            u,
+            hurried: false,
+        });
+    }
+
+    /// Cancels a pending pull-off (the shoe was taken again before it happened).
+    pub(crate) fn cancel_pull_off(&mut self) {
+        self.pull_off = None;
+    }
+
+    /// One tick of the user's reactions; events are pushed to `ev`.
+    pub(crate) fn step(
+        &mut self,
+        inp: &UserInput,
+        foot: &mut Foot,
+        ev: &mut impl FnMut(EventKind),
+    ) -> Option<UserAct> {
+        let p = self.params;
+        let t = inp.t;
+        let dt = inp.dt;
+        // Motion segments: a movement after enough stillness is a new motion.
+        if inp.ee_speed > p.motion_speed {
+            if !self.moving {
+                self.moving = true;
+                if t - self.still_since >= p.motion_still_time || self.segment_start == 0.0 {
+                    self.segment_start = t;
+                    self.segment_peak = 0.0;
+                    let told = self.told_at.is_some_and(|tt| t - tt <= p.inform_valid_for);
+                    self.unannounced = self.profile.informative && !told;
+                    self.told_at = None;
+                }
+            }
+            self.segment_peak = self.segment_peak.max(inp.ee_speed);
+        } else if self.moving {
+            self.moving = false;
+            self.still_since = t;
+        }
+        if !self.moving && t - self.still_since >= p.motion_still_time {
+            self.unannounced = false;
+        }
+        // Tiring.
+        let foot_up = matches!(foot.mode(), FootMode::Resting | FootMode::Returning);
+        if foot_up {
+            let bored = p.bored_speed[self.profile.speed.index()];
+            if self.moving && t - self.segment_start > p.tiring_grace && self.segment_peak < bored {
+                self.fatigue += dt;
+            } else if !self.moving && t - self.still_since > p.idle_grace {
+                self.fatigue += p.idle_tiring_rate * dt;
+            }
+        }
+        foot.set_fatigue(self.fatigue);
+        // Scares.
+        if matches!(foot.mode(), FootMode::Resting | FootMode::Dropped) && self.moving {
+            let prox = (-inp.dist_to_foot.max(0.0) / p.proximity_scale).exp();
+            let fast = p.scare_rate_fast * (inp.ee_speed / self.comfort() - 1.0).max(0.0);
+            let unann = if self.unannounced {
+                p.scare_rate_unannounced
+            } else {
+                0.0
+            };
+            if self.scare.advance(prox * (fast + unann), dt, &mut self.rng) {
+                foot.withdraw();
+                ev(EventKind::Scared(if fast >= unann {
+                    ScareCause::TooFast
+                } else {
+                    ScareCause::Unannounced
+                }));
+            }
+        }
+        // Requests being carried out.
+        if let Some(tf) = self.pending[0]
+            && t >= tf
+        {
+            self.pending[0] = None;
+            foot.come_back();
+            self.fatigue *= p.comply_fatigue_relief;
+            ev(EventKind::Complied(AskKind::BringFoot));
+        }
+        if let Some(tf) = self.pending[1]
+            && t >= tf
+        {
+            self.pending[1] = None;
+            foot.set_hold_still(true);
+            self.hold_until = Some(t + p.hold_still_duration);
+            self.fatigue *= p.comply_fatigue_relief;
+            ev(EventKind::Complied(AskKind::HoldStill));
+        }
+        if let Some(th) = self.hold_until
+            && t >= th
+        {
+            self.hold_until = None;
+            foot.set_hold_still(false);
+        }
+        // Fatigue reactions.
+        match foot.mode() {
+            FootMode::Resting if !foot.holding_still() => {
+                if foot.fidgeting() {
+                    if self
+                        .fidget_end
+                        .advance(1.0 / p.fidget_duration_mean, dt, &mut self.rng)
+                    {
+                        foot.set_fidget(false);
+                        ev(EventKind::FidgetEnded);
+                    }
+                } else if self.fidget.advance(
+                    p.fidget_rate_base + p.fidget_rate_per_fatigue * self.fatigue,
+                    dt,
+                    &mut self.rng,
+                ) {
+                    foot.set_fidget(true);
+                    ev(EventKind::FidgetStarted);
+                }
+                if self.drop.advance(
+                    p.drop_rate_base + p.drop_rate_per_fatigue * self.fatigue,
+                    dt,
+                    &mut self.rng,
+                ) {
+                    foot.set_fidget(false);
+                    foot.drop_down();
+                    ev(EventKind::FootDropped);
+                }
+            }
+            FootMode::Withdrawn | FootMode::Dropped
+                if self.pending[0].is_none()
+                    && self
+                        .comeback
+                        .advance(p.spontaneous_return_rate, dt, &mut self.rng) =>
+            {
+                foot.come_back();
+                ev(EventKind::CameBackUnasked);
+            }
+            _ => {}
+        }
+        // Pull-off after a fit.
+        if let Some(mut po) = self.pull_off {
+            if inp.ee_speed > self.comfort() {
+                po.hurried = true;
+            }
+            if t >= po.t_fire {
+                self.pull_off = None;
+                let prob = if po.hurried {
+                    p.pull_off_prob_hurried
+                } else {
+                    p.pull_off_prob
+                };
+                if po.u < prob {
+                    let foot_away = self.rng.random::<f64>() < p.pull_off_foot_away_prob;
+                    return Some(UserAct::PullOff { foot_away });
+                }
+            } else {
+                self.pull_off = Some(po);
+            }
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn hazard_matches_the_exponential_law() {
+        // A constant rate of 2/s: the mean waiting time is 0.5 s, whatever dt.
+        for dt in [1e-3, 1e-2] {
+            let mut rng = SmallRng::seed_from_u64(11);
+            let mut h = Hazard::new(&mut rng);
+            let (mut t, mut last, mut n, mut sum) = (0.0, 0.0, 0, 0.0);
+            while n < 4000 {
+                t += dt;
+                if h.advance(2.0, dt, &mut rng) {
+                    sum += t - last;
+                    last = t;
+                    n += 1;
+                }
+            }
+            let mean = sum / n as f64;
+            assert!((mean - 0.5).abs() < 0.03 + dt, "dt {dt}: mean {mean}");
+        }
+    }
+
+    #[test]
+    fn defaults_validate_and_bad_values_are_named() {
+        UserParams::default().validate().unwrap();
+        let p = UserParams {
+            comply_bring_prob: 1.5,
+            ..UserParams::default()
+        };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("comply_bring_prob"), "{e}");
+        let p = UserParams {
+            scare_rate_fast: f64::NAN,
+            ..UserParams::default()
+        };
+        assert!(p.validate().is_err());
+    }
+}
