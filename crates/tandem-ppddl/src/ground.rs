@@ -24,6 +24,10 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 /// At most this many outcomes per ground action (independent probabilistic effects multiply).
 pub const MAX_OUTCOMES: usize = 1 << 16;
 
+/// At most this many candidate parameter bindings per action schema (beyond it grounding stops
+/// with a diagnostic instead of running out of memory).
+pub const MAX_BINDINGS: usize = 1_000_000;
+
 const UNBOUND: u32 = u32::MAX;
 
 /// A ground condition in negation normal form over atom ids (or fact indices after remapping).
@@ -493,7 +497,7 @@ fn join_rec(
     k: usize,
     b: &mut Vec<u32>,
     act: &IAction,
-    out: &mut Vec<Vec<u32>>,
+    out: &mut Bindings,
 ) {
     if k == j.atoms.len() {
         fill_rest(j, 0, b, act, out);
@@ -502,6 +506,9 @@ fn join_rec(
     let a = j.atoms[k];
     let mut newly: Vec<u32> = Vec::with_capacity(a.args.len());
     for &id in &atoms.by_pred[a.pred as usize] {
+        if out.n >= MAX_BINDINGS {
+            return;
+        }
         let args = &atoms.keys[id as usize][1..];
         let mut ok = true;
         for (&t, &o) in a.args.iter().zip(args) {
@@ -534,9 +541,19 @@ fn join_rec(
     }
 }
 
-fn fill_rest(j: &Join, p: usize, b: &mut Vec<u32>, act: &IAction, out: &mut Vec<Vec<u32>>) {
+/// Candidate bindings of one schema, stored flat (`n` bindings of `n_params` objects each).
+struct Bindings {
+    flat: Vec<u32>,
+    n: usize,
+}
+
+fn fill_rest(j: &Join, p: usize, b: &mut Vec<u32>, act: &IAction, out: &mut Bindings) {
+    if out.n >= MAX_BINDINGS {
+        return;
+    }
     if p == j.n_params {
-        out.push(b[..j.n_params].to_vec());
+        out.flat.extend_from_slice(&b[..j.n_params]);
+        out.n += 1;
         return;
     }
     if b[p] != UNBOUND {
@@ -736,21 +753,37 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
         .collect();
 
     // Relaxed reachability fixpoint.
-    let mut seen: HashSet<(usize, Vec<u32>)> = HashSet::new();
+    let mut seen: Vec<HashSet<Vec<u32>>> = vec![HashSet::new(); r.actions.len()];
     let mut acts: Vec<GAct> = Vec::new();
-    let mut bindings = Vec::new();
+    let mut bindings = Bindings {
+        flat: Vec::new(),
+        n: 0,
+    };
     loop {
         let mut changed = false;
         for (s, act) in r.actions.iter().enumerate() {
-            bindings.clear();
+            bindings.flat.clear();
+            bindings.n = 0;
             let mut b = vec![UNBOUND; act.n_vars.max(act.param_objects.len())];
             join_rec(&joins[s], &g.atoms, 0, &mut b, act, &mut bindings);
-            for args in bindings.drain(..) {
-                if seen.contains(&(s, args.clone())) {
+            if bindings.n >= MAX_BINDINGS {
+                return Err(domain.source.diag(
+                    domain.actions[s].name.span,
+                    format!(
+                        "action `{}` has more than {MAX_BINDINGS} candidate instantiations: \
+                         constrain its parameters with preconditions or types",
+                        act.name
+                    ),
+                ));
+            }
+            let np = act.param_objects.len();
+            for k in 0..bindings.n {
+                let args = &bindings.flat[k * np..(k + 1) * np];
+                if seen[s].contains(args) {
                     continue;
                 }
                 let mut b = vec![UNBOUND; act.n_vars.max(args.len())];
-                b[..args.len()].copy_from_slice(&args);
+                b[..args.len()].copy_from_slice(args);
                 let pre = match &act.pre {
                     Some(c) => g.cond(c, &mut b),
                     None => Gc::True,
@@ -762,10 +795,10 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
                     Some(e) => g.effect(e, &mut b)?,
                     None => Ge::And(vec![]),
                 };
-                seen.insert((s, args.clone()));
+                seen[s].insert(args.to_vec());
                 acts.push(GAct {
                     schema: s,
-                    args,
+                    args: args.to_vec(),
                     pre,
                     eff,
                     done: false,
@@ -921,4 +954,94 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
         },
         has_rewards: r.has_reward_requirement || has_reward_effects,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conjunction_simplifies_to_literals() {
+        let c = gc_and(vec![
+            lit(3, true),
+            Gc::True,
+            gc_and(vec![lit(1, true), lit(2, false)]),
+            lit(3, true),
+        ]);
+        assert_eq!(c, Gc::Lits(vec![1, 3], vec![2]));
+        assert_eq!(gc_and(vec![lit(1, true), lit(1, false)]), Gc::False);
+        assert_eq!(gc_and(vec![]), Gc::True);
+        assert_eq!(gc_and(vec![Gc::False, lit(1, true)]), Gc::False);
+    }
+
+    #[test]
+    fn negation_normal_form() {
+        // not (a and not b) = (not a) or b
+        let c = gc_not(Gc::Lits(vec![1], vec![2]));
+        assert_eq!(
+            c,
+            Gc::Or(vec![Gc::Lits(vec![], vec![1]), Gc::Lits(vec![2], vec![])])
+        );
+        // not (a or b) = (not a) and (not b)
+        let c = gc_not(gc_or(vec![lit(1, true), lit(2, true)]));
+        assert_eq!(c, Gc::Lits(vec![], vec![1, 2]));
+        assert_eq!(gc_or(vec![Gc::False, lit(4, true)]), lit(4, true));
+        assert_eq!(gc_or(vec![Gc::True, lit(4, true)]), Gc::True);
+        assert_eq!(gc_or(vec![]), Gc::False);
+    }
+
+    #[test]
+    fn relaxed_possibility_ignores_negative_literals() {
+        let reached = [true, false];
+        assert!(possible(&Gc::Lits(vec![0], vec![0]), &reached));
+        assert!(!possible(&Gc::Lits(vec![1], vec![]), &reached));
+        assert!(possible(
+            &Gc::Or(vec![lit(1, true), lit(0, false)]),
+            &reached
+        ));
+    }
+
+    #[test]
+    fn remap_folds_unreachable_atoms() {
+        let map = [0, UNBOUND, 1];
+        assert_eq!(remap(&Gc::Lits(vec![0, 1], vec![]), &map), Gc::False);
+        assert_eq!(
+            remap(&Gc::Lits(vec![2], vec![1]), &map),
+            Gc::Lits(vec![1], vec![])
+        );
+        assert_eq!(remap(&Gc::Lits(vec![], vec![1]), &map), Gc::True);
+    }
+
+    #[test]
+    fn merge_groups_effects_and_outcomes() {
+        let dist: Dist = vec![
+            (
+                0.25,
+                vec![
+                    (Gc::True, vec![1], vec![], 0.0),
+                    (Gc::True, vec![], vec![2], -1.0),
+                ],
+            ),
+            (
+                0.25,
+                vec![
+                    (Gc::True, vec![], vec![2], -1.0),
+                    (Gc::True, vec![1], vec![], 0.0),
+                ],
+            ),
+            (
+                0.5,
+                vec![
+                    (Gc::True, vec![3], vec![3], 0.0),
+                    (lit(5, true), vec![], vec![], 0.0),
+                ],
+            ),
+            (0.0, vec![(Gc::True, vec![4], vec![], 0.0)]),
+        ];
+        let m = merge(dist);
+        assert_eq!(m.len(), 2);
+        assert_eq!(m[0], (0.5, vec![(Gc::True, vec![1], vec![2], -1.0)]));
+        // Add wins over delete; a no-op conditional effect is dropped.
+        assert_eq!(m[1], (0.5, vec![(Gc::True, vec![3], vec![], 0.0)]));
+    }
 }

@@ -396,3 +396,22 @@ fn problem_selected_by_name() {
         "{e}"
     );
 }
+
+#[test]
+fn too_many_instantiations_is_a_diagnostic() {
+    let objs: Vec<String> = (0..20).map(|i| format!("o{i}")).collect();
+    let src = format!(
+        "(define (domain big) (:predicates (done))
+  (:action blow :parameters (?a ?b ?c ?d ?e) :effect (done)))
+(define (problem p) (:domain big) (:objects {}) (:goal (done)))",
+        objs.join(" ")
+    );
+    let d = match load_str(&src, "big.pddl", None) {
+        Err(LoadError::Diagnostic(d)) => *d,
+        other => panic!(
+            "expected a diagnostic, got {:?}",
+            other.map(|t| t.actions.len())
+        ),
+    };
+    check(&d, "big.pddl", &src, "blow", "candidate instantiations");
+}
