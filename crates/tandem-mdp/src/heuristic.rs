@@ -29,6 +29,24 @@ struct DetAction {
     effects: Vec<RelaxedEffect>,
 }
 
+/// A relaxed rule with a conjunctive precondition: fires once every atom of `pre` is reached.
+#[derive(Clone, Debug)]
+struct Rule {
+    pre: Vec<u32>,
+    cost: f64,
+    add: Vec<u32>,
+}
+
+/// The rule form of the relaxation, used when every condition is a conjunction of literals
+/// (then h_max is computed by a Dijkstra-like sweep with precondition counters).
+#[derive(Clone, Debug)]
+struct Rules {
+    rules: Vec<Rule>,
+    /// Per relaxed atom: the rules it is a precondition of.
+    watch: Vec<Vec<u32>>,
+    goal: Vec<u32>,
+}
+
 /// Precompiled h_max for one task and objective.
 #[derive(Clone, Debug)]
 pub struct HMax {
@@ -36,6 +54,66 @@ pub struct HMax {
     pres: Vec<Condition>,
     acts: Vec<DetAction>,
     goal: Condition,
+    rules: Option<Rules>,
+}
+
+/// The relaxed atoms of a condition that is a conjunction of literals (None otherwise).
+fn conj_atoms(c: &Condition, out: &mut Vec<u32>) -> bool {
+    match c {
+        Condition::True => true,
+        Condition::Lits { pos, neg } => {
+            out.extend(pos.iter().map(|&f| 2 * f));
+            out.extend(neg.iter().map(|&f| 2 * f + 1));
+            true
+        }
+        Condition::And(cs) => cs.iter().all(|c| conj_atoms(c, out)),
+        _ => false,
+    }
+}
+
+fn compile_rules(
+    n_facts: usize,
+    pres: &[Condition],
+    acts: &[DetAction],
+    goal: &Condition,
+) -> Option<Rules> {
+    let mut g = Vec::new();
+    if !conj_atoms(goal, &mut g) {
+        return None;
+    }
+    g.sort_unstable();
+    g.dedup();
+    let mut rules = Vec::new();
+    for a in acts {
+        let mut pre = Vec::new();
+        if !conj_atoms(&pres[a.pre], &mut pre) {
+            return None;
+        }
+        for e in &a.effects {
+            let mut p = pre.clone();
+            if !conj_atoms(&e.cond, &mut p) {
+                return None;
+            }
+            p.sort_unstable();
+            p.dedup();
+            rules.push(Rule {
+                pre: p,
+                cost: a.cost,
+                add: e.atoms.clone(),
+            });
+        }
+    }
+    let mut watch = vec![Vec::new(); 2 * n_facts];
+    for (i, r) in rules.iter().enumerate() {
+        for &a in &r.pre {
+            watch[a as usize].push(i as u32);
+        }
+    }
+    Some(Rules {
+        rules,
+        watch,
+        goal: g,
+    })
 }
 
 fn relaxed_cost(c: &Condition, costs: &[f64], negated: bool) -> f64 {
@@ -114,16 +192,93 @@ impl HMax {
                 });
             }
         }
+        let rules = compile_rules(task.facts.len(), &pres, &acts, &task.goal);
         HMax {
             n_facts: task.facts.len(),
             pres,
             acts,
             goal: task.goal.clone(),
+            rules,
         }
     }
 
     /// h_max(s): a lower bound on the cost from `s` to the goal (+inf: goal unreachable).
     pub fn eval(&self, s: &State) -> f64 {
+        match &self.rules {
+            Some(r) => self.eval_rules(r, s),
+            None => self.eval_fixpoint(s),
+        }
+    }
+
+    /// Dijkstra-like h_max over conjunctive rules: atoms are settled in increasing cost, and a rule
+    /// fires when its last precondition atom is settled (at that atom's cost, the maximum).
+    fn eval_rules(&self, r: &Rules, s: &State) -> f64 {
+        use std::cmp::Reverse;
+        let n_atoms = 2 * self.n_facts;
+        let mut dist = vec![f64::INFINITY; n_atoms];
+        let mut settled = vec![false; n_atoms];
+        let mut count: Vec<u32> = r.rules.iter().map(|x| x.pre.len() as u32).collect();
+        let mut heap = std::collections::BinaryHeap::new();
+        for f in 0..self.n_facts {
+            let a = if s.get(f as u32) { 2 * f } else { 2 * f + 1 };
+            dist[a] = 0.0;
+            heap.push(Reverse((0u64, a as u32)));
+        }
+        let fire =
+            |rule: &Rule,
+             d: f64,
+             dist: &mut [f64],
+             heap: &mut std::collections::BinaryHeap<Reverse<(u64, u32)>>| {
+                let c = d + rule.cost;
+                for &a in &rule.add {
+                    if c < dist[a as usize] {
+                        dist[a as usize] = c;
+                        heap.push(Reverse((c.to_bits(), a)));
+                    }
+                }
+            };
+        for rule in r.rules.iter().filter(|x| x.pre.is_empty()) {
+            fire(rule, 0.0, &mut dist, &mut heap);
+        }
+        let mut goal_left = r.goal.len();
+        let mut h: f64 = 0.0;
+        if goal_left == 0 {
+            return 0.0;
+        }
+        let goal_mark: Vec<bool> = {
+            let mut m = vec![false; n_atoms];
+            for &g in &r.goal {
+                m[g as usize] = true;
+            }
+            m
+        };
+        while let Some(Reverse((bits, a))) = heap.pop() {
+            let ai = a as usize;
+            if settled[ai] {
+                continue;
+            }
+            let d = f64::from_bits(bits);
+            settled[ai] = true;
+            if goal_mark[ai] {
+                h = h.max(d);
+                goal_left -= 1;
+                if goal_left == 0 {
+                    return h;
+                }
+            }
+            for &ri in &r.watch[ai] {
+                let c = &mut count[ri as usize];
+                *c -= 1;
+                if *c == 0 {
+                    fire(&r.rules[ri as usize], d, &mut dist, &mut heap);
+                }
+            }
+        }
+        f64::INFINITY
+    }
+
+    /// Generic fixed-point h_max (any condition shape).
+    fn eval_fixpoint(&self, s: &State) -> f64 {
         let mut costs = vec![f64::INFINITY; 2 * self.n_facts];
         for f in 0..self.n_facts {
             let i = if s.get(f as u32) { 2 * f } else { 2 * f + 1 };
@@ -158,5 +313,70 @@ impl HMax {
                 return relaxed_cost(&self.goal, &costs, false);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_ppddl::{Effect, GroundAction, Metric, Outcome};
+
+    fn lits(pos: &[u32], neg: &[u32]) -> Condition {
+        Condition::Lits {
+            pos: pos.to_vec(),
+            neg: neg.to_vec(),
+        }
+    }
+
+    /// A chain 0 -> 1 -> 2 -> 3 (fact i = "at i"), goal at 3, and a shortcut needing fact 4.
+    fn chain() -> Task {
+        let mv = |from: u32, to: u32| GroundAction {
+            name: format!("move {from} {to}"),
+            schema: 0,
+            args: vec![],
+            pre: lits(&[from], &[]),
+            outcomes: vec![Outcome {
+                prob: 1.0,
+                effects: vec![Effect {
+                    cond: Condition::True,
+                    add: vec![to],
+                    del: vec![from],
+                    reward: 0.0,
+                }],
+            }],
+        };
+        let mut init = State::empty(5);
+        init.set(0, true);
+        let mut shortcut = mv(0, 3);
+        shortcut.pre = lits(&[0, 4], &[]);
+        Task {
+            domain: "d".into(),
+            problem: "p".into(),
+            facts: (0..5).map(|i| format!("(f{i})")).collect(),
+            actions: vec![mv(0, 1), mv(1, 2), mv(2, 3), shortcut],
+            init,
+            goal: lits(&[3], &[]),
+            goal_reward: 0.0,
+            metric: Metric::None,
+            has_rewards: false,
+        }
+    }
+
+    #[test]
+    fn rules_and_fixpoint_agree_and_detect_dead_ends() {
+        let t = chain();
+        let obj =
+            Objective::new(&t, crate::Criterion::Cost, crate::DeadEnds::Lexicographic).unwrap();
+        let h = HMax::new(&t, &obj);
+        assert!(h.rules.is_some());
+        assert_eq!(h.eval(&t.init), 3.0);
+        assert_eq!(h.eval_fixpoint(&t.init), 3.0);
+        let mut s = t.init.clone();
+        s.set(4, true);
+        assert_eq!(h.eval(&s), 1.0);
+        assert_eq!(h.eval_fixpoint(&s), 1.0);
+        let stuck = State::empty(5);
+        assert_eq!(h.eval(&stuck), f64::INFINITY);
+        assert_eq!(h.eval_fixpoint(&stuck), f64::INFINITY);
     }
 }

@@ -37,6 +37,8 @@ pub mod policy;
 pub mod replan;
 pub mod solver;
 pub mod store;
+#[cfg(test)]
+mod testutil;
 pub mod tireworld;
 pub mod values;
 pub mod vi;

@@ -43,7 +43,10 @@ pub struct WordHasher(u64);
 impl Hasher for WordHasher {
     #[inline]
     fn finish(&self) -> u64 {
-        self.0
+        // Fold the high bits (where the multiplications put the entropy) into the low bits that
+        // pick the hash bucket.
+        let h = self.0;
+        (h ^ (h >> 29)).wrapping_mul(0xbf58_476d_1ce4_e5b9) ^ (h >> 32)
     }
     #[inline]
     fn write(&mut self, bytes: &[u8]) {

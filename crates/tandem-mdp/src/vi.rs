@@ -140,6 +140,72 @@ impl Solver for ValueIteration {
     }
 }
 
+/// Sets `v` on `region` to an upper bound of the optimal value over proper policies.
+#[allow(clippy::too_many_arguments)]
+fn init_from_above(
+    obj: &Objective,
+    penalty: Option<f64>,
+    store: &StateStore,
+    vals: &mut Values,
+    region: &[StateId],
+    cands: &[Cands],
+    q_of: &dyn Fn(&Values, StateId, usize, f64) -> f64,
+    max_sweeps: usize,
+) {
+    if let Some(d) = penalty {
+        for &s in region {
+            vals.v[s as usize] = d;
+        }
+        return;
+    }
+    let _ = obj;
+    let n = store.len();
+    let mut done = vec![false; n];
+    let mut in_region = vec![false; n];
+    for &s in region {
+        in_region[s as usize] = true;
+    }
+    for (s, d) in done.iter_mut().enumerate() {
+        *d = !in_region[s] && vals.is_solved(s as StateId) && vals.p[s] > 0.0;
+    }
+    let mut pick: Vec<Option<(usize, f64)>> = vec![None; region.len()];
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for (i, &s) in region.iter().enumerate() {
+            if pick[i].is_some() || cands[i].is_empty() {
+                continue;
+            }
+            for &(k, qp) in &cands[i] {
+                let a = &store.actions(s)[k];
+                if store
+                    .transitions(a)
+                    .iter()
+                    .any(|t| t.next != s && done[t.next as usize] && vals.p[t.next as usize] > 0.0)
+                {
+                    pick[i] = Some((k, qp));
+                    done[s as usize] = true;
+                    changed = true;
+                    break;
+                }
+            }
+        }
+    }
+    for _ in 0..max_sweeps {
+        let mut res: f64 = 0.0;
+        for (i, &s) in region.iter().enumerate() {
+            if let Some((k, qp)) = pick[i] {
+                let q = q_of(vals, s, k, qp);
+                res = res.max((q - vals.v[s as usize]).abs() / (1.0 + q.abs()));
+                vals.v[s as usize] = q;
+            }
+        }
+        if res < 1e-12 {
+            break;
+        }
+    }
+}
+
 /// Solves the unsolved, non-goal states `region` (all their successors are in `region` or solved),
 /// in place in `vals`; marks them solved. Returns the number of sweeps.
 pub(crate) fn solve_region(
@@ -240,6 +306,14 @@ pub(crate) fn solve_region(
         } else {
             0.0
         };
+    }
+    if obj.has_zero_cost {
+        // Zero-cost cycles give the Bellman operator spurious fixed points below the optimal
+        // value over proper policies; value iteration started *above* it converges to it
+        // (Bertsekas & Yu, "Stochastic shortest path problems under weak conditions", 2016).
+        // Upper bound: D in the penalty model; else the value of a proper policy that always
+        // moves one layer closer to the goal.
+        init_from_above(obj, penalty, store, vals, region, &cands, &q_of, max_sweeps);
     }
     let mut vsweeps = 0;
     loop {
@@ -378,4 +452,116 @@ pub(crate) fn solve_region(
         vals.known[s as usize] = true;
     }
     Ok(sweeps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::{PolicyController, evaluate};
+    use crate::lrtdp::Lrtdp;
+    use crate::testutil::{chain, gamble, unsure};
+
+    fn run(
+        task: &Task,
+        solver: &mut dyn Solver,
+    ) -> (StateStore, crate::eval::Evaluation, Option<String>) {
+        let mut store = StateStore::new(task, 1000);
+        let s0 = store.intern(task, &task.init).unwrap();
+        solver.solve(task, &mut store, s0).unwrap();
+        let obj = *solver.objective();
+        let mut c = PolicyController(solver);
+        let e = evaluate(task, &mut store, &mut c, &obj, s0).unwrap();
+        let a =
+            c.0.values()
+                .action(s0)
+                .map(|a| task.actions[a].name.clone());
+        (store, e, a)
+    }
+
+    #[test]
+    fn chain_expected_steps_is_four() {
+        let t = chain();
+        for crit in [Criterion::Cost, Criterion::Reward] {
+            let mut vi = ValueIteration::new(&t, crit, DeadEnds::Lexicographic).unwrap();
+            let (_, e, _) = run(&t, &mut vi);
+            assert!((e.goal_probability - 1.0).abs() < 1e-12);
+            assert!((e.expected_steps.unwrap() - 4.0).abs() < 1e-9);
+        }
+        let mut lr = Lrtdp::new(&t, Criterion::Cost, DeadEnds::Lexicographic, 1).unwrap();
+        let (_, e, _) = run(&t, &mut lr);
+        assert!((e.value.unwrap() - 4.0).abs() < 1e-9, "{e:?}");
+    }
+
+    #[test]
+    fn gamble_lexicographic_is_safe_penalty_depends_on_d() {
+        let t = gamble();
+        let mut vi = ValueIteration::new(&t, Criterion::Cost, DeadEnds::Lexicographic).unwrap();
+        let (_, e, a) = run(&t, &mut vi);
+        assert_eq!(a.as_deref(), Some("safe0"));
+        assert_eq!(e.goal_probability, 1.0);
+        assert!((e.value.unwrap() - 3.0).abs() < 1e-9);
+        // D = 5: risky costs 1 + 0.1 * 5 = 1.5 < 3.
+        let mut vi = ValueIteration::new(&t, Criterion::Cost, DeadEnds::Penalty(5.0)).unwrap();
+        let (_, e, a) = run(&t, &mut vi);
+        assert_eq!(a.as_deref(), Some("risky"));
+        assert!((e.goal_probability - 0.9).abs() < 1e-12);
+        assert!((e.value.unwrap() - 1.5).abs() < 1e-9);
+        // D = 500: risky costs 51 > 3.
+        for solver in 0..2 {
+            let mut s: Box<dyn Solver> = if solver == 0 {
+                Box::new(
+                    ValueIteration::new(&t, Criterion::Cost, DeadEnds::Penalty(500.0)).unwrap(),
+                )
+            } else {
+                Box::new(Lrtdp::new(&t, Criterion::Cost, DeadEnds::Penalty(500.0), 3).unwrap())
+            };
+            let (_, e, a) = run(&t, s.as_mut());
+            assert_eq!(a.as_deref(), Some("safe0"));
+            assert!((e.value.unwrap() - 3.0).abs() < 1e-9);
+        }
+        let mut lr = Lrtdp::new(&t, Criterion::Cost, DeadEnds::Lexicographic, 7).unwrap();
+        let (store, e, a) = run(&t, &mut lr);
+        assert_eq!(a.as_deref(), Some("safe0"));
+        assert_eq!(e.goal_probability, 1.0);
+        assert!(store.expanded_count() <= store.len());
+    }
+
+    #[test]
+    fn unsure_goal_maxprob_then_conditioned_cost_and_no_zero_cost_loop() {
+        let t = unsure();
+        for crit in [Criterion::Cost, Criterion::Reward] {
+            let solvers: Vec<Box<dyn Solver>> = vec![
+                Box::new(ValueIteration::new(&t, crit, DeadEnds::Lexicographic).unwrap()),
+                Box::new(Lrtdp::new(&t, crit, DeadEnds::Lexicographic, 0).unwrap()),
+            ];
+            for mut s in solvers {
+                let (_, e, a) = run(&t, s.as_mut());
+                // a and b both attain P* = 0.5; a is cheaper given success (1 vs 2); c has 0.4;
+                // wait keeps P* but never reaches the goal and must not be chosen (free under
+                // the reward criterion).
+                assert_eq!(a.as_deref(), Some("a"), "{crit:?} {}", s.name());
+                assert!((e.goal_probability - 0.5).abs() < 1e-12);
+                let want = if crit == Criterion::Cost { 1.0 } else { 9.0 };
+                assert!((e.value.unwrap() - want).abs() < 1e-9, "{e:?}");
+                assert!((e.expected_steps.unwrap() - 1.0).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn resolving_from_a_new_state_reuses_solved_values() {
+        let t = chain();
+        let mut store = StateStore::new(&t, 100);
+        let mut vi = ValueIteration::new(&t, Criterion::Cost, DeadEnds::Lexicographic).unwrap();
+        // Solve from at1 first, then from at0: the second call only solves at0.
+        let mut s1 = tandem_ppddl::State::empty(3);
+        s1.set(1, true);
+        let id1 = store.intern(&t, &s1).unwrap();
+        let st = vi.solve(&t, &mut store, id1).unwrap();
+        assert_eq!(st.states_solved, 1);
+        let id0 = store.intern(&t, &t.init).unwrap();
+        let st = vi.solve(&t, &mut store, id0).unwrap();
+        assert_eq!(st.states_solved, 1);
+        assert!((vi.values().v[id0 as usize] - 4.0).abs() < 1e-9);
+    }
 }
