@@ -1,0 +1,44 @@
+//! Shared helpers of the integration tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use tandem_mdp::{Criterion, DeadEnds, PlanConfig, Policy, SolverKind};
+use tandem_ppddl::Task;
+
+/// The reference-data directory `$TANDEM_SHARED/planning/ppddl`, or None (with the loud SKIPPED
+/// line) when TANDEM_SHARED is unset. A relative value is resolved against the workspace root.
+pub fn shared_ppddl(test: &str) -> Option<PathBuf> {
+    let Some(v) = std::env::var_os("TANDEM_SHARED") else {
+        eprintln!("SKIPPED (TANDEM_SHARED not set): {test}");
+        return None;
+    };
+    let p = PathBuf::from(v);
+    let root = if p.is_absolute() {
+        p
+    } else {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(p)
+    };
+    Some(root.join("planning/ppddl"))
+}
+
+/// Loads a file holding domain and problem.
+pub fn load(path: &std::path::Path) -> Task {
+    tandem_ppddl::load_files(path, None).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Solves with a solver and criterion (lexicographic dead ends).
+pub fn solve(task: &Task, solver: SolverKind, criterion: Criterion) -> Policy {
+    Policy::solve(
+        task.clone(),
+        PlanConfig {
+            solver,
+            criterion,
+            dead_ends: DeadEnds::Lexicographic,
+            ..PlanConfig::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", solver.name()))
+}

@@ -1,0 +1,108 @@
+//! Conformance on the six IPPC problems of `$TANDEM_SHARED/planning/ppddl` (README table): with the
+//! `cost` criterion, the optimal solvers' policies reach the goal with the listed probability and take
+//! the listed expected number of actions (within 1e-3), and value iteration and LRTDP agree.
+
+mod common;
+
+use tandem_mdp::{Criterion, SolverKind};
+
+const TABLE: [(&str, f64, f64); 6] = [
+    ("triangle-tireworld-p01.pddl", 1.0, 6.25),
+    ("triangle-tireworld-p02.pddl", 1.0, 11.8594),
+    ("triangle-tireworld-p03.pddl", 1.0, 19.2178),
+    ("2-tireworlds-p01.pddl", 1.0, 6.25),
+    ("ex-blocksworld-p01.pddl", 1.0, 8.0),
+    ("elevators-p01.pddl", 1.0, 13.0),
+];
+
+#[test]
+fn ippc_goal_probability_and_expected_actions_match_the_reference() {
+    let Some(dir) =
+        common::shared_ppddl("ippc_goal_probability_and_expected_actions_match_the_reference")
+    else {
+        return;
+    };
+    for (file, p_ref, steps_ref) in TABLE {
+        let task = common::load(&dir.join(file));
+        let mut values = Vec::new();
+        for kind in [SolverKind::Vi, SolverKind::Lrtdp] {
+            let mut pol = common::solve(&task, kind, Criterion::Cost);
+            let e = pol.evaluate().unwrap();
+            let steps = e.expected_steps.expect("finite expected steps");
+            eprintln!(
+                "{file} {}: P(goal) {:.6} steps {steps:.6} value {:?} interned {} expanded {}",
+                kind.name(),
+                e.goal_probability,
+                e.value,
+                pol.store().len(),
+                pol.stats.states_expanded
+            );
+            assert!(
+                (e.goal_probability - p_ref).abs() < 1e-3,
+                "{file} {}: {e:?}",
+                kind.name()
+            );
+            assert!(
+                (steps - steps_ref).abs() < 1e-3,
+                "{file} {}: {steps} vs {steps_ref}",
+                kind.name()
+            );
+            // Unit costs: the value is the expected number of actions.
+            assert!((e.value.unwrap() - steps).abs() < 1e-9);
+            let init = task.init.clone();
+            values.push((
+                pol.value(&init).unwrap(),
+                pol.goal_probability(&init).unwrap(),
+            ));
+        }
+        assert!(
+            (values[0].0 - values[1].0).abs() < 1e-6,
+            "{file}: vi {values:?} vs lrtdp"
+        );
+        assert!(
+            (values[0].1 - values[1].1).abs() < 1e-9,
+            "{file}: {values:?}"
+        );
+    }
+}
+
+#[test]
+fn lrtdp_expands_fewer_states_than_value_iteration_on_p03() {
+    let Some(dir) = common::shared_ppddl("lrtdp_expands_fewer_states_than_value_iteration_on_p03")
+    else {
+        return;
+    };
+    let task = common::load(&dir.join("triangle-tireworld-p03.pddl"));
+    let vi = common::solve(&task, SolverKind::Vi, Criterion::Cost);
+    let lr = common::solve(&task, SolverKind::Lrtdp, Criterion::Cost);
+    eprintln!(
+        "p03 expanded: vi {} lrtdp {}",
+        vi.stats.states_expanded, lr.stats.states_expanded
+    );
+    assert!(lr.stats.states_expanded * 2 < vi.stats.states_expanded);
+}
+
+#[test]
+fn reward_criterion_reaches_the_goal_surely_and_earns_the_goal_reward() {
+    let Some(dir) =
+        common::shared_ppddl("reward_criterion_reaches_the_goal_surely_and_earns_the_goal_reward")
+    else {
+        return;
+    };
+    // The tireworlds pay only the goal reward (100): every action is free, so the lexicographic
+    // policy reaches the goal surely and earns exactly 100; zero-cost cycles must not trap it.
+    for file in ["triangle-tireworld-p01.pddl", "triangle-tireworld-p02.pddl"] {
+        let task = common::load(&dir.join(file));
+        for kind in [SolverKind::Vi, SolverKind::Lrtdp] {
+            let mut pol = common::solve(&task, kind, Criterion::Reward);
+            let e = pol.evaluate().unwrap();
+            assert!(
+                (e.goal_probability - 1.0).abs() < 1e-9,
+                "{file} {}: {e:?}",
+                kind.name()
+            );
+            assert!((e.value.unwrap() - 100.0).abs() < 1e-9);
+            assert!(e.expected_steps.is_some());
+        }
+    }
+}
