@@ -182,8 +182,9 @@ fn rollout(sys: &LinearSystem, x0: &DVector<f64>, u: &[DVector<f64>]) -> Vec<DVe
 /// x = Sx x0 + Su u, u = (Suᵀ Q Su + R)^-1 Suᵀ Q (mu − Sx x0), solved with a Cholesky factor.
 ///
 /// `mu` and `q` have one entry per time step (T ≥ 1), `r` is the m x m control cost, `x0` the
-/// initial state. The lower block-triangular structure of Su and the symmetry of the normal
-/// matrix are exploited (about T³ m² n / 6 flops). Returns states, controls and cost (no gains).
+/// initial state. The normal matrix Suᵀ Q Su is assembled from the block-Toeplitz structure of
+/// Su (O(T n³ + T² m² n) instead of O(T³ n m²)); the cost is then dominated by the dense Cholesky
+/// factorisation of the (T−1) m square normal matrix. Returns states, controls and cost (no gains).
 pub fn lqt_batch(
     sys: &LinearSystem,
     mu: &[DVector<f64>],
@@ -205,52 +206,48 @@ pub fn lqt_batch(
         });
     }
     let nu = m * (t_len - 1);
-    let nx = n * t_len;
-    // A^k B for k = 0 .. T-2.
+    // A^k B for k = 0 .. T-2 (the blocks of Su: block (t, s) = A^{t-1-s} B for s < t).
     let mut powers: Vec<DMatrix<f64>> = Vec::with_capacity(t_len - 1);
     powers.push(sys.b.clone());
     for k in 1..t_len - 1 {
         let next = &sys.a * &powers[k - 1];
         powers.push(next);
     }
-    // Su (block (t, s) = A^{t-1-s} B for s < t) and W = blockdiag(Q_t) Su.
-    let mut su = DMatrix::<f64>::zeros(nx, nu);
-    let mut w = DMatrix::<f64>::zeros(nx, nu);
-    for t in 1..t_len {
-        for s in 0..t {
-            let p = &powers[t - 1 - s];
-            su.view_mut((t * n, s * m), (n, m)).copy_from(p);
-            w.view_mut((t * n, s * m), (n, m)).copy_from(&(&q[t] * p));
-        }
+    // The normal matrix H = Suᵀ Q Su + blockdiag(R) and g = Suᵀ Q (mu − Sx x0) without forming
+    // Su: with Z_s = Σ_{t>s} (A^{t-1-s})ᵀ Q_t A^{t-1-s} (Z_{T-1} = 0, Z_s = Q_{s+1} + Aᵀ Z_{s+1} A)
+    // block (s1, s2), s1 <= s2, of Suᵀ Q Su is (A^{s2-s1} B)ᵀ Z_{s2} B; likewise
+    // g_s = Bᵀ z_s with z_s = Q_{s+1} e_{s+1} + Aᵀ z_{s+1}, e_t = mu_t − A^t x0.
+    let mut e: Vec<DVector<f64>> = Vec::with_capacity(t_len);
+    let mut ax = x0.clone();
+    for mu_t in mu {
+        e.push(mu_t - &ax);
+        ax = &sys.a * &ax;
     }
-    // H = Suᵀ W + blockdiag(R): column block s2 only needs rows t > s2 and columns s1 <= s2.
+    let at = sys.a.transpose();
+    let bt = sys.b.transpose();
     let mut h = DMatrix::<f64>::zeros(nu, nu);
-    for s2 in 0..t_len - 1 {
-        let r0 = (s2 + 1) * n;
-        let rows = nx - r0;
-        let cols = m * (s2 + 1);
-        let lhs = su.view((r0, 0), (rows, cols));
-        let rhs = w.view((r0, s2 * m), (rows, m));
-        let blk = lhs.transpose() * rhs;
-        h.view_mut((0, s2 * m), (cols, m)).copy_from(&blk);
+    let mut g = DVector::<f64>::zeros(nu);
+    let mut z = DMatrix::<f64>::zeros(n, n);
+    let mut zv = DVector::<f64>::zeros(n);
+    for s2 in (0..t_len - 1).rev() {
+        z = &q[s2 + 1] + &at * &z * &sys.a;
+        zv = &q[s2 + 1] * &e[s2 + 1] + &at * &zv;
+        let zb = &z * &sys.b; // n x m
+        g.rows_mut(s2 * m, m).copy_from(&(&bt * &zv));
+        for s1 in 0..=s2 {
+            // Upper block (s1, s2) = (A^{s2-s1} B)ᵀ Z_{s2} B (m x m, no allocation).
+            h.view_mut((s1 * m, s2 * m), (m, m))
+                .gemm_tr(1.0, &powers[s2 - s1], &zb, 0.0);
+        }
+        let mut d = h.view_mut((s2 * m, s2 * m), (m, m));
+        d += r;
     }
+    // Mirror the upper triangle (the Cholesky factorisation reads the lower one).
     for j in 0..nu {
         for i in j + 1..nu {
             h[(i, j)] = h[(j, i)];
         }
     }
-    for s in 0..t_len - 1 {
-        let mut blk = h.view_mut((s * m, s * m), (m, m));
-        blk += r;
-    }
-    // g = Suᵀ Q (mu − Sx x0) = Wᵀ e.
-    let mut e = DVector::<f64>::zeros(nx);
-    let mut ax = x0.clone();
-    for (t, mu_t) in mu.iter().enumerate() {
-        e.rows_mut(t * n, n).copy_from(&(mu_t - &ax));
-        ax = &sys.a * &ax;
-    }
-    let g = w.transpose() * &e;
     let chol = Cholesky::<f64, Dyn>::new(h).ok_or_else(|| ControlError::NotPositiveDefinite {
         what: "Suᵀ Q Su + R (batch normal matrix; check the scale of Q and R)".into(),
         kind: "definite",
