@@ -123,12 +123,16 @@ pub struct Hmm {
     /// Feature layout.
     pub layout: Layout,
     /// Initial state probabilities.
+    #[serde(with = "crate::serde_rows::vector")]
     pub init_priors: DVector<f64>,
     /// Transition matrix (rows: from, columns: to).
+    #[serde(with = "crate::serde_rows::matrix")]
     pub trans: DMatrix<f64>,
     /// State means (ambient coordinates).
+    #[serde(with = "crate::serde_rows::vectors")]
     pub mu: Vec<DVector<f64>>,
     /// State covariances (tangent coordinates).
+    #[serde(with = "crate::serde_rows::matrices")]
     pub sigma: Vec<DMatrix<f64>>,
 }
 

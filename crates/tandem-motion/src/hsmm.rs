@@ -55,6 +55,7 @@ pub struct Hsmm {
     /// Per-state duration densities (steps).
     pub durations: Durations,
     /// Transitions between state segments: `trans_d[(i, j)]` = P(next segment j | segment i ends).
+    #[serde(with = "crate::serde_rows::matrix")]
     pub trans_d: DMatrix<f64>,
 }
 

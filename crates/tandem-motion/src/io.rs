@@ -187,6 +187,182 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// Task-parameterized demonstrations from JSON, the format of `shared/data/reach-target`:
+/// `{"demos": [{"x": T x n, "dx": T x n, "A": T x P x n x n, "b": T x P x n, "q"?: T x 4,
+/// "Q"?: T x P x 4}, ...]}` (positions, velocities, frame linear parts with the frame's axes as
+/// columns, frame origins; optional orientations `[w, x, y, z]` of the end-effector and of the
+/// frames). Returns the demos and their [`Features`](crate::tp::Features).
+pub fn read_tp_json(path: &Path) -> Result<(Vec<crate::tp::TpDemo>, crate::tp::Features)> {
+    use crate::tp::{Features, Frame, TpDemo};
+    use nalgebra::DVector;
+    let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| parse_err(path, e.line(), format!("invalid JSON: {e}")))?;
+    let bad = |msg: String| MotionError::Json {
+        path: path.to_path_buf(),
+        msg,
+    };
+    let demos = v
+        .get("demos")
+        .and_then(|d| d.as_array())
+        .ok_or_else(|| bad("missing array \"demos\"".into()))?;
+    let num = |x: &serde_json::Value, what: &str| -> Result<f64> {
+        x.as_f64()
+            .ok_or_else(|| bad(format!("{what}: expected a number")))
+    };
+    let arr = |x: &serde_json::Value, what: &str| -> Result<Vec<serde_json::Value>> {
+        x.as_array()
+            .cloned()
+            .ok_or_else(|| bad(format!("{what}: expected an array")))
+    };
+    let mat2 = |x: &serde_json::Value, what: &str| -> Result<Vec<Vec<f64>>> {
+        arr(x, what)?
+            .iter()
+            .map(|r| arr(r, what)?.iter().map(|e| num(e, what)).collect())
+            .collect()
+    };
+    let mut out = Vec::new();
+    let mut features: Option<Features> = None;
+    for (i, d) in demos.iter().enumerate() {
+        let field = |k: &str| {
+            d.get(k)
+                .ok_or_else(|| bad(format!("demo {i}: missing \"{k}\"")))
+        };
+        let x = mat2(field("x")?, &format!("demo {i} x"))?;
+        let dx = mat2(field("dx")?, &format!("demo {i} dx"))?;
+        let q = match d.get("q") {
+            Some(q) => Some(mat2(q, &format!("demo {i} q"))?),
+            None => None,
+        };
+        let t_len = x.len();
+        let n = x.first().map(|r| r.len()).unwrap_or(0);
+        if dx.len() != t_len || q.as_ref().is_some_and(|q| q.len() != t_len) {
+            return Err(bad(format!(
+                "demo {i}: x, dx (and q) must have the same number of rows"
+            )));
+        }
+        let feats = if q.is_some() {
+            Features::position_velocity_orientation(n)
+        } else {
+            Features::position_velocity(n)
+        };
+        if let Some(f) = &features
+            && *f != feats
+        {
+            return Err(bad(format!("demo {i}: features differ from demo 0")));
+        }
+        features = Some(feats);
+        let mut rows = Vec::with_capacity(t_len);
+        for t in 0..t_len {
+            let mut r = x[t].clone();
+            r.extend_from_slice(&dx[t]);
+            if let Some(q) = &q {
+                r.extend_from_slice(&q[t]);
+            }
+            rows.push(r);
+        }
+        let demo = Demo::from_rows(&rows).map_err(|e| bad(format!("demo {i}: {e}")))?;
+        let a_all = arr(field("A")?, &format!("demo {i} A"))?;
+        let b_all = arr(field("b")?, &format!("demo {i} b"))?;
+        let q_all = match d.get("Q") {
+            Some(v) => Some(arr(v, &format!("demo {i} Q"))?),
+            None => None,
+        };
+        if a_all.len() != b_all.len() || (a_all.len() != 1 && a_all.len() != t_len) {
+            return Err(bad(format!("demo {i}: A and b need 1 or {t_len} steps")));
+        }
+        let mut frames = Vec::with_capacity(a_all.len());
+        for t in 0..a_all.len() {
+            let a_t = arr(&a_all[t], &format!("demo {i} A[{t}]"))?;
+            let b_t = mat2(&b_all[t], &format!("demo {i} b[{t}]"))?;
+            if a_t.len() != b_t.len() {
+                return Err(bad(format!(
+                    "demo {i}, step {t}: A and b list different numbers of frames"
+                )));
+            }
+            let mut fs = Vec::with_capacity(a_t.len());
+            for (j, (a, b)) in a_t.iter().zip(&b_t).enumerate() {
+                let a = mat2(a, &format!("demo {i} A[{t}][{j}]"))?;
+                let am = crate::gaussian::rows_to_matrix(
+                    &a,
+                    b.len(),
+                    b.len(),
+                    &format!("demo {i} A[{t}][{j}]"),
+                )
+                .map_err(|e| bad(e.to_string()))?;
+                let mut f = Frame::new(am, DVector::from_column_slice(b))
+                    .map_err(|e| bad(format!("demo {i}, step {t}, frame {j}: {e}")))?;
+                if let Some(qa) = &q_all {
+                    let qv = qa
+                        .get(t)
+                        .and_then(|s| s.get(j))
+                        .ok_or_else(|| bad(format!("demo {i}: Q[{t}][{j}] missing")))?;
+                    let qv: Vec<f64> = arr(qv, "Q")?
+                        .iter()
+                        .map(|e| num(e, "Q"))
+                        .collect::<Result<_>>()?;
+                    f.q = Some(
+                        crate::quaternion::quat_from_wxyz(&qv)
+                            .map_err(|e| bad(format!("demo {i} Q[{t}][{j}]: {e}")))?,
+                    );
+                }
+                fs.push(f);
+            }
+            frames.push(fs);
+        }
+        out.push(TpDemo { demo, frames });
+    }
+    let features = features.ok_or_else(|| bad("no demos".into()))?;
+    Ok((out, features))
+}
+
+/// Frames for a reproduction from JSON: `{"frames": [{"A": n x n, "b": n, "q"?: [w, x, y, z]}, ...]}`
+/// (or a bare array of such objects).
+pub fn read_frames_json(path: &Path) -> Result<Vec<crate::tp::Frame>> {
+    use crate::tp::Frame;
+    use nalgebra::DVector;
+    let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| parse_err(path, e.line(), format!("invalid JSON: {e}")))?;
+    let bad = |msg: String| MotionError::Json {
+        path: path.to_path_buf(),
+        msg,
+    };
+    let list = v
+        .get("frames")
+        .unwrap_or(&v)
+        .as_array()
+        .ok_or_else(|| bad("expected an array of frames".into()))?;
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct F {
+        #[serde(rename = "A")]
+        a: Vec<Vec<f64>>,
+        b: Vec<f64>,
+        #[serde(default)]
+        q: Option<Vec<f64>>,
+    }
+    list.iter()
+        .enumerate()
+        .map(|(j, f)| {
+            let f: F =
+                serde_json::from_value(f.clone()).map_err(|e| bad(format!("frame {j}: {e}")))?;
+            let n = f.b.len();
+            let a = crate::gaussian::rows_to_matrix(&f.a, n, n, &format!("frame {j} A"))
+                .map_err(|e| bad(e.to_string()))?;
+            let mut fr = Frame::new(a, DVector::from_vec(f.b))
+                .map_err(|e| bad(format!("frame {j}: {e}")))?;
+            if let Some(q) = f.q {
+                fr.q = Some(
+                    crate::quaternion::quat_from_wxyz(&q)
+                        .map_err(|e| bad(format!("frame {j} q: {e}")))?,
+                );
+            }
+            Ok(fr)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

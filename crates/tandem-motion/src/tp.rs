@@ -1,0 +1,593 @@
+//! Task-parameterized HSMMs (Calinon 2016; Pignat & Calinon 2017): demonstrations observed from P
+//! task frames, EM over the frames jointly, reproduction for new frames by a product of the
+//! frames' Gaussians mapped to the world.
+//!
+//! A frame j at step t is `{A_tj, b_tj, Q_tj}`: `A` (n x n, any invertible matrix: rotation,
+//! scaling, shear), origin `b` (n, world units, e.g. metres) and an optional orientation `Q` (unit
+//! quaternion). A world sample `y = [x; ẋ; q]` is seen in frame j as
+//! `T_tj(y) = [A⁻¹ (x − b); A⁻¹ ẋ; Q⁻¹ ⊗ q]` (Calinon 2016 eq. 4, with orientations as in
+//! Pignat & Calinon 2017). Each state k has one Gaussian per frame, `N(μ_k^j, Σ_k^j)`, and the
+//! likelihood of a sample is the product over frames `Π_j N(T_tj(y) | μ_k^j, Σ_k^j)` (eq. 7):
+//! EM runs on the stacked local features with block-diagonal covariances (one block per frame).
+//! [`FrameCoupling::Joint`] instead lets the covariance couple the frames (full covariance over
+//! the stacked features, as pbdlib-python's `reach_target` example does).
+//! Reproduction (eq. 5): `N(ξ̂_k, Σ̂_k) ∝ Π_j N(A_j μ_k^j + b_j, A_j Σ_k^j A_jᵀ)`.
+
+use crate::demo::Demo;
+use crate::error::{MotionError, Result};
+use crate::gaussian::Gaussian;
+use crate::hmm::{CovarianceStructure, EmReport};
+use crate::hsmm::{Hsmm, HsmmOptions};
+use crate::layout::{Layout, ManifoldGaussian, Segment, unit};
+use nalgebra::{DMatrix, DVector, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+
+/// A task frame: linear part `a` (n x n, invertible), origin `b` (n, world units) and an optional
+/// orientation `q` (applied to quaternion features; identity when `None`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// Linear part A (its columns are the frame's axes in world coordinates when A is a rotation).
+    #[serde(rename = "A", with = "crate::serde_rows::matrix")]
+    pub a: DMatrix<f64>,
+    /// Origin b in world coordinates.
+    #[serde(with = "crate::serde_rows::vector")]
+    pub b: DVector<f64>,
+    /// Orientation Q of the frame (for orientation features), `[w, x, y, z]`.
+    #[serde(default, with = "crate::serde_rows::opt_quat")]
+    pub q: Option<UnitQuaternion<f64>>,
+}
+
+impl Frame {
+    /// A frame from `A` and `b`; checks shapes, finiteness and invertibility.
+    pub fn new(a: DMatrix<f64>, b: DVector<f64>) -> Result<Frame> {
+        let f = Frame { a, b, q: None };
+        f.check(0, 0)?;
+        Ok(f)
+    }
+
+    /// A frame with an orientation `q`; if `a` is `None`, A is the rotation matrix of `q` (3-D).
+    pub fn with_orientation(
+        a: Option<DMatrix<f64>>,
+        b: DVector<f64>,
+        q: UnitQuaternion<f64>,
+    ) -> Result<Frame> {
+        let a = a.unwrap_or_else(|| {
+            let r = q.to_rotation_matrix();
+            DMatrix::from_fn(3, 3, |i, j| r[(i, j)])
+        });
+        let f = Frame { a, b, q: Some(q) };
+        f.check(0, 0)?;
+        Ok(f)
+    }
+
+    /// The identity frame of dimension n (A = I, b = 0).
+    pub fn identity(n: usize) -> Frame {
+        Frame {
+            a: DMatrix::identity(n, n),
+            b: DVector::zeros(n),
+            q: None,
+        }
+    }
+
+    /// A planar frame rotated by `angle` (radians) with origin `b`.
+    pub fn planar(angle: f64, b: [f64; 2]) -> Frame {
+        let (s, c) = angle.sin_cos();
+        Frame {
+            a: DMatrix::from_row_slice(2, 2, &[c, -s, s, c]),
+            b: DVector::from_row_slice(&b),
+            q: None,
+        }
+    }
+
+    /// Position dimension n.
+    pub fn dim(&self) -> usize {
+        self.b.len()
+    }
+
+    fn check(&self, frame: usize, step: usize) -> Result<()> {
+        let n = self.b.len();
+        if n == 0 || self.a.nrows() != n || self.a.ncols() != n {
+            return Err(MotionError::DimensionMismatch {
+                what: format!("frame {frame} at step {step}: A must be n x n with n = len(b)"),
+                expected: n,
+                found: if self.a.nrows() != n {
+                    self.a.nrows()
+                } else {
+                    self.a.ncols()
+                },
+            });
+        }
+        if self.a.iter().chain(self.b.iter()).any(|v| !v.is_finite()) {
+            return Err(MotionError::NonFiniteParameter {
+                what: format!("frame {frame} at step {step}"),
+            });
+        }
+        let scale = self.a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let det = self.a.determinant();
+        if !(scale > 0.0) || det.abs() <= 1e-12 * scale.powi(n as i32) {
+            return Err(MotionError::SingularFrame { frame, step });
+        }
+        Ok(())
+    }
+
+    fn inverse(&self, frame: usize, step: usize) -> Result<DMatrix<f64>> {
+        self.check(frame, step)?;
+        self.a
+            .clone()
+            .try_inverse()
+            .ok_or(MotionError::SingularFrame { frame, step })
+    }
+}
+
+/// One block of the world feature vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Feature {
+    /// A position x (n numbers, world units): seen as A⁻¹ (x − b).
+    Position,
+    /// A velocity ẋ (n numbers, world units per second): seen as A⁻¹ ẋ.
+    Velocity,
+    /// An orientation q (4 numbers `[w, x, y, z]`): seen as Q⁻¹ ⊗ q.
+    Orientation,
+}
+
+/// The world feature vector: `pos_dim` (n) and the ordered blocks.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Features {
+    /// Dimension n of positions and velocities (2 or 3).
+    pub pos_dim: usize,
+    /// Blocks in column order.
+    pub blocks: Vec<Feature>,
+}
+
+impl Features {
+    /// Position and velocity (2n columns), the usual choice.
+    pub fn position_velocity(pos_dim: usize) -> Features {
+        Features {
+            pos_dim,
+            blocks: vec![Feature::Position, Feature::Velocity],
+        }
+    }
+
+    /// Position, velocity and orientation (2n + 4 columns).
+    pub fn position_velocity_orientation(pos_dim: usize) -> Features {
+        Features {
+            pos_dim,
+            blocks: vec![Feature::Position, Feature::Velocity, Feature::Orientation],
+        }
+    }
+
+    /// Number of world columns.
+    pub fn world_dim(&self) -> usize {
+        self.blocks
+            .iter()
+            .map(|b| {
+                if *b == Feature::Orientation {
+                    4
+                } else {
+                    self.pos_dim
+                }
+            })
+            .sum()
+    }
+
+    /// The layout of one frame's local features (and of the world features).
+    pub fn layout(&self) -> Result<Layout> {
+        Layout::new(
+            self.blocks
+                .iter()
+                .map(|b| {
+                    if *b == Feature::Orientation {
+                        Segment::Quaternion
+                    } else {
+                        Segment::Euclid(self.pos_dim)
+                    }
+                })
+                .collect(),
+        )
+    }
+
+    fn validate(&self) -> Result<()> {
+        if self.blocks.is_empty() {
+            return Err(MotionError::InvalidArgument("no features".into()));
+        }
+        if self.pos_dim == 0 && self.blocks.iter().any(|b| *b != Feature::Orientation) {
+            return Err(MotionError::InvalidArgument("pos_dim must be >= 1".into()));
+        }
+        Ok(())
+    }
+}
+
+/// A demonstration with its frames: `demo` holds world features (see [`Features`]), `frames[t][j]`
+/// frame j at step t. `frames` may have one entry (frames constant over the demo) or one per step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TpDemo {
+    /// World samples.
+    pub demo: Demo,
+    /// Frames per step (or one set for the whole demo).
+    pub frames: Vec<Vec<Frame>>,
+}
+
+impl TpDemo {
+    /// A demonstration whose frames do not move.
+    pub fn with_constant_frames(demo: Demo, frames: Vec<Frame>) -> TpDemo {
+        TpDemo {
+            demo,
+            frames: vec![frames],
+        }
+    }
+
+    fn frames_at(&self, t: usize) -> &[Frame] {
+        if self.frames.len() == 1 {
+            &self.frames[0]
+        } else {
+            &self.frames[t]
+        }
+    }
+}
+
+/// How the frames' Gaussians of a state relate during EM.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameCoupling {
+    /// Independent per-frame Gaussians; likelihood = product over frames (Calinon 2016 eq. 7).
+    #[default]
+    Independent,
+    /// One full covariance over all frames' stacked features (pbdlib's reach_target example).
+    Joint,
+}
+
+/// Options of [`TpHsmm::fit`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FitOptions {
+    /// World feature layout.
+    pub features: Features,
+    /// HSMM options (states, initialisation, regularisation, durations).
+    pub hsmm: HsmmOptions,
+    /// Frame coupling in EM.
+    pub coupling: FrameCoupling,
+}
+
+impl FitOptions {
+    /// Defaults (k-bins, regularisation 1e-4, Gaussian durations, independent frames) for
+    /// `n_states` states.
+    pub fn new(features: Features, n_states: usize) -> FitOptions {
+        let mut hsmm = HsmmOptions::default();
+        hsmm.em.n_states = n_states;
+        FitOptions {
+            features,
+            hsmm,
+            coupling: FrameCoupling::Independent,
+        }
+    }
+}
+
+/// A task-parameterized HSMM: an [`Hsmm`] over the stacked local features of `n_frames` frames.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TpHsmm {
+    /// World feature layout.
+    pub features: Features,
+    /// Number of frames P.
+    pub n_frames: usize,
+    /// Frame coupling used in EM.
+    pub coupling: FrameCoupling,
+    /// The HSMM on stacked local features `[T_1(y); …; T_P(y)]`.
+    pub hsmm: Hsmm,
+}
+
+/// What a reproduction gives the controller: the per-state world Gaussians for the frames given,
+/// and the state at each step of the horizon.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Reproduction {
+    /// Per-state product Gaussians in world coordinates (Euclidean features: positions and
+    /// velocities; orientations are in [`Reproduction::full`]).
+    pub gaussians: Vec<Gaussian>,
+    /// Per-state product Gaussians including orientation blocks (mean quaternion, tangent covariance).
+    pub full: Vec<ManifoldGaussian>,
+    /// Most likely state at each step (durations-only forward variable).
+    pub state_seq: Vec<usize>,
+    /// The duration factor used (see [`crate::Speed`]).
+    pub speed_factor: f64,
+}
+
+impl Reproduction {
+    /// The target Gaussian of each step: `gaussians[state_seq[t]]`.
+    pub fn per_step(&self) -> Vec<&Gaussian> {
+        self.state_seq.iter().map(|&s| &self.gaussians[s]).collect()
+    }
+}
+
+/// Maps one world sample into every frame (stacked), writing into `out`.
+fn to_local(
+    features: &Features,
+    y: &[f64],
+    frames: &[Frame],
+    inv: &[DMatrix<f64>],
+    out: &mut Vec<f64>,
+) -> Result<()> {
+    let n = features.pos_dim;
+    for (j, f) in frames.iter().enumerate() {
+        let mut a = 0;
+        for b in &features.blocks {
+            match b {
+                Feature::Position | Feature::Velocity => {
+                    let x = &y[a..a + n];
+                    for r in 0..n {
+                        let mut s = 0.0;
+                        for c in 0..n {
+                            let v = if *b == Feature::Position {
+                                x[c] - f.b[c]
+                            } else {
+                                x[c]
+                            };
+                            s += inv[j][(r, c)] * v;
+                        }
+                        out.push(s);
+                    }
+                    a += n;
+                }
+                Feature::Orientation => {
+                    let q = crate::quaternion::quat_from_wxyz(&y[a..a + 4])?;
+                    let l = match &f.q {
+                        Some(fq) => fq.inverse() * q,
+                        None => q,
+                    };
+                    out.extend_from_slice(&[l.w, l.i, l.j, l.k]);
+                    a += 4;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+impl TpHsmm {
+    /// Learns a TP-HSMM from demonstrations (EM on the stacked local features, then durations).
+    pub fn fit(demos: &[TpDemo], opts: &FitOptions) -> Result<TpHsmm> {
+        Ok(Self::fit_with_progress(demos, opts, &mut |_, _| {})?.0)
+    }
+
+    /// As [`TpHsmm::fit`], reporting `(iteration, mean log-likelihood per demo)` after each EM
+    /// iteration, and returning the EM report.
+    pub fn fit_with_progress(
+        demos: &[TpDemo],
+        opts: &FitOptions,
+        progress: &mut dyn FnMut(usize, f64),
+    ) -> Result<(TpHsmm, EmReport)> {
+        opts.features.validate()?;
+        let n_frames = demos
+            .first()
+            .and_then(|d| d.frames.first())
+            .map(|f| f.len())
+            .ok_or_else(|| {
+                MotionError::NoData("no demonstrations (or a demo without frames)".into())
+            })?;
+        if n_frames == 0 {
+            return Err(MotionError::InvalidArgument("demo 0 has no frame".into()));
+        }
+        let local = demos
+            .iter()
+            .enumerate()
+            .map(|(i, d)| local_demo(&opts.features, n_frames, d, i))
+            .collect::<Result<Vec<_>>>()?;
+        let layout = stacked_layout(&opts.features, n_frames)?;
+        let mut hopts = opts.hsmm.clone();
+        if opts.coupling == FrameCoupling::Independent {
+            let block = opts.features.layout()?.tangent_dim();
+            hopts.em.covariance = CovarianceStructure::BlockDiagonal(vec![block; n_frames]);
+        }
+        let (hsmm, report) = Hsmm::fit_with_progress(&local, &layout, &hopts, progress)?;
+        Ok((
+            TpHsmm {
+                features: opts.features.clone(),
+                n_frames,
+                coupling: opts.coupling,
+                hsmm,
+            },
+            report,
+        ))
+    }
+
+    /// The demo's samples seen from every frame, stacked (the data EM runs on).
+    pub fn local_demo(&self, d: &TpDemo) -> Result<Demo> {
+        local_demo(&self.features, self.n_frames, d, 0)
+    }
+
+    /// Log-likelihood of each demonstration under the model (nats).
+    pub fn loglik_per_demo(&self, demos: &[TpDemo]) -> Result<Vec<f64>> {
+        let local = demos
+            .iter()
+            .enumerate()
+            .map(|(i, d)| local_demo(&self.features, self.n_frames, d, i))
+            .collect::<Result<Vec<_>>>()?;
+        self.hsmm.hmm.loglik_per_demo(&local)
+    }
+
+    /// Number of states.
+    pub fn n_states(&self) -> usize {
+        self.hsmm.n_states()
+    }
+
+    /// Per-state world Gaussians for `frames` (one per frame, in training order), with the
+    /// orientation blocks if the features have any: for each state, each frame's local Gaussian is
+    /// mapped to the world (`A μ + b`, `A Σ Aᵀ`; `Q ⊗ q̄`, `R(Q) Σ R(Q)ᵀ`) and the P Gaussians
+    /// are multiplied (Calinon 2016 eq. 5; [`ManifoldGaussian::product`]).
+    pub fn reproduce_full(&self, frames: &[Frame]) -> Result<Vec<ManifoldGaussian>> {
+        if frames.len() != self.n_frames {
+            return Err(MotionError::DimensionMismatch {
+                what: "number of frames".into(),
+                expected: self.n_frames,
+                found: frames.len(),
+            });
+        }
+        for (j, f) in frames.iter().enumerate() {
+            f.check(j, 0)?;
+            if f.dim() != self.features.pos_dim {
+                return Err(MotionError::DimensionMismatch {
+                    what: format!("frame {j} dimension"),
+                    expected: self.features.pos_dim,
+                    found: f.dim(),
+                });
+            }
+        }
+        let local_layout = self.features.layout()?;
+        let (la, lt) = (local_layout.ambient_dim(), local_layout.tangent_dim());
+        let hmm = &self.hsmm.hmm;
+        (0..self.n_states())
+            .map(|k| {
+                let world: Vec<ManifoldGaussian> = frames
+                    .iter()
+                    .enumerate()
+                    .map(|(j, f)| {
+                        let mu = hmm.mu[k].rows(j * la, la).into_owned();
+                        let sigma = hmm.sigma[k].view((j * lt, j * lt), (lt, lt)).into_owned();
+                        self.local_to_world(&local_layout, f, &mu, &sigma)
+                    })
+                    .collect::<Result<_>>()?;
+                ManifoldGaussian::product(&world)
+            })
+            .collect()
+    }
+
+    /// Per-state world Gaussians of the Euclidean features (positions, velocities) for `frames`
+    /// (see [`TpHsmm::reproduce_full`]; orientation blocks, if any, are marginalised out).
+    pub fn reproduce(&self, frames: &[Frame]) -> Result<Vec<Gaussian>> {
+        self.reproduce_full(frames)?
+            .iter()
+            .map(|g| g.euclidean_marginal())
+            .collect()
+    }
+
+    /// Reproduction for `frames` over `horizon` steps at `speed_factor` (durations × factor): the
+    /// per-state world Gaussians and the state sequence.
+    pub fn reproduce_for(
+        &self,
+        frames: &[Frame],
+        horizon: usize,
+        speed_factor: f64,
+    ) -> Result<Reproduction> {
+        let full = self.reproduce_full(frames)?;
+        let gaussians = full
+            .iter()
+            .map(|g| g.euclidean_marginal())
+            .collect::<Result<Vec<_>>>()?;
+        let state_seq = self.hsmm.state_sequence(horizon, speed_factor)?;
+        Ok(Reproduction {
+            gaussians,
+            full,
+            state_seq,
+            speed_factor,
+        })
+    }
+
+    /// The state at each of `horizon` steps with durations scaled by `speed_factor`.
+    pub fn state_sequence(&self, horizon: usize, speed_factor: f64) -> Result<Vec<usize>> {
+        self.hsmm.state_sequence(horizon, speed_factor)
+    }
+
+    fn local_to_world(
+        &self,
+        layout: &Layout,
+        f: &Frame,
+        mu: &DVector<f64>,
+        sigma: &DMatrix<f64>,
+    ) -> Result<ManifoldGaussian> {
+        let n = self.features.pos_dim;
+        let lt = layout.tangent_dim();
+        let mut m = DMatrix::zeros(lt, lt);
+        let mut wmu = DVector::zeros(mu.len());
+        let (mut a, mut t) = (0, 0);
+        for b in &self.features.blocks {
+            match b {
+                Feature::Position | Feature::Velocity => {
+                    m.view_mut((t, t), (n, n)).copy_from(&f.a);
+                    let x = &f.a * mu.rows(a, n);
+                    let x = if *b == Feature::Position { x + &f.b } else { x };
+                    wmu.rows_mut(a, n).copy_from(&x);
+                    a += n;
+                    t += n;
+                }
+                Feature::Orientation => {
+                    let q = unit(&mu.as_slice()[a..a + 4]);
+                    let (wq, r) = match &f.q {
+                        Some(fq) => (fq * q, fq.to_rotation_matrix().into_inner()),
+                        None => (q, nalgebra::Matrix3::identity()),
+                    };
+                    m.view_mut((t, t), (3, 3)).copy_from(&r);
+                    wmu.rows_mut(a, 4)
+                        .copy_from_slice(&[wq.w, wq.i, wq.j, wq.k]);
+                    a += 4;
+                    t += 3;
+                }
+            }
+        }
+        ManifoldGaussian::new(layout.clone(), wmu, &m * sigma * m.transpose())
+    }
+}
+
+fn stacked_layout(features: &Features, n_frames: usize) -> Result<Layout> {
+    let one = features.layout()?;
+    Layout::new(
+        (0..n_frames)
+            .flat_map(|_| one.segments().to_vec())
+            .collect(),
+    )
+}
+
+fn local_demo(features: &Features, n_frames: usize, d: &TpDemo, index: usize) -> Result<Demo> {
+    let wd = features.world_dim();
+    if d.demo.dim() != wd {
+        return Err(MotionError::DimensionMismatch {
+            what: format!("demo {index} columns vs features"),
+            expected: wd,
+            found: d.demo.dim(),
+        });
+    }
+    let t_len = d.demo.len();
+    if d.frames.len() != 1 && d.frames.len() != t_len {
+        return Err(MotionError::DimensionMismatch {
+            what: format!("demo {index} frame steps (1 or one per sample)"),
+            expected: t_len,
+            found: d.frames.len(),
+        });
+    }
+    let mut out = Vec::with_capacity(t_len * n_frames * features.layout()?.ambient_dim());
+    let mut inv: Vec<DMatrix<f64>> = Vec::new();
+    for t in 0..t_len {
+        let frames = d.frames_at(t);
+        if frames.len() != n_frames {
+            return Err(MotionError::DimensionMismatch {
+                what: format!("demo {index}, step {t}: number of frames"),
+                expected: n_frames,
+                found: frames.len(),
+            });
+        }
+        if t == 0 || d.frames.len() != 1 {
+            inv = frames
+                .iter()
+                .enumerate()
+                .map(|(j, f)| {
+                    if f.dim() != features.pos_dim {
+                        return Err(MotionError::DimensionMismatch {
+                            what: format!("demo {index}, step {t}, frame {j} dimension"),
+                            expected: features.pos_dim,
+                            found: f.dim(),
+                        });
+                    }
+                    f.inverse(j, t)
+                })
+                .collect::<Result<_>>()?;
+        }
+        let y = d.demo.sample(t);
+        if let Some((c, &v)) = y.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(MotionError::NonFinite {
+                demo: index,
+                sample: t,
+                column: c,
+                value: v,
+            });
+        }
+        to_local(features, y, frames, &inv, &mut out)?;
+    }
+    Demo::from_flat(n_frames * features.layout()?.ambient_dim(), out)
+}
