@@ -7,6 +7,39 @@
 //! demonstrations of each motion primitive.
 //!
 //! The world knows nothing of planners or learned models.
+//!
+//! Main types:
+//! - [`World`]: `World::new(config, profile, params, faults, seed)`, [`World::step`] (one 1 kHz
+//!   tick under a [`Command`]: joint torques or a Cartesian command for the operational-space
+//!   controller of `tandem-control`, plus a gripper command), [`World::say`] (an [`Utterance`]),
+//!   [`World::observe`] (the noisy, delayed [`Observation`] the executive sees), ground-truth
+//!   accessors, [`Event`]s and [`Stats`], and the per-tick [`SafetyRecord`] (end-effector speed,
+//!   distance to the foot, contact-force proxy).
+//! - [`UserProfile`] (true speed preference and verbosity) and [`UserParams`] (all reaction rates
+//!   and probabilities; the defaults are the simulated population, deliberately not the planner's
+//!   model): see [`user`] for the hazard model.
+//! - [`Faults`]: perception drop-out bursts, failed grasps, a foot that jumps during insertion, a
+//!   stuck gripper.
+//! - [`Teacher`]: kinesthetic demonstrations ([`Demo`]) of each [`Primitive`] in varied scenes, with
+//!   the task frames robot / foot / shoe ([`FramePose`] = {A, b, q}) at each step; [`reach`] checks
+//!   them against the Panda's inverse kinematics.
+//! - [`shoe`]: frames, insertion depth and contact-force proxy; [`foot`]: the foot's motion;
+//!   [`perception`]: the camera; [`scripted`]: a simple scripted controller for tests and benches.
+//!
+//! ```
+//! use tandem_sim::{Faults, UserParams, UserProfile, World, WorldConfig};
+//! use tandem_sim::scripted::Scripted;
+//! let mut world = World::new(WorldConfig::default(), UserProfile::default(), UserParams::calm(),
+//!                            Faults::default(), 42).unwrap();
+//! let mut ctrl = Scripted::new(0.2);
+//! while world.time() < 2.0 {
+//!     let cmd = ctrl.command(&world);
+//!     let safety = world.step(&cmd);
+//!     assert!(safety.ee_speed.is_finite());
+//! }
+//! let obs = world.observe();
+//! assert!(obs.foot.is_some() || world.perception_dropout());
+//! ```
 #![warn(missing_docs)]
 
 pub mod config;
@@ -15,6 +48,7 @@ pub mod events;
 pub mod foot;
 pub mod geom;
 pub mod perception;
+pub mod reach;
 pub mod scripted;
 pub mod shoe;
 pub mod teacher;

@@ -34,18 +34,24 @@ pub enum Phase {
     Done,
 }
 
-/// A minimum-jerk straight-line move in position, slerp in orientation.
-#[derive(Clone, Copy, Debug)]
-struct Move {
-    from: Pose,
-    to: Pose,
-    t0: f64,
-    duration: f64,
+/// A minimum-jerk straight-line move in position (Flash & Hogan 1985), slerp with the same time
+/// scaling in orientation, as a Cartesian command (pose, twist, feed-forward acceleration).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MinJerkMove {
+    /// Start pose.
+    pub from: Pose,
+    /// End pose.
+    pub to: Pose,
+    /// Start time, seconds.
+    pub t0: f64,
+    /// Duration, seconds (> 0).
+    pub duration: f64,
 }
 
-impl Move {
-    fn command(&self, t: f64) -> CartesianCommand {
-        let tau = ((t - self.t0) / self.duration).clamp(0.0, 1.0);
+impl MinJerkMove {
+    /// The command at time `t` (held at the ends outside [t0, t0 + duration]).
+    pub fn command(&self, t: f64) -> CartesianCommand {
+        let tau = ((t - self.t0) / self.duration.max(1e-6)).clamp(0.0, 1.0);
         let s = min_jerk(tau);
         let ds = if tau < 1.0 {
             30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / self.duration
@@ -69,7 +75,8 @@ impl Move {
         }
     }
 
-    fn done(&self, t: f64) -> bool {
+    /// Whether the move is over (plus 0.2 s of settling).
+    pub fn done(&self, t: f64) -> bool {
         t >= self.t0 + self.duration + 0.2
     }
 }
@@ -81,7 +88,7 @@ pub struct Scripted {
     /// `max(1 s, 1.875 * distance / speed)`, so the min-jerk peak speed is about `speed`).
     pub speed: f64,
     phase: Phase,
-    mv: Option<Move>,
+    mv: Option<MinJerkMove>,
     wait_until: f64,
     attempts: u32,
 }
@@ -107,7 +114,7 @@ impl Scripted {
         let from = w.ee_pose();
         let dist = (to.translation.vector - from.translation.vector).norm();
         let duration = (1.875 * dist / self.speed).max(1.0);
-        self.mv = Some(Move {
+        self.mv = Some(MinJerkMove {
             from,
             to,
             t0: w.time(),

@@ -77,7 +77,7 @@ impl Primitive {
     pub fn nominal_duration(self) -> f64 {
         match self {
             Primitive::GraspShoe => 3.0,
-            Primitive::ApproachFoot => 3.5,
+            Primitive::ApproachFoot => 4.5,
             Primitive::InsertFoot => 2.5,
             Primitive::ReleaseShoe => 1.4,
             Primitive::Retreat => 2.5,
@@ -370,7 +370,7 @@ impl Teacher {
         let m = k.points.len() - 1;
         let mut share: Vec<f64> = (0..m)
             .map(|i| {
-                let len = (k.points[i + 1] - k.points[i]).norm() + 0.03;
+                let len = (k.points[i + 1] - k.points[i]).norm() + 0.06;
                 len * (1.0 + c.segment_jitter * (2.0 * rng.random::<f64>() - 1.0))
             })
             .collect();
@@ -387,7 +387,9 @@ impl Teacher {
         for i in 1..m {
             kv[i] = (k.points[i + 1] - k.points[i - 1]) / (knots[i + 1] - knots[i - 1]);
         }
-        let w = randn3(rng, c.orientation_noise);
+        // Near contact the teacher keeps the shoe aligned with the foot: a quarter of the deviation.
+        let careful = matches!(prim, Primitive::InsertFoot | Primitive::ReleaseShoe);
+        let w = randn3(rng, c.orientation_noise * if careful { 0.25 } else { 1.0 });
         let mut demo = Demo {
             primitive: prim,
             dt,

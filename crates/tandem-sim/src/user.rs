@@ -592,6 +592,145 @@ mod tests {
         }
     }
 
+    use crate::foot::FootConfig;
+    use crate::geom::{pose, ypr};
+    use nalgebra::Vector3;
+
+    fn rest() -> crate::geom::Pose {
+        pose(
+            Vector3::new(0.42, 0.05, 0.22),
+            ypr(std::f64::consts::PI, 0.0, 0.0),
+        )
+    }
+
+    fn idle(t: f64) -> UserInput {
+        UserInput {
+            t,
+            dt: 1e-3,
+            ee_speed: 0.0,
+            dist_to_foot: 0.5,
+        }
+    }
+
+    /// Asks a withdrawn foot to come back; returns the reaction delay if the user complied.
+    fn ask_once(params: UserParams, seed: u64) -> Option<f64> {
+        let mut rng = SmallRng::seed_from_u64(seed);
+        let mut foot = Foot::new(FootConfig::default(), rest());
+        let mut user = User::new(
+            UserProfile::default(),
+            params,
+            SmallRng::seed_from_u64(seed + 1000),
+        );
+        foot.withdraw();
+        let mut t = 0.0;
+        for _ in 0..1500 {
+            t += 1e-3;
+            foot.step(1e-3, &mut rng);
+        }
+        assert_eq!(foot.mode(), FootMode::Withdrawn);
+        let t_ask = t;
+        let heard = user.hear(Some(AskKind::BringFoot), t, &foot);
+        let mut complied_at = None;
+        for _ in 0..5000 {
+            t += 1e-3;
+            user.step(&idle(t), &mut foot, &mut |e| {
+                if e == EventKind::Complied(AskKind::BringFoot) {
+                    complied_at = Some(t);
+                }
+            });
+            foot.step(1e-3, &mut rng);
+        }
+        match heard {
+            EventKind::WillComply(_) => {
+                let tc = complied_at.expect("a promised reaction happens");
+                assert_ne!(foot.mode(), FootMode::Withdrawn, "the foot came back");
+                Some(tc - t_ask)
+            }
+            _ => {
+                assert!(complied_at.is_none());
+                None
+            }
+        }
+    }
+
+    #[test]
+    fn compliance_comes_after_a_reaction_time_at_the_configured_rate() {
+        let p = UserParams {
+            comply_bring_prob: 0.6,
+            spontaneous_return_rate: 0.0,
+            ..UserParams::default()
+        };
+        let res: Vec<Option<f64>> = (0..120).map(|s| ask_once(p, s)).collect();
+        let delays: Vec<f64> = res.iter().flatten().copied().collect();
+        let rate = delays.len() as f64 / res.len() as f64;
+        // Binomial(120, 0.6): std 0.045.
+        assert!((rate - 0.6).abs() < 0.15, "compliance rate {rate}");
+        assert!(
+            delays.iter().all(|&d| d > 0.1),
+            "always a reaction time: {delays:?}"
+        );
+        let mean = delays.iter().sum::<f64>() / delays.len() as f64;
+        let expect = p.reaction_time_median * (p.reaction_time_log_sigma.powi(2) / 2.0).exp();
+        assert!(
+            (mean - expect).abs() < 0.15,
+            "mean delay {mean} vs {expect}"
+        );
+    }
+
+    #[test]
+    fn pull_off_after_a_fit_at_the_configured_rate() {
+        let p = UserParams {
+            pull_off_prob: 0.25,
+            ..UserParams::default()
+        };
+        let mut foot = Foot::new(FootConfig::default(), rest());
+        let mut user = User::new(UserProfile::default(), p, SmallRng::seed_from_u64(5));
+        let (mut pulls, mut away, n) = (0, 0, 1000);
+        let mut t = 0.0;
+        for _ in 0..n {
+            user.fitted_shoe_released(t);
+            for _ in 0..3000 {
+                t += 1e-3;
+                if let Some(UserAct::PullOff { foot_away }) =
+                    user.step(&idle(t), &mut foot, &mut |_| {})
+                {
+                    pulls += 1;
+                    away += foot_away as u32;
+                }
+            }
+        }
+        let rate = pulls as f64 / n as f64;
+        assert!((rate - 0.25).abs() < 0.05, "pull-off rate {rate}");
+        let away_rate = away as f64 / pulls as f64;
+        assert!(
+            (away_rate - p.pull_off_foot_away_prob).abs() < 0.12,
+            "foot-away share {away_rate}"
+        );
+        // A hurried robot (faster than the comfort speed after the release) raises the rate.
+        let mut hurried = 0;
+        for _ in 0..n {
+            user.fitted_shoe_released(t);
+            for _ in 0..3000 {
+                t += 1e-3;
+                let inp = UserInput {
+                    ee_speed: 1.0,
+                    ..idle(t)
+                };
+                if user.step(&inp, &mut foot, &mut |_| {}).is_some() {
+                    hurried += 1;
+                }
+                if foot.mode() != FootMode::Resting {
+                    foot = Foot::new(FootConfig::default(), rest());
+                }
+            }
+        }
+        let hr = hurried as f64 / n as f64;
+        assert!(
+            (hr - p.pull_off_prob_hurried).abs() < 0.06,
+            "hurried pull-off rate {hr}"
+        );
+    }
+
     #[test]
     fn defaults_validate_and_bad_values_are_named() {
         UserParams::default().validate().unwrap();
