@@ -1,10 +1,174 @@
-//! `tandem experiment` (being built).
+//! `tandem experiment recovery|ask|speed|all`: the paper's three experiments in the simulated world.
+//!
+//! Prints a table per experiment (episodes, success rate, actions, replans, asks, informs, scares,
+//! mean duration, plus the experiment's own columns) and its checks; `--json` prints the same figures
+//! as JSON on stdout (the tables then go to stderr). The exit code is 0 when every check holds and no
+//! safety bound was crossed, 1 otherwise.
+
+use anyhow::Result;
+use std::io::Write;
+use std::process::ExitCode;
+use tandem_exec::experiments::{ExperimentKind, ExperimentOptions, run_experiment};
+use tandem_exec::stats::{ExperimentTable, Row};
+use tandem_exec::system::{LibraryOptions, PrimitiveLibrary};
+
+/// Which experiment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Which {
+    /// Experiment 1: recovery after the user pulls the shoe off (replanning vs a fixed plan).
+    Recovery,
+    /// Experiment 2: asking and informing when needed.
+    Ask,
+    /// Experiment 3: speed modulation per user profile, matched vs mismatched model.
+    Speed,
+    /// All three.
+    All,
+}
 
 /// Flags of `tandem experiment`.
 #[derive(clap::Args)]
-pub struct ExperimentArgs {}
+pub struct ExperimentArgs {
+    /// Which experiment to run.
+    #[arg(value_enum)]
+    which: Which,
+    /// Episodes per condition (default: 200 for recovery, fewer for the others; see --help of each).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Base seed; episode i uses seed + i.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print the figures as JSON on stdout (tables go to stderr).
+    #[arg(long)]
+    json: bool,
+    /// Worker threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Model file of the learned primitives (learned and written there when missing or stale).
+    #[arg(long)]
+    models: Option<std::path::PathBuf>,
+}
+
+fn fmt_row(r: &Row) -> String {
+    format!(
+        "{:<34} {:>5} {:>7.1}% {:>6.2} {:>6.2} {:>5.2} {:>6.2} {:>6.2} {:>7.1}",
+        r.label,
+        r.episodes,
+        100.0 * r.success_rate,
+        r.actions,
+        r.replans,
+        r.asks,
+        r.informs,
+        r.scares,
+        r.mean_duration
+    )
+}
+
+fn print_table(out: &mut dyn Write, t: &ExperimentTable) -> std::io::Result<()> {
+    writeln!(out, "\n== Experiment {}: {} ==", t.name, t.title)?;
+    writeln!(
+        out,
+        "{:<34} {:>5} {:>8} {:>6} {:>6} {:>5} {:>6} {:>6} {:>7}",
+        "condition", "eps", "success", "acts", "replan", "asks", "inform", "scares", "dur[s]"
+    )?;
+    for r in &t.rows {
+        writeln!(out, "{}", fmt_row(r))?;
+    }
+    writeln!(out, "per-episode means; details:")?;
+    for r in &t.rows {
+        writeln!(
+            out,
+            "  {:<32} ask-bring {:.2}  ask-still {:.2}  inform-after-rep-failure {:.2}  pull-offs {:.2}  re-grasps {:.2}  speeds s/m/q {:.0}%/{:.0}%/{:.0}%  max v near foot {:.3} m/s  max F {:.1} N  violations {}  sim/wall {:.0}x  ends {:?}",
+            r.label,
+            r.asks_bring_foot,
+            r.asks_hold_still,
+            r.informs_after_repeated_failure,
+            r.pull_offs,
+            r.regrasps,
+            100.0 * r.speed_share[0],
+            100.0 * r.speed_share[1],
+            100.0 * r.speed_share[2],
+            r.max_speed_near_foot,
+            r.max_force,
+            r.violations,
+            r.realtime_factor,
+            r.reasons
+        )?;
+    }
+    for c in &t.checks {
+        writeln!(out, "  [{}] {}", if c.passed { "ok" } else { "FAIL" }, c.what)?;
+    }
+    Ok(())
+}
 
 /// Entry point of `tandem experiment`.
-pub fn main(_args: ExperimentArgs) -> anyhow::Result<std::process::ExitCode> {
-    anyhow::bail!("`tandem experiment` is not built yet")
+pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
+    let kinds: Vec<ExperimentKind> = match args.which {
+        Which::Recovery => vec![ExperimentKind::Recovery],
+        Which::Ask => vec![ExperimentKind::Ask],
+        Which::Speed => vec![ExperimentKind::Speed],
+        Which::All => vec![ExperimentKind::Recovery, ExperimentKind::Ask, ExperimentKind::Speed],
+    };
+    if args.episodes == Some(0) {
+        anyhow::bail!("--episodes must be at least 1");
+    }
+    let t0 = std::time::Instant::now();
+    let lib_opts = LibraryOptions {
+        path: args.models.clone(),
+        ..LibraryOptions::default()
+    };
+    let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts)?;
+    if learned {
+        eprintln!(
+            "learned the motion primitives ({:.1} s){}",
+            t0.elapsed().as_secs_f64(),
+            lib_opts.resolved_path().map(|p| format!(", cached in {}", p.display())).unwrap_or_default()
+        );
+    }
+    let opts = ExperimentOptions {
+        episodes: args.episodes,
+        seed: args.seed,
+        threads: args.threads.max(1),
+    };
+    let mut tables = Vec::new();
+    let stdout = std::io::stdout();
+    let stderr = std::io::stderr();
+    for k in kinds {
+        let t = run_experiment(k, &opts, &lib)?;
+        if args.json {
+            print_table(&mut stderr.lock(), &t)?;
+        } else {
+            print_table(&mut stdout.lock(), &t)?;
+        }
+        tables.push(t);
+    }
+    let violations: usize = tables.iter().map(|t| t.violations()).sum();
+    let failed: Vec<&str> = tables
+        .iter()
+        .flat_map(|t| t.checks.iter().filter(|c| !c.passed).map(|c| c.what.as_str()))
+        .collect();
+    let wall = t0.elapsed().as_secs_f64();
+    if args.json {
+        let v = serde_json::json!({
+            "experiments": tables,
+            "safety_violations": violations,
+            "failed_checks": failed,
+            "wall_seconds": wall,
+        });
+        writeln!(stdout.lock(), "{}", serde_json::to_string_pretty(&v)?)?;
+    }
+    let mut e = stderr.lock();
+    writeln!(e, "\ntotal wall time {wall:.1} s")?;
+    if violations > 0 {
+        writeln!(e, "SAFETY: {violations} violation(s) of the speed/force bounds: the run FAILS")?;
+    } else {
+        writeln!(e, "safety: no violation of the speed bound near the foot or of the force proxy")?;
+    }
+    if !failed.is_empty() {
+        writeln!(e, "{} check(s) failed", failed.len())?;
+    }
+    Ok(if violations == 0 && failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

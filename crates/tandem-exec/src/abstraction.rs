@@ -12,7 +12,7 @@
 //! | `(shoe-grasped)` | gripper closed on an object and shoe within `grasp_dist` of the gripper | 0.03 m | 0.05 m |
 //! | `(at-foot)` | held shoe's distance to the foot's entry pose | < 0.03 m | > 0.06 m |
 //! | `(foot-away)` | foot's distance from its home region, or unseen for longer than `lost_after` | > 0.20 m (or unseen 0.5 s) | < 0.12 m (and seen) |
-//! | `(foot-moving)` | filtered foot speed | > 0.10 m/s | < 0.05 m/s |
+//! | `(foot-moving)` | foot speed (least-squares slope over 200 ms of camera samples) | > 0.07 m/s | < 0.035 m/s |
 //! | `(shoe-fitted)` | fraction of the foot inside the shoe | > 0.90 | < 0.60 |
 //! | `(shoe-released)` | gripper open, shoe fitted and the gripper at least `release_dist` from the shoe | 0.05 m | 0.03 m |
 //! | `(shoe-near-foot)` | shoe not held, not fitted, its distance to the foot's entry pose (foot not away) | < 0.10 m | > 0.14 m |
@@ -88,8 +88,8 @@ impl Default for Thresholds {
             away_on: 0.20,
             away_off: 0.12,
             lost_after: 0.5,
-            moving_on: 0.10,
-            moving_off: 0.05,
+            moving_on: 0.07,
+            moving_off: 0.035,
             fitted_on: 0.90,
             fitted_off: 0.60,
             release_on: 0.05,
@@ -218,13 +218,13 @@ mod tests {
     fn hysteresis_keeps_predicates_stable_between_thresholds() {
         let mut a = Abstractor::default();
         let mut c = base();
-        c.foot_speed = 0.08; // between off (0.05) and on (0.10)
+        c.foot_speed = 0.05; // between off (0.035) and on (0.07)
         assert!(!a.update(&c).foot_moving);
-        c.foot_speed = 0.12;
+        c.foot_speed = 0.08;
         assert!(a.update(&c).foot_moving);
-        c.foot_speed = 0.08; // still between: stays true
+        c.foot_speed = 0.05; // still between: stays true
         assert!(a.update(&c).foot_moving);
-        c.foot_speed = 0.04;
+        c.foot_speed = 0.03;
         assert!(!a.update(&c).foot_moving);
     }
 

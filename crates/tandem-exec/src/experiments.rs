@@ -75,7 +75,9 @@ fn run_rows(
         sc.validate()?;
         let seeds: Vec<u64> = (0..n as u64).map(|i| opts.seed + i).collect();
         let eps: Vec<Result<EpisodeSummary, crate::system::SystemError>> =
-            run_parallel(&seeds, opts.threads, |seed| run_scenario(lib, sc, seed, None).map(|o| o.summary));
+            run_parallel(&seeds, opts.threads, |seed| {
+                run_scenario(lib, sc, seed, None).map(|o| o.summary)
+            });
         let eps: Vec<EpisodeSummary> = eps.into_iter().collect::<Result<_, _>>()?;
         out.push((Row::from_episodes(&sc.label, &eps), eps));
     }
@@ -88,10 +90,15 @@ fn check(what: String, passed: bool) -> Check {
 
 fn safety_check(rows: &[(Row, Vec<EpisodeSummary>)]) -> Check {
     let v: usize = rows.iter().map(|(r, _)| r.violations).sum();
-    let vmax = rows.iter().map(|(r, _)| r.max_speed_near_foot).fold(0.0, f64::max);
+    let vmax = rows
+        .iter()
+        .map(|(r, _)| r.max_speed_near_foot)
+        .fold(0.0, f64::max);
     let fmax = rows.iter().map(|(r, _)| r.max_force).fold(0.0, f64::max);
     check(
-        format!("safety: {v} violations (max end-effector speed near the foot {vmax:.3} m/s, max contact force {fmax:.1} N)"),
+        format!(
+            "safety: {v} violations (max end-effector speed near the foot {vmax:.3} m/s, max contact force {fmax:.1} N)"
+        ),
         v == 0,
     )
 }
@@ -130,7 +137,10 @@ pub fn run_experiment(
             let (r, f) = (&rows[0].0, &rows[1].0);
             let checks = vec![
                 check(
-                    format!("replanning ends fitted in {:.1} % (>= 98 %)", 100.0 * r.success_rate),
+                    format!(
+                        "replanning ends fitted in {:.1} % (>= 98 %)",
+                        100.0 * r.success_rate
+                    ),
                     r.success_rate >= 0.98,
                 ),
                 check(
@@ -142,14 +152,18 @@ pub fn run_experiment(
                     f.success_rate + 0.2 <= r.success_rate,
                 ),
                 check(
-                    format!("the robot re-grasps after pull-offs ({:.2} re-grasps and {:.2} pull-offs per episode)", r.regrasps, r.pull_offs),
+                    format!(
+                        "the robot re-grasps after pull-offs ({:.2} re-grasps and {:.2} pull-offs per episode)",
+                        r.regrasps, r.pull_offs
+                    ),
                     r.pull_offs == 0.0 || r.regrasps > 0.0,
                 ),
                 safety_check(&rows),
             ];
             Ok(ExperimentTable {
                 name: "recovery".into(),
-                title: "recovery after the user pulls the shoe off (pull-off probability 0.4)".into(),
+                title: "recovery after the user pulls the shoe off (pull-off probability 0.4)"
+                    .into(),
                 rows: rows.into_iter().map(|(r, _)| r).collect(),
                 checks,
             })

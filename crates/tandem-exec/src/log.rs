@@ -211,6 +211,7 @@ pub struct EpisodeLog {
     file: Option<(PathBuf, BufWriter<File>)>,
     start: Instant,
     error: Option<LogError>,
+    listener: Option<Box<dyn FnMut(&LogLine) + Send>>,
 }
 
 impl std::fmt::Debug for EpisodeLog {
@@ -236,6 +237,7 @@ impl EpisodeLog {
             file: None,
             start: Instant::now(),
             error: None,
+            listener: None,
         }
     }
 
@@ -268,7 +270,14 @@ impl EpisodeLog {
             file: Some((path.to_path_buf(), BufWriter::new(f))),
             start: Instant::now(),
             error: None,
+            listener: None,
         })
+    }
+
+    /// Calls `f` with every line as it is logged (live narration).
+    pub fn with_listener(mut self, f: impl FnMut(&LogLine) + Send + 'static) -> Self {
+        self.listener = Some(Box::new(f));
+        self
     }
 
     /// Restarts the wall clock (call when the episode starts).
@@ -302,6 +311,9 @@ impl EpisodeLog {
             if let Err(e) = res {
                 self.error = Some(e);
             }
+        }
+        if let Some(f) = &mut self.listener {
+            f(&line);
         }
         self.lines.push(line);
     }

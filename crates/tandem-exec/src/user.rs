@@ -44,14 +44,16 @@ impl Speed {
         }
     }
 
-    /// Duration scale factor of the HSMM durations (mu_d multiplied by it; sigma_d likewise):
-    /// slow motions take 1.6x the demonstrated time, quick ones 0.6x.
+    /// Duration scale factor of the HSMM durations (mu_d and sigma_d multiplied by it), as
+    /// `tandem-motion` defines it ([`tandem_motion::Speed::duration_factor`]: slow 1.5, medium 1.0,
+    /// quick 0.7).
     pub fn duration_factor(self) -> f64 {
-        match self {
-            Speed::Slow => 1.6,
-            Speed::Medium => 1.0,
-            Speed::Quick => 0.6,
-        }
+        let s = match self {
+            Speed::Slow => tandem_motion::Speed::Slow,
+            Speed::Medium => tandem_motion::Speed::Medium,
+            Speed::Quick => tandem_motion::Speed::Quick,
+        };
+        s.duration_factor()
     }
 }
 

@@ -1,0 +1,699 @@
+//! The shipped [`Body`]: the simulated world of `tandem-sim`, driven by the learned primitives.
+//!
+//! A motion runs its primitive like this (1 kHz control loop):
+//! 1. the task frames now — robot base, the perceived foot, the shoe where it is at the start — and
+//!    the speed's duration factor go into the primitive's TP-HSMM, which returns the product
+//!    Gaussians of its states for these frames and the state sequence with the durations scaled
+//!    (`crate::skills`);
+//! 2. the receding-horizon LQT [`Tracker`] of `tandem-control` tracks them; every
+//!    `REFRAME_TICKS` ticks (50 Hz) the perceived foot frame is compared with the one the targets
+//!    were built for and, if it moved (> 4 mm or 0.03 rad), the product Gaussians are recomputed and
+//!    handed to the tracker (feed-forward-only re-solve when only the means changed);
+//! 3. the command goes through the [`SpeedLimiter`] (bounds tighter near the foot, from the perceived
+//!    distance) and the world's operational-space controller;
+//! 4. the monitors check every tick; a trip makes the arm hold (the OSC decelerates it to the held
+//!    pose) for `STOP_HOLD` seconds and ends the motion.
+//!
+//! Grasp closes the gripper when the arm has settled at the grasp pose; release opens it first.
+
+use crate::abstraction::{Abstractor, Cues, Predicates, Thresholds};
+use crate::dispatch::{Primitive, Schema};
+use crate::executive::{Body, MotionReport};
+use crate::log::{EpisodeLog, Record};
+use crate::monitor::{MonitorConfig, MonitorInput, Monitors, SafetyCheck};
+use crate::skills::PrimitiveLibrary;
+use crate::speech::Speaker;
+use crate::trace::{Trace, TraceSample};
+use crate::user::Speed;
+use nalgebra::Vector3;
+use tandem_control::{CartesianState, LimiterConfig, SpeedLimiter, Tracker, TrackerConfig, Twist};
+use tandem_sim::geom::{angle_between, point_segment_distance};
+use tandem_sim::world::{Command, GripperCommand, GripperState, Observation, Utterance, World};
+use tandem_sim::{EventKind, FramePose, Pose};
+
+/// Ticks between checks of the foot frame (50 Hz at 1 kHz).
+pub const REFRAME_TICKS: u64 = 20;
+/// Hold time after a monitor trip, seconds.
+pub const STOP_HOLD: f64 = 0.3;
+
+/// The limiter's bounds used by the executive: near the foot (d <= 0.2 m) at most 0.33 m/s, far
+/// (d >= 0.45 m) 0.6 m/s, so that the monitor (trips at 0.36 m/s) and the safety bound (0.40 m/s)
+/// are never reached by a tracked motion.
+pub fn limiter_config(dt: f64) -> LimiterConfig {
+    LimiterConfig {
+        v_max_far: 0.6,
+        v_max_near: 0.33,
+        a_max_far: 4.0,
+        a_max_near: 2.5,
+        d_near: 0.2,
+        d_far: 0.45,
+        dt,
+        ..LimiterConfig::default()
+    }
+}
+
+/// The monitor bounds used by the executive (see [`MonitorConfig`]): speed bound 0.40 m/s within
+/// 0.20 m of the foot, force bound 30 N.
+pub fn monitor_config() -> MonitorConfig {
+    MonitorConfig {
+        ee_speed_bound: 0.40,
+        force_bound: 30.0,
+        ..MonitorConfig::default()
+    }
+}
+
+/// Foot perception bookkeeping: last measurement, filtered pose, velocity, time unseen, home pose.
+///
+/// The velocity is the least-squares slope of the last `VEL_WINDOW` camera positions (200 ms at
+/// 100 Hz): with 2 mm measurement noise a plain finite difference would be ~0.3 m/s of noise, the
+/// slope over the window ~0.01 m/s per axis.
+#[derive(Clone, Debug, Default)]
+struct FootTrack {
+    last: Option<(Pose, f64)>,
+    /// Low-pass filtered pose (per capture: 0.8 old + 0.2 new; ~50 ms at 100 Hz), for the frames.
+    filtered: Option<Pose>,
+    window: std::collections::VecDeque<(f64, Vector3<f64>)>,
+    speed: f64,
+    home: Option<Pose>,
+    unseen_since: Option<f64>,
+}
+
+/// Camera samples in the velocity window.
+const VEL_WINDOW: usize = 20;
+
+impl FootTrack {
+    /// Updates from an observation; returns seconds unseen.
+    fn update(&mut self, obs: &Observation) -> f64 {
+        match obs.foot {
+            Some(m) => {
+                self.unseen_since = None;
+                let new = self.last.is_none_or(|(_, st)| m.stamp > st + 1e-9);
+                if new {
+                    if self.window.len() == VEL_WINDOW {
+                        self.window.pop_front();
+                    }
+                    // A gap (drop-out) restarts the window.
+                    if self.window.back().is_some_and(|&(t, _)| m.stamp - t > 0.1) {
+                        self.window.clear();
+                    }
+                    self.window.push_back((m.stamp, m.pose.translation.vector));
+                    self.speed = self.slope_speed();
+                    self.last = Some((m.pose, m.stamp));
+                    self.filtered = Some(match self.filtered {
+                        Some(f) => {
+                            let p = f.translation.vector * 0.8 + m.pose.translation.vector * 0.2;
+                            let q = f.rotation.slerp(&m.pose.rotation, 0.2);
+                            tandem_sim::geom::pose(p, q)
+                        }
+                        None => m.pose,
+                    });
+                    if self.home.is_none() {
+                        self.home = Some(m.pose);
+                    }
+                }
+                0.0
+            }
+            None => {
+                let since = *self.unseen_since.get_or_insert(obs.t);
+                obs.t - since
+            }
+        }
+    }
+
+    /// Norm of the least-squares velocity over the window (0 with fewer than 5 samples).
+    fn slope_speed(&self) -> f64 {
+        let n = self.window.len();
+        if n < 5 {
+            return 0.0;
+        }
+        let tm = self.window.iter().map(|w| w.0).sum::<f64>() / n as f64;
+        let pm = self.window.iter().map(|w| w.1).sum::<Vector3<f64>>() / n as f64;
+        let (mut stt, mut stp) = (0.0, Vector3::zeros());
+        for (t, p) in &self.window {
+            stt += (t - tm) * (t - tm);
+            stp += (p - pm) * (t - tm);
+        }
+        if stt > 0.0 { (stp / stt).norm() } else { 0.0 }
+    }
+
+    fn pose(&self) -> Option<Pose> {
+        self.last.map(|(p, _)| p)
+    }
+
+    fn filtered(&self) -> Option<Pose> {
+        self.filtered
+    }
+}
+
+/// The simulated body.
+pub struct SimBody<'a> {
+    /// The world.
+    pub world: World,
+    lib: &'a PrimitiveLibrary,
+    abstractor: Abstractor,
+    foot: FootTrack,
+    last_shoe: Option<Pose>,
+    last_depth: f64,
+    tracker: Tracker,
+    limiter: SpeedLimiter,
+    monitors: Monitors,
+    safety: SafetyCheck,
+    speaker: Speaker,
+    trace: Option<Trace>,
+    next_sample: f64,
+    violations_logged: usize,
+    current_seq: Vec<usize>,
+}
+
+/// Errors building the body.
+#[derive(Debug, thiserror::Error)]
+pub enum BodyError {
+    /// The controller configuration was rejected.
+    #[error("controller: {0}")]
+    Control(#[from] tandem_control::ControlError),
+}
+
+fn to_ctrl(p: &Pose) -> tandem_control::Pose {
+    tandem_control::Pose::new(p.translation.vector, p.rotation)
+}
+
+impl<'a> SimBody<'a> {
+    /// A body for `world` using the primitives of `lib`; `trace` records a report trace.
+    pub fn new(
+        world: World,
+        lib: &'a PrimitiveLibrary,
+        speaker: Speaker,
+        trace: bool,
+    ) -> Result<Self, BodyError> {
+        let dt = world.config().dt;
+        let tracker = Tracker::new(TrackerConfig {
+            dt: lib.dt(),
+            tick_dt: dt,
+            horizon: 150,
+            replan_period: REFRAME_TICKS as usize,
+            ..TrackerConfig::default()
+        })?;
+        let limiter = SpeedLimiter::new(limiter_config(dt))?;
+        let mut b = SimBody {
+            world,
+            lib,
+            abstractor: Abstractor::new(Thresholds::default()),
+            foot: FootTrack::default(),
+            last_shoe: None,
+            last_depth: 0.0,
+            tracker,
+            limiter,
+            monitors: Monitors {
+                cfg: monitor_config(),
+            },
+            safety: SafetyCheck::default(),
+            speaker,
+            trace: trace.then(Trace::default),
+            next_sample: 0.0,
+            violations_logged: 0,
+            current_seq: Vec::new(),
+        };
+        // Look before acting: let the camera deliver its first measurements (latency 30 ms).
+        let mut scratch = EpisodeLog::memory();
+        b.run_for(0.1, Command::hold(), &mut scratch);
+        Ok(b)
+    }
+
+    /// The recorded trace (if enabled).
+    pub fn take_trace(&mut self) -> Option<Trace> {
+        self.trace.take()
+    }
+
+    /// The shoe pose as the robot believes it: the held shoe from the gripper pose, else the
+    /// camera's last measurement.
+    fn shoe_estimate(&mut self, obs: &Observation) -> Option<Pose> {
+        let g = &self.world.config().shoe;
+        if obs.holding {
+            self.last_shoe = Some(g.shoe_for_ee(&obs.ee_pose));
+        } else if let Some(m) = obs.shoe {
+            self.last_shoe = Some(m.pose);
+        }
+        self.last_shoe
+    }
+
+    /// Distance from the gripper (and the held shoe) to the perceived foot, metres.
+    fn perceived_dist(&self, obs: &Observation) -> f64 {
+        let Some(fp) = self.foot.pose() else {
+            return f64::INFINITY;
+        };
+        let g = &self.world.config().shoe;
+        let toe = fp.translation.vector;
+        let heel = toe - fp.rotation * Vector3::x() * g.length;
+        let mut d = point_segment_distance(&obs.ee_pose.translation.vector, &toe, &heel);
+        if obs.holding {
+            let s = g.shoe_for_ee(&obs.ee_pose);
+            d = d
+                .min(point_segment_distance(&g.heel_opening(&s), &toe, &heel))
+                .min(point_segment_distance(&s.translation.vector, &toe, &heel));
+        }
+        d
+    }
+
+    fn cues(&mut self, obs: &Observation, unseen: f64) -> Cues {
+        let g = self.world.config().shoe;
+        let shoe = self.shoe_estimate(obs);
+        let foot = self.foot.pose();
+        let foot_dist_home = match (foot, self.foot.home) {
+            (Some(f), Some(h)) => (f.translation.vector - h.translation.vector).norm(),
+            _ => f64::INFINITY,
+        };
+        let shoe_to_entry = match (shoe, foot) {
+            (Some(s), Some(f)) => {
+                let e = g.entry_shoe_pose(&f);
+                let d = (s.translation.vector - e.translation.vector).norm();
+                // An orientation error counts like a position error (8 cm per radian).
+                d + 0.08 * angle_between(&s.rotation, &e.rotation)
+            }
+            _ => f64::INFINITY,
+        };
+        // Insertion depth from the perceived foot and the believed shoe pose; a shoe that is not
+        // around the foot (laterally off, misaligned, or beyond the toes) counts as depth 0.
+        if let (Some(s), Some(f)) = (shoe, foot) {
+            let ins = g.insertion(&s, &f);
+            self.last_depth = if ins.lateral < 0.04 && ins.angle < 0.35 && ins.axial > -0.05 {
+                ins.depth
+            } else {
+                0.0
+            };
+        }
+        let gripper_to_shoe = if obs.holding {
+            0.0
+        } else {
+            match shoe {
+                Some(s) => {
+                    (g.ee_for_shoe(&s).translation.vector - obs.ee_pose.translation.vector).norm()
+                }
+                None => f64::INFINITY,
+            }
+        };
+        Cues {
+            foot_unseen_for: unseen,
+            foot_dist_home,
+            foot_speed: self.foot.speed,
+            holding: obs.holding,
+            gripper_to_shoe,
+            shoe_to_entry,
+            fit_depth: self.last_depth,
+            gripper_open: matches!(obs.gripper, GripperState::Open | GripperState::Opening),
+        }
+    }
+
+    /// One world tick under `cmd`, with safety bookkeeping, user events and the trace.
+    fn tick(
+        &mut self,
+        cmd: &Command,
+        log: &mut EpisodeLog,
+        prim: Option<(Primitive, f64)>,
+    ) -> Observation {
+        let rec = self.world.step(cmd);
+        let cfg = self.monitors.cfg;
+        if let Some((what, value, bound)) =
+            self.safety
+                .check(&cfg, rec.ee_speed, rec.dist_to_foot, rec.contact_force)
+            && self.violations_logged < 20
+        {
+            self.violations_logged += 1;
+            log.push(
+                rec.t,
+                Record::SafetyViolation {
+                    what: what.to_string(),
+                    value,
+                    bound,
+                },
+            );
+        }
+        let events: Vec<_> = self.world.drain_events().collect();
+        for e in events {
+            if let Some(text) = describe_event(&e.kind) {
+                log.push(e.t, Record::UserEvent { event: text });
+            }
+        }
+        let obs = self.world.observe();
+        let hsmm_state = prim.and_then(|_| self.lib_state());
+        if let Some(tr) = &mut self.trace
+            && obs.t >= self.next_sample
+        {
+            self.next_sample = obs.t + Trace::PERIOD;
+            let fp = self.world.foot_pose();
+            let rel =
+                fp.inverse_transform_point(&nalgebra::Point3::from(obs.ee_pose.translation.vector));
+            let near = rec.dist_to_foot < cfg.near_radius;
+            tr.samples.push(TraceSample {
+                t: obs.t,
+                ee: obs.ee_pose.translation.vector.into(),
+                ee_in_foot: rel.coords.into(),
+                foot: fp.translation.vector.into(),
+                foot_seen: obs.foot.is_some(),
+                primitive: prim.map(|p| p.0),
+                hsmm_state,
+                ee_speed: rec.ee_speed,
+                speed_bound: if near {
+                    cfg.ee_speed_bound
+                } else {
+                    self.limiter.bounds_at(rec.dist_to_foot).v_max
+                },
+                duration_factor: prim.map(|p| p.1),
+            });
+        }
+        obs
+    }
+
+    fn lib_state(&self) -> Option<usize> {
+        if !self.tracker.has_plan() {
+            return None;
+        }
+        self.current_seq
+            .get(
+                self.tracker
+                    .step()
+                    .min(self.current_seq.len().saturating_sub(1)),
+            )
+            .copied()
+    }
+
+    /// Ticks with `cmd` for `seconds`.
+    fn run_for(&mut self, seconds: f64, cmd: Command, log: &mut EpisodeLog) {
+        let n = (seconds / self.world.config().dt).ceil() as u64;
+        for _ in 0..n {
+            let obs = self.tick(&cmd, log, None);
+            self.foot.update(&obs);
+        }
+    }
+
+    /// The task frames now: robot base, perceived foot (or its last pose), the shoe where it is.
+    fn frames(&mut self, obs: &Observation) -> [FramePose; 3] {
+        let foot = self
+            .foot
+            .filtered()
+            .unwrap_or_else(|| self.world.config().scene.foot_rest);
+        let shoe = self
+            .shoe_estimate(obs)
+            .unwrap_or_else(|| self.world.config().scene.shoe_stand);
+        [
+            FramePose::from_pose(&Pose::identity()),
+            FramePose::from_pose(&foot),
+            FramePose::from_pose(&shoe),
+        ]
+    }
+
+    /// Runs one primitive; returns a trip if a monitor stopped it.
+    fn run_primitive(
+        &mut self,
+        prim: Primitive,
+        speed: Speed,
+        log: &mut EpisodeLog,
+        action: &str,
+    ) -> Result<Option<crate::monitor::Trip>, String> {
+        let dt = self.world.config().dt;
+        let factor = speed.duration_factor();
+        let obs = self.world.observe();
+        let mut frames = self.frames(&obs);
+        let targets = self
+            .lib
+            .targets_at(prim, &frames, factor)
+            .map_err(|e| format!("reproducing {}: {e}", prim.name()))?;
+        let seq = self
+            .lib
+            .sequence(prim, factor)
+            .map_err(|e| format!("state sequence of {}: {e}", prim.name()))?;
+        self.current_seq = seq.clone();
+        self.tracker
+            .set_plan(&targets, &seq)
+            .map_err(|e| format!("tracker rejected the plan of {}: {e}", prim.name()))?;
+        self.limiter.reset();
+        let plan_time = seq.len() as f64 * self.lib.dt();
+        let t0 = self.world.time();
+        let t_end = t0 + plan_time + 2.0;
+        let goal = targets.last().map(|t| t.position);
+        let expect_holding = matches!(prim, Primitive::ApproachFoot | Primitive::InsertFoot);
+        let foot_relevant = matches!(prim, Primitive::ApproachFoot | Primitive::InsertFoot);
+        let mut k: u64 = 0;
+        let mut obs = obs;
+        loop {
+            let unseen = self.foot.update(&obs);
+            if k % REFRAME_TICKS == 0 && k > 0 {
+                let fresh = self.frames(&obs);
+                // The foot frame (index 1) is the one that moves; the shoe frame is a start frame.
+                let moved = (fresh[1].b - frames[1].b).norm() > 0.004
+                    || angle_between(&fresh[1].q, &frames[1].q) > 0.03;
+                if moved {
+                    frames[1] = fresh[1];
+                    if let Ok(t) = self.lib.targets_at(prim, &frames, factor) {
+                        let _ = self.tracker.update_targets(&t);
+                    }
+                }
+            }
+            let state = CartesianState {
+                pose: to_ctrl(&obs.ee_pose),
+                twist: Twist::new(obs.ee_vel, obs.ee_omega),
+            };
+            let cmd = self.tracker.tick(&state);
+            let dist = self.perceived_dist(&obs);
+            let limited = self.limiter.limit(&cmd, &state.twist, dist);
+            let mi = MonitorInput {
+                foot_unseen_for: unseen,
+                foot_speed: self.foot.speed,
+                expect_holding,
+                gripper_to_shoe: if obs.holding && !obs.slipping {
+                    0.0
+                } else if obs.holding {
+                    1.0
+                } else {
+                    f64::INFINITY
+                },
+                ee_speed: obs.ee_vel.norm(),
+                dist_to_foot: dist,
+                force: obs.contact_force,
+                foot_relevant,
+            };
+            if let Some(trip) = self.monitors.check(&mi) {
+                log.push(
+                    obs.t,
+                    Record::MonitorTrip {
+                        monitor: trip.kind.name().to_string(),
+                        value: trip.value,
+                        bound: trip.bound,
+                        detail: trip.describe(),
+                        action: action.to_string(),
+                    },
+                );
+                self.run_for(STOP_HOLD, Command::hold(), log);
+                return Ok(Some(trip));
+            }
+            obs = self.tick(
+                &Command::cartesian(limited.command),
+                log,
+                Some((prim, factor)),
+            );
+            k += 1;
+            if self.tracker.plan_finished() {
+                let settled = goal
+                    .is_none_or(|g| (obs.ee_pose.translation.vector - g).norm() < 0.012)
+                    && obs.ee_vel.norm() < 0.03;
+                if settled || obs.t > t_end {
+                    break;
+                }
+            }
+            let _ = dt;
+        }
+        Ok(None)
+    }
+}
+
+/// Narration text for a world event (ground truth about the user; `None` for internal ones).
+fn describe_event(k: &EventKind) -> Option<String> {
+    use tandem_sim::{AskKind, ScareCause};
+    let ask = |a: &AskKind| match a {
+        AskKind::BringFoot => "bring the foot back",
+        AskKind::HoldStill => "hold still",
+    };
+    Some(match k {
+        EventKind::Scared(ScareCause::TooFast) => {
+            "startled by the speed: jerks the foot away".into()
+        }
+        EventKind::Scared(ScareCause::Unannounced) => {
+            "startled by an unannounced motion: jerks the foot away".into()
+        }
+        EventKind::FidgetStarted => "gets tired and starts moving the foot about".into(),
+        EventKind::FidgetEnded => "keeps the foot still again".into(),
+        EventKind::FootDropped => "lets the tired foot sink".into(),
+        EventKind::CameBackUnasked => "brings the foot back unasked".into(),
+        EventKind::Informed => return None,
+        EventKind::WillComply(a) => format!("will {}", ask(a)),
+        EventKind::Refused(a) => format!("does not {}", ask(a)),
+        EventKind::Complied(a) => format!("complies: {}", ask(a)),
+        EventKind::PulledOff { foot_away } => {
+            if *foot_away {
+                "pulls the shoe off and takes the foot away".into()
+            } else {
+                "pulls the shoe off, keeps the foot close".into()
+            }
+        }
+        EventKind::Grasped => "(gripper: shoe grasped)".into(),
+        EventKind::GraspFailed => "(gripper: grasp failed)".into(),
+        EventKind::Released => "(gripper: shoe released)".into(),
+        EventKind::Fitted => "(the shoe is on)".into(),
+        EventKind::SlippedOut => "(the shoe slipped out of the gripper)".into(),
+        EventKind::ShoeFell => "(the shoe fell)".into(),
+        EventKind::PickedUp => "picks the fallen shoe up".into(),
+        EventKind::FootJumped => "the foot jumps sideways".into(),
+        EventKind::GripperStuck => "(fault: the gripper is stuck)".into(),
+    })
+}
+
+impl Body for SimBody<'_> {
+    fn now(&self) -> f64 {
+        self.world.time()
+    }
+
+    fn observe(&mut self) -> Predicates {
+        let obs = self.world.observe();
+        let unseen = self.foot.update(&obs);
+        let c = self.cues(&obs, unseen);
+        self.abstractor.update(&c)
+    }
+
+    fn run_motion(
+        &mut self,
+        schema: Schema,
+        speed: Speed,
+        primitives: &[Primitive],
+        log: &mut EpisodeLog,
+    ) -> MotionReport {
+        let move_time = self.world.config().gripper.move_time + 0.05;
+        let mut report = MotionReport::default();
+        for &p in primitives {
+            if p == Primitive::ReleaseShoe {
+                self.run_for(
+                    move_time,
+                    Command::hold().with_gripper(GripperCommand::Open),
+                    log,
+                );
+                if self.world.observe().gripper != GripperState::Open {
+                    report.fault = Some("the gripper does not open (stuck)".into());
+                    return report;
+                }
+            }
+            if p == Primitive::GraspShoe && self.world.observe().gripper != GripperState::Open {
+                // Open first (a failed grasp leaves it closed on nothing).
+                self.run_for(
+                    move_time,
+                    Command::hold().with_gripper(GripperCommand::Open),
+                    log,
+                );
+                if self.world.observe().gripper != GripperState::Open {
+                    report.fault = Some("the gripper does not open (stuck)".into());
+                    return report;
+                }
+            }
+            match self.run_primitive(p, speed, log, schema.name()) {
+                Ok(Some(trip)) => {
+                    report.trip = Some(trip);
+                    return report;
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    report.fault = Some(e);
+                    return report;
+                }
+            }
+            if std::env::var_os("TANDEM_DEBUG").is_some() {
+                let o = self.world.observe();
+                let tgt = match p {
+                    Primitive::GraspShoe => self.world.grasp_pose(),
+                    Primitive::ApproachFoot => self.world.entry_ee_pose(),
+                    Primitive::InsertFoot => self.world.fitted_ee_pose(),
+                    _ => o.ee_pose,
+                };
+                eprintln!(
+                    "DEBUG {} end: pos err {:.4} m, ang err {:.3} rad, speed {:.3}, ee {:?}, tgt {:?}",
+                    p.name(),
+                    (tgt.translation.vector - o.ee_pose.translation.vector).norm(),
+                    angle_between(&tgt.rotation, &o.ee_pose.rotation),
+                    o.ee_vel.norm(),
+                    o.ee_pose.translation.vector.as_slice(),
+                    tgt.translation.vector.as_slice()
+                );
+            }
+            if p == Primitive::GraspShoe {
+                self.run_for(
+                    move_time,
+                    Command::hold().with_gripper(GripperCommand::Close),
+                    log,
+                );
+                self.run_for(0.05, Command::hold(), log);
+            }
+        }
+        report
+    }
+
+    fn wait_until(
+        &mut self,
+        max_wait: f64,
+        confirm: f64,
+        done: &dyn Fn(&Predicates) -> bool,
+        log: &mut EpisodeLog,
+    ) -> Predicates {
+        let dt = self.world.config().dt;
+        let t_end = self.world.time() + max_wait;
+        let mut ok_since: Option<f64> = None;
+        let mut p = self.abstractor.current();
+        let mut k = 0u64;
+        while self.world.time() < t_end {
+            let obs = self.tick(&Command::hold(), log, None);
+            let unseen = self.foot.update(&obs);
+            k += 1;
+            // Abstract at 100 Hz (the camera rate).
+            if k % 10 == 0 {
+                let c = self.cues(&obs, unseen);
+                p = self.abstractor.update(&c);
+                if done(&p) {
+                    let s = *ok_since.get_or_insert(obs.t);
+                    if obs.t - s >= confirm - 1e-9 {
+                        break;
+                    }
+                } else {
+                    ok_since = None;
+                }
+            }
+        }
+        let _ = dt;
+        p
+    }
+
+    fn utter(&mut self, schema: Schema, text: &str) -> bool {
+        let u = match schema {
+            Schema::AskBringFoot => Utterance::AskBringFoot,
+            Schema::AskHoldStill => Utterance::AskHoldStill,
+            _ => Utterance::Inform {
+                text: text.to_string(),
+            },
+        };
+        self.world.say(&u);
+        self.speaker.say(text)
+    }
+
+    fn truly_fitted(&self) -> bool {
+        self.world.is_fitted()
+            && self.world.gripper() != GripperState::Closed
+            && self.world.shoe_place() == tandem_sim::ShoePlace::OnFoot
+    }
+
+    fn user_counts(&self) -> (usize, usize) {
+        let s = self.world.stats();
+        (s.scares as usize, s.pull_offs as usize)
+    }
+
+    fn safety(&self) -> (usize, f64, f64) {
+        (
+            self.safety.violations,
+            self.safety.max_speed_near_foot,
+            self.safety.max_force,
+        )
+    }
+}

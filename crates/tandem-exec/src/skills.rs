@@ -1,0 +1,459 @@
+//! The learned motion primitives: task-parameterized HSMMs (TP-HSMM) learned from the sim teacher's
+//! demonstrations, cached in a model file, reproduced for new frames and speeds.
+//!
+//! **Model** (Calinon 2016, "A tutorial on task-parameterized movement learning and retrieval",
+//! §3-4; Pignat & Calinon 2017). Each demonstration step is observed from the P = 3 task frames
+//! (robot base, foot, shoe-at-start), frame j with rotation A_j, origin b_j and orientation q_j:
+//! `X^j = [A_j^-1 (x - b_j); A_j^-1 v; q_j^-1 ⊗ q]` (position m, velocity m/s, unit quaternion).
+//! The HSMM's emission of state i is the product over frames, `Π_j N(X^j | mu_i^j, sigma_i^j)`,
+//! i.e. one Gaussian over the stacked observation with a block-diagonal covariance (one 9 x 9
+//! block per frame, tangent coordinates [p, v, e]); EM and the explicit durations (mu_d, sigma_d)
+//! are those of `tandem-motion` ([`Hsmm::fit`] with [`CovarianceStructure::BlockDiagonal`]).
+//!
+//! **Reproduction** for frames now (eq. 5 and 8 of the tutorial): each frame's block is mapped to
+//! the world, `mu = [A mu_p + b; A mu_v; q ⊗ mu_q]`, `sigma = T sigma^j T^T` with
+//! `T = blockdiag(A, A, A)` (the quaternion tangent is world-frame, left perturbation, so it
+//! rotates like a vector), and the frames' Gaussians are multiplied
+//! ([`ManifoldGaussian::product`]). Speed: the durations are scaled by the speed's factor `f`
+//! ([`Hsmm::state_sequence`]) and the velocity means by `1 / f` (sigma_v by `1 / f^2`), so a slow
+//! motion is the demonstrated path, slower.
+//!
+//! The cache (`out/primitives.json` by default) stores the models with a hash of everything they
+//! were learned from (teacher settings, shoe geometry, number of demonstrations and states, seed,
+//! model format and crate version); a missing, unreadable or stale file makes them be re-learned.
+//!
+//! This TP layer is written here on top of `tandem-motion`'s HSMM because the executive needed it
+//! before the motion crate's own task-parameterized API existed.
+
+use crate::dispatch::Primitive;
+use crate::trace::DemoPaths;
+use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use tandem_control::PoseTarget;
+use tandem_motion::{
+    CovarianceStructure, EmOptions, Hsmm, HsmmOptions, Init, Layout, ManifoldGaussian, Segment,
+};
+use tandem_sim::{FramePose, N_FRAMES, ShoeGeometry, Teacher, TeacherConfig};
+
+/// Format version of the model file; bump when the model layout changes.
+pub const MODEL_FORMAT: u32 = 1;
+
+/// Tangent dimension of one frame's block: position, velocity, orientation.
+const BLOCK: usize = 9;
+/// Ambient dimension of one frame's block.
+const AMB: usize = 10;
+
+/// Errors of learning, loading and reproducing primitives.
+#[derive(Debug, thiserror::Error)]
+pub enum SkillError {
+    /// The teacher failed.
+    #[error("teacher: {0}")]
+    Teacher(#[from] tandem_sim::SimError),
+    /// Learning or reproduction in `tandem-motion` failed.
+    #[error("motion model of {primitive}: {source}")]
+    Motion {
+        /// Which primitive.
+        primitive: &'static str,
+        /// The error.
+        source: tandem_motion::MotionError,
+    },
+    /// The library has no model of this primitive.
+    #[error("no learned model for primitive {0}")]
+    Missing(&'static str),
+    /// The cache file could not be written.
+    #[error("cannot write the model file {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// Invalid options.
+    #[error("invalid primitive-learning option: {0}")]
+    Options(String),
+}
+
+/// How to obtain the primitives.
+#[derive(Clone, Debug, Serialize)]
+pub struct LibraryOptions {
+    /// Model file: read if present and fresh, else written after learning. `None`: the default
+    /// `out/primitives.json` when `cache` is true.
+    pub path: Option<PathBuf>,
+    /// Whether to use a model file at all (tests learn in memory).
+    pub cache: bool,
+    /// Demonstrations per primitive (3-6).
+    pub n_demos: usize,
+    /// HSMM states per primitive.
+    pub n_states: usize,
+    /// Seed of the teacher's scenes and variability.
+    pub seed: u64,
+    /// The teacher's settings.
+    pub teacher: TeacherConfig,
+    /// EM iterations at most.
+    pub max_iter: usize,
+}
+
+impl Default for LibraryOptions {
+    /// 5 demonstrations and 6 states per primitive, seed 7, default teacher, cached in
+    /// `out/primitives.json`.
+    fn default() -> Self {
+        LibraryOptions {
+            path: None,
+            cache: true,
+            n_demos: 5,
+            n_states: 6,
+            seed: 7,
+            teacher: TeacherConfig::default(),
+            max_iter: 60,
+        }
+    }
+}
+
+impl LibraryOptions {
+    /// The model file used, if any.
+    pub fn resolved_path(&self) -> Option<PathBuf> {
+        if !self.cache {
+            return None;
+        }
+        Some(
+            self.path
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("out/primitives.json")),
+        )
+    }
+
+    /// A hash of everything the models depend on (FNV-1a, 64 bits, hex).
+    pub fn hash(&self) -> String {
+        let key = serde_json::json!({
+            "format": MODEL_FORMAT,
+            "crate": env!("CARGO_PKG_VERSION"),
+            "n_demos": self.n_demos,
+            "n_states": self.n_states,
+            "seed": self.seed,
+            "max_iter": self.max_iter,
+            "teacher": self.teacher,
+            "shoe": ShoeGeometry::default(),
+            "home": tandem_sim::world::home_pose(),
+        });
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in key.to_string().bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        format!("{h:016x}")
+    }
+}
+
+/// One learned primitive.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SkillModel {
+    /// Which primitive.
+    pub primitive: Primitive,
+    /// The HSMM over the stacked frame observations (see the module doc).
+    pub hsmm: Hsmm,
+    /// Mean demonstration length, steps of `dt`.
+    pub nominal_steps: usize,
+    /// Final EM log-likelihood per demonstration.
+    pub loglik: f64,
+}
+
+/// The file format of the cache.
+#[derive(Serialize, Deserialize)]
+struct ModelFile {
+    format: u32,
+    hash: String,
+    dt: f64,
+    models: Vec<SkillModel>,
+    demos: DemoPaths,
+}
+
+/// The learned primitives.
+#[derive(Clone, Debug)]
+pub struct PrimitiveLibrary {
+    models: BTreeMap<Primitive, SkillModel>,
+    dt: f64,
+    /// The demonstrations' end-effector paths in their foot frame (for reports).
+    pub demos: DemoPaths,
+    /// The hash of the options they were learned with.
+    pub hash: String,
+}
+
+/// The layout of a stacked observation: per frame [Euclid(6), Quaternion].
+fn layout() -> Layout {
+    let mut segs = Vec::new();
+    for _ in 0..N_FRAMES {
+        segs.push(Segment::Euclid(6));
+        segs.push(Segment::Quaternion);
+    }
+    // The layout is fixed and valid (non-empty).
+    Layout::new(segs).unwrap_or_else(|_| unreachable!("fixed layout is valid"))
+}
+
+fn motion_err(p: Primitive) -> impl Fn(tandem_motion::MotionError) -> SkillError {
+    move |source| SkillError::Motion {
+        primitive: p.name(),
+        source,
+    }
+}
+
+/// The stacked observation of one teacher demonstration (see the module doc).
+fn observe_demo(d: &tandem_sim::Demo) -> Vec<Vec<f64>> {
+    let mut prev: [Option<UnitQuaternion<f64>>; N_FRAMES] = [None; N_FRAMES];
+    (0..d.len())
+        .map(|t| {
+            let mut row = Vec::with_capacity(N_FRAMES * AMB);
+            for (j, f) in d.frames[t].iter().enumerate() {
+                let at = f.a.transpose();
+                let p = at * (d.pos[t] - f.b);
+                let v = at * d.vel[t];
+                let mut q = f.q.inverse() * d.quat[t];
+                if let Some(pq) = prev[j]
+                    && pq.coords.dot(&q.coords) < 0.0
+                {
+                    q = UnitQuaternion::new_unchecked(-q.into_inner());
+                }
+                prev[j] = Some(q);
+                row.extend_from_slice(p.as_slice());
+                row.extend_from_slice(v.as_slice());
+                row.extend_from_slice(&[q.w, q.i, q.j, q.k]);
+            }
+            row
+        })
+        .collect()
+}
+
+impl PrimitiveLibrary {
+    /// Learns every primitive from fresh teacher demonstrations.
+    pub fn learn(opts: &LibraryOptions) -> Result<PrimitiveLibrary, SkillError> {
+        if !(2..=20).contains(&opts.n_demos) {
+            return Err(SkillError::Options(format!(
+                "n_demos = {} (expected 2..=20)",
+                opts.n_demos
+            )));
+        }
+        if !(2..=20).contains(&opts.n_states) {
+            return Err(SkillError::Options(format!(
+                "n_states = {} (expected 2..=20)",
+                opts.n_states
+            )));
+        }
+        let teacher = Teacher::new(
+            opts.teacher,
+            ShoeGeometry::default(),
+            tandem_sim::world::home_pose(),
+        )?;
+        let lay = layout();
+        let mut models = BTreeMap::new();
+        let mut demos = DemoPaths::default();
+        for (prim, ds) in teacher.all_demos(opts.n_demos, opts.seed)? {
+            let rows: Vec<tandem_motion::Demo> = ds
+                .iter()
+                .map(|d| tandem_motion::Demo::from_rows(&observe_demo(d)))
+                .collect::<Result<_, _>>()
+                .map_err(motion_err(prim))?;
+            let hopts = HsmmOptions {
+                em: EmOptions {
+                    n_states: opts.n_states,
+                    init: Init::KBins,
+                    max_iter: opts.max_iter,
+                    reg: 2.5e-5,
+                    init_reg: 1e-4,
+                    covariance: CovarianceStructure::BlockDiagonal(vec![BLOCK; N_FRAMES]),
+                    ..EmOptions::default()
+                },
+                ..HsmmOptions::default()
+            };
+            let (hsmm, report) = Hsmm::fit(&rows, &lay, &hopts).map_err(motion_err(prim))?;
+            let nominal_steps = ds.iter().map(|d| d.len()).sum::<usize>() / ds.len().max(1);
+            demos.in_foot.insert(
+                prim,
+                ds.iter()
+                    .map(|d| {
+                        let f = &d.frames[0][1];
+                        d.pos
+                            .iter()
+                            .map(|x| (f.a.transpose() * (x - f.b)).into())
+                            .collect()
+                    })
+                    .collect(),
+            );
+            models.insert(
+                prim,
+                SkillModel {
+                    primitive: prim,
+                    hsmm,
+                    nominal_steps,
+                    loglik: report.loglik_history.last().copied().unwrap_or(f64::NAN),
+                },
+            );
+        }
+        Ok(PrimitiveLibrary {
+            models,
+            dt: opts.teacher.demo_dt,
+            demos,
+            hash: opts.hash(),
+        })
+    }
+
+    /// Loads the cached models if the file exists and its hash matches, else learns them and writes
+    /// the file (atomically). Returns the library and whether it was (re-)learned.
+    pub fn load_or_learn(opts: &LibraryOptions) -> Result<(PrimitiveLibrary, bool), SkillError> {
+        let hash = opts.hash();
+        let path = opts.resolved_path();
+        if let Some(p) = &path
+            && let Some(lib) = Self::try_load(p, &hash)
+        {
+            return Ok((lib, false));
+        }
+        let lib = Self::learn(opts)?;
+        if let Some(p) = &path {
+            lib.save(p)?;
+        }
+        Ok((lib, true))
+    }
+
+    /// Reads a model file; `None` if missing, unreadable, of another format or stale.
+    fn try_load(path: &Path, hash: &str) -> Option<PrimitiveLibrary> {
+        let text = std::fs::read_to_string(path).ok()?;
+        let f: ModelFile = serde_json::from_str(&text).ok()?;
+        if f.format != MODEL_FORMAT || f.hash != hash {
+            return None;
+        }
+        let models: BTreeMap<Primitive, SkillModel> =
+            f.models.into_iter().map(|m| (m.primitive, m)).collect();
+        if Primitive::ALL.iter().any(|p| !models.contains_key(p))
+            || models.values().any(|m| m.hsmm.validate().is_err())
+        {
+            return None;
+        }
+        Some(PrimitiveLibrary {
+            models,
+            dt: f.dt,
+            demos: f.demos,
+            hash: f.hash,
+        })
+    }
+
+    /// Writes the model file atomically (temporary file in the same directory, then rename).
+    pub fn save(&self, path: &Path) -> Result<(), SkillError> {
+        let werr = |source| SkillError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        let f = ModelFile {
+            format: MODEL_FORMAT,
+            hash: self.hash.clone(),
+            dt: self.dt,
+            models: self.models.values().cloned().collect(),
+            demos: self.demos.clone(),
+        };
+        let text = serde_json::to_string(&f).map_err(|e| werr(std::io::Error::other(e)))?;
+        let dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::create_dir_all(dir).map_err(werr)?;
+        let tmp = dir.join(format!(
+            ".{}.tmp-{}",
+            path.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            std::process::id()
+        ));
+        std::fs::write(&tmp, text).map_err(werr)?;
+        std::fs::rename(&tmp, path).map_err(werr)?;
+        Ok(())
+    }
+
+    /// The LQT / demonstration time step, seconds.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The model of a primitive.
+    pub fn model(&self, p: Primitive) -> Result<&SkillModel, SkillError> {
+        self.models.get(&p).ok_or(SkillError::Missing(p.name()))
+    }
+
+    /// The per-state targets (product Gaussians over the frames, as tracker targets) for `frames`
+    /// at duration factor `factor` (see the module doc).
+    pub fn targets_at(
+        &self,
+        p: Primitive,
+        frames: &[FramePose; N_FRAMES],
+        factor: f64,
+    ) -> Result<Vec<PoseTarget>, SkillError> {
+        let m = self.model(p)?;
+        let hmm = &m.hsmm.hmm;
+        let err = motion_err(p);
+        let local = Layout::new(vec![Segment::Euclid(6), Segment::Quaternion]).map_err(&err)?;
+        let inv_f = 1.0 / factor.max(1e-3);
+        let mut out = Vec::with_capacity(hmm.mu.len());
+        for (mu, sigma) in hmm.mu.iter().zip(&hmm.sigma) {
+            let mut gs = Vec::with_capacity(N_FRAMES);
+            for (j, f) in frames.iter().enumerate() {
+                let a = j * AMB;
+                let t = j * BLOCK;
+                let p_l = mu.fixed_rows::<3>(a).into_owned();
+                let v_l = mu.fixed_rows::<3>(a + 3).into_owned();
+                let q_l = UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
+                    mu[a + 6],
+                    mu[a + 7],
+                    mu[a + 8],
+                    mu[a + 9],
+                ));
+                let pw = f.a * p_l + f.b;
+                let vw = f.a * v_l * inv_f;
+                let qw = f.q * q_l;
+                let mut tmat = DMatrix::<f64>::zeros(BLOCK, BLOCK);
+                let av: Matrix3<f64> = f.a * inv_f;
+                tmat.view_mut((0, 0), (3, 3)).copy_from(&f.a);
+                tmat.view_mut((3, 3), (3, 3)).copy_from(&av);
+                tmat.view_mut((6, 6), (3, 3)).copy_from(&f.a);
+                let s_l = sigma.view((t, t), (BLOCK, BLOCK)).into_owned();
+                let s_w = &tmat * s_l * tmat.transpose();
+                let mean = DVector::from_vec(vec![
+                    pw.x, pw.y, pw.z, vw.x, vw.y, vw.z, qw.w, qw.i, qw.j, qw.k,
+                ]);
+                gs.push(ManifoldGaussian::new(local.clone(), mean, s_w).map_err(&err)?);
+            }
+            let g = ManifoldGaussian::product(&gs).map_err(&err)?;
+            let mu = g.mu();
+            let lam9 = g.sigma().clone().try_inverse().ok_or_else(|| {
+                err(tandem_motion::MotionError::NotSpd {
+                    what: "product covariance".into(),
+                })
+            })?;
+            // Reorder [p, v, e] -> the tracker's [p, e, v, w].
+            let map = [0usize, 1, 2, 6, 7, 8, 3, 4, 5];
+            let mut lambda = SMatrix::<f64, 12, 12>::zeros();
+            for r in 0..BLOCK {
+                for c in 0..BLOCK {
+                    lambda[(map[r], map[c])] = 0.5 * (lam9[(r, c)] + lam9[(c, r)]);
+                }
+            }
+            out.push(PoseTarget {
+                position: nalgebra::Vector3::new(mu[0], mu[1], mu[2]),
+                orientation: UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
+                    mu[6], mu[7], mu[8], mu[9],
+                )),
+                velocity: nalgebra::Vector3::new(mu[3], mu[4], mu[5]),
+                angular_velocity: nalgebra::Vector3::zeros(),
+                lambda,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The state sequence at duration factor `factor` (durations scaled, Hsmm::state_sequence) for
+    /// the nominal length scaled by `factor`.
+    pub fn sequence(&self, p: Primitive, factor: f64) -> Result<Vec<usize>, SkillError> {
+        let m = self.model(p)?;
+        let horizon = ((m.nominal_steps as f64) * factor).round().max(2.0) as usize;
+        m.hsmm
+            .state_sequence(horizon, factor)
+            .map_err(motion_err(p))
+    }
+}

@@ -1,0 +1,153 @@
+//! The whole system for one episode: planner (embedded domain, user model) + learned primitives +
+//! simulated world and user, run by the executive.
+
+use crate::body::{BodyError, SimBody};
+use crate::executive::{ExecConfig, run_episode};
+use crate::log::{EpisodeLog, LogLine};
+use crate::planner::PlannerError;
+use crate::speech::Speaker;
+use crate::stats::EpisodeSummary;
+use crate::trace::Trace;
+use crate::user::{Speed, UserModel};
+use tandem_sim::world::{Faults, World};
+use tandem_sim::{SpeedPref, UserParams, UserProfile, WorldConfig};
+
+pub use crate::skills::{LibraryOptions, PrimitiveLibrary, SkillError};
+
+/// Errors of the system.
+#[derive(Debug, thiserror::Error)]
+pub enum SystemError {
+    /// The planner could not be built.
+    #[error(transparent)]
+    Planner(#[from] PlannerError),
+    /// The primitives could not be learned or loaded.
+    #[error(transparent)]
+    Skills(#[from] SkillError),
+    /// The world rejected its configuration.
+    #[error("world: {0}")]
+    World(#[from] tandem_sim::SimError),
+    /// The controller rejected its configuration.
+    #[error(transparent)]
+    Body(#[from] BodyError),
+}
+
+/// One experimental condition: who the planner thinks the user is, who the user is, how the user
+/// reacts, whether the executive replans, and faults to inject.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Row label.
+    pub label: String,
+    /// The planner's belief of the user's preferences.
+    pub user_model: UserModel,
+    /// The simulated user's true preferences.
+    pub user_true: UserModel,
+    /// The simulated user's reaction parameters.
+    pub user_params: UserParams,
+    /// Replan (true) or execute the nominal plan open-loop (false).
+    pub replanning: bool,
+    /// Injected faults.
+    pub faults: Faults,
+    /// Simulated-time budget, seconds.
+    pub max_time: f64,
+    /// Action budget.
+    pub max_actions: usize,
+    /// Randomise the scene (foot, stand, hand poses) per seed.
+    pub random_scene: bool,
+}
+
+impl Default for Scenario {
+    /// Medium/informative user correctly modelled, population reactions, replanning, no faults,
+    /// 240 s and 80 actions, random scenes.
+    fn default() -> Self {
+        Scenario {
+            label: "default".into(),
+            user_model: UserModel::default(),
+            user_true: UserModel::default(),
+            user_params: UserParams::default(),
+            replanning: true,
+            faults: Faults::default(),
+            max_time: 240.0,
+            max_actions: 80,
+            random_scene: true,
+        }
+    }
+}
+
+impl Scenario {
+    /// Checks the configuration (user parameters) once.
+    pub fn validate(&self) -> Result<(), SystemError> {
+        self.user_params.validate()?;
+        Ok(())
+    }
+}
+
+/// Extras of an interactive run.
+#[derive(Debug, Default)]
+pub struct RunExtras {
+    /// Where the log goes (default: memory only).
+    pub log: Option<EpisodeLog>,
+    /// Record a trace for the report.
+    pub trace: bool,
+    /// Speak utterances with espeak-ng.
+    pub speak: bool,
+}
+
+/// What an episode produced.
+#[derive(Debug)]
+pub struct EpisodeOutput {
+    /// The summary.
+    pub summary: EpisodeSummary,
+    /// The log lines (also streamed to the log file, if any).
+    pub log: Vec<LogLine>,
+    /// The trace, if requested.
+    pub trace: Option<Trace>,
+    /// A log-file write error, if one happened.
+    pub log_error: Option<crate::log::LogError>,
+}
+
+fn profile(m: UserModel) -> UserProfile {
+    UserProfile {
+        speed: match m.speed {
+            Speed::Slow => SpeedPref::Slow,
+            Speed::Medium => SpeedPref::Medium,
+            Speed::Quick => SpeedPref::Quick,
+        },
+        informative: m.informative,
+    }
+}
+
+/// Runs one seeded episode of `sc`.
+pub fn run_scenario(
+    lib: &PrimitiveLibrary,
+    sc: &Scenario,
+    seed: u64,
+    extras: Option<RunExtras>,
+) -> Result<EpisodeOutput, SystemError> {
+    let extras = extras.unwrap_or_default();
+    let mut policy = crate::planner::solve(sc.user_model)?;
+    let cfg = if sc.random_scene {
+        WorldConfig::with_random_scene(seed)
+    } else {
+        WorldConfig::default()
+    };
+    let world = World::new(cfg, profile(sc.user_true), sc.user_params, sc.faults, seed)?;
+    let speaker = Speaker::new(extras.speak);
+    let mut body = SimBody::new(world, lib, speaker, extras.trace)?;
+    let mut log = extras.log.unwrap_or_default();
+    let ec = ExecConfig {
+        user_model: sc.user_model,
+        user_true: sc.user_true,
+        seed,
+        replanning: sc.replanning,
+        max_actions: sc.max_actions,
+        max_time: sc.max_time,
+        ..ExecConfig::default()
+    };
+    let summary = run_episode(&mut policy, &mut body, &ec, &mut log);
+    Ok(EpisodeOutput {
+        summary,
+        trace: body.take_trace(),
+        log_error: log.take_error(),
+        log: log.lines().to_vec(),
+    })
+}
