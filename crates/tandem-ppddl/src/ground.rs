@@ -19,7 +19,7 @@ use crate::diag::{Diagnostic, Span};
 use crate::parser::PROB_TOLERANCE;
 use crate::resolve::{IAction, IAtom, ICond, IEff, INum, QVar, Resolved, T, resolve};
 use crate::task::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::{HashMap, HashSet};
 
 /// At most this many outcomes per ground action (independent probabilistic effects multiply).
 pub const MAX_OUTCOMES: usize = 1 << 16;
@@ -195,7 +195,11 @@ struct Atoms {
     index: HashMap<Box<[u32]>, u32>,
     keys: Vec<Box<[u32]>>,
     reached: Vec<bool>,
+    /// Fixpoint iteration in which each atom was reached (0: initially).
+    stamp: Vec<u32>,
     by_pred: Vec<Vec<u32>>,
+    /// Reached atoms by (predicate, argument position, object): the join's index.
+    by_arg: HashMap<(u32, u32, u32), Vec<u32>>,
 }
 
 impl Atoms {
@@ -207,16 +211,25 @@ impl Atoms {
         self.keys.push(key.into());
         self.index.insert(key.into(), id);
         self.reached.push(false);
+        self.stamp.push(u32::MAX);
         id
     }
 
-    /// Marks `id` reached; returns whether it is new.
-    fn reach(&mut self, id: u32) -> bool {
+    /// Marks `id` reached in iteration `it`; returns whether it is new.
+    fn reach(&mut self, id: u32, it: u32) -> bool {
         if std::mem::replace(&mut self.reached[id as usize], true) {
             return false;
         }
+        self.stamp[id as usize] = it;
         let pred = self.keys[id as usize][0];
         self.by_pred[pred as usize].push(id);
+        let key = &self.keys[id as usize];
+        for (pos, &o) in key[1..].iter().enumerate() {
+            self.by_arg
+                .entry((pred, pos as u32, o))
+                .or_default()
+                .push(id);
+        }
         true
     }
 }
@@ -419,26 +432,26 @@ impl<'r> Grounder<'r> {
     }
 
     /// Adds the atoms `e` can add in the relaxation; returns whether every `when` was applicable.
-    fn relax(atoms: &mut Atoms, e: &Ge, changed: &mut bool) -> bool {
+    fn relax(atoms: &mut Atoms, e: &Ge, it: u32, changed: &mut bool) -> bool {
         match e {
             Ge::And(es) => {
                 // No short-circuit: every branch must add its atoms.
                 let mut all = true;
                 for e in es {
-                    all &= Self::relax(atoms, e, changed);
+                    all &= Self::relax(atoms, e, it, changed);
                 }
                 all
             }
             Ge::Add(a) => {
-                *changed |= atoms.reach(*a);
+                *changed |= atoms.reach(*a, it);
                 true
             }
             Ge::Del(_) | Ge::Reward(_) => true,
-            Ge::When(c, e) => possible(c, &atoms.reached) && Self::relax(atoms, e, changed),
+            Ge::When(c, e) => possible(c, &atoms.reached) && Self::relax(atoms, e, it, changed),
             Ge::Prob(bs) => {
                 let mut all = true;
                 for (_, e) in bs {
-                    all &= Self::relax(atoms, e, changed);
+                    all &= Self::relax(atoms, e, it, changed);
                 }
                 all
             }
@@ -484,28 +497,67 @@ fn order_atoms<'a>(mut atoms: Vec<&'a IAtom>, r: &Resolved) -> Vec<&'a IAtom> {
     out
 }
 
+/// Whether some fluent atom occurs with positive polarity outside the precondition's top-level
+/// conjunction (then a binding may become possible without a new join atom: no semi-naive skip).
+fn has_hidden_positive(c: &ICond, top: bool, positive: bool, r: &Resolved) -> bool {
+    match c {
+        ICond::Atom(a) => positive && !top && !r.pred_static[a.pred as usize],
+        ICond::Not(x) => has_hidden_positive(x, false, !positive, r),
+        ICond::And(xs) => xs.iter().any(|x| has_hidden_positive(x, top, positive, r)),
+        ICond::Or(xs) => xs
+            .iter()
+            .any(|x| has_hidden_positive(x, false, positive, r)),
+        ICond::Quant { body, .. } => has_hidden_positive(body, false, positive, r),
+        ICond::Eq(..) => false,
+    }
+}
+
 struct Join<'a> {
     atoms: Vec<&'a IAtom>,
+    /// Semi-naive evaluation applies: a binding is new only if it uses an atom reached in the
+    /// previous iteration.
+    semi_naive: bool,
     /// Per parameter: membership of each object in its type.
     allowed: Vec<Vec<bool>>,
     n_params: usize,
 }
 
+/// Enumerates the bindings that match join atoms `k..` with reached atoms; `fresh`: some atom
+/// matched so far was reached at or after iteration `since`.
+#[allow(clippy::too_many_arguments)]
 fn join_rec(
     j: &Join,
     atoms: &Atoms,
     k: usize,
     b: &mut Vec<u32>,
     act: &IAction,
+    since: u32,
+    fresh: bool,
     out: &mut Bindings,
 ) {
     if k == j.atoms.len() {
-        fill_rest(j, 0, b, act, out);
+        if fresh {
+            fill_rest(j, 0, b, act, out);
+        }
         return;
     }
     let a = j.atoms[k];
     let mut newly: Vec<u32> = Vec::with_capacity(a.args.len());
-    for &id in &atoms.by_pred[a.pred as usize] {
+    // Candidates: through the index on the first argument already known, else all reached atoms.
+    let known = a.args.iter().enumerate().find_map(|(pos, &t)| match t {
+        T::O(o) => Some((pos, o)),
+        T::V(v) if b[v as usize] != UNBOUND => Some((pos, b[v as usize])),
+        T::V(_) => None,
+    });
+    let candidates: &[u32] = match known {
+        Some((pos, o)) => atoms
+            .by_arg
+            .get(&(a.pred, pos as u32, o))
+            .map(Vec::as_slice)
+            .unwrap_or(&[]),
+        None => &atoms.by_pred[a.pred as usize],
+    };
+    for &id in candidates {
         if out.n >= MAX_BINDINGS {
             return;
         }
@@ -533,7 +585,8 @@ fn join_rec(
             }
         }
         if ok {
-            join_rec(j, atoms, k + 1, b, act, out);
+            let fresh = fresh || atoms.stamp[id as usize] >= since;
+            join_rec(j, atoms, k + 1, b, act, since, fresh, out);
         }
         for v in newly.drain(..) {
             b[v as usize] = UNBOUND;
@@ -573,42 +626,41 @@ type PieceKey = (Gc, Vec<u32>, Vec<u32>, u64);
 
 /// Canonical form of one outcome: effects grouped by condition, add-wins-over-delete applied,
 /// no-op effects dropped; sorted by condition.
-fn canon_pieces(pieces: Vec<Piece>) -> Vec<Piece> {
-    let mut groups: BTreeMap<Gc, (Vec<u32>, Vec<u32>, f64)> = BTreeMap::new();
+fn canon_pieces(mut pieces: Vec<Piece>) -> Vec<Piece> {
+    pieces.retain(|p| p.0 != Gc::False);
+    // Group by condition: a stable sort brings equal conditions together (cheap when all are
+    // `True`, the common case).
+    pieces.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut groups: Vec<Piece> = Vec::with_capacity(pieces.len());
     for (c, add, del, rw) in pieces {
-        if c == Gc::False {
-            continue;
-        }
-        let g = groups.entry(c).or_default();
-        g.0.extend(add);
-        g.1.extend(del);
-        g.2 += rw;
-    }
-    let always_add: Vec<u32> = groups
-        .get(&Gc::True)
-        .map(|g| {
-            let mut v = g.0.clone();
-            v.sort_unstable();
-            v.dedup();
-            v
-        })
-        .unwrap_or_default();
-    groups
-        .into_iter()
-        .filter_map(|(c, (mut add, mut del, rw))| {
-            add.sort_unstable();
-            add.dedup();
-            del.sort_unstable();
-            del.dedup();
-            del.retain(|d| add.binary_search(d).is_err() && always_add.binary_search(d).is_err());
-            let rw = if rw == 0.0 { 0.0 } else { rw };
-            if add.is_empty() && del.is_empty() && rw == 0.0 {
-                None
-            } else {
-                Some((c, add, del, rw))
+        match groups.last_mut() {
+            Some(g) if g.0 == c => {
+                g.1.extend(add);
+                g.2.extend(del);
+                g.3 += rw;
             }
-        })
-        .collect()
+            _ => groups.push((c, add, del, rw)),
+        }
+    }
+    for g in &mut groups {
+        g.1.sort_unstable();
+        g.1.dedup();
+        g.2.sort_unstable();
+        g.2.dedup();
+    }
+    // `True` sorts first: its adds win over every delete of the outcome.
+    let always_add: Vec<u32> = match groups.first() {
+        Some(g) if g.0 == Gc::True => g.1.clone(),
+        _ => Vec::new(),
+    };
+    groups.retain_mut(|(_, add, del, rw)| {
+        del.retain(|d| add.binary_search(d).is_err() && always_add.binary_search(d).is_err());
+        if *rw == 0.0 {
+            *rw = 0.0; // normalises -0.0
+        }
+        !(add.is_empty() && del.is_empty() && *rw == 0.0)
+    });
+    groups
 }
 
 /// Merges identical outcomes (summing probabilities) and drops zero-probability ones, keeping
@@ -616,19 +668,35 @@ fn canon_pieces(pieces: Vec<Piece>) -> Vec<Piece> {
 fn merge(dist: Dist) -> Dist {
     let mut out: Dist = Vec::with_capacity(dist.len());
     let mut seen: HashMap<Vec<PieceKey>, usize> = HashMap::new();
+    let key = |pieces: &[Piece]| -> Vec<PieceKey> {
+        pieces
+            .iter()
+            .map(|(c, a, d, r)| (c.clone(), a.clone(), d.clone(), r.to_bits()))
+            .collect()
+    };
     for (p, pieces) in dist {
         if p <= 0.0 {
             continue;
         }
         let pieces = canon_pieces(pieces);
-        let key: Vec<_> = pieces
-            .iter()
-            .map(|(c, a, d, r)| (c.clone(), a.clone(), d.clone(), r.to_bits()))
-            .collect();
-        match seen.get(&key) {
-            Some(&i) => out[i].0 += p,
+        // Few outcomes: a linear scan; many: a hash index over the canonical pieces.
+        const LINEAR: usize = 16;
+        let found = if out.len() <= LINEAR {
+            out.iter().position(|(_, q)| *q == pieces)
+        } else {
+            if seen.is_empty() {
+                for (i, (_, q)) in out.iter().enumerate() {
+                    seen.insert(key(q), i);
+                }
+            }
+            seen.get(&key(&pieces)).copied()
+        };
+        match found {
+            Some(i) => out[i].0 += p,
             None => {
-                seen.insert(key, out.len());
+                if !seen.is_empty() {
+                    seen.insert(key(&pieces), out.len());
+                }
                 out.push((p, pieces));
             }
         }
@@ -706,6 +774,11 @@ fn flatten(e: &Ge, ctx: &Gc, map: &[u32], span: Span, g: &Grounder) -> Result<Di
 
 /// Grounds `problem` of `domain` into a [`Task`] (see the module doc for the steps).
 pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
+    ground_with(domain, problem, true)
+}
+
+/// [`ground`], with semi-naive evaluation of the reachability fixpoint switchable (for tests).
+fn ground_with(domain: &Domain, problem: &Problem, semi_naive: bool) -> Result<Task, Diagnostic> {
     let r = resolve(domain, problem)?;
     let mut g = Grounder {
         r: &r,
@@ -713,7 +786,9 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
             index: HashMap::new(),
             keys: Vec::new(),
             reached: Vec::new(),
+            stamp: Vec::new(),
             by_pred: vec![Vec::new(); r.pred_names.len()],
+            by_arg: HashMap::new(),
         },
         key: Vec::new(),
         dsrc: &domain.source,
@@ -723,7 +798,7 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
         key.push(*p);
         key.extend_from_slice(args);
         let id = g.atoms.intern(&key);
-        g.atoms.reach(id);
+        g.atoms.reach(id, 0);
     }
 
     let n_objects = r.object_names.len();
@@ -732,8 +807,10 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
         .iter()
         .map(|a| {
             let mut atoms = Vec::new();
+            let mut semi_naive = true;
             if let Some(pre) = &a.pre {
                 join_atoms(pre, &mut atoms);
+                semi_naive = !has_hidden_positive(pre, true, true, &r);
             }
             let allowed = a
                 .param_objects
@@ -746,6 +823,7 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
                 .collect();
             Join {
                 atoms: order_atoms(atoms, &r),
+                semi_naive,
                 allowed,
                 n_params: a.param_objects.len(),
             }
@@ -759,13 +837,19 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
         flat: Vec::new(),
         n: 0,
     };
+    let mut it: u32 = 0;
     loop {
+        it += 1;
         let mut changed = false;
         for (s, act) in r.actions.iter().enumerate() {
             bindings.flat.clear();
             bindings.n = 0;
             let mut b = vec![UNBOUND; act.n_vars.max(act.param_objects.len())];
-            join_rec(&joins[s], &g.atoms, 0, &mut b, act, &mut bindings);
+            // Iteration `it` sees atoms reached up to iteration it-1; semi-naive: only bindings
+            // using one reached in it-1 can be new (all are new in the first iteration).
+            let j = &joins[s];
+            let fresh = it == 1 || !j.semi_naive || !semi_naive;
+            join_rec(j, &g.atoms, 0, &mut b, act, it - 1, fresh, &mut bindings);
             if bindings.n >= MAX_BINDINGS {
                 return Err(domain.source.diag(
                     domain.actions[s].name.span,
@@ -807,7 +891,7 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
             }
         }
         for a in acts.iter_mut().filter(|a| !a.done) {
-            a.done = Grounder::relax(&mut g.atoms, &a.eff, &mut changed);
+            a.done = Grounder::relax(&mut g.atoms, &a.eff, it, &mut changed);
         }
         if !changed {
             break;
@@ -959,6 +1043,35 @@ pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn semi_naive_fixpoint_equals_naive() {
+        let nodes: Vec<String> = (0..12).map(|i| format!("n{i}")).collect();
+        let edges: String = (0..11)
+            .map(|i| format!("(edge n{i} n{})", i + 1))
+            .chain(["(edge n5 n2)".to_string(), "(edge n11 n0)".to_string()])
+            .collect();
+        let src = format!(
+            "(define (domain chain) (:requirements :adl :probabilistic-effects)
+              (:types n) (:predicates (at ?x - n) (edge ?x ?y - n) (mark ?x - n) (lit ?x - n))
+              (:action go :parameters (?x ?y - n) :precondition (and (at ?x) (edge ?x ?y))
+                 :effect (and (at ?y) (when (mark ?x) (probabilistic 0.5 (lit ?y)))))
+              (:action mark :parameters (?x - n) :precondition (and (at ?x) (not (lit ?x)))
+                 :effect (mark ?x))
+              (:action jump :parameters (?x ?y - n) :precondition (and (lit ?x) (or (mark ?y) (edge ?y ?x)))
+                 :effect (at ?y)))
+            (define (problem p) (:domain chain) (:objects {} - n) (:init (at n0) {edges})
+              (:goal (lit n11)))",
+            nodes.join(" ")
+        );
+        let ast = crate::parse(&src, "chain.pddl").unwrap();
+        let (d, p) = (&ast.domains[0], &ast.problems[0]);
+        let fast = ground_with(d, p, true).unwrap();
+        let slow = ground_with(d, p, false).unwrap();
+        assert_eq!(format!("{fast:?}"), format!("{slow:?}"));
+        assert_eq!(fast.facts.len(), 12 * 3);
+        assert!(fast.actions.iter().any(|a| a.name == "jump n5 n2"));
+    }
 
     #[test]
     fn conjunction_simplifies_to_literals() {
