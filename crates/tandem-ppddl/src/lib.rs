@@ -2,9 +2,19 @@
 //! tandem-ppddl: PPDDL 1.0 (Younes & Littman 2004, CMU-CS-04-167) text to an AST with source
 //! spans, and grounding into a compact [`Task`] that the solvers of `tandem-mdp` consume.
 //!
-//! Pipeline: [`parse`] (lexer with spans, s-expressions, [`ast`]) → [`ground`] (name/type checks,
-//! relaxed reachability, static folding, outcome flattening) → [`Task`]. Every bad input is a
-//! [`Diagnostic`] naming file, line and column with a caret under the offending text.
+//! Pipeline: [`parse`] (lexer with spans, s-expressions, [`ast`]) → [`ground`] (name, arity and
+//! type checks; relaxed reachability; static predicates folded into constants; quantifiers
+//! expanded; conditional and nested probabilistic effects flattened into outcome lists) → [`Task`].
+//! Every bad input is a [`Diagnostic`] naming file, line and column with a caret under the
+//! offending text; nothing here panics on user input.
+//!
+//! Main entry points:
+//! - [`load_files`] / [`load_str`] (and `_named` variants to pick a problem): text or files to a
+//!   [`Task`], errors as [`LoadError`];
+//! - [`parse`] → [`Ast`] (domains and problems with public fields), [`select`] a problem and its
+//!   domain, [`ground`] them. To re-ground with another initial state, edit [`Problem::init`]
+//!   (e.g. with [`Problem::set_init_facts`]) and call [`ground`] again;
+//! - [`Task::describe`] lists a grounded task for humans.
 //!
 //! ```
 //! let src = "(define (domain d) (:requirements :probabilistic-effects)
@@ -14,6 +24,10 @@
 //! let task = tandem_ppddl::load_str(src, "d.pddl", None).unwrap();
 //! assert_eq!(task.facts, vec!["(done)"]);
 //! assert_eq!(task.actions[0].outcomes.len(), 2); // done with 0.25, no change with 0.75
+//!
+//! let bad = src.replace("(done))))", "(dnoe))))");
+//! let err = tandem_ppddl::load_str(&bad, "d.pddl", None).unwrap_err().to_string();
+//! assert!(err.starts_with("d.pddl:3:45: error: unknown predicate `dnoe`"), "{err}");
 //! ```
 
 pub mod ast;
@@ -27,7 +41,7 @@ pub mod task;
 
 pub use ast::{Ast, Domain, Problem};
 pub use diag::{Diagnostic, Source, Span};
-pub use ground::{MAX_OUTCOMES, ground};
+pub use ground::{MAX_BINDINGS, MAX_OUTCOMES, ground};
 pub use parser::parse;
 pub use task::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
 
@@ -55,8 +69,9 @@ impl From<Diagnostic> for LoadError {
     }
 }
 
-/// Picks the problem named `name` (or the first problem) from `ast` and the domain it names.
-/// `file` names the input in the diagnostic when there is no problem.
+/// Picks the problem named `name` (case-insensitive; the first problem if `None`) from `ast` and
+/// the domain it names. `fallback` is the source a diagnostic points into when no problem matches
+/// (at its line 1, column 1).
 pub fn select<'a>(
     ast: &'a Ast,
     name: Option<&str>,
