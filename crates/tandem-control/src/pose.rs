@@ -4,7 +4,8 @@
 //! frame): the log map at base q_b is log_{q_b}(q) = rotvec(q q_b^-1), the exp map is
 //! exp_{q_b}(e) = exp(e) q_b. This is twice the quaternion logarithm of Calinon's S³ tangent space
 //! (which uses the half angle): a covariance given in that half-angle convention must be multiplied
-//! by 4 (a precision divided by 4) before it is used here. The q / −q ambiguity is resolved by
+//! by 4 (a precision divided by 4) before it is used here; tandem-motion's S³ maps use the same
+//! rotation-vector convention as this crate (no conversion). The q / −q ambiguity is resolved by
 //! always taking the shorter rotation (angle in [0, π]).
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};

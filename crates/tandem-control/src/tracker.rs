@@ -62,6 +62,75 @@ impl PoseTarget {
         }
     }
 
+    /// A target from a Gaussian over [position (3), velocity (3), orientation tangent (3)] (the
+    /// layout of a position-velocity-orientation product Gaussian): means, the orientation mean as
+    /// a quaternion, and the 9 x 9 precision in that order (orientation block in rotation-vector
+    /// units, world frame, as in tandem-motion's S³ maps). It is permuted to the tracker's
+    /// [p, e, v, ω] order; the angular velocity gets `angular_velocity_precision` (often 0).
+    pub fn from_pve(
+        position: Vector3<f64>,
+        velocity: Vector3<f64>,
+        orientation: UnitQuaternion<f64>,
+        lambda_pve: &nalgebra::DMatrix<f64>,
+        angular_velocity_precision: f64,
+    ) -> Result<Self> {
+        if lambda_pve.nrows() != 9 || lambda_pve.ncols() != 9 {
+            return Err(ControlError::Dimension {
+                what: "lambda_pve".into(),
+                expected: "9x9 (position, velocity, orientation)".into(),
+                got: format!("{}x{}", lambda_pve.nrows(), lambda_pve.ncols()),
+            });
+        }
+        // Source block order p, v, e -> tracker order p, e, v.
+        let map = |i: usize| match i {
+            0..=2 => i,
+            3..=5 => i + 3,
+            _ => i - 3,
+        };
+        let mut lambda = PosePrecision::zeros();
+        for i in 0..9 {
+            for j in 0..9 {
+                lambda[(map(i), map(j))] = lambda_pve[(i, j)];
+            }
+        }
+        for i in 9..12 {
+            lambda[(i, i)] = angular_velocity_precision;
+        }
+        let t = Self {
+            position,
+            orientation,
+            velocity,
+            angular_velocity: Vector3::zeros(),
+            lambda,
+        };
+        t.validate(0)?;
+        Ok(t)
+    }
+
+    /// A target from a Gaussian over [position (3), velocity (3)] (6 x 6 precision `lambda_pv`),
+    /// with a fixed orientation held with precision `rot_precision` (1/rad²).
+    pub fn from_pv(
+        position: Vector3<f64>,
+        velocity: Vector3<f64>,
+        lambda_pv: &nalgebra::DMatrix<f64>,
+        orientation: UnitQuaternion<f64>,
+        rot_precision: f64,
+    ) -> Result<Self> {
+        if lambda_pv.nrows() != 6 || lambda_pv.ncols() != 6 {
+            return Err(ControlError::Dimension {
+                what: "lambda_pv".into(),
+                expected: "6x6 (position, velocity)".into(),
+                got: format!("{}x{}", lambda_pv.nrows(), lambda_pv.ncols()),
+            });
+        }
+        let mut full = nalgebra::DMatrix::zeros(9, 9);
+        full.view_mut((0, 0), (6, 6)).copy_from(lambda_pv);
+        for i in 6..9 {
+            full[(i, i)] = rot_precision;
+        }
+        Self::from_pve(position, velocity, orientation, &full, 0.0)
+    }
+
     /// The mean as a tracker state vector, with the orientation mapped to the tangent at `base`.
     pub fn mean_at(&self, base: &UnitQuaternion<f64>) -> SVector<f64, 12> {
         let e = log_map(base, &self.orientation);
