@@ -226,3 +226,56 @@ impl Scripted {
         Command { arm, gripper }
     }
 }
+
+/// Replays a demonstration as a Cartesian command, time-scaled by a duration factor (`factor` > 1
+/// is slower: the demonstration takes `factor` times its duration, velocities are divided by it).
+/// Positions and velocities are interpolated linearly between samples, orientations by slerp, and
+/// the feed-forward acceleration is the finite difference of the velocities.
+#[derive(Clone, Debug)]
+pub struct DemoReplay<'a> {
+    /// The demonstration.
+    pub demo: &'a crate::teacher::Demo,
+    /// Start time, seconds.
+    pub t0: f64,
+    /// Duration factor (> 0).
+    pub factor: f64,
+}
+
+impl DemoReplay<'_> {
+    /// The command at time `t` (held at the last sample after the end).
+    pub fn command(&self, t: f64) -> CartesianCommand {
+        let d = self.demo;
+        let n = d.len();
+        if n == 0 {
+            return CartesianCommand::default();
+        }
+        let f = self.factor.max(1e-3);
+        let s = ((t - self.t0) / f).max(0.0) / d.dt;
+        let k = (s.floor() as usize).min(n - 1);
+        let k1 = (k + 1).min(n - 1);
+        let a = (s - k as f64).clamp(0.0, 1.0);
+        let p = d.pos[k] * (1.0 - a) + d.pos[k1] * a;
+        let v = (d.vel[k] * (1.0 - a) + d.vel[k1] * a) / f;
+        let q = d.quat[k].slerp(&d.quat[k1], a);
+        let acc = if k1 > k {
+            (d.vel[k1] - d.vel[k]) / (d.dt * f * f)
+        } else {
+            Vector3::zeros()
+        };
+        let w = if k1 > k {
+            d.quat[k].rotation_to(&d.quat[k1]).scaled_axis() / (d.dt * f)
+        } else {
+            Vector3::zeros()
+        };
+        CartesianCommand {
+            pose: pose_to_control(&pose(p, q)),
+            twist: Twist::new(v, w),
+            accel: Twist::new(acc, Vector3::zeros()),
+        }
+    }
+
+    /// Whether the replay is over.
+    pub fn done(&self, t: f64) -> bool {
+        t >= self.t0 + self.factor * self.demo.duration()
+    }
+}

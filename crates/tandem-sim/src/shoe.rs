@@ -144,7 +144,8 @@ pub struct ContactModel {
 
 impl Default for ContactModel {
     /// k = 600 N/m, tolerances 1.2 cm and 0.2 rad (11.5 deg), lever 8 cm/rad, capture radius 6 cm,
-    /// friction 1 N, fitted at depth 0.95, a released shoe stays on from depth 0.3.
+    /// friction 1 N, fitted at depth 0.9 (heel within 2.5 cm of home: the user's own push finishes it), a
+    /// released shoe stays on from depth 0.3.
     fn default() -> Self {
         ContactModel {
             k_contact: 600.0,
@@ -153,7 +154,7 @@ impl Default for ContactModel {
             lever: 0.08,
             capture_radius: 0.06,
             slide_friction: 1.0,
-            fit_depth: 0.95,
+            fit_depth: 0.9,
             stay_depth: 0.3,
         }
     }

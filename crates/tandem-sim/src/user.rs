@@ -21,7 +21,7 @@
 //!   A withdrawn or dropped foot also comes back unasked at `spontaneous_return_rate`.
 //! - **Pull-off**: when the gripper lets go of a fitted shoe, the user pulls it off with probability
 //!   `pull_off_prob` (`pull_off_prob_hurried` if the robot moves faster than the user's comfort speed
-//!   before it happens) after a delay uniform in `pull_off_delay`; the foot then goes away with
+//!   within `hurried_distance` of the foot before it happens) after a delay uniform in `pull_off_delay`; the foot then goes away with
 //!   probability `pull_off_foot_away_prob`.
 //!
 //! The defaults are the simulated *population*, deliberately not the planner's model in
@@ -136,8 +136,11 @@ pub struct UserParams {
     pub spontaneous_return_rate: f64,
     /// Probability of pulling a fitted shoe off after the release.
     pub pull_off_prob: f64,
-    /// The same when the robot moved faster than the user's comfort speed after the release.
+    /// The same when the robot moved faster than the user's comfort speed within
+    /// `hurried_distance` of the foot after the release.
     pub pull_off_prob_hurried: f64,
+    /// Distance to the foot within which a fast retreat counts as hurried, metres.
+    pub hurried_distance: f64,
     /// Delay of the pull-off after the release, uniform in [lo, hi], s.
     pub pull_off_delay: [f64; 2],
     /// Probability that the foot goes away with a pulled-off shoe.
@@ -148,7 +151,7 @@ impl Default for UserParams {
     /// The simulated population (differs from the planner's model on purpose):
     /// comfort speeds 0.16 / 0.26 / 0.50 m/s, bored below 0 / 0.15 / 0.26 m/s; scare rates 4 /s
     /// (fast, per unit excess) and 0.6 /s (unannounced) at contact with a 12 cm proximity scale;
-    /// fidget 0.01 /s + 0.04 /s^2 * fatigue for 3 s on average; drop 0.002 /s + 0.008 /s^2 * fatigue;
+    /// fidget 0.01 /s + 0.02 /s^2 * fatigue for 3 s on average; drop 0.002 /s + 0.005 /s^2 * fatigue;
     /// compliance 0.7 (bring back) and 0.65 (hold still) after 0.7 s (median); spontaneous return
     /// 0.03 /s; pull-off 0.2 (hurried 0.4) after 0.5-2.5 s, foot away with it in 40 % of the cases.
     fn default() -> Self {
@@ -166,10 +169,10 @@ impl Default for UserParams {
             idle_tiring_rate: 0.2,
             idle_grace: 2.0,
             fidget_rate_base: 0.01,
-            fidget_rate_per_fatigue: 0.04,
+            fidget_rate_per_fatigue: 0.02,
             fidget_duration_mean: 3.0,
             drop_rate_base: 0.002,
-            drop_rate_per_fatigue: 0.008,
+            drop_rate_per_fatigue: 0.005,
             comply_bring_prob: 0.7,
             comply_still_prob: 0.65,
             reaction_time_median: 0.7,
@@ -179,6 +182,7 @@ impl Default for UserParams {
             spontaneous_return_rate: 0.03,
             pull_off_prob: 0.2,
             pull_off_prob_hurried: 0.4,
+            hurried_distance: 0.25,
             pull_off_delay: [0.5, 2.5],
             pull_off_foot_away_prob: 0.4,
         }
@@ -231,6 +235,7 @@ impl UserParams {
             check_range(f, v, 0.0, 1e6)?;
         }
         check_pos("user.proximity_scale", self.proximity_scale)?;
+        check_range("user.hurried_distance", self.hurried_distance, 0.0, 10.0)?;
         check_pos("user.motion_speed", self.motion_speed)?;
         check_pos("user.motion_still_time", self.motion_still_time)?;
         check_pos("user.inform_valid_for", self.inform_valid_for)?;
@@ -545,7 +550,7 @@ impl User {
         }
         // Pull-off after a fit.
         if let Some(mut po) = self.pull_off {
-            if inp.ee_speed > self.comfort() {
+            if inp.ee_speed > self.comfort() && inp.dist_to_foot < p.hurried_distance {
                 po.hurried = true;
             }
             if t >= po.t_fire {
@@ -714,6 +719,7 @@ mod tests {
                 t += 1e-3;
                 let inp = UserInput {
                     ee_speed: 1.0,
+                    dist_to_foot: 0.1,
                     ..idle(t)
                 };
                 if user.step(&inp, &mut foot, &mut |_| {}).is_some() {
