@@ -71,6 +71,27 @@ impl Source {
         (line + 1, col + 1)
     }
 
+    /// 1-based visual column of byte offset `offset`, tabs advancing to the next multiple of 8
+    /// (used to compare indentation).
+    pub fn visual_col(&self, offset: usize) -> usize {
+        let (line, _) = self.line_col(offset);
+        let start = self.line_starts[line - 1];
+        let mut col = 0;
+        for c in self
+            .text
+            .get(start..offset.min(self.text.len()))
+            .unwrap_or("")
+            .chars()
+        {
+            col = if c == '\t' {
+                (col / 8 + 1) * 8
+            } else {
+                col + 1
+            };
+        }
+        col + 1
+    }
+
     /// The text of 1-based line `line`, without its line terminator.
     pub fn line_text(&self, line: usize) -> &str {
         let Some(&start) = self.line_starts.get(line.saturating_sub(1)) else {

@@ -215,9 +215,30 @@ pub const MAX_DEPTH: usize = 256;
 /// unmatched `(` (the innermost one still open at end of input) or at the stray `)`.
 pub fn read_sexps(src: &Source) -> Result<Vec<Sexp>, Diagnostic> {
     let toks = tokenize(src)?;
-    let mut stack: Vec<(Vec<Sexp>, usize)> = Vec::new();
+    // Open lists: items, offset, line of the `(` and the indentation of that line.
+    let mut stack: Vec<(Vec<Sexp>, usize, usize, usize)> = Vec::new();
     let mut top: Vec<Sexp> = Vec::new();
+    // Indentation heuristic for a missing `)`: the first list (below top level) still open when a
+    // later line starts no deeper than the line where the list was opened.
+    let mut suspect: Option<usize> = None;
+    let mut prev_line = 0;
+    let mut indent = 0;
     for t in toks {
+        let (line, _) = src.line_col(t.span.start);
+        if line != prev_line {
+            prev_line = line;
+            indent = src.visual_col(t.span.start);
+            if t.tok != Tok::Close
+                && suspect.is_none()
+                && stack.len() >= 2
+                && let Some(&(_, start, open_line, open_indent)) = stack.last()
+                && open_line < line
+                && indent <= open_indent
+            {
+                suspect = Some(start);
+            }
+        }
+        let vcol = indent;
         let item = match t.tok {
             Tok::Open => {
                 if stack.len() >= MAX_DEPTH {
@@ -226,11 +247,11 @@ pub fn read_sexps(src: &Source) -> Result<Vec<Sexp>, Diagnostic> {
                         format!("parentheses nested deeper than {MAX_DEPTH} levels"),
                     ));
                 }
-                stack.push((Vec::new(), t.span.start));
+                stack.push((Vec::new(), t.span.start, line, vcol));
                 continue;
             }
             Tok::Close => match stack.pop() {
-                Some((items, start)) => Sexp::List(items, Span::new(start, t.span.end)),
+                Some((items, start, _, _)) => Sexp::List(items, Span::new(start, t.span.end)),
                 None => {
                     let is_define = |s: &&Sexp| {
                         matches!(s, Sexp::List(items, _)
@@ -257,18 +278,27 @@ pub fn read_sexps(src: &Source) -> Result<Vec<Sexp>, Diagnostic> {
             Tok::Num(v) => Sexp::Num(v, t.span),
         };
         match stack.last_mut() {
-            Some((items, _)) => items.push(item),
+            Some((items, ..)) => items.push(item),
             None => top.push(item),
         }
     }
-    if let Some((_, start)) = stack.last() {
-        return Err(src.diag(
-            Span::new(*start, *start + 1),
-            format!(
-                "unbalanced parentheses: `(` is never closed ({} still open at end of file)",
-                stack.len()
+    if let Some(&(_, start, _, _)) = stack.last() {
+        let n = stack.len();
+        return Err(match suspect {
+            Some(at) => src.diag(
+                Span::new(at, at + 1),
+                format!(
+                    "unbalanced parentheses: this `(` is probably never closed (the next line is \
+                     not indented deeper); {n} `(` still open at end of file"
+                ),
             ),
-        ));
+            None => src.diag(
+                Span::new(start, start + 1),
+                format!(
+                    "unbalanced parentheses: `(` is never closed ({n} still open at end of file)"
+                ),
+            ),
+        });
     }
     Ok(top)
 }

@@ -81,8 +81,14 @@ fn the_base_files_are_valid() {
 fn unbalanced_parentheses_unclosed() {
     let dom = DOMAIN.replace("(road ?a ?b))\n", "(road ?a ?b)\n");
     let d = diag(&dom, PROBLEM);
-    // The action's list swallows the rest: the innermost list still open is the define.
-    check(&d, "dom.pddl", &dom, "(define", "unbalanced parentheses");
+    // The indentation shows which list lacks its `)`: the precondition's `(and`.
+    check(
+        &d,
+        "dom.pddl",
+        &dom,
+        "(and (at ?c ?a)",
+        "probably never closed",
+    );
 }
 
 #[test]
