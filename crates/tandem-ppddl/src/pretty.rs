@@ -1,9 +1,32 @@
 //! Human-readable rendering of a grounded [`Task`] (for debugging and `--verbose` output).
 
-use crate::task::{Condition, Task};
+use crate::task::{Condition, State, Task};
 use std::fmt::Write;
 
 impl Task {
+    /// The true facts of `s`, space separated, e.g. `(at-foot) (shoe-grasped)`.
+    pub fn state_to_string(&self, s: &State) -> String {
+        s.true_facts()
+            .filter_map(|f| self.facts.get(f as usize).map(String::as_str))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
+    /// The state in which exactly `facts` (printable names such as `(at-foot)`, case-insensitive)
+    /// are true. Errors with the first name that is not a fluent fact of this task (static facts
+    /// and facts unreachable from the problem's `:init` are not state variables).
+    pub fn state_from_facts<S: AsRef<str>>(&self, facts: &[S]) -> Result<State, String> {
+        let mut s = State::empty(self.facts.len());
+        for f in facts {
+            let f = f.as_ref();
+            match self.fact_index(f) {
+                Some(i) => s.set(i, true),
+                None => return Err(format!("`{f}` is not a fluent fact of this task")),
+            }
+        }
+        Ok(s)
+    }
+
     /// Renders a condition with fact names, e.g. `(and (at a) (not (ok)))`.
     pub fn condition_to_string(&self, c: &Condition) -> String {
         let name = |f: &u32| {

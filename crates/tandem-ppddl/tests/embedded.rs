@@ -269,3 +269,16 @@ fn requirements_and_case_insensitivity() {
     assert_eq!(t.actions[0].outcomes[0].effects[0].reward, 0.5);
     assert_eq!(t.metric, tandem_ppddl::Metric::MinimizeReward);
 }
+
+#[test]
+fn states_from_and_to_fact_names() {
+    let t = load(WASH);
+    let s = t.state_from_facts(&["(AT c1 depot)", "(washed)"]).unwrap();
+    assert_eq!(t.state_to_string(&s), "(at c1 depot) (washed)");
+    assert!(
+        t.state_from_facts(&["(road home depot)"])
+            .unwrap_err()
+            .contains("(road home depot)")
+    );
+    assert!(t.describe().contains("action wash-all: pre (or"));
+}
