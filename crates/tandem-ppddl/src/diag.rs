@@ -35,7 +35,7 @@ pub struct Source {
     /// The full text.
     pub text: String,
     /// Byte offset of the start of each line.
-    line_starts: Vec<usize>,
+    pub(crate) line_starts: Vec<usize>,
 }
 
 impl Source {

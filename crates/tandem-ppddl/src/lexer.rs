@@ -223,8 +223,16 @@ pub fn read_sexps(src: &Source) -> Result<Vec<Sexp>, Diagnostic> {
     let mut suspect: Option<usize> = None;
     let mut prev_line = 0;
     let mut indent = 0;
+    // Tokens come in order: track the (1-based) line with a cursor into the line table.
+    let mut line = 1;
     for t in toks {
-        let (line, _) = src.line_col(t.span.start);
+        while src
+            .line_starts
+            .get(line)
+            .is_some_and(|&s| s <= t.span.start)
+        {
+            line += 1;
+        }
         if line != prev_line {
             prev_line = line;
             indent = src.visual_col(t.span.start);
