@@ -36,9 +36,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let dt = t0.elapsed().as_secs_f64();
         let e = p.evaluate()?;
         println!(
-            "{:6} {:.4}s interned {} expanded {}  P(goal) {:.6}  steps {:?}  value {:?}  fallback {:?}",
+            "{:6} {:.4}s iterations {} interned {} expanded {}  P(goal) {:.6}  steps {:?}  value {:?}  fallback {:?}",
             kind.name(),
             dt,
+            p.stats.iterations,
             p.store().len(),
             p.stats.states_expanded,
             e.goal_probability,

@@ -45,6 +45,18 @@ struct Rules {
     /// Per relaxed atom: the rules it is a precondition of.
     watch: Vec<Vec<u32>>,
     goal: Vec<u32>,
+    goal_mark: Vec<bool>,
+    /// Every rule costs 0 or 1: a double-ended queue replaces the heap (0-1 BFS).
+    zero_one: bool,
+    /// Reused buffers of [`HMax::eval`].
+    scratch: std::cell::RefCell<Scratch>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    dist: Vec<f64>,
+    settled: Vec<bool>,
+    count: Vec<u32>,
 }
 
 /// Precompiled h_max for one task and objective.
@@ -109,10 +121,18 @@ fn compile_rules(
             watch[a as usize].push(i as u32);
         }
     }
+    let mut goal_mark = vec![false; 2 * n_facts];
+    for &a in &g {
+        goal_mark[a as usize] = true;
+    }
+    let zero_one = rules.iter().all(|r| r.cost == 0.0 || r.cost == 1.0);
     Some(Rules {
         rules,
         watch,
         goal: g,
+        goal_mark,
+        zero_one,
+        scratch: Default::default(),
     })
 }
 
@@ -202,6 +222,12 @@ impl HMax {
         }
     }
 
+    /// Whether every condition is a conjunction of literals (then the fast rule-based sweep is
+    /// used instead of the generic fixed point).
+    pub fn is_conjunctive(&self) -> bool {
+        self.rules.is_some()
+    }
+
     /// h_max(s): a lower bound on the cost from `s` to the goal (+inf: goal unreachable).
     pub fn eval(&self, s: &State) -> f64 {
         match &self.rules {
@@ -214,52 +240,79 @@ impl HMax {
     /// fires when its last precondition atom is settled (at that atom's cost, the maximum).
     fn eval_rules(&self, r: &Rules, s: &State) -> f64 {
         use std::cmp::Reverse;
+        if r.goal.is_empty() {
+            return 0.0;
+        }
         let n_atoms = 2 * self.n_facts;
-        let mut dist = vec![f64::INFINITY; n_atoms];
-        let mut settled = vec![false; n_atoms];
-        let mut count: Vec<u32> = r.rules.iter().map(|x| x.pre.len() as u32).collect();
+        let mut guard = r.scratch.borrow_mut();
+        let sc = &mut *guard;
+        sc.dist.clear();
+        sc.dist.resize(n_atoms, f64::INFINITY);
+        sc.settled.clear();
+        sc.settled.resize(n_atoms, false);
+        sc.count.clear();
+        sc.count.extend(r.rules.iter().map(|x| x.pre.len() as u32));
+        // The queue: a heap in general, a deque when every rule costs 0 or 1 (then the front
+        // always holds a smallest tentative cost).
         let mut heap = std::collections::BinaryHeap::new();
+        let mut deque = std::collections::VecDeque::new();
+        let zero_one = r.zero_one;
+        let push = |a: u32,
+                    c: f64,
+                    heap: &mut std::collections::BinaryHeap<Reverse<(u64, u32)>>,
+                    deque: &mut std::collections::VecDeque<(f64, u32)>,
+                    front: bool| {
+            if zero_one {
+                if front {
+                    deque.push_front((c, a));
+                } else {
+                    deque.push_back((c, a));
+                }
+            } else {
+                heap.push(Reverse((c.to_bits(), a)));
+            }
+        };
         for f in 0..self.n_facts {
             let a = if s.get(f as u32) { 2 * f } else { 2 * f + 1 };
-            dist[a] = 0.0;
-            heap.push(Reverse((0u64, a as u32)));
+            sc.dist[a] = 0.0;
+            push(a as u32, 0.0, &mut heap, &mut deque, false);
         }
-        let fire =
-            |rule: &Rule,
-             d: f64,
-             dist: &mut [f64],
-             heap: &mut std::collections::BinaryHeap<Reverse<(u64, u32)>>| {
-                let c = d + rule.cost;
-                for &a in &rule.add {
-                    if c < dist[a as usize] {
-                        dist[a as usize] = c;
-                        heap.push(Reverse((c.to_bits(), a)));
-                    }
+        let fire_at = |rule: &Rule,
+                       d: f64,
+                       dist: &mut [f64],
+                       heap: &mut std::collections::BinaryHeap<Reverse<(u64, u32)>>,
+                       deque: &mut std::collections::VecDeque<(f64, u32)>| {
+            let c = d + rule.cost;
+            for &a in &rule.add {
+                if c < dist[a as usize] {
+                    dist[a as usize] = c;
+                    push(a, c, heap, deque, rule.cost == 0.0);
                 }
-            };
+            }
+        };
         for rule in r.rules.iter().filter(|x| x.pre.is_empty()) {
-            fire(rule, 0.0, &mut dist, &mut heap);
+            fire_at(rule, 0.0, &mut sc.dist, &mut heap, &mut deque);
         }
         let mut goal_left = r.goal.len();
         let mut h: f64 = 0.0;
-        if goal_left == 0 {
-            return 0.0;
-        }
-        let goal_mark: Vec<bool> = {
-            let mut m = vec![false; n_atoms];
-            for &g in &r.goal {
-                m[g as usize] = true;
-            }
-            m
-        };
-        while let Some(Reverse((bits, a))) = heap.pop() {
+        loop {
+            let (d, a) = if zero_one {
+                match deque.pop_front() {
+                    Some(x) => x,
+                    None => break,
+                }
+            } else {
+                match heap.pop() {
+                    Some(Reverse((bits, a))) => (f64::from_bits(bits), a),
+                    None => break,
+                }
+            };
             let ai = a as usize;
-            if settled[ai] {
+            if sc.settled[ai] || d > sc.dist[ai] {
                 continue;
             }
-            let d = f64::from_bits(bits);
-            settled[ai] = true;
-            if goal_mark[ai] {
+            sc.settled[ai] = true;
+            if r.goal_mark[ai] {
                 h = h.max(d);
                 goal_left -= 1;
                 if goal_left == 0 {
@@ -267,10 +320,16 @@ impl HMax {
                 }
             }
             for &ri in &r.watch[ai] {
-                let c = &mut count[ri as usize];
+                let c = &mut sc.count[ri as usize];
                 *c -= 1;
                 if *c == 0 {
-                    fire(&r.rules[ri as usize], d, &mut dist, &mut heap);
+                    fire_at(
+                        &r.rules[ri as usize],
+                        d,
+                        &mut sc.dist,
+                        &mut heap,
+                        &mut deque,
+                    );
                 }
             }
         }

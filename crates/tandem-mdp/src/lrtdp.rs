@@ -37,6 +37,11 @@ pub struct Lrtdp {
     pub epsilon: f64,
     /// Longest trial (steps) before it is cut short.
     pub max_trial_len: usize,
+    /// Re-solves only: when the unsolved region reachable from the new start has at most this
+    /// many states, it is solved exactly by value iteration (cheaper than trials on a handful of
+    /// states); 0 disables. The first solve always runs trials.
+    pub small_region_vi: usize,
+    solves: usize,
     rng: StdRng,
     stamp: Vec<u32>,
     epoch: u32,
@@ -65,6 +70,8 @@ impl Lrtdp {
             obj,
             epsilon: 1e-9,
             max_trial_len: 100_000,
+            small_region_vi: 256,
+            solves: 0,
             rng: StdRng::seed_from_u64(seed),
             stamp: Vec::new(),
             epoch: 0,
@@ -123,13 +130,22 @@ impl Lrtdp {
     /// Best Q and its action entry index at an expanded state (+inf / none without actions);
     /// capped at D in the penalty model (then no action means "give up").
     fn greedy(&self, store: &StateStore, s: StateId) -> (f64, Option<usize>) {
-        let v = &self.vi.values().v;
+        let vals = self.vi.values();
+        let lex = self.obj.penalty().is_none();
         let mut best = f64::INFINITY;
         let mut arg = None;
         for (k, a) in store.actions(s).iter().enumerate() {
             let mut q = 0.0;
             for t in store.transitions(a) {
-                q += t.prob * (self.obj.cost(t) + v[t.next as usize]);
+                let n = t.next as usize;
+                // Lexicographic: a state that value iteration found to reach the goal only
+                // with P* < 1 is a (partial) dead end for the sure-goal search.
+                let vt = if lex && vals.solved[n] && vals.p[n] < 1.0 {
+                    f64::INFINITY
+                } else {
+                    vals.v[n]
+                };
+                q += t.prob * (self.obj.cost(t) + vt);
             }
             if q < best {
                 best = q;
@@ -264,6 +280,37 @@ impl Lrtdp {
         Ok(())
     }
 
+    /// Whether the unsolved states reachable from `from` (not through solved states) number at
+    /// most `small_region_vi` (expanding them on the way: the work is reused).
+    fn region_is_small(
+        &mut self,
+        task: &Task,
+        store: &mut StateStore,
+        from: StateId,
+    ) -> Result<bool, MdpError> {
+        let mut seen = std::collections::HashSet::new();
+        let mut stack = vec![from];
+        seen.insert(from);
+        while let Some(s) = stack.pop() {
+            if store.is_goal(s) {
+                continue;
+            }
+            store.expand(task, s)?;
+            self.vi.values_mut().grow(store.len());
+            for a in store.actions(s) {
+                for t in store.transitions(a) {
+                    if !self.vi.values().is_solved(t.next) && seen.insert(t.next) {
+                        if seen.len() > self.small_region_vi {
+                            return Ok(false);
+                        }
+                        stack.push(t.next);
+                    }
+                }
+            }
+        }
+        Ok(true)
+    }
+
     /// Goal probabilities of the decided policy over its envelope from `from` (penalty model).
     fn policy_goal_prob(&mut self, store: &StateStore, from: StateId) {
         let vals = self.vi.values_mut();
@@ -342,8 +389,14 @@ impl Solver for Lrtdp {
         let solved_before = self.vi.values().solved.iter().filter(|&&b| b).count();
         let mut fallback = None;
         let mut trials = 0;
+        self.solves += 1;
         if self.obj.has_zero_cost {
             fallback = Some("zero-cost transitions: solved by value iteration".to_string());
+        } else if self.solves > 1
+            && self.small_region_vi > 0
+            && self.region_is_small(task, store, from)?
+        {
+            fallback = Some("small region: solved by value iteration".to_string());
         } else {
             self.init_value(store, from);
             while !self.vi.values().is_solved(from) {
@@ -376,7 +429,7 @@ impl Solver for Lrtdp {
         let solved_after = self.vi.values().solved.iter().filter(|&&b| b).count();
         Ok(SolveStats {
             states_expanded: store.expanded_count(),
-            states_solved: solved_after - solved_before,
+            states_solved: solved_after.saturating_sub(solved_before),
             iterations: trials,
             fallback,
         })

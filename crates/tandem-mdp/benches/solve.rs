@@ -1,0 +1,142 @@
+//! Solver benchmarks (release): `cargo bench -p tandem-mdp --bench solve`.
+//!
+//! Targets (issue 2): triangle-tireworld p03 solved optimally in under 50 ms (an established C++
+//! planner takes 0.75 s on this machine, 10-17 s for p04); the shoe domain in under 1 ms; a
+//! replanning query in under 10 µs. The tireworld problems come from the crate's generator, which
+//! reproduces the competition files (tests/replan.rs checks it against them).
+
+use tandem_mdp::tireworld::triangle_tireworld;
+use tandem_mdp::{Criterion, PlanConfig, Policy, SolverKind};
+use tandem_ppddl::{State, Task};
+
+fn main() {
+    divan::main();
+}
+
+fn tireworld(n: usize) -> Task {
+    tandem_ppddl::load_str(&triangle_tireworld(n), "gen.pddl", None).expect("generated problem")
+}
+
+fn shoe() -> Task {
+    tandem_ppddl::load_str(
+        include_str!("../../../domains/shoe-fitting/domain.ppddl"),
+        "domain.ppddl",
+        Some((
+            include_str!("../../../domains/shoe-fitting/problems/medium-informative.ppddl"),
+            "medium-informative.ppddl",
+        )),
+    )
+    .expect("shoe domain")
+}
+
+fn config(solver: SolverKind, criterion: Criterion) -> PlanConfig {
+    PlanConfig {
+        solver,
+        criterion,
+        ..PlanConfig::default()
+    }
+}
+
+fn solve(task: Task, solver: SolverKind, criterion: Criterion) -> Policy {
+    Policy::solve(task, config(solver, criterion)).expect("solve")
+}
+
+/// Triangle-tireworld p01-p03, LRTDP, unit cost (optimal: 6.25, 11.8594, 19.2178 actions).
+#[divan::bench(args = [1, 2, 3])]
+fn tireworld_lrtdp(bencher: divan::Bencher, n: usize) {
+    let task = tireworld(n);
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve(t, SolverKind::Lrtdp, Criterion::Cost));
+}
+
+/// Triangle-tireworld p03, value iteration over all reachable states (the exact reference).
+#[divan::bench(sample_count = 10)]
+fn tireworld_p03_vi(bencher: divan::Bencher) {
+    let task = tireworld(3);
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve(t, SolverKind::Vi, Criterion::Cost));
+}
+
+/// Triangle-tireworld p04 (the C++ planner: 10-17 s), LRTDP.
+#[divan::bench(sample_count = 3, sample_size = 1)]
+fn tireworld_p04_lrtdp(bencher: divan::Bencher) {
+    let task = tireworld(4);
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve(t, SolverKind::Lrtdp, Criterion::Cost));
+}
+
+/// Triangle-tireworld p05 (the C++ planner: over 120 s), LRTDP; one sample.
+#[divan::bench(sample_count = 1, sample_size = 1)]
+fn tireworld_p05_lrtdp(bencher: divan::Bencher) {
+    let task = tireworld(5);
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve(t, SolverKind::Lrtdp, Criterion::Cost));
+}
+
+/// The shoe-fitting domain (medium speed, informative user), reward criterion.
+#[divan::bench(args = ["vi", "lrtdp"])]
+fn shoe_solve(bencher: divan::Bencher, solver: &str) {
+    let task = shoe();
+    let kind = if solver == "vi" {
+        SolverKind::Vi
+    } else {
+        SolverKind::Lrtdp
+    };
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve(t, kind, Criterion::Reward));
+}
+
+fn shoe_state(t: &Task, facts: &[&str]) -> State {
+    let mut s = State::empty(t.facts.len());
+    for f in facts {
+        s.set(t.fact_index(f).expect("fact"), true);
+    }
+    s
+}
+
+/// Replanning query on a state the policy already knows (the table lookup the executive does
+/// after every outcome).
+#[divan::bench]
+fn replan_query_known(bencher: divan::Bencher) {
+    let task = shoe();
+    let s = shoe_state(&task, &["(shoe-grasped)", "(foot-away)", "(failed)"]);
+    let mut p = solve(task, SolverKind::Lrtdp, Criterion::Reward);
+    p.best_action(&s).expect("action");
+    bencher.bench_local(|| p.best_action(divan::black_box(&s)));
+}
+
+/// Replanning query on a state never seen before: the solver solves from there, reusing the
+/// values of the solved policy (a fresh solved policy per sample; only the query is timed). The
+/// executive uses value iteration for the shoe domain.
+#[divan::bench(args = ["vi", "lrtdp"])]
+fn replan_query_unknown(bencher: divan::Bencher, solver: &str) {
+    let kind = if solver == "vi" {
+        SolverKind::Vi
+    } else {
+        SolverKind::Lrtdp
+    };
+    let task = shoe();
+    let s = shoe_state(
+        &task,
+        &[
+            "(shoe-near-foot)",
+            "(foot-moving)",
+            "(repeated-failure)",
+            "(failed)",
+            "(informed)",
+        ],
+    );
+    bencher
+        .with_inputs(|| {
+            let p = solve(task.clone(), kind, Criterion::Reward);
+            let known = p.store().lookup(&s).and_then(|id| p.entry(id));
+            assert!(known.is_none(), "the query state must be new to the policy");
+            p
+        })
+        .bench_local_values(|mut p| p.best_action(&s));
+}
