@@ -55,6 +55,121 @@ pub(crate) fn check_weight_fixed<const N: usize>(
     }
 }
 
+/// Where one Riccati step writes its results.
+struct StepOut<'a, const N: usize, const M: usize> {
+    k: &'a mut SMatrix<f64, M, N>,
+    acl_t: &'a mut SMatrix<f64, N, N>,
+    hinv_bt: &'a mut SMatrix<f64, M, N>,
+}
+
+/// One Riccati step for a general (A, B): P_{t+1} -> P_t in place, K_t, (A − B K_t)ᵀ and
+/// H_t^-1 Bᵀ into `out`. False if H_t is not positive definite.
+fn step_general<const N: usize, const M: usize>(
+    sys: &FixedSystem<N, M>,
+    r: &SMatrix<f64, M, M>,
+    p: &mut SMatrix<f64, N, N>,
+    q_t: &SMatrix<f64, N, N>,
+    out: StepOut<'_, N, M>,
+) -> bool {
+    let (a, b) = (&sys.a, &sys.b);
+    let bt = b.transpose();
+    let pb = *p * b;
+    let h = bt * pb + r;
+    let Some(chol) = h.cholesky() else {
+        return false;
+    };
+    *out.hinv_bt = chol.solve(&bt);
+    let pa = *p * a;
+    *out.k = *out.hinv_bt * pa;
+    let acl = a - b * *out.k;
+    let new_p = q_t + pa.transpose() * acl;
+    *out.acl_t = acl.transpose();
+    *p = (new_p + new_p.transpose()) * 0.5;
+    true
+}
+
+/// The same step exploiting the structure of the double integrator A = [[I, dt I], [0, I]],
+/// B = [[dt²/2 I], [dt I]] (N = 2M): P A, Aᵀ P A and P B cost O(N²), and
+/// P_t = Q_t + Aᵀ P A − (Bᵀ P A)ᵀ K_t.
+fn step_double_integrator<const N: usize, const M: usize>(
+    sys: &FixedSystem<N, M>,
+    r: &SMatrix<f64, M, M>,
+    p: &mut SMatrix<f64, N, N>,
+    q_t: &SMatrix<f64, N, N>,
+    dt: f64,
+    out: StepOut<'_, N, M>,
+) -> bool {
+    let c = 0.5 * dt * dt;
+    // P B = c P[:, :M] + dt P[:, M:]
+    let pb: SMatrix<f64, N, M> = p.fixed_columns::<M>(0) * c + p.fixed_columns::<M>(M) * dt;
+    // H = Bᵀ P B + R
+    let h: SMatrix<f64, M, M> = pb.fixed_rows::<M>(0) * c + pb.fixed_rows::<M>(M) * dt + r;
+    let Some(chol) = h.cholesky() else {
+        return false;
+    };
+    let hinv = chol.inverse();
+    // G = Bᵀ P A = (P B)ᵀ A: the second column block gets dt times the first.
+    let mut ga: SMatrix<f64, M, N> = pb.transpose();
+    let g1 = ga.fixed_columns::<M>(0).into_owned();
+    let mut g2 = ga.fixed_columns_mut::<M>(M);
+    g2 += g1 * dt;
+    out.k.gemm(1.0, &hinv, &ga, 0.0);
+    // P <- Aᵀ P A (in place), then P_t = Q_t + Aᵀ P A − Gᵀ K.
+    let c1 = p.fixed_columns::<M>(0).into_owned();
+    let mut c2 = p.fixed_columns_mut::<M>(M);
+    c2 += c1 * dt;
+    let r1 = p.fixed_rows::<M>(0).into_owned();
+    let mut r2 = p.fixed_rows_mut::<M>(M);
+    r2 += r1 * dt;
+    *p += q_t;
+    p.gemm_tr(-1.0, &ga, &*out.k, 1.0);
+    let pt = p.transpose();
+    *p += pt;
+    *p *= 0.5;
+    // (A − B K)ᵀ
+    *out.acl_t = sys.a.transpose();
+    for i in 0..N {
+        for j in 0..M {
+            out.acl_t[(i, j)] -= c * out.k[(j, i)];
+            out.acl_t[(i, j + M)] -= dt * out.k[(j, i)];
+        }
+    }
+    // H^-1 Bᵀ = [c H^-1, dt H^-1]
+    for i in 0..M {
+        for j in 0..M {
+            out.hinv_bt[(i, j)] = c * hinv[(i, j)];
+            out.hinv_bt[(i, j + M)] = dt * hinv[(i, j)];
+        }
+    }
+    true
+}
+
+/// Some(dt) if `sys` is exactly the double integrator with step dt (N = 2M).
+fn detect_double_integrator<const N: usize, const M: usize>(
+    sys: &FixedSystem<N, M>,
+) -> Option<f64> {
+    if N != 2 * M || M == 0 {
+        return None;
+    }
+    let dt = sys.a[(0, M)];
+    if !(dt.is_finite() && dt > 0.0) {
+        return None;
+    }
+    let reference = FixedSystem::<N, M>::integrator(dt).ok()?;
+    let same = |x: f64, y: f64| (x - y).abs() <= 1e-15 * (1.0 + y.abs());
+    let a_ok = sys
+        .a
+        .iter()
+        .zip(reference.a.iter())
+        .all(|(&x, &y)| same(x, y));
+    let b_ok = sys
+        .b
+        .iter()
+        .zip(reference.b.iter())
+        .all(|(&x, &y)| same(x, y));
+    (a_ok && b_ok).then_some(dt)
+}
+
 /// Recursive LQT solver for a state of dimension N and a control of dimension M.
 ///
 /// Typical use: [`Riccati::solve_gains`] with the precisions Q_t, then
@@ -64,6 +179,8 @@ pub(crate) fn check_weight_fixed<const N: usize>(
 pub struct Riccati<const N: usize, const M: usize> {
     sys: FixedSystem<N, M>,
     r: SMatrix<f64, M, M>,
+    /// Some(dt) when (A, B) is exactly the double integrator of step dt (structured fast path).
+    integrator_dt: Option<f64>,
     horizon: usize,
     gains_ready: bool,
     ff_ready: bool,
@@ -87,6 +204,7 @@ impl<const N: usize, const M: usize> Riccati<N, M> {
         Ok(Self {
             sys,
             r: (r + r.transpose()) * 0.5,
+            integrator_dt: detect_double_integrator(&sys),
             horizon: 0,
             gains_ready: false,
             ff_ready: false,
@@ -149,37 +267,37 @@ impl<const N: usize, const M: usize> Riccati<N, M> {
             return Err(ControlError::EmptyHorizon { what: "Q" });
         }
         self.ensure_capacity(horizon);
+        // Consecutive steps of an HSMM state sequence share Q: validate and symmetrise each
+        // distinct one once.
+        let mut prev: Option<SMatrix<f64, N, N>> = None;
         for t in 0..horizon {
             let q_t = q_of(t);
-            if t == 0 || q_t != self.q[t - 1] {
-                check_weight_fixed(&q_t, false, || format!("Q[{t}]"))?;
+            if prev.as_ref() == Some(&q_t) {
+                self.q[t] = self.q[t - 1];
+                continue;
             }
-            self.q[t] = q_t;
+            check_weight_fixed(&q_t, false, || format!("Q[{t}]"))?;
+            self.q[t] = (q_t + q_t.transpose()) * 0.5;
+            prev = Some(q_t);
         }
-        for q_t in self.q[..horizon].iter_mut() {
-            *q_t = (*q_t + q_t.transpose()) * 0.5;
-        }
-        let (a, b) = (self.sys.a, self.sys.b);
-        let bt = b.transpose();
         let mut p = self.q[horizon - 1];
+        let integrator_dt = self.integrator_dt;
         for t in (0..horizon - 1).rev() {
-            let pb = p * b;
-            let h = bt * pb + self.r;
-            let chol = h
-                .cholesky()
-                .ok_or_else(|| ControlError::NotPositiveDefinite {
+            let out = StepOut {
+                k: &mut self.gain[t],
+                acl_t: &mut self.acl_t[t],
+                hinv_bt: &mut self.hinv_bt[t],
+            };
+            let ok = match integrator_dt {
+                Some(dt) => step_double_integrator(&self.sys, &self.r, &mut p, &self.q[t], dt, out),
+                None => step_general(&self.sys, &self.r, &mut p, &self.q[t], out),
+            };
+            if !ok {
+                return Err(ControlError::NotPositiveDefinite {
                     what: format!("R + Bᵀ P B at step {t} (check the scale of Q and R)"),
                     kind: "definite",
-                })?;
-            let hinv_bt = chol.solve(&bt);
-            let pa = p * a;
-            let k = hinv_bt * pa;
-            let acl = a - b * k;
-            let new_p = self.q[t] + pa.transpose() * acl;
-            p = (new_p + new_p.transpose()) * 0.5;
-            self.gain[t] = k;
-            self.acl_t[t] = acl.transpose();
-            self.hinv_bt[t] = hinv_bt;
+                });
+            }
         }
         check_finite(p.iter(), || {
             "Riccati matrix P_0 (ill-conditioned Q or R)".into()
@@ -385,6 +503,52 @@ mod tests {
         full.solve_feedforward(&mu2).unwrap();
         for t in 0..t_len - 1 {
             assert!((ric.feedforward(t) - full.feedforward(t)).amax() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn structured_and_general_steps_agree() {
+        // A damped double integrator takes the general path; the plain one the structured path.
+        let plain = FixedSystem::<6, 3>::integrator(0.02).unwrap();
+        assert!(detect_double_integrator(&plain).is_some());
+        let mut damped = plain;
+        damped.a[(3, 3)] = 0.99;
+        assert!(detect_double_integrator(&damped).is_none());
+        let r = SMatrix::<f64, 3, 3>::identity() * 1e-3;
+        let q: Vec<SMatrix<f64, 6, 6>> = (0..80)
+            .map(|t| {
+                let mut m = SMatrix::<f64, 6, 6>::identity() * (1.0 + (t / 20) as f64);
+                m[(0, 4)] = 0.3;
+                m[(4, 0)] = 0.3;
+                m
+            })
+            .collect();
+        let mut fast = Riccati::new(plain, r).unwrap();
+        fast.solve_gains(&q).unwrap();
+        let mut slow = Riccati::new(plain, r).unwrap();
+        slow.integrator_dt = None;
+        slow.solve_gains(&q).unwrap();
+        for t in 0..79 {
+            let scale = 1.0 + slow.gain(t).amax();
+            assert!(
+                (fast.gain(t) - slow.gain(t)).amax() < 1e-10 * scale,
+                "step {t}"
+            );
+            assert!((fast.acl_t[t] - slow.acl_t[t]).amax() < 1e-10 * scale);
+            assert!((fast.hinv_bt[t] - slow.hinv_bt[t]).amax() < 1e-12);
+        }
+        let mut general = Riccati::new(damped, r).unwrap();
+        general.solve_gains(&q).unwrap();
+        let dq: Vec<DMatrix<f64>> = q
+            .iter()
+            .map(|m| DMatrix::from_column_slice(6, 6, m.as_slice()))
+            .collect();
+        let dmu = vec![DVector::from_element(6, 0.5); 80];
+        let dr = DMatrix::from_column_slice(3, 3, r.as_slice());
+        let rec = lqt_recursive(&damped.to_dynamic(), &dmu, &dq, &dr, &DVector::zeros(6)).unwrap();
+        for t in 0..79 {
+            let g = DMatrix::from_column_slice(3, 6, general.gain(t).as_slice());
+            assert!((g - &rec.gains[t]).amax() < 1e-9);
         }
     }
 

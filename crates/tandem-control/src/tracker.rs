@@ -74,13 +74,12 @@ impl PoseTarget {
         lambda_pve: &nalgebra::DMatrix<f64>,
         angular_velocity_precision: f64,
     ) -> Result<Self> {
-        if lambda_pve.nrows() != 9 || lambda_pve.ncols() != 9 {
-            return Err(ControlError::Dimension {
-                what: "lambda_pve".into(),
-                expected: "9x9 (position, velocity, orientation)".into(),
-                got: format!("{}x{}", lambda_pve.nrows(), lambda_pve.ncols()),
-            });
-        }
+        check_shape(
+            lambda_pve,
+            9,
+            "lambda_pve",
+            "9x9 (position, velocity, orientation)",
+        )?;
         // Source block order p, v, e -> tracker order p, e, v.
         let map = |i: usize| match i {
             0..=2 => i,
@@ -116,13 +115,7 @@ impl PoseTarget {
         orientation: UnitQuaternion<f64>,
         rot_precision: f64,
     ) -> Result<Self> {
-        if lambda_pv.nrows() != 6 || lambda_pv.ncols() != 6 {
-            return Err(ControlError::Dimension {
-                what: "lambda_pv".into(),
-                expected: "6x6 (position, velocity)".into(),
-                got: format!("{}x{}", lambda_pv.nrows(), lambda_pv.ncols()),
-            });
-        }
+        check_shape(lambda_pv, 6, "lambda_pv", "6x6 (position, velocity)")?;
         let mut full = nalgebra::DMatrix::zeros(9, 9);
         full.view_mut((0, 0), (6, 6)).copy_from(lambda_pv);
         for i in 6..9 {
@@ -157,6 +150,18 @@ impl PoseTarget {
     }
 }
 
+fn check_shape(m: &nalgebra::DMatrix<f64>, n: usize, what: &str, expected: &str) -> Result<()> {
+    if m.nrows() == n && m.ncols() == n {
+        Ok(())
+    } else {
+        Err(ControlError::Dimension {
+            what: what.into(),
+            expected: expected.into(),
+            got: format!("{}x{}", m.nrows(), m.ncols()),
+        })
+    }
+}
+
 /// The measured end-effector state given to [`Tracker::tick`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CartesianState {
@@ -181,6 +186,11 @@ pub struct TrackerConfig {
     pub r_linear: f64,
     /// Control cost on angular accelerations ((rad/s²)⁻²).
     pub r_angular: f64,
+    /// Relative change of a state's precision (Frobenius norm) below which
+    /// [`Tracker::update_targets`] keeps the gains: the re-solve is then the exact LQT for the
+    /// new means with the precisions of the last gain pass. 0 (the default) re-solves the gains
+    /// on any change; e.g. 0.05 saves full re-solves while a frame rotates slowly.
+    pub gain_tolerance: f64,
 }
 
 impl Default for TrackerConfig {
@@ -192,6 +202,7 @@ impl Default for TrackerConfig {
             replan_period: 20,
             r_linear: 1e-3,
             r_angular: 1e-3,
+            gain_tolerance: 0.0,
         }
     }
 }
@@ -216,6 +227,8 @@ pub struct Tracker {
     /// Tick model (exact double integrator at tick_dt) for the reference roll-out.
     tick_sys: FixedSystem<12, 6>,
     states: Vec<PoseTarget>,
+    /// The precisions used by the last gain pass (one per state).
+    gain_lambdas: Vec<PosePrecision>,
     seq: Vec<usize>,
     qmu: Vec<SVector<f64, 12>>,
     base: UnitQuaternion<f64>,
@@ -245,6 +258,7 @@ impl Tracker {
             ],
             true,
         )?;
+        check_params(&[("gain_tolerance", cfg.gain_tolerance)], false)?;
         if cfg.horizon < 2 {
             return Err(ControlError::InvalidParameter {
                 name: "horizon",
@@ -277,6 +291,7 @@ impl Tracker {
             ric,
             tick_sys,
             states: Vec::new(),
+            gain_lambdas: Vec::new(),
             seq: Vec::new(),
             qmu: Vec::new(),
             base: UnitQuaternion::identity(),
@@ -349,10 +364,15 @@ impl Tracker {
         for (k, s) in states.iter().enumerate() {
             s.validate(k)?;
         }
-        let precision_changed = states
-            .iter()
-            .zip(&self.states)
-            .any(|(a, b)| a.lambda != b.lambda);
+        let tol = self.cfg.gain_tolerance;
+        let precision_changed = !self.gains_valid
+            || states.iter().zip(&self.gain_lambdas).any(|(a, old)| {
+                if tol == 0.0 {
+                    a.lambda != *old
+                } else {
+                    (a.lambda - old).norm() > tol * old.norm()
+                }
+            });
         self.states.copy_from_slice(states);
         if precision_changed {
             self.gains_valid = false;
@@ -423,11 +443,14 @@ impl Tracker {
                 return Err(e);
             }
             self.gains_valid = true;
+            self.gain_lambdas.clear();
+            self.gain_lambdas
+                .extend(self.states.iter().map(|s| s.lambda));
             kind = SolveKind::Full;
         }
         self.base = state.pose.orientation;
         for (k, s) in self.states.iter().enumerate() {
-            self.qmu[k] = s.lambda * s.mean_at(&self.base);
+            self.qmu[k] = self.gain_lambdas[k] * s.mean_at(&self.base);
         }
         let start = self.gains_start;
         let (seq, qmu) = (&self.seq, &self.qmu);
@@ -549,6 +572,28 @@ mod tests {
         assert!(tr.update_targets(&[moved]).unwrap());
         tr.tick(&s);
         assert_eq!(tr.last_solve(), SolveKind::Full);
+        // With a tolerance, a 1 % change of a precision keeps the gains.
+        let cfg = TrackerConfig {
+            gain_tolerance: 0.05,
+            ..Default::default()
+        };
+        let mut tr = Tracker::new(cfg).unwrap();
+        tr.set_plan(&[t0], &[0; 100]).unwrap();
+        tr.tick(&s);
+        let mut slightly = t0;
+        slightly.lambda *= 1.01;
+        assert!(!tr.update_targets(&[slightly]).unwrap());
+        tr.tick(&s);
+        assert_eq!(tr.last_solve(), SolveKind::FeedForward);
+        slightly.lambda *= 1.2;
+        assert!(tr.update_targets(&[slightly]).unwrap());
+        assert!(
+            Tracker::new(TrackerConfig {
+                gain_tolerance: -1.0,
+                ..Default::default()
+            })
+            .is_err()
+        );
     }
 
     #[test]
