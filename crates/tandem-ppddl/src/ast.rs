@@ -374,6 +374,10 @@ pub struct Problem {
 impl Problem {
     /// Replaces the initial facts (keeping the `(= (f ..) v)` function values) by ground atoms
     /// given as `(predicate, args)`; ground again with [`crate::ground`] to get the new task.
+    /// Static facts (e.g. the user model) must be included too. The new facts have no place in
+    /// the file: a diagnostic about them points at line 1, column 1 of the problem file.
+    /// Fact indices of the new task may differ from the old one's (only facts reachable from the
+    /// new initial state are state variables): map states by fact name ([`crate::Task::fact_index`]).
     pub fn set_init_facts<'a>(
         &mut self,
         facts: impl IntoIterator<Item = (&'a str, &'a [&'a str])>,
