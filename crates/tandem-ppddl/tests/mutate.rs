@@ -259,6 +259,7 @@ fn mutated_ippc_files_never_panic() {
     let mut corpus = Vec::new();
     for f in [
         "triangle-tireworld-p01.pddl",
+        "triangle-tireworld-p02.pddl",
         "triangle-tireworld-p03.pddl",
         "2-tireworlds-p01.pddl",
         "ex-blocksworld-p01.pddl",
