@@ -1,19 +1,369 @@
-//! `tandem learn` and `tandem reproduce` (being built).
+//! `tandem learn` (learn an HSMM or TP-HSMM motion primitive from demonstrations) and
+//! `tandem reproduce` (reproduce it for new frames and a speed). Thin: the algorithms live in
+//! `tandem-motion`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context as _, bail};
+use tandem_motion::{
+    Demo, DurationKind, FitOptions, FrameCoupling, Hsmm, HsmmOptions, Init, Layout, Model, Speed,
+    TpHsmm, TransUpdate, io, load_model, save_model,
+};
 
 /// Flags of `tandem learn`.
 #[derive(clap::Args)]
-pub struct LearnArgs {}
+pub struct LearnArgs {
+    /// Demonstration files: `.npy` (3-D (demos, T, dims) or 2-D (T, dims)), `.csv` (one demo per
+    /// file), or one `.json` file of task-parameterized demos (x, dx, A, b per demo, as in
+    /// shared/data/reach-target) which gives a TP-HSMM.
+    #[arg(required = true)]
+    pub data: Vec<PathBuf>,
+    /// Number of HSMM states K.
+    #[arg(long, short = 'k')]
+    pub states: usize,
+    /// Columns to use from .npy/.csv data, as a range `a..b` (end exclusive) or a list `0,1,4`.
+    #[arg(long)]
+    pub columns: Option<String>,
+    /// Initialisation: time bins or k-means++.
+    #[arg(long, value_enum, default_value = "kbins")]
+    pub init: InitArg,
+    /// Seed of k-means++.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Maximum number of EM iterations.
+    #[arg(long, default_value_t = 200)]
+    pub max_iter: usize,
+    /// Covariance regularisation added to the diagonal at each M-step (variance units).
+    #[arg(long, default_value_t = 1e-4)]
+    pub reg: f64,
+    /// Convergence threshold on the mean per-demo log-likelihood gain (nats).
+    #[arg(long, default_value_t = 1e-4)]
+    pub tol: f64,
+    /// Duration density family.
+    #[arg(long, value_enum, default_value = "gaussian")]
+    pub durations: DurationArg,
+    /// Added to every duration standard deviation (steps).
+    #[arg(long, default_value_t = 2.0)]
+    pub dur_reg: f64,
+    /// For TP data: independent per-frame Gaussians (product likelihood) or one joint covariance.
+    #[arg(long, value_enum, default_value = "independent")]
+    pub coupling: CouplingArg,
+    /// Reproduce pbdlib-python's transition update (column-normalised) for comparisons.
+    #[arg(long)]
+    pub pbdlib_compat: bool,
+    /// Output model file (versioned JSON).
+    #[arg(long, short = 'o', default_value = "model.json")]
+    pub output: PathBuf,
+}
+
+/// `--init` values.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum InitArg {
+    /// Time bins.
+    Kbins,
+    /// k-means++.
+    Kmeans,
+}
+
+/// `--durations` values.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum DurationArg {
+    /// Gaussian in steps.
+    Gaussian,
+    /// Log-normal.
+    Lognormal,
+}
+
+/// `--coupling` values.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum CouplingArg {
+    /// Product over frames.
+    Independent,
+    /// Joint covariance over the frames.
+    Joint,
+}
 
 /// Flags of `tandem reproduce`.
 #[derive(clap::Args)]
-pub struct ReproduceArgs {}
+pub struct ReproduceArgs {
+    /// Model file written by `tandem learn`.
+    pub model: PathBuf,
+    /// Frames for a TP-HSMM: JSON `{"frames": [{"A": n x n, "b": n, "q"?: [w,x,y,z]}, ...]}`.
+    #[arg(long)]
+    pub frames: Option<PathBuf>,
+    /// Speed: durations x 1.5 (slow), x 1.0 (medium), x 0.7 (quick).
+    #[arg(long, value_enum, default_value = "medium")]
+    pub speed: SpeedArg,
+    /// Horizon in steps (default: the sum of the mean state durations at that speed).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "json")]
+    pub format: FormatArg,
+    /// Output file (default: standard output).
+    #[arg(long, short = 'o')]
+    pub output: Option<PathBuf>,
+}
+
+/// `--speed` values.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum SpeedArg {
+    /// Durations x 1.5.
+    Slow,
+    /// Durations x 1.0.
+    Medium,
+    /// Durations x 0.7.
+    Quick,
+}
+
+/// `--format` values.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum FormatArg {
+    /// One line per step: t, state, mean, covariance (row-major).
+    Csv,
+    /// State sequence and per-state Gaussians.
+    Json,
+}
+
+fn parse_columns(spec: &str) -> anyhow::Result<Vec<usize>> {
+    let spec = spec.trim();
+    if let Some((a, b)) = spec.split_once("..") {
+        let a: usize = a
+            .trim()
+            .parse()
+            .with_context(|| format!("--columns {spec:?}: bad start"))?;
+        let b: usize = b
+            .trim()
+            .parse()
+            .with_context(|| format!("--columns {spec:?}: bad end"))?;
+        if b <= a {
+            bail!("--columns {spec:?}: empty range");
+        }
+        return Ok((a..b).collect());
+    }
+    spec.split(',')
+        .map(|c| {
+            c.trim()
+                .parse::<usize>()
+                .with_context(|| format!("--columns {spec:?}: {c:?} is not a column index"))
+        })
+        .collect()
+}
 
 /// Entry point of `tandem learn`.
-pub fn main(_args: LearnArgs) -> anyhow::Result<std::process::ExitCode> {
-    anyhow::bail!("`tandem learn` is not built yet")
+pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
+    if args.states == 0 {
+        bail!("--states must be at least 1");
+    }
+    let mut hopts = HsmmOptions::default();
+    hopts.em.n_states = args.states;
+    hopts.em.init = match args.init {
+        InitArg::Kbins => Init::KBins,
+        InitArg::Kmeans => Init::KMeans { seed: args.seed },
+    };
+    hopts.em.max_iter = args.max_iter;
+    hopts.em.reg = args.reg;
+    hopts.em.tol = args.tol;
+    hopts.duration_kind = match args.durations {
+        DurationArg::Gaussian => DurationKind::Gaussian,
+        DurationArg::Lognormal => DurationKind::LogNormal,
+    };
+    hopts.dur_reg = args.dur_reg;
+    if args.pbdlib_compat {
+        hopts.em.trans_update = TransUpdate::PbdlibCompat;
+    }
+    let bar = indicatif::ProgressBar::new(args.max_iter as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "EM {bar:30} {pos}/{len} iterations  log-lik/demo {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let mut progress = |it: usize, ll: f64| {
+        bar.set_position(it as u64 + 1);
+        bar.set_message(format!("{ll:.4}"));
+    };
+    let is_json = |p: &Path| {
+        p.extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    };
+    let (model, report, per_demo) = if args.data.len() == 1 && is_json(&args.data[0]) {
+        if args.columns.is_some() {
+            bail!("--columns applies to .npy/.csv data, not to TP JSON demos");
+        }
+        let (demos, features) = io::read_tp_json(&args.data[0])?;
+        let opts = FitOptions {
+            features,
+            hsmm: hopts,
+            coupling: match args.coupling {
+                CouplingArg::Independent => FrameCoupling::Independent,
+                CouplingArg::Joint => FrameCoupling::Joint,
+            },
+        };
+        let (m, report) = TpHsmm::fit_with_progress(&demos, &opts, &mut progress)?;
+        let ll = m.loglik_per_demo(&demos)?;
+        (Model::TpHsmm(m), report, ll)
+    } else {
+        if args.data.iter().any(|p| is_json(p)) {
+            bail!("TP JSON demos must be given alone (one .json file)");
+        }
+        let mut demos: Vec<Demo> = io::read_demos(&args.data)?;
+        if let Some(spec) = &args.columns {
+            let cols = parse_columns(spec)?;
+            demos = demos
+                .iter()
+                .enumerate()
+                .map(|(i, d)| d.select_columns(&cols).with_context(|| format!("demo {i}")))
+                .collect::<anyhow::Result<_>>()?;
+        }
+        let dim = demos[0].dim();
+        let (m, report) =
+            Hsmm::fit_with_progress(&demos, &Layout::euclidean(dim)?, &hopts, &mut progress)?;
+        let ll = m.hmm.loglik_per_demo(&demos)?;
+        (Model::Hsmm(m), report, ll)
+    };
+    bar.finish_and_clear();
+    println!(
+        "EM: {} iterations ({})",
+        report.iterations,
+        if report.converged {
+            "converged"
+        } else {
+            "stopped at --max-iter"
+        }
+    );
+    for (i, ll) in per_demo.iter().enumerate() {
+        println!("demo {i:>3}: log-likelihood {ll:.4}");
+    }
+    println!(
+        "mean log-likelihood per demo: {:.4}",
+        per_demo.iter().sum::<f64>() / per_demo.len() as f64
+    );
+    let h = model.hsmm();
+    for k in 0..h.n_states() {
+        println!(
+            "state {k}: mean duration {:.1} steps (mu_d {:.3}, sigma_d {:.3})",
+            h.durations.mean_steps(k),
+            h.durations.mu_d[k],
+            h.durations.sigma_d[k]
+        );
+    }
+    save_model(&args.output, &model)?;
+    println!("model written to {}", args.output.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Entry point of `tandem reproduce`.
-pub fn reproduce(_args: ReproduceArgs) -> anyhow::Result<std::process::ExitCode> {
-    anyhow::bail!("`tandem reproduce` is not built yet")
+pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
+    let model = load_model(&args.model)?;
+    let speed = match args.speed {
+        SpeedArg::Slow => Speed::Slow,
+        SpeedArg::Medium => Speed::Medium,
+        SpeedArg::Quick => Speed::Quick,
+    };
+    let factor = speed.duration_factor();
+    let h = model.hsmm();
+    let horizon = match args.horizon {
+        Some(0) => bail!("--horizon must be at least 1"),
+        Some(t) => t,
+        None => ((0..h.n_states())
+            .map(|k| h.durations.mean_steps(k))
+            .sum::<f64>()
+            * factor)
+            .round()
+            .max(1.0) as usize,
+    };
+    let (gaussians, state_seq) = match &model {
+        Model::TpHsmm(tp) => {
+            let path = args
+                .frames
+                .as_ref()
+                .context("a TP-HSMM needs --frames FILE")?;
+            let frames = io::read_frames_json(path)?;
+            let rep = tp.reproduce_for(&frames, horizon, factor)?;
+            (rep.gaussians, rep.state_seq)
+        }
+        Model::Hsmm(m) => {
+            if args.frames.is_some() {
+                bail!(
+                    "--frames given, but {} is a plain HSMM (no task frames)",
+                    args.model.display()
+                );
+            }
+            if !m.hmm.layout.is_euclidean() {
+                bail!(
+                    "model has orientation features; reproduce supports Euclidean plain HSMMs only"
+                );
+            }
+            let g = (0..m.n_states())
+                .map(|k| tandem_motion::Gaussian::new(m.hmm.mu[k].clone(), m.hmm.sigma[k].clone()))
+                .collect::<Result<Vec<_>, _>>()?;
+            (g, m.state_sequence(horizon, factor)?)
+        }
+    };
+    let text = match args.format {
+        FormatArg::Json => {
+            let v = serde_json::json!({
+                "speed": format!("{speed:?}").to_lowercase(),
+                "speed_factor": factor,
+                "horizon": horizon,
+                "state_seq": state_seq,
+                "gaussians": gaussians,
+            });
+            serde_json::to_string_pretty(&v)? + "\n"
+        }
+        FormatArg::Csv => {
+            let d = gaussians.first().map(|g| g.dim()).unwrap_or(0);
+            let mut s = String::from("t,state");
+            for a in 0..d {
+                s += &format!(",mu_{a}");
+            }
+            for a in 0..d {
+                for b in 0..d {
+                    s += &format!(",sigma_{a}_{b}");
+                }
+            }
+            s.push('\n');
+            for (t, &k) in state_seq.iter().enumerate() {
+                let g = &gaussians[k];
+                s += &format!("{t},{k}");
+                for v in g.mu().iter() {
+                    s += &format!(",{v}");
+                }
+                for a in 0..d {
+                    for b in 0..d {
+                        s += &format!(",{}", g.sigma()[(a, b)]);
+                    }
+                }
+                s.push('\n');
+            }
+            s
+        }
+    };
+    match &args.output {
+        Some(p) => {
+            io::write_atomic(p, text.as_bytes())?;
+            eprintln!(
+                "reproduction ({horizon} steps, speed {factor}) written to {}",
+                p.display()
+            );
+        }
+        None => print!("{text}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_columns;
+
+    #[test]
+    fn columns_spec() {
+        assert_eq!(parse_columns("0..4").unwrap(), vec![0, 1, 2, 3]);
+        assert_eq!(parse_columns("1, 3").unwrap(), vec![1, 3]);
+        assert!(parse_columns("4..4").is_err());
+        assert!(parse_columns("a").is_err());
+    }
 }

@@ -66,12 +66,12 @@ pub enum MotionError {
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
     /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {err}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        err: std::io::Error,
     },
     /// A data file has a malformed line or header.
     #[error("{}:{line}: {msg}", path.display())]

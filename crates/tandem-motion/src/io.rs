@@ -12,7 +12,7 @@ use std::path::Path;
 fn io_err(path: &Path, source: std::io::Error) -> MotionError {
     MotionError::Io {
         path: path.to_path_buf(),
-        source,
+        err: source,
     }
 }
 

@@ -89,9 +89,14 @@ pub fn model_from_json(text: &str, path: &Path) -> Result<Model> {
     match v.get("version").and_then(|x| x.as_u64()) {
         Some(VERSION) => {}
         other => {
+            let found = match (other, v.get("version")) {
+                (Some(n), _) => n.to_string(),
+                (None, Some(x)) => x.to_string(),
+                (None, None) => "missing".to_string(),
+            };
             return Err(MotionError::UnsupportedModel {
                 path: path.to_path_buf(),
-                msg: format!("version {other:?}; this build reads version {VERSION}"),
+                msg: format!("version {found}; this build reads version {VERSION}"),
             });
         }
     }
@@ -109,7 +114,7 @@ pub fn model_from_json(text: &str, path: &Path) -> Result<Model> {
 pub fn load_model(path: &Path) -> Result<Model> {
     let text = std::fs::read_to_string(path).map_err(|e| MotionError::Io {
         path: path.to_path_buf(),
-        source: e,
+        err: e,
     })?;
     model_from_json(&text, path)
 }

@@ -1,4 +1,5 @@
 //! Task-parameterized conformance on shared/data/reach-target (pbdlib-python reference:
+#![allow(clippy::needless_range_loop)]
 //! -2154.17 per demo after EM with 4 states, position+velocity in 2 frames, reg 1e-6).
 
 mod common;
