@@ -279,7 +279,10 @@ mod tests {
     fn ready_pose_flange_position() {
         let p = Panda::new();
         let k = p.kinematics(&Vector7::from(PANDA_READY));
-        // Computed from the DH table: flange at (0.3069, 0, 0.5903), pointing down.
+        // Expected values from an independent 4x4 homogeneous-matrix product of Franka's DH table
+        // (module doc): flange at (0.30689, 0, 0.59028) m pointing down; with the hand's
+        // 0.1034 m the TCP is at z = 0.48688 m, the end-effector position commonly quoted for
+        // Franka's ready pose (O_T_EE ≈ [0.307, 0, 0.487]).
         assert!(
             (k.pose.position - Vector3::new(0.30689, 0.0, 0.59028)).norm() < 1e-4,
             "{}",

@@ -293,3 +293,28 @@ fn moving_the_target_frame_mid_motion_bends_the_motion_smoothly() {
     assert!((r.positions[1500] - unmoved.positions[1500]).norm() > 0.01);
     assert!((r.positions[999] - unmoved.positions[999]).norm() < 1e-9);
 }
+
+#[test]
+fn unreachable_and_degenerate_targets_stay_safe() {
+    // A primitive whose targets are 2 m away (beyond the Panda's reach) with very high precision:
+    // the limiter bounds the command, the torques saturate, nothing is NaN, the limits hold.
+    let far = Pose::new(Vector3::new(2.0, 1.0, 0.2), start_pose().orientation);
+    let states = [PoseTarget::at_pose(&far, 1e8, 1e6)];
+    let r = run(&states, &[0; 50], 1500, |_, _| {});
+    assert!(r.within_limits);
+    assert!(r.positions.iter().all(|p| p.iter().all(|v| v.is_finite())));
+    let bound = LimiterConfig::default().a_max_far;
+    assert!(r.accels.iter().all(|a| a.norm() <= bound + 1e-9));
+    // A target with zero precision everywhere (nothing to track): the arm just stays put.
+    let none = [PoseTarget::at_pose(&start_pose(), 0.0, 0.0)];
+    let r = run(&none, &[0; 50], 500, |_, _| {});
+    assert!((r.positions[499] - start_pose().position).norm() < 1e-3);
+    // Updating with a NaN target is refused and the tracker keeps its plan.
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    tracker.set_plan(&states, &[0; 10]).unwrap();
+    let mut bad = states;
+    bad[0].position.x = f64::NAN;
+    assert!(tracker.update_targets(&bad).is_err());
+    assert!(tracker.update_targets(&[states[0], states[0]]).is_err());
+    assert!(tracker.has_plan());
+}
