@@ -186,6 +186,11 @@ fn check_task(t: &Task) {
 
 /// Mutates `domain` (or `problem` when `which_file` is odd and there is one) and loads it.
 fn run(corpus: &[(String, Option<String>)], cases: u32) {
+    // `PPDDL_MUTATE_CASES=N` runs a longer hunt.
+    let cases = std::env::var("PPDDL_MUTATE_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(cases);
     let mut runner = TestRunner::new(Config {
         cases,
         failure_persistence: None,
