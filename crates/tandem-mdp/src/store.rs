@@ -84,13 +84,53 @@ pub struct StateStore {
     acts: Vec<ActionEntry>,
     trans: Vec<Transition>,
     limit: usize,
+    /// Per fact: the actions whose precondition requires it (each action is listed under one of
+    /// its positive precondition facts, the rarest); used to skip inapplicable actions.
+    by_fact: Vec<Vec<u32>>,
+    /// Actions without a positive precondition literal (always checked).
+    unindexed: Vec<u32>,
+}
+
+/// The positive literals a condition requires (top-level conjunction only).
+fn required_facts(c: &tandem_ppddl::Condition, out: &mut Vec<u32>) {
+    match c {
+        tandem_ppddl::Condition::Lits { pos, .. } => out.extend_from_slice(pos),
+        tandem_ppddl::Condition::And(cs) => cs.iter().for_each(|c| required_facts(c, out)),
+        _ => {}
+    }
 }
 
 impl StateStore {
     /// An empty store for `task`, holding at most `limit` states (expansion fails beyond it).
     pub fn new(task: &Task, limit: usize) -> Self {
         let n_facts = task.facts.len();
+        let mut count = vec![0usize; n_facts];
+        let reqs: Vec<Vec<u32>> = task
+            .actions
+            .iter()
+            .map(|a| {
+                let mut r = Vec::new();
+                required_facts(&a.pre, &mut r);
+                r.retain(|&f| (f as usize) < n_facts);
+                r
+            })
+            .collect();
+        for r in &reqs {
+            for &f in r {
+                count[f as usize] += 1;
+            }
+        }
+        let mut by_fact = vec![Vec::new(); n_facts];
+        let mut unindexed = Vec::new();
+        for (ai, r) in reqs.iter().enumerate() {
+            match r.iter().min_by_key(|&&f| count[f as usize]) {
+                Some(&f) => by_fact[f as usize].push(ai as u32),
+                None => unindexed.push(ai as u32),
+            }
+        }
         StateStore {
+            by_fact,
+            unindexed,
             n_words: n_facts.div_ceil(64),
             n_facts,
             states: Vec::new(),
@@ -186,7 +226,16 @@ impl StateStore {
         if !self.goal[id as usize] {
             let s = self.states[id as usize].clone();
             let mut buf: Vec<Transition> = Vec::new();
-            for (ai, act) in task.actions.iter().enumerate() {
+            let mut cands: Vec<u32> = self.unindexed.clone();
+            for f in s.true_facts() {
+                if let Some(v) = self.by_fact.get(f as usize) {
+                    cands.extend_from_slice(v);
+                }
+            }
+            cands.sort_unstable();
+            for ai in cands {
+                let ai = ai as usize;
+                let act = &task.actions[ai];
                 if !act.applicable(&s) {
                     continue;
                 }

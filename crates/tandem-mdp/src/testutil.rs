@@ -140,3 +140,25 @@ pub fn unsure() -> Task {
         .act("wait", &["s0"], &[(1.0, &[], &[], 0.0)])
         .task(&["s0"], &["goal"], 10.0)
 }
+
+/// No sure way to the goal and no free action: `a` reaches it with 0.5, `c` with 0.4 (else dead).
+pub fn unsure_costly() -> Task {
+    B::new(&["s0", "goal", "dead"])
+        .act(
+            "c",
+            &["s0"],
+            &[
+                (0.4, &["goal"], &["s0"], -1.0),
+                (0.6, &["dead"], &["s0"], -1.0),
+            ],
+        )
+        .act(
+            "a",
+            &["s0"],
+            &[
+                (0.5, &["goal"], &["s0"], -1.0),
+                (0.5, &["dead"], &["s0"], -1.0),
+            ],
+        )
+        .task(&["s0"], &["goal"], 10.0)
+}

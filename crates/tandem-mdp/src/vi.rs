@@ -459,7 +459,7 @@ mod tests {
     use super::*;
     use crate::eval::{PolicyController, evaluate};
     use crate::lrtdp::Lrtdp;
-    use crate::testutil::{chain, gamble, unsure};
+    use crate::testutil::{chain, gamble, unsure, unsure_costly};
 
     fn run(
         task: &Task,
@@ -563,5 +563,36 @@ mod tests {
         let st = vi.solve(&t, &mut store, id0).unwrap();
         assert_eq!(st.states_solved, 1);
         assert!((vi.values().v[id0 as usize] - 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lrtdp_falls_back_to_value_iteration_when_the_goal_is_not_sure() {
+        let t = unsure_costly();
+        let mut lr = Lrtdp::new(&t, Criterion::Cost, DeadEnds::Lexicographic, 0).unwrap();
+        let mut store = StateStore::new(&t, 100);
+        let s0 = store.intern(&t, &t.init).unwrap();
+        let st = lr.solve(&t, &mut store, s0).unwrap();
+        assert!(st.fallback.is_some_and(|f| f.contains("P* < 1")));
+        assert_eq!(
+            lr.values().action(s0).map(|a| t.actions[a].name.as_str()),
+            Some("a")
+        );
+        assert!((lr.values().p[s0 as usize] - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn simulation_is_reproducible_and_close_to_the_exact_figures() {
+        let t = gamble();
+        let mut vi = ValueIteration::new(&t, Criterion::Cost, DeadEnds::Penalty(5.0)).unwrap();
+        let mut store = StateStore::new(&t, 100);
+        let s0 = store.intern(&t, &t.init).unwrap();
+        vi.solve(&t, &mut store, s0).unwrap();
+        let mut c = PolicyController(&mut vi);
+        let a = crate::eval::simulate(&t, &mut store, &mut c, s0, 4000, 9, 100).unwrap();
+        let b = crate::eval::simulate(&t, &mut store, &mut c, s0, 4000, 9, 100).unwrap();
+        assert_eq!(a, b);
+        // risky: goal with 0.9 (reward 10), sigma = sqrt(0.09 / 4000) = 0.0047.
+        assert!((a.success_rate - 0.9).abs() < 4.0 * 0.0047, "{a:?}");
+        assert!((a.mean_steps - 1.0).abs() < 1e-12);
     }
 }
