@@ -381,6 +381,19 @@ impl Tracker {
         Ok(precision_changed)
     }
 
+    /// Drops the current plan: [`Tracker::tick`] then holds the measured pose (zero acceleration)
+    /// until the next [`Tracker::set_plan`].
+    pub fn clear_plan(&mut self) {
+        self.states.clear();
+        self.seq.clear();
+        self.qmu.clear();
+        self.gains_valid = false;
+        self.targets_dirty = false;
+        self.ticks = 0;
+        self.since_replan = 0;
+        self.last_solve = SolveKind::None;
+    }
+
     /// Whether a plan has been set.
     pub fn has_plan(&self) -> bool {
         !self.seq.is_empty()
@@ -620,8 +633,12 @@ mod tests {
         assert!(tr.set_plan(&[t], &[0]).is_err());
         t.lambda[(2, 2)] = f64::NAN;
         assert!(tr.set_plan(&[t], &[0]).is_err());
-        // No plan: hold.
+        // No plan (or a cleared one): hold.
         let s = CartesianState::default();
+        tr.set_plan(&[PoseTarget::at_pose(&Pose::default(), 1.0, 1.0)], &[0; 10])
+            .unwrap();
+        tr.clear_plan();
+        assert!(!tr.has_plan());
         let c = tr.tick(&s);
         assert!(c.is_finite() && c.accel.linear.norm() == 0.0);
         // NaN state: hold, finite.

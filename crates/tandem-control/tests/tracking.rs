@@ -107,6 +107,8 @@ struct Run {
     /// Whether the limiter clipped, per tick.
     clipped: Vec<bool>,
     within_limits: bool,
+    /// End-effector pose after the last tick.
+    final_pose: Pose,
 }
 
 /// Runs the chain for `ticks`; `on_tick(k, tracker)` may update the targets.
@@ -133,6 +135,7 @@ fn run(
         raw_accels: vec![],
         clipped: vec![],
         within_limits: true,
+        final_pose: Pose::default(),
     };
     for k in 0..ticks {
         on_tick(k, &mut tracker);
@@ -154,6 +157,7 @@ fn run(
         out.raw_accels.push(cmd.accel.linear);
         out.clipped.push(limited.clipped);
     }
+    out.final_pose = panda.forward_kinematics(&sim.state.q);
     out
 }
 
@@ -317,4 +321,35 @@ fn unreachable_and_degenerate_targets_stay_safe() {
     assert!(tracker.update_targets(&bad).is_err());
     assert!(tracker.update_targets(&[states[0], states[0]]).is_err());
     assert!(tracker.has_plan());
+}
+
+#[test]
+fn position_and_orientation_tracked_together() {
+    // A primitive of 10 states that moves 12 cm and turns the hand by 40 degrees about a tilted
+    // axis; the tracker's LQT works in the tangent space of S³ at the current orientation.
+    let start = start_pose();
+    let axis = Vector3::new(0.3, -0.5, 1.0).normalize();
+    let states: Vec<PoseTarget> = (0..=10)
+        .map(|i| {
+            let s = i as f64 / 10.0;
+            let p = Pose::new(
+                start.position + Vector3::new(0.08, -0.06, 0.06) * s,
+                rotvec_exp(&(axis * 40f64.to_radians() * s)) * start.orientation,
+            );
+            PoseTarget::at_pose(&p, 1e4, 3e3)
+        })
+        .collect();
+    let seq: Vec<usize> = (0..150).map(|t| (t / 14).min(10)).collect();
+    let r = run(&states, &seq, 3000, |_, _| {});
+    assert!(r.within_limits);
+    let goal = states[10];
+    let end = r.positions.last().unwrap();
+    let pose = r.final_pose;
+    let ang = pose.orientation.angle_to(&goal.orientation).to_degrees();
+    eprintln!(
+        "position + orientation: end {:.2} mm and {ang:.3} deg from the goal",
+        (end - goal.position).norm() * 1e3
+    );
+    assert!((end - goal.position).norm() < 2e-3);
+    assert!(ang < 1.0);
 }
