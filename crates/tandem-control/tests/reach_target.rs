@@ -9,7 +9,11 @@
 //! frames) and 8.1 (joint 8-D covariance); in-sample 2.35 (independent) and 3.8 (joint). The
 //! held-out target is not reached to the reference's in-sample accuracy: the end point of a
 //! held-out demo in the target frame varies by a few units between demos (0.8 to 5.7 units from
-//! the frame origin), which bounds what the model can predict. The assertion below is the figure
+//! the frame origin), which bounds what the model can predict: even an oracle that predicts each
+//! held-out end point as the mean of the other 8 demos' end points in the target frame has a
+//! median error of 2.14. Other settings tried (6, 8, 10 states; regularisation 1e-2 to 16;
+//! horizons 1.1-2x the demo; durations scaled to the horizon; position-only Q) gave leave-one-out
+//! medians between 3.4 and 10. The assertion below is the figure
 //! measured, with margin, so that a regression in the LQT or the reproduction shows.
 
 mod common;
