@@ -184,3 +184,32 @@ fn limiter_tick(bencher: Bencher) {
     let v = Twist::new(Vector3::new(0.2, 0.1, 0.0), Vector3::zeros());
     bencher.bench_local(|| black_box(l.limit(black_box(&cmd), &v, 0.4)));
 }
+
+/// The whole 1 kHz chain per tick, averaged over 1 s of simulated time (1000 ticks, with the
+/// tracker's 50 Hz feed-forward re-solves and its first full solve): tracker, limiter, OSC and
+/// one arm dynamics step. Divide by 1000 for the per-tick cost.
+#[divan::bench]
+fn chain_1s_of_ticks(bencher: Bencher) {
+    let (states, seq, _) = pose_plan();
+    let panda = Panda::with_hand();
+    let q0 = Vector7::from(PANDA_READY);
+    let osc = Osc::new(OscGains::acceleration_only(), TaskInertia::Operational, q0).unwrap();
+    bencher.bench_local(|| {
+        let mut sim = ArmSim::new(panda, q0, 0.001).unwrap();
+        let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+        tracker.set_plan(&states, &seq).unwrap();
+        let mut limiter = SpeedLimiter::new(LimiterConfig::default()).unwrap();
+        for _ in 0..1000 {
+            let kin = panda.kinematics(&sim.state.q);
+            let state = CartesianState {
+                pose: kin.pose,
+                twist: Osc::twist(&kin, &sim.state.dq),
+            };
+            let cmd = tracker.tick(&state);
+            let limited = limiter.limit(&cmd, &state.twist, 1.0);
+            let tau = osc.torque(&panda, &kin, &sim.state, &limited.command);
+            sim.step_with(&kin, &tau.tau);
+        }
+        black_box(sim.state.q)
+    });
+}
