@@ -21,6 +21,29 @@ pub enum AskKind {
     HoldStill,
 }
 
+/// Why a grasp failed (see [`crate::World::last_grasp_failure`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum GraspFailure {
+    /// The shoe is not where it can be grasped (already held, or on the floor).
+    NotGraspable,
+    /// The end-effector was too far from the grasp pose (errors in metres and radians).
+    NotAtHandle {
+        /// Position error, metres.
+        pos_err: f64,
+        /// Orientation error, radians.
+        ang_err: f64,
+    },
+    /// The end-effector was moving too fast when the fingers closed, m/s.
+    TooFast {
+        /// End-effector speed, m/s.
+        speed: f64,
+    },
+    /// An injected fault ([`crate::Faults::grasp_fails`]).
+    Injected,
+    /// A natural slip (probability `gripper.grasp_slip_prob`).
+    Slipped,
+}
+
 /// Something that happened in the world.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum EventKind {

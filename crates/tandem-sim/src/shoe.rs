@@ -9,12 +9,15 @@
 //! Insertion (a kinematic model, no rigid-body contact): with `rel = foot^-1 * shoe`, the axial offset
 //! `s = rel.x` (metres; `s = length` when the opening is at the toes, 0 when fitted), the lateral
 //! offset `|(rel.y, rel.z)|` and the angle of `rel.rotation`. The insertion depth is
-//! `clamp(1 - s / length, 0, 1)`. The shoe slides on freely when it is aligned (lateral and angle
-//! within tolerance) and pushed along the foot axis; otherwise the rim or the inside of the shoe
-//! presses on the foot and the contact force proxy is
-//! `F = k_contact * (max(0, -s) + max(0, lateral - tol_pos) + lever * max(0, angle - tol_angle))`
-//! (stiffness times penetration: pushing beyond the full fit, or misaligned while overlapping), plus
-//! a small sliding friction while it moves along the foot.
+//! `clamp(1 - s / length, 0, 1)`. The foot's cross-section is a disc of radius `r_f`
+//! (`foot_radius`), the shoe's opening a ring of radius `r_s = r_f + tol_pos`. The shoe slides on
+//! freely when it is aligned (the foot inside the ring) and pushed along the foot axis; otherwise
+//! the ring's wall cuts into the foot by `pen_mis = max(0, r_f - |e - r_s|)`, with the effective
+//! offset `e = lateral + lever * max(0, angle - tol_angle)` (zero up to `e = tol_pos`, largest when
+//! the wall crosses the foot's axis, zero again once the shoe is off the foot, at
+//! `e = tol_pos + 2 r_f`). The contact force proxy is stiffness times penetration,
+//! `F = k_contact * (max(0, -s) + pen_mis)` (pushing beyond the full fit, or misaligned while
+//! overlapping), plus a small sliding friction while the shoe moves along the foot.
 
 use crate::error::{SimError, check_pos};
 use crate::geom::{Pose, angle_between, pose};
@@ -132,8 +135,8 @@ pub struct ContactModel {
     pub tol_angle: f64,
     /// Lever arm turning an angular misalignment into a penetration, metres per radian.
     pub lever: f64,
-    /// Lateral distance beyond which shoe and foot do not touch at all (the shoe passes beside it), m.
-    pub capture_radius: f64,
+    /// Radius r_f of the foot's (round) cross-section, metres.
+    pub foot_radius: f64,
     /// Sliding friction while the shoe moves along the foot (0 < depth < 1), N.
     pub slide_friction: f64,
     /// Depth at or above which an aligned shoe counts as fitted.
@@ -143,7 +146,7 @@ pub struct ContactModel {
 }
 
 impl Default for ContactModel {
-    /// k = 600 N/m, tolerances 1.2 cm and 0.2 rad (11.5 deg), lever 8 cm/rad, capture radius 6 cm,
+    /// k = 600 N/m, tolerances 1.2 cm and 0.2 rad (11.5 deg), lever 8 cm/rad, foot radius 4 cm,
     /// friction 1 N, fitted at depth 0.9 (heel within 2.5 cm of home: the user's own push finishes it), a
     /// released shoe stays on from depth 0.3.
     fn default() -> Self {
@@ -152,7 +155,7 @@ impl Default for ContactModel {
             tol_pos: 0.012,
             tol_angle: 0.2,
             lever: 0.08,
-            capture_radius: 0.06,
+            foot_radius: 0.04,
             slide_friction: 1.0,
             fit_depth: 0.9,
             stay_depth: 0.3,
@@ -167,7 +170,7 @@ impl ContactModel {
         check_pos("contact.tol_pos", self.tol_pos)?;
         check_pos("contact.tol_angle", self.tol_angle)?;
         crate::error::check_range("contact.lever", self.lever, 0.0, 10.0)?;
-        check_pos("contact.capture_radius", self.capture_radius)?;
+        check_pos("contact.foot_radius", self.foot_radius)?;
         crate::error::check_range("contact.slide_friction", self.slide_friction, 0.0, 1e3)?;
         crate::error::check_range("contact.fit_depth", self.fit_depth, 0.0, 1.0)?;
         crate::error::check_range("contact.stay_depth", self.stay_depth, 0.0, 1.0)?;
@@ -177,18 +180,28 @@ impl ContactModel {
     /// The contact force proxy in newtons for the insertion geometry `ins` of a shoe of `length`,
     /// with `axial_speed` the rate of change of the axial offset (m/s).
     pub fn force(&self, ins: &Insertion, length: f64, axial_speed: f64) -> f64 {
-        if ins.lateral > self.capture_radius || ins.axial >= length {
+        if ins.axial >= length {
+            return 0.0;
+        }
+        let e = ins.lateral + self.lever * (ins.angle - self.tol_angle).max(0.0);
+        if e >= self.capture_radius() {
             return 0.0;
         }
         let pen_axial = (-ins.axial).max(0.0);
-        let pen_mis = (ins.lateral - self.tol_pos).max(0.0)
-            + self.lever * (ins.angle - self.tol_angle).max(0.0);
+        let r_s = self.foot_radius + self.tol_pos;
+        let pen_mis = (self.foot_radius - (e - r_s).abs()).max(0.0);
         let friction = if ins.depth > 0.0 && ins.depth < 1.0 && axial_speed.abs() > 1e-3 {
             self.slide_friction
         } else {
             0.0
         };
         self.k_contact * (pen_axial + pen_mis) + friction
+    }
+
+    /// Effective lateral offset beyond which shoe and foot do not touch (the shoe is off the foot):
+    /// `tol_pos + 2 foot_radius`, metres.
+    pub fn capture_radius(&self) -> f64 {
+        self.tol_pos + 2.0 * self.foot_radius
     }
 
     /// Whether the geometry counts as a fitted shoe: deep enough and aligned within twice the
@@ -266,5 +279,17 @@ mod tests {
         assert!(!c.is_fitted(&mis));
         let beside = g.insertion(&(f * Translation3::new(0.1, 0.2, 0.0)), &f);
         assert_eq!(c.force(&beside, g.length, 0.0), 0.0);
+        // The wall's penetration is largest when it crosses the foot's axis and vanishes off the foot.
+        let at = |y: f64| {
+            c.force(
+                &g.insertion(&(f * Translation3::new(0.1, y, 0.0)), &f),
+                g.length,
+                0.0,
+            )
+        };
+        let r_s = c.foot_radius + c.tol_pos;
+        assert!((at(r_s) - 600.0 * c.foot_radius).abs() < 1e-9);
+        assert!(at(r_s + 0.02) < at(r_s) && at(r_s + 0.02) > 0.0);
+        assert_eq!(at(c.capture_radius() + 1e-3), 0.0);
     }
 }

@@ -9,7 +9,7 @@
 
 use crate::config::WorldConfig;
 use crate::error::SimError;
-use crate::events::{AskKind, Event, EventKind, Stats};
+use crate::events::{AskKind, Event, EventKind, GraspFailure, Stats};
 use crate::foot::{Foot, FootMode};
 use crate::geom::{Pose, point_segment_distance};
 use crate::perception::{Camera, Measurement};
@@ -203,6 +203,7 @@ pub struct World {
     slipping: bool,
     slip_acc: f64,
     grasp_failures_injected: u32,
+    last_grasp_failure: Option<GraspFailure>,
     jumped: bool,
     foot: Foot,
     user: User,
@@ -284,6 +285,7 @@ impl World {
             slipping: false,
             slip_acc: 0.0,
             grasp_failures_injected: 0,
+            last_grasp_failure: None,
             jumped: false,
             foot: Foot::new(cfg.foot, cfg.scene.foot_rest),
             user: User::new(profile, params, stream(1)),
@@ -408,7 +410,7 @@ impl World {
             && !self.jumped
             && self.shoe_place == ShoePlace::InGripper
             && self.ins.depth >= 0.3
-            && self.ins.lateral < self.cfg.contact.capture_radius
+            && self.ins.lateral < self.cfg.contact.capture_radius()
         {
             self.jumped = true;
             let side = self.foot.pose().rotation * Vector3::y() * 0.04;
@@ -533,19 +535,24 @@ impl World {
         let target = self.cfg.shoe.ee_for_shoe(&self.shoe_pose);
         let pos_err = (target.translation.vector - self.ee.translation.vector).norm();
         let ang_err = crate::geom::angle_between(&target.rotation, &self.ee.rotation);
-        if !graspable
-            || pos_err > g.grasp_pos_tol
-            || ang_err > g.grasp_angle_tol
-            || self.ee_vel.norm() > g.grasp_max_speed
-        {
-            self.push(EventKind::GraspFailed);
-            return;
-        }
+        let speed = self.ee_vel.norm();
         let natural_slip = self.rng.random::<f64>() < g.grasp_slip_prob;
-        if self.grasp_failures_injected < self.faults.grasp_fails || natural_slip {
-            if !natural_slip {
-                self.grasp_failures_injected += 1;
-            }
+        let failure = if !graspable {
+            Some(GraspFailure::NotGraspable)
+        } else if pos_err > g.grasp_pos_tol || ang_err > g.grasp_angle_tol {
+            Some(GraspFailure::NotAtHandle { pos_err, ang_err })
+        } else if speed > g.grasp_max_speed {
+            Some(GraspFailure::TooFast { speed })
+        } else if self.grasp_failures_injected < self.faults.grasp_fails {
+            self.grasp_failures_injected += 1;
+            Some(GraspFailure::Injected)
+        } else if natural_slip {
+            Some(GraspFailure::Slipped)
+        } else {
+            None
+        };
+        if let Some(f) = failure {
+            self.last_grasp_failure = Some(f);
             self.push(EventKind::GraspFailed);
             return;
         }
@@ -559,7 +566,7 @@ impl World {
     fn release_shoe(&mut self) {
         self.push(EventKind::Released);
         let c = &self.cfg.contact;
-        if self.ins.depth >= c.stay_depth && self.ins.lateral < c.capture_radius {
+        if self.ins.depth >= c.stay_depth && self.ins.lateral < c.capture_radius() {
             self.shoe_place = ShoePlace::OnFoot;
             self.shoe_rel = self.foot.pose().inverse() * self.shoe_pose;
             if self.fitted {
@@ -773,6 +780,11 @@ impl World {
     /// Removes and returns the events so far.
     pub fn drain_events(&mut self) -> std::vec::Drain<'_, Event> {
         self.events.drain(..)
+    }
+
+    /// Why the last failed grasp failed (`None` if none failed yet).
+    pub fn last_grasp_failure(&self) -> Option<GraspFailure> {
+        self.last_grasp_failure
     }
 
     /// Counters over the episode.

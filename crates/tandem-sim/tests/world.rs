@@ -344,6 +344,7 @@ fn faults_fail_grasps_stick_the_gripper_and_make_the_foot_jump() {
         "{:?}",
         w.stats()
     );
+    assert_eq!(w.last_grasp_failure(), Some(GraspFailure::Injected));
     assert!(w.is_fitted());
     // A stuck gripper never closes.
     let mut w = world(
