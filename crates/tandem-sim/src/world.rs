@@ -566,7 +566,7 @@ impl World {
     fn release_shoe(&mut self) {
         self.push(EventKind::Released);
         let c = &self.cfg.contact;
-        if self.ins.depth >= c.stay_depth && self.ins.lateral < c.capture_radius() {
+        if self.ins.depth >= c.stay_depth && self.ins.lateral < c.foot_radius + c.tol_pos {
             self.shoe_place = ShoePlace::OnFoot;
             self.shoe_rel = self.foot.pose().inverse() * self.shoe_pose;
             if self.fitted {
