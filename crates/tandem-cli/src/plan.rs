@@ -188,18 +188,30 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        println!("{} / {}: {} ({}, dead ends {})", report.domain, report.problem, report.solver, report.criterion, report.dead_ends);
+        println!(
+            "{} / {}: {} ({}, dead ends {})",
+            report.domain, report.problem, report.solver, report.criterion, report.dead_ends
+        );
         println!("  value             {}", opt(report.value));
         println!("  goal probability  {:.6}", report.goal_probability);
         println!("  expected steps    {}", opt(report.expected_steps));
-        println!("  first action      {}", report.first_action.as_deref().unwrap_or("(none)"));
-        println!("  states            {} interned, {} expanded, {} under the policy", report.states_reachable, report.states_expanded, report.policy_states);
+        println!(
+            "  first action      {}",
+            report.first_action.as_deref().unwrap_or("(none)")
+        );
+        println!(
+            "  states            {} interned, {} expanded, {} under the policy",
+            report.states_reachable, report.states_expanded, report.policy_states
+        );
         println!("  solve time        {:.4} s", report.seconds);
         if let Some(f) = &report.fallback {
             println!("  note              {f}");
         }
         if let Some(s) = &sim {
-            println!("  simulation        {} runs (seed {}): success rate {:.4}, mean reward {:.4}, mean steps {:.3}", s.runs, args.seed, s.success_rate, s.mean_reward, s.mean_steps);
+            println!(
+                "  simulation        {} runs (seed {}): success rate {:.4}, mean reward {:.4}, mean steps {:.3}",
+                s.runs, args.seed, s.success_rate, s.mean_reward, s.mean_steps
+            );
         }
     }
     Ok(ExitCode::SUCCESS)
