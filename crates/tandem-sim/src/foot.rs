@@ -429,6 +429,35 @@ mod tests {
     }
 
     #[test]
+    fn fidgeting_is_visibly_faster_than_resting_and_holding_still_calmer() {
+        let mean_speed = |fidget: bool, hold: bool| {
+            let mut f = Foot::new(FootConfig::default(), rest());
+            let mut rng = SmallRng::seed_from_u64(8);
+            f.set_fidget(fidget);
+            f.set_hold_still(hold);
+            let (mut s, mut n) = (0.0, 0.0);
+            for k in 0..30_000 {
+                f.step(1e-3, &mut rng);
+                if k > 2000 {
+                    s += f.velocity().norm();
+                    n += 1.0;
+                }
+            }
+            s / n
+        };
+        let (rest_v, fidget_v, still_v) = (
+            mean_speed(false, false),
+            mean_speed(true, false),
+            mean_speed(false, true),
+        );
+        assert!(fidget_v > 0.1, "fidget {fidget_v}");
+        assert!(
+            rest_v < 0.05 && still_v < rest_v,
+            "rest {rest_v}, still {still_v}"
+        );
+    }
+
+    #[test]
     fn withdraw_and_come_back() {
         let mut f = Foot::new(FootConfig::default(), rest());
         let mut rng = SmallRng::seed_from_u64(4);
