@@ -226,9 +226,10 @@ impl WorldConfig {
     }
 
     /// The shoe pose the user holds out in front of the foot after pulling it off with the foot
-    /// staying close: the entry pose, 3 cm further out.
+    /// staying close: the entry pose, 1.5 cm further out (close enough that
+    /// grasping it there leaves the shoe at the foot, ready for insertion).
     pub fn shoe_in_front_of(&self, foot: &Pose) -> Pose {
         let e = self.shoe.entry_shoe_pose(foot);
-        e * nalgebra::Translation3::new(0.03, 0.0, 0.0)
+        e * nalgebra::Translation3::new(0.015, 0.0, 0.0)
     }
 }

@@ -323,7 +323,7 @@ fn a_pulled_off_shoe_is_held_out_for_a_new_grasp() {
     assert!(!w.is_fitted());
     // The foot stayed: the shoe is held right in front of it, near the entry pose.
     let d = (w.grasp_pose().translation.vector - w.entry_ee_pose().translation.vector).norm();
-    assert!(d < 0.06, "held {d} m from the entry pose");
+    assert!(d < 0.04, "held {d} m from the entry pose");
 }
 
 #[test]
