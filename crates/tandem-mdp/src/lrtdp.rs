@@ -15,7 +15,7 @@
 //! the solved ones as boundary ([`SolveStats::fallback`] says so). The same fallback is used when the
 //! task has zero-cost transitions, where LRTDP's trials can cycle without their values growing.
 
-use rand::rngs::StdRng;
+use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
 use tandem_ppddl::Task;
 
@@ -28,7 +28,7 @@ use crate::values::{NO_ACTION, Values};
 use crate::vi::{P_EPSILON, ValueIteration};
 
 /// Labeled RTDP with h_max.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Lrtdp {
     obj: Objective,
     h: HMax,
@@ -42,13 +42,14 @@ pub struct Lrtdp {
     /// states); 0 disables. The first solve always runs trials.
     pub small_region_vi: usize,
     solves: usize,
-    rng: StdRng,
+    rng: SmallRng,
     stamp: Vec<u32>,
     epoch: u32,
 }
 
 impl Lrtdp {
-    /// LRTDP for `criterion` with `dead_ends` on `task`; `seed` drives the trial sampling.
+    /// LRTDP for `criterion` with `dead_ends` on `task`; `seed` drives the trial sampling (rand's
+    /// `SmallRng`, so a solver, and a [`crate::Policy`], can be cloned).
     pub fn new(
         task: &Task,
         criterion: Criterion,
@@ -72,7 +73,7 @@ impl Lrtdp {
             max_trial_len: 100_000,
             small_region_vi: 256,
             solves: 0,
-            rng: StdRng::seed_from_u64(seed),
+            rng: SmallRng::seed_from_u64(seed),
             stamp: Vec::new(),
             epoch: 0,
         })

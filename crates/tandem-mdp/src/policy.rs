@@ -64,7 +64,7 @@ impl Default for PlanConfig {
 }
 
 /// The concrete solvers behind a policy.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 enum AnySolver {
     Vi(ValueIteration),
     Lrtdp(Box<Lrtdp>),
@@ -93,8 +93,8 @@ impl AnySolver {
 /// [`Policy::best_action`] answers any state: a state already solved is a hash lookup (well under a
 /// microsecond); an unknown one is solved from there first, reusing every value already computed
 /// (LRTDP and value iteration stop at solved states). This is what the executive calls after every
-/// observed outcome, expected or not.
-#[derive(Debug)]
+/// observed outcome, expected or not. A policy is `Clone` and `Send` (one per thread), not `Sync`.
+#[derive(Clone, Debug)]
 pub struct Policy {
     task: Task,
     store: StateStore,
