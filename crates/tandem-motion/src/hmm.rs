@@ -158,6 +158,9 @@ pub struct EmWorkspace {
     mu_flat: Vec<f64>,
     r: Vec<f64>,
     acc: Vec<f64>,
+    /// Per-sample moment features `[1, y - c, upper((y - c)(y - c)ᵀ)]` (Euclidean layouts), built
+    /// on the first M-step, and the centre `c` (mean of all samples).
+    moments: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 impl EmWorkspace {
@@ -187,6 +190,7 @@ impl EmWorkspace {
             mu_flat: vec![0.0; k * da],
             r: vec![0.0; dt],
             acc: vec![0.0; dt * dt],
+            moments: None,
         }
     }
 
@@ -514,51 +518,21 @@ impl Hmm {
         self.prepare_emissions(ws)?;
         let k = self.n_states();
         let dt = self.layout.tangent_dim();
-        let da = self.layout.ambient_dim();
-        let euclid = self.layout.is_euclidean();
-        for i in 0..demos.n_samples() {
-            let y = demos.sample(i);
-            let row = &mut ws.b[i * k..(i + 1) * k];
-            let mut mx = f64::NEG_INFINITY;
-            for s in 0..k {
-                let mu = &ws.mu_flat[s * da..(s + 1) * da];
-                if euclid {
-                    for a in 0..dt {
-                        ws.r[a] = y[a] - mu[a];
-                    }
-                } else {
-                    self.layout.residual(y, mu, &mut ws.r);
-                }
-                let l = &ws.chol[s * dt * dt..(s + 1) * dt * dt];
-                let inv = &ws.inv_diag[s * dt..(s + 1) * dt];
-                let mut m = 0.0;
-                for a in 0..dt {
-                    let la = &l[a * dt..a * dt + a];
-                    let mut acc = ws.r[a];
-                    for (lv, zv) in la.iter().zip(&ws.r[..a]) {
-                        acc -= lv * zv;
-                    }
-                    let z = acc * inv[a];
-                    ws.r[a] = z;
-                    m += z * z;
-                }
-                let lb = ws.log_norm[s] - 0.5 * m;
-                row[s] = lb;
-                if lb > mx {
-                    mx = lb;
-                }
-            }
-            if !mx.is_finite() {
-                return Err(MotionError::NonFiniteParameter {
-                    what: format!("emission log-likelihood at sample {i}"),
-                });
-            }
-            ws.b_shift[i] = mx;
-            for v in row.iter_mut() {
-                *v = (*v - mx).exp();
-            }
-        }
-        Ok(())
+        let layout = if self.layout.is_euclidean() {
+            None
+        } else {
+            Some(&self.layout)
+        };
+        // Specialise the hot loop for the common small dimensions (unrolled, no bounds checks).
+        let f = match (layout.is_some(), dt) {
+            (false, 2) => emissions_impl::<2>,
+            (false, 3) => emissions_impl::<3>,
+            (false, 4) => emissions_impl::<4>,
+            (false, 6) => emissions_impl::<6>,
+            (false, 8) => emissions_impl::<8>,
+            _ => emissions_impl::<0>,
+        };
+        f(layout, dt, k, demos, ws)
     }
 
     /// E-step: emissions, scaled forward–backward per demo, posteriors, sufficient statistics of
@@ -572,7 +546,17 @@ impl Hmm {
         ws.gamma_init.iter_mut().for_each(|v| *v = 0.0);
         for n in 0..demos.n_demos() {
             let (o, t_len) = (demos.offsets[n], demos.demo_len(n));
-            ws.loglik[n] = forward_backward(
+            let fb = match k {
+                2 => forward_backward::<2>,
+                3 => forward_backward::<3>,
+                4 => forward_backward::<4>,
+                5 => forward_backward::<5>,
+                6 => forward_backward::<6>,
+                7 => forward_backward::<7>,
+                8 => forward_backward::<8>,
+                _ => forward_backward::<0>,
+            };
+            ws.loglik[n] = fb(
                 &trans,
                 self.init_priors.as_slice(),
                 &ws.b[o * k..(o + t_len) * k],
@@ -607,6 +591,13 @@ impl Hmm {
                     TransUpdate::PbdlibCompat => ws.gamma_trk[j],
                 };
                 self.trans[(i, j)] = ws.zeta_sum[i * k + j] / (den + f64::MIN_POSITIVE);
+            }
+        }
+        if demos.layout.is_euclidean() {
+            if let Some((mu, sigma)) = moment_stats(demos, ws, k, opts)? {
+                self.mu = mu;
+                self.sigma = sigma;
+                return Ok(());
             }
         }
         let (mu, sigma) = weighted_stats(
@@ -703,6 +694,75 @@ impl Hmm {
     }
 }
 
+/// The emission loop; `D > 0` fixes the tangent dimension at compile time (`D = 0`: runtime `dt`).
+/// `layout` is `None` for Euclidean features (plain differences).
+fn emissions_impl<const D: usize>(
+    layout: Option<&Layout>,
+    dt_rt: usize,
+    k: usize,
+    demos: &PackedDemos,
+    ws: &mut EmWorkspace,
+) -> Result<()> {
+    let dt = if D > 0 { D } else { dt_rt };
+    let da = demos.layout.ambient_dim();
+    let EmWorkspace {
+        b,
+        b_shift,
+        chol,
+        inv_diag,
+        log_norm,
+        mu_flat,
+        r,
+        ..
+    } = ws;
+    let r = &mut r[..dt];
+    for i in 0..demos.n_samples() {
+        let y = demos.sample(i);
+        let row = &mut b[i * k..(i + 1) * k];
+        let mut mx = f64::NEG_INFINITY;
+        for s in 0..k {
+            let mu = &mu_flat[s * da..(s + 1) * da];
+            match layout {
+                None => {
+                    for a in 0..dt {
+                        r[a] = y[a] - mu[a];
+                    }
+                }
+                Some(l) => l.residual(y, mu, r),
+            }
+            let l = &chol[s * dt * dt..(s + 1) * dt * dt];
+            let inv = &inv_diag[s * dt..(s + 1) * dt];
+            let mut m = 0.0;
+            for a in 0..dt {
+                let mut acc = r[a];
+                for c in 0..a {
+                    acc -= l[a * dt + c] * r[c];
+                }
+                let z = acc * inv[a];
+                r[a] = z;
+                m += z * z;
+            }
+            let lb = log_norm[s] - 0.5 * m;
+            row[s] = lb;
+            if lb > mx {
+                mx = lb;
+            }
+        }
+        if !mx.is_finite() {
+            return Err(MotionError::NonFiniteParameter {
+                what: format!("emission log-likelihood at sample {i}"),
+            });
+        }
+        b_shift[i] = mx;
+        for v in row.iter_mut() {
+            let x = *v - mx;
+            // exp underflows to exactly 0 below -745.2: skip the call.
+            *v = if x < -746.0 { 0.0 } else { x.exp() };
+        }
+    }
+    Ok(())
+}
+
 fn check_k(demos: &PackedDemos, k: usize) -> Result<()> {
     if k == 0 {
         return Err(MotionError::InvalidArgument(
@@ -735,13 +795,14 @@ fn check_opts(opts: &EmOptions, k: usize) -> Result<()> {
 
 /// Scaled forward–backward on one demo (Rabiner 1989 eqs. 91-92): fills `gamma`, accumulates the
 /// transition statistics, returns the log-likelihood `-Σ ln c_t + Σ shift_t`.
+/// `K > 0` fixes the number of states at compile time (`K = 0`: runtime `k_rt`).
 #[allow(clippy::too_many_arguments)]
-fn forward_backward(
+fn forward_backward<const K: usize>(
     trans: &[f64],
     priors: &[f64],
     b: &[f64],
     shift: &[f64],
-    k: usize,
+    k_rt: usize,
     alpha: &mut [f64],
     beta: &mut [f64],
     c: &mut [f64],
@@ -750,10 +811,24 @@ fn forward_backward(
     gamma_trk: &mut [f64],
     gamma_init: &mut [f64],
 ) -> f64 {
+    let k = if K > 0 { K } else { k_rt };
+    let trans = &trans[..k * k];
     let t_len = shift.len();
-    // ln of the penalty applied when no state can explain a sample under the transitions.
+    let (b, alpha, beta, gamma, c) = (
+        &b[..t_len * k],
+        &mut alpha[..t_len * k],
+        &mut beta[..t_len * k],
+        &mut gamma[..t_len * k],
+        &mut c[..t_len],
+    );
+    let (zeta_sum, gamma_trk, gamma_init) = (
+        &mut zeta_sum[..k * k],
+        &mut gamma_trk[..k],
+        &mut gamma_init[..k],
+    );
+    // Penalty (per sample) when no state can explain a sample under the transitions.
     const FLOOR: f64 = 1e-300;
-    let mut ll = 0.0;
+    // forward: alpha_t = (alpha_{t-1}ᵀ A) ∘ B_t, scaled by c_t = 1 / Σ alpha_t
     let mut sum = 0.0;
     for i in 0..k {
         alpha[i] = priors[i] * b[i];
@@ -772,37 +847,42 @@ fn forward_backward(
         let prev = &prev[(t - 1) * k..];
         let cur = &mut cur[..k];
         let bt = &b[t * k..(t + 1) * k];
-        let mut sum = 0.0;
-        for j in 0..k {
-            let mut s = 0.0;
-            for i in 0..k {
-                s += prev[i] * trans[i * k + j];
+        cur.fill(0.0);
+        for (p, row) in prev.iter().zip(trans.chunks_exact(k)) {
+            if *p != 0.0 {
+                for (cj, aij) in cur.iter_mut().zip(row) {
+                    *cj += p * aij;
+                }
             }
-            cur[j] = s * bt[j];
-            sum += cur[j];
+        }
+        let mut sum = 0.0;
+        for (cj, bj) in cur.iter_mut().zip(bt) {
+            *cj *= bj;
+            sum += *cj;
         }
         if !(sum > FLOOR) {
             cur.copy_from_slice(bt);
             sum = bt.iter().sum::<f64>() / FLOOR;
         }
-        c[t] = 1.0 / sum;
+        let ct = 1.0 / sum;
+        c[t] = ct;
         for v in cur.iter_mut() {
-            *v *= c[t];
+            *v *= ct;
         }
     }
+    let mut ll = 0.0;
     for t in 0..t_len {
         ll += shift[t] - c[t].ln();
     }
-    // backward
-    for i in 0..k {
-        beta[(t_len - 1) * k + i] = c[t_len - 1];
-    }
-    let mut tmp = [0.0f64; 64];
-    let mut tmp_vec;
+    // backward: beta_t = c_t A (beta_{t+1} ∘ B_{t+1}); transition statistics
+    // xi_t(i, j) = alpha_t(i) a_ij b_j(t+1) beta_{t+1}(j) (already normalised by the scaling).
+    beta[(t_len - 1) * k..].fill(c[t_len - 1]);
+    let mut tmp_arr = [0.0f64; 64];
+    let mut tmp_vec = Vec::new();
     let tmp: &mut [f64] = if k <= 64 {
-        &mut tmp[..k]
+        &mut tmp_arr[..k]
     } else {
-        tmp_vec = vec![0.0; k];
+        tmp_vec.resize(k, 0.0);
         &mut tmp_vec
     };
     for t in (0..t_len.saturating_sub(1)).rev() {
@@ -810,38 +890,44 @@ fn forward_backward(
         let cur = &mut cur[t * k..];
         let next = &next[..k];
         let bn = &b[(t + 1) * k..(t + 2) * k];
-        for j in 0..k {
-            tmp[j] = next[j] * bn[j];
+        for ((x, n), bj) in tmp.iter_mut().zip(next).zip(bn) {
+            *x = n * bj;
         }
-        for i in 0..k {
-            let mut s = 0.0;
-            for j in 0..k {
-                s += trans[i * k + j] * tmp[j];
-            }
-            cur[i] = (s * c[t]).min(f64::MAX);
-        }
-        // transition statistics xi_t(i, j) = alpha_t(i) a_ij b_j(t+1) beta_{t+1}(j)
         let at = &alpha[t * k..(t + 1) * k];
-        for i in 0..k {
-            for j in 0..k {
-                zeta_sum[i * k + j] += at[i] * trans[i * k + j] * tmp[j];
+        let ct = c[t];
+        for (((bi, row), ai), zrow) in cur
+            .iter_mut()
+            .zip(trans.chunks_exact(k))
+            .zip(at)
+            .zip(zeta_sum.chunks_exact_mut(k))
+        {
+            let mut s = 0.0;
+            for ((aij, x), z) in row.iter().zip(tmp.iter()).zip(zrow.iter_mut()) {
+                let ax = aij * x;
+                s += ax;
+                *z += ai * ax;
             }
+            *bi = (s * ct).min(f64::MAX);
         }
     }
-    for t in 0..t_len {
-        let g = &mut gamma[t * k..(t + 1) * k];
+    // gamma_t = alpha_t ∘ beta_t / Σ
+    for (t, (g, (at, bt))) in gamma
+        .chunks_exact_mut(k)
+        .zip(alpha.chunks_exact(k).zip(beta.chunks_exact(k)))
+        .enumerate()
+    {
         let mut s = 0.0;
-        for i in 0..k {
-            g[i] = alpha[t * k + i] * beta[t * k + i];
-            s += g[i];
+        for ((gi, ai), bi) in g.iter_mut().zip(at).zip(bt) {
+            *gi = ai * bi;
+            s += *gi;
         }
         let inv = 1.0 / (s + f64::MIN_POSITIVE);
         for v in g.iter_mut() {
             *v *= inv;
         }
         if t + 1 < t_len {
-            for i in 0..k {
-                gamma_trk[i] += g[i];
+            for (acc, gi) in gamma_trk.iter_mut().zip(g.iter()) {
+                *acc += gi;
             }
         }
     }
@@ -870,6 +956,17 @@ pub(crate) fn weighted_stats(
     let (da, dt) = (layout.ambient_dim(), layout.tangent_dim());
     let n = demos.n_samples();
     let euclid = layout.is_euclidean();
+    if euclid {
+        let f = match dt {
+            2 => weighted_stats_euclid::<2>,
+            3 => weighted_stats_euclid::<3>,
+            4 => weighted_stats_euclid::<4>,
+            6 => weighted_stats_euclid::<6>,
+            8 => weighted_stats_euclid::<8>,
+            _ => weighted_stats_euclid::<0>,
+        };
+        return f(demos, w, k, prev_mu, prev_sigma, reg, structure);
+    }
     let mut mus = Vec::with_capacity(k);
     let mut sigmas = Vec::with_capacity(k);
     for s in 0..k {
@@ -939,6 +1036,161 @@ pub(crate) fn weighted_stats(
         let sigma = make_spd(&sigma, 1e-12, &format!("sigma[{s}]"))?;
         mus.push(DVector::from_vec(mu));
         sigmas.push(sigma);
+    }
+    Ok((mus, sigmas))
+}
+
+/// Euclidean M-step as one matrix product: the weighted moments of all states are
+/// `Γᵀ V` with Γ the N x K posteriors and V the N x (1 + d + d(d+1)/2) per-sample features
+/// `[1, y - c, upper((y - c)(y - c)ᵀ)]` (built once per fit, `c` the mean of all samples). Returns
+/// `None` when a state's mean is so far from `c` relative to its spread that the moment formula
+/// would lose precision (ratio² > 1e8); the caller then uses the shifted two-pass formula.
+fn moment_stats(
+    demos: &PackedDemos,
+    ws: &mut EmWorkspace,
+    k: usize,
+    opts: &EmOptions,
+) -> Result<Option<(Vec<DVector<f64>>, Vec<DMatrix<f64>>)>> {
+    let d = demos.layout.ambient_dim();
+    let n = demos.n_samples();
+    let nf = 1 + d + d * (d + 1) / 2;
+    if ws.moments.as_ref().is_none_or(|(v, _)| v.len() != n * nf) {
+        let mut c = vec![0.0; d];
+        for i in 0..n {
+            for (a, y) in demos.sample(i).iter().enumerate() {
+                c[a] += y / n as f64;
+            }
+        }
+        let mut v = vec![0.0; n * nf];
+        for i in 0..n {
+            let y = demos.sample(i);
+            let row = &mut v[i * nf..(i + 1) * nf];
+            row[0] = 1.0;
+            let mut col = 1 + d;
+            for a in 0..d {
+                let ra = y[a] - c[a];
+                row[1 + a] = ra;
+                for b in a..d {
+                    row[col] = ra * (y[b] - c[b]);
+                    col += 1;
+                }
+            }
+        }
+        ws.moments = Some((v, c));
+    }
+    let Some((v, c)) = &ws.moments else {
+        return Ok(None);
+    };
+    // acc[s] = Σ_i γ_i(s) V_i: one contiguous axpy of length nf per (sample, state) with γ > 0.
+    let mut acc_flat = vec![0.0; k * nf];
+    for (g, vi) in ws.gamma.chunks_exact(k).zip(v.chunks_exact(nf)) {
+        for (s, &gs) in g.iter().enumerate() {
+            if gs != 0.0 {
+                for (a, x) in acc_flat[s * nf..(s + 1) * nf].iter_mut().zip(vi) {
+                    *a += gs * x;
+                }
+            }
+        }
+    }
+    let acc = DMatrix::from_row_slice(k, nf, &acc_flat);
+    let mut mus = Vec::with_capacity(k);
+    let mut sigmas = Vec::with_capacity(k);
+    for s in 0..k {
+        let w = acc[(s, 0)];
+        if !(w > 1e-10) {
+            return Ok(None);
+        }
+        let m1: Vec<f64> = (0..d).map(|a| acc[(s, 1 + a)] / w).collect();
+        let mut sigma = DMatrix::zeros(d, d);
+        let mut col = 1 + d;
+        for a in 0..d {
+            for b in a..d {
+                let v = acc[(s, col)] / w - m1[a] * m1[b];
+                sigma[(a, b)] = v;
+                sigma[(b, a)] = v;
+                col += 1;
+            }
+        }
+        for a in 0..d {
+            let var = sigma[(a, a)];
+            if !(var > 0.0) || m1[a] * m1[a] > 1e8 * var {
+                return Ok(None);
+            }
+        }
+        apply_structure(&mut sigma, &opts.covariance)?;
+        for a in 0..d {
+            sigma[(a, a)] += opts.reg;
+        }
+        sigmas.push(make_spd(&sigma, 1e-12, &format!("sigma[{s}]"))?);
+        mus.push(DVector::from_fn(d, |a, _| c[a] + m1[a]));
+    }
+    Ok(Some((mus, sigmas)))
+}
+
+/// Euclidean case of [`weighted_stats`] in one pass over the samples for all states, with moments
+/// accumulated about the previous means (shifted sums: numerically as stable as two passes).
+/// `D > 0` fixes the dimension at compile time.
+fn weighted_stats_euclid<const D: usize>(
+    demos: &PackedDemos,
+    w: &[f64],
+    k: usize,
+    prev_mu: &[DVector<f64>],
+    prev_sigma: &[DMatrix<f64>],
+    reg: f64,
+    structure: &CovarianceStructure,
+) -> Result<(Vec<DVector<f64>>, Vec<DMatrix<f64>>)> {
+    let d = if D > 0 { D } else { demos.layout.ambient_dim() };
+    let n = demos.n_samples();
+    let shift: Vec<f64> = prev_mu.iter().flat_map(|m| m.iter().copied()).collect();
+    let mut wsum = vec![0.0; k];
+    let mut s1 = vec![0.0; k * d];
+    let mut s2 = vec![0.0; k * d * d];
+    let mut r = vec![0.0; d];
+    for i in 0..n {
+        let y = &demos.data[i * d..(i + 1) * d];
+        let wi = &w[i * k..(i + 1) * k];
+        for s in 0..k {
+            let g = wi[s];
+            if g == 0.0 {
+                continue;
+            }
+            let c = &shift[s * d..(s + 1) * d];
+            for a in 0..d {
+                r[a] = y[a] - c[a];
+            }
+            wsum[s] += g;
+            let s1s = &mut s1[s * d..(s + 1) * d];
+            let s2s = &mut s2[s * d * d..(s + 1) * d * d];
+            for a in 0..d {
+                let ga = g * r[a];
+                s1s[a] += ga;
+                for b in a..d {
+                    s2s[a * d + b] += ga * r[b];
+                }
+            }
+        }
+    }
+    let mut mus = Vec::with_capacity(k);
+    let mut sigmas = Vec::with_capacity(k);
+    for s in 0..k {
+        let ws = wsum[s];
+        if !(ws > 1e-10) {
+            mus.push(prev_mu[s].clone());
+            sigmas.push(prev_sigma[s].clone());
+            continue;
+        }
+        let m1: Vec<f64> = (0..d).map(|a| s1[s * d + a] / ws).collect();
+        let mu = DVector::from_fn(d, |a, _| shift[s * d + a] + m1[a]);
+        let mut sigma = DMatrix::from_fn(d, d, |a, b| {
+            let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
+            s2[s * d * d + lo * d + hi] / ws - m1[a] * m1[b]
+        });
+        apply_structure(&mut sigma, structure)?;
+        for a in 0..d {
+            sigma[(a, a)] += reg;
+        }
+        sigmas.push(make_spd(&sigma, 1e-12, &format!("sigma[{s}]"))?);
+        mus.push(mu);
     }
     Ok((mus, sigmas))
 }
