@@ -593,12 +593,12 @@ impl Hmm {
                 self.trans[(i, j)] = ws.zeta_sum[i * k + j] / (den + f64::MIN_POSITIVE);
             }
         }
-        if demos.layout.is_euclidean() {
-            if let Some((mu, sigma)) = moment_stats(demos, ws, k, opts)? {
-                self.mu = mu;
-                self.sigma = sigma;
-                return Ok(());
-            }
+        if demos.layout.is_euclidean()
+            && let Some((mu, sigma)) = moment_stats(demos, ws, k, opts)?
+        {
+            self.mu = mu;
+            self.sigma = sigma;
+            return Ok(());
         }
         let (mu, sigma) = weighted_stats(
             demos,
