@@ -192,7 +192,12 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
             "{} / {}: {} ({}, dead ends {})",
             report.domain, report.problem, report.solver, report.criterion, report.dead_ends
         );
-        println!("  value             {}", opt(report.value));
+        let given = if args.dead_end_penalty.is_none() {
+            " (given the goal is reached)"
+        } else {
+            " (dead ends charged the penalty)"
+        };
+        println!("  value             {}{given}", opt(report.value));
         println!("  goal probability  {:.6}", report.goal_probability);
         println!("  expected steps    {}", opt(report.expected_steps));
         println!(

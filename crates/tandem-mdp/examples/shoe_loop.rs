@@ -1,6 +1,6 @@
 //! Profiling aid: solves the shoe domain (medium, informative) N times with LRTDP and reports the
 //! mean time per solve and per replanning query from a new state:
-//! `cargo run --release -p tandem-mdp --example shoe_loop -- N`.
+//! `cargo run --release -p tandem-mdp --example shoe_loop -- N [vi|lrtdp]`.
 
 use std::time::Instant;
 
@@ -29,8 +29,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ] {
         s.set(task.fact_index(f).ok_or("fact")?, true);
     }
+    let solver = match std::env::args().nth(2).as_deref() {
+        Some("vi") => SolverKind::Vi,
+        _ => SolverKind::Lrtdp,
+    };
     let cfg = PlanConfig {
-        solver: SolverKind::Lrtdp,
+        solver,
         criterion: Criterion::Reward,
         ..PlanConfig::default()
     };

@@ -4,17 +4,21 @@
 //! until the largest change is below `epsilon` (relative to the value's magnitude).
 //!
 //! **Lexicographic dead ends** (default), after Kolobov, Mausam & Weld (UAI 2012):
-//! 1. MaxProb: P*(s) = max_a sum_t T(s,a,t) P*(t), P* = 1 at goals, 0 where no action applies;
-//!    iterated from P = 0, which converges to the least fixed point, i.e. the true maximal goal
-//!    probability (zero-reward cycles cannot inflate it). States that cannot reach the goal keep
-//!    exactly P* = 0.
-//! 2. The MaxProb-greedy actions A*(s) = {a : Q_P(s,a) >= P*(s) - 1e-9}.
+//! 1. MaxProb. First exactly, by graph analysis, the states with P* = 1 (almost-sure
+//!    reachability; [`almost_sure`]); on the others P*(s) = max_a sum_t T(s,a,t) P*(t) is iterated
+//!    from P = 0, which converges to the least fixed point, i.e. the true maximal goal probability
+//!    (zero-reward cycles cannot inflate it). States that cannot reach the goal keep exactly
+//!    P* = 0.
+//! 2. The MaxProb-greedy actions A*(s): where P* = 1, exactly the actions whose successors all
+//!    have P* = 1; elsewhere {a : Q_P(s,a) >= P*(s) - 1e-9}.
 //! 3. On the states with P* > 0, the criterion is optimised over A* in the MDP *conditioned on
 //!    reaching the goal* (a Doob h-transform with h = P*): T'(s,a,t) = T(s,a,t) P*(t) / Q_P(s,a).
 //!    A policy over A* that reaches the goal with probability 1 in this MDP is exactly one that
 //!    attains P* in the original, and its value there is E[cost | goal reached]. Policies that loop
 //!    forever among A* actions are improper in the conditioned MDP and cost +inf there, unless the loop
-//!    costs nothing; see step 4.
+//!    costs nothing. With zero-cost transitions the iteration starts from an upper bound (the
+//!    value of a proper policy), from which it converges to the optimum over proper policies
+//!    (Bertsekas & Yu 2016); see also step 4.
 //! 4. Policy extraction guarding against zero-cost cycles: among the actions within tolerance of the
 //!    optimal Q, a state is only given an action that has (conditioned) positive probability of
 //!    moving to a state that already has its action, growing outwards from the goal. Every state so
@@ -140,6 +144,59 @@ impl Solver for ValueIteration {
     }
 }
 
+/// The states of `region` from which the goal can be reached with probability 1, by the classic
+/// graph fixed point (de Alfaro 1997; Baier & Katoen, "Principles of Model Checking", alg. 45):
+/// X = region; repeat { keep the states of X that can reach the goal (or a solved state with
+/// P = 1) with positive probability using only actions whose successors all stay in X (or are
+/// sure) } until X is stable. Successors outside `region` must be solved (their `p` is final).
+fn almost_sure(store: &StateStore, vals: &Values, region: &[StateId]) -> Vec<bool> {
+    let n = store.len();
+    const OUT: u32 = u32::MAX;
+    let mut loc = vec![OUT; n];
+    for (i, &s) in region.iter().enumerate() {
+        loc[s as usize] = i as u32;
+    }
+    let mut in_x = vec![true; region.len()];
+    loop {
+        let good = |t: StateId, in_x: &[bool]| -> bool {
+            match loc[t as usize] {
+                OUT => vals.p[t as usize] == 1.0,
+                i => in_x[i as usize],
+            }
+        };
+        let target = |t: StateId| loc[t as usize] == OUT && vals.p[t as usize] == 1.0;
+        // Backward reachability by repeated passes (regions are visited in reverse BFS order,
+        // so few passes are needed).
+        let mut reach = vec![false; region.len()];
+        let mut changed = true;
+        while changed {
+            changed = false;
+            for (i, &s) in region.iter().enumerate() {
+                if reach[i] || !in_x[i] {
+                    continue;
+                }
+                let ok = store.actions(s).iter().any(|a| {
+                    let ts = store.transitions(a);
+                    ts.iter().all(|t| good(t.next, &in_x))
+                        && ts.iter().any(|t| {
+                            target(t.next)
+                                || (loc[t.next as usize] != OUT
+                                    && reach[loc[t.next as usize] as usize])
+                        })
+                });
+                if ok {
+                    reach[i] = true;
+                    changed = true;
+                }
+            }
+        }
+        if reach == in_x {
+            return in_x;
+        }
+        in_x = reach;
+    }
+}
+
 /// Sets `v` on `region` to an upper bound of the optimal value over proper policies.
 #[allow(clippy::too_many_arguments)]
 fn init_from_above(
@@ -219,13 +276,22 @@ pub(crate) fn solve_region(
     let mut sweeps = 0;
     let cands: Vec<Cands> = match obj.dead_ends {
         DeadEnds::Lexicographic => {
-            // 1. MaxProb from below.
-            for &s in region {
-                vals.p[s as usize] = 0.0;
+            // 1a. Exactly, by graph analysis: the states from which the goal can be reached
+            // with probability 1 (P* = 1).
+            let sure = almost_sure(store, vals, region);
+            // 1b. MaxProb from below on the rest, with the sure states fixed at 1.
+            for (i, &s) in region.iter().enumerate() {
+                vals.p[s as usize] = if sure[i] { 1.0 } else { 0.0 };
             }
-            loop {
+            let unsure: Vec<StateId> = region
+                .iter()
+                .zip(&sure)
+                .filter(|(_, s)| !**s)
+                .map(|(&r, _)| r)
+                .collect();
+            while !unsure.is_empty() {
                 let mut res: f64 = 0.0;
-                for &s in region {
+                for &s in &unsure {
                     let mut best: f64 = 0.0;
                     for a in store.actions(s) {
                         let q: f64 = store
@@ -235,7 +301,8 @@ pub(crate) fn solve_region(
                             .sum();
                         best = best.max(q);
                     }
-                    let best = best.min(1.0);
+                    // Not sure, so below 1 (rounding could otherwise reach it).
+                    let best = best.min(1.0 - f64::EPSILON);
                     res = res.max((best - vals.p[s as usize]).abs());
                     vals.p[s as usize] = best;
                 }
@@ -258,6 +325,21 @@ pub(crate) fn solve_region(
                     let ps = vals.p[s as usize];
                     if ps <= 0.0 {
                         return Vec::new();
+                    }
+                    if ps == 1.0 {
+                        // Sure state: exactly the actions whose successors are all sure.
+                        return store
+                            .actions(s)
+                            .iter()
+                            .enumerate()
+                            .filter(|(_, a)| {
+                                store
+                                    .transitions(a)
+                                    .iter()
+                                    .all(|t| vals.p[t.next as usize] == 1.0)
+                            })
+                            .map(|(k, _)| (k, 1.0))
+                            .collect();
                     }
                     store
                         .actions(s)
