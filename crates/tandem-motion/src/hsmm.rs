@@ -179,6 +179,9 @@ impl Hsmm {
     }
 }
 
+/// The longest horizon (steps) accepted by the forward variable.
+pub const MAX_HORIZON: usize = 10_000_000;
+
 /// Argmax over rows of each column.
 pub fn argmax_columns(h: &DMatrix<f64>) -> Vec<usize> {
     (0..h.ncols())
@@ -261,6 +264,11 @@ impl ForwardVariable {
     /// probabilities.
     pub fn run(&mut self, horizon: usize, logb: Option<&[f64]>) -> Result<DMatrix<f64>> {
         let (k, d) = (self.k, self.d);
+        if horizon > MAX_HORIZON {
+            return Err(MotionError::InvalidArgument(format!(
+                "horizon of {horizon} steps exceeds the limit of {MAX_HORIZON}"
+            )));
+        }
         if let Some(lb) = logb
             && lb.len() != horizon * k
         {

@@ -129,7 +129,8 @@ impl Layout {
     }
 
     /// `out = y ⊖ mu` in tangent coordinates: Euclidean difference, and `Log_mu(q)` for quaternions.
-    /// Quaternion blocks of `y` and `mu` must already be unit norm.
+    /// Quaternion blocks of `y` and `mu` must already be unit norm. Panics if a slice is shorter
+    /// than the layout (a programming error, not a data error: callers check lengths).
     #[inline]
     pub fn residual(&self, y: &[f64], mu: &[f64], out: &mut [f64]) {
         let (mut a, mut t) = (0, 0);
@@ -152,7 +153,8 @@ impl Layout {
         }
     }
 
-    /// `out = mu ⊕ delta`: Euclidean sum, and `Exp_mu(delta)` for quaternions.
+    /// `out = mu ⊕ delta`: Euclidean sum, and `Exp_mu(delta)` for quaternions. Panics if a slice is
+    /// shorter than the layout.
     pub fn retract(&self, mu: &[f64], delta: &[f64], out: &mut [f64]) {
         let (mut a, mut t) = (0, 0);
         for s in &self.segments {

@@ -433,6 +433,16 @@ impl TpHsmm {
         let local_layout = self.features.layout()?;
         let (la, lt) = (local_layout.ambient_dim(), local_layout.tangent_dim());
         let hmm = &self.hsmm.hmm;
+        if hmm.layout.ambient_dim() != la * self.n_frames
+            || hmm.layout.tangent_dim() != lt * self.n_frames
+        {
+            return Err(MotionError::DimensionMismatch {
+                what: "TP-HSMM layout vs features x frames".into(),
+                expected: la * self.n_frames,
+                found: hmm.layout.ambient_dim(),
+            });
+        }
+        hmm.validate()?;
         (0..self.n_states())
             .map(|k| {
                 let world: Vec<ManifoldGaussian> = frames
@@ -478,6 +488,46 @@ impl TpHsmm {
             state_seq,
             speed_factor,
         })
+    }
+
+    /// Per-step targets for frames that move: step t uses `frames[t]` (or `frames[0]` for every
+    /// step if only one set is given) and state `state_seq[t]`; the product is recomputed only when
+    /// a step's frames differ from the previous step's. Returns one world Gaussian (Euclidean
+    /// features) per step.
+    pub fn reproduce_steps(
+        &self,
+        frames: &[Vec<Frame>],
+        state_seq: &[usize],
+    ) -> Result<Vec<Gaussian>> {
+        if frames.is_empty() || (frames.len() != 1 && frames.len() != state_seq.len()) {
+            return Err(MotionError::DimensionMismatch {
+                what: "frame steps (1 or one per step)".into(),
+                expected: state_seq.len(),
+                found: frames.len(),
+            });
+        }
+        if let Some(&bad) = state_seq.iter().find(|&&s| s >= self.n_states()) {
+            return Err(MotionError::InvalidArgument(format!(
+                "state {bad} in sequence, model has {}",
+                self.n_states()
+            )));
+        }
+        let mut out = Vec::with_capacity(state_seq.len());
+        let mut cache: Option<(usize, Vec<Gaussian>)> = None;
+        for (t, &s) in state_seq.iter().enumerate() {
+            let idx = if frames.len() == 1 { 0 } else { t };
+            let fresh = match &cache {
+                Some((i, _)) => frames[*i] != frames[idx],
+                None => true,
+            };
+            if fresh {
+                cache = Some((idx, self.reproduce(&frames[idx])?));
+            }
+            if let Some((_, g)) = &cache {
+                out.push(g[s].clone());
+            }
+        }
+        Ok(out)
     }
 
     /// The state at each of `horizon` steps with durations scaled by `speed_factor`.

@@ -345,3 +345,36 @@ fn orientation_features_rotate_with_the_frame() {
     let (lp_own, lp_new) = (own[0].log_pdf(y0).unwrap(), full[0].log_pdf(y0).unwrap());
     assert!(lp_own > lp_new + 10.0, "{lp_own} vs {lp_new}");
 }
+
+#[test]
+fn moving_frames_are_followed_step_by_step() {
+    let mut rng = StdRng::seed_from_u64(17);
+    let frames: Vec<Frame> = (0..5)
+        .map(|i| Frame::planar(0.3 * i as f64, [i as f64, 1.0]))
+        .collect();
+    let demos: Vec<TpDemo> = frames
+        .iter()
+        .map(|f| demo_in_frame(f, 40, &mut rng))
+        .collect();
+    let mut opts = FitOptions::new(Features::position_velocity(2), 3);
+    opts.hsmm.em.reg = 1e-5;
+    let model = TpHsmm::fit(&demos, &opts).unwrap();
+    let seq = model.state_sequence(40, 1.0).unwrap();
+    // The frame jumps at step 20: targets after the jump are those of the new frame.
+    let (a, b) = (
+        Frame::planar(0.0, [0.0, 0.0]),
+        Frame::planar(1.0, [5.0, 5.0]),
+    );
+    let per_step: Vec<Vec<Frame>> = (0..40)
+        .map(|t| vec![if t < 20 { a.clone() } else { b.clone() }])
+        .collect();
+    let targets = model.reproduce_steps(&per_step, &seq).unwrap();
+    let ga = model.reproduce(std::slice::from_ref(&a)).unwrap();
+    let gb = model.reproduce(std::slice::from_ref(&b)).unwrap();
+    for t in 0..40 {
+        let expect = if t < 20 { &ga[seq[t]] } else { &gb[seq[t]] };
+        assert!((targets[t].mu() - expect.mu()).norm() < 1e-12);
+    }
+    assert!(model.reproduce_steps(&per_step[..3], &seq).is_err());
+    assert!(model.reproduce_steps(&per_step, &[7]).is_err());
+}
