@@ -95,7 +95,12 @@ fn print_table(out: &mut dyn Write, t: &ExperimentTable) -> std::io::Result<()> 
         )?;
     }
     for c in &t.checks {
-        writeln!(out, "  [{}] {}", if c.passed { "ok" } else { "FAIL" }, c.what)?;
+        writeln!(
+            out,
+            "  [{}] {}",
+            if c.passed { "ok" } else { "FAIL" },
+            c.what
+        )?;
     }
     Ok(())
 }
@@ -106,7 +111,11 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         Which::Recovery => vec![ExperimentKind::Recovery],
         Which::Ask => vec![ExperimentKind::Ask],
         Which::Speed => vec![ExperimentKind::Speed],
-        Which::All => vec![ExperimentKind::Recovery, ExperimentKind::Ask, ExperimentKind::Speed],
+        Which::All => vec![
+            ExperimentKind::Recovery,
+            ExperimentKind::Ask,
+            ExperimentKind::Speed,
+        ],
     };
     if args.episodes == Some(0) {
         anyhow::bail!("--episodes must be at least 1");
@@ -121,7 +130,10 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         eprintln!(
             "learned the motion primitives ({:.1} s){}",
             t0.elapsed().as_secs_f64(),
-            lib_opts.resolved_path().map(|p| format!(", cached in {}", p.display())).unwrap_or_default()
+            lib_opts
+                .resolved_path()
+                .map(|p| format!(", cached in {}", p.display()))
+                .unwrap_or_default()
         );
     }
     let opts = ExperimentOptions {
@@ -144,7 +156,12 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     let violations: usize = tables.iter().map(|t| t.violations()).sum();
     let failed: Vec<&str> = tables
         .iter()
-        .flat_map(|t| t.checks.iter().filter(|c| !c.passed).map(|c| c.what.as_str()))
+        .flat_map(|t| {
+            t.checks
+                .iter()
+                .filter(|c| !c.passed)
+                .map(|c| c.what.as_str())
+        })
         .collect();
     let wall = t0.elapsed().as_secs_f64();
     if args.json {
@@ -159,9 +176,15 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     let mut e = stderr.lock();
     writeln!(e, "\ntotal wall time {wall:.1} s")?;
     if violations > 0 {
-        writeln!(e, "SAFETY: {violations} violation(s) of the speed/force bounds: the run FAILS")?;
+        writeln!(
+            e,
+            "SAFETY: {violations} violation(s) of the speed/force bounds: the run FAILS"
+        )?;
     } else {
-        writeln!(e, "safety: no violation of the speed bound near the foot or of the force proxy")?;
+        writeln!(
+            e,
+            "safety: no violation of the speed bound near the foot or of the force proxy"
+        )?;
     }
     if !failed.is_empty() {
         writeln!(e, "{} check(s) failed", failed.len())?;

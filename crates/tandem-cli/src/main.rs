@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod experiment;
 mod learn;
 mod plan;
+mod report;
 mod run;
 
 /// tandem: symbolic planning joined with learned motion primitives for assistive dressing

@@ -10,12 +10,20 @@ use tandem_exec::trace::{DemoPaths, Trace, actions_dot};
 
 /// Writes `text` to `path` atomically.
 pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create directory {}", dir.display()))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create directory {}", dir.display()))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }
 
@@ -68,10 +76,22 @@ fn path_svg(trace: &Trace, demos: &DemoPaths) -> Result<String> {
             let dem: Vec<Vec<(f64, f64)>> = demos
                 .in_foot
                 .get(&p)
-                .map(|v| v.iter().map(|d| d.iter().map(|q| (q[0], q[2])).collect()).collect())
+                .map(|v| {
+                    v.iter()
+                        .map(|d| d.iter().map(|q| (q[0], q[2])).collect())
+                        .collect()
+                })
                 .unwrap_or_default();
-            let xs = exec.iter().map(|q| q.0).chain(dem.iter().flatten().map(|q| q.0)).chain([0.0, -0.25]);
-            let zs = exec.iter().map(|q| q.1).chain(dem.iter().flatten().map(|q| q.1)).chain([0.0]);
+            let xs = exec
+                .iter()
+                .map(|q| q.0)
+                .chain(dem.iter().flatten().map(|q| q.0))
+                .chain([0.0, -0.25]);
+            let zs = exec
+                .iter()
+                .map(|q| q.1)
+                .chain(dem.iter().flatten().map(|q| q.1))
+                .chain([0.0]);
             let (x0, x1) = range(xs, 0.03);
             let (z0, z1) = range(zs, 0.03);
             let mut chart = ChartBuilder::on(area)
@@ -81,23 +101,41 @@ fn path_svg(trace: &Trace, demos: &DemoPaths) -> Result<String> {
                 .y_label_area_size(40)
                 .build_cartesian_2d(x0..x1, z0..z1)
                 .map_err(err)?;
-            chart.configure_mesh().x_desc("x [m]").y_desc("z [m]").draw().map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("x [m]")
+                .y_desc("z [m]")
+                .draw()
+                .map_err(err)?;
             for d in &dem {
                 chart
-                    .draw_series(LineSeries::new(d.iter().copied(), RGBColor(170, 170, 170).stroke_width(1)))
+                    .draw_series(LineSeries::new(
+                        d.iter().copied(),
+                        RGBColor(170, 170, 170).stroke_width(1),
+                    ))
                     .map_err(err)?;
             }
             chart
-                .draw_series(LineSeries::new([(-0.25, 0.0), (0.0, 0.0)], BLACK.stroke_width(4)))
+                .draw_series(LineSeries::new(
+                    [(-0.25, 0.0), (0.0, 0.0)],
+                    BLACK.stroke_width(4),
+                ))
                 .map_err(err)?
                 .label("foot")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], BLACK.stroke_width(3)));
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 15, y)], BLACK.stroke_width(3))
+                });
             if !exec.is_empty() {
                 chart
-                    .draw_series(LineSeries::new(exec.iter().copied(), prim_color(p).stroke_width(2)))
+                    .draw_series(LineSeries::new(
+                        exec.iter().copied(),
+                        prim_color(p).stroke_width(2),
+                    ))
                     .map_err(err)?
                     .label("executed")
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], prim_color(p).stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 15, y)], prim_color(p).stroke_width(2))
+                    });
             }
             chart
                 .configure_series_labels()
@@ -118,7 +156,13 @@ fn hsmm_svg(trace: &Trace) -> Result<String> {
         let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         let t1 = trace.samples.last().map(|x| x.t).unwrap_or(1.0).max(1e-3);
-        let kmax = trace.samples.iter().filter_map(|x| x.hsmm_state).max().unwrap_or(1) as f64 + 1.0;
+        let kmax = trace
+            .samples
+            .iter()
+            .filter_map(|x| x.hsmm_state)
+            .max()
+            .unwrap_or(1) as f64
+            + 1.0;
         let mut chart = ChartBuilder::on(&root)
             .caption("HSMM state of the reference over time", ("sans-serif", 18))
             .margin(10)
@@ -126,7 +170,12 @@ fn hsmm_svg(trace: &Trace) -> Result<String> {
             .y_label_area_size(40)
             .build_cartesian_2d(0.0..t1, -0.5..kmax)
             .map_err(err)?;
-        chart.configure_mesh().x_desc("simulated time [s]").y_desc("state").draw().map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("simulated time [s]")
+            .y_desc("state")
+            .draw()
+            .map_err(err)?;
         for &p in &Primitive::ALL {
             let pts: Vec<(f64, f64)> = trace
                 .samples
@@ -138,12 +187,20 @@ fn hsmm_svg(trace: &Trace) -> Result<String> {
                 continue;
             }
             chart
-                .draw_series(pts.iter().map(|&q| Circle::new(q, 2, prim_color(p).filled())))
+                .draw_series(
+                    pts.iter()
+                        .map(|&q| Circle::new(q, 2, prim_color(p).filled())),
+                )
                 .map_err(err)?
                 .label(p.name())
                 .legend(move |(x, y)| Circle::new((x + 5, y), 4, prim_color(p).filled()));
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
         root.present().map_err(err)?;
     }
     Ok(s)
@@ -169,7 +226,12 @@ fn speed_svg(trace: &Trace) -> Result<String> {
             .y_label_area_size(50)
             .build_cartesian_2d(0.0..t1, 0.0..vmax)
             .map_err(err)?;
-        chart.configure_mesh().x_desc("simulated time [s]").y_desc("speed [m/s]").draw().map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("simulated time [s]")
+            .y_desc("speed [m/s]")
+            .draw()
+            .map_err(err)?;
         chart
             .draw_series(LineSeries::new(
                 trace.samples.iter().map(|x| (x.t, x.speed_bound.min(vmax))),
@@ -179,11 +241,19 @@ fn speed_svg(trace: &Trace) -> Result<String> {
             .label("bound in effect")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], RED));
         chart
-            .draw_series(LineSeries::new(trace.samples.iter().map(|x| (x.t, x.ee_speed)), BLUE.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                trace.samples.iter().map(|x| (x.t, x.ee_speed)),
+                BLUE.stroke_width(2),
+            ))
             .map_err(err)?
             .label("end-effector speed")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], BLUE));
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
         root.present().map_err(err)?;
     }
     Ok(s)

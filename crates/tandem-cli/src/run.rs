@@ -1,10 +1,166 @@
-//! `tandem run` (being built).
+//! `tandem run`: shoe-fitting episodes in the simulated world, narrated.
+//!
+//! Everything is embedded: the shoe domain and its problems, the teacher that demonstrates the
+//! primitives (learned once and cached in `out/primitives.json`, or `--models FILE`), the world and
+//! the default user. Exit code 0 iff every episode ended with the shoe fitted, 1 otherwise.
+
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tandem_exec::log::{EpisodeLog, fresh_default_path};
+use tandem_exec::narrate::narrate;
+use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, RunExtras, Scenario, run_scenario};
+use tandem_exec::user::UserModel;
 
 /// Flags of `tandem run`.
 #[derive(clap::Args)]
-pub struct RunArgs {}
+pub struct RunArgs {
+    /// The user's preferences, SPEED,VERBOSITY (slow|medium|quick, informative|non-informative).
+    /// Both the planner's model and the simulated user (see --true-user).
+    #[arg(long, default_value = "medium,informative")]
+    user: String,
+    /// The simulated user's true preferences when they differ from the planner's model.
+    #[arg(long)]
+    true_user: Option<String>,
+    /// Seed of the world and the user (episode i uses seed + i).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Number of episodes.
+    #[arg(long, default_value_t = 1)]
+    episodes: usize,
+    /// Speak the robot's utterances with espeak-ng (if installed).
+    #[arg(long)]
+    speak: bool,
+    /// Episode log (JSON Lines). Default: a fresh out/episode-<seed>.jsonl.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Overwrite the --log file if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Write SVG plots and the DOT graph of the actions into this directory.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Execute the nominal plan open-loop (no replanning), for comparison.
+    #[arg(long)]
+    fixed_plan: bool,
+    /// Model file of the learned primitives (learned and written there when missing or stale).
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Only print the summary, not the narration.
+    #[arg(long)]
+    quiet: bool,
+}
 
 /// Entry point of `tandem run`.
-pub fn main(_args: RunArgs) -> anyhow::Result<std::process::ExitCode> {
-    anyhow::bail!("`tandem run` is not built yet")
+pub fn main(args: RunArgs) -> Result<ExitCode> {
+    let user: UserModel = args.user.parse().context("--user")?;
+    let user_true: UserModel = match &args.true_user {
+        Some(t) => t.parse().context("--true-user")?,
+        None => user,
+    };
+    if args.episodes == 0 {
+        anyhow::bail!("--episodes must be at least 1");
+    }
+    if args.episodes > 1 && args.log.is_some() {
+        anyhow::bail!(
+            "--log names one file; with --episodes > 1 leave it out (each episode gets a fresh out/episode-<seed>.jsonl)"
+        );
+    }
+    let t0 = std::time::Instant::now();
+    let lib_opts = LibraryOptions {
+        path: args.models.clone(),
+        ..LibraryOptions::default()
+    };
+    let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts).context("motion primitives")?;
+    if learned {
+        eprintln!(
+            "learned the motion primitives from {} teacher demonstrations each ({:.1} s){}",
+            lib_opts.n_demos,
+            t0.elapsed().as_secs_f64(),
+            lib_opts
+                .resolved_path()
+                .map(|p| format!("; cached in {}", p.display()))
+                .unwrap_or_default()
+        );
+    }
+    let sc = Scenario {
+        label: "run".into(),
+        user_model: user,
+        user_true,
+        replanning: !args.fixed_plan,
+        ..Scenario::default()
+    };
+    let mut fitted_all = true;
+    for i in 0..args.episodes {
+        let seed = args.seed + i as u64;
+        let path = match &args.log {
+            Some(p) => p.clone(),
+            None => fresh_default_path(std::path::Path::new("out"), seed),
+        };
+        let mut log = EpisodeLog::create(&path, args.force)?;
+        if !args.quiet {
+            log = log.with_listener(|l| {
+                if let Some(s) = narrate(l) {
+                    println!("{s}");
+                }
+            });
+        }
+        let out = run_scenario(
+            &lib,
+            &sc,
+            seed,
+            Some(RunExtras {
+                log: Some(log),
+                trace: args.report.is_some(),
+                speak: args.speak,
+            }),
+        )?;
+        if let Some(e) = out.log_error {
+            eprintln!("warning: the log could not be written completely: {e}");
+        }
+        let s = &out.summary;
+        println!(
+            "summary: seed {seed}: {} ({:?}) in {:.1} s simulated / {:.2} s wall ({:.0}x real time); {} actions ({} motions, speeds slow/medium/quick {}/{}/{}), {} replans, {} asks, {} informs, {} scares, {} pull-offs, {} monitor trips, {} safety violations (max speed near the foot {:.3} m/s, max force {:.1} N); log {}",
+            if s.fitted { "FITTED" } else { "NOT fitted" },
+            s.reason,
+            s.sim_time,
+            s.wall_time,
+            if s.wall_time > 0.0 {
+                s.sim_time / s.wall_time
+            } else {
+                0.0
+            },
+            s.actions,
+            s.motions,
+            s.speeds[0],
+            s.speeds[1],
+            s.speeds[2],
+            s.replans,
+            s.asks(),
+            s.informs,
+            s.scares,
+            s.pull_offs,
+            s.trips,
+            s.violations,
+            s.max_speed_near_foot,
+            s.max_force,
+            path.display()
+        );
+        if let (Some(dir), Some(trace)) = (&args.report, &out.trace) {
+            let prefix = if args.episodes > 1 {
+                format!("episode-{seed}-")
+            } else {
+                String::new()
+            };
+            let files = crate::report::write_report(dir, &prefix, trace, &lib.demos, &out.log)?;
+            let names: Vec<String> = files.iter().map(|p| p.display().to_string()).collect();
+            println!("report: {}", names.join(", "));
+        }
+        fitted_all &= s.fitted;
+    }
+    Ok(if fitted_all {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

@@ -13,7 +13,7 @@
 //! | `(at-foot)` | held shoe's distance to the foot's entry pose | < 0.03 m | > 0.06 m |
 //! | `(foot-away)` | foot's distance from its home region, or unseen for longer than `lost_after` | > 0.20 m (or unseen 0.5 s) | < 0.12 m (and seen) |
 //! | `(foot-moving)` | foot speed (least-squares slope over 200 ms of camera samples) | > 0.07 m/s | < 0.035 m/s |
-//! | `(shoe-fitted)` | fraction of the foot inside the shoe | > 0.90 | < 0.60 |
+//! | `(shoe-fitted)` | fraction of the foot inside the shoe (perceived; the world's own fit depth is 0.95) | > 0.95 | < 0.60 |
 //! | `(shoe-released)` | gripper open, shoe fitted and the gripper at least `release_dist` from the shoe | 0.05 m | 0.03 m |
 //! | `(shoe-near-foot)` | shoe not held, not fitted, its distance to the foot's entry pose (foot not away) | < 0.10 m | > 0.14 m |
 //!
@@ -90,7 +90,7 @@ impl Default for Thresholds {
             lost_after: 0.5,
             moving_on: 0.07,
             moving_off: 0.035,
-            fitted_on: 0.90,
+            fitted_on: 0.95,
             fitted_off: 0.60,
             release_on: 0.05,
             release_off: 0.03,
@@ -241,7 +241,7 @@ mod tests {
         assert!(a.update(&c).at_foot);
         c.shoe_to_entry = 0.05; // within hysteresis band
         assert!(a.update(&c).at_foot);
-        c.fit_depth = 0.95;
+        c.fit_depth = 0.97;
         assert!(a.update(&c).shoe_fitted);
         c.holding = false;
         c.gripper_open = true;

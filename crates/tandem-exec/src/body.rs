@@ -26,27 +26,53 @@ use crate::speech::Speaker;
 use crate::trace::{Trace, TraceSample};
 use crate::user::Speed;
 use nalgebra::Vector3;
-use tandem_control::{CartesianState, LimiterConfig, SpeedLimiter, Tracker, TrackerConfig, Twist};
+use tandem_control::{
+    CartesianState, LimiterConfig, Osc, OscGains, PANDA_READY, PoseTarget, SpeedLimiter,
+    TaskInertia, Tracker, TrackerConfig, Twist, Vector7,
+};
 use tandem_sim::geom::{angle_between, point_segment_distance};
-use tandem_sim::world::{Command, GripperCommand, GripperState, Observation, Utterance, World};
+use tandem_sim::world::{
+    ArmCommand, Command, GripperCommand, GripperState, Observation, Utterance, World,
+};
 use tandem_sim::{EventKind, FramePose, Pose};
 
 /// Ticks between checks of the foot frame (50 Hz at 1 kHz).
 pub const REFRAME_TICKS: u64 = 20;
+/// Centre of the reachable workspace: the Panda's shoulder (joint 2 axis), base frame, metres.
+pub const SHOULDER: [f64; 3] = [0.0, 0.0, 0.333];
+/// Targets farther than this from the shoulder are pulled back onto this sphere (metres): beyond
+/// it the arm is nearly stretched, close to the elbow singularity, where small end-effector speeds
+/// need large joint speeds and braking is slow.
+pub const REACH: f64 = 0.70;
+
+/// Pulls every target position back into the reachable workspace (see [`REACH`]).
+pub fn clamp_to_workspace(targets: &mut [PoseTarget]) {
+    let c = Vector3::from(SHOULDER);
+    for t in targets {
+        let d = t.position - c;
+        let n = d.norm();
+        if n > REACH {
+            t.position = c + d * (REACH / n);
+        }
+    }
+}
+
+/// Joint damping of the emergency brake, N m s / rad.
+pub const BRAKE_DAMPING: f64 = 30.0;
 /// Hold time after a monitor trip, seconds.
 pub const STOP_HOLD: f64 = 0.3;
 
-/// The limiter's bounds used by the executive: near the foot (d <= 0.2 m) at most 0.33 m/s, far
-/// (d >= 0.45 m) 0.6 m/s, so that the monitor (trips at 0.36 m/s) and the safety bound (0.40 m/s)
-/// are never reached by a tracked motion.
+/// The limiter's bounds used by the executive: near the foot (d <= 0.25 m) at most 0.33 m/s, far
+/// (d >= 0.55 m) 0.5 m/s, so that the monitor (trips at 0.36 m/s within 0.2 m) and the safety bound
+/// (0.40 m/s) are not reached by a tracked motion, even when the foot comes towards the arm.
 pub fn limiter_config(dt: f64) -> LimiterConfig {
     LimiterConfig {
-        v_max_far: 0.6,
+        v_max_far: 0.5,
         v_max_near: 0.33,
         a_max_far: 4.0,
-        a_max_near: 2.5,
-        d_near: 0.2,
-        d_far: 0.45,
+        a_max_near: 3.0,
+        d_near: 0.25,
+        d_far: 0.55,
         dt,
         ..LimiterConfig::default()
     }
@@ -163,6 +189,7 @@ pub struct SimBody<'a> {
     next_sample: f64,
     violations_logged: usize,
     current_seq: Vec<usize>,
+    brakes: u64,
 }
 
 /// Errors building the body.
@@ -180,12 +207,19 @@ fn to_ctrl(p: &Pose) -> tandem_control::Pose {
 impl<'a> SimBody<'a> {
     /// A body for `world` using the primitives of `lib`; `trace` records a report trace.
     pub fn new(
-        world: World,
+        mut world: World,
         lib: &'a PrimitiveLibrary,
         speaker: Speaker,
         trace: bool,
     ) -> Result<Self, BodyError> {
         let dt = world.config().dt;
+        // The LQT feedback is the controller: the OSC only realises the (limited) acceleration,
+        // F = Lambda a*, so the limiter's speed bounds hold exactly (OscGains::acceleration_only).
+        world.set_osc(Osc::new(
+            OscGains::acceleration_only(),
+            TaskInertia::Operational,
+            Vector7::from(PANDA_READY),
+        )?);
         let tracker = Tracker::new(TrackerConfig {
             dt: lib.dt(),
             tick_dt: dt,
@@ -212,10 +246,12 @@ impl<'a> SimBody<'a> {
             next_sample: 0.0,
             violations_logged: 0,
             current_seq: Vec::new(),
+            brakes: 0,
         };
         // Look before acting: let the camera deliver its first measurements (latency 30 ms).
         let mut scratch = EpisodeLog::memory();
-        b.run_for(0.1, Command::hold(), &mut scratch);
+        b.hold_here();
+        b.run_for(0.1, GripperCommand::Keep, &mut scratch);
         Ok(b)
     }
 
@@ -267,7 +303,13 @@ impl<'a> SimBody<'a> {
                 let e = g.entry_shoe_pose(&f);
                 let d = (s.translation.vector - e.translation.vector).norm();
                 // An orientation error counts like a position error (8 cm per radian).
-                d + 0.08 * angle_between(&s.rotation, &e.rotation)
+                let d_entry = d + 0.08 * angle_between(&s.rotation, &e.rotation);
+                // A shoe already partly on the foot, aligned with it, is "at the foot" too: the
+                // insertion continues from there (an approach would drag it sideways).
+                let ins = g.insertion(&s, &f);
+                let partly_on =
+                    ins.depth > 0.0 && ins.depth < 0.95 && ins.lateral < 0.02 && ins.angle < 0.2;
+                if partly_on { d_entry.min(0.0) } else { d_entry }
             }
             _ => f64::INFINITY,
         };
@@ -310,7 +352,61 @@ impl<'a> SimBody<'a> {
         log: &mut EpisodeLog,
         prim: Option<(Primitive, f64)>,
     ) -> Observation {
+        // Emergency brake (1 kHz safety layer under the limiter): if the arm moves faster than the
+        // monitor's bound near the foot (or than 0.6 m/s anywhere) - which a limited command cannot
+        // cause, but a stretched or near-singular arm can - damp the joints hard instead.
+        let v = self.world.ee_velocity().norm();
+        let near = self
+            .world
+            .safety()
+            .dist_to_foot
+            .min(self.perceived_dist(&self.world.observe()))
+            < self.monitors.cfg.near_radius + 0.05;
+        let v_trip = self.monitors.cfg.trip_fraction * self.monitors.cfg.ee_speed_bound;
+        let braked;
+        let cmd = if (near && v > v_trip) || v > 0.6 {
+            let kin = self.world.kinematics();
+            let dq = self.world.arm_state().dq;
+            braked = Command {
+                arm: ArmCommand::Torques(kin.gravity - dq * BRAKE_DAMPING),
+                gripper: cmd.gripper,
+            };
+            self.brakes += 1;
+            &braked
+        } else {
+            cmd
+        };
         let rec = self.world.step(cmd);
+        if std::env::var_os("TANDEM_DEBUG2").is_some() && rec.ee_speed > 0.38 {
+            let st = self.world.arm_state();
+            let lim = &self.world.panda().limits;
+            eprintln!(
+                "DEBUG2 t {:.3} v {:.3} d {:.3} braked {} q {:?} qmin {:?} qmax {:?} dq {:?}",
+                rec.t,
+                rec.ee_speed,
+                rec.dist_to_foot,
+                matches!(cmd.arm, ArmCommand::Torques(_)),
+                st.q.as_slice()
+                    .iter()
+                    .map(|x| (x * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>(),
+                lim.q_min
+                    .as_slice()
+                    .iter()
+                    .map(|x| (x * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>(),
+                lim.q_max
+                    .as_slice()
+                    .iter()
+                    .map(|x| (x * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>(),
+                st.dq
+                    .as_slice()
+                    .iter()
+                    .map(|x| (x * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>()
+            );
+        }
         let cfg = self.monitors.cfg;
         if let Some((what, value, bound)) =
             self.safety
@@ -376,11 +472,68 @@ impl<'a> SimBody<'a> {
             .copied()
     }
 
-    /// Ticks with `cmd` for `seconds`.
-    fn run_for(&mut self, seconds: f64, cmd: Command, log: &mut EpisodeLog) {
+    /// Makes the tracker hold the current pose (zero velocity): used to stop and to wait.
+    fn hold_here(&mut self) {
+        let o = self.world.observe();
+        let mut t = PoseTarget::at_pose(&to_ctrl(&o.ee_pose), 1e4, 1e3);
+        for i in 6..9 {
+            t.lambda[(i, i)] = 1e2;
+        }
+        self.current_seq.clear();
+        let _ = self.tracker.set_plan(&[t], &[0]);
+        self.limiter.reset();
+    }
+
+    /// Moves the gripper `dist` metres along the perceived foot's x axis (out of the shoe, towards
+    /// the toes) and holds there: the safe reaction to a contact force.
+    fn back_off(&mut self, dist: f64, log: &mut EpisodeLog) {
+        let o = self.world.observe();
+        let dir = self
+            .foot
+            .pose()
+            .map(|f| f.rotation * Vector3::x())
+            .unwrap_or_else(Vector3::x);
+        let mut p = to_ctrl(&o.ee_pose);
+        p.position += dir * dist;
+        let mut t = PoseTarget::at_pose(&p, 1e4, 1e3);
+        for i in 6..9 {
+            t.lambda[(i, i)] = 1e2;
+        }
+        self.current_seq.clear();
+        let _ = self.tracker.set_plan(&[t], &[0]);
+        self.limiter.reset();
+        self.run_for(STOP_HOLD + 0.3, GripperCommand::Keep, log);
+        self.hold_here();
+        self.run_for(0.1, GripperCommand::Keep, log);
+    }
+
+    /// One tick following the tracker's current plan through the limiter.
+    fn tracked_tick(
+        &mut self,
+        gripper: GripperCommand,
+        log: &mut EpisodeLog,
+        prim: Option<(Primitive, f64)>,
+    ) -> Observation {
+        let obs = self.world.observe();
+        let state = CartesianState {
+            pose: to_ctrl(&obs.ee_pose),
+            twist: Twist::new(obs.ee_vel, obs.ee_omega),
+        };
+        let cmd = self.tracker.tick(&state);
+        let dist = self.perceived_dist(&obs);
+        let limited = self.limiter.limit(&cmd, &state.twist, dist);
+        self.tick(
+            &Command::cartesian(limited.command).with_gripper(gripper),
+            log,
+            prim,
+        )
+    }
+
+    /// Ticks for `seconds` following the current plan (a hold after [`SimBody::hold_here`]).
+    fn run_for(&mut self, seconds: f64, gripper: GripperCommand, log: &mut EpisodeLog) {
         let n = (seconds / self.world.config().dt).ceil() as u64;
         for _ in 0..n {
-            let obs = self.tick(&cmd, log, None);
+            let obs = self.tracked_tick(gripper, log, None);
             self.foot.update(&obs);
         }
     }
@@ -413,10 +566,11 @@ impl<'a> SimBody<'a> {
         let factor = speed.duration_factor();
         let obs = self.world.observe();
         let mut frames = self.frames(&obs);
-        let targets = self
+        let mut targets = self
             .lib
             .targets_at(prim, &frames, factor)
             .map_err(|e| format!("reproducing {}: {e}", prim.name()))?;
+        clamp_to_workspace(&mut targets);
         let seq = self
             .lib
             .sequence(prim, factor)
@@ -429,7 +583,7 @@ impl<'a> SimBody<'a> {
         let plan_time = seq.len() as f64 * self.lib.dt();
         let t0 = self.world.time();
         let t_end = t0 + plan_time + 2.0;
-        let goal = targets.last().map(|t| t.position);
+        let goal = seq.last().and_then(|&k| targets.get(k)).map(|t| t.position);
         let expect_holding = matches!(prim, Primitive::ApproachFoot | Primitive::InsertFoot);
         let foot_relevant = matches!(prim, Primitive::ApproachFoot | Primitive::InsertFoot);
         let mut k: u64 = 0;
@@ -443,7 +597,8 @@ impl<'a> SimBody<'a> {
                     || angle_between(&fresh[1].q, &frames[1].q) > 0.03;
                 if moved {
                     frames[1] = fresh[1];
-                    if let Ok(t) = self.lib.targets_at(prim, &frames, factor) {
+                    if let Ok(mut t) = self.lib.targets_at(prim, &frames, factor) {
+                        clamp_to_workspace(&mut t);
                         let _ = self.tracker.update_targets(&t);
                     }
                 }
@@ -482,7 +637,16 @@ impl<'a> SimBody<'a> {
                         action: action.to_string(),
                     },
                 );
-                self.run_for(STOP_HOLD, Command::hold(), log);
+                use crate::monitor::MonitorKind;
+                if matches!(trip.kind, MonitorKind::SafetyForce | MonitorKind::ShoeSlip)
+                    && obs.holding
+                {
+                    // Yield: slide the shoe 4 cm back out along the foot axis, then hold.
+                    self.back_off(0.04, log);
+                } else {
+                    self.hold_here();
+                    self.run_for(STOP_HOLD, GripperCommand::Keep, log);
+                }
                 return Ok(Some(trip));
             }
             obs = self.tick(
@@ -493,13 +657,34 @@ impl<'a> SimBody<'a> {
             k += 1;
             if self.tracker.plan_finished() {
                 let settled = goal
-                    .is_none_or(|g| (obs.ee_pose.translation.vector - g).norm() < 0.012)
+                    .is_none_or(|g| (obs.ee_pose.translation.vector - g).norm() < 0.006)
                     && obs.ee_vel.norm() < 0.03;
                 if settled || obs.t > t_end {
                     break;
                 }
             }
             let _ = dt;
+        }
+        if std::env::var_os("TANDEM_DEBUG").is_some() {
+            let tgt = match prim {
+                Primitive::GraspShoe => self.world.grasp_pose(),
+                Primitive::ApproachFoot => self.world.entry_ee_pose(),
+                Primitive::InsertFoot => self.world.fitted_ee_pose(),
+                _ => obs.ee_pose,
+            };
+            let g = goal.unwrap_or_default();
+            eprintln!(
+                "DEBUG {}: ee-goal {:.4} m, goal-true {:.4} m, ee-true {:.4}, speed {:.3}, t {:.2}/{:.2}, depth {:.3} (perceived {:.3})",
+                prim.name(),
+                (obs.ee_pose.translation.vector - g).norm(),
+                (g - tgt.translation.vector).norm(),
+                (obs.ee_pose.translation.vector - tgt.translation.vector).norm(),
+                obs.ee_vel.norm(),
+                obs.t - t0,
+                plan_time,
+                self.world.insertion().depth,
+                self.last_depth
+            );
         }
         Ok(None)
     }
@@ -569,11 +754,8 @@ impl Body for SimBody<'_> {
         let mut report = MotionReport::default();
         for &p in primitives {
             if p == Primitive::ReleaseShoe {
-                self.run_for(
-                    move_time,
-                    Command::hold().with_gripper(GripperCommand::Open),
-                    log,
-                );
+                self.hold_here();
+                self.run_for(move_time, GripperCommand::Open, log);
                 if self.world.observe().gripper != GripperState::Open {
                     report.fault = Some("the gripper does not open (stuck)".into());
                     return report;
@@ -581,11 +763,8 @@ impl Body for SimBody<'_> {
             }
             if p == Primitive::GraspShoe && self.world.observe().gripper != GripperState::Open {
                 // Open first (a failed grasp leaves it closed on nothing).
-                self.run_for(
-                    move_time,
-                    Command::hold().with_gripper(GripperCommand::Open),
-                    log,
-                );
+                self.hold_here();
+                self.run_for(move_time, GripperCommand::Open, log);
                 if self.world.observe().gripper != GripperState::Open {
                     report.fault = Some("the gripper does not open (stuck)".into());
                     return report;
@@ -621,12 +800,9 @@ impl Body for SimBody<'_> {
                 );
             }
             if p == Primitive::GraspShoe {
-                self.run_for(
-                    move_time,
-                    Command::hold().with_gripper(GripperCommand::Close),
-                    log,
-                );
-                self.run_for(0.05, Command::hold(), log);
+                // Keep tracking the grasp target while the fingers close.
+                self.run_for(move_time, GripperCommand::Close, log);
+                self.run_for(0.05, GripperCommand::Keep, log);
             }
         }
         report
@@ -643,9 +819,10 @@ impl Body for SimBody<'_> {
         let t_end = self.world.time() + max_wait;
         let mut ok_since: Option<f64> = None;
         let mut p = self.abstractor.current();
+        self.hold_here();
         let mut k = 0u64;
         while self.world.time() < t_end {
-            let obs = self.tick(&Command::hold(), log, None);
+            let obs = self.tracked_tick(GripperCommand::Keep, log, None);
             let unseen = self.foot.update(&obs);
             k += 1;
             // Abstract at 100 Hz (the camera rate).

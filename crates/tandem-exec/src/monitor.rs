@@ -9,7 +9,7 @@
 //!   near the foot (closer than `near_radius`);
 //! - **shoe slipping**: the shoe should be held but it is farther than `slip_dist` from the gripper;
 //! - **safety**: the end-effector speed near the foot exceeds `trip_fraction` of the safety bound
-//!   `ee_speed_bound`, or the contact-force proxy exceeds `trip_fraction` of `force_bound`.
+//!   `ee_speed_bound`, or the contact-force proxy exceeds `force_trip_fraction` of `force_bound`.
 //!
 //! The safety monitor trips *below* the bounds, so that the bounds themselves are never crossed;
 //! [`SafetyCheck`] records any actual crossing of the bounds as a violation, which fails the
@@ -32,8 +32,11 @@ pub struct MonitorConfig {
     pub ee_speed_bound: f64,
     /// Safety bound on the shoe-foot contact-force proxy, newtons.
     pub force_bound: f64,
-    /// The safety monitor trips at this fraction of the bounds (< 1).
+    /// The speed monitor trips at this fraction of the speed bound (< 1).
     pub trip_fraction: f64,
+    /// The force monitor trips at this fraction of the force bound (< 1; lower than the speed's,
+    /// because a user moving the foot into the shoe raises the force faster than the arm can yield).
+    pub force_trip_fraction: f64,
 }
 
 impl Default for MonitorConfig {
@@ -46,6 +49,7 @@ impl Default for MonitorConfig {
             ee_speed_bound: 0.25,
             force_bound: 30.0,
             trip_fraction: 0.9,
+            force_trip_fraction: 0.7,
         }
     }
 }
@@ -160,7 +164,7 @@ impl Monitors {
                 bound: v_trip,
             });
         }
-        let f_trip = c.trip_fraction * c.force_bound;
+        let f_trip = c.force_trip_fraction * c.force_bound;
         if m.force > f_trip {
             return Some(Trip {
                 kind: MonitorKind::SafetyForce,
@@ -263,7 +267,7 @@ mod tests {
         i.dist_to_foot = 0.5; // far from the foot: fast is fine
         assert_eq!(m.check(&i), None);
         let mut i = quiet();
-        i.force = 28.0;
+        i.force = 22.0;
         assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::SafetyForce));
         let mut i = quiet();
         i.gripper_to_shoe = 0.05;

@@ -6,8 +6,12 @@
 //! (robot base, foot, shoe-at-start), frame j with rotation A_j, origin b_j and orientation q_j:
 //! `X^j = [A_j^-1 (x - b_j); A_j^-1 v; q_j^-1 ⊗ q]` (position m, velocity m/s, unit quaternion).
 //! The HSMM's emission of state i is the product over frames, `Π_j N(X^j | mu_i^j, sigma_i^j)`,
-//! i.e. one Gaussian over the stacked observation with a block-diagonal covariance (one 9 x 9
-//! block per frame, tangent coordinates [p, v, e]); EM and the explicit durations (mu_d, sigma_d)
+//! i.e. one Gaussian over the stacked observation with a block-diagonal covariance (per frame,
+//! tangent coordinates [p, v, e], one 3 x 3 block each for position, velocity and orientation:
+//! with only 3-6 demonstrations a full 9 x 9 block per frame is rank-deficient and its spurious
+//! position-orientation correlations in irrelevant frames pull the product off the end point);
+//! every demonstration is extended by [`END_DWELL`] samples of rest at its end pose, so the last
+//! state encodes the end point itself. EM and the explicit durations (mu_d, sigma_d)
 //! are those of `tandem-motion` ([`Hsmm::fit`] with [`CovarianceStructure::BlockDiagonal`]).
 //!
 //! **Reproduction** for frames now (eq. 5 and 8 of the tutorial): each frame's block is mapped to
@@ -96,14 +100,14 @@ pub struct LibraryOptions {
 }
 
 impl Default for LibraryOptions {
-    /// 5 demonstrations and 6 states per primitive, seed 7, default teacher, cached in
+    /// 6 demonstrations and 8 states per primitive, seed 7, default teacher, cached in
     /// `out/primitives.json`.
     fn default() -> Self {
         LibraryOptions {
             path: None,
             cache: true,
-            n_demos: 5,
-            n_states: 6,
+            n_demos: 6,
+            n_states: 8,
             seed: 7,
             teacher: TeacherConfig::default(),
             max_iter: 60,
@@ -198,16 +202,29 @@ fn motion_err(p: Primitive) -> impl Fn(tandem_motion::MotionError) -> SkillError
     }
 }
 
-/// The stacked observation of one teacher demonstration (see the module doc).
+/// Samples of rest appended to every demonstration: the end pose held still for 0.5 s, so that
+/// the last HSMM state encodes the end point (where the gripper must be to grasp, to insert, ...)
+/// rather than the average of the last stretch of motion.
+pub const END_DWELL: usize = 50;
+
+/// The stacked observation of one teacher demonstration (see the module doc), with the end pose
+/// held for [`END_DWELL`] samples.
 fn observe_demo(d: &tandem_sim::Demo) -> Vec<Vec<f64>> {
     let mut prev: [Option<UnitQuaternion<f64>>; N_FRAMES] = [None; N_FRAMES];
-    (0..d.len())
-        .map(|t| {
+    let n = d.len();
+    (0..n + END_DWELL)
+        .map(|i| {
+            let t = i.min(n - 1);
+            let still = i >= n;
             let mut row = Vec::with_capacity(N_FRAMES * AMB);
             for (j, f) in d.frames[t].iter().enumerate() {
                 let at = f.a.transpose();
                 let p = at * (d.pos[t] - f.b);
-                let v = at * d.vel[t];
+                let v = if still {
+                    nalgebra::Vector3::zeros()
+                } else {
+                    at * d.vel[t]
+                };
                 let mut q = f.q.inverse() * d.quat[t];
                 if let Some(pq) = prev[j]
                     && pq.coords.dot(&q.coords) < 0.0
@@ -258,15 +275,16 @@ impl PrimitiveLibrary {
                     n_states: opts.n_states,
                     init: Init::KBins,
                     max_iter: opts.max_iter,
-                    reg: 2.5e-5,
+                    reg: 4e-6,
                     init_reg: 1e-4,
-                    covariance: CovarianceStructure::BlockDiagonal(vec![BLOCK; N_FRAMES]),
+                    covariance: CovarianceStructure::BlockDiagonal(vec![3; 3 * N_FRAMES]),
                     ..EmOptions::default()
                 },
                 ..HsmmOptions::default()
             };
             let (hsmm, report) = Hsmm::fit(&rows, &lay, &hopts).map_err(motion_err(prim))?;
-            let nominal_steps = ds.iter().map(|d| d.len()).sum::<usize>() / ds.len().max(1);
+            let nominal_steps =
+                ds.iter().map(|d| d.len() + END_DWELL).sum::<usize>() / ds.len().max(1);
             demos.in_foot.insert(
                 prim,
                 ds.iter()
@@ -455,5 +473,52 @@ impl PrimitiveLibrary {
         m.hsmm
             .state_sequence(horizon, factor)
             .map_err(motion_err(p))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// Held-out scenes: the last state's product Gaussian lands on the demonstrated end point.
+    #[test]
+    fn reproduction_reaches_held_out_end_points() {
+        let opts = LibraryOptions {
+            cache: false,
+            max_iter: 40,
+            ..LibraryOptions::default()
+        };
+        let lib = PrimitiveLibrary::learn(&opts).unwrap();
+        let teacher = Teacher::new(
+            opts.teacher,
+            ShoeGeometry::default(),
+            tandem_sim::world::home_pose(),
+        )
+        .unwrap();
+        let mut rng = rand::rngs::SmallRng::seed_from_u64(99);
+        for p in Primitive::ALL {
+            let mut errs = Vec::new();
+            for _ in 0..4 {
+                let scene = opts.teacher.ranges.sample(&mut rng);
+                let d = teacher.demonstrate(p, &scene, &mut rng).unwrap();
+                let t = lib.targets_at(p, &d.frames[0], 1.0).unwrap();
+                let seq = lib.sequence(p, 1.0).unwrap();
+                let last = &t[*seq.last().unwrap()];
+                let end = d.pos.last().unwrap();
+                errs.push((last.position - end).norm());
+            }
+            eprintln!("{}: end-point errors {:?}", p.name(), errs);
+            // The contact primitives must land within the grasp / insertion tolerances (2 cm,
+            // 1.2 cm); the free-space ones (release, retreat) end where the noisy demos did.
+            if matches!(
+                p,
+                Primitive::GraspShoe | Primitive::ApproachFoot | Primitive::InsertFoot
+            ) {
+                assert!(errs.iter().all(|&e| e < 0.01), "{}: {errs:?}", p.name());
+            } else {
+                assert!(errs.iter().all(|&e| e < 0.08), "{}: {errs:?}", p.name());
+            }
+        }
     }
 }

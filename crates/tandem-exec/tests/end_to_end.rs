@@ -7,9 +7,7 @@ use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, RunExtras, Scenario,
 fn small_lib() -> PrimitiveLibrary {
     let opts = LibraryOptions {
         cache: false,
-        n_demos: 6,
-        n_states: 5,
-        max_iter: 25,
+        max_iter: 30,
         ..LibraryOptions::default()
     };
     PrimitiveLibrary::learn(&opts).expect("learning the primitives")
