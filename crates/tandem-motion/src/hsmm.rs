@@ -329,12 +329,15 @@ impl ForwardVariable {
                     }
                 }
             }
-            // Observation factor, lazily on the scale.
+            // Observation factor, lazily on the scale. With observations the occupancy is summed
+            // exactly (the running update loses relative precision when most of a state's mass
+            // leaves and the rest is then re-weighted by the observations).
             let mut total = 0.0;
             for i in 0..k {
                 if logb.is_some() {
                     self.scale[i] *= bt[i];
-                    self.occ[i] *= bt[i];
+                    let ring_sum: f64 = self.ring[i * d..(i + 1) * d].iter().sum();
+                    self.occ[i] = ring_sum * self.scale[i];
                 }
                 self.occ[i] = self.occ[i].max(0.0);
                 total += self.occ[i];
@@ -362,5 +365,114 @@ impl ForwardVariable {
             }
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DVector;
+
+    fn model(kind: DurationKind) -> Hsmm {
+        let hmm = Hmm {
+            layout: Layout::euclidean(1).unwrap(),
+            init_priors: DVector::from_vec(vec![0.7, 0.2, 0.1]),
+            trans: DMatrix::from_row_slice(3, 3, &[0.9, 0.1, 0.0, 0.0, 0.9, 0.1, 0.0, 0.0, 1.0]),
+            mu: vec![
+                DVector::from_vec(vec![0.0]),
+                DVector::from_vec(vec![1.0]),
+                DVector::from_vec(vec![2.0]),
+            ],
+            sigma: vec![DMatrix::from_element(1, 1, 0.3); 3],
+        };
+        let (mu_d, sigma_d) = match kind {
+            DurationKind::Gaussian => (vec![4.0, 6.0, 3.0], vec![1.5, 2.0, 1.0]),
+            DurationKind::LogNormal => (vec![1.4, 1.8, 1.1], vec![0.3, 0.4, 0.3]),
+        };
+        Hsmm {
+            hmm,
+            durations: Durations {
+                kind,
+                mu_d,
+                sigma_d,
+            },
+            trans_d: DMatrix::from_row_slice(3, 3, &[0.0, 0.8, 0.2, 0.1, 0.0, 0.9, 0.5, 0.5, 0.0]),
+        }
+    }
+
+    /// The explicit-duration recursion written out naively (no ring buffer, no lazy scaling).
+    fn naive(h: &Hsmm, d: usize, logb: Option<&[f64]>, t_len: usize) -> DMatrix<f64> {
+        let k = h.n_states();
+        let mut pd = vec![0.0; k * d];
+        for i in 0..k {
+            h.durations.pmf_into(i, &mut pd[i * d..(i + 1) * d]);
+        }
+        let b = |t: usize, i: usize| logb.map(|l| l[t * k + i].exp()).unwrap_or(1.0);
+        let mut alpha = vec![0.0; k * d];
+        let mut out = DMatrix::zeros(k, t_len);
+        for t in 0..t_len {
+            let mut next = vec![0.0; k * d];
+            for i in 0..k {
+                let s: f64 = if t == 0 {
+                    h.hmm.init_priors[i]
+                } else {
+                    (0..k).map(|j| alpha[j * d] * h.trans_d[(j, i)]).sum()
+                };
+                for dd in 0..d {
+                    let stay = if t > 0 && dd + 1 < d {
+                        alpha[i * d + dd + 1]
+                    } else {
+                        0.0
+                    };
+                    next[i * d + dd] = (s * pd[i * d + dd] + stay) * b(t, i);
+                }
+            }
+            let total: f64 = next.iter().sum();
+            next.iter_mut().for_each(|v| *v /= total);
+            alpha = next;
+            for i in 0..k {
+                out[(i, t)] = alpha[i * d..(i + 1) * d].iter().sum();
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn ring_buffer_forward_matches_naive_recursion() {
+        for kind in [DurationKind::Gaussian, DurationKind::LogNormal] {
+            let h = model(kind);
+            let d = 12;
+            let mut fw = ForwardVariable::new(&h, d, 1.0).unwrap();
+            let a = fw.run(40, None).unwrap();
+            let n = naive(&h, d, None, 40);
+            assert!((a - n).abs().max() < 1e-12, "{kind:?} durations only");
+            let logb: Vec<f64> = (0..40 * 3)
+                .map(|x| -0.5 * (((x / 3) as f64 / 10.0) - (x % 3) as f64).powi(2))
+                .collect();
+            let a = fw.run(40, Some(&logb)).unwrap();
+            let n = naive(&h, d, Some(&logb), 40);
+            let diff = (&a - &n).abs();
+            let bad = (0..40).find(|&t| diff.column(t).max() > 1e-12);
+            assert!(
+                bad.is_none(),
+                "{kind:?} with observations: first bad step {bad:?} ours {:?} naive {:?}",
+                a.column(bad.unwrap_or(0)).iter().collect::<Vec<_>>(),
+                n.column(bad.unwrap_or(0)).iter().collect::<Vec<_>>()
+            );
+        }
+    }
+
+    #[test]
+    fn lognormal_durations_fit_and_scale() {
+        let paths = vec![vec![0; 10], vec![0; 20]];
+        let (d, _) = Durations::fit_from_paths(&paths, 1, DurationKind::LogNormal, 0.0).unwrap();
+        let m = (10f64.ln() + 20f64.ln()) / 2.0;
+        assert!((d.mu_d[0] - m).abs() < 1e-12);
+        let s = d.scaled(2.0).unwrap();
+        assert!((s.mu_d[0] - m - 2f64.ln()).abs() < 1e-12);
+        let mut p = vec![0.0; 50];
+        d.pmf_into(0, &mut p);
+        assert_eq!(p[0], 0.0);
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
     }
 }
