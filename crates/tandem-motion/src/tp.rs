@@ -233,6 +233,9 @@ pub enum FrameCoupling {
     /// Independent per-frame Gaussians; likelihood = product over frames (Calinon 2016 eq. 7).
     #[default]
     Independent,
+    /// As `Independent`, and within each frame the feature blocks (position, velocity,
+    /// orientation) are independent too: fewer parameters, for very few demonstrations.
+    IndependentFeatures,
     /// One full covariance over all frames' stacked features (pbdlib's reach_target example).
     Joint,
 }
@@ -372,9 +375,24 @@ impl TpHsmm {
             .collect::<Result<Vec<_>>>()?;
         let layout = stacked_layout(&opts.features, n_frames)?;
         let mut hopts = opts.hsmm.clone();
-        if opts.coupling == FrameCoupling::Independent {
-            let block = opts.features.layout()?.tangent_dim();
-            hopts.em.covariance = CovarianceStructure::BlockDiagonal(vec![block; n_frames]);
+        match opts.coupling {
+            FrameCoupling::Independent => {
+                let block = opts.features.layout()?.tangent_dim();
+                hopts.em.covariance = CovarianceStructure::BlockDiagonal(vec![block; n_frames]);
+            }
+            FrameCoupling::IndependentFeatures => {
+                let n = opts.features.pos_dim;
+                let per_frame: Vec<usize> = opts
+                    .features
+                    .blocks
+                    .iter()
+                    .map(|b| if *b == Feature::Orientation { 3 } else { n })
+                    .collect();
+                hopts.em.covariance = CovarianceStructure::BlockDiagonal(
+                    (0..n_frames).flat_map(|_| per_frame.clone()).collect(),
+                );
+            }
+            FrameCoupling::Joint => {}
         }
         let (hsmm, report) = Hsmm::fit_with_progress(&local, &layout, &hopts, progress)?;
         Ok((
@@ -469,14 +487,26 @@ impl TpHsmm {
     }
 
     /// Reproduction for `frames` over `horizon` steps at `speed_factor` (durations × factor): the
-    /// per-state world Gaussians and the state sequence.
+    /// per-state world Gaussians and the state sequence. For consistency with the scaled durations,
+    /// velocity means are divided by the factor and velocity covariances by its square (a motion
+    /// that takes 1.5 times longer moves 1.5 times slower along the same path); at factor 1 the
+    /// Gaussians are those of [`TpHsmm::reproduce_full`].
     pub fn reproduce_for(
         &self,
         frames: &[Frame],
         horizon: usize,
         speed_factor: f64,
     ) -> Result<Reproduction> {
-        let full = self.reproduce_full(frames)?;
+        if !(speed_factor.is_finite() && speed_factor > 0.0) {
+            return Err(MotionError::InvalidArgument(format!(
+                "speed factor {speed_factor} must be > 0"
+            )));
+        }
+        let full = self
+            .reproduce_full(frames)?
+            .iter()
+            .map(|g| self.scale_velocities(g, 1.0 / speed_factor))
+            .collect::<Result<Vec<_>>>()?;
         let gaussians = full
             .iter()
             .map(|g| g.euclidean_marginal())
@@ -533,6 +563,37 @@ impl TpHsmm {
     /// The state at each of `horizon` steps with durations scaled by `speed_factor`.
     pub fn state_sequence(&self, horizon: usize, speed_factor: f64) -> Result<Vec<usize>> {
         self.hsmm.state_sequence(horizon, speed_factor)
+    }
+
+    /// Multiplies the velocity blocks of a world Gaussian by `c` (mean × c, covariance × c²).
+    fn scale_velocities(&self, g: &ManifoldGaussian, c: f64) -> Result<ManifoldGaussian> {
+        if c == 1.0 {
+            return Ok(g.clone());
+        }
+        let n = self.features.pos_dim;
+        let mut mu = g.mu().clone();
+        let mut s = DVector::from_element(g.layout().tangent_dim(), 1.0);
+        let (mut a, mut t) = (0, 0);
+        for b in &self.features.blocks {
+            match b {
+                Feature::Velocity => {
+                    mu.rows_mut(a, n).scale_mut(c);
+                    s.rows_mut(t, n).fill(c);
+                    a += n;
+                    t += n;
+                }
+                Feature::Position => {
+                    a += n;
+                    t += n;
+                }
+                Feature::Orientation => {
+                    a += 4;
+                    t += 3;
+                }
+            }
+        }
+        let sigma = DMatrix::from_fn(s.len(), s.len(), |i, j| g.sigma()[(i, j)] * s[i] * s[j]);
+        ManifoldGaussian::new(g.layout().clone(), mu, sigma)
     }
 
     fn local_to_world(

@@ -378,3 +378,44 @@ fn moving_frames_are_followed_step_by_step() {
     assert!(model.reproduce_steps(&per_step[..3], &seq).is_err());
     assert!(model.reproduce_steps(&per_step, &[7]).is_err());
 }
+
+#[test]
+fn speed_scales_velocity_targets_and_feature_blocks_are_independent() {
+    let mut rng = StdRng::seed_from_u64(23);
+    let frames: Vec<Frame> = (0..4)
+        .map(|i| Frame::planar(0.5 * i as f64, [0.0, i as f64]))
+        .collect();
+    let demos: Vec<TpDemo> = frames
+        .iter()
+        .map(|f| demo_in_frame(f, 40, &mut rng))
+        .collect();
+    let mut opts = FitOptions::new(Features::position_velocity(2), 3);
+    opts.coupling = tandem_motion::FrameCoupling::IndependentFeatures;
+    let model = TpHsmm::fit(&demos, &opts).unwrap();
+    for k in 0..3 {
+        let s = &model.hsmm.hmm.sigma[k];
+        assert_eq!(s[(0, 2)], 0.0);
+        assert_eq!(s[(1, 3)], 0.0);
+    }
+    let f = Frame::planar(0.2, [1.0, 1.0]);
+    let medium = model
+        .reproduce_for(std::slice::from_ref(&f), 40, 1.0)
+        .unwrap();
+    let slow = model
+        .reproduce_for(std::slice::from_ref(&f), 60, 1.5)
+        .unwrap();
+    for k in 0..3 {
+        let (m, s) = (&medium.gaussians[k], &slow.gaussians[k]);
+        assert!((s.mu().rows(0, 2) - m.mu().rows(0, 2)).norm() < 1e-12);
+        assert!((s.mu().rows(2, 2) * 1.5 - m.mu().rows(2, 2)).norm() < 1e-12);
+        assert!(
+            (s.sigma()[(2, 2)] * 2.25 - m.sigma()[(2, 2)]).abs()
+                < 1e-12 * m.sigma()[(2, 2)].abs().max(1e-300)
+        );
+    }
+    assert!(
+        model
+            .reproduce_for(std::slice::from_ref(&f), 40, 0.0)
+            .is_err()
+    );
+}

@@ -8,7 +8,9 @@ use std::path::PathBuf;
 pub fn shared_dir(test: &str) -> Option<PathBuf> {
     match std::env::var_os("TANDEM_SHARED") {
         None => {
-            eprintln!("SKIPPED (TANDEM_SHARED not set): {test}");
+            // Written to the process's stderr directly so that the test harness does not capture it.
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr(), "SKIPPED (TANDEM_SHARED not set): {test}");
             None
         }
         Some(v) => {
