@@ -877,13 +877,15 @@ fn forward_backward<const K: usize>(
     // backward: beta_t = c_t A (beta_{t+1} ∘ B_{t+1}); transition statistics
     // xi_t(i, j) = alpha_t(i) a_ij b_j(t+1) beta_{t+1}(j) (already normalised by the scaling).
     beta[(t_len - 1) * k..].fill(c[t_len - 1]);
-    let mut tmp_arr = [0.0f64; 64];
-    let mut tmp_vec = Vec::new();
-    let tmp: &mut [f64] = if k <= 64 {
-        &mut tmp_arr[..k]
+    let mut tmp_arr = [0.0f64; 16];
+    let mut zacc_arr = [0.0f64; 256];
+    let (mut tmp_vec, mut zacc_vec) = (Vec::new(), Vec::new());
+    let (tmp, zacc): (&mut [f64], &mut [f64]) = if k <= 16 {
+        (&mut tmp_arr[..k], &mut zacc_arr[..k * k])
     } else {
         tmp_vec.resize(k, 0.0);
-        &mut tmp_vec
+        zacc_vec.resize(k * k, 0.0);
+        (&mut tmp_vec, &mut zacc_vec)
     };
     for t in (0..t_len.saturating_sub(1)).rev() {
         let (cur, next) = beta.split_at_mut((t + 1) * k);
@@ -895,20 +897,25 @@ fn forward_backward<const K: usize>(
         }
         let at = &alpha[t * k..(t + 1) * k];
         let ct = c[t];
-        for (((bi, row), ai), zrow) in cur
-            .iter_mut()
-            .zip(trans.chunks_exact(k))
-            .zip(at)
-            .zip(zeta_sum.chunks_exact_mut(k))
-        {
+        for (bi, row) in cur.iter_mut().zip(trans.chunks_exact(k)) {
             let mut s = 0.0;
-            for ((aij, x), z) in row.iter().zip(tmp.iter()).zip(zrow.iter_mut()) {
-                let ax = aij * x;
-                s += ax;
-                *z += ai * ax;
+            for (aij, x) in row.iter().zip(tmp.iter()) {
+                s += aij * x;
             }
             *bi = (s * ct).min(f64::MAX);
         }
+        // Σ_t alpha_t(i) tmp_t(j); the factor a_ij is applied once after the loop. Rows with
+        // alpha_t(i) = 0 exactly (states not reachable yet) contribute nothing and are skipped.
+        for (ai, zrow) in at.iter().zip(zacc.chunks_exact_mut(k)) {
+            if *ai != 0.0 {
+                for (z, x) in zrow.iter_mut().zip(tmp.iter()) {
+                    *z += ai * x;
+                }
+            }
+        }
+    }
+    for ((z, a), acc) in zeta_sum.iter_mut().zip(trans).zip(zacc.iter()) {
+        *z += a * acc;
     }
     // gamma_t = alpha_t ∘ beta_t / Σ
     for (t, (g, (at, bt))) in gamma
