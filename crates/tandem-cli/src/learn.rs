@@ -357,10 +357,69 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
 
 #[cfg(test)]
 mod tests {
-    use super::parse_columns;
+    use super::*;
+
+    #[test]
+    fn learn_then_reproduce_csv_demos() {
+        let dir = std::env::temp_dir().join(format!("tandem-learn-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut data = Vec::new();
+        for n in 0..3 {
+            let p = dir.join(format!("demo{n}.csv"));
+            let mut text = String::from("x,y,extra\n");
+            for t in 0..60 {
+                let s = t as f64 / 59.0;
+                text += &format!("{},{},{}\n", s + 0.01 * n as f64, (3.0 * s).sin(), 7.0);
+            }
+            std::fs::write(&p, text).unwrap();
+            data.push(p);
+        }
+        let model = dir.join("m.json");
+        let args = LearnArgs {
+            data: data.clone(),
+            states: 3,
+            columns: Some("0..2".into()),
+            init: InitArg::Kmeans,
+            seed: 1,
+            max_iter: 50,
+            reg: 1e-4,
+            tol: 1e-4,
+            durations: DurationArg::Lognormal,
+            dur_reg: 2.0,
+            coupling: CouplingArg::Independent,
+            pbdlib_compat: false,
+            output: model.clone(),
+        };
+        assert!(main(args).is_ok());
+        let out = dir.join("rep.csv");
+        let rargs = ReproduceArgs {
+            model: model.clone(),
+            frames: None,
+            speed: SpeedArg::Slow,
+            horizon: Some(90),
+            format: FormatArg::Csv,
+            output: Some(out.clone()),
+        };
+        assert!(reproduce(rargs).is_ok());
+        let text = std::fs::read_to_string(&out).unwrap();
+        assert_eq!(text.lines().count(), 91);
+        assert!(text.starts_with("t,state,mu_0,mu_1,sigma_0_0"));
+        // A plain HSMM given frames is refused.
+        let rargs = ReproduceArgs {
+            model,
+            frames: Some(dir.join("f.json")),
+            speed: SpeedArg::Medium,
+            horizon: None,
+            format: FormatArg::Json,
+            output: None,
+        };
+        assert!(reproduce(rargs).is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn columns_spec() {
+        use super::parse_columns;
         assert_eq!(parse_columns("0..4").unwrap(), vec![0, 1, 2, 3]);
         assert_eq!(parse_columns("1, 3").unwrap(), vec![1, 3]);
         assert!(parse_columns("4..4").is_err());
