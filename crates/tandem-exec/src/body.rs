@@ -59,6 +59,10 @@ pub fn clamp_to_workspace(targets: &mut [PoseTarget]) {
 
 /// Joint damping of the emergency brake, N m s / rad.
 pub const BRAKE_DAMPING: f64 = 30.0;
+/// The foot frame must move this far (metres) before the targets are recomputed.
+pub const RETARGET_SHIFT: f64 = 0.005;
+/// ... and turn this far (radians) before the precisions (hence the LQT gains) are recomputed.
+pub const RETARGET_TURN: f64 = 0.1;
 /// Hold time after a monitor trip, seconds.
 pub const STOP_HOLD: f64 = 0.3;
 
@@ -223,7 +227,7 @@ impl<'a> SimBody<'a> {
         let tracker = Tracker::new(TrackerConfig {
             dt: lib.dt(),
             tick_dt: dt,
-            horizon: 150,
+            horizon: 100,
             replan_period: REFRAME_TICKS as usize,
             ..TrackerConfig::default()
         })?;
@@ -571,6 +575,8 @@ impl<'a> SimBody<'a> {
             .targets_at(prim, &frames, factor)
             .map_err(|e| format!("reproducing {}: {e}", prim.name()))?;
         clamp_to_workspace(&mut targets);
+        let mut current = targets.clone();
+        let mut lambda_q = frames[1].q;
         let seq = self
             .lib
             .sequence(prim, factor)
@@ -593,13 +599,26 @@ impl<'a> SimBody<'a> {
             if k % REFRAME_TICKS == 0 && k > 0 {
                 let fresh = self.frames(&obs);
                 // The foot frame (index 1) is the one that moves; the shoe frame is a start frame.
-                let moved = (fresh[1].b - frames[1].b).norm() > 0.004
+                let turned = angle_between(&fresh[1].q, &lambda_q) > RETARGET_TURN;
+                let moved = (fresh[1].b - frames[1].b).norm() > RETARGET_SHIFT
                     || angle_between(&fresh[1].q, &frames[1].q) > 0.03;
                 if moved {
                     frames[1] = fresh[1];
                     if let Ok(mut t) = self.lib.targets_at(prim, &frames, factor) {
                         clamp_to_workspace(&mut t);
-                        let _ = self.tracker.update_targets(&t);
+                        if turned {
+                            // The frame turned: the precisions change, the gains are redone.
+                            lambda_q = fresh[1].q;
+                        } else {
+                            // Small turn: keep the precisions, so the tracker's re-solve is a
+                            // feed-forward pass only (the gains depend on the precisions alone).
+                            for (n, o) in t.iter_mut().zip(&current) {
+                                n.lambda = o.lambda;
+                            }
+                        }
+                        if self.tracker.update_targets(&t).is_ok() {
+                            current = t;
+                        }
                     }
                 }
             }
@@ -641,8 +660,8 @@ impl<'a> SimBody<'a> {
                 if matches!(trip.kind, MonitorKind::SafetyForce | MonitorKind::ShoeSlip)
                     && obs.holding
                 {
-                    // Yield: slide the shoe 4 cm back out along the foot axis, then hold.
-                    self.back_off(0.04, log);
+                    // Yield: slide the shoe 6 cm back out along the foot axis, then hold.
+                    self.back_off(0.06, log);
                 } else {
                     self.hold_here();
                     self.run_for(STOP_HOLD, GripperCommand::Keep, log);
@@ -825,6 +844,26 @@ impl Body for SimBody<'_> {
             let obs = self.tracked_tick(GripperCommand::Keep, log, None);
             let unseen = self.foot.update(&obs);
             k += 1;
+            // The force monitor also watches while the arm waits holding the shoe at the foot
+            // (a fidgeting foot pushes into the held shoe): yield by sliding the shoe back out.
+            let f_trip = self.monitors.cfg.force_trip_fraction * self.monitors.cfg.force_bound;
+            if obs.holding && obs.contact_force > f_trip {
+                log.push(
+                    obs.t,
+                    Record::MonitorTrip {
+                        monitor: "safety_force".into(),
+                        value: obs.contact_force,
+                        bound: f_trip,
+                        detail: format!(
+                            "contact force {:.1} N (> {f_trip:.1} N) while waiting",
+                            obs.contact_force
+                        ),
+                        action: "wait".into(),
+                    },
+                );
+                self.back_off(0.06, log);
+                self.hold_here();
+            }
             // Abstract at 100 Hz (the camera rate).
             if k % 10 == 0 {
                 let c = self.cues(&obs, unseen);

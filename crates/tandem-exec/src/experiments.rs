@@ -36,8 +36,8 @@ impl ExperimentKind {
     pub fn default_episodes(self) -> usize {
         match self {
             ExperimentKind::Recovery => 200,
-            ExperimentKind::Ask => 40,
-            ExperimentKind::Speed => 24,
+            ExperimentKind::Ask => 20,
+            ExperimentKind::Speed => 12,
         }
     }
 }
@@ -175,13 +175,11 @@ pub fn run_experiment(
                 ..p0
             };
             let fidgety = UserParams {
-                fidget_rate_base: 0.35,
-                fidget_duration_mean: 4.0,
+                fidget_rate_base: 0.15,
                 ..p0
             };
             let both = UserParams {
-                fidget_rate_base: 0.35,
-                fidget_duration_mean: 4.0,
+                fidget_rate_base: 0.15,
                 ..jumpy
             };
             let non_inf = UserModel {

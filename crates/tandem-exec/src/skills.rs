@@ -44,6 +44,9 @@ use tandem_sim::{FramePose, N_FRAMES, ShoeGeometry, Teacher, TeacherConfig};
 /// Format version of the model file; bump when the model layout changes.
 pub const MODEL_FORMAT: u32 = 1;
 
+/// The learner's fixed choices, part of the cache hash: a change re-learns the models.
+const LEARNER: &str = "tp-hsmm: frames robot/foot/shoe; features p,v,q; 3x3 blocks; dwell 50; reg 4e-6; init_reg 1e-4; kbins";
+
 /// Tangent dimension of one frame's block: position, velocity, orientation.
 const BLOCK: usize = 9;
 /// Ambient dimension of one frame's block.
@@ -132,6 +135,7 @@ impl LibraryOptions {
     pub fn hash(&self) -> String {
         let key = serde_json::json!({
             "format": MODEL_FORMAT,
+            "learner": LEARNER,
             "crate": env!("CARGO_PKG_VERSION"),
             "n_demos": self.n_demos,
             "n_states": self.n_states,

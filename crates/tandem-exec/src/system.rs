@@ -57,7 +57,7 @@ pub struct Scenario {
 
 impl Default for Scenario {
     /// Medium/informative user correctly modelled, population reactions, replanning, no faults,
-    /// 240 s and 80 actions, random scenes.
+    /// 300 s and 120 actions, random scenes.
     fn default() -> Self {
         Scenario {
             label: "default".into(),
@@ -66,8 +66,8 @@ impl Default for Scenario {
             user_params: UserParams::default(),
             replanning: true,
             faults: Faults::default(),
-            max_time: 240.0,
-            max_actions: 80,
+            max_time: 300.0,
+            max_actions: 120,
             random_scene: true,
         }
     }
