@@ -384,4 +384,53 @@ mod tests {
         assert_eq!(read_csv(&p).unwrap().sample(0), &[5.0, 6.0]);
         std::fs::remove_dir_all(&dir).ok();
     }
+
+    /// A NumPy v1 .npy file of float64 values written by hand.
+    fn npy_bytes(shape: &str, fortran: bool, data: &[f64]) -> Vec<u8> {
+        let mut header = format!(
+            "{{'descr': '<f8', 'fortran_order': {}, 'shape': {shape}, }}",
+            if fortran { "True" } else { "False" }
+        );
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut out = b"\x93NUMPY\x01\x00".to_vec();
+        out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        out.extend_from_slice(header.as_bytes());
+        for v in data {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out
+    }
+
+    #[test]
+    fn npy_two_and_three_dimensional_c_and_fortran() {
+        let dir = std::env::temp_dir().join(format!("tandem-motion-npy-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.npy");
+        std::fs::write(
+            &p,
+            npy_bytes("(2, 3)", false, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+        )
+        .unwrap();
+        let d = read_npy(&p).unwrap();
+        assert_eq!(d.len(), 1);
+        assert_eq!(d[0].sample(1), &[4.0, 5.0, 6.0]);
+        // Fortran order: element (s, c) at s + 2 c.
+        std::fs::write(
+            &p,
+            npy_bytes("(2, 3)", true, &[1.0, 4.0, 2.0, 5.0, 3.0, 6.0]),
+        )
+        .unwrap();
+        assert_eq!(read_npy(&p).unwrap()[0].sample(1), &[4.0, 5.0, 6.0]);
+        let v: Vec<f64> = (0..12).map(f64::from).collect();
+        std::fs::write(&p, npy_bytes("(2, 3, 2)", false, &v)).unwrap();
+        let d = read_npy(&p).unwrap();
+        assert_eq!((d.len(), d[1].len(), d[1].dim()), (2, 3, 2));
+        assert_eq!(d[1].sample(0), &[6.0, 7.0]);
+        std::fs::write(&p, npy_bytes("(12,)", false, &v)).unwrap();
+        assert!(read_npy(&p).unwrap_err().to_string().contains("shape"));
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
