@@ -266,6 +266,25 @@ impl Hmm {
         Ok(())
     }
 
+    /// Builds a model from its parameters and validates it (see [`Hmm::validate`]).
+    pub fn checked(
+        layout: Layout,
+        init_priors: DVector<f64>,
+        trans: DMatrix<f64>,
+        mu: Vec<DVector<f64>>,
+        sigma: Vec<DMatrix<f64>>,
+    ) -> Result<Hmm> {
+        let hmm = Hmm {
+            layout,
+            init_priors,
+            trans,
+            mu,
+            sigma,
+        };
+        hmm.validate()?;
+        Ok(hmm)
+    }
+
     /// k-bins initialisation (see [`Init::KBins`]) with pbdlib's transition matrix: every entry
     /// 0.01, then `a_ii = 1 - K/T`, `a_i,i+1 = K/T` for i < K-1 and `a_{K-1,K-1} = 1` (rows not
     /// renormalised), with T the mean demo length; uniform initial priors. Covariances are sample
@@ -300,15 +319,7 @@ impl Hmm {
         }
         trans[(k - 1, k - 1)] = 1.0;
         let init_priors = DVector::from_element(k, 1.0 / k as f64);
-        let hmm = Hmm {
-            layout: demos.layout.clone(),
-            init_priors,
-            trans,
-            mu,
-            sigma,
-        };
-        hmm.validate()?;
-        Ok(hmm)
+        Self::checked(demos.layout.clone(), init_priors, trans, mu, sigma)
     }
 
     /// k-means++ initialisation (see [`Init::KMeans`]).
@@ -394,15 +405,7 @@ impl Hmm {
         }
         let ps = init_priors.sum();
         init_priors /= ps;
-        let hmm = Hmm {
-            layout: demos.layout.clone(),
-            init_priors,
-            trans,
-            mu,
-            sigma,
-        };
-        hmm.validate()?;
-        Ok(hmm)
+        Self::checked(demos.layout.clone(), init_priors, trans, mu, sigma)
     }
 
     /// Initialises (per `opts.init`) and runs EM on `demos` (see [`Hmm::em`]).
