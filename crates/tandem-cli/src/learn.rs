@@ -275,6 +275,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
             .round()
             .max(1.0) as usize,
     };
+    let mut orientation = None;
     let (gaussians, state_seq) = match &model {
         Model::TpHsmm(tp) => {
             let path = args
@@ -283,6 +284,9 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
                 .context("a TP-HSMM needs --frames FILE")?;
             let frames = io::read_frames_json(path)?;
             let rep = tp.reproduce_for(&frames, horizon, factor)?;
+            if !tp.hsmm.hmm.layout.is_euclidean() {
+                orientation = Some(rep.full);
+            }
             (rep.gaussians, rep.state_seq)
         }
         Model::Hsmm(m) => {
@@ -305,16 +309,26 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
     };
     let text = match args.format {
         FormatArg::Json => {
-            let v = serde_json::json!({
+            let mut v = serde_json::json!({
                 "speed": format!("{speed:?}").to_lowercase(),
                 "speed_factor": factor,
                 "horizon": horizon,
                 "state_seq": state_seq,
                 "gaussians": gaussians,
             });
+            // With orientation features: the full per-state Gaussians (mean quaternion [w, x, y, z],
+            // covariance in the tangent space at the mean).
+            if let Some(full) = &orientation {
+                v["gaussians_with_orientation"] = serde_json::to_value(full)?;
+            }
             serde_json::to_string_pretty(&v)? + "\n"
         }
         FormatArg::Csv => {
+            if orientation.is_some() {
+                eprintln!(
+                    "note: CSV output holds the position/velocity blocks; use --format json for orientations"
+                );
+            }
             let d = gaussians.first().map(|g| g.dim()).unwrap_or(0);
             let mut s = String::from("t,state");
             for a in 0..d {

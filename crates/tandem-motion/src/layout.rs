@@ -381,7 +381,7 @@ impl ManifoldGaussian {
             let mut next = base.clone();
             layout.retract(base.as_slice(), delta.as_slice(), next.as_mut_slice());
             base = next;
-            if delta.norm() < 1e-12 {
+            if delta.norm() < 1e-12 * (1.0 + base.norm()) {
                 break;
             }
         }
