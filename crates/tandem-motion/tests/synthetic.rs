@@ -339,6 +339,19 @@ fn orientation_features_rotate_with_the_frame() {
         assert!((world_s - expect).norm() < 1e-9 * expect.norm().max(1e-12));
         assert!(full[k].euclidean_marginal().unwrap().dim() == 6);
     }
+    // The model survives a save/load round trip (versioned JSON) bit for bit.
+    let path = std::env::temp_dir().join(format!("tandem-motion-tp-{}.json", std::process::id()));
+    tandem_motion::save_model(&path, &tandem_motion::Model::TpHsmm(model.clone())).unwrap();
+    let back = match tandem_motion::load_model(&path).unwrap() {
+        tandem_motion::Model::TpHsmm(m) => m,
+        other => panic!("loaded {other:?}"),
+    };
+    std::fs::remove_file(&path).ok();
+    let again = back.reproduce_full(std::slice::from_ref(&new)).unwrap();
+    for (a, b) in again.iter().zip(&full) {
+        assert_eq!(a.mu(), b.mu());
+        assert_eq!(a.sigma(), b.sigma());
+    }
     // Demo 0's first sample is likely under the reproduction for its own frame, not for the new one.
     let own = model.reproduce_full(&demos[0].frames[0]).unwrap();
     let y0 = demos[0].demo.sample(0);
