@@ -822,6 +822,10 @@ impl Body for SimBody<'_> {
                 // Keep tracking the grasp target while the fingers close.
                 self.run_for(move_time, GripperCommand::Close, log);
                 self.run_for(0.05, GripperCommand::Keep, log);
+                if self.world.observe().gripper == GripperState::Open {
+                    report.fault = Some("the gripper does not close (stuck)".into());
+                    return report;
+                }
             }
         }
         report

@@ -1,0 +1,50 @@
+//! One full shoe-fitting episode (seeded, default user): planner, learned primitives, LQT tracker,
+//! OSC and the 1 kHz simulated world. Also prints the simulated-time / wall-time ratio.
+//!
+//! Run: `cargo bench -p tandem-exec --bench episode`.
+
+use std::sync::OnceLock;
+use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario, run_scenario};
+
+fn lib() -> &'static PrimitiveLibrary {
+    static LIB: OnceLock<PrimitiveLibrary> = OnceLock::new();
+    LIB.get_or_init(|| {
+        let opts = LibraryOptions {
+            path: Some(std::env::temp_dir().join("tandem-bench-primitives.json")),
+            ..LibraryOptions::default()
+        };
+        PrimitiveLibrary::load_or_learn(&opts)
+            .expect("primitives")
+            .0
+    })
+}
+
+fn main() {
+    // Simulated time / wall time over a few seeded episodes (one core).
+    let sc = Scenario::default();
+    let (mut sim, mut wall) = (0.0, 0.0);
+    for seed in 1..=8 {
+        let t0 = std::time::Instant::now();
+        let out = run_scenario(lib(), &sc, seed, None).expect("episode");
+        wall += t0.elapsed().as_secs_f64();
+        sim += out.summary.sim_time;
+    }
+    println!(
+        "episodes 1..=8: {sim:.1} s simulated in {wall:.2} s wall: {:.0}x real time",
+        sim / wall
+    );
+    divan::main();
+}
+
+/// One episode of about 20-60 s simulated time (seed 4: a plain fit).
+#[divan::bench(sample_count = 10)]
+fn full_episode(b: divan::Bencher) {
+    let sc = Scenario::default();
+    let lib = lib();
+    b.bench(|| {
+        run_scenario(lib, &sc, 4, None)
+            .expect("episode")
+            .summary
+            .sim_time
+    });
+}
