@@ -596,7 +596,7 @@ impl<'a> SimBody<'a> {
         let mut obs = obs;
         loop {
             let unseen = self.foot.update(&obs);
-            if k % REFRAME_TICKS == 0 && k > 0 {
+            if k.is_multiple_of(REFRAME_TICKS) && k > 0 {
                 let fresh = self.frames(&obs);
                 // The foot frame (index 1) is the one that moves; the shoe frame is a start frame.
                 let turned = angle_between(&fresh[1].q, &lambda_q) > RETARGET_TURN;
@@ -869,7 +869,7 @@ impl Body for SimBody<'_> {
                 self.hold_here();
             }
             // Abstract at 100 Hz (the camera rate).
-            if k % 10 == 0 {
+            if k.is_multiple_of(10) {
                 let c = self.cues(&obs, unseen);
                 p = self.abstractor.update(&c);
                 if done(&p) {

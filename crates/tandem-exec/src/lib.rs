@@ -1,4 +1,28 @@
-//! tandem-exec: the two-level executive (under construction).
+//! # tandem-exec
+//!
+//! The two-level executive of tandem (after Canal, Pignat, Alenyà, Calinon, Torras, "Joining
+//! high-level symbolic planning with low-level motion primitives in adaptive HRI: application to
+//! dressing assistance", ICRA 2018): the only place where the symbolic planner and the learned
+//! motion primitives meet.
+//!
+//! Loop ([`executive::run_episode`]): observe the world -> abstract the continuous observation
+//! into the shoe domain's predicates with hysteresis ([`abstraction`]) -> a grounded state
+//! ([`symbolic`]) -> the policy's best action ([`planner`], `tandem-mdp`) -> dispatch it
+//! ([`dispatch`]): a motion runs its learned TP-HSMM primitive ([`skills`]) at the chosen speed,
+//! tracked by the receding-horizon LQT and executed by operational-space control behind a speed
+//! limiter, watched by the monitors ([`monitor`]) in the simulated world ([`body`]); `inform` and
+//! the asks are utterances ([`speech`]) -> compare the observed outcome with the planner's
+//! prediction ([`outcome`]) -> replan when it is not the expected one. Everything is written to a
+//! JSON Lines episode log ([`log`]) that narration ([`narrate`]) and reports ([`trace`]) read.
+//! [`system`] puts one episode together; [`experiments`] reproduces the paper's three experiments
+//! on top of [`stats`].
+//!
+//! ```no_run
+//! use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario, run_scenario};
+//! let (lib, _) = PrimitiveLibrary::load_or_learn(&LibraryOptions::default()).unwrap();
+//! let out = run_scenario(&lib, &Scenario::default(), 1, None).unwrap();
+//! println!("fitted: {}", out.summary.fitted);
+//! ```
 #![warn(missing_docs)]
 
 pub mod abstraction;

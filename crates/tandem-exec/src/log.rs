@@ -205,13 +205,16 @@ pub struct LogLine {
     pub record: Record,
 }
 
+/// A callback that sees every log line as it is written.
+type Listener = Box<dyn FnMut(&LogLine) + Send>;
+
 /// The episode log: keeps every line in memory and, if a file was given, streams it there.
 pub struct EpisodeLog {
     lines: Vec<LogLine>,
     file: Option<(PathBuf, BufWriter<File>)>,
     start: Instant,
     error: Option<LogError>,
-    listener: Option<Box<dyn FnMut(&LogLine) + Send>>,
+    listener: Option<Listener>,
 }
 
 impl std::fmt::Debug for EpisodeLog {
