@@ -194,6 +194,7 @@ pub struct SimBody<'a> {
     violations_logged: usize,
     current_seq: Vec<usize>,
     brakes: u64,
+    shoe_stamp: Option<f64>,
 }
 
 /// Errors building the body.
@@ -251,6 +252,7 @@ impl<'a> SimBody<'a> {
             violations_logged: 0,
             current_seq: Vec::new(),
             brakes: 0,
+            shoe_stamp: None,
         };
         // Look before acting: let the camera deliver its first measurements (latency 30 ms).
         let mut scratch = EpisodeLog::memory();
@@ -270,8 +272,23 @@ impl<'a> SimBody<'a> {
         let g = &self.world.config().shoe;
         if obs.holding {
             self.last_shoe = Some(g.shoe_for_ee(&obs.ee_pose));
-        } else if let Some(m) = obs.shoe {
-            self.last_shoe = Some(m.pose);
+            self.shoe_stamp = None;
+        } else if let Some(m) = obs.shoe
+            && self.shoe_stamp.is_none_or(|s| m.stamp > s + 1e-9)
+        {
+            // Low-pass filter over new camera captures (0.8 old + 0.2 new), restarted when the shoe
+            // jumped (picked up, pulled off: more than 3 cm).
+            let prev = self
+                .last_shoe
+                .filter(|p| (p.translation.vector - m.pose.translation.vector).norm() < 0.03);
+            self.last_shoe = Some(match (prev, self.shoe_stamp) {
+                (Some(f), Some(_)) => tandem_sim::geom::pose(
+                    f.translation.vector * 0.8 + m.pose.translation.vector * 0.2,
+                    f.rotation.slerp(&m.pose.rotation, 0.2),
+                ),
+                _ => m.pose,
+            });
+            self.shoe_stamp = Some(m.stamp);
         }
         self.last_shoe
     }
@@ -509,6 +526,34 @@ impl<'a> SimBody<'a> {
         self.run_for(STOP_HOLD + 0.3, GripperCommand::Keep, log);
         self.hold_here();
         self.run_for(0.1, GripperCommand::Keep, log);
+    }
+
+    /// Fine alignment before closing the gripper: the learned primitive brings the gripper to the
+    /// shoe; this servo (at most 1.5 s, LQT on a single target) corrects the last centimetres
+    /// towards the grasp pose of the *perceived* (filtered) shoe, since a TP-HSMM learned from a
+    /// few demonstrations at the stand extrapolates imperfectly to a shoe held elsewhere.
+    fn align_for_grasp(&mut self, log: &mut EpisodeLog) {
+        let obs = self.world.observe();
+        let Some(shoe) = self.shoe_estimate(&obs) else {
+            return;
+        };
+        let g = self.world.config().shoe;
+        let target = to_ctrl(&g.ee_for_shoe(&shoe));
+        let mut t = PoseTarget::at_pose(&target, 1e4, 1e3);
+        for i in 6..9 {
+            t.lambda[(i, i)] = 1e2;
+        }
+        self.current_seq.clear();
+        let _ = self.tracker.set_plan(&[t], &[0]);
+        let t_end = obs.t + 1.5;
+        loop {
+            let o = self.tracked_tick(GripperCommand::Keep, log, None);
+            self.foot.update(&o);
+            let err = (o.ee_pose.translation.vector - target.position).norm();
+            if (err < 0.004 && o.ee_vel.norm() < 0.02) || o.t > t_end {
+                break;
+            }
+        }
     }
 
     /// One tick following the tracker's current plan through the limiter.
@@ -819,6 +864,7 @@ impl Body for SimBody<'_> {
                 );
             }
             if p == Primitive::GraspShoe {
+                self.align_for_grasp(log);
                 // Keep tracking the grasp target while the fingers close.
                 self.run_for(move_time, GripperCommand::Close, log);
                 self.run_for(0.05, GripperCommand::Keep, log);
