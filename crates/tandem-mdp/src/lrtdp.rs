@@ -41,6 +41,10 @@ pub struct Lrtdp {
     /// many states, it is solved exactly by value iteration (cheaper than trials on a handful of
     /// states); 0 disables. The first solve always runs trials.
     pub small_region_vi: usize,
+    /// Estimates above `goal_value + trap_threshold` trigger a goal-reachability test (see
+    /// `update`); in criterion units.
+    pub trap_threshold: f64,
+    trap_checked: std::collections::HashSet<StateId>,
     solves: usize,
     rng: SmallRng,
     stamp: Vec<u32>,
@@ -72,6 +76,8 @@ impl Lrtdp {
             epsilon: 1e-9,
             max_trial_len: 100_000,
             small_region_vi: 256,
+            trap_threshold: 1e3,
+            trap_checked: Default::default(),
             solves: 0,
             rng: SmallRng::seed_from_u64(seed),
             stamp: Vec::new(),
@@ -161,15 +167,82 @@ impl Lrtdp {
         (best, arg)
     }
 
-    /// Bellman backup; returns the residual.
-    fn update(&mut self, store: &StateStore, s: StateId) -> f64 {
-        let (q, arg) = self.greedy(store, s);
+    /// Bellman backup; returns the residual. In the lexicographic model, a state whose estimate
+    /// climbs above `goal_value + trap_threshold` is tested once, by exact graph analysis of what
+    /// it can reach, for a policy that reaches the goal with probability 1; if there is none, it
+    /// (and every reachable state without one) gets V = +inf. Without this, a cycle that avoids
+    /// the risk of a dead end without ever reaching the goal (which h_max does not see) would make
+    /// the values grow forever and LRTDP never terminate.
+    fn update(&mut self, task: &Task, store: &mut StateStore, s: StateId) -> Result<f64, MdpError> {
+        let (mut q, mut arg) = self.greedy(store, s);
         let i = s as usize;
+        if self.obj.penalty().is_none()
+            && q.is_finite()
+            && q > self.obj.goal_value + self.trap_threshold
+            && !self.trap_checked.contains(&s)
+        {
+            self.trap_checked.insert(s);
+            let unsure = self.unsure_states(task, store, s)?;
+            if unsure.contains(&s) {
+                let vals = self.vi.values_mut();
+                vals.grow(store.len());
+                for x in unsure {
+                    let xi = x as usize;
+                    vals.v[xi] = f64::INFINITY;
+                    vals.p[xi] = 0.0;
+                    vals.act[xi] = NO_ACTION;
+                    vals.known[xi] = true;
+                    vals.solved[xi] = true;
+                }
+                q = f64::INFINITY;
+                arg = None;
+            }
+        }
         let old = self.vi.values().v[i];
         let vals = self.vi.values_mut();
         vals.v[i] = q;
         vals.act[i] = arg.map_or(NO_ACTION, |k| store.actions(s)[k].action);
-        residual(old, q)
+        Ok(residual(old, q))
+    }
+
+    /// The unsolved states reachable from `s` from which no policy reaches the goal with
+    /// probability 1 (exact graph analysis, [`crate::vi::almost_sure`]; solved states are the
+    /// boundary: finite ones are sure, +inf ones are not).
+    fn unsure_states(
+        &mut self,
+        task: &Task,
+        store: &mut StateStore,
+        s: StateId,
+    ) -> Result<Vec<StateId>, MdpError> {
+        let solved = self.vi.values().solved.clone();
+        let order = store.explore(task, s, |x| {
+            solved.get(x as usize).copied().unwrap_or(false)
+        })?;
+        self.vi.values_mut().grow(store.len());
+        for &x in &order {
+            self.init_value(store, x);
+        }
+        let vals = self.vi.values_mut();
+        // Boundary convention of `almost_sure`: p = 1 on goals and sure solved states.
+        for &x in &order {
+            let xi = x as usize;
+            if vals.solved[xi] {
+                vals.p[xi] = if vals.v[xi].is_finite() { 1.0 } else { 0.0 };
+            }
+        }
+        let region: Vec<StateId> = order
+            .iter()
+            .rev()
+            .copied()
+            .filter(|&x| !vals.solved[x as usize] && !store.is_goal(x))
+            .collect();
+        let sure = crate::vi::almost_sure(store, vals, &region);
+        Ok(region
+            .into_iter()
+            .zip(sure)
+            .filter(|(_, ok)| !ok)
+            .map(|(x, _)| x)
+            .collect())
     }
 
     fn next_epoch(&mut self, n: usize) -> u32 {
@@ -221,7 +294,7 @@ impl Lrtdp {
         }
         if rv {
             for &x in &closed {
-                self.update(store, x);
+                self.update(task, store, x)?;
                 let vals = self.vi.values_mut();
                 vals.solved[x as usize] = true;
                 vals.p[x as usize] =
@@ -233,7 +306,7 @@ impl Lrtdp {
             }
         } else {
             while let Some(x) = closed.pop() {
-                self.update(store, x);
+                self.update(task, store, x)?;
             }
         }
         Ok(rv)
@@ -248,7 +321,7 @@ impl Lrtdp {
                 break;
             }
             self.ensure(task, store, s)?;
-            self.update(store, s);
+            self.update(task, store, s)?;
             let i = s as usize;
             let a = self.vi.values().act[i];
             if a == NO_ACTION

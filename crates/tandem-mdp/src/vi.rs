@@ -64,7 +64,7 @@ impl ValueIteration {
         ValueIteration {
             obj,
             values: Values::default(),
-            epsilon: 1e-10,
+            epsilon: 1e-12,
             max_sweeps: 1_000_000,
         }
     }
@@ -149,7 +149,7 @@ impl Solver for ValueIteration {
 /// X = region; repeat { keep the states of X that can reach the goal (or a solved state with
 /// P = 1) with positive probability using only actions whose successors all stay in X (or are
 /// sure) } until X is stable. Successors outside `region` must be solved (their `p` is final).
-fn almost_sure(store: &StateStore, vals: &Values, region: &[StateId]) -> Vec<bool> {
+pub(crate) fn almost_sure(store: &StateStore, vals: &Values, region: &[StateId]) -> Vec<bool> {
     let n = store.len();
     const OUT: u32 = u32::MAX;
     let mut loc = vec![OUT; n];

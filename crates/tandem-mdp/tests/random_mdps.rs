@@ -1,0 +1,172 @@
+//! Property test: on random small tasks (5 facts, random literal preconditions, 1-3 outcomes with
+//! random effects, costs 1-3, possibly with dead ends and unreachable goals), value iteration and
+//! LRTDP agree on the goal probability and the value at the start, and the exact evaluation of each
+//! extracted policy reproduces the solver's own figures (so the policies are proper and optimal);
+//! values to 1e-6 relative, probabilities to 1e-9.
+
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+use tandem_mdp::{Criterion, DeadEnds, PlanConfig, Policy, SolverKind};
+use tandem_ppddl::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
+
+const N: u32 = 5;
+
+fn lits(mask_pos: u32, mask_neg: u32) -> Condition {
+    let pos: Vec<u32> = (0..N).filter(|i| mask_pos >> i & 1 == 1).collect();
+    let neg: Vec<u32> = (0..N)
+        .filter(|i| mask_neg >> i & 1 == 1 && mask_pos >> i & 1 == 0)
+        .collect();
+    Condition::Lits { pos, neg }
+}
+
+type Out = (u32, u32, u32, u8); // add mask, del mask, weight, cost
+type Act = (u32, u32, Vec<Out>);
+
+fn build(acts: &[Act], goal: u32, init: u32) -> Task {
+    let actions = acts
+        .iter()
+        .enumerate()
+        .map(|(i, (pp, pn, outs))| {
+            let wsum: u32 = outs.iter().map(|o| o.2).sum();
+            GroundAction {
+                name: format!("a{i}"),
+                schema: 0,
+                args: vec![],
+                pre: lits(*pp, *pn),
+                outcomes: outs
+                    .iter()
+                    .map(|(add, del, w, c)| Outcome {
+                        prob: *w as f64 / wsum as f64,
+                        effects: vec![Effect {
+                            cond: Condition::True,
+                            add: (0..N).filter(|b| add >> b & 1 == 1).collect(),
+                            del: (0..N).filter(|b| del >> b & 1 == 1).collect(),
+                            reward: -(*c as f64),
+                        }],
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    let mut s = State::empty(N as usize);
+    for b in 0..N {
+        s.set(b, init >> b & 1 == 1);
+    }
+    Task {
+        domain: "random".into(),
+        problem: "p".into(),
+        facts: (0..N).map(|i| format!("(f{i})")).collect(),
+        actions,
+        init: s,
+        goal: lits(goal, 0),
+        goal_reward: 20.0,
+        metric: Metric::MaximizeReward,
+        has_rewards: true,
+    }
+}
+
+/// A sparse random 5-bit mask (each bit set with probability 1/4).
+fn sparse() -> impl Strategy<Value = u32> {
+    (0u32..32, 0u32..32).prop_map(|(a, b)| a & b)
+}
+
+fn arb_task() -> impl Strategy<Value = Task> {
+    let out = (sparse(), sparse(), 1u32..5, 1u8..4);
+    let act = (sparse(), sparse(), prop::collection::vec(out, 1..4));
+    (prop::collection::vec(act, 1..9), 1u32..32, 0u32..32)
+        .prop_map(|(a, g, i)| build(&a, g & !i | (g & i & 1), i))
+}
+
+fn solve(t: &Task, solver: SolverKind, criterion: Criterion, dead_ends: DeadEnds) -> Policy {
+    Policy::solve(
+        t.clone(),
+        PlanConfig {
+            solver,
+            criterion,
+            dead_ends,
+            seed: 5,
+            ..PlanConfig::default()
+        },
+    )
+    .expect("solve")
+}
+
+fn check(t: &Task) -> Result<bool, TestCaseError> {
+    let mut nontrivial = false;
+    for crit in [Criterion::Cost, Criterion::Reward] {
+        for de in [DeadEnds::Lexicographic, DeadEnds::Penalty(30.0)] {
+            let mut vi = solve(t, SolverKind::Vi, crit, de);
+            let mut lr = solve(t, SolverKind::Lrtdp, crit, de);
+            let init = t.init.clone();
+            let (pv, pl) = (
+                vi.goal_probability(&init).unwrap(),
+                lr.goal_probability(&init).unwrap(),
+            );
+            let ev = vi.evaluate().unwrap();
+            let el = lr.evaluate().unwrap();
+            prop_assert!(
+                (ev.goal_probability - el.goal_probability).abs() < 1e-9,
+                "{crit:?} {de:?}: vi {ev:?} lrtdp {el:?}"
+            );
+            if de == DeadEnds::Lexicographic {
+                prop_assert!(
+                    (pv - ev.goal_probability).abs() < 1e-9,
+                    "vi p {pv} vs eval {ev:?}"
+                );
+                prop_assert!(
+                    (pl - el.goal_probability).abs() < 1e-9,
+                    "lrtdp p {pl} vs eval {el:?}"
+                );
+                nontrivial |=
+                    ev.goal_probability > 0.0 && ev.expected_steps.is_some_and(|s| s >= 2.0);
+            }
+            let (vv, vl) = (vi.value(&init).unwrap(), lr.value(&init).unwrap());
+            if ev.goal_probability > 0.0 || de != DeadEnds::Lexicographic {
+                let (a, b) = (ev.value.unwrap(), el.value.unwrap());
+                let tol = 1e-6 * (1.0 + a.abs());
+                prop_assert!(
+                    (a - b).abs() < tol,
+                    "{crit:?} {de:?}: vi {ev:?} lrtdp {el:?}"
+                );
+                prop_assert!(
+                    (vv - a).abs() < tol,
+                    "{crit:?} {de:?}: vi value {vv} vs eval {a}"
+                );
+                prop_assert!(
+                    (vl - b).abs() < tol,
+                    "{crit:?} {de:?}: lrtdp value {vl} vs eval {b}"
+                );
+            } else {
+                prop_assert!(!vv.is_finite() && !vl.is_finite());
+                prop_assert!(vi.best_action(&init).is_none() && lr.best_action(&init).is_none());
+            }
+        }
+    }
+    Ok(nontrivial)
+}
+
+#[test]
+fn vi_and_lrtdp_agree_and_evaluation_matches() {
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases: 500,
+        ..ProptestConfig::default()
+    });
+    let nontrivial = std::cell::Cell::new(0usize);
+    runner
+        .run(&arb_task(), |t| {
+            if check(&t)? {
+                nontrivial.set(nontrivial.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    eprintln!(
+        "random MDPs: {} of 500 reach the goal after 2+ expected actions",
+        nontrivial.get()
+    );
+    assert!(
+        nontrivial.get() >= 40,
+        "too few interesting cases: {}",
+        nontrivial.get()
+    );
+}
