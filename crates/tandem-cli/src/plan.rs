@@ -67,6 +67,11 @@ pub enum CriterionArg {
     Cost,
 }
 
+/// The report (`--json`). `value` is in criterion units: with lexicographic dead ends, conditioned
+/// on reaching the goal; with a penalty, the unconditional figure charging P per failure.
+/// `expected_steps` ends episodes at the goal or where the policy has no action.
+/// `states_reachable` counts the states interned (for `vi`: every reachable state; for `lrtdp`
+/// and `replan`: those touched), `states_expanded` those whose successors were generated.
 #[derive(Serialize)]
 struct Report {
     domain: String,

@@ -206,7 +206,7 @@ impl Lrtdp {
     }
 
     /// The unsolved states reachable from `s` from which no policy reaches the goal with
-    /// probability 1 (exact graph analysis, [`crate::vi::almost_sure`]; solved states are the
+    /// probability 1 (exact graph analysis, `vi::almost_sure`; solved states are the
     /// boundary: finite ones are sure, +inf ones are not).
     fn unsure_states(
         &mut self,

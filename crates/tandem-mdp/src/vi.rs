@@ -5,7 +5,7 @@
 //!
 //! **Lexicographic dead ends** (default), after Kolobov, Mausam & Weld (UAI 2012):
 //! 1. MaxProb. First exactly, by graph analysis, the states with P* = 1 (almost-sure
-//!    reachability; [`almost_sure`]); on the others P*(s) = max_a sum_t T(s,a,t) P*(t) is iterated
+//!    reachability, `almost_sure`); on the others P*(s) = max_a sum_t T(s,a,t) P*(t) is iterated
 //!    from P = 0, which converges to the least fixed point, i.e. the true maximal goal probability
 //!    (zero-reward cycles cannot inflate it). States that cannot reach the goal keep exactly
 //!    P* = 0.
