@@ -195,6 +195,7 @@ pub struct SimBody<'a> {
     current_seq: Vec<usize>,
     brakes: u64,
     shoe_stamp: Option<f64>,
+    backing_off: bool,
 }
 
 /// Errors building the body.
@@ -253,6 +254,7 @@ impl<'a> SimBody<'a> {
             current_seq: Vec::new(),
             brakes: 0,
             shoe_stamp: None,
+            backing_off: false,
         };
         // Look before acting: let the camera deliver its first measurements (latency 30 ms).
         let mut scratch = EpisodeLog::memory();
@@ -508,6 +510,7 @@ impl<'a> SimBody<'a> {
     /// Moves the gripper `dist` metres along the perceived foot's x axis (out of the shoe, towards
     /// the toes) and holds there: the safe reaction to a contact force.
     fn back_off(&mut self, dist: f64, log: &mut EpisodeLog) {
+        self.backing_off = true;
         let o = self.world.observe();
         let dir = self
             .foot
@@ -516,16 +519,18 @@ impl<'a> SimBody<'a> {
             .unwrap_or_else(Vector3::x);
         let mut p = to_ctrl(&o.ee_pose);
         p.position += dir * dist;
-        let mut t = PoseTarget::at_pose(&p, 1e4, 1e3);
+        let mut t = [PoseTarget::at_pose(&p, 1e4, 1e3)];
         for i in 6..9 {
-            t.lambda[(i, i)] = 1e2;
+            t[0].lambda[(i, i)] = 1e2;
         }
+        clamp_to_workspace(&mut t);
         self.current_seq.clear();
-        let _ = self.tracker.set_plan(&[t], &[0]);
+        let _ = self.tracker.set_plan(&t, &[0]);
         self.limiter.reset();
         self.run_for(STOP_HOLD + 0.3, GripperCommand::Keep, log);
         self.hold_here();
         self.run_for(0.1, GripperCommand::Keep, log);
+        self.backing_off = false;
     }
 
     /// Fine alignment before closing the gripper: the learned primitive brings the gripper to the
@@ -584,6 +589,26 @@ impl<'a> SimBody<'a> {
         for _ in 0..n {
             let obs = self.tracked_tick(gripper, log, None);
             self.foot.update(&obs);
+            // A held shoe pressed by the foot (the user moving it into the shoe while the arm
+            // holds) makes the arm yield, as during a motion.
+            let f_trip = self.monitors.cfg.force_trip_fraction * self.monitors.cfg.force_bound;
+            if !self.backing_off && obs.holding && obs.contact_force > f_trip {
+                log.push(
+                    obs.t,
+                    Record::MonitorTrip {
+                        monitor: "safety_force".into(),
+                        value: obs.contact_force,
+                        bound: f_trip,
+                        detail: format!(
+                            "contact force {:.1} N (> {f_trip:.1} N) while holding",
+                            obs.contact_force
+                        ),
+                        action: "hold".into(),
+                    },
+                );
+                self.back_off(0.06, log);
+                return;
+            }
         }
     }
 
