@@ -340,7 +340,7 @@ impl<'a> SimBody<'a> {
         // around the foot (laterally off, misaligned, or beyond the toes) counts as depth 0.
         if let (Some(s), Some(f)) = (shoe, foot) {
             let ins = g.insertion(&s, &f);
-            self.last_depth = if ins.lateral < 0.04 && ins.angle < 0.35 && ins.axial > -0.05 {
+            self.last_depth = if ins.lateral < 0.02 && ins.angle < 0.3 && ins.axial > -0.05 {
                 ins.depth
             } else {
                 0.0
@@ -400,36 +400,6 @@ impl<'a> SimBody<'a> {
             cmd
         };
         let rec = self.world.step(cmd);
-        if std::env::var_os("TANDEM_DEBUG2").is_some() && rec.ee_speed > 0.38 {
-            let st = self.world.arm_state();
-            let lim = &self.world.panda().limits;
-            eprintln!(
-                "DEBUG2 t {:.3} v {:.3} d {:.3} braked {} q {:?} qmin {:?} qmax {:?} dq {:?}",
-                rec.t,
-                rec.ee_speed,
-                rec.dist_to_foot,
-                matches!(cmd.arm, ArmCommand::Torques(_)),
-                st.q.as_slice()
-                    .iter()
-                    .map(|x| (x * 100.0).round() / 100.0)
-                    .collect::<Vec<_>>(),
-                lim.q_min
-                    .as_slice()
-                    .iter()
-                    .map(|x| (x * 100.0).round() / 100.0)
-                    .collect::<Vec<_>>(),
-                lim.q_max
-                    .as_slice()
-                    .iter()
-                    .map(|x| (x * 100.0).round() / 100.0)
-                    .collect::<Vec<_>>(),
-                st.dq
-                    .as_slice()
-                    .iter()
-                    .map(|x| (x * 100.0).round() / 100.0)
-                    .collect::<Vec<_>>()
-            );
-        }
         let cfg = self.monitors.cfg;
         if let Some((what, value, bound)) =
             self.safety
@@ -544,12 +514,19 @@ impl<'a> SimBody<'a> {
         };
         let g = self.world.config().shoe;
         let target = to_ctrl(&g.ee_for_shoe(&shoe));
-        let mut t = PoseTarget::at_pose(&target, 1e4, 1e3);
+        let mut t = [PoseTarget::at_pose(&target, 1e4, 1e3)];
         for i in 6..9 {
-            t.lambda[(i, i)] = 1e2;
+            t[0].lambda[(i, i)] = 1e2;
+        }
+        clamp_to_workspace(&mut t);
+        // A shoe out of reach (or misperceived far away) is not servoed to.
+        if (t[0].position - target.position).norm() > 1e-9
+            || (target.position - obs.ee_pose.translation.vector).norm() > 0.08
+        {
+            return;
         }
         self.current_seq.clear();
-        let _ = self.tracker.set_plan(&[t], &[0]);
+        let _ = self.tracker.set_plan(&t, &[0]);
         let t_end = obs.t + 1.5;
         loop {
             let o = self.tracked_tick(GripperCommand::Keep, log, None);
@@ -754,27 +731,6 @@ impl<'a> SimBody<'a> {
             }
             let _ = dt;
         }
-        if std::env::var_os("TANDEM_DEBUG").is_some() {
-            let tgt = match prim {
-                Primitive::GraspShoe => self.world.grasp_pose(),
-                Primitive::ApproachFoot => self.world.entry_ee_pose(),
-                Primitive::InsertFoot => self.world.fitted_ee_pose(),
-                _ => obs.ee_pose,
-            };
-            let g = goal.unwrap_or_default();
-            eprintln!(
-                "DEBUG {}: ee-goal {:.4} m, goal-true {:.4} m, ee-true {:.4}, speed {:.3}, t {:.2}/{:.2}, depth {:.3} (perceived {:.3})",
-                prim.name(),
-                (obs.ee_pose.translation.vector - g).norm(),
-                (g - tgt.translation.vector).norm(),
-                (obs.ee_pose.translation.vector - tgt.translation.vector).norm(),
-                obs.ee_vel.norm(),
-                obs.t - t0,
-                plan_time,
-                self.world.insertion().depth,
-                self.last_depth
-            );
-        }
         Ok(None)
     }
 }
@@ -869,24 +825,6 @@ impl Body for SimBody<'_> {
                     report.fault = Some(e);
                     return report;
                 }
-            }
-            if std::env::var_os("TANDEM_DEBUG").is_some() {
-                let o = self.world.observe();
-                let tgt = match p {
-                    Primitive::GraspShoe => self.world.grasp_pose(),
-                    Primitive::ApproachFoot => self.world.entry_ee_pose(),
-                    Primitive::InsertFoot => self.world.fitted_ee_pose(),
-                    _ => o.ee_pose,
-                };
-                eprintln!(
-                    "DEBUG {} end: pos err {:.4} m, ang err {:.3} rad, speed {:.3}, ee {:?}, tgt {:?}",
-                    p.name(),
-                    (tgt.translation.vector - o.ee_pose.translation.vector).norm(),
-                    angle_between(&tgt.rotation, &o.ee_pose.rotation),
-                    o.ee_vel.norm(),
-                    o.ee_pose.translation.vector.as_slice(),
-                    tgt.translation.vector.as_slice()
-                );
             }
             if p == Primitive::GraspShoe {
                 self.align_for_grasp(log);

@@ -57,7 +57,7 @@ pub struct Scenario {
 
 impl Default for Scenario {
     /// Medium/informative user correctly modelled, population reactions, replanning, no faults,
-    /// 300 s and 120 actions, random scenes.
+    /// 300 s and 200 actions, random scenes.
     fn default() -> Self {
         Scenario {
             label: "default".into(),
@@ -67,7 +67,7 @@ impl Default for Scenario {
             replanning: true,
             faults: Faults::default(),
             max_time: 300.0,
-            max_actions: 120,
+            max_actions: 200,
             random_scene: true,
         }
     }

@@ -31,8 +31,6 @@ fn run(name: &str, faults: Faults, seed: u64) -> EpisodeOutput {
     let sc = Scenario {
         label: name.into(),
         faults,
-        max_time: 150.0,
-        max_actions: 50,
         ..Scenario::default()
     };
     let out = run_scenario(
