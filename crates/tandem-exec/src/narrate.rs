@@ -4,7 +4,8 @@ use crate::log::{LogLine, Record};
 
 /// A readable line for a log record (`None` for records not worth telling, e.g. observations).
 ///
-/// Format: `[  12.34 s] robot: ...`, `[  12.34 s] user:  ...`, `[  12.34 s] plan:  ...`.
+/// Format: `[  12.34 s] robot: ...`, `[  12.34 s] user:  ...`, `[  12.34 s] world: ...` (gripper,
+/// shoe), `[  12.34 s] plan:  ...`.
 pub fn narrate(l: &LogLine) -> Option<String> {
     let t = format!("[{:7.2} s]", l.t_sim);
     let text = match &l.record {
@@ -42,7 +43,12 @@ pub fn narrate(l: &LogLine) -> Option<String> {
         } => {
             format!("robot: STOP ({monitor}): {detail}; holding and replanning")
         }
-        Record::UserEvent { event } => format!("user:  {event}"),
+        Record::UserEvent { event } => {
+            match event.strip_prefix('(').and_then(|e| e.strip_suffix(')')) {
+                Some(world) => format!("world: {world}"),
+                None => format!("user:  {event}"),
+            }
+        }
         Record::Outcome {
             action,
             observed,
