@@ -31,7 +31,7 @@ pub struct ExperimentArgs {
     /// Which experiment to run.
     #[arg(value_enum)]
     which: Which,
-    /// Episodes per condition (default: 200 for recovery, fewer for the others; see --help of each).
+    /// Episodes per condition (default: 200 for recovery, 20 for ask, 12 for speed).
     #[arg(long)]
     episodes: Option<usize>,
     /// Base seed; episode i uses seed + i.
