@@ -182,6 +182,22 @@ fn plan_json_report_of_the_shoe_domain() {
     );
     assert_eq!(vi["first_action"], v["first_action"]);
 
+    // --policy writes the state -> action table; the initial state's action is the first action.
+    let pol = dir.path("policy.json");
+    let out = tandem(
+        &dir.0,
+        &[&"plan", &shoe_domain(), &shoe_problem(), &"--policy", &pol],
+    );
+    out.success("plan --policy");
+    let p = json(&std::fs::read_to_string(&pol).unwrap(), "policy file");
+    let states = p["states"].as_array().expect("states array");
+    assert!(!states.is_empty());
+    let init = states
+        .iter()
+        .find(|s| s["facts"].as_array().is_some_and(Vec::is_empty))
+        .expect("the initial (empty) state is in the policy");
+    assert_eq!(init["action"].as_str(), Some(first), "{init}");
+
     // The plain-text report carries the same figures.
     let txt = tandem(&dir.0, &[&"plan", &shoe_domain(), &shoe_problem()]);
     txt.success("plan (text)");
@@ -813,6 +829,109 @@ fn run_episode_writes_a_complete_log_and_refuses_to_clobber_it() {
         without_wall(&first),
         without_wall(&second),
         "same seed, different episode"
+    );
+
+    // --report DIR: SVG plots and the DOT graph of the actions; recording them does not change
+    // the episode.
+    let rep = dir.path("report");
+    let log2 = dir.path("ep-report.jsonl");
+    let out = tandem(
+        &dir.0,
+        &[
+            &"run",
+            &"--quiet",
+            &"--seed",
+            &"1",
+            &"--log",
+            &log2,
+            &"--models",
+            &models,
+            &"--report",
+            &rep,
+        ],
+    );
+    out.no_panic("run --report");
+    assert!(out.stdout.contains("report:"), "{}", out.stdout);
+    let files: Vec<PathBuf> = std::fs::read_dir(&rep)
+        .expect("report directory created")
+        .map(|e| e.unwrap().path())
+        .collect();
+    let svgs: Vec<&PathBuf> = files
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
+        .collect();
+    assert!(!svgs.is_empty(), "no SVG in {files:?}");
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        if f.extension().is_some_and(|e| e == "svg") {
+            assert!(
+                text.contains("<svg") && text.trim_end().ends_with("</svg>"),
+                "{f:?}"
+            );
+        } else if f.extension().is_some_and(|e| e == "dot") {
+            assert!(text.trim_start().starts_with("digraph"), "{f:?}");
+        }
+    }
+    assert_eq!(
+        without_wall(&first),
+        without_wall(&read_log(&log2)),
+        "--report changed the episode"
+    );
+}
+
+#[test]
+fn experiment_json_matches_its_exit_code() {
+    let dir = TempDir::new("experiment");
+    let models = dir.path("prim.json");
+    let out = tandem(
+        &dir.0,
+        &[
+            &"experiment",
+            &"ask",
+            &"--episodes",
+            &"2",
+            &"--seed",
+            &"5",
+            &"--json",
+            &"--models",
+            &models,
+        ],
+    );
+    out.no_panic("experiment ask");
+    assert!(
+        matches!(out.code, Some(0) | Some(1)),
+        "exit {:?}\n{}",
+        out.code,
+        out.stderr
+    );
+    // --json: the figures on stdout, the tables on stderr.
+    let v = json(&out.stdout, "experiment --json stdout");
+    assert!(out.stderr.contains("== Experiment"), "{}", out.stderr);
+    let exps = v["experiments"].as_array().expect("experiments");
+    assert_eq!(exps.len(), 1);
+    assert_eq!(exps[0]["name"], "ask");
+    let rows = exps[0]["rows"].as_array().expect("rows");
+    assert!(!rows.is_empty());
+    for r in rows {
+        assert_eq!(r["episodes"], 2, "{r}");
+        let sr = num(r, "success_rate");
+        assert!((0.0..=1.0).contains(&sr), "{r}");
+        for k in ["actions", "asks", "informs", "mean_duration", "max_force"] {
+            assert!(num(r, k) >= 0.0, "{k} in {r}");
+        }
+    }
+    let checks = exps[0]["checks"].as_array().expect("checks");
+    assert!(!checks.is_empty());
+    let failed = v["failed_checks"].as_array().expect("failed_checks");
+    assert_eq!(
+        failed.len(),
+        checks.iter().filter(|c| c["passed"] == false).count()
+    );
+    let violations = v["safety_violations"].as_u64().expect("safety_violations");
+    assert_eq!(
+        out.code == Some(0),
+        failed.is_empty() && violations == 0,
+        "exit code 0 iff every check holds and no safety bound was crossed: {v}"
     );
 }
 
