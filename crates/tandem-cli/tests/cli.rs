@@ -956,3 +956,53 @@ fn closed_stdout_does_not_panic() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+/// `--models FILE` that is not a primitives cache at all (a user's text file) must not be replaced
+/// by freshly learned primitives: "learned and written there when missing or stale" does not cover
+/// a file of another kind.
+#[test]
+#[ignore = "CLI bug: `tandem run --models notes.txt` overwrites a non-cache file with the learned primitives"]
+fn run_models_does_not_replace_a_foreign_file() {
+    let dir = TempDir::new("run_models_foreign");
+    let notes = dir.write("notes.txt", "my notes, not primitives\n");
+    let log = dir.path("ep.jsonl");
+    let out = tandem(
+        &dir.0,
+        &[&"run", &"--quiet", &"--models", &notes, &"--log", &log],
+    );
+    out.no_panic("run --models notes.txt");
+    assert_eq!(
+        std::fs::read_to_string(&notes).unwrap(),
+        "my notes, not primitives\n",
+        "notes.txt was replaced (stderr: {})",
+        out.stderr
+    );
+}
+
+/// `plan --simulate 0` has no runs to average: a success rate of 0.0 is a made-up figure. Either
+/// refuse the flag or leave the figures out.
+#[test]
+#[ignore = "CLI bug: `tandem plan --simulate 0 --json` reports success_rate 0.0 and mean_reward 0.0 over 0 runs"]
+fn plan_simulate_zero_does_not_invent_figures() {
+    let dir = TempDir::new("plan_sim0");
+    let out = tandem(
+        &dir.0,
+        &[
+            &"plan",
+            &shoe_domain(),
+            &shoe_problem(),
+            &"--json",
+            &"--simulate",
+            &"0",
+        ],
+    );
+    out.no_panic("plan --simulate 0");
+    if out.code == Some(0) {
+        let v = json(&out.stdout, "plan --simulate 0");
+        assert!(
+            v["success_rate"].is_null(),
+            "success rate over 0 runs: {}",
+            v["success_rate"]
+        );
+    }
+}
