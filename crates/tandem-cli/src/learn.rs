@@ -55,6 +55,9 @@ pub struct LearnArgs {
     /// Output model file (versioned JSON).
     #[arg(long, short = 'o', default_value = "model.json")]
     pub output: PathBuf,
+    /// Overwrite the output file if it already exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `--init` values.
@@ -104,6 +107,9 @@ pub struct ReproduceArgs {
     /// Output file (default: standard output).
     #[arg(long, short = 'o')]
     pub output: Option<PathBuf>,
+    /// Overwrite the output file if it already exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `--speed` values.
@@ -151,8 +157,24 @@ fn parse_columns(spec: &str) -> anyhow::Result<Vec<usize>> {
         .collect()
 }
 
+/// Refuses to replace a file the user already has, unless `--force` was given: the user's files are
+/// never overwritten without asking.
+fn refuse_overwrite(path: &std::path::Path, force: bool) -> anyhow::Result<()> {
+    if path.is_dir() {
+        bail!("{} is a directory, not a file", path.display());
+    }
+    if path.exists() && !force {
+        bail!(
+            "{} already exists; pass --force to overwrite it, or choose another -o",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 /// Entry point of `tandem learn`.
 pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
+    refuse_overwrite(&args.output, args.force)?;
     if args.states == 0 {
         bail!("--states must be at least 1");
     }
@@ -257,6 +279,9 @@ pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
 
 /// Entry point of `tandem reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
+    if let Some(p) = &args.output {
+        refuse_overwrite(p, args.force)?;
+    }
     let model = load_model(&args.model)?;
     let speed = match args.speed {
         SpeedArg::Slow => Speed::Slow,
@@ -403,6 +428,7 @@ mod tests {
             coupling: CouplingArg::Independent,
             pbdlib_compat: false,
             output: model.clone(),
+            force: false,
         };
         assert!(main(args).is_ok());
         let out = dir.join("rep.csv");
@@ -413,6 +439,7 @@ mod tests {
             horizon: Some(90),
             format: FormatArg::Csv,
             output: Some(out.clone()),
+            force: false,
         };
         assert!(reproduce(rargs).is_ok());
         let text = std::fs::read_to_string(&out).unwrap();
@@ -426,6 +453,7 @@ mod tests {
             horizon: None,
             format: FormatArg::Json,
             output: None,
+            force: false,
         };
         assert!(reproduce(rargs).is_err());
         std::fs::remove_dir_all(&dir).ok();

@@ -32,7 +32,27 @@ enum Command {
     Reproduce(learn::ReproduceArgs),
 }
 
+/// Restores the default action of SIGPIPE, so that `tandem ... | head` ends quietly when the reader
+/// closes the pipe (as Unix tools do) instead of panicking in `println!` on a broken pipe.
+#[cfg(unix)]
+fn default_sigpipe() {
+    const SIGPIPE: i32 = 13;
+    const SIG_DFL: usize = 0;
+    unsafe extern "C" {
+        fn signal(signum: i32, handler: usize) -> usize;
+    }
+    // SAFETY: `signal` from the C library, called once at start-up before any thread exists, with the
+    // default disposition; it has no other effect on the program's memory.
+    unsafe {
+        signal(SIGPIPE, SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn default_sigpipe() {}
+
 fn main() -> std::process::ExitCode {
+    default_sigpipe();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("TANDEM_LOG")

@@ -28,8 +28,8 @@ pub struct PlanArgs {
     #[arg(long, value_name = "P", allow_negative_numbers = true)]
     pub dead_end_penalty: Option<f64>,
     /// Also simulate N episodes (Monte Carlo) of the closed loop.
-    #[arg(long, value_name = "N")]
-    pub simulate: Option<usize>,
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub simulate: Option<u64>,
     /// Seed of the simulation and of LRTDP's trials.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -152,7 +152,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
     let sim = match args.simulate {
         Some(n) => Some(
             policy
-                .simulate(n, args.seed, args.max_steps)
+                .simulate(n as usize, args.seed, args.max_steps)
                 .context("simulation failed")?,
         ),
         None => None,

@@ -646,7 +646,6 @@ fn learn_rejects_bad_data_with_located_messages() {
 /// `tandem learn -o EXISTING` must not clobber a user's file silently: either it refuses (non-zero,
 /// file intact) or it says on stderr that it overwrote the file.
 #[test]
-#[ignore = "CLI bug: `tandem learn -o FILE` silently overwrites an existing FILE (no refusal, no --force, no warning)"]
 fn learn_does_not_clobber_an_existing_output_silently() {
     let dir = TempDir::new("learn_clobber");
     let good = dir.write("good.csv", &demo_csv(0, None));
@@ -937,7 +936,6 @@ fn experiment_json_matches_its_exit_code() {
 
 /// A closed stdout (`tandem plan ... | head -0`) must end the program quietly, not with a panic.
 #[test]
-#[ignore = "CLI bug: println! panics with 'failed printing to stdout: Broken pipe' when stdout is closed"]
 fn closed_stdout_does_not_panic() {
     let dir = TempDir::new("broken_pipe");
     let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
@@ -982,7 +980,6 @@ fn run_models_does_not_replace_a_foreign_file() {
 /// `plan --simulate 0` has no runs to average: a success rate of 0.0 is a made-up figure. Either
 /// refuse the flag or leave the figures out.
 #[test]
-#[ignore = "CLI bug: `tandem plan --simulate 0 --json` reports success_rate 0.0 and mean_reward 0.0 over 0 runs"]
 fn plan_simulate_zero_does_not_invent_figures() {
     let dir = TempDir::new("plan_sim0");
     let out = tandem(
