@@ -57,6 +57,31 @@ pub fn clamp_to_workspace(targets: &mut [PoseTarget]) {
     }
 }
 
+/// Unit vector from `p` to its closest point on the foot segment (toe to heel, `length` metres
+/// along the foot's -x axis from the toe tip); `None` closer than 5 mm.
+fn towards_foot(foot: &Pose, length: f64, p: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let toe = foot.translation.vector;
+    let heel = toe - foot.rotation * Vector3::x() * length;
+    let axis = toe - heel;
+    let s = ((p - heel).dot(&axis) / axis.norm_squared()).clamp(0.0, 1.0);
+    let r = heel + axis * s - p;
+    let d = r.norm();
+    (d >= 0.005).then(|| r / d)
+}
+
+/// Speed of the yield (on top of the foot's own velocity) when the contact force rises, m/s.
+pub const YIELD_SPEED: f64 = 0.15;
+/// Acceleration bound of the yield, m/s^2 (a retreat from the person; the Panda allows 13).
+pub const YIELD_ACCEL: f64 = 8.0;
+/// Speed bound of the yield, m/s: below the speed monitor's trip (0.9 x 0.40 m/s near the foot),
+/// so that a yield never crosses the near-foot speed bound (which limits the full speed).
+pub const YIELD_V_MAX: f64 = 0.30;
+/// Contact force (fraction of the force bound) from which a *rising* force makes the arm yield.
+pub const YIELD_FORCE_FRACTION: f64 = 0.4;
+/// Rate of rise of the contact force (N/s) that, above [`YIELD_FORCE_FRACTION`], makes the arm
+/// yield: the foot pushes into the shoe at more than ~3 cm/s (k_contact = 600 N/m).
+pub const YIELD_FORCE_RATE: f64 = 20.0;
+
 /// Joint damping of the emergency brake, N m s / rad.
 pub const BRAKE_DAMPING: f64 = 30.0;
 /// The foot frame must move this far (metres) before the targets are recomputed.
@@ -104,6 +129,8 @@ struct FootTrack {
     filtered: Option<Pose>,
     window: std::collections::VecDeque<(f64, Vector3<f64>)>,
     speed: f64,
+    /// Least-squares velocity over the window, m/s (zero with fewer than 5 samples).
+    vel: Vector3<f64>,
     home: Option<Pose>,
     unseen_since: Option<f64>,
 }
@@ -127,7 +154,8 @@ impl FootTrack {
                         self.window.clear();
                     }
                     self.window.push_back((m.stamp, m.pose.translation.vector));
-                    self.speed = self.slope_speed();
+                    self.vel = self.slope_velocity();
+                    self.speed = self.vel.norm();
                     self.last = Some((m.pose, m.stamp));
                     self.filtered = Some(match self.filtered {
                         Some(f) => {
@@ -150,11 +178,11 @@ impl FootTrack {
         }
     }
 
-    /// Norm of the least-squares velocity over the window (0 with fewer than 5 samples).
-    fn slope_speed(&self) -> f64 {
+    /// The least-squares velocity over the window (0 with fewer than 5 samples).
+    fn slope_velocity(&self) -> Vector3<f64> {
         let n = self.window.len();
         if n < 5 {
-            return 0.0;
+            return Vector3::zeros();
         }
         let tm = self.window.iter().map(|w| w.0).sum::<f64>() / n as f64;
         let pm = self.window.iter().map(|w| w.1).sum::<Vector3<f64>>() / n as f64;
@@ -163,7 +191,11 @@ impl FootTrack {
             stt += (t - tm) * (t - tm);
             stp += (p - pm) * (t - tm);
         }
-        if stt > 0.0 { (stp / stt).norm() } else { 0.0 }
+        if stt > 0.0 {
+            stp / stt
+        } else {
+            Vector3::zeros()
+        }
     }
 
     fn pose(&self) -> Option<Pose> {
@@ -196,6 +228,9 @@ pub struct SimBody<'a> {
     brakes: u64,
     shoe_stamp: Option<f64>,
     backing_off: bool,
+    /// Measured contact force of the previous tick, N, and its low-passed rate of change, N/s.
+    last_force: f64,
+    force_rate: f64,
 }
 
 /// Errors building the body.
@@ -255,6 +290,8 @@ impl<'a> SimBody<'a> {
             brakes: 0,
             shoe_stamp: None,
             backing_off: false,
+            last_force: 0.0,
+            force_rate: 0.0,
         };
         // Look before acting: let the camera deliver its first measurements (latency 30 ms).
         let mut scratch = EpisodeLog::memory();
@@ -293,6 +330,19 @@ impl<'a> SimBody<'a> {
             self.shoe_stamp = Some(m.stamp);
         }
         self.last_shoe
+    }
+
+    /// Whether the held shoe presses on the foot so that the arm, holding still (stopped or
+    /// waiting), must yield: the measured force is above `force_trip_fraction` of the bound, or
+    /// above [`YIELD_FORCE_FRACTION`] of it and rising faster than [`YIELD_FORCE_RATE`] (the user
+    /// moves the foot into the still shoe: yielding early keeps the force under the bound although
+    /// the foot may move at 0.4 m/s). During a motion the force monitor of [`Monitors`] applies.
+    fn must_yield(&self, obs: &Observation) -> Option<f64> {
+        let c = &self.monitors.cfg;
+        let f = obs.contact_force;
+        let trip = f > c.force_trip_fraction * c.force_bound
+            || (f > YIELD_FORCE_FRACTION * c.force_bound && self.force_rate > YIELD_FORCE_RATE);
+        (obs.holding && trip).then_some(YIELD_FORCE_FRACTION * c.force_bound)
     }
 
     /// Distance from the gripper (and the held shoe) to the perceived foot, metres.
@@ -401,6 +451,11 @@ impl<'a> SimBody<'a> {
         };
         let rec = self.world.step(cmd);
         let cfg = self.monitors.cfg;
+        let o = self.world.observe();
+        let rate = (o.contact_force - self.last_force) / self.world.config().dt;
+        // Low-pass over ~10 ms (the force sensor's noise is 0.2 N per tick).
+        self.force_rate += 0.1 * (rate - self.force_rate);
+        self.last_force = o.contact_force;
         if let Some((what, value, bound)) =
             self.safety
                 .check(&cfg, rec.ee_speed, rec.dist_to_foot, rec.contact_force)
@@ -477,8 +532,16 @@ impl<'a> SimBody<'a> {
         self.limiter.reset();
     }
 
-    /// Moves the gripper `dist` metres along the perceived foot's x axis (out of the shoe, towards
-    /// the toes) and holds there: the safe reaction to a contact force.
+    /// Yields to a contact force: the arm moves with the perceived foot's velocity (so the foot
+    /// no longer pushes into the shoe) plus [`YIELD_SPEED`] along the foot's x axis (sliding the
+    /// shoe out, towards the toes), until the force is below a fifth of the bound and the shoe has
+    /// slid `dist` metres out relative to the foot (or the force has stayed low for 0.2 s), at most
+    /// 2 s; then holds for [`STOP_HOLD`].
+    ///
+    /// It runs at most at [`YIELD_V_MAX`] (within the near-foot speed bound) and, being a retreat
+    /// from the person, at a higher acceleration than tracked motions ([`YIELD_ACCEL`]),
+    /// velocity-servoed (gain 30 /s) through the OSC, with the velocity component towards the foot
+    /// removed and the outward component dropped at the workspace boundary ([`REACH`]).
     fn back_off(&mut self, dist: f64, log: &mut EpisodeLog) {
         self.backing_off = true;
         let o = self.world.observe();
@@ -487,19 +550,76 @@ impl<'a> SimBody<'a> {
             .pose()
             .map(|f| f.rotation * Vector3::x())
             .unwrap_or_else(Vector3::x);
-        let mut p = to_ctrl(&o.ee_pose);
-        p.position += dir * dist;
-        let mut t = [PoseTarget::at_pose(&p, 1e4, 1e3)];
-        for i in 6..9 {
-            t[0].lambda[(i, i)] = 1e2;
+        let g = self.world.config().shoe;
+        let rel0 = self
+            .foot
+            .pose()
+            .map(|f| g.insertion(&g.shoe_for_ee(&o.ee_pose), &f).axial);
+        let (t0, mut low_since) = (o.t, None::<f64>);
+        let c = Vector3::from(SHOULDER);
+        let f_low = 0.2 * self.monitors.cfg.force_bound;
+        loop {
+            let o = self.world.observe();
+            self.foot.update(&o);
+            let mut v_des = self.foot.vel + dir * YIELD_SPEED;
+            // Never towards the foot: drop a component along the direction to it.
+            if let Some(u) = self
+                .foot
+                .pose()
+                .and_then(|fp| towards_foot(&fp, g.length, &o.ee_pose.translation.vector))
+            {
+                let towards = v_des.dot(&u);
+                if towards > 0.0 {
+                    v_des -= u * towards;
+                }
+            }
+            let radial = o.ee_pose.translation.vector - c;
+            if radial.norm() > REACH {
+                let ur = radial / radial.norm();
+                let out = v_des.dot(&ur);
+                if out > 0.0 {
+                    v_des -= ur * out;
+                }
+            }
+            if v_des.norm() > YIELD_V_MAX {
+                v_des *= YIELD_V_MAX / v_des.norm();
+            }
+            let mut a = (v_des - o.ee_vel) * 30.0;
+            if a.norm() > YIELD_ACCEL {
+                a *= YIELD_ACCEL / a.norm();
+            }
+            let mut w = -o.ee_omega * 20.0;
+            if w.norm() > 6.0 {
+                w *= 6.0 / w.norm();
+            }
+            let cmd = tandem_control::CartesianCommand {
+                pose: to_ctrl(&o.ee_pose),
+                twist: Twist::new(v_des, Vector3::zeros()),
+                accel: Twist::new(a, w),
+            };
+            let o = self.tick(&Command::cartesian(cmd), log, None);
+            let out = match (rel0, self.foot.pose()) {
+                (Some(r0), Some(f)) => g.insertion(&g.shoe_for_ee(&o.ee_pose), &f).axial - r0,
+                _ => (o.t - t0) * YIELD_SPEED,
+            };
+            if o.contact_force < f_low {
+                low_since.get_or_insert(o.t);
+            } else {
+                low_since = None;
+            }
+            // Done when the shoe has slid out far enough, or the force has stayed low for 0.2 s,
+            // and the force is low now; at most 2 s (a shoe still pressed then is left to the
+            // monitors and the planner).
+            let low_long = low_since.is_some_and(|s| o.t - s > 0.2);
+            if ((out >= dist || low_long) && o.contact_force < f_low)
+                || o.t - t0 > 2.0
+                || !o.holding
+            {
+                break;
+            }
         }
-        clamp_to_workspace(&mut t);
-        self.current_seq.clear();
-        let _ = self.tracker.set_plan(&t, &[0]);
-        self.limiter.reset();
-        self.run_for(STOP_HOLD + 0.3, GripperCommand::Keep, log);
         self.hold_here();
-        self.run_for(0.1, GripperCommand::Keep, log);
+        self.run_for(STOP_HOLD, GripperCommand::Keep, log);
         self.backing_off = false;
     }
 
@@ -568,8 +688,9 @@ impl<'a> SimBody<'a> {
             self.foot.update(&obs);
             // A held shoe pressed by the foot (the user moving it into the shoe while the arm
             // holds) makes the arm yield, as during a motion.
-            let f_trip = self.monitors.cfg.force_trip_fraction * self.monitors.cfg.force_bound;
-            if !self.backing_off && obs.holding && obs.contact_force > f_trip {
+            if !self.backing_off
+                && let Some(f_trip) = self.must_yield(&obs)
+            {
                 log.push(
                     obs.t,
                     Record::MonitorTrip {
@@ -859,8 +980,7 @@ impl Body for SimBody<'_> {
             k += 1;
             // The force monitor also watches while the arm waits holding the shoe at the foot
             // (a fidgeting foot pushes into the held shoe): yield by sliding the shoe back out.
-            let f_trip = self.monitors.cfg.force_trip_fraction * self.monitors.cfg.force_bound;
-            if obs.holding && obs.contact_force > f_trip {
+            if let Some(f_trip) = self.must_yield(&obs) {
                 log.push(
                     obs.t,
                     Record::MonitorTrip {

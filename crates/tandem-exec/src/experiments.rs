@@ -103,13 +103,10 @@ fn safety_check(rows: &[(Row, Vec<EpisodeSummary>)]) -> Check {
     )
 }
 
-/// Runs one experiment.
-pub fn run_experiment(
-    kind: ExperimentKind,
-    opts: &ExperimentOptions,
-    lib: &PrimitiveLibrary,
-) -> Result<ExperimentTable, crate::system::SystemError> {
-    let n = opts.episodes.unwrap_or(kind.default_episodes()).max(1);
+/// The conditions (rows) of an experiment, in table order: recovery = [replanning, fixed plan];
+/// ask = [calm, jumpy, fidgety, jumpy+fidgety non-informative]; speed = the six matched profiles
+/// (in [`UserModel::all`] order), then the mismatch (planner quick, user slow).
+pub fn conditions(kind: ExperimentKind) -> Vec<Scenario> {
     let medium_inf = UserModel {
         speed: Speed::Medium,
         informative: true,
@@ -133,7 +130,79 @@ pub fn run_experiment(
                 replanning: false,
                 ..base.clone()
             };
-            let rows = run_rows(lib, &[base, fixed], n, opts)?;
+            vec![base, fixed]
+        }
+        ExperimentKind::Ask => {
+            let p0 = UserParams::default();
+            let jumpy = UserParams {
+                comfort_speed: p0.comfort_speed.map(|v| 0.75 * v),
+                ..p0
+            };
+            let fidgety = UserParams {
+                fidget_rate_base: 0.15,
+                ..p0
+            };
+            let both = UserParams {
+                fidget_rate_base: 0.15,
+                ..jumpy
+            };
+            let non_inf = UserModel {
+                speed: Speed::Medium,
+                informative: false,
+            };
+            let sc = |label: &str, m: UserModel, params: UserParams| Scenario {
+                label: label.into(),
+                user_model: m,
+                user_true: m,
+                user_params: params,
+                ..Scenario::default()
+            };
+            let scenarios = [
+                sc("calm user (population defaults)", medium_inf, p0),
+                sc("jumpy user (foot withdrawn)", medium_inf, jumpy),
+                sc("fidgety user (foot moving)", medium_inf, fidgety),
+                sc("jumpy+fidgety, non-informative", non_inf, both),
+            ];
+            scenarios.to_vec()
+        }
+        ExperimentKind::Speed => {
+            let mut scenarios: Vec<Scenario> = UserModel::all()
+                .into_iter()
+                .map(|m| Scenario {
+                    label: format!("matched {m}"),
+                    user_model: m,
+                    user_true: m,
+                    ..Scenario::default()
+                })
+                .collect();
+            let slow_inf = UserModel {
+                speed: Speed::Slow,
+                informative: true,
+            };
+            scenarios.push(Scenario {
+                label: "MISMATCH planner quick, user slow".into(),
+                user_model: UserModel {
+                    speed: Speed::Quick,
+                    informative: true,
+                },
+                user_true: slow_inf,
+                ..Scenario::default()
+            });
+            scenarios
+        }
+    }
+}
+
+/// Runs one experiment.
+pub fn run_experiment(
+    kind: ExperimentKind,
+    opts: &ExperimentOptions,
+    lib: &PrimitiveLibrary,
+) -> Result<ExperimentTable, crate::system::SystemError> {
+    let n = opts.episodes.unwrap_or(kind.default_episodes()).max(1);
+    match kind {
+        ExperimentKind::Recovery => {
+            let rows = run_rows(lib, &conditions(kind), n, opts)?;
             let (r, f) = (&rows[0].0, &rows[1].0);
             let checks = vec![
                 check(
@@ -169,37 +238,7 @@ pub fn run_experiment(
             })
         }
         ExperimentKind::Ask => {
-            let p0 = UserParams::default();
-            let jumpy = UserParams {
-                comfort_speed: p0.comfort_speed.map(|v| 0.75 * v),
-                ..p0
-            };
-            let fidgety = UserParams {
-                fidget_rate_base: 0.15,
-                ..p0
-            };
-            let both = UserParams {
-                fidget_rate_base: 0.15,
-                ..jumpy
-            };
-            let non_inf = UserModel {
-                speed: Speed::Medium,
-                informative: false,
-            };
-            let sc = |label: &str, m: UserModel, params: UserParams| Scenario {
-                label: label.into(),
-                user_model: m,
-                user_true: m,
-                user_params: params,
-                ..Scenario::default()
-            };
-            let scenarios = [
-                sc("calm user (population defaults)", medium_inf, p0),
-                sc("jumpy user (foot withdrawn)", medium_inf, jumpy),
-                sc("fidgety user (foot moving)", medium_inf, fidgety),
-                sc("jumpy+fidgety, non-informative", non_inf, both),
-            ];
-            let rows = run_rows(lib, &scenarios, n, opts)?;
+            let rows = run_rows(lib, &conditions(kind), n, opts)?;
             let r = |i: usize| &rows[i].0;
             let checks = vec![
                 check(
@@ -235,29 +274,7 @@ pub fn run_experiment(
             })
         }
         ExperimentKind::Speed => {
-            let mut scenarios: Vec<Scenario> = UserModel::all()
-                .into_iter()
-                .map(|m| Scenario {
-                    label: format!("matched {m}"),
-                    user_model: m,
-                    user_true: m,
-                    ..Scenario::default()
-                })
-                .collect();
-            let slow_inf = UserModel {
-                speed: Speed::Slow,
-                informative: true,
-            };
-            scenarios.push(Scenario {
-                label: "MISMATCH planner quick, user slow".into(),
-                user_model: UserModel {
-                    speed: Speed::Quick,
-                    informative: true,
-                },
-                user_true: slow_inf,
-                ..Scenario::default()
-            });
-            let rows = run_rows(lib, &scenarios, n, opts)?;
+            let rows = run_rows(lib, &conditions(kind), n, opts)?;
             let mut checks = Vec::new();
             for (i, m) in UserModel::all().into_iter().enumerate() {
                 let r = &rows[i].0;
