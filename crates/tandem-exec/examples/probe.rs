@@ -27,6 +27,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let t0 = std::time::Instant::now();
     let (mut fitted, mut sim) = (0, 0.0);
     for seed in seed0..seed0 + n {
+        if std::env::var_os("PROBE_SCENE").is_some() {
+            let c = tandem_sim::WorldConfig::with_random_scene(seed);
+            let h = c.shoe.ee_for_shoe(&c.scene.shoe_stand).translation.vector;
+            let sh = nalgebra::Vector3::from(tandem_exec::body::SHOULDER);
+            println!(
+                "seed {seed}: grasp pose {:.3} m from the shoulder",
+                (h - sh).norm()
+            );
+            continue;
+        }
         let out = run_scenario(&lib, &sc, seed, None)?;
         let s = &out.summary;
         sim += s.sim_time;

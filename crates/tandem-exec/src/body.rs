@@ -45,14 +45,26 @@ pub const SHOULDER: [f64; 3] = [0.0, 0.0, 0.333];
 /// need large joint speeds and braking is slow.
 pub const REACH: f64 = 0.70;
 
+/// Reach allowed for grasping the shoe (metres from the shoulder): a grasp happens at the stand
+/// or at the user's hand, with the arm slow and settling, so it may go closer to the Panda's
+/// limit (0.855 m) than [`REACH`]; a stand placed 0.70-0.75 m away is otherwise never grasped
+/// (the servo stops short of the handle and every retry fails the same way).
+pub const GRASP_REACH: f64 = 0.76;
+
 /// Pulls every target position back into the reachable workspace (see [`REACH`]).
 pub fn clamp_to_workspace(targets: &mut [PoseTarget]) {
+    clamp_to_reach(targets, REACH);
+}
+
+/// Pulls every target position back onto the sphere of radius `reach` (metres) around the
+/// shoulder.
+pub fn clamp_to_reach(targets: &mut [PoseTarget], reach: f64) {
     let c = Vector3::from(SHOULDER);
     for t in targets {
         let d = t.position - c;
         let n = d.norm();
-        if n > REACH {
-            t.position = c + d * (REACH / n);
+        if n > reach {
+            t.position = c + d * (reach / n);
         }
     }
 }
@@ -638,7 +650,7 @@ impl<'a> SimBody<'a> {
         for i in 6..9 {
             t[0].lambda[(i, i)] = 1e2;
         }
-        clamp_to_workspace(&mut t);
+        clamp_to_reach(&mut t, GRASP_REACH);
         // A shoe out of reach (or misperceived far away) is not servoed to.
         if (t[0].position - target.position).norm() > 1e-9
             || (target.position - obs.ee_pose.translation.vector).norm() > 0.08
@@ -736,13 +748,18 @@ impl<'a> SimBody<'a> {
     ) -> Result<Option<crate::monitor::Trip>, String> {
         let dt = self.world.config().dt;
         let factor = speed.duration_factor();
+        let reach = if prim == Primitive::GraspShoe {
+            GRASP_REACH
+        } else {
+            REACH
+        };
         let obs = self.world.observe();
         let mut frames = self.frames(&obs);
         let mut targets = self
             .lib
             .targets_at(prim, &frames, factor)
             .map_err(|e| format!("reproducing {}: {e}", prim.name()))?;
-        clamp_to_workspace(&mut targets);
+        clamp_to_reach(&mut targets, reach);
         let mut current = targets.clone();
         let mut lambda_q = frames[1].q;
         let seq = self
@@ -773,7 +790,7 @@ impl<'a> SimBody<'a> {
                 if moved {
                     frames[1] = fresh[1];
                     if let Ok(mut t) = self.lib.targets_at(prim, &frames, factor) {
-                        clamp_to_workspace(&mut t);
+                        clamp_to_reach(&mut t, reach);
                         if turned {
                             // The frame turned: the precisions change, the gains are redone.
                             lambda_q = fresh[1].q;
