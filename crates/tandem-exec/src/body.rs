@@ -830,7 +830,19 @@ impl<'a> SimBody<'a> {
                 force: obs.contact_force,
                 foot_relevant,
             };
-            if let Some(trip) = self.monitors.check(&mi) {
+            // During the insertion a fast-rising force (the foot moving into the shoe) trips the
+            // force monitor at half the bound already: the moving arm needs longer to yield.
+            let c = &self.monitors.cfg;
+            let early = (prim == Primitive::InsertFoot
+                && obs.holding
+                && obs.contact_force > 0.5 * c.force_bound
+                && self.force_rate > 2.0 * YIELD_FORCE_RATE)
+                .then_some(crate::monitor::Trip {
+                    kind: crate::monitor::MonitorKind::SafetyForce,
+                    value: obs.contact_force,
+                    bound: 0.5 * c.force_bound,
+                });
+            if let Some(trip) = early.or_else(|| self.monitors.check(&mi)) {
                 log.push(
                     obs.t,
                     Record::MonitorTrip {
