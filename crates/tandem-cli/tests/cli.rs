@@ -959,7 +959,6 @@ fn closed_stdout_does_not_panic() {
 /// by freshly learned primitives: "learned and written there when missing or stale" does not cover
 /// a file of another kind.
 #[test]
-#[ignore = "CLI bug: `tandem run --models notes.txt` overwrites a non-cache file with the learned primitives"]
 fn run_models_does_not_replace_a_foreign_file() {
     let dir = TempDir::new("run_models_foreign");
     let notes = dir.write("notes.txt", "my notes, not primitives\n");

@@ -80,6 +80,11 @@ pub enum SkillError {
     /// Invalid options.
     #[error("invalid primitive-learning option: {0}")]
     Options(String),
+    /// The model path holds a file that is not a primitives cache: it is never replaced.
+    #[error(
+        "{0} exists and is not a tandem primitives file; refusing to overwrite it (choose another --models path)"
+    )]
+    Foreign(PathBuf),
 }
 
 /// How to obtain the primitives.
@@ -329,11 +334,31 @@ impl PrimitiveLibrary {
         {
             return Ok((lib, false));
         }
+        if let Some(p) = &path
+            && p.exists()
+            && !Self::is_cache_file(p)
+        {
+            return Err(SkillError::Foreign(p.clone()));
+        }
         let lib = Self::learn(opts)?;
         if let Some(p) = &path {
             lib.save(p)?;
         }
         Ok((lib, true))
+    }
+
+    /// Whether `path` is a primitives cache of ours (of any format version or hash: a JSON object with
+    /// `format`, `hash` and `models`), i.e. a file that may be
+    /// replaced when stale. Anything else the user keeps there is left alone.
+    fn is_cache_file(path: &Path) -> bool {
+        std::fs::read_to_string(path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .is_some_and(|v| {
+                v.get("format").is_some_and(|f| f.is_u64())
+                    && v.get("hash").is_some_and(|h| h.is_string())
+                    && v.get("models").is_some_and(|m| m.is_array())
+            })
     }
 
     /// Reads a model file; `None` if missing, unreadable, of another format or stale.
