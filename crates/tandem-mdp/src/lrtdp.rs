@@ -61,14 +61,7 @@ impl Lrtdp {
         seed: u64,
     ) -> Result<Self, MdpError> {
         let obj = Objective::new(task, criterion, dead_ends)?;
-        if obj.has_negative_cost {
-            let (action, reward) = crate::objective::first_positive_reward(task);
-            return Err(MdpError::NegativeCost {
-                action,
-                reward,
-                what: "LRTDP (admissible heuristic)",
-            });
-        }
+        crate::objective::require_nonnegative_costs(task, &obj, "LRTDP (admissible heuristic)")?;
         Ok(Lrtdp {
             h: HMax::new(task, &obj),
             vi: ValueIteration::with_objective(obj),

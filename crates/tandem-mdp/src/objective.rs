@@ -154,6 +154,25 @@ pub fn least_cost(o: &tandem_ppddl::Outcome) -> f64 {
     c
 }
 
+/// Refuses `task` for `what`, a method that needs non-negative action costs (an admissible
+/// heuristic, a shortest-path search), when `obj` found a negative cost; names the first action with
+/// a positive reward in the error.
+pub fn require_nonnegative_costs(
+    task: &Task,
+    obj: &Objective,
+    what: &'static str,
+) -> Result<(), MdpError> {
+    if !obj.has_negative_cost {
+        return Ok(());
+    }
+    let (action, reward) = first_positive_reward(task);
+    Err(MdpError::NegativeCost {
+        action,
+        reward,
+        what,
+    })
+}
+
 /// The first ground action with a positive effect reward (a possible negative cost), for errors.
 pub fn first_positive_reward(task: &Task) -> (String, f64) {
     task.actions

@@ -51,14 +51,7 @@ impl Replanner {
     /// `dead_ends` only sets how its evaluation reports them).
     pub fn new(task: &Task, criterion: Criterion, dead_ends: DeadEnds) -> Result<Self, MdpError> {
         let obj = Objective::new(task, criterion, dead_ends)?;
-        if obj.has_negative_cost {
-            let (action, reward) = crate::objective::first_positive_reward(task);
-            return Err(MdpError::NegativeCost {
-                action,
-                reward,
-                what: "the determinised search",
-            });
-        }
+        crate::objective::require_nonnegative_costs(task, &obj, "the determinised search")?;
         Ok(Replanner {
             h: HMax::new(task, &obj),
             obj,
