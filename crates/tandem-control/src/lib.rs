@@ -87,6 +87,7 @@ pub use limiter::{Bounds, Limited, LimiterConfig, SpeedLimiter};
 pub use lqt::{LqtSolution, lqt_batch, lqt_cost, lqt_recursive};
 pub use osc::{
     ArmSim, ArmState, CartesianCommand, Osc, OscGains, OscOutput, StepFlags, TaskInertia, arm_tick,
+    scale_to_torque_limits,
 };
 pub use panda::{Jacobian, JointLimits, Kinematics, PANDA_READY, Panda, Vector7};
 pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};

@@ -350,17 +350,49 @@ impl Osc {
         // N τ0 = τ0 − Jᵀ J̄ᵀ τ0, J̄ᵀ τ0 = Λ J M⁻¹ τ0.
         let jbar_t_tau0 = lambda * (jm * tau0);
         let tau_null = tau0 - j.transpose() * jbar_t_tau0;
-        let tau = tau_task + tau_null - state.dq * g.joint_damping + kin.gravity;
-        if !tau.iter().all(|v| v.is_finite()) {
+        let rest = tau_task + tau_null - state.dq * g.joint_damping;
+        if !rest.iter().all(|v| v.is_finite()) {
             return fallback(true);
         }
-        let (tau, saturated) = safe(tau);
+        let (tau, scale) = scale_to_torque_limits(&kin.gravity, &rest, &tau_max);
+        let (tau, clipped) = safe(tau);
+        let saturated = clipped || scale < 1.0;
         OscOutput {
             tau,
             saturated,
             fallback: false,
         }
     }
+}
+
+/// Torque-feasible scaling: `tau = g + s * rest` with the largest `s` in `[0, 1]` for which every
+/// joint torque stays within `tau_max` (Nm).
+///
+/// Clipping each joint at its limit on its own (what the motor does) changes the *direction* of
+/// the resulting motion: when the shoulder saturates while the arm brakes forward-reaching, the
+/// clipped torque no longer holds the arm up and the end effector falls. Scaling the
+/// non-gravity part uniformly keeps gravity compensated and the commanded task (and null-space)
+/// accelerations in their direction, only smaller - the standard remedy for actuator saturation
+/// in operational-space control (cf. Khatib 1987, sec. on torque limits; Chang & Khatib,
+/// "Operational space dynamics: efficient algorithms for modeling and control of branching
+/// mechanisms", ICRA 2000). Joints whose gravity torque alone exceeds the limit cannot be helped
+/// and are left to the final clipping. Returns `(tau, s)`.
+pub fn scale_to_torque_limits(g: &Vector7, rest: &Vector7, tau_max: &Vector7) -> (Vector7, f64) {
+    let mut s: f64 = 1.0;
+    for i in 0..7 {
+        let (gi, ri, m) = (g[i], rest[i], tau_max[i]);
+        if (gi + ri).abs() <= m || ri == 0.0 {
+            continue;
+        }
+        if gi.abs() >= m {
+            // Gravity alone is beyond the limit: nothing to gain on this joint.
+            continue;
+        }
+        // |gi + s ri| = m on the side ri points to.
+        let bound = (m * ri.signum() - gi) / ri;
+        s = s.min(bound.clamp(0.0, 1.0));
+    }
+    (g + rest * s, s)
 }
 
 /// Flags of one simulation step.

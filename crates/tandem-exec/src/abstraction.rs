@@ -11,9 +11,9 @@
 //! |---|---|---|---|
 //! | `(shoe-grasped)` | gripper closed on an object and shoe within `grasp_dist` of the gripper | 0.03 m | 0.05 m |
 //! | `(at-foot)` | held shoe's distance to the foot's entry pose | < 0.03 m | > 0.06 m |
-//! | `(foot-away)` | foot's distance from its home region, or unseen for longer than `lost_after` | > 0.20 m (or unseen 0.5 s) | < 0.12 m (and seen) |
+//! | `(foot-away)` | foot's distance from its home region (a dropped foot is 12.6 cm from it), or unseen for longer than `lost_after` | > 0.11 m (or unseen 0.5 s) | < 0.07 m (and seen) |
 //! | `(foot-moving)` | foot speed (least-squares slope over 200 ms of camera samples) | > 0.07 m/s | < 0.035 m/s |
-//! | `(shoe-fitted)` | fraction of the foot inside the shoe (perceived; the world's own fit depth is 0.95) | > 0.95 | < 0.60 |
+//! | `(shoe-fitted)` | fraction of the foot inside the shoe (perceived; the world's own fit depth is 0.90, perception adds ~1 % of noise) | > 0.92 | < 0.60 |
 //! | `(shoe-released)` | gripper open, shoe fitted and the gripper at least `release_dist` from the shoe | 0.05 m | 0.03 m |
 //! | `(shoe-near-foot)` | shoe not held, not fitted, its distance to the foot's entry pose (foot not away) | < 0.10 m | > 0.14 m |
 //!
@@ -85,12 +85,12 @@ impl Default for Thresholds {
             grasp_off: 0.05,
             at_foot_on: 0.03,
             at_foot_off: 0.06,
-            away_on: 0.20,
-            away_off: 0.12,
+            away_on: 0.11,
+            away_off: 0.07,
             lost_after: 0.5,
             moving_on: 0.07,
             moving_off: 0.035,
-            fitted_on: 0.95,
+            fitted_on: 0.92,
             fitted_off: 0.60,
             release_on: 0.05,
             release_off: 0.03,

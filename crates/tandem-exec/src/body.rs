@@ -94,8 +94,14 @@ pub const YIELD_FORCE_FRACTION: f64 = 0.4;
 /// yield: the foot pushes into the shoe at more than ~3 cm/s (k_contact = 600 N/m).
 pub const YIELD_FORCE_RATE: f64 = 20.0;
 
-/// Joint damping of the emergency brake, N m s / rad.
+/// Joint damping of the emergency brake, N m s / rad (clipped per joint around the gravity
+/// torque at the torque limits).
 pub const BRAKE_DAMPING: f64 = 30.0;
+/// The brake also engages when a joint exceeds this fraction of its velocity limit.
+pub const BRAKE_JOINT_SPEED: f64 = 0.8;
+/// The engaged brake is released when the speed has come down to this fraction of the bound that
+/// engaged it.
+pub const BRAKE_RELEASE: f64 = 0.6;
 /// The foot frame must move this far (metres) before the targets are recomputed.
 pub const RETARGET_SHIFT: f64 = 0.005;
 /// ... and turn this far (radians) before the precisions (hence the LQT gains) are recomputed.
@@ -238,6 +244,7 @@ pub struct SimBody<'a> {
     violations_logged: usize,
     current_seq: Vec<usize>,
     brakes: u64,
+    braking: bool,
     shoe_stamp: Option<f64>,
     backing_off: bool,
     /// Measured contact force of the previous tick, N, and its low-passed rate of change, N/s.
@@ -300,6 +307,7 @@ impl<'a> SimBody<'a> {
             violations_logged: 0,
             current_seq: Vec::new(),
             brakes: 0,
+            braking: false,
             shoe_stamp: None,
             backing_off: false,
             last_force: 0.0,
@@ -449,11 +457,33 @@ impl<'a> SimBody<'a> {
             < self.monitors.cfg.near_radius + 0.05;
         let v_trip = self.monitors.cfg.trip_fraction * self.monitors.cfg.ee_speed_bound;
         let braked;
-        let cmd = if (near && v > v_trip) || v > 0.6 {
+        // Latched with hysteresis: engaged above the trip speed, released below
+        // `BRAKE_RELEASE` of it (a brake released at once would alternate with the tracker tick
+        // by tick and hold the speed at the bound instead of bringing it down).
+        // A joint close to its velocity limit (a near-singular wrist spinning up while the end
+        // effector barely turns) is braked as well: at the limit the motor clamps the joint
+        // speed, the operational-space model no longer holds and the end effector goes where
+        // the command does not say.
+        let dq = self.world.arm_state().dq;
+        let dq_max = self.world.panda().limits.dq_max;
+        let joint_ratio = (0..7).map(|i| dq[i].abs() / dq_max[i]).fold(0.0, f64::max);
+        let engage = (near && v > v_trip) || v > 0.6 || joint_ratio > BRAKE_JOINT_SPEED;
+        let release = (v < BRAKE_RELEASE * v_trip || (!near && v < BRAKE_RELEASE * 0.6))
+            && joint_ratio < BRAKE_RELEASE * BRAKE_JOINT_SPEED;
+        self.braking = engage || (self.braking && !release);
+        let cmd = if self.braking {
             let kin = self.world.kinematics();
-            let dq = self.world.arm_state().dq;
+            let tau_max = self.world.panda().limits.tau_max;
+            // Per joint, the damping torque is clipped around the gravity torque (never the
+            // gravity compensation itself: a clipped shoulder would let the arm fall).
+            let mut tau = kin.gravity;
+            for i in 0..7 {
+                let lo = -tau_max[i] - kin.gravity[i];
+                let hi = tau_max[i] - kin.gravity[i];
+                tau[i] += (-dq[i] * BRAKE_DAMPING).clamp(lo.min(0.0), hi.max(0.0));
+            }
             braked = Command {
-                arm: ArmCommand::Torques(kin.gravity - dq * BRAKE_DAMPING),
+                arm: ArmCommand::Torques(tau),
                 gripper: cmd.gripper,
             };
             self.brakes += 1;
