@@ -179,3 +179,53 @@ fn singular_configuration_and_bad_commands_give_finite_torques() {
     assert!(flags.torque_clipped);
     assert!(sim2.state.q.iter().all(|v| v.is_finite()));
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+    /// Torque-feasible scaling keeps every joint within its limit (when gravity alone is), keeps
+    /// gravity, scales the rest uniformly (same direction), and leaves feasible torques alone.
+    #[test]
+    fn torque_scaling_keeps_gravity_and_direction(
+        g in proptest::collection::vec(-60.0..60.0f64, 7),
+        rest in proptest::collection::vec(-200.0..200.0f64, 7),
+    ) {
+        let tau_max = Panda::new().limits.tau_max;
+        let mut g = Vector7::from_iterator(g);
+        for i in 4..7 {
+            g[i] *= 0.15; // wrist gravity within the 12 Nm limits
+        }
+        let rest = Vector7::from_iterator(rest);
+        let (tau, s) = tandem_control::scale_to_torque_limits(&g, &rest, &tau_max);
+        prop_assert!((0.0..=1.0).contains(&s));
+        for i in 0..7 {
+            prop_assert!(tau[i].abs() <= tau_max[i] + 1e-9, "joint {i}: {} > {}", tau[i], tau_max[i]);
+        }
+        let back = (tau - g) / s.max(1e-300);
+        if s > 0.0 {
+            prop_assert!((back - rest).norm() <= 1e-9 * rest.norm().max(1.0));
+        }
+        let feasible = (0..7).all(|i| (g[i] + rest[i]).abs() <= tau_max[i]);
+        prop_assert_eq!(feasible, s == 1.0);
+    }
+}
+
+#[test]
+fn saturated_braking_does_not_let_the_arm_fall() {
+    // An outstretched arm moving forward and down is decelerated hard: per-joint clipping at the
+    // shoulder's limit would drop the gravity compensation; the scaled torque never does.
+    let panda = Panda::with_hand();
+    let mut q = Vector7::from(PANDA_READY);
+    q[1] = 0.6;
+    q[3] = -1.4;
+    let kin = panda.kinematics(&q);
+    let tau_max = panda.limits.tau_max;
+    let rest = Vector7::from([0.0, -80.0, 0.0, -40.0, 0.0, 5.0, 0.0]);
+    let (tau, s) = tandem_control::scale_to_torque_limits(&kin.gravity, &rest, &tau_max);
+    assert!(s < 1.0, "the request must be infeasible for this test (s = {s})");
+    // Joint accelerations are those of the unsaturated command scaled by s: M q'' = s * rest.
+    for i in 0..7 {
+        let ddq = (tau[i] - kin.gravity[i]) / kin.inertia_diag[i];
+        let want = s * rest[i] / kin.inertia_diag[i];
+        assert!((ddq - want).abs() < 1e-9, "joint {i}: {ddq} vs {want}");
+    }
+}
