@@ -164,7 +164,7 @@ impl Default for UserParams {
             motion_speed: 0.02,
             motion_still_time: 0.5,
             inform_valid_for: 15.0,
-            inform_annoyance: 2.0,
+            inform_annoyance: 1.0,
             tiring_grace: 0.8,
             idle_tiring_rate: 0.2,
             idle_grace: 2.0,
