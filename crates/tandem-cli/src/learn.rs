@@ -231,7 +231,26 @@ pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
         if args.data.iter().any(|p| is_json(p)) {
             bail!("TP JSON demos must be given alone (one .json file)");
         }
-        let mut demos: Vec<Demo> = io::read_demos(&args.data)?;
+        // One file at a time, so that a demo index in an error can be traced back to its file.
+        let mut demos: Vec<Demo> = Vec::new();
+        let mut sources: Vec<(PathBuf, usize)> = Vec::new();
+        for p in &args.data {
+            let d = io::read_demos(std::slice::from_ref(p))?;
+            sources.extend((0..d.len()).map(|k| (p.clone(), k)));
+            demos.extend(d);
+        }
+        let locate = |e: tandem_motion::MotionError| -> anyhow::Error {
+            let demo = match &e {
+                tandem_motion::MotionError::NonFinite { demo, .. } => Some(*demo),
+                _ => None,
+            };
+            match demo.and_then(|i| sources.get(i)) {
+                Some((file, k)) => {
+                    anyhow::Error::new(e).context(format!("in {} (its demo {k})", file.display()))
+                }
+                None => anyhow::Error::new(e),
+            }
+        };
         if let Some(spec) = &args.columns {
             let cols = parse_columns(spec)?;
             demos = demos
@@ -242,7 +261,8 @@ pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
         }
         let dim = demos[0].dim();
         let (m, report) =
-            Hsmm::fit_with_progress(&demos, &Layout::euclidean(dim)?, &hopts, &mut progress)?;
+            Hsmm::fit_with_progress(&demos, &Layout::euclidean(dim)?, &hopts, &mut progress)
+                .map_err(locate)?;
         let ll = m.hmm.loglik_per_demo(&demos)?;
         (Model::Hsmm(m), report, ll)
     };

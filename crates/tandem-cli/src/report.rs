@@ -259,6 +259,37 @@ fn speed_svg(trace: &Trace) -> Result<String> {
     Ok(s)
 }
 
+/// The files a report writes into its directory (each name after the episode prefix).
+pub const REPORT_FILES: [&str; 4] = ["path.svg", "hsmm-state.svg", "speed.svg", "actions.dot"];
+
+/// Checks, before an episode runs, that a report can be written to `dir`: it is a directory (or
+/// does not exist yet) and, unless `force`, none of the files it would write (for every prefix)
+/// exists already, so that no earlier report is replaced without asking.
+pub fn check_report_dir(dir: &Path, prefixes: &[String], force: bool) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!(
+            "--report {}: exists and is not a directory (the report is a directory of SVG and DOT files)",
+            dir.display()
+        );
+    }
+    if force {
+        return Ok(());
+    }
+    for p in prefixes {
+        for f in REPORT_FILES {
+            let path = dir.join(format!("{p}{f}"));
+            if path.exists() {
+                anyhow::bail!(
+                    "--report {}: {} exists; pass --force to replace it or choose another directory",
+                    dir.display(),
+                    path.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Writes the report of one episode into `dir` (files prefixed by `prefix`). Returns the paths.
 pub fn write_report(
     dir: &Path,
@@ -267,11 +298,12 @@ pub fn write_report(
     demos: &DemoPaths,
     log: &[LogLine],
 ) -> Result<Vec<std::path::PathBuf>> {
+    let [a, b, c, d] = REPORT_FILES;
     let files = [
-        (format!("{prefix}path.svg"), path_svg(trace, demos)?),
-        (format!("{prefix}hsmm-state.svg"), hsmm_svg(trace)?),
-        (format!("{prefix}speed.svg"), speed_svg(trace)?),
-        (format!("{prefix}actions.dot"), actions_dot(log)),
+        (format!("{prefix}{a}"), path_svg(trace, demos)?),
+        (format!("{prefix}{b}"), hsmm_svg(trace)?),
+        (format!("{prefix}{c}"), speed_svg(trace)?),
+        (format!("{prefix}{d}"), actions_dot(log)),
     ];
     let mut out = Vec::new();
     for (name, text) in files {

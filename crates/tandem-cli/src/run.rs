@@ -34,7 +34,7 @@ pub struct RunArgs {
     /// Episode log (JSON Lines). Default: a fresh out/episode-<seed>.jsonl.
     #[arg(long)]
     log: Option<PathBuf>,
-    /// Overwrite the --log file if it exists.
+    /// Overwrite the --log file and the --report files if they exist.
     #[arg(long)]
     force: bool,
     /// Write SVG plots and the DOT graph of the actions into this directory.
@@ -65,6 +65,19 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         anyhow::bail!(
             "--log names one file; with --episodes > 1 leave it out (each episode gets a fresh out/episode-<seed>.jsonl)"
         );
+    }
+    let report_prefix = |seed: u64| {
+        if args.episodes > 1 {
+            format!("episode-{seed}-")
+        } else {
+            String::new()
+        }
+    };
+    if let Some(dir) = &args.report {
+        let prefixes: Vec<String> = (0..args.episodes as u64)
+            .map(|i| report_prefix(args.seed + i))
+            .collect();
+        crate::report::check_report_dir(dir, &prefixes, args.force)?;
     }
     let t0 = std::time::Instant::now();
     let lib_opts = LibraryOptions {
@@ -147,11 +160,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             path.display()
         );
         if let (Some(dir), Some(trace)) = (&args.report, &out.trace) {
-            let prefix = if args.episodes > 1 {
-                format!("episode-{seed}-")
-            } else {
-                String::new()
-            };
+            let prefix = report_prefix(seed);
             let files = crate::report::write_report(dir, &prefix, trace, &lib.demos, &out.log)?;
             let names: Vec<String> = files.iter().map(|p| p.display().to_string()).collect();
             println!("report: {}", names.join(", "));

@@ -572,8 +572,10 @@ fn learn_rejects_bad_data_with_located_messages() {
     );
     out.failure("learn with a NaN");
     assert!(
-        out.stderr.contains("sample 17") && out.stderr.contains("demo 1"),
-        "names the demo and the sample:\n{}",
+        out.stderr.contains("sample 17")
+            && out.stderr.contains("demo 1")
+            && out.stderr.contains("nan.csv"),
+        "names the file, the demo and the sample:\n{}",
         out.stderr
     );
     assert!(!model.exists(), "no model written from bad data");
@@ -876,6 +878,61 @@ fn run_episode_writes_a_complete_log_and_refuses_to_clobber_it() {
         without_wall(&read_log(&log2)),
         "--report changed the episode"
     );
+
+    // The same report directory again: refused before the episode runs (no log is started), the
+    // earlier report is kept byte for byte.
+    let before: Vec<String> = files
+        .iter()
+        .map(|f| std::fs::read_to_string(f).unwrap())
+        .collect();
+    let log3 = dir.path("ep-report-again.jsonl");
+    let out = tandem(
+        &dir.0,
+        &[
+            &"run",
+            &"--quiet",
+            &"--log",
+            &log3,
+            &"--models",
+            &models,
+            &"--report",
+            &rep,
+        ],
+    );
+    out.failure("run --report into an existing report");
+    assert!(
+        out.stderr.contains("exists") && out.stderr.contains("--force"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        !log3.exists(),
+        "the episode ran although its report could not be written"
+    );
+    for (f, text) in files.iter().zip(&before) {
+        assert_eq!(
+            &std::fs::read_to_string(f).unwrap(),
+            text,
+            "{f:?} was changed"
+        );
+    }
+    // A --report path that is a file is refused up front too.
+    let out = tandem(
+        &dir.0,
+        &[
+            &"run",
+            &"--quiet",
+            &"--log",
+            &log3,
+            &"--models",
+            &models,
+            &"--report",
+            &log2,
+        ],
+    );
+    out.failure("run --report FILE");
+    assert!(out.stderr.contains("not a directory"), "{}", out.stderr);
+    assert!(!log3.exists());
 }
 
 #[test]

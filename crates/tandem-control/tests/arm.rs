@@ -221,7 +221,10 @@ fn saturated_braking_does_not_let_the_arm_fall() {
     let tau_max = panda.limits.tau_max;
     let rest = Vector7::from([0.0, -80.0, 0.0, -40.0, 0.0, 5.0, 0.0]);
     let (tau, s) = tandem_control::scale_to_torque_limits(&kin.gravity, &rest, &tau_max);
-    assert!(s < 1.0, "the request must be infeasible for this test (s = {s})");
+    assert!(
+        s < 1.0,
+        "the request must be infeasible for this test (s = {s})"
+    );
     // Joint accelerations are those of the unsaturated command scaled by s: M q'' = s * rest.
     for i in 0..7 {
         let ddq = (tau[i] - kin.gravity[i]) / kin.inertia_diag[i];
