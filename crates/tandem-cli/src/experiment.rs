@@ -40,9 +40,10 @@ pub struct ExperimentArgs {
     /// Print the figures as JSON on stdout (tables go to stderr).
     #[arg(long)]
     json: bool,
-    /// Worker threads.
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
+    /// Worker threads (default: the number of cores). Episodes are seeded, so the figures do not
+    /// depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
     /// Model file of the learned primitives (learned and written there when missing or stale).
     #[arg(long)]
     models: Option<std::path::PathBuf>,
@@ -120,6 +121,9 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     if args.episodes == Some(0) {
         anyhow::bail!("--episodes must be at least 1");
     }
+    if args.threads == Some(0) {
+        anyhow::bail!("--threads must be at least 1");
+    }
     let t0 = std::time::Instant::now();
     let lib_opts = LibraryOptions {
         path: args.models.clone(),
@@ -139,7 +143,9 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     let opts = ExperimentOptions {
         episodes: args.episodes,
         seed: args.seed,
-        threads: args.threads.max(1),
+        threads: args
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
     };
     let mut tables = Vec::new();
     let stdout = std::io::stdout();

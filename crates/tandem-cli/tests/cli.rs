@@ -720,6 +720,10 @@ fn run_and_experiment_reject_bad_flags() {
     out.failure("experiment recovery --episodes 0");
     assert!(out.stderr.contains("--episodes"), "{}", out.stderr);
 
+    let out = tandem(&dir.0, &[&"experiment", &"ask", &"--threads", &"0"]);
+    out.failure("experiment ask --threads 0");
+    assert!(out.stderr.contains("--threads"), "{}", out.stderr);
+
     // None of these learned primitives or wrote logs in the working directory.
     let left: Vec<_> = std::fs::read_dir(&dir.0).unwrap().collect();
     assert!(left.is_empty(), "files left behind: {left:?}");

@@ -69,19 +69,24 @@ fn run_rows(
     n: usize,
     opts: &ExperimentOptions,
 ) -> Result<Vec<(Row, Vec<EpisodeSummary>)>, crate::system::SystemError> {
-    let mut out = Vec::new();
+    // Validate once (the configuration is the same for every seed).
     for sc in scenarios {
-        // Validate once (the configuration is the same for every seed).
         sc.validate()?;
-        let seeds: Vec<u64> = (0..n as u64).map(|i| opts.seed + i).collect();
-        let eps: Vec<Result<EpisodeSummary, crate::system::SystemError>> =
-            run_parallel(&seeds, opts.threads, |seed| {
-                run_scenario(lib, sc, seed, None).map(|o| o.summary)
-            });
-        let eps: Vec<EpisodeSummary> = eps.into_iter().collect::<Result<_, _>>()?;
-        out.push((Row::from_episodes(&sc.label, &eps), eps));
     }
-    Ok(out)
+    // One pool over all (condition, seed) jobs, so that a long episode of one condition does not
+    // leave the other workers idle at the condition's end. Job j is condition j / n, seed j % n.
+    let jobs: Vec<u64> = (0..(scenarios.len() * n) as u64).collect();
+    let eps: Vec<Result<EpisodeSummary, crate::system::SystemError>> =
+        run_parallel(&jobs, opts.threads, |j| {
+            let (c, i) = (j as usize / n, j % n as u64);
+            run_scenario(lib, &scenarios[c], opts.seed + i, None).map(|o| o.summary)
+        });
+    let eps: Vec<EpisodeSummary> = eps.into_iter().collect::<Result<_, _>>()?;
+    Ok(scenarios
+        .iter()
+        .zip(eps.chunks(n))
+        .map(|(sc, e)| (Row::from_episodes(&sc.label, e), e.to_vec()))
+        .collect())
 }
 
 fn check(what: String, passed: bool) -> Check {
