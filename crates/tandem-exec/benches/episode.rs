@@ -19,6 +19,24 @@ fn lib() -> &'static PrimitiveLibrary {
     })
 }
 
+/// The first seed (1..=40) whose default-user episode lasts 50-70 s of simulated time: the
+/// issue's "episode of about a minute". Chosen by running them, so it follows the model.
+fn minute_seed() -> u64 {
+    static SEED: OnceLock<u64> = OnceLock::new();
+    *SEED.get_or_init(|| {
+        let sc = Scenario::default();
+        (1..=40)
+            .find(|&s| {
+                let t = run_scenario(lib(), &sc, s, None)
+                    .expect("episode")
+                    .summary
+                    .sim_time;
+                (50.0..=70.0).contains(&t)
+            })
+            .expect("an episode of 50-70 s among seeds 1..=40")
+    })
+}
+
 fn main() {
     // Simulated time / wall time over a few seeded episodes (one core).
     let sc = Scenario::default();
@@ -33,6 +51,15 @@ fn main() {
         "episodes 1..=8: {sim:.1} s simulated in {wall:.2} s wall: {:.0}x real time",
         sim / wall
     );
+    let seed = minute_seed();
+    let t0 = std::time::Instant::now();
+    let out = run_scenario(lib(), &sc, seed, None).expect("episode");
+    let w = t0.elapsed().as_secs_f64();
+    println!(
+        "minute episode (seed {seed}): {:.1} s simulated in {w:.3} s wall: {:.0}x real time",
+        out.summary.sim_time,
+        out.summary.sim_time / w
+    );
     divan::main();
 }
 
@@ -43,6 +70,19 @@ fn full_episode(b: divan::Bencher) {
     let lib = lib();
     b.bench(|| {
         run_scenario(lib, &sc, 4, None)
+            .expect("episode")
+            .summary
+            .sim_time
+    });
+}
+
+/// One episode of about a minute of simulated time (see [`minute_seed`]), one core.
+#[divan::bench(sample_count = 10)]
+fn minute_episode(b: divan::Bencher) {
+    let sc = Scenario::default();
+    let (lib, seed) = (lib(), minute_seed());
+    b.bench(|| {
+        run_scenario(lib, &sc, seed, None)
             .expect("episode")
             .summary
             .sim_time
