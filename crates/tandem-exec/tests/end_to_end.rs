@@ -46,3 +46,26 @@ fn seeded_episode_fits_the_shoe() {
         .collect();
     assert_eq!(parse_log(&text).unwrap().len(), out.log.len());
 }
+
+/// The hardest condition for the safety layers: the planner drives a slow user at quick speed
+/// (scares, withdrawals and force stops at speed). Before the torque-feasible OSC scaling and the
+/// latched brake, seeds like these crossed the 30 N force bound (a saturated shoulder let the arm
+/// fall onto the foot while yielding) and the 0.40 m/s speed bound (a near-singular wrist spun up).
+#[test]
+fn mismatched_speed_episodes_stay_within_the_safety_bounds() {
+    use tandem_exec::experiments::{ExperimentKind, conditions};
+    let lib = small_lib();
+    let mismatch = conditions(ExperimentKind::Speed)
+        .pop()
+        .expect("the speed experiment ends with the mismatch condition");
+    assert!(mismatch.label.contains("MISMATCH"), "{}", mismatch.label);
+    let mut scares = 0;
+    for seed in 1..=3 {
+        let s = run_scenario(&lib, &mismatch, seed, None).unwrap().summary;
+        eprintln!("{s:?}");
+        assert_eq!(s.violations, 0, "seed {seed}: {s:?}");
+        assert!(s.max_force < 30.0 && s.max_speed_near_foot < 0.40, "{s:?}");
+        scares += s.scares;
+    }
+    assert!(scares > 0, "the condition must actually provoke the user");
+}
