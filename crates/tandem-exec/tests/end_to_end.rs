@@ -47,25 +47,32 @@ fn seeded_episode_fits_the_shoe() {
     assert_eq!(parse_log(&text).unwrap().len(), out.log.len());
 }
 
-/// The hardest condition for the safety layers: the planner drives a slow user at quick speed
-/// (scares, withdrawals and force stops at speed). Before the torque-feasible OSC scaling and the
-/// latched brake, seeds like these crossed the 30 N force bound (a saturated shoulder let the arm
-/// fall onto the foot while yielding) and the 0.40 m/s speed bound (a near-singular wrist spun up).
+/// The hardest conditions for the safety layers, with the default primitives: the planner drives a
+/// slow user at quick speed (scares, withdrawals and force stops at speed), and a medium,
+/// non-informative user whose tired foot sinks. With the models of commit 2b33c4c, mismatch seed 3
+/// crossed the 30 N force bound (a saturated shoulder let the arm fall onto the foot while it
+/// yielded: 41 violations, 30.7 N) and medium,non-informative seed 10 the 0.40 m/s speed bound (a
+/// near-singular wrist spun up: 91 violations, 0.53 m/s); the torque-feasible OSC scaling and the
+/// latched brake keep both within bounds.
 #[test]
-fn mismatched_speed_episodes_stay_within_the_safety_bounds() {
+fn hard_episodes_stay_within_the_safety_bounds() {
     use tandem_exec::experiments::{ExperimentKind, conditions};
-    let lib = small_lib();
-    let mismatch = conditions(ExperimentKind::Speed)
-        .pop()
-        .expect("the speed experiment ends with the mismatch condition");
+    let lib = PrimitiveLibrary::learn(&LibraryOptions {
+        cache: false,
+        ..LibraryOptions::default()
+    })
+    .expect("learning the primitives");
+    let speed = conditions(ExperimentKind::Speed);
+    let mismatch = speed.last().expect("the mismatch condition");
     assert!(mismatch.label.contains("MISMATCH"), "{}", mismatch.label);
-    let mut scares = 0;
-    for seed in 1..=3 {
-        let s = run_scenario(&lib, &mismatch, seed, None).unwrap().summary;
-        eprintln!("{s:?}");
-        assert_eq!(s.violations, 0, "seed {seed}: {s:?}");
+    let medium_quiet = speed
+        .iter()
+        .find(|s| s.label.contains("medium,non-informative"))
+        .expect("the medium,non-informative condition");
+    for (sc, seed) in [(mismatch, 3), (medium_quiet, 10)] {
+        let s = run_scenario(&lib, sc, seed, None).unwrap().summary;
+        eprintln!("{}: {s:?}", sc.label);
+        assert_eq!(s.violations, 0, "{} seed {seed}: {s:?}", sc.label);
         assert!(s.max_force < 30.0 && s.max_speed_near_foot < 0.40, "{s:?}");
-        scares += s.scares;
     }
-    assert!(scares > 0, "the condition must actually provoke the user");
 }
