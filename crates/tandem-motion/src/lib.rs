@@ -16,8 +16,9 @@
 //!   without observations, [`Hsmm::state_sequence`]; [`Speed`] maps slow/medium/quick to duration
 //!   factors 1.5/1.0/0.7.
 //! - [`TpHsmm`]: task-parameterized HSMM over [`Frame`]s; [`TpHsmm::fit`] on [`TpDemo`]s,
-//!   [`TpHsmm::reproduce`] for new frames (per-state world Gaussians), [`TpHsmm::reproduce_for`]
-//!   (Gaussians + state sequence for a horizon and speed).
+//!   [`TpHsmm::reproduce`] for new frames (per-state world Gaussians), [`TpHsmm::reproduce_full_at`]
+//!   (with orientations, velocities scaled for a speed), [`TpHsmm::reproduce_for`] (Gaussians +
+//!   state sequence for a horizon and speed); [`TpDemo::with_end_dwell`] adds a rest at the end.
 //! - [`io`] reads demos (.npy, CSV, TP JSON) and frames; [`model_file`] saves/loads versioned JSON.
 //!
 //! ```

@@ -12,6 +12,14 @@
 //! [`FrameCoupling::Joint`] instead lets the covariance couple the frames (full covariance over
 //! the stacked features, as pbdlib-python's `reach_target` example does).
 //! Reproduction (eq. 5): `N(ξ̂_k, Σ̂_k) ∝ Π_j N(A_j μ_k^j + b_j, A_j Σ_k^j A_jᵀ)`.
+//! [`TpHsmm::reproduce_full_at`] adds the speed: durations scaled by a factor `f` go with
+//! velocity means scaled by `1 / f` and velocity covariances by `1 / f²` (same path, slower).
+//!
+//! Orientations seen in a frame are kept sign-continuous along each demonstration (`q` and `−q`
+//! are the same rotation; each local quaternion is put in the hemisphere of the previous sample's),
+//! so the stacked data and the learned means never jump between hemispheres.
+//! [`TpDemo::with_end_dwell`] appends a rest at the end pose, so that the last state encodes the
+//! end point itself rather than the mean of the last stretch of motion.
 
 use crate::demo::Demo;
 use crate::error::{MotionError, Result};
@@ -217,6 +225,65 @@ impl TpDemo {
         }
     }
 
+    /// The demonstration followed by `n` samples of rest at its end pose: the last sample
+    /// repeated with its [`Feature::Velocity`] blocks set to zero (positions and orientations
+    /// held), the last frames held. An HSMM learned on such demonstrations has a final state
+    /// centred on the end point (a grasp or insertion pose) with a near-zero velocity, instead of
+    /// the average of the last stretch of motion; its duration model then includes the rest of
+    /// `n` steps. Fails if the demo's columns do not match `features` or the demo is empty.
+    pub fn with_end_dwell(&self, features: &Features, n: usize) -> Result<TpDemo> {
+        features.validate()?;
+        let wd = features.world_dim();
+        if self.demo.dim() != wd {
+            return Err(MotionError::DimensionMismatch {
+                what: "demo columns vs features (end dwell)".into(),
+                expected: wd,
+                found: self.demo.dim(),
+            });
+        }
+        let t_len = self.demo.len();
+        if t_len == 0 {
+            return Err(MotionError::NoData(
+                "empty demonstration (end dwell)".into(),
+            ));
+        }
+        if self.frames.is_empty() || (self.frames.len() != 1 && self.frames.len() != t_len) {
+            return Err(MotionError::DimensionMismatch {
+                what: "frame steps (1 or one per sample) (end dwell)".into(),
+                expected: t_len,
+                found: self.frames.len(),
+            });
+        }
+        let mut rest = self.demo.sample(t_len - 1).to_vec();
+        let mut a = 0;
+        for b in &features.blocks {
+            match b {
+                Feature::Position => a += features.pos_dim,
+                Feature::Velocity => {
+                    rest[a..a + features.pos_dim].fill(0.0);
+                    a += features.pos_dim;
+                }
+                Feature::Orientation => a += 4,
+            }
+        }
+        let mut data = Vec::with_capacity((t_len + n) * wd);
+        for t in 0..t_len {
+            data.extend_from_slice(self.demo.sample(t));
+        }
+        for _ in 0..n {
+            data.extend_from_slice(&rest);
+        }
+        let mut frames = self.frames.clone();
+        if frames.len() != 1 {
+            let last = frames[frames.len() - 1].clone();
+            frames.extend(std::iter::repeat_n(last, n));
+        }
+        Ok(TpDemo {
+            demo: Demo::from_flat(wd, data)?,
+            frames,
+        })
+    }
+
     fn frames_at(&self, t: usize) -> &[Frame] {
         if self.frames.len() == 1 {
             &self.frames[0]
@@ -300,18 +367,22 @@ impl Reproduction {
     }
 }
 
-/// Maps one world sample into every frame (stacked), writing into `out`.
+/// Maps one world sample into every frame (stacked), writing into `out`. `prev[j * n_blocks + i]`
+/// is the previous sample's local quaternion of frame j, block i (`None` at a demo's start): each
+/// local quaternion is put in its hemisphere (sign continuity along the demo), then stored there.
 fn to_local(
     features: &Features,
     y: &[f64],
     frames: &[Frame],
     inv: &[DMatrix<f64>],
+    prev: &mut [Option<UnitQuaternion<f64>>],
     out: &mut Vec<f64>,
 ) -> Result<()> {
     let n = features.pos_dim;
+    let nb = features.blocks.len();
     for (j, f) in frames.iter().enumerate() {
         let mut a = 0;
-        for b in &features.blocks {
+        for (i, b) in features.blocks.iter().enumerate() {
             match b {
                 Feature::Position | Feature::Velocity => {
                     let x = &y[a..a + n];
@@ -335,6 +406,12 @@ fn to_local(
                         Some(fq) => fq.inverse() * q,
                         None => q,
                     };
+                    let slot = &mut prev[j * nb + i];
+                    let l = match slot {
+                        Some(p) => crate::quaternion::align_hemisphere(p, &l),
+                        None => l,
+                    };
+                    *slot = Some(l);
                     out.extend_from_slice(&[l.w, l.i, l.j, l.k]);
                     a += 4;
                 }
@@ -477,6 +554,30 @@ impl TpHsmm {
             .collect()
     }
 
+    /// Per-state world Gaussians for `frames` at duration factor `speed_factor` (durations ×
+    /// factor, see [`crate::Speed`]): those of [`TpHsmm::reproduce_full`] with the velocity means
+    /// divided by the factor and the velocity covariances by its square, so that a motion whose
+    /// states last `f` times longer moves `1 / f` times as fast along the same path. The velocity
+    /// scaling `S = diag(I, I/f, I)` is linear and the same for every frame, so applying it after
+    /// the product equals applying it to each frame's Gaussian before (`Π_j N(Sμ_j, SΣ_jSᵀ) =
+    /// N(Sμ, SΣSᵀ)`). At factor 1 the Gaussians are exactly those of `reproduce_full`. Fails on a
+    /// factor that is not finite and positive.
+    pub fn reproduce_full_at(
+        &self,
+        frames: &[Frame],
+        speed_factor: f64,
+    ) -> Result<Vec<ManifoldGaussian>> {
+        if !(speed_factor.is_finite() && speed_factor > 0.0) {
+            return Err(MotionError::InvalidArgument(format!(
+                "speed factor {speed_factor} must be finite and > 0"
+            )));
+        }
+        self.reproduce_full(frames)?
+            .iter()
+            .map(|g| self.scale_velocities(g, 1.0 / speed_factor))
+            .collect()
+    }
+
     /// Per-state world Gaussians of the Euclidean features (positions, velocities) for `frames`
     /// (see [`TpHsmm::reproduce_full`]; orientation blocks, if any, are marginalised out).
     pub fn reproduce(&self, frames: &[Frame]) -> Result<Vec<Gaussian>> {
@@ -489,24 +590,16 @@ impl TpHsmm {
     /// Reproduction for `frames` over `horizon` steps at `speed_factor` (durations × factor): the
     /// per-state world Gaussians and the state sequence. For consistency with the scaled durations,
     /// velocity means are divided by the factor and velocity covariances by its square (a motion
-    /// that takes 1.5 times longer moves 1.5 times slower along the same path); at factor 1 the
-    /// Gaussians are those of [`TpHsmm::reproduce_full`].
+    /// that takes 1.5 times longer moves 1.5 times slower along the same path;
+    /// [`TpHsmm::reproduce_full_at`]); at factor 1 the Gaussians are those of
+    /// [`TpHsmm::reproduce_full`].
     pub fn reproduce_for(
         &self,
         frames: &[Frame],
         horizon: usize,
         speed_factor: f64,
     ) -> Result<Reproduction> {
-        if !(speed_factor.is_finite() && speed_factor > 0.0) {
-            return Err(MotionError::InvalidArgument(format!(
-                "speed factor {speed_factor} must be > 0"
-            )));
-        }
-        let full = self
-            .reproduce_full(frames)?
-            .iter()
-            .map(|g| self.scale_velocities(g, 1.0 / speed_factor))
-            .collect::<Result<Vec<_>>>()?;
+        let full = self.reproduce_full_at(frames, speed_factor)?;
         let gaussians = full
             .iter()
             .map(|g| g.euclidean_marginal())
@@ -664,6 +757,7 @@ fn local_demo(features: &Features, n_frames: usize, d: &TpDemo, index: usize) ->
     }
     let mut out = Vec::with_capacity(t_len * n_frames * features.layout()?.ambient_dim());
     let mut inv: Vec<DMatrix<f64>> = Vec::new();
+    let mut prev = vec![None; n_frames * features.blocks.len()];
     for t in 0..t_len {
         let frames = d.frames_at(t);
         if frames.len() != n_frames {
@@ -698,7 +792,7 @@ fn local_demo(features: &Features, n_frames: usize, d: &TpDemo, index: usize) ->
                 value: v,
             });
         }
-        to_local(features, y, frames, &inv, &mut out)?;
+        to_local(features, y, frames, &inv, &mut prev, &mut out)?;
     }
     Demo::from_flat(n_frames * features.layout()?.ambient_dim(), out)
 }
