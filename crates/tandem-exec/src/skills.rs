@@ -2,55 +2,51 @@
 //! demonstrations, cached in a model file, reproduced for new frames and speeds.
 //!
 //! **Model** (Calinon 2016, "A tutorial on task-parameterized movement learning and retrieval",
-//! §3-4; Pignat & Calinon 2017). Each demonstration step is observed from the P = 3 task frames
-//! (robot base, foot, shoe-at-start), frame j with rotation A_j, origin b_j and orientation q_j:
-//! `X^j = [A_j^-1 (x - b_j); A_j^-1 v; q_j^-1 ⊗ q]` (position m, velocity m/s, unit quaternion).
-//! The HSMM's emission of state i is the product over frames, `Π_j N(X^j | mu_i^j, sigma_i^j)`,
-//! i.e. one Gaussian over the stacked observation with a block-diagonal covariance (per frame,
-//! tangent coordinates [p, v, e], one 3 x 3 block each for position, velocity and orientation:
-//! with only 3-6 demonstrations a full 9 x 9 block per frame is rank-deficient and its spurious
-//! position-orientation correlations in irrelevant frames pull the product off the end point);
-//! every demonstration is extended by [`END_DWELL`] samples of rest at its end pose, so the last
-//! state encodes the end point itself. EM and the explicit durations (mu_d, sigma_d)
-//! are those of `tandem-motion` ([`Hsmm::fit`] with [`CovarianceStructure::BlockDiagonal`]).
+//! §3-4; Pignat & Calinon 2017): one [`TpHsmm`] of `tandem-motion` per primitive. Each
+//! demonstration step `y = [x; v; q]` (position m, velocity m/s, unit quaternion,
+//! [`Features::position_velocity_orientation`]) is seen from the P = 3 task frames (robot base,
+//! foot, shoe-at-start), frame j with rotation A_j, origin b_j and orientation q_j
+//! ([`Frame::with_orientation`]): `X^j = [A_j^-1 (x - b_j); A_j^-1 v; q_j^-1 ⊗ q]`. The HSMM's
+//! emission of state i is the product over frames, `Π_j N(X^j | mu_i^j, sigma_i^j)`, with the
+//! position, velocity and orientation blocks of each frame independent
+//! ([`FrameCoupling::IndependentFeatures`], one 3 x 3 block each: with only 3-6 demonstrations a
+//! full 9 x 9 block per frame is rank-deficient and its spurious position-orientation correlations
+//! in irrelevant frames pull the product off the end point). Every demonstration is extended by
+//! [`END_DWELL`] samples of rest at its end pose ([`TpDemo::with_end_dwell`]), so the last state
+//! encodes the end point itself. EM (k-bins initialisation) and the explicit durations
+//! (mu_d, sigma_d) are those of [`TpHsmm::fit`].
 //!
-//! **Reproduction** for frames now (eq. 5 and 8 of the tutorial): each frame's block is mapped to
-//! the world, `mu = [A mu_p + b; A mu_v; q ⊗ mu_q]`, `sigma = T sigma^j T^T` with
-//! `T = blockdiag(A, A, A)` (the quaternion tangent is world-frame, left perturbation, so it
-//! rotates like a vector), and the frames' Gaussians are multiplied
-//! ([`ManifoldGaussian::product`]). Speed: the durations are scaled by the speed's factor `f`
-//! ([`Hsmm::state_sequence`]) and the velocity means by `1 / f` (sigma_v by `1 / f^2`), so a slow
-//! motion is the demonstrated path, slower.
+//! **Reproduction** for frames now (eq. 5 of the tutorial): [`TpHsmm::reproduce_full_at`] maps each
+//! frame's Gaussian to the world and multiplies the frames' Gaussians; at the speed's duration
+//! factor `f` the durations are scaled by `f` ([`TpHsmm::state_sequence`]) and the velocity means
+//! by `1 / f` (sigma_v by `1 / f^2`), so a slow motion is the demonstrated path, slower. The
+//! product's precision is reordered to the tracker's `[p, e, v, w]` ([`PoseTarget`]).
 //!
 //! The cache (`out/primitives.json` by default) stores the models with a hash of everything they
 //! were learned from (teacher settings, shoe geometry, number of demonstrations and states, seed,
 //! model format and crate version); a missing, unreadable or stale file makes them be re-learned.
-//!
-//! This TP layer is written here on top of `tandem-motion`'s HSMM because the executive needed it
-//! before the motion crate's own task-parameterized API existed.
 
 use crate::dispatch::Primitive;
 use crate::trace::DemoPaths;
-use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, UnitQuaternion};
+use nalgebra::{DMatrix, DVector, SMatrix, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tandem_control::PoseTarget;
 use tandem_motion::{
-    CovarianceStructure, EmOptions, Hsmm, HsmmOptions, Init, Layout, ManifoldGaussian, Segment,
+    EmOptions, Features, FitOptions, Frame, FrameCoupling, Hsmm, HsmmOptions, Init, TpDemo, TpHsmm,
 };
 use tandem_sim::{FramePose, N_FRAMES, ShoeGeometry, Teacher, TeacherConfig};
 
-/// Format version of the model file; bump when the model layout changes.
-pub const MODEL_FORMAT: u32 = 1;
+/// Format version of the model file; bump when the model layout changes (2: the models are
+/// `tandem_motion::TpHsmm`s).
+pub const MODEL_FORMAT: u32 = 2;
 
 /// The learner's fixed choices, part of the cache hash: a change re-learns the models.
-const LEARNER: &str = "tp-hsmm: frames robot/foot/shoe; features p,v,q; 3x3 blocks; dwell 50; reg 4e-6; init_reg 1e-4; kbins";
+const LEARNER: &str = "tandem_motion::TpHsmm: frames robot/foot/shoe; features p,v,q; independent features (3x3 blocks); end dwell 50; reg 4e-6; init_reg 1e-4; kbins";
 
-/// Tangent dimension of one frame's block: position, velocity, orientation.
+/// Tangent dimension of the world features: position, velocity, orientation (3 each).
 const BLOCK: usize = 9;
-/// Ambient dimension of one frame's block.
-const AMB: usize = 10;
 
 /// Errors of learning, loading and reproducing primitives.
 #[derive(Debug, thiserror::Error)]
@@ -164,12 +160,31 @@ impl LibraryOptions {
 pub struct SkillModel {
     /// Which primitive.
     pub primitive: Primitive,
-    /// The HSMM over the stacked frame observations (see the module doc).
-    pub hsmm: Hsmm,
+    /// The TP-HSMM over the frames robot/foot/shoe (see the module doc).
+    pub tp: TpHsmm,
     /// Mean demonstration length, steps of `dt`.
     pub nominal_steps: usize,
     /// Final EM log-likelihood per demonstration.
     pub loglik: f64,
+}
+
+impl SkillModel {
+    /// The HSMM over the stacked frame observations (`self.tp.hsmm`).
+    pub fn hsmm(&self) -> &Hsmm {
+        &self.tp.hsmm
+    }
+
+    /// Checks that the model is a TP-HSMM over the expected features and frames with valid
+    /// parameters (a cache file may hold anything).
+    fn validate(&self) -> Result<(), tandem_motion::MotionError> {
+        if self.tp.features != features() || self.tp.n_frames != N_FRAMES {
+            return Err(tandem_motion::MotionError::InvalidArgument(format!(
+                "model of {} is not over features p,v,q in {N_FRAMES} frames",
+                self.primitive.name()
+            )));
+        }
+        self.tp.hsmm.validate()
+    }
 }
 
 /// The file format of the cache.
@@ -193,15 +208,9 @@ pub struct PrimitiveLibrary {
     pub hash: String,
 }
 
-/// The layout of a stacked observation: per frame [Euclid(6), Quaternion].
-fn layout() -> Layout {
-    let mut segs = Vec::new();
-    for _ in 0..N_FRAMES {
-        segs.push(Segment::Euclid(6));
-        segs.push(Segment::Quaternion);
-    }
-    // The layout is fixed and valid (non-empty).
-    Layout::new(segs).unwrap_or_else(|_| unreachable!("fixed layout is valid"))
+/// The world features of a demonstration step: position, velocity, orientation (3-D).
+fn features() -> Features {
+    Features::position_velocity_orientation(3)
 }
 
 fn motion_err(p: Primitive) -> impl Fn(tandem_motion::MotionError) -> SkillError {
@@ -213,41 +222,39 @@ fn motion_err(p: Primitive) -> impl Fn(tandem_motion::MotionError) -> SkillError
 
 /// Samples of rest appended to every demonstration: the end pose held still for 0.5 s, so that
 /// the last HSMM state encodes the end point (where the gripper must be to grasp, to insert, ...)
-/// rather than the average of the last stretch of motion.
+/// rather than the average of the last stretch of motion ([`TpDemo::with_end_dwell`]).
 pub const END_DWELL: usize = 50;
 
-/// The stacked observation of one teacher demonstration (see the module doc), with the end pose
-/// held for [`END_DWELL`] samples.
-fn observe_demo(d: &tandem_sim::Demo) -> Vec<Vec<f64>> {
-    let mut prev: [Option<UnitQuaternion<f64>>; N_FRAMES] = [None; N_FRAMES];
-    let n = d.len();
-    (0..n + END_DWELL)
-        .map(|i| {
-            let t = i.min(n - 1);
-            let still = i >= n;
-            let mut row = Vec::with_capacity(N_FRAMES * AMB);
-            for (j, f) in d.frames[t].iter().enumerate() {
-                let at = f.a.transpose();
-                let p = at * (d.pos[t] - f.b);
-                let v = if still {
-                    nalgebra::Vector3::zeros()
-                } else {
-                    at * d.vel[t]
-                };
-                let mut q = f.q.inverse() * d.quat[t];
-                if let Some(pq) = prev[j]
-                    && pq.coords.dot(&q.coords) < 0.0
-                {
-                    q = UnitQuaternion::new_unchecked(-q.into_inner());
-                }
-                prev[j] = Some(q);
-                row.extend_from_slice(p.as_slice());
-                row.extend_from_slice(v.as_slice());
-                row.extend_from_slice(&[q.w, q.i, q.j, q.k]);
-            }
-            row
+/// A sim frame `{A, b, q}` as a task frame of `tandem-motion`.
+fn tp_frame(f: &FramePose) -> Result<Frame, tandem_motion::MotionError> {
+    Frame::with_orientation(
+        Some(DMatrix::from_column_slice(3, 3, f.a.as_slice())),
+        DVector::from_column_slice(f.b.as_slice()),
+        f.q,
+    )
+}
+
+/// The sim frames as task frames.
+fn tp_frames(frames: &[FramePose; N_FRAMES]) -> Result<Vec<Frame>, tandem_motion::MotionError> {
+    frames.iter().map(tp_frame).collect()
+}
+
+/// One teacher demonstration as a [`TpDemo`] (world samples `[x; v; q]` and the frames; frames
+/// stored once when they are constant over the demonstration), with the end pose held for
+/// [`END_DWELL`] samples.
+fn tp_demo(d: &tandem_sim::Demo) -> Result<TpDemo, tandem_motion::MotionError> {
+    let rows: Vec<Vec<f64>> = (0..d.len())
+        .map(|t| {
+            let (x, v, q) = (&d.pos[t], &d.vel[t], &d.quat[t]);
+            vec![x.x, x.y, x.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k]
         })
-        .collect()
+        .collect();
+    let demo = tandem_motion::Demo::from_rows(&rows)?;
+    let frames = match d.frames.first() {
+        Some(f0) if d.frames.iter().all(|f| f == f0) => vec![tp_frames(f0)?],
+        _ => d.frames.iter().map(tp_frames).collect::<Result<_, _>>()?,
+    };
+    TpDemo { demo, frames }.with_end_dwell(&features(), END_DWELL)
 }
 
 impl PrimitiveLibrary {
@@ -270,30 +277,33 @@ impl PrimitiveLibrary {
             ShoeGeometry::default(),
             tandem_sim::world::home_pose(),
         )?;
-        let lay = layout();
         let mut models = BTreeMap::new();
         let mut demos = DemoPaths::default();
         for (prim, ds) in teacher.all_demos(opts.n_demos, opts.seed)? {
-            let rows: Vec<tandem_motion::Demo> = ds
+            let tp_demos: Vec<TpDemo> = ds
                 .iter()
-                .map(|d| tandem_motion::Demo::from_rows(&observe_demo(d)))
+                .map(tp_demo)
                 .collect::<Result<_, _>>()
                 .map_err(motion_err(prim))?;
-            let hopts = HsmmOptions {
-                em: EmOptions {
-                    n_states: opts.n_states,
-                    init: Init::KBins,
-                    max_iter: opts.max_iter,
-                    reg: 4e-6,
-                    init_reg: 1e-4,
-                    covariance: CovarianceStructure::BlockDiagonal(vec![3; 3 * N_FRAMES]),
-                    ..EmOptions::default()
+            let fit = FitOptions {
+                features: features(),
+                hsmm: HsmmOptions {
+                    em: EmOptions {
+                        n_states: opts.n_states,
+                        init: Init::KBins,
+                        max_iter: opts.max_iter,
+                        reg: 4e-6,
+                        init_reg: 1e-4,
+                        ..EmOptions::default()
+                    },
+                    ..HsmmOptions::default()
                 },
-                ..HsmmOptions::default()
+                coupling: FrameCoupling::IndependentFeatures,
             };
-            let (hsmm, report) = Hsmm::fit(&rows, &lay, &hopts).map_err(motion_err(prim))?;
+            let (tp, report) = TpHsmm::fit_with_progress(&tp_demos, &fit, &mut |_, _| {})
+                .map_err(motion_err(prim))?;
             let nominal_steps =
-                ds.iter().map(|d| d.len() + END_DWELL).sum::<usize>() / ds.len().max(1);
+                tp_demos.iter().map(|d| d.demo.len()).sum::<usize>() / tp_demos.len().max(1);
             demos.in_foot.insert(
                 prim,
                 ds.iter()
@@ -310,7 +320,7 @@ impl PrimitiveLibrary {
                 prim,
                 SkillModel {
                     primitive: prim,
-                    hsmm,
+                    tp,
                     nominal_steps,
                     loglik: report.loglik_history.last().copied().unwrap_or(f64::NAN),
                 },
@@ -371,7 +381,7 @@ impl PrimitiveLibrary {
         let models: BTreeMap<Primitive, SkillModel> =
             f.models.into_iter().map(|m| (m.primitive, m)).collect();
         if Primitive::ALL.iter().any(|p| !models.contains_key(p))
-            || models.values().any(|m| m.hsmm.validate().is_err())
+            || models.values().any(|m| m.validate().is_err())
         {
             return None;
         }
@@ -425,7 +435,8 @@ impl PrimitiveLibrary {
     }
 
     /// The per-state targets (product Gaussians over the frames, as tracker targets) for `frames`
-    /// at duration factor `factor` (see the module doc).
+    /// at duration factor `factor` ([`TpHsmm::reproduce_full_at`]; see the module doc). Fails on
+    /// a factor that is not finite and positive.
     pub fn targets_at(
         &self,
         p: Primitive,
@@ -433,40 +444,12 @@ impl PrimitiveLibrary {
         factor: f64,
     ) -> Result<Vec<PoseTarget>, SkillError> {
         let m = self.model(p)?;
-        let hmm = &m.hsmm.hmm;
         let err = motion_err(p);
-        let local = Layout::new(vec![Segment::Euclid(6), Segment::Quaternion]).map_err(&err)?;
-        let inv_f = 1.0 / factor.max(1e-3);
-        let mut out = Vec::with_capacity(hmm.mu.len());
-        for (mu, sigma) in hmm.mu.iter().zip(&hmm.sigma) {
-            let mut gs = Vec::with_capacity(N_FRAMES);
-            for (j, f) in frames.iter().enumerate() {
-                let a = j * AMB;
-                let t = j * BLOCK;
-                let p_l = mu.fixed_rows::<3>(a).into_owned();
-                let v_l = mu.fixed_rows::<3>(a + 3).into_owned();
-                let q_l = UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
-                    mu[a + 6],
-                    mu[a + 7],
-                    mu[a + 8],
-                    mu[a + 9],
-                ));
-                let pw = f.a * p_l + f.b;
-                let vw = f.a * v_l * inv_f;
-                let qw = f.q * q_l;
-                let mut tmat = DMatrix::<f64>::zeros(BLOCK, BLOCK);
-                let av: Matrix3<f64> = f.a * inv_f;
-                tmat.view_mut((0, 0), (3, 3)).copy_from(&f.a);
-                tmat.view_mut((3, 3), (3, 3)).copy_from(&av);
-                tmat.view_mut((6, 6), (3, 3)).copy_from(&f.a);
-                let s_l = sigma.view((t, t), (BLOCK, BLOCK)).into_owned();
-                let s_w = &tmat * s_l * tmat.transpose();
-                let mean = DVector::from_vec(vec![
-                    pw.x, pw.y, pw.z, vw.x, vw.y, vw.z, qw.w, qw.i, qw.j, qw.k,
-                ]);
-                gs.push(ManifoldGaussian::new(local.clone(), mean, s_w).map_err(&err)?);
-            }
-            let g = ManifoldGaussian::product(&gs).map_err(&err)?;
+        let gs =
+            m.tp.reproduce_full_at(&tp_frames(frames).map_err(&err)?, factor)
+                .map_err(&err)?;
+        let mut out = Vec::with_capacity(gs.len());
+        for g in &gs {
             let mu = g.mu();
             let lam9 = g.sigma().clone().try_inverse().ok_or_else(|| {
                 err(tandem_motion::MotionError::NotSpd {
@@ -499,9 +482,7 @@ impl PrimitiveLibrary {
     pub fn sequence(&self, p: Primitive, factor: f64) -> Result<Vec<usize>, SkillError> {
         let m = self.model(p)?;
         let horizon = ((m.nominal_steps as f64) * factor).round().max(2.0) as usize;
-        m.hsmm
-            .state_sequence(horizon, factor)
-            .map_err(motion_err(p))
+        m.tp.state_sequence(horizon, factor).map_err(motion_err(p))
     }
 }
 
