@@ -19,11 +19,12 @@
 //! formed correctly (an independent `A Σ Aᵀ`, `A μ + b` product over blocks diag(A, A), with
 //! velocities rotated but not translated, gives the same figures).
 //!
-//! The end of the motion is therefore modelled explicitly, task-parameterized like the states: a
-//! one-component TP-GMM of the training demos' final samples (their mean and covariance in each
-//! frame, the same features and regularisation as the HSMM), reproduced for the held-out frames
-//! by the same product (eq. 5). It is equivalent to a terminal HSMM state fitted to the final
-//! sample of each demo, and enters the LQT as its final-step cost: Q_{T-1} = w Σ̂_end⁻¹ with
+//! The end of the motion is therefore modelled explicitly, task-parameterized like the states:
+//! `tandem_motion::TpGaussian::fit_end_points`, a one-component TP-GMM of the training demos'
+//! final samples (their mean and covariance in each frame, the same features, frame coupling and
+//! regularisation as the HSMM), reproduced for the held-out frames by the same product (eq. 5).
+//! It is equivalent to a terminal HSMM state fitted to the final sample of each demo, and enters
+//! the LQT as its final-step cost: Q_{T-1} = w Σ̂_end⁻¹ with
 //! w = 1e4, i.e. the end point is a via-point at step T-1 (the figures are identical for w from
 //! 1e3 to 1e6; w = 1 gives 3.0, w = 100 gives 2.16). Measured: leave-one-out median 2.23 (errors
 //! 0.85 to 5.79), the same within 0.01 for 3-8 states, k-bins or k-means++, independent or joint
@@ -38,7 +39,7 @@ mod common;
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use tandem_control::{LinearSystem, Riccati, lqt_batch};
-use tandem_motion::{FitOptions, Frame, Gaussian, Init, TpDemo, TpHsmm, io};
+use tandem_motion::{FitOptions, Frame, Gaussian, Init, TpDemo, TpGaussian, TpHsmm, io};
 
 /// Time step of reach-target (README), seconds.
 const DT: f64 = 0.05;
@@ -49,49 +50,14 @@ const TERMINAL_WEIGHT: f64 = 1e4;
 /// Covariance regularisation (as the reference).
 const REG: f64 = 1e-6;
 
-/// The 4 x 4 world map of a frame for [position; velocity]: blockdiag(A, A) and [b; 0]
-/// (velocities rotate but do not translate).
-fn frame_map(f: &Frame) -> (DMatrix<f64>, DVector<f64>) {
-    let mut m = DMatrix::zeros(4, 4);
-    m.view_mut((0, 0), (2, 2)).copy_from(&f.a);
-    m.view_mut((2, 2), (2, 2)).copy_from(&f.a);
-    let mut b = DVector::zeros(4);
-    b.rows_mut(0, 2).copy_from(&f.b);
-    (m, b)
-}
-
-/// The terminal Gaussian for `frames`: in each frame j, the mean and covariance (+ REG I) of the
-/// training demos' final samples seen in frame j, mapped to the world and multiplied over the
-/// frames (Calinon 2016 eq. 5).
+/// The terminal Gaussian for `frames`: the end-point model of the training demos (mean and
+/// covariance + REG I of their final samples in each frame, with the model's features and frame
+/// coupling), mapped to the world and multiplied over the frames (Calinon 2016 eq. 5).
 fn terminal_gaussian(model: &TpHsmm, train: &[TpDemo], frames: &[Frame]) -> Gaussian {
-    let ends: Vec<DVector<f64>> = train
-        .iter()
-        .map(|d| {
-            let local = model.local_demo(d).expect("local features");
-            DVector::from_column_slice(local.sample(local.len() - 1))
-        })
-        .collect();
-    let n = ends.len() as f64;
-    let world: Vec<Gaussian> = frames
-        .iter()
-        .enumerate()
-        .map(|(j, f)| {
-            let mu = ends
-                .iter()
-                .fold(DVector::zeros(4), |acc, e| acc + e.rows(4 * j, 4))
-                / n;
-            let sigma = ends.iter().fold(DMatrix::identity(4, 4) * REG, |acc, e| {
-                let d = e.rows(4 * j, 4) - &mu;
-                acc + &d * d.transpose() / n
-            });
-            let (m, b) = frame_map(f);
-            Gaussian::new(mu, sigma)
-                .expect("terminal Gaussian")
-                .transform(&m, &b)
-                .expect("to world")
-        })
-        .collect();
-    Gaussian::product(&world).expect("terminal product")
+    TpGaussian::fit_end_points(train, &model.features, model.coupling, REG)
+        .expect("end-point model")
+        .reproduce(frames)
+        .expect("terminal product")
 }
 
 fn sym(m: DMatrix<f64>) -> DMatrix<f64> {

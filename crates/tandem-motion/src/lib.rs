@@ -19,6 +19,8 @@
 //!   [`TpHsmm::reproduce`] for new frames (per-state world Gaussians), [`TpHsmm::reproduce_full_at`]
 //!   (with orientations, velocities scaled for a speed), [`TpHsmm::reproduce_for`] (Gaussians +
 //!   state sequence for a horizon and speed); [`TpDemo::with_end_dwell`] adds a rest at the end.
+//! - [`TpGaussian`]: one task-parameterized Gaussian reproduced by the same product;
+//!   [`TpGaussian::fit_end_points`] models where the demonstrations end (a terminal cost).
 //! - [`io`] reads demos (.npy, CSV, TP JSON) and frames; [`model_file`] saves/loads versioned JSON.
 //!
 //! ```
@@ -75,4 +77,6 @@ pub use hmm::{CovarianceStructure, EmOptions, EmReport, EmWorkspace, Hmm, Init, 
 pub use hsmm::{ForwardVariable, Hsmm, HsmmOptions};
 pub use layout::{Layout, ManifoldGaussian, Segment};
 pub use model_file::{Model, load_model, save_model};
-pub use tp::{Feature, Features, FitOptions, Frame, FrameCoupling, Reproduction, TpDemo, TpHsmm};
+pub use tp::{
+    Feature, Features, FitOptions, Frame, FrameCoupling, Reproduction, TpDemo, TpGaussian, TpHsmm,
+};

@@ -20,11 +20,16 @@
 //! so the stacked data and the learned means never jump between hemispheres.
 //! [`TpDemo::with_end_dwell`] appends a rest at the end pose, so that the last state encodes the
 //! end point itself rather than the mean of the last stretch of motion.
+//!
+//! [`TpGaussian`] is a single task-parameterized Gaussian (a one-component TP-GMM) reproduced by
+//! the same product; [`TpGaussian::fit_end_points`] fits it to the demonstrations' final samples,
+//! an end-point model for a tracker's terminal cost when the demonstrations do not rest at their
+//! end.
 
-use crate::demo::Demo;
+use crate::demo::{Demo, PackedDemos};
 use crate::error::{MotionError, Result};
 use crate::gaussian::Gaussian;
-use crate::hmm::{CovarianceStructure, EmReport};
+use crate::hmm::{CovarianceStructure, EmReport, weighted_stats};
 use crate::hsmm::{Hsmm, HsmmOptions};
 use crate::layout::{Layout, ManifoldGaussian, Segment, unit};
 use nalgebra::{DMatrix, DVector, UnitQuaternion};
@@ -435,16 +440,7 @@ impl TpHsmm {
         progress: &mut dyn FnMut(usize, f64),
     ) -> Result<(TpHsmm, EmReport)> {
         opts.features.validate()?;
-        let n_frames = demos
-            .first()
-            .and_then(|d| d.frames.first())
-            .map(|f| f.len())
-            .ok_or_else(|| {
-                MotionError::NoData("no demonstrations (or a demo without frames)".into())
-            })?;
-        if n_frames == 0 {
-            return Err(MotionError::InvalidArgument("demo 0 has no frame".into()));
-        }
+        let n_frames = count_frames(demos)?;
         let local = demos
             .iter()
             .enumerate()
@@ -452,25 +448,12 @@ impl TpHsmm {
             .collect::<Result<Vec<_>>>()?;
         let layout = stacked_layout(&opts.features, n_frames)?;
         let mut hopts = opts.hsmm.clone();
-        match opts.coupling {
-            FrameCoupling::Independent => {
-                let block = opts.features.layout()?.tangent_dim();
-                hopts.em.covariance = CovarianceStructure::BlockDiagonal(vec![block; n_frames]);
-            }
-            FrameCoupling::IndependentFeatures => {
-                let n = opts.features.pos_dim;
-                let per_frame: Vec<usize> = opts
-                    .features
-                    .blocks
-                    .iter()
-                    .map(|b| if *b == Feature::Orientation { 3 } else { n })
-                    .collect();
-                hopts.em.covariance = CovarianceStructure::BlockDiagonal(
-                    (0..n_frames).flat_map(|_| per_frame.clone()).collect(),
-                );
-            }
-            FrameCoupling::Joint => {}
-        }
+        hopts.em.covariance = coupling_structure(
+            &opts.features,
+            n_frames,
+            opts.coupling,
+            &opts.hsmm.em.covariance,
+        )?;
         let (hsmm, report) = Hsmm::fit_with_progress(&local, &layout, &hopts, progress)?;
         Ok((
             TpHsmm {
@@ -508,49 +491,12 @@ impl TpHsmm {
     /// mapped to the world (`A μ + b`, `A Σ Aᵀ`; `Q ⊗ q̄`, `R(Q) Σ R(Q)ᵀ`) and the P Gaussians
     /// are multiplied (Calinon 2016 eq. 5; [`ManifoldGaussian::product`]).
     pub fn reproduce_full(&self, frames: &[Frame]) -> Result<Vec<ManifoldGaussian>> {
-        if frames.len() != self.n_frames {
-            return Err(MotionError::DimensionMismatch {
-                what: "number of frames".into(),
-                expected: self.n_frames,
-                found: frames.len(),
-            });
-        }
-        for (j, f) in frames.iter().enumerate() {
-            f.check(j, 0)?;
-            if f.dim() != self.features.pos_dim {
-                return Err(MotionError::DimensionMismatch {
-                    what: format!("frame {j} dimension"),
-                    expected: self.features.pos_dim,
-                    found: f.dim(),
-                });
-            }
-        }
-        let local_layout = self.features.layout()?;
-        let (la, lt) = (local_layout.ambient_dim(), local_layout.tangent_dim());
+        check_frames(&self.features, self.n_frames, frames)?;
         let hmm = &self.hsmm.hmm;
-        if hmm.layout.ambient_dim() != la * self.n_frames
-            || hmm.layout.tangent_dim() != lt * self.n_frames
-        {
-            return Err(MotionError::DimensionMismatch {
-                what: "TP-HSMM layout vs features x frames".into(),
-                expected: la * self.n_frames,
-                found: hmm.layout.ambient_dim(),
-            });
-        }
+        check_stacked_layout(&self.features, self.n_frames, &hmm.layout)?;
         hmm.validate()?;
         (0..self.n_states())
-            .map(|k| {
-                let world: Vec<ManifoldGaussian> = frames
-                    .iter()
-                    .enumerate()
-                    .map(|(j, f)| {
-                        let mu = hmm.mu[k].rows(j * la, la).into_owned();
-                        let sigma = hmm.sigma[k].view((j * lt, j * lt), (lt, lt)).into_owned();
-                        self.local_to_world(&local_layout, f, &mu, &sigma)
-                    })
-                    .collect::<Result<_>>()?;
-                ManifoldGaussian::product(&world)
-            })
+            .map(|k| frames_product(&self.features, frames, &hmm.mu[k], &hmm.sigma[k]))
             .collect()
     }
 
@@ -567,14 +513,10 @@ impl TpHsmm {
         frames: &[Frame],
         speed_factor: f64,
     ) -> Result<Vec<ManifoldGaussian>> {
-        if !(speed_factor.is_finite() && speed_factor > 0.0) {
-            return Err(MotionError::InvalidArgument(format!(
-                "speed factor {speed_factor} must be finite and > 0"
-            )));
-        }
+        check_speed_factor(speed_factor)?;
         self.reproduce_full(frames)?
             .iter()
-            .map(|g| self.scale_velocities(g, 1.0 / speed_factor))
+            .map(|g| scale_velocities(&self.features, g, 1.0 / speed_factor))
             .collect()
     }
 
@@ -657,76 +599,332 @@ impl TpHsmm {
     pub fn state_sequence(&self, horizon: usize, speed_factor: f64) -> Result<Vec<usize>> {
         self.hsmm.state_sequence(horizon, speed_factor)
     }
+}
 
-    /// Multiplies the velocity blocks of a world Gaussian by `c` (mean × c, covariance × c²).
-    fn scale_velocities(&self, g: &ManifoldGaussian, c: f64) -> Result<ManifoldGaussian> {
-        if c == 1.0 {
-            return Ok(g.clone());
+/// A task-parameterized Gaussian: one Gaussian over the stacked local features of `n_frames`
+/// frames (a one-component TP-GMM, Calinon 2016 §3), reproduced for new frames by the product of
+/// the frames' Gaussians mapped to the world (eq. 5), exactly as a [`TpHsmm`] state is.
+///
+/// [`TpGaussian::fit_end_points`] fits it to the demonstrations' final samples: an end-point
+/// model, equivalent to a terminal HSMM state fitted to the last sample of each demonstration.
+/// Used as the terminal cost of a tracker (e.g. LQT `Q_{T-1} = w Σ̂_end⁻¹`) it makes the
+/// reproduction end where the demonstrations ended relative to the frames, which a static HSMM
+/// state cannot when the demonstrations move through their end point (the last state's mean then
+/// lies before it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TpGaussian {
+    /// World feature layout.
+    pub features: Features,
+    /// Number of frames P.
+    pub n_frames: usize,
+    /// Frame coupling of the covariance (as in [`TpHsmm`]).
+    pub coupling: FrameCoupling,
+    /// Mean of the stacked local features `[T_1(y); …; T_P(y)]` (ambient coordinates; unit
+    /// quaternions for orientation blocks).
+    #[serde(with = "crate::serde_rows::vector")]
+    pub mu: DVector<f64>,
+    /// Covariance over the stacked local tangent coordinates (orientation blocks in radians²),
+    /// including the regularisation.
+    #[serde(with = "crate::serde_rows::matrix")]
+    pub sigma: DMatrix<f64>,
+    /// Number of samples it was fitted to.
+    pub n_samples: usize,
+}
+
+impl TpGaussian {
+    /// Fits the final sample of every demonstration, seen from its final frames: the mean
+    /// (Karcher mean for orientations) and the covariance `Σ = 1/N Σ_n (X_n − μ)(X_n − μ)ᵀ +
+    /// reg I` of the stacked local features (divisor N, maximum likelihood), with the cross terms
+    /// that `coupling` forbids set to zero (as in [`TpHsmm::fit`]; for a model's terminal cost
+    /// pass its `features` and `coupling`). Fails on no demonstrations, mismatched demos or
+    /// frames, non-finite samples, or a `reg` that is not finite and >= 0.
+    pub fn fit_end_points(
+        demos: &[TpDemo],
+        features: &Features,
+        coupling: FrameCoupling,
+        reg: f64,
+    ) -> Result<TpGaussian> {
+        features.validate()?;
+        if !(reg.is_finite() && reg >= 0.0) {
+            return Err(MotionError::InvalidArgument(format!(
+                "end-point regularisation {reg} must be finite and >= 0"
+            )));
         }
-        let n = self.features.pos_dim;
-        let mut mu = g.mu().clone();
-        let mut s = DVector::from_element(g.layout().tangent_dim(), 1.0);
-        let (mut a, mut t) = (0, 0);
-        for b in &self.features.blocks {
-            match b {
-                Feature::Velocity => {
-                    mu.rows_mut(a, n).scale_mut(c);
-                    s.rows_mut(t, n).fill(c);
-                    a += n;
-                    t += n;
-                }
-                Feature::Position => {
-                    a += n;
-                    t += n;
-                }
-                Feature::Orientation => {
-                    a += 4;
-                    t += 3;
-                }
+        let n_frames = count_frames(demos)?;
+        let layout = stacked_layout(features, n_frames)?;
+        let da = layout.ambient_dim();
+        let mut ends = Vec::with_capacity(demos.len() * da);
+        for (i, d) in demos.iter().enumerate() {
+            let local = local_demo(features, n_frames, d, i)?;
+            if local.is_empty() {
+                return Err(MotionError::NoData(format!("demo {i} has no samples")));
             }
+            ends.extend_from_slice(local.sample(local.len() - 1));
         }
-        let sigma = DMatrix::from_fn(s.len(), s.len(), |i, j| g.sigma()[(i, j)] * s[i] * s[j]);
-        ManifoldGaussian::new(g.layout().clone(), mu, sigma)
+        let packed = PackedDemos::new(&[Demo::from_flat(da, ends)?], &layout)?;
+        let n = packed.n_samples();
+        let structure =
+            coupling_structure(features, n_frames, coupling, &CovarianceStructure::Full)?;
+        let dt = layout.tangent_dim();
+        let (mut mu, mut sigma) = weighted_stats(
+            &packed,
+            &vec![1.0; n],
+            1,
+            &[DVector::from_column_slice(packed.sample(0))],
+            &[DMatrix::identity(dt, dt)],
+            reg,
+            &structure,
+            &mut vec![0.0; dt],
+            &mut vec![0.0; dt * dt],
+        )?;
+        match (mu.pop(), sigma.pop()) {
+            (Some(mu), Some(sigma)) => Ok(TpGaussian {
+                features: features.clone(),
+                n_frames,
+                coupling,
+                mu,
+                sigma,
+                n_samples: n,
+            }),
+            _ => Err(MotionError::NoData("no end points".into())),
+        }
     }
 
-    fn local_to_world(
+    /// The world Gaussian for `frames` (one per frame, in training order), with orientation
+    /// blocks if the features have any: each frame's block mapped to the world (`A μ + b`,
+    /// `A Σ Aᵀ`; `Q ⊗ q̄`, `R(Q) Σ R(Q)ᵀ`) and the P Gaussians multiplied (Calinon 2016 eq. 5).
+    pub fn reproduce_full(&self, frames: &[Frame]) -> Result<ManifoldGaussian> {
+        check_frames(&self.features, self.n_frames, frames)?;
+        let layout = stacked_layout(&self.features, self.n_frames)?;
+        if self.mu.len() != layout.ambient_dim()
+            || self.sigma.nrows() != layout.tangent_dim()
+            || self.sigma.ncols() != layout.tangent_dim()
+        {
+            return Err(MotionError::DimensionMismatch {
+                what: "TP Gaussian mean/covariance vs features x frames".into(),
+                expected: layout.ambient_dim(),
+                found: self.mu.len(),
+            });
+        }
+        if self
+            .mu
+            .iter()
+            .chain(self.sigma.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(MotionError::NonFiniteParameter {
+                what: "TP Gaussian".into(),
+            });
+        }
+        frames_product(&self.features, frames, &self.mu, &self.sigma)
+    }
+
+    /// As [`TpGaussian::reproduce_full`] with the velocity blocks scaled for duration factor
+    /// `speed_factor` (mean / f, covariance / f², as [`TpHsmm::reproduce_full_at`]).
+    pub fn reproduce_full_at(
         &self,
-        layout: &Layout,
-        f: &Frame,
-        mu: &DVector<f64>,
-        sigma: &DMatrix<f64>,
+        frames: &[Frame],
+        speed_factor: f64,
     ) -> Result<ManifoldGaussian> {
-        let n = self.features.pos_dim;
-        let lt = layout.tangent_dim();
-        let mut m = DMatrix::zeros(lt, lt);
-        let mut wmu = DVector::zeros(mu.len());
-        let (mut a, mut t) = (0, 0);
-        for b in &self.features.blocks {
-            match b {
-                Feature::Position | Feature::Velocity => {
-                    m.view_mut((t, t), (n, n)).copy_from(&f.a);
-                    let x = &f.a * mu.rows(a, n);
-                    let x = if *b == Feature::Position { x + &f.b } else { x };
-                    wmu.rows_mut(a, n).copy_from(&x);
-                    a += n;
-                    t += n;
-                }
-                Feature::Orientation => {
-                    let q = unit(&mu.as_slice()[a..a + 4]);
-                    let (wq, r) = match &f.q {
-                        Some(fq) => (fq * q, fq.to_rotation_matrix().into_inner()),
-                        None => (q, nalgebra::Matrix3::identity()),
-                    };
-                    m.view_mut((t, t), (3, 3)).copy_from(&r);
-                    wmu.rows_mut(a, 4)
-                        .copy_from_slice(&[wq.w, wq.i, wq.j, wq.k]);
-                    a += 4;
-                    t += 3;
-                }
+        check_speed_factor(speed_factor)?;
+        scale_velocities(
+            &self.features,
+            &self.reproduce_full(frames)?,
+            1.0 / speed_factor,
+        )
+    }
+
+    /// The world Gaussian of the Euclidean features (positions, velocities) for `frames`
+    /// (orientation blocks, if any, marginalised out).
+    pub fn reproduce(&self, frames: &[Frame]) -> Result<Gaussian> {
+        self.reproduce_full(frames)?.euclidean_marginal()
+    }
+}
+
+/// The number of frames of the first demonstration (the model's P).
+fn count_frames(demos: &[TpDemo]) -> Result<usize> {
+    let n_frames = demos
+        .first()
+        .and_then(|d| d.frames.first())
+        .map(|f| f.len())
+        .ok_or_else(|| {
+            MotionError::NoData("no demonstrations (or a demo without frames)".into())
+        })?;
+    if n_frames == 0 {
+        return Err(MotionError::InvalidArgument("demo 0 has no frame".into()));
+    }
+    Ok(n_frames)
+}
+
+/// The covariance structure over the stacked local tangent features for `coupling`: one block
+/// per frame ([`FrameCoupling::Independent`]), one per feature and frame
+/// ([`FrameCoupling::IndependentFeatures`]), or `joint` ([`FrameCoupling::Joint`]).
+fn coupling_structure(
+    features: &Features,
+    n_frames: usize,
+    coupling: FrameCoupling,
+    joint: &CovarianceStructure,
+) -> Result<CovarianceStructure> {
+    Ok(match coupling {
+        FrameCoupling::Independent => {
+            let block = features.layout()?.tangent_dim();
+            CovarianceStructure::BlockDiagonal(vec![block; n_frames])
+        }
+        FrameCoupling::IndependentFeatures => {
+            let n = features.pos_dim;
+            let per_frame: Vec<usize> = features
+                .blocks
+                .iter()
+                .map(|b| if *b == Feature::Orientation { 3 } else { n })
+                .collect();
+            CovarianceStructure::BlockDiagonal(
+                (0..n_frames).flat_map(|_| per_frame.clone()).collect(),
+            )
+        }
+        FrameCoupling::Joint => joint.clone(),
+    })
+}
+
+fn check_speed_factor(speed_factor: f64) -> Result<()> {
+    if !(speed_factor.is_finite() && speed_factor > 0.0) {
+        return Err(MotionError::InvalidArgument(format!(
+            "speed factor {speed_factor} must be finite and > 0"
+        )));
+    }
+    Ok(())
+}
+
+/// Checks the number, validity and dimension of the frames given for reproduction.
+fn check_frames(features: &Features, n_frames: usize, frames: &[Frame]) -> Result<()> {
+    if frames.len() != n_frames {
+        return Err(MotionError::DimensionMismatch {
+            what: "number of frames".into(),
+            expected: n_frames,
+            found: frames.len(),
+        });
+    }
+    for (j, f) in frames.iter().enumerate() {
+        f.check(j, 0)?;
+        if f.dim() != features.pos_dim {
+            return Err(MotionError::DimensionMismatch {
+                what: format!("frame {j} dimension"),
+                expected: features.pos_dim,
+                found: f.dim(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Checks that `layout` is the stacked layout of `features` over `n_frames` frames.
+fn check_stacked_layout(features: &Features, n_frames: usize, layout: &Layout) -> Result<()> {
+    let local = features.layout()?;
+    if layout.ambient_dim() != local.ambient_dim() * n_frames
+        || layout.tangent_dim() != local.tangent_dim() * n_frames
+    {
+        return Err(MotionError::DimensionMismatch {
+            what: "TP-HSMM layout vs features x frames".into(),
+            expected: local.ambient_dim() * n_frames,
+            found: layout.ambient_dim(),
+        });
+    }
+    Ok(())
+}
+
+/// The product over frames (Calinon 2016 eq. 5) of the stacked local Gaussian `(mu, sigma)`:
+/// frame j's block (ambient rows `j la ..`, tangent block `j lt ..`) mapped to the world, then
+/// the P world Gaussians multiplied ([`ManifoldGaussian::product`]). Cross-frame covariance
+/// terms (joint coupling) are not used: each frame contributes its marginal.
+fn frames_product(
+    features: &Features,
+    frames: &[Frame],
+    mu: &DVector<f64>,
+    sigma: &DMatrix<f64>,
+) -> Result<ManifoldGaussian> {
+    let local = features.layout()?;
+    let (la, lt) = (local.ambient_dim(), local.tangent_dim());
+    let world: Vec<ManifoldGaussian> = frames
+        .iter()
+        .enumerate()
+        .map(|(j, f)| {
+            let m = mu.rows(j * la, la).into_owned();
+            let s = sigma.view((j * lt, j * lt), (lt, lt)).into_owned();
+            local_to_world(features, &local, f, &m, &s)
+        })
+        .collect::<Result<_>>()?;
+    ManifoldGaussian::product(&world)
+}
+
+/// Multiplies the velocity blocks of a world Gaussian by `c` (mean × c, covariance × c²).
+fn scale_velocities(features: &Features, g: &ManifoldGaussian, c: f64) -> Result<ManifoldGaussian> {
+    if c == 1.0 {
+        return Ok(g.clone());
+    }
+    let n = features.pos_dim;
+    let mut mu = g.mu().clone();
+    let mut s = DVector::from_element(g.layout().tangent_dim(), 1.0);
+    let (mut a, mut t) = (0, 0);
+    for b in &features.blocks {
+        match b {
+            Feature::Velocity => {
+                mu.rows_mut(a, n).scale_mut(c);
+                s.rows_mut(t, n).fill(c);
+                a += n;
+                t += n;
+            }
+            Feature::Position => {
+                a += n;
+                t += n;
+            }
+            Feature::Orientation => {
+                a += 4;
+                t += 3;
             }
         }
-        ManifoldGaussian::new(layout.clone(), wmu, &m * sigma * m.transpose())
     }
+    let sigma = DMatrix::from_fn(s.len(), s.len(), |i, j| g.sigma()[(i, j)] * s[i] * s[j]);
+    ManifoldGaussian::new(g.layout().clone(), mu, sigma)
+}
+
+/// One frame's local Gaussian in world coordinates: positions `A μ + b`, velocities `A μ`,
+/// orientations `Q ⊗ q̄`; covariance `M Σ Mᵀ` with `M = blockdiag(A, A, R(Q))`.
+fn local_to_world(
+    features: &Features,
+    layout: &Layout,
+    f: &Frame,
+    mu: &DVector<f64>,
+    sigma: &DMatrix<f64>,
+) -> Result<ManifoldGaussian> {
+    let n = features.pos_dim;
+    let lt = layout.tangent_dim();
+    let mut m = DMatrix::zeros(lt, lt);
+    let mut wmu = DVector::zeros(mu.len());
+    let (mut a, mut t) = (0, 0);
+    for b in &features.blocks {
+        match b {
+            Feature::Position | Feature::Velocity => {
+                m.view_mut((t, t), (n, n)).copy_from(&f.a);
+                let x = &f.a * mu.rows(a, n);
+                let x = if *b == Feature::Position { x + &f.b } else { x };
+                wmu.rows_mut(a, n).copy_from(&x);
+                a += n;
+                t += n;
+            }
+            Feature::Orientation => {
+                let q = unit(&mu.as_slice()[a..a + 4]);
+                let (wq, r) = match &f.q {
+                    Some(fq) => (fq * q, fq.to_rotation_matrix().into_inner()),
+                    None => (q, nalgebra::Matrix3::identity()),
+                };
+                m.view_mut((t, t), (3, 3)).copy_from(&r);
+                wmu.rows_mut(a, 4)
+                    .copy_from_slice(&[wq.w, wq.i, wq.j, wq.k]);
+                a += 4;
+                t += 3;
+            }
+        }
+    }
+    ManifoldGaussian::new(layout.clone(), wmu, &m * sigma * m.transpose())
 }
 
 fn stacked_layout(features: &Features, n_frames: usize) -> Result<Layout> {
@@ -795,4 +993,209 @@ fn local_demo(features: &Features, n_frames: usize, d: &TpDemo, index: usize) ->
         to_local(features, y, frames, &inv, &mut prev, &mut out)?;
     }
     Demo::from_flat(n_frames * features.layout()?.ambient_dim(), out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quaternion::{exp_identity, log_map, quat_from_wxyz};
+    use nalgebra::Vector3;
+
+    /// 2-D reach from the world origin through the goal frame's origin: the demo ends `past`
+    /// units beyond the goal along the goal frame's x axis, moving at 1 unit/step.
+    fn planar_reach(goal: &Frame, past: f64) -> TpDemo {
+        let g = goal.a.column(0).into_owned();
+        let end = &goal.b + &g * past;
+        let rows: Vec<Vec<f64>> = (0..30)
+            .map(|t| {
+                let s = t as f64 / 29.0;
+                vec![s * end[0], s * end[1], g[0], g[1]]
+            })
+            .collect();
+        TpDemo::with_constant_frames(
+            Demo::from_rows(&rows).unwrap(),
+            vec![Frame::identity(2), goal.clone()],
+        )
+    }
+
+    /// `n` goal frames spread over position and angle (seeded).
+    fn goals(n: usize, seed: u64) -> Vec<Frame> {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let u = Normal::new(0.0, 1.0).unwrap();
+        (0..n)
+            .map(|_| {
+                Frame::planar(
+                    u.sample(&mut rng),
+                    [2.0 + u.sample(&mut rng), 1.0 + u.sample(&mut rng)],
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn end_point_model_is_the_product_of_per_frame_end_statistics() {
+        let goals = goals(8, 4);
+        let pasts = [0.1, -0.2, 0.15, -0.05, 0.0, 0.12, -0.1, 0.02];
+        let demos: Vec<TpDemo> = goals
+            .iter()
+            .zip(pasts)
+            .map(|(g, p)| planar_reach(g, p))
+            .collect();
+        let features = Features::position_velocity(2);
+        let reg = 1e-6;
+        let tg =
+            TpGaussian::fit_end_points(&demos, &features, FrameCoupling::Independent, reg).unwrap();
+        assert_eq!(tg.n_samples, 8);
+        assert_eq!(tg.mu.len(), 8);
+        // Reference: per frame j, the mean and (1/N) covariance + reg I of the final samples
+        // A_j⁻¹ (x − b_j), A_j⁻¹ ẋ, then the product of the world-mapped Gaussians.
+        let new_goal = Frame::planar(0.8, [3.0, 0.5]);
+        let frames = vec![Frame::identity(2), new_goal.clone()];
+        let world: Vec<Gaussian> = (0..2)
+            .map(|j| {
+                let locals: Vec<DVector<f64>> = demos
+                    .iter()
+                    .map(|d| {
+                        let f = &d.frames[0][j];
+                        let ainv = f.a.clone().try_inverse().unwrap();
+                        let y = d.demo.sample(d.demo.len() - 1);
+                        let x = DVector::from_row_slice(&y[0..2]) - &f.b;
+                        let v = DVector::from_row_slice(&y[2..4]);
+                        let (lx, lv) = (&ainv * x, &ainv * v);
+                        DVector::from_vec(vec![lx[0], lx[1], lv[0], lv[1]])
+                    })
+                    .collect();
+                let n = locals.len() as f64;
+                let mu = locals.iter().fold(DVector::zeros(4), |a, e| a + e) / n;
+                let sigma = locals.iter().fold(DMatrix::identity(4, 4) * reg, |a, e| {
+                    a + (e - &mu) * (e - &mu).transpose() / n
+                });
+                let f = &frames[j];
+                let mut m = DMatrix::zeros(4, 4);
+                m.view_mut((0, 0), (2, 2)).copy_from(&f.a);
+                m.view_mut((2, 2), (2, 2)).copy_from(&f.a);
+                let mut b = DVector::zeros(4);
+                b.rows_mut(0, 2).copy_from(&f.b);
+                Gaussian::new(mu, sigma).unwrap().transform(&m, &b).unwrap()
+            })
+            .collect();
+        let want = Gaussian::product(&world).unwrap();
+        let got = tg.reproduce(&frames).unwrap();
+        assert!(
+            (got.mu() - want.mu()).norm() < 1e-9,
+            "{} vs {}",
+            got.mu(),
+            want.mu()
+        );
+        assert!((got.sigma() - want.sigma()).norm() < 1e-9 * want.sigma().norm());
+        // Speed: velocities / f, covariance / f².
+        let slow = tg.reproduce_full_at(&frames, 1.5).unwrap();
+        assert!((slow.mu()[2] * 1.5 - got.mu()[2]).abs() < 1e-12);
+        assert!((slow.sigma()[(3, 3)] * 2.25 - got.sigma()[(3, 3)]).abs() < 1e-12);
+        // Serde round trip.
+        let back: TpGaussian = serde_json::from_str(&serde_json::to_string(&tg).unwrap()).unwrap();
+        assert_eq!(back, tg);
+        // Independent features: no position-velocity cross terms.
+        let tf =
+            TpGaussian::fit_end_points(&demos, &features, FrameCoupling::IndependentFeatures, reg)
+                .unwrap();
+        assert_eq!(tf.sigma[(0, 2)], 0.0);
+        assert_ne!(tg.sigma[(0, 2)], 0.0);
+        // The end point follows the goal frame: the demos end within 0.2 of its origin along its
+        // x axis (mean overshoot 0.005), while in the world frame they spread over units.
+        let end = tf.reproduce(&frames).unwrap();
+        let miss = (end.mu().rows(0, 2) - &new_goal.b).norm();
+        assert!(miss < 0.05, "{miss}: {}", end.mu());
+        // Bad input.
+        assert!(
+            TpGaussian::fit_end_points(&[], &features, FrameCoupling::Independent, reg).is_err()
+        );
+        for bad in [-1.0, f64::NAN] {
+            assert!(
+                TpGaussian::fit_end_points(&demos, &features, FrameCoupling::Independent, bad)
+                    .is_err()
+            );
+        }
+        assert!(
+            TpGaussian::fit_end_points(
+                &demos,
+                &Features::position_velocity(3),
+                FrameCoupling::Independent,
+                reg
+            )
+            .is_err()
+        );
+        assert!(tg.reproduce(&frames[..1]).is_err());
+        assert!(
+            tg.reproduce(&[Frame::identity(2), Frame::identity(3)])
+                .is_err()
+        );
+        assert!(tg.reproduce_full_at(&frames, 0.0).is_err());
+    }
+
+    #[test]
+    fn end_point_model_with_orientation_follows_the_frame_orientation() {
+        // 3-D: the demos end at the goal frame's origin with the goal frame's orientation
+        // composed with a fixed local offset, so the model's orientation is Q_new ⊗ offset.
+        let offset = exp_identity(&Vector3::new(0.2, -0.1, 0.4));
+        let make = |r: Vector3<f64>, b: Vector3<f64>| {
+            Frame::with_orientation(
+                None,
+                DVector::from_column_slice(b.as_slice()),
+                exp_identity(&r),
+            )
+            .unwrap()
+        };
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+        let u = Normal::new(0.0, 1.0).unwrap();
+        let mut v3 =
+            |k: f64| Vector3::new(u.sample(&mut rng), u.sample(&mut rng), u.sample(&mut rng)) * k;
+        let demos: Vec<TpDemo> = (0..8)
+            .map(|i| {
+                let goal = make(v3(0.6), v3(1.0));
+                let q_end = goal.q.unwrap() * offset;
+                let rows: Vec<Vec<f64>> = (0..10)
+                    .map(|t| {
+                        let h = t as f64 / 9.0;
+                        let q = UnitQuaternion::identity().slerp(&q_end, h);
+                        let x = &goal.b * h;
+                        let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+                        vec![
+                            x[0],
+                            x[1],
+                            x[2],
+                            0.0,
+                            0.0,
+                            0.0,
+                            sign * q.w,
+                            sign * q.i,
+                            sign * q.j,
+                            sign * q.k,
+                        ]
+                    })
+                    .collect();
+                TpDemo::with_constant_frames(
+                    Demo::from_rows(&rows).unwrap(),
+                    vec![Frame::identity(3), goal],
+                )
+            })
+            .collect();
+        let features = Features::position_velocity_orientation(3);
+        let tg =
+            TpGaussian::fit_end_points(&demos, &features, FrameCoupling::IndependentFeatures, 1e-6)
+                .unwrap();
+        let new_goal = make(Vector3::new(-0.4, 0.6, 1.0), Vector3::new(0.3, -0.7, 0.2));
+        let g = tg
+            .reproduce_full(&[Frame::identity(3), new_goal.clone()])
+            .unwrap();
+        let q = quat_from_wxyz(&g.mu().as_slice()[6..10]).unwrap();
+        // The goal frame sees the same local orientation in every demo (tight), the world frame a
+        // spread one: the product follows the goal frame.
+        assert!(log_map(&(new_goal.q.unwrap() * offset), &q).norm() < 1e-3);
+        assert!((g.mu().rows(0, 3) - &new_goal.b).norm() < 1e-3);
+    }
 }
