@@ -38,7 +38,9 @@ fn minute_seed() -> u64 {
 }
 
 fn main() {
-    // Simulated time / wall time over a few seeded episodes (one core).
+    // Simulated time / wall time over a few seeded episodes (one core); the primitives are
+    // learned (or loaded) first, outside the timing.
+    lib();
     let sc = Scenario::default();
     let (mut sim, mut wall) = (0.0, 0.0);
     for seed in 1..=8 {
@@ -63,9 +65,9 @@ fn main() {
     divan::main();
 }
 
-/// One episode of about 20-60 s simulated time (seed 4: a plain fit).
+/// A long episode (seed 4: 146 s simulated, 62 actions, 25 replans: asks, re-grasps, a pull-off).
 #[divan::bench(sample_count = 10)]
-fn full_episode(b: divan::Bencher) {
+fn long_episode(b: divan::Bencher) {
     let sc = Scenario::default();
     let lib = lib();
     b.bench(|| {
