@@ -8,22 +8,15 @@ use tandem_exec::dispatch::Primitive;
 use tandem_exec::log::LogLine;
 use tandem_exec::trace::{DemoPaths, Trace, actions_dot};
 
-/// Writes `text` to `path` atomically.
-pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create directory {}", dir.display()))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+/// Writes `text` to `path` atomically (creating its directory), with `tandem-motion`'s
+/// [`write_atomic`](tandem_motion::io::write_atomic): a temporary file in the same directory,
+/// flushed, then renamed.
+fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create directory {}", dir.display()))?;
+    }
+    tandem_motion::io::write_atomic(path, text.as_bytes())?;
     Ok(())
 }
 

@@ -4,20 +4,10 @@
 //! Run: `cargo bench -p tandem-exec --bench episode`.
 
 use std::sync::OnceLock;
-use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario, run_scenario};
+mod common;
 
-fn lib() -> &'static PrimitiveLibrary {
-    static LIB: OnceLock<PrimitiveLibrary> = OnceLock::new();
-    LIB.get_or_init(|| {
-        let opts = LibraryOptions {
-            path: Some(std::env::temp_dir().join("tandem-bench-primitives.json")),
-            ..LibraryOptions::default()
-        };
-        PrimitiveLibrary::load_or_learn(&opts)
-            .expect("primitives")
-            .0
-    })
-}
+use common::lib;
+use tandem_exec::system::{Scenario, run_scenario};
 
 /// The first seed (1..=40) whose default-user episode lasts 50-70 s of simulated time: the
 /// issue's "episode of about a minute". Chosen by running them, so it follows the model.

@@ -4,22 +4,10 @@
 //!
 //! Run: `cargo bench -p tandem-exec --bench experiments` (one sample: about 45 s).
 
-use std::sync::OnceLock;
 use tandem_exec::experiments::{ExperimentKind, ExperimentOptions, run_experiment};
-use tandem_exec::system::{LibraryOptions, PrimitiveLibrary};
+mod common;
 
-fn lib() -> &'static PrimitiveLibrary {
-    static LIB: OnceLock<PrimitiveLibrary> = OnceLock::new();
-    LIB.get_or_init(|| {
-        let opts = LibraryOptions {
-            path: Some(std::env::temp_dir().join("tandem-bench-primitives.json")),
-            ..LibraryOptions::default()
-        };
-        PrimitiveLibrary::load_or_learn(&opts)
-            .expect("primitives")
-            .0
-    })
-}
+use common::lib;
 
 fn main() {
     lib();

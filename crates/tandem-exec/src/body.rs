@@ -438,58 +438,69 @@ impl<'a> SimBody<'a> {
         }
     }
 
-    /// One world tick under `cmd`, with safety bookkeeping, user events and the trace.
-    fn tick(
-        &mut self,
-        cmd: &Command,
-        log: &mut EpisodeLog,
-        prim: Option<(Primitive, f64)>,
-    ) -> Observation {
-        // Emergency brake (1 kHz safety layer under the limiter): if the arm moves faster than the
-        // monitor's bound near the foot (or than 0.6 m/s anywhere) - which a limited command cannot
-        // cause, but a stretched or near-singular arm can - damp the joints hard instead.
-        let v = self.world.ee_velocity().norm();
+    /// The emergency brake (1 kHz safety layer under the limiter), given the observation the
+    /// next command was computed from: joint-damping torques while it is engaged, else `None`.
+    ///
+    /// It engages when the arm moves faster than the monitor's trip speed near the foot (or than
+    /// 0.6 m/s anywhere) - which a limited command cannot cause, but a stretched or near-singular
+    /// arm can - or when a joint exceeds [`BRAKE_JOINT_SPEED`] of its velocity limit (a
+    /// near-singular wrist spinning up while the end effector barely turns: at the limit the motor
+    /// clamps the joint speed, the operational-space model no longer holds and the end effector
+    /// goes where the command does not say). It is latched with hysteresis and released below
+    /// [`BRAKE_RELEASE`] of what engaged it: a brake released at once would alternate with the
+    /// tracker tick by tick and hold the speed at the bound instead of bringing it down. Per
+    /// joint, the damping torque is clipped around the gravity torque at the torque limits (never
+    /// the gravity compensation itself: a clipped shoulder would let the arm fall).
+    fn brake(&mut self, pre: &Observation) -> Option<Vector7> {
+        let v = pre.ee_vel.norm();
         let near = self
             .world
             .safety()
             .dist_to_foot
-            .min(self.perceived_dist(&self.world.observe()))
+            .min(self.perceived_dist(pre))
             < self.monitors.cfg.near_radius + 0.05;
         let v_trip = self.monitors.cfg.trip_fraction * self.monitors.cfg.ee_speed_bound;
-        let braked;
-        // Latched with hysteresis: engaged above the trip speed, released below
-        // `BRAKE_RELEASE` of it (a brake released at once would alternate with the tracker tick
-        // by tick and hold the speed at the bound instead of bringing it down).
-        // A joint close to its velocity limit (a near-singular wrist spinning up while the end
-        // effector barely turns) is braked as well: at the limit the motor clamps the joint
-        // speed, the operational-space model no longer holds and the end effector goes where
-        // the command does not say.
-        let dq = self.world.arm_state().dq;
-        let dq_max = self.world.panda().limits.dq_max;
-        let joint_ratio = (0..7).map(|i| dq[i].abs() / dq_max[i]).fold(0.0, f64::max);
+        let dq = pre.arm.dq;
+        let lim = &self.world.panda().limits;
+        let joint_ratio = (0..7)
+            .map(|i| dq[i].abs() / lim.dq_max[i])
+            .fold(0.0, f64::max);
         let engage = (near && v > v_trip) || v > 0.6 || joint_ratio > BRAKE_JOINT_SPEED;
         let release = (v < BRAKE_RELEASE * v_trip || (!near && v < BRAKE_RELEASE * 0.6))
             && joint_ratio < BRAKE_RELEASE * BRAKE_JOINT_SPEED;
         self.braking = engage || (self.braking && !release);
-        let cmd = if self.braking {
-            let kin = self.world.kinematics();
-            let tau_max = self.world.panda().limits.tau_max;
-            // Per joint, the damping torque is clipped around the gravity torque (never the
-            // gravity compensation itself: a clipped shoulder would let the arm fall).
-            let mut tau = kin.gravity;
-            for i in 0..7 {
-                let lo = -tau_max[i] - kin.gravity[i];
-                let hi = tau_max[i] - kin.gravity[i];
-                tau[i] += (-dq[i] * BRAKE_DAMPING).clamp(lo.min(0.0), hi.max(0.0));
+        if !self.braking {
+            return None;
+        }
+        self.brakes += 1;
+        let g = self.world.kinematics().gravity;
+        let mut tau = g;
+        for i in 0..7 {
+            let (lo, hi) = (-lim.tau_max[i] - g[i], lim.tau_max[i] - g[i]);
+            tau[i] += (-dq[i] * BRAKE_DAMPING).clamp(lo.min(0.0), hi.max(0.0));
+        }
+        Some(tau)
+    }
+
+    /// One world tick under `cmd` (computed from the observation `pre`), through the emergency
+    /// brake, with safety bookkeeping, user events and the trace. Returns the new observation.
+    fn tick(
+        &mut self,
+        pre: &Observation,
+        cmd: &Command,
+        log: &mut EpisodeLog,
+        prim: Option<(Primitive, f64)>,
+    ) -> Observation {
+        let braked;
+        let cmd = match self.brake(pre) {
+            Some(tau) => {
+                braked = Command {
+                    arm: ArmCommand::Torques(tau),
+                    gripper: cmd.gripper,
+                };
+                &braked
             }
-            braked = Command {
-                arm: ArmCommand::Torques(tau),
-                gripper: cmd.gripper,
-            };
-            self.brakes += 1;
-            &braked
-        } else {
-            cmd
+            None => cmd,
         };
         let rec = self.world.step(cmd);
         let cfg = self.monitors.cfg;
@@ -519,7 +530,7 @@ impl<'a> SimBody<'a> {
                 log.push(e.t, Record::UserEvent { event: text });
             }
         }
-        let obs = self.world.observe();
+        let obs = o;
         let hsmm_state = prim.and_then(|_| self.lib_state());
         if let Some(tr) = &mut self.trace
             && obs.t >= self.next_sample
@@ -639,7 +650,7 @@ impl<'a> SimBody<'a> {
                 twist: Twist::new(v_des, Vector3::zeros()),
                 accel: Twist::new(a, w),
             };
-            let o = self.tick(&Command::cartesian(cmd), log, None);
+            let o = self.tick(&o, &Command::cartesian(cmd), log, None);
             let out = match (rel0, self.foot.pose()) {
                 (Some(r0), Some(f)) => g.insertion(&g.shoe_for_ee(&o.ee_pose), &f).axial - r0,
                 _ => (o.t - t0) * YIELD_SPEED,
@@ -700,6 +711,18 @@ impl<'a> SimBody<'a> {
         }
     }
 
+    /// The tracker's command for the state in `obs`, through the limiter (bounds from the
+    /// perceived distance to the foot); returns the limited command and that distance.
+    fn tracked_command(&mut self, obs: &Observation) -> (tandem_control::CartesianCommand, f64) {
+        let state = CartesianState {
+            pose: to_ctrl(&obs.ee_pose),
+            twist: Twist::new(obs.ee_vel, obs.ee_omega),
+        };
+        let cmd = self.tracker.tick(&state);
+        let dist = self.perceived_dist(obs);
+        (self.limiter.limit(&cmd, &state.twist, dist).command, dist)
+    }
+
     /// One tick following the tracker's current plan through the limiter.
     fn tracked_tick(
         &mut self,
@@ -708,15 +731,10 @@ impl<'a> SimBody<'a> {
         prim: Option<(Primitive, f64)>,
     ) -> Observation {
         let obs = self.world.observe();
-        let state = CartesianState {
-            pose: to_ctrl(&obs.ee_pose),
-            twist: Twist::new(obs.ee_vel, obs.ee_omega),
-        };
-        let cmd = self.tracker.tick(&state);
-        let dist = self.perceived_dist(&obs);
-        let limited = self.limiter.limit(&cmd, &state.twist, dist);
+        let (cmd, _) = self.tracked_command(&obs);
         self.tick(
-            &Command::cartesian(limited.command).with_gripper(gripper),
+            &obs,
+            &Command::cartesian(cmd).with_gripper(gripper),
             log,
             prim,
         )
@@ -730,26 +748,44 @@ impl<'a> SimBody<'a> {
             self.foot.update(&obs);
             // A held shoe pressed by the foot (the user moving it into the shoe while the arm
             // holds) makes the arm yield, as during a motion.
-            if !self.backing_off
-                && let Some(f_trip) = self.must_yield(&obs)
-            {
-                log.push(
-                    obs.t,
-                    Record::MonitorTrip {
-                        monitor: "safety_force".into(),
-                        value: obs.contact_force,
-                        bound: f_trip,
-                        detail: format!(
-                            "contact force {:.1} N (> {f_trip:.1} N) while holding",
-                            obs.contact_force
-                        ),
-                        action: "hold".into(),
-                    },
-                );
-                self.back_off(0.06, log);
+            if self.yield_if_pressed(&obs, log, "hold", "holding") {
                 return;
             }
         }
+    }
+
+    /// While the arm holds or waits (not during a motion, where the monitors watch, nor during
+    /// a yield): if [`SimBody::must_yield`], logs the force trip and yields by sliding the shoe
+    /// back out ([`SimBody::back_off`]). `action` names what was interrupted in the log,
+    /// `during` in the trip's text. Returns whether it yielded.
+    fn yield_if_pressed(
+        &mut self,
+        obs: &Observation,
+        log: &mut EpisodeLog,
+        action: &str,
+        during: &str,
+    ) -> bool {
+        if self.backing_off {
+            return false;
+        }
+        let Some(f_trip) = self.must_yield(obs) else {
+            return false;
+        };
+        log.push(
+            obs.t,
+            Record::MonitorTrip {
+                monitor: "safety_force".into(),
+                value: obs.contact_force,
+                bound: f_trip,
+                detail: format!(
+                    "contact force {:.1} N (> {f_trip:.1} N) while {during}",
+                    obs.contact_force
+                ),
+                action: action.into(),
+            },
+        );
+        self.back_off(0.06, log);
+        true
     }
 
     /// The task frames now: robot base, perceived foot (or its last pose), the shoe where it is.
@@ -837,13 +873,7 @@ impl<'a> SimBody<'a> {
                     }
                 }
             }
-            let state = CartesianState {
-                pose: to_ctrl(&obs.ee_pose),
-                twist: Twist::new(obs.ee_vel, obs.ee_omega),
-            };
-            let cmd = self.tracker.tick(&state);
-            let dist = self.perceived_dist(&obs);
-            let limited = self.limiter.limit(&cmd, &state.twist, dist);
+            let (cmd, dist) = self.tracked_command(&obs);
             let mi = MonitorInput {
                 foot_unseen_for: unseen,
                 foot_speed: self.foot.speed,
@@ -895,11 +925,7 @@ impl<'a> SimBody<'a> {
                 }
                 return Ok(Some(trip));
             }
-            obs = self.tick(
-                &Command::cartesian(limited.command),
-                log,
-                Some((prim, factor)),
-            );
+            obs = self.tick(&obs, &Command::cartesian(cmd), log, Some((prim, factor)));
             k += 1;
             if self.tracker.plan_finished() {
                 let settled = goal
@@ -1039,21 +1065,7 @@ impl Body for SimBody<'_> {
             k += 1;
             // The force monitor also watches while the arm waits holding the shoe at the foot
             // (a fidgeting foot pushes into the held shoe): yield by sliding the shoe back out.
-            if let Some(f_trip) = self.must_yield(&obs) {
-                log.push(
-                    obs.t,
-                    Record::MonitorTrip {
-                        monitor: "safety_force".into(),
-                        value: obs.contact_force,
-                        bound: f_trip,
-                        detail: format!(
-                            "contact force {:.1} N (> {f_trip:.1} N) while waiting",
-                            obs.contact_force
-                        ),
-                        action: "wait".into(),
-                    },
-                );
-                self.back_off(0.06, log);
+            if self.yield_if_pressed(&obs, log, "wait", "waiting") {
                 self.hold_here();
             }
             // Abstract at 100 Hz (the camera rate).

@@ -143,25 +143,7 @@ pub fn run_episode(
     log.restart_clock();
     let mut sum = EpisodeSummary {
         seed: cfg.seed,
-        fitted: false,
-        reason: EndReason::Timeout,
-        actions: 0,
-        motions: 0,
-        replans: 0,
-        asks_bring_foot: 0,
-        asks_hold_still: 0,
-        informs: 0,
-        informs_after_repeated_failure: 0,
-        scares: 0,
-        pull_offs: 0,
-        regrasps: 0,
-        trips: 0,
-        violations: 0,
-        max_speed_near_foot: 0.0,
-        max_force: 0.0,
-        sim_time: 0.0,
-        wall_time: 0.0,
-        speeds: [0; 3],
+        ..EpisodeSummary::default()
     };
     log.push(
         body.now(),

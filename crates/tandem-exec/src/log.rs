@@ -35,12 +35,14 @@ pub enum LogError {
 }
 
 /// How the episode ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EndReason {
     /// The goal was reached: the shoe is on the foot and released.
     Fitted,
-    /// The simulated-time budget ran out.
+    /// The simulated-time budget ran out (the default: what an episode ends with unless
+    /// something else ends it first).
+    #[default]
     Timeout,
     /// The action budget ran out.
     MaxActions,

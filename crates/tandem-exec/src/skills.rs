@@ -407,21 +407,13 @@ impl PrimitiveLibrary {
             demos: self.demos.clone(),
         };
         let text = serde_json::to_string(&f).map_err(|e| werr(std::io::Error::other(e)))?;
-        let dir = path
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        std::fs::create_dir_all(dir).map_err(werr)?;
-        let tmp = dir.join(format!(
-            ".{}.tmp-{}",
-            path.file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            std::process::id()
-        ));
-        std::fs::write(&tmp, text).map_err(werr)?;
-        std::fs::rename(&tmp, path).map_err(werr)?;
-        Ok(())
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(werr)?;
+        }
+        tandem_motion::io::write_atomic(path, text.as_bytes()).map_err(|e| match e {
+            tandem_motion::MotionError::Io { err, .. } => werr(err),
+            other => werr(std::io::Error::other(other.to_string())),
+        })
     }
 
     /// The LQT / demonstration time step, seconds.
@@ -451,17 +443,13 @@ impl PrimitiveLibrary {
         let mut out = Vec::with_capacity(gs.len());
         for g in &gs {
             let mu = g.mu();
-            let lam9 = g.sigma().clone().try_inverse().ok_or_else(|| {
-                err(tandem_motion::MotionError::NotSpd {
-                    what: "product covariance".into(),
-                })
-            })?;
+            let lam9 = g.lambda();
             // Reorder [p, v, e] -> the tracker's [p, e, v, w].
             let map = [0usize, 1, 2, 6, 7, 8, 3, 4, 5];
             let mut lambda = SMatrix::<f64, 12, 12>::zeros();
             for r in 0..BLOCK {
                 for c in 0..BLOCK {
-                    lambda[(map[r], map[c])] = 0.5 * (lam9[(r, c)] + lam9[(c, r)]);
+                    lambda[(map[r], map[c])] = lam9[(r, c)];
                 }
             }
             out.push(PoseTarget {

@@ -6,8 +6,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// What one episode did (from the executive's counters and the world's ground truth).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// What one episode did (from the executive's counters and the world's ground truth). The
+/// default is an episode that has not started: all counts zero, reason [`EndReason::Timeout`].
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeSummary {
     /// Seed of the world and the user.
     pub seed: u64,
@@ -222,19 +223,11 @@ mod tests {
             motions: 4,
             replans: if fitted { 0 } else { 2 },
             asks_bring_foot: 1,
-            asks_hold_still: 0,
-            informs: 0,
-            informs_after_repeated_failure: 0,
-            scares: 0,
-            pull_offs: 0,
-            regrasps: 0,
-            trips: 0,
-            violations: 0,
             max_speed_near_foot: 0.1 * seed as f64,
-            max_force: 0.0,
             sim_time: 10.0,
             wall_time: 0.1,
             speeds: [4, 0, 0],
+            ..EpisodeSummary::default()
         }
     }
 

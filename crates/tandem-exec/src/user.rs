@@ -9,59 +9,9 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// Speed of a motion (the domain's `speed` constants).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Speed {
-    /// Slow.
-    Slow,
-    /// Medium.
-    Medium,
-    /// Quick.
-    Quick,
-}
-
-impl Speed {
-    /// All speeds, slowest first.
-    pub const ALL: [Speed; 3] = [Speed::Slow, Speed::Medium, Speed::Quick];
-
-    /// The domain's constant name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Speed::Slow => "slow",
-            Speed::Medium => "medium",
-            Speed::Quick => "quick",
-        }
-    }
-
-    /// Parses a domain constant name (lower case).
-    pub fn from_name(s: &str) -> Option<Speed> {
-        match s {
-            "slow" => Some(Speed::Slow),
-            "medium" => Some(Speed::Medium),
-            "quick" => Some(Speed::Quick),
-            _ => None,
-        }
-    }
-
-    /// Duration scale factor of the HSMM durations (mu_d and sigma_d multiplied by it), as
-    /// `tandem-motion` defines it ([`tandem_motion::Speed::duration_factor`]: slow 1.5, medium 1.0,
-    /// quick 0.7).
-    pub fn duration_factor(self) -> f64 {
-        let s = match self {
-            Speed::Slow => tandem_motion::Speed::Slow,
-            Speed::Medium => tandem_motion::Speed::Medium,
-            Speed::Quick => tandem_motion::Speed::Quick,
-        };
-        s.duration_factor()
-    }
-}
-
-impl fmt::Display for Speed {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
+/// Speed of a motion: the domain's `speed` constants and the duration factor of each
+/// (`tandem-motion`'s [`Speed`](tandem_motion::Speed): slow 1.5, medium 1.0, quick 0.7).
+pub use tandem_motion::Speed;
 
 /// A user profile: preferred speed and whether they like to be told what happens.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -39,7 +39,7 @@ pub struct Durations {
 /// | `Slow` | 1.5 |
 /// | `Medium` | 1.0 |
 /// | `Quick` | 0.7 |
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Speed {
     /// Durations × 1.5.
@@ -51,6 +51,9 @@ pub enum Speed {
 }
 
 impl Speed {
+    /// All speeds, slowest first.
+    pub const ALL: [Speed; 3] = [Speed::Slow, Speed::Medium, Speed::Quick];
+
     /// The factor applied to the durations (see the table on [`Speed`]).
     pub fn duration_factor(self) -> f64 {
         match self {
@@ -58,6 +61,27 @@ impl Speed {
             Speed::Medium => 1.0,
             Speed::Quick => 0.7,
         }
+    }
+
+    /// The lower-case name, as the planning domain spells its `speed` constants.
+    pub fn name(self) -> &'static str {
+        match self {
+            Speed::Slow => "slow",
+            Speed::Medium => "medium",
+            Speed::Quick => "quick",
+        }
+    }
+
+    /// The speed whose [`Speed::name`] is exactly `s` (strict, unlike the lenient [`FromStr`],
+    /// which also takes upper case and "fast").
+    pub fn from_name(s: &str) -> Option<Speed> {
+        Speed::ALL.into_iter().find(|v| v.name() == s)
+    }
+}
+
+impl std::fmt::Display for Speed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

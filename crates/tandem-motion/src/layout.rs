@@ -284,6 +284,12 @@ impl ManifoldGaussian {
         self.tangent.sigma()
     }
 
+    /// The precision lambda = sigma⁻¹ in tangent coordinates (symmetric, from the cached Cholesky
+    /// factor, [`Gaussian::lambda`]).
+    pub fn lambda(&self) -> DMatrix<f64> {
+        self.tangent.lambda()
+    }
+
     /// log density of an ambient point: log N(x ⊖ mu | 0, sigma).
     pub fn log_pdf(&self, x: &[f64]) -> Result<f64> {
         if x.len() != self.layout.ambient_dim() {
