@@ -3,7 +3,7 @@
 //! Motion synthesis and control for the tandem assistive robot (Canal, Pignat, Alenyà, Calinon,
 //! Torras, ICRA 2018): the robot tracks the zone of high probability of a motion primitive's
 //! Gaussians by linear quadratic tracking (LQT) and executes the motion by operational-space
-//! control of a 7-DoF Franka Emika Panda.
+//! control of an arm loaded from URDF (the Franka Emika Panda by default).
 //!
 //! Main parts:
 //! - [`system`]: discrete linear systems, exact integrators ([`LinearSystem`], [`FixedSystem`]).
@@ -12,24 +12,33 @@
 //! - [`pose`]: [`Pose`], [`Twist`], quaternion log / exp maps (rotation vectors).
 //! - [`tracker`]: [`Tracker`], receding-horizon LQT of a position + orientation primitive, called
 //!   every 1 kHz tick; re-solves at 50–100 Hz, reusing the gains when only the targets translate.
-//! - [`panda`]: the Franka Emika Panda ([`Panda`]): forward kinematics, geometric Jacobian, joint
-//!   limits, approximate inertia and gravity.
-//! - [`osc`]: operational-space control with the Jacobian transpose ([`Osc`]) and a simple arm
-//!   simulator ([`ArmSim`], [`arm_tick`]).
+//! - [`urdf`]: serial chains from URDF ([`Chain::from_urdf_file`], [`RobotSpec`]: `panda`, `ur5`,
+//!   `baxter-left` or `FILE.urdf:ROOT:TIP`); the three arms ship with the crate.
+//! - [`rbd`]: rigid-body dynamics (Featherstone 2008): forward kinematics, geometric Jacobian and
+//!   its derivative, RNEA, CRBA, ABA, allocation-free for any chain length.
+//! - [`robot`]: the controller's model of an arm ([`Robot`], [`ArmModel`] → [`Kinematics`]:
+//!   pose, J, J̇ q̇, M, C q̇ + g, g).
+//! - [`osc`]: operational-space control with the full operational-space inertia and a
+//!   dynamically consistent null space ([`Osc`]).
+//! - [`observer`]: generalized-momentum disturbance observer and payload estimation (robustness
+//!   to a model that is not the plant).
 //! - [`limiter`]: [`SpeedLimiter`], Cartesian speed / acceleration / jerk bounds, tighter near a
 //!   person.
 //!
-//! A control tick of the whole chain (what the executive does every millisecond):
+//! A control tick of the whole chain (what the executive does every millisecond), here against
+//! the model itself integrated by semi-implicit Euler on ABA (the simulated plant of
+//! `tandem-sim` differs from the controller's model):
 //!
 //! ```
 //! use tandem_control::*;
-//! let panda = Panda::with_hand();
-//! let q0 = Vector7::from(PANDA_READY);
-//! let mut sim = ArmSim::new(panda, q0, 0.001).unwrap();
+//! let mut model = ArmModel::new(Robot::panda());
+//! let limits = model.robot.limits;
+//! let q0 = model.robot.home;
+//! let mut state = ArmState { q: q0, dq: Vector7::zeros() };
 //! let osc = Osc::new(OscGains::acceleration_only(), TaskInertia::Operational, q0).unwrap();
 //! let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
 //! let mut limiter = SpeedLimiter::new(LimiterConfig::default()).unwrap();
-//! let start = panda.forward_kinematics(&q0);
+//! let start = model.tool_pose(&q0);
 //! // A primitive of 11 Gaussians (1 cm, ~2 degrees standard deviation) 10 cm down, 100 ms each.
 //! let states: Vec<PoseTarget> = (0..=10)
 //!     .map(|i| {
@@ -42,14 +51,18 @@
 //! tracker.set_plan(&states, &seq).unwrap();
 //! let goal = states[10];
 //! for _ in 0..2000 {
-//!     let kin = panda.kinematics(&sim.state.q);
-//!     let state = CartesianState { pose: kin.pose, twist: Osc::twist(&kin, &sim.state.dq) };
-//!     let cmd = tracker.tick(&state);
-//!     let limited = limiter.limit(&cmd, &state.twist, 1.0);
-//!     let out = osc.torque(&panda, &kin, &sim.state, &limited.command);
-//!     sim.step_with(&kin, &out.tau);
+//!     let kin = model.kinematics(&state.q, &state.dq);
+//!     let twist = Osc::twist(&kin, &state.dq);
+//!     let cs = CartesianState { pose: kin.pose, twist };
+//!     let cmd = tracker.tick(&cs);
+//!     let limited = limiter.limit(&cmd, &cs.twist, 1.0);
+//!     let out = osc.torque(&limits, &kin, &state, &limited.command, &Vector7::zeros());
+//!     // The plant here is the model itself: M q̈ = τ − (C q̇ + g), one millisecond.
+//!     let ddq = kin.mass.cholesky().unwrap().solve(&(out.tau - kin.nle));
+//!     state.dq += ddq * 1e-3;
+//!     state.q += state.dq * 1e-3;
 //! }
-//! let end = panda.forward_kinematics(&sim.state.q);
+//! let end = model.tool_pose(&state.q);
 //! assert!((end.position - goal.position).norm() < 5e-3);
 //! ```
 //!
@@ -75,21 +88,29 @@
 pub mod error;
 pub mod limiter;
 pub mod lqt;
+pub mod observer;
 pub mod osc;
-pub mod panda;
 pub mod pose;
+pub mod rbd;
 pub mod riccati;
+pub mod robot;
 pub mod system;
 pub mod tracker;
+pub mod urdf;
 
 pub use error::{ControlError, Result};
 pub use limiter::{Bounds, Limited, LimiterConfig, SpeedLimiter};
 pub use lqt::{LqtSolution, lqt_batch, lqt_cost, lqt_recursive};
+pub use observer::{DisturbanceObserver, estimate_payload};
 pub use osc::{
-    ArmSim, ArmState, CartesianCommand, Osc, OscGains, OscOutput, StepFlags, TaskInertia, arm_tick,
-    scale_to_torque_limits,
+    ArmState, CartesianCommand, Osc, OscGains, OscOutput, TaskInertia, scale_to_torque_limits,
 };
-pub use panda::{Jacobian, JointLimits, Kinematics, PANDA_READY, Panda, Vector7};
+pub use rbd::{Chain, Workspace};
+pub use robot::{
+    ArmModel, Jacobian, JointLimits, Kinematics, MAX_DOF, MassMatrix, PANDA_HAND_TCP_D,
+    PANDA_READY, Robot, Vector7,
+};
+pub use urdf::{RobotSpec, UrdfError};
 pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};
 pub use riccati::Riccati;
 pub use system::{FixedSystem, LinearSystem};

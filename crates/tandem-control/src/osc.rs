@@ -1,21 +1,24 @@
-//! Operational-space control with the Jacobian transpose, and a simple arm simulator.
+//! Operational-space control (Khatib 1987, "A unified approach for motion and force control of
+//! robot manipulators: the operational space formulation", IEEE J. Robotics and Automation 3(1)):
 //!
-//! Control law (Khatib 1987, "A unified approach for motion and force control of robot
-//! manipulators: the operational space formulation"; here in the Jacobian-transpose form):
+//! τ = Jᵀ F + N τ_0 − D_j q̇ + C(q, q̇) q̇ + g(q) + τ_ff,   F = Λ (a* + Kp e + Kd (v* − v) − J̇ q̇),
 //!
-//! τ = Jᵀ F + N τ_0 − D_j q̇ + g(q),   F = Λ (a* + Kp e + Kd (v* − v)),
-//!
-//! with e = [x* − x; log(q* q⁻¹)] (orientation error by the quaternion log, world frame),
-//! Λ = (J M⁻¹ Jᵀ + λ² I)⁻¹ (damped near singularities) or, as in the paper, the constant
-//! inertia of a rigid body attached to the end-effector ([`TaskInertia::RigidBody`]),
-//! τ_0 = M (Kp_n (q_n − q) − Kd_n q̇) + a joint-limit repulsion (null-space posture), and
-//! N = I − Jᵀ J̄ᵀ, J̄ = M⁻¹ Jᵀ Λ (dynamically consistent projector). The torque is saturated at the
-//! joint torque limits; a non-finite result is replaced by gravity compensation and damping.
+//! with e = [x* − x; log(q* q⁻¹)] (orientation error by the quaternion log, base frame), the full
+//! operational-space inertia Λ = (J M⁻¹ Jᵀ + λ² I)⁻¹ of the controller's model (damped only near
+//! singularities) or, as in the seed paper, the constant inertia of a rigid body attached to the
+//! end-effector ([`TaskInertia::RigidBody`]); τ_0 = M (Kp_n (q_n − q) − Kd_n q̇) + a joint-limit
+//! repulsion (null-space posture), N = I − Jᵀ J̄ᵀ with J̄ = M⁻¹ Jᵀ Λ (the dynamically consistent
+//! projector: posture torques cause no task acceleration); C q̇ + g compensated from the model
+//! (RNEA); τ_ff a joint torque the caller adds (disturbance-observer or payload compensation,
+//! [`crate::observer`]). The torque is scaled to the joint torque limits keeping gravity and τ_ff
+//! ([`scale_to_torque_limits`]); a non-finite result is replaced by gravity compensation and
+//! damping. All of M, C, g, J, J̇ come from the *controller's model* ([`crate::ArmModel`]): on a
+//! real arm, or the simulated plant of `tandem-sim`, they are only approximately right.
 
-use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3, Vector6};
 
 use crate::error::{ControlError, Result, check_params};
-use crate::panda::{Kinematics, Panda, Vector7};
+use crate::robot::{JointLimits, Kinematics, MAX_DOF, Vector7, inverse_task_inertia};
 use crate::pose::{Pose, Twist, orientation_error};
 
 /// A Cartesian command for the end-effector: desired pose, desired twist and feed-forward
@@ -237,21 +240,28 @@ impl Osc {
         )
     }
 
-    /// Joint torques for `cmd` at `state`, with `kin = panda.kinematics(&state.q)`.
+    /// Joint torques for `cmd` at `state`, with `kin` the model evaluated at `state`
+    /// ([`crate::ArmModel::kinematics`]) and `tau_ff` a joint torque to add (zero for none).
     /// Allocation-free; the result is always finite and within the torque limits.
     pub fn torque(
         &self,
-        panda: &Panda,
+        limits: &JointLimits,
         kin: &Kinematics,
         state: &ArmState,
         cmd: &CartesianCommand,
+        tau_ff: &Vector7,
     ) -> OscOutput {
         let g = &self.gains;
-        let tau_max = panda.limits.tau_max;
+        let n = kin.dof;
+        let tau_max = limits.tau_max;
         let safe = |tau: Vector7| -> (Vector7, bool) {
             let mut sat = false;
             let mut out = tau;
-            for i in 0..7 {
+            for i in 0..MAX_DOF {
+                if i >= n {
+                    out[i] = 0.0;
+                    continue;
+                }
                 if !out[i].is_finite() {
                     out[i] = 0.0;
                     sat = true;
@@ -275,7 +285,12 @@ impl Osc {
                 fallback: fallback_reason,
             }
         };
-        if !cmd.is_finite() || !state.q.iter().chain(state.dq.iter()).all(|v| v.is_finite()) {
+        let finite_in = cmd.is_finite()
+            && state.q.iter().chain(state.dq.iter()).all(|v| v.is_finite())
+            && tau_ff.iter().all(|v| v.is_finite())
+            && kin.nle.iter().all(|v| v.is_finite())
+            && kin.bias_accel.iter().all(|v| v.is_finite());
+        if !finite_in {
             return fallback(true);
         }
         let j = &kin.jacobian;
@@ -291,14 +306,11 @@ impl Osc {
                 + g.kp_rot * e_r[i]
                 + g.kd_rot * (cmd.twist.angular[i] - v[i + 3]);
         }
-        let m_inv = kin.inertia_diag.map(|m| 1.0 / m);
-        // J M⁻¹ (6 x 7) and J M⁻¹ Jᵀ + λ² I.
-        let mut jm = *j;
-        for c in 0..7 {
-            let mut col = jm.column_mut(c);
-            col *= m_inv[c];
-        }
-        let jmj = jm * j.transpose();
+        // ẍ = J q̈ + J̇ q̇: the joint acceleration that gives `acc` must cancel the bias.
+        acc -= kin.bias_accel;
+        let Some((jmj, m_inv_jt)) = inverse_task_inertia(kin) else {
+            return fallback(true);
+        };
         // Damped least squares only near singularities (smallest pivot below the threshold),
         // so that away from them the null-space projector is exact and posture torques do not
         // leak into the task.
@@ -333,28 +345,30 @@ impl Osc {
             }
         };
         let tau_task = j.transpose() * force;
-        // Null-space posture with joint-limit repulsion.
-        let lim = &panda.limits;
-        let mut tau0 = Vector7::zeros();
-        for i in 0..7 {
-            let mi = kin.inertia_diag[i];
-            tau0[i] = mi * (g.kp_null * (self.q_null[i] - state.q[i]) - g.kd_null * state.dq[i]);
-            let lo = lim.q_min[i] + g.limit_margin;
-            let hi = lim.q_max[i] - g.limit_margin;
+        // Null-space posture with joint-limit repulsion: τ0 = M (Kp_n (q_n − q) − Kd_n q̇).
+        let mut posture = Vector7::zeros();
+        let mut repulse = Vector7::zeros();
+        for i in 0..n {
+            posture[i] = g.kp_null * (self.q_null[i] - state.q[i]) - g.kd_null * state.dq[i];
+            let lo = limits.q_min[i] + g.limit_margin;
+            let hi = limits.q_max[i] - g.limit_margin;
             if state.q[i] < lo {
-                tau0[i] += g.limit_stiffness * (lo - state.q[i]);
+                repulse[i] = g.limit_stiffness * (lo - state.q[i]);
             } else if state.q[i] > hi {
-                tau0[i] -= g.limit_stiffness * (state.q[i] - hi);
+                repulse[i] = -g.limit_stiffness * (state.q[i] - hi);
             }
         }
+        let tau0 = kin.mass * posture + repulse;
         // N τ0 = τ0 − Jᵀ J̄ᵀ τ0, J̄ᵀ τ0 = Λ J M⁻¹ τ0.
-        let jbar_t_tau0 = lambda * (jm * tau0);
+        let jbar_t_tau0 = lambda * (m_inv_jt.transpose() * tau0);
         let tau_null = tau0 - j.transpose() * jbar_t_tau0;
-        let rest = tau_task + tau_null - state.dq * g.joint_damping;
+        let coriolis = kin.nle - kin.gravity;
+        let rest = tau_task + tau_null + coriolis - state.dq * g.joint_damping;
         if !rest.iter().all(|v| v.is_finite()) {
             return fallback(true);
         }
-        let (tau, scale) = scale_to_torque_limits(&kin.gravity, &rest, &tau_max);
+        let kept = kin.gravity + tau_ff;
+        let (tau, scale) = scale_to_torque_limits(&kept, &rest, &tau_max);
         let (tau, clipped) = safe(tau);
         let saturated = clipped || scale < 1.0;
         OscOutput {
@@ -395,120 +409,3 @@ pub fn scale_to_torque_limits(g: &Vector7, rest: &Vector7, tau_max: &Vector7) ->
     (g + rest * s, s)
 }
 
-/// Flags of one simulation step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StepFlags {
-    /// A torque was clipped at its limit (or a non-finite torque was replaced by 0).
-    pub torque_clipped: bool,
-    /// A velocity was clipped at its limit.
-    pub velocity_clipped: bool,
-    /// A joint reached a position limit (its velocity was stopped).
-    pub position_clipped: bool,
-}
-
-/// A simple simulator of the Panda: M(q) q̈ = τ − D q̇ − g(q) with the model's diagonal inertia,
-/// viscous joint friction D and gravity, integrated by semi-implicit Euler (q̇ first, then q).
-/// Joint torque, velocity and position limits are enforced by saturation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ArmSim {
-    /// The arm model (its kinematics, limits and dynamics are used).
-    pub panda: Panda,
-    /// Current joint state.
-    pub state: ArmState,
-    /// Viscous joint friction (Nm s/rad).
-    pub friction: Vector7,
-    /// Time step (seconds), 0.001 for a 1 kHz loop.
-    pub dt: f64,
-}
-
-impl ArmSim {
-    /// A simulator at rest at `q0` (rad, within the limits) with time step `dt` (seconds).
-    pub fn new(panda: Panda, q0: Vector7, dt: f64) -> Result<Self> {
-        if !(dt.is_finite() && dt > 0.0 && dt <= 0.1) {
-            return Err(ControlError::InvalidParameter {
-                name: "dt",
-                reason: format!("must be in (0, 0.1] s, got {dt}"),
-            });
-        }
-        if !q0.iter().all(|v| v.is_finite()) {
-            return Err(ControlError::NonFinite {
-                what: "initial joint angles q0".into(),
-            });
-        }
-        if !panda.limits.contains(&q0) {
-            return Err(ControlError::InvalidParameter {
-                name: "q0",
-                reason: format!("outside the joint limits: {:?}", q0.as_slice()),
-            });
-        }
-        Ok(Self {
-            panda,
-            state: ArmState {
-                q: q0,
-                dq: Vector7::zeros(),
-            },
-            friction: Vector7::from_element(0.5),
-            dt,
-        })
-    }
-
-    /// Advances one step with `tau` (Nm), given the kinematics at the current state (saves one
-    /// evaluation when the controller computed them). Returns which limits were hit.
-    pub fn step_with(&mut self, kin: &Kinematics, tau: &Vector7) -> StepFlags {
-        let lim = &self.panda.limits;
-        let mut flags = StepFlags::default();
-        for i in 0..7 {
-            let mut t = tau[i];
-            if !t.is_finite() {
-                t = 0.0;
-                flags.torque_clipped = true;
-            }
-            if t.abs() > lim.tau_max[i] {
-                t = t.signum() * lim.tau_max[i];
-                flags.torque_clipped = true;
-            }
-            let ddq =
-                (t - self.friction[i] * self.state.dq[i] - kin.gravity[i]) / kin.inertia_diag[i];
-            let mut dq = self.state.dq[i] + self.dt * ddq;
-            if !dq.is_finite() {
-                dq = 0.0;
-                flags.velocity_clipped = true;
-            }
-            if dq.abs() > lim.dq_max[i] {
-                dq = dq.signum() * lim.dq_max[i];
-                flags.velocity_clipped = true;
-            }
-            let mut q = self.state.q[i] + self.dt * dq;
-            if q < lim.q_min[i] {
-                q = lim.q_min[i];
-                dq = dq.max(0.0);
-                flags.position_clipped = true;
-            } else if q > lim.q_max[i] {
-                q = lim.q_max[i];
-                dq = dq.min(0.0);
-                flags.position_clipped = true;
-            }
-            self.state.q[i] = q;
-            self.state.dq[i] = dq;
-        }
-        flags
-    }
-
-    /// Advances one step with `tau` (Nm).
-    pub fn step(&mut self, tau: &Vector7) -> StepFlags {
-        let kin = self.panda.kinematics(&self.state.q);
-        self.step_with(&kin, tau)
-    }
-}
-
-/// One 1 kHz tick of the arm: kinematics, operational-space torque and one simulation step.
-/// Returns the torque output and the simulation flags.
-pub fn arm_tick(sim: &mut ArmSim, osc: &Osc, cmd: &CartesianCommand) -> (OscOutput, StepFlags) {
-    let kin = sim.panda.kinematics(&sim.state.q);
-    let out = osc.torque(&sim.panda, &kin, &sim.state, cmd);
-    let flags = sim.step_with(&kin, &out.tau);
-    (out, flags)
-}
-
-/// Convenience: the 6 x 7 Jacobian type re-exported for callers of this module.
-pub type Jacobian6x7 = SMatrix<f64, 6, 7>;

@@ -172,6 +172,8 @@ pub struct WorldConfig {
     pub gripper: GripperConfig,
     /// Time after which the user picks a fallen shoe up and holds it out, seconds.
     pub pick_up_delay: f64,
+    /// How the simulated arm differs from the controller's model.
+    pub plant: crate::plant::PlantConfig,
 }
 
 impl Default for WorldConfig {
@@ -185,6 +187,7 @@ impl Default for WorldConfig {
             perception: PerceptionConfig::default(),
             gripper: GripperConfig::default(),
             pick_up_delay: 3.0,
+            plant: crate::plant::PlantConfig::default(),
         }
     }
 }
@@ -222,6 +225,7 @@ impl WorldConfig {
         self.perception.validate()?;
         self.gripper.validate()?;
         check_range("pick_up_delay", self.pick_up_delay, 0.0, 1e4)?;
+        self.plant.validate()?;
         Ok(())
     }
 

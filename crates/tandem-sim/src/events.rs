@@ -10,6 +10,8 @@ pub enum ScareCause {
     TooFast,
     /// An informative user was not told before the motion started.
     Unannounced,
+    /// The shoe pushed on the foot harder than the user tolerates.
+    Pushed,
 }
 
 /// Which request the user heard.
@@ -108,6 +110,8 @@ pub struct Stats {
     pub scares_fast: u32,
     /// Scares caused by an unannounced motion.
     pub scares_unannounced: u32,
+    /// Withdrawals caused by a push of the shoe above the user's comfort.
+    pub scares_pushed: u32,
     /// Fidget episodes.
     pub fidgets: u32,
     /// Foot drops.

@@ -16,6 +16,11 @@
 //!   tired user moving the foot about) uses a larger, faster drift; holding still a smaller one;
 //!   fatigue inflates the drift by `1 + fatigue / fatigue_drift_tau`.
 //!
+//! - **Yielding** to the shoe's contact force: the leg as a mass-spring-damper about where the
+//!   user holds the foot, `m x'' = f - k x - c x'` (leg stiffness of a relaxed, seated person's
+//!   lower leg: about 1.5 kN/m; Rancourt & Hogan's and Tsuji's stiffness measurements of the human
+//!   limbs are of that order), so the foot is pushed by the contact and pushes back.
+//!
 //! Integration: semi-implicit Euler at the world's dt (1 ms); positions are clamped to `bounds`.
 
 use crate::error::{SimError, check_pos, check_range};
@@ -86,12 +91,19 @@ pub struct FootConfig {
     pub bounds_min: Vector3<f64>,
     /// Upper corner of the box.
     pub bounds_max: Vector3<f64>,
+    /// Stiffness of the leg holding the foot against a contact force, N/m.
+    pub leg_stiffness: f64,
+    /// Effective mass of the foot and lower leg moved by a contact force, kg.
+    pub leg_mass: f64,
+    /// Damping ratio of the leg's yielding.
+    pub leg_damping_ratio: f64,
 }
 
 impl Default for FootConfig {
     /// Drift 6 mm / 0.8 rad/s / 2 deg; tremor 0.3 mm / 50 rad/s / zeta 0.3 / 0.3 deg; fidget 3 cm at
     /// 2.5 rad/s / 6 deg; withdrawn 28 cm back and 6 cm down (w = 10 rad/s); return at 3.5 rad/s;
-    /// dropped 4 cm back and 12 cm down, sinking at 1.2 rad/s.
+    /// dropped 4 cm back and 12 cm down, sinking at 1.2 rad/s; the leg yields to a contact force
+    /// with 1.5 kN/m, 3 kg, damping ratio 0.8.
     fn default() -> Self {
         FootConfig {
             drift_std: 0.006,
@@ -115,6 +127,9 @@ impl Default for FootConfig {
             drop_omega: 1.2,
             bounds_min: Vector3::new(0.15, -0.45, 0.0),
             bounds_max: Vector3::new(1.2, 0.45, 0.6),
+            leg_stiffness: 1500.0,
+            leg_mass: 3.0,
+            leg_damping_ratio: 0.8,
         }
     }
 }
@@ -139,6 +154,9 @@ impl FootConfig {
         check_range("foot.return_omega", self.return_omega, 1e-3, 100.0)?;
         check_range("foot.rest_omega", self.rest_omega, 1e-3, 100.0)?;
         check_range("foot.drop_omega", self.drop_omega, 1e-3, 100.0)?;
+        check_pos("foot.leg_stiffness", self.leg_stiffness)?;
+        check_pos("foot.leg_mass", self.leg_mass)?;
+        check_range("foot.leg_damping_ratio", self.leg_damping_ratio, 0.0, 10.0)?;
         for i in 0..3 {
             check_range("foot.withdraw_offset", self.withdraw_offset[i], -1.0, 1.0)?;
             check_range("foot.drop_offset", self.drop_offset[i], -1.0, 1.0)?;
@@ -189,6 +207,9 @@ pub struct Foot {
     fidget: bool,
     hold_still: bool,
     fatigue: f64,
+    yield_x: Vector3<f64>,
+    yield_v: Vector3<f64>,
+    rigid: bool,
     pose: Pose,
     vel: Vector3<f64>,
 }
@@ -219,6 +240,9 @@ impl Foot {
             fidget: false,
             hold_still: false,
             fatigue: 0.0,
+            yield_x: Vector3::zeros(),
+            yield_v: Vector3::zeros(),
+            rigid: false,
             pose: rest,
             vel: Vector3::zeros(),
         }
@@ -319,6 +343,34 @@ impl Foot {
         self.drift.x += offset;
     }
 
+    /// Makes the foot rigid against contact forces (held against something: it cannot yield), or
+    /// compliant again.
+    pub fn set_rigid(&mut self, rigid: bool) {
+        self.rigid = rigid;
+        if rigid {
+            self.yield_x = Vector3::zeros();
+            self.yield_v = Vector3::zeros();
+        }
+    }
+
+    /// How far the contact force has pushed the foot (world frame, metres).
+    pub fn yielded(&self) -> Vector3<f64> {
+        self.yield_x
+    }
+
+    /// One step of `dt` seconds with `force` (newtons, world frame) pushing on the foot.
+    pub fn step_pushed(&mut self, dt: f64, force: &Vector3<f64>, rng: &mut SmallRng) {
+        if !self.rigid {
+            let c = &self.cfg;
+            let w = (c.leg_stiffness / c.leg_mass).sqrt();
+            let acc = force / c.leg_mass - self.yield_x * (w * w)
+                - self.yield_v * (2.0 * c.leg_damping_ratio * w);
+            self.yield_v += acc * dt;
+            self.yield_x += self.yield_v * dt;
+        }
+        self.step(dt, rng);
+    }
+
     /// One step of `dt` seconds.
     pub fn step(&mut self, dt: f64, rng: &mut SmallRng) {
         let c = &self.cfg;
@@ -380,7 +432,7 @@ impl Foot {
             dt,
             &randn3(rng),
         );
-        let p = (self.base_p + self.drift.x + self.tremor.x)
+        let p = (self.base_p + self.drift.x + self.tremor.x + self.yield_x)
             .sup(&c.bounds_min)
             .inf(&c.bounds_max);
         let q =
@@ -477,5 +529,29 @@ mod tests {
         }
         assert_eq!(f.mode(), FootMode::Resting);
         assert!((f.pose().translation.vector - rest().translation.vector).norm() < 0.03);
+    }
+
+    #[test]
+    fn the_leg_yields_to_a_push_with_its_stiffness() {
+        let cfg = FootConfig {
+            drift_std: 0.0,
+            tremor_std: 0.0,
+            rot_drift_std: 0.0,
+            rot_tremor_std: 0.0,
+            ..FootConfig::default()
+        };
+        let mut foot = Foot::new(cfg, rest());
+        let mut rng = SmallRng::seed_from_u64(3);
+        let push = Vector3::new(30.0, 0.0, 0.0);
+        for _ in 0..3000 {
+            foot.step_pushed(1e-3, &push, &mut rng);
+        }
+        // Static deflection f / k = 30 / 1500 = 2 cm.
+        let d = foot.pose().translation.vector - rest().translation.vector;
+        assert!((d.x - 0.02).abs() < 1e-4, "{d}");
+        foot.set_rigid(true);
+        foot.step_pushed(1e-3, &push, &mut rng);
+        let d = foot.pose().translation.vector - rest().translation.vector;
+        assert!(d.norm() < 1e-3, "a rigid foot does not yield: {d}");
     }
 }

@@ -48,6 +48,7 @@ pub mod events;
 pub mod foot;
 pub mod geom;
 pub mod perception;
+pub mod plant;
 pub mod reach;
 pub mod scripted;
 pub mod shoe;
@@ -61,7 +62,8 @@ pub use events::{AskKind, Event, EventKind, GraspFailure, ScareCause, Stats};
 pub use foot::{FootConfig, FootMode};
 pub use geom::{FramePose, Pose};
 pub use perception::{Measurement, PerceptionConfig};
-pub use shoe::{ContactModel, Insertion, ShoeGeometry, ShoePlace};
+pub use plant::{DEFAULT_MODEL_ERROR, Plant, PlantConfig, PlantTruth};
+pub use shoe::{Contact, ContactModel, Insertion, ShoeGeometry, ShoePlace};
 pub use teacher::{Demo, FRAME_NAMES, N_FRAMES, Primitive, Teacher, TeacherConfig};
 pub use user::{SpeedPref, UserParams, UserProfile};
 pub use world::{

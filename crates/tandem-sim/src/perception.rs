@@ -227,12 +227,6 @@ impl Camera {
     pub(crate) fn shoe(&self) -> Option<Measurement> {
         self.latest.and_then(|c| c.shoe)
     }
-
-    /// A noisy force reading.
-    pub(crate) fn force(&mut self, f: f64) -> f64 {
-        let n: f64 = self.rng.sample(StandardNormal);
-        (f + self.cfg.force_sigma * n).max(0.0)
-    }
 }
 
 #[cfg(test)]

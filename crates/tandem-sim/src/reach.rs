@@ -1,4 +1,4 @@
-//! Reachability of end-effector poses by the Panda: damped-least-squares inverse kinematics
+//! Reachability of end-effector poses by the arm (the Panda by default): damped-least-squares inverse kinematics
 //! (Wampler 1986; Buss 2004, "Introduction to inverse kinematics with Jacobian transpose,
 //! pseudoinverse and damped least squares methods"), `dq = J^T (J J^T + lambda^2 I)^-1 e` with the
 //! pose error `e = [p* - p; log(q* q^-1)]`, joint limits enforced by clamping, and a null-space pull
@@ -8,7 +8,7 @@ use crate::geom::{Pose, angle_between};
 use crate::teacher::Demo;
 use nalgebra::{Matrix6, Vector6};
 use serde::{Deserialize, Serialize};
-use tandem_control::{PANDA_READY, Panda, Vector7, orientation_error};
+use tandem_control::{ArmModel, Vector7, orientation_error};
 
 /// The outcome of an inverse-kinematics solve.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -31,31 +31,30 @@ pub const IK_ANG_TOL: f64 = 0.017_453_292_519_943_295;
 /// Solves the inverse kinematics of `target` from `q0` (see the module doc), at most `max_iter`
 /// iterations; limits are kept `margin` rad inside the joint limits.
 pub fn solve_ik(
-    panda: &Panda,
+    model: &mut ArmModel,
     target: &Pose,
     q0: &Vector7,
     max_iter: usize,
     margin: f64,
 ) -> IkResult {
-    let lim = &panda.limits;
+    let lim = model.robot.limits;
     let lo = lim.q_min.add_scalar(margin);
     let hi = lim.q_max.add_scalar(-margin);
     let mut q = q0.sup(&lo).inf(&hi);
-    let posture = Vector7::from(PANDA_READY);
+    let posture = model.robot.home;
     let lambda2 = 1e-4;
-    let errors = |q: &Vector7| {
-        let k = panda.kinematics(q);
-        let ep = target.translation.vector - k.pose.position;
-        let er = orientation_error(&target.rotation, &k.pose.orientation);
-        (k, ep, er)
+    let mut errors = |q: &Vector7| {
+        let (pose, jacobian) = model.pose_and_jacobian(q);
+        let ep = target.translation.vector - pose.position;
+        let er = orientation_error(&target.rotation, &pose.orientation);
+        (pose, jacobian, ep, er)
     };
     for _ in 0..max_iter {
-        let (k, ep, er) = errors(&q);
+        let (_, j, ep, er) = errors(&q);
         if ep.norm() < 0.5 * IK_POS_TOL && er.norm() < 0.5 * IK_ANG_TOL {
             break;
         }
         let e = Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z);
-        let j = k.jacobian;
         let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * lambda2;
         let Some(ch) = jjt.cholesky() else { break };
         let y = ch.solve(&e);
@@ -70,8 +69,8 @@ pub fn solve_ik(
         }
         q = (q + dq).sup(&lo).inf(&hi);
     }
-    let (k, ep, _) = errors(&q);
-    let ang = angle_between(&target.rotation, &k.pose.orientation);
+    let (pose, _, ep, _) = errors(&q);
+    let ang = angle_between(&target.rotation, &pose.orientation);
     let pos = ep.norm();
     IkResult {
         q: q.into(),
@@ -85,11 +84,11 @@ pub fn solve_ik(
 /// each solve from the previous one (first from the ready pose). Returns the first unreachable
 /// sample's index and IK result, or `Ok(())`.
 pub fn check_demo_reachable(
-    panda: &Panda,
+    model: &mut ArmModel,
     demo: &Demo,
     stride: usize,
 ) -> Result<(), (usize, IkResult)> {
-    let mut q = Vector7::from(PANDA_READY);
+    let mut q = model.robot.home;
     let n = demo.len();
     let stride = stride.max(1);
     let idx = (0..n)
@@ -97,7 +96,7 @@ pub fn check_demo_reachable(
         .chain(std::iter::once(n.saturating_sub(1)));
     for (i, j) in idx.enumerate() {
         let target = crate::geom::pose(demo.pos[j], demo.quat[j]);
-        let r = solve_ik(panda, &target, &q, if i == 0 { 500 } else { 100 }, 0.05);
+        let r = solve_ik(model, &target, &q, if i == 0 { 500 } else { 100 }, 0.05);
         if !r.converged {
             return Err((j, r));
         }

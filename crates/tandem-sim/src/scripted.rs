@@ -146,8 +146,11 @@ impl Scripted {
                     self.start(w, pose(e.translation.vector + up, e.rotation));
                 }
                 Phase::Approach => {
+                    // 6 cm beyond the entry pose, so that the straight path does not cut
+                    // through the toes (the contact pushes back).
                     let f = Self::foot_seen(w);
-                    self.start(w, g.ee_for_shoe(&g.entry_shoe_pose(&f)));
+                    let out = g.entry_shoe_pose(&f) * nalgebra::Translation3::new(0.06, 0.0, 0.0);
+                    self.start(w, g.ee_for_shoe(&out));
                 }
                 Phase::Insert => {
                     let f = Self::foot_seen(w);

@@ -6,18 +6,26 @@
 //! from the heel opening to the toe, z up from the sole; a fully fitted shoe has its frame equal to
 //! the foot frame. The heel opening is at `-length` along the shoe's x.
 //!
-//! Insertion (a kinematic model, no rigid-body contact): with `rel = foot^-1 * shoe`, the axial offset
-//! `s = rel.x` (metres; `s = length` when the opening is at the toes, 0 when fitted), the lateral
-//! offset `|(rel.y, rel.z)|` and the angle of `rel.rotation`. The insertion depth is
+//! Insertion geometry: with `rel = foot^-1 * shoe`, the axial offset `s = rel.x` (metres;
+//! `s = length` when the opening is at the toes, 0 when fitted), the lateral offset
+//! `|(rel.y, rel.z)|` and the angle of `rel.rotation`. The insertion depth is
 //! `clamp(1 - s / length, 0, 1)`. The foot's cross-section is a disc of radius `r_f`
 //! (`foot_radius`), the shoe's opening a ring of radius `r_s = r_f + tol_pos`. The shoe slides on
 //! freely when it is aligned (the foot inside the ring) and pushed along the foot axis; otherwise
 //! the ring's wall cuts into the foot by `pen_mis = max(0, r_f - |e - r_s|)`, with the effective
 //! offset `e = lateral + lever * max(0, angle - tol_angle)` (zero up to `e = tol_pos`, largest when
 //! the wall crosses the foot's axis, zero again once the shoe is off the foot, at
-//! `e = tol_pos + 2 r_f`). The contact force proxy is stiffness times penetration,
-//! `F = k_contact * (max(0, -s) + pen_mis)` (pushing beyond the full fit, or misaligned while
-//! overlapping), plus a small sliding friction while the shoe moves along the foot.
+//! `e = tol_pos + 2 r_f`). Pushing beyond the full fit (or against a blocked toe box) penetrates
+//! axially by `pen_ax = max(0, s_block - s)`.
+//!
+//! Contact ([`ContactModel::wrench`]): a compliant contact, penalty-based as in most robot
+//! simulators (a Hunt–Crossley-like spring-damper that stiffens as soft tissue compresses onto
+//! bone): each penetration `p` gives a normal force `k p (1 + p / p_stiff) + c p'` (never
+//! pulling), along the foot axis for `pen_ax` and across it (towards or away from the axis) for
+//! `pen_mis`; a Coulomb friction `slide_friction + mu |f_n|`, smoothed by `tanh(v / v_slip)`,
+//! opposes the shoe's axial sliding. The force acts on the shoe (so on the gripper and the arm,
+//! as `J^T f` at the heel opening) and, opposite, on the foot, which yields with the leg's
+//! stiffness ([`crate::foot`]). There is no saturation: a misaligned push can exceed any bound.
 
 use crate::error::{SimError, check_pos};
 use crate::geom::{Pose, angle_between, pose};
@@ -124,11 +132,43 @@ pub struct Insertion {
     pub angle: f64,
 }
 
-/// Parameters of the contact-force proxy and of the fit (see the module doc for the formula).
+/// The shoe–foot contact of one tick ([`ContactModel::wrench`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Contact {
+    /// Force of the foot on the shoe, world frame, newtons (the foot feels the opposite).
+    pub force: Vector3<f64>,
+    /// Where it acts: the heel opening, world frame, metres.
+    pub point: Vector3<f64>,
+    /// Whether shoe and foot overlap (the state below is meaningful).
+    pub engaged: bool,
+    /// Axial offset s, metres.
+    pub axial: f64,
+    /// Axial penetration, metres.
+    pub pen_axial: f64,
+    /// Penetration of the misaligned wall, metres.
+    pub pen_mis: f64,
+}
+
+impl Contact {
+    /// The magnitude of the contact force, newtons.
+    pub fn magnitude(&self) -> f64 {
+        self.force.norm()
+    }
+}
+
+/// Parameters of the compliant shoe–foot contact and of the fit (see the module doc for the formula).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ContactModel {
-    /// Contact stiffness k_contact, N/m.
+    /// Contact stiffness k_contact at small penetrations, N/m.
     pub k_contact: f64,
+    /// Penetration at which the stiffness has doubled (tissue compressed onto bone), metres.
+    pub stiffening_depth: f64,
+    /// Contact damping while penetrating, N s/m.
+    pub damping: f64,
+    /// Coulomb friction coefficient of the shoe's lining on the foot.
+    pub mu: f64,
+    /// Sliding speed over which the friction reaches its full value (tanh smoothing), m/s.
+    pub slip_speed: f64,
     /// Lateral alignment tolerance tol_pos, metres.
     pub tol_pos: f64,
     /// Angular alignment tolerance tol_angle, radians.
@@ -137,7 +177,7 @@ pub struct ContactModel {
     pub lever: f64,
     /// Radius r_f of the foot's (round) cross-section, metres.
     pub foot_radius: f64,
-    /// Sliding friction while the shoe moves along the foot (0 < depth < 1), N.
+    /// Sliding friction of the shoe along the foot without any normal load (0 < depth < 1), N.
     pub slide_friction: f64,
     /// Depth at or above which an aligned shoe counts as fitted.
     pub fit_depth: f64,
@@ -146,12 +186,17 @@ pub struct ContactModel {
 }
 
 impl Default for ContactModel {
-    /// k = 600 N/m, tolerances 1.2 cm and 0.2 rad (11.5 deg), lever 8 cm/rad, foot radius 4 cm,
-    /// friction 1 N, fitted at depth 0.9 (heel within 2.5 cm of home: the user's own push finishes it), a
-    /// released shoe stays on from depth 0.3.
+    /// k = 600 N/m doubling at 1.5 cm, damping 20 N s/m, mu 0.3 (smoothed over 1 cm/s),
+    /// tolerances 1.2 cm and 0.2 rad (11.5 deg), lever 8 cm/rad, foot radius 4 cm, friction 1 N
+    /// unloaded, fitted at depth 0.9 (heel within 2.5 cm of home: the user's own push finishes
+    /// it), a released shoe stays on from depth 0.3.
     fn default() -> Self {
         ContactModel {
             k_contact: 600.0,
+            stiffening_depth: 0.015,
+            damping: 20.0,
+            mu: 0.3,
+            slip_speed: 0.01,
             tol_pos: 0.012,
             tol_angle: 0.2,
             lever: 0.08,
@@ -167,6 +212,10 @@ impl ContactModel {
     /// Validates the parameters.
     pub fn validate(&self) -> Result<(), SimError> {
         check_pos("contact.k_contact", self.k_contact)?;
+        check_pos("contact.stiffening_depth", self.stiffening_depth)?;
+        crate::error::check_range("contact.damping", self.damping, 0.0, 1e4)?;
+        crate::error::check_range("contact.mu", self.mu, 0.0, 2.0)?;
+        check_pos("contact.slip_speed", self.slip_speed)?;
         check_pos("contact.tol_pos", self.tol_pos)?;
         check_pos("contact.tol_angle", self.tol_angle)?;
         crate::error::check_range("contact.lever", self.lever, 0.0, 10.0)?;
@@ -177,25 +226,87 @@ impl ContactModel {
         Ok(())
     }
 
-    /// The contact force proxy in newtons for the insertion geometry `ins` of a shoe of `length`,
-    /// with `axial_speed` the rate of change of the axial offset (m/s).
-    pub fn force(&self, ins: &Insertion, length: f64, axial_speed: f64) -> f64 {
-        if ins.axial >= length {
+    /// Normal force (N, >= 0) of a penetration `pen` (m) growing at `rate` (m/s): the stiffening
+    /// spring-damper of the module doc.
+    pub fn normal_force(&self, pen: f64, rate: f64) -> f64 {
+        if pen <= 0.0 {
             return 0.0;
+        }
+        let spring = self.k_contact * pen * (1.0 + pen / self.stiffening_depth);
+        (spring + self.damping * rate).max(0.0)
+    }
+
+    /// The penetrations of the insertion geometry `ins` of a shoe of `length`: `(axial,
+    /// misalignment, effective offset e)` in metres; `block_axial` is the axial offset below which
+    /// the toe box is blocked (0 for the full fit; larger for a shoe caught part-way).
+    pub fn penetrations(&self, ins: &Insertion, length: f64, block_axial: f64) -> (f64, f64, f64) {
+        if ins.axial >= length {
+            return (0.0, 0.0, f64::INFINITY);
         }
         let e = ins.lateral + self.lever * (ins.angle - self.tol_angle).max(0.0);
         if e >= self.capture_radius() {
-            return 0.0;
+            return (0.0, 0.0, e);
         }
-        let pen_axial = (-ins.axial).max(0.0);
+        let pen_axial = (block_axial - ins.axial).max(0.0);
         let r_s = self.foot_radius + self.tol_pos;
         let pen_mis = (self.foot_radius - (e - r_s).abs()).max(0.0);
-        let friction = if ins.depth > 0.0 && ins.depth < 1.0 && axial_speed.abs() > 1e-3 {
-            self.slide_friction
+        (pen_axial, pen_mis, e)
+    }
+
+    /// The contact between a shoe at `shoe` and a foot at `foot` (see the module doc), given the
+    /// previous tick's penetrations `prev` (for the damping and the sliding speed) and the tick
+    /// `dt`. The force is the one the foot exerts on the shoe, world frame; the foot feels its
+    /// opposite.
+    pub fn wrench(
+        &self,
+        geom: &ShoeGeometry,
+        shoe: &Pose,
+        foot: &Pose,
+        block_axial: f64,
+        prev: &Contact,
+        dt: f64,
+    ) -> Contact {
+        let ins = geom.insertion(shoe, foot);
+        let (pen_axial, pen_mis, e) = self.penetrations(&ins, geom.length, block_axial);
+        let axial_speed = if prev.engaged {
+            (ins.axial - prev.axial) / dt
         } else {
             0.0
         };
-        self.k_contact * (pen_axial + pen_mis) + friction
+        let rate = |p: f64, p0: f64| if prev.engaged { (p - p0) / dt } else { 0.0 };
+        let x_foot = foot.rotation * Vector3::x();
+        let rel = foot.inverse() * shoe;
+        let lat = Vector3::new(0.0, rel.translation.vector.y, rel.translation.vector.z);
+        // Direction across the axis, in the foot frame: the lateral offset, or the way the shoe's
+        // axis tilts when it is centred but turned.
+        let across = if lat.norm() > 1e-6 {
+            lat / lat.norm()
+        } else {
+            let tilt = rel.rotation * Vector3::x();
+            let t = Vector3::new(0.0, tilt.y, tilt.z);
+            if t.norm() > 1e-9 { t / t.norm() } else { Vector3::y() }
+        };
+        let f_ax = self.normal_force(pen_axial, rate(pen_axial, prev.pen_axial));
+        let f_mis = self.normal_force(pen_mis, rate(pen_mis, prev.pen_mis));
+        // Below r_s the wall pushes the shoe back towards the foot axis; beyond it, off the foot.
+        let r_s = self.foot_radius + self.tol_pos;
+        let side = if e < r_s { -1.0 } else { 1.0 };
+        let mut f = x_foot * f_ax + foot.rotation * (across * (side * f_mis));
+        let overlapping = ins.depth > 0.0 && e < self.capture_radius();
+        if overlapping {
+            // Friction opposes the shoe's axial sliding relative to the foot.
+            let fr = (self.slide_friction + self.mu * (f_ax + f_mis))
+                * (axial_speed / self.slip_speed).tanh();
+            f -= x_foot * fr;
+        }
+        Contact {
+            force: f,
+            point: geom.heel_opening(shoe),
+            engaged: overlapping || pen_axial > 0.0,
+            axial: ins.axial,
+            pen_axial,
+            pen_mis,
+        }
     }
 
     /// Effective lateral offset beyond which shoe and foot do not touch (the shoe is off the foot):
@@ -252,8 +363,10 @@ mod tests {
         assert!((fit.depth - 1.0).abs() < 1e-12);
         let c = ContactModel::default();
         assert!(c.is_fitted(&fit));
-        assert_eq!(c.force(&fit, g.length, 0.0), 0.0);
-        assert_eq!(c.force(&e, g.length, 0.1), 0.0);
+        let none = Contact::default();
+        let w = |s: &Pose| c.wrench(&g, s, &f, 0.0, &none, 1e-3);
+        assert_eq!(w(&g.fitted_shoe_pose(&f)).magnitude(), 0.0);
+        assert_eq!(w(&g.entry_shoe_pose(&f)).magnitude(), 0.0);
     }
 
     #[test]
@@ -271,25 +384,53 @@ mod tests {
         let g = ShoeGeometry::default();
         let c = ContactModel::default();
         let f = foot();
-        let over = g.insertion(&(f * Translation3::new(-0.01, 0.0, 0.0)), &f);
-        assert!((c.force(&over, g.length, 0.0) - 6.0).abs() < 1e-9);
-        let mis = g.insertion(&(f * Translation3::new(0.1, 0.03, 0.0)), &f);
-        let fm = c.force(&mis, g.length, 0.0);
-        assert!((fm - 600.0 * (0.03 - 0.012)).abs() < 1e-9, "{fm}");
-        assert!(!c.is_fitted(&mis));
-        let beside = g.insertion(&(f * Translation3::new(0.1, 0.2, 0.0)), &f);
-        assert_eq!(c.force(&beside, g.length, 0.0), 0.0);
-        // The wall's penetration is largest when it crosses the foot's axis and vanishes off the foot.
-        let at = |y: f64| {
-            c.force(
-                &g.insertion(&(f * Translation3::new(0.1, y, 0.0)), &f),
-                g.length,
-                0.0,
-            )
-        };
+        let none = Contact::default();
+        let w = |s: Pose| c.wrench(&g, &s, &f, 0.0, &none, 1e-3);
+        let x_foot = f.rotation * Vector3::x();
+        // Pushed 1 cm beyond the fit: the foot pushes the shoe back out along its axis, with the
+        // stiffening spring k p (1 + p / p_s).
+        let over = w(f * Translation3::new(-0.01, 0.0, 0.0));
+        let expect = 600.0 * 0.01 * (1.0 + 0.01 / 0.015);
+        assert!((over.force.dot(&x_foot) - expect).abs() < 1e-9, "{}", over.force);
+        assert!((over.magnitude() - expect).abs() < 1e-9);
+        // 3 cm off the axis (beyond the 1.2 cm tolerance): the wall pushes the shoe back towards it.
+        let mis = w(f * Translation3::new(0.1, 0.03, 0.0));
+        let pen = 0.04 - (0.03 - 0.052f64).abs();
+        let fm = 600.0 * pen * (1.0 + pen / 0.015);
+        assert!((mis.magnitude() - fm).abs() < 1e-9, "{}", mis.magnitude());
+        let y_foot = f.rotation * Vector3::y();
+        assert!(mis.force.dot(&y_foot) < 0.0, "pushed back towards the axis");
+        assert!(!c.is_fitted(&g.insertion(&(f * Translation3::new(0.1, 0.03, 0.0)), &f)));
+        assert_eq!(w(f * Translation3::new(0.1, 0.2, 0.0)).magnitude(), 0.0);
+        // The wall's penetration is largest when it crosses the foot's axis, vanishes off the
+        // foot, and the force is not capped: at the crossing it is far above the 30 N bound.
+        let at = |y: f64| w(f * Translation3::new(0.1, y, 0.0)).magnitude();
         let r_s = c.foot_radius + c.tol_pos;
-        assert!((at(r_s) - 600.0 * c.foot_radius).abs() < 1e-9);
+        assert!(at(r_s) > 80.0, "{}", at(r_s));
         assert!(at(r_s + 0.02) < at(r_s) && at(r_s + 0.02) > 0.0);
         assert_eq!(at(c.capture_radius() + 1e-3), 0.0);
+        // A toe box blocked part-way (axial offset 0.1 m) stops the shoe there.
+        let blocked = c.wrench(&g, &(f * Translation3::new(0.09, 0.0, 0.0)), &f, 0.1, &none, 1e-3);
+        assert!(blocked.force.dot(&x_foot) > 0.0 && blocked.pen_axial > 0.0099);
+    }
+
+    #[test]
+    fn friction_opposes_sliding_and_damping_adds_while_penetrating() {
+        let g = ShoeGeometry::default();
+        let c = ContactModel::default();
+        let f = foot();
+        let x_foot = f.rotation * Vector3::x();
+        let s0 = f * Translation3::new(0.1, 0.0, 0.0);
+        let c0 = c.wrench(&g, &s0, &f, 0.0, &Contact::default(), 1e-3);
+        // Sliding on (axial offset decreasing at 5 cm/s): friction pushes the shoe back out.
+        let s1 = f * Translation3::new(0.1 - 5e-5, 0.0, 0.0);
+        let c1 = c.wrench(&g, &s1, &f, 0.0, &c0, 1e-3);
+        let fr = c1.force.dot(&x_foot);
+        assert!(fr > 0.0 && fr <= c.slide_friction + 1e-12, "{fr}");
+        // Penetrating beyond the fit at 1 cm/s costs damping on top of the spring.
+        let p0 = c.wrench(&g, &(f * Translation3::new(-0.005, 0.0, 0.0)), &f, 0.0, &c0, 1e-3);
+        let p1 = c.wrench(&g, &(f * Translation3::new(-0.00501, 0.0, 0.0)), &f, 0.0, &p0, 1e-3);
+        let spring = c.normal_force(0.00501, 0.0);
+        assert!(p1.force.dot(&x_foot) > spring, "{} vs {spring}", p1.force.dot(&x_foot));
     }
 }

@@ -96,6 +96,11 @@ pub struct UserParams {
     pub scare_rate_unannounced: f64,
     /// Length scale of the proximity factor `exp(-d / proximity_scale)`, metres.
     pub proximity_scale: f64,
+    /// Contact force the user tolerates on the foot, newtons: above it, a push hurts.
+    pub push_comfort: f64,
+    /// Hazard of withdrawing the foot per unit of relative excess force `f / push_comfort - 1`,
+    /// 1/s (a push above comfort is felt at once, so it is large).
+    pub push_scare_rate: f64,
     /// End-effector speed above which the robot counts as moving, m/s.
     pub motion_speed: f64,
     /// Stillness needed before a movement counts as a new motion (which needs a new inform), s.
@@ -151,6 +156,7 @@ impl Default for UserParams {
     /// The simulated population (differs from the planner's model on purpose):
     /// comfort speeds 0.16 / 0.26 / 0.50 m/s, bored below 0 / 0.15 / 0.26 m/s; scare rates 4 /s
     /// (fast, per unit excess) and 0.6 /s (unannounced) at contact with a 12 cm proximity scale;
+    /// a push above 20 N makes the foot withdraw at 20 /s per unit excess;
     /// fidget 0.01 /s + 0.02 /s^2 * fatigue for 3 s on average; drop 0.002 /s + 0.005 /s^2 * fatigue;
     /// compliance 0.7 (bring back) and 0.65 (hold still) after 0.7 s (median); spontaneous return
     /// 0.03 /s; pull-off 0.2 (hurried 0.4) after 0.5-2.5 s, foot away with it in 40 % of the cases.
@@ -158,6 +164,8 @@ impl Default for UserParams {
         UserParams {
             comfort_speed: [0.16, 0.26, 0.50],
             bored_speed: [0.0, 0.15, 0.26],
+            push_comfort: 20.0,
+            push_scare_rate: 20.0,
             scare_rate_fast: 4.0,
             scare_rate_unannounced: 0.6,
             proximity_scale: 0.12,
@@ -196,6 +204,7 @@ impl UserParams {
         UserParams {
             scare_rate_fast: 0.0,
             scare_rate_unannounced: 0.0,
+            push_scare_rate: 0.0,
             inform_annoyance: 0.0,
             idle_tiring_rate: 0.0,
             fidget_rate_base: 0.0,
@@ -220,6 +229,7 @@ impl UserParams {
         let rates = [
             ("user.scare_rate_fast", self.scare_rate_fast),
             ("user.scare_rate_unannounced", self.scare_rate_unannounced),
+            ("user.push_scare_rate", self.push_scare_rate),
             ("user.inform_annoyance", self.inform_annoyance),
             ("user.idle_tiring_rate", self.idle_tiring_rate),
             ("user.fidget_rate_base", self.fidget_rate_base),
@@ -235,6 +245,7 @@ impl UserParams {
             check_range(f, v, 0.0, 1e6)?;
         }
         check_pos("user.proximity_scale", self.proximity_scale)?;
+        check_pos("user.push_comfort", self.push_comfort)?;
         check_range("user.hurried_distance", self.hurried_distance, 0.0, 10.0)?;
         check_pos("user.motion_speed", self.motion_speed)?;
         check_pos("user.motion_still_time", self.motion_still_time)?;
@@ -305,6 +316,8 @@ pub(crate) struct UserInput {
     pub ee_speed: f64,
     /// Distance from the gripper / held shoe to the foot, m.
     pub dist_to_foot: f64,
+    /// Magnitude of the contact force on the foot, N.
+    pub contact_force: f64,
 }
 
 /// What the user does to the shoe (the world carries it out).
@@ -327,6 +340,7 @@ pub(crate) struct User {
     pub params: UserParams,
     rng: SmallRng,
     scare: Hazard,
+    push: Hazard,
     fidget: Hazard,
     fidget_end: Hazard,
     drop: Hazard,
@@ -349,6 +363,7 @@ impl User {
             profile,
             params,
             scare: Hazard::new(&mut rng),
+            push: Hazard::new(&mut rng),
             fidget: Hazard::new(&mut rng),
             fidget_end: Hazard::new(&mut rng),
             drop: Hazard::new(&mut rng),
@@ -484,6 +499,16 @@ impl User {
                 }));
             }
         }
+        // A push that hurts: the foot is pulled away, whatever the robot is doing.
+        if matches!(foot.mode(), FootMode::Resting | FootMode::Dropped | FootMode::Returning)
+            && inp.contact_force > p.push_comfort
+        {
+            let rate = p.push_scare_rate * (inp.contact_force / p.push_comfort - 1.0);
+            if self.push.advance(rate, dt, &mut self.rng) {
+                foot.withdraw();
+                ev(EventKind::Scared(ScareCause::Pushed));
+            }
+        }
         // Requests being carried out.
         if let Some(tf) = self.pending[0]
             && t >= tf
@@ -614,6 +639,7 @@ mod tests {
             dt: 1e-3,
             ee_speed: 0.0,
             dist_to_foot: 0.5,
+            contact_force: 0.0,
         }
     }
 
@@ -720,6 +746,7 @@ mod tests {
                 let inp = UserInput {
                     ee_speed: 1.0,
                     dist_to_foot: 0.1,
+                    contact_force: 0.0,
                     ..idle(t)
                 };
                 if user.step(&inp, &mut foot, &mut |_| {}).is_some() {

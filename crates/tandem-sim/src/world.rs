@@ -19,9 +19,10 @@ use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
+use crate::plant::{Plant, PlantTruth};
+use crate::shoe::Contact;
 use tandem_control::{
-    ArmSim, ArmState, CartesianCommand, Kinematics, Osc, OscGains, PANDA_READY, Panda, TaskInertia,
-    Vector7,
+    ArmModel, ArmState, CartesianCommand, Osc, OscGains, Robot, TaskInertia, Vector7,
 };
 
 /// What the arm is told to do this tick.
@@ -129,6 +130,9 @@ pub struct Faults {
     pub foot_jumps_during_insertion: bool,
     /// From this time on (seconds) the gripper ignores commands and stays as it is.
     pub gripper_stuck: Option<f64>,
+    /// The shoe catches on the foot at this insertion depth (0..1: a folded heel counter) and
+    /// the foot is held rigidly (it cannot yield): pushing on raises the contact force.
+    pub blocked_at_depth: Option<f64>,
 }
 
 /// What the robot perceives (noisy, delayed, possibly missing): the input of the executive.
@@ -147,16 +151,22 @@ pub struct Observation {
     pub ee_vel: Vector3<f64>,
     /// End-effector angular velocity, rad/s.
     pub ee_omega: Vector3<f64>,
-    /// Joint state.
+    /// Joint state (encoders).
     pub arm: ArmState,
+    /// Joint-torque sensors' reading (N m): the torque applied over the last tick, with the
+    /// sensors' bias and noise.
+    pub tau_measured: Vector7,
+    /// Wrist force/torque sensor, force (N, tool frame; tared with the hand: what it reads is the
+    /// contact and the weight of a held payload), with bias and noise.
+    pub wrist_force: Vector3<f64>,
+    /// Wrist force/torque sensor, moment about the tool point (N m, tool frame).
+    pub wrist_moment: Vector3<f64>,
     /// Gripper state.
     pub gripper: GripperState,
     /// Finger-width sensing: the gripper is closed on an object.
     pub holding: bool,
     /// Tactile slip sensing: the held shoe is slipping.
     pub slipping: bool,
-    /// Wrist force sensor reading of the contact force, newtons (noisy).
-    pub contact_force: f64,
     /// Insertion-depth estimate from the perceived foot and the shoe (from the gripper's pose when
     /// holding, else the camera), 0..1; `None` without a foot (or shoe) measurement.
     pub insertion_estimate: Option<f64>,
@@ -171,7 +181,7 @@ pub struct SafetyRecord {
     pub ee_speed: f64,
     /// Distance from the gripper and the held shoe to the foot, metres.
     pub dist_to_foot: f64,
-    /// Contact-force proxy, newtons.
+    /// Magnitude of the shoe–foot contact force, newtons.
     pub contact_force: f64,
 }
 
@@ -182,9 +192,9 @@ pub struct World {
     faults: Faults,
     k: u64,
     t: f64,
-    arm: ArmSim,
+    plant: Plant,
+    ctrl: ArmModel,
     osc: Osc,
-    kin: Kinematics,
     hold_pose: Option<tandem_control::Pose>,
     ee: Pose,
     ee_vel: Vector3<f64>,
@@ -197,8 +207,9 @@ pub struct World {
     shoe_rel: Pose,
     fallen_at: f64,
     ins: Insertion,
-    force: f64,
-    measured_force: f64,
+    contact: Contact,
+    block_axial: f64,
+    wrist: (Vector3<f64>, Vector3<f64>),
     fitted: bool,
     slipping: bool,
     slip_acc: f64,
@@ -233,6 +244,19 @@ impl World {
         faults: Faults,
         seed: u64,
     ) -> Result<World, SimError> {
+        World::with_robot(Robot::panda(), cfg, profile, params, faults, seed)
+    }
+
+    /// A world at rest with `robot` (the controller's nominal model; the plant is a perturbed
+    /// copy, [`crate::plant`]) at its home configuration.
+    pub fn with_robot(
+        robot: Robot,
+        cfg: WorldConfig,
+        profile: UserProfile,
+        params: UserParams,
+        faults: Faults,
+        seed: u64,
+    ) -> Result<World, SimError> {
         cfg.validate()?;
         params.validate()?;
         if let Some(b) = faults.perception_dropout_burst {
@@ -247,12 +271,14 @@ impl World {
         if let Some(ts) = faults.gripper_stuck {
             crate::error::check_range("faults.gripper_stuck", ts, 0.0, 1e9)?;
         }
-        let panda = Panda::with_hand();
-        let q0 = Vector7::from(PANDA_READY);
-        let arm = ArmSim::new(panda, q0, cfg.dt).map_err(|e| SimError::Arm(e.to_string()))?;
-        let osc = Osc::new(OscGains::default(), TaskInertia::Operational, q0)
+        if let Some(d) = faults.blocked_at_depth {
+            crate::error::check_range("faults.blocked_at_depth", d, 0.0, 1.0)?;
+        }
+        let plant = Plant::new(&robot, &cfg.plant, cfg.dt, seed)?;
+        let osc = Osc::new(OscGains::default(), TaskInertia::Operational, robot.home)
             .map_err(|e| SimError::Arm(e.to_string()))?;
-        let kin = arm.panda.kinematics(&arm.state.q);
+        let ctrl = ArmModel::new(robot);
+        let start = *plant.tool_pose();
         let stream = |i: u64| {
             SmallRng::seed_from_u64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(i))
         };
@@ -264,10 +290,10 @@ impl World {
             faults,
             k: 0,
             t: 0.0,
-            ee: from_ctrl(&kin.pose),
-            arm,
+            ee: from_ctrl(&start),
+            plant,
+            ctrl,
             osc,
-            kin,
             hold_pose: None,
             ee_vel: Vector3::zeros(),
             ee_omega: Vector3::zeros(),
@@ -279,15 +305,22 @@ impl World {
             shoe_rel: Pose::identity(),
             fallen_at: 0.0,
             ins: Insertion::default(),
-            force: 0.0,
-            measured_force: 0.0,
+            contact: Contact::default(),
+            block_axial: faults
+                .blocked_at_depth
+                .map_or(0.0, |d| cfg.shoe.length * (1.0 - d)),
+            wrist: (Vector3::zeros(), Vector3::zeros()),
             fitted: false,
             slipping: false,
             slip_acc: 0.0,
             grasp_failures_injected: 0,
             last_grasp_failure: None,
             jumped: false,
-            foot: Foot::new(cfg.foot, cfg.scene.foot_rest),
+            foot: {
+                let mut f = Foot::new(cfg.foot, cfg.scene.foot_rest);
+                f.set_rigid(faults.blocked_at_depth.is_some());
+                f
+            },
             user: User::new(profile, params, stream(1)),
             camera: Camera::new(cfg.perception, forced, stream(2)),
             rng: stream(3),
@@ -311,9 +344,14 @@ impl World {
         &self.osc
     }
 
-    /// The arm model (kinematics, limits, dynamics).
-    pub fn panda(&self) -> &Panda {
-        &self.arm.panda
+    /// The controller's (nominal) model of the arm: kinematics, limits, nominal dynamics.
+    pub fn robot(&self) -> &Robot {
+        &self.ctrl.robot
+    }
+
+    /// The plant's true parameters of this episode (ground truth, for evaluation).
+    pub fn plant_truth(&self) -> &PlantTruth {
+        self.plant.truth()
     }
 
     /// The home end-effector pose: the forward kinematics of the Panda's ready configuration.
@@ -324,6 +362,22 @@ impl World {
     fn push(&mut self, kind: EventKind) {
         let t = self.t;
         push_event(&mut self.events, &mut self.stats, t, kind);
+    }
+
+    /// The world's own Cartesian controller: the nominal model, the encoders, no observer.
+    fn world_control(&mut self, c: &CartesianCommand) -> Vector7 {
+        let st = *self.plant.state();
+        let kin = self.ctrl.kinematics(&st.q, &st.dq);
+        self.osc
+            .torque(&self.ctrl.robot.limits, &kin, &st, c, &Vector7::zeros())
+            .tau
+    }
+
+    /// The shoe's nominal centre of mass in the tool frame, metres: 12 cm from the toe end
+    /// towards the heel, 4 cm above the sole, seen from the handle.
+    pub fn shoe_com_in_tool(&self) -> Vector3<f64> {
+        let com_shoe = nalgebra::Point3::new(-0.12, 0.0, 0.04);
+        self.cfg.shoe.handle.inverse_transform_point(&com_shoe).coords
     }
 
     /// The user hears an utterance (takes effect at once; reactions follow after the user's
@@ -341,7 +395,8 @@ impl World {
     /// Advances the world by one tick (`config.dt`) under `cmd`; returns the tick's safety record.
     pub fn step(&mut self, cmd: &Command) -> SafetyRecord {
         let dt = self.cfg.dt;
-        // --- Arm.
+        // --- Arm: the world's own controller (the nominal model, from the encoders) for
+        // Cartesian commands; the plant integrates its true dynamics under the contact.
         let tau = match cmd.arm {
             ArmCommand::Torques(tau) => {
                 self.hold_pose = None;
@@ -349,26 +404,21 @@ impl World {
             }
             ArmCommand::Cartesian(c) => {
                 self.hold_pose = None;
-                self.osc
-                    .torque(&self.arm.panda, &self.kin, &self.arm.state, &c)
-                    .tau
+                self.world_control(&c)
             }
             ArmCommand::Hold => {
-                let hp = *self.hold_pose.get_or_insert(self.kin.pose);
-                self.osc
-                    .torque(
-                        &self.arm.panda,
-                        &self.kin,
-                        &self.arm.state,
-                        &CartesianCommand::hold(hp),
-                    )
-                    .tau
+                let hp = *self.hold_pose.get_or_insert(*self.plant.tool_pose());
+                self.world_control(&CartesianCommand::hold(hp))
             }
         };
-        self.arm.step_with(&self.kin, &tau);
-        self.kin = self.arm.panda.kinematics(&self.arm.state.q);
-        let tw = Osc::twist(&self.kin, &self.arm.state.dq);
-        self.ee = from_ctrl(&self.kin.pose);
+        let on_arm = if self.shoe_place == ShoePlace::InGripper {
+            self.contact.force
+        } else {
+            Vector3::zeros()
+        };
+        self.plant.step(&tau, &on_arm, &self.contact.point);
+        let tw = *self.plant.tool_twist();
+        self.ee = from_ctrl(self.plant.tool_pose());
         self.ee_vel = tw.linear;
         self.ee_omega = tw.angular;
         if !crate::geom::pose_is_finite(&self.ee) {
@@ -383,17 +433,20 @@ impl World {
         // --- Shoe pose.
         self.place_shoe();
         // --- Insertion and contact.
-        let prev_axial = self.ins.axial;
         self.ins = self.cfg.shoe.insertion(&self.shoe_pose, self.foot.pose());
         let touching = matches!(self.shoe_place, ShoePlace::InGripper | ShoePlace::OnFoot);
-        self.force = if touching {
-            self.cfg.contact.force(
-                &self.ins,
-                self.cfg.shoe.length,
-                (self.ins.axial - prev_axial) / dt,
+        // A shoe on the foot moves with it: no force between them beyond holding it on.
+        self.contact = if self.shoe_place == ShoePlace::InGripper {
+            self.cfg.contact.wrench(
+                &self.cfg.shoe,
+                &self.shoe_pose,
+                self.foot.pose(),
+                self.block_axial,
+                &self.contact,
+                dt,
             )
         } else {
-            0.0
+            Contact::default()
         };
         let fitted = touching && self.cfg.contact.is_fitted(&self.ins);
         if fitted && !self.fitted {
@@ -430,6 +483,7 @@ impl World {
             dt,
             ee_speed: self.safety.ee_speed,
             dist_to_foot: self.safety.dist_to_foot,
+            contact_force: self.contact.magnitude(),
         };
         let (events, stats, t) = (&mut self.events, &mut self.stats, self.t);
         let act = self.user.step(&inp, &mut self.foot, &mut |kind| {
@@ -449,7 +503,8 @@ impl World {
             self.push(EventKind::PulledOff { foot_away });
         }
         // --- Foot.
-        self.foot.step(dt, &mut self.foot_rng);
+        let on_foot = -self.contact.force;
+        self.foot.step_pushed(dt, &on_foot, &mut self.foot_rng);
         if self.shoe_place == ShoePlace::OnFoot {
             self.shoe_pose = self.foot.pose() * self.shoe_rel;
         }
@@ -457,7 +512,13 @@ impl World {
         let shoe_seen = (self.shoe_place != ShoePlace::InGripper).then_some(self.shoe_pose);
         self.camera
             .step(self.k, self.t, dt, self.foot.pose(), shoe_seen.as_ref());
-        self.measured_force = self.camera.force(self.force);
+        let sigma = self.cfg.perception.force_sigma;
+        let on_arm = if self.shoe_place == ShoePlace::InGripper {
+            self.contact.force
+        } else {
+            Vector3::zeros()
+        };
+        self.wrist = self.plant.wrist_reading(&on_arm, &self.contact.point, sigma);
         self.safety
     }
 
@@ -480,7 +541,7 @@ impl World {
             t: self.t,
             ee_speed: self.ee_vel.norm(),
             dist_to_foot: d,
-            contact_force: self.force,
+            contact_force: self.contact.magnitude(),
         }
     }
 
@@ -558,6 +619,10 @@ impl World {
         }
         // The fingers centre the shoe's handle: from now on the shoe sits at the nominal handle.
         self.shoe_place = ShoePlace::InGripper;
+        let com = self.shoe_com_in_tool();
+        self.plant.grasp_payload(&com);
+        // The world's own controller assumes the nominal shoe (the plant's differs).
+        self.ctrl.set_payload(Some((self.cfg.plant.shoe_mass, com)));
         self.user.cancel_pull_off();
         self.slip_acc = 0.0;
         self.push(EventKind::Grasped);
@@ -565,6 +630,8 @@ impl World {
 
     fn release_shoe(&mut self) {
         self.push(EventKind::Released);
+        self.plant.release_payload();
+        self.ctrl.set_payload(None);
         let c = &self.cfg.contact;
         if self.ins.depth >= c.stay_depth && self.ins.lateral < c.foot_radius + c.tol_pos {
             self.shoe_place = ShoePlace::OnFoot;
@@ -607,7 +674,7 @@ impl World {
 
     fn step_slip(&mut self, dt: f64) {
         self.slipping =
-            self.shoe_place == ShoePlace::InGripper && self.force > self.cfg.gripper.slip_force;
+            self.shoe_place == ShoePlace::InGripper && self.contact.magnitude() > self.cfg.gripper.slip_force;
         if self.slipping {
             self.slip_acc += dt;
             if self.slip_acc >= self.cfg.gripper.slip_time {
@@ -641,11 +708,13 @@ impl World {
             ee_pose: self.ee,
             ee_vel: self.ee_vel,
             ee_omega: self.ee_omega,
-            arm: self.arm.state,
+            arm: *self.plant.state(),
+            tau_measured: *self.plant.measured_torque(),
+            wrist_force: self.wrist.0,
+            wrist_moment: self.wrist.1,
             gripper: self.gripper,
             holding,
             slipping: self.slipping,
-            contact_force: self.measured_force,
             insertion_estimate,
         }
     }
@@ -732,9 +801,14 @@ impl World {
         self.fitted
     }
 
-    /// True contact-force proxy, newtons.
+    /// True contact-force magnitude, newtons.
     pub fn contact_force(&self) -> f64 {
-        self.force
+        self.contact.magnitude()
+    }
+
+    /// True shoe–foot contact (force on the shoe, where it acts).
+    pub fn contact(&self) -> Contact {
+        self.contact
     }
 
     /// End-effector pose.
@@ -749,12 +823,7 @@ impl World {
 
     /// Joint state.
     pub fn arm_state(&self) -> ArmState {
-        self.arm.state
-    }
-
-    /// Kinematics (pose, Jacobian, inertia, gravity) at the current joint state.
-    pub fn kinematics(&self) -> &Kinematics {
-        &self.kin
+        *self.plant.state()
     }
 
     /// Gripper state.
@@ -821,6 +890,7 @@ fn push_event(events: &mut Vec<Event>, stats: &mut Stats, t: f64, kind: EventKin
             match c {
                 ScareCause::TooFast => stats.scares_fast += 1,
                 ScareCause::Unannounced => stats.scares_unannounced += 1,
+                ScareCause::Pushed => stats.scares_pushed += 1,
             }
         }
         EventKind::FidgetStarted => stats.fidgets += 1,
@@ -838,9 +908,14 @@ fn push_event(events: &mut Vec<Event>, stats: &mut Stats, t: f64, kind: EventKin
 }
 
 /// The home end-effector pose: forward kinematics of the Panda (with the Franka Hand) at its ready
-/// configuration.
+/// configuration (computed once).
 pub fn home_pose() -> Pose {
-    from_ctrl(&Panda::with_hand().forward_kinematics(&Vector7::from(PANDA_READY)))
+    static HOME: std::sync::OnceLock<Pose> = std::sync::OnceLock::new();
+    *HOME.get_or_init(|| {
+        let robot = Robot::panda();
+        let home = robot.home;
+        from_ctrl(&ArmModel::new(robot).tool_pose(&home))
+    })
 }
 
 /// Conversion of a pose to `tandem-control`'s pose type.

@@ -1,4 +1,4 @@
-//! Property tests: the insertion geometry and the contact-force proxy are well-behaved for any
+//! Property tests: the insertion geometry and the compliant contact are well-behaved for any
 //! shoe and foot poses; the world stays finite under arbitrary (even non-finite) commands.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -22,14 +22,18 @@ fn any_pose() -> impl Strategy<Value = Pose> {
 
 proptest! {
     #[test]
-    fn insertion_and_force_are_bounded_and_finite(shoe in any_pose(), foot in any_pose(), v in -5.0f64..5.0) {
+    fn insertion_and_force_are_finite_and_vanish_off_the_foot(shoe in any_pose(), foot in any_pose(), v in -5.0f64..5.0) {
         let g = ShoeGeometry::default();
         let c = ContactModel::default();
         let ins = g.insertion(&shoe, &foot);
         prop_assert!((0.0..=1.0).contains(&ins.depth));
         prop_assert!(ins.lateral >= 0.0 && ins.angle >= 0.0 && ins.angle <= std::f64::consts::PI + 1e-9);
-        let f = c.force(&ins, g.length, v);
-        prop_assert!(f.is_finite() && f >= 0.0);
+        // The previous tick a little further along the foot axis: a sliding, penetrating contact.
+        let before = shoe * nalgebra::Translation3::new(v * 1e-3, 0.0, 0.0);
+        let prev = c.wrench(&g, &before, &foot, 0.0, &Contact::default(), 1e-3);
+        let w = c.wrench(&g, &shoe, &foot, 0.0, &prev, 1e-3);
+        let f = w.magnitude();
+        prop_assert!(f.is_finite() && f >= 0.0 && w.point.iter().all(|x| x.is_finite()));
         // Off the foot there is no force.
         if ins.lateral >= c.capture_radius() || ins.axial >= g.length {
             prop_assert_eq!(f, 0.0);

@@ -1,7 +1,7 @@
 //! The teacher's demonstrations: smooth (bounded jerk), varied (frames and paths differ between
 //! demonstrations), reachable by the Panda, and consistent with the shoe geometry.
 
-use tandem_control::Panda;
+use tandem_control::{ArmModel, Robot};
 use tandem_sim::reach::check_demo_reachable;
 use tandem_sim::*;
 
@@ -96,7 +96,9 @@ fn demos_end_where_the_task_needs_them() {
         // Along the way the shoe stays aligned: no force beyond a little friction.
         for k in 0..n {
             let s = g.shoe_for_ee(&tandem_sim::geom::pose(d.pos[k], d.quat[k]));
-            let f = c.force(&g.insertion(&s, &foot), g.length, 0.0);
+            let f = c
+                .wrench(&g, &s, &foot, 0.0, &tandem_sim::Contact::default(), 1e-3)
+                .magnitude();
             assert!(f < 1.0, "force {f} at step {k}");
         }
     }
@@ -109,11 +111,11 @@ fn demos_end_where_the_task_needs_them() {
 
 #[test]
 fn demos_are_reachable_by_the_panda() {
-    let panda = Panda::with_hand();
+    let mut panda = ArmModel::new(Robot::panda());
     let t = teacher();
     for (prim, demos) in t.all_demos(4, 9).unwrap() {
         for (i, d) in demos.iter().enumerate() {
-            if let Err((j, r)) = check_demo_reachable(&panda, d, 10) {
+            if let Err((j, r)) = check_demo_reachable(&mut panda, d, 10) {
                 panic!("{} demo {i}: sample {j} unreachable: {r:?}", prim.name());
             }
         }

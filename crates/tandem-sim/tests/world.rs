@@ -390,6 +390,7 @@ fn no_nan_under_faults_and_bad_commands() {
         grasp_fails: 1,
         foot_jumps_during_insertion: true,
         gripper_stuck: Some(12.0),
+        blocked_at_depth: Some(0.5),
     };
     let mut w = world(UserProfile::default(), UserParams::default(), faults, 9);
     let mut s = Scripted::new(0.3);
@@ -416,7 +417,7 @@ fn no_nan_under_faults_and_bad_commands() {
         let o = w.observe();
         assert!(o.ee_pose.translation.vector.iter().all(|x| x.is_finite()));
         assert!(o.arm.q.iter().chain(o.arm.dq.iter()).all(|x| x.is_finite()));
-        assert!(o.contact_force.is_finite());
+        assert!(o.wrist_force.iter().chain(o.tau_measured.iter()).all(|x| x.is_finite()));
         if let Some(m) = o.foot {
             assert!(m.pose.translation.vector.iter().all(|x| x.is_finite()));
         }
