@@ -78,9 +78,11 @@ pub mod lqt;
 pub mod osc;
 pub mod panda;
 pub mod pose;
+pub mod rbd;
 pub mod riccati;
 pub mod system;
 pub mod tracker;
+pub mod urdf;
 
 pub use error::{ControlError, Result};
 pub use limiter::{Bounds, Limited, LimiterConfig, SpeedLimiter};
@@ -91,6 +93,8 @@ pub use osc::{
 };
 pub use panda::{Jacobian, JointLimits, Kinematics, PANDA_READY, Panda, Vector7};
 pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};
+pub use rbd::{BodyInertia, Chain, DynError, Joint, JointKind, Workspace};
 pub use riccati::Riccati;
 pub use system::{FixedSystem, LinearSystem};
 pub use tracker::{CartesianState, PosePrecision, PoseTarget, SolveKind, Tracker, TrackerConfig};
+pub use urdf::{RobotSpec, UrdfError};
