@@ -112,6 +112,8 @@ pub use robot::{
 };
 pub use urdf::{RobotSpec, UrdfError};
 pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};
+pub use rbd::{BodyInertia, Chain, DynError, Joint, JointKind, Workspace};
 pub use riccati::Riccati;
 pub use system::{FixedSystem, LinearSystem};
 pub use tracker::{CartesianState, PosePrecision, PoseTarget, SolveKind, Tracker, TrackerConfig};
+pub use urdf::{RobotSpec, UrdfError};
