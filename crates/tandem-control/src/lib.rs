@@ -103,14 +103,13 @@ pub use limiter::{Bounds, Limited, LimiterConfig, SpeedLimiter};
 pub use lqt::{LqtSolution, lqt_batch, lqt_cost, lqt_recursive};
 pub use observer::{DisturbanceObserver, estimate_payload};
 pub use osc::{
-    ArmState, CartesianCommand, Osc, OscGains, OscOutput, TaskInertia, scale_to_torque_limits,
+    ArmSim, ArmState, CartesianCommand, Osc, OscGains, OscOutput, StepFlags, TaskInertia, arm_tick,
+    scale_to_torque_limits,
 };
-pub use rbd::{Chain, Workspace};
 pub use robot::{
     ArmModel, Jacobian, JointLimits, Kinematics, MAX_DOF, MassMatrix, PANDA_HAND_TCP_D,
     PANDA_READY, Robot, Vector7,
 };
-pub use urdf::{RobotSpec, UrdfError};
 pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};
 pub use rbd::{BodyInertia, Chain, DynError, Joint, JointKind, Workspace};
 pub use riccati::Riccati;

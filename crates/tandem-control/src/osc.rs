@@ -409,3 +409,131 @@ pub fn scale_to_torque_limits(g: &Vector7, rest: &Vector7, tau_max: &Vector7) ->
     (g + rest * s, s)
 }
 
+
+/// Flags of one [`ArmSim`] step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepFlags {
+    /// A torque was clipped at its limit (or a non-finite torque was replaced by 0).
+    pub torque_clipped: bool,
+    /// A velocity was clipped at its limit.
+    pub velocity_clipped: bool,
+    /// A joint reached a position limit (its velocity was stopped).
+    pub position_clipped: bool,
+}
+
+/// The controller's own model as a simulator, for testing the controller in isolation:
+/// M(q) q̈ + C(q, q̇) q̇ + g(q) = τ − D q̇ by the articulated-body algorithm of the model's chain,
+/// semi-implicit Euler (q̇ first, then q); joint torque, velocity and position limits saturate.
+/// The simulated world of `tandem-sim` uses a plant that differs from the model instead.
+#[derive(Debug, Clone)]
+pub struct ArmSim {
+    /// The model integrated (its chain, armature and limits).
+    pub model: crate::robot::ArmModel,
+    /// Current joint state.
+    pub state: ArmState,
+    /// Viscous joint friction (Nm s/rad).
+    pub friction: Vector7,
+    /// Time step (seconds), 0.001 for a 1 kHz loop.
+    pub dt: f64,
+}
+
+impl ArmSim {
+    /// A simulator of `robot` at rest at `q0` (within the limits), time step `dt` seconds.
+    pub fn new(robot: crate::robot::Robot, q0: Vector7, dt: f64) -> Result<Self> {
+        if !(dt.is_finite() && dt > 0.0 && dt <= 0.1) {
+            return Err(ControlError::InvalidParameter {
+                name: "dt",
+                reason: format!("must be in (0, 0.1] s, got {dt}"),
+            });
+        }
+        if !q0.iter().all(|v| v.is_finite()) {
+            return Err(ControlError::NonFinite {
+                what: "initial joint angles q0".into(),
+            });
+        }
+        let n = robot.dof();
+        if !robot.limits.contains(&q0, n) {
+            return Err(ControlError::InvalidParameter {
+                name: "q0",
+                reason: format!("outside the joint limits: {:?}", &q0.as_slice()[..n]),
+            });
+        }
+        Ok(Self {
+            model: crate::robot::ArmModel::new(robot),
+            state: ArmState {
+                q: q0,
+                dq: Vector7::zeros(),
+            },
+            friction: Vector7::from_element(0.5),
+            dt,
+        })
+    }
+
+    /// The model evaluated at the current state.
+    pub fn kinematics(&mut self) -> Kinematics {
+        let s = self.state;
+        self.model.kinematics(&s.q, &s.dq)
+    }
+
+    /// Advances one step with `tau` (Nm), given the model at the current state `kin`.
+    pub fn step_with(&mut self, kin: &Kinematics, tau: &Vector7) -> StepFlags {
+        let lim = self.model.robot.limits;
+        let n = kin.dof;
+        let mut flags = StepFlags::default();
+        let mut t = *tau;
+        for i in 0..n {
+            if !t[i].is_finite() {
+                t[i] = 0.0;
+                flags.torque_clipped = true;
+            }
+            if t[i].abs() > lim.tau_max[i] {
+                t[i] = t[i].signum() * lim.tau_max[i];
+                flags.torque_clipped = true;
+            }
+        }
+        let rhs = t - kin.nle - self.friction.component_mul(&self.state.dq);
+        let ddq = kin
+            .mass
+            .cholesky()
+            .map_or(Vector7::zeros(), |c| c.solve(&rhs));
+        for i in 0..n {
+            let mut dq = self.state.dq[i] + self.dt * ddq[i];
+            if !dq.is_finite() {
+                dq = 0.0;
+                flags.velocity_clipped = true;
+            }
+            if dq.abs() > lim.dq_max[i] {
+                dq = dq.signum() * lim.dq_max[i];
+                flags.velocity_clipped = true;
+            }
+            let mut q = self.state.q[i] + self.dt * dq;
+            if q < lim.q_min[i] {
+                q = lim.q_min[i];
+                dq = dq.max(0.0);
+                flags.position_clipped = true;
+            } else if q > lim.q_max[i] {
+                q = lim.q_max[i];
+                dq = dq.min(0.0);
+                flags.position_clipped = true;
+            }
+            self.state.q[i] = q;
+            self.state.dq[i] = dq;
+        }
+        flags
+    }
+
+    /// Advances one step with `tau` (Nm).
+    pub fn step(&mut self, tau: &Vector7) -> StepFlags {
+        let kin = self.kinematics();
+        self.step_with(&kin, tau)
+    }
+}
+
+/// One 1 kHz tick of the arm: the model, the operational-space torque and one simulation step.
+pub fn arm_tick(sim: &mut ArmSim, osc: &Osc, cmd: &CartesianCommand) -> (OscOutput, StepFlags) {
+    let kin = sim.kinematics();
+    let lim = sim.model.robot.limits;
+    let out = osc.torque(&lim, &kin, &sim.state, cmd, &Vector7::zeros());
+    let flags = sim.step_with(&kin, &out.tau);
+    (out, flags)
+}
