@@ -10,7 +10,9 @@
 //!    were built for and, if it moved (> 4 mm or 0.03 rad), the product Gaussians are recomputed and
 //!    handed to the tracker (feed-forward-only re-solve when only the means changed);
 //! 3. the command goes through the [`SpeedLimiter`] (bounds tighter near the foot, from the perceived
-//!    distance) and the world's operational-space controller;
+//!    distance) and the low level ([`crate::lowlevel`]: operational-space control on the robot's
+//!    *nominal* model with a disturbance observer; the world's plant differs from it), which
+//!    sends joint torques;
 //! 4. the monitors check every tick; a trip makes the arm hold (the OSC decelerates it to the held
 //!    pose) for `STOP_HOLD` seconds and ends the motion.
 //!
@@ -26,9 +28,10 @@ use crate::speech::Speaker;
 use crate::trace::{Trace, TraceSample};
 use crate::user::Speed;
 use nalgebra::Vector3;
+use crate::lowlevel::LowLevel;
 use tandem_control::{
-    CartesianState, LimiterConfig, Osc, OscGains, PANDA_READY, PoseTarget, SpeedLimiter,
-    TaskInertia, Tracker, TrackerConfig, Twist, Vector7,
+    CartesianState, LimiterConfig, PoseTarget, SpeedLimiter, Tracker, TrackerConfig, Twist,
+    Vector7,
 };
 use tandem_sim::geom::{angle_between, point_segment_distance};
 use tandem_sim::world::{
@@ -250,6 +253,7 @@ pub struct SimBody<'a> {
     /// Measured contact force of the previous tick, N, and its low-passed rate of change, N/s.
     last_force: f64,
     force_rate: f64,
+    low: LowLevel,
 }
 
 /// Errors building the body.
@@ -267,19 +271,16 @@ fn to_ctrl(p: &Pose) -> tandem_control::Pose {
 impl<'a> SimBody<'a> {
     /// A body for `world` using the primitives of `lib`; `trace` records a report trace.
     pub fn new(
-        mut world: World,
+        world: World,
         lib: &'a PrimitiveLibrary,
         speaker: Speaker,
         trace: bool,
     ) -> Result<Self, BodyError> {
         let dt = world.config().dt;
         // The LQT feedback is the controller: the OSC only realises the (limited) acceleration,
-        // F = Lambda a*, so the limiter's speed bounds hold exactly (OscGains::acceleration_only).
-        world.set_osc(Osc::new(
-            OscGains::acceleration_only(),
-            TaskInertia::Operational,
-            Vector7::from(PANDA_READY),
-        )?);
+        // F = Lambda a*, so the limiter's speed bounds hold (OscGains::acceleration_only), on the
+        // robot's nominal model, with the disturbance observer making up for the rest.
+        let low = LowLevel::new(world.robot().clone(), dt, &world.observe())?;
         let tracker = Tracker::new(TrackerConfig {
             dt: lib.dt(),
             tick_dt: dt,
@@ -312,6 +313,7 @@ impl<'a> SimBody<'a> {
             backing_off: false,
             last_force: 0.0,
             force_rate: 0.0,
+            low,
         };
         // Look before acting: let the camera deliver its first measurements (latency 30 ms).
         let mut scratch = EpisodeLog::memory();
@@ -359,7 +361,7 @@ impl<'a> SimBody<'a> {
     /// the foot may move at 0.4 m/s). During a motion the force monitor of [`Monitors`] applies.
     fn must_yield(&self, obs: &Observation) -> Option<f64> {
         let c = &self.monitors.cfg;
-        let f = obs.contact_force;
+        let f = self.low.contact();
         let trip = f > c.force_trip_fraction * c.force_bound
             || (f > YIELD_FORCE_FRACTION * c.force_bound && self.force_rate > YIELD_FORCE_RATE);
         (obs.holding && trip).then_some(YIELD_FORCE_FRACTION * c.force_bound)
@@ -453,16 +455,11 @@ impl<'a> SimBody<'a> {
     /// the gravity compensation itself: a clipped shoulder would let the arm fall).
     fn brake(&mut self, pre: &Observation) -> Option<Vector7> {
         let v = pre.ee_vel.norm();
-        let near = self
-            .world
-            .safety()
-            .dist_to_foot
-            .min(self.perceived_dist(pre))
-            < self.monitors.cfg.near_radius + 0.05;
+        let near = self.perceived_dist(pre) < self.monitors.cfg.near_radius + 0.05;
         let v_trip = self.monitors.cfg.trip_fraction * self.monitors.cfg.ee_speed_bound;
         let dq = pre.arm.dq;
-        let lim = &self.world.panda().limits;
-        let joint_ratio = (0..7)
+        let lim = self.low.robot().limits;
+        let joint_ratio = (0..self.low.robot().dof())
             .map(|i| dq[i].abs() / lim.dq_max[i])
             .fold(0.0, f64::max);
         let engage = (near && v > v_trip) || v > 0.6 || joint_ratio > BRAKE_JOINT_SPEED;
@@ -473,13 +470,7 @@ impl<'a> SimBody<'a> {
             return None;
         }
         self.brakes += 1;
-        let g = self.world.kinematics().gravity;
-        let mut tau = g;
-        for i in 0..7 {
-            let (lo, hi) = (-lim.tau_max[i] - g[i], lim.tau_max[i] - g[i]);
-            tau[i] += (-dq[i] * BRAKE_DAMPING).clamp(lo.min(0.0), hi.max(0.0));
-        }
-        Some(tau)
+        Some(self.low.brake(&dq, BRAKE_DAMPING))
     }
 
     /// One world tick under `cmd` (computed from the observation `pre`), through the emergency
@@ -491,24 +482,32 @@ impl<'a> SimBody<'a> {
         log: &mut EpisodeLog,
         prim: Option<(Primitive, f64)>,
     ) -> Observation {
-        let braked;
-        let cmd = match self.brake(pre) {
-            Some(tau) => {
-                braked = Command {
-                    arm: ArmCommand::Torques(tau),
-                    gripper: cmd.gripper,
-                };
-                &braked
-            }
-            None => cmd,
+        // Everything the world receives is joint torques: the brake's, or the low level's for
+        // the (limited) Cartesian command.
+        let arm = match self.brake(pre) {
+            Some(tau) => tau,
+            None => match cmd.arm {
+                ArmCommand::Cartesian(c) => self.low.torque(&pre.arm, &c),
+                ArmCommand::Torques(tau) => tau,
+                ArmCommand::Hold => self
+                    .low
+                    .torque(&pre.arm, &tandem_control::CartesianCommand::hold(to_ctrl(&pre.ee_pose))),
+            },
         };
-        let rec = self.world.step(cmd);
+        let rec = self.world.step(&Command {
+            arm: ArmCommand::Torques(arm),
+            gripper: cmd.gripper,
+        });
         let cfg = self.monitors.cfg;
         let o = self.world.observe();
-        let rate = (o.contact_force - self.last_force) / self.world.config().dt;
+        // Free: nothing can touch the tool (far from the perceived foot and not at the shoe).
+        let free = self.perceived_dist(&o) > 0.15;
+        self.low.sense(&o, free);
+        let force = self.low.contact();
+        let rate = (force - self.last_force) / self.world.config().dt;
         // Low-pass over ~10 ms (the force sensor's noise is 0.2 N per tick).
         self.force_rate += 0.1 * (rate - self.force_rate);
-        self.last_force = o.contact_force;
+        self.last_force = force;
         if let Some((what, value, bound)) =
             self.safety
                 .check(&cfg, rec.ee_speed, rec.dist_to_foot, rec.contact_force)
@@ -655,7 +654,7 @@ impl<'a> SimBody<'a> {
                 (Some(r0), Some(f)) => g.insertion(&g.shoe_for_ee(&o.ee_pose), &f).axial - r0,
                 _ => (o.t - t0) * YIELD_SPEED,
             };
-            if o.contact_force < f_low {
+            if self.low.contact() < f_low {
                 low_since.get_or_insert(o.t);
             } else {
                 low_since = None;
@@ -664,7 +663,7 @@ impl<'a> SimBody<'a> {
             // and the force is low now; at most 2 s (a shoe still pressed then is left to the
             // monitors and the planner).
             let low_long = low_since.is_some_and(|s| o.t - s > 0.2);
-            if ((out >= dist || low_long) && o.contact_force < f_low)
+            if ((out >= dist || low_long) && self.low.contact() < f_low)
                 || o.t - t0 > 2.0
                 || !o.holding
             {
@@ -775,11 +774,11 @@ impl<'a> SimBody<'a> {
             obs.t,
             Record::MonitorTrip {
                 monitor: "safety_force".into(),
-                value: obs.contact_force,
+                value: self.low.contact(),
                 bound: f_trip,
                 detail: format!(
                     "contact force {:.1} N (> {f_trip:.1} N) while {during}",
-                    obs.contact_force
+                    self.low.contact()
                 ),
                 action: action.into(),
             },
@@ -887,7 +886,7 @@ impl<'a> SimBody<'a> {
                 },
                 ee_speed: obs.ee_vel.norm(),
                 dist_to_foot: dist,
-                force: obs.contact_force,
+                force: self.low.contact(),
                 foot_relevant,
             };
             // During the insertion a fast-rising force (the foot moving into the shoe) trips the
@@ -895,11 +894,11 @@ impl<'a> SimBody<'a> {
             let c = &self.monitors.cfg;
             let early = (prim == Primitive::InsertFoot
                 && obs.holding
-                && obs.contact_force > 0.5 * c.force_bound
+                && self.low.contact() > 0.5 * c.force_bound
                 && self.force_rate > 2.0 * YIELD_FORCE_RATE)
                 .then_some(crate::monitor::Trip {
                     kind: crate::monitor::MonitorKind::SafetyForce,
-                    value: obs.contact_force,
+                    value: self.low.contact(),
                     bound: 0.5 * c.force_bound,
                 });
             if let Some(trip) = early.or_else(|| self.monitors.check(&mi)) {
@@ -951,6 +950,9 @@ fn describe_event(k: &EventKind) -> Option<String> {
     Some(match k {
         EventKind::Scared(ScareCause::TooFast) => {
             "startled by the speed: jerks the foot away".into()
+        }
+        EventKind::Scared(ScareCause::Pushed) => {
+            "hurt by the push of the shoe: pulls the foot away".into()
         }
         EventKind::Scared(ScareCause::Unannounced) => {
             "startled by an unannounced motion: jerks the foot away".into()

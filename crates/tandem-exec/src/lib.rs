@@ -31,6 +31,7 @@ pub mod dispatch;
 pub mod executive;
 pub mod experiments;
 pub mod log;
+pub mod lowlevel;
 pub mod monitor;
 pub mod narrate;
 pub mod outcome;

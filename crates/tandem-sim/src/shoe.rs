@@ -16,12 +16,14 @@
 //! offset `e = lateral + lever * max(0, angle - tol_angle)` (zero up to `e = tol_pos`, largest when
 //! the wall crosses the foot's axis, zero again once the shoe is off the foot, at
 //! `e = tol_pos + 2 r_f`). Pushing beyond the full fit (or against a blocked toe box) penetrates
-//! axially by `pen_ax = max(0, s_block - s)`.
+//! axially by `pen_ax = max(0, s_block - s)`; a misaligned rim that has only just passed the toe
+//! tip (by less than `pen_mis`) meets the toes head-on instead, with the axial penetration
+//! `length - s` (the penalty contact takes the smaller penetration, so the force grows from zero).
 //!
 //! Contact ([`ContactModel::wrench`]): a compliant contact, penalty-based as in most robot
 //! simulators (a Hunt–Crossley-like spring-damper that stiffens as soft tissue compresses onto
-//! bone): each penetration `p` gives a normal force `k p (1 + p / p_stiff) + c p'` (never
-//! pulling), along the foot axis for `pen_ax` and across it (towards or away from the axis) for
+//! bone): each penetration `p` gives a normal force `k p (1 + p / p_stiff) + c min(1, p / p_stiff) p'`
+//! (never pulling), along the foot axis for `pen_ax` and across it (towards or away from the axis) for
 //! `pen_mis`; a Coulomb friction `slide_friction + mu |f_n|`, smoothed by `tanh(v / v_slip)`,
 //! opposes the shoe's axial sliding. The force acts on the shoe (so on the gripper and the arm,
 //! as `J^T f` at the heel opening) and, opposite, on the foot, which yields with the leg's
@@ -233,7 +235,11 @@ impl ContactModel {
             return 0.0;
         }
         let spring = self.k_contact * pen * (1.0 + pen / self.stiffening_depth);
-        (spring + self.damping * rate).max(0.0)
+        // Hunt–Crossley-like damping: it vanishes with the penetration (no jump at the onset of
+        // contact) and counts penetration rates up to 0.3 m/s (faster ones are the penalty
+        // contact switching its normal, not a motion of the bodies).
+        let scale = (pen / self.stiffening_depth).min(1.0);
+        (spring + self.damping * scale * rate.clamp(-0.3, 0.3)).max(0.0)
     }
 
     /// The penetrations of the insertion geometry `ins` of a shoe of `length`: `(axial,
@@ -250,7 +256,15 @@ impl ContactModel {
         let pen_axial = (block_axial - ins.axial).max(0.0);
         let r_s = self.foot_radius + self.tol_pos;
         let pen_mis = (self.foot_radius - (e - r_s).abs()).max(0.0);
-        (pen_axial, pen_mis, e)
+        // A rim that has just passed the toe tip has gone into the toes by no more than its
+        // overlap along the axis: there the contact is the toes pushing the rim back out (the
+        // penalty contact takes the smaller penetration), so the force grows from zero.
+        let front = length - ins.axial;
+        if pen_mis > front {
+            (pen_axial.max(front), 0.0, e)
+        } else {
+            (pen_axial, pen_mis, e)
+        }
     }
 
     /// The contact between a shoe at `shoe` and a foot at `foot` (see the module doc), given the
@@ -273,7 +287,13 @@ impl ContactModel {
         } else {
             0.0
         };
-        let rate = |p: f64, p0: f64| if prev.engaged { (p - p0) / dt } else { 0.0 };
+        let rate = |p: f64, p0: f64| {
+            if prev.engaged && p0 > 0.0 {
+                (p - p0) / dt
+            } else {
+                0.0
+            }
+        };
         let x_foot = foot.rotation * Vector3::x();
         let rel = foot.inverse() * shoe;
         let lat = Vector3::new(0.0, rel.translation.vector.y, rel.translation.vector.z);
