@@ -47,6 +47,10 @@ pub struct ExperimentArgs {
     /// Model file of the learned primitives (learned and written there when missing or stale).
     #[arg(long)]
     models: Option<std::path::PathBuf>,
+    /// Spread X of the simulated arm's parameters around the controller's model: masses and
+    /// inertias ±X, centres of mass, payload, friction, sensor bias, latency (0 = exact model).
+    #[arg(long, default_value_t = tandem_sim::DEFAULT_MODEL_ERROR)]
+    model_error: f64,
 }
 
 fn fmt_row(r: &Row) -> String {
@@ -146,6 +150,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         threads: args
             .threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        model_error: args.model_error,
     };
     let mut tables = Vec::new();
     let stdout = std::io::stdout();

@@ -43,6 +43,10 @@ pub struct RunArgs {
     /// Execute the nominal plan open-loop (no replanning), for comparison.
     #[arg(long)]
     fixed_plan: bool,
+    /// Spread X of the simulated arm's parameters around the controller's model: masses and
+    /// inertias ±X, centres of mass, payload, friction, sensor bias, latency (0 = exact model).
+    #[arg(long, default_value_t = tandem_sim::DEFAULT_MODEL_ERROR)]
+    model_error: f64,
     /// Model file of the learned primitives (learned and written there when missing or stale).
     #[arg(long)]
     models: Option<PathBuf>,
@@ -101,6 +105,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         user_model: user,
         user_true,
         replanning: !args.fixed_plan,
+        model_error: args.model_error,
         ..Scenario::default()
     };
     let mut fitted_all = true;

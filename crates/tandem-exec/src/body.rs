@@ -494,6 +494,7 @@ impl<'a> SimBody<'a> {
                     .torque(&pre.arm, &tandem_control::CartesianCommand::hold(to_ctrl(&pre.ee_pose))),
             },
         };
+        self.low.sent(&arm);
         let rec = self.world.step(&Command {
             arm: ArmCommand::Torques(arm),
             gripper: cmd.gripper,
@@ -525,7 +526,12 @@ impl<'a> SimBody<'a> {
         }
         let events: Vec<_> = self.world.drain_events().collect();
         for e in events {
-            if let Some(text) = describe_event(&e.kind) {
+            if let Some(mut text) = describe_event(&e.kind) {
+                if e.kind == EventKind::GraspFailed
+                    && let Some(why) = self.world.last_grasp_failure()
+                {
+                    text = format!("{text}: {}", describe_grasp_failure(&why));
+                }
                 log.push(e.t, Record::UserEvent { event: text });
             }
         }
@@ -937,6 +943,22 @@ impl<'a> SimBody<'a> {
             let _ = dt;
         }
         Ok(None)
+    }
+}
+
+/// Why a grasp failed, for the narration (ground truth of the world, like every world event).
+fn describe_grasp_failure(f: &tandem_sim::GraspFailure) -> String {
+    use tandem_sim::GraspFailure as G;
+    match f {
+        G::NotGraspable => "the shoe cannot be grasped there".into(),
+        G::NotAtHandle { pos_err, ang_err } => format!(
+            "{:.1} cm and {:.0} deg from the handle",
+            100.0 * pos_err,
+            ang_err.to_degrees()
+        ),
+        G::TooFast { speed } => format!("the gripper moved at {speed:.2} m/s"),
+        G::Injected => "injected fault".into(),
+        G::Slipped => "the shoe slipped".into(),
     }
 }
 

@@ -51,6 +51,9 @@ pub struct ExperimentOptions {
     pub seed: u64,
     /// Worker threads.
     pub threads: usize,
+    /// Spread of the simulated arm's parameters around the controller's model
+    /// ([`tandem_sim::PlantConfig::model_error`]), for every condition.
+    pub model_error: f64,
 }
 
 impl Default for ExperimentOptions {
@@ -59,6 +62,7 @@ impl Default for ExperimentOptions {
             episodes: None,
             seed: 1,
             threads: 2,
+            model_error: tandem_sim::DEFAULT_MODEL_ERROR,
         }
     }
 }
@@ -79,7 +83,11 @@ fn run_rows(
     let eps: Vec<Result<EpisodeSummary, crate::system::SystemError>> =
         run_parallel(&jobs, opts.threads, |j| {
             let (c, i) = (j as usize / n, j % n as u64);
-            run_scenario(lib, &scenarios[c], opts.seed + i, None).map(|o| o.summary)
+            let sc = Scenario {
+                model_error: opts.model_error,
+                ..scenarios[c].clone()
+            };
+            run_scenario(lib, &sc, opts.seed + i, None).map(|o| o.summary)
         });
     let eps: Vec<EpisodeSummary> = eps.into_iter().collect::<Result<_, _>>()?;
     Ok(scenarios

@@ -5,8 +5,8 @@
 //! estimated from the wrist force/torque sensor after a grasp, and the contact wrench sensed by
 //! that sensor, tared while nothing touches the tool.
 //!
-//! Inputs are only what a robot's sensors give (joint encoders, joint-torque sensors, the wrist
-//! force/torque sensor, the gripper's state); the plant of the simulation is never read.
+//! Inputs are only what a robot's sensors give (joint encoders, the wrist force/torque sensor, the
+//! gripper's state) and the torques it sent; the plant of the simulation is never read.
 
 use nalgebra::Vector3;
 use tandem_control::{
@@ -36,6 +36,7 @@ pub struct LowLevel {
     contact_force: Vector3<f64>,
     contact_moment: Vector3<f64>,
     compensation: Vector7,
+    sent: Vector7,
 }
 
 impl LowLevel {
@@ -56,6 +57,7 @@ impl LowLevel {
             contact_force: Vector3::zeros(),
             contact_moment: Vector3::zeros(),
             compensation: Vector7::zeros(),
+            sent: kin.gravity,
         })
     }
 
@@ -96,8 +98,12 @@ impl LowLevel {
     pub fn sense(&mut self, obs: &Observation, free: bool) {
         let st = obs.arm;
         self.kin = self.model.kinematics(&st.q, &st.dq);
+        // The observer takes the torque that was commanded, not the joint-torque sensors' reading:
+        // a sensor's bias would enter the loop through the compensation and push the arm by it
+        // (measured here: a 0.3 N m wrist bias turned the gripper 50 degrees off the shoe's
+        // handle); a commanded torque's delay (1-2 ms) is a disturbance like any other.
         self.observer
-            .update(&self.kin, &st.dq, &obs.tau_measured, self.dt);
+            .update(&self.kin, &st.dq, &self.sent, self.dt);
         let a = (self.dt / SENSOR_FILTER_TAU).min(1.0);
         let slow = obs.ee_vel.norm() < 0.03;
         if !(obs.wrist_force.iter().chain(obs.wrist_moment.iter()).all(|v| v.is_finite())) {
@@ -147,6 +153,11 @@ impl LowLevel {
             &self.contact_moment,
             &self.model.robot.limits.tau_max,
         );
+    }
+
+    /// Records the joint torque sent to the arm this tick (the observer's input).
+    pub fn sent(&mut self, tau: &Vector7) {
+        self.sent = *tau;
     }
 
     /// The joint torques realising the Cartesian command at the sensed state.

@@ -53,6 +53,8 @@ pub struct Scenario {
     pub max_actions: usize,
     /// Randomise the scene (foot, stand, hand poses) per seed.
     pub random_scene: bool,
+    /// Spread of the simulated arm's parameters around the controller's model (0 = exact).
+    pub model_error: f64,
 }
 
 impl Default for Scenario {
@@ -69,6 +71,7 @@ impl Default for Scenario {
             max_time: 300.0,
             max_actions: 200,
             random_scene: true,
+            model_error: tandem_sim::DEFAULT_MODEL_ERROR,
         }
     }
 }
@@ -77,6 +80,11 @@ impl Scenario {
     /// Checks the configuration (user parameters) once.
     pub fn validate(&self) -> Result<(), SystemError> {
         self.user_params.validate()?;
+        tandem_sim::PlantConfig {
+            model_error: self.model_error,
+            ..tandem_sim::PlantConfig::default()
+        }
+        .validate()?;
         Ok(())
     }
 }
@@ -125,11 +133,12 @@ pub fn run_scenario(
 ) -> Result<EpisodeOutput, SystemError> {
     let extras = extras.unwrap_or_default();
     let mut policy = crate::planner::solve(sc.user_model)?;
-    let cfg = if sc.random_scene {
+    let mut cfg = if sc.random_scene {
         WorldConfig::with_random_scene(seed)
     } else {
         WorldConfig::default()
     };
+    cfg.plant.model_error = sc.model_error;
     let world = World::new(cfg, profile(sc.user_true), sc.user_params, sc.faults, seed)?;
     let speaker = Speaker::new(extras.speak);
     let mut body = SimBody::new(world, lib, speaker, extras.trace)?;
