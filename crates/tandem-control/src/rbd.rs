@@ -10,14 +10,20 @@
 //!   (section 5.3);
 //! - the joint-space inertia matrix by the composite-rigid-body algorithm (CRBA, Table 6.2);
 //! - forward dynamics by the articulated-body algorithm (ABA, Table 7.1), O(n);
-//! - kinetic and potential energy (section 2.13 and 5.2).
+//! - kinetic energy `½ q̇ᵀ M q̇` (summed over bodies as `½ vᵀ I v`) and the potential energy of
+//!   gravity `−Σ m gᵀ c` (the total energy is conserved by the free motion).
 //!
 //! Spatial quantities are kept as pairs of 3-vectors in body coordinates, `(ω, v)` for motions
 //! (angular; linear velocity of the body frame's origin) and `(n, f)` for forces (moment about
 //! the body frame's origin; force). A coordinate transform is a rotation `R` (the child's axes in
 //! the parent frame) and a translation `p` (the child's origin in the parent frame); no 6×6 matrix
 //! is ever formed. Rigid-body inertias are `(m, h = m c, I_o)` with `I_o` about the body frame's
-//! origin; articulated inertias are three 3×3 blocks (eq. 7.x of chapter 7 written blockwise).
+//! origin; articulated inertias (chapter 7) are three 3×3 blocks `[[A, B], [Bᵀ, C]]`, the rigid
+//! body being `A = I_o`, `B = [h]×`, `C = m 1`.
+//!
+//! No per-chain constant is cached anywhere: the public fields of [`Chain`] are always the model
+//! (editing them, e.g. for a perturbed plant, needs no refresh), and a [`Workspace`] serves any
+//! chain with the same number of joints. Axes along ±x, ±y or ±z take a cheaper joint transform.
 //!
 //! All per-body buffers live in a [`Workspace`] made once by [`Chain::workspace`]; no algorithm
 //! call allocates. Slices in and out: `q`, `v` (= q̇), `a` (= q̈), `tau` of length
@@ -43,7 +49,7 @@ pub enum JointKind {
 }
 
 /// One moving joint of a chain: the fixed placement of its frame in the parent body frame and its
-/// motion subspace `S` (eq. 4.x: `S = (axis; 0)` revolute, `(0; axis)` prismatic).
+/// motion subspace `S` (Featherstone chapter 4: `S = (axis; 0)` revolute, `(0; axis)` prismatic).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Joint {
     /// Name of the joint (URDF).
@@ -65,7 +71,8 @@ pub struct Joint {
 }
 
 /// Rigid-body inertia of one body of the chain: mass, centre of mass and rotational inertia about
-/// the centre of mass (the spatial inertia of eq. 2.63 is built from these).
+/// the centre of mass (the spatial rigid-body inertia of Featherstone section 2.13 is built from
+/// these).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyInertia {
     /// Mass (kg).
@@ -87,7 +94,7 @@ impl BodyInertia {
     }
 
     /// Rotational inertia about the body frame's origin: `I_o = I_c + m (|c|² 1 − c cᵀ)`
-    /// (parallel-axis theorem, eq. 2.63).
+    /// (parallel-axis theorem).
     pub fn inertia_about_origin(&self) -> Matrix3<f64> {
         let c = self.com;
         self.inertia + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * self.mass
@@ -207,7 +214,8 @@ pub struct Chain {
     pub armature: Vec<f64>,
 }
 
-/// Precomputed-per-call joint transform and every per-body buffer of the algorithms. Made by
+/// Every per-body buffer of the algorithms (joint transforms, body poses, velocities,
+/// accelerations, forces, composite and articulated inertias). Made by
 /// [`Chain::workspace`]; reusable across calls and across chains of the same [`Chain::dof`].
 #[derive(Debug, Clone)]
 pub struct Workspace {
@@ -310,7 +318,8 @@ fn skew(x: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -x.z, x.y, x.z, 0.0, -x.x, -x.y, x.x, 0.0)
 }
 
-/// Rotation matrix of the joint origin and the joint transform at `q` (eq. 4.x: `X_J X_T`).
+/// Joint transform at `q`, parent body → child body: the origin's placement followed by the
+/// joint's motion about / along its axis (Featherstone's `X_J X_T`, chapter 4), as (R, p).
 #[inline(always)]
 fn joint_transform(j: &Joint, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
     let r0 = *j.origin.rotation.to_rotation_matrix().matrix();
@@ -319,6 +328,32 @@ fn joint_transform(j: &Joint, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
         JointKind::Revolute => {
             let (s, c) = q.sin_cos();
             let a = &j.axis;
+            // Axes along ±x, ±y, ±z (most URDFs): rotate two columns of the origin's rotation.
+            let col = |k: usize| r0.column(k).into_owned();
+            if a.x == 0.0 && a.y == 0.0 {
+                let s = s * a.z.signum();
+                let (c0, c1) = (col(0), col(1));
+                return (
+                    Matrix3::from_columns(&[c0 * c + c1 * s, c1 * c - c0 * s, col(2)]),
+                    p0,
+                );
+            }
+            if a.x == 0.0 && a.z == 0.0 {
+                let s = s * a.y.signum();
+                let (c0, c2) = (col(0), col(2));
+                return (
+                    Matrix3::from_columns(&[c0 * c - c2 * s, col(1), c0 * s + c2 * c]),
+                    p0,
+                );
+            }
+            if a.y == 0.0 && a.z == 0.0 {
+                let s = s * a.x.signum();
+                let (c1, c2) = (col(1), col(2));
+                return (
+                    Matrix3::from_columns(&[col(0), c1 * c + c2 * s, c2 * c - c1 * s]),
+                    p0,
+                );
+            }
             let t = 1.0 - c;
             // Rodrigues: c 1 + s [a]× + (1 − c) a aᵀ.
             let (x, y, z) = (a.x, a.y, a.z);
@@ -514,7 +549,7 @@ impl Chain {
         );
     }
 
-    /// Joint transforms and body poses in the root frame; returns nothing.
+    /// Fills the joint transforms and the body poses in the root frame.
     #[inline(always)]
     fn kinematics(&self, q: &[f64], ws: &mut Workspace) {
         let mut wr = Matrix3::identity();
@@ -544,7 +579,7 @@ impl Chain {
         (r, wp + wr * t.translation.vector)
     }
 
-    /// Forward kinematics (product of the joint transforms, eq. 4.x): the pose of the tip link in
+    /// Forward kinematics (product of the joint transforms): the pose of the tip link in
     /// the root frame. Also leaves every body's pose in `ws` ([`Workspace::body_pose`]).
     pub fn forward_kinematics(&self, q: &[f64], ws: &mut Workspace) -> Isometry3<f64> {
         self.tool_pose(q, &Isometry3::identity(), ws)
@@ -981,7 +1016,7 @@ impl Chain {
         }
     }
 
-    /// Kinetic energy `½ Σ v_iᵀ I_i v_i + ½ Σ armature_i q̇_i²` (eq. 2.x), J.
+    /// Kinetic energy `½ Σ v_iᵀ I_i v_i + ½ Σ armature_i q̇_i² = ½ q̇ᵀ M q̇` (J).
     ///
     /// # Panics
     /// If a length does not match the chain.
@@ -1049,13 +1084,35 @@ pub(crate) fn body_problem(b: &BodyInertia) -> Option<String> {
     {
         return Some("inertia is not symmetric".into());
     }
-    let min = i.symmetric_eigenvalues().min();
-    if min.is_nan() || min <= 0.0 {
-        return Some(format!(
-            "inertia about the COM is not positive definite (smallest eigenvalue {min:e})"
-        ));
+    if !definiteness(i).1 {
+        return Some("inertia about the COM is not positive definite".into());
     }
     None
+}
+
+/// Definiteness of a symmetric 3×3 matrix from its principal minors (closed form, so no
+/// iteration can fail to converge), after scaling by its largest entry:
+/// `(positive semi-definite, positive definite)`; a non-finite matrix is neither.
+pub(crate) fn definiteness(m: &Matrix3<f64>) -> (bool, bool) {
+    let scale = m.amax();
+    if !scale.is_finite() {
+        return (false, false);
+    }
+    if scale == 0.0 {
+        return (true, false);
+    }
+    let a = m / scale;
+    let tol = 1e-12;
+    let d2 = [
+        a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)],
+        a[(0, 0)] * a[(2, 2)] - a[(0, 2)] * a[(2, 0)],
+        a[(1, 1)] * a[(2, 2)] - a[(1, 2)] * a[(2, 1)],
+    ];
+    let d3 = a.determinant();
+    let psd =
+        a.diagonal().iter().all(|&v| v >= -tol) && d2.iter().all(|&v| v >= -tol) && d3 >= -tol;
+    let pd = a[(0, 0)] > 0.0 && d2[0] > 0.0 && d3 > 0.0;
+    (psd, pd)
 }
 
 #[cfg(test)]
@@ -1110,6 +1167,51 @@ mod tests {
     }
 
     #[test]
+    fn joint_transform_special_axes_match_rodrigues() {
+        let origin = Isometry3::from_parts(
+            Translation3::new(0.1, -0.2, 0.3),
+            UnitQuaternion::from_euler_angles(0.4, -1.1, 2.0),
+        );
+        let generic = Vector3::new(0.3, -0.5, 0.8).normalize();
+        for axis in [
+            Vector3::x(),
+            -Vector3::x(),
+            Vector3::y(),
+            -Vector3::y(),
+            Vector3::z(),
+            -Vector3::z(),
+            generic,
+        ] {
+            for kind in [JointKind::Revolute, JointKind::Prismatic] {
+                let j = Joint {
+                    kind,
+                    origin,
+                    axis,
+                    ..pendulum().joints[0].clone()
+                };
+                let q = 0.7;
+                let (r, p) = joint_transform(&j, q);
+                let want = match kind {
+                    JointKind::Revolute => {
+                        origin
+                            * UnitQuaternion::from_axis_angle(
+                                &nalgebra::Unit::new_normalize(axis),
+                                q,
+                            )
+                    }
+                    JointKind::Prismatic => origin * Translation3::from(axis * q),
+                };
+                let wr = want.rotation.to_rotation_matrix().into_inner();
+                assert!((r - wr).amax() < 1e-15, "{axis:?} {kind:?}");
+                assert!(
+                    (p - want.translation.vector).amax() < 1e-15,
+                    "{axis:?} {kind:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn merge_and_payload_keep_mass_and_com() {
         let a = BodyInertia {
             mass: 1.0,
@@ -1130,6 +1232,32 @@ mod tests {
         let c = pendulum().with_payload(2.0, Vector3::new(0.0, 0.0, 0.5), Matrix3::zeros());
         assert_eq!(c.bodies[0].mass, 3.0);
         c.validate().unwrap();
+    }
+
+    #[test]
+    fn definiteness_by_minors() {
+        assert_eq!(definiteness(&Matrix3::identity()), (true, true));
+        assert_eq!(
+            definiteness(&Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0))),
+            (true, false)
+        );
+        assert_eq!(definiteness(&Matrix3::zeros()), (true, false));
+        assert_eq!(
+            definiteness(&Matrix3::from_diagonal(&Vector3::new(1.0, -1e-3, 1.0))),
+            (false, false)
+        );
+        let m = Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        assert_eq!(definiteness(&m), (false, false));
+        // Huge but finite entries are scaled, not overflowed; infinite ones are rejected.
+        assert_eq!(
+            definiteness(&(Matrix3::identity() * 1e307 * 10.0)),
+            (true, true)
+        );
+        assert_eq!(
+            definiteness(&(Matrix3::identity() * f64::INFINITY)),
+            (false, false)
+        );
+        assert_eq!(definiteness(&(Matrix3::identity() * 1e-9)), (true, true));
     }
 
     #[test]

@@ -26,7 +26,7 @@ use std::str::FromStr;
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
-use crate::rbd::{BodyInertia, Chain, Joint, JointKind};
+use crate::rbd::{BodyInertia, Chain, Joint, JointKind, definiteness};
 
 /// The Franka Emika Panda URDF shipped with the crate (franka_description, Apache-2.0).
 pub const PANDA_URDF: &str = include_str!("../robots/panda.urdf");
@@ -253,10 +253,29 @@ fn unknown_joint_type(text: &str, file: &str) -> Option<UrdfError> {
     None
 }
 
-/// Smallest eigenvalue of a symmetric 3×3 matrix and its largest absolute eigenvalue.
-fn eig_range(m: &Matrix3<f64>) -> (f64, f64) {
-    let e = m.symmetric_eigenvalues();
-    (e.min(), e.amax())
+/// Deepest element nesting the parser is given: the XML parsers recurse per level, so a
+/// pathological file would overflow the stack; real URDFs nest fewer than ten levels.
+const MAX_XML_DEPTH: usize = 256;
+
+/// Whether the text's element nesting (counted conservatively from `<`, `</` and `/>`) exceeds
+/// `limit`.
+fn too_deep(text: &str, limit: usize) -> bool {
+    let b = text.as_bytes();
+    let mut depth = 0usize;
+    for i in 0..b.len() {
+        match (b[i], b.get(i + 1)) {
+            (b'<', Some(b'/')) | (b'/', Some(b'>')) => depth = depth.saturating_sub(1),
+            (b'<', Some(b'!' | b'?')) => {}
+            (b'<', _) => {
+                depth += 1;
+                if depth > limit {
+                    return true;
+                }
+            }
+            _ => {}
+        }
+    }
+    false
 }
 
 impl Chain {
@@ -269,6 +288,12 @@ impl Chain {
         tip: &str,
     ) -> Result<Chain, UrdfError> {
         let file = source.to_string();
+        if too_deep(text, MAX_XML_DEPTH) {
+            return Err(UrdfError::Xml {
+                file,
+                message: format!("elements nested deeper than {MAX_XML_DEPTH} levels"),
+            });
+        }
         let robot = match urdf_rs::read_from_string(text) {
             Ok(r) => r,
             Err(e) => {
@@ -490,14 +515,11 @@ fn build(robot: &urdf_rs::Robot, file: &str, root: &str, tip: &str) -> Result<Ch
             let i = Matrix3::new(
                 ii.ixx, ii.ixy, ii.ixz, ii.ixy, ii.iyy, ii.iyz, ii.ixz, ii.iyz, ii.izz,
             );
-            let (min, max) = eig_range(&i);
-            if min < -1e-12 * max.max(f64::MIN_POSITIVE) {
+            if !definiteness(&i).0 {
                 return Err(UrdfError::NotPositiveDefinite {
                     file: file.into(),
                     link: l.name.clone(),
-                    detail: format!(
-                        "inertia is not positive semi-definite (smallest eigenvalue {min:e})"
-                    ),
+                    detail: "inertia is not positive semi-definite".into(),
                 });
             }
             let part = BodyInertia {
@@ -604,13 +626,12 @@ fn build(robot: &urdf_rs::Robot, file: &str, root: &str, tip: &str) -> Result<Ch
                 mass: b.mass,
             });
         }
-        let (min, _) = eig_range(&b.inertia);
-        if min.is_nan() || min <= 0.0 {
+        if !definiteness(&b.inertia).1 {
             return Err(UrdfError::NotPositiveDefinite {
                 file: f(),
                 link,
                 detail: format!(
-                    "the body moved by joint \"{}\" has an inertia about its COM that is not positive definite (smallest eigenvalue {min:e})",
+                    "the body moved by joint \"{}\" has an inertia about its COM that is not positive definite",
                     joints[i].name
                 ),
             });

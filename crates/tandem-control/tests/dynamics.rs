@@ -237,6 +237,22 @@ proptest! {
         let lhs = &m * DVector::from_column_slice(a) + DVector::from_column_slice(&nle);
         let scale = tau.iter().fold(1.0f64, |s, x| s.max(x.abs()));
         prop_assert!((lhs - DVector::from_column_slice(&tau)).amax() <= 1e-10 * scale);
+        // Energies: ½ q̇ᵀ M q̇, and g(q) = ∂V/∂q.
+        let vd = DVector::from_column_slice(v);
+        let ke = c.kinetic_energy(q, v, &mut ws);
+        let want = 0.5 * vd.dot(&(&m * &vd));
+        prop_assert!((ke - want).abs() <= 1e-12 * want.abs().max(1.0), "KE {ke} vs {want}");
+        let mut g = vec![0.0; n];
+        c.gravity_torque(q, &mut ws, &mut g);
+        for i in 0..n {
+            let h = 1e-6;
+            let mut qp = q.to_vec();
+            let mut qm = q.to_vec();
+            qp[i] += h;
+            qm[i] -= h;
+            let d = (c.potential_energy(&qp, &mut ws) - c.potential_energy(&qm, &mut ws)) / (2.0 * h);
+            prop_assert!((d - g[i]).abs() < 1e-6, "dV/dq_{i} {d} vs g {}", g[i]);
+        }
         let mut ddq = vec![0.0; n];
         c.aba(q, v, &tau, &mut ws, &mut ddq);
         let err = ddq.iter().zip(a).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);

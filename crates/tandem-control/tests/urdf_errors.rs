@@ -253,7 +253,7 @@ proptest! {
     /// insertions) never panic; any error names the file.
     #[test]
     fn mutated_panda_never_panics(
-        edits in prop::collection::vec((0usize..PANDA_URDF.len(), 0usize..3, prop::sample::select(vec!["<", ">", "\"", "/", "0", "-", "e", "nan", "inf", " ", "=", "1e400", "fixed", "floating"])), 1..6)
+        edits in prop::collection::vec((0usize..PANDA_URDF.len(), 0usize..3, prop::sample::select(vec!["<", ">", "\"", "/", "0", "-", "e", "nan", "inf", " ", "=", "1e400", "9e307", "fixed", "floating"])), 1..6)
     ) {
         let mut text = PANDA_URDF.to_string();
         for (pos, op, s) in edits {
@@ -283,4 +283,25 @@ proptest! {
             prop_assert!(e.to_string().starts_with("panda.urdf: "), "{e}");
         }
     }
+}
+
+#[test]
+fn deeply_nested_xml_is_an_error_not_a_crash() {
+    let depth = 200_000;
+    let text = format!(
+        "<robot name=\"x\">{}{}</robot>",
+        "<a>".repeat(depth),
+        "</a>".repeat(depth)
+    );
+    let e = load(&text, "base", "b").unwrap_err();
+    assert!(matches!(e, UrdfError::Xml { .. }), "{e}");
+    assert_names(&e, "nested deeper");
+    // Just under the limit: the parser copes (and finds no links).
+    let depth = 250;
+    let text = format!(
+        "<robot name=\"x\">{}{}</robot>",
+        "<a>".repeat(depth),
+        "</a>".repeat(depth)
+    );
+    assert!(load(&text, "base", "b").is_err());
 }
