@@ -437,3 +437,65 @@ fn body_poses_chain_to_the_tip() {
         assert!(last.rotation.angle_to(&tip.rotation) < 1e-12);
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// No algorithm call allocates: a counting allocator (per thread, so parallel tests do not
+// interfere) around one call of each.
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: `ptr` came from `alloc` above, i.e. from the system allocator.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn algorithms_do_not_allocate() {
+    // The counter sees allocations at all.
+    let before = ALLOCATIONS.with(|c| c.get());
+    let probe = std::hint::black_box(vec![1u8; 16]);
+    assert!(ALLOCATIONS.with(|c| c.get()) > before);
+    drop(probe);
+    for c in robots() {
+        let n = c.dof();
+        let mut ws = c.workspace();
+        let q: Vec<f64> = (0..n).map(|i| 0.2 * i as f64).collect();
+        let v = vec![0.5; n];
+        let mut out = vec![0.0; n];
+        let mut m = vec![0.0; n * n];
+        let mut j = vec![0.0; 6 * n];
+        let tool = Isometry3::translation(0.0, 0.0, 0.1);
+        let before = ALLOCATIONS.with(|c| c.get());
+        let mut sink = 0.0;
+        sink += c.forward_kinematics(&q, &mut ws).translation.x;
+        sink += c.tool_pose(&q, &tool, &mut ws).translation.y;
+        c.frame_jacobian(&q, &tool, &mut ws, &mut j);
+        c.jacobian_dot(&q, &v, &tool, &mut ws, &mut j);
+        sink += c.bias_acceleration(&q, &v, &tool, &mut ws)[0];
+        c.rnea(&q, &v, &v, &mut ws, &mut out);
+        c.nonlinear_effects(&q, &v, &mut ws, &mut out);
+        c.gravity_torque(&q, &mut ws, &mut out);
+        c.crba(&q, &mut ws, &mut m);
+        c.aba(&q, &v, &v, &mut ws, &mut out);
+        sink += c.kinetic_energy(&q, &v, &mut ws) + c.potential_energy(&q, &mut ws);
+        sink += ws.body_pose(n - 1).translation.z;
+        let after = ALLOCATIONS.with(|c| c.get());
+        assert!(sink.is_finite());
+        assert_eq!(after, before, "{}: {} allocations", c.name, after - before);
+    }
+}
