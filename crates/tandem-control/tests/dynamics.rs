@@ -237,6 +237,22 @@ proptest! {
         let lhs = &m * DVector::from_column_slice(a) + DVector::from_column_slice(&nle);
         let scale = tau.iter().fold(1.0f64, |s, x| s.max(x.abs()));
         prop_assert!((lhs - DVector::from_column_slice(&tau)).amax() <= 1e-10 * scale);
+        // Energies: ½ q̇ᵀ M q̇, and g(q) = ∂V/∂q.
+        let vd = DVector::from_column_slice(v);
+        let ke = c.kinetic_energy(q, v, &mut ws);
+        let want = 0.5 * vd.dot(&(&m * &vd));
+        prop_assert!((ke - want).abs() <= 1e-12 * want.abs().max(1.0), "KE {ke} vs {want}");
+        let mut g = vec![0.0; n];
+        c.gravity_torque(q, &mut ws, &mut g);
+        for i in 0..n {
+            let h = 1e-6;
+            let mut qp = q.to_vec();
+            let mut qm = q.to_vec();
+            qp[i] += h;
+            qm[i] -= h;
+            let d = (c.potential_energy(&qp, &mut ws) - c.potential_energy(&qm, &mut ws)) / (2.0 * h);
+            prop_assert!((d - g[i]).abs() < 1e-6, "dV/dq_{i} {d} vs g {}", g[i]);
+        }
         let mut ddq = vec![0.0; n];
         c.aba(q, v, &tau, &mut ws, &mut ddq);
         let err = ddq.iter().zip(a).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
@@ -419,5 +435,67 @@ fn body_poses_chain_to_the_tip() {
         let last = ws.body_pose(c.dof() - 1) * c.tip_offset;
         assert!((last.translation.vector - tip.translation.vector).norm() < 1e-12);
         assert!(last.rotation.angle_to(&tip.rotation) < 1e-12);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// No algorithm call allocates: a counting allocator (per thread, so parallel tests do not
+// interfere) around one call of each.
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: `ptr` came from `alloc` above, i.e. from the system allocator.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn algorithms_do_not_allocate() {
+    // The counter sees allocations at all.
+    let before = ALLOCATIONS.with(|c| c.get());
+    let probe = std::hint::black_box(vec![1u8; 16]);
+    assert!(ALLOCATIONS.with(|c| c.get()) > before);
+    drop(probe);
+    for c in robots() {
+        let n = c.dof();
+        let mut ws = c.workspace();
+        let q: Vec<f64> = (0..n).map(|i| 0.2 * i as f64).collect();
+        let v = vec![0.5; n];
+        let mut out = vec![0.0; n];
+        let mut m = vec![0.0; n * n];
+        let mut j = vec![0.0; 6 * n];
+        let tool = Isometry3::translation(0.0, 0.0, 0.1);
+        let before = ALLOCATIONS.with(|c| c.get());
+        let mut sink = 0.0;
+        sink += c.forward_kinematics(&q, &mut ws).translation.x;
+        sink += c.tool_pose(&q, &tool, &mut ws).translation.y;
+        c.frame_jacobian(&q, &tool, &mut ws, &mut j);
+        c.jacobian_dot(&q, &v, &tool, &mut ws, &mut j);
+        sink += c.bias_acceleration(&q, &v, &tool, &mut ws)[0];
+        c.rnea(&q, &v, &v, &mut ws, &mut out);
+        c.nonlinear_effects(&q, &v, &mut ws, &mut out);
+        c.gravity_torque(&q, &mut ws, &mut out);
+        c.crba(&q, &mut ws, &mut m);
+        c.aba(&q, &v, &v, &mut ws, &mut out);
+        sink += c.kinetic_energy(&q, &v, &mut ws) + c.potential_energy(&q, &mut ws);
+        sink += ws.body_pose(n - 1).translation.z;
+        let after = ALLOCATIONS.with(|c| c.get());
+        assert!(sink.is_finite());
+        assert_eq!(after, before, "{}: {} allocations", c.name, after - before);
     }
 }
