@@ -68,7 +68,7 @@ fn batch_lqt_t200_4d(bencher: Bencher) {
 }
 
 fn pose_plan() -> (Vec<PoseTarget>, Vec<usize>, CartesianState) {
-    let start = Panda::with_hand().forward_kinematics(&Vector7::from(PANDA_READY));
+    let start = ArmModel::new(Robot::panda()).tool_pose(&Vector7::from(PANDA_READY));
     let states: Vec<PoseTarget> = (0..6)
         .map(|k| {
             let mut p = start;
@@ -162,14 +162,23 @@ fn tracker_tick(bencher: Bencher) {
     bencher.bench_local(|| black_box(tr.tick(black_box(&state))));
 }
 
-/// One 1 kHz arm tick: FK + Jacobian + inertia/gravity, OSC torque, one dynamics step.
+/// The controller's model at the ready pose (moving): tool pose, J, J̇ q̇, M (CRBA), C q̇ + g and
+/// g (RNEA) of the Panda.
+#[divan::bench]
+fn model_kinematics_panda(bencher: Bencher) {
+    let mut model = ArmModel::new(Robot::panda());
+    let q = Vector7::from(PANDA_READY);
+    let dq = Vector7::from([0.1, -0.2, 0.15, 0.3, -0.1, 0.2, -0.25]);
+    bencher.bench_local(|| black_box(model.kinematics(black_box(&q), black_box(&dq))));
+}
+
+/// One 1 kHz arm tick: the model (pose, J, J̇ q̇, M, C q̇ + g), OSC torque, one dynamics step.
 #[divan::bench]
 fn arm_tick_1khz(bencher: Bencher) {
-    let panda = Panda::with_hand();
     let q0 = Vector7::from(PANDA_READY);
-    let mut sim = ArmSim::new(panda, q0, 0.001).unwrap();
+    let mut sim = ArmSim::new(Robot::panda(), q0, 0.001).unwrap();
     let osc = Osc::new(OscGains::default(), TaskInertia::Operational, q0).unwrap();
-    let mut target = panda.forward_kinematics(&q0);
+    let mut target = sim.model.tool_pose(&q0);
     target.position.x += 0.05;
     let cmd = CartesianCommand::hold(target);
     bencher.bench_local(|| black_box(arm_tick(&mut sim, &osc, black_box(&cmd))));
@@ -191,23 +200,24 @@ fn limiter_tick(bencher: Bencher) {
 #[divan::bench]
 fn chain_1s_of_ticks(bencher: Bencher) {
     let (states, seq, _) = pose_plan();
-    let panda = Panda::with_hand();
+    let robot = Robot::panda();
     let q0 = Vector7::from(PANDA_READY);
     let osc = Osc::new(OscGains::acceleration_only(), TaskInertia::Operational, q0).unwrap();
+    let lim = robot.limits;
     bencher.bench_local(|| {
-        let mut sim = ArmSim::new(panda, q0, 0.001).unwrap();
+        let mut sim = ArmSim::new(robot.clone(), q0, 0.001).unwrap();
         let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
         tracker.set_plan(&states, &seq).unwrap();
         let mut limiter = SpeedLimiter::new(LimiterConfig::default()).unwrap();
         for _ in 0..1000 {
-            let kin = panda.kinematics(&sim.state.q);
+            let kin = sim.kinematics();
             let state = CartesianState {
                 pose: kin.pose,
                 twist: Osc::twist(&kin, &sim.state.dq),
             };
             let cmd = tracker.tick(&state);
             let limited = limiter.limit(&cmd, &state.twist, 1.0);
-            let tau = osc.torque(&panda, &kin, &sim.state, &limited.command);
+            let tau = osc.torque(&lim, &kin, &sim.state, &limited.command, &Vector7::zeros());
             sim.step_with(&kin, &tau.tau);
         }
         black_box(sim.state.q)

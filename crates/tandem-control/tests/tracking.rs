@@ -11,7 +11,7 @@ const DT: f64 = 0.01; // primitive / LQT step (s)
 const STEPS: usize = 200; // 2 s demonstrations
 
 fn start_pose() -> Pose {
-    Panda::with_hand().forward_kinematics(&Vector7::from(PANDA_READY))
+    ArmModel::new(Robot::panda()).tool_pose(&Vector7::from(PANDA_READY))
 }
 
 /// Frame 1: at the target, rotated about z towards the approach direction.
@@ -118,9 +118,9 @@ fn run(
     ticks: usize,
     mut on_tick: impl FnMut(usize, &mut Tracker),
 ) -> Run {
-    let panda = Panda::with_hand();
     let q0 = Vector7::from(PANDA_READY);
-    let mut sim = ArmSim::new(panda, q0, 0.001).unwrap();
+    let mut sim = ArmSim::new(Robot::panda(), q0, 0.001).unwrap();
+    let lim = sim.model.robot.limits;
     let osc = Osc::new(OscGains::acceleration_only(), TaskInertia::Operational, q0).unwrap();
     let mut tracker = Tracker::new(TrackerConfig {
         dt: DT,
@@ -139,25 +139,25 @@ fn run(
     };
     for k in 0..ticks {
         on_tick(k, &mut tracker);
-        let kin = panda.kinematics(&sim.state.q);
+        let kin = sim.kinematics();
         let state = CartesianState {
             pose: kin.pose,
             twist: Osc::twist(&kin, &sim.state.dq),
         };
         let cmd = tracker.tick(&state);
         let limited = limiter.limit(&cmd, &state.twist, 1.0);
-        let tau = osc.torque(&panda, &kin, &sim.state, &limited.command);
+        let tau = osc.torque(&lim, &kin, &sim.state, &limited.command, &Vector7::zeros());
         sim.step_with(&kin, &tau.tau);
         assert!(tau.tau.iter().all(|v| v.is_finite()));
-        let lim = &panda.limits;
         out.within_limits &=
-            lim.contains(&sim.state.q) && (0..7).all(|i| sim.state.dq[i].abs() <= lim.dq_max[i]);
+            lim.contains(&sim.state.q, 7) && (0..7).all(|i| sim.state.dq[i].abs() <= lim.dq_max[i]);
         out.positions.push(kin.pose.position);
         out.accels.push(limited.command.accel.linear);
         out.raw_accels.push(cmd.accel.linear);
         out.clipped.push(limited.clipped);
     }
-    out.final_pose = panda.forward_kinematics(&sim.state.q);
+    let q = sim.state.q;
+    out.final_pose = sim.model.tool_pose(&q);
     out
 }
 
