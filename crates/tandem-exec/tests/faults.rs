@@ -148,3 +148,43 @@ fn stuck_gripper_ends_with_a_clear_fault() {
         _ => unreachable!(),
     }
 }
+
+#[test]
+fn an_insertion_against_a_blocked_foot_trips_the_force_monitor_and_yields_below_the_bound() {
+    // The shoe catches half-way on (a folded heel counter) and the foot cannot give way: pushing
+    // on compresses the contact. The wrist sensor must see the force rise past the monitor's
+    // threshold, and the arm must yield before the true force reaches the 30 N bound.
+    let f = Faults {
+        blocked_at_depth: Some(0.5),
+        ..Faults::default()
+    };
+    let out = run("blocked", f, 4);
+    let trips: Vec<(f64, f64)> = out
+        .log
+        .iter()
+        .filter_map(|l| match &l.record {
+            Record::MonitorTrip {
+                monitor,
+                value,
+                bound,
+                action,
+                ..
+            } if monitor == "safety_force" && action.starts_with("insert_foot") => {
+                Some((*value, *bound))
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(!trips.is_empty(), "no force trip during the insertion");
+    for (v, b) in &trips {
+        assert!(v > b && *v < 30.0, "tripped at {v:.1} N (threshold {b:.1} N)");
+    }
+    // The force reached is real (a compressed contact), not a constant ceiling, and it stayed
+    // below the bound (run() checks the violations: 0).
+    assert!(
+        out.summary.max_force > 10.0 && out.summary.max_force < 30.0,
+        "max force {:.1} N",
+        out.summary.max_force
+    );
+    assert!(!out.summary.fitted, "a blocked shoe cannot be fitted");
+}

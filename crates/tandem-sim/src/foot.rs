@@ -210,6 +210,7 @@ pub struct Foot {
     yield_x: Vector3<f64>,
     yield_v: Vector3<f64>,
     rigid: bool,
+    withdraw_offset: Option<Vector3<f64>>,
     pose: Pose,
     vel: Vector3<f64>,
 }
@@ -243,6 +244,7 @@ impl Foot {
             yield_x: Vector3::zeros(),
             yield_v: Vector3::zeros(),
             rigid: false,
+            withdraw_offset: None,
             pose: rest,
             vel: Vector3::zeros(),
         }
@@ -257,7 +259,15 @@ impl Foot {
     pub fn withdrawn_pose(&self) -> Pose {
         let q = self.rest.rotation
             * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), self.cfg.withdraw_pitch);
-        pose(self.rest.translation.vector + self.cfg.withdraw_offset, q)
+        let offset = self.withdraw_offset.unwrap_or(self.cfg.withdraw_offset);
+        pose(self.rest.translation.vector + offset, q)
+    }
+
+    /// Withdraws along `offset` (world frame, metres) instead of the configured way: a foot in a
+    /// shoe that the robot holds comes out along the shoe's axis (the shoe guides it).
+    pub fn withdraw_along(&mut self, offset: Vector3<f64>) {
+        self.withdraw();
+        self.withdraw_offset = Some(offset);
     }
 
     /// The pose the foot sinks to when dropped.
@@ -303,6 +313,7 @@ impl Foot {
 
     /// Starts bringing the foot back to the rest pose (from any mode but resting).
     pub fn come_back(&mut self) {
+        self.withdraw_offset = None;
         if self.mode != FootMode::Resting {
             self.mode = FootMode::Returning;
         }

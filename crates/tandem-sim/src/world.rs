@@ -486,9 +486,23 @@ impl World {
             contact_force: self.contact.magnitude(),
         };
         let (events, stats, t) = (&mut self.events, &mut self.stats, self.t);
+        let was_withdrawing = matches!(
+            self.foot.mode(),
+            FootMode::Withdrawing | FootMode::Withdrawn
+        );
         let act = self.user.step(&inp, &mut self.foot, &mut |kind| {
             push_event(events, stats, t, kind)
         });
+        if !was_withdrawing
+            && self.foot.mode() == FootMode::Withdrawing
+            && self.shoe_place == ShoePlace::InGripper
+            && self.ins.depth > 0.0
+            && self.contact.engaged
+        {
+            // The foot is in the held shoe: it comes out along the shoe's axis, heel first.
+            let out = -(self.foot.pose().rotation * Vector3::x()) * self.cfg.foot.withdraw_offset.norm();
+            self.foot.withdraw_along(out);
+        }
         if let Some(UserAct::PullOff { foot_away }) = act
             && self.shoe_place == ShoePlace::OnFoot
         {
