@@ -106,13 +106,13 @@ pub use osc::{
     ArmSim, ArmState, CartesianCommand, Osc, OscGains, OscOutput, StepFlags, TaskInertia, arm_tick,
     scale_to_torque_limits,
 };
+pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};
+pub use rbd::{BodyInertia, Chain, DynError, Joint, JointKind, Workspace};
+pub use riccati::Riccati;
 pub use robot::{
     ArmModel, Jacobian, JointLimits, Kinematics, MAX_DOF, MassMatrix, PANDA_HAND_TCP_D,
     PANDA_READY, Robot, Vector7,
 };
-pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};
-pub use rbd::{BodyInertia, Chain, DynError, Joint, JointKind, Workspace};
-pub use riccati::Riccati;
 pub use system::{FixedSystem, LinearSystem};
 pub use tracker::{CartesianState, PosePrecision, PoseTarget, SolveKind, Tracker, TrackerConfig};
 pub use urdf::{RobotSpec, UrdfError};

@@ -158,6 +158,9 @@ mod tests {
         assert!((m_hat - m).abs() < 1e-12);
         assert!((c_hat - c).norm() < 1e-12, "{c_hat}");
         assert!(estimate_payload(&Vector3::zeros(), &Vector3::zeros(), &g).is_none());
-        assert!(estimate_payload(&(-f), &tau, &g).is_none(), "an upward pull is no payload");
+        assert!(
+            estimate_payload(&(-f), &tau, &g).is_none(),
+            "an upward pull is no payload"
+        );
     }
 }

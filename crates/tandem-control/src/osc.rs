@@ -18,8 +18,8 @@
 use nalgebra::{Matrix3, Vector3, Vector6};
 
 use crate::error::{ControlError, Result, check_params};
-use crate::robot::{JointLimits, Kinematics, MAX_DOF, Vector7, inverse_task_inertia};
 use crate::pose::{Pose, Twist, orientation_error};
+use crate::robot::{JointLimits, Kinematics, MAX_DOF, Vector7, inverse_task_inertia};
 
 /// A Cartesian command for the end-effector: desired pose, desired twist and feed-forward
 /// acceleration (linear m/s², angular rad/s²), all in the base frame.
@@ -408,7 +408,6 @@ pub fn scale_to_torque_limits(g: &Vector7, rest: &Vector7, tau_max: &Vector7) ->
     }
     (g + rest * s, s)
 }
-
 
 /// Flags of one [`ArmSim`] step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -13,7 +13,9 @@
 //! This is a *model*: the controller gets the nominal one, the simulated plant of `tandem-sim` a
 //! perturbed copy (masses, inertias, centres of mass, payload, friction).
 
-use nalgebra::{Isometry3, Matrix6, SMatrix, SVector, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    Isometry3, Matrix6, SMatrix, SVector, Translation3, UnitQuaternion, Vector3, Vector6,
+};
 
 use crate::error::{ControlError, Result};
 use crate::pose::Pose;
@@ -244,7 +246,8 @@ impl ArmModel {
     /// Sets (or, with `None`, removes) the payload held at the tool: mass (kg) and centre of mass
     /// in the tool frame (metres), a point mass; the chain's last body carries it from now on.
     pub fn set_payload(&mut self, payload: Option<(f64, Vector3<f64>)>) {
-        self.payload = payload.filter(|(m, c)| *m > 0.0 && m.is_finite() && c.iter().all(|x| x.is_finite()));
+        self.payload =
+            payload.filter(|(m, c)| *m > 0.0 && m.is_finite() && c.iter().all(|x| x.is_finite()));
         self.robot.chain = match self.payload {
             Some((m, c)) => {
                 let c_tip = self.robot.tool.transform_point(&c.into()).coords;
@@ -317,7 +320,9 @@ impl ArmModel {
 }
 
 /// Λ⁻¹ = J M⁻¹ Jᵀ for a Kinematics (6 x 6), with M⁻¹ Jᵀ; `None` if M is not positive definite.
-pub(crate) fn inverse_task_inertia(kin: &Kinematics) -> Option<(Matrix6<f64>, SMatrix<f64, MAX_DOF, 6>)> {
+pub(crate) fn inverse_task_inertia(
+    kin: &Kinematics,
+) -> Option<(Matrix6<f64>, SMatrix<f64, MAX_DOF, 6>)> {
     let chol = kin.mass.cholesky()?;
     let m_inv_jt = chol.solve(&kin.jacobian.transpose());
     Some((kin.jacobian * m_inv_jt, m_inv_jt))

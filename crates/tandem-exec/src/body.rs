@@ -22,16 +22,15 @@ use crate::abstraction::{Abstractor, Cues, Predicates, Thresholds};
 use crate::dispatch::{Primitive, Schema};
 use crate::executive::{Body, MotionReport};
 use crate::log::{EpisodeLog, Record};
+use crate::lowlevel::LowLevel;
 use crate::monitor::{MonitorConfig, MonitorInput, Monitors, SafetyCheck};
 use crate::skills::PrimitiveLibrary;
 use crate::speech::Speaker;
 use crate::trace::{Trace, TraceSample};
 use crate::user::Speed;
 use nalgebra::Vector3;
-use crate::lowlevel::LowLevel;
 use tandem_control::{
-    CartesianState, LimiterConfig, PoseTarget, SpeedLimiter, Tracker, TrackerConfig, Twist,
-    Vector7,
+    CartesianState, LimiterConfig, PoseTarget, SpeedLimiter, Tracker, TrackerConfig, Twist, Vector7,
 };
 use tandem_sim::geom::{angle_between, point_segment_distance};
 use tandem_sim::world::{
@@ -489,9 +488,10 @@ impl<'a> SimBody<'a> {
             None => match cmd.arm {
                 ArmCommand::Cartesian(c) => self.low.torque(&pre.arm, &c),
                 ArmCommand::Torques(tau) => tau,
-                ArmCommand::Hold => self
-                    .low
-                    .torque(&pre.arm, &tandem_control::CartesianCommand::hold(to_ctrl(&pre.ee_pose))),
+                ArmCommand::Hold => self.low.torque(
+                    &pre.arm,
+                    &tandem_control::CartesianCommand::hold(to_ctrl(&pre.ee_pose)),
+                ),
             },
         };
         self.low.sent(&arm);

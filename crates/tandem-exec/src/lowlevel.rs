@@ -41,8 +41,16 @@ pub struct LowLevel {
 
 impl LowLevel {
     /// The low level of `robot` (the nominal model), ticking every `dt` seconds, at rest in `obs`.
-    pub fn new(robot: Robot, dt: f64, obs: &Observation) -> Result<Self, tandem_control::ControlError> {
-        let osc = Osc::new(OscGains::acceleration_only(), TaskInertia::Operational, robot.home)?;
+    pub fn new(
+        robot: Robot,
+        dt: f64,
+        obs: &Observation,
+    ) -> Result<Self, tandem_control::ControlError> {
+        let osc = Osc::new(
+            OscGains::acceleration_only(),
+            TaskInertia::Operational,
+            robot.home,
+        )?;
         let mut model = ArmModel::new(robot);
         let kin = model.kinematics(&obs.arm.q, &obs.arm.dq);
         Ok(Self {
@@ -102,11 +110,15 @@ impl LowLevel {
         // a sensor's bias would enter the loop through the compensation and push the arm by it
         // (measured here: a 0.3 N m wrist bias turned the gripper 50 degrees off the shoe's
         // handle); a commanded torque's delay (1-2 ms) is a disturbance like any other.
-        self.observer
-            .update(&self.kin, &st.dq, &self.sent, self.dt);
+        self.observer.update(&self.kin, &st.dq, &self.sent, self.dt);
         let a = (self.dt / SENSOR_FILTER_TAU).min(1.0);
         let slow = obs.ee_vel.norm() < 0.03;
-        if !(obs.wrist_force.iter().chain(obs.wrist_moment.iter()).all(|v| v.is_finite())) {
+        if !(obs
+            .wrist_force
+            .iter()
+            .chain(obs.wrist_moment.iter())
+            .all(|v| v.is_finite()))
+        {
             return;
         }
         if !obs.holding {
@@ -122,7 +134,9 @@ impl LowLevel {
         let f = r * (obs.wrist_force - self.tare);
         let m = r * (obs.wrist_moment - self.tare_moment);
         let g = self.model.robot.chain.gravity;
-        if obs.holding && free && slow
+        if obs.holding
+            && free
+            && slow
             && let Some((mass, c_world)) = estimate_payload(&f, &m, &g)
         {
             let c_tool = r.inverse() * c_world;

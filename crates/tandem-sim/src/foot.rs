@@ -374,7 +374,8 @@ impl Foot {
         if !self.rigid {
             let c = &self.cfg;
             let w = (c.leg_stiffness / c.leg_mass).sqrt();
-            let acc = force / c.leg_mass - self.yield_x * (w * w)
+            let acc = force / c.leg_mass
+                - self.yield_x * (w * w)
                 - self.yield_v * (2.0 * c.leg_damping_ratio * w);
             self.yield_v += acc * dt;
             self.yield_x += self.yield_v * dt;

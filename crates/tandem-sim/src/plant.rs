@@ -380,7 +380,8 @@ impl Plant {
         for _ in 0..self.substeps {
             for i in 0..n {
                 let dq = self.state.dq[i];
-                let friction = self.truth.viscous[i] * dq + self.truth.coulomb[i] * (dq / 0.01).tanh();
+                let friction =
+                    self.truth.viscous[i] * dq + self.truth.coulomb[i] * (dq / 0.01).tanh();
                 tq[i] = tau[i] + tau_ext[i] - friction;
                 v[i] = dq;
             }

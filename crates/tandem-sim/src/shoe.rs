@@ -304,7 +304,11 @@ impl ContactModel {
         } else {
             let tilt = rel.rotation * Vector3::x();
             let t = Vector3::new(0.0, tilt.y, tilt.z);
-            if t.norm() > 1e-9 { t / t.norm() } else { Vector3::y() }
+            if t.norm() > 1e-9 {
+                t / t.norm()
+            } else {
+                Vector3::y()
+            }
         };
         let f_ax = self.normal_force(pen_axial, rate(pen_axial, prev.pen_axial));
         let f_mis = self.normal_force(pen_mis, rate(pen_mis, prev.pen_mis));
@@ -411,7 +415,11 @@ mod tests {
         // stiffening spring k p (1 + p / p_s).
         let over = w(f * Translation3::new(-0.01, 0.0, 0.0));
         let expect = 600.0 * 0.01 * (1.0 + 0.01 / 0.015);
-        assert!((over.force.dot(&x_foot) - expect).abs() < 1e-9, "{}", over.force);
+        assert!(
+            (over.force.dot(&x_foot) - expect).abs() < 1e-9,
+            "{}",
+            over.force
+        );
         assert!((over.magnitude() - expect).abs() < 1e-9);
         // 3 cm off the axis (beyond the 1.2 cm tolerance): the wall pushes the shoe back towards it.
         let mis = w(f * Translation3::new(0.1, 0.03, 0.0));
@@ -430,7 +438,14 @@ mod tests {
         assert!(at(r_s + 0.02) < at(r_s) && at(r_s + 0.02) > 0.0);
         assert_eq!(at(c.capture_radius() + 1e-3), 0.0);
         // A toe box blocked part-way (axial offset 0.1 m) stops the shoe there.
-        let blocked = c.wrench(&g, &(f * Translation3::new(0.09, 0.0, 0.0)), &f, 0.1, &none, 1e-3);
+        let blocked = c.wrench(
+            &g,
+            &(f * Translation3::new(0.09, 0.0, 0.0)),
+            &f,
+            0.1,
+            &none,
+            1e-3,
+        );
         assert!(blocked.force.dot(&x_foot) > 0.0 && blocked.pen_axial > 0.0099);
     }
 
@@ -448,9 +463,27 @@ mod tests {
         let fr = c1.force.dot(&x_foot);
         assert!(fr > 0.0 && fr <= c.slide_friction + 1e-12, "{fr}");
         // Penetrating beyond the fit at 1 cm/s costs damping on top of the spring.
-        let p0 = c.wrench(&g, &(f * Translation3::new(-0.005, 0.0, 0.0)), &f, 0.0, &c0, 1e-3);
-        let p1 = c.wrench(&g, &(f * Translation3::new(-0.00501, 0.0, 0.0)), &f, 0.0, &p0, 1e-3);
+        let p0 = c.wrench(
+            &g,
+            &(f * Translation3::new(-0.005, 0.0, 0.0)),
+            &f,
+            0.0,
+            &c0,
+            1e-3,
+        );
+        let p1 = c.wrench(
+            &g,
+            &(f * Translation3::new(-0.00501, 0.0, 0.0)),
+            &f,
+            0.0,
+            &p0,
+            1e-3,
+        );
         let spring = c.normal_force(0.00501, 0.0);
-        assert!(p1.force.dot(&x_foot) > spring, "{} vs {spring}", p1.force.dot(&x_foot));
+        assert!(
+            p1.force.dot(&x_foot) > spring,
+            "{} vs {spring}",
+            p1.force.dot(&x_foot)
+        );
     }
 }

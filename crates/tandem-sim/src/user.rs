@@ -500,8 +500,10 @@ impl User {
             }
         }
         // A push that hurts: the foot is pulled away, whatever the robot is doing.
-        if matches!(foot.mode(), FootMode::Resting | FootMode::Dropped | FootMode::Returning)
-            && inp.contact_force > p.push_comfort
+        if matches!(
+            foot.mode(),
+            FootMode::Resting | FootMode::Dropped | FootMode::Returning
+        ) && inp.contact_force > p.push_comfort
         {
             let rate = p.push_scare_rate * (inp.contact_force / p.push_comfort - 1.0);
             if self.push.advance(rate, dt, &mut self.rng) {

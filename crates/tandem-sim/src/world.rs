@@ -13,14 +13,14 @@ use crate::events::{AskKind, Event, EventKind, GraspFailure, Stats};
 use crate::foot::{Foot, FootMode};
 use crate::geom::{Pose, point_segment_distance};
 use crate::perception::{Camera, Measurement};
+use crate::plant::{Plant, PlantTruth};
+use crate::shoe::Contact;
 use crate::shoe::{Insertion, ShoePlace};
 use crate::user::{User, UserAct, UserInput, UserParams, UserProfile};
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
-use crate::plant::{Plant, PlantTruth};
-use crate::shoe::Contact;
 use tandem_control::{
     ArmModel, ArmState, CartesianCommand, Osc, OscGains, Robot, TaskInertia, Vector7,
 };
@@ -377,7 +377,11 @@ impl World {
     /// towards the heel, 4 cm above the sole, seen from the handle.
     pub fn shoe_com_in_tool(&self) -> Vector3<f64> {
         let com_shoe = nalgebra::Point3::new(-0.12, 0.0, 0.04);
-        self.cfg.shoe.handle.inverse_transform_point(&com_shoe).coords
+        self.cfg
+            .shoe
+            .handle
+            .inverse_transform_point(&com_shoe)
+            .coords
     }
 
     /// The user hears an utterance (takes effect at once; reactions follow after the user's
@@ -500,7 +504,8 @@ impl World {
             && self.contact.engaged
         {
             // The foot is in the held shoe: it comes out along the shoe's axis, heel first.
-            let out = -(self.foot.pose().rotation * Vector3::x()) * self.cfg.foot.withdraw_offset.norm();
+            let out =
+                -(self.foot.pose().rotation * Vector3::x()) * self.cfg.foot.withdraw_offset.norm();
             self.foot.withdraw_along(out);
         }
         if let Some(UserAct::PullOff { foot_away }) = act
@@ -532,7 +537,9 @@ impl World {
         } else {
             Vector3::zeros()
         };
-        self.wrist = self.plant.wrist_reading(&on_arm, &self.contact.point, sigma);
+        self.wrist = self
+            .plant
+            .wrist_reading(&on_arm, &self.contact.point, sigma);
         self.safety
     }
 
@@ -687,8 +694,8 @@ impl World {
     }
 
     fn step_slip(&mut self, dt: f64) {
-        self.slipping =
-            self.shoe_place == ShoePlace::InGripper && self.contact.magnitude() > self.cfg.gripper.slip_force;
+        self.slipping = self.shoe_place == ShoePlace::InGripper
+            && self.contact.magnitude() > self.cfg.gripper.slip_force;
         if self.slipping {
             self.slip_acc += dt;
             if self.slip_acc >= self.cfg.gripper.slip_time {

@@ -417,7 +417,12 @@ fn no_nan_under_faults_and_bad_commands() {
         let o = w.observe();
         assert!(o.ee_pose.translation.vector.iter().all(|x| x.is_finite()));
         assert!(o.arm.q.iter().chain(o.arm.dq.iter()).all(|x| x.is_finite()));
-        assert!(o.wrist_force.iter().chain(o.tau_measured.iter()).all(|x| x.is_finite()));
+        assert!(
+            o.wrist_force
+                .iter()
+                .chain(o.tau_measured.iter())
+                .all(|x| x.is_finite())
+        );
         if let Some(m) = o.foot {
             assert!(m.pose.translation.vector.iter().all(|x| x.is_finite()));
         }
