@@ -123,7 +123,7 @@ impl Plant {
         cfg.validate()?;
         let x = cfg.model_error;
         let s = x / DEFAULT_MODEL_ERROR;
-        let mut rng = SmallRng::seed_from_u64(seed ^ 0x91a7_7e57_0ddb_a11);
+        let mut rng = SmallRng::seed_from_u64(seed ^ 0x091a_77e5_70dd_ba11);
         let n = robot.dof();
         let mut chain = robot.chain.clone();
         let mut mass_factors = Vec::with_capacity(n);
@@ -392,8 +392,8 @@ impl Plant {
                 &mut self.ws,
                 &mut ddq[..n],
             );
-            for i in 0..n {
-                let mut dq = self.state.dq[i] + h * ddq[i];
+            for (i, &a) in ddq.iter().enumerate().take(n) {
+                let mut dq = self.state.dq[i] + h * a;
                 if !dq.is_finite() {
                     dq = 0.0;
                     clipped = true;
