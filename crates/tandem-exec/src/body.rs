@@ -96,6 +96,39 @@ pub const YIELD_FORCE_FRACTION: f64 = 0.4;
 /// yield: the foot pushes into the shoe at more than ~3 cm/s (k_contact = 600 N/m).
 pub const YIELD_FORCE_RATE: f64 = 20.0;
 
+/// Contact force (N, sensed) above which a tracked motion stops pushing into the contact.
+pub const FORCE_SOFT: f64 = 8.0;
+/// Acceleration away from the contact per newton above [`FORCE_SOFT`], m/s² per N.
+pub const FORCE_YIELD_GAIN: f64 = 0.4;
+/// Admittance of the yield ([`SimBody::back_off`]): velocity along the sensed force, m/s per N.
+pub const YIELD_ADMITTANCE: f64 = 0.015;
+
+/// Power and force limiting of a tracked command (in the spirit of ISO/TS 15066): with the
+/// sensed contact force `f` (N, base frame, the push of the person on the tool) above
+/// [`FORCE_SOFT`], the command's velocity and acceleration lose their component into the contact
+/// (along −f) and gain an acceleration along f of [`FORCE_YIELD_GAIN`] per newton above it (at most
+/// 6 m/s²): the arm gives way instead of pressing harder. Below it the command is unchanged.
+pub fn limit_contact_force(
+    mut cmd: tandem_control::CartesianCommand,
+    f: &Vector3<f64>,
+) -> tandem_control::CartesianCommand {
+    let m = f.norm();
+    if m <= FORCE_SOFT || !m.is_finite() {
+        return cmd;
+    }
+    let n = f / m;
+    let into = cmd.twist.linear.dot(&n);
+    if into < 0.0 {
+        cmd.twist.linear -= n * into;
+    }
+    let into = cmd.accel.linear.dot(&n);
+    if into < 0.0 {
+        cmd.accel.linear -= n * into;
+    }
+    cmd.accel.linear += n * (FORCE_YIELD_GAIN * (m - FORCE_SOFT)).min(6.0);
+    cmd
+}
+
 /// Joint damping of the emergency brake, N m s / rad (clipped per joint around the gravity
 /// torque at the torque limits).
 pub const BRAKE_DAMPING: f64 = 30.0;
@@ -244,6 +277,7 @@ pub struct SimBody<'a> {
     trace: Option<Trace>,
     next_sample: f64,
     violations_logged: usize,
+    violating: Option<&'static str>,
     current_seq: Vec<usize>,
     brakes: u64,
     braking: bool,
@@ -305,6 +339,7 @@ impl<'a> SimBody<'a> {
             trace: trace.then(Trace::default),
             next_sample: 0.0,
             violations_logged: 0,
+            violating: None,
             current_seq: Vec::new(),
             brakes: 0,
             braking: false,
@@ -509,10 +544,16 @@ impl<'a> SimBody<'a> {
         // Low-pass over ~10 ms (the force sensor's noise is 0.2 N per tick).
         self.force_rate += 0.1 * (rate - self.force_rate);
         self.last_force = force;
-        if let Some((what, value, bound)) =
-            self.safety
-                .check(&cfg, rec.ee_speed, rec.dist_to_foot, rec.contact_force)
-            && self.violations_logged < 20
+        // A violation is logged when it starts (a run of ticks above the same bound is one
+        // entry), at most 50 per episode; every tick is counted.
+        let crossed = self
+            .safety
+            .check(&cfg, rec.ee_speed, rec.dist_to_foot, rec.contact_force);
+        let onset = crossed.is_some_and(|(w, _, _)| self.violating != Some(w));
+        self.violating = crossed.map(|c| c.0);
+        if let Some((what, value, bound)) = crossed
+            && onset
+            && self.violations_logged < 50
         {
             self.violations_logged += 1;
             log.push(
@@ -619,7 +660,9 @@ impl<'a> SimBody<'a> {
         loop {
             let o = self.world.observe();
             self.foot.update(&o);
-            let mut v_des = self.foot.vel + dir * YIELD_SPEED;
+            // Slide out along the foot, move with it, and give way to the push (admittance).
+            let mut v_des =
+                self.foot.vel + dir * YIELD_SPEED + self.low.contact_force() * YIELD_ADMITTANCE;
             // Never towards the foot: drop a component along the direction to it.
             if let Some(u) = self
                 .foot
@@ -725,7 +768,8 @@ impl<'a> SimBody<'a> {
         };
         let cmd = self.tracker.tick(&state);
         let dist = self.perceived_dist(obs);
-        (self.limiter.limit(&cmd, &state.twist, dist).command, dist)
+        let limited = self.limiter.limit(&cmd, &state.twist, dist).command;
+        (limit_contact_force(limited, &self.low.contact_force()), dist)
     }
 
     /// One tick following the tracker's current plan through the limiter.
