@@ -99,7 +99,12 @@ pub const YIELD_FORCE_RATE: f64 = 20.0;
 /// Contact force (N, sensed) above which a tracked motion stops pushing into the contact.
 pub const FORCE_SOFT: f64 = 8.0;
 /// Acceleration away from the contact per newton above [`FORCE_SOFT`], m/s² per N.
-pub const FORCE_YIELD_GAIN: f64 = 0.4;
+pub const FORCE_YIELD_GAIN: f64 = 1.0;
+/// Contact moment (N m, sensed, about the tool point) above which a tracked motion stops turning
+/// into it.
+pub const MOMENT_SOFT: f64 = 0.5;
+/// Angular acceleration along the moment per N m above [`MOMENT_SOFT`], rad/s² per N m.
+pub const MOMENT_YIELD_GAIN: f64 = 20.0;
 /// Admittance of the yield ([`SimBody::back_off`]): velocity along the sensed force, m/s per N.
 pub const YIELD_ADMITTANCE: f64 = 0.015;
 
@@ -107,25 +112,39 @@ pub const YIELD_ADMITTANCE: f64 = 0.015;
 /// sensed contact force `f` (N, base frame, the push of the person on the tool) above
 /// [`FORCE_SOFT`], the command's velocity and acceleration lose their component into the contact
 /// (along −f) and gain an acceleration along f of [`FORCE_YIELD_GAIN`] per newton above it (at most
-/// 6 m/s²): the arm gives way instead of pressing harder. Below it the command is unchanged.
+/// 10 m/s²): the arm gives way instead of pressing harder. The sensed moment `moment` (N m) does
+/// the same for the orientation, above [`MOMENT_SOFT`] with [`MOMENT_YIELD_GAIN`] (at most
+/// 20 rad/s²). Below them the command is unchanged.
 pub fn limit_contact_force(
     mut cmd: tandem_control::CartesianCommand,
     f: &Vector3<f64>,
+    moment: &Vector3<f64>,
 ) -> tandem_control::CartesianCommand {
-    let m = f.norm();
-    if m <= FORCE_SOFT || !m.is_finite() {
-        return cmd;
+    fn give_way(v: &mut Vector3<f64>, a: &mut Vector3<f64>, w: &Vector3<f64>, soft: f64, gain: f64, cap: f64) {
+        let m = w.norm();
+        if m <= soft || !m.is_finite() {
+            return;
+        }
+        let n = w / m;
+        let into = v.dot(&n);
+        if into < 0.0 {
+            *v -= n * into;
+        }
+        let into = a.dot(&n);
+        if into < 0.0 {
+            *a -= n * into;
+        }
+        *a += n * (gain * (m - soft)).min(cap);
     }
-    let n = f / m;
-    let into = cmd.twist.linear.dot(&n);
-    if into < 0.0 {
-        cmd.twist.linear -= n * into;
-    }
-    let into = cmd.accel.linear.dot(&n);
-    if into < 0.0 {
-        cmd.accel.linear -= n * into;
-    }
-    cmd.accel.linear += n * (FORCE_YIELD_GAIN * (m - FORCE_SOFT)).min(6.0);
+    give_way(&mut cmd.twist.linear, &mut cmd.accel.linear, f, FORCE_SOFT, FORCE_YIELD_GAIN, 10.0);
+    give_way(
+        &mut cmd.twist.angular,
+        &mut cmd.accel.angular,
+        moment,
+        MOMENT_SOFT,
+        MOMENT_YIELD_GAIN,
+        20.0,
+    );
     cmd
 }
 
@@ -769,7 +788,8 @@ impl<'a> SimBody<'a> {
         let cmd = self.tracker.tick(&state);
         let dist = self.perceived_dist(obs);
         let limited = self.limiter.limit(&cmd, &state.twist, dist).command;
-        (limit_contact_force(limited, &self.low.contact_force()), dist)
+        let (f, m) = (self.low.contact_force(), self.low.contact_moment());
+        (limit_contact_force(limited, &f, &m), dist)
     }
 
     /// One tick following the tracker's current plan through the limiter.

@@ -89,6 +89,11 @@ impl LowLevel {
         self.contact_force
     }
 
+    /// The sensed contact moment about the tool point (N m, base frame).
+    pub fn contact_moment(&self) -> Vector3<f64> {
+        self.contact_moment
+    }
+
     /// Its magnitude, N: what the force monitors check.
     pub fn contact(&self) -> f64 {
         self.contact_force.norm()

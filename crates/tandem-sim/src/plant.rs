@@ -310,17 +310,18 @@ impl Plant {
     }
 
     /// The wrist force/torque sensor's reading (tool frame: force N, moment N m about the tool
-    /// point) of the external wrench `force` (N, base frame) at `point` (base frame) and of the
+    /// point) of the external wrench `force`, `moment` (base frame) at `point` and of the
     /// payload's weight, with bias and noise `sigma` (N; a tenth of it in N m).
     pub fn wrist_reading(
         &mut self,
         force: &Vector3<f64>,
+        moment: &Vector3<f64>,
         point: &Vector3<f64>,
         sigma: f64,
     ) -> (Vector3<f64>, Vector3<f64>) {
         let p = self.pose.position;
         let mut f = *force;
-        let mut m = (point - p).cross(force);
+        let mut m = (point - p).cross(force) + moment;
         if let Some((mass, c_tool)) = self.payload {
             let w = self.chain.gravity * mass;
             let c = self.pose.orientation * c_tool;
@@ -340,9 +341,15 @@ impl Plant {
     }
 
     /// One tick of `dt` under the commanded joint torque `tau_cmd` (N m; non-finite entries count
-    /// as 0) with the external `force` (N, base frame) applied at `point` (base frame). Returns
+    /// as 0) with the external `force` (N, base frame) and `moment` (N m) applied at `point`. Returns
     /// whether a torque, velocity or position limit was hit.
-    pub fn step(&mut self, tau_cmd: &Vector7, force: &Vector3<f64>, point: &Vector3<f64>) -> bool {
+    pub fn step(
+        &mut self,
+        tau_cmd: &Vector7,
+        force: &Vector3<f64>,
+        moment: &Vector3<f64>,
+        point: &Vector3<f64>,
+    ) -> bool {
         let n = self.dof();
         let lim = self.limits;
         let mut clipped = false;
@@ -369,8 +376,8 @@ impl Plant {
         }
         // External wrench at the tool point: τ_ext = Jᵀ [f; (point − p) × f].
         let mut tau_ext = Vector7::zeros();
-        if force.norm_squared() > 0.0 {
-            let m = (point - self.pose.position).cross(force);
+        if force.norm_squared() + moment.norm_squared() > 0.0 {
+            let m = (point - self.pose.position).cross(force) + moment;
             let w = Vector6::new(force.x, force.y, force.z, m.x, m.y, m.z);
             tau_ext = self.jacobian.transpose() * w;
         }

@@ -16,7 +16,7 @@
 //! offset `e = lateral + lever * max(0, angle - tol_angle)` (zero up to `e = tol_pos`, largest when
 //! the wall crosses the foot's axis, zero again once the shoe is off the foot, at
 //! `e = tol_pos + 2 r_f`). Pushing beyond the full fit (or against a blocked toe box) penetrates
-//! axially by `pen_ax = max(0, s_block - s)`; a misaligned rim that has only just passed the toe
+//! axially by `pen_ax = max(0, s_block - s)` while the foot's axis is inside the opening (`e < r_s`); a misaligned rim that has only just passed the toe
 //! tip (by less than `pen_mis`) meets the toes head-on instead, with the axial penetration
 //! `length - s` (the penalty contact takes the smaller penetration, so the force grows from zero).
 //!
@@ -139,6 +139,8 @@ pub struct Insertion {
 pub struct Contact {
     /// Force of the foot on the shoe, world frame, newtons (the foot feels the opposite).
     pub force: Vector3<f64>,
+    /// Moment of the foot on the shoe about [`Contact::point`], world frame, N m.
+    pub moment: Vector3<f64>,
     /// Where it acts: the heel opening, world frame, metres.
     pub point: Vector3<f64>,
     /// Whether shoe and foot overlap (the state below is meaningful).
@@ -152,7 +154,7 @@ pub struct Contact {
 }
 
 impl Contact {
-    /// The magnitude of the contact force, newtons.
+    /// The magnitude of the contact force, newtons (the safety bound's quantity).
     pub fn magnitude(&self) -> f64 {
         self.force.norm()
     }
@@ -253,8 +255,14 @@ impl ContactModel {
         if e >= self.capture_radius() {
             return (0.0, 0.0, e);
         }
-        let pen_axial = (block_axial - ins.axial).max(0.0);
         let r_s = self.foot_radius + self.tol_pos;
+        // The toe box holds the toes only while the foot's axis is inside the opening; a shoe
+        // beside the foot does not push along it.
+        let pen_axial = if e < r_s {
+            (block_axial - ins.axial).max(0.0)
+        } else {
+            0.0
+        };
         let pen_mis = (self.foot_radius - (e - r_s).abs()).max(0.0);
         // A rim that has just passed the toe tip has gone into the toes by no more than its
         // overlap along the axis: there the contact is the toes pushing the rim back out (the
@@ -315,8 +323,19 @@ impl ContactModel {
         // Below r_s the wall pushes the shoe back towards the foot axis; beyond it, off the foot.
         let r_s = self.foot_radius + self.tol_pos;
         let side = if e < r_s { -1.0 } else { 1.0 };
-        let mut f = x_foot * f_ax + foot.rotation * (across * (side * f_mis));
-        let overlapping = ins.depth > 0.0 && e < self.capture_radius();
+        // The part of the wall's penetration due to the shoe being turned against the foot acts as
+        // a moment that turns it back into line (lever x force about the axis of the residual
+        // rotation); the part due to the lateral offset, as a force across the axis.
+        let turned = self.lever * (ins.angle - self.tol_angle).max(0.0);
+        let w_ang = if e > 0.0 && side < 0.0 { (turned / e).min(1.0) } else { 0.0 };
+        let back = (foot.rotation * shoe.rotation.inverse()).scaled_axis();
+        let moment = if back.norm() > 1e-9 {
+            back / back.norm() * (self.lever * w_ang * f_mis)
+        } else {
+            Vector3::zeros()
+        };
+        let mut f = x_foot * f_ax + foot.rotation * (across * (side * f_mis * (1.0 - w_ang)));
+        let overlapping = f_ax + f_mis > 0.0 || (ins.depth > 0.0 && e < self.foot_radius + self.tol_pos);
         if overlapping {
             // Friction opposes the shoe's axial sliding relative to the foot.
             let fr = (self.slide_friction + self.mu * (f_ax + f_mis))
@@ -325,6 +344,7 @@ impl ContactModel {
         }
         Contact {
             force: f,
+            moment,
             point: geom.heel_opening(shoe),
             engaged: overlapping || pen_axial > 0.0,
             axial: ins.axial,

@@ -415,12 +415,12 @@ impl World {
                 self.world_control(&CartesianCommand::hold(hp))
             }
         };
-        let on_arm = if self.shoe_place == ShoePlace::InGripper {
-            self.contact.force
+        let (on_arm, moment) = if self.shoe_place == ShoePlace::InGripper {
+            (self.contact.force, self.contact.moment)
         } else {
-            Vector3::zeros()
+            (Vector3::zeros(), Vector3::zeros())
         };
-        self.plant.step(&tau, &on_arm, &self.contact.point);
+        self.plant.step(&tau, &on_arm, &moment, &self.contact.point);
         let tw = *self.plant.tool_twist();
         self.ee = from_ctrl(self.plant.tool_pose());
         self.ee_vel = tw.linear;
@@ -452,6 +452,9 @@ impl World {
         } else {
             Contact::default()
         };
+        if self.contact.magnitude() > 15.0 && std::env::var("TDBG").is_ok() {
+            eprintln!("DBG t={:.3} ax={:.4} lat={:.4} ang={:.3} pa={:.4} pm={:.4} f={:.1} foot_v={:.3}", self.t, self.ins.axial, self.ins.lateral, self.ins.angle, self.contact.pen_axial, self.contact.pen_mis, self.contact.magnitude(), self.foot.velocity().norm());
+        }
         let fitted = touching && self.cfg.contact.is_fitted(&self.ins);
         if fitted && !self.fitted {
             self.push(EventKind::Fitted);
@@ -532,14 +535,14 @@ impl World {
         self.camera
             .step(self.k, self.t, dt, self.foot.pose(), shoe_seen.as_ref());
         let sigma = self.cfg.perception.force_sigma;
-        let on_arm = if self.shoe_place == ShoePlace::InGripper {
-            self.contact.force
+        let (on_arm, moment) = if self.shoe_place == ShoePlace::InGripper {
+            (self.contact.force, self.contact.moment)
         } else {
-            Vector3::zeros()
+            (Vector3::zeros(), Vector3::zeros())
         };
         self.wrist = self
             .plant
-            .wrist_reading(&on_arm, &self.contact.point, sigma);
+            .wrist_reading(&on_arm, &moment, &self.contact.point, sigma);
         self.safety
     }
 
