@@ -148,6 +148,9 @@ pub fn limit_contact_force(
     cmd
 }
 
+/// A held shoe pressing harder than this fraction of the force bound is released.
+pub const RELEASE_FORCE_FRACTION: f64 = 0.8;
+
 /// Joint damping of the emergency brake, N m s / rad (clipped per joint around the gravity
 /// torque at the torque limits).
 pub const BRAKE_DAMPING: f64 = 30.0;
@@ -297,6 +300,7 @@ pub struct SimBody<'a> {
     next_sample: f64,
     violations_logged: usize,
     violating: Option<&'static str>,
+    releases: u32,
     current_seq: Vec<usize>,
     brakes: u64,
     braking: bool,
@@ -359,6 +363,7 @@ impl<'a> SimBody<'a> {
             next_sample: 0.0,
             violations_logged: 0,
             violating: None,
+            releases: 0,
             current_seq: Vec::new(),
             brakes: 0,
             braking: false,
@@ -535,6 +540,28 @@ impl<'a> SimBody<'a> {
         log: &mut EpisodeLog,
         prim: Option<(Primitive, f64)>,
     ) -> Observation {
+        // The last layer against the person's own pull: a held shoe that presses harder than
+        // RELEASE_FORCE_FRACTION of the bound is let go (the foot jerked out of it, twisting it,
+        // faster than the arm can follow); the planner then sees the shoe released.
+        let mut gripper = cmd.gripper;
+        let f_release = RELEASE_FORCE_FRACTION * self.monitors.cfg.force_bound;
+        if pre.holding && self.low.contact() > f_release {
+            gripper = GripperCommand::Open;
+            self.releases += 1;
+            log.push(
+                pre.t,
+                Record::MonitorTrip {
+                    monitor: "safety_release".into(),
+                    value: self.low.contact(),
+                    bound: f_release,
+                    detail: format!(
+                        "contact force {:.1} N (> {f_release:.1} N) on the held shoe: released",
+                        self.low.contact()
+                    ),
+                    action: "release".into(),
+                },
+            );
+        }
         // Everything the world receives is joint torques: the brake's, or the low level's for
         // the (limited) Cartesian command.
         let arm = match self.brake(pre) {
@@ -551,7 +578,7 @@ impl<'a> SimBody<'a> {
         self.low.sent(&arm);
         let rec = self.world.step(&Command {
             arm: ArmCommand::Torques(arm),
-            gripper: cmd.gripper,
+            gripper,
         });
         let cfg = self.monitors.cfg;
         let o = self.world.observe();
@@ -1123,9 +1150,11 @@ impl Body for SimBody<'_> {
             if p == Primitive::GraspShoe {
                 self.align_for_grasp(log);
                 // Keep tracking the grasp target while the fingers close.
+                let releases = self.releases;
                 self.run_for(move_time, GripperCommand::Close, log);
                 self.run_for(0.05, GripperCommand::Keep, log);
-                if self.world.observe().gripper == GripperState::Open {
+                // Open after closing is a stuck gripper unless the safety release opened it.
+                if self.world.observe().gripper == GripperState::Open && self.releases == releases {
                     report.fault = Some("the gripper does not close (stuck)".into());
                     return report;
                 }
