@@ -89,7 +89,7 @@ pub const YIELD_SPEED: f64 = 0.15;
 pub const YIELD_ACCEL: f64 = 8.0;
 /// Speed bound of the yield, m/s: below the speed monitor's trip (0.9 x 0.40 m/s near the foot),
 /// so that a yield never crosses the near-foot speed bound (which limits the full speed).
-pub const YIELD_V_MAX: f64 = 0.30;
+pub const YIELD_V_MAX: f64 = 0.22;
 /// Contact force (fraction of the force bound) from which a *rising* force makes the arm yield.
 pub const YIELD_FORCE_FRACTION: f64 = 0.4;
 /// Rate of rise of the contact force (N/s) that, above [`YIELD_FORCE_FRACTION`], makes the arm
@@ -112,13 +112,15 @@ pub const YIELD_ADMITTANCE: f64 = 0.015;
 /// sensed contact force `f` (N, base frame, the push of the person on the tool) above
 /// [`FORCE_SOFT`], the command's velocity and acceleration lose their component into the contact
 /// (along −f) and gain an acceleration along f of [`FORCE_YIELD_GAIN`] per newton above it (at most
-/// 10 m/s²): the arm gives way instead of pressing harder. The sensed moment `moment` (N m) does
+/// 10 m/s², none while the arm already moves faster than [`YIELD_V_MAX`] along it): the arm
+/// gives way instead of pressing harder. The sensed moment `moment` (N m) does
 /// the same for the orientation, above [`MOMENT_SOFT`] with [`MOMENT_YIELD_GAIN`] (at most
 /// 20 rad/s²). Below them the command is unchanged.
 pub fn limit_contact_force(
     mut cmd: tandem_control::CartesianCommand,
     f: &Vector3<f64>,
     moment: &Vector3<f64>,
+    velocity: &Vector3<f64>,
 ) -> tandem_control::CartesianCommand {
     fn give_way(v: &mut Vector3<f64>, a: &mut Vector3<f64>, w: &Vector3<f64>, soft: f64, gain: f64, cap: f64) {
         let m = w.norm();
@@ -136,7 +138,13 @@ pub fn limit_contact_force(
         }
         *a += n * (gain * (m - soft)).min(cap);
     }
-    give_way(&mut cmd.twist.linear, &mut cmd.accel.linear, f, FORCE_SOFT, FORCE_YIELD_GAIN, 10.0);
+    // Giving way never speeds the arm up beyond YIELD_V_MAX (the push itself may).
+    let cap = if velocity.norm() > YIELD_V_MAX && velocity.dot(f) > 0.0 {
+        0.0
+    } else {
+        10.0
+    };
+    give_way(&mut cmd.twist.linear, &mut cmd.accel.linear, f, FORCE_SOFT, FORCE_YIELD_GAIN, cap);
     give_way(
         &mut cmd.twist.angular,
         &mut cmd.accel.angular,
@@ -816,7 +824,7 @@ impl<'a> SimBody<'a> {
         let dist = self.perceived_dist(obs);
         let limited = self.limiter.limit(&cmd, &state.twist, dist).command;
         let (f, m) = (self.low.contact_force(), self.low.contact_moment());
-        (limit_contact_force(limited, &f, &m), dist)
+        (limit_contact_force(limited, &f, &m, &obs.ee_vel), dist)
     }
 
     /// One tick following the tracker's current plan through the limiter.
