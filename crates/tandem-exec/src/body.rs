@@ -98,33 +98,47 @@ pub const YIELD_FORCE_RATE: f64 = 20.0;
 
 /// Contact force (N, sensed) above which a tracked motion stops pushing into the contact.
 pub const FORCE_SOFT: f64 = 8.0;
-/// Acceleration away from the contact per newton above [`FORCE_SOFT`], m/s² per N.
-pub const FORCE_YIELD_GAIN: f64 = 1.0;
+/// Admittance of a tracked motion in contact: yield velocity per newton above [`FORCE_SOFT`],
+/// m/s per N.
+pub const FORCE_ADMITTANCE: f64 = 0.02;
 /// Contact moment (N m, sensed, about the tool point) above which a tracked motion stops turning
 /// into it.
 pub const MOMENT_SOFT: f64 = 0.5;
-/// Angular acceleration along the moment per N m above [`MOMENT_SOFT`], rad/s² per N m.
-pub const MOMENT_YIELD_GAIN: f64 = 20.0;
+/// Angular admittance: yield angular velocity per N m above [`MOMENT_SOFT`], rad/s per N m.
+pub const MOMENT_ADMITTANCE: f64 = 1.0;
 /// Admittance of the yield ([`SimBody::back_off`]): velocity along the sensed force, m/s per N.
 pub const YIELD_ADMITTANCE: f64 = 0.015;
 
 /// Power and force limiting of a tracked command (in the spirit of ISO/TS 15066): with the
 /// sensed contact force `f` (N, base frame, the push of the person on the tool) above
 /// [`FORCE_SOFT`], the command's velocity and acceleration lose their component into the contact
-/// (along −f) and gain an acceleration along f of [`FORCE_YIELD_GAIN`] per newton above it (at most
-/// 10 m/s², none while the arm already moves faster than [`YIELD_V_MAX`] along it): the arm
-/// gives way instead of pressing harder. The sensed moment `moment` (N m) does
-/// the same for the orientation, above [`MOMENT_SOFT`] with [`MOMENT_YIELD_GAIN`] (at most
-/// 20 rad/s²). Below them the command is unchanged.
+/// (along −f), and along f the arm is servoed (gain 30 /s, at most 10 m/s²) to an admittance
+/// velocity of [`FORCE_ADMITTANCE`] per newton above it, at most [`YIELD_V_MAX`]: the arm gives way
+/// instead of pressing harder, at a bounded speed. The sensed moment `moment` (N m) does the same
+/// for the orientation above [`MOMENT_SOFT`] ([`MOMENT_ADMITTANCE`], at most 1 rad/s). Below them
+/// the command is unchanged; `velocity` and `omega` are the end effector's.
 pub fn limit_contact_force(
     mut cmd: tandem_control::CartesianCommand,
     f: &Vector3<f64>,
     moment: &Vector3<f64>,
     velocity: &Vector3<f64>,
+    omega: &Vector3<f64>,
 ) -> tandem_control::CartesianCommand {
-    fn give_way(v: &mut Vector3<f64>, a: &mut Vector3<f64>, w: &Vector3<f64>, soft: f64, gain: f64, cap: f64) {
+    struct Yield {
+        soft: f64,
+        admittance: f64,
+        v_max: f64,
+        a_max: f64,
+    }
+    fn give_way(
+        v: &mut Vector3<f64>,
+        a: &mut Vector3<f64>,
+        w: &Vector3<f64>,
+        now: &Vector3<f64>,
+        y: &Yield,
+    ) {
         let m = w.norm();
-        if m <= soft || !m.is_finite() {
+        if m <= y.soft || !m.is_finite() {
             return;
         }
         let n = w / m;
@@ -136,23 +150,24 @@ pub fn limit_contact_force(
         if into < 0.0 {
             *a -= n * into;
         }
-        *a += n * (gain * (m - soft)).min(cap);
+        let v_yield = (y.admittance * (m - y.soft)).min(y.v_max);
+        *v += n * v_yield;
+        *a += n * (30.0 * (v_yield - now.dot(&n))).clamp(-y.a_max, y.a_max);
     }
-    // Giving way never speeds the arm up beyond YIELD_V_MAX (the push itself may).
-    let cap = if velocity.norm() > YIELD_V_MAX && velocity.dot(f) > 0.0 {
-        0.0
-    } else {
-        10.0
+    let lin = Yield {
+        soft: FORCE_SOFT,
+        admittance: FORCE_ADMITTANCE,
+        v_max: YIELD_V_MAX,
+        a_max: 10.0,
     };
-    give_way(&mut cmd.twist.linear, &mut cmd.accel.linear, f, FORCE_SOFT, FORCE_YIELD_GAIN, cap);
-    give_way(
-        &mut cmd.twist.angular,
-        &mut cmd.accel.angular,
-        moment,
-        MOMENT_SOFT,
-        MOMENT_YIELD_GAIN,
-        20.0,
-    );
+    give_way(&mut cmd.twist.linear, &mut cmd.accel.linear, f, velocity, &lin);
+    let ang = Yield {
+        soft: MOMENT_SOFT,
+        admittance: MOMENT_ADMITTANCE,
+        v_max: 1.0,
+        a_max: 20.0,
+    };
+    give_way(&mut cmd.twist.angular, &mut cmd.accel.angular, moment, omega, &ang);
     cmd
 }
 
@@ -162,6 +177,10 @@ pub const RELEASE_FORCE_FRACTION: f64 = 0.8;
 /// Joint damping of the emergency brake, N m s / rad (clipped per joint around the gravity
 /// torque at the torque limits).
 pub const BRAKE_DAMPING: f64 = 30.0;
+/// Gain of the Cartesian brake (deceleration per unit speed), 1/s.
+pub const BRAKE_CARTESIAN_GAIN: f64 = 40.0;
+/// Largest deceleration of the Cartesian brake, m/s².
+pub const BRAKE_CARTESIAN_ACCEL: f64 = 10.0;
 /// The brake also engages when a joint exceeds this fraction of its velocity limit.
 pub const BRAKE_JOINT_SPEED: f64 = 0.8;
 /// The engaged brake is released when the speed has come down to this fraction of the bound that
@@ -536,7 +555,27 @@ impl<'a> SimBody<'a> {
             return None;
         }
         self.brakes += 1;
-        Some(self.low.brake(&dq, BRAKE_DAMPING))
+        if joint_ratio > BRAKE_JOINT_SPEED {
+            // A joint spinning up (a near-singular wrist): damp the joints themselves.
+            return Some(self.low.brake(&dq, BRAKE_DAMPING));
+        }
+        // Too fast near the person: decelerate the end effector itself (operational space), so
+        // that its speed falls monotonically; joint damping slows the joints unequally and, on
+        // a stretched arm, let the end-effector speed rise by 15 % before it fell (measured).
+        let mut a = -pre.ee_vel * BRAKE_CARTESIAN_GAIN;
+        if a.norm() > BRAKE_CARTESIAN_ACCEL {
+            a *= BRAKE_CARTESIAN_ACCEL / a.norm();
+        }
+        let mut w = -pre.ee_omega * BRAKE_CARTESIAN_GAIN;
+        if w.norm() > 4.0 * BRAKE_CARTESIAN_ACCEL {
+            w *= 4.0 * BRAKE_CARTESIAN_ACCEL / w.norm();
+        }
+        let cmd = tandem_control::CartesianCommand {
+            pose: to_ctrl(&pre.ee_pose),
+            twist: Twist::default(),
+            accel: Twist::new(a, w),
+        };
+        Some(self.low.torque(&pre.arm, &cmd))
     }
 
     /// One world tick under `cmd` (computed from the observation `pre`), through the emergency
@@ -583,6 +622,9 @@ impl<'a> SimBody<'a> {
                 ),
             },
         };
+        if std::env::var("TDBG").is_ok() && pre.ee_vel.norm() > 0.3 && self.perceived_dist(pre) < 0.3 {
+            eprintln!("BDBG t={:.3} v={:.3} brake={} backoff={} f={:.1} dist={:.3} dq={:?}", pre.t, pre.ee_vel.norm(), self.braking, self.backing_off, self.low.contact(), self.perceived_dist(pre), pre.arm.dq.as_slice().iter().map(|x| (x*100.0).round()/100.0).collect::<Vec<_>>());
+        }
         self.low.sent(&arm);
         let rec = self.world.step(&Command {
             arm: ArmCommand::Torques(arm),
@@ -824,7 +866,10 @@ impl<'a> SimBody<'a> {
         let dist = self.perceived_dist(obs);
         let limited = self.limiter.limit(&cmd, &state.twist, dist).command;
         let (f, m) = (self.low.contact_force(), self.low.contact_moment());
-        (limit_contact_force(limited, &f, &m, &obs.ee_vel), dist)
+        (
+            limit_contact_force(limited, &f, &m, &obs.ee_vel, &obs.ee_omega),
+            dist,
+        )
     }
 
     /// One tick following the tracker's current plan through the limiter.

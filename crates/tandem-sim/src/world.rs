@@ -25,6 +25,9 @@ use tandem_control::{
     ArmModel, ArmState, CartesianCommand, Osc, OscGains, Robot, TaskInertia, Vector7,
 };
 
+/// Time the gripper's fingers take to centre a grasped shoe on the nominal handle, seconds.
+pub const CENTRING_TIME: f64 = 0.3;
+
 /// What the arm is told to do this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ArmCommand {
@@ -208,6 +211,8 @@ pub struct World {
     fallen_at: f64,
     ins: Insertion,
     contact: Contact,
+    grip_rel: Pose,
+    grip_t: f64,
     block_axial: f64,
     wrist: (Vector3<f64>, Vector3<f64>),
     fitted: bool,
@@ -306,6 +311,8 @@ impl World {
             fallen_at: 0.0,
             ins: Insertion::default(),
             contact: Contact::default(),
+            grip_rel: Pose::identity(),
+            grip_t: f64::NEG_INFINITY,
             block_axial: faults
                 .blocked_at_depth
                 .map_or(0.0, |d| cfg.shoe.length * (1.0 - d)),
@@ -641,7 +648,10 @@ impl World {
             self.push(EventKind::GraspFailed);
             return;
         }
-        // The fingers centre the shoe's handle: from now on the shoe sits at the nominal handle.
+        // The fingers centre the shoe's handle: over CENTRING_TIME the shoe moves from where it
+        // was grasped to the nominal handle, and sits there from then on.
+        self.grip_rel = self.ee.inverse() * self.shoe_pose;
+        self.grip_t = self.t;
         self.shoe_place = ShoePlace::InGripper;
         let com = self.shoe_com_in_tool();
         self.plant.grasp_payload(&com);
@@ -690,7 +700,19 @@ impl World {
 
     fn place_shoe(&mut self) {
         match self.shoe_place {
-            ShoePlace::InGripper => self.shoe_pose = self.cfg.shoe.shoe_for_ee(&self.ee),
+            ShoePlace::InGripper => {
+                let s = ((self.t - self.grip_t) / CENTRING_TIME).clamp(0.0, 1.0);
+                let nominal = self.cfg.shoe.handle.inverse();
+                let rel = if s >= 1.0 {
+                    nominal
+                } else {
+                    crate::geom::pose(
+                        self.grip_rel.translation.vector.lerp(&nominal.translation.vector, s),
+                        self.grip_rel.rotation.slerp(&nominal.rotation, s),
+                    )
+                };
+                self.shoe_pose = self.ee * rel;
+            }
             ShoePlace::OnFoot => self.shoe_pose = self.foot.pose() * self.shoe_rel,
             ShoePlace::OnStand | ShoePlace::HeldByUser | ShoePlace::Fallen => {}
         }
