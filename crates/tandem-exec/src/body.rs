@@ -830,12 +830,36 @@ impl<'a> SimBody<'a> {
             return;
         };
         let g = self.world.config().shoe;
-        let target = to_ctrl(&g.ee_for_shoe(&shoe));
+        self.align_to(&g.ee_for_shoe(&shoe), GRASP_REACH, log);
+    }
+
+    /// Fine alignment at the end of the approach, for the same reason as
+    /// [`SimBody::align_for_grasp`]: the servo brings the held shoe to the entry pose of the
+    /// perceived (filtered) foot; a shoe the learned approach left with its rim on the toes is
+    /// backed out to the entry (the contact limiting keeps it from pressing on the way).
+    fn align_for_insertion(&mut self, log: &mut EpisodeLog) {
+        let obs = self.world.observe();
+        let Some(foot) = self.foot.filtered() else {
+            return;
+        };
+        if !obs.holding {
+            return;
+        }
+        let g = self.world.config().shoe;
+        self.align_to(&g.ee_for_shoe(&g.entry_shoe_pose(&foot)), REACH, log);
+    }
+
+    /// The servo of the fine alignments: LQT on the single end-effector target `goal`, at most
+    /// 1.5 s, until within 4 mm and slower than 2 cm/s; nothing if the target is out of `reach` or
+    /// more than 8 cm away (misperceived).
+    fn align_to(&mut self, goal: &Pose, reach: f64, log: &mut EpisodeLog) {
+        let obs = self.world.observe();
+        let target = to_ctrl(goal);
         let mut t = [PoseTarget::at_pose(&target, 1e4, 1e3)];
         for i in 6..9 {
             t[0].lambda[(i, i)] = 1e2;
         }
-        clamp_to_reach(&mut t, GRASP_REACH);
+        clamp_to_reach(&mut t, reach);
         // A shoe out of reach (or misperceived far away) is not servoed to.
         if (t[0].position - target.position).norm() > 1e-9
             || (target.position - obs.ee_pose.translation.vector).norm() > 0.08
@@ -1199,6 +1223,9 @@ impl Body for SimBody<'_> {
                     report.fault = Some(e);
                     return report;
                 }
+            }
+            if p == Primitive::ApproachFoot {
+                self.align_for_insertion(log);
             }
             if p == Primitive::GraspShoe {
                 self.align_for_grasp(log);
