@@ -649,9 +649,14 @@ impl World {
             return;
         }
         // The fingers centre the shoe's handle: over CENTRING_TIME the shoe moves from where it
-        // was grasped to the nominal handle, and sits there from then on.
+        // was grasped to the nominal handle, and sits there from then on; a shoe on the foot is
+        // held by it and stays as it was grasped (the fingers conform instead).
         self.grip_rel = self.ee.inverse() * self.shoe_pose;
-        self.grip_t = self.t;
+        self.grip_t = if self.shoe_place == ShoePlace::OnFoot {
+            f64::INFINITY
+        } else {
+            self.t
+        };
         self.shoe_place = ShoePlace::InGripper;
         let com = self.shoe_com_in_tool();
         self.plant.grasp_payload(&com);
@@ -669,7 +674,10 @@ impl World {
         let c = &self.cfg.contact;
         if self.ins.depth >= c.stay_depth && self.ins.lateral < c.foot_radius + c.tol_pos {
             self.shoe_place = ShoePlace::OnFoot;
-            self.shoe_rel = self.foot.pose().inverse() * self.shoe_pose;
+            // Let go, the shoe settles on the foot where it was along it (never beyond the fit),
+            // straightened by the foot inside it: no penetration is left to spring back.
+            let axial = (self.foot.pose().inverse() * self.shoe_pose).translation.vector.x;
+            self.shoe_rel = Pose::translation(axial.max(0.0), 0.0, 0.0);
             if self.fitted {
                 self.user.fitted_shoe_released(self.t);
             }
@@ -701,7 +709,11 @@ impl World {
     fn place_shoe(&mut self) {
         match self.shoe_place {
             ShoePlace::InGripper => {
-                let s = ((self.t - self.grip_t) / CENTRING_TIME).clamp(0.0, 1.0);
+                let s = if self.grip_t.is_finite() {
+                    ((self.t - self.grip_t) / CENTRING_TIME).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 let nominal = self.cfg.shoe.handle.inverse();
                 let rel = if s >= 1.0 {
                     nominal
