@@ -5,7 +5,7 @@
 //! as JSON on stdout (the tables then go to stderr). The exit code is 0 when every check holds and no
 //! safety bound was crossed, 1 otherwise.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use std::io::Write;
 use std::process::ExitCode;
 use tandem_exec::experiments::{ExperimentKind, ExperimentOptions, run_experiment};
@@ -51,6 +51,11 @@ pub struct ExperimentArgs {
     /// inertias ±X, centres of mass, payload, friction, sensor bias, latency (0 = exact model).
     #[arg(long, default_value_t = tandem_sim::DEFAULT_MODEL_ERROR)]
     model_error: f64,
+    /// The arm: panda, ur5, baxter-left (Baxter's left arm) or FILE.urdf:ROOT:TIP (a chain of a
+    /// URDF file, its base at the world origin, tool at the tip link, home mid-range). The
+    /// learned primitives are in the world frame; the shipped arms are placed to reach the scene.
+    #[arg(long, default_value = "panda")]
+    robot: tandem_control::RobotSpec,
 }
 
 fn fmt_row(r: &Row) -> String {
@@ -128,6 +133,9 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     if args.threads == Some(0) {
         anyhow::bail!("--threads must be at least 1");
     }
+    // A bad robot is reported before anything is learned or run.
+    tandem_control::Robot::from_spec(&args.robot)
+        .with_context(|| format!("--robot {}", args.robot))?;
     let t0 = std::time::Instant::now();
     let lib_opts = LibraryOptions {
         path: args.models.clone(),
@@ -151,6 +159,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             .threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         model_error: args.model_error,
+        robot: args.robot.clone(),
     };
     let mut tables = Vec::new();
     let stdout = std::io::stdout();

@@ -53,6 +53,11 @@ pub struct RunArgs {
     /// Only print the summary, not the narration.
     #[arg(long)]
     quiet: bool,
+    /// The arm: panda, ur5, baxter-left (Baxter's left arm) or FILE.urdf:ROOT:TIP (a chain of a
+    /// URDF file, its base at the world origin, tool at the tip link, home mid-range). The
+    /// learned primitives are in the world frame; the shipped arms are placed to reach the scene.
+    #[arg(long, default_value = "panda")]
+    robot: tandem_control::RobotSpec,
 }
 
 /// Entry point of `tandem run`.
@@ -83,6 +88,9 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             .collect();
         crate::report::check_report_dir(dir, &prefixes, args.force)?;
     }
+    // A bad robot is reported before anything is learned or written.
+    tandem_control::Robot::from_spec(&args.robot)
+        .with_context(|| format!("--robot {}", args.robot))?;
     let t0 = std::time::Instant::now();
     let lib_opts = LibraryOptions {
         path: args.models.clone(),
@@ -106,6 +114,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         user_true,
         replanning: !args.fixed_plan,
         model_error: args.model_error,
+        robot: args.robot.clone(),
         ..Scenario::default()
     };
     let mut fitted_all = true;

@@ -46,6 +46,37 @@ pub const PANDA_READY: [f64; 7] = [
     std::f64::consts::FRAC_PI_4,
 ];
 
+/// Distance from the UR5's flange (`tool0`) to the TCP of its gripper along z (metres), of the
+/// order of a Robotiq 2F-85's fingertip centre.
+pub const UR5_GRIPPER_TCP_D: f64 = 0.12;
+
+/// The UR5's home configuration (rad): elbow up, wrist down, the TCP at the Panda's home TCP
+/// pose ([`PANDA_READY`]'s: (0.307, 0, 0.487) m, pointing down, x forward). Found by the damped
+/// least-squares inverse kinematics of `tandem-sim` (`reach::solve_ik`) from
+/// [0, −1.9, 1.9, −π/2, −π/2, 0]; `tandem-sim`'s tests check it.
+pub const UR5_HOME: [f64; 7] = [
+    -0.363437, -1.919035, 1.383459, -1.035231, -1.570801, -0.363433, 0.0,
+];
+
+/// Where Baxter's left shoulder (the `left_s1` joint) is placed in the world (metres).
+pub const BAXTER_SHOULDER: [f64; 3] = [0.0, 0.0, 0.45];
+
+/// Baxter's left arm's home configuration (rad), the TCP at the Panda's home TCP pose, found like
+/// [`UR5_HOME`] from Baxter's neutral pose [0, −0.55, 0, 0.75, 0, 1.26, 0].
+pub const BAXTER_HOME: [f64; 7] = [0.0, -1.928391, 0.0, 1.744558, 0.0, 1.754629, 0.0];
+
+/// The Panda's workspace radius around its shoulder for tracked motions (metres, about 0.82 of
+/// its 0.855 m maximum reach); [`Robot::reach`] scales it for other arms.
+pub const PANDA_REACH: f64 = 0.70;
+/// The Panda's workspace radius for grasping (metres); [`Robot::grasp_reach`].
+pub const PANDA_GRASP_REACH: f64 = 0.76;
+
+/// [`Robot::arm_length`] of the Panda (computed once).
+fn panda_arm_length() -> f64 {
+    static L: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    *L.get_or_init(|| Robot::panda().arm_length())
+}
+
 /// Joint limits (entries beyond the arm's joints are zero, velocity limits one).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointLimits {
@@ -102,6 +133,13 @@ pub struct Robot {
     pub home: Vector7,
     /// Reflected rotor inertia (armature) of each joint, kg m², on the mass-matrix diagonal.
     pub armature: Vector7,
+    /// Placement of the chain's root link in the world (world ← root). The chain is kept in world
+    /// coordinates: the placement is folded into the first joint's origin ([`Robot::placed`]),
+    /// so the tool pose, the Jacobian's linear and angular rows and J̇ q̇ come out in the world
+    /// frame and gravity is the world's (0, 0, −9.81), for the controller's model and for every
+    /// copy of the chain (the simulated plant) alike. Identity for the Panda, whose base frame is
+    /// the world frame.
+    pub base: Isometry3<f64>,
 }
 
 impl Robot {
@@ -135,7 +173,74 @@ impl Robot {
             limits,
             home,
             armature: Vector7::zeros(),
+            base: Isometry3::identity(),
         })
+    }
+
+    /// The robot with its root link placed at `base` in the world (world ← root), replacing the
+    /// current placement: the first joint's origin becomes `base · base_old⁻¹ · origin`.
+    pub fn placed(mut self, base: Isometry3<f64>) -> Self {
+        let delta = base * self.base.inverse();
+        if let Some(j) = self.chain.joints.first_mut() {
+            j.origin = delta * j.origin;
+        }
+        self.base = base;
+        self
+    }
+
+    /// The centre of the arm's workspace: the world position of the second joint's origin (the
+    /// shoulder, for the Panda its joint-2 axis at (0, 0, 0.333) m) at home; the first joint's
+    /// origin for a one-joint chain.
+    pub fn shoulder(&self) -> Vector3<f64> {
+        let j = &self.chain.joints;
+        match j.get(1) {
+            None => j[0].origin.translation.vector,
+            Some(j1) => {
+                // The first joint's motion at home, then the second joint's origin (no allocation).
+                let motion = match j[0].kind {
+                    crate::rbd::JointKind::Revolute => {
+                        Isometry3::rotation(j[0].axis * self.home[0])
+                    }
+                    crate::rbd::JointKind::Prismatic => {
+                        Isometry3::translation(0.0, 0.0, 0.0)
+                            * Translation3::from(j[0].axis * self.home[0])
+                    }
+                };
+                (j[0].origin * motion * j1.origin).translation.vector
+            }
+        }
+    }
+
+    /// The length of the arm from the shoulder ([`Robot::shoulder`]) to the tool centre point:
+    /// the sum of the distances between successive joint origins past the shoulder, the tip
+    /// offset and the tool (metres; an upper bound of the distance the tool can get from the
+    /// shoulder; 1.090 m for the Panda with its hand).
+    pub fn arm_length(&self) -> f64 {
+        let j = &self.chain.joints;
+        let links: f64 = j
+            .iter()
+            .skip(2)
+            .map(|j| j.origin.translation.vector.norm())
+            .sum();
+        links
+            + (self.chain.tip_offset * self.tool)
+                .translation
+                .vector
+                .norm()
+    }
+
+    /// Targets farther than this from the shoulder are pulled back onto this sphere (metres):
+    /// beyond it the arm is nearly stretched, close to the elbow singularity, where small tool
+    /// speeds need large joint speeds and braking is slow. [`PANDA_REACH`] for the Panda, scaled
+    /// by [`Robot::arm_length`] for the others.
+    pub fn reach(&self) -> f64 {
+        PANDA_REACH * self.arm_length() / panda_arm_length()
+    }
+
+    /// The reach allowed for grasping the shoe (metres from the shoulder, slow and settling
+    /// motions): [`PANDA_GRASP_REACH`] for the Panda, scaled like [`Robot::reach`].
+    pub fn grasp_reach(&self) -> f64 {
+        PANDA_GRASP_REACH * self.arm_length() / panda_arm_length()
     }
 
     /// The Franka Emika Panda from the shipped URDF (`panda_link0` → `panda_link8`, hand and
@@ -154,6 +259,40 @@ impl Robot {
         r
     }
 
+    /// The Universal Robots UR5 (`base_link` → `tool0`), its base at the world origin (where the
+    /// Panda's is), with a gripper whose TCP is [`UR5_GRIPPER_TCP_D`] along `tool0`'s z and turned
+    /// −π/2 about it, so that at home the TCP has the Panda's home orientation (pointing down, x
+    /// forward). Home: elbow up, the TCP at the Panda's home TCP ([`UR5_HOME`]).
+    pub fn ur5() -> Result<Self> {
+        let tool = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, UR5_GRIPPER_TCP_D),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -std::f64::consts::FRAC_PI_2),
+        );
+        let mut r = Self::new(Chain::ur5(), tool, Vector7::from(UR5_HOME))?;
+        r.armature = Vector7::from([0.3, 0.3, 0.2, 0.05, 0.05, 0.05, 0.0]);
+        Ok(r)
+    }
+
+    /// Baxter's left arm (`base` → `left_gripper`, the electric gripper's finger centre), placed
+    /// so that the arm's mount faces the world's +x (Baxter's `base` turned −π/4 about z: the
+    /// left arm is mounted at +π/4 on the torso) and its shoulder ([`Robot::shoulder`], the
+    /// `left_s1` joint) sits at [`BAXTER_SHOULDER`], 0.12 m above the Panda's: from there the
+    /// gripper pointing down reaches the foot, the stand and the user's hand with the wrist
+    /// inside its limits. The tool is `left_gripper` turned π about z, so that at home the TCP
+    /// has the Panda's home orientation. Home: [`BAXTER_HOME`].
+    pub fn baxter_left() -> Result<Self> {
+        let tool = Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+        );
+        let mut r = Self::new(Chain::baxter_left(), tool, Vector7::from(BAXTER_HOME))?;
+        r.armature = Vector7::from([0.3, 0.3, 0.2, 0.2, 0.05, 0.05, 0.05]);
+        let turn = Isometry3::rotation(Vector3::z() * -std::f64::consts::FRAC_PI_4);
+        let r = r.placed(turn);
+        let shift = Vector3::from(BAXTER_SHOULDER) - r.shoulder();
+        Ok(r.placed(Translation3::from(shift) * turn))
+    }
+
     /// An arm from a [`RobotSpec`] (`panda`, `ur5`, `baxter-left` or `FILE.urdf:ROOT:TIP`): the
     /// shipped ones with their usual tool and home; a file's with the tip link as tool and the
     /// middle of the joint ranges as home.
@@ -164,20 +303,8 @@ impl Robot {
         };
         Ok(match spec {
             RobotSpec::Panda => Self::panda(),
-            RobotSpec::Ur5 => {
-                // Elbow up, tool pointing down, in front of the base.
-                let home = Vector7::from([0.0, -1.9, 1.9, -1.571, -1.571, 0.0, 0.0]);
-                let mut r = Self::new(Chain::ur5(), Isometry3::identity(), home).map_err(map)?;
-                r.armature = Vector7::from([0.3, 0.3, 0.2, 0.05, 0.05, 0.05, 0.0]);
-                r
-            }
-            RobotSpec::BaxterLeft => {
-                let home = Vector7::from([0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0]);
-                let mut r =
-                    Self::new(Chain::baxter_left(), Isometry3::identity(), home).map_err(map)?;
-                r.armature = Vector7::from([0.3, 0.3, 0.2, 0.2, 0.05, 0.05, 0.05]);
-                r
-            }
+            RobotSpec::Ur5 => Self::ur5().map_err(map)?,
+            RobotSpec::BaxterLeft => Self::baxter_left().map_err(map)?,
             RobotSpec::File { .. } => {
                 let chain = spec.load()?;
                 let mid = JointLimits::of_chain(&chain).middle();

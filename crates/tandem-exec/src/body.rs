@@ -41,10 +41,12 @@ use tandem_sim::{EventKind, FramePose, Pose};
 /// Ticks between checks of the foot frame (50 Hz at 1 kHz).
 pub const REFRAME_TICKS: u64 = 20;
 /// Centre of the reachable workspace: the Panda's shoulder (joint 2 axis), base frame, metres.
+/// The body uses its robot's ([`tandem_control::Robot::shoulder`]); this is the Panda's.
 pub const SHOULDER: [f64; 3] = [0.0, 0.0, 0.333];
 /// Targets farther than this from the shoulder are pulled back onto this sphere (metres): beyond
 /// it the arm is nearly stretched, close to the elbow singularity, where small end-effector speeds
-/// need large joint speeds and braking is slow.
+/// need large joint speeds and braking is slow. The Panda's; the body uses its robot's
+/// ([`tandem_control::Robot::reach`], scaled by the arm's length).
 pub const REACH: f64 = 0.70;
 
 /// Reach allowed for grasping the shoe (metres from the shoulder): a grasp happens at the stand
@@ -59,9 +61,15 @@ pub fn clamp_to_workspace(targets: &mut [PoseTarget]) {
 }
 
 /// Pulls every target position back onto the sphere of radius `reach` (metres) around the
-/// shoulder.
+/// Panda's shoulder.
 pub fn clamp_to_reach(targets: &mut [PoseTarget], reach: f64) {
-    let c = Vector3::from(SHOULDER);
+    clamp_around(targets, &Vector3::from(SHOULDER), reach);
+}
+
+/// Pulls every target position back onto the sphere of radius `reach` (metres) around `c` (a
+/// robot's shoulder).
+pub fn clamp_around(targets: &mut [PoseTarget], c: &Vector3<f64>, reach: f64) {
+    let c = *c;
     for t in targets {
         let d = t.position - c;
         let n = d.norm();
@@ -122,7 +130,14 @@ pub fn limit_contact_force(
     moment: &Vector3<f64>,
     velocity: &Vector3<f64>,
 ) -> tandem_control::CartesianCommand {
-    fn give_way(v: &mut Vector3<f64>, a: &mut Vector3<f64>, w: &Vector3<f64>, soft: f64, gain: f64, cap: f64) {
+    fn give_way(
+        v: &mut Vector3<f64>,
+        a: &mut Vector3<f64>,
+        w: &Vector3<f64>,
+        soft: f64,
+        gain: f64,
+        cap: f64,
+    ) {
         let m = w.norm();
         if m <= soft || !m.is_finite() {
             return;
@@ -144,7 +159,14 @@ pub fn limit_contact_force(
     } else {
         10.0
     };
-    give_way(&mut cmd.twist.linear, &mut cmd.accel.linear, f, FORCE_SOFT, FORCE_YIELD_GAIN, cap);
+    give_way(
+        &mut cmd.twist.linear,
+        &mut cmd.accel.linear,
+        f,
+        FORCE_SOFT,
+        FORCE_YIELD_GAIN,
+        cap,
+    );
     give_way(
         &mut cmd.twist.angular,
         &mut cmd.accel.angular,
@@ -709,7 +731,7 @@ impl<'a> SimBody<'a> {
             .pose()
             .map(|f| g.insertion(&g.shoe_for_ee(&o.ee_pose), &f).axial);
         let (t0, mut low_since) = (o.t, None::<f64>);
-        let c = Vector3::from(SHOULDER);
+        let (c, reach) = (self.low.robot().shoulder(), self.low.robot().reach());
         let f_low = 0.2 * self.monitors.cfg.force_bound;
         loop {
             let o = self.world.observe();
@@ -729,7 +751,7 @@ impl<'a> SimBody<'a> {
                 }
             }
             let radial = o.ee_pose.translation.vector - c;
-            if radial.norm() > REACH {
+            if radial.norm() > reach {
                 let ur = radial / radial.norm();
                 let out = v_des.dot(&ur);
                 if out > 0.0 {
@@ -793,7 +815,8 @@ impl<'a> SimBody<'a> {
         for i in 6..9 {
             t[0].lambda[(i, i)] = 1e2;
         }
-        clamp_to_reach(&mut t, GRASP_REACH);
+        let r = self.low.robot();
+        clamp_around(&mut t, &r.shoulder(), r.grasp_reach());
         // A shoe out of reach (or misperceived far away) is not servoed to.
         if (t[0].position - target.position).norm() > 1e-9
             || (target.position - obs.ee_pose.translation.vector).norm() > 0.08
@@ -918,10 +941,11 @@ impl<'a> SimBody<'a> {
     ) -> Result<Option<crate::monitor::Trip>, String> {
         let dt = self.world.config().dt;
         let factor = speed.duration_factor();
-        let reach = if prim == Primitive::GraspShoe {
-            GRASP_REACH
+        let r = self.low.robot();
+        let (shoulder, reach) = if prim == Primitive::GraspShoe {
+            (r.shoulder(), r.grasp_reach())
         } else {
-            REACH
+            (r.shoulder(), r.reach())
         };
         let obs = self.world.observe();
         let mut frames = self.frames(&obs);
@@ -929,7 +953,7 @@ impl<'a> SimBody<'a> {
             .lib
             .targets_at(prim, &frames, factor)
             .map_err(|e| format!("reproducing {}: {e}", prim.name()))?;
-        clamp_to_reach(&mut targets, reach);
+        clamp_around(&mut targets, &shoulder, reach);
         let mut current = targets.clone();
         let mut lambda_q = frames[1].q;
         let seq = self
@@ -960,7 +984,7 @@ impl<'a> SimBody<'a> {
                 if moved {
                     frames[1] = fresh[1];
                     if let Ok(mut t) = self.lib.targets_at(prim, &frames, factor) {
-                        clamp_to_reach(&mut t, reach);
+                        clamp_around(&mut t, &shoulder, reach);
                         if turned {
                             // The frame turned: the precisions change, the gains are redone.
                             lambda_q = fresh[1].q;

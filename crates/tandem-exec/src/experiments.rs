@@ -54,6 +54,8 @@ pub struct ExperimentOptions {
     /// Spread of the simulated arm's parameters around the controller's model
     /// ([`tandem_sim::PlantConfig::model_error`]), for every condition.
     pub model_error: f64,
+    /// The arm, for every condition.
+    pub robot: tandem_control::RobotSpec,
 }
 
 impl Default for ExperimentOptions {
@@ -63,6 +65,7 @@ impl Default for ExperimentOptions {
             seed: 1,
             threads: 2,
             model_error: tandem_sim::DEFAULT_MODEL_ERROR,
+            robot: tandem_control::RobotSpec::Panda,
         }
     }
 }
@@ -75,7 +78,11 @@ fn run_rows(
 ) -> Result<Vec<(Row, Vec<EpisodeSummary>)>, crate::system::SystemError> {
     // Validate once (the configuration is the same for every seed).
     for sc in scenarios {
-        sc.validate()?;
+        Scenario {
+            robot: opts.robot.clone(),
+            ..sc.clone()
+        }
+        .validate()?;
     }
     // One pool over all (condition, seed) jobs, so that a long episode of one condition does not
     // leave the other workers idle at the condition's end. Job j is condition j / n, seed j % n.
@@ -85,6 +92,7 @@ fn run_rows(
             let (c, i) = (j as usize / n, j % n as u64);
             let sc = Scenario {
                 model_error: opts.model_error,
+                robot: opts.robot.clone(),
                 ..scenarios[c].clone()
             };
             run_scenario(lib, &sc, opts.seed + i, None).map(|o| o.summary)

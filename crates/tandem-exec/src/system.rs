@@ -9,6 +9,7 @@ use crate::speech::Speaker;
 use crate::stats::EpisodeSummary;
 use crate::trace::Trace;
 use crate::user::{Speed, UserModel};
+use tandem_control::{Robot, RobotSpec};
 use tandem_sim::world::{Faults, World};
 use tandem_sim::{SpeedPref, UserParams, UserProfile, WorldConfig};
 
@@ -29,6 +30,9 @@ pub enum SystemError {
     /// The controller rejected its configuration.
     #[error(transparent)]
     Body(#[from] BodyError),
+    /// The robot could not be loaded.
+    #[error("robot: {0}")]
+    Robot(#[from] tandem_control::UrdfError),
 }
 
 /// One experimental condition: who the planner thinks the user is, who the user is, how the user
@@ -55,6 +59,9 @@ pub struct Scenario {
     pub random_scene: bool,
     /// Spread of the simulated arm's parameters around the controller's model (0 = exact).
     pub model_error: f64,
+    /// The arm (placed in the world so that it reaches the scene; the learned primitives are in
+    /// the world frame and run on any of them).
+    pub robot: RobotSpec,
 }
 
 impl Default for Scenario {
@@ -72,12 +79,13 @@ impl Default for Scenario {
             max_actions: 200,
             random_scene: true,
             model_error: tandem_sim::DEFAULT_MODEL_ERROR,
+            robot: RobotSpec::Panda,
         }
     }
 }
 
 impl Scenario {
-    /// Checks the configuration (user parameters) once.
+    /// Checks the configuration (user parameters, the robot loads) once.
     pub fn validate(&self) -> Result<(), SystemError> {
         self.user_params.validate()?;
         tandem_sim::PlantConfig {
@@ -85,6 +93,7 @@ impl Scenario {
             ..tandem_sim::PlantConfig::default()
         }
         .validate()?;
+        Robot::from_spec(&self.robot)?;
         Ok(())
     }
 }
@@ -139,7 +148,16 @@ pub fn run_scenario(
         WorldConfig::default()
     };
     cfg.plant.model_error = sc.model_error;
-    let world = World::new(cfg, profile(sc.user_true), sc.user_params, sc.faults, seed)?;
+    // The URDF is parsed once per episode (about a millisecond), never in the loop.
+    let robot = Robot::from_spec(&sc.robot)?;
+    let world = World::with_robot(
+        robot,
+        cfg,
+        profile(sc.user_true),
+        sc.user_params,
+        sc.faults,
+        seed,
+    )?;
     let speaker = Speaker::new(extras.speak);
     let mut body = SimBody::new(world, lib, speaker, extras.trace)?;
     let mut log = extras.log.unwrap_or_default();

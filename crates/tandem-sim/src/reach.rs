@@ -38,8 +38,13 @@ pub fn solve_ik(
     margin: f64,
 ) -> IkResult {
     let lim = model.robot.limits;
-    let lo = lim.q_min.add_scalar(margin);
-    let hi = lim.q_max.add_scalar(-margin);
+    let mut lo = lim.q_min.add_scalar(margin);
+    let mut hi = lim.q_max.add_scalar(-margin);
+    // The inert entries of a shorter arm stay at 0.
+    for i in model.dof()..lo.len() {
+        lo[i] = 0.0;
+        hi[i] = 0.0;
+    }
     let mut q = q0.sup(&lo).inf(&hi);
     let posture = model.robot.home;
     let lambda2 = 1e-4;
