@@ -1063,3 +1063,49 @@ fn plan_simulate_zero_does_not_invent_figures() {
         );
     }
 }
+
+// ------------------------------------------------------------------------------------------------
+// --robot
+// ------------------------------------------------------------------------------------------------
+
+#[test]
+fn a_bad_robot_is_a_clear_error() {
+    let dir = TempDir::new("bad_robot");
+    let out = tandem(&dir.0, &[&"run", &"--robot", &"pand", &"--quiet"]);
+    out.failure("run --robot pand");
+    assert!(
+        out.stderr.contains("robot specification \"pand\""),
+        "{}",
+        out.stderr
+    );
+    let bad = dir.write(
+        "arm.urdf",
+        "<robot name=\"a\"><link name=\"base\"/></robot>",
+    );
+    let spec = format!("{}:base:tool", bad.display());
+    for cmd in ["run", "experiment"] {
+        let args: Vec<&dyn AsRef<std::ffi::OsStr>> = if cmd == "run" {
+            vec![&"run", &"--robot", &spec, &"--quiet"]
+        } else {
+            vec![
+                &"experiment",
+                &"ask",
+                &"--robot",
+                &spec,
+                &"--episodes",
+                &"1",
+            ]
+        };
+        let out = tandem(&dir.0, &args);
+        out.failure(cmd);
+        assert!(
+            out.stderr.contains("arm.urdf") && out.stderr.contains("link \"tool\""),
+            "{cmd}: {}",
+            out.stderr
+        );
+    }
+    let missing = format!("{}:base:tool", dir.path("missing.urdf").display());
+    let out = tandem(&dir.0, &[&"run", &"--robot", &missing, &"--quiet"]);
+    out.failure("run --robot missing.urdf");
+    assert!(out.stderr.contains("missing.urdf"), "{}", out.stderr);
+}

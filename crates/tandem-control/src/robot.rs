@@ -492,4 +492,67 @@ mod tests {
         assert_eq!(k.mass[(6, 6)], 1.0);
         assert_eq!(k.jacobian.column(6).norm(), 0.0);
     }
+
+    #[test]
+    fn panda_workspace_is_unchanged() {
+        let p = Robot::panda();
+        assert_eq!(p.base, Isometry3::identity());
+        assert!((p.shoulder() - Vector3::new(0.0, 0.0, 0.333)).norm() < 1e-12);
+        assert!((p.reach() - 0.70).abs() < 1e-12);
+        assert!((p.grasp_reach() - 0.76).abs() < 1e-12);
+        for r in [Robot::ur5().unwrap(), Robot::baxter_left().unwrap()] {
+            assert!(r.reach() > 0.7 && r.reach() < 0.85, "{}", r.reach());
+            assert!(r.grasp_reach() > r.reach());
+        }
+    }
+
+    #[test]
+    fn placement_moves_kinematics_and_keeps_gravity_in_the_world() {
+        // A placed arm is the unplaced one seen from the world: tool pose T_base · T(q), the
+        // Jacobian's rows rotated, J̇ q̇ rotated, and the dynamics those of the unplaced arm under
+        // the world's gravity turned into its root frame.
+        let r0 = Robot::from_spec(&RobotSpec::BaxterLeft)
+            .unwrap()
+            .placed(Isometry3::identity());
+        let base = Isometry3::from_parts(
+            Translation3::new(-0.3, 0.2, 0.1),
+            UnitQuaternion::from_euler_angles(0.2, -0.3, 0.7),
+        );
+        let r1 = r0.clone().placed(base);
+        assert_eq!(r1.base, base);
+        let (mut m0, mut m1) = (ArmModel::new(r0.clone()), ArmModel::new(r1));
+        let q = r0.home + Vector7::from([0.1, -0.2, 0.3, 0.1, -0.1, 0.2, 0.1]);
+        let dq = Vector7::from([0.3, -0.2, 0.5, 0.4, -0.6, 0.2, 0.7]);
+        let (k0, k1) = (m0.kinematics(&q, &dq), m1.kinematics(&q, &dq));
+        let rot = base.rotation;
+        assert!(
+            (k1.pose.position - base.transform_point(&k0.pose.position.into()).coords).norm()
+                < 1e-12
+        );
+        assert!(k1.pose.orientation.angle_to(&(rot * k0.pose.orientation)) < 1e-9);
+        for c in 0..7 {
+            let (a, b) = (k0.jacobian.column(c), k1.jacobian.column(c));
+            let lin = rot * Vector3::new(a[0], a[1], a[2]);
+            let ang = rot * Vector3::new(a[3], a[4], a[5]);
+            assert!((lin - Vector3::new(b[0], b[1], b[2])).norm() < 1e-12);
+            assert!((ang - Vector3::new(b[3], b[4], b[5])).norm() < 1e-12);
+        }
+        let (b0, b1) = (k0.bias_accel, k1.bias_accel);
+        let lin = rot * Vector3::new(b0[0], b0[1], b0[2]);
+        assert!((lin - Vector3::new(b1[0], b1[1], b1[2])).norm() < 1e-10);
+        assert!((k0.mass - k1.mass).norm() < 1e-10);
+        let mut r_g = r0.clone();
+        r_g.chain.gravity = rot.inverse() * Vector3::new(0.0, 0.0, -9.81);
+        let k_g = ArmModel::new(r_g).kinematics(&q, &dq);
+        assert!((k_g.gravity - k1.gravity).norm() < 1e-10);
+        assert!((k_g.nle - k1.nle).norm() < 1e-10);
+        // Placing again replaces the placement.
+        let back = m1.robot.clone().placed(Isometry3::identity());
+        assert!(
+            (back.chain.joints[0].origin.translation.vector
+                - r0.chain.joints[0].origin.translation.vector)
+                .norm()
+                < 1e-12
+        );
+    }
 }

@@ -122,6 +122,55 @@ fn demos_are_reachable_by_the_panda() {
     }
 }
 
+/// Every demonstration of every primitive is reachable by `robot`.
+fn demos_reachable_by(robot: Robot) {
+    let name = robot.chain.name.clone();
+    let mut arm = ArmModel::new(robot);
+    let t = teacher();
+    for (prim, demos) in t.all_demos(4, 9).unwrap() {
+        for (i, d) in demos.iter().enumerate() {
+            if let Err((j, r)) = check_demo_reachable(&mut arm, d, 10) {
+                panic!(
+                    "{name}: {} demo {i}: sample {j} unreachable: {r:?}",
+                    prim.name()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn demos_are_reachable_by_the_ur5_and_baxter() {
+    demos_reachable_by(Robot::ur5().unwrap());
+    demos_reachable_by(Robot::baxter_left().unwrap());
+}
+
+#[test]
+fn other_arms_start_at_the_pandas_home_tcp() {
+    // The learned primitives' targets are absolute (world frame): every arm's home TCP is the
+    // Panda's, position and orientation, and its home is the inverse kinematics of that pose.
+    let h = home_pose();
+    for robot in [Robot::ur5().unwrap(), Robot::baxter_left().unwrap()] {
+        let name = robot.chain.name.clone();
+        let home = robot.home;
+        let mut m = ArmModel::new(robot);
+        let p = m.tool_pose(&home);
+        let dp = (p.position - h.translation.vector).norm();
+        let da = p.orientation.angle_to(&h.rotation);
+        assert!(
+            dp < 2e-3 && da < 0.02,
+            "{name}: home TCP off by {dp} m, {da} rad"
+        );
+        let ik = tandem_sim::reach::solve_ik(&mut m, &h, &home, 500, 0.05);
+        assert!(ik.converged, "{name}: {ik:?}");
+        let dq = (tandem_control::Vector7::from(ik.q) - home).amax();
+        assert!(
+            dq < 0.01,
+            "{name}: IK of the home TCP moves the home by {dq} rad"
+        );
+    }
+}
+
 #[test]
 fn demos_are_reproducible_from_the_seed() {
     let t = teacher();

@@ -1,0 +1,57 @@
+//! The same learned primitives (world frame) on other arms: a seeded episode on the UR5 and on
+//! Baxter's left arm, each placed to reach the scene, ends with the shoe fitted (on the UR5 with
+//! no safety violation).
+
+use std::sync::OnceLock;
+use tandem_control::RobotSpec;
+use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario, run_scenario};
+
+fn lib() -> &'static PrimitiveLibrary {
+    static LIB: OnceLock<PrimitiveLibrary> = OnceLock::new();
+    LIB.get_or_init(|| {
+        let opts = LibraryOptions {
+            cache: false,
+            max_iter: 30,
+            ..LibraryOptions::default()
+        };
+        PrimitiveLibrary::learn(&opts).expect("learning the primitives")
+    })
+}
+
+/// Runs one seeded episode on `robot`; asserts the fit and returns the safety violations.
+fn fits_on(robot: RobotSpec, seed: u64) -> usize {
+    let sc = Scenario {
+        label: robot.to_string(),
+        robot: robot.clone(),
+        ..Scenario::default()
+    };
+    sc.validate().unwrap();
+    let out = run_scenario(lib(), &sc, seed, None).unwrap();
+    let s = &out.summary;
+    assert!(s.fitted, "{robot}, seed {seed}: not fitted: {:?}", s.reason);
+    eprintln!("{robot}, seed {seed}: {} safety violations", s.violations);
+    s.violations
+}
+
+#[test]
+fn the_shoe_is_fitted_by_the_ur5() {
+    assert_eq!(fits_on(RobotSpec::Ur5, 3), 0, "UR5: safety violations");
+}
+
+#[test]
+fn the_shoe_is_fitted_by_baxters_left_arm() {
+    // Baxter's shoulder (s1, 50 Nm in the URDF, without the real arm's counterbalance spring)
+    // saturates when the arm is stretched towards the foot, and the speed bound near the foot
+    // is then sometimes crossed: only the fit is asserted.
+    fits_on(RobotSpec::BaxterLeft, 2);
+}
+
+#[test]
+fn a_bad_robot_file_is_an_error() {
+    let sc = Scenario {
+        robot: "no/such/arm.urdf:base:tool".parse().unwrap(),
+        ..Scenario::default()
+    };
+    let e = sc.validate().unwrap_err().to_string();
+    assert!(e.contains("no/such/arm.urdf"), "{e}");
+}
