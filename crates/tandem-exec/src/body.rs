@@ -168,14 +168,26 @@ pub fn limit_contact_force(
         v_max: YIELD_V_MAX,
         a_max: 10.0,
     };
-    give_way(&mut cmd.twist.linear, &mut cmd.accel.linear, f, velocity, &lin);
+    give_way(
+        &mut cmd.twist.linear,
+        &mut cmd.accel.linear,
+        f,
+        velocity,
+        &lin,
+    );
     let ang = Yield {
         soft: MOMENT_SOFT,
         admittance: MOMENT_ADMITTANCE,
         v_max: 1.0,
         a_max: 20.0,
     };
-    give_way(&mut cmd.twist.angular, &mut cmd.accel.angular, moment, omega, &ang);
+    give_way(
+        &mut cmd.twist.angular,
+        &mut cmd.accel.angular,
+        moment,
+        omega,
+        &ang,
+    );
     cmd
 }
 
@@ -630,8 +642,25 @@ impl<'a> SimBody<'a> {
                 ),
             },
         };
-        if std::env::var("TDBG").is_ok() && pre.ee_vel.norm() > 0.3 && self.perceived_dist(pre) < 0.3 {
-            eprintln!("BDBG t={:.3} v={:.3} brake={} backoff={} f={:.1} dist={:.3} dq={:?}", pre.t, pre.ee_vel.norm(), self.braking, self.backing_off, self.low.contact(), self.perceived_dist(pre), pre.arm.dq.as_slice().iter().map(|x| (x*100.0).round()/100.0).collect::<Vec<_>>());
+        if std::env::var("TDBG").is_ok()
+            && pre.ee_vel.norm() > 0.3
+            && self.perceived_dist(pre) < 0.3
+        {
+            eprintln!(
+                "BDBG t={:.3} v={:.3} brake={} backoff={} f={:.1} dist={:.3} dq={:?}",
+                pre.t,
+                pre.ee_vel.norm(),
+                self.braking,
+                self.backing_off,
+                self.low.contact(),
+                self.perceived_dist(pre),
+                pre.arm
+                    .dq
+                    .as_slice()
+                    .iter()
+                    .map(|x| (x * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>()
+            );
         }
         self.low.sent(&arm);
         let rec = self.world.step(&Command {

@@ -327,7 +327,11 @@ impl ContactModel {
         // a moment that turns it back into line (lever x force about the axis of the residual
         // rotation); the part due to the lateral offset, as a force across the axis.
         let turned = self.lever * (ins.angle - self.tol_angle).max(0.0);
-        let w_ang = if e > 0.0 && side < 0.0 { (turned / e).min(1.0) } else { 0.0 };
+        let w_ang = if e > 0.0 && side < 0.0 {
+            (turned / e).min(1.0)
+        } else {
+            0.0
+        };
         let back = (foot.rotation * shoe.rotation.inverse()).scaled_axis();
         let moment = if back.norm() > 1e-9 {
             back / back.norm() * (self.lever * w_ang * f_mis)
@@ -335,7 +339,8 @@ impl ContactModel {
             Vector3::zeros()
         };
         let mut f = x_foot * f_ax + foot.rotation * (across * (side * f_mis * (1.0 - w_ang)));
-        let overlapping = f_ax + f_mis > 0.0 || (ins.depth > 0.0 && e < self.foot_radius + self.tol_pos);
+        let overlapping =
+            f_ax + f_mis > 0.0 || (ins.depth > 0.0 && e < self.foot_radius + self.tol_pos);
         if overlapping {
             // Friction opposes the shoe's axial sliding relative to the foot.
             let fr = (self.slide_friction + self.mu * (f_ax + f_mis))

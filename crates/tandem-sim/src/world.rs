@@ -460,7 +460,17 @@ impl World {
             Contact::default()
         };
         if self.contact.magnitude() > 3.0 && std::env::var("TDBG").is_ok() {
-            eprintln!("DBG t={:.3} ax={:.4} lat={:.4} ang={:.3} pa={:.4} pm={:.4} f={:.1} foot_v={:.3}", self.t, self.ins.axial, self.ins.lateral, self.ins.angle, self.contact.pen_axial, self.contact.pen_mis, self.contact.magnitude(), self.foot.velocity().norm());
+            eprintln!(
+                "DBG t={:.3} ax={:.4} lat={:.4} ang={:.3} pa={:.4} pm={:.4} f={:.1} foot_v={:.3}",
+                self.t,
+                self.ins.axial,
+                self.ins.lateral,
+                self.ins.angle,
+                self.contact.pen_axial,
+                self.contact.pen_mis,
+                self.contact.magnitude(),
+                self.foot.velocity().norm()
+            );
         }
         let fitted = touching && self.cfg.contact.is_fitted(&self.ins);
         if fitted && !self.fitted {
@@ -676,7 +686,10 @@ impl World {
             self.shoe_place = ShoePlace::OnFoot;
             // Let go, the shoe settles on the foot where it was along it (never beyond the fit),
             // straightened by the foot inside it: no penetration is left to spring back.
-            let axial = (self.foot.pose().inverse() * self.shoe_pose).translation.vector.x;
+            let axial = (self.foot.pose().inverse() * self.shoe_pose)
+                .translation
+                .vector
+                .x;
             self.shoe_rel = Pose::translation(axial.max(0.0), 0.0, 0.0);
             if self.fitted {
                 self.user.fitted_shoe_released(self.t);
@@ -719,7 +732,10 @@ impl World {
                     nominal
                 } else {
                     crate::geom::pose(
-                        self.grip_rel.translation.vector.lerp(&nominal.translation.vector, s),
+                        self.grip_rel
+                            .translation
+                            .vector
+                            .lerp(&nominal.translation.vector, s),
                         self.grip_rel.rotation.slerp(&nominal.rotation, s),
                     )
                 };
