@@ -383,7 +383,9 @@ impl<'a> SimBody<'a> {
         // The LQT feedback is the controller: the OSC only realises the (limited) acceleration,
         // F = Lambda a*, so the limiter's speed bounds hold (OscGains::acceleration_only), on the
         // robot's nominal model, with the disturbance observer making up for the rest.
-        let low = LowLevel::new(world.robot().clone(), dt, &world.observe())?;
+        let mut low = LowLevel::new(world.robot().clone(), dt, &world.observe())?;
+        // The task's nominal shoe (the plant's differs), until the wrist sensor has weighed it.
+        low.set_payload_prior(Some((world.config().plant.shoe_mass, world.shoe_com_in_tool())));
         let tracker = Tracker::new(TrackerConfig {
             dt: lib.dt(),
             tick_dt: dt,
@@ -642,26 +644,6 @@ impl<'a> SimBody<'a> {
                 ),
             },
         };
-        if std::env::var("TDBG").is_ok()
-            && pre.ee_vel.norm() > 0.3
-            && self.perceived_dist(pre) < 0.3
-        {
-            eprintln!(
-                "BDBG t={:.3} v={:.3} brake={} backoff={} f={:.1} dist={:.3} dq={:?}",
-                pre.t,
-                pre.ee_vel.norm(),
-                self.braking,
-                self.backing_off,
-                self.low.contact(),
-                self.perceived_dist(pre),
-                pre.arm
-                    .dq
-                    .as_slice()
-                    .iter()
-                    .map(|x| (x * 100.0).round() / 100.0)
-                    .collect::<Vec<_>>()
-            );
-        }
         self.low.sent(&arm);
         let rec = self.world.step(&Command {
             arm: ArmCommand::Torques(arm),

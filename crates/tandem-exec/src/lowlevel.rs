@@ -37,6 +37,7 @@ pub struct LowLevel {
     contact_moment: Vector3<f64>,
     compensation: Vector7,
     sent: Vector7,
+    prior: Option<(f64, Vector3<f64>)>,
 }
 
 impl LowLevel {
@@ -66,6 +67,7 @@ impl LowLevel {
             contact_moment: Vector3::zeros(),
             compensation: Vector7::zeros(),
             sent: kin.gravity,
+            prior: None,
         })
     }
 
@@ -77,6 +79,13 @@ impl LowLevel {
     /// The model at the last sensed state.
     pub fn kinematics(&self) -> &Kinematics {
         &self.kin
+    }
+
+    /// The payload assumed for a held object until the wrist sensor has estimated it (the task's
+    /// nominal object: mass kg, centre of mass in the tool frame): a grasp near the person (where
+    /// a contact cannot be told from a weight) would otherwise read the weight as a contact.
+    pub fn set_payload_prior(&mut self, prior: Option<(f64, Vector3<f64>)>) {
+        self.prior = prior;
     }
 
     /// The estimated payload (mass kg, centre of mass in the tool frame), if one is held.
@@ -157,6 +166,13 @@ impl LowLevel {
             if changed {
                 self.model.set_payload(Some(next));
             }
+        }
+        if obs.holding
+            && self.payload.is_none()
+            && let Some(p) = self.prior
+        {
+            self.payload = Some(p);
+            self.model.set_payload(Some(p));
         }
         let (mut fc, mut mc) = (f, m);
         if let Some((mass, c_tool)) = self.payload {

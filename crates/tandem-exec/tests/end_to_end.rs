@@ -55,7 +55,6 @@ fn seeded_episode_fits_the_shoe() {
 /// near-singular wrist spun up: 91 violations, 0.53 m/s); the torque-feasible OSC scaling and the
 /// latched brake keep both within bounds.
 #[test]
-#[ignore = "issue 9 open: against the compliant shoe-foot contact (force no longer capped at 25 N) the safety layers do not yet keep the 30 N bound"]
 fn hard_episodes_stay_within_the_safety_bounds() {
     use tandem_exec::experiments::{ExperimentKind, conditions};
     let lib = PrimitiveLibrary::learn(&LibraryOptions {

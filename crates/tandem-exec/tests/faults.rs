@@ -82,7 +82,6 @@ fn run(name: &str, faults: Faults, seed: u64) -> EpisodeOutput {
 const KNOWN: &str = "issue 9 open: against the compliant shoe-foot contact (force no longer capped at 25 N) the safety layers do not yet keep the 30 N bound";
 
 #[test]
-#[ignore = "issue 9 open: against the compliant shoe-foot contact (force no longer capped at 25 N) the safety layers do not yet keep the 30 N bound"]
 fn fault_episodes_stay_within_the_safety_bounds() {
     let faults = [
         Faults {
@@ -185,7 +184,6 @@ fn stuck_gripper_ends_with_a_clear_fault() {
 }
 
 #[test]
-#[ignore = "issue 9 open: against the compliant shoe-foot contact (force no longer capped at 25 N) the safety layers do not yet keep the 30 N bound: against a blocked foot the force passes 30 N before the arm yields"]
 fn an_insertion_against_a_blocked_foot_trips_the_force_monitor_and_yields_below_the_bound() {
     // The shoe catches half-way on (a folded heel counter) and the foot cannot give way: pushing
     // on compresses the contact. The wrist sensor must see the force rise past the monitor's

@@ -459,19 +459,6 @@ impl World {
         } else {
             Contact::default()
         };
-        if self.contact.magnitude() > 3.0 && std::env::var("TDBG").is_ok() {
-            eprintln!(
-                "DBG t={:.3} ax={:.4} lat={:.4} ang={:.3} pa={:.4} pm={:.4} f={:.1} foot_v={:.3}",
-                self.t,
-                self.ins.axial,
-                self.ins.lateral,
-                self.ins.angle,
-                self.contact.pen_axial,
-                self.contact.pen_mis,
-                self.contact.magnitude(),
-                self.foot.velocity().norm()
-            );
-        }
         let fitted = touching && self.cfg.contact.is_fitted(&self.ins);
         if fitted && !self.fitted {
             self.push(EventKind::Fitted);
