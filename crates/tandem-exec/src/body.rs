@@ -385,7 +385,10 @@ impl<'a> SimBody<'a> {
         // robot's nominal model, with the disturbance observer making up for the rest.
         let mut low = LowLevel::new(world.robot().clone(), dt, &world.observe())?;
         // The task's nominal shoe (the plant's differs), until the wrist sensor has weighed it.
-        low.set_payload_prior(Some((world.config().plant.shoe_mass, world.shoe_com_in_tool())));
+        low.set_payload_prior(Some((
+            world.config().plant.shoe_mass,
+            world.shoe_com_in_tool(),
+        )));
         let tracker = Tracker::new(TrackerConfig {
             dt: lib.dt(),
             tick_dt: dt,

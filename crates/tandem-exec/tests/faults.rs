@@ -64,46 +64,12 @@ fn run(name: &str, faults: Faults, seed: u64) -> EpisodeOutput {
         lines.first().unwrap().record,
         Record::EpisodeStart { .. }
     ));
-    // The zero-violation requirement is checked by `fault_episodes_stay_within_the_safety_bounds`
-    // (ignored while issue 9 is open); here the count is reported.
-    if out.summary.violations > 0 {
-        eprintln!(
-            "KNOWN FAILING ({KNOWN}): {name}: {} safety violations, max force {:.1} N",
-            out.summary.violations, out.summary.max_force
-        );
-    }
+    assert_eq!(out.summary.violations, 0, "{name}: safety bound crossed");
     eprintln!(
         "{name}: {:?} after {} actions, {} replans, {} trips",
         out.summary.reason, out.summary.actions, out.summary.replans, out.summary.trips
     );
     out
-}
-
-const KNOWN: &str = "issue 9 open: against the compliant shoe-foot contact (force no longer capped at 25 N) the safety layers do not yet keep the 30 N bound";
-
-#[test]
-fn fault_episodes_stay_within_the_safety_bounds() {
-    let faults = [
-        Faults {
-            grasp_fails: 1,
-            ..Faults::default()
-        },
-        Faults {
-            foot_jumps_during_insertion: true,
-            ..Faults::default()
-        },
-        Faults {
-            perception_dropout_burst: Some(DropoutBurst {
-                start: 7.0,
-                duration: 1.5,
-            }),
-            ..Faults::default()
-        },
-    ];
-    for (i, f) in faults.into_iter().enumerate() {
-        let out = run(&format!("safety-{i}"), f, 4);
-        assert_eq!(out.summary.violations, 0, "fault {i}: {:?}", out.summary);
-    }
 }
 
 fn has_replan(out: &EpisodeOutput) -> bool {

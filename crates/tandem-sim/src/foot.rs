@@ -31,6 +31,9 @@ use rand::rngs::SmallRng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+/// Duration of a foot jump of 4 cm ([`Foot::jump`]), seconds.
+pub const JUMP_TIME: f64 = 0.05;
+
 /// What the foot is doing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum FootMode {
@@ -211,6 +214,7 @@ pub struct Foot {
     yield_v: Vector3<f64>,
     rigid: bool,
     withdraw_offset: Option<Vector3<f64>>,
+    jump_left: Vector3<f64>,
     pose: Pose,
     vel: Vector3<f64>,
 }
@@ -245,6 +249,7 @@ impl Foot {
             yield_v: Vector3::zeros(),
             rigid: false,
             withdraw_offset: None,
+            jump_left: Vector3::zeros(),
             pose: rest,
             vel: Vector3::zeros(),
         }
@@ -348,10 +353,11 @@ impl Foot {
         self.fatigue = fatigue.max(0.0);
     }
 
-    /// A sudden jump of the foot by `offset` (world frame, metres): the drift is displaced at once and
-    /// settles back over about a second.
+    /// A sudden jump of the foot by `offset` (world frame, metres): the drift is displaced over
+    /// [`JUMP_TIME`] (a jerk of the leg, continuous: a foot does not teleport) and settles back
+    /// over about a second.
     pub fn jump(&mut self, offset: &Vector3<f64>) {
-        self.drift.x += offset;
+        self.jump_left = *offset;
     }
 
     /// Makes the foot rigid against contact forces (held against something: it cannot yield), or
@@ -409,6 +415,16 @@ impl Foot {
             FootMode::Withdrawing if close => self.mode = FootMode::Withdrawn,
             FootMode::Returning if close => self.mode = FootMode::Resting,
             _ => {}
+        }
+        // A jump in progress moves the drift at |offset| / JUMP_TIME.
+        if self.jump_left.norm_squared() > 0.0 {
+            let step = self.jump_left.norm().min(dt / JUMP_TIME * 0.04);
+            let d = self.jump_left.normalize() * step;
+            self.drift.x += d;
+            self.jump_left -= d;
+            if self.jump_left.norm() < 1e-9 {
+                self.jump_left = Vector3::zeros();
+            }
         }
         // Drift and tremor.
         let gain = if self.hold_still {

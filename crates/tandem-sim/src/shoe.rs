@@ -60,7 +60,7 @@ impl Default for ShoeGeometry {
                 Vector3::new(-0.85 * length, 0.0, 0.10),
                 facing.inverse() * home,
             ),
-            entry_clearance: 0.04,
+            entry_clearance: 0.02,
         }
     }
 }
