@@ -83,6 +83,10 @@ impl DisturbanceObserver {
             self.prev_mass = Some(kin.mass);
             return;
         };
+        if dt <= 0.0 {
+            self.prev_mass = Some(kin.mass);
+            return;
+        }
         // β = Cᵀ q̇ − g = Ṁ q̇ − (C q̇ + g).
         let m_dot_v = (kin.mass - prev) * dq / dt;
         let beta = m_dot_v - kin.nle;
@@ -91,6 +95,25 @@ impl DisturbanceObserver {
         for i in kin.dof..MAX_DOF {
             self.r[i] = 0.0;
         }
+        self.prev_mass = Some(kin.mass);
+    }
+
+    /// Holds the residual where it is for this tick (anti-windup): while a joint is stopped by its
+    /// position or velocity limit, or the torque command saturated, the arm does not move as the
+    /// model says for reasons the compensation cannot help with, and integrating them would wind
+    /// the residual up (seen: a saturated compensation that drove the arm at 1.2 m/s). The
+    /// integral is re-anchored so that the observer resumes from the held residual.
+    pub fn hold(&mut self, kin: &Kinematics, dq: &Vector7) {
+        if !(dq.iter().all(|v| v.is_finite()) && kin.mass.iter().all(|v| v.is_finite())) {
+            self.reset();
+            return;
+        }
+        if self.prev_mass.is_none() || self.gain <= 0.0 {
+            self.update(kin, dq, &Vector7::zeros(), 0.0);
+            return;
+        }
+        let p = kin.mass * dq;
+        self.integral = p - self.p0 - self.r / self.gain;
         self.prev_mass = Some(kin.mass);
     }
 

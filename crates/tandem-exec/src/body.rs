@@ -580,13 +580,11 @@ impl<'a> SimBody<'a> {
             return None;
         }
         self.brakes += 1;
-        if joint_ratio > BRAKE_JOINT_SPEED {
-            // A joint spinning up (a near-singular wrist): damp the joints themselves.
-            return Some(self.low.brake(&dq, BRAKE_DAMPING));
-        }
-        // Too fast near the person: decelerate the end effector itself (operational space), so
-        // that its speed falls monotonically; joint damping slows the joints unequally and, on
-        // a stretched arm, let the end-effector speed rise by 15 % before it fell (measured).
+        // Decelerate the end effector itself (operational space, on the model with the
+        // observer's compensation), so that its speed falls monotonically: damping every joint
+        // slows them unequally and, on a stretched arm, let the end-effector speed rise by 15 %
+        // before it fell (measured); and it let an arm whose gravity model is off sag. A joint
+        // spinning up (a near-singular wrist) is damped on top, that joint alone.
         let mut a = -pre.ee_vel * BRAKE_CARTESIAN_GAIN;
         if a.norm() > BRAKE_CARTESIAN_ACCEL {
             a *= BRAKE_CARTESIAN_ACCEL / a.norm();
@@ -600,7 +598,14 @@ impl<'a> SimBody<'a> {
             twist: Twist::default(),
             accel: Twist::new(a, w),
         };
-        Some(self.low.torque(&pre.arm, &cmd))
+        let mut tau = self.low.torque(&pre.arm, &cmd);
+        for i in 0..self.low.robot().dof() {
+            if dq[i].abs() > BRAKE_RELEASE * BRAKE_JOINT_SPEED * lim.dq_max[i] {
+                let t = tau[i] - BRAKE_DAMPING * dq[i];
+                tau[i] = t.clamp(-lim.tau_max[i], lim.tau_max[i]);
+            }
+        }
+        Some(tau)
     }
 
     /// One world tick under `cmd` (computed from the observation `pre`), through the emergency

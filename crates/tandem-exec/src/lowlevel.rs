@@ -38,6 +38,7 @@ pub struct LowLevel {
     compensation: Vector7,
     sent: Vector7,
     prior: Option<(f64, Vector3<f64>)>,
+    saturated: bool,
 }
 
 impl LowLevel {
@@ -68,6 +69,7 @@ impl LowLevel {
             compensation: Vector7::zeros(),
             sent: kin.gravity,
             prior: None,
+            saturated: false,
         })
     }
 
@@ -124,7 +126,14 @@ impl LowLevel {
         // a sensor's bias would enter the loop through the compensation and push the arm by it
         // (measured here: a 0.3 N m wrist bias turned the gripper 50 degrees off the shoe's
         // handle); a commanded torque's delay (1-2 ms) is a disturbance like any other.
-        self.observer.update(&self.kin, &st.dq, &self.sent, self.dt);
+        let lim = &self.model.robot.limits;
+        let at_limit = (0..self.kin.dof)
+            .any(|i| st.q[i] <= lim.q_min[i] + 0.01 || st.q[i] >= lim.q_max[i] - 0.01);
+        if at_limit || self.saturated {
+            self.observer.hold(&self.kin, &st.dq);
+        } else {
+            self.observer.update(&self.kin, &st.dq, &self.sent, self.dt);
+        }
         let a = (self.dt / SENSOR_FILTER_TAU).min(1.0);
         let slow = obs.ee_vel.norm() < 0.03;
         if !(obs
@@ -190,9 +199,12 @@ impl LowLevel {
         );
     }
 
-    /// Records the joint torque sent to the arm this tick (the observer's input).
+    /// Records the joint torque sent to the arm this tick (the observer's input), and whether it
+    /// was at a torque limit (then the observer holds: anti-windup).
     pub fn sent(&mut self, tau: &Vector7) {
         self.sent = *tau;
+        let lim = &self.model.robot.limits.tau_max;
+        self.saturated = (0..self.kin.dof).any(|i| tau[i].abs() >= 0.999 * lim[i]);
     }
 
     /// The joint torques realising the Cartesian command at the sensed state.

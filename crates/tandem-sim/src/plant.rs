@@ -382,7 +382,8 @@ impl Plant {
             tau_ext = self.jacobian.transpose() * w;
         }
         let h = self.dt / self.substeps as f64;
-        let (v, rest) = self.buf.split_at_mut(n);
+        let mut buf = std::mem::take(&mut self.buf);
+        let (v, rest) = buf.split_at_mut(n);
         let (tq, ddq) = rest.split_at_mut(n);
         for _ in 0..self.substeps {
             for i in 0..n {
@@ -399,6 +400,7 @@ impl Plant {
                 &mut self.ws,
                 &mut ddq[..n],
             );
+            let q_old = self.state.q;
             for (i, &a) in ddq.iter().enumerate().take(n) {
                 let mut dq = self.state.dq[i] + h * a;
                 if !dq.is_finite() {
@@ -409,22 +411,66 @@ impl Plant {
                     dq = dq.signum() * lim.dq_max[i];
                     clipped = true;
                 }
-                let mut q = self.state.q[i] + h * dq;
-                if q < lim.q_min[i] {
-                    q = lim.q_min[i];
-                    dq = dq.max(0.0);
-                    clipped = true;
-                } else if q > lim.q_max[i] {
-                    q = lim.q_max[i];
-                    dq = dq.min(0.0);
-                    clipped = true;
-                }
-                self.state.q[i] = q;
                 self.state.dq[i] = dq;
             }
+            // Joint stops: a joint running into its position limit stops there by a plastic
+            // impact through the arm's inertia (Δq̇ = λ M⁻¹ e_i with λ such that q̇_i = 0), so the
+            // other joints feel the stop as a real arm does; zeroing q̇_i alone would leave them
+            // moving as if the joint were free (seen: an arm at its elbow stop falling at 1.2 m/s).
+            let mut stops = [false; MAX_DOF];
+            for i in 0..n {
+                let q = q_old[i] + h * self.state.dq[i];
+                stops[i] = (q < lim.q_min[i] && self.state.dq[i] < 0.0)
+                    || (q > lim.q_max[i] && self.state.dq[i] > 0.0);
+            }
+            if stops.iter().any(|&s| s) {
+                clipped = true;
+                self.impact(&stops);
+            }
+            for i in 0..n {
+                let q = (q_old[i] + h * self.state.dq[i]).clamp(lim.q_min[i], lim.q_max[i]);
+                self.state.q[i] = q;
+            }
         }
+        self.buf = buf;
         self.update_kinematics();
         clipped
+    }
+
+    /// Plastic impacts at the joint stops `stops`: for each stopped joint i in turn, q̇ += λ M⁻¹ e_i
+    /// with λ = −q̇_i / (M⁻¹)_ii (the impulse that stops joint i, distributed by the true inertia).
+    fn impact(&mut self, stops: &[bool; MAX_DOF]) {
+        let n = self.dof();
+        let mut m = vec![0.0; n * n];
+        self.chain
+            .crba(&self.state.q.as_slice()[..n], &mut self.ws, &mut m);
+        let mut mm = tandem_control::MassMatrix::identity();
+        for c in 0..n {
+            for r in 0..n {
+                mm[(r, c)] = m[c * n + r];
+            }
+        }
+        let Some(chol) = mm.cholesky() else {
+            for (i, &s) in stops.iter().enumerate() {
+                if s {
+                    self.state.dq[i] = 0.0;
+                }
+            }
+            return;
+        };
+        for (i, &s) in stops.iter().enumerate().take(n) {
+            if !s {
+                continue;
+            }
+            let mut e = Vector7::zeros();
+            e[i] = 1.0;
+            let x = chol.solve(&e);
+            if x[i] > 0.0 {
+                let lambda = -self.state.dq[i] / x[i];
+                self.state.dq += x * lambda;
+            }
+            self.state.dq[i] = 0.0;
+        }
     }
 
     /// Total mechanical energy (kinetic + potential) of the true arm, joules.
