@@ -192,7 +192,7 @@ pub fn limit_contact_force(
 }
 
 /// A held shoe pressing harder than this fraction of the force bound is released.
-pub const RELEASE_FORCE_FRACTION: f64 = 0.9;
+pub const RELEASE_FORCE_FRACTION: f64 = 0.85;
 
 /// Joint damping of the emergency brake, N m s / rad (clipped per joint around the gravity
 /// torque at the torque limits).

@@ -6,8 +6,8 @@
 //! Model: pose = anchor-following base + drift + tremor.
 //! - The **base** follows the mode's anchor (rest pose, rest pose sunk by fatigue, withdrawn pose) as
 //!   a critically damped second-order system `p'' = w^2 (anchor - p) - 2 w p'` (w per mode: fast when
-//!   withdrawing, moderate when returning, slow when sinking); its orientation follows the anchor's by
-//!   a first-order geodesic step.
+//!   withdrawing, moderate when returning, slow when sinking); its orientation follows the anchor's
+//!   the same way, on the rotation vector of the remaining turn.
 //! - **Drift** and **tremor** are stochastic damped oscillators `x'' = -w^2 x - 2 zeta w x' + sigma dW`
 //!   per axis (position and rotation vector), i.e. Ornstein-Uhlenbeck in velocity, so the foot's
 //!   velocity is continuous and its finite-difference speed is meaningful. `sigma` is chosen for a
@@ -203,6 +203,7 @@ pub struct Foot {
     base_p: Vector3<f64>,
     base_v: Vector3<f64>,
     base_q: UnitQuaternion<f64>,
+    base_w: Vector3<f64>,
     drift: Osc3,
     rot_drift: Osc3,
     tremor: Osc3,
@@ -238,6 +239,7 @@ impl Foot {
             base_p: rest.translation.vector,
             base_v: Vector3::zeros(),
             base_q: rest.rotation,
+            base_w: Vector3::zeros(),
             drift: Osc3::default(),
             rot_drift: Osc3::default(),
             tremor: Osc3::default(),
@@ -406,8 +408,11 @@ impl Foot {
         self.base_v += acc * dt;
         self.base_p += self.base_v * dt;
         self.base_p = self.base_p.sup(&c.bounds_min).inf(&c.bounds_max);
+        // The orientation follows the anchor's as a critically damped second-order system too
+        // (a first-order step would start turning the foot at full speed at once).
         let err = self.base_q.rotation_to(&anchor.rotation).scaled_axis();
-        self.base_q = UnitQuaternion::from_scaled_axis(err * (omega * dt).min(1.0)) * self.base_q;
+        self.base_w += (err * (omega * omega) - self.base_w * (2.0 * omega)) * dt;
+        self.base_q = UnitQuaternion::from_scaled_axis(self.base_w * dt) * self.base_q;
         // Mode transitions once the anchor is reached.
         let close = (anchor.translation.vector - self.base_p).norm() < 0.01
             && angle_between(&anchor.rotation, &self.base_q) < 0.05;

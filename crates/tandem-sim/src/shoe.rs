@@ -257,19 +257,20 @@ impl ContactModel {
         }
         let r_s = self.foot_radius + self.tol_pos;
         // The toe box holds the toes only while the foot's axis is inside the opening; a shoe
-        // beside the foot does not push along it.
-        let pen_axial = if e < r_s {
-            (block_axial - ins.axial).max(0.0)
-        } else {
-            0.0
-        };
+        // beside the foot does not push along it (faded in over the last centimetre, so that the
+        // force has no jump when the foot's axis enters the opening).
+        let inside = ((r_s - e) / 0.01).clamp(0.0, 1.0);
+        let pen_axial = inside * (block_axial - ins.axial).max(0.0);
         let pen_mis = (self.foot_radius - (e - r_s).abs()).max(0.0);
         // A rim that has just passed the toe tip has gone into the toes by no more than its
         // overlap along the axis: there the contact is the toes pushing the rim back out (the
         // penalty contact takes the smaller penetration), so the force grows from zero.
+        // The change from the wall to the rim is blended over 5 mm of penetration difference, so
+        // that the force has no jump where the two meet.
         let front = length - ins.axial;
         if pen_mis > front {
-            (pen_axial.max(front), 0.0, e)
+            let b = ((pen_mis - front) / 0.005).min(1.0);
+            (pen_axial.max(b * front), (1.0 - b) * pen_mis, e)
         } else {
             (pen_axial, pen_mis, e)
         }
