@@ -36,7 +36,7 @@ use tandem_sim::geom::{angle_between, point_segment_distance};
 use tandem_sim::world::{
     ArmCommand, Command, GripperCommand, GripperState, Observation, Utterance, World,
 };
-use tandem_sim::{EventKind, FramePose, Pose};
+use tandem_sim::{EventKind, FramePose, Pose, pose_to_control as to_ctrl};
 
 /// Ticks between checks of the foot frame (50 Hz at 1 kHz).
 pub const REFRAME_TICKS: u64 = 20;
@@ -365,10 +365,6 @@ pub enum BodyError {
     /// The controller configuration was rejected.
     #[error("controller: {0}")]
     Control(#[from] tandem_control::ControlError),
-}
-
-fn to_ctrl(p: &Pose) -> tandem_control::Pose {
-    tandem_control::Pose::new(p.translation.vector, p.rotation)
 }
 
 impl<'a> SimBody<'a> {
