@@ -104,11 +104,15 @@ fn check(t: &Task) -> Result<bool, TestCaseError> {
             );
             let ev = vi.evaluate().unwrap();
             let el = lr.evaluate().unwrap();
-            prop_assert!(
-                (ev.goal_probability - el.goal_probability).abs() < 1e-9,
-                "{crit:?} {de:?}: vi {ev:?} lrtdp {el:?}"
-            );
             if de == DeadEnds::Lexicographic {
+                // MaxProb first: every optimal policy has the same goal probability. (Under a
+                // fixed penalty two optimal policies can tie in value with different goal
+                // probabilities - a random MDP found one, value 10 with p = 0.93 and p = 1 - so
+                // there only the values are compared, below.)
+                prop_assert!(
+                    (ev.goal_probability - el.goal_probability).abs() < 1e-9,
+                    "{crit:?} {de:?}: vi {ev:?} lrtdp {el:?}"
+                );
                 prop_assert!(
                     (pv - ev.goal_probability).abs() < 1e-9,
                     "vi p {pv} vs eval {ev:?}"
