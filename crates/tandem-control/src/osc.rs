@@ -120,7 +120,9 @@ impl Default for OscGains {
 impl OscGains {
     /// Gains for use behind the [`crate::Tracker`] and the [`crate::SpeedLimiter`]: no Cartesian
     /// stiffness or damping (the LQT feedback in the commanded acceleration provides them), so
-    /// the Cartesian acceleration is exactly the (limited) command: F = Λ a*.
+    /// the Cartesian force is F = Λ a* for the (limited) command; the joint damping D_j q̇ acts
+    /// outside the null-space projector, so the realised acceleration is a* − J M⁻¹ D_j q̇ (exactly
+    /// a* at rest).
     pub fn acceleration_only() -> Self {
         Self {
             kp_pos: 0.0,
@@ -421,7 +423,8 @@ pub struct StepFlags {
 }
 
 /// The controller's own model as a simulator, for testing the controller in isolation:
-/// M(q) q̈ + C(q, q̇) q̇ + g(q) = τ − D q̇ by the articulated-body algorithm of the model's chain,
+/// M(q) q̈ + C(q, q̇) q̇ + g(q) = τ − D q̇ with the model's M (CRBA) and C q̇ + g (RNEA), solved by
+/// Cholesky,
 /// semi-implicit Euler (q̇ first, then q); joint torque, velocity and position limits saturate.
 /// The simulated world of `tandem-sim` uses a plant that differs from the model instead.
 #[derive(Debug, Clone)]

@@ -17,7 +17,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: u64 = a.get(2).map_or(Ok(200), |s| s.parse())?;
     let x: f64 = a.get(3).map_or(Ok(0.15), |s| s.parse())?;
     // Optional 5th argument: a folder for the logs of the listed episodes.
-    let dir = a.get(4).map(std::path::PathBuf::from);
+    let dir = a
+        .get(4)
+        .filter(|s| !s.is_empty())
+        .map(std::path::PathBuf::from);
     let lib = PrimitiveLibrary::learn(&LibraryOptions::default())?;
     let conds = conditions(kind);
     let sc = Scenario {

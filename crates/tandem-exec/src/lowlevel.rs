@@ -219,17 +219,4 @@ impl LowLevel {
             )
             .tau
     }
-
-    /// The emergency brake's torque: joint damping `damping` (N m s/rad) on top of gravity and the
-    /// observer's compensation, clipped per joint so that gravity is always held.
-    pub fn brake(&self, dq: &Vector7, damping: f64) -> Vector7 {
-        let lim = &self.model.robot.limits;
-        let hold = self.kin.gravity + self.compensation;
-        let mut tau = hold;
-        for i in 0..self.kin.dof {
-            let (lo, hi) = (-lim.tau_max[i] - hold[i], lim.tau_max[i] - hold[i]);
-            tau[i] += (-dq[i] * damping).clamp(lo.min(0.0), hi.max(0.0));
-        }
-        tau
-    }
 }

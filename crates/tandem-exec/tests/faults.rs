@@ -3,24 +3,11 @@
 //! fitted) or end with a clear reason; it must never panic, and the log must be complete: every
 //! line parses and the last one is the episode-end record.
 
-use std::sync::OnceLock;
+mod common;
+use common::lib;
 use tandem_exec::log::{EndReason, EpisodeLog, Record, parse_log};
-use tandem_exec::system::{
-    EpisodeOutput, LibraryOptions, PrimitiveLibrary, RunExtras, Scenario, run_scenario,
-};
+use tandem_exec::system::{EpisodeOutput, RunExtras, Scenario, run_scenario};
 use tandem_sim::world::{DropoutBurst, Faults};
-
-fn lib() -> &'static PrimitiveLibrary {
-    static LIB: OnceLock<PrimitiveLibrary> = OnceLock::new();
-    LIB.get_or_init(|| {
-        let opts = LibraryOptions {
-            cache: false,
-            max_iter: 30,
-            ..LibraryOptions::default()
-        };
-        PrimitiveLibrary::learn(&opts).expect("learning the primitives")
-    })
-}
 
 /// Runs a faulty episode with its log streamed to a temporary file; checks the file.
 fn run(name: &str, faults: Faults, seed: u64) -> EpisodeOutput {

@@ -2,21 +2,10 @@
 //! Baxter's left arm, each placed to reach the scene, ends with the shoe fitted (on the UR5 with
 //! no safety violation).
 
-use std::sync::OnceLock;
+mod common;
+use common::lib;
 use tandem_control::RobotSpec;
-use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario, run_scenario};
-
-fn lib() -> &'static PrimitiveLibrary {
-    static LIB: OnceLock<PrimitiveLibrary> = OnceLock::new();
-    LIB.get_or_init(|| {
-        let opts = LibraryOptions {
-            cache: false,
-            max_iter: 30,
-            ..LibraryOptions::default()
-        };
-        PrimitiveLibrary::learn(&opts).expect("learning the primitives")
-    })
-}
+use tandem_exec::system::{Scenario, run_scenario};
 
 /// Runs one seeded episode on `robot`; asserts the fit and returns the safety violations.
 fn fits_on(robot: RobotSpec, seed: u64) -> usize {

@@ -271,11 +271,6 @@ impl Plant {
         &self.twist
     }
 
-    /// The joint torques the motors applied over the last tick (after latency and saturation).
-    pub fn applied_torque(&self) -> &Vector7 {
-        &self.applied
-    }
-
     /// The joint-torque sensors' reading of the last tick (applied torque, bias and noise).
     pub fn measured_torque(&self) -> &Vector7 {
         &self.measured
@@ -471,13 +466,5 @@ impl Plant {
             }
             self.state.dq[i] = 0.0;
         }
-    }
-
-    /// Total mechanical energy (kinetic + potential) of the true arm, joules.
-    pub fn energy(&mut self) -> f64 {
-        let n = self.dof();
-        let q = &self.state.q.as_slice()[..n];
-        let v = &self.state.dq.as_slice()[..n];
-        self.chain.kinetic_energy(q, v, &mut self.ws) + self.chain.potential_energy(q, &mut self.ws)
     }
 }
