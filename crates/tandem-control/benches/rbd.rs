@@ -1,10 +1,10 @@
 //! Benchmarks of the rigid-body algorithms (divan): RNEA, CRBA, ABA, forward kinematics and the
-//! frame Jacobian on the Panda (7 DoF), UR5 (6 DoF) and Baxter's left arm (7 DoF), at one random
+//! frame Jacobian, and the controller's one-sweep terms, on the Panda (7 DoF), UR5 (6 DoF) and Baxter's left arm (7 DoF), at one random
 //! state each. Run with `cargo bench -p tandem-control --bench rbd`.
 
 use divan::{Bencher, black_box};
 use nalgebra::{Isometry3, Vector3};
-use tandem_control::Chain;
+use tandem_control::{Chain, ControlTerms};
 
 fn main() {
     divan::main();
@@ -105,6 +105,19 @@ fn bias_acceleration(bencher: Bencher, robot: &str) {
     let tool = Isometry3::translation(0.0, 0.0, 0.1);
     bencher.bench_local(|| {
         black_box(c.bias_acceleration(black_box(&q), black_box(&v), &tool, &mut ws))
+    });
+}
+
+/// Pose, J, J̇ q̇, M, C q̇ + g and g in one sweep (what the controller evaluates every tick).
+#[divan::bench(args = ROBOTS)]
+fn control_terms(bencher: Bencher, robot: &str) {
+    let c = chain(robot);
+    let (q, v, _) = state(c.dof());
+    let mut ws = c.workspace();
+    let mut out = ControlTerms::new(c.dof());
+    let tool = Isometry3::translation(0.0, 0.0, 0.1);
+    bencher.bench_local(|| {
+        black_box(c.control_terms(black_box(&q), black_box(&v), &tool, &mut ws, &mut out))
     });
 }
 

@@ -107,11 +107,11 @@ pub use osc::{
     scale_to_torque_limits,
 };
 pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};
-pub use rbd::{BodyInertia, Chain, DynError, Joint, JointKind, Workspace};
+pub use rbd::{BodyInertia, Chain, ControlTerms, DynError, Joint, JointKind, Workspace};
 pub use riccati::Riccati;
 pub use robot::{
-    ArmModel, Jacobian, JointLimits, Kinematics, MAX_DOF, MassMatrix, PANDA_GRASP_REACH,
-    PANDA_HAND_TCP_D, PANDA_REACH, PANDA_READY, Robot, Vector7,
+    ArmModel, Counterbalance, Jacobian, JointLimits, Kinematics, MAX_DOF, MassMatrix,
+    PANDA_GRASP_REACH, PANDA_HAND_TCP_D, PANDA_REACH, PANDA_READY, Robot, Vector7,
 };
 pub use system::{FixedSystem, LinearSystem};
 pub use tracker::{CartesianState, PosePrecision, PoseTarget, SolveKind, Tracker, TrackerConfig};

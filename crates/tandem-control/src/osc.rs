@@ -320,7 +320,8 @@ impl Osc {
         for i in 0..6 {
             damped[(i, i)] += 1e-9;
         }
-        let pivot = damped.cholesky().map(|c| {
+        let first = damped.cholesky();
+        let pivot = first.as_ref().map(|c| {
             (0..6)
                 .map(|i| c.l_dirty()[(i, i)].powi(2))
                 .fold(f64::INFINITY, f64::min)
@@ -330,16 +331,23 @@ impl Osc {
             Some(d) => g.singular_damping * (1.0 - d / g.singular_threshold).powi(2),
             None => g.singular_damping,
         };
-        let mut damped = jmj;
-        for i in 0..6 {
-            damped[(i, i)] += 1e-9 + lambda2;
-        }
-        let Some(chol) = damped.cholesky() else {
-            return fallback(true);
+        // Away from singularities (λ² = 0) the first factorisation is the one to use; Λ is applied
+        // by solves with it, never formed.
+        let chol = match first {
+            Some(c) if lambda2 == 0.0 => c,
+            _ => {
+                let mut damped = jmj;
+                for i in 0..6 {
+                    damped[(i, i)] += 1e-9 + lambda2;
+                }
+                let Some(c) = damped.cholesky() else {
+                    return fallback(true);
+                };
+                c
+            }
         };
-        let lambda = chol.inverse();
         let force = match self.inertia {
-            TaskInertia::Operational => lambda * acc,
+            TaskInertia::Operational => chol.solve(&acc),
             TaskInertia::RigidBody { mass, inertia } => {
                 let lin = Vector3::new(acc[0], acc[1], acc[2]) * mass;
                 let ang = inertia * Vector3::new(acc[3], acc[4], acc[5]);
@@ -362,7 +370,7 @@ impl Osc {
         }
         let tau0 = kin.mass * posture + repulse;
         // N τ0 = τ0 − Jᵀ J̄ᵀ τ0, J̄ᵀ τ0 = Λ J M⁻¹ τ0.
-        let jbar_t_tau0 = lambda * (m_inv_jt.transpose() * tau0);
+        let jbar_t_tau0 = chol.solve(&(m_inv_jt.transpose() * tau0));
         let tau_null = tau0 - j.transpose() * jbar_t_tau0;
         let coriolis = kin.nle - kin.gravity;
         let rest = tau_task + tau_null + coriolis - state.dq * g.joint_damping;

@@ -214,6 +214,34 @@ pub struct Chain {
     pub armature: Vec<f64>,
 }
 
+/// The outputs of [`Chain::control_terms`], sized once for a chain by [`ControlTerms::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlTerms {
+    /// Geometric Jacobian of the tool frame (6×n column-major, as [`Chain::frame_jacobian`]).
+    pub jacobian: Vec<f64>,
+    /// `M(q)` with the chain's armature (n×n column-major, as [`Chain::crba`]).
+    pub mass: Vec<f64>,
+    /// `C(q, q̇) q̇ + g(q)`.
+    pub nle: Vec<f64>,
+    /// `g(q)`.
+    pub gravity: Vec<f64>,
+    /// `J̇ q̇` of the tool (linear; angular), as [`Chain::bias_acceleration`].
+    pub bias: Vector6<f64>,
+}
+
+impl ControlTerms {
+    /// Buffers for a chain of `n` joints.
+    pub fn new(n: usize) -> Self {
+        Self {
+            jacobian: vec![0.0; 6 * n],
+            mass: vec![0.0; n * n],
+            nle: vec![0.0; n],
+            gravity: vec![0.0; n],
+            bias: Vector6::zeros(),
+        }
+    }
+}
+
 /// Every per-body buffer of the algorithms (joint transforms, body poses, velocities,
 /// accelerations, forces, composite and articulated inertias). Made by
 /// [`Chain::workspace`]; reusable across calls and across chains of the same [`Chain::dof`].
@@ -602,7 +630,8 @@ impl Chain {
     /// Geometric Jacobian (6×n, column-major into `j_out`) of the tool frame (given in the tip
     /// link frame): column `i` is `(z_i × (p_tool − o_i); z_i)` for a revolute joint and
     /// `(z_i; 0)` for a prismatic one, `z_i` the joint axis and `o_i` the body origin in root axes
-    /// (Pinocchio `LOCAL_WORLD_ALIGNED`): `(ṗ_tool; ω) = J q̇`.
+    /// (Pinocchio `LOCAL_WORLD_ALIGNED`): `(ṗ_tool; ω) = J q̇`. Returns the tool pose
+    /// ([`Chain::tool_pose`]), which it computes on the way.
     ///
     /// # Panics
     /// If `q.len() != dof` or `j_out.len() != 6 dof`.
@@ -612,7 +641,7 @@ impl Chain {
         tool: &Isometry3<f64>,
         ws: &mut Workspace,
         j_out: &mut [f64],
-    ) {
+    ) -> Isometry3<f64> {
         self.check(ws, &[q.len(), j_out.len() / 6]);
         assert_eq!(
             j_out.len(),
@@ -620,7 +649,7 @@ impl Chain {
             "frame_jacobian: j_out must hold 6×dof values"
         );
         self.kinematics(q, ws);
-        let (_, pt) = self.tool_in_root(tool, ws);
+        let (rt, pt) = self.tool_in_root(tool, ws);
         for i in 0..self.joints.len() {
             let z = ws.wrot[i] * self.joints[i].axis;
             let col = &mut j_out[6 * i..6 * i + 6];
@@ -636,6 +665,7 @@ impl Chain {
                 }
             }
         }
+        iso(&rt, &pt)
     }
 
     /// Body poses and world-frame velocities (`ω_i`, `ȯ_i`), then the tool point and its velocity.
@@ -737,6 +767,27 @@ impl Chain {
         Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
     }
 
+    /// RNEA's backward pass (Table 5.1): projects the body forces in `ws.fn_/ff` on the joint axes
+    /// (plus the armature times `a`), accumulating them towards the root.
+    #[inline(always)]
+    fn rnea_backward(&self, ws: &mut Workspace, a: Option<&[f64]>, tau: &mut [f64]) {
+        let n = self.joints.len();
+        for i in (0..n).rev() {
+            let j = &self.joints[i];
+            let (fnn, ff) = (ws.fn_[i], ws.ff[i]);
+            tau[i] = match j.kind {
+                JointKind::Revolute => j.axis.dot(&fnn),
+                JointKind::Prismatic => j.axis.dot(&ff),
+            } + self.armature[i] * a.map_or(0.0, |a| a[i]);
+            if i > 0 {
+                let fp = ws.rot[i] * ff;
+                let np = ws.rot[i] * fnn + ws.pos[i].cross(&fp);
+                ws.ff[i - 1] += fp;
+                ws.fn_[i - 1] += np;
+            }
+        }
+    }
+
     /// RNEA core (Table 5.1): `v`/`a` None stand for zero; gravity as base acceleration.
     #[inline(always)]
     fn rnea_impl(
@@ -792,20 +843,7 @@ impl Chain {
             paw = aw;
             pav = av;
         }
-        for i in (0..n).rev() {
-            let j = &self.joints[i];
-            let (fnn, ff) = (ws.fn_[i], ws.ff[i]);
-            tau[i] = match j.kind {
-                JointKind::Revolute => j.axis.dot(&fnn),
-                JointKind::Prismatic => j.axis.dot(&ff),
-            } + self.armature[i] * a.map_or(0.0, |a| a[i]);
-            if i > 0 {
-                let fp = ws.rot[i] * ff;
-                let np = ws.rot[i] * fnn + ws.pos[i].cross(&fp);
-                ws.ff[i - 1] += fp;
-                ws.fn_[i - 1] += np;
-            }
-        }
+        self.rnea_backward(ws, a, tau);
     }
 
     /// Inverse dynamics by the recursive Newton–Euler algorithm (Featherstone Table 5.1, gravity
@@ -837,24 +875,11 @@ impl Chain {
         self.rnea_impl(q, None, None, ws, out);
     }
 
-    /// Joint-space inertia matrix `M(q)` by the composite-rigid-body algorithm (Featherstone
-    /// Table 6.2), plus `diag(armature)`; written full (both triangles), column-major n×n.
-    ///
-    /// # Panics
-    /// If a length does not match the chain.
-    pub fn crba(&self, q: &[f64], ws: &mut Workspace, m_out: &mut [f64]) {
+    /// CRBA's backward pass (Table 6.2) over the rigid inertias and joint transforms in `ws`:
+    /// fills `m_out` and leaves in `ws.im/ih/io[i]` the composite inertia of the subtree at `i`.
+    #[inline(always)]
+    fn crba_backward(&self, ws: &mut Workspace, m_out: &mut [f64]) {
         let n = self.joints.len();
-        self.check(ws, &[q.len()]);
-        assert_eq!(m_out.len(), n * n, "crba: m_out must hold dof×dof values");
-        for i in 0..n {
-            let (r, p) = joint_transform(&self.joints[i], q[i]);
-            ws.rot[i] = r;
-            ws.pos[i] = p;
-            let (m, h, io) = rigid_inertia(&self.bodies[i]);
-            ws.im[i] = m;
-            ws.ih[i] = h;
-            ws.io[i] = io;
-        }
         for i in (0..n).rev() {
             // F = I^c_i S_i
             let ji = &self.joints[i];
@@ -900,6 +925,144 @@ impl Chain {
                 ws.im[i - 1] += m;
             }
         }
+    }
+
+    /// Joint-space inertia matrix `M(q)` by the composite-rigid-body algorithm (Featherstone
+    /// Table 6.2), plus `diag(armature)`; written full (both triangles), column-major n×n.
+    ///
+    /// # Panics
+    /// If a length does not match the chain.
+    pub fn crba(&self, q: &[f64], ws: &mut Workspace, m_out: &mut [f64]) {
+        let n = self.joints.len();
+        self.check(ws, &[q.len()]);
+        assert_eq!(m_out.len(), n * n, "crba: m_out must hold dof×dof values");
+        for i in 0..n {
+            let (r, p) = joint_transform(&self.joints[i], q[i]);
+            ws.rot[i] = r;
+            ws.pos[i] = p;
+            let (m, h, io) = rigid_inertia(&self.bodies[i]);
+            ws.im[i] = m;
+            ws.ih[i] = h;
+            ws.io[i] = io;
+        }
+        self.crba_backward(ws, m_out);
+    }
+
+    /// Everything a task-space controller needs at `(q, q̇)`, in one sweep over the chain: the
+    /// tool pose, its Jacobian ([`Chain::frame_jacobian`]), the bias acceleration `J̇ q̇`
+    /// ([`Chain::bias_acceleration`]), `M(q)` ([`Chain::crba`]), `C(q, q̇) q̇ + g(q)`
+    /// ([`Chain::nonlinear_effects`]) and `g(q)` ([`Chain::gravity_torque`]).
+    ///
+    /// The joint transforms are computed once (the separate calls compute them five times). One
+    /// forward RNEA pass without gravity gives the body velocities, the velocity-product
+    /// accelerations (whose value at the tool point is `J̇ q̇`) and forces, the backward pass
+    /// `C q̇`; gravity is a uniform acceleration field, so `g_i = S_iᵀ I^c_i a_g,i` uses the
+    /// composite inertias `I^c_i` that CRBA builds anyway (Featherstone section 6.2; `a_g,i` the
+    /// base acceleration `−g` in body `i`'s axes).
+    ///
+    /// # Panics
+    /// If a length does not match the chain.
+    pub fn control_terms(
+        &self,
+        q: &[f64],
+        v: &[f64],
+        tool: &Isometry3<f64>,
+        ws: &mut Workspace,
+        out: &mut ControlTerms,
+    ) -> Isometry3<f64> {
+        let n = self.joints.len();
+        self.check(ws, &[q.len(), v.len(), out.nle.len(), out.gravity.len()]);
+        assert!(
+            out.jacobian.len() == 6 * n && out.mass.len() == n * n,
+            "control_terms: ControlTerms made for another chain"
+        );
+        // Forward: joint transforms, body poses, velocity-product RNEA (no gravity).
+        let mut wr = Matrix3::identity();
+        let mut wp = Vector3::zeros();
+        let (mut pw, mut pv, mut paw, mut pav) = (
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::zeros(),
+        );
+        for i in 0..n {
+            let j = &self.joints[i];
+            let (r, p) = joint_transform(j, q[i]);
+            wp += wr * p;
+            wr *= r;
+            ws.rot[i] = r;
+            ws.pos[i] = p;
+            ws.wrot[i] = wr;
+            ws.wpos[i] = wp;
+            let rt = r.transpose();
+            let mut w = rt * pw;
+            let mut vv = rt * (pv + pw.cross(&p));
+            let mut aw = rt * paw;
+            let mut av = rt * (pav + paw.cross(&p));
+            let sq = j.axis * v[i];
+            match j.kind {
+                JointKind::Revolute => {
+                    w += sq;
+                    aw += w.cross(&sq);
+                    av += vv.cross(&sq);
+                }
+                JointKind::Prismatic => {
+                    vv += sq;
+                    av += w.cross(&sq);
+                }
+            }
+            let (m, h, io) = rigid_inertia(&self.bodies[i]);
+            ws.im[i] = m;
+            ws.ih[i] = h;
+            ws.io[i] = io;
+            let ivn = io * w + h.cross(&vv);
+            let ivf = vv * m - h.cross(&w);
+            let ian = io * aw + h.cross(&av);
+            let iaf = av * m - h.cross(&aw);
+            ws.fn_[i] = ian + w.cross(&ivn) + vv.cross(&ivf);
+            ws.ff[i] = iaf + w.cross(&ivf);
+            (pw, pv, paw, pav) = (w, vv, aw, av);
+        }
+        // Tool pose, Jacobian and J̇ q̇ (the classical acceleration of the tool point at q̈ = 0:
+        // a + α × r + ω × (v + ω × r) in the last body's axes, then in the root's).
+        let (tr, tp) = self.tool_in_root(tool, ws);
+        for i in 0..n {
+            let z = ws.wrot[i] * self.joints[i].axis;
+            let col = &mut out.jacobian[6 * i..6 * i + 6];
+            match self.joints[i].kind {
+                JointKind::Revolute => {
+                    let lin = z.cross(&(tp - ws.wpos[i]));
+                    col[..3].copy_from_slice(lin.as_slice());
+                    col[3..].copy_from_slice(z.as_slice());
+                }
+                JointKind::Prismatic => {
+                    col[..3].copy_from_slice(z.as_slice());
+                    col[3..].fill(0.0);
+                }
+            }
+        }
+        out.bias = if n == 0 {
+            Vector6::zeros()
+        } else {
+            let r = (self.tip_offset * tool).translation.vector;
+            let lin = pav + paw.cross(&r) + pw.cross(&(pv + pw.cross(&r)));
+            let (lin, ang) = (wr * lin, wr * paw);
+            Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+        };
+        // Backward: C q̇ by RNEA, M by CRBA, then g from the composite inertias CRBA leaves.
+        self.rnea_backward(ws, None, &mut out.nle);
+        self.crba_backward(ws, &mut out.mass);
+        for i in 0..n {
+            let s = self.joints[i].axis;
+            let ag = ws.wrot[i].transpose() * (-self.gravity);
+            let g = match self.joints[i].kind {
+                JointKind::Revolute => s.dot(&ws.ih[i].cross(&ag)),
+                JointKind::Prismatic => ws.im[i] * s.dot(&ag),
+            };
+            out.gravity[i] = g;
+            out.nle[i] += g;
+        }
+        iso(&tr, &tp)
     }
 
     /// Forward dynamics by the articulated-body algorithm (Featherstone Table 7.1, O(n)):

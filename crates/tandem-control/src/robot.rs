@@ -19,7 +19,7 @@ use nalgebra::{
 
 use crate::error::{ControlError, Result};
 use crate::pose::Pose;
-use crate::rbd::{Chain, Workspace};
+use crate::rbd::{Chain, ControlTerms, Workspace};
 use crate::urdf::RobotSpec;
 
 /// Capacity of the joint-space vectors: the largest number of joints a [`Robot`] may have.
@@ -64,6 +64,17 @@ pub const BAXTER_SHOULDER: [f64; 3] = [0.0, 0.0, 0.45];
 /// Baxter's left arm's home configuration (rad), the TCP at the Panda's home TCP pose, found like
 /// [`UR5_HOME`] from Baxter's neutral pose [0, −0.55, 0, 0.75, 0, 1.26, 0].
 pub const BAXTER_HOME: [f64; 7] = [0.0, -1.928391, 0.0, 1.744558, 0.0, 1.754629, 0.0];
+
+/// Baxter's neutral pose (rad), Rethink's `neutral` arm configuration; the posture at which the
+/// shoulder counterbalance of [`Robot::baxter_left`] is sized.
+pub const BAXTER_NEUTRAL: [f64; 7] = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0];
+
+/// The share of the shoulder's (`left_s1`) gravity torque at [`BAXTER_NEUTRAL`] that Baxter's
+/// counterbalance springs carry in tandem's model of them. Rethink does not publish the springs'
+/// constants (its firmware adds their torque from an "internal spring model" to the KDL gravity
+/// compensation, SDK wiki "Gravity Compensation"); without them the shipped URDF's arm needs
+/// 50.2 N m at `left_s1` to hold the neutral pose, the joint's whole 50 N m rating.
+pub const BAXTER_SPRING_SHARE: f64 = 0.8;
 
 /// The Panda's workspace radius around its shoulder for tracked motions (metres, about 0.82 of
 /// its 0.855 m maximum reach); [`Robot::reach`] scales it for other arms.
@@ -140,6 +151,66 @@ pub struct Robot {
     /// copy of the chain (the simulated plant) alike. Identity for the Panda, whose base frame is
     /// the world frame.
     pub base: Isometry3<f64>,
+    /// A passive gravity counterbalance (spring) on one joint, if the arm has one (Baxter's
+    /// shoulder): its torque is part of [`Kinematics::gravity`], so the motors supply only the rest.
+    pub counterbalance: Option<Counterbalance>,
+}
+
+/// A passive counterbalance on joint `joint`: a (zero-length) spring mechanism whose torque on the
+/// joint is `a cos q_j + b sin q_j` (N m), the form of the gravity torque of a body turning about a
+/// horizontal axis, so that it can cancel a share of the arm's weight over the joint's whole range
+/// (Rivin, *Mechanical design of robots*, 1988, ch. 4, spring balancing).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Counterbalance {
+    /// The joint (index in the chain).
+    pub joint: usize,
+    /// Coefficient of cos q_j (N m).
+    pub a: f64,
+    /// Coefficient of sin q_j (N m).
+    pub b: f64,
+}
+
+impl Counterbalance {
+    /// The counterbalance that carries `share` of the gravity torque of joint `joint` when the
+    /// other joints are at `posture` (fitted exactly: with the joint's axis horizontal that
+    /// torque is `a cos q + b sin q`, sampled at q = 0 and q = π/2).
+    pub fn fitted(chain: &Chain, joint: usize, posture: &Vector7, share: f64) -> Self {
+        let n = chain.dof();
+        let mut ws = chain.workspace();
+        let mut g = vec![0.0; n];
+        let mut q = posture.as_slice()[..n].to_vec();
+        let mut at = |x: f64| {
+            q[joint] = x;
+            chain.gravity_torque(&q, &mut ws, &mut g);
+            g[joint]
+        };
+        let (a, b) = (at(0.0), at(std::f64::consts::FRAC_PI_2));
+        Self {
+            joint,
+            a: share * a,
+            b: share * b,
+        }
+    }
+
+    /// The passive torque at q (N m, on [`Counterbalance::joint`] only).
+    pub fn torque(&self, q: &Vector7) -> Vector7 {
+        let mut t = Vector7::zeros();
+        if self.joint < MAX_DOF {
+            let (s, c) = q[self.joint].sin_cos();
+            t[self.joint] = self.a * c + self.b * s;
+        }
+        t
+    }
+
+    /// The same counterbalance with its torque scaled by `factor` (a spring that is stiffer or
+    /// softer than modelled).
+    pub fn scaled(&self, factor: f64) -> Self {
+        Self {
+            a: self.a * factor,
+            b: self.b * factor,
+            ..*self
+        }
+    }
 }
 
 impl Robot {
@@ -174,6 +245,7 @@ impl Robot {
             home,
             armature: Vector7::zeros(),
             base: Isometry3::identity(),
+            counterbalance: None,
         })
     }
 
@@ -279,7 +351,9 @@ impl Robot {
     /// `left_s1` joint) sits at [`BAXTER_SHOULDER`], 0.12 m above the Panda's: from there the
     /// gripper pointing down reaches the foot, the stand and the user's hand with the wrist
     /// inside its limits. The tool is `left_gripper` turned π about z, so that at home the TCP
-    /// has the Panda's home orientation. Home: [`BAXTER_HOME`].
+    /// has the Panda's home orientation. Home: [`BAXTER_HOME`]. The shoulder's counterbalance
+    /// springs carry [`BAXTER_SPRING_SHARE`] of `left_s1`'s gravity torque at [`BAXTER_NEUTRAL`]
+    /// ([`Counterbalance`]).
     pub fn baxter_left() -> Result<Self> {
         let tool = Isometry3::from_parts(
             Translation3::identity(),
@@ -290,7 +364,14 @@ impl Robot {
         let turn = Isometry3::rotation(Vector3::z() * -std::f64::consts::FRAC_PI_4);
         let r = r.placed(turn);
         let shift = Vector3::from(BAXTER_SHOULDER) - r.shoulder();
-        Ok(r.placed(Translation3::from(shift) * turn))
+        let mut r = r.placed(Translation3::from(shift) * turn);
+        r.counterbalance = Some(Counterbalance::fitted(
+            &r.chain,
+            1,
+            &Vector7::from(BAXTER_NEUTRAL),
+            BAXTER_SPRING_SHARE,
+        ));
+        Ok(r)
     }
 
     /// An arm from a [`RobotSpec`] (`panda`, `ur5`, `baxter-left` or `FILE.urdf:ROOT:TIP`): the
@@ -332,7 +413,8 @@ pub struct Kinematics {
     pub mass: MassMatrix,
     /// Nonlinear effects C(q, q̇) q̇ + g(q) (Nm).
     pub nle: Vector7,
-    /// Gravity torque g(q) (Nm): the torque that holds the arm still.
+    /// Gravity torque g(q) (Nm): the torque the motors give to hold the arm still (the weight's,
+    /// less a [`Counterbalance`]'s passive torque if the arm has one).
     pub gravity: Vector7,
     /// Number of joints.
     pub dof: usize,
@@ -346,7 +428,7 @@ pub struct ArmModel {
     base: Chain,
     payload: Option<(f64, Vector3<f64>)>,
     ws: Workspace,
-    m: Vec<f64>,
+    terms: ControlTerms,
     j: Vec<f64>,
 }
 
@@ -360,7 +442,7 @@ impl ArmModel {
             payload: None,
             robot,
             ws,
-            m: vec![0.0; n * n],
+            terms: ControlTerms::new(n),
             j: vec![0.0; 6 * n],
         }
     }
@@ -402,13 +484,13 @@ impl ArmModel {
     /// The tool pose and geometric Jacobian at q (what inverse kinematics needs).
     pub fn pose_and_jacobian(&mut self, q: &Vector7) -> (Pose, Jacobian) {
         let n = self.dof();
-        let pose = self.tool_pose(q);
-        self.robot.chain.frame_jacobian(
+        let iso = self.robot.chain.frame_jacobian(
             &q.as_slice()[..n],
             &self.robot.tool,
             &mut self.ws,
             &mut self.j,
         );
+        let pose = Pose::new(iso.translation.vector, iso.rotation);
         let mut jac = Jacobian::zeros();
         jac.as_mut_slice()[..6 * n].copy_from_slice(&self.j);
         (pose, jac)
@@ -419,25 +501,33 @@ impl ArmModel {
     pub fn kinematics(&mut self, q: &Vector7, dq: &Vector7) -> Kinematics {
         let n = self.dof();
         let (qs, vs) = (&q.as_slice()[..n], &dq.as_slice()[..n]);
-        let (pose, jacobian) = self.pose_and_jacobian(q);
-        let chain = &self.robot.chain;
-        let bias_accel = chain.bias_acceleration(qs, vs, &self.robot.tool, &mut self.ws);
-        chain.crba(qs, &mut self.ws, &mut self.m);
+        let t = &mut self.terms;
+        let iso = self
+            .robot
+            .chain
+            .control_terms(qs, vs, &self.robot.tool, &mut self.ws, t);
+        let mut jacobian = Jacobian::zeros();
+        jacobian.as_mut_slice()[..6 * n].copy_from_slice(&t.jacobian);
         let mut mass = MassMatrix::identity();
         for c in 0..n {
             for r in 0..n {
-                mass[(r, c)] = self.m[c * n + r];
+                mass[(r, c)] = t.mass[c * n + r];
             }
             mass[(c, c)] += self.robot.armature[c];
         }
         let mut nle = Vector7::zeros();
-        chain.nonlinear_effects(qs, vs, &mut self.ws, &mut nle.as_mut_slice()[..n]);
+        nle.as_mut_slice()[..n].copy_from_slice(&t.nle);
         let mut gravity = Vector7::zeros();
-        chain.gravity_torque(qs, &mut self.ws, &mut gravity.as_mut_slice()[..n]);
+        gravity.as_mut_slice()[..n].copy_from_slice(&t.gravity);
+        if let Some(cb) = &self.robot.counterbalance {
+            let passive = cb.torque(q);
+            nle -= passive;
+            gravity -= passive;
+        }
         Kinematics {
-            pose,
+            pose: Pose::new(iso.translation.vector, iso.rotation),
             jacobian,
-            bias_accel,
+            bias_accel: t.bias,
             mass,
             nle,
             gravity,
@@ -473,6 +563,33 @@ mod tests {
         );
         let z = p.orientation * Vector3::z();
         assert!((z - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9, "{z}");
+    }
+
+    #[test]
+    fn baxters_springs_carry_their_share_of_the_shoulders_gravity_torque() {
+        let r = Robot::baxter_left().unwrap();
+        let neutral = Vector7::from(BAXTER_NEUTRAL);
+        let mut with = ArmModel::new(r.clone());
+        let mut without = ArmModel::new(Robot {
+            counterbalance: None,
+            ..r
+        });
+        for q1 in [-1.5, -0.55, 0.0, 0.8] {
+            let mut q = neutral;
+            q[1] = q1;
+            let g0 = without.kinematics(&q, &Vector7::zeros()).gravity;
+            let g = with.kinematics(&q, &Vector7::zeros()).gravity;
+            assert!(
+                (g[1] - (1.0 - BAXTER_SPRING_SHARE) * g0[1]).abs() < 1e-9 * g0[1].abs().max(1.0),
+                "q1 {q1}: {} vs {}",
+                g[1],
+                g0[1]
+            );
+            for i in [0, 2, 3, 4, 5, 6] {
+                assert_eq!(g[i], g0[i]);
+            }
+        }
+        assert!(Robot::panda().counterbalance.is_none());
     }
 
     #[test]

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 use serde::Deserialize;
-use tandem_control::{Chain, Workspace};
+use tandem_control::{Chain, ControlTerms, Workspace};
 
 #[derive(Deserialize)]
 struct Golden {
@@ -260,6 +260,37 @@ proptest! {
     }
 
     #[test]
+    fn control_terms_equal_the_separate_algorithms((k, q, v, _a, t) in state(), arm in prop::collection::vec(0.0f64..0.5, 7)) {
+        let mut c = robots().swap_remove(k);
+        let n = c.dof();
+        let (q, v) = (&q[..n], &v[..n]);
+        if t[1] > 0.0 {
+            c.armature = arm[..n].to_vec();
+        }
+        let tl = tool(&t);
+        let mut ws = c.workspace();
+        let mut out = ControlTerms::new(n);
+        let pose = c.control_terms(q, v, &tl, &mut ws, &mut out);
+        let want_pose = c.tool_pose(q, &tl, &mut ws);
+        prop_assert!((pose.translation.vector - want_pose.translation.vector).norm() < 1e-14);
+        prop_assert!(pose.rotation.angle_to(&want_pose.rotation) < 1e-12);
+        let close = |name: &str, got: &[f64], want: &[f64]| -> Result<(), TestCaseError> {
+            let e = rel_err(got, want);
+            prop_assert!(e < 1e-12, "{name}: relative error {e:e}");
+            Ok(())
+        };
+        close("J", &out.jacobian, jacobian(&c, q, &tl, &mut ws).as_slice())?;
+        close("M", &out.mass, mass_matrix(&c, q, &mut ws).as_slice())?;
+        let mut want = vec![0.0; n];
+        c.nonlinear_effects(q, v, &mut ws, &mut want);
+        close("nle", &out.nle, &want)?;
+        c.gravity_torque(q, &mut ws, &mut want);
+        close("g", &out.gravity, &want)?;
+        let b = c.bias_acceleration(q, v, &tl, &mut ws);
+        close("J̇q̇", out.bias.as_slice(), b.as_slice())?;
+    }
+
+    #[test]
     fn jacobian_matches_finite_differences((k, q, _v, _a, t) in state()) {
         let c = robots().swap_remove(k);
         let n = c.dof();
@@ -480,6 +511,7 @@ fn algorithms_do_not_allocate() {
         let mut m = vec![0.0; n * n];
         let mut j = vec![0.0; 6 * n];
         let tool = Isometry3::translation(0.0, 0.0, 0.1);
+        let mut terms = ControlTerms::new(n);
         let before = ALLOCATIONS.with(|c| c.get());
         let mut sink = 0.0;
         sink += c.forward_kinematics(&q, &mut ws).translation.x;
@@ -492,6 +524,10 @@ fn algorithms_do_not_allocate() {
         c.gravity_torque(&q, &mut ws, &mut out);
         c.crba(&q, &mut ws, &mut m);
         c.aba(&q, &v, &v, &mut ws, &mut out);
+        sink += c
+            .control_terms(&q, &v, &tool, &mut ws, &mut terms)
+            .translation
+            .x;
         sink += c.kinetic_energy(&q, &v, &mut ws) + c.potential_energy(&q, &mut ws);
         sink += ws.body_pose(n - 1).translation.z;
         let after = ALLOCATIONS.with(|c| c.get());

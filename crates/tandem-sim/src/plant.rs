@@ -11,7 +11,9 @@
 //!   friction, of the order identified for the Panda by Gaz et al. (RA-L 2019);
 //! - joint-torque sensor bias (± X / 0.15 × 0.3 N m) and noise (X / 0.15 × 0.05 N m), wrist
 //!   force/torque sensor bias (± X / 0.15 × 0.5 N, 0.02 N m);
-//! - 1–2 ms of actuation latency (none at X = 0).
+//! - 1–2 ms of actuation latency (none at X = 0);
+//! - an arm's counterbalance spring ([`tandem_control::Counterbalance`], Baxter's shoulder)
+//!   stronger or weaker than the controller's model of it by a factor in [1 − X, 1 + X].
 //!
 //! X = 0 reproduces the exact model (no friction, latency or bias). An external wrench (the
 //! shoe–foot contact) acts as Jᵀ w at the point where it is applied. Integration: semi-implicit
@@ -85,6 +87,9 @@ pub struct PlantTruth {
     pub ft_force_bias: [f64; 3],
     /// Wrist moment sensor bias, N m (sensor frame).
     pub ft_moment_bias: [f64; 3],
+    /// The true strength of the arm's counterbalance spring relative to the controller's model
+    /// of it (1 when the arm has none).
+    pub spring_factor: f64,
 }
 
 /// The simulated arm (see the module doc).
@@ -110,6 +115,7 @@ pub struct Plant {
     pose: Pose,
     twist: Twist,
     jacobian: Jacobian,
+    spring: Option<tandem_control::Counterbalance>,
 }
 
 fn sym(rng: &mut SmallRng) -> f64 {
@@ -172,6 +178,15 @@ impl Plant {
             s * 0.02 * sym(&mut rng),
             s * 0.02 * sym(&mut rng),
         ];
+        // The spring's error is drawn from its own stream, so that arms without one keep the
+        // draws above.
+        let spring_factor = match robot.counterbalance {
+            Some(_) => {
+                let mut r = SmallRng::seed_from_u64(seed ^ 0x5b71_46c0_ffee_0001);
+                1.0 + x * sym(&mut r)
+            }
+            None => 1.0,
+        };
         let truth = PlantTruth {
             mass_factors,
             com_shifts,
@@ -184,6 +199,7 @@ impl Plant {
             latency_ticks,
             ft_force_bias,
             ft_moment_bias,
+            spring_factor,
         };
         let ws = chain.workspace();
         let mut p = Plant {
@@ -210,6 +226,7 @@ impl Plant {
             pose: Pose::default(),
             twist: Twist::default(),
             jacobian: Jacobian::zeros(),
+            spring: robot.counterbalance.map(|c| c.scaled(spring_factor)),
         };
         // Start holding still: the first commands are the gravity torques of the true arm.
         let g = p.gravity_now();
@@ -232,14 +249,20 @@ impl Plant {
             &mut self.ws,
             &mut g.as_mut_slice()[..n],
         );
-        g
+        g - self.passive_torque()
+    }
+
+    /// The counterbalance spring's torque at the current configuration (zero without one).
+    fn passive_torque(&self) -> Vector7 {
+        self.spring
+            .map_or_else(Vector7::zeros, |c| c.torque(&self.state.q))
     }
 
     fn update_kinematics(&mut self) {
         let n = self.dof();
         let q = &self.state.q.as_slice()[..n];
-        let iso = self.chain.tool_pose(q, &self.nominal_tool, &mut self.ws);
-        self.chain
+        let iso = self
+            .chain
             .frame_jacobian(q, &self.nominal_tool, &mut self.ws, &mut self.jac);
         self.jacobian = Jacobian::zeros();
         self.jacobian.as_mut_slice()[..6 * n].copy_from_slice(&self.jac);
@@ -381,11 +404,12 @@ impl Plant {
         let (v, rest) = buf.split_at_mut(n);
         let (tq, ddq) = rest.split_at_mut(n);
         for _ in 0..self.substeps {
+            let passive = self.passive_torque();
             for i in 0..n {
                 let dq = self.state.dq[i];
                 let friction =
                     self.truth.viscous[i] * dq + self.truth.coulomb[i] * (dq / 0.01).tanh();
-                tq[i] = tau[i] + tau_ext[i] - friction;
+                tq[i] = tau[i] + tau_ext[i] + passive[i] - friction;
                 v[i] = dq;
             }
             self.chain.aba(
