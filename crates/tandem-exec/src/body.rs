@@ -91,6 +91,12 @@ fn towards_foot(foot: &Pose, length: f64, p: &Vector3<f64>) -> Option<Vector3<f6
     (d >= 0.005).then(|| r / d)
 }
 
+/// Perceived distance to the foot beyond which nothing can touch the tool (the wrist sensor is
+/// tared there), metres.
+pub const FREE_DISTANCE: f64 = 0.15;
+/// The same while holding the shoe (whose weight is estimated there): the shoe's length farther.
+pub const HELD_FREE_DISTANCE: f64 = 0.40;
+
 /// Speed of the yield (on top of the foot's own velocity) when the contact force rises, m/s.
 pub const YIELD_SPEED: f64 = 0.15;
 /// Acceleration bound of the yield, m/s^2 (a retreat from the person; the Panda allows 13).
@@ -655,8 +661,16 @@ impl<'a> SimBody<'a> {
         });
         let cfg = self.monitors.cfg;
         let o = self.world.observe();
-        // Free: nothing can touch the tool (far from the perceived foot and not at the shoe).
-        let free = self.perceived_dist(&o) > 0.15;
+        // Free: nothing can touch the tool or what it holds (far from the perceived foot and not at
+        // the shoe). The distance is measured to the held shoe's frame and opening, but the shoe is
+        // a body: seen on the UR5, its sole resting on the foot at 0.16 m was taken for 1.8 kg of
+        // payload, and the wrong weight then read as a 14 N contact that the arm yielded to.
+        let free = self.perceived_dist(&o)
+            > if o.holding {
+                HELD_FREE_DISTANCE
+            } else {
+                FREE_DISTANCE
+            };
         self.low.sense(&o, free);
         let force = self.low.contact();
         let rate = (force - self.last_force) / self.world.config().dt;
