@@ -1,6 +1,6 @@
 //! The same learned primitives (world frame) on other arms: a seeded episode on the UR5 and on
-//! Baxter's left arm, each placed to reach the scene, ends with the shoe fitted (on the UR5 with
-//! no safety violation).
+//! Baxter's left arm, each placed to reach the scene, ends with the shoe fitted with no safety
+//! violation.
 
 mod common;
 use common::lib;
@@ -29,10 +29,26 @@ fn the_shoe_is_fitted_by_the_ur5() {
 
 #[test]
 fn the_shoe_is_fitted_by_baxters_left_arm() {
-    // Baxter's shoulder (s1, 50 Nm in the URDF, without the real arm's counterbalance spring)
-    // saturates when the arm is stretched towards the foot, and the speed bound near the foot
-    // is then sometimes crossed: only the fit is asserted.
-    fits_on(RobotSpec::BaxterLeft, 2);
+    // Baxter's shoulder (s1, 50 N m) holds the stretched arm only with its counterbalance springs
+    // (tandem_control::Counterbalance): without them this episode ended with violations.
+    assert_eq!(
+        fits_on(RobotSpec::BaxterLeft, 2),
+        0,
+        "Baxter: safety violations"
+    );
+}
+
+#[test]
+fn a_shoe_resting_on_the_foot_is_not_taken_for_payload() {
+    // UR5 seed 64 with these primitives (seed 46 with the CLI's): after a pull-off the
+    // re-grasped shoe's sole rested on the foot 0.16 m from it, the weight estimate took the
+    // contact for payload, and the arm then yielded to a phantom upward force: 46 violations
+    // with the free distance at 0.15 m while holding (body::HELD_FREE_DISTANCE).
+    assert_eq!(
+        fits_on(RobotSpec::Ur5, 64),
+        0,
+        "UR5 seed 64: safety violations"
+    );
 }
 
 #[test]
