@@ -72,9 +72,10 @@ fn pose_plan() -> (Vec<PoseTarget>, Vec<usize>, CartesianState) {
     let states: Vec<PoseTarget> = (0..6)
         .map(|k| {
             let mut p = start;
-            p.position += Vector3::new(0.03 * k as f64, -0.02 * k as f64, -0.01 * k as f64);
-            p.orientation =
-                rotvec_exp(&Vector3::new(0.05 * k as f64, 0.0, 0.1 * k as f64)) * p.orientation;
+            p.translation.vector +=
+                Vector3::new(0.03 * k as f64, -0.02 * k as f64, -0.01 * k as f64);
+            p.rotation =
+                exp_identity(&Vector3::new(0.05 * k as f64, 0.0, 0.1 * k as f64)) * p.rotation;
             let mut t = PoseTarget::at_pose(&p, 1e4 * (1.0 + k as f64), 1e3);
             t.lambda[(0, 1)] = 500.0;
             t.lambda[(1, 0)] = 500.0;
@@ -179,7 +180,7 @@ fn arm_tick_1khz(bencher: Bencher) {
     let mut sim = ArmSim::new(Robot::panda(), q0, 0.001).unwrap();
     let osc = Osc::new(OscGains::default(), TaskInertia::Operational, q0).unwrap();
     let mut target = sim.model.tool_pose(&q0);
-    target.position.x += 0.05;
+    target.translation.vector.x += 0.05;
     let cmd = CartesianCommand::hold(target);
     bencher.bench_local(|| black_box(arm_tick(&mut sim, &osc, black_box(&cmd))));
 }

@@ -106,7 +106,10 @@ pub use osc::{
     ArmSim, ArmState, CartesianCommand, Osc, OscGains, OscOutput, StepFlags, TaskInertia, arm_tick,
     scale_to_torque_limits,
 };
-pub use pose::{Pose, Twist, exp_map, log_map, orientation_error, rotvec_exp, rotvec_log};
+pub use pose::{
+    Pose, Twist, exp_identity, exp_map, log_identity, log_map, orientation_error, pose_at,
+    pose_is_finite,
+};
 pub use rbd::{BodyInertia, Chain, ControlTerms, DynError, Joint, JointKind, Workspace};
 pub use riccati::Riccati;
 pub use robot::{

@@ -216,8 +216,8 @@ impl SpeedLimiter {
         let (ta, c4) = clip_norm(cmd.twist.angular, b.w_max);
         out.twist = Twist::new(tl, ta);
         clipped |= c1 || c2 || c3 || c4;
-        if !out.pose.is_finite() {
-            out.pose = crate::pose::Pose::default();
+        if !crate::pose::pose_is_finite(&out.pose) {
+            out.pose = crate::pose::Pose::identity();
             clipped = true;
         }
         self.prev = Some(out.accel);
@@ -314,7 +314,7 @@ mod tests {
 
     fn cmd_acc(a: Vector3<f64>) -> CartesianCommand {
         CartesianCommand {
-            pose: Pose::default(),
+            pose: Pose::identity(),
             twist: Twist::default(),
             accel: Twist::new(a, Vector3::zeros()),
         }

@@ -44,7 +44,7 @@ impl CartesianCommand {
 
     /// Whether every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.pose.is_finite() && self.twist.is_finite() && self.accel.is_finite()
+        crate::pose::pose_is_finite(&self.pose) && self.twist.is_finite() && self.accel.is_finite()
     }
 }
 
@@ -298,8 +298,8 @@ impl Osc {
         let j = &kin.jacobian;
         let v = j * state.dq;
         let pose = &kin.pose;
-        let e_p = cmd.pose.position - pose.position;
-        let e_r = orientation_error(&cmd.pose.orientation, &pose.orientation);
+        let e_p = cmd.pose.translation.vector - pose.translation.vector;
+        let e_r = orientation_error(&cmd.pose.rotation, &pose.rotation);
         let mut acc = Vector6::zeros();
         for i in 0..3 {
             acc[i] =

@@ -8,40 +8,22 @@
 //! rotation-vector convention as this crate (no conversion). The q / −q ambiguity is resolved by
 //! always taking the shorter rotation (angle in [0, π]).
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-/// A Cartesian pose: position (metres, world frame) and orientation (unit quaternion, world frame).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pose {
-    /// Position in metres.
-    pub position: Vector3<f64>,
-    /// Orientation.
-    pub orientation: UnitQuaternion<f64>,
+/// A Cartesian pose (world frame): nalgebra's rigid transform, `translation.vector` the position in
+/// metres and `rotation` the orientation. The same type as `tandem_sim::Pose`, so that the
+/// simulation, the executive and the controller exchange poses without conversion.
+pub type Pose = Isometry3<f64>;
+
+/// The pose at `position` with `orientation`.
+pub fn pose_at(position: Vector3<f64>, orientation: UnitQuaternion<f64>) -> Pose {
+    Isometry3::from_parts(Translation3::from(position), orientation)
 }
 
-impl Pose {
-    /// A pose from a position and an orientation.
-    pub fn new(position: Vector3<f64>, orientation: UnitQuaternion<f64>) -> Self {
-        Self {
-            position,
-            orientation,
-        }
-    }
-
-    /// Whether every component is finite.
-    pub fn is_finite(&self) -> bool {
-        self.position.iter().all(|v| v.is_finite())
-            && self.orientation.coords.iter().all(|v| v.is_finite())
-    }
-}
-
-impl Default for Pose {
-    fn default() -> Self {
-        Self {
-            position: Vector3::zeros(),
-            orientation: UnitQuaternion::identity(),
-        }
-    }
+/// Whether every component of a pose is finite.
+pub fn pose_is_finite(p: &Pose) -> bool {
+    p.translation.vector.iter().all(|v| v.is_finite())
+        && p.rotation.coords.iter().all(|v| v.is_finite())
 }
 
 /// A twist (linear m/s and angular rad/s, world frame) or, in a command, a Cartesian acceleration
@@ -69,43 +51,7 @@ impl Twist {
     }
 }
 
-/// Rotation vector (angle × axis, angle in [0, π]) of a unit quaternion: 2 log(q), with q and −q
-/// identified (the shorter rotation is taken). Accurate near the identity (series expansion).
-pub fn rotvec_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let c = q.as_ref().coords; // (i, j, k, w)
-    let (mut w, mut v) = (c[3], Vector3::new(c[0], c[1], c[2]));
-    if w < 0.0 {
-        w = -w;
-        v = -v;
-    }
-    let s = v.norm();
-    if s < 1e-9 {
-        // 2 atan2(s, w) / s ≈ 2 / w (1 − s² / (3 w²))
-        return v * (2.0 / w) * (1.0 - s * s / (3.0 * w * w));
-    }
-    v * (2.0 * s.atan2(w) / s)
-}
-
-/// Unit quaternion of a rotation vector e (angle |e|, axis e / |e|): exp(e / 2).
-pub fn rotvec_exp(e: &Vector3<f64>) -> UnitQuaternion<f64> {
-    let theta = e.norm();
-    let (w, k) = if theta < 1e-6 {
-        (1.0 - theta * theta / 8.0, 0.5 - theta * theta / 48.0)
-    } else {
-        ((0.5 * theta).cos(), (0.5 * theta).sin() / theta)
-    };
-    UnitQuaternion::new_normalize(Quaternion::new(w, k * e[0], k * e[1], k * e[2]))
-}
-
-/// Log map of S³ at base `base` (world-frame rotation vector): rotvec(q base⁻¹).
-pub fn log_map(base: &UnitQuaternion<f64>, q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    rotvec_log(&(q * base.inverse()))
-}
-
-/// Exp map of S³ at base `base`: exp(e) base.
-pub fn exp_map(base: &UnitQuaternion<f64>, e: &Vector3<f64>) -> UnitQuaternion<f64> {
-    rotvec_exp(e) * base
-}
+pub use tandem_motion::quaternion::{exp_identity, exp_map, log_identity, log_map};
 
 /// Orientation error of `current` with respect to `target` as a world-frame rotation vector:
 /// the rotation that brings `current` to `target` (log_{current}(target)).
@@ -129,25 +75,25 @@ mod tests {
             (0.0, 3.1, 0.0),
         ] {
             let e = Vector3::new(x, y, z);
-            let q = rotvec_exp(&e);
-            let back = rotvec_log(&q);
+            let q = exp_identity(&e);
+            let back = log_identity(&q);
             assert!((back - e).norm() < 1e-10, "{e} {back}");
             let neg = UnitQuaternion::new_unchecked(-q.into_inner());
-            assert!((rotvec_log(&neg) - e).norm() < 1e-10);
+            assert!((log_identity(&neg) - e).norm() < 1e-10);
             // Agrees with nalgebra's scaled axis.
             assert!((q.scaled_axis() - e).norm() < 1e-9);
         }
-        let base = rotvec_exp(&Vector3::new(0.3, 0.1, -0.7));
+        let base = exp_identity(&Vector3::new(0.3, 0.1, -0.7));
         let e = Vector3::new(0.2, -0.4, 0.1);
         assert!((log_map(&base, &exp_map(&base, &e)) - e).norm() < 1e-12);
     }
 
     #[test]
     fn orientation_error_rotates_current_onto_target() {
-        let cur = rotvec_exp(&Vector3::new(0.5, 0.2, 0.0));
-        let tgt = rotvec_exp(&Vector3::new(-0.1, 0.9, 0.4));
+        let cur = exp_identity(&Vector3::new(0.5, 0.2, 0.0));
+        let tgt = exp_identity(&Vector3::new(-0.1, 0.9, 0.4));
         let e = orientation_error(&tgt, &cur);
-        assert!(rotvec_exp(&e).angle_to(&(tgt * cur.inverse())) < 1e-12);
-        assert!((rotvec_exp(&e) * cur).angle_to(&tgt) < 1e-12);
+        assert!(exp_identity(&e).angle_to(&(tgt * cur.inverse())) < 1e-12);
+        assert!((exp_identity(&e) * cur).angle_to(&tgt) < 1e-12);
     }
 }

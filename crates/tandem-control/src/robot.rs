@@ -474,11 +474,9 @@ impl ArmModel {
     /// The tool pose at q (forward kinematics only).
     pub fn tool_pose(&mut self, q: &Vector7) -> Pose {
         let n = self.dof();
-        let iso = self
-            .robot
+        self.robot
             .chain
-            .tool_pose(&q.as_slice()[..n], &self.robot.tool, &mut self.ws);
-        Pose::new(iso.translation.vector, iso.rotation)
+            .tool_pose(&q.as_slice()[..n], &self.robot.tool, &mut self.ws)
     }
 
     /// The tool pose and geometric Jacobian at q (what inverse kinematics needs).
@@ -490,7 +488,7 @@ impl ArmModel {
             &mut self.ws,
             &mut self.j,
         );
-        let pose = Pose::new(iso.translation.vector, iso.rotation);
+        let pose = iso;
         let mut jac = Jacobian::zeros();
         jac.as_mut_slice()[..6 * n].copy_from_slice(&self.j);
         (pose, jac)
@@ -525,7 +523,7 @@ impl ArmModel {
             gravity -= passive;
         }
         Kinematics {
-            pose: Pose::new(iso.translation.vector, iso.rotation),
+            pose: iso,
             jacobian,
             bias_accel: t.bias,
             mass,
@@ -557,11 +555,11 @@ mod tests {
         let mut m = ArmModel::new(Robot::panda());
         let p = m.tool_pose(&Vector7::from(PANDA_READY));
         assert!(
-            (p.position - Vector3::new(0.30689, 0.0, 0.48688)).norm() < 1e-4,
+            (p.translation.vector - Vector3::new(0.30689, 0.0, 0.48688)).norm() < 1e-4,
             "{}",
-            p.position
+            p.translation.vector
         );
-        let z = p.orientation * Vector3::z();
+        let z = p.rotation * Vector3::z();
         assert!((z - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9, "{z}");
     }
 
@@ -643,10 +641,14 @@ mod tests {
         let (k0, k1) = (m0.kinematics(&q, &dq), m1.kinematics(&q, &dq));
         let rot = base.rotation;
         assert!(
-            (k1.pose.position - base.transform_point(&k0.pose.position.into()).coords).norm()
+            (k1.pose.translation.vector
+                - base
+                    .transform_point(&k0.pose.translation.vector.into())
+                    .coords)
+                .norm()
                 < 1e-12
         );
-        assert!(k1.pose.orientation.angle_to(&(rot * k0.pose.orientation)) < 1e-9);
+        assert!(k1.pose.rotation.angle_to(&(rot * k0.pose.rotation)) < 1e-9);
         for c in 0..7 {
             let (a, b) = (k0.jacobian.column(c), k1.jacobian.column(c));
             let lin = rot * Vector3::new(a[0], a[1], a[2]);

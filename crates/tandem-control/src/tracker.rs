@@ -19,7 +19,7 @@ use nalgebra::{SMatrix, SVector, UnitQuaternion, Vector3};
 
 use crate::error::{ControlError, Result, check_finite, check_params};
 use crate::osc::CartesianCommand;
-use crate::pose::{Pose, Twist, exp_map, log_map};
+use crate::pose::{Pose, Twist, exp_map, log_map, pose_at, pose_is_finite};
 use crate::riccati::{Riccati, check_weight_fixed};
 use crate::system::FixedSystem;
 
@@ -54,8 +54,8 @@ impl PoseTarget {
             lambda[(i + 3, i + 3)] = rot_precision;
         }
         Self {
-            position: pose.position,
-            orientation: pose.orientation,
+            position: pose.translation.vector,
+            orientation: pose.rotation,
             velocity: Vector3::zeros(),
             angular_velocity: Vector3::zeros(),
             lambda,
@@ -420,9 +420,10 @@ impl Tracker {
     }
 
     fn measured(&self, s: &CartesianState) -> SVector<f64, 12> {
-        let e = log_map(&self.base, &s.pose.orientation);
+        let e = log_map(&self.base, &s.pose.rotation);
         let mut x = SVector::<f64, 12>::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(&s.pose.position);
+        x.fixed_rows_mut::<3>(0)
+            .copy_from(&s.pose.translation.vector);
         x.fixed_rows_mut::<3>(3).copy_from(&e);
         x.fixed_rows_mut::<3>(6).copy_from(&s.twist.linear);
         x.fixed_rows_mut::<3>(9).copy_from(&s.twist.angular);
@@ -461,7 +462,7 @@ impl Tracker {
                 .extend(self.states.iter().map(|s| s.lambda));
             kind = SolveKind::Full;
         }
-        self.base = state.pose.orientation;
+        self.base = state.pose.rotation;
         for (k, s) in self.states.iter().enumerate() {
             self.qmu[k] = self.gain_lambdas[k] * s.mean_at(&self.base);
         }
@@ -487,14 +488,14 @@ impl Tracker {
     /// (zero acceleration) — never NaN.
     pub fn tick(&mut self, state: &CartesianState) -> CartesianCommand {
         let hold = CartesianCommand {
-            pose: if state.pose.is_finite() {
+            pose: if pose_is_finite(&state.pose) {
                 state.pose
             } else {
-                Pose::default()
+                Pose::identity()
             },
             ..Default::default()
         };
-        if !self.has_plan() || !state.pose.is_finite() || !state.twist.is_finite() {
+        if !self.has_plan() || !pose_is_finite(&state.pose) || !state.twist.is_finite() {
             return hold;
         }
         let due = self.targets_dirty
@@ -509,7 +510,7 @@ impl Tracker {
         let u = self.ric.control(local, &x);
         let u_ref = self.ric.control(local, &self.reference);
         let cmd = CartesianCommand {
-            pose: Pose::new(
+            pose: pose_at(
                 self.reference.fixed_rows::<3>(0).into_owned(),
                 exp_map(&self.base, &self.reference.fixed_rows::<3>(3).into_owned()),
             ),
@@ -532,22 +533,22 @@ impl Tracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pose::rotvec_exp;
+    use crate::pose::exp_identity;
 
     /// Integrates the commanded acceleration perfectly (an ideal end-effector).
     fn integrate(s: &mut CartesianState, cmd: &CartesianCommand, dt: f64) {
         s.twist.linear += cmd.accel.linear * dt;
         s.twist.angular += cmd.accel.angular * dt;
-        s.pose.position += s.twist.linear * dt;
-        s.pose.orientation = rotvec_exp(&(s.twist.angular * dt)) * s.pose.orientation;
+        s.pose.translation.vector += s.twist.linear * dt;
+        s.pose.rotation = exp_identity(&(s.twist.angular * dt)) * s.pose.rotation;
     }
 
     #[test]
     fn reaches_a_pose_target_with_an_ideal_plant() {
         let mut tr = Tracker::new(TrackerConfig::default()).unwrap();
-        let goal = Pose::new(
+        let goal = pose_at(
             Vector3::new(0.4, -0.1, 0.3),
-            rotvec_exp(&Vector3::new(0.0, 1.0, 0.5)),
+            exp_identity(&Vector3::new(0.0, 1.0, 0.5)),
         );
         tr.set_plan(&[PoseTarget::at_pose(&goal, 1e4, 1e3)], &[0; 150])
             .unwrap();
@@ -557,11 +558,11 @@ mod tests {
             integrate(&mut s, &cmd, 0.001);
         }
         assert!(
-            (s.pose.position - goal.position).norm() < 2e-3,
+            (s.pose.translation.vector - goal.translation.vector).norm() < 2e-3,
             "{}",
-            s.pose.position
+            s.pose.translation.vector
         );
-        assert!(s.pose.orientation.angle_to(&goal.orientation) < 0.01);
+        assert!(s.pose.rotation.angle_to(&goal.rotation) < 0.01);
         let (full, ff) = tr.solve_counts();
         assert!(full >= 1 && ff >= 50, "{full} {ff}");
     }
@@ -569,7 +570,7 @@ mod tests {
     #[test]
     fn translation_reuses_gains_rotation_of_precision_does_not() {
         let mut tr = Tracker::new(TrackerConfig::default()).unwrap();
-        let goal = Pose::new(Vector3::new(0.4, 0.0, 0.3), UnitQuaternion::identity());
+        let goal = pose_at(Vector3::new(0.4, 0.0, 0.3), UnitQuaternion::identity());
         let t0 = PoseTarget::at_pose(&goal, 1e4, 1e3);
         tr.set_plan(&[t0], &[0; 100]).unwrap();
         let s = CartesianState::default();
@@ -626,7 +627,7 @@ mod tests {
             assert!(Tracker::new(c).is_err(), "{c:?}");
         }
         let mut tr = Tracker::new(TrackerConfig::default()).unwrap();
-        let mut t = PoseTarget::at_pose(&Pose::default(), 1.0, 1.0);
+        let mut t = PoseTarget::at_pose(&Pose::identity(), 1.0, 1.0);
         assert!(tr.set_plan(&[t], &[]).is_err());
         assert!(tr.set_plan(&[t], &[0, 1]).is_err());
         t.lambda[(2, 2)] = -1.0;
@@ -635,15 +636,21 @@ mod tests {
         assert!(tr.set_plan(&[t], &[0]).is_err());
         // No plan (or a cleared one): hold.
         let s = CartesianState::default();
-        tr.set_plan(&[PoseTarget::at_pose(&Pose::default(), 1.0, 1.0)], &[0; 10])
-            .unwrap();
+        tr.set_plan(
+            &[PoseTarget::at_pose(&Pose::identity(), 1.0, 1.0)],
+            &[0; 10],
+        )
+        .unwrap();
         tr.clear_plan();
         assert!(!tr.has_plan());
         let c = tr.tick(&s);
         assert!(c.is_finite() && c.accel.linear.norm() == 0.0);
         // NaN state: hold, finite.
-        tr.set_plan(&[PoseTarget::at_pose(&Pose::default(), 1.0, 1.0)], &[0; 10])
-            .unwrap();
+        tr.set_plan(
+            &[PoseTarget::at_pose(&Pose::identity(), 1.0, 1.0)],
+            &[0; 10],
+        )
+        .unwrap();
         let mut bad = s;
         bad.twist.linear.x = f64::NAN;
         assert!(tr.tick(&bad).is_finite());

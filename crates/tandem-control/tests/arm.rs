@@ -4,7 +4,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use proptest::prelude::*;
 use tandem_control::{
     ArmModel, ArmSim, ArmState, CartesianCommand, Osc, OscGains, PANDA_READY, Pose, Robot,
-    TaskInertia, Vector7, arm_tick, log_map, rotvec_exp,
+    TaskInertia, Vector7, arm_tick, exp_identity, log_map, pose_at,
 };
 
 fn q_within_limits() -> impl Strategy<Value = Vector7> {
@@ -27,9 +27,9 @@ proptest! {
             qm[i] -= h;
             let fp = model.tool_pose(&qp);
             let fm = model.tool_pose(&qm);
-            let dp = (fp.position - fm.position) / (2.0 * h);
+            let dp = (fp.translation.vector - fm.translation.vector) / (2.0 * h);
             // Angular velocity: rotation from the minus to the plus pose, world frame.
-            let dw = log_map(&fm.orientation, &fp.orientation) / (2.0 * h);
+            let dw = log_map(&fm.rotation, &fp.rotation) / (2.0 * h);
             for r in 0..3 {
                 prop_assert!((kin.jacobian[(r, i)] - dp[r]).abs() < 1e-6, "linear ({r},{i})");
                 prop_assert!((kin.jacobian[(r + 3, i)] - dw[r]).abs() < 1e-6, "angular ({r},{i})");
@@ -61,15 +61,15 @@ fn run_to(target: Pose, steps: usize, inertia: TaskInertia) -> (ArmSim, bool) {
 fn osc_reaches_pose_within_1mm_and_1deg() {
     let start = ArmModel::new(Robot::panda()).tool_pose(&Vector7::from(PANDA_READY));
     let targets = [
-        Pose::new(
-            start.position + Vector3::new(0.15, -0.2, -0.1),
-            rotvec_exp(&Vector3::new(0.3, -0.2, 0.4)) * start.orientation,
+        pose_at(
+            start.translation.vector + Vector3::new(0.15, -0.2, -0.1),
+            exp_identity(&Vector3::new(0.3, -0.2, 0.4)) * start.rotation,
         ),
-        Pose::new(
+        pose_at(
             Vector3::new(0.45, 0.25, 0.35),
             UnitQuaternion::from_euler_angles(3.0, 0.3, 0.5),
         ),
-        Pose::new(Vector3::new(0.3, -0.3, 0.6), start.orientation),
+        pose_at(Vector3::new(0.3, -0.3, 0.6), start.rotation),
     ];
     // The paper's rigid-body approximation ignores the configuration-dependent inertia, so it
     // settles more slowly: give it 6 s instead of 3 s.
@@ -88,8 +88,8 @@ fn osc_reaches_pose_within_1mm_and_1deg() {
             let (mut sim, within) = run_to(*target, steps, inertia);
             let q = sim.state.q;
             let pose = sim.model.tool_pose(&q);
-            let pos_err = (pose.position - target.position).norm();
-            let ang_err = pose.orientation.angle_to(&target.orientation).to_degrees();
+            let pos_err = (pose.translation.vector - target.translation.vector).norm();
+            let ang_err = pose.rotation.angle_to(&target.rotation).to_degrees();
             eprintln!(
                 "{inertia:?}: position error {:.3} mm, orientation error {:.3} deg",
                 pos_err * 1e3,
@@ -106,7 +106,7 @@ fn osc_reaches_pose_within_1mm_and_1deg() {
 fn unreachable_target_saturates_safely() {
     // 3 m away: beyond the Panda's reach (~0.86 m). The arm stretches out, torques saturate,
     // nothing becomes NaN and the limits hold.
-    let target = Pose::new(Vector3::new(3.0, 0.5, 0.4), UnitQuaternion::identity());
+    let target = pose_at(Vector3::new(3.0, 0.5, 0.4), UnitQuaternion::identity());
     let (mut sim, within) = run_to(target, 3000, TaskInertia::Operational);
     assert!(within);
     assert!(
@@ -119,7 +119,7 @@ fn unreachable_target_saturates_safely() {
     let q = sim.state.q;
     let pose = sim.model.tool_pose(&q);
     // It got closer than it started.
-    assert!((pose.position - target.position).norm() < 2.8);
+    assert!((pose.translation.vector - target.translation.vector).norm() < 2.8);
 }
 
 #[test]
@@ -134,9 +134,9 @@ fn singular_configuration_and_bad_commands_give_finite_torques() {
     )
     .unwrap();
     let kin = sim.kinematics();
-    let far = CartesianCommand::hold(Pose::new(
-        kin.pose.position + Vector3::new(0.0, 0.0, 0.5),
-        kin.pose.orientation,
+    let far = CartesianCommand::hold(pose_at(
+        kin.pose.translation.vector + Vector3::new(0.0, 0.0, 0.5),
+        kin.pose.rotation,
     ));
     for _ in 0..500 {
         let (out, _) = arm_tick(&mut sim, &osc, &far);
@@ -150,7 +150,7 @@ fn singular_configuration_and_bad_commands_give_finite_torques() {
     assert!(out.fallback);
     assert!(out.tau.iter().all(|v| v.is_finite()));
     let mut inf = CartesianCommand::hold(kin.pose);
-    inf.pose.position[0] = f64::INFINITY;
+    inf.pose.translation.vector[0] = f64::INFINITY;
     assert!(
         osc.torque(&lim, &sim.kinematics(), &sim.state, &inf, &zero)
             .fallback

@@ -53,7 +53,7 @@ fn demo(p0: &Vector3<f64>, target: &Vector3<f64>, bump: f64) -> TpDemo {
 }
 
 fn learned_model() -> TpHsmm {
-    let p0 = start_pose().position;
+    let p0 = start_pose().translation.vector;
     let offsets = [
         (Vector3::new(0.25, 0.15, -0.10), 0.04),
         (Vector3::new(0.20, -0.20, -0.05), 0.05),
@@ -76,7 +76,7 @@ fn targets(model: &TpHsmm, frames: &[Frame]) -> (Vec<PoseTarget>, Vec<usize>) {
     let rep = model
         .reproduce_for(frames, STEPS, Speed::Medium.duration_factor())
         .expect("reproduce");
-    let q0 = start_pose().orientation;
+    let q0 = start_pose().rotation;
     let states = rep
         .gaussians
         .iter()
@@ -135,7 +135,7 @@ fn run(
         raw_accels: vec![],
         clipped: vec![],
         within_limits: true,
-        final_pose: Pose::default(),
+        final_pose: Pose::identity(),
     };
     for k in 0..ticks {
         on_tick(k, &mut tracker);
@@ -151,7 +151,7 @@ fn run(
         assert!(tau.tau.iter().all(|v| v.is_finite()));
         out.within_limits &=
             lim.contains(&sim.state.q, 7) && (0..7).all(|i| sim.state.dq[i].abs() <= lim.dq_max[i]);
-        out.positions.push(kin.pose.position);
+        out.positions.push(kin.pose.translation.vector);
         out.accels.push(limited.command.accel.linear);
         out.raw_accels.push(cmd.accel.linear);
         out.clipped.push(limited.clipped);
@@ -174,12 +174,13 @@ fn offline_reference(states: &[PoseTarget], seq: &[usize], len: usize) -> Vec<SV
     }
     let mut ric = Riccati::new(sys, r).unwrap();
     let at = |t: usize| &states[seq[t.min(seq.len() - 1)]];
-    let q0 = start_pose().orientation;
+    let q0 = start_pose().rotation;
     ric.solve_gains_with(len, |t| at(t).lambda).unwrap();
     ric.solve_feedforward_with(|t| at(t).lambda * at(t).mean_at(&q0))
         .unwrap();
     let mut x0 = SVector::<f64, 12>::zeros();
-    x0.fixed_rows_mut::<3>(0).copy_from(&start_pose().position);
+    x0.fixed_rows_mut::<3>(0)
+        .copy_from(&start_pose().translation.vector);
     let mut xs = vec![SVector::zeros(); len];
     let mut us = vec![SVector::zeros(); len - 1];
     ric.rollout(&x0, &mut xs, &mut us);
@@ -189,7 +190,7 @@ fn offline_reference(states: &[PoseTarget], seq: &[usize], len: usize) -> Vec<SV
 #[test]
 fn arm_follows_lqt_reference_of_learned_primitive() {
     let model = learned_model();
-    let p0 = start_pose().position;
+    let p0 = start_pose().translation.vector;
     // A new target, not among the demonstrations.
     let target = p0 + Vector3::new(0.22, 0.08, -0.05);
     let frames = vec![
@@ -238,7 +239,7 @@ fn arm_follows_lqt_reference_of_learned_primitive() {
 #[test]
 fn moving_the_target_frame_mid_motion_bends_the_motion_smoothly() {
     let model = learned_model();
-    let p0 = start_pose().position;
+    let p0 = start_pose().translation.vector;
     let target = p0 + Vector3::new(0.22, 0.08, -0.05);
     let moved = target + Vector3::new(0.0, 0.06, 0.02);
     let frame0 = Frame::new(
@@ -302,7 +303,7 @@ fn moving_the_target_frame_mid_motion_bends_the_motion_smoothly() {
 fn unreachable_and_degenerate_targets_stay_safe() {
     // A primitive whose targets are 2 m away (beyond the Panda's reach) with very high precision:
     // the limiter bounds the command, the torques saturate, nothing is NaN, the limits hold.
-    let far = Pose::new(Vector3::new(2.0, 1.0, 0.2), start_pose().orientation);
+    let far = pose_at(Vector3::new(2.0, 1.0, 0.2), start_pose().rotation);
     let states = [PoseTarget::at_pose(&far, 1e8, 1e6)];
     let r = run(&states, &[0; 50], 1500, |_, _| {});
     assert!(r.within_limits);
@@ -312,7 +313,7 @@ fn unreachable_and_degenerate_targets_stay_safe() {
     // A target with zero precision everywhere (nothing to track): the arm just stays put.
     let none = [PoseTarget::at_pose(&start_pose(), 0.0, 0.0)];
     let r = run(&none, &[0; 50], 500, |_, _| {});
-    assert!((r.positions[499] - start_pose().position).norm() < 1e-3);
+    assert!((r.positions[499] - start_pose().translation.vector).norm() < 1e-3);
     // Updating with a NaN target is refused and the tracker keeps its plan.
     let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
     tracker.set_plan(&states, &[0; 10]).unwrap();
@@ -332,9 +333,9 @@ fn position_and_orientation_tracked_together() {
     let states: Vec<PoseTarget> = (0..=10)
         .map(|i| {
             let s = i as f64 / 10.0;
-            let p = Pose::new(
-                start.position + Vector3::new(0.08, -0.06, 0.06) * s,
-                rotvec_exp(&(axis * 40f64.to_radians() * s)) * start.orientation,
+            let p = pose_at(
+                start.translation.vector + Vector3::new(0.08, -0.06, 0.06) * s,
+                exp_identity(&(axis * 40f64.to_radians() * s)) * start.rotation,
             );
             PoseTarget::at_pose(&p, 1e4, 3e3)
         })
@@ -345,7 +346,7 @@ fn position_and_orientation_tracked_together() {
     let goal = states[10];
     let end = r.positions.last().unwrap();
     let pose = r.final_pose;
-    let ang = pose.orientation.angle_to(&goal.orientation).to_degrees();
+    let ang = pose.rotation.angle_to(&goal.orientation).to_degrees();
     eprintln!(
         "position + orientation: end {:.2} mm and {ang:.3} deg from the goal",
         (end - goal.position).norm() * 1e3

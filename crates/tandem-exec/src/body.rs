@@ -36,7 +36,7 @@ use tandem_sim::geom::{angle_between, point_segment_distance};
 use tandem_sim::world::{
     ArmCommand, Command, GripperCommand, GripperState, Observation, Utterance, World,
 };
-use tandem_sim::{EventKind, FramePose, Pose, pose_to_control as to_ctrl};
+use tandem_sim::{EventKind, FramePose, Pose};
 
 /// Ticks between checks of the foot frame (50 Hz at 1 kHz).
 pub const REFRAME_TICKS: u64 = 20;
@@ -596,7 +596,7 @@ impl<'a> SimBody<'a> {
             w *= 4.0 * BRAKE_CARTESIAN_ACCEL / w.norm();
         }
         let cmd = tandem_control::CartesianCommand {
-            pose: to_ctrl(&pre.ee_pose),
+            pose: pre.ee_pose,
             twist: Twist::default(),
             accel: Twist::new(a, w),
         };
@@ -650,7 +650,7 @@ impl<'a> SimBody<'a> {
                 ArmCommand::Torques(tau) => tau,
                 ArmCommand::Hold => self.low.torque(
                     &pre.arm,
-                    &tandem_control::CartesianCommand::hold(to_ctrl(&pre.ee_pose)),
+                    &tandem_control::CartesianCommand::hold(pre.ee_pose),
                 ),
             },
         };
@@ -755,7 +755,7 @@ impl<'a> SimBody<'a> {
     /// Makes the tracker hold the current pose (zero velocity): used to stop and to wait.
     fn hold_here(&mut self) {
         let o = self.world.observe();
-        let mut t = PoseTarget::at_pose(&to_ctrl(&o.ee_pose), 1e4, 1e3);
+        let mut t = PoseTarget::at_pose(&o.ee_pose, 1e4, 1e3);
         for i in 6..9 {
             t.lambda[(i, i)] = 1e2;
         }
@@ -827,7 +827,7 @@ impl<'a> SimBody<'a> {
                 w *= 6.0 / w.norm();
             }
             let cmd = tandem_control::CartesianCommand {
-                pose: to_ctrl(&o.ee_pose),
+                pose: o.ee_pose,
                 twist: Twist::new(v_des, Vector3::zeros()),
                 accel: Twist::new(a, w),
             };
@@ -893,15 +893,15 @@ impl<'a> SimBody<'a> {
     /// more than 8 cm away (misperceived).
     fn align_to(&mut self, goal: &Pose, reach: f64, log: &mut EpisodeLog) {
         let obs = self.world.observe();
-        let target = to_ctrl(goal);
+        let target = *goal;
         let mut t = [PoseTarget::at_pose(&target, 1e4, 1e3)];
         for i in 6..9 {
             t[0].lambda[(i, i)] = 1e2;
         }
         clamp_around(&mut t, &self.low.robot().shoulder(), reach);
         // A shoe out of reach (or misperceived far away) is not servoed to.
-        if (t[0].position - target.position).norm() > 1e-9
-            || (target.position - obs.ee_pose.translation.vector).norm() > 0.08
+        if (t[0].position - target.translation.vector).norm() > 1e-9
+            || (target.translation.vector - obs.ee_pose.translation.vector).norm() > 0.08
         {
             return;
         }
@@ -911,7 +911,7 @@ impl<'a> SimBody<'a> {
         loop {
             let o = self.tracked_tick(GripperCommand::Keep, log, None);
             self.foot.update(&o);
-            let err = (o.ee_pose.translation.vector - target.position).norm();
+            let err = (o.ee_pose.translation.vector - target.translation.vector).norm();
             if (err < 0.004 && o.ee_vel.norm() < 0.02) || o.t > t_end {
                 break;
             }
@@ -922,7 +922,7 @@ impl<'a> SimBody<'a> {
     /// perceived distance to the foot); returns the limited command and that distance.
     fn tracked_command(&mut self, obs: &Observation) -> (tandem_control::CartesianCommand, f64) {
         let state = CartesianState {
-            pose: to_ctrl(&obs.ee_pose),
+            pose: obs.ee_pose,
             twist: Twist::new(obs.ee_vel, obs.ee_omega),
         };
         let cmd = self.tracker.tick(&state);

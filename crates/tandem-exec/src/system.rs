@@ -8,10 +8,10 @@ use crate::planner::PlannerError;
 use crate::speech::Speaker;
 use crate::stats::EpisodeSummary;
 use crate::trace::Trace;
-use crate::user::{Speed, UserModel};
+use crate::user::UserModel;
 use tandem_control::{Robot, RobotSpec};
 use tandem_sim::world::{Faults, World};
-use tandem_sim::{SpeedPref, UserParams, UserProfile, WorldConfig};
+use tandem_sim::{UserParams, UserProfile, WorldConfig};
 
 pub use crate::skills::{LibraryOptions, PrimitiveLibrary, SkillError};
 
@@ -124,11 +124,7 @@ pub struct EpisodeOutput {
 
 fn profile(m: UserModel) -> UserProfile {
     UserProfile {
-        speed: match m.speed {
-            Speed::Slow => SpeedPref::Slow,
-            Speed::Medium => SpeedPref::Medium,
-            Speed::Quick => SpeedPref::Quick,
-        },
+        speed: m.speed,
         informative: m.informative,
     }
 }

@@ -25,7 +25,7 @@ fn new_world(seed: u64) -> World {
 #[divan::bench]
 fn tick(b: Bencher) {
     let mut w = new_world(1);
-    let hold = tandem_control::CartesianCommand::hold(pose_to_control(&w.ee_pose()));
+    let hold = tandem_control::CartesianCommand::hold(w.ee_pose());
     let cmd = Command::cartesian(hold);
     b.bench_local(|| black_box(w.step(black_box(&cmd))));
 }

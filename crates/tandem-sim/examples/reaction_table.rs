@@ -22,7 +22,7 @@ struct Tally {
     pulled: u32,
 }
 
-fn episode(pref: SpeedPref, informative: bool, factor: f64, seed: u64) -> Tally {
+fn episode(pref: Speed, informative: bool, factor: f64, seed: u64) -> Tally {
     let cfg = WorldConfig::with_random_scene(seed);
     let profile = UserProfile {
         speed: pref,
@@ -110,7 +110,7 @@ fn main() {
         "{:<8} {:<8} {:>10} {:>10} {:>8} {:>8} {:>8}",
         "user", "robot", "away@appr", "away@ins", "tired", "fitted", "pulled"
     );
-    for pref in [SpeedPref::Slow, SpeedPref::Medium, SpeedPref::Quick] {
+    for pref in [Speed::Slow, Speed::Medium, Speed::Quick] {
         for (name, f) in FACTORS {
             let mut t = Tally::default();
             for s in 0..n {

@@ -4,16 +4,12 @@
 //! Conventions: world frame = robot base frame, x forward (towards the user), y left, z up;
 //! metres and radians throughout.
 
-use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// A rigid pose in the world frame (metres; orientation as a unit quaternion).
-pub type Pose = Isometry3<f64>;
-
-/// Builds a pose from a position (metres) and an orientation.
-pub fn pose(p: Vector3<f64>, q: UnitQuaternion<f64>) -> Pose {
-    Isometry3::from_parts(Translation3::from(p), q)
-}
+/// A rigid pose in the world frame (metres; orientation as a unit quaternion): the controller's
+/// pose type, nalgebra's `Isometry3<f64>`; `pose(p, q)` builds one.
+pub use tandem_control::{Pose, pose_at as pose};
 
 /// A task frame as used by task-parameterized models (Calinon 2016, eq. 1): a point `y` seen from
 /// the frame is `A^-1 (y - b)`. Here `A` is a rotation matrix (orthonormal, det = +1), `b` the origin

@@ -65,8 +65,8 @@ pub use perception::{Measurement, PerceptionConfig};
 pub use plant::{DEFAULT_MODEL_ERROR, Plant, PlantConfig, PlantTruth};
 pub use shoe::{Contact, ContactModel, Insertion, ShoeGeometry, ShoePlace};
 pub use teacher::{Demo, FRAME_NAMES, N_FRAMES, Primitive, Teacher, TeacherConfig};
-pub use user::{SpeedPref, UserParams, UserProfile};
+pub use user::{Speed, UserParams, UserProfile};
 pub use world::{
     ArmCommand, Command, DropoutBurst, Faults, GripperCommand, GripperState, Observation,
-    SafetyRecord, Utterance, World, home_pose, pose_from_control, pose_to_control,
+    SafetyRecord, Utterance, World, home_pose,
 };

@@ -223,7 +223,7 @@ impl Plant {
             payload: None,
             jac: vec![0.0; 6 * n],
             buf: vec![0.0; 4 * n],
-            pose: Pose::default(),
+            pose: Pose::identity(),
             twist: Twist::default(),
             jacobian: Jacobian::zeros(),
             spring: robot.counterbalance.map(|c| c.scaled(spring_factor)),
@@ -267,7 +267,7 @@ impl Plant {
         self.jacobian = Jacobian::zeros();
         self.jacobian.as_mut_slice()[..6 * n].copy_from_slice(&self.jac);
         let v: Vector6<f64> = self.jacobian * self.state.dq;
-        self.pose = Pose::new(iso.translation.vector, iso.rotation);
+        self.pose = iso;
         self.twist = Twist::new(
             Vector3::new(v[0], v[1], v[2]),
             Vector3::new(v[3], v[4], v[5]),
@@ -337,16 +337,16 @@ impl Plant {
         point: &Vector3<f64>,
         sigma: f64,
     ) -> (Vector3<f64>, Vector3<f64>) {
-        let p = self.pose.position;
+        let p = self.pose.translation.vector;
         let mut f = *force;
         let mut m = (point - p).cross(force) + moment;
         if let Some((mass, c_tool)) = self.payload {
             let w = self.chain.gravity * mass;
-            let c = self.pose.orientation * c_tool;
+            let c = self.pose.rotation * c_tool;
             f += w;
             m += c.cross(&w);
         }
-        let r_inv = self.pose.orientation.inverse();
+        let r_inv = self.pose.rotation.inverse();
         let mut f_s = r_inv * f + Vector3::from(self.truth.ft_force_bias);
         let mut m_s = r_inv * m + Vector3::from(self.truth.ft_moment_bias);
         for i in 0..3 {
@@ -395,7 +395,7 @@ impl Plant {
         // External wrench at the tool point: τ_ext = Jᵀ [f; (point − p) × f].
         let mut tau_ext = Vector7::zeros();
         if force.norm_squared() + moment.norm_squared() > 0.0 {
-            let m = (point - self.pose.position).cross(force) + moment;
+            let m = (point - self.pose.translation.vector).cross(force) + moment;
             let w = Vector6::new(force.x, force.y, force.z, m.x, m.y, m.z);
             tau_ext = self.jacobian.transpose() * w;
         }

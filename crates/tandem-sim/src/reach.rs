@@ -50,8 +50,8 @@ pub fn solve_ik(
     let lambda2 = 1e-4;
     let mut errors = |q: &Vector7| {
         let (pose, jacobian) = model.pose_and_jacobian(q);
-        let ep = target.translation.vector - pose.position;
-        let er = orientation_error(&target.rotation, &pose.orientation);
+        let ep = target.translation.vector - pose.translation.vector;
+        let er = orientation_error(&target.rotation, &pose.rotation);
         (pose, jacobian, ep, er)
     };
     for _ in 0..max_iter {
@@ -75,7 +75,7 @@ pub fn solve_ik(
         q = (q + dq).sup(&lo).inf(&hi);
     }
     let (pose, _, ep, _) = errors(&q);
-    let ang = angle_between(&target.rotation, &pose.orientation);
+    let ang = angle_between(&target.rotation, &pose.rotation);
     let pos = ep.norm();
     IkResult {
         q: q.into(),

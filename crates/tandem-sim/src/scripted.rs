@@ -5,7 +5,7 @@
 
 use crate::geom::{Pose, pose};
 use crate::teacher::min_jerk;
-use crate::world::{Command, GripperCommand, World, pose_to_control};
+use crate::world::{Command, GripperCommand, World};
 use nalgebra::Vector3;
 use tandem_control::{CartesianCommand, Twist};
 
@@ -69,7 +69,7 @@ impl MinJerkMove {
         let w = (self.from.rotation.rotation_to(&self.to.rotation)).scaled_axis();
         let target = pose(p0 + d * s, q);
         CartesianCommand {
-            pose: pose_to_control(&target),
+            pose: target,
             twist: Twist::new(d * ds, w * ds),
             accel: Twist::new(d * dds, w * dds),
         }
@@ -271,7 +271,7 @@ impl DemoReplay<'_> {
             Vector3::zeros()
         };
         CartesianCommand {
-            pose: pose_to_control(&pose(p, q)),
+            pose: pose(p, q),
             twist: Twist::new(v, w),
             accel: Twist::new(acc, Vector3::zeros()),
         }

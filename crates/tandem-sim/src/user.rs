@@ -34,35 +34,14 @@ use rand::RngExt;
 use rand::rngs::SmallRng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
-
-/// The speed a user is comfortable with (the planner's `slow | medium | quick`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SpeedPref {
-    /// Likes a slow robot.
-    Slow,
-    /// Likes a medium-speed robot.
-    Medium,
-    /// Likes a quick robot.
-    Quick,
-}
-
-impl SpeedPref {
-    /// Index 0, 1, 2 (slow, medium, quick), for the per-preference arrays of [`UserParams`].
-    pub fn index(self) -> usize {
-        match self {
-            SpeedPref::Slow => 0,
-            SpeedPref::Medium => 1,
-            SpeedPref::Quick => 2,
-        }
-    }
-}
+/// The speed a user is comfortable with: the planner's and the primitives' `slow | medium | quick`.
+pub use tandem_motion::Speed;
 
 /// Who the simulated user is: the true preferences (which the planner's model may get wrong).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct UserProfile {
     /// Preferred speed.
-    pub speed: SpeedPref,
+    pub speed: Speed,
     /// Whether the user wants to be told before each motion.
     pub informative: bool,
 }
@@ -71,7 +50,7 @@ impl Default for UserProfile {
     /// Medium speed, informative.
     fn default() -> Self {
         UserProfile {
-            speed: SpeedPref::Medium,
+            speed: Speed::Medium,
             informative: true,
         }
     }
@@ -383,7 +362,7 @@ impl User {
     }
 
     fn comfort(&self) -> f64 {
-        self.params.comfort_speed[self.profile.speed.index()]
+        self.params.comfort_speed[self.profile.speed as usize]
     }
 
     fn reaction_time(&mut self) -> f64 {
@@ -473,7 +452,7 @@ impl User {
         // Tiring.
         let foot_up = matches!(foot.mode(), FootMode::Resting | FootMode::Returning);
         if foot_up {
-            let bored = p.bored_speed[self.profile.speed.index()];
+            let bored = p.bored_speed[self.profile.speed as usize];
             if self.moving && t - self.segment_start > p.tiring_grace && self.segment_peak < bored {
                 self.fatigue += dt;
             } else if !self.moving && t - self.still_since > p.idle_grace {

@@ -231,14 +231,6 @@ pub struct World {
     stats: Stats,
 }
 
-fn to_ctrl(p: &Pose) -> tandem_control::Pose {
-    tandem_control::Pose::new(p.translation.vector, p.rotation)
-}
-
-fn from_ctrl(p: &tandem_control::Pose) -> Pose {
-    crate::geom::pose(p.position, p.orientation)
-}
-
 impl World {
     /// A world at rest: arm at the Panda's ready pose (with the Franka Hand), gripper open, shoe on
     /// its stand, foot at its rest pose. `seed` makes everything reproducible.
@@ -295,7 +287,7 @@ impl World {
             faults,
             k: 0,
             t: 0.0,
-            ee: from_ctrl(&start),
+            ee: start,
             plant,
             ctrl,
             osc,
@@ -429,7 +421,7 @@ impl World {
         };
         self.plant.step(&tau, &on_arm, &moment, &self.contact.point);
         let tw = *self.plant.tool_twist();
-        self.ee = from_ctrl(self.plant.tool_pose());
+        self.ee = *self.plant.tool_pose();
         self.ee_vel = tw.linear;
         self.ee_omega = tw.angular;
         if !crate::geom::pose_is_finite(&self.ee) {
@@ -975,16 +967,6 @@ pub fn home_pose() -> Pose {
     *HOME.get_or_init(|| {
         let robot = Robot::panda();
         let home = robot.home;
-        from_ctrl(&ArmModel::new(robot).tool_pose(&home))
+        ArmModel::new(robot).tool_pose(&home)
     })
-}
-
-/// Conversion of a pose to `tandem-control`'s pose type.
-pub fn pose_to_control(p: &Pose) -> tandem_control::Pose {
-    to_ctrl(p)
-}
-
-/// Conversion of `tandem-control`'s pose type to a pose.
-pub fn pose_from_control(p: &tandem_control::Pose) -> Pose {
-    from_ctrl(p)
 }

@@ -6,7 +6,7 @@ use tandem_sim::*;
 #[test]
 fn scripted_controller_fits_the_shoe() {
     let profile = UserProfile {
-        speed: SpeedPref::Quick,
+        speed: Speed::Quick,
         informative: false,
     };
     let mut w = World::new(

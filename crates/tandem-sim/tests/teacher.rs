@@ -155,8 +155,8 @@ fn other_arms_start_at_the_pandas_home_tcp() {
         let home = robot.home;
         let mut m = ArmModel::new(robot);
         let p = m.tool_pose(&home);
-        let dp = (p.position - h.translation.vector).norm();
-        let da = p.orientation.angle_to(&h.rotation);
+        let dp = (p.translation.vector - h.translation.vector).norm();
+        let da = p.rotation.angle_to(&h.rotation);
         assert!(
             dp < 2e-3 && da < 0.02,
             "{name}: home TCP off by {dp} m, {da} rad"

@@ -36,7 +36,7 @@ fn oscillate(
             let s = t - t_osc;
             let p = centre.translation.vector + axis * (a * (omega * s).sin());
             CartesianCommand {
-                pose: pose_to_control(&tandem_sim::geom::pose(p, centre.rotation)),
+                pose: tandem_sim::geom::pose(p, centre.rotation),
                 twist: Twist::new(axis * (a * omega * (omega * s).cos()), Vector3::zeros()),
                 accel: Twist::new(
                     axis * (-a * omega * omega * (omega * s).sin()),
@@ -50,7 +50,7 @@ fn oscillate(
 }
 
 const QUIET: UserProfile = UserProfile {
-    speed: SpeedPref::Medium,
+    speed: Speed::Medium,
     informative: false,
 };
 
@@ -114,7 +114,7 @@ fn an_unannounced_motion_scares_an_informative_user_and_an_inform_prevents_it() 
     for seed in 0..n {
         for (i, tell) in [false, true].into_iter().enumerate() {
             let profile = UserProfile {
-                speed: SpeedPref::Quick,
+                speed: Speed::Quick,
                 informative: true,
             };
             let mut w = world(
@@ -146,7 +146,7 @@ fn an_unannounced_motion_scares_an_informative_user_and_an_inform_prevents_it() 
 #[test]
 fn a_robot_slower_than_the_user_likes_tires_them() {
     let profile = UserProfile {
-        speed: SpeedPref::Quick,
+        speed: Speed::Quick,
         informative: false,
     };
     let (mut fat, mut reactions) = ([0.0; 2], [0u32; 2]);
@@ -402,8 +402,8 @@ fn no_nan_under_faults_and_bad_commands() {
         } else if k.is_multiple_of(991) {
             c.arm = ArmCommand::Torques(Vector7::from_element(f64::INFINITY));
         } else if k.is_multiple_of(983) {
-            let mut cc = CartesianCommand::hold(pose_to_control(&w.ee_pose()));
-            cc.pose.position.x = f64::NAN;
+            let mut cc = CartesianCommand::hold(w.ee_pose());
+            cc.pose.translation.vector.x = f64::NAN;
             c.arm = ArmCommand::Cartesian(cc);
         }
         if k.is_multiple_of(5000) {
