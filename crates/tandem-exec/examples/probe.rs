@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p tandem-exec --example probe -- recovery 1 0 200`
 //! (experiment, condition index in [`tandem_exec::experiments::conditions`] order, first seed,
-//! number of episodes). Run from the workspace root (the primitives are cached in `out/`).
+//! number of episodes, optionally the model error). Run from the workspace root (the primitives are cached in `out/`).
 
 use tandem_exec::experiments::{ExperimentKind, conditions};
 use tandem_exec::narrate::narrate;
@@ -20,10 +20,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed0: u64 = a.get(3).map_or(Ok(1), |s| s.parse())?;
     let n: u64 = a.get(4).map_or(Ok(1), |s| s.parse())?;
     let (lib, _) = PrimitiveLibrary::load_or_learn(&LibraryOptions::default())?;
-    let sc = conditions(kind)
+    let mut sc = conditions(kind)
         .into_iter()
         .nth(idx)
         .ok_or("no such condition")?;
+    if let Some(x) = a.get(5) {
+        sc.model_error = x.parse()?;
+    }
     let t0 = std::time::Instant::now();
     let (mut fitted, mut sim) = (0, 0.0);
     for seed in seed0..seed0 + n {

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 /// A rigid pose in the world frame (metres; orientation as a unit quaternion): the controller's
 /// pose type, nalgebra's `Isometry3<f64>`; `pose(p, q)` builds one.
-pub use tandem_control::{Pose, pose_at as pose};
+pub use tandem_control::{Pose, pose_at as pose, pose_is_finite};
 
 /// A task frame as used by task-parameterized models (Calinon 2016, eq. 1): a point `y` seen from
 /// the frame is `A^-1 (y - b)`. Here `A` is a rotation matrix (orthonormal, det = +1), `b` the origin
@@ -66,12 +66,6 @@ pub fn perturb_local(q: &UnitQuaternion<f64>, w: &Vector3<f64>) -> UnitQuaternio
 /// Rotation about z by `yaw`, then y by `pitch`, then x by `roll` (intrinsic z-y-x), radians.
 pub fn ypr(yaw: f64, pitch: f64, roll: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::from_euler_angles(roll, pitch, yaw)
-}
-
-/// True when every component of the pose is finite.
-pub fn pose_is_finite(p: &Pose) -> bool {
-    p.translation.vector.iter().all(|x| x.is_finite())
-        && p.rotation.coords.iter().all(|x| x.is_finite())
 }
 
 #[cfg(test)]

@@ -208,6 +208,9 @@ pub struct World {
     shoe_place: ShoePlace,
     shoe_pose: Pose,
     shoe_rel: Pose,
+    /// The user holds the shoe at their foot (a pull-off with the foot kept close), not by
+    /// their side.
+    shoe_at_foot: bool,
     fallen_at: f64,
     ins: Insertion,
     contact: Contact,
@@ -300,6 +303,7 @@ impl World {
             shoe_place: ShoePlace::OnStand,
             shoe_pose: cfg.scene.shoe_stand,
             shoe_rel: Pose::identity(),
+            shoe_at_foot: false,
             fallen_at: 0.0,
             ins: Insertion::default(),
             contact: Contact::default(),
@@ -477,6 +481,7 @@ impl World {
         {
             self.shoe_place = ShoePlace::HeldByUser;
             self.shoe_pose = self.cfg.scene.user_hand;
+            self.shoe_at_foot = false;
             self.push(EventKind::PickedUp);
         }
         // --- User.
@@ -511,6 +516,7 @@ impl World {
             && self.shoe_place == ShoePlace::OnFoot
         {
             self.shoe_place = ShoePlace::HeldByUser;
+            self.shoe_at_foot = !foot_away;
             self.shoe_pose = if foot_away {
                 self.foot.withdraw();
                 self.cfg.scene.user_hand
@@ -721,6 +727,12 @@ impl World {
                 self.shoe_pose = self.ee * rel;
             }
             ShoePlace::OnFoot => self.shoe_pose = self.foot.pose() * self.shoe_rel,
+            // Held at the foot, the shoe moves with it: the hand holds it against the foot, which
+            // never pushes into it (seen when it stood still in the world: a fidgeting foot moved
+            // 2 cm into it, and grasping it there started a 37 N contact).
+            ShoePlace::HeldByUser if self.shoe_at_foot => {
+                self.shoe_pose = self.cfg.shoe_in_front_of(self.foot.pose());
+            }
             ShoePlace::OnStand | ShoePlace::HeldByUser | ShoePlace::Fallen => {}
         }
     }
