@@ -43,7 +43,7 @@
 //! let states: Vec<PoseTarget> = (0..=10)
 //!     .map(|i| {
 //!         let mut p = start;
-//!         p.position.z -= 0.01 * i as f64;
+//!         p.translation.vector.z -= 0.01 * i as f64;
 //!         PoseTarget::at_pose(&p, 1e4, 1e3)
 //!     })
 //!     .collect();
@@ -63,7 +63,7 @@
 //!     state.q += state.dq * 1e-3;
 //! }
 //! let end = model.tool_pose(&state.q);
-//! assert!((end.position - goal.position).norm() < 5e-3);
+//! assert!((end.translation.vector - goal.position).norm() < 5e-3);
 //! ```
 //!
 //! Batch LQT on a 1-D double integrator:
