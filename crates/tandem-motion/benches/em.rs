@@ -1,6 +1,7 @@
 //! Benchmarks (release): one EM iteration on letter C (5 states, 14 demos x 200 samples, 4 dims;
 //! target < 0.5 ms, pbdlib-python 35-67 ms) and the HSMM forward variable for T = 200 (target
-//! < 50 µs, pbdlib-python 3.4-7.7 ms). Reads shared/data/letters/C.npy through TANDEM_SHARED
+//! < 50 µs, pbdlib-python 3.4-7.7 ms), and the state sequence for horizons up to 4 x 10^5 steps
+//! (linear in the horizon). Reads shared/data/letters/C.npy through TANDEM_SHARED
 //! (relative to the workspace root); without it, uses synthetic data of the same size.
 
 use std::path::PathBuf;
@@ -87,6 +88,18 @@ fn state_sequence_t200(bencher: divan::Bencher) {
     let hsmm =
         Hsmm::from_hmm(hmm, &demos, tandem_motion::DurationKind::Gaussian, 2.0).expect("hsmm");
     bencher.bench_local(|| hsmm.state_sequence(200, 1.0).expect("seq"));
+}
+
+/// The durations-only state sequence for long horizons: linear in the horizon (the duration
+/// support is mean + 8 sd, not pbdlib's 4 T / K, which made 10^5 steps take 11 s).
+#[divan::bench(args = [1_000, 10_000, 100_000, 400_000])]
+fn state_sequence_long(bencher: divan::Bencher, horizon: usize) {
+    let demos = letter_c();
+    let layout = Layout::euclidean(4).expect("layout");
+    let (hmm, _) = Hmm::fit(&demos, &layout, &opts()).expect("fit");
+    let hsmm =
+        Hsmm::from_hmm(hmm, &demos, tandem_motion::DurationKind::Gaussian, 2.0).expect("hsmm");
+    bencher.bench_local(|| hsmm.state_sequence(horizon, 1.0).expect("seq"));
 }
 
 fn main() {

@@ -99,7 +99,74 @@ impl FromStr for Speed {
     }
 }
 
+/// The longest mean state duration accepted, in steps (10^5: at 100 samples per second, a state
+/// of a primitive lasting 1000 s). A model whose durations exceed it is refused on load.
+pub const MAX_DURATION_STEPS: f64 = 1e5;
+
+/// Tail cut of the duration densities in the forward variable: the support of state i ends at
+/// `mean + DURATION_SUPPORT_Z * sd` (Gaussian; the same quantile of ln steps for log-normal),
+/// where the Gaussian tail mass is below 1e-15 (and at [`MAX_DURATION_STEPS`] at most).
+pub const DURATION_SUPPORT_Z: f64 = 8.0;
+
 impl Durations {
+    /// Checks that the durations are finite and physically meaningful: per state a standard
+    /// deviation `sigma_d > 0`; Gaussian: `0 < mu_d <= MAX_DURATION_STEPS` and
+    /// `sigma_d <= MAX_DURATION_STEPS`; log-normal (ln steps): `0 <= mu_d <= ln MAX_DURATION_STEPS`
+    /// (a median of at least one step) and `sigma_d <= ln MAX_DURATION_STEPS`.
+    pub fn validate(&self) -> Result<()> {
+        if self.mu_d.len() != self.sigma_d.len() {
+            return Err(MotionError::DimensionMismatch {
+                what: "durations: sigma_d vs mu_d".into(),
+                expected: self.mu_d.len(),
+                found: self.sigma_d.len(),
+            });
+        }
+        let ln_max = MAX_DURATION_STEPS.ln();
+        for (i, (&m, &s)) in self.mu_d.iter().zip(&self.sigma_d).enumerate() {
+            let (ok_m, ok_s, unit) = match self.kind {
+                DurationKind::Gaussian => (
+                    m > 0.0 && m <= MAX_DURATION_STEPS,
+                    s > 0.0 && s <= MAX_DURATION_STEPS,
+                    format!("in (0, {MAX_DURATION_STEPS:e}] steps"),
+                ),
+                DurationKind::LogNormal => (
+                    (0.0..=ln_max).contains(&m),
+                    s > 0.0 && s <= ln_max,
+                    format!("ln steps, mu_d in [0, {ln_max:.3}], sigma_d in (0, {ln_max:.3}]"),
+                ),
+            };
+            if !(ok_m && ok_s) {
+                return Err(MotionError::InvalidArgument(format!(
+                    "state {i}: duration mu_d {m}, sigma_d {s} out of range ({:?} durations: {unit}; \
+                     MAX_DURATION_STEPS = {MAX_DURATION_STEPS:e})",
+                    self.kind
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The duration support (steps) of the forward variable at this scaling: the largest over
+    /// states of `ceil(mean + DURATION_SUPPORT_Z sd) + 1` (Gaussian; log-normal:
+    /// `exp(mu_d + DURATION_SUPPORT_Z sigma_d)`), at least 1 and at most [`MAX_DURATION_STEPS`]
+    /// times the largest speed factor (1.5).
+    pub fn support_steps(&self) -> usize {
+        let cap = 1.5 * MAX_DURATION_STEPS;
+        let q = (0..self.n_states())
+            .map(|i| {
+                let (m, s) = (self.mu_d[i], self.sigma_d[i]);
+                match self.kind {
+                    DurationKind::Gaussian => m + DURATION_SUPPORT_Z * s,
+                    DurationKind::LogNormal => (m + DURATION_SUPPORT_Z * s).exp(),
+                }
+            })
+            .fold(0.0, f64::max);
+        if q.is_nan() {
+            return 1;
+        }
+        (q.min(cap).ceil() as usize + 1).max(1)
+    }
+
     /// Gaussian durations from the `mu_d`, `sigma_d` of a pbdlib-python model. pbdlib evaluates its
     /// duration pdf with `sigma_d` passed as a *variance* (although it is fitted as a standard
     /// deviation + 2); this constructor takes the square root so that the forward variable of this

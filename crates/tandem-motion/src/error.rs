@@ -91,6 +91,29 @@ pub enum MotionError {
         /// What is wrong.
         msg: String,
     },
+    /// An input file is larger than the caller's limit (read no further than the limit).
+    #[error("{}: larger than the input size limit of {limit} bytes", path.display())]
+    InputTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The limit (bytes).
+        limit: u64,
+    },
+    /// An output file exists and replacing it was not requested.
+    #[error("{} already exists; pass --force to replace it, or choose another name", path.display())]
+    OutputExists {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A path cannot be read or written as asked (a directory, a block device, a socket, a
+    /// dangling symbolic link, ...).
+    #[error("{}: {msg}", path.display())]
+    Refused {
+        /// The path.
+        path: PathBuf,
+        /// Why.
+        msg: String,
+    },
     /// A model file has a format or version this build does not read.
     #[error("{}: unsupported model file: {msg}", path.display())]
     UnsupportedModel {

@@ -91,7 +91,9 @@ impl Gmm {
             EmReport {
                 iterations: hist.len(),
                 converged,
+                last_gain: (hist.len() >= 2).then(|| hist[hist.len() - 1] - hist[hist.len() - 2]),
                 loglik_history: hist,
+                tol: opts.tol,
             },
         ))
     }

@@ -103,15 +103,46 @@ impl Default for EmOptions {
     }
 }
 
+/// Relative tolerance of the symmetry check of covariances in model files
+/// ([`Hmm::validate_strict`]).
+pub const SYMMETRY_TOL: f64 = 1e-12;
+
+/// Tolerance on probability vectors summing to 1 in model files ([`Hmm::validate_strict`]).
+pub const PROB_SUM_TOL: f64 = 1e-6;
+
 /// What EM did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EmReport {
     /// Number of EM iterations run (E-step + M-step each).
     pub iterations: usize,
-    /// True when the stopping rule fired before `max_iter`.
+    /// True when the stopping rule fired before `max_iter`: the last gain was below `tol`.
     pub converged: bool,
     /// Mean per-demo log-likelihood of each iteration's E-step (nats).
     pub loglik_history: Vec<f64>,
+    /// The tolerance of the stopping rule (nats per demo, [`EmOptions::tol`]).
+    pub tol: f64,
+    /// The gain of the mean per-demo log-likelihood at the last iteration (nats; `None` with
+    /// fewer than two iterations). EM converged to `tol` iff it is below `tol` after `min_iter`.
+    pub last_gain: Option<f64>,
+}
+
+impl EmReport {
+    /// A one-line account: iterations, converged or not, last gain against the tolerance.
+    pub fn describe(&self) -> String {
+        let gain = self
+            .last_gain
+            .map_or("n/a".to_string(), |g| format!("{g:.3e}"));
+        format!(
+            "{} iterations, {} (last log-likelihood gain {gain} nats/demo, tolerance {:.1e})",
+            self.iterations,
+            if self.converged {
+                "converged"
+            } else {
+                "NOT converged"
+            },
+            self.tol
+        )
+    }
 }
 
 /// A hidden Markov model with one Gaussian per state (Rabiner 1989).
@@ -262,6 +293,49 @@ impl Hmm {
             return Err(MotionError::NonFiniteParameter {
                 what: "init_priors/trans (must be finite and non-negative)".into(),
             });
+        }
+        Ok(())
+    }
+
+    /// [`Hmm::validate`] plus what a model *file* must satisfy: every covariance symmetric within
+    /// [`SYMMETRY_TOL`] relative to its scale (`|s_ab - s_ba| <= 1e-12 max(|s_ab|, |s_ba|,
+    /// sqrt(s_aa s_bb))`; an asymmetric matrix is an error, never symmetrised silently), the initial
+    /// priors summing to 1 and every row of `trans` summing to 1 (or 0: a state never visited in
+    /// training), within [`PROB_SUM_TOL`].
+    pub fn validate_strict(&self) -> Result<()> {
+        self.validate()?;
+        for (k, s) in self.sigma.iter().enumerate() {
+            let n = s.nrows();
+            for a in 0..n {
+                for b in 0..a {
+                    let (x, y) = (s[(a, b)], s[(b, a)]);
+                    let scale = x
+                        .abs()
+                        .max(y.abs())
+                        .max((s[(a, a)] * s[(b, b)]).abs().sqrt());
+                    if (x - y).abs() > SYMMETRY_TOL * scale {
+                        return Err(MotionError::NotSpd {
+                            what: format!(
+                                "sigma[{k}] (not symmetric: entry ({a}, {b}) = {x}, ({b}, {a}) = {y})"
+                            ),
+                        });
+                    }
+                }
+            }
+        }
+        let p: f64 = self.init_priors.sum();
+        if (p - 1.0).abs() > PROB_SUM_TOL {
+            return Err(MotionError::InvalidArgument(format!(
+                "init_priors sum to {p}, not 1"
+            )));
+        }
+        for i in 0..self.n_states() {
+            let r: f64 = self.trans.row(i).sum();
+            if (r - 1.0).abs() > PROB_SUM_TOL && r != 0.0 {
+                return Err(MotionError::InvalidArgument(format!(
+                    "trans row {i} sums to {r}, not 1"
+                )));
+            }
         }
         Ok(())
     }
@@ -460,10 +534,13 @@ impl Hmm {
                 break;
             }
         }
+        let last_gain = (hist.len() >= 2).then(|| hist[hist.len() - 1] - hist[hist.len() - 2]);
         Ok(EmReport {
             iterations: hist.len(),
             converged,
             loglik_history: hist,
+            tol: opts.tol,
+            last_gain,
         })
     }
 

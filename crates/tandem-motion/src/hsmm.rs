@@ -116,17 +116,32 @@ impl Hsmm {
             });
         }
         let d = &self.durations;
-        if d.mu_d.iter().any(|v| !v.is_finite())
-            || d.sigma_d.iter().any(|v| !(v.is_finite() && *v > 0.0))
-        {
+        if d.mu_d.iter().chain(&d.sigma_d).any(|v| !v.is_finite()) {
             return Err(MotionError::NonFiniteParameter {
-                what: "durations (sigma_d must be > 0)".into(),
+                what: "durations".into(),
             });
         }
+        d.validate()?;
         if self.trans_d.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
             return Err(MotionError::NonFiniteParameter {
                 what: "trans_d".into(),
             });
+        }
+        Ok(())
+    }
+
+    /// [`Hsmm::validate`] plus what a model *file* must satisfy (see [`Hmm::validate_strict`]):
+    /// every row of `trans_d` sums to 1 within [`crate::hmm::PROB_SUM_TOL`].
+    pub fn validate_strict(&self) -> Result<()> {
+        self.validate()?;
+        self.hmm.validate_strict()?;
+        for i in 0..self.n_states() {
+            let r: f64 = self.trans_d.row(i).sum();
+            if (r - 1.0).abs() > crate::hmm::PROB_SUM_TOL {
+                return Err(MotionError::InvalidArgument(format!(
+                    "trans_d row {i} sums to {r}, not 1"
+                )));
+            }
         }
         Ok(())
     }
@@ -136,37 +151,41 @@ impl Hsmm {
         self.hmm.n_states()
     }
 
-    /// The maximum duration D (steps) used for a horizon of `horizon` steps at `speed_factor`:
-    /// pbdlib's `round(4 T / K)`, raised if needed to cover every state's mean + 4 standard
-    /// deviations after scaling.
+    /// The duration support D (steps) of the forward variable at `speed_factor`
+    /// ([`Durations::support_steps`] of the scaled durations: mean + 8 standard deviations,
+    /// bounded). It does not grow with the horizon, so the forward variable costs
+    /// O(horizon x K x D) (`horizon` is kept for the signature; pbdlib's `round(4 T / K)` made the
+    /// cost quadratic in the horizon, for tail mass below 1e-15).
     pub fn max_duration(&self, horizon: usize, speed_factor: f64) -> usize {
-        let k = self.n_states().max(1);
-        let base = (4.0 * horizon as f64 / k as f64).round_ties_even() as usize;
-        let scaled = self
-            .durations
+        let _ = horizon;
+        self.durations
             .scaled(speed_factor)
-            .unwrap_or_else(|_| self.durations.clone());
-        let need = (0..k)
-            .map(|i| scaled.upper_steps(i).ceil())
-            .fold(0.0, f64::max);
-        base.max(need.min(1e6) as usize).max(1)
+            .unwrap_or_else(|_| self.durations.clone())
+            .support_steps()
+    }
+
+    /// The forward machinery for `horizon` steps: limits checked before anything is allocated,
+    /// then a ring of `min(D, horizon)` slots per state (the mass of durations longer than the
+    /// horizon lumped into the last slot, which is exact: it cannot leave within the horizon).
+    fn forward_for(&self, horizon: usize, speed_factor: f64) -> Result<ForwardVariable> {
+        check_horizon(horizon)?;
+        self.validate()?;
+        let d = self.max_duration(horizon, speed_factor);
+        ForwardVariable::truncated(self, d, d.min(horizon.max(1)), speed_factor)
     }
 
     /// The HSMM forward variable from durations alone (no observations) for `horizon` steps, with
     /// every duration scaled by `speed_factor` (see [`crate::Speed::duration_factor`]):
     /// a K x horizon matrix whose column t is P(z_t = i), starting from `init_priors`.
     pub fn forward_variable(&self, horizon: usize, speed_factor: f64) -> Result<DMatrix<f64>> {
-        let d = self.max_duration(horizon, speed_factor);
-        let mut fw = ForwardVariable::new(self, d, speed_factor)?;
-        fw.run(horizon, None)
+        self.forward_for(horizon, speed_factor)?.run(horizon, None)
     }
 
     /// The forward variable with observations: B_t(i) is the emission likelihood of sample t of
     /// `demo` in state i (Yu 2010 eq. 3.1). Column t is P(z_t = i | y_0..y_t).
     pub fn forward_variable_obs(&self, demo: &Demo, speed_factor: f64) -> Result<DMatrix<f64>> {
+        let mut fw = self.forward_for(demo.len(), speed_factor)?;
         let logb = self.hmm.emission_loglik(demo)?;
-        let d = self.max_duration(demo.len(), speed_factor);
-        let mut fw = ForwardVariable::new(self, d, speed_factor)?;
         fw.run(demo.len(), Some(&logb))
     }
 
@@ -174,13 +193,33 @@ impl Hsmm {
     /// (argmax over states of each column; Calinon 2016 §3.2), with durations scaled by
     /// `speed_factor`.
     pub fn state_sequence(&self, horizon: usize, speed_factor: f64) -> Result<Vec<usize>> {
-        let h = self.forward_variable(horizon, speed_factor)?;
-        Ok(argmax_columns(&h))
+        let mut fw = self.forward_for(horizon, speed_factor)?;
+        let mut seq = Vec::with_capacity(horizon);
+        fw.run_with(horizon, None, &mut |_, col| {
+            seq.push(
+                (0..col.len())
+                    .max_by(|&a, &b| col[a].total_cmp(&col[b]))
+                    .unwrap_or(0),
+            )
+        })?;
+        Ok(seq)
     }
 }
 
-/// The longest horizon (steps) accepted by the forward variable.
+/// The longest horizon (steps) accepted by the forward variable (checked before allocating).
 pub const MAX_HORIZON: usize = 10_000_000;
+
+/// The most cells (states x ring slots) the forward variable allocates (2^25: 256 MiB).
+pub const MAX_FORWARD_CELLS: usize = 1 << 25;
+
+fn check_horizon(horizon: usize) -> Result<()> {
+    if horizon > MAX_HORIZON {
+        return Err(MotionError::InvalidArgument(format!(
+            "horizon of {horizon} steps exceeds the limit of {MAX_HORIZON} (MAX_HORIZON)"
+        )));
+    }
+    Ok(())
+}
 
 /// Argmax over rows of each column.
 pub fn argmax_columns(h: &DMatrix<f64>) -> Vec<usize> {
@@ -212,20 +251,40 @@ pub struct ForwardVariable {
 }
 
 impl ForwardVariable {
-    /// Precomputes the duration pmfs (scaled by `speed_factor`) with maximum duration `d` steps.
+    /// Precomputes the duration pmfs (scaled by `speed_factor`) with maximum duration `d` steps
+    /// (the pmf normalised over `0..d`, pbdlib's convention).
     pub fn new(h: &Hsmm, d: usize, speed_factor: f64) -> Result<Self> {
+        Self::truncated(h, d, d, speed_factor)
+    }
+
+    /// As [`ForwardVariable::new`] with support `d` but a ring of `slots <= d` entries per state:
+    /// the pmf mass of durations `slots..d` is lumped into the last slot. Exact for horizons up to
+    /// `slots` steps (that mass cannot leave its state within the horizon), and then the cost per
+    /// step is O(K x slots).
+    pub fn truncated(h: &Hsmm, d: usize, slots: usize, speed_factor: f64) -> Result<Self> {
         h.validate()?;
-        if d == 0 {
-            return Err(MotionError::InvalidArgument(
-                "maximum duration must be >= 1".into(),
-            ));
+        if d == 0 || slots == 0 || slots > d {
+            return Err(MotionError::InvalidArgument(format!(
+                "duration support {d} and ring size {slots} must satisfy 1 <= ring <= support"
+            )));
         }
         let k = h.n_states();
-        let durs = h.durations.scaled(speed_factor)?;
-        let mut pd = vec![0.0; k * d];
-        for i in 0..k {
-            durs.pmf_into(i, &mut pd[i * d..(i + 1) * d]);
+        if k.saturating_mul(slots) > MAX_FORWARD_CELLS || d > 10 * MAX_FORWARD_CELLS {
+            return Err(MotionError::InvalidArgument(format!(
+                "the forward variable would need {k} states x {slots} duration steps, above the \
+                 limit of {MAX_FORWARD_CELLS} cells (MAX_FORWARD_CELLS)"
+            )));
         }
+        let durs = h.durations.scaled(speed_factor)?;
+        let mut pd = vec![0.0; k * slots];
+        let mut full = vec![0.0; d];
+        for i in 0..k {
+            durs.pmf_into(i, &mut full);
+            let row = &mut pd[i * slots..(i + 1) * slots];
+            row.copy_from_slice(&full[..slots]);
+            row[slots - 1] += full[slots..].iter().sum::<f64>();
+        }
+        let d = slots;
         let trans_d = (0..k * k).map(|x| h.trans_d[(x / k, x % k)]).collect();
         Ok(ForwardVariable {
             k,
@@ -263,12 +322,31 @@ impl ForwardVariable {
     /// `None` for the durations-only variable. Returns the K x horizon matrix of normalised state
     /// probabilities.
     pub fn run(&mut self, horizon: usize, logb: Option<&[f64]>) -> Result<DMatrix<f64>> {
-        let (k, d) = (self.k, self.d);
-        if horizon > MAX_HORIZON {
+        check_horizon(horizon)?;
+        if self.k.saturating_mul(horizon) > MAX_FORWARD_CELLS {
             return Err(MotionError::InvalidArgument(format!(
-                "horizon of {horizon} steps exceeds the limit of {MAX_HORIZON}"
+                "a {} x {horizon} forward-variable matrix is above the limit of {MAX_FORWARD_CELLS} \
+                 cells (MAX_FORWARD_CELLS); use ForwardVariable::run_with or Hsmm::state_sequence",
+                self.k
             )));
         }
+        let mut out = DMatrix::zeros(self.k, horizon);
+        self.run_with(horizon, logb, &mut |t, col| {
+            out.column_mut(t).copy_from_slice(col)
+        })?;
+        Ok(out)
+    }
+
+    /// As [`ForwardVariable::run`], handing each column (the K state probabilities at step t) to
+    /// `f(t, column)` instead of storing the matrix: memory O(K x D) whatever the horizon.
+    pub fn run_with(
+        &mut self,
+        horizon: usize,
+        logb: Option<&[f64]>,
+        f: &mut dyn FnMut(usize, &[f64]),
+    ) -> Result<()> {
+        let (k, d) = (self.k, self.d);
+        check_horizon(horizon)?;
         if let Some(lb) = logb
             && lb.len() != horizon * k
         {
@@ -278,7 +356,6 @@ impl ForwardVariable {
                 found: lb.len(),
             });
         }
-        let mut out = DMatrix::zeros(k, horizon);
         self.ring.iter_mut().for_each(|v| *v = 0.0);
         self.head.iter_mut().for_each(|v| *v = 0);
         self.scale.iter_mut().for_each(|v| *v = 1.0);
@@ -350,7 +427,6 @@ impl ForwardVariable {
             for i in 0..k {
                 self.scale[i] /= total;
                 self.occ[i] /= total;
-                out[(i, t)] = self.occ[i];
                 // Keep the lazy scale in range by folding it into the ring.
                 let sc = self.scale[i];
                 if !(1e-150..=1e150).contains(&sc) {
@@ -363,8 +439,9 @@ impl ForwardVariable {
                     }
                 }
             }
+            f(t, &self.occ);
         }
-        Ok(out)
+        Ok(())
     }
 }
 

@@ -32,10 +32,13 @@ impl Model {
         }
     }
 
-    /// Validates every parameter.
+    /// Validates every parameter as a model file must be ([`Hsmm::validate_strict`]: shapes,
+    /// finiteness, symmetric positive definite covariances, durations within
+    /// [`crate::duration::MAX_DURATION_STEPS`], probabilities summing to 1; for a TP-HSMM the
+    /// layout against features x frames).
     pub fn validate(&self) -> Result<()> {
         let h = self.hsmm();
-        h.validate()?;
+        h.validate_strict()?;
         if let Model::TpHsmm(t) = self {
             let local = t.features.layout()?;
             if h.hmm.layout.ambient_dim() != local.ambient_dim() * t.n_frames {
@@ -57,8 +60,15 @@ struct FileOut<'a> {
     model: &'a Model,
 }
 
-/// Saves a model as versioned JSON (atomically: temporary file + rename).
+/// Saves a model as versioned JSON (atomically: temporary file + rename; see
+/// [`crate::io::write_atomic`]). The model must pass the checks of loading ([`Model::validate`]).
 pub fn save_model(path: &Path, model: &Model) -> Result<()> {
+    save_model_to(path, model, true)
+}
+
+/// As [`save_model`]; with `overwrite = false` an existing file is never replaced
+/// ([`crate::io::write_file`]).
+pub fn save_model_to(path: &Path, model: &Model, overwrite: bool) -> Result<()> {
     model.validate()?;
     let text = serde_json::to_string_pretty(&FileOut {
         format: FORMAT,
@@ -69,7 +79,7 @@ pub fn save_model(path: &Path, model: &Model) -> Result<()> {
         path: path.to_path_buf(),
         msg: e.to_string(),
     })?;
-    crate::io::write_atomic(path, text.as_bytes())
+    crate::io::write_file(path, text.as_bytes(), overwrite)
 }
 
 /// Parses a model from JSON text (`path` is only used in error messages).
@@ -78,6 +88,7 @@ pub fn model_from_json(text: &str, path: &Path) -> Result<Model> {
         path: path.to_path_buf(),
         msg,
     };
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let v: serde_json::Value = serde_json::from_str(text).map_err(|e| json(e.to_string()))?;
     let format = v.get("format").and_then(|f| f.as_str());
     if format != Some(FORMAT) {
@@ -110,11 +121,12 @@ pub fn model_from_json(text: &str, path: &Path) -> Result<Model> {
     Ok(model)
 }
 
-/// Loads a model saved by [`save_model`].
+/// Loads a model saved by [`save_model`] (at most [`crate::io::DEFAULT_MAX_INPUT_BYTES`]).
 pub fn load_model(path: &Path) -> Result<Model> {
-    let text = std::fs::read_to_string(path).map_err(|e| MotionError::Io {
-        path: path.to_path_buf(),
-        err: e,
-    })?;
-    model_from_json(&text, path)
+    load_model_limited(path, crate::io::DEFAULT_MAX_INPUT_BYTES)
+}
+
+/// As [`load_model`] with an input size limit in bytes.
+pub fn load_model_limited(path: &Path, limit: u64) -> Result<Model> {
+    model_from_json(&crate::io::read_text_limited(path, limit)?, path)
 }

@@ -174,7 +174,11 @@ fn letter_c_forward_variable_matches_reference() {
     };
     let g = golden(&shared);
     let hsmm = reference_hsmm(&g);
-    assert_eq!(hsmm.max_duration(200, 1.0), 160);
+    // pbdlib's duration support is round(4 T / K) = 160 steps, which grows with the horizon; ours is
+    // mean + 8 sd of the longest state (independent of the horizon), the tail beyond it below 1e-15.
+    let d = hsmm.max_duration(200, 1.0);
+    assert!((60..=80).contains(&d), "support {d}");
+    assert_eq!(hsmm.max_duration(100_000, 1.0), d);
     let alpha = hsmm.forward_variable(200, 1.0).unwrap();
     let ref_alpha = common::vec2(&g["alpha_fwd"]);
     let mut max_err: f64 = 0.0;
