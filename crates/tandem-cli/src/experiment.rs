@@ -56,6 +56,12 @@ pub struct ExperimentArgs {
     /// learned primitives are in the world frame; the shipped arms are placed to reach the scene.
     #[arg(long, default_value = "panda")]
     robot: tandem_control::RobotSpec,
+    /// Largest --models file read, in bytes (a larger file or a device is refused).
+    #[arg(long, default_value_t = crate::files::DEFAULT_MAX_INPUT_BYTES)]
+    max_input_bytes: u64,
+    /// Most episodes per condition accepted by --episodes.
+    #[arg(long, default_value_t = crate::files::DEFAULT_MAX_EPISODES)]
+    max_episodes: usize,
 }
 
 fn fmt_row(r: &Row) -> String {
@@ -127,11 +133,17 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             ExperimentKind::Speed,
         ],
     };
-    if args.episodes == Some(0) {
-        anyhow::bail!("--episodes must be at least 1");
+    for k in &kinds {
+        crate::files::check_episodes(
+            args.seed,
+            args.episodes.unwrap_or(k.default_episodes()),
+            args.max_episodes,
+        )?;
     }
-    if args.threads == Some(0) {
-        anyhow::bail!("--threads must be at least 1");
+    if let Some(t) = args.threads
+        && !(1..=1024).contains(&t)
+    {
+        anyhow::bail!("--threads {t}: must be in 1..=1024");
     }
     // A bad robot is reported before anything is learned or run.
     tandem_control::Robot::from_spec(&args.robot)
@@ -141,6 +153,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         path: args.models.clone(),
         ..LibraryOptions::default()
     };
+    crate::files::prepare_cache(lib_opts.resolved_path().as_deref(), args.max_input_bytes)?;
     let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts)?;
     if learned {
         eprintln!(

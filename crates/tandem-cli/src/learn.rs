@@ -8,8 +8,13 @@ use std::process::ExitCode;
 use anyhow::{Context as _, bail};
 use tandem_motion::{
     Demo, DurationKind, FitOptions, FrameCoupling, Hsmm, HsmmOptions, Init, Layout, Model, Speed,
-    TpHsmm, TransUpdate, io, load_model, save_model,
+    TpHsmm, TransUpdate, io, load_model_limited, save_model_to,
 };
+
+use crate::files::{self, DEFAULT_MAX_INPUT_BYTES, hint_limit, out, refuse_overwrite};
+
+/// Default of `reproduce --max-horizon` (10^5 steps: 1000 s at 100 samples per second).
+pub const DEFAULT_MAX_HORIZON: usize = 100_000;
 
 /// Flags of `tandem learn`.
 #[derive(clap::Args)]
@@ -58,6 +63,9 @@ pub struct LearnArgs {
     /// Overwrite the output file if it already exists.
     #[arg(long)]
     pub force: bool,
+    /// Largest input file read, in bytes (a larger file or a device is refused).
+    #[arg(long, default_value_t = DEFAULT_MAX_INPUT_BYTES)]
+    pub max_input_bytes: u64,
 }
 
 /// `--init` values.
@@ -110,6 +118,13 @@ pub struct ReproduceArgs {
     /// Overwrite the output file if it already exists.
     #[arg(long)]
     pub force: bool,
+    /// Largest input file read, in bytes (a larger file or a device is refused).
+    #[arg(long, default_value_t = DEFAULT_MAX_INPUT_BYTES)]
+    pub max_input_bytes: u64,
+    /// Longest horizon accepted, in steps (checked before anything is allocated; at most
+    /// 10^7, the library's MAX_HORIZON).
+    #[arg(long, default_value_t = DEFAULT_MAX_HORIZON)]
+    pub max_horizon: usize,
 }
 
 /// `--speed` values.
@@ -132,8 +147,18 @@ pub enum FormatArg {
     Json,
 }
 
-fn parse_columns(spec: &str) -> anyhow::Result<Vec<usize>> {
+/// Parses `--columns` for data of `dim` columns: a range `a..b` (end exclusive) or a list; every
+/// index is checked against `dim` before anything is allocated.
+fn parse_columns(spec: &str, dim: usize) -> anyhow::Result<Vec<usize>> {
     let spec = spec.trim();
+    let check = |c: usize| -> anyhow::Result<usize> {
+        if c >= dim {
+            bail!(
+                "--columns {spec:?}: column {c} out of range: the data has {dim} columns (0..{dim})"
+            );
+        }
+        Ok(c)
+    };
     if let Some((a, b)) = spec.split_once("..") {
         let a: usize = a
             .trim()
@@ -146,6 +171,7 @@ fn parse_columns(spec: &str) -> anyhow::Result<Vec<usize>> {
         if b <= a {
             bail!("--columns {spec:?}: empty range");
         }
+        check(b - 1)?;
         return Ok((a..b).collect());
     }
     spec.split(',')
@@ -153,23 +179,9 @@ fn parse_columns(spec: &str) -> anyhow::Result<Vec<usize>> {
             c.trim()
                 .parse::<usize>()
                 .with_context(|| format!("--columns {spec:?}: {c:?} is not a column index"))
+                .and_then(check)
         })
         .collect()
-}
-
-/// Refuses to replace a file the user already has, unless `--force` was given: the user's files are
-/// never overwritten without asking.
-fn refuse_overwrite(path: &std::path::Path, force: bool) -> anyhow::Result<()> {
-    if path.is_dir() {
-        bail!("{} is a directory, not a file", path.display());
-    }
-    if path.exists() && !force {
-        bail!(
-            "{} already exists; pass --force to overwrite it, or choose another -o",
-            path.display()
-        );
-    }
-    Ok(())
 }
 
 /// Entry point of `tandem learn`.
@@ -215,7 +227,8 @@ pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
         if args.columns.is_some() {
             bail!("--columns applies to .npy/.csv data, not to TP JSON demos");
         }
-        let (demos, features) = io::read_tp_json(&args.data[0])?;
+        let (demos, features) =
+            io::read_tp_json_limited(&args.data[0], args.max_input_bytes).map_err(hint_limit)?;
         let opts = FitOptions {
             features,
             hsmm: hopts,
@@ -235,7 +248,8 @@ pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
         let mut demos: Vec<Demo> = Vec::new();
         let mut sources: Vec<(PathBuf, usize)> = Vec::new();
         for p in &args.data {
-            let d = io::read_demos(std::slice::from_ref(p))?;
+            let d = io::read_demos_limited(std::slice::from_ref(p), args.max_input_bytes)
+                .map_err(hint_limit)?;
             sources.extend((0..d.len()).map(|k| (p.clone(), k)));
             demos.extend(d);
         }
@@ -252,7 +266,8 @@ pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
             }
         };
         if let Some(spec) = &args.columns {
-            let cols = parse_columns(spec)?;
+            let dim = demos.iter().map(Demo::dim).min().unwrap_or(0);
+            let cols = parse_columns(spec, dim)?;
             demos = demos
                 .iter()
                 .enumerate()
@@ -267,33 +282,50 @@ pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
         (Model::Hsmm(m), report, ll)
     };
     bar.finish_and_clear();
-    println!(
-        "EM: {} iterations ({})",
-        report.iterations,
-        if report.converged {
-            "converged"
-        } else {
-            "stopped at --max-iter"
-        }
-    );
+    let mut model = model;
+    let mut text = format!("EM: {}\n", report.describe());
     for (i, ll) in per_demo.iter().enumerate() {
-        println!("demo {i:>3}: log-likelihood {ll:.4}");
+        text += &format!("demo {i:>3}: log-likelihood {ll:.4}\n");
     }
-    println!(
-        "mean log-likelihood per demo: {:.4}",
+    text += &format!(
+        "mean log-likelihood per demo: {:.4}\n",
         per_demo.iter().sum::<f64>() / per_demo.len() as f64
     );
+    if args.pbdlib_compat {
+        // pbdlib's update does not normalise the rows of the step transitions; a model file
+        // holds stochastic rows (they only enter likelihoods, not the reproduction).
+        let h = match &mut model {
+            Model::Hsmm(h) => h,
+            Model::TpHsmm(t) => &mut t.hsmm,
+        };
+        for i in 0..h.n_states() {
+            let r: f64 = h.hmm.trans.row(i).sum();
+            if r > 0.0 {
+                h.hmm.trans.row_mut(i).iter_mut().for_each(|v| *v /= r);
+            }
+        }
+        text += "note: --pbdlib-compat: the transition rows are normalised in the model file\n";
+    }
     let h = model.hsmm();
     for k in 0..h.n_states() {
-        println!(
-            "state {k}: mean duration {:.1} steps (mu_d {:.3}, sigma_d {:.3})",
+        text += &format!(
+            "state {k}: mean duration {:.1} steps (mu_d {:.3}, sigma_d {:.3})\n",
             h.durations.mean_steps(k),
             h.durations.mu_d[k],
             h.durations.sigma_d[k]
         );
     }
-    save_model(&args.output, &model)?;
-    println!("model written to {}", args.output.display());
+    out(&text)?;
+    save_model_to(&args.output, &model, args.force)?;
+    out(&format!("model written to {}\n", args.output.display()))?;
+    if !report.converged {
+        eprintln!(
+            "warning: EM did not converge: {}; raise --max-iter or --tol (exit code {})",
+            report.describe(),
+            files::EXIT_NOT_CONVERGED
+        );
+        return Ok(ExitCode::from(files::EXIT_NOT_CONVERGED));
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -302,7 +334,23 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
     if let Some(p) = &args.output {
         refuse_overwrite(p, args.force)?;
     }
-    let model = load_model(&args.model)?;
+    if args.max_horizon > tandem_motion::hsmm::MAX_HORIZON {
+        bail!(
+            "--max-horizon {} is above the library's MAX_HORIZON of {} steps",
+            args.max_horizon,
+            tandem_motion::hsmm::MAX_HORIZON
+        );
+    }
+    if let Some(t) = args.horizon
+        && t > args.max_horizon
+    {
+        bail!(
+            "--horizon {t} is above the limit of {} steps; raise it with --max-horizon N (at most {})",
+            args.max_horizon,
+            tandem_motion::hsmm::MAX_HORIZON
+        );
+    }
+    let model = load_model_limited(&args.model, args.max_input_bytes).map_err(hint_limit)?;
     let speed = match args.speed {
         SpeedArg::Slow => Speed::Slow,
         SpeedArg::Medium => Speed::Medium,
@@ -313,12 +361,21 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
     let horizon = match args.horizon {
         Some(0) => bail!("--horizon must be at least 1"),
         Some(t) => t,
-        None => ((0..h.n_states())
-            .map(|k| h.durations.mean_steps(k))
-            .sum::<f64>()
-            * factor)
-            .round()
-            .max(1.0) as usize,
+        None => {
+            let t = ((0..h.n_states())
+                .map(|k| h.durations.mean_steps(k))
+                .sum::<f64>()
+                * factor)
+                .round()
+                .max(1.0);
+            if t.is_nan() || t > args.max_horizon as f64 {
+                bail!(
+                    "the default horizon (the sum of the mean state durations at this speed) is {t} steps, above the limit of {}; give --horizon or raise --max-horizon",
+                    args.max_horizon
+                );
+            }
+            t as usize
+        }
     };
     let mut orientation = None;
     let (gaussians, state_seq) = match &model {
@@ -327,7 +384,8 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
                 .frames
                 .as_ref()
                 .context("a TP-HSMM needs --frames FILE")?;
-            let frames = io::read_frames_json(path)?;
+            let frames =
+                io::read_frames_json_limited(path, args.max_input_bytes).map_err(hint_limit)?;
             let rep = tp.reproduce_for(&frames, horizon, factor)?;
             if !tp.hsmm.hmm.layout.is_euclidean() {
                 orientation = Some(rep.full);
@@ -403,13 +461,13 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
     };
     match &args.output {
         Some(p) => {
-            io::write_atomic(p, text.as_bytes())?;
+            files::write_output(p, text.as_bytes(), args.force)?;
             eprintln!(
                 "reproduction ({horizon} steps, speed {factor}) written to {}",
                 p.display()
             );
         }
-        None => print!("{text}"),
+        None => out(&text)?,
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -449,6 +507,7 @@ mod tests {
             pbdlib_compat: false,
             output: model.clone(),
             force: false,
+            max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
         };
         assert!(main(args).is_ok());
         let out = dir.join("rep.csv");
@@ -460,6 +519,8 @@ mod tests {
             format: FormatArg::Csv,
             output: Some(out.clone()),
             force: false,
+            max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
+            max_horizon: DEFAULT_MAX_HORIZON,
         };
         assert!(reproduce(rargs).is_ok());
         let text = std::fs::read_to_string(&out).unwrap();
@@ -474,6 +535,8 @@ mod tests {
             format: FormatArg::Json,
             output: None,
             force: false,
+            max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
+            max_horizon: DEFAULT_MAX_HORIZON,
         };
         assert!(reproduce(rargs).is_err());
         std::fs::remove_dir_all(&dir).ok();
@@ -482,9 +545,14 @@ mod tests {
     #[test]
     fn columns_spec() {
         use super::parse_columns;
-        assert_eq!(parse_columns("0..4").unwrap(), vec![0, 1, 2, 3]);
-        assert_eq!(parse_columns("1, 3").unwrap(), vec![1, 3]);
-        assert!(parse_columns("4..4").is_err());
-        assert!(parse_columns("a").is_err());
+        assert_eq!(parse_columns("0..4", 4).unwrap(), vec![0, 1, 2, 3]);
+        assert_eq!(parse_columns("1, 3", 4).unwrap(), vec![1, 3]);
+        assert!(parse_columns("4..4", 9).is_err());
+        assert!(parse_columns("a", 9).is_err());
+        // A huge end is out of range before anything is allocated.
+        let e = parse_columns(&format!("0..{}", usize::MAX), 4).unwrap_err();
+        assert!(e.to_string().contains("out of range"), "{e}");
+        assert!(parse_columns("0..5", 4).is_err());
+        assert!(parse_columns("3,4", 4).is_err());
     }
 }

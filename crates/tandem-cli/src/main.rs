@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 
 mod experiment;
+mod files;
 mod learn;
 mod plan;
 mod report;

@@ -1,24 +1,13 @@
 //! `tandem run --report DIR`: SVG plots of an episode (plotters) and the DOT graph of its actions.
-//! Every file is written atomically (temporary file in the same directory, then rename).
+//! Every file is written with [`crate::files::write_output`]: no file is replaced without `--force`,
+//! a regular file is replaced atomically, a device or FIFO written in place.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use plotters::prelude::*;
 use std::path::Path;
 use tandem_exec::dispatch::Primitive;
 use tandem_exec::log::LogLine;
 use tandem_exec::trace::{DemoPaths, Trace, actions_dot};
-
-/// Writes `text` to `path` atomically (creating its directory), with `tandem-motion`'s
-/// [`write_atomic`](tandem_motion::io::write_atomic): a temporary file in the same directory,
-/// flushed, then renamed.
-fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create directory {}", dir.display()))?;
-    }
-    tandem_motion::io::write_atomic(path, text.as_bytes())?;
-    Ok(())
-}
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow::anyhow!("plotting failed: {e:?}")
@@ -290,6 +279,7 @@ pub fn write_report(
     trace: &Trace,
     demos: &DemoPaths,
     log: &[LogLine],
+    force: bool,
 ) -> Result<Vec<std::path::PathBuf>> {
     let [a, b, c, d] = REPORT_FILES;
     let files = [
@@ -301,7 +291,7 @@ pub fn write_report(
     let mut out = Vec::new();
     for (name, text) in files {
         let p = dir.join(name);
-        write_atomic(&p, &text)?;
+        crate::files::write_output(&p, text.as_bytes(), force)?;
         out.push(p);
     }
     Ok(out)

@@ -4,10 +4,12 @@
 //! primitives (learned once and cached in `out/primitives.json`, or `--models FILE`), the world and
 //! the default user. Exit code 0 iff every episode ended with the shoe fitted, 1 otherwise.
 
+use crate::files::{self, DEFAULT_MAX_EPISODES, DEFAULT_MAX_INPUT_BYTES};
 use anyhow::{Context, Result};
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use tandem_exec::log::{EpisodeLog, fresh_default_path};
+use tandem_exec::log::{EpisodeLog, LogError, fresh_default_path};
 use tandem_exec::narrate::narrate;
 use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, RunExtras, Scenario, run_scenario};
 use tandem_exec::user::UserModel;
@@ -58,6 +60,29 @@ pub struct RunArgs {
     /// learned primitives are in the world frame; the shipped arms are placed to reach the scene.
     #[arg(long, default_value = "panda")]
     robot: tandem_control::RobotSpec,
+    /// Largest --models file read, in bytes (a larger file or a device is refused).
+    #[arg(long, default_value_t = DEFAULT_MAX_INPUT_BYTES)]
+    max_input_bytes: u64,
+    /// Most episodes accepted by --episodes.
+    #[arg(long, default_value_t = DEFAULT_MAX_EPISODES)]
+    max_episodes: usize,
+}
+
+/// Creates the episode log: the --log file (no clobber without --force), or a fresh
+/// out/episode-<seed>[-k].jsonl created with `create_new`, the next name tried when another
+/// process took this one between the check and the creation.
+fn create_log(explicit: Option<&std::path::Path>, seed: u64, force: bool) -> Result<EpisodeLog> {
+    if let Some(p) = explicit {
+        return Ok(EpisodeLog::create(p, force)?);
+    }
+    for _ in 0..1000 {
+        let p = fresh_default_path(std::path::Path::new("out"), seed);
+        match EpisodeLog::create(&p, false) {
+            Err(LogError::Exists(_)) => continue,
+            other => return Ok(other?),
+        }
+    }
+    anyhow::bail!("no free log name out/episode-{seed}-*.jsonl after 1000 tries; give --log")
 }
 
 /// Entry point of `tandem run`.
@@ -67,9 +92,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         Some(t) => t.parse().context("--true-user")?,
         None => user,
     };
-    if args.episodes == 0 {
-        anyhow::bail!("--episodes must be at least 1");
-    }
+    files::check_episodes(args.seed, args.episodes, args.max_episodes)?;
     if args.episodes > 1 && args.log.is_some() {
         anyhow::bail!(
             "--log names one file; with --episodes > 1 leave it out (each episode gets a fresh out/episode-<seed>.jsonl)"
@@ -96,6 +119,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         path: args.models.clone(),
         ..LibraryOptions::default()
     };
+    files::prepare_cache(lib_opts.resolved_path().as_deref(), args.max_input_bytes)?;
     let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts).context("motion primitives")?;
     if learned {
         eprintln!(
@@ -118,17 +142,19 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         ..Scenario::default()
     };
     let mut fitted_all = true;
+    let mut log_failures = Vec::new();
     for i in 0..args.episodes {
         let seed = args.seed + i as u64;
-        let path = match &args.log {
-            Some(p) => p.clone(),
-            None => fresh_default_path(std::path::Path::new("out"), seed),
-        };
-        let mut log = EpisodeLog::create(&path, args.force)?;
+        let mut log = create_log(args.log.as_deref(), seed, args.force)?;
+        let path = log
+            .path()
+            .map(std::path::Path::to_path_buf)
+            .unwrap_or_default();
         if !args.quiet {
+            // A failed write here shows again at the summary line, which returns the error.
             log = log.with_listener(|l| {
                 if let Some(s) = narrate(l) {
-                    println!("{s}");
+                    let _ = writeln!(std::io::stdout(), "{s}");
                 }
             });
         }
@@ -142,44 +168,58 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 speak: args.speak,
             }),
         )?;
-        if let Some(e) = out.log_error {
-            eprintln!("warning: the log could not be written completely: {e}");
+        if let Some(e) = &out.log_error {
+            eprintln!(
+                "error: the log {} could not be written completely: {e}",
+                path.display()
+            );
+            log_failures.push(path.display().to_string());
         }
         let s = &out.summary;
-        println!(
-            "summary: seed {seed}: {} ({:?}) in {:.1} s simulated / {:.2} s wall ({:.0}x real time); {} actions ({} motions, speeds slow/medium/quick {}/{}/{}), {} replans, {} asks, {} informs, {} scares, {} pull-offs, {} monitor trips, {} safety violations (max speed near the foot {:.3} m/s, max force {:.1} N); log {}",
-            if s.fitted { "FITTED" } else { "NOT fitted" },
-            s.reason,
-            s.sim_time,
-            s.wall_time,
-            if s.wall_time > 0.0 {
-                s.sim_time / s.wall_time
-            } else {
-                0.0
-            },
-            s.actions,
-            s.motions,
-            s.speeds[0],
-            s.speeds[1],
-            s.speeds[2],
-            s.replans,
-            s.asks(),
-            s.informs,
-            s.scares,
-            s.pull_offs,
-            s.trips,
-            s.violations,
-            s.max_speed_near_foot,
-            s.max_force,
-            path.display()
-        );
+        files::out(
+            &(format!(
+                "summary: seed {seed}: {} ({:?}) in {:.1} s simulated / {:.2} s wall ({:.0}x real time); {} actions ({} motions, speeds slow/medium/quick {}/{}/{}), {} replans, {} asks, {} informs, {} scares, {} pull-offs, {} monitor trips, {} safety violations (max speed near the foot {:.3} m/s, max force {:.1} N); log {}",
+                if s.fitted { "FITTED" } else { "NOT fitted" },
+                s.reason,
+                s.sim_time,
+                s.wall_time,
+                if s.wall_time > 0.0 {
+                    s.sim_time / s.wall_time
+                } else {
+                    0.0
+                },
+                s.actions,
+                s.motions,
+                s.speeds[0],
+                s.speeds[1],
+                s.speeds[2],
+                s.replans,
+                s.asks(),
+                s.informs,
+                s.scares,
+                s.pull_offs,
+                s.trips,
+                s.violations,
+                s.max_speed_near_foot,
+                s.max_force,
+                path.display()
+            ) + "\n"),
+        )?;
         if let (Some(dir), Some(trace)) = (&args.report, &out.trace) {
             let prefix = report_prefix(seed);
-            let files = crate::report::write_report(dir, &prefix, trace, &lib.demos, &out.log)?;
-            let names: Vec<String> = files.iter().map(|p| p.display().to_string()).collect();
-            println!("report: {}", names.join(", "));
+            let written =
+                crate::report::write_report(dir, &prefix, trace, &lib.demos, &out.log, args.force)?;
+            let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+            files::out(&format!("report: {}\n", names.join(", ")))?;
         }
         fitted_all &= s.fitted;
+    }
+    if !log_failures.is_empty() {
+        anyhow::bail!(
+            "{} episode log(s) could not be written completely: {}",
+            log_failures.len(),
+            log_failures.join(", ")
+        );
     }
     Ok(if fitted_all {
         ExitCode::SUCCESS
