@@ -118,8 +118,15 @@ fn unreachable_target_saturates_safely() {
     );
     let q = sim.state.q;
     let pose = sim.model.tool_pose(&q);
-    // It got closer than it started.
-    assert!((pose.position - target.position).norm() < 2.8);
+    // It moved towards the target: at least 0.3 m closer than the ready pose (which is already
+    // under 2.8 m away, so a bound on the distance alone would hold without any motion).
+    let start = ArmModel::new(Robot::panda()).tool_pose(&Vector7::from(PANDA_READY));
+    let (d0, d1) = (
+        (start.position - target.position).norm(),
+        (pose.position - target.position).norm(),
+    );
+    eprintln!("unreachable target: distance {d0:.3} m at the start, {d1:.3} m at the end");
+    assert!(d1 < d0 - 0.3, "start {d0} m, end {d1} m");
 }
 
 #[test]

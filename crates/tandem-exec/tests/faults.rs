@@ -96,7 +96,15 @@ fn perception_dropout_stops_or_waits_and_recovers() {
         ..Faults::default()
     };
     let out = run("dropout", f, 4);
-    assert!(out.summary.fitted || out.summary.reason != EndReason::Fitted);
+    // The drop-out had an effect: the robot stopped (a monitor trip, a replan) or waited, so the
+    // episode lasts longer than the same seed without it.
+    let clean = run("dropout-clean", Faults::default(), 4);
+    assert!(
+        out.summary.trips > 0 || has_replan(&out) || out.summary.sim_time > clean.summary.sim_time,
+        "no sign of the drop-out: {:?} vs fault-free {:?}",
+        out.summary,
+        clean.summary
+    );
     assert!(out.summary.fitted, "{:?}", out.summary);
 }
 
@@ -114,7 +122,8 @@ fn foot_jump_during_insertion_is_handled() {
     assert!(jumped, "the fault fired");
     // Either a monitor stopped the insertion or the outcome was not the expected one: replanning.
     assert!(has_replan(&out) || out.summary.trips > 0);
-    assert!(out.summary.fitted || out.summary.reason != EndReason::Fitted);
+    // It recovers: the shoe ends fitted after the jump.
+    assert!(out.summary.fitted, "{:?}", out.summary);
 }
 
 #[test]

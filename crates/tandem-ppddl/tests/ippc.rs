@@ -4,19 +4,10 @@
 use std::path::PathBuf;
 use tandem_ppddl::{Condition, Task, load_files};
 
-/// `$TANDEM_SHARED/planning/ppddl`, resolving a relative value against the workspace root.
+/// `$TANDEM_SHARED/planning/ppddl`, or `None` after a visible SKIPPED line (a failure under
+/// `CI=true`); see [`tandem_testkit::shared_dir`].
 fn ppddl_dir(test: &str) -> Option<PathBuf> {
-    let Some(shared) = std::env::var_os("TANDEM_SHARED") else {
-        eprintln!("SKIPPED (TANDEM_SHARED not set): {test}");
-        return None;
-    };
-    let mut p = PathBuf::from(shared);
-    if p.is_relative() {
-        p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../..")
-            .join(p);
-    }
-    Some(p.join("planning/ppddl"))
+    tandem_testkit::shared_subdir(test, "planning/ppddl")
 }
 
 fn load(dir: &std::path::Path, file: &str) -> Task {

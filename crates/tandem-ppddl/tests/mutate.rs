@@ -5,7 +5,6 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
-use std::path::PathBuf;
 use tandem_ppddl::{Condition, Task, load_str};
 
 const SHOE_DOMAIN: &str = include_str!("../../../domains/shoe-fitting/domain.ppddl");
@@ -250,17 +249,11 @@ fn mutated_embedded_and_shoe_files_never_panic() {
 
 #[test]
 fn mutated_ippc_files_never_panic() {
-    let Some(shared) = std::env::var_os("TANDEM_SHARED") else {
-        eprintln!("SKIPPED (TANDEM_SHARED not set): mutated_ippc_files_never_panic");
+    let Some(dir) =
+        tandem_testkit::shared_subdir("mutated_ippc_files_never_panic", "planning/ppddl")
+    else {
         return;
     };
-    let mut dir = PathBuf::from(shared);
-    if dir.is_relative() {
-        dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../..")
-            .join(dir);
-    }
-    let dir = dir.join("planning/ppddl");
     let mut corpus = Vec::new();
     for f in [
         "triangle-tireworld-p01.pddl",

@@ -3,31 +3,10 @@
 
 use std::path::PathBuf;
 
-/// The shared reference data folder from TANDEM_SHARED (a relative value is resolved against the
-/// workspace root). Prints a loud SKIPPED line and returns None when the variable is unset.
+/// The shared reference data folder, or `None` after a visible SKIPPED line (a failure under
+/// `CI=true`); see [`tandem_testkit::shared_dir`].
 pub fn shared_dir(test_name: &str) -> Option<PathBuf> {
-    match std::env::var_os("TANDEM_SHARED") {
-        None => {
-            eprintln!("SKIPPED (TANDEM_SHARED not set): {test_name}");
-            None
-        }
-        Some(v) => {
-            let p = PathBuf::from(v);
-            let p = if p.is_absolute() {
-                p
-            } else {
-                PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                    .join("../..")
-                    .join(p)
-            };
-            assert!(
-                p.is_dir(),
-                "TANDEM_SHARED={} is not a directory",
-                p.display()
-            );
-            Some(p)
-        }
-    }
+    tandem_testkit::shared_dir(test_name)
 }
 
 /// Reads a nested JSON list of numbers as rows.

@@ -6,22 +6,10 @@ use std::path::PathBuf;
 use tandem_mdp::{Criterion, DeadEnds, PlanConfig, Policy, SolverKind};
 use tandem_ppddl::Task;
 
-/// The reference-data directory `$TANDEM_SHARED/planning/ppddl`, or None (with the loud SKIPPED
-/// line) when TANDEM_SHARED is unset. A relative value is resolved against the workspace root.
+/// The reference-data directory `$TANDEM_SHARED/planning/ppddl`, or `None` after a visible
+/// SKIPPED line (a failure under `CI=true`); see [`tandem_testkit::shared_dir`].
 pub fn shared_ppddl(test: &str) -> Option<PathBuf> {
-    let Some(v) = std::env::var_os("TANDEM_SHARED") else {
-        eprintln!("SKIPPED (TANDEM_SHARED not set): {test}");
-        return None;
-    };
-    let p = PathBuf::from(v);
-    let root = if p.is_absolute() {
-        p
-    } else {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../..")
-            .join(p)
-    };
-    Some(root.join("planning/ppddl"))
+    tandem_testkit::shared_subdir(test, "planning/ppddl")
 }
 
 /// Loads a file holding domain and problem.

@@ -3,33 +3,10 @@
 
 use std::path::PathBuf;
 
-/// The shared reference-data directory, or `None` (after printing a loud SKIPPED line) when
-/// `TANDEM_SHARED` is not set. A relative value is resolved against the workspace root.
+/// The shared reference-data directory, or `None` after a visible SKIPPED line (a failure under
+/// `CI=true`); see [`tandem_testkit::shared_dir`].
 pub fn shared_dir(test: &str) -> Option<PathBuf> {
-    match std::env::var_os("TANDEM_SHARED") {
-        None => {
-            // Written to the process's stderr directly so that the test harness does not capture it.
-            use std::io::Write as _;
-            let _ = writeln!(std::io::stderr(), "SKIPPED (TANDEM_SHARED not set): {test}");
-            None
-        }
-        Some(v) => {
-            let p = PathBuf::from(v);
-            let p = if p.is_relative() {
-                PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                    .join("../..")
-                    .join(p)
-            } else {
-                p
-            };
-            assert!(
-                p.is_dir(),
-                "TANDEM_SHARED={} is not a directory",
-                p.display()
-            );
-            Some(p)
-        }
-    }
+    tandem_testkit::shared_dir(test)
 }
 
 /// Parses a JSON file.
