@@ -12,9 +12,16 @@
 //! h_t(i) ∝ Σ_d ALPHA_t(i, d)
 //! ```
 //!
-//! with `B_t(i) = 1` for the durations-only variable. Implementation: one ring buffer per state
-//! (the shift is an index move), a lazy per-state scale for the observation factor, and an O(1)
-//! running occupancy, so a step costs one vectorised `axpy` of length D per entered state.
+//! with `B_t(i) = 1` for the durations-only variable. The duration support D is bounded by the
+//! durations, not by the horizon: mean + 8 standard deviations of the longest state
+//! ([`Durations::support_steps`], tail mass below 1e-15; pbdlib's `round(4 T / K)` grows with T and
+//! made the recursion quadratic in the horizon), and a horizon shorter than D uses a ring of
+//! `horizon` slots with the longer durations lumped into the last one (exact: that mass cannot
+//! leave within the horizon). So the cost is O(T K D) time and O(K D) memory besides the output.
+//! Implementation: one ring buffer per state (the shift is an index move), a lazy per-state scale
+//! for the observation factor, and an O(1) running occupancy, so a step costs one vectorised `axpy`
+//! of length D per entered state. Horizons are checked against [`MAX_HORIZON`] and the ring
+//! against [`MAX_FORWARD_CELLS`] before anything is allocated.
 
 use crate::demo::{Demo, PackedDemos};
 use crate::duration::{DurationKind, Durations};

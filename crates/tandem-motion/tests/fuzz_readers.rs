@@ -9,8 +9,9 @@
 //! long run, in release and at low priority (see the README, "Limits, files and exit codes"):
 //!
 //! ```text
-//! TANDEM_FUZZ_CASES=1000000 nice -n 19 /usr/bin/time -v cargo test --release -p tandem-motion \
-//!     --test fuzz_readers -- --test-threads 1 --nocapture
+//! cargo test --release -p tandem-motion --test fuzz_readers --no-run
+//! TANDEM_FUZZ_CASES=1000000 nice -n 19 /usr/bin/time -v target/release/deps/fuzz_readers-* \
+//!     --test-threads 1 --nocapture
 //! ```
 //!
 //! Every target prints its count of inputs, accepted inputs and the slowest input.
