@@ -298,7 +298,7 @@ pub fn read_csv_limited(path: &Path, limit: u64) -> Result<Demo> {
 pub fn parse_csv(text: &str, path: &Path) -> Result<Demo> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut rows: Vec<Vec<f64>> = Vec::new();
-    let mut header: Option<(usize, usize)> = None;
+    let mut header: Option<usize> = None;
     let mut first = true;
     for (ln, line) in text_lines(text) {
         let line = line.trim();
@@ -318,46 +318,30 @@ pub fn parse_csv(text: &str, path: &Path) -> Result<Demo> {
                         format!("header field {} is empty", i + 1),
                     ));
                 }
-                header = Some((ln, fields.len()));
+                header = Some(fields.len());
                 continue;
             }
-            if n_num < fields.len() {
-                let (i, bad) = fields
-                    .iter()
-                    .enumerate()
-                    .find(|(i, _)| parsed[*i].is_none())
-                    .map(|(i, f)| (i + 1, *f))
-                    .unwrap_or((0, ""));
-                return Err(parse_err(
-                    path,
-                    ln,
-                    format!(
-                        "field {i} ({bad:?}) is not a number but {n_num} of the {} fields are: \
-                         the first line is a header only when none of its fields is a number, \
-                         and data only when all are",
-                        fields.len()
-                    ),
-                ));
-            }
         }
-        if n_num < fields.len() {
-            let (i, bad) = fields
-                .iter()
-                .enumerate()
-                .find(|(i, _)| parsed[*i].is_none())
-                .map(|(i, f)| (i + 1, *f))
-                .unwrap_or((0, ""));
-            return Err(parse_err(
-                path,
-                ln,
-                format!("field {i} is not a number: {bad:?}"),
-            ));
+        if let Some(i) = parsed.iter().position(Option::is_none) {
+            let bad = fields[i];
+            let msg = if rows.is_empty() && header.is_none() {
+                format!(
+                    "field {} ({bad:?}) is not a number but {n_num} of the {} fields are: \
+                     the first line is a header only when none of its fields is a number, \
+                     and data only when all are",
+                    i + 1,
+                    fields.len()
+                )
+            } else {
+                format!("field {} is not a number: {bad:?}", i + 1)
+            };
+            return Err(parse_err(path, ln, msg));
         }
         let v: Vec<f64> = parsed.into_iter().flatten().collect();
         let expected = rows
             .first()
             .map(|r| (r.len(), "the first data row"))
-            .or(header.map(|(_, n)| (n, "the header")));
+            .or(header.map(|n| (n, "the header")));
         if let Some((n, what)) = expected
             && n != v.len()
         {

@@ -129,7 +129,11 @@ fn corpus(ext: &[&str]) -> Vec<Vec<u8>> {
         })
         .collect();
     files.sort();
-    assert!(!files.is_empty(), "no corpus files for {ext:?} in {}", dir.display());
+    assert!(
+        !files.is_empty(),
+        "no corpus files for {ext:?} in {}",
+        dir.display()
+    );
     files.iter().map(|p| std::fs::read(p).unwrap()).collect()
 }
 
