@@ -104,8 +104,8 @@ pub struct ReproduceArgs {
     #[arg(long)]
     pub frames: Option<PathBuf>,
     /// Speed: durations x 1.5 (slow), x 1.0 (medium), x 0.7 (quick).
-    #[arg(long, value_enum, default_value = "medium")]
-    pub speed: SpeedArg,
+    #[arg(long, default_value = "medium", value_parser = speed_parser())]
+    pub speed: Speed,
     /// Horizon in steps (default: the sum of the mean state durations at that speed).
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -127,15 +127,11 @@ pub struct ReproduceArgs {
     pub max_horizon: usize,
 }
 
-/// `--speed` values.
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum SpeedArg {
-    /// Durations x 1.5.
-    Slow,
-    /// Durations x 1.0.
-    Medium,
-    /// Durations x 0.7.
-    Quick,
+/// `--speed` values: tandem-motion's [`Speed`] by its names (the help lists them).
+fn speed_parser() -> impl clap::builder::TypedValueParser<Value = Speed> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(Speed::ALL.map(Speed::name))
+        .try_map(|s| s.parse::<Speed>())
 }
 
 /// `--format` values.
@@ -351,11 +347,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let model = load_model_limited(&args.model, args.max_input_bytes).map_err(hint_limit)?;
-    let speed = match args.speed {
-        SpeedArg::Slow => Speed::Slow,
-        SpeedArg::Medium => Speed::Medium,
-        SpeedArg::Quick => Speed::Quick,
-    };
+    let speed = args.speed;
     let factor = speed.duration_factor();
     let h = model.hsmm();
     let horizon = match args.horizon {
@@ -514,7 +506,7 @@ mod tests {
         let rargs = ReproduceArgs {
             model: model.clone(),
             frames: None,
-            speed: SpeedArg::Slow,
+            speed: Speed::Slow,
             horizon: Some(90),
             format: FormatArg::Csv,
             output: Some(out.clone()),
@@ -530,7 +522,7 @@ mod tests {
         let rargs = ReproduceArgs {
             model,
             frames: Some(dir.join("f.json")),
-            speed: SpeedArg::Medium,
+            speed: Speed::Medium,
             horizon: None,
             format: FormatArg::Json,
             output: None,
