@@ -8,7 +8,7 @@
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::process::ExitCode;
-use tandem_exec::experiments::{ExperimentKind, ExperimentOptions, run_experiment};
+use tandem_exec::experiments::{ExperimentKind, ExperimentOptions, run_experiments};
 use tandem_exec::stats::{ExperimentTable, Row};
 use tandem_exec::system::{LibraryOptions, PrimitiveLibrary};
 
@@ -174,17 +174,16 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         model_error: args.model_error,
         robot: args.robot.clone(),
     };
-    let mut tables = Vec::new();
     let stdout = std::io::stdout();
     let stderr = std::io::stderr();
-    for k in kinds {
-        let t = run_experiment(k, &opts, &lib)?;
+    // All episodes of all the experiments in one pool (no worker idles at an experiment's end).
+    let tables = run_experiments(&kinds, &opts, &lib)?;
+    for t in &tables {
         if args.json {
-            print_table(&mut stderr.lock(), &t)?;
+            print_table(&mut stderr.lock(), t)?;
         } else {
-            print_table(&mut stdout.lock(), &t)?;
+            print_table(&mut stdout.lock(), t)?;
         }
-        tables.push(t);
     }
     let violations: usize = tables.iter().map(|t| t.violations()).sum();
     let failed: Vec<&str> = tables

@@ -70,39 +70,53 @@ impl Default for ExperimentOptions {
     }
 }
 
-fn run_rows(
+type Rows = Vec<(Row, Vec<EpisodeSummary>)>;
+
+/// Runs groups of conditions (each `(scenarios, episodes per condition)`) in one pool over all
+/// their (condition, seed) jobs, so that a long episode of one condition, or of one experiment,
+/// does not leave the other workers idle at its end; returns the rows of each group.
+fn run_groups(
     lib: &PrimitiveLibrary,
-    scenarios: &[Scenario],
-    n: usize,
+    groups: &[(Vec<Scenario>, usize)],
     opts: &ExperimentOptions,
-) -> Result<Vec<(Row, Vec<EpisodeSummary>)>, crate::system::SystemError> {
+) -> Result<Vec<Rows>, crate::system::SystemError> {
     // Validate once (the configuration is the same for every seed).
-    for sc in scenarios {
+    for sc in groups.iter().flat_map(|(s, _)| s) {
         Scenario {
             robot: opts.robot.clone(),
             ..sc.clone()
         }
         .validate()?;
     }
-    // One pool over all (condition, seed) jobs, so that a long episode of one condition does not
-    // leave the other workers idle at the condition's end. Job j is condition j / n, seed j % n.
-    let jobs: Vec<u64> = (0..(scenarios.len() * n) as u64).collect();
+    let jobs: Vec<(usize, usize, u64)> = groups
+        .iter()
+        .enumerate()
+        .flat_map(|(g, (scs, n))| {
+            (0..scs.len()).flat_map(move |c| (0..*n as u64).map(move |i| (g, c, i)))
+        })
+        .collect();
+    let idx: Vec<u64> = (0..jobs.len() as u64).collect();
     let eps: Vec<Result<EpisodeSummary, crate::system::SystemError>> =
-        run_parallel(&jobs, opts.threads, |j| {
-            let (c, i) = (j as usize / n, j % n as u64);
+        run_parallel(&idx, opts.threads, |j| {
+            let (g, c, i) = jobs[j as usize];
             let sc = Scenario {
                 model_error: opts.model_error,
                 robot: opts.robot.clone(),
-                ..scenarios[c].clone()
+                ..groups[g].0[c].clone()
             };
             run_scenario(lib, &sc, opts.seed + i, None).map(|o| o.summary)
         });
-    let eps: Vec<EpisodeSummary> = eps.into_iter().collect::<Result<_, _>>()?;
-    Ok(scenarios
-        .iter()
-        .zip(eps.chunks(n))
-        .map(|(sc, e)| (Row::from_episodes(&sc.label, e), e.to_vec()))
-        .collect())
+    let mut eps = eps.into_iter();
+    let mut out = Vec::with_capacity(groups.len());
+    for (scs, n) in groups {
+        let mut rows = Vec::with_capacity(scs.len());
+        for sc in scs {
+            let e: Vec<EpisodeSummary> = eps.by_ref().take(*n).collect::<Result<_, _>>()?;
+            rows.push((Row::from_episodes(&sc.label, &e), e));
+        }
+        out.push(rows);
+    }
+    Ok(out)
 }
 
 fn check(what: String, passed: bool) -> Check {
@@ -220,10 +234,33 @@ pub fn run_experiment(
     opts: &ExperimentOptions,
     lib: &PrimitiveLibrary,
 ) -> Result<ExperimentTable, crate::system::SystemError> {
-    let n = opts.episodes.unwrap_or(kind.default_episodes()).max(1);
+    let mut t = run_experiments(&[kind], opts, lib)?;
+    Ok(t.remove(0))
+}
+
+/// Runs several experiments with all their episodes in one pool of `opts.threads` workers; the
+/// tables in the order of `kinds`.
+pub fn run_experiments(
+    kinds: &[ExperimentKind],
+    opts: &ExperimentOptions,
+    lib: &PrimitiveLibrary,
+) -> Result<Vec<ExperimentTable>, crate::system::SystemError> {
+    let groups: Vec<(Vec<Scenario>, usize)> = kinds
+        .iter()
+        .map(|&k| (conditions(k), opts.episodes.unwrap_or(k.default_episodes()).max(1)))
+        .collect();
+    let rows = run_groups(lib, &groups, opts)?;
+    Ok(kinds
+        .iter()
+        .zip(rows)
+        .map(|(&k, r)| table(k, r))
+        .collect())
+}
+
+/// The table and checks of an experiment from its rows.
+fn table(kind: ExperimentKind, rows: Rows) -> ExperimentTable {
     match kind {
         ExperimentKind::Recovery => {
-            let rows = run_rows(lib, &conditions(kind), n, opts)?;
             let (r, f) = (&rows[0].0, &rows[1].0);
             let checks = vec![
                 check(
@@ -250,16 +287,15 @@ pub fn run_experiment(
                 ),
                 safety_check(&rows),
             ];
-            Ok(ExperimentTable {
+            ExperimentTable {
                 name: "recovery".into(),
                 title: "recovery after the user pulls the shoe off (pull-off probability 0.4)"
                     .into(),
                 rows: rows.into_iter().map(|(r, _)| r).collect(),
                 checks,
-            })
+            }
         }
         ExperimentKind::Ask => {
-            let rows = run_rows(lib, &conditions(kind), n, opts)?;
             let r = |i: usize| &rows[i].0;
             let checks = vec![
                 check(
@@ -287,15 +323,14 @@ pub fn run_experiment(
                 ),
                 safety_check(&rows),
             ];
-            Ok(ExperimentTable {
+            ExperimentTable {
                 name: "ask".into(),
                 title: "asking and informing when needed".into(),
                 rows: rows.into_iter().map(|(r, _)| r).collect(),
                 checks,
-            })
+            }
         }
         ExperimentKind::Speed => {
-            let rows = run_rows(lib, &conditions(kind), n, opts)?;
             let mut checks = Vec::new();
             for (i, m) in UserModel::all().into_iter().enumerate() {
                 let r = &rows[i].0;
@@ -326,12 +361,12 @@ pub fn run_experiment(
                 mism.replans > matched.replans,
             ));
             checks.push(safety_check(&rows));
-            Ok(ExperimentTable {
+            ExperimentTable {
                 name: "speed".into(),
                 title: "speed modulation per user profile; mismatched user model".into(),
                 rows: rows.into_iter().map(|(r, _)| r).collect(),
                 checks,
-            })
+            }
         }
     }
 }
