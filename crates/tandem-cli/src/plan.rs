@@ -1,12 +1,27 @@
 //! `tandem plan`: solve a PPDDL problem and report the policy (figures, JSON, DOT).
+//!
+//! Exit codes (README "Limits and exit codes"): 0 solved, every figure computed to its tolerance;
+//! 1 an output file could not be written; 2 bad input (unreadable or invalid PPDDL, a bad flag, a
+//! task the solver refuses, an output that would replace a file without `--force`); 3 a limit
+//! stopped the solve before its tolerance (the message names the limit, the flag that raises it
+//! and the residual); 4 no finite answer (the iteration diverges: the criterion is unbounded).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::Context as _;
+use clap::builder::TypedValueParser as _;
 use serde::Serialize;
-use tandem_mdp::{Criterion, DeadEnds, PlanConfig, Policy, SolverKind, export};
+use tandem_mdp::{Criterion, DeadEnds, Limits, MdpError, PlanConfig, Policy, SolverKind, export};
+
+/// Exit code: an output file could not be written.
+pub const EXIT_WRITE: u8 = 1;
+/// Exit code: bad input (file, PPDDL, flag, refused task or refused overwrite).
+pub const EXIT_INPUT: u8 = 2;
+/// Exit code: a resource limit stopped the computation before its tolerance.
+pub const EXIT_LIMIT: u8 = 3;
+/// Exit code: the iteration diverged (no finite value to report).
+pub const EXIT_DIVERGED: u8 = 4;
 
 /// Flags of `tandem plan`.
 #[derive(clap::Args)]
@@ -45,6 +60,110 @@ pub struct PlanArgs {
     /// Write the policy (state -> action, value, goal probability) as JSON.
     #[arg(long, value_name = "FILE")]
     pub policy: Option<PathBuf>,
+    /// Replace an existing --dot/--policy file (never an input file; a device is written in
+    /// place, a symbolic link keeps pointing at its rewritten target).
+    #[arg(long)]
+    pub force: bool,
+    /// Limit: states interned by the solver.
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_states,
+          value_parser = clap::value_parser!(u64).range(1..=u32::MAX as u64 - 1).map(|v| v as usize))]
+    pub max_states: usize,
+    /// Limit: estimated memory of the state store and solver tables, in MiB.
+    #[arg(long, value_name = "MIB", default_value_t = (Limits::default().max_memory_bytes >> 20) as u64,
+          value_parser = clap::value_parser!(u64).range(1..=1 << 30))]
+    pub max_memory_mb: u64,
+    /// Limit: wall-clock seconds of the solve (and, separately, of the evaluation).
+    #[arg(long, value_name = "S", default_value_t = Limits::default().max_seconds,
+          value_parser = positive_seconds)]
+    pub max_seconds: f64,
+    /// Limit: LRTDP trials.
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_trials,
+          value_parser = clap::value_parser!(u64).range(1..=u32::MAX as u64).map(|v| v as usize))]
+    pub max_trials: usize,
+    /// Limit: sweeps of each Gauss-Seidel iteration (value iteration, goal probabilities,
+    /// evaluation).
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_sweeps,
+          value_parser = clap::value_parser!(u64).range(1..=u32::MAX as u64).map(|v| v as usize))]
+    pub max_sweeps: usize,
+    /// Limit: size of each PPDDL input file, in MiB.
+    #[arg(long, value_name = "MIB", default_value_t = tandem_ppddl::MAX_FILE_BYTES >> 20,
+          value_parser = clap::value_parser!(u64).range(1..=1 << 20))]
+    pub max_file_mb: u64,
+    /// Limit: candidate parameter bindings of one action schema during grounding.
+    #[arg(long, value_name = "N", default_value_t = tandem_ppddl::MAX_BINDINGS,
+          value_parser = clap::value_parser!(u64).range(1..=u32::MAX as u64).map(|v| v as usize))]
+    pub max_bindings: usize,
+    /// Limit: outcomes of one ground action.
+    #[arg(long, value_name = "N", default_value_t = tandem_ppddl::MAX_OUTCOMES,
+          value_parser = clap::value_parser!(u64).range(1..=u32::MAX as u64).map(|v| v as usize))]
+    pub max_outcomes: usize,
+    /// Limit: condition and effect nodes of the grounded task.
+    #[arg(long, value_name = "N", default_value_t = tandem_ppddl::MAX_GROUND_SIZE,
+          value_parser = clap::value_parser!(u64).range(1..=u32::MAX as u64).map(|v| v as usize))]
+    pub max_ground_size: usize,
+}
+
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive number of seconds")),
+    }
+}
+
+/// Prints `e` (with what was being done) and returns its exit code.
+fn fail(what: &str, e: &MdpError) -> ExitCode {
+    eprintln!("error: {what}: {e}");
+    ExitCode::from(match e {
+        MdpError::Limit { .. } => EXIT_LIMIT,
+        MdpError::NoConvergence { .. } => EXIT_DIVERGED,
+        MdpError::Io { .. } => EXIT_WRITE,
+        MdpError::StateSize { .. }
+        | MdpError::NegativeCost { .. }
+        | MdpError::Invalid(_)
+        | MdpError::RewardRange { .. } => EXIT_INPUT,
+    })
+}
+
+/// Refuses an output path that would replace an input file (always), an existing file without
+/// `--force`, or the other output; devices are accepted (they are written in place).
+fn check_output(flag: &str, out: &Path, inputs: &[&Path], force: bool) -> Result<(), String> {
+    let Ok(meta) = std::fs::metadata(out) else {
+        if std::fs::symlink_metadata(out).is_ok() {
+            return Err(format!(
+                "{flag} {}: a dangling symbolic link; not followed",
+                out.display()
+            ));
+        }
+        return Ok(());
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        for i in inputs {
+            if let Ok(m) = std::fs::metadata(i)
+                && m.dev() == meta.dev()
+                && m.ino() == meta.ino()
+            {
+                return Err(format!(
+                    "{flag} {} is the input file {}; refusing to overwrite it (even with --force)",
+                    out.display(),
+                    i.display()
+                ));
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = inputs;
+    if meta.is_dir() {
+        return Err(format!("{flag} {} is a directory", out.display()));
+    }
+    if meta.is_file() && !force {
+        return Err(format!(
+            "{flag} {} already exists; pass --force to replace it, or choose another file",
+            out.display()
+        ));
+    }
+    Ok(())
 }
 
 /// `--solver` values.
@@ -78,6 +197,8 @@ struct Report {
     problem: String,
     solver: &'static str,
     criterion: &'static str,
+    /// Direction of the reward criterion: the problem's `(:metric maximize|minimize (reward))`.
+    metric: &'static str,
     dead_ends: String,
     value: Option<f64>,
     goal_probability: f64,
@@ -106,19 +227,60 @@ fn opt(x: Option<f64>) -> String {
 
 /// Entry point of `tandem plan`.
 pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
-    let task = match tandem_ppddl::load_files(&args.domain, args.problem.as_deref()) {
-        Ok(t) => t,
-        Err(tandem_ppddl::LoadError::Diagnostic(d)) => {
-            let text = d.to_string();
-            eprint!("{text}");
-            if !text.ends_with('\n') {
-                eprintln!();
-            }
-            return Ok(ExitCode::from(2));
+    // Outputs are checked before the (possibly long) solve.
+    let mut inputs: Vec<&Path> = vec![&args.domain];
+    inputs.extend(args.problem.as_deref());
+    if let (Some(d), Some(p)) = (&args.dot, &args.policy)
+        && d == p
+    {
+        eprintln!(
+            "error: --dot and --policy name the same file {}",
+            d.display()
+        );
+        return Ok(ExitCode::from(EXIT_INPUT));
+    }
+    for (flag, out) in [("--dot", &args.dot), ("--policy", &args.policy)] {
+        if let Some(out) = out
+            && let Err(msg) = check_output(flag, out, &inputs, args.force)
+        {
+            eprintln!("error: {msg}");
+            return Ok(ExitCode::from(EXIT_INPUT));
         }
+    }
+    let load_limits = tandem_ppddl::Limits {
+        max_file_bytes: args.max_file_mb << 20,
+        max_bindings: args.max_bindings,
+        max_outcomes: args.max_outcomes,
+        max_ground_size: args.max_ground_size,
+    };
+    let task = match tandem_ppddl::load_files_with(
+        &args.domain,
+        args.problem.as_deref(),
+        None,
+        &load_limits,
+    ) {
+        Ok(t) => t,
         Err(e) => {
-            eprintln!("error: {e}");
-            return Ok(ExitCode::from(2));
+            let code = match &e {
+                tandem_ppddl::LoadError::Limit { flag, .. } => {
+                    eprintln!("{e}");
+                    eprintln!("note: raise the limit with {flag}");
+                    EXIT_LIMIT
+                }
+                tandem_ppddl::LoadError::Diagnostic(d) => {
+                    let text = d.to_string();
+                    eprint!("{text}");
+                    if !text.ends_with('\n') {
+                        eprintln!();
+                    }
+                    EXIT_INPUT
+                }
+                tandem_ppddl::LoadError::Io { .. } => {
+                    eprintln!("error: {e}");
+                    EXIT_INPUT
+                }
+            };
+            return Ok(ExitCode::from(code));
         }
     };
     let solver = match args.solver {
@@ -139,37 +301,70 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         criterion,
         dead_ends,
         seed: args.seed,
-        ..PlanConfig::default()
+        limits: Limits {
+            max_states: args.max_states,
+            max_memory_bytes: usize::try_from(args.max_memory_mb << 20).unwrap_or(usize::MAX),
+            max_seconds: args.max_seconds,
+            max_trials: args.max_trials,
+            max_sweeps: args.max_sweeps,
+        },
     };
     let t0 = Instant::now();
-    let mut policy = Policy::solve(task, config).context("planning failed")?;
+    let mut policy = match Policy::solve(task, config) {
+        Ok(p) => p,
+        Err(e) => return Ok(fail("planning failed", &e)),
+    };
     let seconds = t0.elapsed().as_secs_f64();
     let states_expanded = policy.stats.states_expanded;
     let init = policy.task().init.clone();
-    let first_action = policy.best_action_name(&init).map(str::to_string);
-    let eval = policy.evaluate().context("policy evaluation failed")?;
-    let policy_states = policy.policy_states().context("policy graph")?.len();
+    let first_action = match policy.try_best_action(&init) {
+        Ok(a) => a.map(|a| policy.task().actions[a].name.clone()),
+        Err(e) => return Ok(fail("planning failed", &e)),
+    };
+    let eval = match policy.evaluate() {
+        Ok(e) => e,
+        Err(e) => return Ok(fail("policy evaluation failed", &e)),
+    };
+    let policy_states = match policy.policy_states() {
+        Ok(s) => s.len(),
+        Err(e) => return Ok(fail("policy graph", &e)),
+    };
     let sim = match args.simulate {
-        Some(n) => Some(
-            policy
-                .simulate(n as usize, args.seed, args.max_steps)
-                .context("simulation failed")?,
-        ),
+        Some(n) => match policy.simulate(
+            usize::try_from(n).unwrap_or(usize::MAX),
+            args.seed,
+            args.max_steps,
+        ) {
+            Ok(s) => Some(s),
+            Err(e) => return Ok(fail("simulation failed", &e)),
+        },
         None => None,
     };
     if let Some(path) = &args.dot {
-        let dot = export::policy_dot(&mut policy)?;
-        export::write_atomic(path, &dot)?;
+        let written = export::policy_dot(&mut policy).and_then(|d| export::write_atomic(path, &d));
+        if let Err(e) = written {
+            return Ok(fail("--dot", &e));
+        }
     }
     if let Some(path) = &args.policy {
-        let pj = export::policy_json(&mut policy)?;
-        export::write_atomic(path, &serde_json::to_string_pretty(&pj)?)?;
+        let written = export::policy_json(&mut policy).and_then(|pj| {
+            let text = serde_json::to_string_pretty(&pj).map_err(|e| MdpError::Io {
+                path: path.display().to_string(),
+                msg: e.to_string(),
+            })?;
+            export::write_atomic(path, &text)
+        });
+        if let Err(e) = written {
+            return Ok(fail("--policy", &e));
+        }
     }
+    let metric = policy.objective().direction();
     let report = Report {
         domain: policy.task().domain.clone(),
         problem: policy.task().problem.clone(),
         solver: solver.name(),
         criterion: criterion.name(),
+        metric,
         dead_ends: match dead_ends {
             DeadEnds::Lexicographic => "lexicographic".to_string(),
             DeadEnds::Penalty(p) => format!("penalty {p}"),
@@ -194,8 +389,13 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!(
-            "{} / {}: {} ({}, dead ends {})",
-            report.domain, report.problem, report.solver, report.criterion, report.dead_ends
+            "{} / {}: {} ({}, {}, dead ends {})",
+            report.domain,
+            report.problem,
+            report.solver,
+            report.criterion,
+            report.metric,
+            report.dead_ends
         );
         let given = if args.dead_end_penalty.is_none() {
             " (given the goal is reached)"

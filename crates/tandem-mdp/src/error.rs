@@ -15,11 +15,12 @@ pub enum MdpError {
         /// Words the task needs.
         want: usize,
     },
-    /// Some transition has a negative cost (an action with a positive reward) where the method
-    /// needs non-negative costs (heuristic search, determinised search, the `cost` criterion).
+    /// Some transition has a negative cost (an action with a positive reward, or a negative one
+    /// under `(:metric minimize (reward))`) where the method needs non-negative costs (heuristic
+    /// search, determinised search, the `cost` criterion).
     #[error(
-        "action `{action}` has a positive reward ({reward}), i.e. a negative cost: {what} needs \
-         non-negative costs"
+        "action `{action}` has a reward of {reward}, i.e. a negative cost under the problem's \
+         metric: {what} needs non-negative costs"
     )]
     NegativeCost {
         /// Ground action name.
@@ -29,8 +30,7 @@ pub enum MdpError {
         /// The method that refused.
         what: &'static str,
     },
-    /// Value iteration did not converge: the criterion is unbounded (a cycle of positive reward) or
-    /// the iteration cap was hit.
+    /// Value iteration diverged: the criterion is unbounded (a cycle of positive reward).
     #[error(
         "value iteration did not converge after {sweeps} sweeps (residual {residual:e}): {why}"
     )]
@@ -42,11 +42,35 @@ pub enum MdpError {
         /// Likely reason.
         why: &'static str,
     },
-    /// The reachable state space exceeds the configured limit.
-    #[error("more than {limit} states reachable; raise the limit or use a heuristic solver")]
-    TooManyStates {
+    /// A [`crate::Limits`] bound stopped the computation before its tolerance was reached.
+    #[error(
+        "{during}: {} limit reached ({value}){}; raise it with {}",
+        limit.name(),
+        residual.map(|r| format!(", stopped at residual {r:.3e}")).unwrap_or_default(),
+        limit.flag()
+    )]
+    Limit {
         /// The limit.
-        limit: usize,
+        limit: crate::limits::Limit,
+        /// Its value, with unit.
+        value: String,
+        /// What was running.
+        during: String,
+        /// How far the iteration was from its tolerance (iterative procedures).
+        residual: Option<f64>,
+    },
+    /// A reward (or the goal reward) outside the range the solvers handle exactly.
+    #[error(
+        "{what} is {value:e}, outside ±{max:e}: expected totals would overflow or lose their \
+         precision; rescale the rewards"
+    )]
+    RewardRange {
+        /// Which reward.
+        what: String,
+        /// Its value.
+        value: f64,
+        /// The bound.
+        max: f64,
     },
     /// A bad argument (e.g. a dead-end penalty that is not positive and finite).
     #[error("invalid argument: {0}")]

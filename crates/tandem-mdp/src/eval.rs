@@ -116,31 +116,58 @@ enum Node {
     Act(Vec<(usize, f64, f64, f64)>),
 }
 
-/// Gauss-Seidel fixed point of x(n) = b(n) + sum_k p_k x(succ_k) over `nodes` (terminal rows fixed).
+/// Gauss-Seidel fixed point of x(n) = sum_k p_k (r(n, k) + x(succ_k)) over the `active` nodes
+/// (terminal rows fixed at `init`), with self-loops solved for in each row (x(n) = (sum over the
+/// other successors + p_self r_self) / (1 - p_self), `vi::solve_self_loop`; a node that only loops
+/// on itself keeps 0, the least fixed point). Stops when the relative change is below 1e-13;
+/// at `store`'s sweep or time limit it is [`MdpError::Limit`] with the residual: a truncated
+/// figure is never returned.
 fn gauss_seidel(
+    store: &StateStore,
+    what: &str,
     nodes: &[Node],
     active: &[bool],
     init: impl Fn(usize) -> f64,
-    step: impl Fn(usize, &(usize, f64, f64, f64), &[f64]) -> f64,
-) -> Vec<f64> {
+    r: impl Fn(usize, &(usize, f64, f64, f64)) -> f64,
+) -> Result<Vec<f64>, MdpError> {
     let mut x: Vec<f64> = (0..nodes.len()).map(&init).collect();
-    for _ in 0..1_000_000 {
+    let cap = store.limits().max_sweeps;
+    let mut sweeps = 0;
+    loop {
         let mut res: f64 = 0.0;
         for n in (0..nodes.len()).rev() {
             if !active[n] {
                 continue;
             }
             if let Node::Act(es) = &nodes[n] {
-                let v: f64 = es.iter().map(|e| step(n, e, &x)).sum();
+                let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
+                for e in es {
+                    if e.0 == n {
+                        ws += e.1;
+                        q += e.1 * r(n, e);
+                    } else {
+                        wo += e.1;
+                        q += e.1 * (r(n, e) + x[e.0]);
+                    }
+                }
+                let v = if ws > 0.0 && wo <= 0.0 {
+                    0.0
+                } else {
+                    crate::vi::solve_self_loop(q, ws, wo)
+                };
                 res = res.max((v - x[n]).abs() / (1.0 + v.abs()));
                 x[n] = v;
             }
         }
+        sweeps += 1;
         if res < 1e-13 {
-            break;
+            return Ok(x);
         }
+        if sweeps >= cap {
+            return Err(crate::vi::sweep_limit(cap, what, res));
+        }
+        store.clock().check(what, Some(res))?;
     }
-    x
 }
 
 /// Exact evaluation of `ctl` from `from` (see the module doc); `obj` sets the costs and the value.
@@ -160,6 +187,11 @@ pub fn evaluate<C: Controller>(
     while k < keys.len() {
         let (s, m) = keys[k].clone();
         k += 1;
+        if k.is_multiple_of(1024) {
+            store
+                .clock()
+                .check("policy evaluation (building the chain)", None)?;
+        }
         if store.is_goal(s) {
             nodes.push(Node::Goal);
             continue;
@@ -195,12 +227,15 @@ pub fn evaluate<C: Controller>(
     let all = vec![true; n];
     let is_goal = |i: usize| matches!(nodes[i], Node::Goal);
     // Goal probability.
+    let what = "policy evaluation";
     let p = gauss_seidel(
+        store,
+        "policy evaluation (goal probability)",
         &nodes,
         &all,
         |i| if is_goal(i) { 1.0 } else { 0.0 },
-        |_, e, x| e.1 * x[e.0],
-    );
+        |_, _| 0.0,
+    )?;
     // Which nodes end with probability 1: none of their reachable nodes is cut off from the ends.
     let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
     for (i, nd) in nodes.iter().enumerate() {
@@ -239,27 +274,26 @@ pub fn evaluate<C: Controller>(
         }
     }
     let finite: Vec<bool> = infinite.iter().map(|b| !b).collect();
-    let steps = gauss_seidel(&nodes, &finite, |_| 0.0, |_, e, x| e.1 * (1.0 + x[e.0]));
+    let steps = gauss_seidel(store, what, &nodes, &finite, |_| 0.0, |_, _| 1.0)?;
     let reward = gauss_seidel(
+        store,
+        what,
         &nodes,
         &finite,
         |i| if is_goal(i) { task.goal_reward } else { 0.0 },
-        |_, e, x| e.1 * (e.3 + x[e.0]),
-    );
-    let cost = gauss_seidel(&nodes, &finite, |_| 0.0, |_, e, x| e.1 * (e.2 + x[e.0]));
-    let w_steps = gauss_seidel(&nodes, &all, |_| 0.0, |_, e, x| e.1 * (p[e.0] + x[e.0]));
-    let w_cost = gauss_seidel(
-        &nodes,
-        &all,
-        |_| 0.0,
-        |_, e, x| e.1 * (e.2 * p[e.0] + x[e.0]),
-    );
+        |_, e| e.3,
+    )?;
+    let cost = gauss_seidel(store, what, &nodes, &finite, |_| 0.0, |_, e| e.2)?;
+    let w_steps = gauss_seidel(store, what, &nodes, &all, |_| 0.0, |_, e| p[e.0])?;
+    let w_cost = gauss_seidel(store, what, &nodes, &all, |_| 0.0, |_, e| e.2 * p[e.0])?;
     let w_reward = gauss_seidel(
+        store,
+        what,
         &nodes,
         &all,
         |i| if is_goal(i) { task.goal_reward } else { 0.0 },
-        |_, e, x| e.1 * (e.3 * p[e.0] + x[e.0]),
-    );
+        |_, e| e.3 * p[e.0],
+    )?;
     let pg = p[0];
     let fin = |v: f64| (!infinite[0] && v.is_finite()).then_some(v);
     let given = |w: f64| (pg > 0.0 && w.is_finite()).then_some(w / pg);
@@ -269,7 +303,7 @@ pub fn evaluate<C: Controller>(
             Criterion::Cost => given(w_cost[0]),
         },
         DeadEnds::Penalty(d) => match obj.criterion {
-            Criterion::Reward => fin(reward[0]).map(|r| r - d * (1.0 - pg)),
+            Criterion::Reward => fin(reward[0]).map(|r| r - obj.reward_sign * d * (1.0 - pg)),
             Criterion::Cost => fin(cost[0]).map(|c| c + d * (1.0 - pg)),
         },
     };
@@ -318,6 +352,7 @@ pub fn simulate<C: Controller>(
     let (mut succ, mut trunc) = (0usize, 0usize);
     let (mut tot_r, mut tot_steps) = (0.0, 0usize);
     for _ in 0..runs {
+        store.clock().check("simulation", None)?;
         let mut s = from;
         let mut m = ctl.start(task, store, s)?;
         let mut r = 0.0;

@@ -189,7 +189,7 @@ impl HMax {
                 let cost = if obj.unit_cost {
                     1.0
                 } else {
-                    crate::objective::least_cost(o).max(0.0)
+                    crate::objective::least_cost(o, obj.reward_sign).max(0.0)
                 };
                 let effects = o
                     .effects

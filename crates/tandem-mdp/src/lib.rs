@@ -31,6 +31,7 @@ pub mod error;
 pub mod eval;
 pub mod export;
 pub mod heuristic;
+pub mod limits;
 pub mod lrtdp;
 pub mod objective;
 pub mod policy;
@@ -45,6 +46,7 @@ pub mod vi;
 
 pub use error::MdpError;
 pub use eval::{Controller, Evaluation, PolicyController, Simulation, evaluate, simulate};
+pub use limits::{Limit, Limits};
 pub use lrtdp::Lrtdp;
 pub use objective::{Criterion, DeadEnds, Objective};
 pub use policy::{PlanConfig, Policy, SolverKind};

@@ -21,11 +21,12 @@ use tandem_ppddl::Task;
 
 use crate::error::MdpError;
 use crate::heuristic::HMax;
+use crate::limits::Limit;
 use crate::objective::{Criterion, DeadEnds, Objective};
 use crate::solver::{SolveStats, Solver};
 use crate::store::{StateId, StateStore};
 use crate::values::{NO_ACTION, Values};
-use crate::vi::{P_EPSILON, ValueIteration};
+use crate::vi::{P_EPSILON, ValueIteration, solve_self_loop, sweep_limit};
 
 /// Labeled RTDP with h_max.
 #[derive(Clone, Debug)]
@@ -37,6 +38,9 @@ pub struct Lrtdp {
     pub epsilon: f64,
     /// Longest trial (steps) before it is cut short.
     pub max_trial_len: usize,
+    /// Trials of one solve; beyond it the solve is [`MdpError::Limit`] with the residual at the
+    /// start state (the value there is then only a lower bound on the cost).
+    pub max_trials: usize,
     /// Re-solves only: when the unsolved region reachable from the new start has at most this
     /// many states, it is solved exactly by value iteration (cheaper than trials on a handful of
     /// states); 0 disables. The first solve always runs trials.
@@ -68,6 +72,7 @@ impl Lrtdp {
             obj,
             epsilon: 1e-9,
             max_trial_len: 100_000,
+            max_trials: crate::limits::Limits::default().max_trials,
             small_region_vi: 256,
             trap_threshold: 1e3,
             trap_checked: Default::default(),
@@ -76,6 +81,12 @@ impl Lrtdp {
             stamp: Vec::new(),
             epoch: 0,
         })
+    }
+
+    /// Sets the sweep cap of the value iteration LRTDP falls back to (and of its own goal
+    /// probability iteration).
+    pub fn set_max_sweeps(&mut self, n: usize) {
+        self.vi.max_sweeps = n;
     }
 
     fn vals(&mut self) -> &mut Values {
@@ -134,10 +145,20 @@ impl Lrtdp {
         let lex = self.obj.penalty().is_none();
         let mut best = f64::INFINITY;
         let mut arg = None;
+        let mut best_mass = f64::NAN;
         for (k, a) in store.actions(s).iter().enumerate() {
-            let mut q = 0.0;
+            // Self-loops solved for (`vi::solve_self_loop`): min_a of these Q is still a lower
+            // bound when the successors' values are, and a retry loop of success probability p
+            // is valued in one backup instead of ~1/p.
+            let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
             for t in store.transitions(a) {
                 let n = t.next as usize;
+                if t.next == s {
+                    ws += t.prob;
+                    q += t.prob * self.obj.cost(t);
+                    continue;
+                }
+                wo += t.prob;
                 // Lexicographic: a state that value iteration found to reach the goal only
                 // with P* < 1 is a (partial) dead end for the sure-goal search.
                 let vt = if lex && vals.solved[n] && vals.p[n] < 1.0 {
@@ -147,9 +168,34 @@ impl Lrtdp {
                 };
                 q += t.prob * (self.obj.cost(t) + vt);
             }
-            if q < best {
+            let q = solve_self_loop(q, ws, wo);
+            // Ties (equal Q) go to the action with more probability of reaching a solved state
+            // (a goal) at once: it keeps the greedy envelope small, where the first of the tied
+            // actions could lead through exponentially many equal-valued states (independent
+            // toggles beside a retry-until-success action).
+            let tie = q.is_finite() && (q - best).abs() <= 1e-12 * (1.0 + q.abs());
+            if q < best && !tie {
                 best = q;
                 arg = Some(k);
+                best_mass = f64::NAN;
+            } else if tie {
+                let mass = |k: usize| -> f64 {
+                    store
+                        .transitions(&store.actions(s)[k])
+                        .iter()
+                        .filter(|t| vals.solved[t.next as usize])
+                        .map(|t| t.prob)
+                        .sum()
+                };
+                if best_mass.is_nan() {
+                    best_mass = arg.map_or(0.0, mass);
+                }
+                let m = mass(k);
+                if m > best_mass {
+                    best = best.min(q);
+                    arg = Some(k);
+                    best_mass = m;
+                }
             }
         }
         if let Some(d) = self.obj.penalty()
@@ -313,6 +359,10 @@ impl Lrtdp {
             if visited.len() > self.max_trial_len {
                 break;
             }
+            if visited.len().is_multiple_of(1024) {
+                let r = self.start_residual(store, s0);
+                store.clock().check("LRTDP", Some(r))?;
+            }
             self.ensure(task, store, s)?;
             self.update(task, store, s)?;
             let i = s as usize;
@@ -379,7 +429,7 @@ impl Lrtdp {
     }
 
     /// Goal probabilities of the decided policy over its envelope from `from` (penalty model).
-    fn policy_goal_prob(&mut self, store: &StateStore, from: StateId) {
+    fn policy_goal_prob(&mut self, store: &StateStore, from: StateId) -> Result<(), MdpError> {
         let vals = self.vi.values_mut();
         let mut env = vec![from];
         let mut seen = std::collections::HashSet::new();
@@ -401,7 +451,10 @@ impl Lrtdp {
         for &s in &env {
             vals.p[s as usize] = 0.0;
         }
-        for _ in 0..1_000_000 {
+        let cap = self.vi.max_sweeps;
+        let mut sweeps = 0;
+        loop {
+            let vals = self.vi.values_mut();
             let mut res: f64 = 0.0;
             for &s in env.iter().rev() {
                 let a = vals.act[s as usize];
@@ -417,9 +470,29 @@ impl Lrtdp {
                 vals.p[s as usize] = np;
             }
             if res < P_EPSILON {
-                break;
+                return Ok(());
             }
+            sweeps += 1;
+            if sweeps >= cap {
+                return Err(sweep_limit(
+                    cap,
+                    "LRTDP (goal probability of the policy)",
+                    res,
+                ));
+            }
+            store
+                .clock()
+                .check("LRTDP (goal probability of the policy)", Some(res))?;
         }
+    }
+
+    /// The Bellman residual at `s` (how far its value is from a fixed point), for messages.
+    fn start_residual(&self, store: &StateStore, s: StateId) -> f64 {
+        if !store.is_expanded(s) {
+            return f64::INFINITY;
+        }
+        let (q, _) = self.greedy(store, s);
+        residual(self.vi.values().v[s as usize], q)
     }
 }
 
@@ -467,6 +540,24 @@ impl Solver for Lrtdp {
         } else {
             self.init_value(store, from);
             while !self.vi.values().is_solved(from) {
+                if trials >= self.max_trials {
+                    return Err(MdpError::Limit {
+                        limit: Limit::Trials,
+                        value: format!("{} trials", self.max_trials),
+                        during: format!(
+                            "LRTDP (the value at the start is only bounded: {} at least {:.6})",
+                            match self.obj.criterion {
+                                Criterion::Cost => "cost",
+                                Criterion::Reward => "-reward",
+                            },
+                            self.vi.values().v[from as usize]
+                        ),
+                        residual: Some(self.start_residual(store, from)),
+                    });
+                }
+                store
+                    .clock()
+                    .check("LRTDP", Some(self.start_residual(store, from)))?;
                 self.trial(task, store, from)?;
                 trials += 1;
             }
@@ -491,7 +582,7 @@ impl Solver for Lrtdp {
             }
             trials += self.vi.solve(task, store, from)?.iterations;
         } else if self.obj.penalty().is_some() {
-            self.policy_goal_prob(store, from);
+            self.policy_goal_prob(store, from)?;
         }
         let solved_after = self.vi.values().solved.iter().filter(|&&b| b).count();
         Ok(SolveStats {

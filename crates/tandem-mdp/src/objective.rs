@@ -8,6 +8,21 @@
 //!   or minus its reward when the domain has actions that change the reward (the IPPC tireworlds
 //!   declare `:rewards` only for the goal reward, so they get unit costs); the goal reward is ignored.
 //!
+//! **The metric.** `(:metric minimize (reward))` turns the `(reward)` fluent into a cost to be
+//! minimised, as a planning researcher reads it: every reward (and the goal reward) changes sign in
+//! the internal cost, so the reward criterion minimises the expected total of `(reward)` and the
+//! cost criterion charges `increase (reward) c` as cost c. Maximise (or no metric) is the default.
+//!
+//! **No action rewards.** Under the reward criterion with lexicographic dead ends, a task whose
+//! actions change no reward (only a goal reward, or none) has every policy that attains the maximal
+//! goal probability tied at E[reward | goal] = goal reward. Ties are broken toward fewer expected
+//! steps, which makes the problem exactly MaxProb-then-unit-cost: it is solved as such (so LRTDP
+//! with its admissible heuristic applies instead of exhaustive value iteration over zero-cost
+//! transitions) and the value reported is the goal reward.
+//!
+//! **Ranges.** Every reward and the goal reward must lie within ±[`MAX_ABS_REWARD`], so that
+//! expected totals stay far from overflow and below the divergence guard of value iteration.
+//!
 //! Dead ends (states from which the goal cannot be reached) are handled by [`DeadEnds`]:
 //! - [`DeadEnds::Lexicographic`] (default): first maximise the probability of reaching the goal
 //!   (MaxProb), then, among the policies that attain it, optimise the criterion *conditioned on
@@ -52,6 +67,9 @@ pub enum DeadEnds {
     Penalty(f64),
 }
 
+/// Largest magnitude of a reward or goal reward the solvers accept (see the module doc).
+pub const MAX_ABS_REWARD: f64 = 1e9;
+
 /// The internal minimisation form of a (criterion, dead-end) choice for one task.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Objective {
@@ -67,6 +85,13 @@ pub struct Objective {
     pub has_negative_cost: bool,
     /// Whether some transition has zero cost.
     pub has_zero_cost: bool,
+    /// +1 to maximise the reward (the default), -1 under `(:metric minimize (reward))`.
+    pub reward_sign: f64,
+    /// Reward criterion on a task without action rewards: solved as MaxProb then fewest steps
+    /// (unit costs); the criterion value is the goal reward (see the module doc).
+    pub steps_for_reward: bool,
+    /// The task's goal reward.
+    pub goal_reward: f64,
 }
 
 impl Objective {
@@ -79,17 +104,28 @@ impl Objective {
                 "dead-end penalty must be positive and finite, got {d}"
             )));
         }
+        let reward_sign = match task.metric {
+            tandem_ppddl::Metric::MinimizeReward => -1.0,
+            _ => 1.0,
+        };
+        check_reward("the goal reward", task.goal_reward)?;
         let mut any_reward = false;
         let mut has_neg = false;
         let mut has_zero = false;
         for a in &task.actions {
             for o in &a.outcomes {
+                let mut total = 0.0f64;
+                for e in &o.effects {
+                    check_reward(&format!("a reward of action `{}`", a.name), e.reward)?;
+                    total += e.reward.abs();
+                }
+                check_reward(&format!("an outcome's total reward in `{}`", a.name), total)?;
                 if o.effects.iter().any(|e| e.reward != 0.0) {
                     any_reward = true;
                 }
                 // The least cost the outcome can incur: the unconditional rewards always count,
                 // a conditional one only when it helps.
-                let lb = least_cost(o);
+                let lb = least_cost(o, reward_sign);
                 if lb < 0.0 {
                     has_neg = true;
                 } else if lb == 0.0 {
@@ -97,14 +133,16 @@ impl Objective {
                 }
             }
         }
-        let unit_cost = criterion == Criterion::Cost && !any_reward;
+        let steps_for_reward =
+            criterion == Criterion::Reward && dead_ends == DeadEnds::Lexicographic && !any_reward;
+        let unit_cost = (criterion == Criterion::Cost || steps_for_reward) && !any_reward;
         if unit_cost {
             has_neg = false;
             has_zero = false;
         }
         let goal_value = match criterion {
-            Criterion::Reward => -task.goal_reward,
-            Criterion::Cost => 0.0,
+            Criterion::Reward if !steps_for_reward => -reward_sign * task.goal_reward,
+            _ => 0.0,
         };
         Ok(Objective {
             criterion,
@@ -113,13 +151,30 @@ impl Objective {
             goal_value,
             has_negative_cost: has_neg,
             has_zero_cost: has_zero,
+            reward_sign,
+            steps_for_reward,
+            goal_reward: task.goal_reward,
         })
     }
 
-    /// Cost of one transition (1 under unit cost, else minus its reward).
+    /// Cost of one transition (1 under unit cost, else minus its reward; plus its reward under
+    /// `(:metric minimize (reward))`).
     #[inline]
     pub fn cost(&self, t: &Transition) -> f64 {
-        if self.unit_cost { 1.0 } else { -t.reward }
+        if self.unit_cost {
+            1.0
+        } else {
+            -self.reward_sign * t.reward
+        }
+    }
+
+    /// "maximize" or "minimize": the direction of the reward criterion.
+    pub fn direction(&self) -> &'static str {
+        if self.reward_sign < 0.0 {
+            "minimize"
+        } else {
+            "maximize"
+        }
     }
 
     /// The dead-end penalty D, if the penalty model is used.
@@ -130,25 +185,46 @@ impl Objective {
         }
     }
 
-    /// Converts an internal cost value to the criterion's sign (reward: -cost).
+    /// Converts an internal cost value to the criterion's units (reward: the expected reward, the
+    /// goal reward when solved as fewest steps; cost: the cost).
     #[inline]
     pub fn report(&self, internal: f64) -> f64 {
         match self.criterion {
-            Criterion::Reward => -internal,
+            Criterion::Reward if self.steps_for_reward => {
+                if internal.is_finite() {
+                    self.goal_reward
+                } else {
+                    -self.reward_sign * internal
+                }
+            }
+            Criterion::Reward => -self.reward_sign * internal,
             Criterion::Cost => internal,
         }
     }
 }
 
-/// The least cost (minus reward) an outcome can incur: unconditional effect rewards always count,
-/// conditional ones only where positive.
-pub fn least_cost(o: &tandem_ppddl::Outcome) -> f64 {
+fn check_reward(what: &str, value: f64) -> Result<(), MdpError> {
+    if value.is_finite() && value.abs() <= MAX_ABS_REWARD {
+        Ok(())
+    } else {
+        Err(MdpError::RewardRange {
+            what: what.to_string(),
+            value,
+            max: MAX_ABS_REWARD,
+        })
+    }
+}
+
+/// The least cost (minus `sign` times the reward) an outcome can incur: unconditional effect
+/// rewards always count, conditional ones only where they lower the cost.
+pub fn least_cost(o: &tandem_ppddl::Outcome, sign: f64) -> f64 {
     let mut c = 0.0;
     for e in &o.effects {
+        let gain = sign * e.reward;
         if matches!(e.cond, tandem_ppddl::Condition::True) {
-            c -= e.reward;
+            c -= gain;
         } else {
-            c -= e.reward.max(0.0);
+            c -= gain.max(0.0);
         }
     }
     c
@@ -165,7 +241,7 @@ pub fn require_nonnegative_costs(
     if !obj.has_negative_cost {
         return Ok(());
     }
-    let (action, reward) = first_positive_reward(task);
+    let (action, reward) = first_positive_reward(task, obj.reward_sign);
     Err(MdpError::NegativeCost {
         action,
         reward,
@@ -173,15 +249,16 @@ pub fn require_nonnegative_costs(
     })
 }
 
-/// The first ground action with a positive effect reward (a possible negative cost), for errors.
-pub fn first_positive_reward(task: &Task) -> (String, f64) {
+/// The first ground action with an effect reward of sign `sign` (a possible negative cost), for
+/// errors.
+pub fn first_positive_reward(task: &Task, sign: f64) -> (String, f64) {
     task.actions
         .iter()
         .flat_map(|a| {
             a.outcomes
                 .iter()
                 .flat_map(|o| o.effects.iter())
-                .filter(|e| e.reward > 0.0)
+                .filter(move |e| sign * e.reward > 0.0)
                 .map(move |e| (a.name.clone(), e.reward))
         })
         .next()

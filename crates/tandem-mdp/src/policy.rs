@@ -5,6 +5,7 @@ use tandem_ppddl::{State, Task};
 
 use crate::error::MdpError;
 use crate::eval::{Evaluation, PolicyController, Simulation, evaluate, simulate};
+use crate::limits::Limits;
 use crate::lrtdp::Lrtdp;
 use crate::objective::{Criterion, DeadEnds, Objective};
 use crate::replan::Replanner;
@@ -46,19 +47,19 @@ pub struct PlanConfig {
     pub dead_ends: DeadEnds,
     /// Seed of LRTDP's trial sampling.
     pub seed: u64,
-    /// Cap on interned states (memory guard).
-    pub max_states: usize,
+    /// Resource limits of every solve, re-solve and evaluation ([`crate::limits`]).
+    pub limits: Limits,
 }
 
 impl Default for PlanConfig {
-    /// LRTDP, reward criterion, lexicographic dead ends, seed 0, at most 20 million states.
+    /// LRTDP, reward criterion, lexicographic dead ends, seed 0, default [`Limits`].
     fn default() -> Self {
         PlanConfig {
             solver: SolverKind::Lrtdp,
             criterion: Criterion::Reward,
             dead_ends: DeadEnds::Lexicographic,
             seed: 0,
-            max_states: 20_000_000,
+            limits: Limits::default(),
         }
     }
 }
@@ -108,19 +109,19 @@ pub struct Policy {
 impl Policy {
     /// Solves `task` from its initial state with `config`.
     pub fn solve(task: Task, config: PlanConfig) -> Result<Self, MdpError> {
-        let mut store = StateStore::new(&task, config.max_states);
+        let mut store = StateStore::with_limits(&task, config.limits);
         let solver = match config.solver {
-            SolverKind::Vi => AnySolver::Vi(ValueIteration::new(
-                &task,
-                config.criterion,
-                config.dead_ends,
-            )?),
-            SolverKind::Lrtdp => AnySolver::Lrtdp(Box::new(Lrtdp::new(
-                &task,
-                config.criterion,
-                config.dead_ends,
-                config.seed,
-            )?)),
+            SolverKind::Vi => {
+                let mut vi = ValueIteration::new(&task, config.criterion, config.dead_ends)?;
+                vi.max_sweeps = config.limits.max_sweeps;
+                AnySolver::Vi(vi)
+            }
+            SolverKind::Lrtdp => {
+                let mut lr = Lrtdp::new(&task, config.criterion, config.dead_ends, config.seed)?;
+                lr.max_trials = config.limits.max_trials;
+                lr.set_max_sweeps(config.limits.max_sweeps);
+                AnySolver::Lrtdp(Box::new(lr))
+            }
             SolverKind::Replan => AnySolver::Replan(Box::new(Replanner::new(
                 &task,
                 config.criterion,
@@ -189,6 +190,7 @@ impl Policy {
     pub fn resolve(&mut self, s: &State) -> Result<StateId, MdpError> {
         let id = self.store.intern(&self.task, s)?;
         if !self.solver.get_ref().values().is_solved(id) {
+            self.store.restart_clock();
             self.solver.get().solve(&self.task, &mut self.store, id)?;
         }
         Ok(id)
@@ -227,6 +229,7 @@ impl Policy {
     /// stationary policy.
     pub fn evaluate(&mut self) -> Result<Evaluation, MdpError> {
         let obj = *self.objective();
+        self.store.restart_clock();
         match &mut self.solver {
             AnySolver::Replan(r) => {
                 evaluate(&self.task, &mut self.store, r.as_mut(), &obj, self.init)
@@ -245,6 +248,7 @@ impl Policy {
         seed: u64,
         max_steps: usize,
     ) -> Result<Simulation, MdpError> {
+        self.store.restart_clock();
         match &mut self.solver {
             AnySolver::Replan(r) => simulate(
                 &self.task,
@@ -273,6 +277,7 @@ impl Policy {
     /// States reachable from the initial state under the stationary policy (for the replanner:
     /// under the recorded plan actions), in breadth-first order, solving on demand.
     pub fn policy_states(&mut self) -> Result<Vec<StateId>, MdpError> {
+        self.store.restart_clock();
         let mut out = vec![self.init];
         let mut seen = std::collections::HashSet::new();
         seen.insert(self.init);

@@ -106,7 +106,12 @@ impl Replanner {
         }
         g.insert(s0, 0.0);
         open.push(Reverse((h0.to_bits(), Reverse(0u64), counter, s0)));
+        let mut pops: usize = 0;
         while let Some(Reverse((_, _, _, s))) = open.pop() {
+            pops += 1;
+            if pops.is_multiple_of(1024) {
+                store.clock().check("determinised search (A*)", None)?;
+            }
             if closed.insert(s, ()).is_some() {
                 continue;
             }

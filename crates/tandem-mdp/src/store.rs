@@ -12,6 +12,7 @@ use std::hash::{BuildHasherDefault, Hasher};
 use tandem_ppddl::{State, Task};
 
 use crate::error::MdpError;
+use crate::limits::{Clock, Limit, Limits, SOLVER_BYTES_PER_STATE};
 
 /// Dense id of an interned state (index into the store).
 pub type StateId = u32;
@@ -83,7 +84,8 @@ pub struct StateStore {
     ranges: Vec<(u32, u32)>,
     acts: Vec<ActionEntry>,
     trans: Vec<Transition>,
-    limit: usize,
+    limits: Limits,
+    clock: Clock,
     /// Per fact: the actions whose precondition requires it (each action is listed under one of
     /// its positive precondition facts, the rarest); used to skip inapplicable actions.
     by_fact: Vec<Vec<u32>>,
@@ -101,8 +103,21 @@ fn required_facts(c: &tandem_ppddl::Condition, out: &mut Vec<u32>) {
 }
 
 impl StateStore {
-    /// An empty store for `task`, holding at most `limit` states (expansion fails beyond it).
+    /// An empty store for `task`, holding at most `limit` states (expansion fails beyond it),
+    /// with the other [`Limits`] at their defaults.
     pub fn new(task: &Task, limit: usize) -> Self {
+        Self::with_limits(
+            task,
+            Limits {
+                max_states: limit,
+                ..Limits::default()
+            },
+        )
+    }
+
+    /// An empty store for `task` under `limits` (states and memory are checked as states are
+    /// interned, time every 1024 states; see [`crate::limits`]).
+    pub fn with_limits(task: &Task, limits: Limits) -> Self {
         let n_facts = task.facts.len();
         let mut count = vec![0usize; n_facts];
         let reqs: Vec<Vec<u32>> = task
@@ -139,8 +154,30 @@ impl StateStore {
             ranges: Vec::new(),
             acts: Vec::new(),
             trans: Vec::new(),
-            limit,
+            limits,
+            clock: Clock::new(limits.max_seconds),
         }
+    }
+
+    /// The limits of this store's solves.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// Restarts the clock of [`Limits::max_seconds`] (at each top-level call: solve, re-solve,
+    /// evaluation).
+    pub fn restart_clock(&mut self) {
+        self.clock = Clock::new(self.limits.max_seconds);
+    }
+
+    /// The clock of the current call.
+    pub fn clock(&self) -> &Clock {
+        &self.clock
+    }
+
+    /// Estimated heap bytes of the store plus the solvers' per-state tables.
+    pub fn estimated_bytes(&self) -> usize {
+        self.heap_bytes() + self.states.len() * SOLVER_BYTES_PER_STATE
     }
 
     /// Checks that `s` has the bitset length of this task.
@@ -172,8 +209,17 @@ impl StateStore {
     }
 
     fn insert(&mut self, task: &Task, s: State) -> Result<StateId, MdpError> {
-        if self.states.len() >= self.limit {
-            return Err(MdpError::TooManyStates { limit: self.limit });
+        if self.states.len() >= self.limits.max_states {
+            return Err(MdpError::Limit {
+                limit: Limit::States,
+                value: format!("{} states", self.limits.max_states),
+                during: "state expansion".to_string(),
+                residual: None,
+            });
+        }
+        if self.states.len() % 1024 == 1023 {
+            self.check_memory()?;
+            self.clock.check("state expansion", None)?;
         }
         let id = self.states.len() as StateId;
         self.goal.push(task.is_goal(&s));
@@ -335,6 +381,24 @@ impl StateStore {
             }
         }
         Ok(order)
+    }
+
+    /// [`MdpError::Limit`] (memory) when [`StateStore::estimated_bytes`] exceeds the budget.
+    pub fn check_memory(&self) -> Result<(), MdpError> {
+        let b = self.estimated_bytes();
+        if b > self.limits.max_memory_bytes {
+            return Err(MdpError::Limit {
+                limit: Limit::Memory,
+                value: format!(
+                    "{} MiB, {} states interned",
+                    self.limits.max_memory_bytes >> 20,
+                    self.states.len()
+                ),
+                during: "state expansion".to_string(),
+                residual: None,
+            });
+        }
+        Ok(())
     }
 
     /// Approximate heap memory held by the store, in bytes.

@@ -30,6 +30,7 @@
 use tandem_ppddl::Task;
 
 use crate::error::MdpError;
+use crate::limits::Limit;
 use crate::objective::{Criterion, DeadEnds, Objective};
 use crate::solver::{SolveStats, Solver};
 use crate::store::{StateId, StateStore};
@@ -47,7 +48,7 @@ pub struct ValueIteration {
     values: Values,
     /// Convergence threshold: stop when every change is below `epsilon * (1 + |v|)`.
     pub epsilon: f64,
-    /// Sweep cap; hitting it is an error ([`MdpError::NoConvergence`]).
+    /// Sweep cap of each iteration; hitting it is [`MdpError::Limit`] with the residual.
     pub max_sweeps: usize,
 }
 
@@ -72,6 +73,33 @@ impl ValueIteration {
     /// Mutable access to the value table (used by LRTDP when it falls back to value iteration).
     pub(crate) fn values_mut(&mut self) -> &mut Values {
         &mut self.values
+    }
+}
+
+/// The Bellman value of one action with its self-loop solved for: `q` holds the weighted terms
+/// of every transition (self-loops contribute their cost only), `w_self` the weight of the
+/// self-loops and `w_other` that of the rest. x = q + w_self x gives x = q / (1 - w_self), with
+/// 1 - w_self taken as `w_other` (exact for loops of probability near 1). The fixed points of
+/// the Bellman operator are unchanged, and a retry action of success probability p is valued in
+/// one backup instead of ~1/p sweeps. An action that never leaves the state is worth +inf.
+#[inline]
+pub(crate) fn solve_self_loop(q: f64, w_self: f64, w_other: f64) -> f64 {
+    if w_self <= 0.0 {
+        q
+    } else if w_other <= 0.0 {
+        f64::INFINITY
+    } else {
+        q / w_other
+    }
+}
+
+/// [`MdpError::Limit`] for a sweep cap.
+pub(crate) fn sweep_limit(max_sweeps: usize, during: &str, residual: f64) -> MdpError {
+    MdpError::Limit {
+        limit: Limit::Sweeps,
+        value: format!("{max_sweeps} sweeps"),
+        during: during.to_string(),
+        residual: Some(residual),
     }
 }
 
@@ -311,12 +339,15 @@ pub(crate) fn solve_region(
                     break;
                 }
                 if sweeps >= max_sweeps {
-                    return Err(MdpError::NoConvergence {
-                        sweeps,
-                        residual: res,
-                        why: "goal-probability iteration hit the sweep cap",
-                    });
+                    return Err(sweep_limit(
+                        max_sweeps,
+                        "value iteration (goal probabilities)",
+                        res,
+                    ));
                 }
+                store
+                    .clock()
+                    .check("value iteration (goal probabilities)", Some(res))?;
             }
             // 2. MaxProb-greedy actions.
             region
@@ -365,22 +396,42 @@ pub(crate) fn solve_region(
     let penalty = obj.penalty();
     let lex = penalty.is_none();
     // 3. The criterion on the (conditioned) MDP.
-    let q_of = |vals: &Values, s: StateId, k: usize, qp: f64| -> f64 {
-        let a = &store.actions(s)[k];
-        let mut q = 0.0;
-        for t in store.transitions(a) {
-            let w = if lex {
-                let pt = vals.p[t.next as usize];
-                if pt <= 0.0 {
-                    continue;
-                }
-                t.prob * pt / qp
-            } else {
-                t.prob
-            };
-            q += w * (obj.cost(t) + vals.v[t.next as usize]);
+    // Conditioned weight of a transition.
+    let weight = |vals: &Values, t: &crate::store::Transition, qp: f64| -> f64 {
+        if lex {
+            let pt = vals.p[t.next as usize];
+            if pt <= 0.0 { 0.0 } else { t.prob * pt / qp }
+        } else {
+            t.prob
         }
-        q
+    };
+    // Q with the self-loop solved for (`solve_self_loop`); `step` is the cost of a transition.
+    let q_with = |vals: &Values,
+                  x: &dyn Fn(StateId) -> f64,
+                  step: &dyn Fn(&crate::store::Transition) -> f64,
+                  s: StateId,
+                  k: usize,
+                  qp: f64|
+     -> f64 {
+        let a = &store.actions(s)[k];
+        let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
+        for t in store.transitions(a) {
+            let w = weight(vals, t, qp);
+            if w <= 0.0 {
+                continue;
+            }
+            if t.next == s {
+                ws += w;
+                q += w * step(t);
+            } else {
+                wo += w;
+                q += w * (step(t) + x(t.next));
+            }
+        }
+        solve_self_loop(q, ws, wo)
+    };
+    let q_of = |vals: &Values, s: StateId, k: usize, qp: f64| -> f64 {
+        q_with(vals, &|n| vals.v[n as usize], &|t| obj.cost(t), s, k, qp)
     };
     for (i, &s) in region.iter().enumerate() {
         vals.v[s as usize] = if cands[i].is_empty() {
@@ -427,12 +478,9 @@ pub(crate) fn solve_region(
             break;
         }
         if vsweeps >= max_sweeps {
-            return Err(MdpError::NoConvergence {
-                sweeps: vsweeps,
-                residual: res,
-                why: "value iteration hit the sweep cap",
-            });
+            return Err(sweep_limit(max_sweeps, "value iteration", res));
         }
+        store.clock().check("value iteration", Some(res))?;
     }
     sweeps += vsweeps;
     // 4. Proper policy extraction among the near-optimal actions.
@@ -466,6 +514,16 @@ pub(crate) fn solve_region(
         }
         best_cands.push(bc);
     }
+    tie_break(
+        obj,
+        store,
+        vals,
+        region,
+        &cands,
+        &mut best_cands,
+        max_sweeps,
+        &q_with,
+    )?;
     let mut changed = true;
     while changed {
         changed = false;
@@ -524,9 +582,20 @@ pub(crate) fn solve_region(
                 vals.p[si] = np;
             }
             psweeps += 1;
-            if res < P_EPSILON || psweeps >= max_sweeps {
+            if res < P_EPSILON {
                 break;
             }
+            if psweeps >= max_sweeps {
+                return Err(sweep_limit(
+                    max_sweeps,
+                    "value iteration (goal probability of the policy)",
+                    res,
+                ));
+            }
+            store.clock().check(
+                "value iteration (goal probability of the policy)",
+                Some(res),
+            )?;
         }
     }
     for &s in region {
@@ -534,6 +603,150 @@ pub(crate) fn solve_region(
         vals.known[s as usize] = true;
     }
     Ok(sweeps)
+}
+
+/// The Q function shape used by [`tie_break`]: (values, x, step cost, state, entry, Q_P).
+type QWith<'a> = dyn Fn(
+        &Values,
+        &dyn Fn(StateId) -> f64,
+        &dyn Fn(&crate::store::Transition) -> f64,
+        StateId,
+        usize,
+        f64,
+    ) -> f64
+    + 'a;
+
+/// Orders the value-optimal actions `best` of each region state by the tie-breaking rule: higher
+/// goal probability first (penalty model; the lexicographic model has maximised it already), then
+/// fewer expected steps (in the lexicographic model: given that the goal is reached). Both are
+/// computed by value iteration restricted to the tied actions (MaxProb from 0, then the expected
+/// steps from 0, which converge from below to the optimum over proper policies since each step
+/// costs 1). The order only breaks ties between actions of equal value, so an iteration that ends
+/// at its sweep cap leaves a valid (if less well broken) order; the clock is still honoured.
+#[allow(clippy::too_many_arguments)]
+fn tie_break(
+    obj: &Objective,
+    store: &StateStore,
+    vals: &Values,
+    region: &[StateId],
+    cands: &[Cands],
+    best: &mut [Vec<(usize, f64)>],
+    max_sweeps: usize,
+    q_with: &QWith<'_>,
+) -> Result<(), MdpError> {
+    if !best.iter().any(|b| b.len() > 1) {
+        return Ok(());
+    }
+    let n = store.len();
+    let mut loc = vec![u32::MAX; n];
+    for (i, &s) in region.iter().enumerate() {
+        loc[s as usize] = i as u32;
+    }
+    let qp_of =
+        |i: usize, k: usize| -> f64 { cands[i].iter().find(|c| c.0 == k).map_or(1.0, |c| c.1) };
+    let cap = max_sweeps.min(100_000);
+    if obj.penalty().is_some() {
+        // Goal probability over the tied actions; outside the region the solved p is final.
+        let mut p2: Vec<f64> = vec![0.0; region.len()];
+        let pv = |p2: &[f64], t: StateId| match loc[t as usize] {
+            u32::MAX => vals.p[t as usize],
+            j => p2[j as usize],
+        };
+        for _ in 0..cap {
+            let mut res: f64 = 0.0;
+            for (i, &s) in region.iter().enumerate() {
+                let mut m: f64 = 0.0;
+                for &(k, _) in &best[i] {
+                    let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
+                    for t in store.transitions(&store.actions(s)[k]) {
+                        if t.next == s {
+                            ws += t.prob;
+                        } else {
+                            wo += t.prob;
+                            q += t.prob * pv(&p2, t.next);
+                        }
+                    }
+                    let q = if ws > 0.0 && wo <= 0.0 {
+                        0.0
+                    } else {
+                        solve_self_loop(q, ws, wo)
+                    };
+                    m = m.max(q);
+                }
+                res = res.max((m - p2[i]).abs());
+                p2[i] = m;
+            }
+            if res < P_EPSILON {
+                break;
+            }
+            store
+                .clock()
+                .check("tie-breaking (goal probability)", Some(res))?;
+        }
+        for (i, &s) in region.iter().enumerate() {
+            if best[i].len() < 2 {
+                continue;
+            }
+            let qs: Vec<f64> = best[i]
+                .iter()
+                .map(|&(k, _)| {
+                    let ts = store.transitions(&store.actions(s)[k]);
+                    ts.iter().map(|t| t.prob * pv(&p2, t.next)).sum::<f64>()
+                })
+                .collect();
+            let top = qs.iter().copied().fold(0.0, f64::max);
+            let mut j = 0;
+            best[i].retain(|_| {
+                j += 1;
+                qs[j - 1] >= top - P_GREEDY_TOL
+            });
+        }
+    }
+    // Expected steps over the tied actions.
+    let mut st: Vec<f64> = vec![0.0; region.len()];
+    // Steps from a state: 0 outside the region (goals, solved states: the episode's end as far
+    // as the tie is concerned).
+    let steps_at = |st: &[f64], t: StateId| match loc[t as usize] {
+        u32::MAX => 0.0,
+        j => st[j as usize],
+    };
+    let one = |_: &crate::store::Transition| 1.0;
+    for _ in 0..cap {
+        let mut res: f64 = 0.0;
+        for (i, &s) in region.iter().enumerate() {
+            if best[i].is_empty() {
+                continue;
+            }
+            let x = |t: StateId| steps_at(&st, t);
+            let m = best[i]
+                .iter()
+                .map(|&(k, _)| q_with(vals, &x, &one, s, k, qp_of(i, k)))
+                .fold(f64::INFINITY, f64::min);
+            if m.is_finite() {
+                res = res.max((m - st[i]).abs() / (1.0 + m));
+                st[i] = m;
+            }
+        }
+        if res < 1e-9 {
+            break;
+        }
+        store
+            .clock()
+            .check("tie-breaking (expected steps)", Some(res))?;
+    }
+    for (i, &s) in region.iter().enumerate() {
+        if best[i].len() < 2 {
+            continue;
+        }
+        let x = |t: StateId| steps_at(&st, t);
+        let mut keyed: Vec<(f64, (usize, f64))> = best[i]
+            .iter()
+            .map(|&(k, q)| (q_with(vals, &x, &one, s, k, qp_of(i, k)), (k, q)))
+            .collect();
+        keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+        best[i] = keyed.into_iter().map(|(_, c)| c).collect();
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -21,12 +21,63 @@ use crate::resolve::{IAction, IAtom, ICond, IEff, INum, QVar, Resolved, T, resol
 use crate::task::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
 use std::collections::{HashMap, HashSet};
 
-/// At most this many outcomes per ground action (independent probabilistic effects multiply).
+/// Default of [`Limits::max_outcomes`]: outcomes per ground action (independent probabilistic
+/// effects multiply).
 pub const MAX_OUTCOMES: usize = 1 << 16;
 
-/// At most this many candidate parameter bindings per action schema (beyond it grounding stops
-/// with a diagnostic instead of running out of memory).
+/// Default of [`Limits::max_bindings`]: candidate parameter bindings per action schema.
 pub const MAX_BINDINGS: usize = 1_000_000;
+
+/// Default of [`Limits::max_ground_size`]: nodes of the grounded conditions and effects.
+pub const MAX_GROUND_SIZE: usize = 4_000_000;
+
+/// Default of [`Limits::max_file_bytes`]: 64 MiB per input file.
+pub const MAX_FILE_BYTES: u64 = 64 << 20;
+
+/// Resource limits of loading and grounding, checked before the memory is spent: beyond each,
+/// loading stops with [`crate::LoadError::Limit`] naming the limit and the `tandem plan` flag that
+/// raises it. The defaults keep the peak memory of grounding well under 1 GB.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Largest input file, in bytes (`--max-file-mb`); read with a bound, so `/dev/zero` stops.
+    pub max_file_bytes: u64,
+    /// Candidate parameter bindings per action schema (`--max-bindings`).
+    pub max_bindings: usize,
+    /// Outcomes per ground action (`--max-outcomes`).
+    pub max_outcomes: usize,
+    /// Total size of the ground actions kept, and of any single one while it is built: one unit
+    /// per condition or effect node and per quantifier instance (`--max-ground-size`; a unit is a
+    /// few dozen bytes).
+    pub max_ground_size: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_file_bytes: MAX_FILE_BYTES,
+            max_bindings: MAX_BINDINGS,
+            max_outcomes: MAX_OUTCOMES,
+            max_ground_size: MAX_GROUND_SIZE,
+        }
+    }
+}
+
+fn gc_size(c: &Gc) -> usize {
+    match c {
+        Gc::True | Gc::False => 1,
+        Gc::Lits(p, n) => 1 + p.len() + n.len(),
+        Gc::And(xs) | Gc::Or(xs) => 1 + xs.iter().map(gc_size).sum::<usize>(),
+    }
+}
+
+fn ge_size(e: &Ge) -> usize {
+    match e {
+        Ge::And(es) => 1 + es.iter().map(ge_size).sum::<usize>(),
+        Ge::Add(_) | Ge::Del(_) | Ge::Reward(_) => 1,
+        Ge::When(c, e) => 1 + gc_size(c) + ge_size(e),
+        Ge::Prob(bs) => 1 + bs.iter().map(|(_, e)| ge_size(e)).sum::<usize>(),
+    }
+}
 
 const UNBOUND: u32 = u32::MAX;
 
@@ -252,6 +303,11 @@ struct Grounder<'r> {
     atoms: Atoms,
     key: Vec<u32>,
     dsrc: &'r crate::diag::Source,
+    limits: Limits,
+    /// Quantifier instances expanded for the action being grounded (reset per binding).
+    work: usize,
+    /// Set when a limit stopped grounding: the flag that raises it.
+    limit_hit: Option<&'static str>,
 }
 
 fn value(t: T, b: &[u32]) -> u32 {
@@ -303,6 +359,18 @@ impl<'r> Grounder<'r> {
             return Ok(());
         };
         for &o in objs {
+            self.work += 1;
+            if self.work > self.limits.max_ground_size {
+                self.limit_hit = Some("--max-ground-size");
+                return Err(self.dsrc.diag(
+                    Span::default(),
+                    format!(
+                        "grounding one action expands more than {} quantifier instances \
+                         (limit --max-ground-size)",
+                        self.limits.max_ground_size
+                    ),
+                ));
+            }
             b[*slot as usize] = o;
             self.quant(rest, b, out, f)?;
         }
@@ -558,7 +626,7 @@ fn join_rec(
         None => &atoms.by_pred[a.pred as usize],
     };
     for &id in candidates {
-        if out.n >= MAX_BINDINGS {
+        if out.n >= out.cap {
             return;
         }
         let args = &atoms.keys[id as usize][1..];
@@ -598,10 +666,12 @@ fn join_rec(
 struct Bindings {
     flat: Vec<u32>,
     n: usize,
+    /// Stop enumerating at this many ([`Limits::max_bindings`]).
+    cap: usize,
 }
 
 fn fill_rest(j: &Join, p: usize, b: &mut Vec<u32>, act: &IAction, out: &mut Bindings) {
-    if out.n >= MAX_BINDINGS {
+    if out.n >= out.cap {
         return;
     }
     if p == j.n_params {
@@ -734,11 +804,13 @@ fn flatten(e: &Ge, ctx: &Gc, map: &[u32], span: Span, g: &Grounder) -> Result<Di
                     }
                     continue;
                 }
-                if acc.len() * d.len() > MAX_OUTCOMES {
+                if acc.len().saturating_mul(d.len()) > g.limits.max_outcomes {
                     return Err(g.dsrc.diag(
                         span,
                         format!(
-                            "a ground action of this schema has more than {MAX_OUTCOMES} outcomes"
+                            "a ground action of this schema has more than {} outcomes \
+                             (limit --max-outcomes)",
+                            g.limits.max_outcomes
                         ),
                     ));
                 }
@@ -772,15 +844,44 @@ fn flatten(e: &Ge, ctx: &Gc, map: &[u32], span: Span, g: &Grounder) -> Result<Di
     }
 }
 
-/// Grounds `problem` of `domain` into a [`Task`] (see the module doc for the steps).
+/// Grounds `problem` of `domain` into a [`Task`] (see the module doc for the steps), with the
+/// default [`Limits`].
 pub fn ground(domain: &Domain, problem: &Problem) -> Result<Task, Diagnostic> {
-    ground_with(domain, problem, true)
+    let mut hit = None;
+    ground_with(domain, problem, true, &Limits::default(), &mut hit)
 }
 
-/// [`ground`], with semi-naive evaluation of the reachability fixpoint switchable (for tests).
-fn ground_with(domain: &Domain, problem: &Problem, semi_naive: bool) -> Result<Task, Diagnostic> {
+/// [`ground`] with explicit [`Limits`]; a limit reached is [`crate::LoadError::Limit`], any other
+/// error [`crate::LoadError::Diagnostic`].
+pub fn ground_limited(
+    domain: &Domain,
+    problem: &Problem,
+    limits: &Limits,
+) -> Result<Task, crate::LoadError> {
+    let mut hit = None;
+    ground_with(domain, problem, true, limits, &mut hit).map_err(|d| match hit {
+        Some(flag) => crate::LoadError::Limit {
+            flag,
+            message: d.to_string(),
+        },
+        None => crate::LoadError::Diagnostic(Box::new(d)),
+    })
+}
+
+/// [`ground`], with semi-naive evaluation of the reachability fixpoint switchable (for tests);
+/// `hit` receives the flag of the limit that stopped grounding, if one did.
+fn ground_with(
+    domain: &Domain,
+    problem: &Problem,
+    semi_naive: bool,
+    limits: &Limits,
+    hit: &mut Option<&'static str>,
+) -> Result<Task, Diagnostic> {
     let r = resolve(domain, problem)?;
     let mut g = Grounder {
+        limits: *limits,
+        work: 0,
+        limit_hit: None,
         r: &r,
         atoms: Atoms {
             index: HashMap::new(),
@@ -836,7 +937,10 @@ fn ground_with(domain: &Domain, problem: &Problem, semi_naive: bool) -> Result<T
     let mut bindings = Bindings {
         flat: Vec::new(),
         n: 0,
+        cap: limits.max_bindings,
     };
+    // Size of the ground actions kept so far (see `Limits::max_ground_size`).
+    let mut kept: usize = 0;
     let mut it: u32 = 0;
     loop {
         it += 1;
@@ -850,13 +954,14 @@ fn ground_with(domain: &Domain, problem: &Problem, semi_naive: bool) -> Result<T
             let j = &joins[s];
             let fresh = it == 1 || !j.semi_naive || !semi_naive;
             join_rec(j, &g.atoms, 0, &mut b, act, it - 1, fresh, &mut bindings);
-            if bindings.n >= MAX_BINDINGS {
+            if bindings.n >= limits.max_bindings {
+                *hit = Some("--max-bindings");
                 return Err(domain.source.diag(
                     domain.actions[s].name.span,
                     format!(
-                        "action `{}` has more than {MAX_BINDINGS} candidate instantiations: \
-                         constrain its parameters with preconditions or types",
-                        act.name
+                        "action `{}` has more than {} candidate instantiations (limit \
+                         --max-bindings): constrain its parameters with preconditions or types",
+                        act.name, limits.max_bindings
                     ),
                 ));
             }
@@ -868,17 +973,42 @@ fn ground_with(domain: &Domain, problem: &Problem, semi_naive: bool) -> Result<T
                 }
                 let mut b = vec![UNBOUND; act.n_vars.max(args.len())];
                 b[..args.len()].copy_from_slice(args);
+                g.work = 0;
                 let pre = match &act.pre {
                     Some(c) => g.cond(c, &mut b),
                     None => Gc::True,
                 };
+                let over = |g: &Grounder, hit: &mut Option<&'static str>| {
+                    *hit = g.limit_hit;
+                    domain.source.diag(
+                        domain.actions[s].name.span,
+                        format!(
+                            "grounding action `{}` needs more than {} condition and effect \
+                             nodes (limit --max-ground-size)",
+                            act.name, limits.max_ground_size
+                        ),
+                    )
+                };
+                if g.limit_hit.is_some() {
+                    return Err(over(&g, hit));
+                }
                 if !possible(&pre, &g.atoms.reached) {
                     continue;
                 }
                 let eff = match &act.eff {
-                    Some(e) => g.effect(e, &mut b)?,
+                    Some(e) => match g.effect(e, &mut b) {
+                        Ok(_) if g.limit_hit.is_some() => return Err(over(&g, hit)),
+                        Ok(e) => e,
+                        Err(_) if g.limit_hit.is_some() => return Err(over(&g, hit)),
+                        Err(d) => return Err(d),
+                    },
                     None => Ge::And(vec![]),
                 };
+                kept += gc_size(&pre) + ge_size(&eff) + args.len();
+                if kept > limits.max_ground_size {
+                    g.limit_hit = Some("--max-ground-size");
+                    return Err(over(&g, hit));
+                }
                 seen[s].insert(args.to_vec());
                 acts.push(GAct {
                     schema: s,
@@ -934,7 +1064,23 @@ fn ground_with(domain: &Domain, problem: &Problem, semi_naive: bool) -> Result<T
     let goal = match &r.goal {
         Some(c) => {
             let mut b = vec![UNBOUND; r.goal_vars];
+            g.work = 0;
             let gc = g.cond(c, &mut b);
+            if g.limit_hit.is_some() {
+                *hit = g.limit_hit;
+                return Err(problem.source.diag(
+                    problem
+                        .goal
+                        .as_ref()
+                        .map(|g| g.span())
+                        .unwrap_or(problem.span),
+                    format!(
+                        "the goal expands to more than {} quantifier instances (limit \
+                         --max-ground-size)",
+                        limits.max_ground_size
+                    ),
+                ));
+            }
             // Atoms interned only now were never reached.
             map.resize(g.atoms.keys.len(), UNBOUND);
             if !possible(&gc, &g.atoms.reached) {
@@ -984,7 +1130,15 @@ fn ground_with(domain: &Domain, problem: &Problem, semi_naive: bool) -> Result<T
             continue;
         }
         let span = domain.actions[a.schema].span;
-        let dist = merge(flatten(&a.eff, &Gc::True, &map, span, &g)?);
+        let dist = match flatten(&a.eff, &Gc::True, &map, span, &g) {
+            Ok(d) => merge(d),
+            Err(d) => {
+                if d.message.ends_with("(limit --max-outcomes)") {
+                    *hit = Some("--max-outcomes");
+                }
+                return Err(d);
+            }
+        };
         let outcomes: Vec<Outcome> = dist
             .into_iter()
             .map(|(prob, pieces)| Outcome {
@@ -1066,8 +1220,9 @@ mod tests {
         );
         let ast = crate::parse(&src, "chain.pddl").unwrap();
         let (d, p) = (&ast.domains[0], &ast.problems[0]);
-        let fast = ground_with(d, p, true).unwrap();
-        let slow = ground_with(d, p, false).unwrap();
+        let l = Limits::default();
+        let fast = ground_with(d, p, true, &l, &mut None).unwrap();
+        let slow = ground_with(d, p, false, &l, &mut None).unwrap();
         assert_eq!(format!("{fast:?}"), format!("{slow:?}"));
         assert_eq!(fast.facts.len(), 12 * 3);
         assert!(fast.actions.iter().any(|a| a.name == "jump n5 n2"));

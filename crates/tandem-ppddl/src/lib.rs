@@ -41,7 +41,9 @@ pub mod task;
 
 pub use ast::{Ast, Domain, Problem};
 pub use diag::{Diagnostic, Source, Span};
-pub use ground::{MAX_BINDINGS, MAX_OUTCOMES, ground};
+pub use ground::{
+    Limits, MAX_BINDINGS, MAX_FILE_BYTES, MAX_GROUND_SIZE, MAX_OUTCOMES, ground, ground_limited,
+};
 pub use parser::parse;
 pub use task::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
 
@@ -61,6 +63,15 @@ pub enum LoadError {
     /// The text is not valid PPDDL (or not supported); the diagnostic says where.
     #[error("{0}")]
     Diagnostic(Box<Diagnostic>),
+    /// A [`Limits`] bound was reached (file size, bindings, outcomes, ground size); `message`
+    /// names the limit and where, `flag` is the `tandem plan` flag that raises it.
+    #[error("{message}")]
+    Limit {
+        /// The flag that raises the limit (e.g. `--max-bindings`).
+        flag: &'static str,
+        /// What was too large, and where.
+        message: String,
+    },
 }
 
 impl From<Diagnostic> for LoadError {
@@ -163,19 +174,71 @@ pub fn load_str_named(
     problem: Option<(&str, &str)>,
     problem_name: Option<&str>,
 ) -> Result<Task, LoadError> {
+    load_str_with(
+        domain_src,
+        domain_file,
+        problem,
+        problem_name,
+        &Limits::default(),
+    )
+}
+
+/// As [`load_str_named`], with explicit [`Limits`] (the text sizes are checked too).
+pub fn load_str_with(
+    domain_src: &str,
+    domain_file: &str,
+    problem: Option<(&str, &str)>,
+    problem_name: Option<&str>,
+    limits: &Limits,
+) -> Result<Task, LoadError> {
+    for (text, name) in std::iter::once((domain_src, domain_file)).chain(problem) {
+        if text.len() as u64 > limits.max_file_bytes {
+            return Err(too_big(name, limits.max_file_bytes));
+        }
+    }
     let ast = parse_pair(domain_src, domain_file, problem)?;
     let fallback = match problem {
         Some((s, f)) => Source::new(f, s),
         None => Source::new(domain_file, domain_src),
     };
     let (d, p) = select(&ast, problem_name, &fallback)?;
-    Ok(ground(d, p)?)
+    ground_limited(d, p, limits)
 }
 
-fn read(path: &Path) -> Result<String, LoadError> {
-    std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+fn too_big(name: &str, max: u64) -> LoadError {
+    LoadError::Limit {
+        flag: "--max-file-mb",
+        message: format!(
+            "{name}: error: larger than {} MiB (limit --max-file-mb)",
+            max as f64 / (1u64 << 20) as f64
+        ),
+    }
+}
+
+/// Reads at most `max` bytes (and one more to tell that the file is longer), so that a huge or
+/// endless file (`/dev/zero`) is refused before it is held in memory.
+fn read(path: &Path, max: u64) -> Result<String, LoadError> {
+    use std::io::Read;
+    let io = |source| LoadError::Io {
         path: path.to_path_buf(),
         source,
+    };
+    let f = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::new();
+    f.take(max.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > max {
+        return Err(too_big(&path.display().to_string(), max));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        io(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
+        ))
     })
 }
 
@@ -191,13 +254,25 @@ pub fn load_files_named(
     problem: Option<&Path>,
     problem_name: Option<&str>,
 ) -> Result<Task, LoadError> {
-    let dsrc = read(domain)?;
-    let psrc = problem.map(read).transpose()?;
+    load_files_with(domain, problem, problem_name, &Limits::default())
+}
+
+/// As [`load_files_named`], with explicit [`Limits`] (file sizes are checked while reading).
+pub fn load_files_with(
+    domain: &Path,
+    problem: Option<&Path>,
+    problem_name: Option<&str>,
+    limits: &Limits,
+) -> Result<Task, LoadError> {
+    let dsrc = read(domain, limits.max_file_bytes)?;
+    let psrc = problem
+        .map(|p| read(p, limits.max_file_bytes))
+        .transpose()?;
     let dname = domain.display().to_string();
     let pname = problem.map(|p| p.display().to_string());
     let prob = match (&psrc, &pname) {
         (Some(s), Some(n)) => Some((s.as_str(), n.as_str())),
         _ => None,
     };
-    load_str_named(&dsrc, &dname, prob, problem_name)
+    load_str_with(&dsrc, &dname, prob, problem_name, limits)
 }

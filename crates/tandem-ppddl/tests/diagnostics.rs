@@ -412,12 +412,19 @@ fn too_many_instantiations_is_a_diagnostic() {
 (define (problem p) (:domain big) (:objects {}) (:goal (done)))",
         objs.join(" ")
     );
-    let d = match load_str(&src, "big.pddl", None) {
-        Err(LoadError::Diagnostic(d)) => *d,
+    // A limit, not bad input: its own error variant, located, naming the flag that raises it.
+    let (flag, message) = match load_str(&src, "big.pddl", None) {
+        Err(LoadError::Limit { flag, message }) => (flag, message),
         other => panic!(
-            "expected a diagnostic, got {:?}",
+            "expected a limit error, got {:?}",
             other.map(|t| t.actions.len())
         ),
     };
-    check(&d, "big.pddl", &src, "blow", "candidate instantiations");
+    assert_eq!(flag, "--max-bindings");
+    assert!(
+        message.starts_with("big.pddl:2:12: error: action `blow` has more than 1000000")
+            && message.contains("(limit --max-bindings)")
+            && message.contains('^'),
+        "{message}"
+    );
 }
