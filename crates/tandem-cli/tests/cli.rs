@@ -389,6 +389,185 @@ fn plan_bad_ppddl_gives_located_diagnostics() {
     assert!(out.stderr.contains("penalty"), "{}", out.stderr);
 }
 
+/// A hostile case of `domains/hostile/` (each file says what it reproduces).
+fn hostile(name: &str) -> PathBuf {
+    root().join(format!("domains/hostile/{name}.ppddl"))
+}
+
+/// Issue 13, planner side: each class of hostile input ends with its documented exit code
+/// (README "Limits and exit codes") and a message naming the limit or the problem.
+#[test]
+fn plan_limits_and_exit_codes() {
+    let dir = TempDir::new("plan_limits");
+    let code = |out: &Out, want: i32, needle: &str, what: &str| {
+        out.no_panic(what);
+        assert_eq!(out.code, Some(want), "{what}:\n{}", out.stderr);
+        assert!(
+            out.stderr.contains(needle),
+            "{what}: no {needle:?} in\n{}",
+            out.stderr
+        );
+        assert!(
+            out.stdout.is_empty(),
+            "{what}: printed a result:\n{}",
+            out.stdout
+        );
+    };
+    // Hangs (LRTDP), sweeps caps (VI), exhaustive solves (memory), input size and grounding:
+    // each ends at its limit with exit 3, naming the flag (and the residual when iterative).
+    let cases: [(&str, &[&str], &str, bool); 8] = [
+        (
+            "cycle",
+            &["--criterion", "cost", "--max-seconds", "0.5"],
+            "--max-seconds",
+            true,
+        ),
+        (
+            "cycle",
+            &["--criterion", "cost", "--max-trials", "50"],
+            "--max-trials",
+            true,
+        ),
+        (
+            "cycle",
+            &[
+                "--solver",
+                "vi",
+                "--criterion",
+                "cost",
+                "--max-sweeps",
+                "1000",
+            ],
+            "--max-sweeps",
+            true,
+        ),
+        (
+            "all-on",
+            &["--solver", "vi", "--max-states", "20000"],
+            "--max-states",
+            false,
+        ),
+        (
+            "all-on",
+            &["--solver", "vi", "--max-memory-mb", "8"],
+            "--max-memory-mb",
+            false,
+        ),
+        (
+            "all-on",
+            &["--max-ground-size", "10"],
+            "--max-ground-size",
+            false,
+        ),
+        ("bindings", &[], "--max-ground-size", false),
+        ("/dev/zero", &["--max-file-mb", "1"], "--max-file-mb", false),
+    ];
+    for (file, extra, flag, residual) in cases {
+        let path = if file.starts_with('/') {
+            PathBuf::from(file)
+        } else {
+            hostile(file)
+        };
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"plan", &path];
+        args.extend(extra.iter().map(|a| a as &dyn AsRef<std::ffi::OsStr>));
+        let t0 = std::time::Instant::now();
+        let out = tandem(&dir.0, &args);
+        let what = format!("plan {file} {}", extra.join(" "));
+        code(&out, 3, flag, &what);
+        assert!(
+            !residual || out.stderr.contains("residual"),
+            "{what}: {}",
+            out.stderr
+        );
+        assert!(t0.elapsed().as_secs_f64() < 30.0, "{what}: too slow");
+    }
+    // Silent wrong answers: an absurd goal reward is refused as bad input.
+    let big = hostile("goal-reward");
+    let out = tandem(&dir.0, &[&"plan", &big]);
+    code(&out, 2, "outside", "goal reward 1e308");
+    // `(:metric minimize (reward))` is minimised, and the report says so.
+    let minr = hostile("minimize");
+    let out = tandem(&dir.0, &[&"plan", &minr, &"--json"]);
+    out.success("plan minimize");
+    let v = json(&out.stdout, "plan minimize");
+    assert_eq!(v["first_action"], "cheap", "{v}");
+    assert_eq!(v["metric"], "minimize", "{v}");
+    assert!((num(&v, "value") - 2.0).abs() < 1e-9, "{v}");
+}
+
+/// Issue 13: `plan --dot/--policy` never replaces a file without `--force`, never an input file,
+/// never renames over a device, keeps symbolic links, and a failed write is a non-zero exit.
+#[test]
+fn plan_output_files_are_not_clobbered() {
+    let dir = TempDir::new("plan_files");
+    let dom = dir.write("tiny.ppddl", TINY);
+    let dot = dir.write("p.dot", "mine");
+    let out = tandem(&dir.0, &[&"plan", &dom, &"--dot", &dot]);
+    out.failure("plan --dot over an existing file");
+    assert_eq!(out.code, Some(2));
+    assert!(out.stderr.contains("--force"), "{}", out.stderr);
+    assert_eq!(std::fs::read_to_string(&dot).unwrap(), "mine");
+    let out = tandem(&dir.0, &[&"plan", &dom, &"--dot", &dot, &"--force"]);
+    out.success("plan --dot --force");
+    assert!(
+        std::fs::read_to_string(&dot)
+            .unwrap()
+            .starts_with("digraph")
+    );
+    // Its own domain file: refused even with --force (one run replaced it).
+    let out = tandem(&dir.0, &[&"plan", &dom, &"--policy", &dom, &"--force"]);
+    out.failure("plan --policy DOMAIN");
+    assert!(out.stderr.contains("input file"), "{}", out.stderr);
+    assert_eq!(std::fs::read_to_string(&dom).unwrap(), TINY);
+    let out = tandem(
+        &dir.0,
+        &[
+            &"plan",
+            &dom,
+            &"--dot",
+            &"same.json",
+            &"--policy",
+            &"same.json",
+        ],
+    );
+    out.failure("plan --dot X --policy X");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        // A device is written in place, never replaced by a regular file.
+        let out = tandem(&dir.0, &[&"plan", &dom, &"--dot", &"/dev/null", &"--force"]);
+        out.success("plan --dot /dev/null --force");
+        let ft = std::fs::metadata("/dev/null").unwrap().file_type();
+        assert!(ft.is_char_device(), "/dev/null is no longer a device");
+        // A failed write is a non-zero exit.
+        if std::path::Path::new("/dev/full").exists() {
+            let out = tandem(&dir.0, &[&"plan", &dom, &"--policy", &"/dev/full"]);
+            out.failure("plan --policy /dev/full");
+            assert_eq!(out.code, Some(1), "{}", out.stderr);
+            assert!(out.stderr.contains("/dev/full"), "{}", out.stderr);
+        }
+        // A symbolic link keeps pointing at its target, which gets the new content.
+        let target = dir.write("target.json", "old");
+        let link = dir.path("link.json");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let out = tandem(&dir.0, &[&"plan", &dom, &"--policy", &link]);
+        out.failure("plan --policy LINK without --force");
+        let out = tandem(&dir.0, &[&"plan", &dom, &"--policy", &link, &"--force"]);
+        out.success("plan --policy LINK --force");
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert!(
+            std::fs::read_to_string(&target)
+                .unwrap()
+                .contains("\"action\"")
+        );
+    }
+}
+
 // ------------------------------------------------------------------------------------------------
 // tandem learn / reproduce
 // ------------------------------------------------------------------------------------------------

@@ -105,10 +105,15 @@ impl Clock {
         self.start.elapsed().as_secs_f64()
     }
 
+    /// Whether the time is up.
+    pub fn expired(&self) -> bool {
+        self.elapsed() > self.max_seconds
+    }
+
     /// [`MdpError::Limit`] (seconds) when the time is up; `during` says what was running and
     /// `residual` how far it was from its tolerance.
     pub fn check(&self, during: &str, residual: Option<f64>) -> Result<(), MdpError> {
-        if self.elapsed() > self.max_seconds {
+        if self.expired() {
             return Err(MdpError::Limit {
                 limit: Limit::Seconds,
                 value: format!("{} s", self.max_seconds),

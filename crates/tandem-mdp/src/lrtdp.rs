@@ -359,8 +359,8 @@ impl Lrtdp {
             if visited.len() > self.max_trial_len {
                 break;
             }
-            if visited.len().is_multiple_of(1024) {
-                let r = self.start_residual(store, s0);
+            if visited.len().is_multiple_of(1024) && store.clock().expired() {
+                let r = self.envelope_residual(store, s0);
                 store.clock().check("LRTDP", Some(r))?;
             }
             self.ensure(task, store, s)?;
@@ -486,13 +486,30 @@ impl Lrtdp {
         }
     }
 
-    /// The Bellman residual at `s` (how far its value is from a fixed point), for messages.
-    fn start_residual(&self, store: &StateStore, s: StateId) -> f64 {
-        if !store.is_expanded(s) {
-            return f64::INFINITY;
+    /// The largest Bellman residual over the unsolved states the greedy policy reaches from `s`
+    /// (expanded ones; at most a million visited), for messages: how far the solve was from its
+    /// tolerance.
+    fn envelope_residual(&self, store: &StateStore, s: StateId) -> f64 {
+        let vals = self.vi.values();
+        let mut seen = std::collections::HashSet::new();
+        let mut stack = vec![s];
+        seen.insert(s);
+        let mut worst: f64 = 0.0;
+        while let Some(x) = stack.pop() {
+            if vals.is_solved(x) || !store.is_expanded(x) || seen.len() > 1_000_000 {
+                continue;
+            }
+            let (q, arg) = self.greedy(store, x);
+            worst = worst.max(residual(vals.v[x as usize], q));
+            if let Some(k) = arg {
+                for t in store.transitions(&store.actions(x)[k]) {
+                    if seen.insert(t.next) {
+                        stack.push(t.next);
+                    }
+                }
+            }
         }
-        let (q, _) = self.greedy(store, s);
-        residual(self.vi.values().v[s as usize], q)
+        worst
     }
 }
 
@@ -552,12 +569,13 @@ impl Solver for Lrtdp {
                             },
                             self.vi.values().v[from as usize]
                         ),
-                        residual: Some(self.start_residual(store, from)),
+                        residual: Some(self.envelope_residual(store, from)),
                     });
                 }
-                store
-                    .clock()
-                    .check("LRTDP", Some(self.start_residual(store, from)))?;
+                if store.clock().expired() {
+                    let r = self.envelope_residual(store, from);
+                    store.clock().check("LRTDP", Some(r))?;
+                }
                 self.trial(task, store, from)?;
                 trials += 1;
             }
