@@ -34,8 +34,10 @@ pub struct PlanArgs {
     /// determinisation replanner (FF-Replan baseline).
     #[arg(long, value_enum, default_value = "lrtdp")]
     pub solver: SolverArg,
-    /// Criterion: maximise expected reward (goal reward included) or minimise expected cost to the
-    /// goal (unit action costs, or minus the action rewards when the domain has them).
+    /// Criterion: optimise the expected reward (goal reward included) in the direction of the
+    /// problem's `(:metric maximize|minimize (reward))` (maximise without one), or minimise the
+    /// expected cost to the goal (unit action costs, or the action rewards as costs when the domain
+    /// has them). Ties go to higher goal probability, then fewer expected steps.
     #[arg(long, value_enum, default_value = "reward")]
     pub criterion: CriterionArg,
     /// Treat dead ends with this fixed penalty (giving up costs P) instead of the default
@@ -388,14 +390,14 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
+        // The reward criterion's direction is the problem's metric; say which.
+        let criterion = match criterion {
+            Criterion::Reward => format!("reward, {}", report.metric),
+            Criterion::Cost => "cost".to_string(),
+        };
         println!(
-            "{} / {}: {} ({}, {}, dead ends {})",
-            report.domain,
-            report.problem,
-            report.solver,
-            report.criterion,
-            report.metric,
-            report.dead_ends
+            "{} / {}: {} ({criterion}, dead ends {})",
+            report.domain, report.problem, report.solver, report.dead_ends
         );
         let given = if args.dead_end_penalty.is_none() {
             " (given the goal is reached)"

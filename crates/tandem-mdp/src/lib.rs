@@ -12,7 +12,11 @@
 //!   RTDP with h_max on the all-outcomes determinisation) and [`Replanner`] (FF-Replan baseline);
 //! - [`evaluate`] (exact goal probability, expected reward/cost/steps of any closed-loop
 //!   [`Controller`], including the replanner) and [`simulate`] (seeded Monte Carlo);
-//! - [`export`]: the policy as JSON and its graph as Graphviz DOT;
+//! - [`export`]: the policy as JSON and its graph as Graphviz DOT (written without ever replacing
+//!   a device or a symbolic link);
+//! - [`limits`]: the states, memory, seconds, trials and sweeps one call may use, checked as they
+//!   are spent; an iteration stopped short of its tolerance is [`MdpError::Limit`] with its
+//!   residual, never a value;
 //! - [`tireworld::triangle_tireworld`]: a generator of the IPPC 2008 triangle-tireworld family.
 //!
 //! ```

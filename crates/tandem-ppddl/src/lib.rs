@@ -6,7 +6,10 @@
 //! type checks; relaxed reachability; static predicates folded into constants; quantifiers
 //! expanded; conditional and nested probabilistic effects flattened into outcome lists) → [`Task`].
 //! Every bad input is a [`Diagnostic`] naming file, line and column with a caret under the
-//! offending text; nothing here panics on user input.
+//! offending text; nothing here panics on user input. Input size and grounding are bounded by
+//! [`Limits`] (file bytes, bindings per schema, outcomes per action, ground size), checked before
+//! the memory is spent; reaching one is [`LoadError::Limit`]. The parser and grounder are fuzzed
+//! by `fuzz/target.rs` (bounded in `cargo test`, long runs with `examples/fuzz.rs`).
 //!
 //! Main entry points:
 //! - [`load_files`] / [`load_str`] (and `_named` variants to pick a problem): text or files to a
