@@ -822,6 +822,30 @@ mod tests {
     }
 
     #[test]
+    fn penalty_ties_go_to_the_higher_goal_probability() {
+        // D = 20: risky costs 1 + 0.1 * 20 = 3, the safe path 3. Equal values; the tie must go to
+        // the safe path (goal probability 1, not 0.9), whichever action comes first.
+        let t = crate::testutil::B::new(&["s0", "a", "b", "goal", "dead"])
+            .act(
+                "risky",
+                &["s0"],
+                &[
+                    (0.9, &["goal"], &["s0"], 0.0),
+                    (0.1, &["dead"], &["s0"], 0.0),
+                ],
+            )
+            .act("safe0", &["s0"], &[(1.0, &["a"], &["s0"], 0.0)])
+            .act("safe1", &["a"], &[(1.0, &["b"], &["a"], 0.0)])
+            .act("safe2", &["b"], &[(1.0, &["goal"], &["b"], 0.0)])
+            .task(&["s0"], &["goal"], 10.0);
+        let mut vi = ValueIteration::new(&t, Criterion::Cost, DeadEnds::Penalty(20.0)).unwrap();
+        let (_, e, a) = run(&t, &mut vi);
+        assert_eq!(a.as_deref(), Some("safe0"));
+        assert_eq!(e.goal_probability, 1.0);
+        assert!((e.value.unwrap() - 3.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn unsure_goal_maxprob_then_conditioned_cost_and_no_zero_cost_loop() {
         let t = unsure();
         for crit in [Criterion::Cost, Criterion::Reward] {
