@@ -224,6 +224,6 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     Ok(if violations == 0 && failed.is_empty() {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        ExitCode::from(crate::files::EXIT_VERDICT)
     })
 }

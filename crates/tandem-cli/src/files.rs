@@ -3,10 +3,11 @@
 //! (no clobber without `--force`; atomic only for regular files; devices and FIFOs written in
 //! place), the primitives cache moved aside when it is empty or truncated, checked stdout.
 //!
-//! Exit codes of these commands: 0 success; 1 the run's own verdict (an episode not fitted, a
-//! failed experiment check); 2 bad input, a refused file, a write error or a limit reached;
-//! 3 an iterative procedure (EM) that did not reach its tolerance (its result is still written,
-//! with a warning).
+//! Exit codes, the same for every command: 0 success; 1 the run's own verdict (an episode not
+//! fitted, a failed experiment check); 2 bad input, a refused file, a write error or an input
+//! above a limit; 3 a computation that did not reach its tolerance (EM at `--max-iter`, a planner
+//! stopped by a limit: states, memory, seconds, trials, sweeps); 4 a planner iteration that
+//! diverges (no finite value exists).
 
 use anyhow::{Context as _, Result, bail};
 use std::io::Write as _;
@@ -16,8 +17,14 @@ use tandem_motion::MotionError;
 /// Default of `--max-input-bytes`.
 pub const DEFAULT_MAX_INPUT_BYTES: u64 = tandem_motion::io::DEFAULT_MAX_INPUT_BYTES;
 
+/// Exit code: the run's own verdict was negative (see the module doc).
+pub const EXIT_VERDICT: u8 = 1;
+/// Exit code: bad input, a refused file, a write error, an input above a limit.
+pub const EXIT_INPUT: u8 = 2;
 /// Exit code of a result that did not reach its tolerance (see the module doc).
 pub const EXIT_NOT_CONVERGED: u8 = 3;
+/// Exit code: the iteration diverges (no finite value to report).
+pub const EXIT_DIVERGED: u8 = 4;
 
 /// Default of `--max-episodes` (`run`, `experiment`).
 pub const DEFAULT_MAX_EPISODES: usize = 10_000;

@@ -224,6 +224,6 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
     Ok(if fitted_all {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        ExitCode::from(crate::files::EXIT_VERDICT)
     })
 }

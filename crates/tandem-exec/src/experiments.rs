@@ -247,14 +247,15 @@ pub fn run_experiments(
 ) -> Result<Vec<ExperimentTable>, crate::system::SystemError> {
     let groups: Vec<(Vec<Scenario>, usize)> = kinds
         .iter()
-        .map(|&k| (conditions(k), opts.episodes.unwrap_or(k.default_episodes()).max(1)))
+        .map(|&k| {
+            (
+                conditions(k),
+                opts.episodes.unwrap_or(k.default_episodes()).max(1),
+            )
+        })
         .collect();
     let rows = run_groups(lib, &groups, opts)?;
-    Ok(kinds
-        .iter()
-        .zip(rows)
-        .map(|(&k, r)| table(k, r))
-        .collect())
+    Ok(kinds.iter().zip(rows).map(|(&k, r)| table(k, r)).collect())
 }
 
 /// The table and checks of an experiment from its rows.
