@@ -122,6 +122,12 @@ fn fail(what: &str, e: &MdpError) -> ExitCode {
     })
 }
 
+/// Whether the write may replace what is at `out`: with `--force`, or a device that
+/// [`check_output`] accepted (written in place, nothing is replaced).
+fn overwrite(out: &Path, force: bool) -> bool {
+    force || std::fs::metadata(out).is_ok_and(|m| !m.is_file() && !m.is_dir())
+}
+
 /// Refuses an output path that would replace an input file (always), an existing file without
 /// `--force`, or the other output; devices are accepted (they are written in place).
 fn check_output(flag: &str, out: &Path, inputs: &[&Path], force: bool) -> Result<(), String> {
@@ -339,21 +345,34 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     if let Some(path) = &args.dot {
-        let written = export::policy_dot(&mut policy).and_then(|d| export::write_atomic(path, &d));
-        if let Err(e) = written {
-            return Ok(fail("--dot", &e));
+        let dot = match export::policy_dot(&mut policy) {
+            Ok(d) => d,
+            Err(e) => return Ok(fail("--dot", &e)),
+        };
+        if let Err(e) =
+            crate::files::write_output(path, dot.as_bytes(), overwrite(path, args.force))
+        {
+            eprintln!("error: --dot: {e:#}");
+            return Ok(ExitCode::from(EXIT_WRITE));
         }
     }
     if let Some(path) = &args.policy {
-        let written = export::policy_json(&mut policy).and_then(|pj| {
-            let text = serde_json::to_string_pretty(&pj).map_err(|e| MdpError::Io {
+        let text = match export::policy_json(&mut policy) {
+            Ok(pj) => serde_json::to_string_pretty(&pj).map_err(|e| MdpError::Io {
                 path: path.display().to_string(),
                 msg: e.to_string(),
-            })?;
-            export::write_atomic(path, &text)
-        });
-        if let Err(e) = written {
-            return Ok(fail("--policy", &e));
+            }),
+            Err(e) => Err(e),
+        };
+        let text = match text {
+            Ok(t) => t,
+            Err(e) => return Ok(fail("--policy", &e)),
+        };
+        if let Err(e) =
+            crate::files::write_output(path, text.as_bytes(), overwrite(path, args.force))
+        {
+            eprintln!("error: --policy: {e:#}");
+            return Ok(ExitCode::from(EXIT_WRITE));
         }
     }
     let metric = policy.objective().direction();

@@ -1,7 +1,7 @@
-//! Output: the policy as JSON and the policy graph as Graphviz DOT, written atomically.
+//! Output: the policy as JSON and the policy graph as Graphviz DOT (the CLI writes them with its
+//! one file writer, `tandem_motion::io::write_file`).
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use serde::Serialize;
 
@@ -133,84 +133,4 @@ pub fn policy_dot(p: &mut Policy) -> Result<String, MdpError> {
     }
     let _ = writeln!(out, "}}");
     Ok(out)
-}
-
-/// Writes `contents` to `path` without ever replacing what is not a regular file:
-/// - a new path or a regular file: atomically (a temporary file in the same directory, flushed,
-///   then renamed over it), so a reader never sees half a file;
-/// - a symbolic link: the link is kept and its target is written as above (a dangling link is
-///   refused);
-/// - a character or block device (`/dev/null`, a terminal): written in place, never renamed over;
-/// - a FIFO or a socket: refused (opening one for writing can block forever).
-///
-/// Whether an existing file may be replaced at all is the caller's decision (`tandem plan` needs
-/// `--force`). Every failure, including a short write (`/dev/full`), is [`MdpError::Io`].
-pub fn write_atomic(path: &Path, contents: &str) -> Result<(), MdpError> {
-    use std::io::Write;
-    let err = |e: std::io::Error| MdpError::Io {
-        path: path.display().to_string(),
-        msg: e.to_string(),
-    };
-    let refuse = |msg: &str| MdpError::Io {
-        path: path.display().to_string(),
-        msg: msg.to_string(),
-    };
-    let target = match std::fs::symlink_metadata(path) {
-        Ok(m) if m.file_type().is_symlink() => match std::fs::metadata(path) {
-            Ok(_) => std::fs::canonicalize(path).map_err(err)?,
-            Err(_) => return Err(refuse("a dangling symbolic link; not followed")),
-        },
-        _ => path.to_path_buf(),
-    };
-    match std::fs::metadata(&target) {
-        Ok(m) if m.is_file() => {}
-        Ok(m) if m.is_dir() => return Err(refuse("is a directory")),
-        Ok(m) => {
-            #[cfg(unix)]
-            {
-                use std::os::unix::fs::FileTypeExt;
-                let ft = m.file_type();
-                if ft.is_fifo() || ft.is_socket() {
-                    return Err(refuse(
-                        "is a FIFO or a socket; give a regular file or a device",
-                    ));
-                }
-            }
-            let _ = m;
-            // A device: write in place.
-            let mut f = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&target)
-                .map_err(err)?;
-            return f
-                .write_all(contents.as_bytes())
-                .and_then(|_| f.flush())
-                .map_err(err);
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(err(e)),
-    }
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let name = target
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".to_string());
-    let tmp = dir.join(format!(".{name}.tmp.{}", std::process::id()));
-    let res = (|| -> std::io::Result<()> {
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        f.write_all(contents.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, &target)
-    })();
-    if let Err(e) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err(e));
-    }
-    Ok(())
 }
