@@ -165,6 +165,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
                 .unwrap_or_default()
         );
     }
+    crate::files::warn_unconverged(&lib);
     let opts = ExperimentOptions {
         episodes: args.episodes,
         seed: args.seed,

@@ -176,6 +176,17 @@ pub fn out(text: &str) -> Result<()> {
         .context("cannot write to standard output")
 }
 
+/// Warns on stderr about every primitive whose EM stopped short of its tolerance (the library is
+/// used as learned: its EM runs a fixed number of iterations, `LibraryOptions::max_iter`).
+pub fn warn_unconverged(lib: &tandem_exec::system::PrimitiveLibrary) {
+    for (prim, em) in lib.unconverged() {
+        eprintln!(
+            "warning: the primitive {} did not converge: EM {em}; it is used as learned",
+            prim.name()
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

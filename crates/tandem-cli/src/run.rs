@@ -132,6 +132,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 .unwrap_or_default()
         );
     }
+    crate::files::warn_unconverged(&lib);
     let sc = Scenario {
         label: "run".into(),
         user_model: user,

@@ -372,8 +372,10 @@ fn plan_bad_ppddl_gives_located_diagnostics() {
             &dir.path("no/such/dir/p.dot"),
         ],
     );
-    out.failure("plan --dot into a missing directory");
-    assert!(out.stderr.contains("p.dot"), "{}", out.stderr);
+    // Like every output of the CLI (crate::files::write_output), a missing directory is made.
+    out.success("plan --dot into a missing directory");
+    let dot = std::fs::read_to_string(dir.path("no/such/dir/p.dot")).unwrap();
+    assert!(dot.starts_with("digraph"), "{dot}");
     // Non-finite penalties are refused.
     let out = tandem(
         &dir.0,

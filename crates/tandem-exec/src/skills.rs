@@ -166,6 +166,17 @@ pub struct SkillModel {
     pub nominal_steps: usize,
     /// Final EM log-likelihood per demonstration.
     pub loglik: f64,
+    /// How EM ended: iterations, converged or not, the last gain against the tolerance
+    /// ([`tandem_motion::EmReport::describe`]; empty in caches written before it was kept).
+    #[serde(default)]
+    pub em: String,
+    /// Whether EM reached its tolerance before `max_iter` (true for older caches).
+    #[serde(default = "converged_default")]
+    pub converged: bool,
+}
+
+fn converged_default() -> bool {
+    true
 }
 
 impl SkillModel {
@@ -258,6 +269,16 @@ fn tp_demo(d: &tandem_sim::Demo) -> Result<TpDemo, tandem_motion::MotionError> {
 }
 
 impl PrimitiveLibrary {
+    /// The primitives whose EM stopped at `max_iter` short of its tolerance, with how it ended
+    /// (the models are used as learned; the CLI warns).
+    pub fn unconverged(&self) -> Vec<(Primitive, &str)> {
+        self.models
+            .values()
+            .filter(|m| !m.converged)
+            .map(|m| (m.primitive, m.em.as_str()))
+            .collect()
+    }
+
     /// Learns every primitive from fresh teacher demonstrations.
     pub fn learn(opts: &LibraryOptions) -> Result<PrimitiveLibrary, SkillError> {
         if !(2..=20).contains(&opts.n_demos) {
@@ -323,6 +344,8 @@ impl PrimitiveLibrary {
                     tp,
                     nominal_steps,
                     loglik: report.loglik_history.last().copied().unwrap_or(f64::NAN),
+                    em: report.describe(),
+                    converged: report.converged,
                 },
             );
         }
