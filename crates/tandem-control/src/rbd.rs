@@ -270,6 +270,10 @@ pub struct Workspace {
     ia: Vec<Matrix3<f64>>,
     ib: Vec<Matrix3<f64>>,
     ic: Vec<Matrix3<f64>>,
+    // ABA's articulated inertias less the joint's own projection (I^a − U D⁻¹ Uᵀ), per body.
+    ra: Vec<Matrix3<f64>>,
+    rb: Vec<Matrix3<f64>>,
+    rc: Vec<Matrix3<f64>>,
     un: Vec<Vector3<f64>>,
     uf: Vec<Vector3<f64>>,
     dinv: Vec<f64>,
@@ -298,7 +302,10 @@ impl Workspace {
             io: m3.clone(),
             ia: m3.clone(),
             ib: m3.clone(),
-            ic: m3,
+            ic: m3.clone(),
+            ra: m3.clone(),
+            rb: m3.clone(),
+            rc: m3,
             un: v3.clone(),
             uf: v3,
             dinv: vec![0.0; n],
@@ -1071,16 +1078,152 @@ impl Chain {
     /// # Panics
     /// If a length does not match the chain.
     pub fn aba(&self, q: &[f64], v: &[f64], tau: &[f64], ws: &mut Workspace, ddq_out: &mut [f64]) {
-        let n = self.joints.len();
         self.check(ws, &[q.len(), v.len(), tau.len(), ddq_out.len()]);
+        self.aba_impl(Some(q), v, tau, ws, ddq_out);
+    }
+
+    /// [`Chain::aba`] at the configuration of the last kinematics call on `ws`
+    /// ([`Chain::forward_kinematics`], [`Chain::tool_pose`], [`Chain::frame_jacobian`] or
+    /// [`Chain::control_terms`] of this chain): its joint transforms are reused, not recomputed
+    /// (a simulator that evaluated the tool's pose and Jacobian at the state it integrates from).
+    ///
+    /// # Panics
+    /// If a length does not match the chain.
+    pub fn aba_at_last_kinematics(
+        &self,
+        v: &[f64],
+        tau: &[f64],
+        ws: &mut Workspace,
+        ddq_out: &mut [f64],
+    ) {
+        self.check(ws, &[v.len(), tau.len(), ddq_out.len()]);
+        self.aba_impl(None, v, tau, ws, ddq_out);
+    }
+
+    /// [`Chain::aba`] at the configuration of the last [`Chain::aba`] or
+    /// [`Chain::aba_at_last_kinematics`] call on `ws`, for new velocities and torques: the joint
+    /// transforms and the articulated inertias `I^a_i`, `U_i`, `D_i` (Table 7.1's second pass,
+    /// which depend on q alone and are most of its cost) are reused; only the velocity products,
+    /// the articulated bias forces and the accelerations are recomputed. Exact for that q; a
+    /// simulator that substeps the velocity within a tick uses it to hold the configuration-
+    /// dependent quantities at the tick's start.
+    ///
+    /// # Panics
+    /// If a length does not match the chain.
+    pub fn aba_same_configuration(
+        &self,
+        v: &[f64],
+        tau: &[f64],
+        ws: &mut Workspace,
+        ddq_out: &mut [f64],
+    ) {
+        self.check(ws, &[v.len(), tau.len(), ddq_out.len()]);
+        let n = self.joints.len();
+        // Pass 1: velocities, bias accelerations c_i, rigid-body bias forces.
+        let mut pw = Vector3::zeros();
+        let mut pv = Vector3::zeros();
+        for i in 0..n {
+            let j = &self.joints[i];
+            let (r, p) = (ws.rot[i], ws.pos[i]);
+            let rt = r.transpose();
+            let mut w = rt * pw;
+            let mut vv = rt * (pv + pw.cross(&p));
+            let sq = j.axis * v[i];
+            let (cw, cv) = match j.kind {
+                JointKind::Revolute => {
+                    w += sq;
+                    (w.cross(&sq), vv.cross(&sq))
+                }
+                JointKind::Prismatic => {
+                    vv += sq;
+                    (Vector3::zeros(), w.cross(&sq))
+                }
+            };
+            ws.aw[i] = cw;
+            ws.av[i] = cv;
+            let (m, h, io) = rigid_inertia(&self.bodies[i]);
+            let ivn = io * w + h.cross(&vv);
+            let ivf = vv * m - h.cross(&w);
+            ws.fn_[i] = w.cross(&ivn) + vv.cross(&ivf);
+            ws.ff[i] = w.cross(&ivf);
+            pw = w;
+            pv = vv;
+        }
+        // Pass 2, forces only: p^a_{i-1} += X*(p^a_i + I^a_i c_i + U_i D_i⁻¹ u_i).
+        for i in (0..n).rev() {
+            let j = &self.joints[i];
+            let spa = match j.kind {
+                JointKind::Revolute => j.axis.dot(&ws.fn_[i]),
+                JointKind::Prismatic => j.axis.dot(&ws.ff[i]),
+            };
+            let u = tau[i] - spa;
+            ws.u[i] = u;
+            if i > 0 {
+                let dinv = ws.dinv[i];
+                let (und, ufd) = (ws.un[i] * dinv, ws.uf[i] * dinv);
+                let (cw, cv) = (ws.aw[i], ws.av[i]);
+                let (a, b, c) = (&ws.ra[i], &ws.rb[i], &ws.rc[i]);
+                let pan = ws.fn_[i] + a * cw + b * cv + und * u;
+                let paf = ws.ff[i] + b.tr_mul(&cw) + c * cv + ufd * u;
+                let r = ws.rot[i];
+                let fp = r * paf;
+                ws.ff[i - 1] += fp;
+                ws.fn_[i - 1] += r * pan + ws.pos[i].cross(&fp);
+            }
+        }
+        self.aba_accelerations(ws, ddq_out);
+    }
+
+    /// ABA's third pass (Table 7.1): accelerations root to tip from the articulated quantities in
+    /// `ws`.
+    #[inline(always)]
+    fn aba_accelerations(&self, ws: &Workspace, ddq_out: &mut [f64]) {
+        let n = self.joints.len();
+        // Pass 3: accelerations, root to tip.
+        let mut paw = Vector3::zeros();
+        let mut pav = -self.gravity;
+        for i in 0..n {
+            let j = &self.joints[i];
+            let r = &ws.rot[i];
+            let p = &ws.pos[i];
+            let mut aw = r.tr_mul(&paw) + ws.aw[i];
+            let mut av = r.tr_mul(&(pav + paw.cross(p))) + ws.av[i];
+            let qdd = (ws.u[i] - ws.un[i].dot(&aw) - ws.uf[i].dot(&av)) * ws.dinv[i];
+            ddq_out[i] = qdd;
+            match j.kind {
+                JointKind::Revolute => aw += j.axis * qdd,
+                JointKind::Prismatic => av += j.axis * qdd,
+            }
+            paw = aw;
+            pav = av;
+        }
+    }
+
+    /// ABA (Table 7.1); `q = None` takes the joint transforms already in `ws`.
+    #[inline(always)]
+    fn aba_impl(
+        &self,
+        q: Option<&[f64]>,
+        v: &[f64],
+        tau: &[f64],
+        ws: &mut Workspace,
+        ddq_out: &mut [f64],
+    ) {
+        let n = self.joints.len();
         // Pass 1: velocities, bias accelerations c_i (in aw/av), rigid inertias, bias forces.
         let mut pw = Vector3::zeros();
         let mut pv = Vector3::zeros();
         for i in 0..n {
             let j = &self.joints[i];
-            let (r, p) = joint_transform(j, q[i]);
-            ws.rot[i] = r;
-            ws.pos[i] = p;
+            let (r, p) = match q {
+                Some(q) => {
+                    let (r, p) = joint_transform(j, q[i]);
+                    ws.rot[i] = r;
+                    ws.pos[i] = p;
+                    (r, p)
+                }
+                None => (ws.rot[i], ws.pos[i]),
+            };
             let rt = r.transpose();
             let mut w = rt * pw;
             let mut vv = rt * (pv + pw.cross(&p));
@@ -1137,6 +1280,9 @@ impl Chain {
                 let a = a - und * un.transpose();
                 let b = b - und * uf.transpose();
                 let c = c - ufd * uf.transpose();
+                ws.ra[i] = a;
+                ws.rb[i] = b;
+                ws.rc[i] = c;
                 // pa = pA + Ia c + U D⁻¹ u
                 let (cw, cv) = (ws.aw[i], ws.av[i]);
                 let pan = ws.fn_[i] + a * cw + b * cv + und * u;
@@ -1159,24 +1305,7 @@ impl Chain {
                 ws.fn_[i - 1] += r * pan + p.cross(&fp);
             }
         }
-        // Pass 3: accelerations, root to tip.
-        let mut paw = Vector3::zeros();
-        let mut pav = -self.gravity;
-        for i in 0..n {
-            let j = &self.joints[i];
-            let r = &ws.rot[i];
-            let p = &ws.pos[i];
-            let mut aw = r.tr_mul(&paw) + ws.aw[i];
-            let mut av = r.tr_mul(&(pav + paw.cross(p))) + ws.av[i];
-            let qdd = (ws.u[i] - ws.un[i].dot(&aw) - ws.uf[i].dot(&av)) * ws.dinv[i];
-            ddq_out[i] = qdd;
-            match j.kind {
-                JointKind::Revolute => aw += j.axis * qdd,
-                JointKind::Prismatic => av += j.axis * qdd,
-            }
-            paw = aw;
-            pav = av;
-        }
+        self.aba_accelerations(ws, ddq_out);
     }
 
     /// Kinetic energy `½ Σ v_iᵀ I_i v_i + ½ Σ armature_i q̇_i² = ½ q̇ᵀ M q̇` (J).

@@ -291,6 +291,27 @@ proptest! {
     }
 
     #[test]
+    fn aba_reusing_the_configuration_equals_aba((k, q, v, a, t) in state()) {
+        let c = robots().swap_remove(k);
+        let n = c.dof();
+        let (q, v, a) = (&q[..n], &v[..n], &a[..n]);
+        let tau: Vec<f64> = a.iter().map(|x| 10.0 * x).collect();
+        let v2: Vec<f64> = v.iter().zip(a).map(|(x, y)| x - 0.5 * y).collect();
+        let mut ws = c.workspace();
+        let (mut want, mut got) = (vec![0.0; n], vec![0.0; n]);
+        // After a kinematics call at q: the transforms are reused.
+        c.aba(q, v, &tau, &mut ws, &mut want);
+        c.frame_jacobian(q, &tool(&t), &mut ws, &mut vec![0.0; 6 * n]);
+        c.aba_at_last_kinematics(v, &tau, &mut ws, &mut got);
+        prop_assert!(rel_err(&got, &want) < 1e-12, "at last kinematics: {:e}", rel_err(&got, &want));
+        // After an ABA at q: the articulated inertias are reused for new velocities and torques.
+        c.aba(q, &v2, a, &mut ws, &mut want);
+        c.aba(q, v, &tau, &mut ws, &mut got);
+        c.aba_same_configuration(&v2, a, &mut ws, &mut got);
+        prop_assert!(rel_err(&got, &want) < 1e-12, "same configuration: {:e}", rel_err(&got, &want));
+    }
+
+    #[test]
     fn jacobian_matches_finite_differences((k, q, _v, _a, t) in state()) {
         let c = robots().swap_remove(k);
         let n = c.dof();
@@ -524,6 +545,8 @@ fn algorithms_do_not_allocate() {
         c.gravity_torque(&q, &mut ws, &mut out);
         c.crba(&q, &mut ws, &mut m);
         c.aba(&q, &v, &v, &mut ws, &mut out);
+        c.aba_same_configuration(&v, &v, &mut ws, &mut out);
+        c.aba_at_last_kinematics(&v, &v, &mut ws, &mut out);
         sink += c
             .control_terms(&q, &v, &tool, &mut ws, &mut terms)
             .translation

@@ -17,8 +17,12 @@
 //!
 //! X = 0 reproduces the exact model (no friction, latency or bias). An external wrench (the
 //! shoe–foot contact) acts as Jᵀ w at the point where it is applied. Integration: semi-implicit
-//! Euler (velocity first, then position) with `substeps` per tick; joint velocity and position
-//! limits are enforced by saturation, torques at the torque limits.
+//! Euler (velocity first, then position) with `substeps` per tick, multirate: what depends on the
+//! configuration alone (joint transforms, articulated inertias: most of ABA's cost) is evaluated
+//! once per tick at its start, what depends on the velocity (Coriolis and centrifugal forces, the
+//! steep smoothed Coulomb friction that the substeps are for) at every substep
+//! ([`tandem_control::Chain::aba_same_configuration`]); joint velocity and position limits are
+//! enforced by saturation, torques at the torque limits.
 
 use crate::error::{SimError, check_range};
 use nalgebra::{Isometry3, Matrix3, Vector3, Vector6};
@@ -403,7 +407,7 @@ impl Plant {
         let mut buf = std::mem::take(&mut self.buf);
         let (v, rest) = buf.split_at_mut(n);
         let (tq, ddq) = rest.split_at_mut(n);
-        for _ in 0..self.substeps {
+        for sub in 0..self.substeps {
             let passive = self.passive_torque();
             for i in 0..n {
                 let dq = self.state.dq[i];
@@ -412,13 +416,18 @@ impl Plant {
                 tq[i] = tau[i] + tau_ext[i] + passive[i] - friction;
                 v[i] = dq;
             }
-            self.chain.aba(
-                &self.state.q.as_slice()[..n],
-                v,
-                tq,
-                &mut self.ws,
-                &mut ddq[..n],
-            );
+            if sub == 0 {
+                // The workspace holds the joint transforms at this q (`update_kinematics` of the
+                // last tick, or of `new`; nothing since changed q).
+                self.chain
+                    .aba_at_last_kinematics(v, tq, &mut self.ws, &mut ddq[..n]);
+            } else {
+                // The configuration-dependent terms (transforms, articulated inertias) stay those
+                // of the tick's start; the velocity-dependent ones (bias forces, friction) are
+                // new each substep.
+                self.chain
+                    .aba_same_configuration(v, tq, &mut self.ws, &mut ddq[..n]);
+            }
             let q_old = self.state.q;
             for (i, &a) in ddq.iter().enumerate().take(n) {
                 let mut dq = self.state.dq[i] + h * a;
