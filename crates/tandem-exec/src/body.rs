@@ -212,6 +212,8 @@ pub const BRAKE_JOINT_SPEED: f64 = 0.8;
 /// The engaged brake is released when the speed has come down to this fraction of the bound that
 /// engaged it.
 pub const BRAKE_RELEASE: f64 = 0.6;
+/// The brake stays engaged at least this long (s), so that it and the OSC do not take turns.
+pub const BRAKE_MIN_ENGAGED: f64 = 0.05;
 /// The foot frame must move this far (metres) before the targets are recomputed.
 pub const RETARGET_SHIFT: f64 = 0.005;
 /// ... and turn this far (radians) before the precisions (hence the LQT gains) are recomputed.
@@ -357,6 +359,8 @@ pub struct SimBody<'a> {
     current_seq: Vec<usize>,
     brakes: u64,
     braking: bool,
+    /// When the brake last engaged (s).
+    brake_engaged_at: f64,
     shoe_stamp: Option<f64>,
     backing_off: bool,
     /// Measured contact force of the previous tick, N, and its low-passed rate of change, N/s.
@@ -421,6 +425,7 @@ impl<'a> SimBody<'a> {
             current_seq: Vec::new(),
             brakes: 0,
             braking: false,
+            brake_engaged_at: 0.0,
             shoe_stamp: None,
             backing_off: false,
             last_force: 0.0,
@@ -575,8 +580,15 @@ impl<'a> SimBody<'a> {
             .map(|i| dq[i].abs() / lim.dq_max[i])
             .fold(0.0, f64::max);
         let engage = (near && v > v_trip) || v > 0.6 || joint_ratio > BRAKE_JOINT_SPEED;
+        // Released on speed and only after BRAKE_MIN_ENGAGED: released as soon as the speed fell,
+        // the brake and the OSC took turns every 20-40 ms on Baxter's stretched arm (joint speeds
+        // swinging by ±1 rad/s), and the end effector peaked at 0.46 m/s near the foot.
         let release = (v < BRAKE_RELEASE * v_trip || (!near && v < BRAKE_RELEASE * 0.6))
-            && joint_ratio < BRAKE_RELEASE * BRAKE_JOINT_SPEED;
+            && joint_ratio < BRAKE_RELEASE * BRAKE_JOINT_SPEED
+            && pre.t - self.brake_engaged_at >= BRAKE_MIN_ENGAGED;
+        if engage && !self.braking {
+            self.brake_engaged_at = pre.t;
+        }
         self.braking = engage || (self.braking && !release);
         if !self.braking {
             return None;
