@@ -1,8 +1,9 @@
 //! `tandem plan`: solve a PPDDL problem and report the policy (figures, JSON, DOT).
 //!
-//! Exit codes (README "Limits and exit codes"): 0 solved, every figure computed to its tolerance;
-//! 1 an output file could not be written; 2 bad input (unreadable or invalid PPDDL, a bad flag, a
-//! task the solver refuses, an output that would replace a file without `--force`); 3 a limit
+//! Exit codes (README "Limits and exit codes", the CLI's one scheme in `files.rs`): 0 solved,
+//! every figure computed to its tolerance; 2 bad input (unreadable or invalid PPDDL, a bad flag, a
+//! task the solver refuses, an output that would replace a file without `--force`) or an output
+//! file that could not be written; 3 a limit
 //! stopped the solve before its tolerance (the message names the limit, the flag that raises it
 //! and the residual); 4 no finite answer (the iteration diverges: the criterion is unbounded).
 
@@ -122,14 +123,21 @@ fn fail(what: &str, e: &MdpError) -> ExitCode {
     })
 }
 
-/// Whether the write may replace what is at `out`: with `--force`, or a device that
-/// [`check_output`] accepted (written in place, nothing is replaced).
-fn overwrite(out: &Path, force: bool) -> bool {
-    force || std::fs::metadata(out).is_ok_and(|m| !m.is_file() && !m.is_dir())
+/// Whether two output paths name the same file: the same path once made absolute and rid of `.`
+/// components and of symbolic links in its directory (`a.dot` and `./a.dot`).
+fn same_path(a: &Path, b: &Path) -> bool {
+    let norm = |p: &Path| -> Option<std::path::PathBuf> {
+        let abs = std::path::absolute(p).ok()?;
+        let dir = abs.parent()?;
+        let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+        Some(dir.join(abs.file_name()?))
+    };
+    a == b || matches!((norm(a), norm(b)), (Some(x), Some(y)) if x == y)
 }
 
-/// Refuses an output path that would replace an input file (always), an existing file without
-/// `--force`, or the other output; devices are accepted (they are written in place).
+/// Refuses an output path that would replace an input file (always), anything that exists without
+/// `--force` (as every output of the CLI: with it a regular file is replaced, a device written in
+/// place), or a directory.
 fn check_output(flag: &str, out: &Path, inputs: &[&Path], force: bool) -> Result<(), String> {
     let Ok(meta) = std::fs::metadata(out) else {
         if std::fs::symlink_metadata(out).is_ok() {
@@ -161,9 +169,9 @@ fn check_output(flag: &str, out: &Path, inputs: &[&Path], force: bool) -> Result
     if meta.is_dir() {
         return Err(format!("{flag} {} is a directory", out.display()));
     }
-    if meta.is_file() && !force {
+    if !force {
         return Err(format!(
-            "{flag} {} already exists; pass --force to replace it, or choose another file",
+            "{flag} {} already exists; pass --force to write it, or choose another file",
             out.display()
         ));
     }
@@ -235,7 +243,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
     let mut inputs: Vec<&Path> = vec![&args.domain];
     inputs.extend(args.problem.as_deref());
     if let (Some(d), Some(p)) = (&args.dot, &args.policy)
-        && d == p
+        && same_path(d, p)
     {
         eprintln!(
             "error: --dot and --policy name the same file {}",
@@ -349,9 +357,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
             Ok(d) => d,
             Err(e) => return Ok(fail("--dot", &e)),
         };
-        if let Err(e) =
-            crate::files::write_output(path, dot.as_bytes(), overwrite(path, args.force))
-        {
+        if let Err(e) = crate::files::write_output(path, dot.as_bytes(), args.force) {
             eprintln!("error: --dot: {e:#}");
             return Ok(ExitCode::from(EXIT_WRITE));
         }
@@ -368,9 +374,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
             Ok(t) => t,
             Err(e) => return Ok(fail("--policy", &e)),
         };
-        if let Err(e) =
-            crate::files::write_output(path, text.as_bytes(), overwrite(path, args.force))
-        {
+        if let Err(e) = crate::files::write_output(path, text.as_bytes(), args.force) {
             eprintln!("error: --policy: {e:#}");
             return Ok(ExitCode::from(EXIT_WRITE));
         }

@@ -533,6 +533,24 @@ fn plan_output_files_are_not_clobbered() {
         ],
     );
     out.failure("plan --dot X --policy X");
+    // The same file spelled twice.
+    let out = tandem(
+        &dir.0,
+        &[
+            &"plan",
+            &dom,
+            &"--dot",
+            &"twice.json",
+            &"--policy",
+            &"./twice.json",
+        ],
+    );
+    out.failure("plan --dot X --policy ./X");
+    assert!(out.stderr.contains("same file"), "{}", out.stderr);
+    // A device is written only with --force, like any existing output.
+    let out = tandem(&dir.0, &[&"plan", &dom, &"--dot", &"/dev/null"]);
+    out.failure("plan --dot /dev/null without --force");
+    assert_eq!(out.code, Some(2));
     #[cfg(unix)]
     {
         use std::os::unix::fs::FileTypeExt;
@@ -543,7 +561,10 @@ fn plan_output_files_are_not_clobbered() {
         assert!(ft.is_char_device(), "/dev/null is no longer a device");
         // A failed write is a non-zero exit.
         if std::path::Path::new("/dev/full").exists() {
-            let out = tandem(&dir.0, &[&"plan", &dom, &"--policy", &"/dev/full"]);
+            let out = tandem(
+                &dir.0,
+                &[&"plan", &dom, &"--policy", &"/dev/full", &"--force"],
+            );
             out.failure("plan --policy /dev/full");
             assert_eq!(out.code, Some(2), "{}", out.stderr);
             assert!(out.stderr.contains("/dev/full"), "{}", out.stderr);

@@ -244,10 +244,15 @@ impl ControlTerms {
 
 /// Every per-body buffer of the algorithms (joint transforms, body poses, velocities,
 /// accelerations, forces, composite and articulated inertias). Made by
-/// [`Chain::workspace`]; reusable across calls and across chains of the same [`Chain::dof`].
+/// [`Chain::workspace`]; reusable across calls and across chains of the same [`Chain::dof`]
+/// (except what [`Chain::aba_same_configuration`] reuses, which belongs to one chain's last ABA).
 #[derive(Debug, Clone)]
 pub struct Workspace {
     n: usize,
+    // What the buffers hold: the joint transforms of some q (any algorithm), and the articulated
+    // inertias of the last full ABA at the q of those transforms.
+    transforms_valid: bool,
+    aba_valid: bool,
     // Joint transforms at q: rotation (child axes in parent) and translation (child origin in parent).
     rot: Vec<Matrix3<f64>>,
     pos: Vec<Vector3<f64>>,
@@ -287,6 +292,8 @@ impl Workspace {
         let v3 = vec![Vector3::zeros(); n];
         Self {
             n,
+            transforms_valid: false,
+            aba_valid: false,
             rot: m3.clone(),
             pos: v3.clone(),
             wrot: m3.clone(),
@@ -587,6 +594,8 @@ impl Chain {
     /// Fills the joint transforms and the body poses in the root frame.
     #[inline(always)]
     fn kinematics(&self, q: &[f64], ws: &mut Workspace) {
+        ws.transforms_valid = true;
+        ws.aba_valid = false;
         let mut wr = Matrix3::identity();
         let mut wp = Vector3::zeros();
         for i in 0..self.joints.len() {
@@ -806,6 +815,8 @@ impl Chain {
         tau: &mut [f64],
     ) {
         let n = self.joints.len();
+        ws.transforms_valid = true;
+        ws.aba_valid = false;
         let mut pw = Vector3::zeros();
         let mut pv = Vector3::zeros();
         let mut paw = Vector3::zeros();
@@ -943,6 +954,8 @@ impl Chain {
         let n = self.joints.len();
         self.check(ws, &[q.len()]);
         assert_eq!(m_out.len(), n * n, "crba: m_out must hold dof×dof values");
+        ws.transforms_valid = true;
+        ws.aba_valid = false;
         for i in 0..n {
             let (r, p) = joint_transform(&self.joints[i], q[i]);
             ws.rot[i] = r;
@@ -983,6 +996,8 @@ impl Chain {
             out.jacobian.len() == 6 * n && out.mass.len() == n * n,
             "control_terms: ControlTerms made for another chain"
         );
+        ws.transforms_valid = true;
+        ws.aba_valid = false;
         // Forward: joint transforms, body poses, velocity-product RNEA (no gravity).
         let mut wr = Matrix3::identity();
         let mut wp = Vector3::zeros();
@@ -1082,13 +1097,15 @@ impl Chain {
         self.aba_impl(Some(q), v, tau, ws, ddq_out);
     }
 
-    /// [`Chain::aba`] at the configuration of the last kinematics call on `ws`
-    /// ([`Chain::forward_kinematics`], [`Chain::tool_pose`], [`Chain::frame_jacobian`] or
-    /// [`Chain::control_terms`] of this chain): its joint transforms are reused, not recomputed
-    /// (a simulator that evaluated the tool's pose and Jacobian at the state it integrates from).
+    /// [`Chain::aba`] at the configuration of the last algorithm call on `ws` (any of this chain's
+    /// algorithms leaves the joint transforms of its `q` there: [`Chain::forward_kinematics`],
+    /// [`Chain::frame_jacobian`], [`Chain::control_terms`], [`Chain::rnea`], ...): the transforms
+    /// are reused, not recomputed (a simulator that evaluated the tool's pose and Jacobian at the
+    /// state it integrates from). The caller guarantees that call was at the `q` meant, on this
+    /// chain (or one with the same joints).
     ///
     /// # Panics
-    /// If a length does not match the chain.
+    /// If a length does not match the chain, or no algorithm ran on `ws` yet.
     pub fn aba_at_last_kinematics(
         &self,
         v: &[f64],
@@ -1106,10 +1123,12 @@ impl Chain {
     /// which depend on q alone and are most of its cost) are reused; only the velocity products,
     /// the articulated bias forces and the accelerations are recomputed. Exact for that q; a
     /// simulator that substeps the velocity within a tick uses it to hold the configuration-
-    /// dependent quantities at the tick's start.
+    /// dependent quantities at the tick's start. Any other algorithm call on `ws` in between
+    /// overwrites what is reused (it is then refused); the caller guarantees the chain is the one
+    /// of that ABA (its bodies are baked into the articulated inertias).
     ///
     /// # Panics
-    /// If a length does not match the chain.
+    /// If a length does not match the chain, or the last algorithm call on `ws` was not an ABA.
     pub fn aba_same_configuration(
         &self,
         v: &[f64],
@@ -1118,6 +1137,10 @@ impl Chain {
         ddq_out: &mut [f64],
     ) {
         self.check(ws, &[v.len(), tau.len(), ddq_out.len()]);
+        assert!(
+            ws.aba_valid,
+            "aba_same_configuration: the workspace holds no ABA at the current configuration"
+        );
         let n = self.joints.len();
         // Pass 1: velocities, bias accelerations c_i, rigid-body bias forces.
         let mut pw = Vector3::zeros();
@@ -1210,6 +1233,11 @@ impl Chain {
         ddq_out: &mut [f64],
     ) {
         let n = self.joints.len();
+        assert!(
+            q.is_some() || ws.transforms_valid,
+            "aba_at_last_kinematics: no kinematics call on this workspace yet"
+        );
+        ws.transforms_valid = true;
         // Pass 1: velocities, bias accelerations c_i (in aw/av), rigid inertias, bias forces.
         let mut pw = Vector3::zeros();
         let mut pv = Vector3::zeros();
@@ -1305,6 +1333,7 @@ impl Chain {
                 ws.fn_[i - 1] += r * pan + p.cross(&fp);
             }
         }
+        ws.aba_valid = true;
         self.aba_accelerations(ws, ddq_out);
     }
 

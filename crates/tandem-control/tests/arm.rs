@@ -125,7 +125,6 @@ fn unreachable_target_saturates_safely() {
         (start.translation.vector - target.translation.vector).norm(),
         (pose.translation.vector - target.translation.vector).norm(),
     );
-    eprintln!("unreachable target: distance {d0:.3} m at the start, {d1:.3} m at the end");
     assert!(d1 < d0 - 0.3, "start {d0} m, end {d1} m");
 }
 

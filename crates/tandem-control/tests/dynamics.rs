@@ -299,8 +299,11 @@ proptest! {
         let v2: Vec<f64> = v.iter().zip(a).map(|(x, y)| x - 0.5 * y).collect();
         let mut ws = c.workspace();
         let (mut want, mut got) = (vec![0.0; n], vec![0.0; n]);
-        // After a kinematics call at q: the transforms are reused.
+        // After a kinematics call at q: the transforms are reused (the workspace held another
+        // configuration's before, so a reuse of stale ones would show).
         c.aba(q, v, &tau, &mut ws, &mut want);
+        let other: Vec<f64> = q.iter().map(|x| x + 0.7).collect();
+        c.aba(&other, v, &tau, &mut ws, &mut got);
         c.frame_jacobian(q, &tool(&t), &mut ws, &mut vec![0.0; 6 * n]);
         c.aba_at_last_kinematics(v, &tau, &mut ws, &mut got);
         prop_assert!(rel_err(&got, &want) < 1e-12, "at last kinematics: {:e}", rel_err(&got, &want));
@@ -408,6 +411,18 @@ fn energy_drift(c: &Chain, q0: &[f64], v0: &[f64]) -> f64 {
         }
     }
     worst / e0.abs()
+}
+
+#[test]
+#[should_panic(expected = "no ABA at the current configuration")]
+fn reusing_an_aba_after_another_algorithm_is_refused() {
+    let c = Chain::panda();
+    let mut ws = c.workspace();
+    let (q, v) = (vec![0.3; 7], vec![0.1; 7]);
+    let mut out = vec![0.0; 7];
+    c.aba(&q, &v, &v, &mut ws, &mut out);
+    c.gravity_torque(&q, &mut ws, &mut out);
+    c.aba_same_configuration(&v, &v, &mut ws, &mut out);
 }
 
 #[test]

@@ -566,8 +566,10 @@ impl<'a> SimBody<'a> {
     /// near-singular wrist spinning up while the end effector barely turns: at the limit the motor
     /// clamps the joint speed, the operational-space model no longer holds and the end effector
     /// goes where the command does not say). It is latched with hysteresis and released below
-    /// [`BRAKE_RELEASE`] of what engaged it: a brake released at once would alternate with the
-    /// tracker tick by tick and hold the speed at the bound instead of bringing it down. Per
+    /// [`BRAKE_RELEASE`] of what engaged it, and not before [`BRAKE_MIN_ENGAGED`]: a brake released
+    /// at once would alternate with the tracker tick by tick and hold the speed at the bound
+    /// instead of bringing it down. While engaged its torques replace every command, yields
+    /// included (they resume after it). Per
     /// joint, the damping torque is clipped around the gravity torque at the torque limits (never
     /// the gravity compensation itself: a clipped shoulder would let the arm fall).
     fn brake(&mut self, pre: &Observation) -> Option<Vector7> {

@@ -470,8 +470,10 @@ impl Plant {
     fn impact(&mut self, stops: &[bool; MAX_DOF]) {
         let n = self.dof();
         let mut m = vec![0.0; n * n];
+        // Its own workspace: `ws` keeps the tick's ABA for the substeps that follow.
+        let mut ws = self.chain.workspace();
         self.chain
-            .crba(&self.state.q.as_slice()[..n], &mut self.ws, &mut m);
+            .crba(&self.state.q.as_slice()[..n], &mut ws, &mut m);
         let mut mm = tandem_control::MassMatrix::identity();
         for c in 0..n {
             for r in 0..n {

@@ -37,6 +37,15 @@ use serde::{Deserialize, Serialize};
 /// The speed a user is comfortable with: the planner's and the primitives' `slow | medium | quick`.
 pub use tandem_motion::Speed;
 
+/// Index 0, 1, 2 (slow, medium, quick) of a speed, for the per-preference arrays of [`UserParams`].
+fn speed_index(s: Speed) -> usize {
+    match s {
+        Speed::Slow => 0,
+        Speed::Medium => 1,
+        Speed::Quick => 2,
+    }
+}
+
 /// Who the simulated user is: the true preferences (which the planner's model may get wrong).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct UserProfile {
@@ -362,7 +371,7 @@ impl User {
     }
 
     fn comfort(&self) -> f64 {
-        self.params.comfort_speed[self.profile.speed as usize]
+        self.params.comfort_speed[speed_index(self.profile.speed)]
     }
 
     fn reaction_time(&mut self) -> f64 {
@@ -452,7 +461,7 @@ impl User {
         // Tiring.
         let foot_up = matches!(foot.mode(), FootMode::Resting | FootMode::Returning);
         if foot_up {
-            let bored = p.bored_speed[self.profile.speed as usize];
+            let bored = p.bored_speed[speed_index(self.profile.speed)];
             if self.moving && t - self.segment_start > p.tiring_grace && self.segment_peak < bored {
                 self.fatigue += dt;
             } else if !self.moving && t - self.still_since > p.idle_grace {

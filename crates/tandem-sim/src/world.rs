@@ -727,9 +727,10 @@ impl World {
                 self.shoe_pose = self.ee * rel;
             }
             ShoePlace::OnFoot => self.shoe_pose = self.foot.pose() * self.shoe_rel,
-            // Held at the foot, the shoe moves with it: the hand holds it against the foot, which
-            // never pushes into it (seen when it stood still in the world: a fidgeting foot moved
-            // 2 cm into it, and grasping it there started a 37 N contact).
+            // Held at the foot, the shoe moves with it (the hand a tick behind the foot): the hand
+            // holds it against the foot, which never pushes into it (seen when it stood still in
+            // the world: a fidgeting foot moved 2 cm into it, and grasping it there started a
+            // 37 N contact).
             ShoePlace::HeldByUser if self.shoe_at_foot => {
                 self.shoe_pose = self.cfg.shoe_in_front_of(self.foot.pose());
             }

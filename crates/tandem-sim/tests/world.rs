@@ -324,6 +324,23 @@ fn a_pulled_off_shoe_is_held_out_for_a_new_grasp() {
     // The foot stayed: the shoe is held right in front of it, near the entry pose.
     let d = (w.grasp_pose().translation.vector - w.entry_ee_pose().translation.vector).norm();
     assert!(d < 0.04, "held {d} m from the entry pose");
+    // Held at the foot, the shoe moves with it (a tick behind): the foot drifts and trembles, the
+    // shoe keeps its place in front of it (standing still, it was entered by a fidgeting foot:
+    // 3 cm here).
+    let rel0 = w.foot_pose().inverse() * w.shoe_pose();
+    let foot0 = w.foot_pose().translation.vector;
+    let (mut moved, mut off) = (0.0f64, 0.0f64);
+    for _ in 0..3000 {
+        w.step(&Command::hold());
+        if w.shoe_place() != ShoePlace::HeldByUser {
+            break;
+        }
+        let rel = w.foot_pose().inverse() * w.shoe_pose();
+        off = off.max((rel.translation.vector - rel0.translation.vector).norm());
+        moved = moved.max((w.foot_pose().translation.vector - foot0).norm());
+    }
+    assert!(moved > 1e-3, "the foot should have moved: {moved} m");
+    assert!(off < 1e-3, "the held shoe left the foot by {off} m");
 }
 
 #[test]
