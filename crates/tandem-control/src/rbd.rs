@@ -1142,36 +1142,7 @@ impl Chain {
             "aba_same_configuration: the workspace holds no ABA at the current configuration"
         );
         let n = self.joints.len();
-        // Pass 1: velocities, bias accelerations c_i, rigid-body bias forces.
-        let mut pw = Vector3::zeros();
-        let mut pv = Vector3::zeros();
-        for i in 0..n {
-            let j = &self.joints[i];
-            let (r, p) = (ws.rot[i], ws.pos[i]);
-            let rt = r.transpose();
-            let mut w = rt * pw;
-            let mut vv = rt * (pv + pw.cross(&p));
-            let sq = j.axis * v[i];
-            let (cw, cv) = match j.kind {
-                JointKind::Revolute => {
-                    w += sq;
-                    (w.cross(&sq), vv.cross(&sq))
-                }
-                JointKind::Prismatic => {
-                    vv += sq;
-                    (Vector3::zeros(), w.cross(&sq))
-                }
-            };
-            ws.aw[i] = cw;
-            ws.av[i] = cv;
-            let (m, h, io) = rigid_inertia(&self.bodies[i]);
-            let ivn = io * w + h.cross(&vv);
-            let ivf = vv * m - h.cross(&w);
-            ws.fn_[i] = w.cross(&ivn) + vv.cross(&ivf);
-            ws.ff[i] = w.cross(&ivf);
-            pw = w;
-            pv = vv;
-        }
+        self.aba_velocities(None, v, ws, false);
         // Pass 2, forces only: p^a_{i-1} += X*(p^a_i + I^a_i c_i + U_i D_i⁻¹ u_i).
         for i in (0..n).rev() {
             let j = &self.joints[i];
@@ -1195,6 +1166,56 @@ impl Chain {
             }
         }
         self.aba_accelerations(ws, ddq_out);
+    }
+
+    /// ABA's first pass (Table 7.1): body velocities, the velocity-product accelerations c_i (in
+    /// `aw`/`av`) and bias forces; with `q`, the joint transforms first (else those in `ws`); with
+    /// `rigid_blocks`, each body's rigid inertia as the start of its articulated inertia.
+    #[inline(always)]
+    fn aba_velocities(&self, q: Option<&[f64]>, v: &[f64], ws: &mut Workspace, rigid_blocks: bool) {
+        let n = self.joints.len();
+        let mut pw = Vector3::zeros();
+        let mut pv = Vector3::zeros();
+        for i in 0..n {
+            let j = &self.joints[i];
+            let (r, p) = match q {
+                Some(q) => {
+                    let (r, p) = joint_transform(j, q[i]);
+                    ws.rot[i] = r;
+                    ws.pos[i] = p;
+                    (r, p)
+                }
+                None => (ws.rot[i], ws.pos[i]),
+            };
+            let rt = r.transpose();
+            let mut w = rt * pw;
+            let mut vv = rt * (pv + pw.cross(&p));
+            let sq = j.axis * v[i];
+            let (cw, cv) = match j.kind {
+                JointKind::Revolute => {
+                    w += sq;
+                    (w.cross(&sq), vv.cross(&sq))
+                }
+                JointKind::Prismatic => {
+                    vv += sq;
+                    (Vector3::zeros(), w.cross(&sq))
+                }
+            };
+            ws.aw[i] = cw;
+            ws.av[i] = cv;
+            let (m, h, io) = rigid_inertia(&self.bodies[i]);
+            let ivn = io * w + h.cross(&vv);
+            let ivf = vv * m - h.cross(&w);
+            ws.fn_[i] = w.cross(&ivn) + vv.cross(&ivf);
+            ws.ff[i] = w.cross(&ivf);
+            if rigid_blocks {
+                ws.ia[i] = io;
+                ws.ib[i] = skew(&h);
+                ws.ic[i] = Matrix3::from_diagonal_element(m);
+            }
+            pw = w;
+            pv = vv;
+        }
     }
 
     /// ABA's third pass (Table 7.1): accelerations root to tip from the articulated quantities in
@@ -1238,47 +1259,7 @@ impl Chain {
             "aba_at_last_kinematics: no kinematics call on this workspace yet"
         );
         ws.transforms_valid = true;
-        // Pass 1: velocities, bias accelerations c_i (in aw/av), rigid inertias, bias forces.
-        let mut pw = Vector3::zeros();
-        let mut pv = Vector3::zeros();
-        for i in 0..n {
-            let j = &self.joints[i];
-            let (r, p) = match q {
-                Some(q) => {
-                    let (r, p) = joint_transform(j, q[i]);
-                    ws.rot[i] = r;
-                    ws.pos[i] = p;
-                    (r, p)
-                }
-                None => (ws.rot[i], ws.pos[i]),
-            };
-            let rt = r.transpose();
-            let mut w = rt * pw;
-            let mut vv = rt * (pv + pw.cross(&p));
-            let sq = j.axis * v[i];
-            let (cw, cv) = match j.kind {
-                JointKind::Revolute => {
-                    w += sq;
-                    (w.cross(&sq), vv.cross(&sq))
-                }
-                JointKind::Prismatic => {
-                    vv += sq;
-                    (Vector3::zeros(), w.cross(&sq))
-                }
-            };
-            ws.aw[i] = cw;
-            ws.av[i] = cv;
-            let (m, h, io) = rigid_inertia(&self.bodies[i]);
-            let ivn = io * w + h.cross(&vv);
-            let ivf = vv * m - h.cross(&w);
-            ws.fn_[i] = w.cross(&ivn) + vv.cross(&ivf);
-            ws.ff[i] = w.cross(&ivf);
-            ws.ia[i] = io;
-            ws.ib[i] = skew(&h);
-            ws.ic[i] = Matrix3::from_diagonal_element(m);
-            pw = w;
-            pv = vv;
-        }
+        self.aba_velocities(q, v, ws, true);
         // Pass 2: articulated inertias and bias forces, tip to root.
         for i in (0..n).rev() {
             let j = &self.joints[i];
