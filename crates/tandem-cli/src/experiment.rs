@@ -8,7 +8,7 @@
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::process::ExitCode;
-use tandem_exec::experiments::{ExperimentKind, ExperimentOptions, run_experiments};
+use tandem_exec::experiments::{ExperimentKind, ExperimentOptions, run_experiments_with};
 use tandem_exec::stats::{ExperimentTable, Row};
 use tandem_exec::system::{LibraryOptions, PrimitiveLibrary};
 
@@ -177,8 +177,23 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     };
     let stdout = std::io::stdout();
     let stderr = std::io::stderr();
-    // All episodes of all the experiments in one pool (no worker idles at an experiment's end).
-    let tables = run_experiments(&kinds, &opts, &lib)?;
+    // All episodes of all the experiments in one pool (no worker idles at an experiment's end),
+    // with a progress bar on stderr (hidden when stderr is not a terminal).
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} episodes  {elapsed} elapsed, {eta} left",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let tables = run_experiments_with(&kinds, &opts, &lib, &|_, total| {
+        if bar.length() != Some(total as u64) {
+            bar.set_length(total as u64);
+        }
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    let tables = tables?;
     for t in &tables {
         if args.json {
             print_table(&mut stderr.lock(), t)?;

@@ -79,6 +79,7 @@ fn run_groups(
     lib: &PrimitiveLibrary,
     groups: &[(Vec<Scenario>, usize)],
     opts: &ExperimentOptions,
+    on_episode: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<Rows>, crate::system::SystemError> {
     // Validate once (the configuration is the same for every seed).
     for sc in groups.iter().flat_map(|(s, _)| s) {
@@ -96,6 +97,7 @@ fn run_groups(
         })
         .collect();
     let idx: Vec<u64> = (0..jobs.len() as u64).collect();
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let eps: Vec<Result<EpisodeSummary, crate::system::SystemError>> =
         run_parallel(&idx, opts.threads, |j| {
             let (g, c, i) = jobs[j as usize];
@@ -104,7 +106,10 @@ fn run_groups(
                 robot: opts.robot.clone(),
                 ..groups[g].0[c].clone()
             };
-            run_scenario(lib, &sc, opts.seed + i, None).map(|o| o.summary)
+            let out = run_scenario(lib, &sc, opts.seed + i, None).map(|o| o.summary);
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            on_episode(k, jobs.len());
+            out
         });
     let mut eps = eps.into_iter();
     let mut out = Vec::with_capacity(groups.len());
@@ -245,6 +250,17 @@ pub fn run_experiments(
     opts: &ExperimentOptions,
     lib: &PrimitiveLibrary,
 ) -> Result<Vec<ExperimentTable>, crate::system::SystemError> {
+    run_experiments_with(kinds, opts, lib, &|_, _| {})
+}
+
+/// [`run_experiments`], calling `on_episode(done, total)` from the worker threads as each
+/// episode ends (for a progress bar).
+pub fn run_experiments_with(
+    kinds: &[ExperimentKind],
+    opts: &ExperimentOptions,
+    lib: &PrimitiveLibrary,
+    on_episode: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<ExperimentTable>, crate::system::SystemError> {
     let groups: Vec<(Vec<Scenario>, usize)> = kinds
         .iter()
         .map(|&k| {
@@ -254,7 +270,7 @@ pub fn run_experiments(
             )
         })
         .collect();
-    let rows = run_groups(lib, &groups, opts)?;
+    let rows = run_groups(lib, &groups, opts, on_episode)?;
     Ok(kinds.iter().zip(rows).map(|(&k, r)| table(k, r)).collect())
 }
 
