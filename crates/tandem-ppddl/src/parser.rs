@@ -127,6 +127,20 @@ impl<'a> P<'a> {
                 i += 2;
                 continue;
             }
+            // `?x -zone`: a type marker written against its type (IPPC 2008's search-and-rescue).
+            if let Sexp::Sym(t, sp) = &items[i]
+                && t.len() > 1
+                && t.starts_with('-')
+                && !pending.is_empty()
+            {
+                let ty = vec![self.name(&Sexp::Sym(t[1..].to_string(), *sp), "a type name")?];
+                out.extend(pending.drain(..).map(|name| Typed {
+                    name,
+                    ty: ty.clone(),
+                }));
+                i += 1;
+                continue;
+            }
             let n = if vars {
                 self.var(&items[i])?
             } else {
@@ -292,6 +306,15 @@ impl<'a> P<'a> {
     }
 
     fn effect(&self, s: &Sexp) -> R<EffectExpr> {
+        // A bare name stands for a nullary atom: IPPC 2008's rectangle-tireworld writes
+        // `(when (unsafe ?x ?y) dead)` for `(dead)`.
+        if let Sexp::Sym(t, sp) = s
+            && !t.starts_with('?')
+            && !t.starts_with(':')
+            && t != "-"
+        {
+            return self.effect(&Sexp::List(vec![s.clone()], *sp));
+        }
         let (items, span) = self.list(s, "an effect `( ... )`")?;
         let Some(head) = self.head(items) else {
             if items.is_empty() {

@@ -1,5 +1,6 @@
 //! Conformance: the six IPPC files in `$TANDEM_SHARED/planning/ppddl` parse and ground, with
-//! plausible sizes, and every ground action's outcome probabilities sum to 1.
+//! plausible sizes, and every ground action's outcome probabilities sum to 1; so do the two
+//! IPPC 2008 domains whose files bend the grammar (rectangle-tireworld, search-and-rescue).
 
 use std::path::PathBuf;
 use tandem_ppddl::{Condition, Task, load_files};
@@ -129,4 +130,38 @@ fn elevators_conditional_gate_outcome() {
     assert_eq!(a.outcomes.len(), 1);
     assert!((a.outcomes[0].prob - 1.0).abs() < 1e-12);
     assert!(!t.has_rewards);
+}
+
+#[test]
+fn ippc2008_quirks_parse_a_bare_atom_effect_and_a_glued_type_marker() {
+    // rectangle-tireworld: `(when (unsafe ?x ?y) dead)` (a bare nullary atom as an effect);
+    // search-and-rescue: `(?loc -zone)` (the type marker against its type). Both were
+    // "expected an effect" / "expected a variable" errors.
+    let Some(dir) = ppddl_dir("ippc2008_quirks_parse_a_bare_atom_effect_and_a_glued_type_marker")
+    else {
+        return;
+    };
+    let d = dir.join("ippc2008/rectangle-tireworld");
+    let t = load_files(
+        &d.join("domain.pddl"),
+        Some(&d.join("p01-x5-y5-h2-v2-u0-s1.pddl")),
+    )
+    .unwrap_or_else(|e| panic!("rectangle-tireworld p01:\n{e}"));
+    check_probabilities(&t);
+    let dead = t.fact_index("(dead)").expect("the nullary fact (dead)");
+    assert!(
+        t.actions.iter().any(|a| a
+            .outcomes
+            .iter()
+            .any(|o| o.effects.iter().any(|e| e.add.contains(&dead)))),
+        "some move adds (dead)"
+    );
+    let d = dir.join("ippc2008/search-and-rescue");
+    let t = load_files(&d.join("domain.pddl"), Some(&d.join("p01-z4.pddl")))
+        .unwrap_or_else(|e| panic!("search-and-rescue p01:\n{e}"));
+    check_probabilities(&t);
+    assert!(
+        t.actions.iter().any(|a| a.name.starts_with("takeoff ")),
+        "takeoff is grounded over the zones"
+    );
 }
