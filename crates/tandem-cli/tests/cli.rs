@@ -9,6 +9,9 @@ use std::process::{Command, Stdio};
 
 use serde_json::Value;
 
+mod common;
+use common::TempDir;
+
 /// The workspace root (domains/ lives there).
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -20,34 +23,6 @@ fn shoe_domain() -> PathBuf {
 
 fn shoe_problem() -> PathBuf {
     root().join("domains/shoe-fitting/problems/slow-informative.ppddl")
-}
-
-/// A temporary directory removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(test: &str) -> Self {
-        let d = std::env::temp_dir().join(format!("tandem-cli-{}-{test}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        TempDir(d)
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-
-    fn write(&self, name: &str, text: &str) -> PathBuf {
-        let p = self.path(name);
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 /// What one invocation gave.
@@ -325,7 +300,7 @@ fn plan_bad_ppddl_gives_located_diagnostics() {
     // The problem's `define` is never closed.
     let unbal = dir.write(
         "unbalanced.ppddl",
-        &TINY.replace("(:goal (b)))", "(:goal (b))"),
+        TINY.replace("(:goal (b)))", "(:goal (b))"),
     );
     let out = tandem(&dir.0, &[&"plan", &unbal]);
     let (line, _) = assert_diagnostic(&out, "unbalanced.ppddl", "parenthes");
@@ -336,7 +311,7 @@ fn plan_bad_ppddl_gives_located_diagnostics() {
 
     let unknown = dir.write(
         "unknown.ppddl",
-        &TINY.replace(":precondition (a)", ":precondition (zork)"),
+        TINY.replace(":precondition (a)", ":precondition (zork)"),
     );
     let out = tandem(&dir.0, &[&"plan", &unknown]);
     assert_eq!(
@@ -346,7 +321,7 @@ fn plan_bad_ppddl_gives_located_diagnostics() {
         out.stderr
     );
 
-    let prob = dir.write("prob.ppddl", &TINY.replace("0.2 (and)", "0.3 (and)"));
+    let prob = dir.write("prob.ppddl", TINY.replace("0.2 (and)", "0.3 (and)"));
     let out = tandem(&dir.0, &[&"plan", &prob]);
     let (line, _) = assert_diagnostic(&out, "prob.ppddl", "probabilit");
     assert_eq!(line, 7, "{}", out.stderr);
@@ -639,7 +614,7 @@ fn csv_rows(text: &str, d: usize) -> Vec<Vec<f64>> {
 fn learn_then_reproduce_csv_demos() {
     let dir = TempDir::new("learn");
     let demos: Vec<PathBuf> = (0..3)
-        .map(|n| dir.write(&format!("demo{n}.csv"), &demo_csv(n, None)))
+        .map(|n| dir.write(&format!("demo{n}.csv"), demo_csv(n, None)))
         .collect();
     let model = dir.path("model.json");
     let out = tandem(
@@ -765,8 +740,8 @@ fn learn_then_reproduce_csv_demos() {
 #[test]
 fn learn_rejects_bad_data_with_located_messages() {
     let dir = TempDir::new("learn_bad");
-    let good = dir.write("good.csv", &demo_csv(0, None));
-    let nan = dir.write("nan.csv", &demo_csv(1, Some(17)));
+    let good = dir.write("good.csv", demo_csv(0, None));
+    let nan = dir.write("nan.csv", demo_csv(1, Some(17)));
     let model = dir.path("m.json");
     let out = tandem(
         &dir.0,
@@ -852,7 +827,7 @@ fn learn_rejects_bad_data_with_located_messages() {
 #[test]
 fn learn_does_not_clobber_an_existing_output_silently() {
     let dir = TempDir::new("learn_clobber");
-    let good = dir.write("good.csv", &demo_csv(0, None));
+    let good = dir.write("good.csv", demo_csv(0, None));
     let mine = dir.write("notes.json", "my precious notes\n");
     let out = tandem(&dir.0, &[&"learn", &good, &"--states", &"2", &"-o", &mine]);
     out.no_panic("learn onto an existing file");

@@ -5,28 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-struct Dir(PathBuf);
-
-impl Dir {
-    fn new(test: &str) -> Dir {
-        let d = std::env::temp_dir().join(format!("tandem-hostile-{}-{test}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        Dir(d)
-    }
-
-    fn file(&self, name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
-        let p = self.0.join(name);
-        std::fs::write(&p, bytes).unwrap();
-        p
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+mod common;
+use common::TempDir as Dir;
 
 /// Runs the binary; returns (exit code, stdout, stderr) after checking it did not panic.
 fn tandem(cwd: &Path, args: &[&str]) -> (i32, String, String) {
@@ -65,7 +45,7 @@ fn demo_csv(i: usize) -> String {
 /// Three CSV demos and a model learned from them.
 fn learned(d: &Dir) -> PathBuf {
     for i in 0..3 {
-        d.file(&format!("d{i}.csv"), demo_csv(i));
+        d.write(&format!("d{i}.csv"), demo_csv(i));
     }
     let (code, _, se) = tandem(
         &d.0,
@@ -93,15 +73,15 @@ fn npy(shape: &str, n: usize) -> Vec<u8> {
 #[test]
 fn learn_rejects_hostile_data_and_columns() {
     let d = Dir::new("learn");
-    d.file("big.npy", npy("(4294967296, 4294967296, 16)", 4));
+    d.write("big.npy", npy("(4294967296, 4294967296, 16)", 4));
     expect_error(&d.0, &["learn", "big.npy", "-k", "2"], &["big.npy", "2^64"]);
-    d.file("typo.csv", "1.0,2.O\n3,4\n5,6\n");
+    d.write("typo.csv", "1.0,2.O\n3,4\n5,6\n");
     expect_error(
         &d.0,
         &["learn", "typo.csv", "-k", "2"],
         &["typo.csv:1:", "header"],
     );
-    d.file("d0.csv", demo_csv(0));
+    d.write("d0.csv", demo_csv(0));
     let huge = format!("0..{}", u64::MAX);
     expect_error(
         &d.0,
@@ -122,7 +102,7 @@ fn learn_rejects_hostile_data_and_columns() {
     // total of the mean durations printed).
     let mut bom = b"\xef\xbb\xbf".to_vec();
     bom.extend(demo_csv(0).replace('\n', "\r\n").into_bytes());
-    d.file("bom.csv", bom);
+    d.write("bom.csv", bom);
     let (code, so, se) = tandem(&d.0, &["learn", "bom.csv", "-k", "1", "-o", "bom.json"]);
     assert_eq!(code, 0, "{se}");
     assert!(so.contains("mean duration 60.0 steps"), "{so}");
@@ -172,7 +152,7 @@ fn reproduce_limits_and_hostile_models() {
     for mu in [1e12, 1e300, -1.0] {
         let mut w = v.clone();
         w["model"]["durations"]["mu_d"][0] = serde_json::json!(mu);
-        d.file("bad.json", w.to_string());
+        d.write("bad.json", w.to_string());
         expect_error(
             &d.0,
             &["reproduce", "bad.json"],
@@ -182,7 +162,7 @@ fn reproduce_limits_and_hostile_models() {
     let mut w = v.clone();
     let s = w["model"]["hmm"]["sigma"][0][0][1].as_f64().unwrap();
     w["model"]["hmm"]["sigma"][0][0][1] = serde_json::json!(s + 1e-6);
-    d.file("asym.json", w.to_string());
+    d.write("asym.json", w.to_string());
     expect_error(&d.0, &["reproduce", "asym.json"], &["not symmetric"]);
     expect_error(&d.0, &["reproduce", "/dev/zero"], &["--max-input-bytes"]);
     // 10^5 steps in well under a second of work (it was 11 s, quadratic in the horizon).
@@ -197,7 +177,7 @@ fn outputs_are_never_clobbered_and_write_errors_fail() {
     use std::os::unix::fs::FileTypeExt;
     let d = Dir::new("outputs");
     learned(&d);
-    d.file("keep.csv", "mine");
+    d.write("keep.csv", "mine");
     expect_error(
         &d.0,
         &["reproduce", "m.json", "--horizon", "5", "-o", "keep.csv"],
@@ -255,7 +235,7 @@ fn outputs_are_never_clobbered_and_write_errors_fail() {
     );
     assert_eq!(code, 2);
     // A link is written through: the link stays, its target gets the text.
-    d.file("target.json", "old");
+    d.write("target.json", "old");
     std::os::unix::fs::symlink(d.0.join("target.json"), d.0.join("link.json")).unwrap();
     let (code, _, se) = tandem(
         &d.0,
@@ -321,7 +301,7 @@ fn run_and_experiment_refuse_hostile_counts_and_files() {
         check(&["--episodes", "18446744073709551615"], &["--max-episodes"]);
         check(&["--episodes", "2", "--seed", &max], &["largest seed"]);
         check(&["--models", "/dev/zero"], &["not a regular file"]);
-        d.file("huge.json", vec![b' '; 2000]);
+        d.write("huge.json", vec![b' '; 2000]);
         check(
             &["--models", "huge.json", "--max-input-bytes", "1000"],
             &["--max-input-bytes"],
@@ -335,7 +315,7 @@ fn run_and_experiment_refuse_hostile_counts_and_files() {
 #[test]
 fn run_recovers_an_empty_cache_and_fails_on_a_lost_log() {
     let d = Dir::new("run");
-    d.file("prim.json", "");
+    d.write("prim.json", "");
     let (code, so, se) = tandem(
         &d.0,
         &[

@@ -623,6 +623,27 @@ impl Chain {
         (r, wp + wr * t.translation.vector)
     }
 
+    /// The geometric Jacobian's columns (see [`Chain::frame_jacobian`]) at the tool point `pt`
+    /// from the body poses in `ws`.
+    #[inline(always)]
+    fn jacobian_columns(&self, ws: &Workspace, pt: &Vector3<f64>, j_out: &mut [f64]) {
+        for i in 0..self.joints.len() {
+            let z = ws.wrot[i] * self.joints[i].axis;
+            let col = &mut j_out[6 * i..6 * i + 6];
+            match self.joints[i].kind {
+                JointKind::Revolute => {
+                    let lin = z.cross(&(pt - ws.wpos[i]));
+                    col[..3].copy_from_slice(lin.as_slice());
+                    col[3..].copy_from_slice(z.as_slice());
+                }
+                JointKind::Prismatic => {
+                    col[..3].copy_from_slice(z.as_slice());
+                    col[3..].fill(0.0);
+                }
+            }
+        }
+    }
+
     /// Forward kinematics (product of the joint transforms): the pose of the tip link in
     /// the root frame. Also leaves every body's pose in `ws` ([`Workspace::body_pose`]).
     pub fn forward_kinematics(&self, q: &[f64], ws: &mut Workspace) -> Isometry3<f64> {
@@ -666,21 +687,7 @@ impl Chain {
         );
         self.kinematics(q, ws);
         let (rt, pt) = self.tool_in_root(tool, ws);
-        for i in 0..self.joints.len() {
-            let z = ws.wrot[i] * self.joints[i].axis;
-            let col = &mut j_out[6 * i..6 * i + 6];
-            match self.joints[i].kind {
-                JointKind::Revolute => {
-                    let lin = z.cross(&(pt - ws.wpos[i]));
-                    col[..3].copy_from_slice(lin.as_slice());
-                    col[3..].copy_from_slice(z.as_slice());
-                }
-                JointKind::Prismatic => {
-                    col[..3].copy_from_slice(z.as_slice());
-                    col[3..].fill(0.0);
-                }
-            }
-        }
+        self.jacobian_columns(ws, &pt, j_out);
         iso(&rt, &pt)
     }
 
@@ -1048,21 +1055,7 @@ impl Chain {
         // Tool pose, Jacobian and J̇ q̇ (the classical acceleration of the tool point at q̈ = 0:
         // a + α × r + ω × (v + ω × r) in the last body's axes, then in the root's).
         let (tr, tp) = self.tool_in_root(tool, ws);
-        for i in 0..n {
-            let z = ws.wrot[i] * self.joints[i].axis;
-            let col = &mut out.jacobian[6 * i..6 * i + 6];
-            match self.joints[i].kind {
-                JointKind::Revolute => {
-                    let lin = z.cross(&(tp - ws.wpos[i]));
-                    col[..3].copy_from_slice(lin.as_slice());
-                    col[3..].copy_from_slice(z.as_slice());
-                }
-                JointKind::Prismatic => {
-                    col[..3].copy_from_slice(z.as_slice());
-                    col[3..].fill(0.0);
-                }
-            }
-        }
+        self.jacobian_columns(ws, &tp, &mut out.jacobian);
         out.bias = if n == 0 {
             Vector6::zeros()
         } else {

@@ -4,28 +4,19 @@
 //! (linear in the horizon). Reads shared/data/letters/C.npy through TANDEM_SHARED
 //! (relative to the workspace root); without it, uses synthetic data of the same size.
 
-use std::path::PathBuf;
 use tandem_motion::{
     Demo, EmOptions, EmWorkspace, Hmm, Hsmm, Init, Layout, PackedDemos, TransUpdate, io,
 };
 
 fn letter_c() -> Vec<Demo> {
-    if let Some(v) = std::env::var_os("TANDEM_SHARED") {
-        let p = PathBuf::from(v);
-        let p = if p.is_relative() {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("../..")
-                .join(p)
-        } else {
-            p
-        };
-        if let Ok(d) = io::read_npy(&p.join("data/letters/C.npy")) {
-            eprintln!("bench data: letter C from {}", p.display());
-            return d
-                .iter()
-                .map(|x| x.select_columns(&[0, 1, 2, 3]).expect("4 columns"))
-                .collect();
-        }
+    if let Some(p) = tandem_testkit::shared_path()
+        && let Ok(d) = io::read_npy(&p.join("data/letters/C.npy"))
+    {
+        eprintln!("bench data: letter C from {}", p.display());
+        return d
+            .iter()
+            .map(|x| x.select_columns(&[0, 1, 2, 3]).expect("4 columns"))
+            .collect();
     }
     eprintln!("bench data: TANDEM_SHARED not set, synthetic 14 x 200 x 4 demos");
     (0..14)

@@ -10,12 +10,8 @@ fn main() {
 }
 
 fn shared_file(name: &str) -> Option<String> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let shared = match std::env::var_os("TANDEM_SHARED") {
-        Some(s) if PathBuf::from(&s).is_relative() => root.join(s),
-        Some(s) => PathBuf::from(s),
-        None => root.join("../shared"),
-    };
+    let shared = tandem_testkit::shared_path()
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
     let path = shared.join("planning/ppddl").join(name);
     match std::fs::read_to_string(&path) {
         Ok(t) => Some(t),

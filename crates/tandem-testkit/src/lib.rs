@@ -31,20 +31,30 @@ pub fn shared_dir(test: &str) -> Option<PathBuf> {
         let _ = writeln!(std::io::stderr(), "SKIPPED (TANDEM_SHARED not set): {test}");
         return None;
     };
-    let p = PathBuf::from(v);
-    let p = if p.is_relative() {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../..")
-            .join(p)
-    } else {
-        p
-    };
+    let p = resolve(PathBuf::from(v));
     assert!(
         p.is_dir(),
         "{test}: TANDEM_SHARED={} is not a directory",
         p.display()
     );
     Some(p)
+}
+
+/// `$TANDEM_SHARED` resolved like [`shared_dir`], or `None` when unset, with no skip line and no
+/// CI rule: for benches, which fall back to other data.
+pub fn shared_path() -> Option<PathBuf> {
+    std::env::var_os("TANDEM_SHARED").map(|v| resolve(PathBuf::from(v)))
+}
+
+/// A relative path is taken from the workspace root.
+fn resolve(p: PathBuf) -> PathBuf {
+    if p.is_relative() {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(p)
+    } else {
+        p
+    }
 }
 
 /// `shared_dir(test)` joined with `sub` (e.g. `planning/ppddl`).
