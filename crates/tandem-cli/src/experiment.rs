@@ -23,6 +23,9 @@ pub enum Which {
     Speed,
     /// All three.
     All,
+    /// Learning the user: an adaptive robot from the uniform prior against the told and a wrong
+    /// model, every profile, several visits per person (issue 12).
+    Adapt,
 }
 
 /// Flags of `tandem experiment`.
@@ -31,9 +34,18 @@ pub struct ExperimentArgs {
     /// Which experiment to run.
     #[arg(value_enum)]
     which: Which,
-    /// Episodes per condition (default: 200 for recovery, 20 for ask, 12 for speed).
+    /// Episodes per condition (default: 200 for recovery, 20 for ask, 12 for speed; adapt:
+    /// visits per person, 20).
     #[arg(long)]
     episodes: Option<usize>,
+    /// adapt: simulated people per profile.
+    #[arg(long, default_value_t = 4)]
+    users: usize,
+    /// adapt: how the adaptive robot acts on its belief: qmdp (the expected Q under the belief),
+    /// thompson (posterior sampling), top or top:H (the most probable profile, switching at H
+    /// times likelier).
+    #[arg(long, default_value = "qmdp", value_parser = parse_choice)]
+    choice: tandem_exec::belief::Choice,
     /// Base seed; episode i uses seed + i.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -62,6 +74,10 @@ pub struct ExperimentArgs {
     /// Most episodes per condition accepted by --episodes.
     #[arg(long, default_value_t = crate::files::DEFAULT_MAX_EPISODES)]
     max_episodes: usize,
+}
+
+fn parse_choice(s: &str) -> Result<tandem_exec::belief::Choice, String> {
+    tandem_exec::belief::Choice::parse(s)
 }
 
 fn fmt_row(r: &Row) -> String {
@@ -132,7 +148,14 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             ExperimentKind::Ask,
             ExperimentKind::Speed,
         ],
+        Which::Adapt => Vec::new(),
     };
+    if args.which == Which::Adapt {
+        crate::files::check_episodes(args.seed, args.episodes.unwrap_or(20), args.max_episodes)?;
+        if !(1..=1000).contains(&args.users) {
+            anyhow::bail!("--users {}: must be in 1..=1000", args.users);
+        }
+    }
     for k in &kinds {
         crate::files::check_episodes(
             args.seed,
@@ -186,12 +209,30 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let tables = run_experiments_with(&kinds, &opts, &lib, &|_, total| {
+    let on_episode = |_, total: usize| {
         if bar.length() != Some(total as u64) {
             bar.set_length(total as u64);
         }
         bar.inc(1);
-    });
+    };
+    if args.which == Which::Adapt {
+        let aopts = tandem_exec::adapt::AdaptOptions {
+            users_per_profile: args.users,
+            episodes: args.episodes.unwrap_or(20),
+            seed: args.seed,
+            threads: opts.threads,
+            model_error: args.model_error,
+            robot: args.robot.clone(),
+            adapt: tandem_exec::belief::AdaptConfig {
+                choice: args.choice,
+                ..Default::default()
+            },
+        };
+        let rep = tandem_exec::adapt::run_adapt(&lib, &aopts, &on_episode);
+        bar.finish_and_clear();
+        return crate::adapt_report::finish(&rep?, args.json, t0);
+    }
+    let tables = run_experiments_with(&kinds, &opts, &lib, &on_episode);
     bar.finish_and_clear();
     let tables = tables?;
     for t in &tables {

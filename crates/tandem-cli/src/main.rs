@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod adapt_report;
 mod experiment;
 mod files;
 mod learn;

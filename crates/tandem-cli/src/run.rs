@@ -9,9 +9,12 @@ use anyhow::{Context, Result};
 use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use tandem_exec::belief::{AdaptConfig, AdaptivePlanner, UserBelief, UserFile};
 use tandem_exec::log::{EpisodeLog, LogError, fresh_default_path};
 use tandem_exec::narrate::narrate;
-use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, RunExtras, Scenario, run_scenario};
+use tandem_exec::system::{
+    LibraryOptions, PrimitiveLibrary, RunExtras, Scenario, run_scenario_with,
+};
 use tandem_exec::user::UserModel;
 
 /// Flags of `tandem run`.
@@ -66,6 +69,29 @@ pub struct RunArgs {
     /// Most episodes accepted by --episodes.
     #[arg(long, default_value_t = DEFAULT_MAX_EPISODES)]
     max_episodes: usize,
+    /// Learn the user instead of being told: the planner starts from the uniform prior (or the
+    /// --user-file's posterior) over the six profiles and updates it after every action; --user
+    /// is then only the simulated person. The belief carries over from episode to episode.
+    #[arg(long)]
+    adapt: bool,
+    /// How the adaptive planner acts on its belief: qmdp, thompson, top or top:H.
+    #[arg(long, default_value = "qmdp", value_parser = tandem_exec::belief::Choice::parse)]
+    choice: tandem_exec::belief::Choice,
+    /// The robot's memory of this person (implies --adapt): read at the start if it exists (a
+    /// new person starts from the uniform prior), rewritten atomically after every episode.
+    #[arg(long)]
+    user_file: Option<PathBuf>,
+}
+
+/// Reads a user file (`None`: it does not exist yet, a new person).
+fn read_user_file(path: &std::path::Path, limit: u64) -> Result<Option<UserFile>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    files::check_input_file(path, limit, "--user-file")?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("--user-file {}: cannot read", path.display()))?;
+    Ok(Some(UserFile::parse(&text, &path.display().to_string())?))
 }
 
 /// Creates the episode log: the --log file (no clobber without --force), or a fresh
@@ -111,6 +137,12 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             .collect();
         crate::report::check_report_dir(dir, &prefixes, args.force)?;
     }
+    let adapt = args.adapt || args.user_file.is_some();
+    // A corrupt or foreign user file is reported before anything runs.
+    let user_file = match &args.user_file {
+        Some(p) => read_user_file(p, args.max_input_bytes)?,
+        None => None,
+    };
     // A bad robot is reported before anything is learned or written.
     tandem_control::Robot::from_spec(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
@@ -142,6 +174,37 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         robot: args.robot.clone(),
         ..Scenario::default()
     };
+    let prior = UserBelief::uniform();
+    let mut visits = user_file.as_ref().map_or(0, |f| f.episodes);
+    let mut adaptive = if adapt {
+        let start = match &user_file {
+            Some(f) => f.belief().map_err(anyhow::Error::msg)?,
+            None => prior,
+        };
+        let cfg = AdaptConfig {
+            choice: args.choice,
+            ..AdaptConfig::default()
+        };
+        let mut a = AdaptivePlanner::new(start, cfg, args.seed)?;
+        if user_file.is_some() {
+            // A new visit of a known person: the memory fades a little toward the prior.
+            a.new_episode(&prior, args.seed);
+        }
+        if !args.quiet {
+            files::out(&format!(
+                "belief at the start ({}): {}\n",
+                if user_file.is_some() {
+                    format!("from {} visits", visits)
+                } else {
+                    "a new person, uniform prior".to_string()
+                },
+                a.belief().describe(3)
+            ))?;
+        }
+        Some(a)
+    } else {
+        None
+    };
     let mut fitted_all = true;
     let mut log_failures = Vec::new();
     for i in 0..args.episodes {
@@ -159,7 +222,12 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 }
             });
         }
-        let out = run_scenario(
+        if let Some(a) = adaptive.as_mut()
+            && i > 0
+        {
+            a.new_episode(&prior, seed);
+        }
+        let out = run_scenario_with(
             &lib,
             &sc,
             seed,
@@ -168,7 +236,22 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 trace: args.report.is_some(),
                 speak: args.speak,
             }),
+            adaptive.as_mut(),
         )?;
+        if let Some(a) = &adaptive {
+            visits += 1;
+            files::out(&format!(
+                "belief after seed {seed}: {} (acts for {})\n",
+                a.belief().describe(3),
+                a.acting()
+            ))?;
+            if let Some(p) = &args.user_file {
+                // The person's memory is this command's own state: rewritten atomically.
+                let f = UserFile::new(a.belief(), visits);
+                tandem_motion::io::write_file(p, f.to_json().as_bytes(), true)
+                    .with_context(|| format!("--user-file {}", p.display()))?;
+            }
+        }
         if let Some(e) = &out.log_error {
             eprintln!(
                 "error: the log {} could not be written completely: {e}",

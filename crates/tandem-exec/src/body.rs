@@ -1349,6 +1349,10 @@ impl Body for SimBody<'_> {
         self.speaker.say(text)
     }
 
+    fn heard(&mut self) -> Vec<tandem_sim::UserRemark> {
+        self.world.drain_heard().map(|(_, r)| r).collect()
+    }
+
     fn truly_fitted(&self) -> bool {
         self.world.is_fitted()
             && self.world.gripper() != GripperState::Closed

@@ -11,6 +11,7 @@
 //! executive must see and recover from), or a clear reason ([`EndReason`]).
 
 use crate::abstraction::Predicates;
+use crate::belief::{AdaptivePlanner, Evidence};
 use crate::dispatch::{Dispatch, Primitive, Schema, dispatch};
 use crate::log::{EndReason, EpisodeLog, PredictedOutcome, Record};
 use crate::monitor::Trip;
@@ -57,6 +58,10 @@ pub trait Body {
     /// Tells the user something (the simulated user hears asks and informs); returns whether it
     /// was also spoken aloud.
     fn utter(&mut self, schema: Schema, text: &str) -> bool;
+    /// What the user said since the last call (the speech recognizer's output).
+    fn heard(&mut self) -> Vec<tandem_sim::UserRemark> {
+        Vec::new()
+    }
     /// Ground truth: is the shoe on the foot and released?
     fn truly_fitted(&self) -> bool;
     /// Ground-truth counters for the summary: (scares, pull-offs).
@@ -104,14 +109,18 @@ impl Default for ExecConfig {
 /// The nominal plan: follow the policy from the initial state along the most probable outcome of
 /// each action until the goal (at most `max_len` actions). This is the "fixed plan" baseline.
 pub fn nominal_plan(policy: &mut Policy, max_len: usize) -> Vec<usize> {
-    let mut s = policy.task().init.clone();
+    nominal_plan_with(&mut Planner::Told(policy), max_len)
+}
+
+fn nominal_plan_with(planner: &mut Planner<'_>, max_len: usize) -> Vec<usize> {
+    let mut s = planner.task().init.clone();
     let mut plan = Vec::new();
-    while plan.len() < max_len && !policy.task().is_goal(&s) {
-        let Some(a) = policy.best_action(&s) else {
+    while plan.len() < max_len && !planner.task().is_goal(&s) {
+        let Some(a) = planner.best_action(&s) else {
             break;
         };
         plan.push(a);
-        match successors(policy.task(), a, &s).into_iter().next() {
+        match successors(planner.task(), a, &s).into_iter().next() {
             Some(x) => s = x.state,
             None => break,
         }
@@ -130,6 +139,31 @@ fn achieved(schema: Schema, p: &Predicates) -> bool {
     }
 }
 
+/// What chooses the actions: the policy of a told user model, or a belief over the profiles.
+pub enum Planner<'a> {
+    /// The solved task of the told user model.
+    Told(&'a mut Policy),
+    /// The adaptive planner: a belief over the six profiles, updated after every action.
+    Adaptive(&'a mut AdaptivePlanner),
+}
+
+impl Planner<'_> {
+    /// The model whose predictions the outcomes are compared with.
+    fn task(&self) -> &Task {
+        match self {
+            Planner::Told(p) => p.task(),
+            Planner::Adaptive(a) => a.task(),
+        }
+    }
+
+    fn best_action(&mut self, s: &State) -> Option<usize> {
+        match self {
+            Planner::Told(p) => p.best_action(s),
+            Planner::Adaptive(a) => a.best_action(s),
+        }
+    }
+}
+
 /// Runs one episode. `policy` is the solved task for `cfg.user_model`; it is consulted (and, for
 /// states it never saw, extended) after every outcome.
 pub fn run_episode(
@@ -138,6 +172,19 @@ pub fn run_episode(
     cfg: &ExecConfig,
     log: &mut EpisodeLog,
 ) -> EpisodeSummary {
+    run_episode_with(Planner::Told(policy), body, cfg, log)
+}
+
+/// Runs one episode with `planner` (see [`run_episode`]); an adaptive planner's belief is updated
+/// after every action from what the robot perceived (the outcome's observable facts and what the
+/// user said), and each update is logged ([`Record::Belief`]).
+pub fn run_episode_with(
+    mut planner: Planner<'_>,
+    body: &mut dyn Body,
+    cfg: &ExecConfig,
+    log: &mut EpisodeLog,
+) -> EpisodeSummary {
+    let policy = &mut planner;
     let task: Task = policy.task().clone();
     let wall = std::time::Instant::now();
     log.restart_clock();
@@ -164,7 +211,7 @@ pub fn run_episode(
     let fixed: Vec<usize> = if cfg.replanning {
         Vec::new()
     } else {
-        nominal_plan(policy, cfg.max_actions)
+        nominal_plan_with(policy, cfg.max_actions)
     };
     let mut memory = Memory::default();
     let mut pred = body.observe();
@@ -251,7 +298,7 @@ pub fn run_episode(
             break;
         };
         let name = task.actions[a].name.clone();
-        let predicted = successors(&task, a, &state);
+        let predicted = successors(policy.task(), a, &state);
         let d = match dispatch(&name) {
             Ok(d) => d,
             Err(e) => {
@@ -364,6 +411,46 @@ pub fn run_episode(
         );
         let observed = facts.to_state(&pred, &memory);
         let verdict = compare(&predicted, &observed);
+        let heard = body.heard();
+        for r in &heard {
+            log.push(
+                body.now(),
+                Record::Heard {
+                    remark: r.name().to_string(),
+                    text: r.text().to_string(),
+                },
+            );
+        }
+        if let Planner::Adaptive(ad) = policy {
+            let before_top = ad.belief().top().0;
+            let note = ad.learn(&Evidence {
+                action: a,
+                before: &state,
+                after: &observed,
+                motion: schema.is_motion(),
+                inform: schema == Schema::Inform,
+                speed,
+                near_user: matches!(
+                    schema,
+                    Schema::ApproachFoot | Schema::InsertFoot | Schema::ReleaseShoe
+                ),
+                heard: &heard,
+            });
+            let (top, top_prob) = note.belief.top();
+            if !note.why.is_empty() || top != before_top {
+                log.push(
+                    body.now(),
+                    Record::Belief {
+                        after: name.clone(),
+                        top: top.to_string(),
+                        top_prob,
+                        acting: note.acting.to_string(),
+                        posterior: note.belief.describe(crate::belief::N_PROFILES),
+                        why: note.why,
+                    },
+                );
+            }
+        }
         log.push(
             body.now(),
             Record::Outcome {

@@ -26,6 +26,8 @@
 #![warn(missing_docs)]
 
 pub mod abstraction;
+pub mod adapt;
+pub mod belief;
 pub mod body;
 pub mod dispatch;
 pub mod executive;

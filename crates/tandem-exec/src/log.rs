@@ -152,6 +152,28 @@ pub enum Record {
         /// The next action the policy gives in the observed state.
         next_action: Option<String>,
     },
+    /// Something the user said, as the speech recognizer heard it.
+    Heard {
+        /// The remark's name (`no_need_to_tell`, `what_are_you_doing`).
+        remark: String,
+        /// What was said.
+        text: String,
+    },
+    /// The adaptive planner updated its belief about the user (`--adapt`).
+    Belief {
+        /// The action whose outcome was the evidence.
+        after: String,
+        /// The most probable profile now.
+        top: String,
+        /// Its probability.
+        top_prob: f64,
+        /// The profile whose policy the planner follows now.
+        acting: String,
+        /// The whole posterior, most probable first (`slow,informative 0.71, ...`).
+        posterior: String,
+        /// The evidence, in words.
+        why: Vec<String>,
+    },
     /// A safety bound was exceeded (fails experiments).
     SafetyViolation {
         /// Which bound (`ee_speed_near_foot`, `contact_force`).

@@ -73,6 +73,23 @@ pub fn narrate(l: &LogLine) -> Option<String> {
             "plan:  replanning ({reason}); next: {}",
             next_action.as_deref().unwrap_or("none")
         ),
+        Record::Heard { text, .. } => format!("heard: \"{text}\""),
+        Record::Belief {
+            top,
+            top_prob,
+            acting,
+            why,
+            ..
+        } => {
+            let why = if why.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", why.join("; "))
+            };
+            format!(
+                "robot: now believes the user is {top} (p = {top_prob:.2}), acts for {acting}{why}"
+            )
+        }
         Record::SafetyViolation { what, value, bound } => {
             format!("SAFETY VIOLATION: {what} = {value:.3} > {bound:.3}")
         }

@@ -2,7 +2,7 @@
 //! simulated world and user, run by the executive.
 
 use crate::body::{BodyError, SimBody};
-use crate::executive::{ExecConfig, run_episode};
+use crate::executive::{ExecConfig, Planner, run_episode_with};
 use crate::log::{EpisodeLog, LogLine};
 use crate::planner::PlannerError;
 use crate::speech::Speaker;
@@ -30,6 +30,9 @@ pub enum SystemError {
     /// The controller rejected its configuration.
     #[error(transparent)]
     Body(#[from] BodyError),
+    /// The adaptive planner could not be built.
+    #[error(transparent)]
+    Belief(#[from] crate::belief::BeliefError),
     /// The robot could not be loaded.
     #[error("robot: {0}")]
     Robot(#[from] tandem_control::UrdfError),
@@ -136,8 +139,28 @@ pub fn run_scenario(
     seed: u64,
     extras: Option<RunExtras>,
 ) -> Result<EpisodeOutput, SystemError> {
+    run_scenario_with(lib, sc, seed, extras, None)
+}
+
+/// Runs one seeded episode of `sc` with the adaptive planner `adaptive` (its belief, carried from
+/// earlier episodes with the same user, is updated during the episode; `sc.user_model` is only
+/// logged), or with the told model's policy when `None`.
+pub fn run_scenario_with(
+    lib: &PrimitiveLibrary,
+    sc: &Scenario,
+    seed: u64,
+    extras: Option<RunExtras>,
+    adaptive: Option<&mut crate::belief::AdaptivePlanner>,
+) -> Result<EpisodeOutput, SystemError> {
     let extras = extras.unwrap_or_default();
-    let mut policy = crate::planner::solve(sc.user_model)?;
+    let mut told_policy;
+    let planner = match adaptive {
+        Some(a) => Planner::Adaptive(a),
+        None => {
+            told_policy = crate::planner::solve(sc.user_model)?;
+            Planner::Told(&mut told_policy)
+        }
+    };
     let mut cfg = if sc.random_scene {
         WorldConfig::with_random_scene(seed)
     } else {
@@ -166,7 +189,7 @@ pub fn run_scenario(
         max_time: sc.max_time,
         ..ExecConfig::default()
     };
-    let summary = run_episode(&mut policy, &mut body, &ec, &mut log);
+    let summary = run_episode_with(planner, &mut body, &ec, &mut log);
     Ok(EpisodeOutput {
         summary,
         trace: body.take_trace(),

@@ -23,6 +23,50 @@ pub enum AskKind {
     HoldStill,
 }
 
+/// Something the user says that a speech recognizer picks up (what the robot *hears*: unlike the
+/// ground-truth [`EventKind`]s, remarks are a sensor channel, [`crate::World::drain_heard`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum UserRemark {
+    /// "You don't need to tell me every time": annoyance after an inform.
+    NoNeedToTell,
+    /// "What are you doing?": confusion when a motion starts unannounced.
+    WhatAreYouDoing,
+    /// "Too fast!": a user startled by a fast motion.
+    TooFast,
+    /// "You can go a bit faster": a user tired by a slow motion.
+    GoFaster,
+}
+
+impl UserRemark {
+    /// Both remarks.
+    pub const ALL: [UserRemark; 4] = [
+        UserRemark::NoNeedToTell,
+        UserRemark::WhatAreYouDoing,
+        UserRemark::TooFast,
+        UserRemark::GoFaster,
+    ];
+
+    /// What the user says.
+    pub fn text(self) -> &'static str {
+        match self {
+            UserRemark::NoNeedToTell => "you don't need to tell me every time",
+            UserRemark::WhatAreYouDoing => "what are you doing?",
+            UserRemark::TooFast => "too fast!",
+            UserRemark::GoFaster => "you can go a bit faster",
+        }
+    }
+
+    /// Snake-case name, for logs and files.
+    pub fn name(self) -> &'static str {
+        match self {
+            UserRemark::NoNeedToTell => "no_need_to_tell",
+            UserRemark::WhatAreYouDoing => "what_are_you_doing",
+            UserRemark::TooFast => "too_fast",
+            UserRemark::GoFaster => "go_faster",
+        }
+    }
+}
+
 /// Why a grasp failed (see [`crate::World::last_grasp_failure`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum GraspFailure {

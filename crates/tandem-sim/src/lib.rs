@@ -58,7 +58,7 @@ pub mod world;
 
 pub use config::{GripperConfig, Scene, SceneRanges, WorldConfig};
 pub use error::SimError;
-pub use events::{AskKind, Event, EventKind, GraspFailure, ScareCause, Stats};
+pub use events::{AskKind, Event, EventKind, GraspFailure, ScareCause, Stats, UserRemark};
 pub use foot::{FootConfig, FootMode};
 pub use geom::{FramePose, Pose};
 pub use perception::{Measurement, PerceptionConfig};

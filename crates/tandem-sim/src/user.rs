@@ -28,7 +28,7 @@
 //! `domains/shoe-fitting/domain.ppddl` (which assumes e.g. 0.8 compliance and 0.1 / 0.3 pull-offs).
 
 use crate::error::{SimError, check_pos, check_prob, check_range};
-use crate::events::{AskKind, EventKind, ScareCause};
+use crate::events::{AskKind, EventKind, ScareCause, UserRemark};
 use crate::foot::{Foot, FootMode};
 use rand::RngExt;
 use rand::rngs::SmallRng;
@@ -138,6 +138,19 @@ pub struct UserParams {
     pub pull_off_delay: [f64; 2],
     /// Probability that the foot goes away with a pulled-off shoe.
     pub pull_off_foot_away_prob: f64,
+    /// Probability that a non-informative user remarks on an inform ("you don't need to tell me").
+    pub remark_annoyed_prob: f64,
+    /// Probability that an informative user asks "what are you doing?" when a motion starts
+    /// unannounced.
+    pub remark_confused_prob: f64,
+    /// Probability of the same remarks from the other kind of user (a remark is a noisy cue).
+    pub remark_stray_prob: f64,
+    /// Probability that a user startled by a fast motion says "too fast!".
+    pub remark_startled_prob: f64,
+    /// Probability that a user bored by a slow motion says "you can go a bit faster".
+    pub remark_bored_prob: f64,
+    /// Seconds of boredom within one motion before that remark may come, s.
+    pub remark_bored_after: f64,
 }
 
 impl Default for UserParams {
@@ -147,7 +160,8 @@ impl Default for UserParams {
     /// a push above 20 N makes the foot withdraw at 20 /s per unit excess;
     /// fidget 0.01 /s + 0.02 /s^2 * fatigue for 3 s on average; drop 0.002 /s + 0.005 /s^2 * fatigue;
     /// compliance 0.7 (bring back) and 0.65 (hold still) after 0.7 s (median); spontaneous return
-    /// 0.03 /s; pull-off 0.2 (hurried 0.4) after 0.5-2.5 s, foot away with it in 40 % of the cases.
+    /// 0.03 /s; pull-off 0.2 (hurried 0.4) after 0.5-2.5 s, foot away with it in 40 % of the cases;
+    /// remarks 0.6 (annoyed, confused) and 0.03 (stray), 0.5 (startled), 0.5 (bored, after 2 s).
     fn default() -> Self {
         UserParams {
             comfort_speed: [0.16, 0.26, 0.50],
@@ -181,6 +195,12 @@ impl Default for UserParams {
             hurried_distance: 0.25,
             pull_off_delay: [0.5, 2.5],
             pull_off_foot_away_prob: 0.4,
+            remark_annoyed_prob: 0.6,
+            remark_confused_prob: 0.6,
+            remark_stray_prob: 0.03,
+            remark_startled_prob: 0.5,
+            remark_bored_prob: 0.5,
+            remark_bored_after: 2.0,
         }
     }
 }
@@ -247,6 +267,12 @@ impl UserParams {
         check_prob("user.pull_off_prob", self.pull_off_prob)?;
         check_prob("user.pull_off_prob_hurried", self.pull_off_prob_hurried)?;
         check_prob("user.pull_off_foot_away_prob", self.pull_off_foot_away_prob)?;
+        check_prob("user.remark_annoyed_prob", self.remark_annoyed_prob)?;
+        check_prob("user.remark_confused_prob", self.remark_confused_prob)?;
+        check_prob("user.remark_stray_prob", self.remark_stray_prob)?;
+        check_prob("user.remark_startled_prob", self.remark_startled_prob)?;
+        check_prob("user.remark_bored_prob", self.remark_bored_prob)?;
+        check_pos("user.remark_bored_after", self.remark_bored_after)?;
         check_range("user.pull_off_delay[0]", self.pull_off_delay[0], 0.0, 1e3)?;
         check_range(
             "user.pull_off_delay[1]",
@@ -327,6 +353,10 @@ pub(crate) struct User {
     pub profile: UserProfile,
     pub params: UserParams,
     rng: SmallRng,
+    /// The remarks' own stream (drawing from `rng` would change every later reaction).
+    remark_rng: SmallRng,
+    /// Remarks said since the world last collected them (time, remark).
+    pub said: Vec<(f64, UserRemark)>,
     scare: Hazard,
     push: Hazard,
     fidget: Hazard,
@@ -337,6 +367,9 @@ pub(crate) struct User {
     still_since: f64,
     segment_start: f64,
     segment_peak: f64,
+    /// Seconds the user has been bored in this motion; the bored remark was considered once.
+    segment_bored: f64,
+    bored_remarked: bool,
     unannounced: bool,
     told_at: Option<f64>,
     pub fatigue: f64,
@@ -346,10 +379,17 @@ pub(crate) struct User {
 }
 
 impl User {
-    pub(crate) fn new(profile: UserProfile, params: UserParams, mut rng: SmallRng) -> User {
+    pub(crate) fn new(
+        profile: UserProfile,
+        params: UserParams,
+        mut rng: SmallRng,
+        remark_rng: SmallRng,
+    ) -> User {
         User {
             profile,
             params,
+            remark_rng,
+            said: Vec::new(),
             scare: Hazard::new(&mut rng),
             push: Hazard::new(&mut rng),
             fidget: Hazard::new(&mut rng),
@@ -361,6 +401,8 @@ impl User {
             still_since: 0.0,
             segment_start: 0.0,
             segment_peak: 0.0,
+            segment_bored: 0.0,
+            bored_remarked: false,
             unannounced: false,
             told_at: None,
             fatigue: 0.0,
@@ -379,6 +421,23 @@ impl User {
         self.params.reaction_time_median * (self.params.reaction_time_log_sigma * n).exp()
     }
 
+    /// Says `remark` with probability `p_own` if `own` (the user's kind of situation), else with
+    /// the stray probability.
+    fn maybe_remark(&mut self, t: f64, own: bool, p_own: f64, remark: UserRemark) {
+        let p = if own {
+            p_own
+        } else {
+            self.params.remark_stray_prob
+        };
+        if self.remark_rng.random::<f64>() < p {
+            // Nobody listening: keep the latest few only.
+            if self.said.len() >= 64 {
+                self.said.remove(0);
+            }
+            self.said.push((t, remark));
+        }
+    }
+
     /// The user hears an utterance; returns the event to record.
     pub(crate) fn hear(&mut self, ask: Option<AskKind>, t: f64, foot: &Foot) -> EventKind {
         let Some(kind) = ask else {
@@ -386,6 +445,8 @@ impl User {
             if !self.profile.informative {
                 self.fatigue += self.params.inform_annoyance;
             }
+            let p = self.params.remark_annoyed_prob;
+            self.maybe_remark(t, !self.profile.informative, p, UserRemark::NoNeedToTell);
             return EventKind::Informed;
         };
         let (slot, p) = match kind {
@@ -445,9 +506,16 @@ impl User {
                 if t - self.still_since >= p.motion_still_time || self.segment_start == 0.0 {
                     self.segment_start = t;
                     self.segment_peak = 0.0;
+                    self.segment_bored = 0.0;
+                    self.bored_remarked = false;
                     let told = self.told_at.is_some_and(|tt| t - tt <= p.inform_valid_for);
                     self.unannounced = self.profile.informative && !told;
                     self.told_at = None;
+                    if !told {
+                        let own = self.profile.informative;
+                        let pc = p.remark_confused_prob;
+                        self.maybe_remark(t, own, pc, UserRemark::WhatAreYouDoing);
+                    }
                 }
             }
             self.segment_peak = self.segment_peak.max(inp.ee_speed);
@@ -464,6 +532,11 @@ impl User {
             let bored = p.bored_speed[speed_index(self.profile.speed)];
             if self.moving && t - self.segment_start > p.tiring_grace && self.segment_peak < bored {
                 self.fatigue += dt;
+                self.segment_bored += dt;
+                if self.segment_bored >= p.remark_bored_after && !self.bored_remarked {
+                    self.bored_remarked = true;
+                    self.maybe_remark(t, true, p.remark_bored_prob, UserRemark::GoFaster);
+                }
             } else if !self.moving && t - self.still_since > p.idle_grace {
                 self.fatigue += p.idle_tiring_rate * dt;
             }
@@ -480,11 +553,15 @@ impl User {
             };
             if self.scare.advance(prox * (fast + unann), dt, &mut self.rng) {
                 foot.withdraw();
-                ev(EventKind::Scared(if fast >= unann {
+                let cause = if fast >= unann {
                     ScareCause::TooFast
                 } else {
                     ScareCause::Unannounced
-                }));
+                };
+                if cause == ScareCause::TooFast {
+                    self.maybe_remark(t, true, p.remark_startled_prob, UserRemark::TooFast);
+                }
+                ev(EventKind::Scared(cause));
             }
         }
         // A push that hurts: the foot is pulled away, whatever the robot is doing.
@@ -641,6 +718,7 @@ mod tests {
             UserProfile::default(),
             params,
             SmallRng::seed_from_u64(seed + 1000),
+            SmallRng::seed_from_u64(seed + 2000),
         );
         foot.withdraw();
         let mut t = 0.0;
@@ -705,7 +783,12 @@ mod tests {
             ..UserParams::default()
         };
         let mut foot = Foot::new(FootConfig::default(), rest());
-        let mut user = User::new(UserProfile::default(), p, SmallRng::seed_from_u64(5));
+        let mut user = User::new(
+            UserProfile::default(),
+            p,
+            SmallRng::seed_from_u64(5),
+            SmallRng::seed_from_u64(6),
+        );
         let (mut pulls, mut away, n) = (0, 0, 1000);
         let mut t = 0.0;
         for _ in 0..n {
@@ -768,5 +851,70 @@ mod tests {
             ..UserParams::default()
         };
         assert!(p.validate().is_err());
+    }
+
+    /// Remarks of `n` users of `profile`: after an inform, and during a slow (0.1 m/s) motion of
+    /// 6 s in front of the foot, counted per remark.
+    fn remarks(profile: UserProfile, n: u64) -> std::collections::HashMap<UserRemark, usize> {
+        let mut counts = std::collections::HashMap::new();
+        for seed in 0..n {
+            let mut foot = Foot::new(FootConfig::default(), rest());
+            let mut user = User::new(
+                profile,
+                UserParams::calm(),
+                SmallRng::seed_from_u64(seed),
+                SmallRng::seed_from_u64(seed + 10_000),
+            );
+            let _ = user.hear(None, 0.0, &foot);
+            // An unannounced motion (the inform expired) that bores anyone but a slow user.
+            let mut t = 20.0;
+            for _ in 0..6000 {
+                t += 1e-3;
+                let inp = UserInput {
+                    t,
+                    dt: 1e-3,
+                    ee_speed: 0.1,
+                    dist_to_foot: 0.3,
+                    contact_force: 0.0,
+                };
+                let _ = user.step(&inp, &mut foot, &mut |_| {});
+            }
+            for (_, r) in user.said.drain(..) {
+                *counts.entry(r).or_insert(0) += 1;
+            }
+        }
+        counts
+    }
+
+    #[test]
+    fn users_say_what_they_think_at_the_configured_rates() {
+        let n = 400;
+        let p = UserParams::default();
+        let rate = |c: &std::collections::HashMap<UserRemark, usize>, r| {
+            *c.get(&r).unwrap_or(&0) as f64 / n as f64
+        };
+        // Binomial(400, 0.6): std 0.025; (400, 0.03): std 0.009.
+        let quiet = remarks(
+            UserProfile {
+                speed: Speed::Quick,
+                informative: false,
+            },
+            n,
+        );
+        assert!((rate(&quiet, UserRemark::NoNeedToTell) - p.remark_annoyed_prob).abs() < 0.1);
+        assert!((rate(&quiet, UserRemark::WhatAreYouDoing) - p.remark_stray_prob).abs() < 0.04);
+        assert!((rate(&quiet, UserRemark::GoFaster) - p.remark_bored_prob).abs() < 0.1);
+        let talky = remarks(
+            UserProfile {
+                speed: Speed::Slow,
+                informative: true,
+            },
+            n,
+        );
+        assert!((rate(&talky, UserRemark::NoNeedToTell) - p.remark_stray_prob).abs() < 0.04);
+        assert!((rate(&talky, UserRemark::WhatAreYouDoing) - p.remark_confused_prob).abs() < 0.1);
+        // A slow user is never bored by a slow motion, and nobody was startled.
+        assert_eq!(rate(&talky, UserRemark::GoFaster), 0.0);
+        assert_eq!(rate(&talky, UserRemark::TooFast), 0.0);
     }
 }

@@ -9,7 +9,7 @@
 
 use crate::config::WorldConfig;
 use crate::error::SimError;
-use crate::events::{AskKind, Event, EventKind, GraspFailure, Stats};
+use crate::events::{AskKind, Event, EventKind, GraspFailure, Stats, UserRemark};
 use crate::foot::{Foot, FootMode};
 use crate::geom::{Pose, point_segment_distance};
 use crate::perception::{Camera, Measurement};
@@ -324,7 +324,7 @@ impl World {
                 f.set_rigid(faults.blocked_at_depth.is_some());
                 f
             },
-            user: User::new(profile, params, stream(1)),
+            user: User::new(profile, params, stream(1), stream(5)),
             camera: Camera::new(cfg.perception, forced, stream(2)),
             rng: stream(3),
             foot_rng: stream(4),
@@ -910,6 +910,12 @@ impl World {
     /// Events so far (oldest first), until drained.
     pub fn events(&self) -> &[Event] {
         &self.events
+    }
+
+    /// Removes and returns what the user said since the last call (time, remark): the speech
+    /// recognizer's output, a sensor channel the robot may read (unlike [`World::events`]).
+    pub fn drain_heard(&mut self) -> std::vec::Drain<'_, (f64, UserRemark)> {
+        self.user.said.drain(..)
     }
 
     /// Removes and returns the events so far.

@@ -1,0 +1,109 @@
+//! Printing `tandem experiment adapt`: one table per robot (per episode index), the per-profile
+//! shares, the mismatch condition and the checks; `--json` prints the whole report on stdout.
+
+use anyhow::Result;
+use std::io::Write;
+use std::process::ExitCode;
+use tandem_exec::adapt::{AdaptReport, Condition};
+use tandem_exec::user::UserModel;
+
+fn print_condition(out: &mut dyn Write, c: &Condition) -> std::io::Result<()> {
+    writeln!(out, "\n-- {} ({} people) --", c.name, c.visits.len())?;
+    writeln!(
+        out,
+        "{:>7} {:>10} {:>7} {:>9} {:>8} {:>7} {:>9}",
+        "episode", "preferred", "scares", "unwanted", "success", "dur[s]", "top=true"
+    )?;
+    for r in &c.per_index {
+        writeln!(
+            out,
+            "{:>7} {:>9.0}% {:>7.2} {:>9.2} {:>7.0}% {:>7.1} {:>9}",
+            r.episode,
+            100.0 * r.preferred_share,
+            r.scares,
+            r.unwanted_informs,
+            100.0 * r.success,
+            r.duration,
+            r.top_correct
+                .map(|x| format!("{:.0}%", 100.0 * x))
+                .unwrap_or_else(|| "-".into())
+        )?;
+    }
+    Ok(())
+}
+
+fn print_report(out: &mut dyn Write, rep: &AdaptReport) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "\n== Experiment adapt: learning the user (adaptive robot: {}) ==",
+        rep.choice
+    )?;
+    writeln!(
+        out,
+        "preferred = share of motions at the person's preferred speed; unwanted = informs to a non-informative person (not after repeated failures); top=true = the belief's most probable profile is the person's at the episode's end"
+    )?;
+    for c in &rep.conditions {
+        print_condition(out, c)?;
+    }
+    writeln!(
+        out,
+        "\n-- per profile, episodes 3 and later (adaptive / told / wrong) --"
+    )?;
+    writeln!(
+        out,
+        "{:<26} {:>22} {:>22}",
+        "profile", "preferred a/t/w", "scares a/t/w"
+    )?;
+    for m in UserModel::all() {
+        let n = m.to_string();
+        let r: Vec<_> = rep
+            .conditions
+            .iter()
+            .map(|c| c.mean_from(2.min(c.per_index.len().saturating_sub(1)), Some(&n)))
+            .collect();
+        writeln!(
+            out,
+            "{:<26} {:>6.0}%/{:>4.0}%/{:>4.0}%    {:>5.2}/{:>5.2}/{:>5.2}",
+            n,
+            100.0 * r[0].preferred_share,
+            100.0 * r[1].preferred_share,
+            100.0 * r[2].preferred_share,
+            r[0].scares,
+            r[1].scares,
+            r[2].scares
+        )?;
+    }
+    print_condition(out, &rep.mismatch)?;
+    for c in &rep.checks {
+        writeln!(
+            out,
+            "  [{}] {}",
+            if c.passed { "ok" } else { "FAIL" },
+            c.what
+        )?;
+    }
+    Ok(())
+}
+
+/// Prints the report (and JSON with `json`); exit 0 when every check holds, 1 otherwise.
+pub fn finish(rep: &AdaptReport, json: bool, t0: std::time::Instant) -> Result<ExitCode> {
+    let stdout = std::io::stdout();
+    let stderr = std::io::stderr();
+    if json {
+        print_report(&mut stderr.lock(), rep)?;
+        writeln!(stdout.lock(), "{}", serde_json::to_string_pretty(rep)?)?;
+    } else {
+        print_report(&mut stdout.lock(), rep)?;
+    }
+    let failed = rep.checks.iter().filter(|c| !c.passed).count();
+    let mut e = stderr.lock();
+    writeln!(e, "\ntotal wall time {:.1} s", t0.elapsed().as_secs_f64())?;
+    if failed > 0 {
+        writeln!(e, "{failed} check(s) failed")?;
+    }
+    Ok(if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(crate::files::EXIT_VERDICT)
+    })
+}

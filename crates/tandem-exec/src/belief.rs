@@ -1,0 +1,956 @@
+//! Learning the user: a belief over the six user profiles (speed alpha_u, verbosity beta_u of
+//! Canal et al., ICRA 2018), updated from the user's reactions, and a planner that acts on it.
+//!
+//! **The belief** is a posterior b(u) over the profiles u in {slow, medium, quick} x {informative,
+//! non-informative}. After every action it is updated by Bayes' rule, b'(u) ∝ b(u) L(o | u), with
+//! the likelihood L of what the robot observed:
+//!
+//! - **Outcome of a motion**: the probability the domain's outcome model of profile u gives the
+//!   observed successor's observable facts, L = Σ_{s' ~ o} P_u(s' | s, a), i.e. the model's own
+//!   statement that a motion faster than the user likes ends with the foot withdrawn (0.4 instead of
+//!   0.1 for `approach_foot`), a slower one with the foot moving about (fatigue), and so on. A
+//!   successor profile u did not predict gets `floor` (the model is not the world).
+//!   This factor is tempered (raised to `outcome_temper` ≤ 1): the hand-set probabilities are
+//!   modelling choices, not measurements (`tandem calibrate` estimates them from experience).
+//! - **What the user said** (the speech recognizer's output, [`tandem_sim::UserRemark`]): after an
+//!   inform, "you don't need to tell me" has likelihood `remark_own` for a non-informative user and
+//!   `remark_stray` for an informative one; after a motion started without an inform, "what are you
+//!   doing?" has `remark_own` for an informative user and `remark_stray` otherwise. During a
+//!   motion at speed s near the person, "too fast!" has likelihood `speed_remark_own` for the
+//!   profiles that like a slower speed than s and `speed_remark_stray` for the others; during any
+//!   motion, "you can go a bit faster" has `speed_remark_own` for the profiles that like a faster
+//!   speed than s. Silence is evidence too: 1 − own against 1 − stray.
+//!
+//! Every factor is raised to `temper` (1: plain Bayes); probabilities are kept above `min_prob`
+//! so that no profile is ever ruled out for good (a user's preferences may change with fatigue).
+//!
+//! **Acting on it** ([`Choice`]):
+//! - [`Choice::MostProbable`]: plan for the most probable profile, switching only when another one is
+//!   `hysteresis` times more probable than the one in use (no flip-flopping between near-ties);
+//! - [`Choice::Qmdp`]: the action maximising the expected Q-value under the belief,
+//!   argmax_a Σ_u b(u) Q_u(s, a) (Littman, Cassandra & Kaelbling, ICML 1995), with each Q_u from the
+//!   solved MDP of profile u; it trades the penalties of the profiles against each other but never
+//!   acts to gather information;
+//! - [`Choice::Thompson`]: posterior sampling (Thompson 1933; Strens, ICML 2000): after every update
+//!   a profile is drawn from the belief and its policy is followed, which explores in proportion to
+//!   the remaining doubt and settles on the user's policy as the belief concentrates.
+//!
+//! All six policies are solved once (value iteration over the reachable states, well under a
+//! millisecond each); a belief update plus the next choice costs microseconds (`cargo bench
+//! --bench belief`).
+//!
+//! **Memory** ([`UserFile`]): the posterior is kept between visits in a small versioned JSON file;
+//! between episodes it is pulled back toward the prior by `forget` (b ← (1 − f) b + f prior), so a
+//! changed preference is found again.
+
+use crate::outcome::Successor;
+use crate::planner::PlannerError;
+use crate::symbolic::FactMap;
+use crate::user::{Speed, UserModel};
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use tandem_mdp::Policy;
+use tandem_ppddl::{State, Task};
+use tandem_sim::UserRemark;
+
+/// Number of user profiles.
+pub const N_PROFILES: usize = 6;
+
+/// The profiles in belief order: [`UserModel::all`] (slow, medium, quick; informative first).
+pub fn profiles() -> [UserModel; N_PROFILES] {
+    let all = UserModel::all();
+    std::array::from_fn(|i| all[i])
+}
+
+/// Index of a profile in [`profiles`].
+pub fn profile_index(m: UserModel) -> usize {
+    let s = match m.speed {
+        Speed::Slow => 0,
+        Speed::Medium => 1,
+        Speed::Quick => 2,
+    };
+    2 * s + usize::from(!m.informative)
+}
+
+/// The observation model of the belief update (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReactionModel {
+    /// Likelihood of a successor the profile's model did not predict.
+    pub floor: f64,
+    /// Probability of the remark a user of the matching kind makes (annoyed after an inform,
+    /// confused by an unannounced motion).
+    pub remark_own: f64,
+    /// Probability of the same remark from the other kind of user.
+    pub remark_stray: f64,
+    /// Probability of a speed remark ("too fast!", "go faster") from a user the motion's speed
+    /// does not suit in that direction.
+    pub speed_remark_own: f64,
+    /// Probability of a speed remark from a user the speed suits (or who likes the other
+    /// direction).
+    pub speed_remark_stray: f64,
+    /// Exponent applied to the domain-outcome factor.
+    pub outcome_temper: f64,
+    /// Exponent applied to every likelihood factor (1: plain Bayes; < 1: tempered).
+    pub temper: f64,
+    /// Lower bound of every profile's probability after an update.
+    pub min_prob: f64,
+}
+
+impl Default for ReactionModel {
+    /// floor 0.02, remarks 0.5 / 0.05, speed remarks 0.3 / 0.03, outcome temper 0.5, temper 1,
+    /// min_prob 1e-4.
+    fn default() -> Self {
+        ReactionModel {
+            floor: 0.02,
+            remark_own: 0.5,
+            remark_stray: 0.05,
+            speed_remark_own: 0.3,
+            speed_remark_stray: 0.03,
+            outcome_temper: 0.5,
+            temper: 1.0,
+            min_prob: 1e-4,
+        }
+    }
+}
+
+/// A posterior over the six profiles (sums to 1).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UserBelief {
+    /// Probability of each profile, in [`profiles`] order.
+    pub p: [f64; N_PROFILES],
+}
+
+impl UserBelief {
+    /// The uniform prior (a new person: the population prior).
+    pub fn uniform() -> UserBelief {
+        UserBelief {
+            p: [1.0 / N_PROFILES as f64; N_PROFILES],
+        }
+    }
+
+    /// A prior that puts `weight` on `told` and spreads the rest evenly (what the robot was told,
+    /// held with some doubt).
+    pub fn told(told: UserModel, weight: f64) -> UserBelief {
+        let w = weight.clamp(0.0, 1.0);
+        let rest = (1.0 - w) / (N_PROFILES - 1) as f64;
+        let mut p = [rest; N_PROFILES];
+        p[profile_index(told)] = w;
+        UserBelief { p }
+    }
+
+    /// Checks that the probabilities are finite, non-negative and sum to 1 (within 1e-6).
+    pub fn validate(&self) -> Result<(), String> {
+        if self.p.iter().any(|x| !x.is_finite() || *x < 0.0) {
+            return Err(format!(
+                "probabilities must be finite and >= 0, got {:?}",
+                self.p
+            ));
+        }
+        let s: f64 = self.p.iter().sum();
+        if (s - 1.0).abs() > 1e-6 {
+            return Err(format!("probabilities must sum to 1, they sum to {s}"));
+        }
+        Ok(())
+    }
+
+    /// The most probable profile and its probability (the first on ties).
+    pub fn top(&self) -> (UserModel, f64) {
+        let mut k = 0;
+        for i in 1..N_PROFILES {
+            if self.p[i] > self.p[k] {
+                k = i;
+            }
+        }
+        (profiles()[k], self.p[k])
+    }
+
+    /// Marginal probability of each speed (slow, medium, quick).
+    pub fn speed_marginal(&self) -> [f64; 3] {
+        std::array::from_fn(|s| self.p[2 * s] + self.p[2 * s + 1])
+    }
+
+    /// Marginal probability that the user is informative.
+    pub fn informative_marginal(&self) -> f64 {
+        (0..3).map(|s| self.p[2 * s]).sum()
+    }
+
+    /// Shannon entropy, bits.
+    pub fn entropy_bits(&self) -> f64 {
+        -self
+            .p
+            .iter()
+            .filter(|&&x| x > 0.0)
+            .map(|x| x * x.log2())
+            .sum::<f64>()
+    }
+
+    /// Bayes' rule with a likelihood per profile (tempered, floored at `model.min_prob`).
+    pub fn update(&mut self, lik: &[f64; N_PROFILES], model: &ReactionModel) {
+        let mut post = [0.0; N_PROFILES];
+        for i in 0..N_PROFILES {
+            post[i] = self.p[i] * lik[i].max(1e-300).powf(model.temper);
+        }
+        let s: f64 = post.iter().sum();
+        if !(s.is_finite() && s > 0.0) {
+            return;
+        }
+        for x in post.iter_mut() {
+            *x = (*x / s).max(model.min_prob);
+        }
+        let s: f64 = post.iter().sum();
+        for (x, y) in self.p.iter_mut().zip(post) {
+            *x = y / s;
+        }
+    }
+
+    /// Pulls the belief toward `prior`: b ← (1 − f) b + f prior (between visits).
+    pub fn forget(&mut self, prior: &UserBelief, f: f64) {
+        let f = f.clamp(0.0, 1.0);
+        for (x, y) in self.p.iter_mut().zip(prior.p) {
+            *x = (1.0 - f) * *x + f * y;
+        }
+    }
+
+    /// `slow,informative 0.71, medium,informative 0.12, ...`, most probable first (top `n`).
+    pub fn describe(&self, n: usize) -> String {
+        let mut idx: Vec<usize> = (0..N_PROFILES).collect();
+        idx.sort_by(|&a, &b| self.p[b].total_cmp(&self.p[a]));
+        idx.iter()
+            .take(n)
+            .map(|&i| format!("{} {:.2}", profiles()[i], self.p[i]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// How the planner acts on the belief (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Choice {
+    /// Plan for the most probable profile; switch when another is `hysteresis` times likelier.
+    MostProbable {
+        /// Ratio another profile's probability must exceed the current one's by (≥ 1).
+        hysteresis: f64,
+    },
+    /// argmax_a Σ_u b(u) Q_u(s, a).
+    Qmdp,
+    /// Follow the policy of a profile drawn from the belief after every update.
+    Thompson,
+}
+
+impl Choice {
+    /// Parses `top`, `top:H`, `qmdp`, `thompson`.
+    pub fn parse(s: &str) -> Result<Choice, String> {
+        let l = s.trim().to_ascii_lowercase();
+        match l.as_str() {
+            "qmdp" => Ok(Choice::Qmdp),
+            "thompson" => Ok(Choice::Thompson),
+            "top" => Ok(Choice::MostProbable { hysteresis: 2.0 }),
+            _ => match l.strip_prefix("top:") {
+                Some(h) => match h.parse::<f64>() {
+                    Ok(h) if h.is_finite() && h >= 1.0 => {
+                        Ok(Choice::MostProbable { hysteresis: h })
+                    }
+                    _ => Err(format!(
+                        "bad hysteresis {h:?} in {s:?}: expected a number >= 1, e.g. top:2"
+                    )),
+                },
+                None => Err(format!(
+                    "unknown choice {s:?}: expected top, top:H (H >= 1), qmdp or thompson"
+                )),
+            },
+        }
+    }
+
+    /// `top:H`, `qmdp` or `thompson`.
+    pub fn name(&self) -> String {
+        match self {
+            Choice::MostProbable { hysteresis } => format!("top:{hysteresis}"),
+            Choice::Qmdp => "qmdp".into(),
+            Choice::Thompson => "thompson".into(),
+        }
+    }
+}
+
+/// Settings of user adaptation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdaptConfig {
+    /// How the belief is acted on.
+    pub choice: Choice,
+    /// The observation model.
+    pub model: ReactionModel,
+    /// Between episodes, the belief is pulled this far toward the prior.
+    pub forget: f64,
+}
+
+impl Default for AdaptConfig {
+    /// QMDP, the default reaction model, forget 0.05.
+    fn default() -> Self {
+        AdaptConfig {
+            choice: Choice::Qmdp,
+            model: ReactionModel::default(),
+            forget: 0.05,
+        }
+    }
+}
+
+/// What the robot learned from one action: the evidence and the belief after it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BeliefNote {
+    /// The belief after the update.
+    pub belief: UserBelief,
+    /// Why it changed (the evidence, in words); empty when nothing was learned.
+    pub why: Vec<String>,
+    /// The profile the planner now acts for (the acting policy).
+    pub acting: UserModel,
+}
+
+/// What happened in one action, as the robot perceived it (no ground truth).
+#[derive(Clone, Copy, Debug)]
+pub struct Evidence<'a> {
+    /// The ground action executed.
+    pub action: usize,
+    /// The state it was executed in.
+    pub before: &'a State,
+    /// The observed successor.
+    pub after: &'a State,
+    /// Whether it was a motion.
+    pub motion: bool,
+    /// Whether it was an inform.
+    pub inform: bool,
+    /// The motion's speed.
+    pub speed: Option<Speed>,
+    /// Whether the motion ran near the person (approach, insertion, release).
+    pub near_user: bool,
+    /// What the user said during and right after it.
+    pub heard: &'a [UserRemark],
+}
+
+/// Errors building the adaptive planner.
+#[derive(Debug, thiserror::Error)]
+pub enum BeliefError {
+    /// A profile's task did not load or solve.
+    #[error(transparent)]
+    Planner(#[from] PlannerError),
+    /// The six tasks do not share facts and actions (the user model must enter only through the
+    /// rewards and probabilities).
+    #[error("the profiles' tasks differ in {0}: the belief needs one state space")]
+    Mismatch(&'static str),
+}
+
+/// Six solved profiles and a belief over them: the planner of an adaptive executive.
+#[derive(Debug)]
+pub struct AdaptivePlanner {
+    policies: Vec<Policy>,
+    facts: FactMap,
+    belief: UserBelief,
+    acting: usize,
+    cfg: AdaptConfig,
+    rng: SmallRng,
+    /// Q_u(s, a) per state: (action, Q of each profile).
+    q_cache: HashMap<State, Vec<(usize, [f64; N_PROFILES])>>,
+}
+
+impl AdaptivePlanner {
+    /// Solves the six embedded profiles and starts from `prior`; `seed` drives posterior sampling.
+    pub fn new(prior: UserBelief, cfg: AdaptConfig, seed: u64) -> Result<Self, BeliefError> {
+        let policies = profiles()
+            .iter()
+            .map(|&m| crate::planner::solve(m))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::from_policies(policies, prior, cfg, seed)
+    }
+
+    /// From six solved policies in [`profiles`] order (they must share facts and actions).
+    pub fn from_policies(
+        policies: Vec<Policy>,
+        prior: UserBelief,
+        cfg: AdaptConfig,
+        seed: u64,
+    ) -> Result<Self, BeliefError> {
+        if policies.len() != N_PROFILES {
+            return Err(BeliefError::Mismatch("number (six profiles needed)"));
+        }
+        let t0 = policies[0].task();
+        for p in &policies[1..] {
+            let t = p.task();
+            if t.facts != t0.facts {
+                return Err(BeliefError::Mismatch("facts"));
+            }
+            if t.actions.len() != t0.actions.len()
+                || t.actions
+                    .iter()
+                    .zip(&t0.actions)
+                    .any(|(a, b)| a.name != b.name)
+            {
+                return Err(BeliefError::Mismatch("actions"));
+            }
+        }
+        let facts = FactMap::new(t0).map_err(PlannerError::from)?;
+        let mut me = AdaptivePlanner {
+            policies,
+            facts,
+            belief: prior,
+            acting: 0,
+            cfg,
+            rng: SmallRng::seed_from_u64(seed ^ 0xbe11_ef00_u64),
+            q_cache: HashMap::new(),
+        };
+        me.acting = me.pick_acting(None);
+        Ok(me)
+    }
+
+    /// The current belief.
+    pub fn belief(&self) -> &UserBelief {
+        &self.belief
+    }
+
+    /// The profile whose policy the planner follows (and whose model predicts outcomes).
+    pub fn acting(&self) -> UserModel {
+        profiles()[self.acting]
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &AdaptConfig {
+        &self.cfg
+    }
+
+    /// The task of the acting profile (predictions and the log use it).
+    pub fn task(&self) -> &Task {
+        self.policies[self.acting].task()
+    }
+
+    /// Starts a new episode (a new visit): forgets toward `prior` and re-picks the acting profile.
+    pub fn new_episode(&mut self, prior: &UserBelief, seed: u64) {
+        self.belief.forget(prior, self.cfg.forget);
+        self.rng = SmallRng::seed_from_u64(seed ^ 0xbe11_ef00_u64);
+        self.acting = self.pick_acting(None);
+    }
+
+    fn pick_acting(&mut self, current: Option<usize>) -> usize {
+        let b = &self.belief.p;
+        let top = profile_index(self.belief.top().0);
+        match self.cfg.choice {
+            Choice::Thompson => {
+                let u: f64 = self.rng.random();
+                let mut acc = 0.0;
+                for (i, &x) in b.iter().enumerate() {
+                    acc += x;
+                    if u < acc {
+                        return i;
+                    }
+                }
+                N_PROFILES - 1
+            }
+            Choice::MostProbable { hysteresis } => match current {
+                Some(c) if b[top] <= hysteresis * b[c] => c,
+                _ => top,
+            },
+            Choice::Qmdp => top,
+        }
+    }
+
+    /// Q_u(s, a) for every applicable action and profile (cached per state): the expected reward
+    /// of the outcome plus the profile's value of the successor (the goal's terminal reward at a
+    /// goal).
+    fn q_row(&mut self, s: &State) -> &[(usize, [f64; N_PROFILES])] {
+        if !self.q_cache.contains_key(s) {
+            let applicable: Vec<usize> = self.policies[0].task().applicable(s).collect();
+            let mut row = Vec::with_capacity(applicable.len());
+            for a in applicable {
+                let mut q = [0.0; N_PROFILES];
+                for (u, pol) in self.policies.iter_mut().enumerate() {
+                    let outcomes: Vec<(f64, State, f64)> = pol.task().actions[a]
+                        .outcomes
+                        .iter()
+                        .filter(|o| o.prob > 0.0)
+                        .map(|o| {
+                            let (next, r) = o.apply(s);
+                            (o.prob, next, r)
+                        })
+                        .collect();
+                    let mut total = 0.0;
+                    for (prob, next, r) in outcomes {
+                        let v = if pol.task().is_goal(&next) {
+                            pol.task().goal_reward
+                        } else {
+                            pol.value(&next).unwrap_or(f64::NEG_INFINITY)
+                        };
+                        total += prob * (r + v);
+                    }
+                    q[u] = total;
+                }
+                row.push((a, q));
+            }
+            self.q_cache.insert(s.clone(), row);
+        }
+        &self.q_cache[s]
+    }
+
+    /// The action to take in `s` under the belief (see [`Choice`]); `None` at a goal or a state
+    /// without an action.
+    pub fn best_action(&mut self, s: &State) -> Option<usize> {
+        match self.cfg.choice {
+            Choice::Qmdp => {
+                if self.policies[0].task().is_goal(s) {
+                    return None;
+                }
+                let b = self.belief.p;
+                self.q_row(s)
+                    .iter()
+                    .map(|(a, q)| (*a, q.iter().zip(b).map(|(q, b)| q * b).sum::<f64>()))
+                    .filter(|(_, v)| v.is_finite())
+                    .fold(None, |best: Option<(usize, f64)>, (a, v)| match best {
+                        Some((_, bv)) if bv >= v - 1e-9 => best,
+                        _ => Some((a, v)),
+                    })
+                    .map(|(a, _)| a)
+            }
+            _ => self.policies[self.acting].best_action(s),
+        }
+    }
+
+    /// The likelihood of the evidence under each profile (see the module doc), and why, in words.
+    pub fn likelihood(&self, ev: &Evidence<'_>) -> ([f64; N_PROFILES], Vec<String>) {
+        let m = &self.cfg.model;
+        let mut lik = [1.0; N_PROFILES];
+        let mut why = Vec::new();
+        let name = &self.policies[0].task().actions[ev.action].name;
+        if ev.motion {
+            let mut l = [0.0; N_PROFILES];
+            for (u, pol) in self.policies.iter().enumerate() {
+                let succ: Vec<Successor> =
+                    crate::outcome::successors(pol.task(), ev.action, ev.before);
+                let p: f64 = succ
+                    .iter()
+                    .filter(|x| self.facts.same_observables(&x.state, ev.after))
+                    .map(|x| x.prob)
+                    .sum();
+                l[u] = if p > 0.0 { p } else { m.floor }.powf(m.outcome_temper);
+            }
+            let (lo, hi) = l
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+            if hi > lo + 1e-12 {
+                let best = (0..N_PROFILES).filter(|&u| l[u] >= hi - 1e-12);
+                let speeds: Vec<String> = {
+                    let mut v: Vec<String> =
+                        best.map(|u| profiles()[u].speed.to_string()).collect();
+                    v.dedup();
+                    v
+                };
+                why.push(format!(
+                    "the outcome of {name} is likeliest ({hi:.2} against {lo:.2}) for a user who likes {}",
+                    speeds.join(" or ")
+                ));
+            }
+            for u in 0..N_PROFILES {
+                lik[u] *= l[u];
+            }
+        }
+        let remark = |r: UserRemark| ev.heard.contains(&r);
+        if let Some(sp) = ev.speed.filter(|_| ev.motion) {
+            let rank = |s: Speed| Speed::ALL.iter().position(|&x| x == s).unwrap_or(0);
+            let r = rank(sp);
+            let mut speed_cue = |heard: bool, applies: &dyn Fn(usize) -> bool, what: String| {
+                for (u, p) in profiles().iter().enumerate() {
+                    let (own, stray) = (m.speed_remark_own, m.speed_remark_stray);
+                    let q = if applies(rank(p.speed)) { own } else { stray };
+                    lik[u] *= if heard { q } else { 1.0 - q };
+                }
+                if heard {
+                    why.push(what);
+                }
+            };
+            if ev.near_user {
+                speed_cue(
+                    remark(UserRemark::TooFast),
+                    &|liked| liked < r,
+                    format!(
+                        "heard \"too fast!\" during {name}: a user who likes it slower than {sp}"
+                    ),
+                );
+            }
+            speed_cue(
+                remark(UserRemark::GoFaster),
+                &|liked| liked > r,
+                format!(
+                    "heard \"you can go a bit faster\" during {name}: a user who likes it faster than {sp}"
+                ),
+            );
+        }
+        let mut verbosity = |own_informative: bool, heard: bool, what: &str| {
+            let (own, other) = if heard {
+                (m.remark_own, m.remark_stray)
+            } else {
+                (1.0 - m.remark_own, 1.0 - m.remark_stray)
+            };
+            for (u, p) in profiles().iter().enumerate() {
+                lik[u] *= if p.informative == own_informative {
+                    own
+                } else {
+                    other
+                };
+            }
+            if heard {
+                why.push(what.to_string());
+            }
+        };
+        let unannounced_motion = ev.motion && !self.facts.memory(ev.before).informed;
+        if ev.inform {
+            verbosity(
+                false,
+                remark(UserRemark::NoNeedToTell),
+                "heard \"you don't need to tell me every time\" after an inform: a non-informative user",
+            );
+        }
+        if unannounced_motion {
+            verbosity(
+                true,
+                remark(UserRemark::WhatAreYouDoing),
+                "heard \"what are you doing?\" when an unannounced motion started: an informative user",
+            );
+        }
+        (lik, why)
+    }
+
+    /// Updates the belief with one action's evidence and re-picks the acting profile.
+    pub fn learn(&mut self, ev: &Evidence<'_>) -> BeliefNote {
+        let (lik, why) = self.likelihood(ev);
+        let model = self.cfg.model;
+        self.belief.update(&lik, &model);
+        // Posterior sampling draws anew after motions only: an inform announces the next motion of
+        // the policy in use, which must then be the one that runs.
+        if ev.motion || !matches!(self.cfg.choice, Choice::Thompson) {
+            self.acting = self.pick_acting(Some(self.acting));
+        }
+        BeliefNote {
+            belief: self.belief,
+            why,
+            acting: self.acting(),
+        }
+    }
+}
+
+/// The robot's memory of one person: the posterior over their profile, kept between visits
+/// (`--user-file`), written atomically.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UserFile {
+    /// Always [`UserFile::FORMAT`].
+    pub format: String,
+    /// Format version, [`UserFile::VERSION`].
+    pub version: u32,
+    /// Episodes (visits) seen so far.
+    pub episodes: u64,
+    /// The posterior, per profile name (`slow,informative`, ...).
+    pub posterior: std::collections::BTreeMap<String, f64>,
+}
+
+/// Errors reading a user file.
+#[derive(Debug, thiserror::Error)]
+pub enum UserFileError {
+    /// Not JSON, or not the expected shape.
+    #[error("{path}: line {line}, column {column}: not a tandem user file: {msg}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What serde said.
+        msg: String,
+    },
+    /// The right shape but wrong content.
+    #[error("{path}: {msg}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+impl UserFile {
+    /// The `format` tag.
+    pub const FORMAT: &'static str = "tandem-user";
+    /// The current version.
+    pub const VERSION: u32 = 1;
+
+    /// A file holding `belief` after `episodes` visits.
+    pub fn new(belief: &UserBelief, episodes: u64) -> UserFile {
+        UserFile {
+            format: Self::FORMAT.into(),
+            version: Self::VERSION,
+            episodes,
+            posterior: profiles()
+                .iter()
+                .zip(belief.p)
+                .map(|(m, p)| (m.to_string(), p))
+                .collect(),
+        }
+    }
+
+    /// Parses the text of a user file (`path` names it in errors); a BOM is accepted.
+    pub fn parse(text: &str, path: &str) -> Result<UserFile, UserFileError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let f: UserFile = serde_json::from_str(text).map_err(|e| UserFileError::Parse {
+            path: path.into(),
+            line: e.line(),
+            column: e.column(),
+            msg: e.to_string(),
+        })?;
+        let invalid = |msg: String| UserFileError::Invalid {
+            path: path.into(),
+            msg,
+        };
+        if f.format != Self::FORMAT {
+            return Err(invalid(format!(
+                "format is {:?}, expected {:?} (not a tandem user file)",
+                f.format,
+                Self::FORMAT
+            )));
+        }
+        if f.version != Self::VERSION {
+            return Err(invalid(format!(
+                "version {} is not supported (this build reads version {})",
+                f.version,
+                Self::VERSION
+            )));
+        }
+        f.belief().map_err(invalid)?;
+        Ok(f)
+    }
+
+    /// The belief it holds (every profile named once, probabilities valid).
+    pub fn belief(&self) -> Result<UserBelief, String> {
+        let mut p = [0.0; N_PROFILES];
+        for (name, &x) in &self.posterior {
+            let m: UserModel = name.parse().map_err(|e| format!("posterior: {e}"))?;
+            if m.to_string() != *name {
+                return Err(format!(
+                    "posterior: profile {name:?} must be written as {:?}",
+                    m.to_string()
+                ));
+            }
+            p[profile_index(m)] = x;
+        }
+        if self.posterior.len() != N_PROFILES {
+            return Err(format!(
+                "posterior: {} profiles given, all {N_PROFILES} are needed",
+                self.posterior.len()
+            ));
+        }
+        let b = UserBelief { p };
+        b.validate().map_err(|e| format!("posterior: {e}"))?;
+        Ok(b)
+    }
+
+    /// Pretty JSON with a final newline.
+    pub fn to_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn planner(choice: Choice, prior: UserBelief) -> AdaptivePlanner {
+        let cfg = AdaptConfig {
+            choice,
+            ..AdaptConfig::default()
+        };
+        AdaptivePlanner::new(prior, cfg, 1).unwrap()
+    }
+
+    #[test]
+    fn profile_order_matches_index() {
+        for (i, m) in profiles().iter().enumerate() {
+            assert_eq!(profile_index(*m), i);
+        }
+    }
+
+    #[test]
+    fn qmdp_with_a_certain_belief_is_that_profiles_policy() {
+        // On every state the told policy visits, QMDP with all mass on the profile picks an action
+        // of the same value as the profile's own policy.
+        for (i, m) in profiles().iter().enumerate() {
+            let mut p = [0.0; N_PROFILES];
+            p[i] = 1.0;
+            let mut ad = planner(Choice::Qmdp, UserBelief { p });
+            let mut pol = crate::planner::solve(*m).unwrap();
+            let states: Vec<State> = pol
+                .policy_states()
+                .unwrap()
+                .into_iter()
+                .map(|id| pol.store().state(id).clone())
+                .collect();
+            assert!(states.len() > 5);
+            for s in &states {
+                let a = pol.best_action(s);
+                let b = ad.best_action(s);
+                assert_eq!(a.is_some(), b.is_some());
+                if let (Some(a), Some(b)) = (a, b) {
+                    let row = ad.q_row(s).to_vec();
+                    let qa = row.iter().find(|r| r.0 == a).unwrap().1[i];
+                    let qb = row.iter().find(|r| r.0 == b).unwrap().1[i];
+                    assert!((qa - qb).abs() < 1e-6, "{m}: {a} {qa} vs {b} {qb}");
+                    // And Q of the policy's action is the state's value.
+                    let v = pol.value(s).unwrap();
+                    assert!((qa - v).abs() < 1e-6, "{m}: Q {qa} vs V {v}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_withdrawn_foot_after_a_quick_approach_points_to_slower_users() {
+        let mut ad = planner(
+            Choice::MostProbable { hysteresis: 1.0 },
+            UserBelief::uniform(),
+        );
+        let task = ad.task().clone();
+        let fm = FactMap::new(&task).unwrap();
+        let a = task
+            .actions
+            .iter()
+            .position(|a| a.name == "approach_foot quick")
+            .unwrap();
+        let before = fm.to_state(
+            &crate::abstraction::Predicates {
+                shoe_grasped: true,
+                ..Default::default()
+            },
+            &crate::symbolic::Memory {
+                informed: true,
+                ..Default::default()
+            },
+        );
+        let after = fm.to_state(
+            &crate::abstraction::Predicates {
+                shoe_grasped: true,
+                foot_away: true,
+                ..Default::default()
+            },
+            &crate::symbolic::Memory {
+                failed: true,
+                ..Default::default()
+            },
+        );
+        let ev = Evidence {
+            action: a,
+            before: &before,
+            after: &after,
+            motion: true,
+            inform: false,
+            speed: Some(Speed::Quick),
+            near_user: true,
+            heard: &[],
+        };
+        let note = ad.learn(&ev);
+        let sp = note.belief.speed_marginal();
+        assert!(sp[0] > sp[2] && sp[1] > sp[2], "{sp:?}");
+        assert!(!note.why.is_empty());
+        // Verbosity unchanged: the motion was announced, nothing was said.
+        assert!((note.belief.informative_marginal() - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn remarks_move_the_verbosity_belief() {
+        let mut ad = planner(Choice::Thompson, UserBelief::uniform());
+        let task = ad.task().clone();
+        let fm = FactMap::new(&task).unwrap();
+        let inform = task
+            .actions
+            .iter()
+            .position(|a| a.name == "inform")
+            .unwrap();
+        let s = fm.to_state(&Default::default(), &Default::default());
+        let after = fm.to_state(
+            &Default::default(),
+            &crate::symbolic::Memory {
+                informed: true,
+                ..Default::default()
+            },
+        );
+        let ev = Evidence {
+            action: inform,
+            before: &s,
+            after: &after,
+            motion: false,
+            inform: true,
+            speed: None,
+            near_user: false,
+            heard: &[UserRemark::NoNeedToTell],
+        };
+        let n = ad.learn(&ev);
+        assert!(n.belief.informative_marginal() < 0.15, "{:?}", n.belief);
+        // Silence after an inform is weaker evidence the other way.
+        let mut ad = planner(Choice::Thompson, UserBelief::uniform());
+        let n = ad.learn(&Evidence { heard: &[], ..ev });
+        let pi = n.belief.informative_marginal();
+        assert!(pi > 0.5 && pi < 0.7, "{pi}");
+    }
+
+    #[test]
+    fn updates_keep_a_distribution_and_forget_pulls_back() {
+        let mut b = UserBelief::uniform();
+        let m = ReactionModel::default();
+        for _ in 0..200 {
+            b.update(&[0.9, 0.1, 0.1, 0.1, 0.1, 0.1], &m);
+        }
+        b.validate().unwrap();
+        assert!(b.p[0] > 0.99 && b.p.iter().all(|&x| x >= 0.9 * m.min_prob));
+        b.forget(&UserBelief::uniform(), 0.5);
+        b.validate().unwrap();
+        assert!(b.p[0] < 0.6);
+        // A zero or NaN likelihood never breaks it.
+        b.update(&[0.0; N_PROFILES], &m);
+        b.update(&[f64::NAN; N_PROFILES], &m);
+        b.validate().unwrap();
+    }
+
+    #[test]
+    fn user_files_round_trip_and_refuse_junk() {
+        let b = UserBelief::told(UserModel::default(), 0.5);
+        let f = UserFile::new(&b, 3);
+        let back = UserFile::parse(&f.to_json(), "u.json").unwrap();
+        assert_eq!(back, f);
+        let bb = back.belief().unwrap();
+        for i in 0..N_PROFILES {
+            assert!((bb.p[i] - b.p[i]).abs() < 1e-12);
+        }
+        let e = UserFile::parse("{\"format\":\"tandem-primitives\"}", "x.json").unwrap_err();
+        assert!(e.to_string().contains("x.json"), "{e}");
+        let e = UserFile::parse("[1,2", "y.json").unwrap_err().to_string();
+        assert!(e.contains("y.json") && e.contains("line 1"), "{e}");
+        let mut g = f.clone();
+        g.posterior.insert("slow,informative".into(), 2.0);
+        let e = UserFile::parse(&g.to_json(), "z.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sum to"), "{e}");
+        let mut g = f.clone();
+        g.version = 9;
+        assert!(UserFile::parse(&g.to_json(), "v.json").is_err());
+        let bom = format!("\u{feff}{}", f.to_json());
+        UserFile::parse(&bom, "bom.json").unwrap();
+    }
+
+    #[test]
+    fn choices_parse() {
+        assert_eq!(Choice::parse("QMDP").unwrap(), Choice::Qmdp);
+        assert_eq!(
+            Choice::parse("top:3").unwrap(),
+            Choice::MostProbable { hysteresis: 3.0 }
+        );
+        assert!(Choice::parse("top:0.5").is_err());
+        assert!(Choice::parse("greedy").is_err());
+    }
+}
