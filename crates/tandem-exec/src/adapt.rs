@@ -92,8 +92,8 @@ pub struct Visit {
     pub violations: usize,
     /// Adaptive robot: whether the belief's top profile is the true one at the end.
     pub top_correct: Option<bool>,
-    /// Adaptive robot: the speed of the profile it acts for at the end.
-    pub acting_speed: Option<String>,
+    /// Adaptive robot: the preferred speed of the belief's top profile at the end.
+    pub top_speed: Option<String>,
 }
 
 impl Visit {
@@ -116,7 +116,7 @@ impl Visit {
             duration: s.sim_time,
             violations: s.violations,
             top_correct: ad.map(|a| a.belief().top().0 == user),
-            acting_speed: ad.map(|a| a.acting().speed.to_string()),
+            top_speed: ad.map(|a| a.belief().top().0.speed.to_string()),
         }
     }
 }
@@ -369,13 +369,13 @@ fn checks(c: &[Condition], mismatch: &Condition, n_ep: usize) -> Vec<Check> {
     let slow_end = mismatch
         .visits
         .iter()
-        .filter(|v| v.first().and_then(|x| x.acting_speed.as_deref()) == Some("slow"))
+        .filter(|v| v.first().and_then(|x| x.top_speed.as_deref()) == Some("slow"))
         .count() as f64
         / mismatch.visits.len().max(1) as f64;
     let second = mismatch.at(1, None).preferred_share;
     out.push(Check {
         what: format!(
-            "mismatch (told quick, user slow) with adaptation: after one episode the robot acts for a slow user in {:.0} % of the cases, and runs {:.0} % of the second episode's motions slow (>= 90 %)",
+            "mismatch (told quick, user slow) with adaptation: after one episode the robot believes the user likes slow in {:.0} % of the cases, and runs {:.0} % of the second episode's motions slow (>= 90 %)",
             100.0 * slow_end,
             100.0 * second
         ),

@@ -16,10 +16,14 @@
 //!   inform, "you don't need to tell me" has likelihood `remark_own` for a non-informative user and
 //!   `remark_stray` for an informative one; after a motion started without an inform, "what are you
 //!   doing?" has `remark_own` for an informative user and `remark_stray` otherwise. During a
-//!   motion at speed s near the person, "too fast!" has likelihood `speed_remark_own` for the
-//!   profiles that like a slower speed than s and `speed_remark_stray` for the others; during any
-//!   motion, "you can go a bit faster" has `speed_remark_own` for the profiles that like a faster
-//!   speed than s. Silence is evidence too: 1 − own against 1 − stray.
+//!   motion at speed s near the person (approach, insertion, release), "too fast!" has likelihood
+//!   `too_fast[k]` for a profile that likes a speed k steps slower than s (k = 0 for the others),
+//!   and "you can go a bit faster" `go_faster[k]` for one that likes a speed k steps faster.
+//!   Silence is evidence too: 1 − `too_fast[k]`. The defaults are close to the rates of the
+//!   simulated population (measured over 108 episodes of robots told the wrong speed: "too fast!"
+//!   in 18–35 % of the motions near the foot one step too fast, 72 % of those two steps too fast,
+//!   0–20 % of the others; "go faster" in 14–19 % one step too slow, 23 % two steps, under 3 %
+//!   otherwise). Far from the foot the remarks say little, so they are not used there.
 //!
 //! Every factor is raised to `temper` (1: plain Bayes); probabilities are kept above `min_prob`
 //! so that no profile is ever ruled out for good (a user's preferences may change with fatigue).
@@ -31,9 +35,11 @@
 //!   argmax_a Σ_u b(u) Q_u(s, a) (Littman, Cassandra & Kaelbling, ICML 1995), with each Q_u from the
 //!   solved MDP of profile u; it trades the penalties of the profiles against each other but never
 //!   acts to gather information;
-//! - [`Choice::Thompson`]: posterior sampling (Thompson 1933; Strens, ICML 2000): after every update
+//! - [`Choice::Thompson`]: posterior sampling (Thompson 1933; Strens, ICML 2000): after every motion
 //!   a profile is drawn from the belief and its policy is followed, which explores in proportion to
-//!   the remaining doubt and settles on the user's policy as the belief concentrates.
+//!   the remaining doubt (a medium user is told apart from a quick one only by running medium and
+//!   hearing no "go faster"); once the most probable profile holds `confident` of the mass, the
+//!   robot acts for it.
 //!
 //! All six policies are solved once (value iteration over the reachable states, well under a
 //! millisecond each); a belief update plus the next choice costs microseconds (`cargo bench
@@ -84,12 +90,12 @@ pub struct ReactionModel {
     pub remark_own: f64,
     /// Probability of the same remark from the other kind of user.
     pub remark_stray: f64,
-    /// Probability of a speed remark ("too fast!", "go faster") from a user the motion's speed
-    /// does not suit in that direction.
-    pub speed_remark_own: f64,
-    /// Probability of a speed remark from a user the speed suits (or who likes the other
-    /// direction).
-    pub speed_remark_stray: f64,
+    /// "Too fast!" during a motion near the person: its probability for a user who likes a speed
+    /// 0 (or faster), 1 or 2 steps slower than the motion's.
+    pub too_fast: [f64; 3],
+    /// "You can go a bit faster" during a motion near the person: its probability for a user who
+    /// likes a speed 0 (or slower), 1 or 2 steps faster than the motion's.
+    pub go_faster: [f64; 3],
     /// Exponent applied to the domain-outcome factor.
     pub outcome_temper: f64,
     /// Exponent applied to every likelihood factor (1: plain Bayes; < 1: tempered).
@@ -99,15 +105,15 @@ pub struct ReactionModel {
 }
 
 impl Default for ReactionModel {
-    /// floor 0.02, remarks 0.5 / 0.05, speed remarks 0.3 / 0.03, outcome temper 0.5, temper 1,
-    /// min_prob 1e-4.
+    /// floor 0.02, remarks 0.5 / 0.05, "too fast" 0.08 / 0.25 / 0.6, "go faster" 0.02 / 0.17 /
+    /// 0.23, outcome temper 0.5, temper 1, min_prob 1e-4.
     fn default() -> Self {
         ReactionModel {
             floor: 0.02,
             remark_own: 0.5,
             remark_stray: 0.05,
-            speed_remark_own: 0.3,
-            speed_remark_stray: 0.03,
+            too_fast: [0.08, 0.25, 0.6],
+            go_faster: [0.02, 0.17, 0.23],
             outcome_temper: 0.5,
             temper: 1.0,
             min_prob: 1e-4,
@@ -236,40 +242,53 @@ pub enum Choice {
     },
     /// argmax_a Σ_u b(u) Q_u(s, a).
     Qmdp,
-    /// Follow the policy of a profile drawn from the belief after every update.
-    Thompson,
+    /// Follow the policy of a profile drawn from the belief after every motion, until the most
+    /// probable profile has probability `confident`; then act for it.
+    Thompson {
+        /// Probability of the top profile above which sampling stops (in (0, 1]; 1: never).
+        confident: f64,
+    },
 }
 
 impl Choice {
-    /// Parses `top`, `top:H`, `qmdp`, `thompson`.
+    /// Parses `top` (hysteresis 2), `top:H`, `qmdp`, `thompson` (confident 0.9), `thompson:C`.
     pub fn parse(s: &str) -> Result<Choice, String> {
         let l = s.trim().to_ascii_lowercase();
+        let unknown = || {
+            format!(
+                "unknown choice {s:?}: expected qmdp, top, top:H (H >= 1), thompson or thompson:C (0 < C <= 1)"
+            )
+        };
         match l.as_str() {
             "qmdp" => Ok(Choice::Qmdp),
-            "thompson" => Ok(Choice::Thompson),
+            "thompson" => Ok(Choice::Thompson { confident: 0.9 }),
             "top" => Ok(Choice::MostProbable { hysteresis: 2.0 }),
-            _ => match l.strip_prefix("top:") {
-                Some(h) => match h.parse::<f64>() {
-                    Ok(h) if h.is_finite() && h >= 1.0 => {
-                        Ok(Choice::MostProbable { hysteresis: h })
-                    }
-                    _ => Err(format!(
-                        "bad hysteresis {h:?} in {s:?}: expected a number >= 1, e.g. top:2"
+            _ => {
+                let (kind, x) = l.split_once(':').ok_or_else(unknown)?;
+                let v = x.parse::<f64>().ok().filter(|v| v.is_finite());
+                match (kind, v) {
+                    ("top", Some(h)) if h >= 1.0 => Ok(Choice::MostProbable { hysteresis: h }),
+                    ("top", _) => Err(format!(
+                        "bad hysteresis {x:?} in {s:?}: expected a number >= 1, e.g. top:2"
                     )),
-                },
-                None => Err(format!(
-                    "unknown choice {s:?}: expected top, top:H (H >= 1), qmdp or thompson"
-                )),
-            },
+                    ("thompson", Some(c)) if c > 0.0 && c <= 1.0 => {
+                        Ok(Choice::Thompson { confident: c })
+                    }
+                    ("thompson", _) => Err(format!(
+                        "bad confidence {x:?} in {s:?}: expected a number in (0, 1], e.g. thompson:0.9"
+                    )),
+                    _ => Err(unknown()),
+                }
+            }
         }
     }
 
-    /// `top:H`, `qmdp` or `thompson`.
+    /// `top:H`, `qmdp` or `thompson:C`.
     pub fn name(&self) -> String {
         match self {
             Choice::MostProbable { hysteresis } => format!("top:{hysteresis}"),
             Choice::Qmdp => "qmdp".into(),
-            Choice::Thompson => "thompson".into(),
+            Choice::Thompson { confident } => format!("thompson:{confident}"),
         }
     }
 }
@@ -286,10 +305,10 @@ pub struct AdaptConfig {
 }
 
 impl Default for AdaptConfig {
-    /// QMDP, the default reaction model, forget 0.05.
+    /// Posterior sampling until 0.9 sure, the default reaction model, forget 0.05.
     fn default() -> Self {
         AdaptConfig {
-            choice: Choice::Qmdp,
+            choice: Choice::Thompson { confident: 0.9 },
             model: ReactionModel::default(),
             forget: 0.05,
         }
@@ -433,7 +452,8 @@ impl AdaptivePlanner {
         let b = &self.belief.p;
         let top = profile_index(self.belief.top().0);
         match self.cfg.choice {
-            Choice::Thompson => {
+            Choice::Thompson { confident } if self.belief.p[top] >= confident => top,
+            Choice::Thompson { .. } => {
                 let u: f64 = self.rng.random();
                 let mut acc = 0.0;
                 for (i, &x) in b.iter().enumerate() {
@@ -554,32 +574,35 @@ impl AdaptivePlanner {
         if let Some(sp) = ev.speed.filter(|_| ev.motion) {
             let rank = |s: Speed| Speed::ALL.iter().position(|&x| x == s).unwrap_or(0);
             let r = rank(sp);
-            let mut speed_cue = |heard: bool, applies: &dyn Fn(usize) -> bool, what: String| {
-                for (u, p) in profiles().iter().enumerate() {
-                    let (own, stray) = (m.speed_remark_own, m.speed_remark_stray);
-                    let q = if applies(rank(p.speed)) { own } else { stray };
-                    lik[u] *= if heard { q } else { 1.0 - q };
-                }
-                if heard {
-                    why.push(what);
-                }
-            };
+            // `steps(liked)`: how many speed steps the motion is off in the remark's direction.
+            let mut speed_cue =
+                |heard: bool, probs: [f64; 3], steps: &dyn Fn(usize) -> usize, what: String| {
+                    for (u, p) in profiles().iter().enumerate() {
+                        let q = probs[steps(rank(p.speed)).min(2)];
+                        lik[u] *= if heard { q } else { 1.0 - q };
+                    }
+                    if heard {
+                        why.push(what);
+                    }
+                };
             if ev.near_user {
                 speed_cue(
                     remark(UserRemark::TooFast),
-                    &|liked| liked < r,
+                    m.too_fast,
+                    &|liked| r.saturating_sub(liked),
                     format!(
                         "heard \"too fast!\" during {name}: a user who likes it slower than {sp}"
                     ),
                 );
+                speed_cue(
+                    remark(UserRemark::GoFaster),
+                    m.go_faster,
+                    &|liked| liked.saturating_sub(r),
+                    format!(
+                        "heard \"you can go a bit faster\" during {name}: a user who likes it faster than {sp}"
+                    ),
+                );
             }
-            speed_cue(
-                remark(UserRemark::GoFaster),
-                &|liked| liked > r,
-                format!(
-                    "heard \"you can go a bit faster\" during {name}: a user who likes it faster than {sp}"
-                ),
-            );
         }
         let mut verbosity = |own_informative: bool, heard: bool, what: &str| {
             let (own, other) = if heard {
@@ -623,7 +646,7 @@ impl AdaptivePlanner {
         self.belief.update(&lik, &model);
         // Posterior sampling draws anew after motions only: an inform announces the next motion of
         // the policy in use, which must then be the one that runs.
-        if ev.motion || !matches!(self.cfg.choice, Choice::Thompson) {
+        if ev.motion || !matches!(self.cfg.choice, Choice::Thompson { .. }) {
             self.acting = self.pick_acting(Some(self.acting));
         }
         BeliefNote {
@@ -863,7 +886,7 @@ mod tests {
 
     #[test]
     fn remarks_move_the_verbosity_belief() {
-        let mut ad = planner(Choice::Thompson, UserBelief::uniform());
+        let mut ad = planner(Choice::Thompson { confident: 0.9 }, UserBelief::uniform());
         let task = ad.task().clone();
         let fm = FactMap::new(&task).unwrap();
         let inform = task
@@ -892,7 +915,7 @@ mod tests {
         let n = ad.learn(&ev);
         assert!(n.belief.informative_marginal() < 0.15, "{:?}", n.belief);
         // Silence after an inform is weaker evidence the other way.
-        let mut ad = planner(Choice::Thompson, UserBelief::uniform());
+        let mut ad = planner(Choice::Thompson { confident: 0.9 }, UserBelief::uniform());
         let n = ad.learn(&Evidence { heard: &[], ..ev });
         let pi = n.belief.informative_marginal();
         assert!(pi > 0.5 && pi < 0.7, "{pi}");
@@ -952,5 +975,13 @@ mod tests {
         );
         assert!(Choice::parse("top:0.5").is_err());
         assert!(Choice::parse("greedy").is_err());
+        assert_eq!(
+            Choice::parse("thompson:0.8").unwrap(),
+            Choice::Thompson { confident: 0.8 }
+        );
+        assert!(Choice::parse("thompson:1.5").is_err());
+        for c in ["qmdp", "top:2", "thompson:0.9"] {
+            assert_eq!(Choice::parse(c).unwrap().name(), c);
+        }
     }
 }

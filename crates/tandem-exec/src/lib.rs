@@ -15,7 +15,8 @@
 //! prediction ([`outcome`]) -> replan when it is not the expected one. Everything is written to a
 //! JSON Lines episode log ([`log`]) that narration ([`narrate`]) and reports ([`trace`]) read.
 //! [`system`] puts one episode together; [`experiments`] reproduces the paper's three experiments
-//! on top of [`stats`].
+//! on top of [`stats`]. [`belief`] learns the user's preferences from their reactions (a posterior
+//! over the six profiles that the planner acts on, kept between visits), and [`adapt`] measures it.
 //!
 //! ```no_run
 //! use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario, run_scenario};

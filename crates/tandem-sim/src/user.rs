@@ -151,6 +151,8 @@ pub struct UserParams {
     pub remark_bored_prob: f64,
     /// Seconds of boredom within one motion before that remark may come, s.
     pub remark_bored_after: f64,
+    /// Hazard of saying "too fast" per unit of relative excess speed, at contact, 1/s.
+    pub remark_uneasy_rate: f64,
 }
 
 impl Default for UserParams {
@@ -161,7 +163,8 @@ impl Default for UserParams {
     /// fidget 0.01 /s + 0.02 /s^2 * fatigue for 3 s on average; drop 0.002 /s + 0.005 /s^2 * fatigue;
     /// compliance 0.7 (bring back) and 0.65 (hold still) after 0.7 s (median); spontaneous return
     /// 0.03 /s; pull-off 0.2 (hurried 0.4) after 0.5-2.5 s, foot away with it in 40 % of the cases;
-    /// remarks 0.6 (annoyed, confused) and 0.03 (stray), 0.5 (startled), 0.5 (bored, after 2 s).
+    /// remarks 0.6 (annoyed, confused) and 0.03 (stray), 0.5 (startled), 0.5 (bored, after 2 s),
+    /// uneasy 12 /s per unit excess speed.
     fn default() -> Self {
         UserParams {
             comfort_speed: [0.16, 0.26, 0.50],
@@ -201,6 +204,7 @@ impl Default for UserParams {
             remark_startled_prob: 0.5,
             remark_bored_prob: 0.5,
             remark_bored_after: 2.0,
+            remark_uneasy_rate: 12.0,
         }
     }
 }
@@ -273,6 +277,7 @@ impl UserParams {
         check_prob("user.remark_startled_prob", self.remark_startled_prob)?;
         check_prob("user.remark_bored_prob", self.remark_bored_prob)?;
         check_pos("user.remark_bored_after", self.remark_bored_after)?;
+        check_range("user.remark_uneasy_rate", self.remark_uneasy_rate, 0.0, 1e6)?;
         check_range("user.pull_off_delay[0]", self.pull_off_delay[0], 0.0, 1e3)?;
         check_range(
             "user.pull_off_delay[1]",
@@ -357,6 +362,9 @@ pub(crate) struct User {
     remark_rng: SmallRng,
     /// Remarks said since the world last collected them (time, remark).
     pub said: Vec<(f64, UserRemark)>,
+    /// Unease about the speed (drawn from `remark_rng`).
+    uneasy: Hazard,
+    uneasy_remarked: bool,
     scare: Hazard,
     push: Hazard,
     fidget: Hazard,
@@ -383,11 +391,13 @@ impl User {
         profile: UserProfile,
         params: UserParams,
         mut rng: SmallRng,
-        remark_rng: SmallRng,
+        mut remark_rng: SmallRng,
     ) -> User {
         User {
             profile,
             params,
+            uneasy: Hazard::new(&mut remark_rng),
+            uneasy_remarked: false,
             remark_rng,
             said: Vec::new(),
             scare: Hazard::new(&mut rng),
@@ -430,12 +440,16 @@ impl User {
             self.params.remark_stray_prob
         };
         if self.remark_rng.random::<f64>() < p {
-            // Nobody listening: keep the latest few only.
-            if self.said.len() >= 64 {
-                self.said.remove(0);
-            }
-            self.said.push((t, remark));
+            self.say(t, remark);
         }
+    }
+
+    fn say(&mut self, t: f64, remark: UserRemark) {
+        // Nobody listening: keep the latest few only.
+        if self.said.len() >= 64 {
+            self.said.remove(0);
+        }
+        self.said.push((t, remark));
     }
 
     /// The user hears an utterance; returns the event to record.
@@ -508,6 +522,7 @@ impl User {
                     self.segment_peak = 0.0;
                     self.segment_bored = 0.0;
                     self.bored_remarked = false;
+                    self.uneasy_remarked = false;
                     let told = self.told_at.is_some_and(|tt| t - tt <= p.inform_valid_for);
                     self.unannounced = self.profile.informative && !told;
                     self.told_at = None;
@@ -546,6 +561,12 @@ impl User {
         if matches!(foot.mode(), FootMode::Resting | FootMode::Dropped) && self.moving {
             let prox = (-inp.dist_to_foot.max(0.0) / p.proximity_scale).exp();
             let fast = p.scare_rate_fast * (inp.ee_speed / self.comfort() - 1.0).max(0.0);
+            let uneasy =
+                prox * p.remark_uneasy_rate * (inp.ee_speed / self.comfort() - 1.0).max(0.0);
+            if !self.uneasy_remarked && self.uneasy.advance(uneasy, dt, &mut self.remark_rng) {
+                self.uneasy_remarked = true;
+                self.say(t, UserRemark::TooFast);
+            }
             let unann = if self.unannounced {
                 p.scare_rate_unannounced
             } else {
@@ -916,5 +937,47 @@ mod tests {
         // A slow user is never bored by a slow motion, and nobody was startled.
         assert_eq!(rate(&talky, UserRemark::GoFaster), 0.0);
         assert_eq!(rate(&talky, UserRemark::TooFast), 0.0);
+    }
+
+    #[test]
+    fn a_fast_motion_near_the_foot_makes_only_a_slower_user_say_so() {
+        let share = |speed: Speed| {
+            let mut said = 0;
+            for seed in 0..200 {
+                let mut foot = Foot::new(FootConfig::default(), rest());
+                let mut user = User::new(
+                    UserProfile {
+                        speed,
+                        informative: false,
+                    },
+                    UserParams::calm(),
+                    SmallRng::seed_from_u64(seed),
+                    SmallRng::seed_from_u64(seed + 10_000),
+                );
+                let mut t = 0.0;
+                for _ in 0..3000 {
+                    t += 1e-3;
+                    let inp = UserInput {
+                        t,
+                        dt: 1e-3,
+                        ee_speed: 0.3,
+                        dist_to_foot: 0.05,
+                        contact_force: 0.0,
+                    };
+                    let _ = user.step(&inp, &mut foot, &mut |_| {});
+                }
+                // At most once per motion.
+                let n = user
+                    .said
+                    .iter()
+                    .filter(|(_, r)| *r == UserRemark::TooFast)
+                    .count();
+                assert!(n <= 1, "{n} remarks in one motion");
+                said += n;
+            }
+            said as f64 / 200.0
+        };
+        assert!(share(Speed::Slow) > 0.9, "{}", share(Speed::Slow));
+        assert_eq!(share(Speed::Quick), 0.0);
     }
 }

@@ -1,0 +1,127 @@
+//! `tandem run --adapt --user-file`: the robot's memory of a person is created, read back and
+//! updated atomically; a corrupt, foreign or truncated user file is refused with the file named,
+//! exit code 2, the file untouched, never a panic.
+
+use std::path::Path;
+use std::process::Command;
+
+mod common;
+use common::TempDir;
+
+fn tandem(cwd: &Path, args: &[&dyn AsRef<std::ffi::OsStr>]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run tandem");
+    let (so, se) = (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
+    assert!(!se.contains("panicked"), "panicked:\n{se}");
+    (out.status.code().expect("not killed by a signal"), so, se)
+}
+
+#[test]
+fn bad_user_files_are_refused_and_left_alone() {
+    let dir = TempDir::new("adapt_bad_user_files");
+    let cases: [(&str, &str, &str); 5] = [
+        ("garbage.json", "not json at all", "line 1"),
+        (
+            "foreign.json",
+            "{\"format\": \"tandem-primitives\", \"version\": 1, \"episodes\": 0, \"posterior\": {}}",
+            "not a tandem user file",
+        ),
+        (
+            "truncated.json",
+            "{\"format\": \"tandem-user\", \"version\": 1, \"episodes\": 2, \"posterior\": {\"slow,informative\": 0.5",
+            "line 1",
+        ),
+        (
+            "newer.json",
+            "{\"format\": \"tandem-user\", \"version\": 7, \"episodes\": 0, \"posterior\": {}}",
+            "version 7",
+        ),
+        (
+            "bad-sum.json",
+            "{\"format\": \"tandem-user\", \"version\": 1, \"episodes\": 0, \"posterior\": {\"slow,informative\": 0.9, \"slow,non-informative\": 0.9, \"medium,informative\": 0.0, \"medium,non-informative\": 0.0, \"quick,informative\": 0.0, \"quick,non-informative\": 0.0}}",
+            "sum to",
+        ),
+    ];
+    for (name, text, needle) in cases {
+        let p = dir.write(name, text);
+        let (code, _, err) = tandem(&dir.0, &[&"run", &"--quiet", &"--user-file", &p]);
+        assert_eq!(code, 2, "{name}: exit {code}\n{err}");
+        assert!(err.contains(name) && err.contains(needle), "{name}: {err}");
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            text,
+            "{name} was modified"
+        );
+    }
+    let (code, _, err) = tandem(&dir.0, &[&"run", &"--adapt", &"--choice", &"greedy"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("greedy") && err.contains("qmdp"), "{err}");
+}
+
+#[test]
+fn a_person_is_remembered_between_runs() {
+    let dir = TempDir::new("adapt_memory");
+    let user = dir.path("ann.json");
+    let models = dir.path("prim.json");
+    let run = |seed: &str| {
+        let log = dir.path(&format!("ep-{seed}.jsonl"));
+        tandem(
+            &dir.0,
+            &[
+                &"run",
+                &"--user",
+                &"slow,non-informative",
+                &"--user-file",
+                &user,
+                &"--seed",
+                &seed,
+                &"--models",
+                &models,
+                &"--log",
+                &log,
+            ],
+        )
+    };
+    let (code, out, err) = run("3");
+    assert!(matches!(code, 0 | 1), "exit {code}\n{err}");
+    assert!(out.contains("a new person, uniform prior"), "{out}");
+    assert!(out.contains("robot: now believes the user is"), "{out}");
+    let text = std::fs::read_to_string(&user).expect("the user file is written");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["format"], "tandem-user");
+    assert_eq!(v["episodes"], 1);
+    let p: f64 = v["posterior"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|x| x.as_f64().unwrap())
+        .sum();
+    assert!((p - 1.0).abs() < 1e-9, "{text}");
+    // The episode log says what the robot believed and why.
+    let log = std::fs::read_to_string(dir.path("ep-3.jsonl")).unwrap();
+    assert!(log.contains("\"kind\":\"belief\""), "no belief record");
+    // The second visit starts from the file.
+    let (code, out, err) = run("4");
+    assert!(matches!(code, 0 | 1), "exit {code}\n{err}");
+    assert!(out.contains("from 1 visits"), "{out}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&user).unwrap()).unwrap();
+    assert_eq!(v["episodes"], 2);
+    // No temporary file is left beside it (the write is atomic: a new file linked into place).
+    let names: Vec<String> = std::fs::read_dir(&dir.0)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        names
+            .iter()
+            .all(|n| !n.contains("ann.json.") && !n.ends_with(".tmp")),
+        "{names:?}"
+    );
+}

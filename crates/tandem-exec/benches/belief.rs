@@ -1,0 +1,85 @@
+//! A belief update plus the next action choice of the adaptive planner (issue 12: ≤ 50 µs): the
+//! evidence of an approach whose foot was withdrawn, with a "too fast!" heard, then the action
+//! for the observed state, for each way of acting on the belief.
+//!
+//! Run: `cargo bench -p tandem-exec --bench belief`.
+
+use tandem_exec::abstraction::Predicates;
+use tandem_exec::belief::{AdaptConfig, AdaptivePlanner, Choice, Evidence, UserBelief};
+use tandem_exec::symbolic::{FactMap, Memory};
+use tandem_exec::user::Speed;
+use tandem_ppddl::State;
+use tandem_sim::UserRemark;
+
+fn main() {
+    divan::main();
+}
+
+struct Case {
+    planner: AdaptivePlanner,
+    action: usize,
+    before: State,
+    after: State,
+}
+
+fn case(choice: Choice) -> Case {
+    let cfg = AdaptConfig {
+        choice,
+        ..AdaptConfig::default()
+    };
+    let mut planner = AdaptivePlanner::new(UserBelief::uniform(), cfg, 1).expect("planner");
+    let task = planner.task().clone();
+    let fm = FactMap::new(&task).expect("facts");
+    let action = task
+        .actions
+        .iter()
+        .position(|a| a.name == "approach_foot quick")
+        .expect("approach_foot quick");
+    let informed = Memory {
+        informed: true,
+        ..Memory::default()
+    };
+    let failed = Memory {
+        failed: true,
+        ..Memory::default()
+    };
+    let held = Predicates {
+        shoe_grasped: true,
+        ..Predicates::default()
+    };
+    let away = Predicates {
+        foot_away: true,
+        ..held
+    };
+    let before = fm.to_state(&held, &informed);
+    let after = fm.to_state(&away, &failed);
+    // Warm the values and Q-rows of the states the bench visits (the executive's first visit
+    // pays for them once per episode).
+    planner.best_action(&after);
+    Case {
+        planner,
+        action,
+        before,
+        after,
+    }
+}
+
+#[divan::bench(args = ["qmdp", "top", "thompson"])]
+fn update_and_choose(bencher: divan::Bencher, choice: &str) {
+    let mut c = case(Choice::parse(choice).expect("choice"));
+    bencher.bench_local(|| {
+        let ev = Evidence {
+            action: c.action,
+            before: &c.before,
+            after: &c.after,
+            motion: true,
+            inform: false,
+            speed: Some(Speed::Quick),
+            near_user: true,
+            heard: &[UserRemark::TooFast],
+        };
+        let note = c.planner.learn(&ev);
+        divan::black_box(note);
+        divan::black_box(c.planner.best_action(&c.after))
+    });
+}
