@@ -196,9 +196,16 @@ pub fn run_episode_with(
         body.now(),
         Record::EpisodeStart {
             seed: cfg.seed,
-            user_model: cfg.user_model.to_string(),
+            user_model: match policy {
+                Planner::Told(_) => cfg.user_model.to_string(),
+                Planner::Adaptive(a) => format!(
+                    "learning ({}; acting for {})",
+                    a.belief().describe(3),
+                    a.acting()
+                ),
+            },
             user_true: cfg.user_true.to_string(),
-            problem: task.problem.clone(),
+            problem: policy.task().problem.clone(),
             replanning: cfg.replanning,
         },
     );

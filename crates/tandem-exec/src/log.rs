@@ -76,7 +76,8 @@ pub enum Record {
     EpisodeStart {
         /// Random seed of the world and user.
         seed: u64,
-        /// The planner's belief of the user's preferences, e.g. `slow,informative`.
+        /// The planner's belief of the user's preferences, e.g. `slow,informative`; for a learning
+        /// planner `learning (<posterior>; acting for <profile>)`.
         user_model: String,
         /// The simulated user's true preferences.
         user_true: String,

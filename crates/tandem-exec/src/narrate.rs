@@ -16,7 +16,11 @@ pub fn narrate(l: &LogLine) -> Option<String> {
             problem,
             replanning,
         } => format!(
-            "episode seed {seed}: planner believes the user is {user_model} (problem {problem}); the simulated user is {user_true}{}",
+            "episode seed {seed}: {} (problem {problem}); the simulated user is {user_true}{}",
+            match user_model.strip_prefix("learning ") {
+                Some(b) => format!("planner is learning the user {b}"),
+                None => format!("planner believes the user is {user_model}"),
+            },
             if *replanning {
                 ""
             } else {

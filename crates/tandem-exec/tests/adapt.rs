@@ -1,0 +1,91 @@
+//! Learning the user, end to end in the simulated world: the belief moves toward the person's
+//! true profile from what the robot perceives, the planner acts on it, and the log says why.
+
+mod common;
+
+use common::lib;
+use tandem_exec::belief::{AdaptConfig, AdaptivePlanner, UserBelief, profile_index};
+use tandem_exec::log::Record;
+use tandem_exec::system::{Scenario, run_scenario_with};
+use tandem_exec::user::{Speed, UserModel};
+
+#[test]
+fn a_slow_user_told_quick_is_found_out_within_one_episode() {
+    // The speed experiment's mismatch: the robot was told "quick", the person likes "slow". With
+    // the told profile held at 0.5, one episode is enough to believe "slow" and run it: quick
+    // motions near the foot of a slow person draw withdrawals and "too fast!".
+    let slow = UserModel {
+        speed: Speed::Slow,
+        informative: true,
+    };
+    let quick = UserModel {
+        speed: Speed::Quick,
+        informative: true,
+    };
+    let sc = Scenario {
+        user_model: quick,
+        user_true: slow,
+        ..Scenario::default()
+    };
+    for seed in [1, 2, 3] {
+        let prior = UserBelief::told(quick, 0.5);
+        let mut ad = AdaptivePlanner::new(prior, AdaptConfig::default(), seed).unwrap();
+        let out = run_scenario_with(lib(), &sc, seed, None, Some(&mut ad)).unwrap();
+        let b = ad.belief();
+        let slow_p = b.speed_marginal()[0];
+        assert!(
+            slow_p > 0.5 && b.p[profile_index(quick)] < 0.2,
+            "seed {seed}: {}",
+            b.describe(6)
+        );
+        // Every belief change is logged with its reason, and the episode start says it learns.
+        let beliefs: Vec<&Record> = out
+            .log
+            .iter()
+            .map(|l| &l.record)
+            .filter(|r| matches!(r, Record::Belief { .. }))
+            .collect();
+        assert!(!beliefs.is_empty(), "seed {seed}: no belief record");
+        assert!(
+            beliefs
+                .iter()
+                .any(|r| matches!(r, Record::Belief { why, .. } if !why.is_empty()))
+        );
+        match &out.log[0].record {
+            Record::EpisodeStart { user_model, .. } => {
+                assert!(user_model.starts_with("learning"), "{user_model}")
+            }
+            r => panic!("first record {r:?}"),
+        }
+    }
+}
+
+#[test]
+fn a_told_planner_logs_no_belief_but_what_it_hears() {
+    // With adaptation off the robot still records what the user said (a sensor channel), but
+    // holds no belief and the episode start names the told profile.
+    let sc = Scenario {
+        user_true: UserModel {
+            speed: Speed::Medium,
+            informative: false,
+        },
+        ..Scenario::default()
+    };
+    let out = tandem_exec::system::run_scenario(lib(), &sc, 5, None).unwrap();
+    assert!(
+        !out.log
+            .iter()
+            .any(|l| matches!(l.record, Record::Belief { .. })),
+        "a told planner holds no belief"
+    );
+    match &out.log[0].record {
+        Record::EpisodeStart { user_model, .. } => assert_eq!(user_model, "medium,informative"),
+        r => panic!("first record {r:?}"),
+    }
+    // An informative-told robot informs a non-informative person, who says so.
+    assert!(
+        out.log.iter().any(|l| matches!(&l.record,
+            Record::Heard { remark, .. } if remark == "no_need_to_tell")),
+        "no remark heard"
+    );
+}
