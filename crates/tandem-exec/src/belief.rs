@@ -577,6 +577,10 @@ impl AdaptivePlanner {
             // `steps(liked)`: how many speed steps the motion is off in the remark's direction.
             let mut speed_cue =
                 |heard: bool, probs: [f64; 3], steps: &dyn Fn(usize) -> usize, what: String| {
+                    // Nobody likes it slower than slow (or faster than quick): no evidence.
+                    if profiles().iter().all(|p| steps(rank(p.speed)) == 0) {
+                        return;
+                    }
                     for (u, p) in profiles().iter().enumerate() {
                         let q = probs[steps(rank(p.speed)).min(2)];
                         lik[u] *= if heard { q } else { 1.0 - q };
