@@ -153,6 +153,8 @@ pub fn run_episode(
             user_true: cfg.user_true.to_string(),
             problem: task.problem.clone(),
             replanning: cfg.replanning,
+            domain: task.domain.clone(),
+            log_version: crate::log::LOG_FORMAT_VERSION,
         },
     );
     let facts = match FactMap::new(&task) {

@@ -56,6 +56,8 @@ pub struct ExperimentOptions {
     pub model_error: f64,
     /// The arm, for every condition.
     pub robot: tandem_control::RobotSpec,
+    /// Calibrated outcome probabilities for every condition's planner (`None`: hand-set).
+    pub calibration: Option<std::sync::Arc<crate::calibrate::Calibration>>,
 }
 
 impl Default for ExperimentOptions {
@@ -66,6 +68,7 @@ impl Default for ExperimentOptions {
             threads: 2,
             model_error: tandem_sim::DEFAULT_MODEL_ERROR,
             robot: tandem_control::RobotSpec::Panda,
+            calibration: None,
         }
     }
 }
@@ -104,6 +107,10 @@ fn run_groups(
             let sc = Scenario {
                 model_error: opts.model_error,
                 robot: opts.robot.clone(),
+                calibration: opts
+                    .calibration
+                    .clone()
+                    .or_else(|| groups[g].0[c].calibration.clone()),
                 ..groups[g].0[c].clone()
             };
             let out = run_scenario(lib, &sc, opts.seed + i, None).map(|o| o.summary);

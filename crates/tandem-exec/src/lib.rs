@@ -27,6 +27,7 @@
 
 pub mod abstraction;
 pub mod body;
+pub mod calibrate;
 pub mod dispatch;
 pub mod executive;
 pub mod experiments;

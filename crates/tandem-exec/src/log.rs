@@ -68,6 +68,14 @@ impl EndReason {
     }
 }
 
+/// Format version of the episode log written now: 2 added `domain` and `log_version` to
+/// [`Record::EpisodeStart`] (and the [`Record::MotionQuality`] record); 1 had neither.
+pub const LOG_FORMAT_VERSION: u32 = 2;
+
+fn log_version_1() -> u32 {
+    1
+}
+
 /// One record of the episode log.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -84,6 +92,13 @@ pub enum Record {
         problem: String,
         /// Whether the executive replans (false: fixed open-loop plan).
         replanning: bool,
+        /// Domain name from the PPDDL domain (empty in logs of format version 1, which only the
+        /// shoe-fitting executive wrote).
+        #[serde(default)]
+        domain: String,
+        /// Format version of the log ([`LOG_FORMAT_VERSION`]; absent = 1).
+        #[serde(default = "log_version_1")]
+        log_version: u32,
     },
     /// The symbolic state the executive observed before choosing an action.
     Observe {
@@ -183,6 +198,23 @@ pub enum Record {
         trips: usize,
         /// Safety violations.
         violations: usize,
+    },
+    /// The low level's view of one motion primitive run (log format 2), written by the body after
+    /// the primitive: how well the tracked end-effector path (encoders and the controller's model
+    /// only) fits the primitive's HSMM in its frames, and whether the action achieved its effect.
+    MotionQuality {
+        /// The ground action, e.g. `insert_foot slow`.
+        action: String,
+        /// Its speed.
+        speed: String,
+        /// The primitive.
+        primitive: String,
+        /// Control steps of the tracked path scored.
+        steps: usize,
+        /// HSMM forward-variable log-likelihood of the path, per step (nats).
+        loglik_per_step: f64,
+        /// Whether the action achieved its intended fact (as the executive saw it).
+        success: bool,
     },
 }
 

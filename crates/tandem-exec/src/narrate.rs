@@ -15,6 +15,7 @@ pub fn narrate(l: &LogLine) -> Option<String> {
             user_true,
             problem,
             replanning,
+            ..
         } => format!(
             "episode seed {seed}: planner believes the user is {user_model} (problem {problem}); the simulated user is {user_true}{}",
             if *replanning {
@@ -23,7 +24,7 @@ pub fn narrate(l: &LogLine) -> Option<String> {
                 "; FIXED PLAN, no replanning"
             }
         ),
-        Record::Observe { .. } => return None,
+        Record::Observe { .. } | Record::MotionQuality { .. } => return None,
         Record::Action {
             action, primitives, ..
         } => {

@@ -77,7 +77,12 @@ pub fn load_task_from(domain: &str, problem: &str, file: &str) -> Result<Task, P
 
 /// Solves the task for `m` (value iteration, reward criterion, lexicographic dead ends).
 pub fn solve(m: UserModel) -> Result<Policy, PlannerError> {
-    let task = load_task(m)?;
+    solve_task(load_task(m)?)
+}
+
+/// Solves a grounded shoe task (e.g. one with calibrated probabilities,
+/// [`crate::calibrate::calibrated_task`]) as [`solve`] does.
+pub fn solve_task(task: Task) -> Result<Policy, PlannerError> {
     let cfg = PlanConfig {
         solver: SolverKind::Vi,
         ..PlanConfig::default()

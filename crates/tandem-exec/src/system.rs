@@ -30,6 +30,9 @@ pub enum SystemError {
     /// The controller rejected its configuration.
     #[error(transparent)]
     Body(#[from] BodyError),
+    /// The calibrated model could not be planned with.
+    #[error(transparent)]
+    Calibration(#[from] crate::calibrate::CalibrationError),
     /// The robot could not be loaded.
     #[error("robot: {0}")]
     Robot(#[from] tandem_control::UrdfError),
@@ -62,6 +65,9 @@ pub struct Scenario {
     /// The arm (placed in the world so that it reaches the scene; the learned primitives are in
     /// the world frame and run on any of them).
     pub robot: RobotSpec,
+    /// Outcome probabilities calibrated from experience ([`crate::calibrate`]); `None`: the
+    /// hand-set domain model.
+    pub calibration: Option<std::sync::Arc<crate::calibrate::Calibration>>,
 }
 
 impl Default for Scenario {
@@ -80,6 +86,7 @@ impl Default for Scenario {
             random_scene: true,
             model_error: tandem_sim::DEFAULT_MODEL_ERROR,
             robot: RobotSpec::Panda,
+            calibration: None,
         }
     }
 }
@@ -137,7 +144,10 @@ pub fn run_scenario(
     extras: Option<RunExtras>,
 ) -> Result<EpisodeOutput, SystemError> {
     let extras = extras.unwrap_or_default();
-    let mut policy = crate::planner::solve(sc.user_model)?;
+    let mut policy = match &sc.calibration {
+        Some(c) => crate::calibrate::solve_with(sc.user_model, Some(c))?,
+        None => crate::planner::solve(sc.user_model)?,
+    };
     let mut cfg = if sc.random_scene {
         WorldConfig::with_random_scene(seed)
     } else {
