@@ -23,6 +23,9 @@ pub enum Which {
     Speed,
     /// All three.
     All,
+    /// Calibration: the planner's probabilities against the observed outcomes before and after
+    /// calibrating from --episodes (default 200) episodes, on as many held-out ones.
+    Calibrate,
 }
 
 /// Flags of `tandem experiment`.
@@ -62,6 +65,12 @@ pub struct ExperimentArgs {
     /// Most episodes per condition accepted by --episodes.
     #[arg(long, default_value_t = crate::files::DEFAULT_MAX_EPISODES)]
     max_episodes: usize,
+    /// Plan every condition with the outcome probabilities of this calibration file.
+    #[arg(long)]
+    calibration: Option<std::path::PathBuf>,
+    /// Prior strength of `experiment calibrate`'s calibration (pseudo-counts of the model).
+    #[arg(long, default_value_t = tandem_exec::calibrate::DEFAULT_PRIOR_STRENGTH)]
+    prior_strength: f64,
 }
 
 fn fmt_row(r: &Row) -> String {
@@ -79,7 +88,7 @@ fn fmt_row(r: &Row) -> String {
     )
 }
 
-fn print_table(out: &mut dyn Write, t: &ExperimentTable) -> std::io::Result<()> {
+pub(crate) fn print_table(out: &mut dyn Write, t: &ExperimentTable) -> std::io::Result<()> {
     writeln!(out, "\n== Experiment {}: {} ==", t.name, t.title)?;
     writeln!(
         out,
@@ -132,6 +141,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             ExperimentKind::Ask,
             ExperimentKind::Speed,
         ],
+        Which::Calibrate => return calibrate_main(args),
     };
     for k in &kinds {
         crate::files::check_episodes(
@@ -148,24 +158,12 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     // A bad robot is reported before anything is learned or run.
     tandem_control::Robot::from_spec(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
-    let t0 = std::time::Instant::now();
-    let lib_opts = LibraryOptions {
-        path: args.models.clone(),
-        ..LibraryOptions::default()
+    let calibration = match &args.calibration {
+        Some(p) => Some(crate::calibrate::load(p, args.max_input_bytes)?),
+        None => None,
     };
-    crate::files::prepare_cache(lib_opts.resolved_path().as_deref(), args.max_input_bytes)?;
-    let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts)?;
-    if learned {
-        eprintln!(
-            "learned the motion primitives ({:.1} s){}",
-            t0.elapsed().as_secs_f64(),
-            lib_opts
-                .resolved_path()
-                .map(|p| format!(", cached in {}", p.display()))
-                .unwrap_or_default()
-        );
-    }
-    crate::files::warn_unconverged(&lib);
+    let t0 = std::time::Instant::now();
+    let lib = load_library(&args, t0)?;
     let opts = ExperimentOptions {
         episodes: args.episodes,
         seed: args.seed,
@@ -174,6 +172,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         model_error: args.model_error,
         robot: args.robot.clone(),
+        calibration,
     };
     let stdout = std::io::stdout();
     let stderr = std::io::stderr();
@@ -238,6 +237,83 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         writeln!(e, "{} check(s) failed", failed.len())?;
     }
     Ok(if violations == 0 && failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(crate::files::EXIT_VERDICT)
+    })
+}
+
+/// The primitives, from the --models cache or learned (and cached), with a warning for each that
+/// did not converge.
+fn load_library(args: &ExperimentArgs, t0: std::time::Instant) -> Result<PrimitiveLibrary> {
+    let lib_opts = LibraryOptions {
+        path: args.models.clone(),
+        ..LibraryOptions::default()
+    };
+    crate::files::prepare_cache(lib_opts.resolved_path().as_deref(), args.max_input_bytes)?;
+    let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts)?;
+    if learned {
+        eprintln!(
+            "learned the motion primitives ({:.1} s){}",
+            t0.elapsed().as_secs_f64(),
+            lib_opts
+                .resolved_path()
+                .map(|p| format!(", cached in {}", p.display()))
+                .unwrap_or_default()
+        );
+    }
+    crate::files::warn_unconverged(&lib);
+    Ok(lib)
+}
+
+/// `tandem experiment calibrate` (`tandem_exec::calibrate::experiment`): 3 × --episodes
+/// episodes; exits 1 when a check fails (the gap not halved, a safety violation).
+fn calibrate_main(args: ExperimentArgs) -> Result<ExitCode> {
+    use tandem_exec::calibrate::experiment::{CalibrateOptions, run};
+    let episodes = args.episodes.unwrap_or(200);
+    // Training seeds seed..seed+n, test seeds seed+n..seed+2n.
+    crate::files::check_episodes(args.seed, 2 * episodes.max(1), 2 * args.max_episodes)?;
+    if args.calibration.is_some() {
+        anyhow::bail!("experiment calibrate learns its own calibration; leave out --calibration");
+    }
+    if let Some(t) = args.threads
+        && !(1..=1024).contains(&t)
+    {
+        anyhow::bail!("--threads {t}: must be in 1..=1024");
+    }
+    tandem_control::Robot::from_spec(&args.robot)
+        .with_context(|| format!("--robot {}", args.robot))?;
+    let t0 = std::time::Instant::now();
+    let lib = load_library(&args, t0)?;
+    let opts = CalibrateOptions {
+        episodes,
+        seed: args.seed,
+        threads: args
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        model_error: args.model_error,
+        robot: args.robot.clone(),
+        prior_strength: args.prior_strength,
+    };
+    let bar = indicatif::ProgressBar::new(3 * episodes as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} episodes  {elapsed} elapsed, {eta} left",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let report = run(&lib, &opts, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let report = report?;
+    let text = crate::calibrate::experiment_table(&report);
+    if args.json {
+        eprint!("{text}");
+        crate::files::out(&(serde_json::to_string_pretty(&report)? + "\n"))?;
+    } else {
+        crate::files::out(&text)?;
+    }
+    eprintln!("\ntotal wall time {:.1} s", t0.elapsed().as_secs_f64());
+    Ok(if report.checks.iter().all(|c| c.passed) {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(crate::files::EXIT_VERDICT)

@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod calibrate;
 mod experiment;
 mod files;
 mod learn;
@@ -31,6 +32,8 @@ enum Command {
     Learn(learn::LearnArgs),
     /// Reproduce a learned primitive for new frames and a speed.
     Reproduce(learn::ReproduceArgs),
+    /// Estimate the domain's outcome probabilities from episode logs (a calibration file).
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 /// Restores the default action of SIGPIPE, so that `tandem ... | head` ends quietly when the reader
@@ -68,6 +71,7 @@ fn main() -> std::process::ExitCode {
         Command::Plan(a) => plan::main(a),
         Command::Learn(a) => learn::main(a),
         Command::Reproduce(a) => learn::reproduce(a),
+        Command::Calibrate(a) => calibrate::main(a),
     };
     match result {
         Ok(code) => code,

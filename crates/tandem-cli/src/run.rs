@@ -66,6 +66,9 @@ pub struct RunArgs {
     /// Most episodes accepted by --episodes.
     #[arg(long, default_value_t = DEFAULT_MAX_EPISODES)]
     max_episodes: usize,
+    /// Plan with the outcome probabilities of this calibration file (`tandem calibrate`).
+    #[arg(long)]
+    calibration: Option<PathBuf>,
 }
 
 /// Creates the episode log: the --log file (no clobber without --force), or a fresh
@@ -111,6 +114,10 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             .collect();
         crate::report::check_report_dir(dir, &prefixes, args.force)?;
     }
+    let calibration = match &args.calibration {
+        Some(p) => Some(crate::calibrate::load(p, args.max_input_bytes)?),
+        None => None,
+    };
     // A bad robot is reported before anything is learned or written.
     tandem_control::Robot::from_spec(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
@@ -140,6 +147,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         replanning: !args.fixed_plan,
         model_error: args.model_error,
         robot: args.robot.clone(),
+        calibration,
         ..Scenario::default()
     };
     let mut fitted_all = true;
