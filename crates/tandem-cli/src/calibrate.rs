@@ -149,7 +149,10 @@ pub fn experiment_table(r: &tandem_exec::calibrate::experiment::CalibrateReport)
     for a in &r.actions {
         s += &format!("{:<22} | {} | {}\n", a.action, f(&a.before), f(&a.after));
     }
-    for (label, o) in [("before (hand-set)", &r.before), ("after (calibrated)", &r.after)] {
+    for (label, o) in [
+        ("before (hand-set)", &r.before),
+        ("after (calibrated)", &r.after),
+    ] {
         s += &format!(
             "{label:<19} mean absolute gap {:.4}, cell gap {:.4}, Brier {:.4} over {} predictions\n",
             o.gap, o.cell_gap, o.brier, o.n
@@ -157,8 +160,9 @@ pub fn experiment_table(r: &tandem_exec::calibrate::experiment::CalibrateReport)
     }
     let table = tandem_exec::stats::ExperimentTable {
         name: "calibrate".into(),
-        title: "episodes: training (hand-set), test (hand-set), test (calibrated), same test worlds"
-            .into(),
+        title:
+            "episodes: training (hand-set), test (hand-set), test (calibrated), same test worlds"
+                .into(),
         rows: vec![r.train.clone(), r.test_before.clone(), r.test_after.clone()],
         checks: r.checks.clone(),
     };

@@ -1072,7 +1072,17 @@ impl<'a> SimBody<'a> {
         let foot_relevant = matches!(prim, Primitive::ApproachFoot | Primitive::InsertFoot);
         let mut k: u64 = 0;
         let mut obs = obs;
+        // The tracked path at the demonstrations' rate, for the motion-quality record.
+        let stride = ((self.lib.dt() / dt).round() as u64).max(1);
+        let mut path: Vec<Vec<f64>> = Vec::new();
         loop {
+            if k.is_multiple_of(stride) {
+                let hint = seq
+                    .get(path.len().min(seq.len().saturating_sub(1)))
+                    .and_then(|&i| targets.get(i))
+                    .map(|t| t.orientation);
+                path.push(path_sample(&obs, hint));
+            }
             let unseen = self.foot.update(&obs);
             if k.is_multiple_of(REFRAME_TICKS) && k > 0 {
                 let fresh = self.frames(&obs);
@@ -1150,6 +1160,7 @@ impl<'a> SimBody<'a> {
                     self.hold_here();
                     self.run_for(STOP_HOLD, GripperCommand::Keep, log);
                 }
+                self.log_quality(prim, speed, &frames, &path, log, action);
                 return Ok(Some(trip));
             }
             obs = self.tick(&obs, &Command::cartesian(cmd), log, Some((prim, factor)));
@@ -1164,8 +1175,52 @@ impl<'a> SimBody<'a> {
             }
             let _ = dt;
         }
+        self.log_quality(prim, speed, &frames, &path, log, action);
         Ok(None)
     }
+
+    /// Logs how well the tracked path fits the primitive's HSMM ([`Record::MotionQuality`]);
+    /// nothing when it cannot be scored (too short, or no state explains it).
+    fn log_quality(
+        &self,
+        prim: Primitive,
+        speed: Speed,
+        frames: &[FramePose; 3],
+        path: &[Vec<f64>],
+        log: &mut EpisodeLog,
+        action: &str,
+    ) {
+        if path.len() < 2 {
+            return;
+        }
+        let factor = speed.duration_factor();
+        if let Ok(ll) = self.lib.path_loglik(prim, frames, factor, path) {
+            let per_step = ll / path.len() as f64;
+            if per_step.is_finite() {
+                log.push(
+                    self.world.time(),
+                    Record::MotionQuality {
+                        action: format!("{action} {}", speed.name()),
+                        speed: speed.name().to_string(),
+                        primitive: prim.name().to_string(),
+                        steps: path.len(),
+                        loglik_per_step: per_step,
+                    },
+                );
+            }
+        }
+    }
+}
+
+/// One sample `[x; v; q]` of the end effector from the encoders (the demonstrations' features),
+/// the quaternion on the hemisphere of `hint` (the target orientation) when one is given.
+fn path_sample(obs: &Observation, hint: Option<nalgebra::UnitQuaternion<f64>>) -> Vec<f64> {
+    let (x, v) = (obs.ee_pose.translation.vector, obs.ee_vel);
+    let mut q = *obs.ee_pose.rotation.quaternion();
+    if hint.is_some_and(|h| h.quaternion().dot(&q) < 0.0) {
+        q = -q;
+    }
+    vec![x.x, x.y, x.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k]
 }
 
 /// Why a grasp failed, for the narration (ground truth of the world, like every world event).

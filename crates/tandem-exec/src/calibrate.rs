@@ -17,6 +17,18 @@
 //!
 //! (Gelman et al., *Bayesian Data Analysis*, 3rd ed., §5.2 / §23.2: the Dirichlet–multinomial
 //! conjugate pair). A successor the model did not predict has `α_i = 0` and takes `n_i / (κ + N)`.
+//!
+//! **Pooled over the memory facts.** The executive's memory facts (`(informed)`, `(failed)`,
+//! `(repeated-failure)`) change the rewards, not what the user and the world do, and a planner
+//! given exact-state estimates only where it has been would steer into the memory variants it has
+//! not seen, where the hand-set optimism still holds. So the estimate is hierarchical (a two-level
+//! Dirichlet backoff): the states that differ only in memory facts pool their counts by the
+//! *observable* part of the successor, `n₁ᵢ` of `N₁`, into `P₁ = (κ P_model + n₁ᵢ) / (κ + N₁)`, and
+//! each state's own counts refine it, `P_cal = (κ P₁ + n_i) / (κ + N)`. Every memory variant of
+//! an observed state gets an entry (with `n = 0` when unseen: then `P_cal = P₁`); the memory
+//! facts of a successor are the model's (its most probable successor with those observables, as
+//! the executive keeps them), or the domain's rules ([`Memory::after_unpredicted`]) for one the
+//! model does not predict.
 //! The prior is always the embedded hand-set model (never the predictions written in the log, which
 //! may come from a calibrated planner), so calibrating again from more logs does not count the
 //! prior twice.
@@ -49,6 +61,7 @@ use crate::dispatch::{Schema, dispatch};
 use crate::log::{LOG_FORMAT_VERSION, LogLine, Record};
 use crate::outcome::successors;
 use crate::planner::{PlannerError, load_task, solve_task};
+use crate::symbolic::{FactMap, Memory};
 use crate::user::UserModel;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -162,6 +175,9 @@ pub struct Entry {
     pub pre: Vec<String>,
     /// Observations N of the action in this state.
     pub n: u64,
+    /// Observations N₁ of the action in the states that differ from this one only in the
+    /// executive's memory facts (`(informed)`, `(failed)`, `(repeated-failure)`), this one included.
+    pub pooled_n: u64,
     /// The successors: predicted by the model or observed, sorted by their facts.
     pub successors: Vec<SuccessorEstimate>,
 }
@@ -173,9 +189,11 @@ pub struct SuccessorEstimate {
     pub facts: Vec<String>,
     /// The hand-set model's probability P_model (the prior's mean).
     pub prior: f64,
-    /// Times observed, n_i.
+    /// Times observed in this state, n_i.
     pub count: u64,
-    /// The posterior mean (κ P_model + n_i) / (κ + N): the calibrated probability.
+    /// Times its observable part was observed in the pooled states, n₁ᵢ.
+    pub pooled_count: u64,
+    /// The calibrated probability (κ P₁ + n_i) / (κ + N), with P₁ = (κ P_model + n₁ᵢ) / (κ + N₁).
     pub posterior: f64,
 }
 
@@ -427,6 +445,8 @@ struct Cursor {
     profile: Option<String>,
     pre: Option<Vec<String>>,
     pending: Option<Pending>,
+    /// (primitive, speed, log-likelihood per step) of the pending action's motion records.
+    quality: Vec<(String, String, f64)>,
 }
 
 /// Counts observed outcomes from episode logs and produces a [`Calibration`].
@@ -594,6 +614,7 @@ impl Calibrator {
                 let facts = checked_facts(task, facts).map_err(err)?;
                 self.cursor.pre = Some(facts);
                 self.cursor.pending = None;
+                self.cursor.quality.clear();
             }
             Record::Action {
                 action,
@@ -650,6 +671,7 @@ impl Calibrator {
                     )));
                 }
                 let pre = self.cursor.pre.take().unwrap_or_default();
+                let quality = std::mem::take(&mut self.cursor.quality);
                 if let Some(acc) = self.profiles.get_mut(&profile) {
                     let cell = acc.cells.entry((action.clone(), pre)).or_default();
                     cell.speed = pending.speed.clone();
@@ -660,6 +682,13 @@ impl Calibrator {
                     pending.speed.as_ref(),
                 ) {
                     let ok = observed.iter().any(|f| f == fact);
+                    for (p, sp, ll) in quality {
+                        self.primitives
+                            .entry((p, sp))
+                            .or_default()
+                            .quality
+                            .push((ll, ok));
+                    }
                     for p in &pending.primitives {
                         let acc = self
                             .primitives
@@ -674,16 +703,18 @@ impl Calibrator {
                 primitive,
                 speed,
                 loglik_per_step,
-                success,
                 ..
             } => {
                 self.task_of(file, line)?;
+                if self.cursor.pending.is_none() {
+                    return Err(err(format!(
+                        "motion quality of {primitive:?} outside an action"
+                    )));
+                }
                 if loglik_per_step.is_finite() {
-                    self.primitives
-                        .entry((primitive.clone(), speed.clone()))
-                        .or_default()
+                    self.cursor
                         .quality
-                        .push((*loglik_per_step, *success));
+                        .push((primitive.clone(), speed.clone(), *loglik_per_step));
                 }
             }
             Record::EpisodeEnd { .. } => self.cursor = Cursor::default(),
@@ -694,58 +725,12 @@ impl Calibrator {
 
     /// The calibration of everything read so far.
     pub fn finish(&self) -> Result<Calibration, CalibrationError> {
-        let k = self.prior_strength;
         let mut profiles = Vec::new();
         for (name, acc) in &self.profiles {
-            let mut entries = Vec::new();
-            for ((action, pre), cell) in &acc.cells {
-                let entry_err = |msg: String| CalibrationError::Entry {
-                    profile: name.clone(),
-                    action: action.clone(),
-                    msg,
-                };
-                let s = state_of(&acc.task, pre).map_err(entry_err)?;
-                let a = acc
-                    .task
-                    .actions
-                    .iter()
-                    .position(|g| g.name == *action)
-                    .ok_or_else(|| entry_err("not a ground action".into()))?;
-                let mut prior: BTreeMap<Vec<String>, f64> = BTreeMap::new();
-                for x in successors(&acc.task, a, &s) {
-                    *prior
-                        .entry(crate::symbolic::facts_of(&acc.task, &x.state))
-                        .or_default() += x.prob;
-                }
-                let n: u64 = cell.counts.values().sum();
-                let mut keys: Vec<&Vec<String>> = prior.keys().chain(cell.counts.keys()).collect();
-                keys.sort();
-                keys.dedup();
-                let successors = keys
-                    .into_iter()
-                    .map(|f| {
-                        let p = prior.get(f).copied().unwrap_or(0.0);
-                        let c = cell.counts.get(f).copied().unwrap_or(0);
-                        SuccessorEstimate {
-                            facts: f.clone(),
-                            prior: p,
-                            count: c,
-                            posterior: dirichlet_mean(k, p, c, n),
-                        }
-                    })
-                    .collect();
-                entries.push(Entry {
-                    action: action.clone(),
-                    speed: cell.speed.clone(),
-                    pre: pre.clone(),
-                    n,
-                    successors,
-                });
-            }
             profiles.push(ProfileCalibration {
                 profile: name.clone(),
                 problem: acc.task.problem.clone(),
-                entries,
+                entries: self.profile_entries(name, acc)?,
             });
         }
         let primitives = self
@@ -757,11 +742,149 @@ impl Calibrator {
             format: CALIBRATION_FORMAT.into(),
             version: CALIBRATION_VERSION,
             domain: self.domain.clone(),
-            prior_strength: k,
+            prior_strength: self.prior_strength,
             episodes: self.episodes,
             profiles,
             primitives,
         })
+    }
+
+    /// The entries of one profile: every observed (action, pre-state), and every state that
+    /// differs from one only in the executive's memory facts (see the module doc: pooled).
+    fn profile_entries(
+        &self,
+        name: &str,
+        acc: &ProfileAcc,
+    ) -> Result<Vec<Entry>, CalibrationError> {
+        let k = self.prior_strength;
+        let task = &acc.task;
+        let fm = FactMap::new(task).map_err(PlannerError::from)?;
+        let observable = |s: &State| fm.to_state(&fm.predicates(s), &Memory::default());
+        // Pool: (action, observable pre-state) -> (speed, observable successor -> count, the
+        // full pre-states seen).
+        type Pool = (Option<String>, BTreeMap<State, u64>, Vec<State>);
+        let mut pools: BTreeMap<(String, State), Pool> = BTreeMap::new();
+        for ((action, pre), cell) in &acc.cells {
+            let entry_err = |msg: String| CalibrationError::Entry {
+                profile: name.to_string(),
+                action: action.clone(),
+                msg,
+            };
+            let s = state_of(task, pre).map_err(entry_err)?;
+            let pool = pools
+                .entry((action.clone(), observable(&s)))
+                .or_insert_with(|| (cell.speed.clone(), BTreeMap::new(), Vec::new()));
+            pool.2.push(s);
+            for (facts, c) in &cell.counts {
+                let t = state_of(task, facts).map_err(entry_err)?;
+                *pool.1.entry(observable(&t)).or_default() += c;
+            }
+        }
+        let memories = [
+            (false, false, false),
+            (true, false, false),
+            (false, true, false),
+            (true, true, false),
+            (false, true, true),
+            (true, true, true),
+        ]
+        .map(|(informed, failed, repeated_failure)| Memory {
+            informed,
+            failed,
+            repeated_failure,
+        });
+        let mut entries = Vec::new();
+        for ((action, base), (speed, pooled, seen)) in &pools {
+            let Some(a) = task.actions.iter().position(|g| g.name == *action) else {
+                continue;
+            };
+            let schema = dispatch(action).ok().map(|d| match d {
+                crate::dispatch::Dispatch::Motion { schema, .. }
+                | crate::dispatch::Dispatch::Say { schema } => schema,
+            });
+            let pooled_n: u64 = pooled.values().sum();
+            let mut states: Vec<State> = memories
+                .iter()
+                .map(|m| fm.to_state(&fm.predicates(base), m))
+                .chain(seen.iter().cloned())
+                .filter(|s| task.actions[a].applicable(s) && !task.is_goal(s))
+                .collect();
+            states.sort();
+            states.dedup();
+            for s in states {
+                let pre = crate::symbolic::facts_of(task, &s);
+                // The fine cell's counts by observable successor, and the full successors seen.
+                let mut fine: BTreeMap<State, (u64, State)> = BTreeMap::new();
+                if let Some(cell) = acc.cells.get(&(action.clone(), pre.clone())) {
+                    for (facts, c) in &cell.counts {
+                        if let Ok(t) = state_of(task, facts) {
+                            let e = fine.entry(observable(&t)).or_insert((0, t));
+                            e.0 += c;
+                        }
+                    }
+                }
+                let n: u64 = fine.values().map(|x| x.0).sum();
+                // The model's successors by observable part (the most probable full state of each).
+                let mut model: BTreeMap<State, (f64, State)> = BTreeMap::new();
+                for x in successors(task, a, &s) {
+                    let e = model
+                        .entry(observable(&x.state))
+                        .or_insert((0.0, x.state.clone()));
+                    e.0 += x.prob;
+                }
+                let mut keys: Vec<&State> = model
+                    .keys()
+                    .chain(pooled.keys())
+                    .chain(fine.keys())
+                    .collect();
+                keys.sort();
+                keys.dedup();
+                let mut succ: Vec<SuccessorEstimate> = keys
+                    .into_iter()
+                    .map(|o| {
+                        let full = model
+                            .get(o)
+                            .map(|x| x.1.clone())
+                            .or_else(|| fine.get(o).map(|x| x.1.clone()))
+                            .unwrap_or_else(|| {
+                                let motion = schema.is_some_and(Schema::is_motion);
+                                let ok = schema
+                                    .and_then(intended_fact)
+                                    .and_then(|f| task.fact_index(f))
+                                    .is_none_or(|i| o.get(i));
+                                let m = fm.memory(&s).after_unpredicted(
+                                    schema == Some(Schema::Inform),
+                                    motion,
+                                    motion && !ok,
+                                );
+                                fm.to_state(&fm.predicates(o), &m)
+                            });
+                        let p = model.get(o).map_or(0.0, |x| x.0);
+                        let n1 = pooled.get(o).copied().unwrap_or(0);
+                        let c = fine.get(o).map_or(0, |x| x.0);
+                        let p1 = dirichlet_mean(k, p, n1, pooled_n);
+                        SuccessorEstimate {
+                            facts: crate::symbolic::facts_of(task, &full),
+                            prior: p,
+                            count: c,
+                            pooled_count: n1,
+                            posterior: (k * p1 + c as f64) / (k + n as f64),
+                        }
+                    })
+                    .collect();
+                succ.sort_by(|x, y| x.facts.cmp(&y.facts));
+                entries.push(Entry {
+                    action: action.clone(),
+                    speed: speed.clone(),
+                    pre,
+                    n,
+                    pooled_n,
+                    successors: succ,
+                });
+            }
+        }
+        entries.sort_by(|x, y| (&x.action, &x.pre).cmp(&(&y.action, &y.pre)));
+        Ok(entries)
     }
 }
 
@@ -1075,18 +1198,36 @@ mod tests {
         let cal = c.finish().unwrap();
         assert_eq!(cal.episodes, 1);
         let p = cal.profile("medium,informative").unwrap();
-        assert_eq!(p.entries.len(), 1);
-        let e = &p.entries[0];
-        assert_eq!((e.n, e.speed.as_deref()), (10, Some("medium")));
+        // The observed state, and the 5 others that differ from it only in memory facts.
+        assert_eq!(p.entries.len(), 6);
+        let e = p.entries.iter().find(|e| e.pre == ["(informed)"]).unwrap();
+        assert_eq!(
+            (e.n, e.pooled_n, e.speed.as_deref()),
+            (10, 10, Some("medium"))
+        );
         let fail = e
             .successors
             .iter()
             .find(|x| x.facts == ["(failed)"])
             .unwrap();
-        assert_eq!((fail.prior, fail.count), (0.1, 8));
-        assert!((fail.posterior - (0.2 + 8.0) / 12.0).abs() < 1e-12);
-        let sum: f64 = e.successors.iter().map(|x| x.posterior).sum();
-        assert!((sum - 1.0).abs() < 1e-12);
+        assert_eq!((fail.prior, fail.count, fail.pooled_count), (0.1, 8, 8));
+        // Pooled P1 = (0.2 + 8) / 12, then (2 P1 + 8) / 12.
+        let p1 = 8.2 / 12.0;
+        assert!((fail.posterior - (2.0 * p1 + 8.0) / 12.0).abs() < 1e-12);
+        for e in &p.entries {
+            let sum: f64 = e.successors.iter().map(|x| x.posterior).sum();
+            assert!((sum - 1.0).abs() < 1e-12, "{:?}", e.pre);
+        }
+        // An unobserved memory variant takes the pooled estimate: (failed) already set, so a
+        // failure now sets (repeated-failure).
+        let e2 = p.entries.iter().find(|e| e.pre == ["(failed)"]).unwrap();
+        assert_eq!((e2.n, e2.pooled_n), (0, 10));
+        let f2 = e2
+            .successors
+            .iter()
+            .find(|x| x.facts == ["(failed)", "(repeated-failure)"])
+            .unwrap();
+        assert!((f2.posterior - p1).abs() < 1e-12, "{}", f2.posterior);
         // The calibrated task predicts the posterior in that state, the model elsewhere.
         let task = load_task(UserModel::default()).unwrap();
         let ct = calibrated_task(&task, p).unwrap();
@@ -1110,7 +1251,7 @@ mod tests {
             .filter(|x| x.state.get(failed))
             .map(|x| x.prob)
             .sum();
-        assert!((pf - 8.2 / 12.0).abs() < 1e-12, "{pf}");
+        assert!((pf - (2.0 * p1 + 8.0) / 12.0).abs() < 1e-12, "{pf}");
         // Another state (the shoe lies at the foot): still the hand-set 0.1.
         let mut s2 = s.clone();
         s2.set(task.fact_index("(shoe-near-foot)").unwrap(), true);
@@ -1165,12 +1306,14 @@ mod tests {
                         speed: None,
                         pre: crate::symbolic::facts_of(&task, s),
                         n: 0,
+                        pooled_n: 0,
                         successors: successors(&task, a, s)
                             .into_iter()
                             .map(|x| SuccessorEstimate {
                                 facts: crate::symbolic::facts_of(&task, &x.state),
                                 prior: x.prob,
                                 count: 0,
+                                pooled_count: 0,
                                 posterior: dirichlet_mean(2.0, x.prob, 0, 0),
                             })
                             .collect(),
@@ -1240,7 +1383,7 @@ mod tests {
             let mut c = Calibrator::new(2.0).unwrap();
             c.add_log_text(text, "x.jsonl").unwrap();
             assert_eq!(c.warnings().len(), warns, "{:?}", c.warnings());
-            let n = c.finish().unwrap().profiles[0].entries[0].n;
+            let n = c.finish().unwrap().profiles[0].entries[0].pooled_n;
             assert_eq!(n, if warns == 0 { 4 } else { 3 });
         }
         let mut c = Calibrator::new(2.0).unwrap();

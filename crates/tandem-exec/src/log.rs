@@ -200,8 +200,9 @@ pub enum Record {
         violations: usize,
     },
     /// The low level's view of one motion primitive run (log format 2), written by the body after
-    /// the primitive: how well the tracked end-effector path (encoders and the controller's model
-    /// only) fits the primitive's HSMM in its frames, and whether the action achieved its effect.
+    /// the primitive (before the action's [`Record::Outcome`], which says whether it succeeded):
+    /// how well the tracked end-effector path (from the encoders) fits the primitive's HSMM in
+    /// the frames it ran in.
     MotionQuality {
         /// The ground action, e.g. `insert_foot slow`.
         action: String,
@@ -213,8 +214,6 @@ pub enum Record {
         steps: usize,
         /// HSMM forward-variable log-likelihood of the path, per step (nats).
         loglik_per_step: f64,
-        /// Whether the action achieved its intended fact (as the executive saw it).
-        success: bool,
     },
 }
 

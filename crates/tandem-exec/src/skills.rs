@@ -488,6 +488,27 @@ impl PrimitiveLibrary {
         Ok(out)
     }
 
+    /// The log-likelihood of a tracked end-effector path under the primitive's HSMM, seen from
+    /// `frames` (the samples `[x; v; q]` at the library's `dt`, as the demonstrations), with
+    /// durations scaled by `factor`: the forward variable with observations
+    /// ([`tandem_motion::Hsmm::loglik_obs`]; Yu 2010 §3.1), nats over the whole path.
+    pub fn path_loglik(
+        &self,
+        p: Primitive,
+        frames: &[FramePose; N_FRAMES],
+        factor: f64,
+        rows: &[Vec<f64>],
+    ) -> Result<f64, SkillError> {
+        let m = self.model(p)?;
+        let err = motion_err(p);
+        let demo = TpDemo {
+            demo: tandem_motion::Demo::from_rows(rows).map_err(&err)?,
+            frames: vec![tp_frames(frames).map_err(&err)?],
+        };
+        let local = m.tp.local_demo(&demo).map_err(&err)?;
+        m.tp.hsmm.loglik_obs(&local, factor).map_err(&err)
+    }
+
     /// The state sequence at duration factor `factor` (durations scaled, Hsmm::state_sequence) for
     /// the nominal length scaled by `factor`.
     pub fn sequence(&self, p: Primitive, factor: f64) -> Result<Vec<usize>, SkillError> {

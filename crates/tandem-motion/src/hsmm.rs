@@ -196,6 +196,15 @@ impl Hsmm {
         fw.run(demo.len(), Some(&logb))
     }
 
+    /// The log-likelihood of `demo` under the HSMM (durations scaled by `speed_factor`), from the
+    /// forward variable with observations ([`ForwardVariable::loglik`]), nats.
+    pub fn loglik_obs(&self, demo: &Demo, speed_factor: f64) -> Result<f64> {
+        let mut fw = self.forward_for(demo.len(), speed_factor)?;
+        let logb = self.hmm.emission_loglik(demo)?;
+        fw.run_with(demo.len(), Some(&logb), &mut |_, _| {})?;
+        Ok(fw.loglik())
+    }
+
     /// The most likely state at each of `horizon` steps under the durations-only forward variable
     /// (argmax over states of each column; Calinon 2016 §3.2), with durations scaled by
     /// `speed_factor`.
@@ -255,6 +264,8 @@ pub struct ForwardVariable {
     occ: Vec<f64>,
     s: Vec<f64>,
     end: Vec<f64>,
+    /// log P(y_0..y_t) of the last run with observations (0 without).
+    loglik: f64,
 }
 
 impl ForwardVariable {
@@ -305,6 +316,7 @@ impl ForwardVariable {
             occ: vec![0.0; k],
             s: vec![0.0; k],
             end: vec![0.0; k],
+            loglik: 0.0,
         })
     }
 
@@ -344,6 +356,14 @@ impl ForwardVariable {
         Ok(out)
     }
 
+    /// The log-likelihood log p(y_0..y_{T-1}) = Σ_t log p(y_t | y_0..y_{t-1}) of the observations
+    /// of the last run (the sum of the forward recursion's log normalisers; Rabiner 1989 §V-A's
+    /// scaling, for the explicit-duration forward variable of Yu 2010 §3.1); 0 after a run
+    /// without observations.
+    pub fn loglik(&self) -> f64 {
+        self.loglik
+    }
+
     /// As [`ForwardVariable::run`], handing each column (the K state probabilities at step t) to
     /// `f(t, column)` instead of storing the matrix: memory O(K x D) whatever the horizon.
     pub fn run_with(
@@ -367,11 +387,16 @@ impl ForwardVariable {
         self.head.iter_mut().for_each(|v| *v = 0);
         self.scale.iter_mut().for_each(|v| *v = 1.0);
         self.occ.iter_mut().for_each(|v| *v = 0.0);
+        self.loglik = 0.0;
         let mut bt = vec![1.0; k];
         for t in 0..horizon {
+            let mut shift = 0.0;
             if let Some(lb) = logb {
                 let row = &lb[t * k..(t + 1) * k];
                 let mx = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                if mx.is_finite() {
+                    shift = mx;
+                }
                 for i in 0..k {
                     bt[i] = if mx.is_finite() {
                         (row[i] - mx).exp()
@@ -431,6 +456,8 @@ impl ForwardVariable {
                     "HSMM forward variable vanished at step {t}: no state can explain the observations"
                 )));
             }
+            // The predicted occupancy sums to 1, so total e^shift = p(y_t | y_0..y_{t-1}).
+            self.loglik += total.ln() + shift;
             for i in 0..k {
                 self.scale[i] /= total;
                 self.occ[i] /= total;
@@ -484,8 +511,9 @@ mod tests {
         }
     }
 
-    /// The explicit-duration recursion written out naively (no ring buffer, no lazy scaling).
-    fn naive(h: &Hsmm, d: usize, logb: Option<&[f64]>, t_len: usize) -> DMatrix<f64> {
+    /// The explicit-duration recursion written out naively (no ring buffer, no lazy scaling), and
+    /// the sum of its log normalisers (the log-likelihood of the observations).
+    fn naive(h: &Hsmm, d: usize, logb: Option<&[f64]>, t_len: usize) -> (DMatrix<f64>, f64) {
         let k = h.n_states();
         let mut pd = vec![0.0; k * d];
         for i in 0..k {
@@ -494,6 +522,7 @@ mod tests {
         let b = |t: usize, i: usize| logb.map(|l| l[t * k + i].exp()).unwrap_or(1.0);
         let mut alpha = vec![0.0; k * d];
         let mut out = DMatrix::zeros(k, t_len);
+        let mut loglik = 0.0;
         for t in 0..t_len {
             let mut next = vec![0.0; k * d];
             for i in 0..k {
@@ -512,13 +541,14 @@ mod tests {
                 }
             }
             let total: f64 = next.iter().sum();
+            loglik += total.ln();
             next.iter_mut().for_each(|v| *v /= total);
             alpha = next;
             for i in 0..k {
                 out[(i, t)] = alpha[i * d..(i + 1) * d].iter().sum();
             }
         }
-        out
+        (out, loglik)
     }
 
     #[test]
@@ -528,13 +558,24 @@ mod tests {
             let d = 12;
             let mut fw = ForwardVariable::new(&h, d, 1.0).unwrap();
             let a = fw.run(40, None).unwrap();
-            let n = naive(&h, d, None, 40);
+            let (n, ll0) = naive(&h, d, None, 40);
             assert!((a - n).abs().max() < 1e-12, "{kind:?} durations only");
+            assert!(
+                ll0.abs() < 1e-12 && fw.loglik().abs() < 1e-12,
+                "{ll0} {}",
+                fw.loglik()
+            );
             let logb: Vec<f64> = (0..40 * 3)
                 .map(|x| -0.5 * (((x / 3) as f64 / 10.0) - (x % 3) as f64).powi(2))
                 .collect();
             let a = fw.run(40, Some(&logb)).unwrap();
-            let n = naive(&h, d, Some(&logb), 40);
+            let (n, ll) = naive(&h, d, Some(&logb), 40);
+            // The log-likelihood is the sum of the normalisers, with the max-shift undone.
+            assert!(
+                (fw.loglik() - ll).abs() < 1e-9 * ll.abs().max(1.0),
+                "{} vs {ll}",
+                fw.loglik()
+            );
             let diff = (&a - &n).abs();
             let bad = (0..40).find(|&t| diff.column(t).max() > 1e-12);
             assert!(
