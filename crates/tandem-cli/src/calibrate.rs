@@ -124,7 +124,8 @@ pub fn main(args: CalibrateArgs) -> Result<ExitCode> {
 pub fn load(path: &std::path::Path, max_bytes: u64) -> Result<std::sync::Arc<Calibration>> {
     files::check_input_file(path, max_bytes, "--calibration")?;
     Ok(std::sync::Arc::new(
-        Calibration::load(path, max_bytes).context("--calibration")?,
+        Calibration::load(path, max_bytes)
+            .with_context(|| format!("--calibration {}", path.display()))?,
     ))
 }
 
