@@ -510,7 +510,7 @@ impl Calibrator {
             let parsed: Result<LogLine, _> = serde_json::from_str(l);
             match parsed {
                 Ok(line) => self.add_record(&line.record, file, n)?,
-                Err(e) if k + 1 == last && !complete && e.is_eof() => {
+                Err(e) if k + 1 == last && !complete && (e.is_eof() || e.is_syntax()) => {
                     self.warnings.push(format!(
                         "{file}:{n}: the last line is cut off (no line end, not valid JSON: {e}); skipped"
                     ));
@@ -1379,12 +1379,19 @@ mod tests {
         let log = grasp_log(3, 1);
         let crlf = format!("\u{feff}{}", log.replace('\n', "\r\n"));
         let cut = &log[..log.len() - 20];
-        for (text, warns) in [(log.as_str(), 0), (crlf.as_str(), 0), (cut, 1)] {
+        // Cut in a number (a syntax error rather than an end of input): skipped too.
+        let cut_number = format!("{log}{{\"t_sim\":1.e");
+        for (text, warns) in [
+            (log.as_str(), 0),
+            (crlf.as_str(), 0),
+            (cut, 1),
+            (cut_number.as_str(), 1),
+        ] {
             let mut c = Calibrator::new(2.0).unwrap();
             c.add_log_text(text, "x.jsonl").unwrap();
             assert_eq!(c.warnings().len(), warns, "{:?}", c.warnings());
             let n = c.finish().unwrap().profiles[0].entries[0].pooled_n;
-            assert_eq!(n, if warns == 0 { 4 } else { 3 });
+            assert_eq!(n, if std::ptr::eq(text, cut) { 3 } else { 4 });
         }
         let mut c = Calibrator::new(2.0).unwrap();
         c.add_log_text(cut, "x.jsonl").unwrap();
