@@ -210,9 +210,10 @@ pub enum Record {
         speed: String,
         /// The primitive.
         primitive: String,
-        /// Control steps of the tracked path scored.
+        /// Samples of the tracked path scored (one every
+        /// [`crate::body::QUALITY_STRIDE`] demonstration steps).
         steps: usize,
-        /// HSMM forward-variable log-likelihood of the path, per step (nats).
+        /// HSMM forward-variable log-likelihood of the path, per sample scored (nats).
         loglik_per_step: f64,
     },
 }
