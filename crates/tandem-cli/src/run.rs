@@ -81,6 +81,9 @@ pub struct RunArgs {
     /// new person starts from the uniform prior), rewritten atomically after every episode.
     #[arg(long)]
     user_file: Option<PathBuf>,
+    /// Plan with the outcome probabilities of this calibration file (`tandem calibrate`).
+    #[arg(long)]
+    calibration: Option<PathBuf>,
 }
 
 /// Reads a user file (`None`: it does not exist yet, a new person).
@@ -143,6 +146,15 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         Some(p) => read_user_file(p, args.max_input_bytes)?,
         None => None,
     };
+    if adapt && args.calibration.is_some() {
+        anyhow::bail!(
+            "--adapt plans with the hand-set profiles; --calibration is not supported with it (yet)"
+        );
+    }
+    let calibration = match &args.calibration {
+        Some(p) => Some(crate::calibrate::load(p, args.max_input_bytes)?),
+        None => None,
+    };
     // A bad robot is reported before anything is learned or written.
     tandem_control::Robot::from_spec(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
@@ -172,6 +184,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         replanning: !args.fixed_plan,
         model_error: args.model_error,
         robot: args.robot.clone(),
+        calibration,
         ..Scenario::default()
     };
     let prior = UserBelief::uniform();

@@ -207,6 +207,8 @@ pub fn run_episode_with(
             user_true: cfg.user_true.to_string(),
             problem: policy.task().problem.clone(),
             replanning: cfg.replanning,
+            domain: task.domain.clone(),
+            log_version: crate::log::LOG_FORMAT_VERSION,
         },
     );
     let facts = match FactMap::new(&task) {

@@ -30,6 +30,7 @@ pub mod abstraction;
 pub mod adapt;
 pub mod belief;
 pub mod body;
+pub mod calibrate;
 pub mod dispatch;
 pub mod executive;
 pub mod experiments;

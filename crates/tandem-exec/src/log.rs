@@ -68,6 +68,14 @@ impl EndReason {
     }
 }
 
+/// Format version of the episode log written now: 2 added `domain` and `log_version` to
+/// [`Record::EpisodeStart`] (and the [`Record::MotionQuality`] record); 1 had neither.
+pub const LOG_FORMAT_VERSION: u32 = 2;
+
+fn log_version_1() -> u32 {
+    1
+}
+
 /// One record of the episode log.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -85,6 +93,13 @@ pub enum Record {
         problem: String,
         /// Whether the executive replans (false: fixed open-loop plan).
         replanning: bool,
+        /// Domain name from the PPDDL domain (empty in logs of format version 1, which only the
+        /// shoe-fitting executive wrote).
+        #[serde(default)]
+        domain: String,
+        /// Format version of the log ([`LOG_FORMAT_VERSION`]; absent = 1).
+        #[serde(default = "log_version_1")]
+        log_version: u32,
     },
     /// The symbolic state the executive observed before choosing an action.
     Observe {
@@ -206,6 +221,23 @@ pub enum Record {
         trips: usize,
         /// Safety violations.
         violations: usize,
+    },
+    /// The low level's view of one motion primitive run (log format 2), written by the body after
+    /// the primitive (before the action's [`Record::Outcome`], which says whether it succeeded):
+    /// how well the tracked end-effector path (from the encoders) fits the primitive's HSMM in
+    /// the frames it ran in.
+    MotionQuality {
+        /// The ground action, e.g. `insert_foot slow`.
+        action: String,
+        /// Its speed.
+        speed: String,
+        /// The primitive.
+        primitive: String,
+        /// Samples of the tracked path scored (one every
+        /// [`crate::body::QUALITY_STRIDE`] demonstration steps).
+        steps: usize,
+        /// HSMM forward-variable log-likelihood of the path, per sample scored (nats).
+        loglik_per_step: f64,
     },
 }
 

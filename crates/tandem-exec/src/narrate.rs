@@ -15,6 +15,7 @@ pub fn narrate(l: &LogLine) -> Option<String> {
             user_true,
             problem,
             replanning,
+            ..
         } => format!(
             "episode seed {seed}: {} (problem {problem}); the simulated user is {user_true}{}",
             match user_model.strip_prefix("learning ") {
@@ -27,7 +28,7 @@ pub fn narrate(l: &LogLine) -> Option<String> {
                 "; FIXED PLAN, no replanning"
             }
         ),
-        Record::Observe { .. } => return None,
+        Record::Observe { .. } | Record::MotionQuality { .. } => return None,
         Record::Action {
             action, primitives, ..
         } => {

@@ -33,6 +33,9 @@ pub enum SystemError {
     /// The adaptive planner could not be built.
     #[error(transparent)]
     Belief(#[from] crate::belief::BeliefError),
+    /// The calibrated model could not be planned with.
+    #[error(transparent)]
+    Calibration(#[from] crate::calibrate::CalibrationError),
     /// The robot could not be loaded.
     #[error("robot: {0}")]
     Robot(#[from] tandem_control::UrdfError),
@@ -65,6 +68,9 @@ pub struct Scenario {
     /// The arm (placed in the world so that it reaches the scene; the learned primitives are in
     /// the world frame and run on any of them).
     pub robot: RobotSpec,
+    /// Outcome probabilities calibrated from experience ([`crate::calibrate`]); `None`: the
+    /// hand-set domain model.
+    pub calibration: Option<std::sync::Arc<crate::calibrate::Calibration>>,
 }
 
 impl Default for Scenario {
@@ -83,6 +89,7 @@ impl Default for Scenario {
             random_scene: true,
             model_error: tandem_sim::DEFAULT_MODEL_ERROR,
             robot: RobotSpec::Panda,
+            calibration: None,
         }
     }
 }
@@ -157,7 +164,10 @@ pub fn run_scenario_with(
     let planner = match adaptive {
         Some(a) => Planner::Adaptive(a),
         None => {
-            told_policy = crate::planner::solve(sc.user_model)?;
+            told_policy = match &sc.calibration {
+                Some(c) => crate::calibrate::solve_with(sc.user_model, Some(c))?,
+                None => crate::planner::solve(sc.user_model)?,
+            };
             Planner::Told(&mut told_policy)
         }
     };
