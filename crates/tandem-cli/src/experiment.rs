@@ -47,7 +47,7 @@ pub struct ExperimentArgs {
     /// adapt: how the adaptive robot acts on its belief: qmdp (the expected Q under the belief),
     /// thompson (posterior sampling), top or top:H (the most probable profile, switching at H
     /// times likelier).
-    #[arg(long, default_value = "thompson", value_parser = parse_choice)]
+    #[arg(long, default_value = "qmdp", value_parser = parse_choice)]
     choice: tandem_exec::belief::Choice,
     /// Base seed; episode i uses seed + i.
     #[arg(long, default_value_t = 1)]

@@ -75,7 +75,7 @@ pub struct RunArgs {
     #[arg(long)]
     adapt: bool,
     /// How the adaptive planner acts on its belief: qmdp, thompson, top or top:H.
-    #[arg(long, default_value = "thompson", value_parser = tandem_exec::belief::Choice::parse)]
+    #[arg(long, default_value = "qmdp", value_parser = tandem_exec::belief::Choice::parse)]
     choice: tandem_exec::belief::Choice,
     /// The robot's memory of this person (implies --adapt): read at the start if it exists (a
     /// new person starts from the uniform prior), rewritten atomically after every episode.

@@ -305,10 +305,10 @@ pub struct AdaptConfig {
 }
 
 impl Default for AdaptConfig {
-    /// Posterior sampling until 0.9 sure, the default reaction model, forget 0.05.
+    /// QMDP, the default reaction model, forget 0.05.
     fn default() -> Self {
         AdaptConfig {
-            choice: Choice::Thompson { confident: 0.9 },
+            choice: Choice::Qmdp,
             model: ReactionModel::default(),
             forget: 0.05,
         }
@@ -880,12 +880,26 @@ mod tests {
             near_user: true,
             heard: &[],
         };
+        // Withdrawn without a word: the slower speeds gain, although a slow user would likely
+        // have said "too fast!" (0.6), so medium gains most.
         let note = ad.learn(&ev);
         let sp = note.belief.speed_marginal();
-        assert!(sp[0] > sp[2] && sp[1] > sp[2], "{sp:?}");
+        assert!(sp[0] + sp[1] > 0.7 && sp[1] > sp[2], "{sp:?}");
         assert!(!note.why.is_empty());
-        // Verbosity unchanged: the motion was announced, nothing was said.
+        // Verbosity unchanged: the motion was announced, nothing was said of it.
         assert!((note.belief.informative_marginal() - 0.5).abs() < 1e-9);
+        // Withdrawn with "too fast!": both slower speeds are well ahead of quick.
+        let mut ad = planner(
+            Choice::MostProbable { hysteresis: 1.0 },
+            UserBelief::uniform(),
+        );
+        let note = ad.learn(&Evidence {
+            heard: &[UserRemark::TooFast],
+            ..ev
+        });
+        let sp = note.belief.speed_marginal();
+        assert!(sp[0] > 2.0 * sp[2] && sp[1] > 2.0 * sp[2], "{sp:?}");
+        assert_eq!(note.why.len(), 2, "{:?}", note.why);
     }
 
     #[test]
