@@ -32,9 +32,10 @@ fn a_slow_user_told_quick_is_found_out_within_one_episode() {
         let mut ad = AdaptivePlanner::new(prior, AdaptConfig::default(), seed).unwrap();
         let out = run_scenario_with(lib(), &sc, seed, None, Some(&mut ad)).unwrap();
         let b = ad.belief();
+        // The told profile has lost most of its 0.5 and slow is on top.
         let slow_p = b.speed_marginal()[0];
         assert!(
-            slow_p > 0.5 && b.p[profile_index(quick)] < 0.2,
+            b.top().0.speed == Speed::Slow && slow_p > 0.5 && b.p[profile_index(quick)] < 0.3,
             "seed {seed}: {}",
             b.describe(6)
         );
