@@ -74,15 +74,7 @@ fn print_report(out: &mut dyn Write, rep: &AdaptReport) -> std::io::Result<()> {
         )?;
     }
     print_condition(out, &rep.mismatch)?;
-    for c in &rep.checks {
-        writeln!(
-            out,
-            "  [{}] {}",
-            if c.passed { "ok" } else { "FAIL" },
-            c.what
-        )?;
-    }
-    Ok(())
+    crate::experiment::print_checks(out, &rep.checks)
 }
 
 /// Prints the report (and JSON with `json`); exit 0 when every check holds, 1 otherwise.

@@ -135,7 +135,15 @@ pub(crate) fn print_table(out: &mut dyn Write, t: &ExperimentTable) -> std::io::
             r.reasons
         )?;
     }
-    for c in &t.checks {
+    print_checks(out, &t.checks)
+}
+
+/// The checks of an experiment, one `[ok]` or `[FAIL]` line each.
+pub(crate) fn print_checks(
+    out: &mut dyn Write,
+    checks: &[tandem_exec::stats::Check],
+) -> std::io::Result<()> {
+    for c in checks {
         writeln!(
             out,
             "  [{}] {}",
@@ -164,6 +172,18 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         crate::files::check_episodes(args.seed, args.episodes.unwrap_or(20), args.max_episodes)?;
         if !(1..=1000).contains(&args.users) {
             anyhow::bail!("--users {}: must be in 1..=1000", args.users);
+        }
+        // Person u of 6 * users starts at seed + u * max(visits, 1000).
+        let visits = args.episodes.unwrap_or(20) as u64;
+        let last = (6 * args.users as u64)
+            .checked_mul(visits.max(1000))
+            .and_then(|x| x.checked_add(visits))
+            .and_then(|x| args.seed.checked_add(x));
+        if last.is_none() {
+            anyhow::bail!(
+                "--seed {}: the people's seeds (seed + person * max(visits, 1000) + visit) overflow a 64-bit seed",
+                args.seed
+            );
         }
         if args.calibration.is_some() {
             anyhow::bail!(

@@ -55,7 +55,8 @@ pub struct RunArgs {
     /// Model file of the learned primitives (learned and written there when missing or stale).
     #[arg(long)]
     models: Option<PathBuf>,
-    /// Only print the summary, not the narration.
+    /// Only print the summary (and, with --adapt, the belief after each episode), not the
+    /// narration.
     #[arg(long)]
     quiet: bool,
     /// The arm: panda, ur5, baxter-left (Baxter's left arm) or FILE.urdf:ROOT:TIP (a chain of a
@@ -88,8 +89,10 @@ pub struct RunArgs {
 
 /// Reads a user file (`None`: it does not exist yet, a new person).
 fn read_user_file(path: &std::path::Path, limit: u64) -> Result<Option<UserFile>> {
-    if !path.exists() {
-        return Ok(None);
+    match std::fs::symlink_metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => anyhow::bail!("--user-file {}: {e}", path.display()),
+        Ok(_) => {}
     }
     files::check_input_file(path, limit, "--user-file")?;
     let text = std::fs::read_to_string(path)
@@ -252,7 +255,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             adaptive.as_mut(),
         )?;
         if let Some(a) = &adaptive {
-            visits += 1;
+            visits = visits.saturating_add(1);
             files::out(&format!(
                 "belief after seed {seed}: {} (acts for {})\n",
                 a.belief().describe(3),

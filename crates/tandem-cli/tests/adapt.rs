@@ -3,23 +3,13 @@
 //! exit code 2, the file untouched, never a panic.
 
 use std::path::Path;
-use std::process::Command;
 
 mod common;
 use common::TempDir;
 
 fn tandem(cwd: &Path, args: &[&dyn AsRef<std::ffi::OsStr>]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("run tandem");
-    let (so, se) = (
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    );
-    assert!(!se.contains("panicked"), "panicked:\n{se}");
-    (out.status.code().expect("not killed by a signal"), so, se)
+    let (code, so, se) = common::run_tandem(cwd, args.iter().map(|a| a.as_ref()));
+    (code.expect("not killed by a signal"), so, se)
 }
 
 #[test]
@@ -106,10 +96,28 @@ fn a_person_is_remembered_between_runs() {
     // The episode log says what the robot believed and why.
     let log = std::fs::read_to_string(dir.path("ep-3.jsonl")).unwrap();
     assert!(log.contains("\"kind\":\"belief\""), "no belief record");
-    // The second visit starts from the file.
+    // The second visit starts from the file's posterior, pulled 5 % back toward the uniform
+    // prior (the printed start belief: the three most probable profiles, two decimals).
+    let first: std::collections::BTreeMap<String, f64> =
+        serde_json::from_value(v["posterior"].clone()).unwrap();
     let (code, out, err) = run("4");
     assert!(matches!(code, 0 | 1), "exit {code}\n{err}");
-    assert!(out.contains("from 1 visits"), "{out}");
+    let start = out
+        .lines()
+        .find_map(|l| l.strip_prefix("belief at the start (from 1 visits): "))
+        .unwrap_or_else(|| panic!("no start belief from the file:\n{out}"));
+    let mut seen = 0;
+    for part in start.split(", ") {
+        let (name, p) = part.rsplit_once(' ').unwrap();
+        let p: f64 = p.parse().unwrap();
+        let expect = 0.95 * first[name] + 0.05 / 6.0;
+        assert!(
+            (p - expect).abs() < 0.006,
+            "{name}: {p} vs {expect} ({start})"
+        );
+        seen += 1;
+    }
+    assert_eq!(seen, 3, "{start}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&user).unwrap()).unwrap();
     assert_eq!(v["episodes"], 2);

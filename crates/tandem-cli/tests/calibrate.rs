@@ -3,7 +3,6 @@
 //! or broken calibration file) a clear message naming the file and line, exit 2, never a panic.
 
 use std::path::Path;
-use std::process::Command;
 
 mod common;
 use common::TempDir;
@@ -11,17 +10,7 @@ use tandem_exec::log::{LOG_FORMAT_VERSION, LogLine, PredictedOutcome, Record};
 
 /// Runs the binary in `cwd`: (exit code, stdout, stderr); fails the test on a panic.
 fn tandem(cwd: &Path, args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("the tandem binary runs");
-    let (o, e) = (
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    );
-    assert!(!e.contains("panicked"), "{args:?} panicked:\n{e}");
-    (out.status.code(), o, e)
+    common::run_tandem(cwd, args)
 }
 
 fn line(r: Record) -> String {

@@ -10,18 +10,8 @@ use common::TempDir as Dir;
 
 /// Runs the binary; returns (exit code, stdout, stderr) after checking it did not panic.
 fn tandem(cwd: &Path, args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("run tandem");
-    let (so, se) = (
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    );
-    assert!(!se.contains("panicked"), "{args:?} panicked:\n{se}");
-    let code = out.status.code().expect("not killed by a signal");
-    (code, so, se)
+    let (code, so, se) = common::run_tandem(cwd, args);
+    (code.expect("not killed by a signal"), so, se)
 }
 
 fn expect_error(cwd: &Path, args: &[&str], needles: &[&str]) -> String {

@@ -285,9 +285,11 @@ pub fn run_adapt(
             Robot::Told => (users[u], users[u], n_ep, None),
             Robot::Wrong => (users[u], wrong_model(users[u]), n_ep, None),
         };
-        // Person u's visits use seeds that no other person shares; the three robots meet
-        // the same people on the same seeds.
-        let seed0 = opts.seed + (u as u64) * 1000;
+        // Person u's visits use seeds that no other person shares (a stride of at least the
+        // visits); the three robots meet the same people on the same seeds. The CLI checks that
+        // the largest seed fits in a u64.
+        let stride = (n_ep as u64).max(1000);
+        let seed0 = opts.seed.saturating_add((u as u64).saturating_mul(stride));
         let sc = Scenario {
             label: format!("{truth}"),
             user_model: told,
@@ -300,7 +302,7 @@ pub fn run_adapt(
         };
         let mut out = Vec::with_capacity(episodes);
         for e in 0..episodes {
-            let seed = seed0 + e as u64;
+            let seed = seed0.saturating_add(e as u64);
             if let (Some(a), Some(p)) = (ad.as_mut(), prior.as_ref())
                 && e > 0
             {

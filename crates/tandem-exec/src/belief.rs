@@ -370,6 +370,8 @@ pub struct AdaptivePlanner {
     rng: SmallRng,
     /// Q_u(s, a) per state: (action, Q of each profile).
     q_cache: HashMap<State, Vec<(usize, [f64; N_PROFILES])>>,
+    /// An announced motion: in this state, this action runs (until the next motion).
+    promised: Option<(State, usize)>,
 }
 
 impl AdaptivePlanner {
@@ -416,6 +418,7 @@ impl AdaptivePlanner {
             cfg,
             rng: SmallRng::seed_from_u64(seed ^ 0xbe11_ef00_u64),
             q_cache: HashMap::new(),
+            promised: None,
         };
         me.acting = me.pick_acting(None);
         Ok(me)
@@ -426,7 +429,8 @@ impl AdaptivePlanner {
         &self.belief
     }
 
-    /// The profile whose policy the planner follows (and whose model predicts outcomes).
+    /// The profile whose policy the planner follows (and whose model predicts outcomes); under
+    /// QMDP the most probable profile, whose model predicts while the mixture chooses.
     pub fn acting(&self) -> UserModel {
         profiles()[self.acting]
     }
@@ -509,9 +513,21 @@ impl AdaptivePlanner {
         &self.q_cache[s]
     }
 
+    /// Promises that action `a` runs in state `s` (an inform announced it): until the next motion,
+    /// [`AdaptivePlanner::best_action`] answers `a` in `s`, whatever the belief learns meanwhile
+    /// (the user's reply to the inform must not change the motion that was announced).
+    pub fn promise(&mut self, s: State, a: usize) {
+        self.promised = Some((s, a));
+    }
+
     /// The action to take in `s` under the belief (see [`Choice`]); `None` at a goal or a state
-    /// without an action.
+    /// without an action. A promised action ([`AdaptivePlanner::promise`]) comes first.
     pub fn best_action(&mut self, s: &State) -> Option<usize> {
+        if let Some((ps, a)) = &self.promised
+            && ps == s
+        {
+            return Some(*a);
+        }
         match self.cfg.choice {
             Choice::Qmdp => {
                 if self.policies[0].task().is_goal(s) {
@@ -648,8 +664,10 @@ impl AdaptivePlanner {
         let (lik, why) = self.likelihood(ev);
         let model = self.cfg.model;
         self.belief.update(&lik, &model);
-        // Posterior sampling draws anew after motions only: an inform announces the next motion of
-        // the policy in use, which must then be the one that runs.
+        // Posterior sampling draws anew after motions only; a promise holds until a motion ran.
+        if ev.motion {
+            self.promised = None;
+        }
         if ev.motion || !matches!(self.cfg.choice, Choice::Thompson { .. }) {
             self.acting = self.pick_acting(Some(self.acting));
         }

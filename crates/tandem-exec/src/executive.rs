@@ -370,6 +370,10 @@ pub fn run_episode_with(
                         } else {
                             fixed.get(sum.actions).copied()
                         };
+                        // What is announced is what runs, whatever the user's reply teaches.
+                        if let (Planner::Adaptive(ad), Some(n)) = (&mut *policy, next) {
+                            ad.promise(after.clone(), n);
+                        }
                         match next.and_then(|n| dispatch(&task.actions[n].name).ok()) {
                             Some(Dispatch::Motion { schema, speed, .. }) => {
                                 schema.announce(Some(speed))

@@ -170,7 +170,7 @@ pub enum Record {
     },
     /// Something the user said, as the speech recognizer heard it.
     Heard {
-        /// The remark's name (`no_need_to_tell`, `what_are_you_doing`).
+        /// The remark's name (`no_need_to_tell`, `what_are_you_doing`, `too_fast`, `go_faster`).
         remark: String,
         /// What was said.
         text: String,
@@ -183,7 +183,8 @@ pub enum Record {
         top: String,
         /// Its probability.
         top_prob: f64,
-        /// The profile whose policy the planner follows now.
+        /// The profile whose policy the planner follows now (under QMDP the most probable one:
+        /// its model predicts the outcomes, while the action maximises the belief's mixture).
         acting: String,
         /// The whole posterior, most probable first (`slow,informative 0.71, ...`).
         posterior: String,

@@ -38,7 +38,7 @@ pub enum UserRemark {
 }
 
 impl UserRemark {
-    /// Both remarks.
+    /// Every remark.
     pub const ALL: [UserRemark; 4] = [
         UserRemark::NoNeedToTell,
         UserRemark::WhatAreYouDoing,

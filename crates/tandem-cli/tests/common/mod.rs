@@ -1,7 +1,29 @@
 //! Shared by the CLI's integration tests: a temporary working directory per test.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Runs the `tandem` binary in `cwd` with `args`: (exit code, `None` if killed by a signal;
+/// stdout; stderr). Fails the test if the binary panicked.
+pub fn run_tandem<I, S>(cwd: &Path, args: I) -> (Option<i32>, String, String)
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<OsStr>,
+{
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("the tandem binary runs");
+    let (o, e) = (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
+    assert!(!e.contains("panicked"), "the binary panicked:\n{e}");
+    (out.status.code(), o, e)
+}
 
 /// A temporary directory (`<tmp>/tandem-cli-<pid>-<test>`), removed on drop.
 pub struct TempDir(pub PathBuf);
