@@ -85,6 +85,12 @@ pub struct ExperimentArgs {
     prior_strength: f64,
 }
 
+/// --threads, or the number of cores.
+fn threads(args: &ExperimentArgs) -> usize {
+    args.threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
 fn parse_choice(s: &str) -> Result<tandem_exec::belief::Choice, String> {
     tandem_exec::belief::Choice::parse(s)
 }
@@ -215,9 +221,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     let opts = ExperimentOptions {
         episodes: args.episodes,
         seed: args.seed,
-        threads: args
-            .threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        threads: threads(&args),
         model_error: args.model_error,
         robot: args.robot.clone(),
         calibration,
@@ -354,9 +358,7 @@ fn calibrate_main(args: ExperimentArgs) -> Result<ExitCode> {
     let opts = CalibrateOptions {
         episodes,
         seed: args.seed,
-        threads: args
-            .threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        threads: threads(&args),
         model_error: args.model_error,
         robot: args.robot.clone(),
         prior_strength: args.prior_strength,

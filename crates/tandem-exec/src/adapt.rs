@@ -98,10 +98,7 @@ pub struct Visit {
 
 impl Visit {
     fn new(user: UserModel, s: &EpisodeSummary, ad: Option<&AdaptivePlanner>) -> Visit {
-        let i = Speed::ALL
-            .iter()
-            .position(|&x| x == user.speed)
-            .unwrap_or(0);
+        let i = user.speed.index();
         Visit {
             user: user.to_string(),
             preferred: s.speeds[i],

@@ -64,20 +64,30 @@ use tandem_sim::UserRemark;
 /// Number of user profiles.
 pub const N_PROFILES: usize = 6;
 
-/// The profiles in belief order: [`UserModel::all`] (slow, medium, quick; informative first).
+/// The profiles in belief order, the order of [`UserModel::all`] (slow, medium, quick;
+/// informative first), without an allocation per call.
+pub const PROFILES: [UserModel; N_PROFILES] = {
+    const fn p(speed: Speed, informative: bool) -> UserModel {
+        UserModel { speed, informative }
+    }
+    [
+        p(Speed::Slow, true),
+        p(Speed::Slow, false),
+        p(Speed::Medium, true),
+        p(Speed::Medium, false),
+        p(Speed::Quick, true),
+        p(Speed::Quick, false),
+    ]
+};
+
+/// The profiles in belief order ([`PROFILES`]).
 pub fn profiles() -> [UserModel; N_PROFILES] {
-    let all = UserModel::all();
-    std::array::from_fn(|i| all[i])
+    PROFILES
 }
 
-/// Index of a profile in [`profiles`].
+/// Index of a profile in [`PROFILES`].
 pub fn profile_index(m: UserModel) -> usize {
-    let s = match m.speed {
-        Speed::Slow => 0,
-        Speed::Medium => 1,
-        Speed::Quick => 2,
-    };
-    2 * s + usize::from(!m.informative)
+    2 * m.speed.index() + usize::from(!m.informative)
 }
 
 /// The observation model of the belief update (see the module doc).
@@ -588,7 +598,7 @@ impl AdaptivePlanner {
         }
         let remark = |r: UserRemark| ev.heard.contains(&r);
         if let Some(sp) = ev.speed.filter(|_| ev.motion) {
-            let rank = |s: Speed| Speed::ALL.iter().position(|&x| x == s).unwrap_or(0);
+            let rank = Speed::index;
             let r = rank(sp);
             // `steps(liked)`: how many speed steps the motion is off in the remark's direction.
             let mut speed_cue =
@@ -816,6 +826,7 @@ mod tests {
 
     #[test]
     fn profile_order_matches_index() {
+        assert_eq!(PROFILES.to_vec(), UserModel::all());
         for (i, m) in profiles().iter().enumerate() {
             assert_eq!(profile_index(*m), i);
         }

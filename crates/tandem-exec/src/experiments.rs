@@ -358,7 +358,7 @@ fn table(kind: ExperimentKind, rows: Rows) -> ExperimentTable {
             let mut checks = Vec::new();
             for (i, m) in UserModel::all().into_iter().enumerate() {
                 let r = &rows[i].0;
-                let idx = Speed::ALL.iter().position(|&s| s == m.speed).unwrap_or(0);
+                let idx = m.speed.index();
                 checks.push(check(
                     format!(
                         "{m}: {:.0} % of the motions at the preferred speed {}",

@@ -55,12 +55,7 @@ pub struct EpisodeSummary {
 impl EpisodeSummary {
     /// Counts a motion at `speed`.
     pub fn count_speed(&mut self, speed: Speed) {
-        let i = match speed {
-            Speed::Slow => 0,
-            Speed::Medium => 1,
-            Speed::Quick => 2,
-        };
-        self.speeds[i] += 1;
+        self.speeds[speed.index()] += 1;
     }
 
     /// Asks of both kinds.

@@ -54,6 +54,15 @@ impl Speed {
     /// All speeds, slowest first.
     pub const ALL: [Speed; 3] = [Speed::Slow, Speed::Medium, Speed::Quick];
 
+    /// Position in [`Speed::ALL`]: 0 slow, 1 medium, 2 quick (per-speed arrays and speed steps).
+    pub fn index(self) -> usize {
+        match self {
+            Speed::Slow => 0,
+            Speed::Medium => 1,
+            Speed::Quick => 2,
+        }
+    }
+
     /// The factor applied to the durations (see the table on [`Speed`]).
     pub fn duration_factor(self) -> f64 {
         match self {

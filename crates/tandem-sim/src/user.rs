@@ -37,15 +37,6 @@ use serde::{Deserialize, Serialize};
 /// The speed a user is comfortable with: the planner's and the primitives' `slow | medium | quick`.
 pub use tandem_motion::Speed;
 
-/// Index 0, 1, 2 (slow, medium, quick) of a speed, for the per-preference arrays of [`UserParams`].
-fn speed_index(s: Speed) -> usize {
-    match s {
-        Speed::Slow => 0,
-        Speed::Medium => 1,
-        Speed::Quick => 2,
-    }
-}
-
 /// Who the simulated user is: the true preferences (which the planner's model may get wrong).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct UserProfile {
@@ -423,7 +414,7 @@ impl User {
     }
 
     fn comfort(&self) -> f64 {
-        self.params.comfort_speed[speed_index(self.profile.speed)]
+        self.params.comfort_speed[self.profile.speed.index()]
     }
 
     fn reaction_time(&mut self) -> f64 {
@@ -544,7 +535,7 @@ impl User {
         // Tiring.
         let foot_up = matches!(foot.mode(), FootMode::Resting | FootMode::Returning);
         if foot_up {
-            let bored = p.bored_speed[speed_index(self.profile.speed)];
+            let bored = p.bored_speed[self.profile.speed.index()];
             if self.moving && t - self.segment_start > p.tiring_grace && self.segment_peak < bored {
                 self.fatigue += dt;
                 self.segment_bored += dt;
