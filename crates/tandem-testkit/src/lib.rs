@@ -61,3 +61,29 @@ fn resolve(p: PathBuf) -> PathBuf {
 pub fn shared_subdir(test: &str, sub: &str) -> Option<PathBuf> {
     shared_dir(test).map(|p| p.join(sub))
 }
+
+/// The Python interpreter of the interop tests' venv (`$TANDEM_PYTHON`, which `.ci/run` creates
+/// with `cyclonedds` and `rosbags` installed), or `None` after a visible SKIPPED line; panics
+/// under CI when it is unset or names no file.
+pub fn python(test: &str) -> Option<PathBuf> {
+    let Some(v) = std::env::var_os("TANDEM_PYTHON") else {
+        if in_ci() {
+            panic!(
+                "{test}: TANDEM_PYTHON is not set, and CI=true requires the interop venv \
+                 (.ci/run creates it)"
+            );
+        }
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED (TANDEM_PYTHON not set; .ci/run makes a venv with cyclonedds and rosbags): {test}"
+        );
+        return None;
+    };
+    let p = PathBuf::from(v);
+    assert!(
+        p.is_file(),
+        "{test}: TANDEM_PYTHON={} is not a file",
+        p.display()
+    );
+    Some(p)
+}
