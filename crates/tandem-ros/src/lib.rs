@@ -6,5 +6,8 @@
 //!   `nav_msgs/Path`) as serde types whose field order is the `.msg` definition's, so that
 //!   serde's data model maps one to one onto OMG CDR (XCDR1, the encoding of every ROS 2 RMW),
 //!   with their ROS 2 type names and `.msg` definitions (the schemas a rosbag2 MCAP file carries).
+//! - [`config`]: topic and frame names, rates, watchdog and command limits (TOML, documented
+//!   defaults).
 
+pub mod config;
 pub mod msg;
