@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Everything the ROS 2 nodes (and the bag recorder) are configured by.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RosConfig {
     /// The DDS domain (ROS_DOMAIN_ID), 0..=232.
@@ -22,19 +22,6 @@ pub struct RosConfig {
     pub watchdog: Watchdog,
     /// Limits the executive's node enforces on every command before it is sent.
     pub limits: Limits,
-}
-
-impl Default for RosConfig {
-    fn default() -> Self {
-        RosConfig {
-            domain_id: 0,
-            topics: Topics::default(),
-            frames: Frames::default(),
-            rates: Rates::default(),
-            watchdog: Watchdog::default(),
-            limits: Limits::default(),
-        }
-    }
 }
 
 /// Topic names (absolute ROS 2 names) and their types.
