@@ -23,7 +23,8 @@ use crate::dispatch::{Primitive, Schema};
 use crate::executive::{Body, MotionReport};
 use crate::log::{EpisodeLog, Record};
 use crate::lowlevel::LowLevel;
-use crate::monitor::{MonitorConfig, MonitorInput, Monitors, SafetyCheck};
+use crate::monitor::{MonitorConfig, MonitorInput, Monitors};
+use crate::robot::{Evaluation, Robot, RobotError, RobotInfo, SimRobot};
 use crate::skills::PrimitiveLibrary;
 use crate::speech::Speaker;
 use crate::trace::{Trace, TraceSample};
@@ -36,7 +37,7 @@ use tandem_sim::geom::{angle_between, point_segment_distance};
 use tandem_sim::world::{
     ArmCommand, Command, GripperCommand, GripperState, Observation, Utterance, World,
 };
-use tandem_sim::{EventKind, FramePose, Pose};
+use tandem_sim::{FramePose, Pose};
 
 /// Ticks between checks of the foot frame (50 Hz at 1 kHz).
 pub const REFRAME_TICKS: u64 = 20;
@@ -120,7 +121,7 @@ pub const FORCE_ADMITTANCE: f64 = 0.02;
 pub const MOMENT_SOFT: f64 = 0.5;
 /// Angular admittance: yield angular velocity per N m above [`MOMENT_SOFT`], rad/s per N m.
 pub const MOMENT_ADMITTANCE: f64 = 1.0;
-/// Admittance of the yield ([`SimBody::back_off`]): velocity along the sensed force, m/s per N.
+/// Admittance of the yield ([`RobotBody::back_off`]): velocity along the sensed force, m/s per N.
 pub const YIELD_ADMITTANCE: f64 = 0.015;
 
 /// Power and force limiting of a tracked command (in the spirit of ISO/TS 15066): with the
@@ -338,9 +339,13 @@ impl FootTrack {
 }
 
 /// The simulated body.
-pub struct SimBody<'a> {
-    /// The world.
-    pub world: World,
+pub struct RobotBody<'a> {
+    /// The robot.
+    robot: Box<dyn Robot + 'a>,
+    /// What the body knows of the robot and the task beforehand.
+    info: RobotInfo,
+    /// Why the robot can no longer be driven, once it cannot.
+    halted: Option<RobotError>,
     lib: &'a PrimitiveLibrary,
     abstractor: Abstractor,
     foot: FootTrack,
@@ -349,12 +354,9 @@ pub struct SimBody<'a> {
     tracker: Tracker,
     limiter: SpeedLimiter,
     monitors: Monitors,
-    safety: SafetyCheck,
     speaker: Speaker,
     trace: Option<Trace>,
     next_sample: f64,
-    violations_logged: usize,
-    violating: Option<&'static str>,
     releases: u32,
     current_seq: Vec<usize>,
     brakes: u64,
@@ -377,24 +379,39 @@ pub enum BodyError {
     Control(#[from] tandem_control::ControlError),
 }
 
-impl<'a> SimBody<'a> {
-    /// A body for `world` using the primitives of `lib`; `trace` records a report trace.
+impl<'a> RobotBody<'a> {
+    /// A body for the in-process simulation `world` using the primitives of `lib`; `trace`
+    /// records a report trace.
     pub fn new(
         world: World,
         lib: &'a PrimitiveLibrary,
         speaker: Speaker,
         trace: bool,
     ) -> Result<Self, BodyError> {
-        let dt = world.config().dt;
+        RobotBody::with_robot(
+            Box::new(SimRobot::new(world, monitor_config())),
+            lib,
+            speaker,
+            trace,
+        )
+    }
+
+    /// A body for `robot` using the primitives of `lib`; `trace` records a report trace (with
+    /// the evaluator's ground truth where the robot has one, else the perceived foot).
+    pub fn with_robot(
+        robot: Box<dyn Robot + 'a>,
+        lib: &'a PrimitiveLibrary,
+        speaker: Speaker,
+        trace: bool,
+    ) -> Result<Self, BodyError> {
+        let info = robot.info().clone();
+        let dt = info.dt;
         // The LQT feedback is the controller: the OSC only realises the (limited) acceleration,
         // F = Lambda a*, so the limiter's speed bounds hold (OscGains::acceleration_only), on the
         // robot's nominal model, with the disturbance observer making up for the rest.
-        let mut low = LowLevel::new(world.robot().clone(), dt, &world.observe())?;
+        let mut low = LowLevel::new(info.robot.clone(), dt, &robot.observe())?;
         // The task's nominal shoe (the plant's differs), until the wrist sensor has weighed it.
-        low.set_payload_prior(Some((
-            world.config().plant.shoe_mass,
-            world.shoe_com_in_tool(),
-        )));
+        low.set_payload_prior(info.payload_prior);
         let tracker = Tracker::new(TrackerConfig {
             dt: lib.dt(),
             tick_dt: dt,
@@ -403,8 +420,10 @@ impl<'a> SimBody<'a> {
             ..TrackerConfig::default()
         })?;
         let limiter = SpeedLimiter::new(limiter_config(dt))?;
-        let mut b = SimBody {
-            world,
+        let mut b = RobotBody {
+            robot,
+            info,
+            halted: None,
             lib,
             abstractor: Abstractor::new(Thresholds::default()),
             foot: FootTrack::default(),
@@ -415,12 +434,9 @@ impl<'a> SimBody<'a> {
             monitors: Monitors {
                 cfg: monitor_config(),
             },
-            safety: SafetyCheck::default(),
             speaker,
             trace: trace.then(Trace::default),
             next_sample: 0.0,
-            violations_logged: 0,
-            violating: None,
             releases: 0,
             current_seq: Vec::new(),
             brakes: 0,
@@ -447,7 +463,7 @@ impl<'a> SimBody<'a> {
     /// The shoe pose as the robot believes it: the held shoe from the gripper pose, else the
     /// camera's last measurement.
     fn shoe_estimate(&mut self, obs: &Observation) -> Option<Pose> {
-        let g = &self.world.config().shoe;
+        let g = &self.info.shoe;
         if obs.holding {
             self.last_shoe = Some(g.shoe_for_ee(&obs.ee_pose));
             self.shoe_stamp = None;
@@ -489,7 +505,7 @@ impl<'a> SimBody<'a> {
         let Some(fp) = self.foot.pose() else {
             return f64::INFINITY;
         };
-        let g = &self.world.config().shoe;
+        let g = &self.info.shoe;
         let toe = fp.translation.vector;
         let heel = toe - fp.rotation * Vector3::x() * g.length;
         let mut d = point_segment_distance(&obs.ee_pose.translation.vector, &toe, &heel);
@@ -503,7 +519,7 @@ impl<'a> SimBody<'a> {
     }
 
     fn cues(&mut self, obs: &Observation, unseen: f64) -> Cues {
-        let g = self.world.config().shoe;
+        let g = self.info.shoe;
         let shoe = self.shoe_estimate(obs);
         let foot = self.foot.pose();
         let foot_dist_home = match (foot, self.foot.home) {
@@ -669,12 +685,23 @@ impl<'a> SimBody<'a> {
             },
         };
         self.low.sent(&arm);
-        let rec = self.world.step(&Command {
-            arm: ArmCommand::Torques(arm),
-            gripper,
-        });
+        if self.halted.is_none()
+            && let Err(e) = self.robot.step(&arm, gripper)
+        {
+            log.push(
+                pre.t,
+                Record::MonitorTrip {
+                    monitor: "robot_link".into(),
+                    value: 0.0,
+                    bound: 0.0,
+                    detail: e.to_string(),
+                    action: "stop".into(),
+                },
+            );
+            self.halted = Some(e);
+        }
         let cfg = self.monitors.cfg;
-        let o = self.world.observe();
+        let o = self.robot.observe();
         // Free: nothing can touch the tool or what it holds (far from the perceived foot and not at
         // the shoe). The distance is measured to the held shoe's frame and opening, but the shoe is
         // a body: seen on the UR5, its sole resting on the foot at 0.16 m was taken for 1.8 kg of
@@ -687,52 +714,38 @@ impl<'a> SimBody<'a> {
             };
         self.low.sense(&o, free);
         let force = self.low.contact();
-        let rate = (force - self.last_force) / self.world.config().dt;
+        let rate = (force - self.last_force) / self.info.dt;
         // Low-pass over ~10 ms (the force sensor's noise is 0.2 N per tick).
         self.force_rate += 0.1 * (rate - self.force_rate);
         self.last_force = force;
-        // A violation is logged when it starts (a run of ticks above the same bound is one
-        // entry), at most 50 per episode; every tick is counted.
-        let crossed = self
-            .safety
-            .check(&cfg, rec.ee_speed, rec.dist_to_foot, rec.contact_force);
-        let onset = crossed.is_some_and(|(w, _, _)| self.violating != Some(w));
-        self.violating = crossed.map(|c| c.0);
-        if let Some((what, value, bound)) = crossed
-            && onset
-            && self.violations_logged < 50
-        {
-            self.violations_logged += 1;
-            log.push(
-                rec.t,
-                Record::SafetyViolation {
-                    what: what.to_string(),
-                    value,
-                    bound,
-                },
-            );
-        }
-        let events: Vec<_> = self.world.drain_events().collect();
-        for e in events {
-            if let Some(mut text) = describe_event(&e.kind) {
-                if e.kind == EventKind::GraspFailed
-                    && let Some(why) = self.world.last_grasp_failure()
-                {
-                    text = format!("{text}: {}", describe_grasp_failure(&why));
-                }
-                log.push(e.t, Record::UserEvent { event: text });
-            }
-        }
+        // The evaluator's side (simulation only): ground-truth safety and the world's events.
+        let truth = self.robot.truth().map(|t| {
+            t.log_tick(log);
+            (t.foot_pose(), t.safety_record())
+        });
         let obs = o;
         let hsmm_state = prim.and_then(|_| self.lib_state());
-        if let Some(tr) = &mut self.trace
-            && obs.t >= self.next_sample
-        {
+        if self.trace.is_some() && obs.t >= self.next_sample {
             self.next_sample = obs.t + Trace::PERIOD;
-            let fp = self.world.foot_pose();
+            // Without an evaluator (a real robot) the trace shows what was perceived.
+            let (fp, ee_speed, dist) = match truth {
+                Some((fp, rec)) => (fp, rec.ee_speed, rec.dist_to_foot),
+                None => (
+                    self.foot.pose().unwrap_or(self.info.foot_rest),
+                    obs.ee_vel.norm(),
+                    self.perceived_dist(&obs),
+                ),
+            };
+            let speed_bound = if dist < cfg.near_radius {
+                cfg.ee_speed_bound
+            } else {
+                self.limiter.bounds_at(dist).v_max
+            };
             let rel =
                 fp.inverse_transform_point(&nalgebra::Point3::from(obs.ee_pose.translation.vector));
-            let near = rec.dist_to_foot < cfg.near_radius;
+            let Some(tr) = &mut self.trace else {
+                return obs;
+            };
             tr.samples.push(TraceSample {
                 t: obs.t,
                 ee: obs.ee_pose.translation.vector.into(),
@@ -741,12 +754,8 @@ impl<'a> SimBody<'a> {
                 foot_seen: obs.foot.is_some(),
                 primitive: prim.map(|p| p.0),
                 hsmm_state,
-                ee_speed: rec.ee_speed,
-                speed_bound: if near {
-                    cfg.ee_speed_bound
-                } else {
-                    self.limiter.bounds_at(rec.dist_to_foot).v_max
-                },
+                ee_speed,
+                speed_bound,
                 duration_factor: prim.map(|p| p.1),
             });
         }
@@ -768,7 +777,7 @@ impl<'a> SimBody<'a> {
 
     /// Makes the tracker hold the current pose (zero velocity): used to stop and to wait.
     fn hold_here(&mut self) {
-        let o = self.world.observe();
+        let o = self.robot.observe();
         let mut t = PoseTarget::at_pose(&o.ee_pose, 1e4, 1e3);
         for i in 6..9 {
             t.lambda[(i, i)] = 1e2;
@@ -790,13 +799,13 @@ impl<'a> SimBody<'a> {
     /// removed and the outward component dropped at the workspace boundary ([`REACH`]).
     fn back_off(&mut self, dist: f64, log: &mut EpisodeLog) {
         self.backing_off = true;
-        let o = self.world.observe();
+        let o = self.robot.observe();
         let dir = self
             .foot
             .pose()
             .map(|f| f.rotation * Vector3::x())
             .unwrap_or_else(Vector3::x);
-        let g = self.world.config().shoe;
+        let g = self.info.shoe;
         let rel0 = self
             .foot
             .pose()
@@ -805,7 +814,7 @@ impl<'a> SimBody<'a> {
         let (c, reach) = (self.low.robot().shoulder(), self.low.robot().reach());
         let f_low = 0.2 * self.monitors.cfg.force_bound;
         loop {
-            let o = self.world.observe();
+            let o = self.robot.observe();
             self.foot.update(&o);
             // Slide out along the foot, move with it, and give way to the push (admittance).
             let mut v_des =
@@ -846,6 +855,9 @@ impl<'a> SimBody<'a> {
                 accel: Twist::new(a, w),
             };
             let o = self.tick(&o, &Command::cartesian(cmd), log, None);
+            if self.halted.is_some() {
+                break;
+            }
             let out = match (rel0, self.foot.pose()) {
                 (Some(r0), Some(f)) => g.insertion(&g.shoe_for_ee(&o.ee_pose), &f).axial - r0,
                 _ => (o.t - t0) * YIELD_SPEED,
@@ -876,28 +888,28 @@ impl<'a> SimBody<'a> {
     /// towards the grasp pose of the *perceived* (filtered) shoe, since a TP-HSMM learned from a
     /// few demonstrations at the stand extrapolates imperfectly to a shoe held elsewhere.
     fn align_for_grasp(&mut self, log: &mut EpisodeLog) {
-        let obs = self.world.observe();
+        let obs = self.robot.observe();
         let Some(shoe) = self.shoe_estimate(&obs) else {
             return;
         };
-        let g = self.world.config().shoe;
+        let g = self.info.shoe;
         let reach = self.low.robot().grasp_reach();
         self.align_to(&g.ee_for_shoe(&shoe), reach, log);
     }
 
     /// Fine alignment at the end of the approach, for the same reason as
-    /// [`SimBody::align_for_grasp`]: the servo brings the held shoe to the entry pose of the
+    /// [`RobotBody::align_for_grasp`]: the servo brings the held shoe to the entry pose of the
     /// perceived (filtered) foot; a shoe the learned approach left with its rim on the toes is
     /// backed out to the entry (the contact limiting keeps it from pressing on the way).
     fn align_for_insertion(&mut self, log: &mut EpisodeLog) {
-        let obs = self.world.observe();
+        let obs = self.robot.observe();
         let Some(foot) = self.foot.filtered() else {
             return;
         };
         if !obs.holding {
             return;
         }
-        let g = self.world.config().shoe;
+        let g = self.info.shoe;
         let reach = self.low.robot().reach();
         self.align_to(&g.ee_for_shoe(&g.entry_shoe_pose(&foot)), reach, log);
     }
@@ -906,7 +918,7 @@ impl<'a> SimBody<'a> {
     /// 1.5 s, until within 4 mm and slower than 2 cm/s; nothing if the target is out of `reach` or
     /// more than 8 cm away (misperceived).
     fn align_to(&mut self, goal: &Pose, reach: f64, log: &mut EpisodeLog) {
-        let obs = self.world.observe();
+        let obs = self.robot.observe();
         let target = *goal;
         let mut t = [PoseTarget::at_pose(&target, 1e4, 1e3)];
         for i in 6..9 {
@@ -924,6 +936,9 @@ impl<'a> SimBody<'a> {
         let t_end = obs.t + 1.5;
         loop {
             let o = self.tracked_tick(GripperCommand::Keep, log, None);
+            if self.halted.is_some() {
+                break;
+            }
             self.foot.update(&o);
             let err = (o.ee_pose.translation.vector - target.translation.vector).norm();
             if (err < 0.004 && o.ee_vel.norm() < 0.02) || o.t > t_end {
@@ -956,7 +971,7 @@ impl<'a> SimBody<'a> {
         log: &mut EpisodeLog,
         prim: Option<(Primitive, f64)>,
     ) -> Observation {
-        let obs = self.world.observe();
+        let obs = self.robot.observe();
         let (cmd, _) = self.tracked_command(&obs);
         self.tick(
             &obs,
@@ -966,10 +981,13 @@ impl<'a> SimBody<'a> {
         )
     }
 
-    /// Ticks for `seconds` following the current plan (a hold after [`SimBody::hold_here`]).
+    /// Ticks for `seconds` following the current plan (a hold after [`RobotBody::hold_here`]).
     fn run_for(&mut self, seconds: f64, gripper: GripperCommand, log: &mut EpisodeLog) {
-        let n = (seconds / self.world.config().dt).ceil() as u64;
+        let n = (seconds / self.info.dt).ceil() as u64;
         for _ in 0..n {
+            if self.halted.is_some() {
+                return;
+            }
             let obs = self.tracked_tick(gripper, log, None);
             self.foot.update(&obs);
             // A held shoe pressed by the foot (the user moving it into the shoe while the arm
@@ -981,8 +999,8 @@ impl<'a> SimBody<'a> {
     }
 
     /// While the arm holds or waits (not during a motion, where the monitors watch, nor during
-    /// a yield): if [`SimBody::must_yield`], logs the force trip and yields by sliding the shoe
-    /// back out ([`SimBody::back_off`]). `action` names what was interrupted in the log,
+    /// a yield): if [`RobotBody::must_yield`], logs the force trip and yields by sliding the shoe
+    /// back out ([`RobotBody::back_off`]). `action` names what was interrupted in the log,
     /// `during` in the trip's text. Returns whether it yielded.
     fn yield_if_pressed(
         &mut self,
@@ -1016,13 +1034,10 @@ impl<'a> SimBody<'a> {
 
     /// The task frames now: robot base, perceived foot (or its last pose), the shoe where it is.
     fn frames(&mut self, obs: &Observation) -> [FramePose; 3] {
-        let foot = self
-            .foot
-            .filtered()
-            .unwrap_or_else(|| self.world.config().scene.foot_rest);
+        let foot = self.foot.filtered().unwrap_or_else(|| self.info.foot_rest);
         let shoe = self
             .shoe_estimate(obs)
-            .unwrap_or_else(|| self.world.config().scene.shoe_stand);
+            .unwrap_or_else(|| self.info.shoe_stand);
         [
             FramePose::from_pose(&Pose::identity()),
             FramePose::from_pose(&foot),
@@ -1038,7 +1053,7 @@ impl<'a> SimBody<'a> {
         log: &mut EpisodeLog,
         action: &str,
     ) -> Result<Option<crate::monitor::Trip>, String> {
-        let dt = self.world.config().dt;
+        let dt = self.info.dt;
         let factor = speed.duration_factor();
         let r = self.low.robot();
         let (shoulder, reach) = if prim == Primitive::GraspShoe {
@@ -1046,7 +1061,7 @@ impl<'a> SimBody<'a> {
         } else {
             (r.shoulder(), r.reach())
         };
-        let obs = self.world.observe();
+        let obs = self.robot.observe();
         let mut frames = self.frames(&obs);
         let mut targets = self
             .lib
@@ -1065,7 +1080,7 @@ impl<'a> SimBody<'a> {
             .map_err(|e| format!("tracker rejected the plan of {}: {e}", prim.name()))?;
         self.limiter.reset();
         let plan_time = seq.len() as f64 * self.lib.dt();
-        let t0 = self.world.time();
+        let t0 = self.robot.time();
         let t_end = t0 + plan_time + 2.0;
         let goal = seq.last().and_then(|&k| targets.get(k)).map(|t| t.position);
         let expect_holding = matches!(prim, Primitive::ApproachFoot | Primitive::InsertFoot);
@@ -1164,6 +1179,9 @@ impl<'a> SimBody<'a> {
                 return Ok(Some(trip));
             }
             obs = self.tick(&obs, &Command::cartesian(cmd), log, Some((prim, factor)));
+            if let Some(e) = &self.halted {
+                return Err(e.to_string());
+            }
             k += 1;
             if self.tracker.plan_finished() {
                 let settled = goal
@@ -1199,7 +1217,7 @@ impl<'a> SimBody<'a> {
             let per_step = ll / path.len() as f64;
             if per_step.is_finite() {
                 log.push(
-                    self.world.time(),
+                    self.robot.time(),
                     Record::MotionQuality {
                         action: format!("{action} {}", speed.name()),
                         speed: speed.name().to_string(),
@@ -1229,73 +1247,13 @@ fn path_sample(obs: &Observation, hint: Option<nalgebra::UnitQuaternion<f64>>) -
     vec![x.x, x.y, x.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k]
 }
 
-/// Why a grasp failed, for the narration (ground truth of the world, like every world event).
-fn describe_grasp_failure(f: &tandem_sim::GraspFailure) -> String {
-    use tandem_sim::GraspFailure as G;
-    match f {
-        G::NotGraspable => "the shoe cannot be grasped there".into(),
-        G::NotAtHandle { pos_err, ang_err } => format!(
-            "{:.1} cm and {:.0} deg from the handle",
-            100.0 * pos_err,
-            ang_err.to_degrees()
-        ),
-        G::TooFast { speed } => format!("the gripper moved at {speed:.2} m/s"),
-        G::Injected => "injected fault".into(),
-        G::Slipped => "the shoe slipped".into(),
-    }
-}
-
-/// Narration text for a world event (ground truth about the user; `None` for internal ones).
-fn describe_event(k: &EventKind) -> Option<String> {
-    use tandem_sim::{AskKind, ScareCause};
-    let ask = |a: &AskKind| match a {
-        AskKind::BringFoot => "bring the foot back",
-        AskKind::HoldStill => "hold still",
-    };
-    Some(match k {
-        EventKind::Scared(ScareCause::TooFast) => {
-            "startled by the speed: jerks the foot away".into()
-        }
-        EventKind::Scared(ScareCause::Pushed) => {
-            "hurt by the push of the shoe: pulls the foot away".into()
-        }
-        EventKind::Scared(ScareCause::Unannounced) => {
-            "startled by an unannounced motion: jerks the foot away".into()
-        }
-        EventKind::FidgetStarted => "gets tired and starts moving the foot about".into(),
-        EventKind::FidgetEnded => "keeps the foot still again".into(),
-        EventKind::FootDropped => "lets the tired foot sink".into(),
-        EventKind::CameBackUnasked => "brings the foot back unasked".into(),
-        EventKind::Informed => return None,
-        EventKind::WillComply(a) => format!("will {}", ask(a)),
-        EventKind::Refused(a) => format!("does not {}", ask(a)),
-        EventKind::Complied(a) => format!("complies: {}", ask(a)),
-        EventKind::PulledOff { foot_away } => {
-            if *foot_away {
-                "pulls the shoe off and takes the foot away".into()
-            } else {
-                "pulls the shoe off, keeps the foot close".into()
-            }
-        }
-        EventKind::Grasped => "(gripper: shoe grasped)".into(),
-        EventKind::GraspFailed => "(gripper: grasp failed)".into(),
-        EventKind::Released => "(gripper: shoe released)".into(),
-        EventKind::Fitted => "(the shoe is on)".into(),
-        EventKind::SlippedOut => "(the shoe slipped out of the gripper)".into(),
-        EventKind::ShoeFell => "(the shoe fell)".into(),
-        EventKind::PickedUp => "picks the fallen shoe up".into(),
-        EventKind::FootJumped => "the foot jumps sideways".into(),
-        EventKind::GripperStuck => "(fault: the gripper is stuck)".into(),
-    })
-}
-
-impl Body for SimBody<'_> {
+impl Body for RobotBody<'_> {
     fn now(&self) -> f64 {
-        self.world.time()
+        self.robot.time()
     }
 
     fn observe(&mut self) -> Predicates {
-        let obs = self.world.observe();
+        let obs = self.robot.observe();
         let unseen = self.foot.update(&obs);
         let c = self.cues(&obs, unseen);
         self.abstractor.update(&c)
@@ -1308,22 +1266,26 @@ impl Body for SimBody<'_> {
         primitives: &[Primitive],
         log: &mut EpisodeLog,
     ) -> MotionReport {
-        let move_time = self.world.config().gripper.move_time + 0.05;
+        let move_time = self.info.gripper_move_time + 0.05;
         let mut report = MotionReport::default();
         for &p in primitives {
+            if let Some(e) = &self.halted {
+                report.fault = Some(e.to_string());
+                return report;
+            }
             if p == Primitive::ReleaseShoe {
                 self.hold_here();
                 self.run_for(move_time, GripperCommand::Open, log);
-                if self.world.observe().gripper != GripperState::Open {
+                if self.robot.observe().gripper != GripperState::Open {
                     report.fault = Some("the gripper does not open (stuck)".into());
                     return report;
                 }
             }
-            if p == Primitive::GraspShoe && self.world.observe().gripper != GripperState::Open {
+            if p == Primitive::GraspShoe && self.robot.observe().gripper != GripperState::Open {
                 // Open first (a failed grasp leaves it closed on nothing).
                 self.hold_here();
                 self.run_for(move_time, GripperCommand::Open, log);
-                if self.world.observe().gripper != GripperState::Open {
+                if self.robot.observe().gripper != GripperState::Open {
                     report.fault = Some("the gripper does not open (stuck)".into());
                     return report;
                 }
@@ -1349,11 +1311,14 @@ impl Body for SimBody<'_> {
                 self.run_for(move_time, GripperCommand::Close, log);
                 self.run_for(0.05, GripperCommand::Keep, log);
                 // Open after closing is a stuck gripper unless the safety release opened it.
-                if self.world.observe().gripper == GripperState::Open && self.releases == releases {
+                if self.robot.observe().gripper == GripperState::Open && self.releases == releases {
                     report.fault = Some("the gripper does not close (stuck)".into());
                     return report;
                 }
             }
+        }
+        if let Some(e) = &self.halted {
+            report.fault = Some(e.to_string());
         }
         report
     }
@@ -1365,13 +1330,13 @@ impl Body for SimBody<'_> {
         done: &dyn Fn(&Predicates) -> bool,
         log: &mut EpisodeLog,
     ) -> Predicates {
-        let dt = self.world.config().dt;
-        let t_end = self.world.time() + max_wait;
+        let dt = self.info.dt;
+        let t_end = self.robot.time() + max_wait;
         let mut ok_since: Option<f64> = None;
         let mut p = self.abstractor.current();
         self.hold_here();
         let mut k = 0u64;
-        while self.world.time() < t_end {
+        while self.robot.time() < t_end && self.halted.is_none() {
             let obs = self.tracked_tick(GripperCommand::Keep, log, None);
             let unseen = self.foot.update(&obs);
             k += 1;
@@ -1406,30 +1371,19 @@ impl Body for SimBody<'_> {
                 text: text.to_string(),
             },
         };
-        self.world.say(&u);
+        self.robot.say(&u);
         self.speaker.say(text)
     }
 
     fn heard(&mut self) -> Vec<tandem_sim::UserRemark> {
-        self.world.drain_heard().map(|(_, r)| r).collect()
+        self.robot.heard().into_iter().map(|(_, r)| r).collect()
     }
 
-    fn truly_fitted(&self) -> bool {
-        self.world.is_fitted()
-            && self.world.gripper() != GripperState::Closed
-            && self.world.shoe_place() == tandem_sim::ShoePlace::OnFoot
+    fn halted(&self) -> Option<String> {
+        self.halted.as_ref().map(|e| e.to_string())
     }
 
-    fn user_counts(&self) -> (usize, usize) {
-        let s = self.world.stats();
-        (s.scares as usize, s.pull_offs as usize)
-    }
-
-    fn safety(&self) -> (usize, f64, f64) {
-        (
-            self.safety.violations,
-            self.safety.max_speed_near_foot,
-            self.safety.max_force,
-        )
+    fn evaluation(&mut self) -> Option<Evaluation> {
+        self.robot.truth().map(|t| t.evaluation())
     }
 }

@@ -62,12 +62,15 @@ pub trait Body {
     fn heard(&mut self) -> Vec<tandem_sim::UserRemark> {
         Vec::new()
     }
-    /// Ground truth: is the shoe on the foot and released?
-    fn truly_fitted(&self) -> bool;
-    /// Ground-truth counters for the summary: (scares, pull-offs).
-    fn user_counts(&self) -> (usize, usize);
-    /// Safety figures: (violations, max speed near foot m/s, max force N).
-    fn safety(&self) -> (usize, f64, f64);
+    /// Why the robot can no longer be driven (its link went silent, it was interrupted), once
+    /// it cannot; the episode then ends.
+    fn halted(&self) -> Option<String> {
+        None
+    }
+    /// The evaluator's ground truth (the in-process simulation's), `None` on a real robot.
+    fn evaluation(&mut self) -> Option<crate::robot::Evaluation> {
+        None
+    }
 }
 
 /// Options of one episode.
@@ -228,6 +231,10 @@ pub fn run_episode_with(
     let mut fitted_once = false;
     let end: (EndReason, String);
     loop {
+        if let Some(why) = body.halted() {
+            end = (EndReason::Fault, why);
+            break;
+        }
         if body.now() > cfg.max_time {
             end = (
                 EndReason::Timeout,
@@ -520,20 +527,29 @@ fn finish(
     reason: EndReason,
     detail: String,
 ) -> EpisodeSummary {
-    sum.fitted = body.truly_fitted();
-    // The verdict is the world's: a belief of "fitted" that the world contradicts is a fault.
-    sum.reason = if reason == EndReason::Fitted && !sum.fitted {
-        EndReason::Fault
-    } else {
-        reason
-    };
-    let (scares, pull_offs) = body.user_counts();
-    sum.scares = scares;
-    sum.pull_offs = pull_offs;
-    let (violations, vmax, fmax) = body.safety();
-    sum.violations = violations;
-    sum.max_speed_near_foot = vmax;
-    sum.max_force = fmax;
+    match body.evaluation() {
+        Some(ev) => {
+            sum.ground_truth = true;
+            sum.fitted = ev.fitted;
+            // The verdict is the world's: a belief of "fitted" that the world contradicts is a
+            // fault.
+            sum.reason = if reason == EndReason::Fitted && !sum.fitted {
+                EndReason::Fault
+            } else {
+                reason
+            };
+            sum.scares = ev.scares;
+            sum.pull_offs = ev.pull_offs;
+            sum.violations = ev.violations;
+            sum.max_speed_near_foot = ev.max_speed_near_foot;
+            sum.max_force = ev.max_force;
+        }
+        None => {
+            // No evaluator (a real robot): the verdict is what the robot perceived.
+            sum.fitted = reason == EndReason::Fitted;
+            sum.reason = reason;
+        }
+    }
     sum.sim_time = body.now();
     let detail = if sum.reason != reason {
         format!("{detail}; but the world says the shoe is not fitted")

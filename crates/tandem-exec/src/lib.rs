@@ -40,6 +40,7 @@ pub mod monitor;
 pub mod narrate;
 pub mod outcome;
 pub mod planner;
+pub mod robot;
 pub mod skills;
 pub mod speech;
 pub mod stats;

@@ -50,6 +50,10 @@ pub struct EpisodeSummary {
     pub wall_time: f64,
     /// Motions per speed chosen: slow, medium, quick.
     pub speeds: [usize; 3],
+    /// Whether `fitted`, `scares`, `pull_offs` and the safety figures are the evaluator's ground
+    /// truth (an in-process simulation); `false` on a robot without one, where `fitted` is what
+    /// the robot perceived and the others are 0.
+    pub ground_truth: bool,
 }
 
 impl EpisodeSummary {

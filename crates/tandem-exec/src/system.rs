@@ -1,7 +1,7 @@
 //! The whole system for one episode: planner (embedded domain, user model) + learned primitives +
 //! simulated world and user, run by the executive.
 
-use crate::body::{BodyError, SimBody};
+use crate::body::{BodyError, RobotBody};
 use crate::executive::{ExecConfig, Planner, run_episode_with};
 use crate::log::{EpisodeLog, LogLine};
 use crate::planner::PlannerError;
@@ -188,7 +188,7 @@ pub fn run_scenario_with(
         seed,
     )?;
     let speaker = Speaker::new(extras.speak);
-    let mut body = SimBody::new(world, lib, speaker, extras.trace)?;
+    let mut body = RobotBody::new(world, lib, speaker, extras.trace)?;
     let mut log = extras.log.unwrap_or_default();
     let ec = ExecConfig {
         user_model: sc.user_model,

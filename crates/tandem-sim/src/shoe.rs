@@ -66,6 +66,13 @@ impl Default for ShoeGeometry {
 }
 
 impl ShoeGeometry {
+    /// The shoe's nominal centre of mass in the tool frame, metres: 12 cm from the toe end
+    /// towards the heel, 4 cm above the sole, seen from the handle.
+    pub fn com_in_tool(&self) -> Vector3<f64> {
+        let com_shoe = nalgebra::Point3::new(-0.12, 0.0, 0.04);
+        self.handle.inverse_transform_point(&com_shoe).coords
+    }
+
     /// Validates the geometry.
     pub fn validate(&self) -> Result<(), SimError> {
         check_pos("shoe.length", self.length)?;

@@ -379,12 +379,7 @@ impl World {
     /// The shoe's nominal centre of mass in the tool frame, metres: 12 cm from the toe end
     /// towards the heel, 4 cm above the sole, seen from the handle.
     pub fn shoe_com_in_tool(&self) -> Vector3<f64> {
-        let com_shoe = nalgebra::Point3::new(-0.12, 0.0, 0.04);
-        self.cfg
-            .shoe
-            .handle
-            .inverse_transform_point(&com_shoe)
-            .coords
+        self.cfg.shoe.com_in_tool()
     }
 
     /// The user hears an utterance (takes effect at once; reactions follow after the user's
