@@ -1034,10 +1034,8 @@ impl<'a> RobotBody<'a> {
 
     /// The task frames now: robot base, perceived foot (or its last pose), the shoe where it is.
     fn frames(&mut self, obs: &Observation) -> [FramePose; 3] {
-        let foot = self.foot.filtered().unwrap_or_else(|| self.info.foot_rest);
-        let shoe = self
-            .shoe_estimate(obs)
-            .unwrap_or_else(|| self.info.shoe_stand);
+        let foot = self.foot.filtered().unwrap_or(self.info.foot_rest);
+        let shoe = self.shoe_estimate(obs).unwrap_or(self.info.shoe_stand);
         [
             FramePose::from_pose(&Pose::identity()),
             FramePose::from_pose(&foot),
