@@ -6,8 +6,11 @@
 //!   `nav_msgs/Path`) as serde types whose field order is the `.msg` definition's, so that
 //!   serde's data model maps one to one onto OMG CDR (XCDR1, the encoding of every ROS 2 RMW),
 //!   with their ROS 2 type names and `.msg` definitions (the schemas a rosbag2 MCAP file carries).
+//! - [`bridge`]: one sensor snapshot as the messages a ROS 2 arm publishes, and the executive's
+//!   observation rebuilt from those messages alone (nominal forward kinematics and Jacobian).
 //! - [`config`]: topic and frame names, rates, watchdog and command limits (TOML, documented
 //!   defaults).
 
+pub mod bridge;
 pub mod config;
 pub mod msg;
