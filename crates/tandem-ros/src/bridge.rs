@@ -299,7 +299,7 @@ mod tests {
     fn the_executive_side_rebuilds_the_observation_from_the_messages() {
         let cfg = WorldConfig::default();
         let mut w = World::new(
-            cfg.clone(),
+            cfg,
             UserProfile::default(),
             UserParams::default(),
             Faults::default(),
