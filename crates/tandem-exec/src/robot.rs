@@ -162,6 +162,38 @@ impl SimRobot {
     }
 }
 
+impl SimRobot {
+    /// One tick under any world command (the ROS robot node's driver hold uses the world's own
+    /// hold), with the evaluator's bookkeeping as [`Robot::step`].
+    pub fn step_world(&mut self, cmd: &Command) {
+        self.last = self.world.step(cmd);
+    }
+}
+
+impl<R: Robot + ?Sized> Robot for &mut R {
+    fn info(&self) -> &RobotInfo {
+        (**self).info()
+    }
+    fn time(&self) -> f64 {
+        (**self).time()
+    }
+    fn observe(&self) -> Observation {
+        (**self).observe()
+    }
+    fn step(&mut self, tau: &Vector7, gripper: GripperCommand) -> Result<(), RobotError> {
+        (**self).step(tau, gripper)
+    }
+    fn say(&mut self, u: &Utterance) {
+        (**self).say(u)
+    }
+    fn heard(&mut self) -> Vec<(f64, UserRemark)> {
+        (**self).heard()
+    }
+    fn truth(&mut self) -> Option<&mut dyn GroundTruth> {
+        (**self).truth()
+    }
+}
+
 impl Robot for SimRobot {
     fn info(&self) -> &RobotInfo {
         &self.info

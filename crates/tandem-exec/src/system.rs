@@ -132,7 +132,8 @@ pub struct EpisodeOutput {
     pub log_error: Option<crate::log::LogError>,
 }
 
-fn profile(m: UserModel) -> UserProfile {
+/// The simulated user's profile of a user model.
+pub fn profile(m: UserModel) -> UserProfile {
     UserProfile {
         speed: m.speed,
         informative: m.informative,
@@ -147,6 +148,27 @@ pub fn run_scenario(
     extras: Option<RunExtras>,
 ) -> Result<EpisodeOutput, SystemError> {
     run_scenario_with(lib, sc, seed, extras, None)
+}
+
+/// The world of `sc`'s episode with `seed`: its scene (random per seed or the default), the
+/// plant's model error, the arm, the simulated user, the faults.
+pub fn scenario_world(sc: &Scenario, seed: u64) -> Result<World, SystemError> {
+    let mut cfg = if sc.random_scene {
+        WorldConfig::with_random_scene(seed)
+    } else {
+        WorldConfig::default()
+    };
+    cfg.plant.model_error = sc.model_error;
+    // The URDF is parsed once per episode (about a millisecond), never in the loop.
+    let robot = Robot::from_spec(&sc.robot)?;
+    Ok(World::with_robot(
+        robot,
+        cfg,
+        profile(sc.user_true),
+        sc.user_params,
+        sc.faults,
+        seed,
+    )?)
 }
 
 /// Runs one seeded episode of `sc` with the adaptive planner `adaptive` (its belief, carried from
@@ -171,22 +193,7 @@ pub fn run_scenario_with(
             Planner::Told(&mut told_policy)
         }
     };
-    let mut cfg = if sc.random_scene {
-        WorldConfig::with_random_scene(seed)
-    } else {
-        WorldConfig::default()
-    };
-    cfg.plant.model_error = sc.model_error;
-    // The URDF is parsed once per episode (about a millisecond), never in the loop.
-    let robot = Robot::from_spec(&sc.robot)?;
-    let world = World::with_robot(
-        robot,
-        cfg,
-        profile(sc.user_true),
-        sc.user_params,
-        sc.faults,
-        seed,
-    )?;
+    let world = scenario_world(sc, seed)?;
     let speaker = Speaker::new(extras.speak);
     let mut body = RobotBody::new(world, lib, speaker, extras.trace)?;
     let mut log = extras.log.unwrap_or_default();

@@ -13,4 +13,7 @@
 
 pub mod bridge;
 pub mod config;
+pub mod exec_node;
+pub mod link;
 pub mod msg;
+pub mod sim_node;

@@ -1,0 +1,654 @@
+//! The executive's side of the boundary: [`LinkRobot`], a [`tandem_exec::robot::Robot`] whose
+//! sensors and actuators are the messages of an [`ExecLink`] (ROS 2 topics, or an in-process
+//! pair), with its own control thread.
+//!
+//! The control thread owns the link. For every joint state it receives (the robot's control tick)
+//! it rebuilds the observation ([`crate::bridge::Assembler`]), wakes the executive, and waits up
+//! to the command deadline for the executive's torques computed from that observation; when none
+//! come in time — the executive is planning, logging, or gone — it sends a hold instead (gravity
+//! compensation and a joint-space PD towards where the arm was when the hold began, on the
+//! nominal model), so the arm is commanded every tick whatever the executive does. Every command
+//! goes through the limits of [`crate::config::Limits`] first: a non-finite torque is replaced
+//! by the hold, each joint is clamped to its share of the model's torque limit and to the largest
+//! step from the previous command.
+//!
+//! The watchdog: no joint state for `watchdog.joint_states_ms` (or no wrench for
+//! `watchdog.wrench_ms`), or none at all within `watchdog.startup_ms` of the start, halts the
+//! robot: the executive's next [`Robot::step`] returns [`RobotError::Silent`], the episode ends
+//! with that reason in the log, and the control thread keeps sending the hold.
+
+use crate::bridge::Assembler;
+use crate::config::RosConfig;
+use crate::link::{ExecLink, LinkError, ToExec, ToRobot};
+use crate::msg::{Float64MultiArray, StringMsg};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use tandem_control::{ArmModel, Vector7};
+use tandem_exec::robot::{Robot, RobotError, RobotInfo};
+use tandem_sim::UserRemark;
+use tandem_sim::world::{GripperCommand, Observation, Utterance};
+
+/// Gain of the hold's PD, 1/s² (times the mass matrix: about 2.5 Hz on every joint).
+pub const HOLD_KP: f64 = 250.0;
+/// Damping of the hold's PD, 1/s (about critical for [`HOLD_KP`]).
+pub const HOLD_KD: f64 = 30.0;
+
+/// The control thread's timing figures.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LoopStats {
+    /// Joint states received (control ticks).
+    pub ticks: u64,
+    /// Ticks on which the executive's command came in time.
+    pub commanded: u64,
+    /// Ticks on which the hold was sent instead.
+    pub held: u64,
+    /// Commands changed by the limits.
+    pub limited: u64,
+    /// Messages that did not decode or were refused by the bridge.
+    pub bad_messages: u64,
+    /// Largest interval between two joint states, milliseconds.
+    pub max_gap_ms: f64,
+}
+
+struct Cmd {
+    seq: u64,
+    tau: Vector7,
+    gripper: GripperCommand,
+}
+
+struct Shared {
+    obs: Observation,
+    seq: u64,
+    cmd: Option<Cmd>,
+    outbox: Vec<ToRobot>,
+    heard: Vec<(f64, UserRemark)>,
+    halted: Option<RobotError>,
+    stop: bool,
+    stats: LoopStats,
+}
+
+type Sync = Arc<(Mutex<Shared>, Condvar)>;
+
+fn lock(s: &Sync) -> MutexGuard<'_, Shared> {
+    // A poisoned lock means the other thread panicked; its data is still the last consistent one.
+    s.0.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The robot on the other side of an [`ExecLink`] (see the module doc).
+pub struct LinkRobot {
+    info: RobotInfo,
+    shared: Sync,
+    thread: Option<JoinHandle<()>>,
+    interrupt: Arc<AtomicBool>,
+    step_timeout: Duration,
+}
+
+impl LinkRobot {
+    /// Starts the control thread on `link` and waits for the first joint state (at most
+    /// `watchdog.startup_ms`); `info` is the nominal knowledge of the arm and the task;
+    /// `deadline` is how long the control thread waits for the executive's command each tick
+    /// before holding; `interrupt` (SIGINT) stops it.
+    pub fn start(
+        link: Box<dyn ExecLink>,
+        info: RobotInfo,
+        cfg: &RosConfig,
+        deadline: Duration,
+        interrupt: Arc<AtomicBool>,
+    ) -> Result<LinkRobot, RobotError> {
+        let asm = Assembler::new(info.robot.clone(), info.shoe, 2.5 / cfg.rates.camera);
+        let shared: Sync = Arc::new((
+            Mutex::new(Shared {
+                obs: asm.observation(),
+                seq: 0,
+                cmd: None,
+                outbox: Vec::new(),
+                heard: Vec::new(),
+                halted: None,
+                stop: false,
+                stats: LoopStats::default(),
+            }),
+            Condvar::new(),
+        ));
+        let ctl = Control {
+            link,
+            asm,
+            model: ArmModel::new(info.robot.clone()),
+            shared: shared.clone(),
+            cfg: cfg.clone(),
+            deadline,
+            tau_max: info.robot.limits.tau_max,
+            dof: info.robot.dof(),
+            last_tau: None,
+            hold_at: None,
+            gripper: GripperCommand::Keep,
+            interrupt: interrupt.clone(),
+        };
+        let thread = std::thread::Builder::new()
+            .name("tandem-control".into())
+            .spawn(move || ctl.run())
+            .map_err(|e| RobotError::Link(format!("cannot start the control thread: {e}")))?;
+        let step_timeout = Duration::from_secs_f64(
+            (2.0 * cfg.watchdog.joint_states_ms.max(cfg.watchdog.wrench_ms)) / 1000.0,
+        );
+        let r = LinkRobot {
+            info,
+            shared,
+            thread: Some(thread),
+            interrupt,
+            step_timeout,
+        };
+        // Wait for the first joint state (the control thread's startup watchdog ends the wait).
+        let mut g = lock(&r.shared);
+        while g.seq == 0 && g.halted.is_none() {
+            g = r.shared.1.wait(g).unwrap_or_else(|e| e.into_inner());
+        }
+        if let Some(e) = g.halted.clone() {
+            drop(g);
+            return Err(e);
+        }
+        drop(g);
+        Ok(r)
+    }
+
+    /// The control thread's figures so far.
+    pub fn stats(&self) -> LoopStats {
+        lock(&self.shared).stats
+    }
+
+    /// Publishes a status (or anything else) to the robot side, from any thread.
+    pub fn sender(&self) -> StatusSender {
+        StatusSender {
+            shared: self.shared.clone(),
+        }
+    }
+
+    /// Stops the control thread (after it has sent what is queued) and returns its figures.
+    pub fn shutdown(mut self) -> LoopStats {
+        self.stop_thread();
+        self.stats()
+    }
+
+    fn stop_thread(&mut self) {
+        lock(&self.shared).stop = true;
+        self.shared.1.notify_all();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for LinkRobot {
+    fn drop(&mut self) {
+        self.stop_thread();
+    }
+}
+
+/// Queues messages for the robot side from another thread (the log listener's status).
+#[derive(Clone)]
+pub struct StatusSender {
+    shared: Sync,
+}
+
+impl StatusSender {
+    /// Queues `m`; the control thread sends it within a millisecond.
+    pub fn send(&self, m: ToRobot) {
+        lock(&self.shared).outbox.push(m);
+    }
+}
+
+impl Robot for LinkRobot {
+    fn info(&self) -> &RobotInfo {
+        &self.info
+    }
+
+    fn time(&self) -> f64 {
+        lock(&self.shared).obs.t
+    }
+
+    fn observe(&self) -> Observation {
+        lock(&self.shared).obs
+    }
+
+    fn step(&mut self, tau: &Vector7, gripper: GripperCommand) -> Result<(), RobotError> {
+        if self.interrupt.load(Ordering::Relaxed) {
+            return Err(RobotError::Interrupted);
+        }
+        let mut g = lock(&self.shared);
+        if let Some(e) = &g.halted {
+            return Err(e.clone());
+        }
+        let seq = g.seq;
+        g.cmd = Some(Cmd {
+            seq,
+            tau: *tau,
+            gripper,
+        });
+        self.shared.1.notify_all();
+        let t0 = Instant::now();
+        while g.seq == seq && g.halted.is_none() {
+            let left = self.step_timeout.saturating_sub(t0.elapsed());
+            if left.is_zero() {
+                return Err(RobotError::Silent {
+                    ms: t0.elapsed().as_secs_f64() * 1000.0,
+                    what: "no joint state after a command".into(),
+                });
+            }
+            g = self
+                .shared
+                .1
+                .wait_timeout(g, left)
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+        match &g.halted {
+            Some(e) => Err(e.clone()),
+            None => Ok(()),
+        }
+    }
+
+    fn say(&mut self, u: &Utterance) {
+        let text = match u {
+            Utterance::Inform { text } => text.clone(),
+            Utterance::AskBringFoot => tandem_exec::dispatch::Schema::AskBringFoot.announce(None),
+            Utterance::AskHoldStill => tandem_exec::dispatch::Schema::AskHoldStill.announce(None),
+        };
+        lock(&self.shared)
+            .outbox
+            .push(ToRobot::Say(StringMsg { data: text }));
+    }
+
+    fn heard(&mut self) -> Vec<(f64, UserRemark)> {
+        std::mem::take(&mut lock(&self.shared).heard)
+    }
+}
+
+/// The remark a recognised sentence is, if it is one of [`UserRemark::ALL`] (case and
+/// surrounding space ignored).
+pub fn remark_of(text: &str) -> Option<UserRemark> {
+    let t = text.trim();
+    UserRemark::ALL
+        .into_iter()
+        .find(|r| r.text().eq_ignore_ascii_case(t))
+}
+
+struct Control {
+    link: Box<dyn ExecLink>,
+    asm: Assembler,
+    model: ArmModel,
+    shared: Sync,
+    cfg: RosConfig,
+    deadline: Duration,
+    tau_max: Vector7,
+    dof: usize,
+    last_tau: Option<Vector7>,
+    hold_at: Option<Vector7>,
+    gripper: GripperCommand,
+    interrupt: Arc<AtomicBool>,
+}
+
+impl Control {
+    fn halt(&mut self, e: RobotError) {
+        let mut g = lock(&self.shared);
+        if g.halted.is_none() {
+            tracing::warn!("{e}");
+            g.halted = Some(e);
+        }
+        drop(g);
+        self.shared.1.notify_all();
+    }
+
+    fn run(mut self) {
+        let start = Instant::now();
+        let mut last_js: Option<Instant> = None;
+        let mut last_wrench: Option<Instant> = None;
+        let w = self.cfg.watchdog.clone();
+        let ms = |d: Duration| d.as_secs_f64() * 1000.0;
+        loop {
+            let stop = lock(&self.shared).stop;
+            if stop {
+                self.flush();
+                break;
+            }
+            let now = Instant::now();
+            let halted = lock(&self.shared).halted.is_some();
+            if !halted {
+                match last_js {
+                    Some(t) if ms(now - t) > w.joint_states_ms => self.halt(RobotError::Silent {
+                        ms: ms(now - t),
+                        what: "no joint state".into(),
+                    }),
+                    None if ms(now - start) > w.startup_ms => self.halt(RobotError::Silent {
+                        ms: ms(now - start),
+                        what: "no joint state since the start".into(),
+                    }),
+                    _ => {}
+                }
+                if let (Some(_), Some(t)) = (last_js, last_wrench)
+                    && ms(now - t) > w.wrench_ms
+                {
+                    self.halt(RobotError::Silent {
+                        ms: ms(now - t),
+                        what: "no wrist wrench".into(),
+                    });
+                }
+                if self.interrupt.load(Ordering::Relaxed) {
+                    self.halt(RobotError::Interrupted);
+                }
+            }
+            match self.link.recv(Duration::from_millis(1)) {
+                Ok(Some(m)) => {
+                    let r = match m {
+                        ToExec::JointState(js) => match self.asm.joint_state(&js) {
+                            Ok(()) => {
+                                let t = Instant::now();
+                                if let Some(p) = last_js {
+                                    let mut g = lock(&self.shared);
+                                    g.stats.max_gap_ms = g.stats.max_gap_ms.max(ms(t - p));
+                                }
+                                last_js = Some(t);
+                                last_wrench.get_or_insert(t);
+                                self.tick();
+                                Ok(())
+                            }
+                            Err(e) => Err(e.to_string()),
+                        },
+                        ToExec::Wrench(m) => {
+                            last_wrench = Some(Instant::now());
+                            self.asm.wrench(&m).map_err(|e| e.to_string())
+                        }
+                        ToExec::Gripper(m) => self.asm.gripper(&m).map_err(|e| e.to_string()),
+                        ToExec::Foot(m) => self.asm.foot(&m).map_err(|e| e.to_string()),
+                        ToExec::Shoe(m) => self.asm.shoe(&m).map_err(|e| e.to_string()),
+                        ToExec::Tf(_) => Ok(()),
+                        ToExec::Heard(s) => {
+                            match remark_of(&s.data) {
+                                Some(r) => {
+                                    let mut g = lock(&self.shared);
+                                    let t = g.obs.t;
+                                    g.heard.push((t, r));
+                                }
+                                None => tracing::info!("heard {:?} (not a known remark)", s.data),
+                            }
+                            Ok(())
+                        }
+                    };
+                    if let Err(e) = r {
+                        tracing::warn!("refused a message: {e}");
+                        lock(&self.shared).stats.bad_messages += 1;
+                    }
+                }
+                Ok(None) => {}
+                Err(LinkError::Closed) => {
+                    self.halt(RobotError::Link("the link closed".into()));
+                    break;
+                }
+                Err(e) => self.halt(RobotError::Link(e.to_string())),
+            }
+            self.flush();
+        }
+    }
+
+    /// Sends what is queued (speech, status).
+    fn flush(&mut self) {
+        let out = std::mem::take(&mut lock(&self.shared).outbox);
+        for m in out {
+            if let Err(e) = self.link.send(m) {
+                tracing::warn!("cannot send: {e}");
+            }
+        }
+    }
+
+    /// One control tick: publish the observation, wait for the executive's command, send it
+    /// (or the hold) through the limits.
+    fn tick(&mut self) {
+        let obs = self.asm.observation();
+        let mut g = lock(&self.shared);
+        g.obs = obs;
+        g.seq += 1;
+        g.stats.ticks += 1;
+        let seq = g.seq;
+        self.shared.1.notify_all();
+        let t0 = Instant::now();
+        // The executive's command computed from this observation (or from the one just before,
+        // when it was computed while this joint state was on its way).
+        let fresh = |g: &Shared| g.cmd.as_ref().is_some_and(|c| c.seq + 1 >= seq);
+        while !fresh(&g) && g.halted.is_none() && !g.stop {
+            let left = self.deadline.saturating_sub(t0.elapsed());
+            if left.is_zero() {
+                break;
+            }
+            g = self
+                .shared
+                .1
+                .wait_timeout(g, left)
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+        let cmd = if fresh(&g) && g.halted.is_none() {
+            g.cmd.take()
+        } else {
+            None
+        };
+        match &cmd {
+            Some(_) => g.stats.commanded += 1,
+            None => g.stats.held += 1,
+        }
+        drop(g);
+        let (tau, gripper) = match cmd {
+            Some(c) if c.tau.iter().all(|v| v.is_finite()) => {
+                self.hold_at = None;
+                (c.tau, c.gripper)
+            }
+            Some(c) => (self.hold(&obs), c.gripper),
+            None => (self.hold(&obs), GripperCommand::Keep),
+        };
+        let (tau, limited) = self.limit(tau);
+        if limited {
+            lock(&self.shared).stats.limited += 1;
+        }
+        self.last_tau = Some(tau);
+        let n = self.dof;
+        let msg = Float64MultiArray::vector("joints", tau.as_slice()[..n].to_vec());
+        let mut err = self.link.send(ToRobot::Torque(msg)).err();
+        if gripper != GripperCommand::Keep && gripper != self.gripper {
+            let word = if gripper == GripperCommand::Open {
+                "open"
+            } else {
+                "close"
+            };
+            err = err.or(self
+                .link
+                .send(ToRobot::Gripper(StringMsg { data: word.into() }))
+                .err());
+        }
+        if gripper != GripperCommand::Keep {
+            self.gripper = gripper;
+        }
+        if let Some(e) = err {
+            self.halt(RobotError::Link(format!("cannot send the command: {e}")));
+        }
+    }
+
+    /// The hold: gravity and a PD towards where the hold began, on the nominal model.
+    fn hold(&mut self, obs: &Observation) -> Vector7 {
+        let q_h = *self.hold_at.get_or_insert(obs.arm.q);
+        let k = self.model.kinematics(&obs.arm.q, &obs.arm.dq);
+        let acc = (q_h - obs.arm.q) * HOLD_KP - obs.arm.dq * HOLD_KD;
+        let mut tau = k.gravity + k.mass * acc;
+        for i in self.dof..tau.len() {
+            tau[i] = 0.0;
+        }
+        if tau.iter().all(|v| v.is_finite()) {
+            tau
+        } else {
+            Vector7::zeros()
+        }
+    }
+
+    /// The limits: each joint within its share of the torque limit and within the largest step
+    /// from the previous command. Returns the command and whether it was changed.
+    fn limit(&self, tau: Vector7) -> (Vector7, bool) {
+        let l = &self.cfg.limits;
+        let mut out = tau;
+        for i in 0..self.dof {
+            let m = l.torque_fraction * self.tau_max[i];
+            out[i] = out[i].clamp(-m, m);
+            if let Some(p) = self.last_tau {
+                out[i] = out[i].clamp(p[i] - l.max_torque_step, p[i] + l.max_torque_step);
+            }
+        }
+        (out, out != tau)
+    }
+}
+
+/// How the executive node runs an episode.
+#[derive(Clone, Debug)]
+pub struct ExecNodeOptions {
+    /// The planner's model of the user.
+    pub user_model: tandem_exec::user::UserModel,
+    /// Seed (for the log).
+    pub seed: u64,
+    /// The arm (its URDF model is the controller's).
+    pub robot: tandem_control::RobotSpec,
+    /// Simulated-time budget, seconds.
+    pub max_time: f64,
+    /// Action budget.
+    pub max_actions: usize,
+    /// Replan on unexpected outcomes.
+    pub replanning: bool,
+    /// How long the control thread waits for the executive's command each tick before holding.
+    pub deadline: Duration,
+}
+
+impl Default for ExecNodeOptions {
+    fn default() -> Self {
+        ExecNodeOptions {
+            user_model: tandem_exec::user::UserModel::default(),
+            seed: 1,
+            robot: tandem_control::RobotSpec::Panda,
+            max_time: 300.0,
+            max_actions: 200,
+            replanning: true,
+            deadline: Duration::from_micros(900),
+        }
+    }
+}
+
+/// What the executive node's episode gave.
+#[derive(Debug)]
+pub struct ExecOutcome {
+    /// The episode's summary (no ground truth: `fitted` is what the robot perceived).
+    pub summary: tandem_exec::stats::EpisodeSummary,
+    /// The control thread's figures.
+    pub stats: LoopStats,
+    /// The episode log's lines.
+    pub log: Vec<tandem_exec::log::LogLine>,
+    /// A write error of the log file, if one happened.
+    pub log_error: Option<tandem_exec::log::LogError>,
+}
+
+/// Errors of the executive node.
+#[derive(Debug, thiserror::Error)]
+pub enum ExecNodeError {
+    /// The robot never answered, or the link failed before the episode started.
+    #[error("robot: {0}")]
+    Robot(#[from] RobotError),
+    /// The arm's model could not be built.
+    #[error("robot model: {0}")]
+    Model(#[from] tandem_control::urdf::UrdfError),
+    /// The planner failed.
+    #[error("planner: {0}")]
+    Planner(#[from] tandem_exec::planner::PlannerError),
+    /// The body could not be built.
+    #[error("{0}")]
+    Body(#[from] tandem_exec::body::BodyError),
+}
+
+/// The status a log line changes, if any.
+fn status_of(st: &mut crate::link::Status, line: &tandem_exec::log::LogLine) -> bool {
+    use tandem_exec::log::Record;
+    st.t = line.t_sim;
+    match &line.record {
+        Record::EpisodeStart { .. } => st.state = "running".into(),
+        Record::Action {
+            step,
+            action,
+            primitives,
+            ..
+        } => {
+            st.index = *step;
+            st.action = Some(action.clone());
+            st.primitives = primitives.clone();
+            if st.plan.first() == Some(action) {
+                st.plan.remove(0);
+            }
+        }
+        Record::Replan { next_action, .. } => {
+            st.replans += 1;
+            st.plan = next_action.iter().cloned().collect();
+        }
+        Record::EpisodeEnd { fitted, detail, .. } => {
+            st.state = "finished".into();
+            st.fitted = Some(*fitted);
+            st.reason = Some(detail.clone());
+            st.action = None;
+        }
+        _ => return false,
+    }
+    true
+}
+
+/// Runs one episode of the executive against the robot on `link` (see the module doc): the
+/// told user model's policy, the learned primitives of `lib`, the status on the status topic at
+/// every action, replan and end; `log` is the episode log (the same records as in-process, but
+/// for the simulation's ground truth, which stays on the robot's side).
+pub fn run_exec_node(
+    lib: &tandem_exec::skills::PrimitiveLibrary,
+    link: Box<dyn ExecLink>,
+    cfg: &RosConfig,
+    opts: &ExecNodeOptions,
+    log: tandem_exec::log::EpisodeLog,
+    interrupt: Arc<AtomicBool>,
+) -> Result<ExecOutcome, ExecNodeError> {
+    use tandem_exec::executive::{ExecConfig, Planner, run_episode_with};
+    let robot = tandem_control::Robot::from_spec(&opts.robot)?;
+    let info = RobotInfo::nominal(robot, &tandem_sim::WorldConfig::default());
+    let mut policy = tandem_exec::planner::solve(opts.user_model)?;
+    let mut link_robot = LinkRobot::start(link, info, cfg, opts.deadline, interrupt)?;
+    let sender = link_robot.sender();
+    let mut status = crate::link::Status::default();
+    let mut log = log.with_listener(move |line| {
+        if status_of(&mut status, line)
+            && let Ok(text) = serde_json::to_string(&status)
+        {
+            sender.send(ToRobot::Status(StringMsg { data: text }));
+        }
+    });
+    let summary = {
+        let mut body = tandem_exec::body::RobotBody::with_robot(
+            Box::new(&mut link_robot),
+            lib,
+            tandem_exec::speech::Speaker::new(false),
+            false,
+        )?;
+        let ec = ExecConfig {
+            user_model: opts.user_model,
+            user_true: opts.user_model,
+            seed: opts.seed,
+            replanning: opts.replanning,
+            max_actions: opts.max_actions,
+            max_time: opts.max_time,
+            ..ExecConfig::default()
+        };
+        run_episode_with(Planner::Told(&mut policy), &mut body, &ec, &mut log)
+    };
+    let stats = link_robot.shutdown();
+    Ok(ExecOutcome {
+        summary,
+        stats,
+        log_error: log.take_error(),
+        log: log.lines().to_vec(),
+    })
+}

@@ -1,0 +1,188 @@
+//! Both ends of the robot boundary in one process, over the in-memory link: the executive's
+//! node drives the simulated robot's node through messages alone, in lockstep, and fits the
+//! shoe; a robot that falls silent halts the executive within the watchdog's time.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+use tandem_exec::log::{EndReason, EpisodeLog, Record};
+use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario};
+use tandem_ros::config::RosConfig;
+use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node};
+use tandem_ros::link::{LinkError, RobotLink, ToExec, ToRobot, memory_pair};
+use tandem_ros::sim_node::{SimNodeOptions, run_sim_node};
+use tandem_sim::world::World;
+
+fn lib() -> PrimitiveLibrary {
+    PrimitiveLibrary::learn(&LibraryOptions {
+        cache: false,
+        max_iter: 30,
+        ..LibraryOptions::default()
+    })
+    .expect("learning the primitives")
+}
+
+fn world(seed: u64) -> World {
+    tandem_exec::system::scenario_world(&Scenario::default(), seed).unwrap()
+}
+
+#[test]
+fn the_executive_fits_the_shoe_through_messages_alone() {
+    let lib = lib();
+    let cfg = RosConfig::default();
+    let (exec_end, mut robot_end) = memory_pair();
+    let sim_cfg = cfg.clone();
+    let robot = std::thread::spawn(move || {
+        let opts = SimNodeOptions {
+            lockstep: true,
+            seed: 3,
+            ..SimNodeOptions::default()
+        };
+        let mut log = EpisodeLog::memory();
+        let never = AtomicBool::new(false);
+        let out = run_sim_node(world(3), &mut robot_end, &sim_cfg, &opts, &mut log, &never);
+        (out, log.lines().to_vec())
+    });
+    let opts = ExecNodeOptions {
+        seed: 3,
+        // Lockstep: the robot waits for every command, so the control thread may wait long.
+        deadline: Duration::from_millis(100),
+        ..ExecNodeOptions::default()
+    };
+    let out = run_exec_node(
+        &lib,
+        Box::new(exec_end),
+        &cfg,
+        &opts,
+        EpisodeLog::memory(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .expect("the executive node runs");
+    let (sim, sim_log) = robot.join().unwrap();
+    let sim = sim.expect("the robot node runs");
+    eprintln!(
+        "executive: {:?}\nloop: {:?}\nrobot: {sim:?}",
+        out.summary, out.stats
+    );
+    assert!(
+        !out.summary.ground_truth,
+        "the executive has no ground truth"
+    );
+    assert_eq!(out.summary.reason, EndReason::Fitted, "{:?}", out.summary);
+    assert!(sim.fitted, "the robot's evaluator says fitted: {sim:?}");
+    assert_eq!(sim.violations, 0);
+    assert!(
+        sim.ended_by.contains("executive finished"),
+        "{}",
+        sim.ended_by
+    );
+    // Lockstep: the executive commanded (nearly) every tick itself; planning is the rest.
+    assert!(
+        out.stats.commanded as f64 > 0.95 * out.stats.ticks as f64,
+        "{:?}",
+        out.stats
+    );
+    assert_eq!(out.stats.bad_messages, 0);
+    // The user's reactions are in the robot's (evaluator's) log, never in the executive's.
+    assert!(!out.log.iter().any(|l| matches!(
+        l.record,
+        Record::UserEvent { .. } | Record::SafetyViolation { .. }
+    )));
+    assert!(
+        sim_log
+            .iter()
+            .any(|l| matches!(l.record, Record::UserEvent { .. }))
+    );
+}
+
+/// A robot end that answers for `ticks` joint states and then falls silent (stays connected).
+struct Dies {
+    inner: tandem_ros::link::MemoryRobotLink,
+    left: usize,
+}
+
+impl RobotLink for Dies {
+    fn recv(&mut self, timeout: Duration) -> Result<Option<ToRobot>, LinkError> {
+        self.inner.recv(timeout)
+    }
+    fn send(&mut self, m: ToExec) -> Result<(), LinkError> {
+        if self.left == 0 {
+            return Ok(());
+        }
+        if matches!(m, ToExec::JointState(_)) {
+            self.left -= 1;
+        }
+        self.inner.send(m)
+    }
+}
+
+#[test]
+fn a_silent_robot_halts_the_executive_within_the_watchdog() {
+    let lib = lib();
+    let cfg = RosConfig::default();
+    let (exec_end, robot_end) = memory_pair();
+    let sim_cfg = cfg.clone();
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop_robot = stop.clone();
+    let robot = std::thread::spawn(move || {
+        let mut link = Dies {
+            inner: robot_end,
+            left: 3000,
+        };
+        let opts = SimNodeOptions {
+            lockstep: true,
+            lockstep_timeout: Duration::from_millis(5),
+            ..SimNodeOptions::default()
+        };
+        let mut log = EpisodeLog::memory();
+        let _ = run_sim_node(world(5), &mut link, &sim_cfg, &opts, &mut log, &stop_robot);
+    });
+    let opts = ExecNodeOptions {
+        seed: 5,
+        deadline: Duration::from_millis(100),
+        ..ExecNodeOptions::default()
+    };
+    let t0 = Instant::now();
+    let out = run_exec_node(
+        &lib,
+        Box::new(exec_end),
+        &cfg,
+        &opts,
+        EpisodeLog::memory(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .expect("the executive node runs");
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    robot.join().unwrap();
+    eprintln!("{:?} after {:?}", out.summary, t0.elapsed());
+    assert_eq!(out.summary.reason, EndReason::Fault);
+    let end = out.log.last().unwrap();
+    let Record::EpisodeEnd { detail, .. } = &end.record else {
+        panic!("the log ends with the episode's end: {end:?}");
+    };
+    assert!(detail.contains("robot silent for"), "{detail}");
+    // The silence was noticed within the watchdog (50 ms) and a tick or two.
+    let trip = out
+        .log
+        .iter()
+        .find_map(|l| match &l.record {
+            Record::MonitorTrip {
+                monitor, detail, ..
+            } if monitor == "robot_link" => Some(detail.clone()),
+            _ => None,
+        })
+        .expect("the halt is logged");
+    let ms: f64 = trip
+        .trim_start_matches("robot silent for ")
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((50.0..80.0).contains(&ms), "{trip}");
+    assert!(
+        (out.summary.sim_time - 3.0).abs() < 0.05,
+        "{}",
+        out.summary.sim_time
+    );
+}
