@@ -251,6 +251,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 log: Some(log),
                 trace: args.report.is_some(),
                 speak: args.speak,
+                tap: None,
             }),
             adaptive.as_mut(),
         )?;

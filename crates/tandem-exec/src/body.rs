@@ -24,7 +24,7 @@ use crate::executive::{Body, MotionReport};
 use crate::log::{EpisodeLog, Record};
 use crate::lowlevel::LowLevel;
 use crate::monitor::{MonitorConfig, MonitorInput, Monitors};
-use crate::robot::{Evaluation, Robot, RobotError, RobotInfo, SimRobot};
+use crate::robot::{Evaluation, Robot, RobotError, RobotInfo, SimRobot, Tap};
 use crate::skills::PrimitiveLibrary;
 use crate::speech::Speaker;
 use crate::trace::{Trace, TraceSample};
@@ -346,6 +346,8 @@ pub struct RobotBody<'a> {
     info: RobotInfo,
     /// Why the robot can no longer be driven, once it cannot.
     halted: Option<RobotError>,
+    /// A recorder of the control loop, if one is attached.
+    tap: Option<Box<dyn Tap + 'a>>,
     lib: &'a PrimitiveLibrary,
     abstractor: Abstractor,
     foot: FootTrack,
@@ -424,6 +426,7 @@ impl<'a> RobotBody<'a> {
             robot,
             info,
             halted: None,
+            tap: None,
             lib,
             abstractor: Abstractor::new(Thresholds::default()),
             foot: FootTrack::default(),
@@ -453,6 +456,11 @@ impl<'a> RobotBody<'a> {
         b.hold_here();
         b.run_for(0.1, GripperCommand::Keep, &mut scratch);
         Ok(b)
+    }
+
+    /// Attaches a recorder of the control loop (a rosbag2 bag).
+    pub fn set_tap(&mut self, tap: Box<dyn Tap + 'a>) {
+        self.tap = Some(tap);
     }
 
     /// The recorded trace (if enabled).
@@ -702,6 +710,9 @@ impl<'a> RobotBody<'a> {
         }
         let cfg = self.monitors.cfg;
         let o = self.robot.observe();
+        if let Some(tap) = &mut self.tap {
+            tap.tick(&o, &arm, gripper);
+        }
         // Free: nothing can touch the tool or what it holds (far from the perceived foot and not at
         // the shoe). The distance is measured to the held shoe's frame and opening, but the shoe is
         // a body: seen on the UR5, its sole resting on the foot at 0.16 m was taken for 1.8 kg of
@@ -1076,6 +1087,9 @@ impl<'a> RobotBody<'a> {
         self.tracker
             .set_plan(&targets, &seq)
             .map_err(|e| format!("tracker rejected the plan of {}: {e}", prim.name()))?;
+        if let Some(tap) = &mut self.tap {
+            tap.primitive(obs.t, prim.name(), &targets, &seq);
+        }
         self.limiter.reset();
         let plan_time = seq.len() as f64 * self.lib.dt();
         let t0 = self.robot.time();
@@ -1118,6 +1132,9 @@ impl<'a> RobotBody<'a> {
                             }
                         }
                         if self.tracker.update_targets(&t).is_ok() {
+                            if let Some(tap) = &mut self.tap {
+                                tap.primitive(obs.t, prim.name(), &t, &seq);
+                            }
                             current = t;
                         }
                     }

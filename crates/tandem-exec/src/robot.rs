@@ -100,6 +100,23 @@ pub trait Robot {
     }
 }
 
+/// What a recorder sees of the control loop: every tick's observation with the command sent
+/// for it, and every primitive's targets (the product Gaussians of its HSMM states for the
+/// current frames) with their state sequence (the LQT reference). A rosbag2 recorder
+/// (`tandem-ros`) implements it; speech and status it reads from the episode log's listener.
+pub trait Tap {
+    /// After a tick: the new observation, the joint torques and the gripper command sent.
+    fn tick(&mut self, obs: &Observation, tau: &Vector7, gripper: GripperCommand);
+    /// A primitive's targets were set or updated (the foot moved) at time `t`.
+    fn primitive(
+        &mut self,
+        t: f64,
+        name: &str,
+        targets: &[tandem_control::PoseTarget],
+        seq: &[usize],
+    );
+}
+
 /// The ground truth of an episode, for the evaluator's side: logs, traces, experiment tables.
 pub trait GroundTruth {
     /// After a tick: logs what happened in the world (user events, safety violations as they

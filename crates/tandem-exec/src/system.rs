@@ -109,7 +109,7 @@ impl Scenario {
 }
 
 /// Extras of an interactive run.
-#[derive(Debug, Default)]
+#[derive(Default)]
 pub struct RunExtras {
     /// Where the log goes (default: memory only).
     pub log: Option<EpisodeLog>,
@@ -117,6 +117,19 @@ pub struct RunExtras {
     pub trace: bool,
     /// Speak utterances with espeak-ng.
     pub speak: bool,
+    /// A recorder of the control loop (`tandem run --bag`).
+    pub tap: Option<Box<dyn crate::robot::Tap>>,
+}
+
+impl std::fmt::Debug for RunExtras {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunExtras")
+            .field("log", &self.log)
+            .field("trace", &self.trace)
+            .field("speak", &self.speak)
+            .field("tap", &self.tap.is_some())
+            .finish()
+    }
 }
 
 /// What an episode produced.
@@ -196,6 +209,9 @@ pub fn run_scenario_with(
     let world = scenario_world(sc, seed)?;
     let speaker = Speaker::new(extras.speak);
     let mut body = RobotBody::new(world, lib, speaker, extras.trace)?;
+    if let Some(tap) = extras.tap {
+        body.set_tap(tap);
+    }
     let mut log = extras.log.unwrap_or_default();
     let ec = ExecConfig {
         user_model: sc.user_model,
