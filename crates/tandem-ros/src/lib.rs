@@ -8,6 +8,10 @@
 //!   with their ROS 2 type names and `.msg` definitions (the schemas a rosbag2 MCAP file carries).
 //! - [`config`]: topic and frame names, rates, watchdog and command limits (TOML, documented
 //!   defaults).
+//! - [`dds`]: the ROS 2 transport (DDS/RTPS via `ros2-client` and RustDDS) on the loopback
+//!   interface only: typed publishers and subscriptions, the robot's and the executive's topic
+//!   bundles, and the type check of discovery.
 
 pub mod config;
+pub mod dds;
 pub mod msg;

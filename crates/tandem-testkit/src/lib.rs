@@ -87,3 +87,11 @@ pub fn python(test: &str) -> Option<PathBuf> {
     );
     Some(p)
 }
+
+/// A DDS domain id (ROS_DOMAIN_ID) for a test that talks over loopback DDS: `100..200`, derived
+/// from the process id so that two test processes (a developer's and CI's, or the two nodes'
+/// tests of different crates) rarely meet, plus `slot` (0..5) so the tests of one binary, which
+/// run in parallel, each get a domain of their own. Pass it to a Python peer too.
+pub fn dds_domain(slot: u16) -> u16 {
+    100 + (std::process::id() % 20) as u16 * 5 + slot % 5
+}
