@@ -47,9 +47,19 @@
 //!   `127.0.0.1`. The unicast sockets bind `0.0.0.0` (RustDDS has no bind-address knob): they
 //!   accept datagrams on any local address, but the only addresses RustDDS sends to are the ones
 //!   peers advertise, and a loopback peer is recognised as same-host and answered on `127.0.0.1`.
-//! - **Checked**: `strace -f -e trace=sendto,sendmsg,sendmmsg` on the tests of this module shows
-//!   every datagram going to `127.0.0.1` and none to `239.255.0.1` (see `tests/loopback_only.rs`
-//!   for the test that asserts this from `/proc/net/udp` and `/proc/net/igmp`).
+//! - **Checked**: under `strace -f -e trace=sendto,sendmsg,sendmmsg,setsockopt` the loopback
+//!   tests of this module (`tests/dds_loopback.rs`, five tests, ten participants) made 4583 UDP
+//!   sends, every one to `127.0.0.1`, none to `239.255.0.1`, and no `IP_ADD_MEMBERSHIP` (only the
+//!   `IP_DROP_MEMBERSHIP` of the listeners' shutdown, which fails: nothing was joined). The test
+//!   `shutdown_joins_the_spinner_and_only_loopback_is_advertised` asserts it from inside: every
+//!   locator a peer advertises is `127.0.0.1` unicast, and `/proc/net/igmp` lists `239.255.0.1`
+//!   on no interface but `lo`. The same trace of the CycloneDDS interop test shows tandem's side
+//!   sending to `127.0.0.1` only; CycloneDDS itself, configured with `multicast="false"` and
+//!   `AllowMulticast false`, still sends one 16-byte probe to `239.255.0.1` out of `lo` with
+//!   TTL 0 when it starts (its test of whether multicast loops back on the loopback interface),
+//!   which never leaves the host.
+//! - **No network namespace is needed** (`unshare -n` works here as root, should a test ever
+//!   want one): nothing above depends on which other interfaces the machine has.
 //!
 //! # Threads
 //!
