@@ -6,12 +6,22 @@
 //! conflict without failing. Bounded: 25 s at most.
 
 use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tandem_ros::config::RosConfig;
 use tandem_ros::dds::{ExecTopics, RosNode};
 use tandem_ros::msg::{Float64MultiArray, JointState, PoseStamped, StringMsg};
+
+/// The Python peer; killed and reaped if the test ends before it does.
+struct Peer(Child);
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
 
 #[test]
 fn cyclonedds_exchanges_ros2_messages_with_tandem() {
@@ -26,15 +36,17 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
     let topics = ExecTopics::new(&mut node, &config).unwrap();
 
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py/cyclonedds_peer.py");
-    let mut child = Command::new(&python)
-        .arg(script)
-        .arg(config.domain_id.to_string())
-        .arg("20")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap();
-    let stdout = child.stdout.take().unwrap();
+    let mut peer = Peer(
+        Command::new(&python)
+            .arg(script)
+            .arg(config.domain_id.to_string())
+            .arg("20")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap(),
+    );
+    let stdout = peer.0.stdout.take().unwrap();
     let (tx, rx) = mpsc::channel::<String>();
     let reader = std::thread::spawn(move || {
         for line in BufReader::new(stdout).lines().map_while(Result::ok) {
@@ -78,15 +90,15 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
         while let Ok(l) = rx.try_recv() {
             lines.push(serde_json::from_str(&l).unwrap_or_else(|_| panic!("not JSON: {l}")));
         }
-        if let Some(s) = child.try_wait().unwrap() {
+        if let Some(s) = peer.0.try_wait().unwrap() {
             status = Some(s);
             break;
         }
         std::thread::sleep(Duration::from_millis(50));
     }
     if status.is_none() {
-        let _ = child.kill();
-        status = child.wait().ok();
+        let _ = peer.0.kill();
+        status = peer.0.wait().ok();
     }
     reader.join().unwrap();
     lines.extend(rx.try_iter().map(|l| serde_json::from_str(&l).unwrap()));
