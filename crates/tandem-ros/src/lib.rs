@@ -10,9 +10,13 @@
 //!   observation rebuilt from those messages alone (nominal forward kinematics and Jacobian).
 //! - [`config`]: topic and frame names, rates, watchdog and command limits (TOML, documented
 //!   defaults).
+//! - [`dds`]: the ROS 2 transport (DDS/RTPS via `ros2-client` and RustDDS) on the loopback
+//!   interface only: typed publishers and subscriptions, the robot's and the executive's topic
+//!   bundles, and the type check of discovery.
 
 pub mod bridge;
 pub mod config;
+pub mod dds;
 pub mod exec_node;
 pub mod link;
 pub mod msg;
