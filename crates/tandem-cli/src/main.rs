@@ -10,6 +10,7 @@ mod files;
 mod learn;
 mod plan;
 mod report;
+mod ros;
 mod run;
 
 /// tandem: symbolic planning joined with learned motion primitives for assistive dressing
@@ -35,6 +36,8 @@ enum Command {
     Reproduce(learn::ReproduceArgs),
     /// Estimate the domain's outcome probabilities from episode logs (a calibration file).
     Calibrate(calibrate::CalibrateArgs),
+    /// The executive and the simulated world as ROS 2 nodes (loopback only).
+    Ros(ros::RosArgs),
 }
 
 /// Restores the default action of SIGPIPE, so that `tandem ... | head` ends quietly when the reader
@@ -73,6 +76,7 @@ fn main() -> std::process::ExitCode {
         Command::Learn(a) => learn::main(a),
         Command::Reproduce(a) => learn::reproduce(a),
         Command::Calibrate(a) => calibrate::main(a),
+        Command::Ros(a) => ros::main(a),
     };
     match result {
         Ok(code) => code,

@@ -117,6 +117,31 @@ fn create_log(explicit: Option<&std::path::Path>, seed: u64, force: bool) -> Res
     anyhow::bail!("no free log name out/episode-{seed}-*.jsonl after 1000 tries; give --log")
 }
 
+/// The learned primitives: the model file (`models`, or the default cache) if fresh, else
+/// learned from the teacher and cached; warns about primitives whose EM did not converge.
+pub fn load_library(models: Option<PathBuf>, max_input_bytes: u64) -> Result<PrimitiveLibrary> {
+    let t0 = std::time::Instant::now();
+    let lib_opts = LibraryOptions {
+        path: models,
+        ..LibraryOptions::default()
+    };
+    files::prepare_cache(lib_opts.resolved_path().as_deref(), max_input_bytes)?;
+    let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts).context("motion primitives")?;
+    if learned {
+        eprintln!(
+            "learned the motion primitives from {} teacher demonstrations each ({:.1} s){}",
+            lib_opts.n_demos,
+            t0.elapsed().as_secs_f64(),
+            lib_opts
+                .resolved_path()
+                .map(|p| format!("; cached in {}", p.display()))
+                .unwrap_or_default()
+        );
+    }
+    crate::files::warn_unconverged(&lib);
+    Ok(lib)
+}
+
 /// Entry point of `tandem run`.
 pub fn main(args: RunArgs) -> Result<ExitCode> {
     let user: UserModel = args.user.parse().context("--user")?;
@@ -161,25 +186,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
     // A bad robot is reported before anything is learned or written.
     tandem_control::Robot::from_spec(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
-    let t0 = std::time::Instant::now();
-    let lib_opts = LibraryOptions {
-        path: args.models.clone(),
-        ..LibraryOptions::default()
-    };
-    files::prepare_cache(lib_opts.resolved_path().as_deref(), args.max_input_bytes)?;
-    let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts).context("motion primitives")?;
-    if learned {
-        eprintln!(
-            "learned the motion primitives from {} teacher demonstrations each ({:.1} s){}",
-            lib_opts.n_demos,
-            t0.elapsed().as_secs_f64(),
-            lib_opts
-                .resolved_path()
-                .map(|p| format!("; cached in {}", p.display()))
-                .unwrap_or_default()
-        );
-    }
-    crate::files::warn_unconverged(&lib);
+    let lib = load_library(args.models.clone(), args.max_input_bytes)?;
     let sc = Scenario {
         label: "run".into(),
         user_model: user,

@@ -81,7 +81,7 @@ pub struct LinkRobot {
     info: RobotInfo,
     shared: Sync,
     thread: Option<JoinHandle<()>>,
-    interrupt: Arc<AtomicBool>,
+    interrupt: &'static AtomicBool,
     step_timeout: Duration,
 }
 
@@ -95,7 +95,7 @@ impl LinkRobot {
         info: RobotInfo,
         cfg: &RosConfig,
         deadline: Duration,
-        interrupt: Arc<AtomicBool>,
+        interrupt: &'static AtomicBool,
     ) -> Result<LinkRobot, RobotError> {
         let asm = Assembler::new(info.robot.clone(), info.shoe, 2.5 / cfg.rates.camera);
         let shared: Sync = Arc::new((
@@ -123,7 +123,7 @@ impl LinkRobot {
             last_tau: None,
             hold_at: None,
             gripper: GripperCommand::Keep,
-            interrupt: interrupt.clone(),
+            interrupt,
         };
         let thread = std::thread::Builder::new()
             .name("tandem-control".into())
@@ -285,7 +285,7 @@ struct Control {
     last_tau: Option<Vector7>,
     hold_at: Option<Vector7>,
     gripper: GripperCommand,
-    interrupt: Arc<AtomicBool>,
+    interrupt: &'static AtomicBool,
 }
 
 impl Control {
@@ -610,7 +610,7 @@ pub fn run_exec_node(
     cfg: &RosConfig,
     opts: &ExecNodeOptions,
     log: tandem_exec::log::EpisodeLog,
-    interrupt: Arc<AtomicBool>,
+    interrupt: &'static AtomicBool,
 ) -> Result<ExecOutcome, ExecNodeError> {
     use tandem_exec::executive::{ExecConfig, Planner, run_episode_with};
     let robot = tandem_control::Robot::from_spec(&opts.robot)?;

@@ -17,6 +17,7 @@
 pub mod bridge;
 pub mod config;
 pub mod dds;
+pub mod dds_link;
 pub mod exec_node;
 pub mod link;
 pub mod msg;

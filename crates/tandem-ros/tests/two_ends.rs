@@ -13,6 +13,8 @@ use tandem_ros::link::{LinkError, RobotLink, ToExec, ToRobot, memory_pair};
 use tandem_ros::sim_node::{SimNodeOptions, run_sim_node};
 use tandem_sim::world::World;
 
+static NEVER: AtomicBool = AtomicBool::new(false);
+
 fn lib() -> PrimitiveLibrary {
     PrimitiveLibrary::learn(&LibraryOptions {
         cache: false,
@@ -55,7 +57,7 @@ fn the_executive_fits_the_shoe_through_messages_alone() {
         &cfg,
         &opts,
         EpisodeLog::memory(),
-        Arc::new(AtomicBool::new(false)),
+        &NEVER,
     )
     .expect("the executive node runs");
     let (sim, sim_log) = robot.join().unwrap();
@@ -149,7 +151,7 @@ fn a_silent_robot_halts_the_executive_within_the_watchdog() {
         &cfg,
         &opts,
         EpisodeLog::memory(),
-        Arc::new(AtomicBool::new(false)),
+        &NEVER,
     )
     .expect("the executive node runs");
     stop.store(true, std::sync::atomic::Ordering::Relaxed);

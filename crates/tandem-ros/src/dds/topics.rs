@@ -31,6 +31,9 @@ pub struct RobotTopics {
     pub gripper_command: RosSubscription<StringMsg>,
     /// `std_msgs/String` on `topics.say`: what the robot's speaker says.
     pub say: RosSubscription<StringMsg>,
+    /// `std_msgs/String` on `topics.status`: the executive's status (the robot node ends its
+    /// episode when it says `finished`).
+    pub status: RosSubscription<StringMsg>,
 }
 
 impl RobotTopics {
@@ -48,6 +51,7 @@ impl RobotTopics {
             torque_command: node.subscription(&t.torque_command, Qos::Reliable)?,
             gripper_command: node.subscription(&t.gripper_command, Qos::Reliable)?,
             say: node.subscription(&t.say, Qos::Reliable)?,
+            status: node.subscription(&t.status, Qos::Reliable)?,
         })
     }
 }

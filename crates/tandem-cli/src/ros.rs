@@ -1,0 +1,439 @@
+//! `tandem ros`: the executive and the simulated world as two ROS 2 nodes.
+//!
+//! - `tandem ros exec`: the executive as a node: joint states, wrench, gripper state, foot and
+//!   shoe poses and what the user said in; joint torques (1 kHz), gripper commands, speech and
+//!   status out. Exit 0 when it saw the shoe fitted, 1 when not, 3 when the robot fell silent or
+//!   the link failed, 130 on SIGINT (the log is complete in every case).
+//! - `tandem ros sim`: the simulated world as a robot node (drivers, camera, speaker, user); it
+//!   prints its evaluator's verdict as one JSON line on stdout. Exit 0 when the shoe is on, 1
+//!   when not, 130 on SIGINT.
+//! - `tandem ros config`: the configuration's defaults (TOML), to edit.
+//! - `tandem ros episodes`: both nodes as two processes for each of N seeds, with the
+//!   in-process figure of the same seeds beside them.
+//!
+//! Everything stays on this machine: discovery is unicast to 127.0.0.1 (see `tandem_ros::dds`).
+
+use anyhow::{Context, Result};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+use tandem_exec::log::EpisodeLog;
+use tandem_exec::narrate::narrate;
+use tandem_exec::system::Scenario;
+use tandem_exec::user::UserModel;
+use tandem_ros::config::RosConfig;
+use tandem_ros::dds_link::{DdsExecLink, DdsRobotLink};
+use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node};
+use tandem_ros::sim_node::{SimNodeOptions, SimOutcome, run_sim_node};
+
+/// Flags of `tandem ros`.
+#[derive(clap::Args)]
+pub struct RosArgs {
+    #[command(subcommand)]
+    command: RosCommand,
+}
+
+#[derive(clap::Subcommand)]
+enum RosCommand {
+    /// The executive as a ROS 2 node.
+    Exec(ExecArgs),
+    /// The simulated world as a robot node.
+    Sim(SimArgs),
+    /// Print the configuration's defaults (TOML).
+    Config,
+    /// Both nodes as two processes per seed, with the in-process figure beside them.
+    Episodes(EpisodesArgs),
+}
+
+/// What both nodes share.
+#[derive(clap::Args, Clone)]
+struct Common {
+    /// Configuration file (TOML; `tandem ros config` prints the defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// DDS domain (ROS_DOMAIN_ID), overriding the configuration's.
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Lockstep: the robot waits for the executive's command to every tick (runs as fast as both
+    /// can exchange messages) instead of running in real time.
+    #[arg(long)]
+    lockstep: bool,
+    /// The arm (panda, ur5, baxter-left or FILE.urdf:ROOT:TIP).
+    #[arg(long, default_value = "panda")]
+    robot: tandem_control::RobotSpec,
+    /// Seed of the world and the user (the robot's; the executive only logs it).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Simulated-time budget, seconds.
+    #[arg(long, default_value_t = 300.0)]
+    max_time: f64,
+}
+
+/// Flags of `tandem ros exec`.
+#[derive(clap::Args)]
+struct ExecArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The planner's model of the user, SPEED,VERBOSITY.
+    #[arg(long, default_value = "medium,informative")]
+    user: String,
+    /// Model file of the learned primitives.
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Episode log (JSON Lines); default a fresh out/episode-<seed>.jsonl.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Overwrite the --log file.
+    #[arg(long)]
+    force: bool,
+    /// Only print the summary, not the narration.
+    #[arg(long)]
+    quiet: bool,
+    /// Largest --models or --config file read, in bytes.
+    #[arg(long, default_value_t = crate::files::DEFAULT_MAX_INPUT_BYTES)]
+    max_input_bytes: u64,
+}
+
+/// Flags of `tandem ros sim`.
+#[derive(clap::Args)]
+struct SimArgs {
+    #[command(flatten)]
+    common: Common,
+    /// The simulated user's preferences, SPEED,VERBOSITY.
+    #[arg(long, default_value = "medium,informative")]
+    user: String,
+    /// Spread of the simulated arm's parameters around the controller's model.
+    #[arg(long, default_value_t = tandem_sim::DEFAULT_MODEL_ERROR)]
+    model_error: f64,
+    /// The evaluator's log (ground truth: safety, the user's reactions), JSON Lines.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Overwrite the --log file.
+    #[arg(long)]
+    force: bool,
+    /// Wait at most this long for the executive to subscribe before the episode starts, s.
+    #[arg(long, default_value_t = 60.0)]
+    wait: f64,
+    /// Largest --config file read, in bytes.
+    #[arg(long, default_value_t = crate::files::DEFAULT_MAX_INPUT_BYTES)]
+    max_input_bytes: u64,
+}
+
+/// Flags of `tandem ros episodes`.
+#[derive(clap::Args)]
+struct EpisodesArgs {
+    /// Episodes (seeds seed..seed+N).
+    #[arg(long, default_value_t = 20)]
+    episodes: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Run in real time instead of lockstep.
+    #[arg(long)]
+    real_time: bool,
+    /// Directory for the logs of both nodes (`exec-<seed>.jsonl`, `sim-<seed>.jsonl`).
+    #[arg(long, default_value = "out/ros")]
+    out: PathBuf,
+    /// Overwrite logs in --out.
+    #[arg(long)]
+    force: bool,
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// SIGINT sets [`INTERRUPTED`]: the nodes end their episode cleanly (log, bag, exit code 130).
+#[cfg(unix)]
+fn catch_sigint() {
+    const SIGINT: i32 = 2;
+    extern "C" fn on_sigint(_: i32) {
+        INTERRUPTED.store(true, Ordering::Relaxed);
+    }
+    unsafe extern "C" {
+        fn signal(signum: i32, handler: usize) -> usize;
+    }
+    // SAFETY: installs a handler that only stores to an atomic (async-signal-safe).
+    unsafe {
+        signal(SIGINT, on_sigint as *const () as usize);
+    }
+}
+
+#[cfg(not(unix))]
+fn catch_sigint() {}
+
+fn config(c: &Common, limit: u64) -> Result<RosConfig> {
+    let mut cfg = match &c.config {
+        Some(p) => {
+            crate::files::check_input_file(p, limit, "--config")?;
+            RosConfig::read(p)?
+        }
+        None => RosConfig::default(),
+    };
+    if let Some(d) = c.domain {
+        cfg.domain_id = d;
+        cfg.check()
+            .map_err(|(k, m)| anyhow::anyhow!("--domain: {k}: {m}"))?;
+    }
+    Ok(cfg)
+}
+
+fn create_log(path: Option<&Path>, seed: u64, force: bool) -> Result<EpisodeLog> {
+    match path {
+        Some(p) => Ok(EpisodeLog::create(p, force)?),
+        None => {
+            let p = tandem_exec::log::fresh_default_path(Path::new("out"), seed);
+            Ok(EpisodeLog::create(&p, false)?)
+        }
+    }
+}
+
+/// Entry point of `tandem ros`.
+pub fn main(args: RosArgs) -> Result<ExitCode> {
+    match args.command {
+        RosCommand::Config => {
+            print!("{}", RosConfig::default_toml());
+            Ok(ExitCode::SUCCESS)
+        }
+        RosCommand::Exec(a) => exec(a),
+        RosCommand::Sim(a) => sim(a),
+        RosCommand::Episodes(a) => episodes(a),
+    }
+}
+
+fn exec(a: ExecArgs) -> Result<ExitCode> {
+    let user: UserModel = a.user.parse().context("--user")?;
+    let cfg = config(&a.common, a.max_input_bytes)?;
+    tandem_control::Robot::from_spec(&a.common.robot)
+        .with_context(|| format!("--robot {}", a.common.robot))?;
+    let lib = crate::run::load_library(a.models.clone(), a.max_input_bytes)?;
+    let mut log = create_log(a.log.as_deref(), a.common.seed, a.force)?;
+    let log_path = log.path().map(Path::to_path_buf);
+    if !a.quiet {
+        log = log.with_listener(|l| {
+            if let Some(s) = narrate(l) {
+                println!("{s}");
+            }
+        });
+    }
+    catch_sigint();
+    let link = DdsExecLink::new("tandem_exec", &cfg).context("ROS 2 node")?;
+    eprintln!(
+        "tandem_exec: domain {}, waiting for joint states on {}",
+        cfg.domain_id, cfg.topics.joint_states
+    );
+    let opts = ExecNodeOptions {
+        user_model: user,
+        seed: a.common.seed,
+        robot: a.common.robot.clone(),
+        max_time: a.common.max_time,
+        deadline: if a.common.lockstep {
+            Duration::from_millis(100)
+        } else {
+            Duration::from_micros(900)
+        },
+        ..ExecNodeOptions::default()
+    };
+    let out = run_exec_node(&lib, Box::new(link), &cfg, &opts, log, &INTERRUPTED)?;
+    if let Some(e) = out.log_error {
+        eprintln!("warning: the log could not be written completely: {e}");
+    }
+    let s = &out.summary;
+    let st = &out.stats;
+    println!(
+        "summary: seed {}: {} ({:?}) in {:.1} s; {} actions, {} replans; control loop: {} ticks, \
+         {} commanded, {} held, {} limited, {} refused messages, longest gap {:.1} ms{}",
+        s.seed,
+        if s.fitted { "FITTED" } else { "NOT FITTED" },
+        s.reason,
+        s.sim_time,
+        s.actions,
+        s.replans,
+        st.ticks,
+        st.commanded,
+        st.held,
+        st.limited,
+        st.bad_messages,
+        st.max_gap_ms,
+        log_path
+            .map(|p| format!("; log {}", p.display()))
+            .unwrap_or_default()
+    );
+    let _ = std::io::stdout().flush();
+    let halted = out.log.iter().rev().find_map(|l| match &l.record {
+        tandem_exec::log::Record::EpisodeEnd { detail, .. } => Some(detail.clone()),
+        _ => None,
+    });
+    Ok(if INTERRUPTED.load(Ordering::Relaxed) {
+        ExitCode::from(130)
+    } else if halted
+        .as_deref()
+        .is_some_and(|d| d.contains("robot silent") || d.contains("robot link"))
+    {
+        ExitCode::from(3)
+    } else if s.fitted {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn sim(a: SimArgs) -> Result<ExitCode> {
+    let user: UserModel = a.user.parse().context("--user")?;
+    let cfg = config(&a.common, a.max_input_bytes)?;
+    if !(a.wait.is_finite() && a.wait >= 0.0) {
+        anyhow::bail!("--wait: a time in seconds ≥ 0, not {}", a.wait);
+    }
+    let sc = Scenario {
+        user_model: user,
+        user_true: user,
+        model_error: a.model_error,
+        robot: a.common.robot.clone(),
+        ..Scenario::default()
+    };
+    let world = tandem_exec::system::scenario_world(&sc, a.common.seed)?;
+    let mut log = match &a.log {
+        Some(p) => EpisodeLog::create(p, a.force)?,
+        None => EpisodeLog::memory(),
+    };
+    catch_sigint();
+    let mut link = DdsRobotLink::new("tandem_sim", &cfg).context("ROS 2 node")?;
+    // The clock starts when the executive listens (a user does not wait for a robot that is off).
+    let t0 = Instant::now();
+    while link
+        .node()
+        .remote_subscriptions::<tandem_ros::msg::JointState>(&cfg.topics.joint_states)
+        == 0
+    {
+        if t0.elapsed().as_secs_f64() > a.wait || INTERRUPTED.load(Ordering::Relaxed) {
+            anyhow::bail!(
+                "no executive subscribed to {} within {:.0} s (domain {})",
+                cfg.topics.joint_states,
+                a.wait,
+                cfg.domain_id
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let opts = SimNodeOptions {
+        lockstep: a.common.lockstep,
+        max_time: a.common.max_time + 30.0,
+        seed: a.common.seed,
+        ..SimNodeOptions::default()
+    };
+    let out = run_sim_node(world, &mut link, &cfg, &opts, &mut log, &INTERRUPTED)?;
+    if let Some(e) = log.take_error() {
+        eprintln!("warning: the log could not be written completely: {e}");
+    }
+    println!("{}", serde_json::to_string(&out)?);
+    Ok(if INTERRUPTED.load(Ordering::Relaxed) {
+        ExitCode::from(130)
+    } else if out.fitted {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// One two-process episode: the robot node and the executive node on a domain of their own.
+fn two_processes(
+    exe: &Path,
+    seed: u64,
+    domain: u16,
+    lockstep: bool,
+    out: &Path,
+    force: bool,
+) -> Result<(SimOutcome, bool)> {
+    let mut common = vec![
+        "--seed".to_string(),
+        seed.to_string(),
+        "--domain".into(),
+        domain.to_string(),
+    ];
+    if lockstep {
+        common.push("--lockstep".into());
+    }
+    let force_flag: &[&str] = if force { &["--force"] } else { &[] };
+    let sim_log = out.join(format!("sim-{seed}.jsonl"));
+    let exec_log = out.join(format!("exec-{seed}.jsonl"));
+    let sim = std::process::Command::new(exe)
+        .args(["ros", "sim"])
+        .args(&common)
+        .arg("--log")
+        .arg(&sim_log)
+        .args(force_flag)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .context("starting the robot node")?;
+    let exec = std::process::Command::new(exe)
+        .args(["ros", "exec", "--quiet"])
+        .args(&common)
+        .arg("--log")
+        .arg(&exec_log)
+        .args(force_flag)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .context("running the executive node")?;
+    let sim = sim.wait_with_output().context("the robot node")?;
+    let text = String::from_utf8_lossy(&sim.stdout);
+    let line = text.lines().last().unwrap_or_default();
+    let outcome: SimOutcome = serde_json::from_str(line)
+        .with_context(|| format!("seed {seed}: the robot node printed {line:?}"))?;
+    Ok((outcome, exec.code() == Some(0)))
+}
+
+fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
+    if a.episodes == 0 || a.episodes > 1000 {
+        anyhow::bail!("--episodes: 1..=1000");
+    }
+    a.seed
+        .checked_add(a.episodes)
+        .context("--seed + --episodes overflows")?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    let exe = std::env::current_exe().context("the tandem binary")?;
+    // The in-process figure of the same seeds, with the same defaults as the nodes.
+    let lib = crate::run::load_library(None, crate::files::DEFAULT_MAX_INPUT_BYTES)?;
+    println!("seed  in-process      two processes   exec   violations  sim time  ended by");
+    let (mut in_fit, mut two_fit, mut viol) = (0, 0, 0);
+    for i in 0..a.episodes {
+        let seed = a.seed + i;
+        let inproc = tandem_exec::system::run_scenario(&lib, &Scenario::default(), seed, None)?;
+        let domain = 100 + (std::process::id() as u16 % 50) * 2 + (i % 2) as u16;
+        let (o, exec_ok) = two_processes(&exe, seed, domain, !a.real_time, &a.out, a.force)?;
+        in_fit += usize::from(inproc.summary.fitted);
+        two_fit += usize::from(o.fitted);
+        viol += o.violations;
+        println!(
+            "{seed:>4}  {:<14}  {:<14}  {:<5}  {:>10}  {:>7.1} s  {}",
+            if inproc.summary.fitted {
+                "fitted"
+            } else {
+                "not fitted"
+            },
+            if o.fitted { "fitted" } else { "not fitted" },
+            if exec_ok { "0" } else { "≠0" },
+            o.violations,
+            o.sim_time,
+            o.ended_by
+        );
+        if INTERRUPTED.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+    let n = a.episodes as f64;
+    println!(
+        "fitted: in-process {in_fit}/{} ({:.0} %), two processes over ROS 2 {two_fit}/{} ({:.0} %); \
+         safety violations (two processes): {viol}",
+        a.episodes,
+        100.0 * in_fit as f64 / n,
+        a.episodes,
+        100.0 * two_fit as f64 / n
+    );
+    Ok(if two_fit as f64 >= 0.9 * n && viol == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

@@ -1,0 +1,181 @@
+//! The robot boundary's two ends over ROS 2: [`DdsExecLink`] (the executive's node) and
+//! [`DdsRobotLink`] (the robot's node), each a [`crate::dds::RosNode`] with the topic bundle of
+//! its side ([`crate::dds::ExecTopics`], [`crate::dds::RobotTopics`]).
+//!
+//! Receiving: every call takes what all of the side's subscriptions hold, the joint states
+//! (executive) or the torque commands (robot) last, since they close a tick; when nothing is
+//! there it parks on that pacing stream until a sample arrives or the timeout passes. Sending:
+//! a reliable publisher whose window is full ([`crate::dds::DdsError::WouldBlock`]: the other
+//! side stopped acknowledging) drops that sample and counts it, so a control loop never stalls on
+//! the network; any other failure is an error.
+
+use crate::config::RosConfig;
+use crate::dds::{DdsError, ExecTopics, RobotTopics, RosNode};
+use crate::link::{ExecLink, LinkError, RobotLink, ToExec, ToRobot};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+/// Samples dropped because a reliable window was full, over every link of the process.
+pub static DROPPED: AtomicU64 = AtomicU64::new(0);
+
+fn sent(r: Result<(), DdsError>) -> Result<(), LinkError> {
+    match r {
+        Ok(()) => Ok(()),
+        Err(DdsError::WouldBlock { .. }) => {
+            DROPPED.fetch_add(1, Ordering::Relaxed);
+            Ok(())
+        }
+        Err(e) => Err(LinkError::Transport(e.to_string())),
+    }
+}
+
+/// The executive's end over ROS 2.
+pub struct DdsExecLink {
+    topics: ExecTopics,
+    buf: VecDeque<ToExec>,
+    // Kept last: dropped after the topics (the node outlives its endpoints).
+    node: RosNode,
+}
+
+impl DdsExecLink {
+    /// A node named `name` with the executive's topics of `cfg`.
+    pub fn new(name: &str, cfg: &RosConfig) -> Result<DdsExecLink, DdsError> {
+        let mut node = RosNode::new(name, cfg)?;
+        let topics = ExecTopics::new(&mut node, cfg)?;
+        Ok(DdsExecLink {
+            topics,
+            buf: VecDeque::new(),
+            node,
+        })
+    }
+
+    /// The node (for discovery: waiting for the robot, the type check).
+    pub fn node(&self) -> &RosNode {
+        &self.node
+    }
+
+    /// The topics (to publish markers and the reference path).
+    pub fn topics(&self) -> &ExecTopics {
+        &self.topics
+    }
+
+    fn poll(&mut self) {
+        let t = &self.topics;
+        let b = &mut self.buf;
+        b.extend(t.wrench.take().into_iter().map(|s| ToExec::Wrench(s.msg)));
+        b.extend(
+            t.gripper_state
+                .take()
+                .into_iter()
+                .map(|s| ToExec::Gripper(s.msg)),
+        );
+        b.extend(t.foot_pose.take().into_iter().map(|s| ToExec::Foot(s.msg)));
+        b.extend(t.shoe_pose.take().into_iter().map(|s| ToExec::Shoe(s.msg)));
+        b.extend(t.heard.take().into_iter().map(|s| ToExec::Heard(s.msg)));
+        b.extend(
+            t.joint_states
+                .take()
+                .into_iter()
+                .map(|s| ToExec::JointState(s.msg)),
+        );
+    }
+}
+
+impl ExecLink for DdsExecLink {
+    fn recv(&mut self, timeout: Duration) -> Result<Option<ToExec>, LinkError> {
+        if self.buf.is_empty() {
+            self.poll();
+        }
+        if self.buf.is_empty()
+            && let Some(s) = self.topics.joint_states.recv_timeout(timeout)
+        {
+            self.poll();
+            self.buf.push_back(ToExec::JointState(s.msg));
+        }
+        Ok(self.buf.pop_front())
+    }
+
+    fn send(&mut self, m: ToRobot) -> Result<(), LinkError> {
+        let t = &self.topics;
+        sent(match m {
+            ToRobot::Torque(x) => t.torque_command.publish(x),
+            ToRobot::Gripper(x) => t.gripper_command.publish(x),
+            ToRobot::Say(x) => t.say.publish(x),
+            ToRobot::Status(x) => t.status.publish(x),
+        })
+    }
+}
+
+/// The robot's end over ROS 2.
+pub struct DdsRobotLink {
+    topics: RobotTopics,
+    buf: VecDeque<ToRobot>,
+    node: RosNode,
+}
+
+impl DdsRobotLink {
+    /// A node named `name` with the robot's topics of `cfg`.
+    pub fn new(name: &str, cfg: &RosConfig) -> Result<DdsRobotLink, DdsError> {
+        let mut node = RosNode::new(name, cfg)?;
+        let topics = RobotTopics::new(&mut node, cfg)?;
+        Ok(DdsRobotLink {
+            topics,
+            buf: VecDeque::new(),
+            node,
+        })
+    }
+
+    /// The node.
+    pub fn node(&self) -> &RosNode {
+        &self.node
+    }
+
+    fn poll(&mut self) {
+        let t = &self.topics;
+        let b = &mut self.buf;
+        b.extend(
+            t.gripper_command
+                .take()
+                .into_iter()
+                .map(|s| ToRobot::Gripper(s.msg)),
+        );
+        b.extend(t.say.take().into_iter().map(|s| ToRobot::Say(s.msg)));
+        b.extend(t.status.take().into_iter().map(|s| ToRobot::Status(s.msg)));
+        b.extend(
+            t.torque_command
+                .take()
+                .into_iter()
+                .map(|s| ToRobot::Torque(s.msg)),
+        );
+    }
+}
+
+impl RobotLink for DdsRobotLink {
+    fn recv(&mut self, timeout: Duration) -> Result<Option<ToRobot>, LinkError> {
+        if self.buf.is_empty() {
+            self.poll();
+        }
+        if self.buf.is_empty()
+            && !timeout.is_zero()
+            && let Some(s) = self.topics.torque_command.recv_timeout(timeout)
+        {
+            self.poll();
+            self.buf.push_back(ToRobot::Torque(s.msg));
+        }
+        Ok(self.buf.pop_front())
+    }
+
+    fn send(&mut self, m: ToExec) -> Result<(), LinkError> {
+        let t = &self.topics;
+        sent(match m {
+            ToExec::JointState(x) => t.joint_states.publish(x),
+            ToExec::Wrench(x) => t.wrench.publish(x),
+            ToExec::Gripper(x) => t.gripper_state.publish(x),
+            ToExec::Foot(x) => t.foot_pose.publish(x),
+            ToExec::Shoe(x) => t.shoe_pose.publish(x),
+            ToExec::Heard(x) => t.heard.publish(x),
+            ToExec::Tf(x) => t.tf.publish(x),
+        })
+    }
+}
