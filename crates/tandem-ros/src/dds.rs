@@ -291,6 +291,17 @@ mod tests {
     }
 
     #[test]
+    fn handles_move_to_the_threads_that_use_them() {
+        fn send<T: Send>() {}
+        send::<RosNode>();
+        send::<RosPublisher<crate::msg::JointState>>();
+        send::<RosSubscription<crate::msg::JointState>>();
+        send::<RobotTopics>();
+        send::<ExecTopics>();
+        send::<DdsError>();
+    }
+
+    #[test]
     fn qos_profiles_are_the_documented_ones() {
         use ros2_client::qos::{History, Reliability};
         let s = Qos::SensorData.profile();
