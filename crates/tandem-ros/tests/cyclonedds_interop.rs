@@ -2,8 +2,9 @@
 //! (`tests/py/cyclonedds_peer.py`, loopback only, no multicast) plays the robot against tandem's
 //! executive node. It publishes a `geometry_msgs/PoseStamped` and a `sensor_msgs/JointState` that
 //! tandem receives, reads tandem's torque command, speech and status with the ROS 2 type names,
-//! and publishes a `std_msgs/String` on tandem's wrench topic, which tandem must report as a type
-//! conflict without failing. Bounded: 25 s at most.
+//! publishes a `std_msgs/String` on tandem's wrench topic, which tandem must report as a type
+//! conflict, and a string under the `PoseStamped` type name on the shoe topic, whose samples
+//! tandem must refuse without failing. Bounded: 25 s at most.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
@@ -58,6 +59,7 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
     let mut joints: Option<JointState> = None;
     let mut lines: Vec<serde_json::Value> = Vec::new();
     let mut status = None;
+    let mut shoe = Vec::new();
     let end = Instant::now() + Duration::from_secs(25);
     while Instant::now() < end {
         if let Some(s) = topics.foot_pose.take_latest() {
@@ -66,6 +68,7 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
         if let Some(s) = topics.joint_states.take_latest() {
             joints = Some(s.msg);
         }
+        shoe.extend(topics.shoe_pose.take());
         topics
             .torque_command
             .publish(Float64MultiArray::vector("torque", vec![1.5, -2.25, 3.0]))
@@ -80,6 +83,7 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
             "action": "approach",
             "foot": foot.is_some(),
             "joints": joints.is_some(),
+            "refused_shoe": topics.shoe_pose.stats().rejected > 0,
         });
         topics
             .status
@@ -169,6 +173,28 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
         "{conflicts:?}"
     );
     assert!(topics.wrench.take().is_empty());
+    let w = topics.wrench.stats();
+    eprintln!(
+        "wrench topic: {} received, {} refused (last: {:?})",
+        w.received, w.rejected, w.last_rejection
+    );
+    // CycloneDDS refuses to match a reader of another type name, so nothing came.
+    assert_eq!(w.received, 0);
+    // Its fake PoseStamped (a string under the PoseStamped name) does match: every sample of it
+    // is refused as undecodable, none handed out.
+    shoe.extend(topics.shoe_pose.take());
+    let s = topics.shoe_pose.stats();
+    eprintln!(
+        "shoe topic: {} received, {} refused (last: {:?})",
+        s.received, s.rejected, s.last_rejection
+    );
+    assert!(shoe.is_empty() && s.received == 0, "{shoe:?}");
+    assert!(s.rejected > 0);
+    let why = s.last_rejection.unwrap().to_string();
+    assert!(
+        why.contains("/perception/shoe_pose") && why.contains("geometry_msgs/msg/PoseStamped"),
+        "{why}"
+    );
     // Everything CycloneDDS advertised to tandem is on loopback.
     for l in node.peer_locators() {
         assert!(l.ip().is_loopback(), "{l}");

@@ -5,12 +5,15 @@ topics, CDR (XCDR1) as rmw_cyclonedds uses it.
 
 It plays the robot's side against tandem's executive node:
 - publishes a geometry_msgs/PoseStamped (the foot) and a sensor_msgs/JointState;
-- publishes a std_msgs/String on tandem's wrench topic (a topic with the wrong type);
+- publishes a std_msgs/String on tandem's wrench topic (a topic with the wrong type), and on
+  tandem's shoe topic a type named geometry_msgs::msg::dds_::PoseStamped_ that holds a string
+  (the right name over the wrong layout: samples that do not decode);
 - reads tandem's torque command (std_msgs/Float64MultiArray), speech and status
   (std_msgs/String), and lists tandem's publications as CycloneDDS discovered them
   (topic and type names);
 - prints one JSON object per line (`{"kind": ..., ...}`), and `{"kind": "done"}` once it has
-  read all three topics and tandem's status says it received the foot and the joint state.
+  read all three topics and tandem's status says it received the foot and the joint state and
+  refused a fake shoe pose.
 
 Usage: cyclonedds_peer.py DOMAIN TIMEOUT_S. Exits 0 when done, 2 on timeout.
 """
@@ -126,6 +129,13 @@ class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
     data: str
 
 
+@dataclass
+class FakePoseStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PoseStamped_"):
+    """The right type name over the wrong layout: samples that cannot decode as a PoseStamped."""
+
+    data: str
+
+
 XCDR1 = Policy.DataRepresentation(use_cdrv0_representation=True)
 RELIABLE = Qos(
     Policy.Reliability.Reliable(max_blocking_time=100_000_000),
@@ -144,6 +154,7 @@ dp = DomainParticipant(DOMAIN)
 foot_w = DataWriter(dp, Topic(dp, "rt/perception/foot_pose", PoseStamped), qos=RELIABLE)
 joints_w = DataWriter(dp, Topic(dp, "rt/joint_states", JointState), qos=SENSOR)
 wrong_w = DataWriter(dp, Topic(dp, "rt/wrist_ft/wrench", String), qos=SENSOR)
+fake_w = DataWriter(dp, Topic(dp, "rt/perception/shoe_pose", FakePoseStamped), qos=SENSOR)
 torque_r = DataReader(dp, Topic(dp, "rt/effort_controller/commands", Float64MultiArray), qos=RELIABLE)
 say_r = DataReader(dp, Topic(dp, "rt/tts/say", String), qos=RELIABLE)
 status_r = DataReader(dp, Topic(dp, "rt/tandem/status", String), qos=RELIABLE)
@@ -172,6 +183,7 @@ while time.monotonic() < end:
     foot_w.write(foot)
     joints_w.write(joints)
     wrong_w.write(String(data="not a wrench"))
+    fake_w.write(FakePoseStamped(data="not a pose"))
     for s in torque_r.take(N=20):
         if "torque" not in got:
             got["torque"] = s
@@ -186,7 +198,9 @@ while time.monotonic() < end:
             out(kind="status", data=s.data)
         try:
             st = json.loads(s.data)
-            tandem_got_both = tandem_got_both or (st.get("foot") and st.get("joints"))
+            tandem_got_both = tandem_got_both or bool(
+                st.get("foot") and st.get("joints") and st.get("refused_shoe")
+            )
         except ValueError:
             pass
     for p in publications.take(N=50):
