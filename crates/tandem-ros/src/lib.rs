@@ -9,5 +9,7 @@
 //! - [`config`]: topic and frame names, rates, watchdog and command limits (TOML, documented
 //!   defaults).
 
+pub mod bag;
 pub mod config;
 pub mod msg;
+pub mod record;
