@@ -475,6 +475,7 @@ impl BagReader {
         if !bytes.starts_with(mcap::MAGIC) {
             return Err(bad("not an MCAP file (no MCAP magic at the start)".into()));
         }
+        check_chunks(&bytes).map_err(bad)?;
         let profile = match mcap::read::LinearReader::new_with_options(
             &bytes,
             mcap::read::Options::IgnoreEndMagic.into(),
@@ -548,22 +549,24 @@ impl BagReader {
         }
     }
 
-    fn stream(&self) -> Result<mcap::MessageStream<'_>, BagError> {
-        let mut opts = mcap::read::Options::ValidateChunkCrcs.into();
-        if !self.indexed {
-            opts |= mcap::read::Options::IgnoreEndMagic;
+    /// The messages in file order. (Driven through `mcap`'s sans-io reader with a record length
+    /// limit of the file's size: `MessageStream` has none, and a corrupted length then overflows.)
+    fn stream(&self) -> Stream<'_> {
+        let opts = mcap::sans_io::LinearReaderOptions::default()
+            .with_record_length_limit(self.bytes.len())
+            .with_skip_end_magic(!self.indexed)
+            .with_validate_chunk_crcs(true);
+        Stream {
+            buf: &self.bytes,
+            reader: mcap::sans_io::MessageReader::new_with_options(opts),
         }
-        mcap::MessageStream::new_with_options(&self.bytes, opts).map_err(|e| BagError::Mcap {
-            path: self.origin.clone(),
-            what: e.to_string(),
-        })
     }
 
     fn scan(&mut self) -> Result<(), BagError> {
         let mut seen: BTreeMap<u16, (mcap::Channel<'static>, u64)> = BTreeMap::new();
         let mut span: Option<(u64, u64)> = None;
         let mut n = 0u64;
-        for m in self.stream()? {
+        for m in self.stream() {
             let m = m.map_err(|e| BagError::Mcap {
                 path: self.origin.clone(),
                 what: format!("no summary, and scanning stopped after {n} messages: {e}"),
@@ -649,7 +652,7 @@ impl BagReader {
         Ok(Messages {
             reader: self,
             topic: topic.to_string(),
-            stream: Some(self.stream()?),
+            stream: Some(self.stream()),
             index: 0,
             _t: std::marker::PhantomData,
         })
@@ -661,11 +664,106 @@ impl BagReader {
     }
 }
 
+/// Checks that every record inside each chunk of the data section lies within its chunk, before
+/// `mcap` reads the file: its reader subtracts a record's length from what remains of an
+/// uncompressed chunk without checking (an overflow on a corrupted length). Records are walked by
+/// their opcode and length (MCAP spec: opcode `u8`, length `u64`, body); a chunk (`0x06`) is
+/// message start and end time, uncompressed size (`u64` each), CRC (`u32`), compression (a `u32`
+/// length and the bytes), then its records as a `u64` length and the bytes. Stops quietly where
+/// the file ends (a truncated file is the reader's to report) and at the data end record (`0x0F`).
+fn check_chunks(bytes: &[u8]) -> Result<(), String> {
+    const CHUNK: u8 = 0x06;
+    const DATA_END: u8 = 0x0F;
+    let u64_at = |p: usize| -> Option<u64> {
+        Some(u64::from_le_bytes(bytes.get(p..p.checked_add(8)?)?.try_into().ok()?))
+    };
+    let u32_at = |p: usize| -> Option<u32> {
+        Some(u32::from_le_bytes(bytes.get(p..p.checked_add(4)?)?.try_into().ok()?))
+    };
+    let mut pos = mcap::MAGIC.len();
+    while let (Some(&op), Some(len)) = (bytes.get(pos), u64_at(pos + 1)) {
+        if op == DATA_END {
+            return Ok(());
+        }
+        let body = pos + 9;
+        let end = usize::try_from(len)
+            .ok()
+            .and_then(|l| body.checked_add(l))
+            .ok_or_else(|| format!("record {op:#04x} at byte {pos} has length {len}"))?;
+        if op == CHUNK {
+            let bad = |what: &str| format!("chunk at byte {pos}: {what}");
+            // Times and sizes (24 bytes), the CRC (4), then the compression string.
+            let Some(clen) = u32_at(body + 28) else {
+                return Ok(());
+            };
+            let records_len_at = (body + 32)
+                .checked_add(clen as usize)
+                .filter(|&p| p + 8 <= end)
+                .ok_or_else(|| bad("its compression name overruns it"))?;
+            let compression = bytes.get(body + 32..records_len_at).unwrap_or_default();
+            let Some(rlen) = u64_at(records_len_at) else {
+                return Ok(());
+            };
+            let start = records_len_at + 8;
+            let records_end = usize::try_from(rlen)
+                .ok()
+                .and_then(|l| start.checked_add(l))
+                .filter(|&e| e <= end)
+                .ok_or_else(|| bad(&format!("its records' length {rlen} overruns it")))?;
+            if compression.is_empty() {
+                let mut p = start;
+                while p < records_end {
+                    let rec = u64_at(p + 1)
+                        .filter(|_| p + 9 <= records_end)
+                        .and_then(|l| usize::try_from(l).ok())
+                        .and_then(|l| (p + 9).checked_add(l))
+                        .filter(|&e| e <= records_end);
+                    match rec {
+                        Some(e) => p = e,
+                        None if p + 9 > bytes.len() => return Ok(()),
+                        None => {
+                            return Err(bad(&format!("the record at byte {p} overruns the chunk")));
+                        }
+                    }
+                }
+            }
+        }
+        pos = end;
+    }
+    Ok(())
+}
+
+/// An MCAP file's messages in file order, from its bytes.
+struct Stream<'a> {
+    buf: &'a [u8],
+    reader: mcap::sans_io::MessageReader,
+}
+
+impl Iterator for Stream<'_> {
+    type Item = mcap::McapResult<mcap::Message<'static>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            match self.reader.next_event()? {
+                Ok(mcap::sans_io::MessageReadEvent::ReadRequest(need)) => {
+                    let n = need.min(self.buf.len());
+                    self.reader.insert(n).copy_from_slice(&self.buf[..n]);
+                    // 0 bytes: the end of the file.
+                    self.reader.notify_read(n);
+                    self.buf = &self.buf[n..];
+                }
+                Ok(mcap::sans_io::MessageReadEvent::Message(m)) => return Some(Ok(m)),
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+}
+
 /// The decoded messages of one topic ([`BagReader::messages`]): `(log_time_ns, message)`.
 pub struct Messages<'a, T> {
     reader: &'a BagReader,
     topic: String,
-    stream: Option<mcap::MessageStream<'a>>,
+    stream: Option<Stream<'a>>,
     index: u64,
     _t: std::marker::PhantomData<T>,
 }
