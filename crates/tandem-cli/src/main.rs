@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 
 mod adapt_report;
+mod bag;
 mod calibrate;
 mod experiment;
 mod files;
@@ -35,6 +36,8 @@ enum Command {
     Reproduce(learn::ReproduceArgs),
     /// Estimate the domain's outcome probabilities from episode logs (a calibration file).
     Calibrate(calibrate::CalibrateArgs),
+    /// Inspect rosbag2 MCAP bags (`info`: topics, types, counts, duration).
+    Bag(bag::BagArgs),
 }
 
 /// Restores the default action of SIGPIPE, so that `tandem ... | head` ends quietly when the reader
@@ -73,6 +76,7 @@ fn main() -> std::process::ExitCode {
         Command::Learn(a) => learn::main(a),
         Command::Reproduce(a) => learn::reproduce(a),
         Command::Calibrate(a) => calibrate::main(a),
+        Command::Bag(a) => bag::main(a),
     };
     match result {
         Ok(code) => code,

@@ -28,13 +28,17 @@
 //!
 //! **Finishing.** [`BagWriter::finish`] writes the data end, the summary and the footer. Dropping
 //! the writer finishes it too (the `mcap` writer's `Drop`), so an early return or a panic that
-//! unwinds still leaves a complete, indexed file; a process killed outright (SIGKILL, or SIGINT
-//! without a handler) leaves the chunks written so far, without summary: [`BagWriter::flush`]
-//! closes the open chunk, so calling it now and then bounds what such a death loses, and
-//! [`BagReader`] reads such a file by scanning it (`mcap recover` restores its index).
+//! unwinds still leaves a complete, indexed file. A process killed outright (SIGKILL, or SIGINT
+//! without a handler) leaves no summary, but the chunks are written to the file as they fill
+//! (uncompressed, through a 64 KiB buffer), so it loses only what was not yet flushed:
+//! [`BagReader`] reads such a file by scanning it, up to the last whole record
+//! ([`BagReader::damage`] says where it stopped), and `mcap recover` rebuilds its index.
+//! [`BagWriter::flush`] closes the open chunk and flushes the buffer.
 //!
 //! [`BagReader`] never panics on a damaged file: truncation, flipped bytes, wrong lengths all come
-//! back as a [`BagError`] that names the file and what is wrong (checked by mutation tests).
+//! back as a [`BagError`] that names the file and what is wrong, or, where a file without summary
+//! is scanned, as its [`BagReader::damage`] (checked by mutation tests: every truncation of a bag
+//! and random corruptions).
 
 use crate::config::check_topic_name;
 use crate::msg::{self, MsgError, RosMessage};
@@ -44,12 +48,10 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 /// The `library` string in the MCAP header.
-pub const LIBRARY: &str = concat!(
-    "tandem-ros/",
-    env!("CARGO_PKG_VERSION"),
-    " ",
-    "(mcap-rust)"
-);
+pub const LIBRARY: &str = concat!("tandem-ros/", env!("CARGO_PKG_VERSION"), " ", "(mcap-rust)");
+
+/// The largest bag [`BagReader::open`] reads (it reads the whole file into memory), 1 GiB.
+pub const DEFAULT_MAX_BAG_BYTES: u64 = 1 << 30;
 
 /// Errors writing or reading a bag; each names the file.
 #[derive(Debug, thiserror::Error)]
@@ -119,6 +121,16 @@ pub enum BagError {
         log_time_ns: u64,
         /// What the CDR decoder said.
         source: MsgError,
+    },
+    /// The file is larger than the reader's limit.
+    #[error("{path}: {size} bytes, larger than the limit of {limit} bytes")]
+    TooLarge {
+        /// The file.
+        path: String,
+        /// Its size (at least).
+        size: u64,
+        /// The limit.
+        limit: u64,
     },
     /// A write after [`BagWriter::finish`].
     #[error("{path}: the bag is already finished")]
@@ -441,6 +453,7 @@ pub struct BagReader {
     indexed: bool,
     topics: Vec<TopicInfo>,
     span: Option<(u64, u64)>,
+    damage: Option<String>,
 }
 
 impl std::fmt::Debug for BagReader {
@@ -452,18 +465,53 @@ impl std::fmt::Debug for BagReader {
             .field("indexed", &self.indexed)
             .field("topics", &self.topics)
             .field("span", &self.span)
+            .field("damage", &self.damage)
             .finish()
     }
 }
 
 impl BagReader {
-    /// Opens a bag file (read whole into memory).
+    /// Opens a bag file (read whole into memory), of at most [`DEFAULT_MAX_BAG_BYTES`].
     pub fn open(path: &Path) -> Result<BagReader, BagError> {
-        let bytes = std::fs::read(path).map_err(|source| BagError::Io {
-            path: path.display().to_string(),
+        BagReader::open_limited(path, DEFAULT_MAX_BAG_BYTES)
+    }
+
+    /// Opens a bag file of at most `limit` bytes: a larger file, or one that is not a regular
+    /// file (a directory, a device, a FIFO), is refused before it is read.
+    pub fn open_limited(path: &Path, limit: u64) -> Result<BagReader, BagError> {
+        let name = path.display().to_string();
+        let io = |source| BagError::Io {
+            path: name.clone(),
             source,
-        })?;
-        BagReader::from_bytes(bytes, &path.display().to_string())
+        };
+        let meta = std::fs::metadata(path).map_err(io)?;
+        if !meta.is_file() {
+            return Err(BagError::Mcap {
+                path: name,
+                what: "not a regular file (a directory, device or FIFO); give an .mcap file".into(),
+            });
+        }
+        if meta.len() > limit {
+            return Err(BagError::TooLarge {
+                path: name,
+                size: meta.len(),
+                limit,
+            });
+        }
+        let mut bytes = Vec::with_capacity(meta.len() as usize);
+        std::io::Read::read_to_end(
+            &mut std::io::Read::take(File::open(path).map_err(io)?, limit + 1),
+            &mut bytes,
+        )
+        .map_err(io)?;
+        if bytes.len() as u64 > limit {
+            return Err(BagError::TooLarge {
+                path: name,
+                size: bytes.len() as u64,
+                limit,
+            });
+        }
+        BagReader::from_bytes(bytes, &name)
     }
 
     /// Reads a bag from its bytes; `origin` names it in errors.
@@ -483,7 +531,11 @@ impl BagReader {
         .and_then(|mut r| r.next().transpose())
         {
             Ok(Some(mcap::records::Record::Header(h))) => h.profile,
-            Ok(_) => return Err(bad("the file does not start with an MCAP header record".into())),
+            Ok(_) => {
+                return Err(bad(
+                    "the file does not start with an MCAP header record".into()
+                ));
+            }
             Err(e) => return Err(bad(format!("header: {e}"))),
         };
         // The summary of a finished file; a file without one (the writer was killed) or with a
@@ -496,10 +548,11 @@ impl BagReader {
             indexed: false,
             topics: Vec::new(),
             span: None,
+            damage: None,
         };
         match summary {
             Some(s) if s.stats.is_some() => r.from_summary(&s),
-            _ => r.scan()?,
+            _ => r.scan(),
         }
         r.topics.sort_by(|a, b| a.name.cmp(&b.name));
         Ok(r)
@@ -562,15 +615,22 @@ impl BagReader {
         }
     }
 
-    fn scan(&mut self) -> Result<(), BagError> {
+    /// Lists the topics by reading every message (a file without its summary); a damaged record
+    /// ends the scan, keeping what came before it ([`BagReader::damage`]).
+    fn scan(&mut self) {
         let mut seen: BTreeMap<u16, (mcap::Channel<'static>, u64)> = BTreeMap::new();
         let mut span: Option<(u64, u64)> = None;
         let mut n = 0u64;
         for m in self.stream() {
-            let m = m.map_err(|e| BagError::Mcap {
-                path: self.origin.clone(),
-                what: format!("no summary, and scanning stopped after {n} messages: {e}"),
-            })?;
+            let m = match m {
+                Ok(m) => m,
+                Err(e) => {
+                    self.damage = Some(format!(
+                        "no summary, and the scan stopped after {n} messages: {e}"
+                    ));
+                    break;
+                }
+            };
             n += 1;
             let t = m.log_time;
             span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
@@ -582,7 +642,13 @@ impl BagReader {
             self.add_channel(c, *count);
         }
         self.span = span;
-        Ok(())
+    }
+
+    /// What is wrong with a file without summary that could not be scanned to its end (the
+    /// topics and counts are then those of the messages before the damage); `None` for a
+    /// complete or cleanly unfinished file.
+    pub fn damage(&self) -> Option<&str> {
+        self.damage.as_deref()
     }
 
     /// Where the bag came from (the path given to [`BagReader::open`]).
@@ -675,10 +741,14 @@ fn check_chunks(bytes: &[u8]) -> Result<(), String> {
     const CHUNK: u8 = 0x06;
     const DATA_END: u8 = 0x0F;
     let u64_at = |p: usize| -> Option<u64> {
-        Some(u64::from_le_bytes(bytes.get(p..p.checked_add(8)?)?.try_into().ok()?))
+        Some(u64::from_le_bytes(
+            bytes.get(p..p.checked_add(8)?)?.try_into().ok()?,
+        ))
     };
     let u32_at = |p: usize| -> Option<u32> {
-        Some(u32::from_le_bytes(bytes.get(p..p.checked_add(4)?)?.try_into().ok()?))
+        Some(u32::from_le_bytes(
+            bytes.get(p..p.checked_add(4)?)?.try_into().ok()?,
+        ))
     };
     let mut pos = mcap::MAGIC.len();
     while let (Some(&op), Some(len)) = (bytes.get(pos), u64_at(pos + 1)) {
@@ -835,8 +905,12 @@ mod tests {
         b.declare::<JointState>("/joint_states", Qos::SENSOR_DATA)
             .unwrap();
         for k in 0..50u64 {
-            b.write("/joint_states", k * 10_000_000, &js(k as f64 * 0.01, k as f64))
-                .unwrap();
+            b.write(
+                "/joint_states",
+                k * 10_000_000,
+                &js(k as f64 * 0.01, k as f64),
+            )
+            .unwrap();
             if k % 10 == 0 {
                 let s = StringMsg {
                     data: format!("tick {k}"),
@@ -912,7 +986,10 @@ mod tests {
         let e = r.read_all::<JointState>("/a").unwrap_err();
         assert!(matches!(e, BagError::TopicType { .. }), "{e}");
         let e = r.read_all::<JointState>("/nope").unwrap_err();
-        assert!(e.to_string().contains("no topic /nope (the bag has /a)"), "{e}");
+        assert!(
+            e.to_string().contains("no topic /nope (the bag has /a)"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -921,8 +998,14 @@ mod tests {
         {
             let mut b = BagWriter::create(&p, false).unwrap();
             for k in 0..10 {
-                b.write("/s", k, &StringMsg { data: k.to_string() })
-                    .unwrap();
+                b.write(
+                    "/s",
+                    k,
+                    &StringMsg {
+                        data: k.to_string(),
+                    },
+                )
+                .unwrap();
             }
         }
         let r = BagReader::open(&p).unwrap();
@@ -935,8 +1018,14 @@ mod tests {
         let p = tmp("killed.mcap");
         let mut b = BagWriter::create(&p, false).unwrap();
         for k in 0..20 {
-            b.write("/s", k, &StringMsg { data: k.to_string() })
-                .unwrap();
+            b.write(
+                "/s",
+                k,
+                &StringMsg {
+                    data: k.to_string(),
+                },
+            )
+            .unwrap();
         }
         b.flush().unwrap();
         // What a killed process leaves: the file as flushed, no summary, no footer.
@@ -945,7 +1034,20 @@ mod tests {
         assert!(!r.is_indexed());
         assert_eq!(r.topic("/s").unwrap().count, 20);
         assert_eq!(r.span_ns(), Some((0, 19)));
+        assert_eq!(r.damage(), None);
         drop(b);
+        // Cut inside the chunk (written as it fills): the messages before the cut, and the damage.
+        let finished = std::fs::read(&p).unwrap();
+        let r = BagReader::from_bytes(finished[..finished.len() / 2].to_vec(), "cut.mcap").unwrap();
+        let n = r.message_count();
+        assert!(n > 0 && n < 20, "{n}");
+        let d = r.damage().unwrap();
+        assert!(d.contains(&format!("stopped after {n} messages")), "{d}");
+        let got = r.messages::<StringMsg>("/s").unwrap();
+        let (ok, bad): (Vec<_>, Vec<_>) = got.partition(|m| m.is_ok());
+        assert_eq!((ok.len() as u64, bad.len()), (n, 1));
+        let e = bad[0].as_ref().unwrap_err().to_string();
+        assert!(e.starts_with("cut.mcap: topic /s, after message"), "{e}");
     }
 
     #[test]
@@ -954,6 +1056,12 @@ mod tests {
         assert!(e.to_string().starts_with("x.mcap: not an MCAP file"), "{e}");
         let e = BagReader::open(Path::new("/nonexistent/x.mcap")).unwrap_err();
         assert!(e.to_string().starts_with("/nonexistent/x.mcap: "), "{e}");
+        let e = BagReader::open(Path::new("/dev/zero")).unwrap_err();
+        assert!(e.to_string().contains("not a regular file"), "{e}");
+        let p = tmp("big.mcap");
+        sample(&p);
+        let e = BagReader::open_limited(&p, 100).unwrap_err();
+        assert!(matches!(e, BagError::TooLarge { limit: 100, .. }), "{e}");
     }
 
     #[test]

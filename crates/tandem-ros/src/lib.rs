@@ -8,6 +8,14 @@
 //!   with their ROS 2 type names and `.msg` definitions (the schemas a rosbag2 MCAP file carries).
 //! - [`config`]: topic and frame names, rates, watchdog and command limits (TOML, documented
 //!   defaults).
+//! - [`bag`]: rosbag2 bags as one MCAP file ([`bag::BagWriter`]: `ros2` profile, `ros2msg`
+//!   schemas, `cdr` channels with their offered QoS, typed writes, summary and index on finish
+//!   or drop; [`bag::BagReader`]: topics, types, counts, span, typed messages, never a panic on a
+//!   damaged file), readable by `ros2 bag play`, Foxglove and the `rosbags` library.
+//! - [`record`]: [`record::EpisodeRecorder`], an episode onto the configured topics: joint
+//!   states, wrench, torque commands and gripper at a decimated control rate, `/tf` of the arm's
+//!   links (forward kinematics), the perceived foot and shoe, speech, status, and a primitive's
+//!   HSMM product Gaussians as ellipsoid markers with its LQT reference as a path.
 
 pub mod bag;
 pub mod config;

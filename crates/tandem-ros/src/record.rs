@@ -326,7 +326,8 @@ impl EpisodeRecorder {
                 "close"
             };
             let topic = self.cfg.topics.gripper_command.clone();
-            self.bag.write(&topic, at, &StringMsg { data: data.into() })?;
+            self.bag
+                .write(&topic, at, &StringMsg { data: data.into() })?;
         }
         self.last_gripper = gripper;
         for (m, last, topic) in [
@@ -409,13 +410,15 @@ impl EpisodeRecorder {
     /// What the robot says (`topics.say`).
     pub fn say(&mut self, t: f64, text: &str) -> Result<(), BagError> {
         let topic = self.cfg.topics.say.clone();
-        self.bag.write(&topic, ns(t), &StringMsg { data: text.into() })
+        self.bag
+            .write(&topic, ns(t), &StringMsg { data: text.into() })
     }
 
     /// What the user said (`topics.heard`).
     pub fn heard(&mut self, t: f64, text: &str) -> Result<(), BagError> {
         let topic = self.cfg.topics.heard.clone();
-        self.bag.write(&topic, ns(t), &StringMsg { data: text.into() })
+        self.bag
+            .write(&topic, ns(t), &StringMsg { data: text.into() })
     }
 
     /// The status: written when it differs from the last one written, and otherwise at the
@@ -430,7 +433,8 @@ impl EpisodeRecorder {
             return Ok(());
         }
         let topic = self.cfg.topics.status.clone();
-        self.bag.write(&topic, ns(t), &StringMsg { data: json.clone() })?;
+        self.bag
+            .write(&topic, ns(t), &StringMsg { data: json.clone() })?;
         self.last_status = Some(json);
         Ok(())
     }
@@ -480,7 +484,8 @@ impl EpisodeRecorder {
             });
         }
         let topics = self.cfg.topics.clone();
-        self.bag.write(&topics.markers, at, &MarkerArray { markers })?;
+        self.bag
+            .write(&topics.markers, at, &MarkerArray { markers })?;
         let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.0 };
         let path = PathMsg {
             header,
@@ -515,9 +520,7 @@ mod tests {
     #[test]
     fn decimation_keeps_the_grid_without_drift() {
         let mut e = Every::new(100.0);
-        let kept: Vec<u64> = (0..1000u64)
-            .filter(|&k| e.due(k as f64 * 1e-3))
-            .collect();
+        let kept: Vec<u64> = (0..1000u64).filter(|&k| e.due(k as f64 * 1e-3)).collect();
         assert_eq!(kept.len(), 100);
         assert!(kept.iter().enumerate().all(|(i, &k)| k == 10 * i as u64));
         // A gap restarts the grid at the next tick.
@@ -573,7 +576,10 @@ mod tests {
         };
         let c = target_position_covariance(&t).unwrap();
         let want: Matrix3<f64> = sigma9.fixed_view::<3, 3>(0, 0).into_owned();
-        assert!((c - want).abs().max() < 1e-9 * want.abs().max(), "{c} vs {want}");
+        assert!(
+            (c - want).abs().max() < 1e-9 * want.abs().max(),
+            "{c} vs {want}"
+        );
         let iso = Isometry3::identity();
         let at = PoseTarget::at_pose(&iso, 1e4, 1e3);
         let c = target_position_covariance(&at).unwrap();

@@ -46,8 +46,14 @@ fn sample() -> &'static [u8] {
                 b.write("/cmd", k * 10_000_000, &cmd).unwrap();
             }
             if k % 8 == 0 {
-                b.write("/say", k * 10_000_000, &StringMsg { data: format!("k{k}") })
-                    .unwrap();
+                b.write(
+                    "/say",
+                    k * 10_000_000,
+                    &StringMsg {
+                        data: format!("k{k}"),
+                    },
+                )
+                .unwrap();
                 let m = MarkerArray {
                     markers: vec![Marker::default(); 2],
                 };
@@ -123,7 +129,10 @@ fn every_truncation_is_an_error_or_a_readable_prefix() {
         }
         // A prefix without the summary is scanned: whatever it lists, it can read.
         if let Ok(r) = BagReader::from_bytes(full[..len].to_vec(), ORIGIN) {
-            assert!(!r.is_indexed(), "a truncated file cannot have its summary ({len})");
+            assert!(
+                !r.is_indexed(),
+                "a truncated file cannot have its summary ({len})"
+            );
             assert!(r.message_count() <= 45);
         }
     }
@@ -142,7 +151,12 @@ fn damage() -> impl Strategy<Value = Damage> {
         (0..n, 1u8..=255).prop_map(|(at, mask)| Damage::Flip { at, mask }),
         (
             0..n,
-            prop_oneof![Just(u64::MAX), Just(u32::MAX as u64), 0u64..100_000, Just(0)]
+            prop_oneof![
+                Just(u64::MAX),
+                Just(u32::MAX as u64),
+                0u64..100_000,
+                Just(0)
+            ]
         )
             .prop_map(|(at, value)| Damage::Length { at, value }),
         (0..n, 0..n, 1usize..64).prop_map(|(from, to, len)| Damage::Splice { from, to, len }),

@@ -126,10 +126,16 @@ fn rosbags_reads_what_tandem_wrote() {
         ("/wrist_ft/wrench", "geometry_msgs/msg/WrenchStamped"),
         ("/perception/foot_pose", "geometry_msgs/msg/PoseStamped"),
         ("/tf", "tf2_msgs/msg/TFMessage"),
-        ("/effort_controller/commands", "std_msgs/msg/Float64MultiArray"),
+        (
+            "/effort_controller/commands",
+            "std_msgs/msg/Float64MultiArray",
+        ),
         ("/tts/say", "std_msgs/msg/String"),
         ("/tandem/status", "std_msgs/msg/String"),
-        ("/tandem/hsmm_gaussians", "visualization_msgs/msg/MarkerArray"),
+        (
+            "/tandem/hsmm_gaussians",
+            "visualization_msgs/msg/MarkerArray",
+        ),
         ("/tandem/lqt_reference", "nav_msgs/msg/Path"),
     ] {
         assert_eq!(topics[topic][0], ty, "{topic}");
@@ -139,8 +145,18 @@ fn rosbags_reads_what_tandem_wrote() {
         assert_eq!(topics[name][1].as_u64(), Some(*n), "{name}");
     }
     assert_eq!(got["message_count"].as_u64(), Some(summary.message_count));
-    assert!(got["qos"]["/joint_states"][0].as_str().unwrap().contains("BEST_EFFORT"));
-    assert!(got["qos"]["/tandem/status"][0].as_str().unwrap().contains("RELIABLE"));
+    assert!(
+        got["qos"]["/joint_states"][0]
+            .as_str()
+            .unwrap()
+            .contains("BEST_EFFORT")
+    );
+    assert!(
+        got["qos"]["/tandem/status"][0]
+            .as_str()
+            .unwrap()
+            .contains("RELIABLE")
+    );
 
     // Joint states: 100 Hz over one second, each the observation of its tick.
     let joints = got["joints"].as_array().unwrap();
@@ -170,7 +186,11 @@ fn rosbags_reads_what_tandem_wrote() {
     }
 
     // The foot: one pose per camera measurement, stamped at its capture.
-    let mut stamps: Vec<f64> = seen.iter().filter_map(|o| o.foot).map(|m| m.stamp).collect();
+    let mut stamps: Vec<f64> = seen
+        .iter()
+        .filter_map(|o| o.foot)
+        .map(|m| m.stamp)
+        .collect();
     stamps.dedup();
     let foot = got["foot"].as_array().unwrap();
     assert_eq!(foot.len(), stamps.len());
@@ -189,7 +209,10 @@ fn rosbags_reads_what_tandem_wrote() {
         }
         let q = floats(&f["q"]);
         assert!(close(q[3], m.pose.rotation.quaternion().w));
-        assert!(f["t"].as_u64().unwrap() >= st, "logged when it arrived, after capture");
+        assert!(
+            f["t"].as_u64().unwrap() >= st,
+            "logged when it arrived, after capture"
+        );
     }
 
     assert_eq!(got["say"][0][1], "I will put your shoe on now.");
@@ -237,7 +260,8 @@ fn rosbags_reads_what_tandem_wrote() {
 
 #[test]
 fn rosbags_reads_a_bag_whose_writer_was_dropped() {
-    let Some(python) = tandem_testkit::python("rosbags_reads_a_bag_whose_writer_was_dropped") else {
+    let Some(python) = tandem_testkit::python("rosbags_reads_a_bag_whose_writer_was_dropped")
+    else {
         return;
     };
     let dir = scratch("dropped");
@@ -245,9 +269,14 @@ fn rosbags_reads_a_bag_whose_writer_was_dropped() {
     let cfg = RosConfig::default();
     let robot = robot();
     let written = {
-        let mut rec =
-            EpisodeRecorder::create(&bag, false, &cfg, &robot, &RecorderOptions::from_config(&cfg))
-                .unwrap();
+        let mut rec = EpisodeRecorder::create(
+            &bag,
+            false,
+            &cfg,
+            &robot,
+            &RecorderOptions::from_config(&cfg),
+        )
+        .unwrap();
         drive(&mut rec, 200);
         rec.say(0.1, "stopping").unwrap();
         rec.bag().message_count()
