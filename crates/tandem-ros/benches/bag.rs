@@ -83,7 +83,7 @@ fn tick_1khz(b: Bencher) {
         k += 1;
         obs.t += 0.001;
         // A new capture every 10 ticks (the default camera).
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             for m in [&mut obs.foot, &mut obs.shoe].into_iter().flatten() {
                 m.stamp += 0.01;
             }

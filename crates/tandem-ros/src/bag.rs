@@ -551,7 +551,7 @@ impl BagReader {
             damage: None,
         };
         match summary {
-            Some(s) if s.stats.is_some() => r.from_summary(&s),
+            Some(s) if s.stats.is_some() => r.read_summary(&s),
             _ => r.scan(),
         }
         r.topics.sort_by(|a, b| a.name.cmp(&b.name));
@@ -582,7 +582,7 @@ impl BagReader {
         });
     }
 
-    fn from_summary(&mut self, s: &mcap::Summary) {
+    fn read_summary(&mut self, s: &mcap::Summary) {
         self.indexed = true;
         let counts = s
             .stats
@@ -620,8 +620,7 @@ impl BagReader {
     fn scan(&mut self) {
         let mut seen: BTreeMap<u16, (mcap::Channel<'static>, u64)> = BTreeMap::new();
         let mut span: Option<(u64, u64)> = None;
-        let mut n = 0u64;
-        for m in self.stream() {
+        for (n, m) in self.stream().enumerate() {
             let m = match m {
                 Ok(m) => m,
                 Err(e) => {
@@ -631,7 +630,6 @@ impl BagReader {
                     break;
                 }
             };
-            n += 1;
             let t = m.log_time;
             span = Some(span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
             seen.entry(m.channel.id)

@@ -33,7 +33,7 @@ fn sample() -> &'static [u8] {
                 effort: vec![3.0, 4.0],
             };
             b.write("/joint_states", k * 10_000_000, &js).unwrap();
-            if k % 4 == 0 {
+            if k.is_multiple_of(4) {
                 let tf = TFMessage {
                     transforms: vec![TransformStamped {
                         header: Header::at(t, "base"),
@@ -45,7 +45,7 @@ fn sample() -> &'static [u8] {
                 let cmd = Float64MultiArray::vector("e", vec![t; 7]);
                 b.write("/cmd", k * 10_000_000, &cmd).unwrap();
             }
-            if k % 8 == 0 {
+            if k.is_multiple_of(8) {
                 b.write(
                     "/say",
                     k * 10_000_000,

@@ -171,8 +171,8 @@ fn rosbags_reads_what_tandem_wrote() {
         assert_eq!(js["stamp"].as_u64(), Some(t));
         let q = floats(&js["position"]);
         assert_eq!(q.len(), 7);
-        for i in 0..7 {
-            assert!(close(q[i], obs.arm.q[i]), "q[{i}] at {t}");
+        for (i, (a, b)) in q.iter().zip(obs.arm.q.iter()).enumerate() {
+            assert!(close(*a, *b), "q[{i}] at {t}");
         }
         let e = floats(&js["effort"]);
         assert!(close(e[3], obs.tau_measured[3]));
@@ -204,8 +204,8 @@ fn rosbags_reads_what_tandem_wrote() {
             .expect("a measurement with this stamp");
         assert_eq!(f["frame"], "base_link");
         let p = floats(&f["p"]);
-        for i in 0..3 {
-            assert!(close(p[i], m.pose.translation.vector[i]));
+        for (a, b) in p.iter().zip(m.pose.translation.vector.iter()) {
+            assert!(close(*a, *b));
         }
         let q = floats(&f["q"]);
         assert!(close(q[3], m.pose.rotation.quaternion().w));
