@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 
 mod adapt_report;
+mod bag;
 mod calibrate;
 mod experiment;
 mod files;
@@ -38,6 +39,8 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// The executive and the simulated world as ROS 2 nodes (loopback only).
     Ros(ros::RosArgs),
+    /// Inspect rosbag2 MCAP bags (`info`: topics, types, counts, duration).
+    Bag(bag::BagArgs),
 }
 
 /// Restores the default action of SIGPIPE, so that `tandem ... | head` ends quietly when the reader
@@ -77,6 +80,7 @@ fn main() -> std::process::ExitCode {
         Command::Reproduce(a) => learn::reproduce(a),
         Command::Calibrate(a) => calibrate::main(a),
         Command::Ros(a) => ros::main(a),
+        Command::Bag(a) => bag::main(a),
     };
     match result {
         Ok(code) => code,

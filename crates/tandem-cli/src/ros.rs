@@ -91,6 +91,10 @@ struct ExecArgs {
     /// Only print the summary, not the narration.
     #[arg(long)]
     quiet: bool,
+    /// Record the episode as a rosbag2 MCAP bag (what the executive sensed and sent; complete
+    /// on a halt or SIGINT too). Refused if it exists, unless --force.
+    #[arg(long, value_name = "FILE.mcap")]
+    bag: Option<PathBuf>,
     /// Largest --models or --config file read, in bytes.
     #[arg(long, default_value_t = crate::files::DEFAULT_MAX_INPUT_BYTES)]
     max_input_bytes: u64,
@@ -216,6 +220,14 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
             }
         });
     }
+    let bag = match &a.bag {
+        Some(p) => {
+            let b = crate::run::open_bag(p, a.force, &a.common.robot)?;
+            log = log.with_listener(b.listener());
+            Some((p.clone(), b))
+        }
+        None => None,
+    };
     catch_sigint();
     let link = DdsExecLink::new("tandem_exec", &cfg).context("ROS 2 node")?;
     eprintln!(
@@ -234,7 +246,19 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         },
         ..ExecNodeOptions::default()
     };
-    let out = run_exec_node(&lib, Box::new(link), &cfg, &opts, log, &INTERRUPTED)?;
+    let tap = bag
+        .as_ref()
+        .map(|(_, b)| -> Box<dyn tandem_exec::robot::Tap> { b.tap() });
+    let out = run_exec_node(&lib, Box::new(link), &cfg, &opts, log, tap, &INTERRUPTED)?;
+    let bag_note = match &bag {
+        Some((p, b)) => {
+            let sum = b
+                .finish()
+                .with_context(|| format!("--bag {}", p.display()))?;
+            format!("; bag {} ({} messages)", p.display(), sum.message_count)
+        }
+        None => String::new(),
+    };
     if let Some(e) = out.log_error {
         eprintln!("warning: the log could not be written completely: {e}");
     }
@@ -242,7 +266,7 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     let st = &out.stats;
     println!(
         "summary: seed {}: {} ({:?}) in {:.1} s; {} actions, {} replans; control loop: {} ticks, \
-         {} commanded, {} held, {} limited, {} refused messages, longest gap {:.1} ms{}",
+         {} commanded, {} held, {} limited, {} refused messages, longest gap {:.1} ms{}{}",
         s.seed,
         if s.fitted { "FITTED" } else { "NOT FITTED" },
         s.reason,
@@ -257,7 +281,8 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         st.max_gap_ms,
         log_path
             .map(|p| format!("; log {}", p.display()))
-            .unwrap_or_default()
+            .unwrap_or_default(),
+        bag_note
     );
     let _ = std::io::stdout().flush();
     let halted = out.log.iter().rev().find_map(|l| match &l.record {

@@ -85,6 +85,28 @@ pub struct RunArgs {
     /// Plan with the outcome probabilities of this calibration file (`tandem calibrate`).
     #[arg(long)]
     calibration: Option<PathBuf>,
+    /// Record the episode as a rosbag2 MCAP bag (joint states, wrench, commands, /tf, perceived
+    /// foot and shoe, speech, status, the HSMM Gaussians and LQT references; what the robot
+    /// sensed and sent, never the simulation's ground truth). Refused if it exists, unless
+    /// --force.
+    #[arg(long, value_name = "FILE.mcap")]
+    bag: Option<PathBuf>,
+}
+
+/// Creates the `--bag` recording of an episode on `robot` (ROS topics and frames: the defaults of
+/// `tandem ros config`).
+pub fn open_bag(
+    path: &std::path::Path,
+    force: bool,
+    robot: &tandem_control::RobotSpec,
+) -> Result<tandem_ros::record::BagRecording> {
+    let cfg = tandem_ros::config::RosConfig::default();
+    let robot =
+        tandem_control::Robot::from_spec(robot).with_context(|| format!("--robot {robot}"))?;
+    let opts = tandem_ros::record::RecorderOptions::from_config(&cfg);
+    let dt = tandem_sim::WorldConfig::default().dt;
+    tandem_ros::record::BagRecording::create(path, force, &cfg, &robot, &opts, dt)
+        .with_context(|| format!("--bag {}", path.display()))
 }
 
 /// Reads a user file (`None`: it does not exist yet, a new person).
@@ -150,6 +172,9 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         None => user,
     };
     files::check_episodes(args.seed, args.episodes, args.max_episodes)?;
+    if args.episodes > 1 && args.bag.is_some() {
+        anyhow::bail!("--bag names one file; it records one episode (--episodes 1)");
+    }
     if args.episodes > 1 && args.log.is_some() {
         anyhow::bail!(
             "--log names one file; with --episodes > 1 leave it out (each episode gets a fresh out/episode-<seed>.jsonl)"
@@ -250,6 +275,14 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         {
             a.new_episode(&prior, seed);
         }
+        let bag = match &args.bag {
+            Some(p) => {
+                let b = open_bag(p, args.force, &args.robot)?;
+                log = log.with_listener(b.listener());
+                Some((p, b))
+            }
+            None => None,
+        };
         let out = run_scenario_with(
             &lib,
             &sc,
@@ -258,10 +291,24 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 log: Some(log),
                 trace: args.report.is_some(),
                 speak: args.speak,
-                tap: None,
+                tap: bag
+                    .as_ref()
+                    .map(|(_, b)| -> Box<dyn tandem_exec::robot::Tap> { b.tap() }),
             }),
             adaptive.as_mut(),
         )?;
+        if let Some((p, b)) = &bag {
+            let sum = b
+                .finish()
+                .with_context(|| format!("--bag {}", p.display()))?;
+            files::out(&format!(
+                "bag: {} ({} messages on {} topics, {:.1} s)\n",
+                p.display(),
+                sum.message_count,
+                sum.topics.len(),
+                sum.span_ns.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9)
+            ))?;
+        }
         if let Some(a) = &adaptive {
             visits = visits.saturating_add(1);
             files::out(&format!(

@@ -272,7 +272,7 @@ pub struct EpisodeLog {
     file: Option<(PathBuf, BufWriter<File>)>,
     start: Instant,
     error: Option<LogError>,
-    listener: Option<Listener>,
+    listeners: Vec<Listener>,
 }
 
 impl std::fmt::Debug for EpisodeLog {
@@ -298,7 +298,7 @@ impl EpisodeLog {
             file: None,
             start: Instant::now(),
             error: None,
-            listener: None,
+            listeners: Vec::new(),
         }
     }
 
@@ -331,13 +331,14 @@ impl EpisodeLog {
             file: Some((path.to_path_buf(), BufWriter::new(f))),
             start: Instant::now(),
             error: None,
-            listener: None,
+            listeners: Vec::new(),
         })
     }
 
-    /// Calls `f` with every line as it is logged (live narration).
+    /// Calls `f` with every line as it is logged (live narration, a status topic, a bag); the
+    /// listeners are called in the order they were added.
     pub fn with_listener(mut self, f: impl FnMut(&LogLine) + Send + 'static) -> Self {
-        self.listener = Some(Box::new(f));
+        self.listeners.push(Box::new(f));
         self
     }
 
@@ -373,7 +374,7 @@ impl EpisodeLog {
                 self.error = Some(e);
             }
         }
-        if let Some(f) = &mut self.listener {
+        for f in &mut self.listeners {
             f(&line);
         }
         self.lines.push(line);

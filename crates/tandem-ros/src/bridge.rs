@@ -56,23 +56,7 @@ impl SensorMessages {
                 torque: obs.wrist_moment.into(),
             },
         };
-        let (opening, moving) = match obs.gripper {
-            GripperState::Open => (1.0, 0.0),
-            GripperState::Closed => (0.0, 0.0),
-            GripperState::Opening => (0.5, 1.0),
-            GripperState::Closing => (0.5, -1.0),
-        };
-        let gripper = JointState {
-            header,
-            name: vec!["gripper".into(), "holding".into(), "slipping".into()],
-            position: vec![
-                opening,
-                f64::from(u8::from(obs.holding)),
-                f64::from(u8::from(obs.slipping)),
-            ],
-            velocity: vec![moving, 0.0, 0.0],
-            effort: Vec::new(),
-        };
+        let gripper = gripper_message(obs, header);
         let pose = |m: &Measurement, child: &str| PoseStamped {
             header: Header {
                 frame_id: frames.base.clone(),
@@ -87,6 +71,29 @@ impl SensorMessages {
             foot: obs.foot.as_ref().map(|m| pose(m, &frames.foot)),
             shoe: obs.shoe.as_ref().map(|m| pose(m, &frames.shoe)),
         }
+    }
+}
+
+/// The gripper as a `sensor_msgs/JointState` (the module doc's encoding): names `[gripper,
+/// holding, slipping]`, positions `[opening (1 open, 0 closed, 0.5 moving), holding 0/1,
+/// slipping 0/1]`, velocities `[+1 opening / −1 closing / 0, 0, 0]`.
+pub fn gripper_message(obs: &Observation, header: Header) -> JointState {
+    let (opening, moving) = match obs.gripper {
+        GripperState::Open => (1.0, 0.0),
+        GripperState::Closed => (0.0, 0.0),
+        GripperState::Opening => (0.5, 1.0),
+        GripperState::Closing => (0.5, -1.0),
+    };
+    JointState {
+        header,
+        name: vec!["gripper".into(), "holding".into(), "slipping".into()],
+        position: vec![
+            opening,
+            f64::from(u8::from(obs.holding)),
+            f64::from(u8::from(obs.slipping)),
+        ],
+        velocity: vec![moving, 0.0, 0.0],
+        effort: Vec::new(),
     }
 }
 

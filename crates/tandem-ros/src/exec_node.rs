@@ -566,43 +566,9 @@ pub enum ExecNodeError {
     Body(#[from] tandem_exec::body::BodyError),
 }
 
-/// The status a log line changes, if any.
-fn status_of(st: &mut crate::link::Status, line: &tandem_exec::log::LogLine) -> bool {
-    use tandem_exec::log::Record;
-    st.t = line.t_sim;
-    match &line.record {
-        Record::EpisodeStart { .. } => st.state = "running".into(),
-        Record::Action {
-            step,
-            action,
-            primitives,
-            ..
-        } => {
-            st.index = *step;
-            st.action = Some(action.clone());
-            st.primitives = primitives.clone();
-            if st.plan.first() == Some(action) {
-                st.plan.remove(0);
-            }
-        }
-        Record::Replan { next_action, .. } => {
-            st.replans += 1;
-            st.plan = next_action.iter().cloned().collect();
-        }
-        Record::EpisodeEnd { fitted, detail, .. } => {
-            st.state = "finished".into();
-            st.fitted = Some(*fitted);
-            st.reason = Some(detail.clone());
-            st.action = None;
-        }
-        _ => return false,
-    }
-    true
-}
-
 /// Runs one episode of the executive against the robot on `link` (see the module doc): the
 /// told user model's policy, the learned primitives of `lib`, the status on the status topic at
-/// every action, replan and end; `log` is the episode log (the same records as in-process, but
+/// every action, replan and end; `tap` sees every tick and primitive (a bag); `log` is the episode log (the same records as in-process, but
 /// for the simulation's ground truth, which stays on the robot's side).
 pub fn run_exec_node(
     lib: &tandem_exec::skills::PrimitiveLibrary,
@@ -610,6 +576,7 @@ pub fn run_exec_node(
     cfg: &RosConfig,
     opts: &ExecNodeOptions,
     log: tandem_exec::log::EpisodeLog,
+    tap: Option<Box<dyn tandem_exec::robot::Tap>>,
     interrupt: &'static AtomicBool,
 ) -> Result<ExecOutcome, ExecNodeError> {
     use tandem_exec::executive::{ExecConfig, Planner, run_episode_with};
@@ -620,7 +587,7 @@ pub fn run_exec_node(
     let sender = link_robot.sender();
     let mut status = crate::link::Status::default();
     let mut log = log.with_listener(move |line| {
-        if status_of(&mut status, line)
+        if status.update(line)
             && let Ok(text) = serde_json::to_string(&status)
         {
             sender.send(ToRobot::Status(StringMsg { data: text }));
@@ -633,6 +600,9 @@ pub fn run_exec_node(
             tandem_exec::speech::Speaker::new(false),
             false,
         )?;
+        if let Some(tap) = tap {
+            body.set_tap(tap);
+        }
         let ec = ExecConfig {
             user_model: opts.user_model,
             user_true: opts.user_model,

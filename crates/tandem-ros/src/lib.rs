@@ -13,7 +13,16 @@
 //! - [`dds`]: the ROS 2 transport (DDS/RTPS via `ros2-client` and RustDDS) on the loopback
 //!   interface only: typed publishers and subscriptions, the robot's and the executive's topic
 //!   bundles, and the type check of discovery.
+//! - [`bag`]: rosbag2 bags as one MCAP file ([`bag::BagWriter`]: `ros2` profile, `ros2msg`
+//!   schemas, `cdr` channels with their offered QoS, typed writes, summary and index on finish
+//!   or drop; [`bag::BagReader`]: topics, types, counts, span, typed messages, never a panic on a
+//!   damaged file), readable by `ros2 bag play`, Foxglove and the `rosbags` library.
+//! - [`record`]: [`record::EpisodeRecorder`], an episode onto the configured topics: joint
+//!   states, wrench, torque commands and gripper at a decimated control rate, `/tf` of the arm's
+//!   links (forward kinematics), the perceived foot and shoe, speech, status, and a primitive's
+//!   HSMM product Gaussians as ellipsoid markers with its LQT reference as a path.
 
+pub mod bag;
 pub mod bridge;
 pub mod config;
 pub mod dds;
@@ -21,4 +30,5 @@ pub mod dds_link;
 pub mod exec_node;
 pub mod link;
 pub mod msg;
+pub mod record;
 pub mod sim_node;

@@ -146,3 +146,41 @@ pub struct Status {
     /// At the end: why the episode ended.
     pub reason: Option<String>,
 }
+
+impl Status {
+    /// Takes one episode-log line: the clock always, and the action, plan, replans or end it
+    /// reports; `true` when the line changed anything but the clock (a status worth sending).
+    pub fn update(&mut self, line: &tandem_exec::log::LogLine) -> bool {
+        let st = self;
+        use tandem_exec::log::Record;
+        st.t = line.t_sim;
+        match &line.record {
+            Record::EpisodeStart { .. } => st.state = "running".into(),
+            Record::Action {
+                step,
+                action,
+                primitives,
+                ..
+            } => {
+                st.index = *step;
+                st.action = Some(action.clone());
+                st.primitives = primitives.clone();
+                if st.plan.first() == Some(action) {
+                    st.plan.remove(0);
+                }
+            }
+            Record::Replan { next_action, .. } => {
+                st.replans += 1;
+                st.plan = next_action.iter().cloned().collect();
+            }
+            Record::EpisodeEnd { fitted, detail, .. } => {
+                st.state = "finished".into();
+                st.fitted = Some(*fitted);
+                st.reason = Some(detail.clone());
+                st.action = None;
+            }
+            _ => return false,
+        }
+        true
+    }
+}

@@ -57,6 +57,7 @@ fn the_executive_fits_the_shoe_through_messages_alone() {
         &cfg,
         &opts,
         EpisodeLog::memory(),
+        None,
         &NEVER,
     )
     .expect("the executive node runs");
@@ -151,6 +152,7 @@ fn a_silent_robot_halts_the_executive_within_the_watchdog() {
         &cfg,
         &opts,
         EpisodeLog::memory(),
+        None,
         &NEVER,
     )
     .expect("the executive node runs");
