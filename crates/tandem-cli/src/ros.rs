@@ -57,7 +57,8 @@ struct Common {
     #[arg(long)]
     domain: Option<u16>,
     /// Lockstep: the robot waits for the executive's command to every tick (runs as fast as both
-    /// can exchange messages) instead of running in real time.
+    /// can exchange messages) instead of running in real time. The executive's watchdog limits
+    /// are then at least 200 ms: a tick's round trip includes both processes' scheduling.
     #[arg(long)]
     lockstep: bool,
     /// The arm (panda, ur5, baxter-left or FILE.urdf:ROOT:TIP).
@@ -205,9 +206,17 @@ pub fn main(args: RosArgs) -> Result<ExitCode> {
     }
 }
 
+/// The watchdog's floor in lockstep, ms.
+const LOCKSTEP_WATCHDOG_MS: f64 = 200.0;
+
 fn exec(a: ExecArgs) -> Result<ExitCode> {
     let user: UserModel = a.user.parse().context("--user")?;
-    let cfg = config(&a.common, a.max_input_bytes)?;
+    let mut cfg = config(&a.common, a.max_input_bytes)?;
+    if a.common.lockstep {
+        let w = &mut cfg.watchdog;
+        w.joint_states_ms = w.joint_states_ms.max(LOCKSTEP_WATCHDOG_MS);
+        w.wrench_ms = w.wrench_ms.max(LOCKSTEP_WATCHDOG_MS);
+    }
     tandem_control::Robot::from_spec(&a.common.robot)
         .with_context(|| format!("--robot {}", a.common.robot))?;
     let lib = crate::run::load_library(a.models.clone(), a.max_input_bytes)?;

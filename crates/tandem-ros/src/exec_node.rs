@@ -520,6 +520,10 @@ pub struct ExecNodeOptions {
     pub replanning: bool,
     /// How long the control thread waits for the executive's command each tick before holding.
     pub deadline: Duration,
+    /// After an episode that ended by itself, how long the node goes on holding the arm (and
+    /// sending) so that the final status reaches the robot before the node leaves (a reliable
+    /// sample needs the reader's acknowledgement); none after a halt on a silent robot.
+    pub linger: Duration,
 }
 
 impl Default for ExecNodeOptions {
@@ -532,6 +536,7 @@ impl Default for ExecNodeOptions {
             max_actions: 200,
             replanning: true,
             deadline: Duration::from_micros(900),
+            linger: Duration::from_millis(200),
         }
     }
 }
@@ -612,8 +617,16 @@ pub fn run_exec_node(
             max_time: opts.max_time,
             ..ExecConfig::default()
         };
-        run_episode_with(Planner::Told(&mut policy), &mut body, &ec, &mut log)
+        let summary = run_episode_with(Planner::Told(&mut policy), &mut body, &ec, &mut log);
+        (
+            summary,
+            tandem_exec::executive::Body::halted(&body).is_some(),
+        )
     };
+    let (summary, halted) = summary;
+    if !halted {
+        std::thread::sleep(opts.linger);
+    }
     let stats = link_robot.shutdown();
     Ok(ExecOutcome {
         summary,

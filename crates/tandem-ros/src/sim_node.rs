@@ -18,8 +18,9 @@
 //!
 //! The node is also the simulation's evaluator: the world's ground truth (safety bounds, the
 //! user's reactions) goes into its own episode log, and [`SimOutcome`] carries the verdict. The
-//! episode ends when the executive's status says it has finished, when the link closes, at the
-//! simulated-time budget, or on SIGINT.
+//! episode ends when the executive's status says it has finished, when the link closes, when
+//! the executive has sent no command for [`SimNodeOptions::executive_timeout`] (once it had
+//! started), at the simulated-time budget, or on SIGINT.
 
 use crate::bridge::{SensorMessages, joint_names};
 use crate::config::RosConfig;
@@ -41,6 +42,10 @@ pub struct SimNodeOptions {
     pub lockstep: bool,
     /// In lockstep, how long to wait for a command before the driver holds.
     pub lockstep_timeout: Duration,
+    /// Once the executive has commanded, how long the robot goes on (holding) without a word
+    /// from it before it ends the episode ("the executive fell silent"): a robot does not wait
+    /// forever for a controller that is gone.
+    pub executive_timeout: Duration,
     /// With no command for this long (wall time), the driver holds.
     pub driver_timeout: Duration,
     /// Simulated-time budget, seconds.
@@ -54,6 +59,7 @@ impl Default for SimNodeOptions {
         SimNodeOptions {
             lockstep: false,
             lockstep_timeout: Duration::from_millis(200),
+            executive_timeout: Duration::from_secs(3),
             driver_timeout: Duration::from_millis(20),
             max_time: 330.0,
             seed: 1,
@@ -178,6 +184,15 @@ pub fn run_sim_node(
         None
     };
     'episode: loop {
+        if let Some((_, at)) = tau
+            && at.elapsed() > opts.executive_timeout
+        {
+            ended_by = format!(
+                "the executive fell silent for {:.1} s",
+                at.elapsed().as_secs_f64()
+            );
+            break;
+        }
         if interrupt.load(Ordering::Relaxed) {
             ended_by = "interrupted".into();
             break;
