@@ -323,6 +323,7 @@ fn sim(a: SimArgs) -> Result<ExitCode> {
         user_true: user,
         model_error: a.model_error,
         robot: a.common.robot.clone(),
+        camera_hz: Some(cfg.rates.camera),
         ..Scenario::default()
     };
     let world = tandem_exec::system::scenario_world(&sc, a.common.seed)?;
@@ -429,11 +430,17 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
     let exe = std::env::current_exe().context("the tandem binary")?;
     // The in-process figure of the same seeds, with the same defaults as the nodes.
     let lib = crate::run::load_library(None, crate::files::DEFAULT_MAX_INPUT_BYTES)?;
+    // The robot node's camera runs at the configuration's rate (30 Hz by default); the
+    // in-process run gets the same camera.
+    let inproc_sc = Scenario {
+        camera_hz: Some(RosConfig::default().rates.camera),
+        ..Scenario::default()
+    };
     println!("seed  in-process      two processes   exec   violations  sim time  ended by");
     let (mut in_fit, mut two_fit, mut viol) = (0, 0, 0);
     for i in 0..a.episodes {
         let seed = a.seed + i;
-        let inproc = tandem_exec::system::run_scenario(&lib, &Scenario::default(), seed, None)?;
+        let inproc = tandem_exec::system::run_scenario(&lib, &inproc_sc, seed, None)?;
         let domain = 100 + (std::process::id() as u16 % 50) * 2 + (i % 2) as u16;
         let (o, exec_ok) = two_processes(&exe, seed, domain, !a.real_time, &a.out, a.force)?;
         in_fit += usize::from(inproc.summary.fitted);

@@ -39,6 +39,9 @@ pub enum SystemError {
     /// The robot could not be loaded.
     #[error("robot: {0}")]
     Robot(#[from] tandem_control::UrdfError),
+    /// A scenario parameter out of range.
+    #[error("scenario: {0}")]
+    Config(String),
 }
 
 /// One experimental condition: who the planner thinks the user is, who the user is, how the user
@@ -71,6 +74,9 @@ pub struct Scenario {
     /// Outcome probabilities calibrated from experience ([`crate::calibrate`]); `None`: the
     /// hand-set domain model.
     pub calibration: Option<std::sync::Arc<crate::calibrate::Calibration>>,
+    /// The camera's capture rate, Hz (`None`: the simulation's, 100 Hz); a capture is then
+    /// reported until 5 ms after the next one is due, as at the default rate.
+    pub camera_hz: Option<f64>,
 }
 
 impl Default for Scenario {
@@ -90,6 +96,7 @@ impl Default for Scenario {
             model_error: tandem_sim::DEFAULT_MODEL_ERROR,
             robot: RobotSpec::Panda,
             calibration: None,
+            camera_hz: None,
         }
     }
 }
@@ -172,6 +179,17 @@ pub fn scenario_world(sc: &Scenario, seed: u64) -> Result<World, SystemError> {
         WorldConfig::default()
     };
     cfg.plant.model_error = sc.model_error;
+    if let Some(hz) = sc.camera_hz {
+        if !(hz.is_finite() && hz > 0.0 && hz * cfg.dt <= 1.0) {
+            return Err(SystemError::Config(format!(
+                "camera rate: a rate in (0, {:.0}] Hz, not {hz}",
+                1.0 / cfg.dt
+            )));
+        }
+        let p = &mut cfg.perception;
+        p.period_ticks = (1.0 / (hz * cfg.dt)).round().max(1.0) as u32;
+        p.hold_ticks = p.hold_ticks.max(p.period_ticks + 5);
+    }
     // The URDF is parsed once per episode (about a millisecond), never in the loop.
     let robot = Robot::from_spec(&sc.robot)?;
     Ok(World::with_robot(

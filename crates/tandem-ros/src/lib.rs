@@ -20,7 +20,17 @@
 //! - [`record`]: [`record::EpisodeRecorder`], an episode onto the configured topics: joint
 //!   states, wrench, torque commands and gripper at a decimated control rate, `/tf` of the arm's
 //!   links (forward kinematics), the perceived foot and shoe, speech, status, and a primitive's
-//!   HSMM product Gaussians as ellipsoid markers with its LQT reference as a path.
+//!   HSMM product Gaussians as ellipsoid markers with its LQT reference as a path;
+//!   [`record::BagRecording`] feeds it from the executive's control loop and log.
+//! - [`link`]: the robot boundary as messages ([`link::ToExec`], [`link::ToRobot`]), the two
+//!   ends' traits, an in-memory pair, and the status the executive publishes.
+//! - [`dds_link`]: the two ends over ROS 2 (the [`dds`] topic bundles).
+//! - [`exec_node`]: the executive as a node: [`exec_node::LinkRobot`], a
+//!   [`tandem_exec::robot::Robot`] whose control thread commands every tick (the executive's
+//!   torques or a hold on the nominal model), enforces the command limits and runs the watchdog;
+//!   [`exec_node::run_exec_node`] runs an episode through it.
+//! - [`sim_node`]: the simulated world as a robot node (drivers, camera, speaker, the user and
+//!   the evaluator's ground truth, which never crosses the link).
 
 pub mod bag;
 pub mod bridge;
