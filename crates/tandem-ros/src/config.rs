@@ -36,8 +36,9 @@ pub struct Topics {
     pub foot_pose: String,
     /// `geometry_msgs/PoseStamped`, perception → executive, sensor-data QoS: the shoe.
     pub shoe_pose: String,
-    /// `sensor_msgs/JointState`, robot → executive: the gripper (`position`: opening 0..1,
-    /// `effort`: 1 when holding an object; names `gripper`, `holding`, `slipping`).
+    /// `sensor_msgs/JointState`, robot → executive: the gripper (names `gripper`, `holding`,
+    /// `slipping`; `position`: opening 1 open / 0 closed / 0.5 moving, then the two flags 0/1;
+    /// `velocity[0]`: +1 opening, −1 closing; see [`crate::bridge::gripper_message`]).
     pub gripper_state: String,
     /// `tf2_msgs/TFMessage`: the arm's links, the foot and the shoe.
     pub tf: String,
@@ -173,6 +174,107 @@ impl Default for Limits {
     }
 }
 
+/// One line of documentation per key, for [`RosConfig::default_toml`].
+const KEY_DOCS: &[(&str, &str)] = &[
+    (
+        "domain_id",
+        "DDS domain (ROS_DOMAIN_ID), 0..=232; discovery is unicast on 127.0.0.1",
+    ),
+    (
+        "topics.joint_states",
+        "sensor_msgs/JointState, robot -> executive, sensor-data QoS: encoders, velocities, joint torques",
+    ),
+    (
+        "topics.wrench",
+        "geometry_msgs/WrenchStamped, robot -> executive, sensor-data QoS: wrist F/T sensor, tool frame",
+    ),
+    (
+        "topics.foot_pose",
+        "geometry_msgs/PoseStamped, perception -> executive, sensor-data QoS: the tracked foot (stamp = capture)",
+    ),
+    (
+        "topics.shoe_pose",
+        "geometry_msgs/PoseStamped, perception -> executive, sensor-data QoS: the shoe (stamp = capture)",
+    ),
+    (
+        "topics.gripper_state",
+        "sensor_msgs/JointState, robot -> executive: names [gripper, holding, slipping]",
+    ),
+    (
+        "topics.tf",
+        "tf2_msgs/TFMessage: base -> links -> tool, base -> foot, base -> shoe",
+    ),
+    (
+        "topics.torque_command",
+        "std_msgs/Float64MultiArray, executive -> robot at 1 kHz: joint torques, N m, joint_states order",
+    ),
+    (
+        "topics.gripper_command",
+        "std_msgs/String, executive -> robot: open | close",
+    ),
+    (
+        "topics.say",
+        "std_msgs/String, executive -> text-to-speech: what the robot says",
+    ),
+    (
+        "topics.heard",
+        "std_msgs/String, speech recognizer -> executive: what the user said",
+    ),
+    (
+        "topics.status",
+        "std_msgs/String, one JSON object: action, primitives, plan, replans, state",
+    ),
+    (
+        "topics.markers",
+        "visualization_msgs/MarkerArray: the running primitive's HSMM product Gaussians (2-sigma ellipsoids)",
+    ),
+    (
+        "topics.reference",
+        "nav_msgs/Path: the running primitive's LQT reference",
+    ),
+    (
+        "frames.base",
+        "the robot's base frame, parent of everything on /tf",
+    ),
+    (
+        "frames.tool",
+        "the end-effector frame; the wrench is expressed in it",
+    ),
+    ("frames.foot", "the tracked foot"),
+    ("frames.shoe", "the shoe"),
+    (
+        "frames.link_prefix",
+        "prefix of the arm's link frames (link1, link2, ...)",
+    ),
+    (
+        "rates.joint_states",
+        "Hz: joint states, wrench and gripper state (the control rate)",
+    ),
+    (
+        "rates.camera",
+        "Hz: foot and shoe poses (the simulated camera's capture rate)",
+    ),
+    ("rates.tf", "Hz: /tf"),
+    ("rates.status", "Hz: the status when nothing changes"),
+    (
+        "watchdog.joint_states_ms",
+        "no joint state for this long: hold with damping, log, stop the episode",
+    ),
+    ("watchdog.wrench_ms", "no wrench for this long: the same"),
+    (
+        "watchdog.startup_ms",
+        "wait at most this long for the first joint state",
+    ),
+    (
+        "limits.torque_fraction",
+        "fraction (0..1] of each joint's URDF effort limit a command may reach",
+    ),
+    (
+        "limits.max_torque_step",
+        "largest change of a joint torque between two commands, N m",
+    ),
+];
+
 /// Errors reading a configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -229,9 +331,33 @@ impl RosConfig {
         Ok(cfg)
     }
 
-    /// The defaults as TOML text (what `tandem ros config` prints).
+    /// The defaults as TOML text with a comment on every key (what `tandem ros config` prints).
     pub fn default_toml() -> String {
-        toml::to_string(&RosConfig::default()).unwrap_or_default()
+        let text = toml::to_string(&RosConfig::default()).unwrap_or_default();
+        let mut out = String::from(
+            "# tandem's ROS 2 configuration (`tandem ros config` prints these defaults).\n\
+             # Every key is optional; unknown keys are refused.\n",
+        );
+        let mut section = String::new();
+        for line in text.lines() {
+            if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                section = name.to_string();
+            } else if let Some((key, _)) = line.split_once(" = ") {
+                let dotted = if section.is_empty() {
+                    key.to_string()
+                } else {
+                    format!("{section}.{key}")
+                };
+                if let Some(c) = KEY_DOCS.iter().find(|(k, _)| *k == dotted).map(|(_, c)| c) {
+                    out.push_str("# ");
+                    out.push_str(c);
+                    out.push('\n');
+                }
+            }
+            out.push_str(line);
+            out.push('\n');
+        }
+        out
     }
 
     /// Checks ranges and names: `Err((key, what is expected))`.
@@ -353,6 +479,19 @@ mod tests {
             RosConfig::parse(&t, "defaults").unwrap(),
             RosConfig::default()
         );
+        // Every key is documented.
+        let keys = t
+            .lines()
+            .filter(|l| !l.starts_with('#') && l.contains(" = "))
+            .count();
+        assert_eq!(keys, KEY_DOCS.len(), "{t}");
+        for l in t
+            .lines()
+            .filter(|l| !l.starts_with('#') && l.contains(" = "))
+        {
+            let above = t.lines().take_while(|x| *x != l).last().unwrap_or_default();
+            assert!(above.starts_with("# "), "no comment above {l:?}");
+        }
     }
 
     #[test]
