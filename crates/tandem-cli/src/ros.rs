@@ -58,7 +58,8 @@ struct Common {
     domain: Option<u16>,
     /// Lockstep: the robot waits for the executive's command to every tick (runs as fast as both
     /// can exchange messages) instead of running in real time. The executive's watchdog limits
-    /// are then at least 200 ms: a tick's round trip includes both processes' scheduling.
+    /// are then at least 1 s: a tick's round trip includes both processes' scheduling, which on a
+    /// loaded machine stalls for hundreds of milliseconds (a simulation has no deadline).
     #[arg(long)]
     lockstep: bool,
     /// The arm (panda, ur5, baxter-left or FILE.urdf:ROOT:TIP).
@@ -207,7 +208,7 @@ pub fn main(args: RosArgs) -> Result<ExitCode> {
 }
 
 /// The watchdog's floor in lockstep, ms.
-const LOCKSTEP_WATCHDOG_MS: f64 = 200.0;
+const LOCKSTEP_WATCHDOG_MS: f64 = 1000.0;
 
 fn exec(a: ExecArgs) -> Result<ExitCode> {
     let user: UserModel = a.user.parse().context("--user")?;
@@ -436,7 +437,9 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         camera_hz: Some(RosConfig::default().rates.camera),
         ..Scenario::default()
     };
-    println!("seed  in-process      two processes   exec   violations  sim time  ended by");
+    println!(
+        "seed  in-process           two processes        exec  violations  held ticks  ended by"
+    );
     let (mut in_fit, mut two_fit, mut viol) = (0, 0, 0);
     for i in 0..a.episodes {
         let seed = a.seed + i;

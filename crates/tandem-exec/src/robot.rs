@@ -41,6 +41,8 @@ pub struct RobotInfo {
     /// The nominal payload of a held shoe: mass (kg) and centre of mass in the tool frame (m),
     /// until the wrist sensor has weighed it.
     pub payload_prior: Option<(f64, Vector3<f64>)>,
+    /// The camera's capture period, seconds (the foot and shoe estimates' filters are set by it).
+    pub camera_period: f64,
 }
 
 impl RobotInfo {
@@ -55,6 +57,7 @@ impl RobotInfo {
             shoe_stand: cfg.scene.shoe_stand,
             gripper_move_time: cfg.gripper.move_time,
             payload_prior: Some((cfg.plant.shoe_mass, cfg.shoe.com_in_tool())),
+            camera_period: f64::from(cfg.perception.period_ticks) * cfg.dt,
         }
     }
 }

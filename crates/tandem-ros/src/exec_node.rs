@@ -586,7 +586,9 @@ pub fn run_exec_node(
 ) -> Result<ExecOutcome, ExecNodeError> {
     use tandem_exec::executive::{ExecConfig, Planner, run_episode_with};
     let robot = tandem_control::Robot::from_spec(&opts.robot)?;
-    let info = RobotInfo::nominal(robot, &tandem_sim::WorldConfig::default());
+    let mut info = RobotInfo::nominal(robot, &tandem_sim::WorldConfig::default());
+    // The camera's rate is the configuration's (the robot node publishes at it).
+    info.camera_period = 1.0 / cfg.rates.camera;
     let mut policy = tandem_exec::planner::solve(opts.user_model)?;
     let mut link_robot = LinkRobot::start(link, info, cfg, opts.deadline, interrupt)?;
     let sender = link_robot.sender();

@@ -6,13 +6,14 @@ use super::*;
 
 /// Foot perception bookkeeping: last measurement, filtered pose, velocity, time unseen, home pose.
 ///
-/// The velocity is the least-squares slope of the last `VEL_WINDOW` camera positions (200 ms at
-/// 100 Hz): with 2 mm measurement noise a plain finite difference would be ~0.3 m/s of noise, the
+/// The velocity is the least-squares slope of the camera positions of the last 200 ms (20 at
+/// 100 Hz, 6 at 30 Hz; at least 5): with 2 mm measurement noise a plain finite difference would be ~0.3 m/s of noise, the
 /// slope over the window ~0.01 m/s per axis.
 #[derive(Clone, Debug, Default)]
 pub(super) struct FootTrack {
     pub(super) last: Option<(Pose, f64)>,
-    /// Low-pass filtered pose (per capture: 0.8 old + 0.2 new; ~50 ms at 100 Hz), for the frames.
+    /// Low-pass filtered pose (a first-order filter of time constant 45 ms: per 10 ms capture
+    /// 0.8 old + 0.2 new, per 33 ms capture 0.48 old + 0.52 new), for the frames.
     pub(super) filtered: Option<Pose>,
     pub(super) window: std::collections::VecDeque<(f64, Vector3<f64>)>,
     pub(super) speed: f64,
@@ -20,12 +21,42 @@ pub(super) struct FootTrack {
     pub(super) vel: Vector3<f64>,
     pub(super) home: Option<Pose>,
     pub(super) unseen_since: Option<f64>,
+    /// Samples in the velocity window.
+    pub(super) window_len: usize,
+    /// The weight of a new capture in the filter ([`capture_weight`]).
+    pub(super) alpha: f64,
 }
 
-/// Camera samples in the velocity window.
-pub(super) const VEL_WINDOW: usize = 20;
+/// The velocity window, seconds (its sample count is set by the camera's period).
+pub(super) const VEL_WINDOW_S: f64 = 0.2;
+
+/// The weight of a new capture in the foot's and the shoe's low-pass filters, for a camera of
+/// capture period `period` s: 1 − 0.8^(period / 10 ms), a first-order filter of time constant
+/// 10 ms / ln 1.25 ≈ 45 ms whatever the rate (exactly 0.2 at the simulation's 100 Hz).
+pub(super) fn capture_weight(period: f64) -> f64 {
+    let n = (period / 0.01 * 1e6).round() / 1e6;
+    if n == 1.0 || !(n.is_finite() && n > 0.0) {
+        0.2
+    } else {
+        1.0 - 0.8f64.powf(n)
+    }
+}
 
 impl FootTrack {
+    /// A track for a camera of capture period `period` seconds.
+    pub(super) fn new(period: f64) -> FootTrack {
+        let n = (VEL_WINDOW_S / period).round();
+        FootTrack {
+            window_len: if n.is_finite() {
+                (n as usize).max(5)
+            } else {
+                5
+            },
+            alpha: capture_weight(period),
+            ..FootTrack::default()
+        }
+    }
+
     /// Updates from an observation; returns seconds unseen.
     pub(super) fn update(&mut self, obs: &Observation) -> f64 {
         match obs.foot {
@@ -33,7 +64,7 @@ impl FootTrack {
                 self.unseen_since = None;
                 let new = self.last.is_none_or(|(_, st)| m.stamp > st + 1e-9);
                 if new {
-                    if self.window.len() == VEL_WINDOW {
+                    if self.window.len() >= self.window_len {
                         self.window.pop_front();
                     }
                     // A gap (drop-out) restarts the window.
@@ -46,8 +77,10 @@ impl FootTrack {
                     self.last = Some((m.pose, m.stamp));
                     self.filtered = Some(match self.filtered {
                         Some(f) => {
-                            let p = f.translation.vector * 0.8 + m.pose.translation.vector * 0.2;
-                            let q = f.rotation.slerp(&m.pose.rotation, 0.2);
+                            let a = self.alpha;
+                            let p =
+                                f.translation.vector * (1.0 - a) + m.pose.translation.vector * a;
+                            let q = f.rotation.slerp(&m.pose.rotation, a);
                             tandem_sim::geom::pose(p, q)
                         }
                         None => m.pose,
@@ -105,16 +138,19 @@ impl RobotBody<'_> {
         } else if let Some(m) = obs.shoe
             && self.shoe_stamp.is_none_or(|s| m.stamp > s + 1e-9)
         {
-            // Low-pass filter over new camera captures (0.8 old + 0.2 new), restarted when the shoe
-            // jumped (picked up, pulled off: more than 3 cm).
+            // Low-pass filter over new camera captures (the foot's: `capture_weight`), restarted
+            // when the shoe jumped (picked up, pulled off: more than 3 cm).
             let prev = self
                 .last_shoe
                 .filter(|p| (p.translation.vector - m.pose.translation.vector).norm() < 0.03);
             self.last_shoe = Some(match (prev, self.shoe_stamp) {
-                (Some(f), Some(_)) => tandem_sim::geom::pose(
-                    f.translation.vector * 0.8 + m.pose.translation.vector * 0.2,
-                    f.rotation.slerp(&m.pose.rotation, 0.2),
-                ),
+                (Some(f), Some(_)) => {
+                    let a = self.foot.alpha;
+                    tandem_sim::geom::pose(
+                        f.translation.vector * (1.0 - a) + m.pose.translation.vector * a,
+                        f.rotation.slerp(&m.pose.rotation, a),
+                    )
+                }
                 _ => m.pose,
             });
             self.shoe_stamp = Some(m.stamp);
@@ -193,5 +229,31 @@ impl RobotBody<'_> {
             fit_depth: self.last_depth,
             gripper_open: matches!(obs.gripper, GripperState::Open | GripperState::Opening),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_filters_are_set_by_time_not_by_samples() {
+        // The simulation's 100 Hz camera keeps its weights exactly.
+        assert_eq!(capture_weight(0.01), 0.2);
+        assert_eq!(FootTrack::new(0.01).window_len, 20);
+        // Two 10 ms captures forget as much as one 20 ms capture: the same time constant.
+        let keep10 = 1.0 - capture_weight(0.01);
+        let keep20 = 1.0 - capture_weight(0.02);
+        assert!((keep20 - keep10 * keep10).abs() < 1e-12, "{keep20}");
+        // 30 Hz: about half of each capture, and the 200 ms window holds 6 of them.
+        let a30 = capture_weight(1.0 / 30.0);
+        assert!(
+            (a30 - (1.0 - 0.8f64.powf(10.0 / 3.0))).abs() < 1e-6,
+            "{a30}"
+        );
+        assert_eq!(FootTrack::new(1.0 / 30.0).window_len, 6);
+        // A slow camera still fits a line through 5 samples; nonsense periods fall back.
+        assert_eq!(FootTrack::new(0.5).window_len, 5);
+        assert_eq!(capture_weight(f64::NAN), 0.2);
     }
 }

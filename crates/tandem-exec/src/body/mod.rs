@@ -1,4 +1,5 @@
-//! The shipped [`Body`]: a [`Robot`] (the simulated world in process, or an arm behind ROS 2), driven by the learned primitives.
+//! The shipped [`Body`]: a [`Robot`] (the simulated world in process, or an arm behind ROS 2),
+//! driven by the learned primitives.
 //!
 //! A motion runs its primitive like this (1 kHz control loop):
 //! 1. the task frames now — robot base, the perceived foot, the shoe where it is at the start — and
@@ -125,6 +126,7 @@ impl<'a> RobotBody<'a> {
     ) -> Result<Self, BodyError> {
         let info = robot.info().clone();
         let dt = info.dt;
+        let camera_period = info.camera_period;
         // The LQT feedback is the controller: the OSC only realises the (limited) acceleration,
         // F = Lambda a*, so the limiter's speed bounds hold (OscGains::acceleration_only), on the
         // robot's nominal model, with the disturbance observer making up for the rest.
@@ -146,7 +148,7 @@ impl<'a> RobotBody<'a> {
             tap: None,
             lib,
             abstractor: Abstractor::new(Thresholds::default()),
-            foot: FootTrack::default(),
+            foot: FootTrack::new(camera_period),
             last_shoe: None,
             last_depth: 0.0,
             tracker,
