@@ -441,6 +441,7 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         "seed  in-process           two processes        exec  violations  held ticks  ended by"
     );
     let (mut in_fit, mut two_fit, mut viol) = (0, 0, 0);
+    let (mut in_time, mut two_time, mut ran) = (Vec::new(), Vec::new(), 0u64);
     for i in 0..a.episodes {
         let seed = a.seed + i;
         let inproc = tandem_exec::system::run_scenario(&lib, &inproc_sc, seed, None)?;
@@ -449,31 +450,41 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         in_fit += usize::from(inproc.summary.fitted);
         two_fit += usize::from(o.fitted);
         viol += o.violations;
+        in_time.push(inproc.summary.sim_time);
+        two_time.push(o.sim_time);
+        ran += 1;
+        let verdict = |fitted: bool, t: f64| {
+            format!(
+                "{} {t:>6.1} s",
+                if fitted { "fitted    " } else { "not fitted" }
+            )
+        };
         println!(
-            "{seed:>4}  {:<14}  {:<14}  {:<5}  {:>10}  {:>7.1} s  {}",
-            if inproc.summary.fitted {
-                "fitted"
-            } else {
-                "not fitted"
-            },
-            if o.fitted { "fitted" } else { "not fitted" },
+            "{seed:>4}  {:<19}  {:<19}  {:<4}  {:>10}  {:>10}  {}",
+            verdict(inproc.summary.fitted, inproc.summary.sim_time),
+            verdict(o.fitted, o.sim_time),
             if exec_ok { "0" } else { "≠0" },
             o.violations,
-            o.sim_time,
+            o.driver_holds,
             o.ended_by
         );
         if INTERRUPTED.load(Ordering::Relaxed) {
             break;
         }
     }
-    let n = a.episodes as f64;
+    let n = ran.max(1) as f64;
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    };
     println!(
-        "fitted: in-process {in_fit}/{} ({:.0} %), two processes over ROS 2 {two_fit}/{} ({:.0} %); \
-         safety violations (two processes): {viol}",
-        a.episodes,
+        "fitted: in-process {in_fit}/{ran} ({:.0} %), two processes over ROS 2 {two_fit}/{ran} \
+         ({:.0} %); safety violations (two processes): {viol}; median simulated time {:.1} s \
+         in-process, {:.1} s over ROS 2",
         100.0 * in_fit as f64 / n,
-        a.episodes,
-        100.0 * two_fit as f64 / n
+        100.0 * two_fit as f64 / n,
+        median(&mut in_time),
+        median(&mut two_time)
     );
     Ok(if two_fit as f64 >= 0.9 * n && viol == 0 {
         ExitCode::SUCCESS
