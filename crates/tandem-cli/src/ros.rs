@@ -2,8 +2,8 @@
 //!
 //! - `tandem ros exec`: the executive as a node: joint states, wrench, gripper state, foot and
 //!   shoe poses and what the user said in; joint torques (1 kHz), gripper commands, speech and
-//!   status out. Exit 0 when it saw the shoe fitted, 1 when not, 3 when the robot fell silent or
-//!   the link failed, 130 on SIGINT (the log is complete in every case).
+//!   status out. Exit 0 when it saw the shoe fitted, 1 when not, 3 when the boundary halted the
+//!   episode (the robot fell silent, the link failed, the executive overran its deadlines), 130 on SIGINT (the log is complete in every case).
 //! - `tandem ros sim`: the simulated world as a robot node (drivers, camera, speaker, user); it
 //!   prints its evaluator's verdict as one JSON line on stdout. Exit 0 when the shoe is on, 1
 //!   when not, 130 on SIGINT.
@@ -301,10 +301,9 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     });
     Ok(if INTERRUPTED.load(Ordering::Relaxed) {
         ExitCode::from(130)
-    } else if halted
-        .as_deref()
-        .is_some_and(|d| d.contains("robot silent") || d.contains("robot link"))
-    {
+    } else if halted.as_deref().is_some_and(|d| {
+        d.contains("robot silent") || d.contains("robot link") || d.contains("executive overrun")
+    }) {
         ExitCode::from(3)
     } else if s.fitted {
         ExitCode::SUCCESS

@@ -73,6 +73,15 @@ pub enum RobotError {
         /// Which stream went silent.
         what: String,
     },
+    /// The executive's commands came too late too often: the boundary held instead of them on
+    /// `late` of the last `of` control ticks.
+    #[error("executive overrun: {late} of the last {of} commands came after the deadline")]
+    Overrun {
+        /// Late commands in the window.
+        late: u32,
+        /// The window, ticks.
+        of: u32,
+    },
     /// The transport failed.
     #[error("robot link: {0}")]
     Link(String),
@@ -99,6 +108,13 @@ pub trait Robot {
     /// The simulation's evaluator, when the robot is a simulation that has one (never on a
     /// real robot; never read by the control path).
     fn truth(&mut self) -> Option<&mut dyn GroundTruth> {
+        None
+    }
+    /// The joint torques the robot's side applied for the last [`Robot::step`], when a layer of
+    /// its own may have replaced the executive's (a boundary's hold when the command came late,
+    /// its command limits); `None`: applied as sent. The low level's disturbance observer takes
+    /// this, so that a torque the arm never got is not mistaken for a disturbance.
+    fn applied(&self) -> Option<Vector7> {
         None
     }
 }
@@ -211,6 +227,9 @@ impl<R: Robot + ?Sized> Robot for &mut R {
     }
     fn truth(&mut self) -> Option<&mut dyn GroundTruth> {
         (**self).truth()
+    }
+    fn applied(&self) -> Option<Vector7> {
+        (**self).applied()
     }
 }
 

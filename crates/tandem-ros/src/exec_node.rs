@@ -12,6 +12,13 @@
 //! by the hold, each joint is clamped to its share of the model's torque limit and to the largest
 //! step from the previous command.
 //!
+//! The overrun guard: a command that comes after its tick's deadline is dropped (the hold went
+//! instead); when [`OVERRUN_LATE`] of the last [`OVERRUN_WINDOW`] commands came late the robot
+//! halts ([`RobotError::Overrun`]): an executive that keeps missing its deadline computes from
+//! stale states while its arm alternates between its torques and the hold. What was applied on
+//! each tick is reported back ([`Robot::applied`]), so the executive's disturbance observer is
+//! fed the torque the arm got.
+//!
 //! The watchdog: no joint state for `watchdog.joint_states_ms` (or no wrench for
 //! `watchdog.wrench_ms`), or none at all within `watchdog.startup_ms` of the start, halts the
 //! robot: the executive's next [`Robot::step`] returns [`RobotError::Silent`], the episode ends
@@ -50,7 +57,17 @@ pub struct LoopStats {
     pub bad_messages: u64,
     /// Largest interval between two joint states, milliseconds.
     pub max_gap_ms: f64,
+    /// Commands of the executive that came after their tick's deadline (dropped; the hold went
+    /// instead).
+    pub late: u64,
 }
+
+/// The overrun guard's window, ticks.
+pub const OVERRUN_WINDOW: u32 = 100;
+/// The overrun guard trips when this many of the last [`OVERRUN_WINDOW`] commands came late: an
+/// executive that keeps missing its deadline computes from stale states, and its arm alternates
+/// between its torques and the hold (cf. libfranka's `communication_constraints_violation`).
+pub const OVERRUN_LATE: u32 = 20;
 
 struct Cmd {
     seq: u64,
@@ -67,6 +84,10 @@ struct Shared {
     halted: Option<RobotError>,
     stop: bool,
     stats: LoopStats,
+    /// The torques sent on the last few ticks, by the tick's sequence number.
+    applied: std::collections::VecDeque<(u64, Vector7)>,
+    /// The episode is over: the watchdog no longer halts (the robot may stop publishing).
+    ended: bool,
 }
 
 type Sync = Arc<(Mutex<Shared>, Condvar)>;
@@ -83,6 +104,8 @@ pub struct LinkRobot {
     thread: Option<JoinHandle<()>>,
     interrupt: &'static AtomicBool,
     step_timeout: Duration,
+    /// The tick the executive's last command was for.
+    commanded_seq: Option<u64>,
 }
 
 impl LinkRobot {
@@ -108,6 +131,8 @@ impl LinkRobot {
                 halted: None,
                 stop: false,
                 stats: LoopStats::default(),
+                applied: std::collections::VecDeque::with_capacity(8),
+                ended: false,
             }),
             Condvar::new(),
         ));
@@ -124,6 +149,7 @@ impl LinkRobot {
             hold_at: None,
             gripper: GripperCommand::Keep,
             interrupt,
+            late_window: std::collections::VecDeque::with_capacity(OVERRUN_WINDOW as usize),
         };
         let thread = std::thread::Builder::new()
             .name("tandem-control".into())
@@ -138,6 +164,7 @@ impl LinkRobot {
             thread: Some(thread),
             interrupt,
             step_timeout,
+            commanded_seq: None,
         };
         // Wait for the first joint state (the control thread's startup watchdog ends the wait).
         let mut g = lock(&r.shared);
@@ -162,6 +189,12 @@ impl LinkRobot {
         StatusSender {
             shared: self.shared.clone(),
         }
+    }
+
+    /// The episode is over: from now on the watchdog and the overrun guard no longer halt (the
+    /// robot may stop publishing once it has the final status); the hold goes on.
+    pub fn end_episode(&self) {
+        lock(&self.shared).ended = true;
     }
 
     /// Stops the control thread (after it has sent what is queued) and returns its figures.
@@ -220,6 +253,7 @@ impl Robot for LinkRobot {
             return Err(e.clone());
         }
         let seq = g.seq;
+        self.commanded_seq = Some(seq);
         g.cmd = Some(Cmd {
             seq,
             tau: *tau,
@@ -262,6 +296,18 @@ impl Robot for LinkRobot {
     fn heard(&mut self) -> Vec<(f64, UserRemark)> {
         std::mem::take(&mut lock(&self.shared).heard)
     }
+
+    fn applied(&self) -> Option<Vector7> {
+        // What went out on the tick the last command was for (or the one after, when the
+        // command was in time only for that one).
+        let want = self.commanded_seq?;
+        let g = lock(&self.shared);
+        g.applied
+            .iter()
+            .find(|(s, _)| *s == want)
+            .or_else(|| g.applied.iter().find(|(s, _)| *s == want + 1))
+            .map(|(_, t)| *t)
+    }
 }
 
 /// The remark a recognised sentence is, if it is one of [`UserRemark::ALL`] (case and
@@ -286,6 +332,8 @@ struct Control {
     hold_at: Option<Vector7>,
     gripper: GripperCommand,
     interrupt: &'static AtomicBool,
+    /// Per tick of the last [`OVERRUN_WINDOW`]: did a command come late?
+    late_window: std::collections::VecDeque<bool>,
 }
 
 impl Control {
@@ -312,8 +360,11 @@ impl Control {
                 break;
             }
             let now = Instant::now();
-            let halted = lock(&self.shared).halted.is_some();
-            if !halted {
+            let (halted, ended) = {
+                let g = lock(&self.shared);
+                (g.halted.is_some(), g.ended)
+            };
+            if !halted && !ended {
                 match last_js {
                     Some(t) if ms(now - t) > w.joint_states_ms => self.halt(RobotError::Silent {
                         ms: ms(now - t),
@@ -431,6 +482,20 @@ impl Control {
         } else {
             None
         };
+        // A command for an older tick came after its deadline: its torques are dropped (its
+        // gripper command is kept), and it is counted.
+        let stale = g.cmd.take();
+        let late = stale.as_ref().is_some_and(|c| c.seq + 1 < seq);
+        let stale_gripper = stale.map_or(GripperCommand::Keep, |c| c.gripper);
+        if late {
+            g.stats.late += 1;
+        }
+        if self.late_window.len() == OVERRUN_WINDOW as usize {
+            self.late_window.pop_front();
+        }
+        self.late_window.push_back(late);
+        let n_late = self.late_window.iter().filter(|l| **l).count() as u32;
+        let overrun = n_late >= OVERRUN_LATE && g.halted.is_none() && !g.ended;
         match &cmd {
             Some(_) => g.stats.commanded += 1,
             None => g.stats.held += 1,
@@ -442,11 +507,24 @@ impl Control {
                 (c.tau, c.gripper)
             }
             Some(c) => (self.hold(&obs), c.gripper),
-            None => (self.hold(&obs), GripperCommand::Keep),
+            None => (self.hold(&obs), stale_gripper),
         };
         let (tau, limited) = self.limit(tau);
-        if limited {
-            lock(&self.shared).stats.limited += 1;
+        {
+            let mut g = lock(&self.shared);
+            if limited {
+                g.stats.limited += 1;
+            }
+            if g.applied.len() == 8 {
+                g.applied.pop_front();
+            }
+            g.applied.push_back((seq, tau));
+        }
+        if overrun {
+            self.halt(RobotError::Overrun {
+                late: n_late,
+                of: OVERRUN_WINDOW,
+            });
         }
         self.last_tau = Some(tau);
         let n = self.dof;
@@ -626,6 +704,7 @@ pub fn run_exec_node(
         )
     };
     let (summary, halted) = summary;
+    link_robot.end_episode();
     if !halted {
         std::thread::sleep(opts.linger);
     }

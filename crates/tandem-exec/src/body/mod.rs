@@ -232,9 +232,20 @@ impl<'a> RobotBody<'a> {
             },
         };
         self.low.sent(&arm);
-        if self.halted.is_none()
-            && let Err(e) = self.robot.step(&arm, gripper)
-        {
+        let stepped = if self.halted.is_none() {
+            self.robot.step(&arm, gripper)
+        } else {
+            Ok(())
+        };
+        // What the arm got: the boundary's hold or limits may have replaced the command.
+        let applied = match stepped {
+            Ok(()) => self.robot.applied(),
+            Err(_) => None,
+        };
+        if let Some(a) = &applied {
+            self.low.sent(a);
+        }
+        if let Err(e) = stepped {
             log.push(
                 pre.t,
                 Record::MonitorTrip {
@@ -250,7 +261,7 @@ impl<'a> RobotBody<'a> {
         let cfg = self.monitors.cfg;
         let o = self.robot.observe();
         if let Some(tap) = &mut self.tap {
-            tap.tick(&o, &arm, gripper);
+            tap.tick(&o, &applied.unwrap_or(arm), gripper);
         }
         // Free: nothing can touch the tool or what it holds (far from the perceived foot and not at
         // the shoe). The distance is measured to the held shoe's frame and opening, but the shoe is
