@@ -155,12 +155,19 @@ pub fn write_output(path: &Path, contents: &[u8], force: bool) -> Result<()> {
 /// Refuses early (before any work) an output that exists, unless `force`; a directory is refused
 /// always. The write itself re-checks ([`write_output`]).
 pub fn refuse_overwrite(path: &Path, force: bool) -> Result<()> {
+    refuse_existing(path, force, "-o")
+}
+
+/// [`refuse_overwrite`] for the output named by `flag` (`--log`, `--bag`): checked before
+/// anything is learned or created, so that a refusal leaves no other file behind (the creation
+/// itself re-checks, race-free).
+pub fn refuse_existing(path: &Path, force: bool, flag: &str) -> Result<()> {
     if path.is_dir() {
-        bail!("{} is a directory, not a file", path.display());
+        bail!("{flag} {}: a directory, not a file", path.display());
     }
     if std::fs::symlink_metadata(path).is_ok() && !force {
         bail!(
-            "{} already exists; pass --force to overwrite it, or choose another -o",
+            "{flag} {}: already exists; pass --force to overwrite it, or choose another {flag}",
             path.display()
         );
     }

@@ -219,6 +219,12 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     }
     tandem_control::Robot::from_spec(&a.common.robot)
         .with_context(|| format!("--robot {}", a.common.robot))?;
+    // An existing --log or --bag is refused before anything is learned or created.
+    for (flag, p) in [("--log", &a.log), ("--bag", &a.bag)] {
+        if let Some(p) = p {
+            crate::files::refuse_existing(p, a.force, flag)?;
+        }
+    }
     let lib = crate::run::load_library(a.models.clone(), a.max_input_bytes)?;
     let mut log = create_log(a.log.as_deref(), a.common.seed, a.force)?;
     let log_path = log.path().map(Path::to_path_buf);
@@ -341,7 +347,8 @@ fn sim(a: SimArgs) -> Result<ExitCode> {
     {
         if t0.elapsed().as_secs_f64() > a.wait || INTERRUPTED.load(Ordering::Relaxed) {
             anyhow::bail!(
-                "no executive subscribed to {} within {:.0} s (domain {})",
+                "no executive subscribed to {} within {} s (domain {}); start `tandem ros exec` \
+                 on the same domain, or raise --wait",
                 cfg.topics.joint_states,
                 a.wait,
                 cfg.domain_id

@@ -211,6 +211,12 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
     // A bad robot is reported before anything is learned or written.
     tandem_control::Robot::from_spec(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
+    // So is an existing --log or --bag: neither is created when the other is refused.
+    for (flag, p) in [("--log", &args.log), ("--bag", &args.bag)] {
+        if let Some(p) = p {
+            files::refuse_existing(p, args.force, flag)?;
+        }
+    }
     let lib = load_library(args.models.clone(), args.max_input_bytes)?;
     let sc = Scenario {
         label: "run".into(),
