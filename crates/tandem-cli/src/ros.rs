@@ -451,7 +451,8 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
     for i in 0..a.episodes {
         let seed = a.seed + i;
         let inproc = tandem_exec::system::run_scenario(&lib, &inproc_sc, seed, None)?;
-        let domain = 100 + (std::process::id() as u16 % 50) * 2 + (i % 2) as u16;
+        // Domains 200..232 (the tests' are 100..200), two per run, alternating per seed.
+        let domain = 200 + (std::process::id() as u16 % 16) * 2 + (i % 2) as u16;
         let (o, exec_ok) = two_processes(&exe, seed, domain, !a.real_time, &a.out, a.force)?;
         in_fit += usize::from(inproc.summary.fitted);
         two_fit += usize::from(o.fitted);
