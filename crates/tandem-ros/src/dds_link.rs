@@ -8,6 +8,11 @@
 //! a reliable publisher whose window is full ([`crate::dds::DdsError::WouldBlock`]: the other
 //! side stopped acknowledging) drops that sample and counts it, so a control loop never stalls on
 //! the network; any other failure is an error.
+//!
+//! One peer: every 100 ms each end checks, from discovery, that one participant publishes its
+//! pacing stream (the joint states, the torque commands); a second robot on the executive's
+//! domain, or a second executive on the robot's, is a link error that halts the episode (two
+//! streams mixed into one would drive the arm from the wrong robot's state).
 
 use crate::config::RosConfig;
 use crate::dds::{DdsError, ExecTopics, RobotTopics, RosNode};
@@ -30,10 +35,36 @@ fn sent(r: Result<(), DdsError>) -> Result<(), LinkError> {
     }
 }
 
+/// How often a link checks, from discovery, that it talks to one peer.
+const PEER_CHECK: Duration = Duration::from_millis(100);
+
+/// `Err` when more than one participant publishes on `topic`: two robots on one executive (or
+/// two executives on one robot) would mix their streams, a fault no controller can ride out.
+fn one_publisher<T: crate::msg::RosMessage>(
+    node: &RosNode,
+    topic: &str,
+    who: &str,
+    last: &mut Option<std::time::Instant>,
+) -> Result<(), LinkError> {
+    if last.is_some_and(|t| t.elapsed() < PEER_CHECK) {
+        return Ok(());
+    }
+    *last = Some(std::time::Instant::now());
+    let n = node.remote_publishers::<T>(topic);
+    if n > 1 {
+        return Err(LinkError::Transport(format!(
+            "{n} publishers on {topic}: {who} (is another node on this domain? give each pair its own --domain)"
+        )));
+    }
+    Ok(())
+}
+
 /// The executive's end over ROS 2.
 pub struct DdsExecLink {
     topics: ExecTopics,
     buf: VecDeque<ToExec>,
+    joint_states: String,
+    checked: Option<std::time::Instant>,
     // Kept last: dropped after the topics (the node outlives its endpoints).
     node: RosNode,
 }
@@ -46,6 +77,8 @@ impl DdsExecLink {
         Ok(DdsExecLink {
             topics,
             buf: VecDeque::new(),
+            joint_states: cfg.topics.joint_states.clone(),
+            checked: None,
             node,
         })
     }
@@ -84,6 +117,12 @@ impl DdsExecLink {
 
 impl ExecLink for DdsExecLink {
     fn recv(&mut self, timeout: Duration) -> Result<Option<ToExec>, LinkError> {
+        one_publisher::<crate::msg::JointState>(
+            &self.node,
+            &self.joint_states,
+            "one executive drives one robot",
+            &mut self.checked,
+        )?;
         if self.buf.is_empty() {
             self.poll();
         }
@@ -111,6 +150,8 @@ impl ExecLink for DdsExecLink {
 pub struct DdsRobotLink {
     topics: RobotTopics,
     buf: VecDeque<ToRobot>,
+    torque_command: String,
+    checked: Option<std::time::Instant>,
     node: RosNode,
 }
 
@@ -122,6 +163,8 @@ impl DdsRobotLink {
         Ok(DdsRobotLink {
             topics,
             buf: VecDeque::new(),
+            torque_command: cfg.topics.torque_command.clone(),
+            checked: None,
             node,
         })
     }
@@ -153,6 +196,12 @@ impl DdsRobotLink {
 
 impl RobotLink for DdsRobotLink {
     fn recv(&mut self, timeout: Duration) -> Result<Option<ToRobot>, LinkError> {
+        one_publisher::<crate::msg::Float64MultiArray>(
+            &self.node,
+            &self.torque_command,
+            "one robot takes commands from one executive",
+            &mut self.checked,
+        )?;
         if self.buf.is_empty() {
             self.poll();
         }

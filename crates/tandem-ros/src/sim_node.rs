@@ -215,7 +215,10 @@ pub fn run_sim_node(
                     ended_by = "the link closed".into();
                     break 'episode;
                 }
-                Err(e) => return Err(e.into()),
+                Err(e) => {
+                    ended_by = format!("the link failed: {e}");
+                    break 'episode;
+                }
             }
         }
         // Pacing.
@@ -236,7 +239,10 @@ pub fn run_sim_node(
                         ended_by = "the link closed".into();
                         break 'episode;
                     }
-                    Err(e) => return Err(e.into()),
+                    Err(e) => {
+                        ended_by = format!("the link failed: {e}");
+                        break 'episode;
+                    }
                 }
                 if interrupt.load(Ordering::Relaxed) {
                     break;
@@ -279,7 +285,10 @@ pub fn run_sim_node(
                 ended_by = "the link closed".into();
                 break;
             }
-            Err(e) => return Err(e.into()),
+            Err(e) => {
+                ended_by = format!("the link failed: {e}");
+                break;
+            }
         }
     }
     // The executive's last words may be waiting.
