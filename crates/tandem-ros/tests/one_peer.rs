@@ -47,9 +47,8 @@ fn a_second_robot_on_the_executives_domain_is_refused() {
         let t = t1.elapsed().as_secs_f64();
         one.send(joint_state(t)).unwrap();
         two.send(joint_state(t)).unwrap();
-        match exec.recv(Duration::from_millis(20)) {
-            Err(e) => break e,
-            Ok(_) => {}
+        if let Err(e) = exec.recv(Duration::from_millis(20)) {
+            break e;
         }
     };
     match err {
