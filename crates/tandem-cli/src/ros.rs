@@ -282,7 +282,8 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     let st = &out.stats;
     println!(
         "summary: seed {}: {} ({:?}) in {:.1} s; {} actions, {} replans; control loop: {} ticks, \
-         {} commanded, {} held, {} limited, {} refused messages, longest gap {:.1} ms{}{}",
+         {} commanded, {} held ({} refused commands), {} limited, {} refused messages, longest \
+         gap {:.1} ms{}{}",
         s.seed,
         if s.fitted { "FITTED" } else { "NOT FITTED" },
         s.reason,
@@ -292,6 +293,7 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         st.ticks,
         st.commanded,
         st.held,
+        st.refused,
         st.limited,
         st.bad_messages,
         st.max_gap_ms,

@@ -228,8 +228,11 @@ impl Assembler {
 
     /// Takes a gripper state (the module doc's encoding).
     pub fn gripper(&mut self, m: &JointState) -> Result<(), BridgeError> {
-        if m.name.len() != 3 || m.name[0] != "gripper" || m.position.len() != 3 {
+        if m.name != ["gripper", "holding", "slipping"] || m.position.len() != 3 {
             return Err(BridgeError::Gripper);
+        }
+        if m.position.iter().chain(&m.velocity).any(|v| !v.is_finite()) {
+            return Err(BridgeError::NonFinite("gripper state"));
         }
         let moving = m.velocity.first().copied().unwrap_or(0.0);
         let o = &mut self.obs;
@@ -394,5 +397,20 @@ mod tests {
             a.gripper(&JointState::default()).unwrap_err(),
             BridgeError::Gripper
         );
+        let mut g = JointState {
+            name: vec!["gripper".into(), "holding".into(), "slipping".into()],
+            position: vec![1.0, 0.0, 0.0],
+            velocity: vec![0.0, 0.0, 0.0],
+            ..JointState::default()
+        };
+        assert!(a.gripper(&g).is_ok());
+        g.position[0] = f64::NAN;
+        assert_eq!(
+            a.gripper(&g).unwrap_err(),
+            BridgeError::NonFinite("gripper state")
+        );
+        g.position[0] = 1.0;
+        g.name[2] = "slip".into();
+        assert_eq!(a.gripper(&g).unwrap_err(), BridgeError::Gripper);
     }
 }

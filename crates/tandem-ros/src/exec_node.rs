@@ -8,9 +8,11 @@
 //! come in time — the executive is planning, logging, or gone — it sends a hold instead (gravity
 //! compensation and a joint-space PD towards where the arm was when the hold began, on the
 //! nominal model), so the arm is commanded every tick whatever the executive does. Every command
-//! goes through the limits of [`crate::config::Limits`] first: a non-finite torque is replaced
-//! by the hold, each joint is clamped to its share of the model's torque limit and to the largest
-//! step from the previous command.
+//! goes through the limits of [`crate::config::Limits`] first: a command with a non-finite torque
+//! is refused and the hold sent instead ([`LoopStats::refused`]), each joint is clamped to its
+//! share of the model's torque limit and to the largest step from the previous command
+//! ([`LoopStats::limited`]), and the message carries exactly the arm's joints (a 6-joint arm's
+//! command never has a seventh value).
 //!
 //! The overrun guard: a command that comes after its tick's deadline is dropped (the hold went
 //! instead); when [`OVERRUN_LATE`] of the last [`OVERRUN_WINDOW`] commands came late the robot
@@ -49,8 +51,11 @@ pub struct LoopStats {
     pub ticks: u64,
     /// Ticks on which the executive's command came in time.
     pub commanded: u64,
-    /// Ticks on which the hold was sent instead.
+    /// Ticks on which the hold was sent instead (the command was late, or refused).
     pub held: u64,
+    /// Commands of the executive refused (a non-finite torque): the hold was sent instead
+    /// (counted in `held` too).
+    pub refused: u64,
     /// Commands changed by the limits.
     pub limited: u64,
     /// Messages that did not decode or were refused by the bridge.
@@ -496,9 +501,20 @@ impl Control {
         self.late_window.push_back(late);
         let n_late = self.late_window.iter().filter(|l| **l).count() as u32;
         let overrun = n_late >= OVERRUN_LATE && g.halted.is_none() && !g.ended;
-        match &cmd {
-            Some(_) => g.stats.commanded += 1,
-            None => g.stats.held += 1,
+        let refused = cmd
+            .as_ref()
+            .is_some_and(|c| !c.tau.iter().all(|v| v.is_finite()));
+        if cmd.is_some() && !refused {
+            g.stats.commanded += 1;
+        } else {
+            g.stats.held += 1;
+        }
+        if refused {
+            g.stats.refused += 1;
+            // Once: a broken executive would otherwise log every tick.
+            if g.stats.refused == 1 {
+                tracing::warn!("refused a non-finite torque command of the executive (holding)");
+            }
         }
         drop(g);
         let (tau, gripper) = match cmd {
