@@ -565,7 +565,7 @@ fn table(rs: &[Report]) {
         return;
     }
     eprintln!(
-        "\n{:<18} {:>4} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8} {:>8} | {:>5} {:>5} {:>6} {:>7} | {:>8}",
+        "\n{:<18} {:>4} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8} {:>8} | {:>5} {:>5} {:>5} {:>6} {:>7} | {:>8}",
         "control loop",
         "secs",
         "per p50",
@@ -577,6 +577,7 @@ fn table(rs: &[Report]) {
         "jit max",
         ">2ms",
         "held",
+        "late",
         "r.drop",
         "missing",
         "resp p99"
@@ -585,7 +586,7 @@ fn table(rs: &[Report]) {
         let q = |v: &[f64], p| quantile(v, p);
         let max = |v: &[f64]| v.last().copied().unwrap_or(f64::NAN);
         eprintln!(
-            "{:<18} {:>4.0} {:>8.1} {:>8.1} {:>8.1} {:>8.1} | {:>8.1} {:>8.1} {:>8.1} | {:>5} {:>5} {:>6} {:>7} | {:>8}",
+            "{:<18} {:>4.0} {:>8.1} {:>8.1} {:>8.1} {:>8.1} | {:>8.1} {:>8.1} {:>8.1} | {:>5} {:>5} {:>5} {:>6} {:>7} | {:>8}",
             r.name,
             r.secs,
             q(&r.period, 0.5),
@@ -597,6 +598,7 @@ fn table(rs: &[Report]) {
             max(&r.jitter),
             r.over_2ms,
             r.window.held,
+            r.window.late,
             r.skipped,
             r.published.saturating_sub(r.commands as u64),
             match r.mode {
@@ -608,7 +610,8 @@ fn table(rs: &[Report]) {
     eprintln!(
         "(microseconds; per: period between commands at the robot end, jit: |period − 1 ms|; \
          >2ms: periods over 2 ms; held: ticks the link robot held because the executive's command \
-         was late (every tick in the hold runs); r.drop: ticks the robot end dropped, itself late \
+         was late (every tick in the hold runs); late: the executive's commands that came after \
+         their deadline (dropped); r.drop: ticks the robot end dropped, itself late \
          by a whole period; missing: published ticks without a command; resp: joint state → \
          the executive's command to it)\n"
     );
