@@ -129,8 +129,15 @@ impl ExecLink for DdsExecLink {
         if self.buf.is_empty()
             && let Some(s) = self.topics.joint_states.recv_timeout(timeout)
         {
+            // What arrived with it goes first, then this joint state, then any newer ones (a
+            // tick never goes back in time).
             self.poll();
-            self.buf.push_back(ToExec::JointState(s.msg));
+            let at = self
+                .buf
+                .iter()
+                .position(|m| matches!(m, ToExec::JointState(_)))
+                .unwrap_or(self.buf.len());
+            self.buf.insert(at, ToExec::JointState(s.msg));
         }
         Ok(self.buf.pop_front())
     }
@@ -210,7 +217,12 @@ impl RobotLink for DdsRobotLink {
             && let Some(s) = self.topics.torque_command.recv_timeout(timeout)
         {
             self.poll();
-            self.buf.push_back(ToRobot::Torque(s.msg));
+            let at = self
+                .buf
+                .iter()
+                .position(|m| matches!(m, ToRobot::Torque(_)))
+                .unwrap_or(self.buf.len());
+            self.buf.insert(at, ToRobot::Torque(s.msg));
         }
         Ok(self.buf.pop_front())
     }
