@@ -111,6 +111,9 @@ pub struct LinkRobot {
     step_timeout: Duration,
     /// The tick the executive's last command was for.
     commanded_seq: Option<u64>,
+    /// The tick of the last observation the executive read (its next command is computed from
+    /// it, and is late if that tick's deadline has passed); 0: none since the last step.
+    observed_seq: std::sync::atomic::AtomicU64,
 }
 
 impl LinkRobot {
@@ -170,6 +173,7 @@ impl LinkRobot {
             interrupt,
             step_timeout,
             commanded_seq: None,
+            observed_seq: std::sync::atomic::AtomicU64::new(0),
         };
         // Wait for the first joint state (the control thread's startup watchdog ends the wait).
         let mut g = lock(&r.shared);
@@ -246,7 +250,9 @@ impl Robot for LinkRobot {
     }
 
     fn observe(&self) -> Observation {
-        lock(&self.shared).obs
+        let g = lock(&self.shared);
+        self.observed_seq.store(g.seq, Ordering::Relaxed);
+        g.obs
     }
 
     fn step(&mut self, tau: &Vector7, gripper: GripperCommand) -> Result<(), RobotError> {
@@ -257,7 +263,13 @@ impl Robot for LinkRobot {
         if let Some(e) = &g.halted {
             return Err(e.clone());
         }
-        let seq = g.seq;
+        let now = g.seq;
+        // The command is for the tick it was computed from (the last observation read), so a
+        // command that took longer than its deadline is recognised as late.
+        let seq = match self.observed_seq.swap(0, Ordering::Relaxed) {
+            0 => now,
+            s => s.min(now),
+        };
         self.commanded_seq = Some(seq);
         g.cmd = Some(Cmd {
             seq,
@@ -266,7 +278,7 @@ impl Robot for LinkRobot {
         });
         self.shared.1.notify_all();
         let t0 = Instant::now();
-        while g.seq == seq && g.halted.is_none() {
+        while g.seq == now && g.halted.is_none() {
             let left = self.step_timeout.saturating_sub(t0.elapsed());
             if left.is_zero() {
                 return Err(RobotError::Silent {

@@ -406,3 +406,50 @@ fn the_robot_refuses_bad_commands_and_counts_them() {
     assert_eq!(out.refused, n, "{out:?}");
     assert!(out.ended_by.contains("the test"), "{}", out.ended_by);
 }
+
+#[test]
+fn an_executive_that_keeps_missing_its_deadline_halts_the_robot() {
+    use tandem_exec::robot::RobotError;
+    use tandem_ros::exec_node::{OVERRUN_LATE, OVERRUN_WINDOW};
+    let robot = Robot::panda();
+    let cfg = config(1.0, 1e6);
+    let (mut lr, mut robot_end) = start(&robot, &cfg, Duration::from_micros(200));
+    // The executive takes 3 ms from observing to commanding, at 1 ms ticks: each of its commands
+    // is for a tick long gone.
+    let exec = std::thread::spawn(move || {
+        let end = Instant::now() + WAIT;
+        let err = loop {
+            assert!(Instant::now() < end, "no halt within {WAIT:?}");
+            let _ = lr.observe();
+            std::thread::sleep(Duration::from_millis(3));
+            if let Err(e) = lr.step(&Vector7::zeros(), GripperCommand::Keep) {
+                break e;
+            }
+        };
+        (err, lr.shutdown())
+    });
+    // The robot: a joint state every millisecond, its commands drained, until the executive
+    // has its answer.
+    let t0 = Instant::now();
+    let mut k = 0;
+    while !exec.is_finished() && t0.elapsed() < WAIT + Duration::from_secs(1) {
+        k += 1;
+        let _ = robot_end.send(ToExec::JointState(joint_state(
+            &robot,
+            0.001 + k as f64 * 1e-3,
+        )));
+        while let Ok(Some(_)) = robot_end.recv(Duration::ZERO) {}
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let (err, stats) = exec.join().expect("the executive thread");
+    match err {
+        RobotError::Overrun { late, of } => {
+            assert!(late >= OVERRUN_LATE, "{late}");
+            assert_eq!(of, OVERRUN_WINDOW);
+        }
+        e => panic!("expected an overrun, got {e}"),
+    }
+    assert!(stats.late >= u64::from(OVERRUN_LATE), "{stats:?}");
+    // Not one late command was sent: the robot got the hold on every tick it was late for.
+    assert_eq!(stats.commanded + stats.held, stats.ticks, "{stats:?}");
+}
