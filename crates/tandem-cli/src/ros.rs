@@ -372,7 +372,7 @@ fn sim(a: SimArgs) -> Result<ExitCode> {
     println!("{}", serde_json::to_string(&out)?);
     Ok(if INTERRUPTED.load(Ordering::Relaxed) {
         ExitCode::from(130)
-    } else if out.fitted {
+    } else if out.evaluation.fitted {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
@@ -457,8 +457,8 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         let domain = 200 + (std::process::id() as u16 % 16) * 2 + (i % 2) as u16;
         let (o, exec_ok) = two_processes(&exe, seed, domain, !a.real_time, &a.out, a.force)?;
         in_fit += usize::from(inproc.summary.fitted);
-        two_fit += usize::from(o.fitted);
-        viol += o.violations;
+        two_fit += usize::from(o.evaluation.fitted);
+        viol += o.evaluation.violations;
         in_time.push(inproc.summary.sim_time);
         two_time.push(o.sim_time);
         ran += 1;
@@ -471,9 +471,9 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         println!(
             "{seed:>4}  {:<19}  {:<19}  {:<4}  {:>10}  {:>10}  {}",
             verdict(inproc.summary.fitted, inproc.summary.sim_time),
-            verdict(o.fitted, o.sim_time),
+            verdict(o.evaluation.fitted, o.sim_time),
             if exec_ok { "0" } else { "≠0" },
-            o.violations,
+            o.evaluation.violations,
             o.driver_holds,
             o.ended_by
         );

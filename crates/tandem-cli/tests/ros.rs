@@ -235,8 +235,11 @@ fn two_processes_run_an_episode_to_its_end() {
         "{outcome:?}\nexec stderr:\n{}",
         exec.stderr()
     );
-    assert_eq!(outcome.violations, 0, "{outcome:?}");
-    assert_eq!(sim_status.code(), Some(if outcome.fitted { 0 } else { 1 }));
+    assert_eq!(outcome.evaluation.violations, 0, "{outcome:?}");
+    assert_eq!(
+        sim_status.code(),
+        Some(if outcome.evaluation.fitted { 0 } else { 1 })
+    );
 
     let log = read_log(&d.path("exec.jsonl"));
     assert_eq!(kind(&log[0]), "episode_start", "{:?}", log[0]);
@@ -251,7 +254,7 @@ fn two_processes_run_an_episode_to_its_end() {
         exec.stderr()
     );
     assert_eq!(
-        fitted, outcome.fitted,
+        fitted, outcome.evaluation.fitted,
         "what the executive saw ({end}) and the robot's evaluator ({outcome:?})"
     );
     assert!(

@@ -151,7 +151,7 @@ pub trait GroundTruth {
 }
 
 /// An episode's ground truth, as the evaluator sees it.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Evaluation {
     /// The shoe is on the foot and released.
     pub fitted: bool,

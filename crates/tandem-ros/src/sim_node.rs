@@ -72,18 +72,10 @@ impl Default for SimNodeOptions {
 pub struct SimOutcome {
     /// Seed of the world and the user.
     pub seed: u64,
-    /// The shoe ended on the foot and released (ground truth).
-    pub fitted: bool,
-    /// The user's scares.
-    pub scares: usize,
-    /// The user's pull-offs.
-    pub pull_offs: usize,
-    /// Ticks above a safety bound.
-    pub violations: usize,
-    /// Highest end-effector speed near the foot, m/s.
-    pub max_speed_near_foot: f64,
-    /// Highest contact force, N.
-    pub max_force: f64,
+    /// The evaluator's verdict (ground truth: fitted, scares, pull-offs, safety), its fields
+    /// inline in the JSON line.
+    #[serde(flatten)]
+    pub evaluation: Evaluation,
     /// Simulated time, seconds.
     pub sim_time: f64,
     /// Ticks on which the driver held (no command in time).
@@ -300,15 +292,9 @@ pub fn run_sim_node(
             ended_by = format!("the executive finished ({})", st.reason.unwrap_or_default());
         }
     }
-    let ev: Evaluation = sim.evaluation();
     Ok(SimOutcome {
         seed: opts.seed,
-        fitted: ev.fitted,
-        scares: ev.scares,
-        pull_offs: ev.pull_offs,
-        violations: ev.violations,
-        max_speed_near_foot: ev.max_speed_near_foot,
-        max_force: ev.max_force,
+        evaluation: sim.evaluation(),
         sim_time: sim.time(),
         driver_holds: holds,
         refused: refused.get(),

@@ -72,8 +72,11 @@ fn the_executive_fits_the_shoe_through_messages_alone() {
         "the executive has no ground truth"
     );
     assert_eq!(out.summary.reason, EndReason::Fitted, "{:?}", out.summary);
-    assert!(sim.fitted, "the robot's evaluator says fitted: {sim:?}");
-    assert_eq!(sim.violations, 0);
+    assert!(
+        sim.evaluation.fitted,
+        "the robot's evaluator says fitted: {sim:?}"
+    );
+    assert_eq!(sim.evaluation.violations, 0);
     assert!(
         sim.ended_by.contains("executive finished"),
         "{}",
