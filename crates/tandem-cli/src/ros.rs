@@ -93,6 +93,10 @@ struct ExecArgs {
     /// Only print the summary, not the narration.
     #[arg(long)]
     quiet: bool,
+    /// Print the summary as one JSON line (`{"summary": ..., "control_loop": ...}`) instead of
+    /// text (with --quiet: nothing else on stdout).
+    #[arg(long)]
+    json: bool,
     /// Record the episode as a rosbag2 MCAP bag (what the executive sensed and sent; complete
     /// on a halt or SIGINT too). Refused if it exists, unless --force.
     #[arg(long, value_name = "FILE.mcap")]
@@ -280,28 +284,38 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     }
     let s = &out.summary;
     let st = &out.stats;
-    println!(
-        "summary: seed {}: {} ({:?}) in {:.1} s; {} actions, {} replans; control loop: {} ticks, \
-         {} commanded, {} held ({} refused commands), {} limited, {} refused messages, longest \
-         gap {:.1} ms{}{}",
-        s.seed,
-        if s.fitted { "FITTED" } else { "NOT FITTED" },
-        s.reason,
-        s.sim_time,
-        s.actions,
-        s.replans,
-        st.ticks,
-        st.commanded,
-        st.held,
-        st.refused,
-        st.limited,
-        st.bad_messages,
-        st.max_gap_ms,
-        log_path
-            .map(|p| format!("; log {}", p.display()))
-            .unwrap_or_default(),
-        bag_note
-    );
+    if a.json {
+        let line = ExecReport {
+            summary: s.clone(),
+            control_loop: *st,
+        };
+        println!("{}", serde_json::to_string(&line)?);
+    } else {
+        println!(
+            "summary: seed {}: {} ({:?}) in {:.1} s; {} actions, {} replans; control loop: {} ticks, \
+         {} commanded, {} held ({} refused commands), {} limited, {} braked by the speed guard \
+         ({} times), {} refused messages, longest gap {:.1} ms{}{}",
+            s.seed,
+            if s.fitted { "FITTED" } else { "NOT FITTED" },
+            s.reason,
+            s.sim_time,
+            s.actions,
+            s.replans,
+            st.ticks,
+            st.commanded,
+            st.held,
+            st.refused,
+            st.limited,
+            st.guarded,
+            st.guard_engaged,
+            st.bad_messages,
+            st.max_gap_ms,
+            log_path
+                .map(|p| format!("; log {}", p.display()))
+                .unwrap_or_default(),
+            bag_note
+        );
+    }
     let _ = std::io::stdout().flush();
     let halted = out.log.iter().rev().find_map(|l| match &l.record {
         tandem_exec::log::Record::EpisodeEnd { detail, .. } => Some(detail.clone()),
@@ -379,7 +393,19 @@ fn sim(a: SimArgs) -> Result<ExitCode> {
     })
 }
 
+/// What `tandem ros exec --json` prints: the episode's summary and the control thread's figures.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct ExecReport {
+    summary: tandem_exec::stats::EpisodeSummary,
+    control_loop: tandem_ros::exec_node::LoopStats,
+}
+
+/// After the executive node has exited, how long the robot node may take to end (its
+/// `executive_timeout` is 3 s once the executive had commanded) before it is stopped.
+const SIM_END_GRACE: Duration = Duration::from_secs(10);
+
 /// One two-process episode: the robot node and the executive node on a domain of their own.
+/// Each node's stderr goes to `<node>-<seed>.err` in `out`.
 fn two_processes(
     exe: &Path,
     seed: u64,
@@ -387,7 +413,7 @@ fn two_processes(
     lockstep: bool,
     out: &Path,
     force: bool,
-) -> Result<(SimOutcome, bool)> {
+) -> Result<(SimOutcome, bool, Option<ExecReport>)> {
     let mut common = vec![
         "--seed".to_string(),
         seed.to_string(),
@@ -400,32 +426,69 @@ fn two_processes(
     let force_flag: &[&str] = if force { &["--force"] } else { &[] };
     let sim_log = out.join(format!("sim-{seed}.jsonl"));
     let exec_log = out.join(format!("exec-{seed}.jsonl"));
-    let sim = std::process::Command::new(exe)
+    let err_file = |node: &str| -> Result<std::fs::File> {
+        let p = out.join(format!("{node}-{seed}.err"));
+        std::fs::File::create(&p).with_context(|| format!("{}", p.display()))
+    };
+    let mut sim = std::process::Command::new(exe)
         .args(["ros", "sim"])
         .args(&common)
         .arg("--log")
         .arg(&sim_log)
         .args(force_flag)
         .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
+        .stderr(err_file("sim")?)
         .spawn()
         .context("starting the robot node")?;
     let exec = std::process::Command::new(exe)
-        .args(["ros", "exec", "--quiet"])
+        .args(["ros", "exec", "--quiet", "--json"])
         .args(&common)
         .arg("--log")
         .arg(&exec_log)
         .args(force_flag)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .status()
-        .context("running the executive node")?;
+        .stderr(err_file("exec")?)
+        .output();
+    let exec = match exec {
+        Ok(e) => e,
+        Err(e) => {
+            let _ = sim.kill();
+            let _ = sim.wait();
+            return Err(anyhow::Error::new(e).context("running the executive node"));
+        }
+    };
+    // The robot node ends by itself once the executive has gone (after its executive timeout);
+    // one whose executive never commanded would wait for it to its time budget.
+    let t0 = Instant::now();
+    while sim.try_wait().context("the robot node")?.is_none() {
+        if t0.elapsed() > SIM_END_GRACE {
+            let _ = sim.kill();
+            let _ = sim.wait();
+            anyhow::bail!(
+                "seed {seed}: the executive node exited ({}) and the robot node had not ended {} s \
+                 later (stopped); see {} and {}",
+                exec.status,
+                SIM_END_GRACE.as_secs(),
+                out.join(format!("exec-{seed}.err")).display(),
+                out.join(format!("sim-{seed}.err")).display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let sim = sim.wait_with_output().context("the robot node")?;
     let text = String::from_utf8_lossy(&sim.stdout);
     let line = text.lines().last().unwrap_or_default();
-    let outcome: SimOutcome = serde_json::from_str(line)
-        .with_context(|| format!("seed {seed}: the robot node printed {line:?}"))?;
-    Ok((outcome, exec.code() == Some(0)))
+    let outcome: SimOutcome = serde_json::from_str(line).with_context(|| {
+        format!(
+            "seed {seed}: the robot node printed {line:?} (see {})",
+            out.join(format!("sim-{seed}.err")).display()
+        )
+    })?;
+    let exec_text = String::from_utf8_lossy(&exec.stdout);
+    let report = exec_text
+        .lines()
+        .last()
+        .and_then(|l| serde_json::from_str::<ExecReport>(l).ok());
+    Ok((outcome, exec.status.code() == Some(0), report))
 }
 
 fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
@@ -446,7 +509,7 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         ..Scenario::default()
     };
     println!(
-        "seed  in-process           two processes        exec  violations  held ticks  ended by"
+        "seed  in-process           two processes        exec  violations  v near foot  guard ticks  held ticks  ended by"
     );
     let (mut in_fit, mut two_fit, mut viol) = (0, 0, 0);
     let (mut in_time, mut two_time, mut ran) = (Vec::new(), Vec::new(), 0u64);
@@ -455,7 +518,8 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         let inproc = tandem_exec::system::run_scenario(&lib, &inproc_sc, seed, None)?;
         // Domains 200..232 (the tests' are 100..200), two per run, alternating per seed.
         let domain = 200 + (std::process::id() as u16 % 16) * 2 + (i % 2) as u16;
-        let (o, exec_ok) = two_processes(&exe, seed, domain, !a.real_time, &a.out, a.force)?;
+        let (o, exec_ok, report) =
+            two_processes(&exe, seed, domain, !a.real_time, &a.out, a.force)?;
         in_fit += usize::from(inproc.summary.fitted);
         two_fit += usize::from(o.evaluation.fitted);
         viol += o.evaluation.violations;
@@ -469,11 +533,13 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
             )
         };
         println!(
-            "{seed:>4}  {:<19}  {:<19}  {:<4}  {:>10}  {:>10}  {}",
+            "{seed:>4}  {:<19}  {:<19}  {:<4}  {:>10}  {:>9.3} m/s  {:>11}  {:>10}  {}",
             verdict(inproc.summary.fitted, inproc.summary.sim_time),
             verdict(o.evaluation.fitted, o.sim_time),
             if exec_ok { "0" } else { "≠0" },
             o.evaluation.violations,
+            o.evaluation.max_speed_near_foot,
+            report.map_or("?".to_string(), |r| r.control_loop.guarded.to_string()),
             o.driver_holds,
             o.ended_by
         );

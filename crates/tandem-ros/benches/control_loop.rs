@@ -367,6 +367,8 @@ fn diff(a: LoopStats, b: LoopStats) -> LoopStats {
         bad_messages: b.bad_messages - a.bad_messages,
         max_gap_ms: b.max_gap_ms,
         late: b.late - a.late,
+        guarded: b.guarded - a.guarded,
+        guard_engaged: b.guard_engaged - a.guard_engaged,
     }
 }
 

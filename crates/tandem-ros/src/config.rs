@@ -163,6 +163,13 @@ pub struct Limits {
     pub torque_fraction: f64,
     /// Largest change of a joint torque from one command to the next, N m.
     pub max_torque_step: f64,
+    /// The speed guard: the control thread brakes the arm (in place of the executive's torques)
+    /// when the end effector, from the joint state on the nominal model, moves faster than this
+    /// near the perceived foot, m/s. Between the executive's monitor trip (0.36 m/s) and the
+    /// safety bound (0.40 m/s).
+    pub guard_speed: f64,
+    /// ... within this distance of the perceived foot (as the body measures it), metres.
+    pub guard_distance: f64,
 }
 
 impl Default for Limits {
@@ -170,6 +177,8 @@ impl Default for Limits {
         Limits {
             torque_fraction: 1.0,
             max_torque_step: 40.0,
+            guard_speed: 0.38,
+            guard_distance: 0.25,
         }
     }
 }
@@ -272,6 +281,14 @@ const KEY_DOCS: &[(&str, &str)] = &[
     (
         "limits.max_torque_step",
         "largest change of a joint torque between two commands, N m",
+    ),
+    (
+        "limits.guard_speed",
+        "the control thread brakes when the end effector moves faster than this near the foot, m/s",
+    ),
+    (
+        "limits.guard_distance",
+        "... within this distance of the perceived foot, m",
     ),
 ];
 
@@ -439,6 +456,15 @@ impl RosConfig {
             return Err((
                 "limits.max_torque_step".into(),
                 "a positive torque step, N m".into(),
+            ));
+        }
+        if !(l.guard_speed.is_finite() && l.guard_speed > 0.0 && l.guard_speed <= 2.0) {
+            return Err(("limits.guard_speed".into(), "a speed in (0, 2] m/s".into()));
+        }
+        if !(l.guard_distance.is_finite() && (0.0..=2.0).contains(&l.guard_distance)) {
+            return Err((
+                "limits.guard_distance".into(),
+                "a distance in [0, 2] m".into(),
             ));
         }
         Ok(())

@@ -21,6 +21,17 @@
 //! each tick is reported back ([`Robot::applied`]), so the executive's disturbance observer is
 //! fed the torque the arm got.
 //!
+//! The speed guard ([`crate::config::Limits::guard_speed`]): on every joint state the control
+//! thread itself computes the end-effector speed on the nominal model and the distance to the
+//! last perceived foot (as the body's brake measures it, [`tandem_exec::body::dist_to_foot`]);
+//! above the guard speed near the foot it brakes the arm ([`GUARD_DAMPING`]) in place of the
+//! executive's torques or the hold, latched as the body's brake is (released below
+//! [`tandem_exec::body::BRAKE_RELEASE`] of the guard speed, not before
+//! [`tandem_exec::body::BRAKE_MIN_ENGAGED`]). The body brakes earlier (its monitor trips at
+//! 0.36 m/s); the guard is for when the executive's brake cannot act in time: its commands late,
+//! computed from stale states, or dropped (measured: with the host taking CPU from the nodes, the
+//! arm alternating between late commands and holds passed the 0.40 m/s bound by 1 %).
+//!
 //! The watchdog: no joint state for `watchdog.joint_states_ms` (or no wrench for
 //! `watchdog.wrench_ms`), or none at all within `watchdog.startup_ms` of the start, halts the
 //! robot: the executive's next [`Robot::step`] returns [`RobotError::Silent`], the episode ends
@@ -45,7 +56,7 @@ pub const HOLD_KP: f64 = 250.0;
 pub const HOLD_KD: f64 = 30.0;
 
 /// The control thread's timing figures.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LoopStats {
     /// Joint states received (control ticks).
     pub ticks: u64,
@@ -65,7 +76,16 @@ pub struct LoopStats {
     /// Commands of the executive that came after their tick's deadline (dropped; the hold went
     /// instead).
     pub late: u64,
+    /// Ticks on which the speed guard braked the arm in place of any other command.
+    pub guarded: u64,
+    /// Times the speed guard engaged.
+    pub guard_engaged: u64,
 }
+
+/// Joint-space deceleration of the speed guard's brake, 1/s: q̈ = −k q̇ on the nominal model
+/// (computed-torque damping, so every joint slows at the same rate and the end-effector velocity
+/// J q̇ falls with them, in about 1/k).
+pub const GUARD_DAMPING: f64 = 30.0;
 
 /// The overrun guard's window, ticks.
 pub const OVERRUN_WINDOW: u32 = 100;
@@ -158,6 +178,8 @@ impl LinkRobot {
             gripper: GripperCommand::Keep,
             interrupt,
             late_window: std::collections::VecDeque::with_capacity(OVERRUN_WINDOW as usize),
+            guard: Guard::default(),
+            shoe: info.shoe,
         };
         let thread = std::thread::Builder::new()
             .name("tandem-control".into())
@@ -351,6 +373,50 @@ struct Control {
     interrupt: &'static AtomicBool,
     /// Per tick of the last [`OVERRUN_WINDOW`]: did a command come late?
     late_window: std::collections::VecDeque<bool>,
+    /// The speed guard's state.
+    guard: Guard,
+    /// The shoe's geometry (for the distance to the foot).
+    shoe: tandem_sim::ShoeGeometry,
+}
+
+/// The speed guard (see the module doc).
+#[derive(Default)]
+struct Guard {
+    /// The last perceived foot (the camera's poses come at 30 Hz, with gaps).
+    foot: Option<tandem_sim::Pose>,
+    /// When (robot time) the engaged guard engaged.
+    engaged_at: Option<f64>,
+}
+
+impl Guard {
+    /// Whether the guard brakes on this observation (engages, or stays engaged).
+    fn brakes(
+        &mut self,
+        obs: &Observation,
+        info: &tandem_sim::ShoeGeometry,
+        l: &crate::config::Limits,
+    ) -> (bool, bool) {
+        if let Some(m) = obs.foot {
+            self.foot = Some(m.pose);
+        }
+        let v = obs.ee_vel.norm();
+        let near = self.foot.is_some_and(|f| {
+            tandem_exec::body::dist_to_foot(info, &f, &obs.ee_pose, obs.holding) < l.guard_distance
+        });
+        let engage = near && v > l.guard_speed;
+        let newly = engage && self.engaged_at.is_none();
+        if newly {
+            self.engaged_at = Some(obs.t);
+        }
+        if let Some(t0) = self.engaged_at
+            && !engage
+            && v < tandem_exec::body::BRAKE_RELEASE * l.guard_speed
+            && obs.t - t0 >= tandem_exec::body::BRAKE_MIN_ENGAGED
+        {
+            self.engaged_at = None;
+        }
+        (self.engaged_at.is_some(), newly)
+    }
 }
 
 impl Control {
@@ -537,9 +603,27 @@ impl Control {
             Some(c) => (self.hold(&obs), c.gripper),
             None => (self.hold(&obs), stale_gripper),
         };
+        let (guarded, newly) = self.guard.brakes(&obs, &self.shoe, &self.cfg.limits);
+        let tau = if guarded {
+            if newly {
+                tracing::warn!(
+                    "speed guard: the end effector at {:.3} m/s near the perceived foot (above {:.2}); braking",
+                    obs.ee_vel.norm(),
+                    self.cfg.limits.guard_speed
+                );
+            }
+            self.hold_at = None;
+            self.brake(&obs)
+        } else {
+            tau
+        };
         let (tau, limited) = self.limit(tau);
         {
             let mut g = lock(&self.shared);
+            if guarded {
+                g.stats.guarded += 1;
+                g.stats.guard_engaged += u64::from(newly);
+            }
             if limited {
                 g.stats.limited += 1;
             }
@@ -590,6 +674,20 @@ impl Control {
             tau
         } else {
             Vector7::zeros()
+        }
+    }
+
+    /// The speed guard's brake: q̈ = −[`GUARD_DAMPING`] q̇ on the nominal model (τ = M q̈ + C q̇ + g).
+    fn brake(&mut self, obs: &Observation) -> Vector7 {
+        let k = self.model.kinematics(&obs.arm.q, &obs.arm.dq);
+        let mut tau = k.nle - k.mass * (obs.arm.dq * GUARD_DAMPING);
+        for i in self.dof..tau.len() {
+            tau[i] = 0.0;
+        }
+        if tau.iter().all(|v| v.is_finite()) {
+            tau
+        } else {
+            self.hold(obs)
         }
     }
 

@@ -163,17 +163,7 @@ impl RobotBody<'_> {
         let Some(fp) = self.foot.pose() else {
             return f64::INFINITY;
         };
-        let g = &self.info.shoe;
-        let toe = fp.translation.vector;
-        let heel = toe - fp.rotation * Vector3::x() * g.length;
-        let mut d = point_segment_distance(&obs.ee_pose.translation.vector, &toe, &heel);
-        if obs.holding {
-            let s = g.shoe_for_ee(&obs.ee_pose);
-            d = d
-                .min(point_segment_distance(&g.heel_opening(&s), &toe, &heel))
-                .min(point_segment_distance(&s.translation.vector, &toe, &heel));
-        }
-        d
+        dist_to_foot(&self.info.shoe, &fp, &obs.ee_pose, obs.holding)
     }
 
     pub(super) fn cues(&mut self, obs: &Observation, unseen: f64) -> Cues {

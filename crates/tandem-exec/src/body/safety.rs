@@ -55,6 +55,23 @@ pub(super) fn towards_foot(foot: &Pose, length: f64, p: &Vector3<f64>) -> Option
     (d >= 0.005).then(|| r / d)
 }
 
+/// Distance from the gripper at `ee` (and, when `holding`, from the held shoe's centre and heel
+/// opening) to the foot's toe-to-heel segment of the foot pose `foot`, metres: the distance the
+/// speed bound near the foot is measured with (the body's brake and monitors, and the boundary's
+/// speed guard, `tandem_ros::exec_node`).
+pub fn dist_to_foot(shoe: &tandem_sim::ShoeGeometry, foot: &Pose, ee: &Pose, holding: bool) -> f64 {
+    let toe = foot.translation.vector;
+    let heel = toe - foot.rotation * Vector3::x() * shoe.length;
+    let mut d = point_segment_distance(&ee.translation.vector, &toe, &heel);
+    if holding {
+        let s = shoe.shoe_for_ee(ee);
+        d = d
+            .min(point_segment_distance(&shoe.heel_opening(&s), &toe, &heel))
+            .min(point_segment_distance(&s.translation.vector, &toe, &heel));
+    }
+    d
+}
+
 /// Perceived distance to the foot beyond which nothing can touch the tool (the wrist sensor is
 /// tared there), metres.
 pub const FREE_DISTANCE: f64 = 0.15;
