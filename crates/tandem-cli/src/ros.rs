@@ -71,6 +71,12 @@ struct Common {
     /// Simulated-time budget, seconds.
     #[arg(long, default_value_t = 300.0)]
     max_time: f64,
+    /// Run the node's threads (its DDS threads and control loop; not the learning before) under
+    /// SCHED_FIFO at this priority, 1..=99, as ros2_control's and libfranka's control loops run:
+    /// on a loaded machine the 1 kHz loop then keeps its period. Needs CAP_SYS_NICE or an
+    /// `rtprio` limit (`/etc/security/limits.conf`); refused otherwise. Linux only.
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
 }
 
 /// Flags of `tandem ros exec`.
@@ -149,6 +155,33 @@ struct EpisodesArgs {
     /// Overwrite logs in --out.
     #[arg(long)]
     force: bool,
+    /// Both nodes under SCHED_FIFO at this priority (see `tandem ros exec --rt-priority`).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
+}
+
+/// Puts the calling thread (and the threads it starts from now on) under SCHED_FIFO at
+/// `priority` (`--rt-priority`).
+#[cfg(target_os = "linux")]
+fn realtime(priority: i32) -> Result<()> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: sched_setscheduler reads the parameter struct only; pid 0 is the calling thread.
+    let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if r != 0 {
+        let e = std::io::Error::last_os_error();
+        anyhow::bail!(
+            "--rt-priority {priority}: cannot run under SCHED_FIFO: {e} (needs CAP_SYS_NICE, or an \
+             rtprio limit of at least {priority} in /etc/security/limits.conf)"
+        );
+    }
+    Ok(())
+}
+
+#[cfg(not(target_os = "linux"))]
+fn realtime(priority: i32) -> Result<()> {
+    anyhow::bail!("--rt-priority {priority}: SCHED_FIFO is supported on Linux only")
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -249,6 +282,9 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         None => None,
     };
     catch_sigint();
+    if let Some(p) = a.common.rt_priority {
+        realtime(p)?;
+    }
     let link = DdsExecLink::new("tandem_exec", &cfg).context("ROS 2 node")?;
     eprintln!(
         "tandem_exec: domain {}, waiting for joint states on {}",
@@ -354,6 +390,9 @@ fn sim(a: SimArgs) -> Result<ExitCode> {
         None => EpisodeLog::memory(),
     };
     catch_sigint();
+    if let Some(p) = a.common.rt_priority {
+        realtime(p)?;
+    }
     let mut link = DdsRobotLink::new("tandem_sim", &cfg).context("ROS 2 node")?;
     // The clock starts when the executive listens (a user does not wait for a robot that is off).
     let t0 = Instant::now();
@@ -411,6 +450,7 @@ fn two_processes(
     seed: u64,
     domain: u16,
     lockstep: bool,
+    rt_priority: Option<i32>,
     out: &Path,
     force: bool,
 ) -> Result<(SimOutcome, bool, Option<ExecReport>)> {
@@ -422,6 +462,10 @@ fn two_processes(
     ];
     if lockstep {
         common.push("--lockstep".into());
+    }
+    if let Some(p) = rt_priority {
+        common.push("--rt-priority".into());
+        common.push(p.to_string());
     }
     let force_flag: &[&str] = if force { &["--force"] } else { &[] };
     let sim_log = out.join(format!("sim-{seed}.jsonl"));
@@ -518,8 +562,15 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         let inproc = tandem_exec::system::run_scenario(&lib, &inproc_sc, seed, None)?;
         // Domains 200..232 (the tests' are 100..200), two per run, alternating per seed.
         let domain = 200 + (std::process::id() as u16 % 16) * 2 + (i % 2) as u16;
-        let (o, exec_ok, report) =
-            two_processes(&exe, seed, domain, !a.real_time, &a.out, a.force)?;
+        let (o, exec_ok, report) = two_processes(
+            &exe,
+            seed,
+            domain,
+            !a.real_time,
+            a.rt_priority,
+            &a.out,
+            a.force,
+        )?;
         in_fit += usize::from(inproc.summary.fitted);
         two_fit += usize::from(o.evaluation.fitted);
         viol += o.evaluation.violations;

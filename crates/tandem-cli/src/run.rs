@@ -105,8 +105,9 @@ pub fn open_bag(
         tandem_control::Robot::from_spec(robot).with_context(|| format!("--robot {robot}"))?;
     let opts = tandem_ros::record::RecorderOptions::from_config(&cfg);
     let dt = tandem_sim::WorldConfig::default().dt;
-    tandem_ros::record::BagRecording::create(path, force, &cfg, &robot, &opts, dt)
-        .with_context(|| format!("--bag {}", path.display()))
+    let rec = tandem_ros::record::EpisodeRecorder::create(path, force, &cfg, &robot, &opts)
+        .with_context(|| format!("--bag {}", path.display()))?;
+    Ok(tandem_ros::record::BagRecording::new(rec, dt))
 }
 
 /// Reads a user file (`None`: it does not exist yet, a new person).

@@ -541,6 +541,11 @@ fn bad_input_to_the_nodes_is_refused_with_the_file_named() {
             "[rates]\njoint_states = -100.0\n",
             &["rates.joint_states", "a rate in (0, 10000] Hz"][..],
         ),
+        (
+            "guard.toml",
+            "[limits]\nguard_speed = 5.0\n",
+            &["limits.guard_speed", "a speed in (0, 2] m/s"][..],
+        ),
     ] {
         d.write(name, toml);
         for node in ["exec", "sim"] {
@@ -557,6 +562,19 @@ fn bad_input_to_the_nodes_is_refused_with_the_file_named() {
                     "ros {node} --config {name}: {n:?} not in {err}"
                 );
             }
+        }
+    }
+
+    // A real-time priority out of SCHED_FIFO's range.
+    for node in ["exec", "sim"] {
+        for p in ["0", "100", "high"] {
+            let (code, _, err) = tandem(
+                &d.0,
+                &["ros", node, "--rt-priority", p, "--domain", &domain],
+                limit,
+            );
+            assert_eq!(code, Some(2), "ros {node} --rt-priority {p}: {err}");
+            assert!(err.contains("--rt-priority"), "{err}");
         }
     }
 

@@ -529,18 +529,10 @@ fn lock(m: &std::sync::Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared> {
 }
 
 impl BagRecording {
-    /// Creates the bag (see [`EpisodeRecorder::create`]); `dt` is the control period (the LQT
-    /// reference's step).
-    pub fn create(
-        path: &Path,
-        force: bool,
-        cfg: &RosConfig,
-        robot: &Robot,
-        opts: &RecorderOptions,
-        dt: f64,
-    ) -> Result<BagRecording, BagError> {
-        let rec = EpisodeRecorder::create(path, force, cfg, robot, opts)?;
-        Ok(BagRecording {
+    /// Records through `rec` (made by [`EpisodeRecorder::create`]); `dt` is the control period
+    /// (the LQT reference's step).
+    pub fn new(rec: EpisodeRecorder, dt: f64) -> BagRecording {
+        BagRecording {
             inner: std::sync::Arc::new(std::sync::Mutex::new(Shared {
                 rec: Some(rec),
                 error: None,
@@ -548,7 +540,7 @@ impl BagRecording {
                 status: Status::default(),
                 next_flush: 1.0,
             })),
-        })
+        }
     }
 
     /// The control loop's side.

@@ -175,6 +175,22 @@ pub fn run_sim_node(
         }
         None
     };
+    // Receives one message within `wait` and handles it: whether one came, or why the episode
+    // is over.
+    let recv_one = |link: &mut dyn RobotLink,
+                    wait: Duration,
+                    sim: &mut SimRobot,
+                    tau: &mut Option<(Vector7, Instant)>,
+                    fresh: &mut bool,
+                    gripper: &mut GripperCommand|
+     -> Result<bool, String> {
+        match link.recv(wait) {
+            Ok(Some(m)) => handle(m, sim, tau, fresh, gripper).map_or(Ok(true), Err),
+            Ok(None) => Ok(false),
+            Err(LinkError::Closed) => Err("the link closed".into()),
+            Err(e) => Err(format!("the link failed: {e}")),
+        }
+    };
     'episode: loop {
         if let Some((_, at)) = tau
             && at.elapsed() > opts.executive_timeout
@@ -195,20 +211,18 @@ pub fn run_sim_node(
         }
         // Everything that has arrived.
         loop {
-            match link.recv(Duration::ZERO) {
-                Ok(Some(m)) => {
-                    if let Some(why) = handle(m, &mut sim, &mut tau, &mut fresh_cmd, &mut gripper) {
-                        ended_by = why;
-                        break 'episode;
-                    }
-                }
-                Ok(None) => break,
-                Err(LinkError::Closed) => {
-                    ended_by = "the link closed".into();
-                    break 'episode;
-                }
-                Err(e) => {
-                    ended_by = format!("the link failed: {e}");
+            match recv_one(
+                link,
+                Duration::ZERO,
+                &mut sim,
+                &mut tau,
+                &mut fresh_cmd,
+                &mut gripper,
+            ) {
+                Ok(true) => {}
+                Ok(false) => break,
+                Err(why) => {
+                    ended_by = why;
                     break 'episode;
                 }
             }
@@ -217,24 +231,12 @@ pub fn run_sim_node(
         if opts.lockstep && k > 0 {
             let t0 = Instant::now();
             while !fresh_cmd && t0.elapsed() < opts.lockstep_timeout {
-                match link.recv(Duration::from_millis(1)) {
-                    Ok(Some(m)) => {
-                        if let Some(why) =
-                            handle(m, &mut sim, &mut tau, &mut fresh_cmd, &mut gripper)
-                        {
-                            ended_by = why;
-                            break 'episode;
-                        }
-                    }
-                    Ok(None) => {}
-                    Err(LinkError::Closed) => {
-                        ended_by = "the link closed".into();
-                        break 'episode;
-                    }
-                    Err(e) => {
-                        ended_by = format!("the link failed: {e}");
-                        break 'episode;
-                    }
+                let wait = Duration::from_millis(1);
+                if let Err(why) =
+                    recv_one(link, wait, &mut sim, &mut tau, &mut fresh_cmd, &mut gripper)
+                {
+                    ended_by = why;
+                    break 'episode;
                 }
                 if interrupt.load(Ordering::Relaxed) {
                     break;

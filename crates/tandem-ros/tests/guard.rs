@@ -45,10 +45,7 @@ fn run(guard_distance: f64) -> Run {
     let mut arm = ArmSim::new(robot.clone(), robot.home, 1e-3).expect("the arm");
     // The foot lies where the gripper starts, along the base's x axis (toe at the gripper).
     let ee0 = arm.kinematics().pose;
-    let foot = tandem_sim::Pose::from_parts(
-        ee0.translation,
-        nalgebra::UnitQuaternion::identity(),
-    );
+    let foot = tandem_sim::Pose::from_parts(ee0.translation, nalgebra::UnitQuaternion::identity());
     let joint_state = |arm: &ArmSim, t: f64| JointState {
         header: Header::at(t, "base_link"),
         name: joint_names(&robot),

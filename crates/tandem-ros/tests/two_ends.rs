@@ -28,10 +28,25 @@ fn world(seed: u64) -> World {
     tandem_exec::system::scenario_world(&Scenario::default(), seed).unwrap()
 }
 
+/// The configuration of a lockstep run: the watchdog at the floor `tandem ros` gives it in
+/// lockstep (1 s): a tick's round trip includes both threads' scheduling, which a virtual
+/// machine's host can stall for tens of milliseconds (measured here: `vmstat`'s `st` at 50-77 %,
+/// gaps of 55-79 ms), and lockstep has no deadline to keep.
+fn lockstep_config() -> RosConfig {
+    let mut cfg = RosConfig::default();
+    cfg.watchdog.joint_states_ms = 1000.0;
+    cfg.watchdog.wrench_ms = 1000.0;
+    cfg
+}
+
+/// The watchdog of the silent-robot test, ms: above the scheduling stalls of a loaded virtual
+/// machine, so that only the robot's silence trips it.
+const SILENT_WATCHDOG_MS: f64 = 300.0;
+
 #[test]
 fn the_executive_fits_the_shoe_through_messages_alone() {
     let lib = lib();
-    let cfg = RosConfig::default();
+    let cfg = lockstep_config();
     let (exec_end, mut robot_end) = memory_pair();
     let sim_cfg = cfg.clone();
     let robot = std::thread::spawn(move || {
@@ -125,7 +140,9 @@ impl RobotLink for Dies {
 #[test]
 fn a_silent_robot_halts_the_executive_within_the_watchdog() {
     let lib = lib();
-    let cfg = RosConfig::default();
+    let mut cfg = RosConfig::default();
+    cfg.watchdog.joint_states_ms = SILENT_WATCHDOG_MS;
+    cfg.watchdog.wrench_ms = 2.0 * SILENT_WATCHDOG_MS;
     let (exec_end, robot_end) = memory_pair();
     let sim_cfg = cfg.clone();
     let stop = Arc::new(AtomicBool::new(false));
@@ -168,7 +185,7 @@ fn a_silent_robot_halts_the_executive_within_the_watchdog() {
         panic!("the log ends with the episode's end: {end:?}");
     };
     assert!(detail.contains("robot silent for"), "{detail}");
-    // The silence was noticed within the watchdog (50 ms) and a tick or two.
+    // The silence was noticed after the watchdog's time, within a few ticks' scheduling.
     let trip = out
         .log
         .iter()
@@ -186,7 +203,10 @@ fn a_silent_robot_halts_the_executive_within_the_watchdog() {
         .unwrap()
         .parse()
         .unwrap();
-    assert!((50.0..80.0).contains(&ms), "{trip}");
+    assert!(
+        (SILENT_WATCHDOG_MS..SILENT_WATCHDOG_MS + 100.0).contains(&ms),
+        "{trip}"
+    );
     assert!(
         (out.summary.sim_time - 3.0).abs() < 0.05,
         "{}",
