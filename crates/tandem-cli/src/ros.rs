@@ -100,7 +100,7 @@ struct ExecArgs {
     #[arg(long)]
     quiet: bool,
     /// Print the summary as one JSON line (`{"summary": ..., "control_loop": ...}`) instead of
-    /// text (with --quiet: nothing else on stdout).
+    /// text, and no narration: nothing else on stdout.
     #[arg(long)]
     json: bool,
     /// Record the episode as a rosbag2 MCAP bag (what the executive sensed and sent; complete
@@ -184,6 +184,25 @@ fn realtime(priority: i32) -> Result<()> {
     anyhow::bail!("--rt-priority {priority}: SCHED_FIFO is supported on Linux only")
 }
 
+/// Checks up front (before anything is learned or created) that `--rt-priority` can be had:
+/// switches to it and back to the normal policy.
+fn check_realtime(priority: Option<i32>) -> Result<()> {
+    let Some(p) = priority else { return Ok(()) };
+    realtime(p)?;
+    #[cfg(target_os = "linux")]
+    {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: as in `realtime`.
+        if unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) } != 0 {
+            anyhow::bail!(
+                "--rt-priority {p}: cannot return to the normal policy: {}",
+                std::io::Error::last_os_error()
+            );
+        }
+    }
+    Ok(())
+}
+
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 /// SIGINT sets [`INTERRUPTED`]: the nodes end their episode cleanly (log, bag, exit code 130).
@@ -250,6 +269,7 @@ const LOCKSTEP_WATCHDOG_MS: f64 = 1000.0;
 fn exec(a: ExecArgs) -> Result<ExitCode> {
     let user: UserModel = a.user.parse().context("--user")?;
     let mut cfg = config(&a.common, a.max_input_bytes)?;
+    check_realtime(a.common.rt_priority)?;
     if a.common.lockstep {
         let w = &mut cfg.watchdog;
         w.joint_states_ms = w.joint_states_ms.max(LOCKSTEP_WATCHDOG_MS);
@@ -266,7 +286,7 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     let lib = crate::run::load_library(a.models.clone(), a.max_input_bytes)?;
     let mut log = create_log(a.log.as_deref(), a.common.seed, a.force)?;
     let log_path = log.path().map(Path::to_path_buf);
-    if !a.quiet {
+    if !a.quiet && !a.json {
         log = log.with_listener(|l| {
             if let Some(s) = narrate(l) {
                 println!("{s}");
@@ -373,6 +393,7 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
 fn sim(a: SimArgs) -> Result<ExitCode> {
     let user: UserModel = a.user.parse().context("--user")?;
     let cfg = config(&a.common, a.max_input_bytes)?;
+    check_realtime(a.common.rt_priority)?;
     if !(a.wait.is_finite() && a.wait >= 0.0) {
         anyhow::bail!("--wait: a time in seconds ≥ 0, not {}", a.wait);
     }
@@ -443,6 +464,39 @@ struct ExecReport {
 /// `executive_timeout` is 3 s once the executive had commanded) before it is stopped.
 const SIM_END_GRACE: Duration = Duration::from_secs(10);
 
+/// A node's process, killed (and waited for) if it is still running when dropped: an early return
+/// never leaves one behind.
+struct Node(Option<std::process::Child>);
+
+impl Node {
+    fn child(&mut self) -> &mut std::process::Child {
+        self.0.as_mut().expect("a node is taken only at the end")
+    }
+
+    /// Asks the node to end cleanly (SIGINT; elsewhere than Linux: kills it).
+    fn interrupt(&mut self) {
+        let c = self.child();
+        #[cfg(target_os = "linux")]
+        // SAFETY: sends a signal to our own child's pid.
+        unsafe {
+            libc::kill(c.id() as libc::pid_t, libc::SIGINT);
+        }
+        #[cfg(not(target_os = "linux"))]
+        let _ = c.kill();
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.0
+            && c.try_wait().ok().flatten().is_none()
+        {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
 /// One two-process episode: the robot node and the executive node on a domain of their own.
 /// Each node's stderr goes to `<node>-<seed>.err` in `out`.
 fn two_processes(
@@ -470,54 +524,59 @@ fn two_processes(
     let force_flag: &[&str] = if force { &["--force"] } else { &[] };
     let sim_log = out.join(format!("sim-{seed}.jsonl"));
     let exec_log = out.join(format!("exec-{seed}.jsonl"));
+    let err_path = |node: &str| out.join(format!("{node}-{seed}.err"));
     let err_file = |node: &str| -> Result<std::fs::File> {
-        let p = out.join(format!("{node}-{seed}.err"));
+        let p = err_path(node);
         std::fs::File::create(&p).with_context(|| format!("{}", p.display()))
     };
-    let mut sim = std::process::Command::new(exe)
-        .args(["ros", "sim"])
-        .args(&common)
-        .arg("--log")
-        .arg(&sim_log)
-        .args(force_flag)
-        .stdout(std::process::Stdio::piped())
-        .stderr(err_file("sim")?)
-        .spawn()
-        .context("starting the robot node")?;
+    let (sim_err, exec_err) = (err_file("sim")?, err_file("exec")?);
+    let mut sim = Node(Some(
+        std::process::Command::new(exe)
+            .args(["ros", "sim"])
+            .args(&common)
+            .arg("--log")
+            .arg(&sim_log)
+            .args(force_flag)
+            .stdout(std::process::Stdio::piped())
+            .stderr(sim_err)
+            .spawn()
+            .context("starting the robot node")?,
+    ));
     let exec = std::process::Command::new(exe)
         .args(["ros", "exec", "--quiet", "--json"])
         .args(&common)
         .arg("--log")
         .arg(&exec_log)
         .args(force_flag)
-        .stderr(err_file("exec")?)
-        .output();
-    let exec = match exec {
-        Ok(e) => e,
-        Err(e) => {
-            let _ = sim.kill();
-            let _ = sim.wait();
-            return Err(anyhow::Error::new(e).context("running the executive node"));
-        }
-    };
+        .stderr(exec_err)
+        .output()
+        .context("running the executive node")?;
     // The robot node ends by itself once the executive has gone (after its executive timeout);
-    // one whose executive never commanded would wait for it to its time budget.
+    // one whose executive never commanded would wait for it to its time budget: it is
+    // interrupted (SIGINT: it ends cleanly, with its log and verdict), and killed if that fails.
     let t0 = Instant::now();
-    while sim.try_wait().context("the robot node")?.is_none() {
-        if t0.elapsed() > SIM_END_GRACE {
-            let _ = sim.kill();
-            let _ = sim.wait();
-            anyhow::bail!(
-                "seed {seed}: the executive node exited ({}) and the robot node had not ended {} s \
-                 later (stopped); see {} and {}",
-                exec.status,
+    let mut interrupted = false;
+    while sim.child().try_wait().context("the robot node")?.is_none() {
+        if t0.elapsed() > SIM_END_GRACE && !interrupted {
+            eprintln!(
+                "seed {seed}: the robot node had not ended {} s after the executive exited ({}); \
+                 interrupting it (see {})",
                 SIM_END_GRACE.as_secs(),
-                out.join(format!("exec-{seed}.err")).display(),
-                out.join(format!("sim-{seed}.err")).display()
+                exec.status,
+                err_path("exec").display()
+            );
+            sim.interrupt();
+            interrupted = true;
+        }
+        if t0.elapsed() > SIM_END_GRACE + SIM_END_GRACE {
+            anyhow::bail!(
+                "seed {seed}: the robot node did not end after SIGINT either (killed); see {}",
+                err_path("sim").display()
             );
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+    let sim = sim.0.take().context("the robot node")?;
     let sim = sim.wait_with_output().context("the robot node")?;
     let text = String::from_utf8_lossy(&sim.stdout);
     let line = text.lines().last().unwrap_or_default();
@@ -543,6 +602,7 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
         .checked_add(a.episodes)
         .context("--seed + --episodes overflows")?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    check_realtime(a.rt_priority)?;
     let exe = std::env::current_exe().context("the tandem binary")?;
     // The in-process figure of the same seeds, with the same defaults as the nodes.
     let lib = crate::run::load_library(None, crate::files::DEFAULT_MAX_INPUT_BYTES)?;

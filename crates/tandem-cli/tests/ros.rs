@@ -546,6 +546,11 @@ fn bad_input_to_the_nodes_is_refused_with_the_file_named() {
             "[limits]\nguard_speed = 5.0\n",
             &["limits.guard_speed", "a speed in (0, 2] m/s"][..],
         ),
+        (
+            "distance.toml",
+            "[limits]\nguard_distance = -1.0\n",
+            &["limits.guard_distance", "a distance in [0, 2] m"][..],
+        ),
     ] {
         d.write(name, toml);
         for node in ["exec", "sim"] {

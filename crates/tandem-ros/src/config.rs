@@ -165,10 +165,12 @@ pub struct Limits {
     pub max_torque_step: f64,
     /// The speed guard: the control thread brakes the arm (in place of the executive's torques)
     /// when the end effector, from the joint state on the nominal model, moves faster than this
-    /// near the perceived foot, m/s. Between the executive's monitor trip (0.36 m/s) and the
-    /// safety bound (0.40 m/s).
+    /// near the perceived foot, m/s. The default (0.38) sits between the executive's monitor
+    /// trip (0.36 m/s) and the safety bound (0.40 m/s).
     pub guard_speed: f64,
-    /// ... within this distance of the perceived foot (as the body measures it), metres.
+    /// The speed guard's distance: `guard_speed` applies within this distance of the perceived
+    /// foot (as the body measures it), metres; 0 leaves only the guard's bound anywhere
+    /// (`exec_node::GUARD_FAR_SPEED`).
     pub guard_distance: f64,
 }
 
@@ -288,7 +290,7 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "limits.guard_distance",
-        "... within this distance of the perceived foot, m",
+        "the guard speed applies within this distance of the perceived foot, m (0: nowhere)",
     ),
 ];
 

@@ -29,7 +29,10 @@
 //! [`tandem_exec::body::BRAKE_RELEASE`] of the guard speed, not before
 //! [`tandem_exec::body::BRAKE_MIN_ENGAGED`]). The body brakes earlier (its monitor trips at
 //! 0.36 m/s); the guard is for when the executive's brake cannot act in time: its commands late,
-//! computed from stale states, or dropped (measured: with the host taking CPU from the nodes, the
+//! computed from stale states, or dropped. The foot is the last one the camera gave, however old;
+//! until one has been seen, only the bound anywhere ([`GUARD_FAR_SPEED`]) applies. The guard runs
+//! in the executive's process: when that process itself is starved of CPU, the robot's own
+//! driver (its hold on a stale command stream) is what acts (measured: with the host taking CPU from the nodes, the
 //! arm alternating between late commands and holds passed the 0.40 m/s bound by 1 %).
 //!
 //! The watchdog: no joint state for `watchdog.joint_states_ms` (or no wrench for
@@ -76,7 +79,9 @@ pub struct LoopStats {
     /// Commands of the executive that came after their tick's deadline (dropped; the hold went
     /// instead).
     pub late: u64,
-    /// Ticks on which the speed guard braked the arm in place of any other command.
+    /// Ticks on which the speed guard braked the arm in place of any other command (a subset of
+    /// `commanded` + `held`: the tick is counted by the command that came, or the hold, which
+    /// the brake then replaced).
     pub guarded: u64,
     /// Times the speed guard engaged.
     pub guard_engaged: u64,
@@ -86,6 +91,10 @@ pub struct LoopStats {
 /// (computed-torque damping, so every joint slows at the same rate and the end-effector velocity
 /// J q̇ falls with them, in about 1/k).
 pub const GUARD_DAMPING: f64 = 30.0;
+
+/// The speed guard also brakes above this end-effector speed anywhere, m/s (the body's brake's
+/// bound far from the foot); it is the only bound while no foot has been perceived.
+pub const GUARD_FAR_SPEED: f64 = 0.6;
 
 /// The overrun guard's window, ticks.
 pub const OVERRUN_WINDOW: u32 = 100;
@@ -403,15 +412,17 @@ impl Guard {
         let near = self.foot.is_some_and(|f| {
             tandem_exec::body::dist_to_foot(info, &f, &obs.ee_pose, obs.holding) < l.guard_distance
         });
-        let engage = near && v > l.guard_speed;
+        let engage = (near && v > l.guard_speed) || v > GUARD_FAR_SPEED;
         let newly = engage && self.engaged_at.is_none();
         if newly {
             self.engaged_at = Some(obs.t);
         }
+        // Released on speed, not before BRAKE_MIN_ENGAGED of the robot's time (or at once if
+        // its stamps went backwards: a latch that never releases would lock the executive out).
+        let bound = if near { l.guard_speed } else { GUARD_FAR_SPEED };
         if let Some(t0) = self.engaged_at
-            && !engage
-            && v < tandem_exec::body::BRAKE_RELEASE * l.guard_speed
-            && obs.t - t0 >= tandem_exec::body::BRAKE_MIN_ENGAGED
+            && v < tandem_exec::body::BRAKE_RELEASE * bound
+            && (obs.t - t0 >= tandem_exec::body::BRAKE_MIN_ENGAGED || obs.t < t0)
         {
             self.engaged_at = None;
         }
@@ -617,7 +628,13 @@ impl Control {
         } else {
             tau
         };
-        let (tau, limited) = self.limit(tau);
+        // The brake has its own clipping (never the gravity compensation) and is not
+        // rate-limited: it must take over at once.
+        let (tau, limited) = if guarded {
+            (tau, false)
+        } else {
+            self.limit(tau)
+        };
         {
             let mut g = lock(&self.shared);
             if guarded {
@@ -678,9 +695,18 @@ impl Control {
     }
 
     /// The speed guard's brake: q̈ = −[`GUARD_DAMPING`] q̇ on the nominal model (τ = M q̈ + C q̇ + g).
+    /// Per joint only the damping part is clipped, so that the torque stays within the
+    /// `limits.torque_fraction` share of the effort limit without ever cutting C q̇ + g (a
+    /// clipped shoulder would let the arm fall).
     fn brake(&mut self, obs: &Observation) -> Vector7 {
         let k = self.model.kinematics(&obs.arm.q, &obs.arm.dq);
-        let mut tau = k.nle - k.mass * (obs.arm.dq * GUARD_DAMPING);
+        let damp = -(k.mass * (obs.arm.dq * GUARD_DAMPING));
+        let mut tau = k.nle;
+        for i in 0..self.dof {
+            let m = self.cfg.limits.torque_fraction * self.tau_max[i];
+            let (lo, hi) = ((-m - k.nle[i]).min(0.0), (m - k.nle[i]).max(0.0));
+            tau[i] += damp[i].clamp(lo, hi);
+        }
         for i in self.dof..tau.len() {
             tau[i] = 0.0;
         }

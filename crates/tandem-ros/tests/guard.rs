@@ -6,7 +6,10 @@
 //! integrated at 1 kHz) publishes its joint states and a foot pose at the camera's rate, and
 //! applies the torques it receives; a thread plays an executive that accelerates the base joint
 //! at a constant rate (the end effector gains about 2 m/s per second). With the guard's distance
-//! set to 0 (no guard) the same run passes the bound, so the test can fail.
+//! set to 0 (only its bound anywhere, 0.6 m/s, is left) or with no foot ever perceived, the same
+//! run passes the bound near the foot, so the test can fail.
+//!
+//! `cargo test -p tandem-ros --test guard -- --nocapture` prints the peak speeds.
 
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
@@ -33,7 +36,7 @@ struct Run {
     stats: LoopStats,
 }
 
-fn run(guard_distance: f64) -> Run {
+fn run(guard_distance: f64, foot_seen: bool) -> Run {
     let robot = Robot::panda();
     let n = robot.dof();
     let mut cfg = RosConfig::default();
@@ -70,7 +73,9 @@ fn run(guard_distance: f64) -> Run {
         },
     };
     let (exec_end, mut robot_end) = memory_pair();
-    robot_end.send(ToExec::Foot(foot_msg(0.001))).unwrap();
+    if foot_seen {
+        robot_end.send(ToExec::Foot(foot_msg(0.001))).unwrap();
+    }
     robot_end
         .send(ToExec::JointState(joint_state(&arm, 0.001)))
         .unwrap();
@@ -112,7 +117,7 @@ fn run(guard_distance: f64) -> Run {
             max_speed_near = max_speed_near.max(v);
         }
         let time = 0.002 + k as f64 * 1e-3;
-        if k % 33 == 0 {
+        if foot_seen && k % 33 == 0 {
             robot_end.send(ToExec::Foot(foot_msg(time))).unwrap();
         }
         robot_end
@@ -121,7 +126,7 @@ fn run(guard_distance: f64) -> Run {
     }
     let stats = exec.join().expect("the executive thread");
     eprintln!(
-        "guard distance {guard_distance} m: {max_speed_near:.4} m/s at most near the foot; {stats:?}"
+        "guard distance {guard_distance} m, foot seen {foot_seen}: {max_speed_near:.4} m/s at most near the foot; {stats:?}"
     );
     Run {
         max_speed_near,
@@ -131,9 +136,13 @@ fn run(guard_distance: f64) -> Run {
 
 #[test]
 fn an_executive_accelerating_near_the_foot_is_braked_below_the_bound() {
-    let guarded = run(RosConfig::default().limits.guard_distance);
+    let guarded = run(RosConfig::default().limits.guard_distance, true);
     let s = guarded.stats;
-    assert!(s.guard_engaged >= 1 && s.guarded > 0, "{s:?}");
+    // The executive keeps accelerating: the guard brakes, releases, and brakes again; each
+    // time for at least its 50 ms latch (but the last, cut by the end of the run).
+    assert!(s.guard_engaged >= 2, "{s:?}");
+    assert!(s.guarded >= 50 * (s.guard_engaged - 1), "{s:?}");
+    assert!(s.guarded < TICKS as u64 / 2, "the guard released: {s:?}");
     assert!(
         guarded.max_speed_near < 0.40,
         "guarded: {:.3} m/s near the foot ({s:?})",
@@ -149,11 +158,22 @@ fn an_executive_accelerating_near_the_foot_is_braked_below_the_bound() {
 
 #[test]
 fn without_the_guard_the_same_executive_passes_the_bound() {
-    let free = run(0.0);
-    assert_eq!(free.stats.guarded, 0, "{:?}", free.stats);
-    assert!(
-        free.max_speed_near > 0.40,
-        "the run must pass the bound without the guard: {:.3} m/s",
-        free.max_speed_near
-    );
+    for (distance, seen) in [
+        (0.0, true),
+        (RosConfig::default().limits.guard_distance, false),
+    ] {
+        let free = run(distance, seen);
+        assert!(
+            free.max_speed_near > 0.40,
+            "the run must pass the bound near the foot without the guard's bound there: {:.3} \
+             m/s (distance {distance}, foot seen {seen})",
+            free.max_speed_near
+        );
+        // The bound anywhere still holds.
+        assert!(
+            free.max_speed_near < tandem_ros::exec_node::GUARD_FAR_SPEED + 0.02,
+            "{:.3} m/s",
+            free.max_speed_near
+        );
+    }
 }

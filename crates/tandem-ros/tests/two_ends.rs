@@ -104,6 +104,9 @@ fn the_executive_fits_the_shoe_through_messages_alone() {
         out.stats
     );
     assert_eq!(out.stats.bad_messages, 0);
+    // The speed guard never brakes a sound episode (the body's own brake and limiter act first;
+    // a held shoe at the foot is near, not fast).
+    assert_eq!(out.stats.guarded, 0, "{:?}", out.stats);
     // The user's reactions are in the robot's (evaluator's) log, never in the executive's.
     assert!(!out.log.iter().any(|l| matches!(
         l.record,
