@@ -13,6 +13,7 @@ mod plan;
 mod report;
 mod ros;
 mod run;
+mod task;
 
 /// tandem: symbolic planning joined with learned motion primitives for assistive dressing
 /// (Canal, Pignat, Alenyà, Calinon, Torras, ICRA 2018).
@@ -25,7 +26,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run shoe-fitting episodes in the simulated world (the main job).
+    /// Run episodes of a task (shoe fitting by default) in the simulated world (the main job).
     Run(run::RunArgs),
     /// Reproduce the paper's experiments (recovery, ask, speed).
     Experiment(experiment::ExperimentArgs),
@@ -41,6 +42,8 @@ enum Command {
     Ros(ros::RosArgs),
     /// Inspect rosbag2 MCAP bags (`info`: topics, types, counts, duration).
     Bag(bag::BagArgs),
+    /// Task packages: `new NAME` writes a commented skeleton, `check DIR` validates one.
+    Task(task::TaskArgs),
 }
 
 /// Restores the default action of SIGPIPE, so that `tandem ... | head` ends quietly when the reader
@@ -81,6 +84,7 @@ fn main() -> std::process::ExitCode {
         Command::Calibrate(a) => calibrate::main(a),
         Command::Ros(a) => ros::main(a),
         Command::Bag(a) => bag::main(a),
+        Command::Task(a) => task::main(a),
     };
     match result {
         Ok(code) => code,

@@ -91,6 +91,10 @@ pub struct RunArgs {
     /// --force.
     #[arg(long, value_name = "FILE.mcap")]
     bag: Option<PathBuf>,
+    /// Run the task package in this folder (task.toml, domain, problems; `tandem task check
+    /// DIR`) instead of the embedded shoe package.
+    #[arg(long, value_name = "DIR")]
+    task: Option<PathBuf>,
 }
 
 /// Creates the `--bag` recording of an episode on `robot` (ROS topics and frames: the defaults of
@@ -217,8 +221,22 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             files::refuse_existing(p, args.force, flag)?;
         }
     }
+    // A bad task package is reported before anything is learned or written.
+    let task = match &args.task {
+        Some(dir) => {
+            if adapt || args.calibration.is_some() {
+                anyhow::bail!(
+                    "--task: --adapt and --calibration plan with the embedded shoe package's profiles; not supported with another package (yet)"
+                );
+            }
+            std::sync::Arc::new(crate::task::load(dir)?)
+        }
+        None => tandem_exec::task::TaskPackage::shoe(),
+    };
     let lib = load_library(args.models.clone(), args.max_input_bytes)?;
+    crate::task::check_models(&task, &lib)?;
     let sc = Scenario {
+        task,
         label: "run".into(),
         user_model: user,
         user_true,

@@ -18,11 +18,11 @@ fn root() -> PathBuf {
 }
 
 fn shoe_domain() -> PathBuf {
-    root().join("domains/shoe-fitting/domain.ppddl")
+    root().join("tasks/shoe/domain.ppddl")
 }
 
 fn shoe_problem() -> PathBuf {
-    root().join("domains/shoe-fitting/problems/slow-informative.ppddl")
+    root().join("tasks/shoe/problems/slow-informative.ppddl")
 }
 
 /// What one invocation gave.

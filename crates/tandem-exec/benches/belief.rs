@@ -29,7 +29,7 @@ fn case(choice: Choice) -> Case {
     };
     let mut planner = AdaptivePlanner::new(UserBelief::uniform(), cfg, 1).expect("planner");
     let task = planner.task().clone();
-    let fm = FactMap::new(&task).expect("facts");
+    let fm = FactMap::new(&task, &tandem_exec::task::TaskPackage::shoe()).expect("facts");
     let action = task
         .actions
         .iter()
@@ -43,14 +43,11 @@ fn case(choice: Choice) -> Case {
         failed: true,
         ..Memory::default()
     };
-    let held = Predicates {
-        shoe_grasped: true,
-        ..Predicates::default()
-    };
-    let away = Predicates {
-        foot_away: true,
-        ..held
-    };
+    let held = Predicates::with(&tandem_exec::task::TaskPackage::shoe(), &["shoe-grasped"]);
+    let away = Predicates::with(
+        &tandem_exec::task::TaskPackage::shoe(),
+        &["shoe-grasped", "foot-away"],
+    );
     let before = fm.to_state(&held, &informed);
     let after = fm.to_state(&away, &failed);
     // Warm the values and Q-rows of the states the bench visits (the executive's first visit

@@ -419,7 +419,8 @@ impl AdaptivePlanner {
                 return Err(BeliefError::Mismatch("actions"));
             }
         }
-        let facts = FactMap::new(t0).map_err(PlannerError::from)?;
+        let facts =
+            FactMap::new(t0, &crate::task::TaskPackage::shoe()).map_err(PlannerError::from)?;
         let mut me = AdaptivePlanner {
             policies,
             facts,
@@ -872,28 +873,27 @@ mod tests {
             UserBelief::uniform(),
         );
         let task = ad.task().clone();
-        let fm = FactMap::new(&task).unwrap();
+        let fm = FactMap::new(&task, &crate::task::TaskPackage::shoe()).unwrap();
         let a = task
             .actions
             .iter()
             .position(|a| a.name == "approach_foot quick")
             .unwrap();
         let before = fm.to_state(
-            &crate::abstraction::Predicates {
-                shoe_grasped: true,
-                ..Default::default()
-            },
+            &crate::abstraction::Predicates::with(
+                &crate::task::TaskPackage::shoe(),
+                &["shoe-grasped"],
+            ),
             &crate::symbolic::Memory {
                 informed: true,
                 ..Default::default()
             },
         );
         let after = fm.to_state(
-            &crate::abstraction::Predicates {
-                shoe_grasped: true,
-                foot_away: true,
-                ..Default::default()
-            },
+            &crate::abstraction::Predicates::with(
+                &crate::task::TaskPackage::shoe(),
+                &["shoe-grasped", "foot-away"],
+            ),
             &crate::symbolic::Memory {
                 failed: true,
                 ..Default::default()
@@ -935,7 +935,7 @@ mod tests {
     fn remarks_move_the_verbosity_belief() {
         let mut ad = planner(Choice::Thompson { confident: 0.9 }, UserBelief::uniform());
         let task = ad.task().clone();
-        let fm = FactMap::new(&task).unwrap();
+        let fm = FactMap::new(&task, &crate::task::TaskPackage::shoe()).unwrap();
         let inform = task
             .actions
             .iter()

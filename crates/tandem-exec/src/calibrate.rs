@@ -57,11 +57,11 @@
 
 pub mod experiment;
 
-use crate::dispatch::{Schema, dispatch};
 use crate::log::{LOG_FORMAT_VERSION, LogLine, Record};
 use crate::outcome::successors;
 use crate::planner::{PlannerError, load_task, solve_task};
 use crate::symbolic::{FactMap, Memory};
+use crate::task::{ActionSpec, TaskPackage};
 use crate::user::UserModel;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -398,15 +398,20 @@ fn split_lines(text: &str) -> (Vec<(usize, &str)>, bool) {
     (out, complete)
 }
 
-/// The fact a motion must make true to succeed (the executive's own test, on the logged facts).
-fn intended_fact(schema: Schema) -> Option<&'static str> {
-    match schema {
-        Schema::GraspShoe => Some("(shoe-grasped)"),
-        Schema::ApproachFoot => Some("(at-foot)"),
-        Schema::InsertFoot => Some("(shoe-fitted)"),
-        Schema::ReleaseShoe => Some("(shoe-released)"),
-        _ => None,
+/// The fact a motion must make true to succeed (the executive's own test, on the logged facts:
+/// the shoe package's `achieves`).
+fn intended_fact(spec: &ActionSpec) -> Option<String> {
+    match spec {
+        ActionSpec::Motion { achieves, .. } => achieves
+            .first()
+            .map(|&i| format!("({})", TaskPackage::shoe().predicates[i].fact)),
+        ActionSpec::Say { .. } => None,
     }
+}
+
+/// The shoe package's spec of a ground action.
+fn spec_of(action: &str) -> Option<ActionSpec> {
+    TaskPackage::shoe().action_of(action).cloned()
 }
 
 /// Observations of one (action, pre-state).
@@ -436,7 +441,7 @@ struct Pending {
     action: String,
     speed: Option<String>,
     primitives: Vec<String>,
-    schema: Option<Schema>,
+    schema: Option<ActionSpec>,
 }
 
 /// Where the reader is within the current episode.
@@ -654,10 +659,7 @@ impl Calibrator {
                     action: action.clone(),
                     speed: speed.clone(),
                     primitives: primitives.clone(),
-                    schema: dispatch(action).ok().map(|d| match d {
-                        crate::dispatch::Dispatch::Motion { schema, .. }
-                        | crate::dispatch::Dispatch::Say { schema } => schema,
-                    }),
+                    schema: spec_of(action),
                 });
             }
             Record::Outcome {
@@ -683,10 +685,10 @@ impl Calibrator {
                     *cell.counts.entry(observed.clone()).or_default() += 1;
                 }
                 if let (Some(fact), Some(speed)) = (
-                    pending.schema.and_then(intended_fact),
+                    pending.schema.as_ref().and_then(intended_fact),
                     pending.speed.as_ref(),
                 ) {
-                    let ok = observed.iter().any(|f| f == fact);
+                    let ok = observed.contains(&fact);
                     for (p, sp, ll) in quality {
                         self.primitives
                             .entry((p, sp))
@@ -763,7 +765,7 @@ impl Calibrator {
     ) -> Result<Vec<Entry>, CalibrationError> {
         let k = self.prior_strength;
         let task = &acc.task;
-        let fm = FactMap::new(task).map_err(PlannerError::from)?;
+        let fm = FactMap::new(task, &TaskPackage::shoe()).map_err(PlannerError::from)?;
         let observable = |s: &State| fm.to_state(&fm.predicates(s), &Memory::default());
         // Pool: (action, observable pre-state) -> (speed, observable successor -> count, the
         // full pre-states seen).
@@ -803,10 +805,7 @@ impl Calibrator {
             let Some(a) = task.actions.iter().position(|g| g.name == *action) else {
                 continue;
             };
-            let schema = dispatch(action).ok().map(|d| match d {
-                crate::dispatch::Dispatch::Motion { schema, .. }
-                | crate::dispatch::Dispatch::Say { schema } => schema,
-            });
+            let schema = spec_of(action);
             let pooled_n: u64 = pooled.values().sum();
             let mut states: Vec<State> = memories
                 .iter()
@@ -852,13 +851,14 @@ impl Calibrator {
                             .map(|x| x.1.clone())
                             .or_else(|| fine.get(o).map(|x| x.1.clone()))
                             .unwrap_or_else(|| {
-                                let motion = schema.is_some_and(Schema::is_motion);
+                                let motion = schema.as_ref().is_some_and(ActionSpec::is_motion);
                                 let ok = schema
+                                    .as_ref()
                                     .and_then(intended_fact)
-                                    .and_then(|f| task.fact_index(f))
+                                    .and_then(|f| task.fact_index(&f))
                                     .is_none_or(|i| o.get(i));
                                 let m = fm.memory(&s).after_unpredicted(
-                                    schema == Some(Schema::Inform),
+                                    schema.as_ref().is_some_and(ActionSpec::is_inform),
                                     motion,
                                     motion && !ok,
                                 );

@@ -6,19 +6,24 @@
 //! primitives, the LQT tracker and operational-space control. The loop itself only deals with
 //! symbols, the log and the counters.
 //!
-//! Episode end: the goal `(and (shoe-fitted) (shoe-released))` observed and still holding after a
-//! settle period (`settle_time`: the user may pull the shoe off right after the fit, which the
-//! executive must see and recover from), or a clear reason ([`EndReason`]).
+//! What each action does comes from the task package (`cfg.task`, [`crate::task`]), bound once to
+//! the grounded task at the start of the episode into a per-action table: the loop has no
+//! task-specific code.
+//!
+//! Episode end: the goal (the shoe package's `(and (shoe-fitted) (shoe-released))`) observed and
+//! still holding after a settle period (`settle_time`: the user may pull the shoe off right after
+//! the fit, which the executive must see and recover from), or a clear reason ([`EndReason`]).
 
 use crate::abstraction::Predicates;
 use crate::belief::{AdaptivePlanner, Evidence};
-use crate::dispatch::{Dispatch, Primitive, Schema, dispatch};
 use crate::log::{EndReason, EpisodeLog, PredictedOutcome, Record};
 use crate::monitor::Trip;
 use crate::outcome::{compare, successors};
 use crate::stats::EpisodeSummary;
 use crate::symbolic::{FactMap, Memory, facts_of};
+use crate::task::{ActionSpec, MotionStep, Request, TaskPackage};
 use crate::user::{Speed, UserModel};
+use std::sync::Arc;
 use tandem_mdp::Policy;
 use tandem_ppddl::{State, Task};
 
@@ -37,12 +42,13 @@ pub trait Body {
     fn now(&self) -> f64;
     /// Observes the world and abstracts it to the domain's predicates (runs the hysteresis).
     fn observe(&mut self) -> Predicates;
-    /// Runs `primitives` at `speed` for the action `schema`, monitoring; logs trips and user events.
+    /// Runs the primitives of `steps` (with their gripper steps) at `speed` for the action schema
+    /// `action`, monitoring; logs trips and user events.
     fn run_motion(
         &mut self,
-        schema: Schema,
+        action: &str,
         speed: Speed,
-        primitives: &[Primitive],
+        steps: &[MotionStep],
         log: &mut EpisodeLog,
     ) -> MotionReport;
     /// Lets the world run for up to `max_wait` seconds while the arm holds still, stopping early
@@ -55,9 +61,9 @@ pub trait Body {
         done: &dyn Fn(&Predicates) -> bool,
         log: &mut EpisodeLog,
     ) -> Predicates;
-    /// Tells the user something (the simulated user hears asks and informs); returns whether it
-    /// was also spoken aloud.
-    fn utter(&mut self, schema: Schema, text: &str) -> bool;
+    /// Tells the user something (the simulated user hears asks, by what they `request`, and
+    /// informs); returns whether it was also spoken aloud.
+    fn utter(&mut self, request: Option<Request>, text: &str) -> bool;
     /// What the user said since the last call (the speech recognizer's output).
     fn heard(&mut self) -> Vec<tandem_sim::UserRemark> {
         Vec::new()
@@ -92,6 +98,8 @@ pub struct ExecConfig {
     pub settle_time: f64,
     /// After an ask, wait at most this long for the user to react, seconds.
     pub ask_wait: f64,
+    /// The task package whose action table and predicates the episode uses.
+    pub task: Arc<TaskPackage>,
 }
 
 impl Default for ExecConfig {
@@ -105,6 +113,7 @@ impl Default for ExecConfig {
             max_time: 150.0,
             settle_time: 3.0,
             ask_wait: 4.0,
+            task: TaskPackage::shoe(),
         }
     }
 }
@@ -131,14 +140,12 @@ fn nominal_plan_with(planner: &mut Planner<'_>, max_len: usize) -> Vec<usize> {
     plan
 }
 
-/// The intended effect of a motion, to tell success from failure.
-fn achieved(schema: Schema, p: &Predicates) -> bool {
-    match schema {
-        Schema::GraspShoe => p.shoe_grasped,
-        Schema::ApproachFoot => p.at_foot,
-        Schema::InsertFoot => p.shoe_fitted,
-        Schema::ReleaseShoe => p.shoe_released,
-        _ => true,
+/// Whether a motion achieved its intended effect (the package's `achieves`), to tell success
+/// from failure.
+fn achieved(spec: &ActionSpec, p: &Predicates) -> bool {
+    match spec {
+        ActionSpec::Motion { achieves, .. } => achieves.iter().all(|&i| p.get(i)),
+        ActionSpec::Say { .. } => true,
     }
 }
 
@@ -214,8 +221,9 @@ pub fn run_episode_with(
             log_version: crate::log::LOG_FORMAT_VERSION,
         },
     );
-    let facts = match FactMap::new(&task) {
-        Ok(f) => f,
+    let pkg = cfg.task.clone();
+    let (table, facts): (Vec<crate::task::BoundAction>, FactMap) = match pkg.bind(&task) {
+        Ok(b) => (b.actions, b.facts),
         Err(e) => {
             return finish(body, log, sum, EndReason::Fault, e.to_string());
         }
@@ -228,7 +236,8 @@ pub fn run_episode_with(
     let mut memory = Memory::default();
     let mut pred = body.observe();
     let mut state: State = facts.to_state(&pred, &memory);
-    let mut fitted_once = false;
+    // Every predicate observed true so far in the episode (a regrasp is a grasp after a fit).
+    let mut seen = Predicates::default();
     let end: (EndReason, String);
     loop {
         if let Some(why) = body.halted() {
@@ -244,10 +253,11 @@ pub fn run_episode_with(
         }
         if task.is_goal(&state) {
             // Watch for a pull-off before declaring success.
+            let mem = memory;
             let p = body.wait_until(
                 cfg.settle_time,
                 cfg.settle_time,
-                &|p| p.shoe_fitted && p.shoe_released,
+                &|p| task.is_goal(&facts.to_state(p, &mem)),
                 log,
             );
             let after = facts.to_state(&p, &memory);
@@ -315,21 +325,20 @@ pub fn run_episode_with(
         };
         let name = task.actions[a].name.clone();
         let predicted = successors(policy.task(), a, &state);
-        let d = match dispatch(&name) {
-            Ok(d) => d,
-            Err(e) => {
-                end = (EndReason::Fault, e.to_string());
-                break;
-            }
+        let Some(bound) = table.get(a) else {
+            end = (
+                EndReason::Fault,
+                format!("the action table has no action {a} ({name})"),
+            );
+            break;
         };
-        let (schema, speed, prims) = match &d {
-            Dispatch::Motion {
-                schema,
-                speed,
-                primitives,
-            } => (*schema, Some(*speed), primitives.clone()),
-            Dispatch::Say { schema } => (*schema, None, Vec::new()),
+        let (spec, speed) = (&bound.spec, bound.speed);
+        let prims: Vec<crate::dispatch::Primitive> = match spec {
+            ActionSpec::Motion { steps, .. } => steps.iter().map(|s| s.primitive).collect(),
+            ActionSpec::Say { .. } => Vec::new(),
         };
+        let is_motion = spec.is_motion();
+        let is_inform = spec.is_inform();
         log.push(
             body.now(),
             Record::Action {
@@ -350,23 +359,39 @@ pub fn run_episode_with(
         let t0 = body.now();
         let mut trip = None;
         let mut fault = None;
-        match (schema, speed) {
-            (s, Some(sp)) if s.is_motion() => {
+        match (spec, speed) {
+            (
+                ActionSpec::Motion {
+                    steps,
+                    regrasp_after,
+                    ..
+                },
+                Some(sp),
+            ) => {
                 sum.motions += 1;
                 sum.count_speed(sp);
-                if s == Schema::GraspShoe && fitted_once {
+                if regrasp_after.is_some_and(|i| seen.get(i)) {
                     sum.regrasps += 1;
                 }
-                let r = body.run_motion(s, sp, &prims, log);
+                let r = body.run_motion(&bound.schema, sp, steps, log);
                 if r.trip.is_some() {
                     sum.trips += 1;
                 }
                 trip = r.trip;
                 fault = r.fault;
             }
-            _ => {
-                let text = match schema {
-                    Schema::Inform => {
+            (
+                ActionSpec::Say {
+                    text: own_text,
+                    request,
+                    until,
+                    confirm,
+                    ..
+                },
+                _,
+            ) => {
+                let text = if is_inform {
+                    {
                         // Announce what the policy will do after informing.
                         let (after, _) = predicted
                             .first()
@@ -381,22 +406,23 @@ pub fn run_episode_with(
                         if let (Planner::Adaptive(ad), Some(n)) = (&mut *policy, next) {
                             ad.promise(after.clone(), n);
                         }
-                        match next.and_then(|n| dispatch(&task.actions[n].name).ok()) {
-                            Some(Dispatch::Motion { schema, speed, .. }) => {
-                                schema.announce(Some(speed))
+                        match next.and_then(|n| table.get(n)) {
+                            Some(b) if b.spec.is_motion() => {
+                                pkg.announce(b.speed.map(|sp| (&b.spec, sp)))
                             }
-                            _ => Schema::Inform.announce(None),
+                            _ => own_text.clone(),
                         }
                     }
-                    s => s.announce(None),
+                } else {
+                    own_text.clone()
                 };
-                sum.informs += usize::from(schema == Schema::Inform);
-                if schema == Schema::Inform && memory.repeated_failure {
+                sum.informs += usize::from(is_inform);
+                if is_inform && memory.repeated_failure {
                     sum.informs_after_repeated_failure += 1;
                 }
-                sum.asks_bring_foot += usize::from(schema == Schema::AskBringFoot);
-                sum.asks_hold_still += usize::from(schema == Schema::AskHoldStill);
-                let spoken = body.utter(schema, &text);
+                sum.asks_bring_foot += usize::from(*request == Some(Request::BringBack));
+                sum.asks_hold_still += usize::from(*request == Some(Request::HoldStill));
+                let spoken = body.utter(*request, &text);
                 log.push(
                     body.now(),
                     Record::Utterance {
@@ -405,30 +431,22 @@ pub fn run_episode_with(
                         spoken,
                     },
                 );
-                match schema {
-                    Schema::AskBringFoot => {
-                        body.wait_until(cfg.ask_wait, 0.3, &|p| !p.foot_away, log);
-                    }
-                    Schema::AskHoldStill => {
-                        body.wait_until(cfg.ask_wait, 0.3, &|p| !p.foot_moving, log);
-                    }
-                    _ => {}
+                if let Some((i, want)) = *until {
+                    body.wait_until(cfg.ask_wait, *confirm, &|p| p.get(i) == want, log);
                 }
+            }
+            (ActionSpec::Motion { .. }, None) => {
+                end = (
+                    EndReason::Fault,
+                    format!("the motion {name} has no speed argument"),
+                );
+                break;
             }
         }
         pred = body.observe();
-        if pred.shoe_fitted {
-            fitted_once = true;
-        }
-        let failed = schema.is_motion() && (trip.is_some() || !achieved(schema, &pred));
-        memory = facts.memory_after(
-            &predicted,
-            &pred,
-            memory,
-            schema == Schema::Inform,
-            schema.is_motion(),
-            failed,
-        );
+        seen.0 |= pred.0;
+        let failed = is_motion && (trip.is_some() || !achieved(spec, &pred));
+        memory = facts.memory_after(&predicted, &pred, memory, is_inform, is_motion, failed);
         let observed = facts.to_state(&pred, &memory);
         let verdict = compare(&predicted, &observed);
         let heard = body.heard();
@@ -447,12 +465,15 @@ pub fn run_episode_with(
                 action: a,
                 before: &state,
                 after: &observed,
-                motion: schema.is_motion(),
-                inform: schema == Schema::Inform,
+                motion: is_motion,
+                inform: is_inform,
                 speed,
                 near_user: matches!(
-                    schema,
-                    Schema::ApproachFoot | Schema::InsertFoot | Schema::ReleaseShoe
+                    spec,
+                    ActionSpec::Motion {
+                        near_user: true,
+                        ..
+                    }
                 ),
                 heard: &heard,
             });

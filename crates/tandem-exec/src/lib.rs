@@ -46,5 +46,6 @@ pub mod speech;
 pub mod stats;
 pub mod symbolic;
 pub mod system;
+pub mod task;
 pub mod trace;
 pub mod user;

@@ -1,41 +1,28 @@
 //! The embedded shoe-fitting domain and the planner the executive consults.
 //!
-//! The domain (`domains/shoe-fitting/domain.ppddl`) and its six user-profile problems are compiled
-//! into the binary (`include_str!`), so the executive needs no files. The user model picks the
+//! The shoe package's domain (`tasks/shoe/domain.ppddl`) and its six user-profile problems are
+//! compiled into the binary (`include_str!`, [`crate::task::TaskPackage::shoe`]), so the executive
+//! needs no files; another package's come from its folder ([`solve_package`]). The user model picks the
 //! problem (`<speed>-<verbosity>.ppddl`), the text is parsed and grounded by `tandem-ppddl`, and
 //! the task is solved by `tandem-mdp` (value iteration over the reachable states, reward criterion:
 //! the shoe domain is small, so every state the executive can observe is answered by a lookup, and a
 //! state never reached from the initial state is solved on demand, reusing the values already known).
 
-use crate::user::{Speed, UserModel};
+use crate::task::TaskPackage;
+use crate::user::UserModel;
 use tandem_mdp::{PlanConfig, Policy, SolverKind};
 use tandem_ppddl::Task;
 
-/// The shoe-fitting domain, embedded.
-pub const DOMAIN: &str = include_str!("../../../domains/shoe-fitting/domain.ppddl");
+/// The shoe-fitting domain, embedded (the shoe package's, `tasks/shoe/domain.ppddl`).
+pub const DOMAIN: &str = include_str!("../../../tasks/shoe/domain.ppddl");
 
-/// The problem text for a user model (embedded).
+/// The shoe package's problem text for a user model (embedded).
 pub fn problem_text(m: UserModel) -> &'static str {
-    match (m.speed, m.informative) {
-        (Speed::Slow, true) => {
-            include_str!("../../../domains/shoe-fitting/problems/slow-informative.ppddl")
-        }
-        (Speed::Slow, false) => {
-            include_str!("../../../domains/shoe-fitting/problems/slow-non-informative.ppddl")
-        }
-        (Speed::Medium, true) => {
-            include_str!("../../../domains/shoe-fitting/problems/medium-informative.ppddl")
-        }
-        (Speed::Medium, false) => {
-            include_str!("../../../domains/shoe-fitting/problems/medium-non-informative.ppddl")
-        }
-        (Speed::Quick, true) => {
-            include_str!("../../../domains/shoe-fitting/problems/quick-informative.ppddl")
-        }
-        (Speed::Quick, false) => {
-            include_str!("../../../domains/shoe-fitting/problems/quick-non-informative.ppddl")
-        }
-    }
+    crate::task::shoe_file(&format!(
+        "problems/{}",
+        crate::task::profile_key(m) + ".ppddl"
+    ))
+    .unwrap_or("")
 }
 
 /// Errors building the planner.
@@ -75,9 +62,20 @@ pub fn load_task_from(domain: &str, problem: &str, file: &str) -> Result<Task, P
     })
 }
 
-/// Solves the task for `m` (value iteration, reward criterion, lexicographic dead ends).
+/// Solves the shoe task for `m` (value iteration, reward criterion, lexicographic dead ends).
 pub fn solve(m: UserModel) -> Result<Policy, PlannerError> {
     solve_task(load_task(m)?)
+}
+
+/// Grounds the domain of `pkg` with its problem for `m`.
+pub fn load_package_task(pkg: &TaskPackage, m: UserModel) -> Result<Task, PlannerError> {
+    let (file, text) = pkg.problem(m);
+    load_task_from(&pkg.domain, text, &format!("{}/{file}", pkg.origin))
+}
+
+/// Solves the task of `pkg` for `m` as [`solve`] does.
+pub fn solve_package(pkg: &TaskPackage, m: UserModel) -> Result<Policy, PlannerError> {
+    solve_task(load_package_task(pkg, m)?)
 }
 
 /// Solves a grounded shoe task (e.g. one with calibrated probabilities,
@@ -103,8 +101,9 @@ mod tests {
                 .best_action(&init)
                 .expect("an action from the initial state");
             let name = p.task().actions[a].name.clone();
-            assert!(crate::dispatch::dispatch(&name).is_ok(), "{name}");
-            crate::symbolic::FactMap::new(p.task()).unwrap();
+            let pkg = TaskPackage::shoe();
+            assert!(pkg.action_of(&name).is_some(), "{name}");
+            pkg.bind(p.task()).unwrap();
         }
     }
 }

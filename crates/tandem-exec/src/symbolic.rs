@@ -1,8 +1,9 @@
 //! The symbolic side of the executive: mapping predicates and the executive's memory to the grounded
 //! task's [`State`] bitset and back.
 //!
-//! Observable facts come from the abstraction ([`Predicates`]); the memory facts `(informed)`,
-//! `(failed)` and `(repeated-failure)` cannot be observed and are kept by the executive
+//! Observable facts come from the abstraction ([`Predicates`], the task package's observed
+//! predicates); the memory facts (the shoe package's `(informed)`, `(failed)` and
+//! `(repeated-failure)`) cannot be observed and are kept by the executive
 //! ([`Memory`]). After an action the executive takes the memory facts from the most probable
 //! predicted successor that agrees with the observation on every observable fact (the model's own
 //! bookkeeping); when the observation was not predicted at all it applies the domain's rules
@@ -12,11 +13,9 @@ use crate::abstraction::Predicates;
 use crate::outcome::Successor;
 use tandem_ppddl::{State, Task};
 
-/// Error: the task lacks a fact the executive needs.
+/// Error: the task lacks a fact the package names.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error(
-    "the shoe domain's task has no fluent fact {0} (the executive's contract, targets/SHOE.md)"
-)]
+#[error("the grounded task has no fluent fact {0} (named by the task package)")]
 pub struct MissingFact(pub String);
 
 /// The executive's memory facts.
@@ -57,71 +56,56 @@ impl Memory {
     }
 }
 
-/// Indices of the shoe domain's fluent facts in a grounded [`Task`].
+/// Indices of the package's observable and memory facts in a grounded [`Task`].
 #[derive(Clone, Debug)]
 pub struct FactMap {
     n_facts: usize,
-    shoe_grasped: u32,
-    at_foot: u32,
-    foot_away: u32,
-    foot_moving: u32,
-    shoe_fitted: u32,
-    shoe_released: u32,
+    /// Per observable predicate of the package (its order): the fact index.
+    observed: Vec<u32>,
     informed: u32,
     failed: u32,
     repeated_failure: u32,
-    /// Optional helper fact of the domain.
-    shoe_near_foot: Option<u32>,
 }
 
 impl FactMap {
-    /// Looks the facts up in `task`; fails if one of the contract's facts is missing.
-    pub fn new(task: &Task) -> Result<FactMap, MissingFact> {
-        let get = |n: &str| task.fact_index(n).ok_or_else(|| MissingFact(n.to_string()));
+    /// Looks the package's facts up in `task`; fails if one is missing.
+    pub fn new(task: &Task, pkg: &crate::task::TaskPackage) -> Result<FactMap, MissingFact> {
+        let get = |n: &str| {
+            let f = format!("({n})");
+            task.fact_index(&f).ok_or(MissingFact(f))
+        };
         Ok(FactMap {
             n_facts: task.facts.len(),
-            shoe_grasped: get("(shoe-grasped)")?,
-            at_foot: get("(at-foot)")?,
-            foot_away: get("(foot-away)")?,
-            foot_moving: get("(foot-moving)")?,
-            shoe_fitted: get("(shoe-fitted)")?,
-            shoe_released: get("(shoe-released)")?,
-            informed: get("(informed)")?,
-            failed: get("(failed)")?,
-            repeated_failure: get("(repeated-failure)")?,
-            shoe_near_foot: task.fact_index("(shoe-near-foot)"),
+            observed: pkg
+                .predicates
+                .iter()
+                .map(|p| get(&p.fact))
+                .collect::<Result<_, _>>()?,
+            informed: get(&pkg.memory.informed)?,
+            failed: get(&pkg.memory.failed)?,
+            repeated_failure: get(&pkg.memory.repeated_failure)?,
         })
     }
 
     /// The state for observed predicates and memory.
     pub fn to_state(&self, p: &Predicates, m: &Memory) -> State {
         let mut s = State::empty(self.n_facts);
-        s.set(self.shoe_grasped, p.shoe_grasped);
-        s.set(self.at_foot, p.at_foot);
-        s.set(self.foot_away, p.foot_away);
-        s.set(self.foot_moving, p.foot_moving);
-        s.set(self.shoe_fitted, p.shoe_fitted);
-        s.set(self.shoe_released, p.shoe_released);
+        for (i, &f) in self.observed.iter().enumerate() {
+            s.set(f, p.get(i));
+        }
         s.set(self.informed, m.informed);
         s.set(self.failed, m.failed);
         s.set(self.repeated_failure, m.repeated_failure);
-        if let Some(i) = self.shoe_near_foot {
-            s.set(i, p.shoe_near_foot);
-        }
         s
     }
 
     /// The observable predicates of a state.
     pub fn predicates(&self, s: &State) -> Predicates {
-        Predicates {
-            shoe_grasped: s.get(self.shoe_grasped),
-            at_foot: s.get(self.at_foot),
-            foot_away: s.get(self.foot_away),
-            foot_moving: s.get(self.foot_moving),
-            shoe_fitted: s.get(self.shoe_fitted),
-            shoe_released: s.get(self.shoe_released),
-            shoe_near_foot: self.shoe_near_foot.is_some_and(|i| s.get(i)),
+        let mut p = Predicates::default();
+        for (i, &f) in self.observed.iter().enumerate() {
+            p.set(i, s.get(f));
         }
+        p
     }
 
     /// The memory facts of a state.

@@ -77,6 +77,9 @@ pub struct Scenario {
     /// The camera's capture rate, Hz (`None`: the simulation's, 100 Hz); a capture is then
     /// reported until 5 ms after the next one is due, as at the default rate.
     pub camera_hz: Option<f64>,
+    /// The task package (its domain, action table, predicates, monitors); default the embedded
+    /// shoe package.
+    pub task: std::sync::Arc<crate::task::TaskPackage>,
 }
 
 impl Default for Scenario {
@@ -97,6 +100,7 @@ impl Default for Scenario {
             robot: RobotSpec::Panda,
             calibration: None,
             camera_hz: None,
+            task: crate::task::TaskPackage::shoe(),
         }
     }
 }
@@ -219,14 +223,14 @@ pub fn run_scenario_with(
         None => {
             told_policy = match &sc.calibration {
                 Some(c) => crate::calibrate::solve_with(sc.user_model, Some(c))?,
-                None => crate::planner::solve(sc.user_model)?,
+                None => crate::planner::solve_package(&sc.task, sc.user_model)?,
             };
             Planner::Told(&mut told_policy)
         }
     };
     let world = scenario_world(sc, seed)?;
     let speaker = Speaker::new(extras.speak);
-    let mut body = RobotBody::new(world, lib, speaker, extras.trace)?;
+    let mut body = RobotBody::new(world, lib, speaker, extras.trace, &sc.task)?;
     if let Some(tap) = extras.tap {
         body.set_tap(tap);
     }
@@ -238,6 +242,7 @@ pub fn run_scenario_with(
         replanning: sc.replanning,
         max_actions: sc.max_actions,
         max_time: sc.max_time,
+        task: sc.task.clone(),
         ..ExecConfig::default()
     };
     let summary = run_episode_with(planner, &mut body, &ec, &mut log);

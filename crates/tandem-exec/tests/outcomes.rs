@@ -14,7 +14,7 @@ fn grasp_outcomes_are_classified_against_the_domain() {
     };
     let mut p = solve(m).unwrap();
     let task = p.task().clone();
-    let facts = FactMap::new(&task).unwrap();
+    let facts = FactMap::new(&task, &tandem_exec::task::TaskPackage::shoe()).unwrap();
     let s0 = facts.to_state(
         &Predicates::default(),
         &Memory {
@@ -31,10 +31,7 @@ fn grasp_outcomes_are_classified_against_the_domain() {
     assert!((pred.iter().map(|x| x.prob).sum::<f64>() - 1.0).abs() < 1e-9);
     // Grasped (the shoe domain's 0.9 outcome) is the expected one.
     let grasped = facts.to_state(
-        &Predicates {
-            shoe_grasped: true,
-            ..Predicates::default()
-        },
+        &Predicates::with(&tandem_exec::task::TaskPackage::shoe(), &["shoe-grasped"]),
         &Memory::default(),
     );
     assert!(
@@ -56,10 +53,7 @@ fn grasp_outcomes_are_classified_against_the_domain() {
     }
     // The foot going away during a grasp is not in the model at all.
     let away = facts.to_state(
-        &Predicates {
-            foot_away: true,
-            ..Predicates::default()
-        },
+        &Predicates::with(&tandem_exec::task::TaskPackage::shoe(), &["foot-away"]),
         &Memory::default(),
     );
     assert_eq!(compare(&pred, &away), OutcomeMatch::Unpredicted);
@@ -87,12 +81,9 @@ fn pulled_off_shoe_is_regrasped() {
     let m = UserModel::default();
     let mut p = solve(m).unwrap();
     let task = p.task().clone();
-    let facts = FactMap::new(&task).unwrap();
+    let facts = FactMap::new(&task, &tandem_exec::task::TaskPackage::shoe()).unwrap();
     let s = facts.to_state(
-        &Predicates {
-            shoe_near_foot: true,
-            ..Predicates::default()
-        },
+        &Predicates::with(&tandem_exec::task::TaskPackage::shoe(), &["shoe-near-foot"]),
         &Memory {
             failed: true,
             informed: true,

@@ -19,10 +19,10 @@ fn tireworld(n: usize) -> Task {
 
 fn shoe() -> Task {
     tandem_ppddl::load_str(
-        include_str!("../../../domains/shoe-fitting/domain.ppddl"),
+        include_str!("../../../tasks/shoe/domain.ppddl"),
         "domain.ppddl",
         Some((
-            include_str!("../../../domains/shoe-fitting/problems/medium-informative.ppddl"),
+            include_str!("../../../tasks/shoe/problems/medium-informative.ppddl"),
             "medium-informative.ppddl",
         )),
     )

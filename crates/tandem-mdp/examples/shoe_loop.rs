@@ -12,10 +12,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .and_then(|a| a.parse().ok())
         .unwrap_or(1000);
     let task = tandem_ppddl::load_str(
-        include_str!("../../../domains/shoe-fitting/domain.ppddl"),
+        include_str!("../../../tasks/shoe/domain.ppddl"),
         "domain.ppddl",
         Some((
-            include_str!("../../../domains/shoe-fitting/problems/medium-informative.ppddl"),
+            include_str!("../../../tasks/shoe/problems/medium-informative.ppddl"),
             "p.ppddl",
         )),
     )?;

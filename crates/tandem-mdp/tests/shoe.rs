@@ -1,4 +1,4 @@
-//! The shoe-fitting domain (domains/shoe-fitting, embedded): the user model shapes the policy.
+//! The shoe-fitting domain (tasks/shoe, embedded): the user model shapes the policy.
 //! - slow/informative user: slow speed, and every motion is announced (inform) first;
 //! - quick/non-informative user: quick speed, never informs (until motions failed repeatedly);
 //! - after "shoe fitted, then pulled off" the policy re-grasps: with the foot still close it fits
@@ -12,31 +12,31 @@ mod common;
 use tandem_mdp::{Criterion, SolverKind};
 use tandem_ppddl::{State, Task};
 
-const DOMAIN: &str = include_str!("../../../domains/shoe-fitting/domain.ppddl");
+const DOMAIN: &str = include_str!("../../../tasks/shoe/domain.ppddl");
 const PROBLEMS: [(&str, &str); 6] = [
     (
         "slow-informative",
-        include_str!("../../../domains/shoe-fitting/problems/slow-informative.ppddl"),
+        include_str!("../../../tasks/shoe/problems/slow-informative.ppddl"),
     ),
     (
         "slow-non-informative",
-        include_str!("../../../domains/shoe-fitting/problems/slow-non-informative.ppddl"),
+        include_str!("../../../tasks/shoe/problems/slow-non-informative.ppddl"),
     ),
     (
         "medium-informative",
-        include_str!("../../../domains/shoe-fitting/problems/medium-informative.ppddl"),
+        include_str!("../../../tasks/shoe/problems/medium-informative.ppddl"),
     ),
     (
         "medium-non-informative",
-        include_str!("../../../domains/shoe-fitting/problems/medium-non-informative.ppddl"),
+        include_str!("../../../tasks/shoe/problems/medium-non-informative.ppddl"),
     ),
     (
         "quick-informative",
-        include_str!("../../../domains/shoe-fitting/problems/quick-informative.ppddl"),
+        include_str!("../../../tasks/shoe/problems/quick-informative.ppddl"),
     ),
     (
         "quick-non-informative",
-        include_str!("../../../domains/shoe-fitting/problems/quick-non-informative.ppddl"),
+        include_str!("../../../tasks/shoe/problems/quick-non-informative.ppddl"),
     ),
 ];
 

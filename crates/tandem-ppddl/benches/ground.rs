@@ -53,12 +53,12 @@ fn ex_blocksworld_p01(bencher: divan::Bencher) {
 /// The shoe-fitting domain with one user profile (the executive re-grounds it per user model).
 #[divan::bench]
 fn shoe_fitting_slow_informative(bencher: divan::Bencher) {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../domains/shoe-fitting");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tasks/shoe");
     let (Ok(d), Ok(p)) = (
         std::fs::read_to_string(root.join("domain.ppddl")),
         std::fs::read_to_string(root.join("problems/slow-informative.ppddl")),
     ) else {
-        eprintln!("SKIPPED (domains/shoe-fitting not found): bench shoe_fitting_slow_informative");
+        eprintln!("SKIPPED (tasks/shoe not found): bench shoe_fitting_slow_informative");
         bencher.bench(|| ());
         return;
     };

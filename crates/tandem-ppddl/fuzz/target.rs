@@ -191,8 +191,8 @@ pub fn corpus() -> Vec<Seed> {
         .iter()
         .map(|p| (read(p), None))
         .collect();
-    let shoe = read(&r.join("domains/shoe-fitting/domain.ppddl"));
-    for p in read_dir_sorted(&r.join("domains/shoe-fitting/problems")) {
+    let shoe = read(&r.join("tasks/shoe/domain.ppddl"));
+    for p in read_dir_sorted(&r.join("tasks/shoe/problems")) {
         out.push((shoe.clone(), Some(read(&p))));
     }
     for p in read_dir_sorted(&r.join("domains/hostile")) {

@@ -302,8 +302,8 @@ impl Robot for LinkRobot {
     fn say(&mut self, u: &Utterance) {
         let text = match u {
             Utterance::Inform { text } => text.clone(),
-            Utterance::AskBringFoot => tandem_exec::dispatch::Schema::AskBringFoot.announce(None),
-            Utterance::AskHoldStill => tandem_exec::dispatch::Schema::AskHoldStill.announce(None),
+            Utterance::AskBringFoot => ask_text(tandem_exec::task::Request::BringBack),
+            Utterance::AskHoldStill => ask_text(tandem_exec::task::Request::HoldStill),
         };
         lock(&self.shared)
             .outbox
@@ -712,6 +712,7 @@ pub fn run_exec_node(
             lib,
             tandem_exec::speech::Speaker::new(false),
             false,
+            &tandem_exec::task::TaskPackage::shoe(),
         )?;
         if let Some(tap) = tap {
             body.set_tap(tap);
@@ -743,4 +744,12 @@ pub fn run_exec_node(
         log_error: log.take_error(),
         log: log.lines().to_vec(),
     })
+}
+
+/// The shoe package's text of the ask that makes `r`.
+fn ask_text(r: tandem_exec::task::Request) -> String {
+    tandem_exec::task::TaskPackage::shoe()
+        .ask_text(r)
+        .unwrap_or_default()
+        .to_string()
 }

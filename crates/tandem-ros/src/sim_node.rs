@@ -30,9 +30,9 @@ use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use tandem_control::Vector7;
-use tandem_exec::dispatch::Schema;
 use tandem_exec::log::EpisodeLog;
 use tandem_exec::robot::{Evaluation, GroundTruth, Robot, SimRobot};
+use tandem_exec::task::{Request, TaskPackage};
 use tandem_sim::world::{ArmCommand, Command, GripperCommand, Utterance, World};
 
 /// How the node runs.
@@ -111,8 +111,15 @@ pub fn run_sim_node(
     let dt = sim.info().dt;
     let tf_every = ((1.0 / cfg.rates.tf) / dt).round().max(1.0) as u64;
     let js_every = ((1.0 / cfg.rates.joint_states) / dt).round().max(1.0) as u64;
-    let ask_bring = Schema::AskBringFoot.announce(None);
-    let ask_still = Schema::AskHoldStill.announce(None);
+    let shoe = TaskPackage::shoe();
+    let ask_bring = shoe
+        .ask_text(Request::BringBack)
+        .unwrap_or_default()
+        .to_string();
+    let ask_still = shoe
+        .ask_text(Request::HoldStill)
+        .unwrap_or_default()
+        .to_string();
     let mut tau: Option<(Vector7, Instant)> = None;
     let mut fresh_cmd = false;
     let mut gripper = GripperCommand::Keep;

@@ -2,7 +2,7 @@
 //! three speeds (duration factors 1.6 / 1.0 / 0.6, as the executive uses), for every speed
 //! preference: the share of episodes in which the foot was withdrawn during approach_foot and
 //! during insert_foot, fidgets/drops, fits, pull-offs. Compare with the planner's model in
-//! domains/shoe-fitting/domain.ppddl.
+//! tasks/shoe/domain.ppddl.
 //!
 //! `cargo run --release -p tandem-sim --example reaction_table [episodes]`
 

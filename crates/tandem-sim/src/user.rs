@@ -25,7 +25,7 @@
 //!   probability `pull_off_foot_away_prob`.
 //!
 //! The defaults are the simulated *population*, deliberately not the planner's model in
-//! `domains/shoe-fitting/domain.ppddl` (which assumes e.g. 0.8 compliance and 0.1 / 0.3 pull-offs).
+//! `tasks/shoe/domain.ppddl` (which assumes e.g. 0.8 compliance and 0.1 / 0.3 pull-offs).
 
 use crate::error::{SimError, check_pos, check_prob, check_range};
 use crate::events::{AskKind, EventKind, ScareCause, UserRemark};

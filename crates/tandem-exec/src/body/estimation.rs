@@ -27,8 +27,26 @@ pub(super) struct FootTrack {
     pub(super) alpha: f64,
 }
 
-/// The velocity window, seconds (its sample count is set by the camera's period).
-pub(super) const VEL_WINDOW_S: f64 = 0.2;
+/// Scalar cues computed from one observation (the package's signals are read from them).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Cues {
+    /// Seconds since the foot was last seen by perception (0 when seen now).
+    pub(super) foot_unseen_for: f64,
+    /// Distance of the (last seen) foot from its rest pose, metres.
+    pub(super) foot_dist_home: f64,
+    /// Filtered foot speed, metres per second.
+    pub(super) foot_speed: f64,
+    /// Whether the gripper is closed on an object (finger width says something is between them).
+    pub(super) holding: bool,
+    /// Distance between the gripper and the shoe's grasp pose, metres (0 while held).
+    pub(super) gripper_to_shoe: f64,
+    /// Distance of the shoe from the foot's entry pose (in front of the toes, aligned), metres.
+    pub(super) shoe_to_entry: f64,
+    /// Fraction of the foot inside the shoe, 0 (off) to 1 (fully on).
+    pub(super) fit_depth: f64,
+    /// Whether the gripper is open.
+    pub(super) gripper_open: bool,
+}
 
 /// The weight of a new capture in the foot's and the shoe's low-pass filters, for a camera of
 /// capture period `period` s: 1 − 0.8^(period / 10 ms), a first-order filter of time constant
@@ -43,9 +61,10 @@ pub(super) fn capture_weight(period: f64) -> f64 {
 }
 
 impl FootTrack {
-    /// A track for a camera of capture period `period` seconds.
-    pub(super) fn new(period: f64) -> FootTrack {
-        let n = (VEL_WINDOW_S / period).round();
+    /// A track for a camera of capture period `period` seconds, the velocity fitted over
+    /// `window` seconds (the package's speed signal's; its sample count is set by the period).
+    pub(super) fn new(period: f64, window: f64) -> FootTrack {
+        let n = (window / period).round();
         FootTrack {
             window_len: if n.is_finite() {
                 (n as usize).max(5)
@@ -188,8 +207,9 @@ impl RobotBody<'_> {
             (Some(s), Some(f)) => {
                 let e = g.entry_shoe_pose(&f);
                 let d = (s.translation.vector - e.translation.vector).norm();
-                // An orientation error counts like a position error (8 cm per radian).
-                let d_entry = d + 0.08 * angle_between(&s.rotation, &e.rotation);
+                // An orientation error counts like a position error (the package's
+                // angle_weight, 8 cm per radian for the shoe).
+                let d_entry = d + self.entry_angle_weight * angle_between(&s.rotation, &e.rotation);
                 // A shoe already partly on the foot, aligned with it, is "at the foot" too: the
                 // insertion continues from there (an approach would drag it sideways).
                 let ins = g.insertion(&s, &f);
@@ -240,7 +260,7 @@ mod tests {
     fn the_filters_are_set_by_time_not_by_samples() {
         // The simulation's 100 Hz camera keeps its weights exactly.
         assert_eq!(capture_weight(0.01), 0.2);
-        assert_eq!(FootTrack::new(0.01).window_len, 20);
+        assert_eq!(FootTrack::new(0.01, 0.2).window_len, 20);
         // Two 10 ms captures forget as much as one 20 ms capture: the same time constant.
         let keep10 = 1.0 - capture_weight(0.01);
         let keep20 = 1.0 - capture_weight(0.02);
@@ -251,9 +271,9 @@ mod tests {
             (a30 - (1.0 - 0.8f64.powf(10.0 / 3.0))).abs() < 1e-6,
             "{a30}"
         );
-        assert_eq!(FootTrack::new(1.0 / 30.0).window_len, 6);
+        assert_eq!(FootTrack::new(1.0 / 30.0, 0.2).window_len, 6);
         // A slow camera still fits a line through 5 samples; nonsense periods fall back.
-        assert_eq!(FootTrack::new(0.5).window_len, 5);
+        assert_eq!(FootTrack::new(0.5, 0.2).window_len, 5);
         assert_eq!(capture_weight(f64::NAN), 0.2);
     }
 }

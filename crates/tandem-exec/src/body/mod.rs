@@ -25,8 +25,8 @@
 //! quality); this module holds the body itself (its loops, holds, yields, the [`Body`] interface)
 //! and narration is [`crate::narrate`]'s.
 
-use crate::abstraction::{Abstractor, Cues, Predicates, Thresholds};
-use crate::dispatch::{Primitive, Schema};
+use crate::abstraction::{Abstractor, Predicates};
+use crate::dispatch::Primitive;
 use crate::executive::{Body, MotionReport};
 use crate::log::{EpisodeLog, Record};
 use crate::lowlevel::LowLevel;
@@ -34,6 +34,7 @@ use crate::monitor::{MonitorConfig, MonitorInput, Monitors};
 use crate::robot::{Evaluation, Robot, RobotError, RobotInfo, SimRobot, Tap};
 use crate::skills::PrimitiveLibrary;
 use crate::speech::Speaker;
+use crate::task::{GripperStep, MotionStep, Request, Signal, TaskPackage};
 use crate::trace::{Trace, TraceSample};
 use crate::user::Speed;
 use nalgebra::Vector3;
@@ -50,7 +51,7 @@ mod estimation;
 mod primitive;
 mod safety;
 
-use estimation::FootTrack;
+use estimation::{Cues, FootTrack};
 pub use primitive::QUALITY_STRIDE;
 pub use safety::*;
 
@@ -68,6 +69,10 @@ pub struct RobotBody<'a> {
     tap: Option<Box<dyn Tap + 'a>>,
     lib: &'a PrimitiveLibrary,
     abstractor: Abstractor,
+    /// The task package's signals, in its order (the abstraction's input).
+    signals: Vec<Signal>,
+    /// Metres per radian of orientation error in the entry distance (the package's).
+    entry_angle_weight: f64,
     foot: FootTrack,
     last_shoe: Option<Pose>,
     last_depth: f64,
@@ -97,22 +102,27 @@ pub enum BodyError {
     /// The controller configuration was rejected.
     #[error("controller: {0}")]
     Control(#[from] tandem_control::ControlError),
+    /// The task package asks for a frame this body cannot provide.
+    #[error(transparent)]
+    Task(#[from] crate::task::TaskError),
 }
 
 impl<'a> RobotBody<'a> {
-    /// A body for the in-process simulation `world` using the primitives of `lib`; `trace`
-    /// records a report trace.
+    /// A body for the in-process simulation `world` using the primitives of `lib`, the
+    /// signals, predicates and monitor bounds of `task`; `trace` records a report trace.
     pub fn new(
         world: World,
         lib: &'a PrimitiveLibrary,
         speaker: Speaker,
         trace: bool,
+        task: &TaskPackage,
     ) -> Result<Self, BodyError> {
         RobotBody::with_robot(
-            Box::new(SimRobot::new(world, monitor_config())),
+            Box::new(SimRobot::new(world, task.monitors)),
             lib,
             speaker,
             trace,
+            task,
         )
     }
 
@@ -123,7 +133,9 @@ impl<'a> RobotBody<'a> {
         lib: &'a PrimitiveLibrary,
         speaker: Speaker,
         trace: bool,
+        task: &TaskPackage,
     ) -> Result<Self, BodyError> {
+        task.check_sim_frames()?;
         let info = robot.info().clone();
         let dt = info.dt;
         let camera_period = info.camera_period;
@@ -147,15 +159,22 @@ impl<'a> RobotBody<'a> {
             halted: None,
             tap: None,
             lib,
-            abstractor: Abstractor::new(Thresholds::default()),
-            foot: FootTrack::new(camera_period),
+            abstractor: Abstractor::new(&task.predicates),
+            signals: task.signals.iter().map(|(_, s)| s.clone()).collect(),
+            entry_angle_weight: task
+                .signals
+                .iter()
+                .find_map(|(_, s)| match s {
+                    Signal::EntryDistance { angle_weight, .. } => Some(*angle_weight),
+                    _ => None,
+                })
+                .unwrap_or(0.0),
+            foot: FootTrack::new(camera_period, task.speed_window().unwrap_or(0.2)),
             last_shoe: None,
             last_depth: 0.0,
             tracker,
             limiter,
-            monitors: Monitors {
-                cfg: monitor_config(),
-            },
+            monitors: Monitors { cfg: task.monitors },
             speaker,
             trace: trace.then(Trace::default),
             next_sample: 0.0,
@@ -594,6 +613,59 @@ impl<'a> RobotBody<'a> {
     }
 }
 
+impl RobotBody<'_> {
+    /// One gripper or alignment step of a motion; `Err` is a fault (a stuck gripper).
+    fn gripper_step(
+        &mut self,
+        g: GripperStep,
+        move_time: f64,
+        log: &mut EpisodeLog,
+    ) -> Result<(), String> {
+        match g {
+            GripperStep::OpenIfClosed if self.robot.observe().gripper == GripperState::Open => {}
+            GripperStep::Open | GripperStep::OpenIfClosed => {
+                // (A failed grasp leaves it closed on nothing.)
+                self.hold_here();
+                self.run_for(move_time, GripperCommand::Open, log);
+                if self.robot.observe().gripper != GripperState::Open {
+                    return Err("the gripper does not open (stuck)".into());
+                }
+            }
+            GripperStep::Close => {
+                // Keep tracking the grasp target while the fingers close.
+                let releases = self.releases;
+                self.run_for(move_time, GripperCommand::Close, log);
+                self.run_for(0.05, GripperCommand::Keep, log);
+                // Open after closing is a stuck gripper unless the safety release opened it.
+                if self.robot.observe().gripper == GripperState::Open && self.releases == releases {
+                    return Err("the gripper does not close (stuck)".into());
+                }
+            }
+            GripperStep::AlignToGrasp => self.align_for_grasp(log),
+            GripperStep::AlignToEntry => self.align_for_insertion(log),
+        }
+        Ok(())
+    }
+
+    /// The package's signals from the perceived cues, in the package's order.
+    fn signal_values(&self, c: &Cues) -> Vec<f64> {
+        let b = |x: bool| if x { 1.0 } else { 0.0 };
+        self.signals
+            .iter()
+            .map(|s| match s {
+                Signal::Unseen { .. } => c.foot_unseen_for,
+                Signal::FromRest { .. } => c.foot_dist_home,
+                Signal::Speed { .. } => c.foot_speed,
+                Signal::Gripper(crate::task::GripperSignal::Holding) => b(c.holding),
+                Signal::Gripper(crate::task::GripperSignal::Open) => b(c.gripper_open),
+                Signal::GraspDistance { .. } => c.gripper_to_shoe,
+                Signal::EntryDistance { .. } => c.shoe_to_entry,
+                Signal::Insertion { .. } => c.fit_depth,
+            })
+            .collect()
+    }
+}
+
 impl Body for RobotBody<'_> {
     fn now(&self) -> f64 {
         self.robot.time()
@@ -603,41 +675,31 @@ impl Body for RobotBody<'_> {
         let obs = self.robot.observe();
         let unseen = self.foot.update(&obs);
         let c = self.cues(&obs, unseen);
-        self.abstractor.update(&c)
+        let v = self.signal_values(&c);
+        self.abstractor.update(&v, obs.t)
     }
 
     fn run_motion(
         &mut self,
-        schema: Schema,
+        action: &str,
         speed: Speed,
-        primitives: &[Primitive],
+        steps: &[MotionStep],
         log: &mut EpisodeLog,
     ) -> MotionReport {
         let move_time = self.info.gripper_move_time + 0.05;
         let mut report = MotionReport::default();
-        for &p in primitives {
+        for step in steps {
             if let Some(e) = &self.halted {
                 report.fault = Some(e.to_string());
                 return report;
             }
-            if p == Primitive::ReleaseShoe {
-                self.hold_here();
-                self.run_for(move_time, GripperCommand::Open, log);
-                if self.robot.observe().gripper != GripperState::Open {
-                    report.fault = Some("the gripper does not open (stuck)".into());
+            for &g in &step.before {
+                if let Err(f) = self.gripper_step(g, move_time, log) {
+                    report.fault = Some(f);
                     return report;
                 }
             }
-            if p == Primitive::GraspShoe && self.robot.observe().gripper != GripperState::Open {
-                // Open first (a failed grasp leaves it closed on nothing).
-                self.hold_here();
-                self.run_for(move_time, GripperCommand::Open, log);
-                if self.robot.observe().gripper != GripperState::Open {
-                    report.fault = Some("the gripper does not open (stuck)".into());
-                    return report;
-                }
-            }
-            match self.run_primitive(p, speed, log, schema.name()) {
+            match self.run_primitive(step.primitive, speed, log, action) {
                 Ok(Some(trip)) => {
                     report.trip = Some(trip);
                     return report;
@@ -648,18 +710,9 @@ impl Body for RobotBody<'_> {
                     return report;
                 }
             }
-            if p == Primitive::ApproachFoot {
-                self.align_for_insertion(log);
-            }
-            if p == Primitive::GraspShoe {
-                self.align_for_grasp(log);
-                // Keep tracking the grasp target while the fingers close.
-                let releases = self.releases;
-                self.run_for(move_time, GripperCommand::Close, log);
-                self.run_for(0.05, GripperCommand::Keep, log);
-                // Open after closing is a stuck gripper unless the safety release opened it.
-                if self.robot.observe().gripper == GripperState::Open && self.releases == releases {
-                    report.fault = Some("the gripper does not close (stuck)".into());
+            for &g in &step.after {
+                if let Err(f) = self.gripper_step(g, move_time, log) {
+                    report.fault = Some(f);
                     return report;
                 }
             }
@@ -695,7 +748,8 @@ impl Body for RobotBody<'_> {
             // Abstract at 100 Hz (the camera rate).
             if k.is_multiple_of(10) {
                 let c = self.cues(&obs, unseen);
-                p = self.abstractor.update(&c);
+                let v = self.signal_values(&c);
+                p = self.abstractor.update(&v, obs.t);
                 if done(&p) {
                     let s = *ok_since.get_or_insert(obs.t);
                     if obs.t - s >= confirm - 1e-9 {
@@ -710,11 +764,11 @@ impl Body for RobotBody<'_> {
         p
     }
 
-    fn utter(&mut self, schema: Schema, text: &str) -> bool {
-        let u = match schema {
-            Schema::AskBringFoot => Utterance::AskBringFoot,
-            Schema::AskHoldStill => Utterance::AskHoldStill,
-            _ => Utterance::Inform {
+    fn utter(&mut self, request: Option<Request>, text: &str) -> bool {
+        let u = match request {
+            Some(Request::BringBack) => Utterance::AskBringFoot,
+            Some(Request::HoldStill) => Utterance::AskHoldStill,
+            None => Utterance::Inform {
                 text: text.to_string(),
             },
         };

@@ -1,0 +1,329 @@
+//! Task packages: the shoe package (embedded, and read from `tasks/shoe/`) reproduces the figures
+//! of the executive before the package existed, and bad packages are refused with the file, the key
+//! and what was expected.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use tandem_exec::stats::EpisodeSummary;
+use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario, run_scenario};
+use tandem_exec::task::{TaskError, TaskPackage};
+
+fn shoe_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tasks/shoe")
+}
+
+/// The figures a summary is compared on (everything but the wall time).
+fn figures(s: &EpisodeSummary) -> String {
+    format!(
+        "seed {}: fitted {} ({:?}) in {:.1} s; {} actions ({} motions, speeds {:?}), {} replans, {} asks ({} bring, {} still), {} informs ({} after repeated failure), {} scares, {} pull-offs, {} regrasps, {} trips, {} violations (max speed near the foot {:.3} m/s, max force {:.1} N)",
+        s.seed,
+        s.fitted,
+        s.reason,
+        s.sim_time,
+        s.actions,
+        s.motions,
+        s.speeds,
+        s.replans,
+        s.asks(),
+        s.asks_bring_foot,
+        s.asks_hold_still,
+        s.informs,
+        s.informs_after_repeated_failure,
+        s.scares,
+        s.pull_offs,
+        s.regrasps,
+        s.trips,
+        s.violations,
+        s.max_speed_near_foot,
+        s.max_force
+    )
+}
+
+/// `tandem run --quiet --seed 1 --episodes 5` of the executive before task packages (commit
+/// ab7ea70, its shoe-specific dispatch and abstraction), as it printed them: (seed, sim time,
+/// actions, motions, replans, asks, informs, scares, pull-offs, trips, max speed, max force).
+/// (seed, sim time, actions, motions, replans, asks, informs, scares, pull-offs, trips, max
+/// speed, max force).
+type Printed = (
+    u64,
+    f64,
+    usize,
+    usize,
+    usize,
+    usize,
+    usize,
+    usize,
+    usize,
+    usize,
+    f64,
+    f64,
+);
+
+const BEFORE: [Printed; 5] = [
+    (1, 63.2, 21, 10, 3, 1, 10, 0, 1, 0, 0.335, 13.3),
+    (2, 41.6, 19, 6, 9, 7, 6, 1, 0, 4, 0.243, 7.4),
+    (3, 28.1, 8, 4, 0, 0, 4, 0, 0, 0, 0.324, 1.1),
+    (4, 34.5, 15, 5, 6, 5, 5, 2, 0, 1, 0.255, 1.4),
+    (5, 47.5, 20, 7, 7, 6, 7, 3, 0, 2, 0.293, 11.1),
+];
+
+#[test]
+fn the_shoe_package_gives_the_figures_of_the_executive_before_packages() {
+    // The primitives `tandem run` learns (the default options).
+    let lib = PrimitiveLibrary::learn(&LibraryOptions {
+        cache: false,
+        ..LibraryOptions::default()
+    })
+    .expect("learning the primitives");
+    let embedded = Scenario::default();
+    let disk = Scenario {
+        task: Arc::new(TaskPackage::load(&shoe_dir()).expect("tasks/shoe")),
+        ..Scenario::default()
+    };
+    for (seed, t, actions, motions, replans, asks, informs, scares, pulls, trips, v, f) in BEFORE {
+        let s = run_scenario(&lib, &embedded, seed, None).unwrap().summary;
+        let got = figures(&s);
+        eprintln!("{got}");
+        assert!(s.fitted, "{got}");
+        assert_eq!(
+            (
+                s.actions,
+                s.motions,
+                s.replans,
+                s.asks(),
+                s.informs,
+                s.scares,
+                s.pull_offs,
+                s.trips,
+                s.violations
+            ),
+            (
+                actions, motions, replans, asks, informs, scares, pulls, trips, 0
+            ),
+            "{got}"
+        );
+        assert_eq!(format!("{:.1}", s.sim_time), format!("{t:.1}"), "{got}");
+        assert_eq!(
+            format!("{:.3}", s.max_speed_near_foot),
+            format!("{v:.3}"),
+            "{got}"
+        );
+        assert_eq!(format!("{:.1}", s.max_force), format!("{f:.1}"), "{got}");
+        // The same package read from its folder gives the same episode, to the last bit.
+        if seed <= 2 {
+            let d = run_scenario(&lib, &disk, seed, None).unwrap().summary;
+            assert_eq!(figures(&d), got);
+            assert_eq!(d.sim_time.to_bits(), s.sim_time.to_bits());
+            assert_eq!(d.max_force.to_bits(), s.max_force.to_bits());
+        }
+    }
+}
+
+#[test]
+fn the_embedded_package_is_the_folder() {
+    let disk = TaskPackage::load(&shoe_dir()).expect("tasks/shoe");
+    let emb = TaskPackage::shoe();
+    assert_eq!(disk.domain, emb.domain);
+    assert_eq!(disk.problems, emb.problems);
+    assert_eq!(disk.predicates, emb.predicates);
+    assert_eq!(disk.signals, emb.signals);
+    assert_eq!(disk.actions, emb.actions);
+    assert_eq!(disk.monitors, emb.monitors);
+    // The monitors are the executive's documented bounds.
+    assert_eq!(emb.monitors, tandem_exec::body::monitor_config());
+    // Every ground action of every profile is bound.
+    for m in tandem_exec::user::UserModel::all() {
+        let task = tandem_exec::planner::load_package_task(&emb, m).unwrap();
+        let b = emb.bind(&task).unwrap();
+        assert_eq!(b.actions.len(), task.actions.len());
+        assert!(
+            b.actions
+                .iter()
+                .all(|a| a.spec.is_motion() == a.speed.is_some())
+        );
+    }
+}
+
+/// A copy of the shoe package in a fresh folder with `task.toml` edited by `edit`.
+struct Copy(PathBuf);
+
+impl Copy {
+    fn new(tag: &str, edit: impl Fn(&str) -> String) -> Copy {
+        let dir = std::env::temp_dir().join(format!(
+            "tandem-task-{tag}-{}-{:?}",
+            std::process::id(),
+            std::thread::current().id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("problems")).unwrap();
+        let src = shoe_dir();
+        for e in std::fs::read_dir(src.join("problems")).unwrap() {
+            let p = e.unwrap().path();
+            std::fs::copy(&p, dir.join("problems").join(p.file_name().unwrap())).unwrap();
+        }
+        std::fs::copy(src.join("domain.ppddl"), dir.join("domain.ppddl")).unwrap();
+        let text = std::fs::read_to_string(src.join("task.toml")).unwrap();
+        let edited = edit(&text);
+        assert_ne!(edited, text, "the edit of {tag} changed nothing");
+        std::fs::write(dir.join("task.toml"), edited).unwrap();
+        Copy(dir)
+    }
+
+    fn err(&self) -> TaskError {
+        match TaskPackage::load(&self.0).and_then(|p| p.check_sim_frames().map(|_| p)) {
+            Ok(_) => panic!("{} was accepted", self.0.display()),
+            Err(e) => e,
+        }
+    }
+}
+
+impl Drop for Copy {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn expect(tag: &str, edit: impl Fn(&str) -> String, want: &[&str]) -> TaskError {
+    let c = Copy::new(tag, edit);
+    let e = c.err();
+    let msg = e.to_string();
+    eprintln!("{tag}: {msg}");
+    assert!(msg.contains("task.toml"), "{tag}: the file is named: {msg}");
+    for w in want {
+        assert!(msg.contains(w), "{tag}: {w:?} not in {msg}");
+    }
+    e
+}
+
+#[test]
+fn bad_packages_are_refused_with_file_key_and_what() {
+    let e = expect(
+        "unknown-key",
+        |t| t.replace("[actions.inform]\n", "[actions.inform]\nsaay = \"x\"\n"),
+        &["unknown field `saay`", "line"],
+    );
+    assert!(matches!(e, TaskError::Syntax { .. }));
+    expect(
+        "type",
+        |t| t.replace("speed_bound = 0.40", "speed_bound = \"fast\""),
+        &["speed_bound", "line"],
+    );
+    let e = expect(
+        "version",
+        |t| t.replace("version = 1", "version = 2"),
+        &["version = 2", "task.toml:4"],
+    );
+    assert!(matches!(e, TaskError::Version { found: 2, .. }));
+    let e = expect(
+        "unknown-action",
+        |t| t.replace("[actions.inform]", "[actions.dance]"),
+        &["actions.dance", "no action `dance`"],
+    );
+    assert!(matches!(e, TaskError::Invalid { .. }));
+    // Without its entry, the domain's `inform` has no dispatch.
+    let e = expect(
+        "no-dispatch",
+        |t| {
+            t.replace(
+                "[actions.inform]\nsay = \"inform\"\n# Said when no motion follows; otherwise the next motion's `announce`.\ntext = \"I will tell you what I do next.\"\n",
+                "",
+            )
+        },
+        &["actions.inform", "has no entry"],
+    );
+    assert!(
+        matches!(&e, TaskError::ActionWithoutDispatch { action, .. } if action == "inform"),
+        "{e:?}"
+    );
+    let e = expect(
+        "undeclared-predicate",
+        |t| t.replace("fact = \"shoe-near-foot\"", "fact = \"hat-on-head\""),
+        &["hat-on-head", "not a 0-ary predicate of the domain", "fact"],
+    );
+    assert!(matches!(e, TaskError::UndeclaredPredicate { .. }));
+    let e = expect(
+        "undeclared-frame",
+        |t| {
+            t.replace(
+                "foot_speed = { speed = \"foot\"",
+                "foot_speed = { speed = \"hand\"",
+            )
+        },
+        &[
+            "signals.foot_speed.speed",
+            "frame `hand`",
+            "not declared in [frames]",
+        ],
+    );
+    assert!(matches!(e, TaskError::UnprovidedFrame { .. }));
+    let e = expect(
+        "unprovided-frame",
+        |t| t.replace("body_part = \"foot\"", "body_part = \"head\""),
+        &["frames.foot", "no body part `head`"],
+    );
+    assert!(matches!(e, TaskError::UnprovidedFrame { .. }));
+    let e = expect(
+        "missing-primitive",
+        |t| t.replace("primitive = \"insert_foot\"", "primitive = \"put_on_hat\""),
+        &[
+            "actions.insert_foot.motion[0].primitive",
+            "put_on_hat",
+            "grasp_shoe",
+        ],
+    );
+    assert!(matches!(e, TaskError::MissingPrimitive { .. }));
+    expect(
+        "contradictory-hysteresis",
+        |t| {
+            t.replace(
+                "above = 0.92, until_below = 0.60",
+                "above = 0.92, until_below = 0.95",
+            )
+        },
+        &[
+            "contradictory hysteresis",
+            "shoe-fitted",
+            "until_below = 0.95",
+        ],
+    );
+    expect(
+        "cycle",
+        |t| {
+            t.replace(
+                "when = [\"shoe-grasped\", {",
+                "when = [\"shoe-released\", {",
+            )
+        },
+        &[
+            "at-foot",
+            "`shoe-released` is decided at or after this predicate",
+        ],
+    );
+    expect(
+        "not-yes-no",
+        |t| t.replace("when = [\"holding\", ", "when = [\"fit_depth\", "),
+        &["signal `fit_depth` is not yes/no"],
+    );
+    expect(
+        "memory-fact",
+        |t| t.replace("failed = \"failed\"", "failed = \"broken\""),
+        &["memory.failed", "`broken` is not a 0-ary predicate"],
+    );
+    expect(
+        "bad-term",
+        |t| t.replace("\"not gripper_open\", {", "\"not gripper_open\", 3, {"),
+        &["a predicate term is a name"],
+    );
+}
+
+#[test]
+fn a_missing_file_is_named() {
+    let c = Copy::new("missing-domain", |t| {
+        t.replace("file = \"domain.ppddl\"", "file = \"nowhere.ppddl\"")
+    });
+    let msg = c.err().to_string();
+    assert!(
+        msg.contains("nowhere.ppddl") && msg.contains("cannot read"),
+        "{msg}"
+    );
+}
