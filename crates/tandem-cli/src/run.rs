@@ -1,8 +1,9 @@
-//! `tandem run`: shoe-fitting episodes in the simulated world, narrated.
+//! `tandem run`: episodes of a task package in the simulated world, narrated.
 //!
-//! Everything is embedded: the shoe domain and its problems, the teacher that demonstrates the
-//! primitives (learned once and cached in `out/primitives.json`, or `--models FILE`), the world and
-//! the default user. Exit code 0 iff every episode ended with the shoe fitted, 1 otherwise.
+//! Everything is embedded: the shoe task package (`tasks/shoe/`: its domain and problems, or
+//! another package with `--task DIR`), the teacher that demonstrates the primitives (learned once
+//! and cached in `out/primitives.json`, or `--models FILE`), the world and the default user. Exit
+//! code 0 iff every episode ended with the goal reached (the shoe fitted), 1 otherwise.
 
 use crate::files::{self, DEFAULT_MAX_EPISODES, DEFAULT_MAX_INPUT_BYTES};
 use anyhow::{Context, Result};

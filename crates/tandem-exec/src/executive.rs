@@ -222,10 +222,18 @@ pub fn run_episode_with(
         },
     );
     let pkg = cfg.task.clone();
+    let world_decides = pkg.success == crate::task::Success::World;
     let (table, facts): (Vec<crate::task::BoundAction>, FactMap) = match pkg.bind(&task) {
         Ok(b) => (b.actions, b.facts),
         Err(e) => {
-            return finish(body, log, sum, EndReason::Fault, e.to_string());
+            return finish(
+                (world_decides, &pkg.texts),
+                body,
+                log,
+                sum,
+                EndReason::Fault,
+                e.to_string(),
+            );
         }
     };
     let fixed: Vec<usize> = if cfg.replanning {
@@ -262,7 +270,7 @@ pub fn run_episode_with(
             );
             let after = facts.to_state(&p, &memory);
             if task.is_goal(&after) {
-                end = (EndReason::Fitted, "shoe on the foot and released".into());
+                end = (EndReason::Fitted, pkg.texts.goal.clone());
                 break;
             }
             pred = p;
@@ -277,16 +285,13 @@ pub fn run_episode_with(
             log.push(
                 body.now(),
                 Record::Replan {
-                    reason: "the goal no longer holds (shoe pulled off after the fit)".into(),
+                    reason: pkg.texts.goal_lost.clone(),
                     next_action: next,
                 },
             );
             sum.replans += 1;
             if !cfg.replanning && sum.actions >= fixed.len() {
-                end = (
-                    EndReason::PlanExhausted,
-                    "the fixed plan has no action for a pulled-off shoe".into(),
-                );
+                end = (EndReason::PlanExhausted, pkg.texts.plan_exhausted.clone());
                 break;
             }
             continue;
@@ -538,17 +543,27 @@ pub fn run_episode_with(
     let _ = pred;
     let (reason, detail) = end;
     sum.wall_time = wall.elapsed().as_secs_f64();
-    finish(body, log, sum, reason, detail)
+    finish((world_decides, &pkg.texts), body, log, sum, reason, detail)
 }
 
 fn finish(
+    (world_decides, texts): (bool, &crate::task::LogTexts),
     body: &mut dyn Body,
     log: &mut EpisodeLog,
     mut sum: EpisodeSummary,
     reason: EndReason,
     detail: String,
 ) -> EpisodeSummary {
-    match body.evaluation() {
+    // The evaluator's safety figures always; its verdict where the package lets the world decide.
+    let ev = body.evaluation();
+    if let (Some(ev), false) = (&ev, world_decides) {
+        sum.scares = ev.scares;
+        sum.pull_offs = ev.pull_offs;
+        sum.violations = ev.violations;
+        sum.max_speed_near_foot = ev.max_speed_near_foot;
+        sum.max_force = ev.max_force;
+    }
+    match ev.filter(|_| world_decides) {
         Some(ev) => {
             sum.ground_truth = true;
             sum.fitted = ev.fitted;
@@ -573,7 +588,7 @@ fn finish(
     }
     sum.sim_time = body.now();
     let detail = if sum.reason != reason {
-        format!("{detail}; but the world says the shoe is not fitted")
+        format!("{detail}; {}", texts.world_disagrees)
     } else {
         detail
     };

@@ -5,10 +5,14 @@
 //! dressing assistance", ICRA 2018): the only place where the symbolic planner and the learned
 //! motion primitives meet.
 //!
-//! Loop ([`executive::run_episode`]): observe the world -> abstract the continuous observation
-//! into the shoe domain's predicates with hysteresis ([`abstraction`]) -> a grounded state
-//! ([`symbolic`]) -> the policy's best action ([`planner`], `tandem-mdp`) -> dispatch it
-//! ([`dispatch`]): a motion runs its learned TP-HSMM primitive ([`skills`]) at the chosen speed,
+//! The task is data: a task package ([`task`]: `task.toml`, the PPDDL domain and its problems; the
+//! shoe-fitting package `tasks/shoe/` is embedded) says what the frames, signals, predicates,
+//! actions and monitors are.
+//!
+//! Loop ([`executive::run_episode`]): observe the world -> abstract the package's signals into its
+//! predicates with hysteresis ([`abstraction`]) -> a grounded state ([`symbolic`]) -> the policy's
+//! best action ([`planner`], `tandem-mdp`) -> dispatch it through the package's per-action table
+//! ([`dispatch`]): a motion runs its learned TP-HSMM primitives ([`skills`]) at the chosen speed,
 //! tracked by the receding-horizon LQT and executed by operational-space control behind a speed
 //! limiter, watched by the monitors ([`monitor`]) in the simulated world ([`body`]); `inform` and
 //! the asks are utterances ([`speech`]) -> compare the observed outcome with the planner's

@@ -180,6 +180,7 @@ struct FileTask {
     name: String,
     #[serde(default)]
     description: String,
+    success: Success,
     domain: FileDomain,
     #[serde(default)]
     frames: BTreeMap<String, FileFrame>,
@@ -193,6 +194,30 @@ struct FileTask {
     #[serde(default)]
     speech: FileSpeech,
     monitors: FileMonitors,
+    #[serde(default)]
+    log: FileLog,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct FileLog {
+    goal: Option<String>,
+    goal_lost: Option<String>,
+    plan_exhausted: Option<String>,
+    world_disagrees: Option<String>,
+}
+
+/// What the episode log says at the task's turning points (`[log]` of `task.toml`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LogTexts {
+    /// The episode ends with the goal holding.
+    pub goal: String,
+    /// The goal no longer holds after it was observed (the reason of the replan).
+    pub goal_lost: String,
+    /// The fixed plan has no action for the state after the goal was lost.
+    pub plan_exhausted: String,
+    /// Appended when the world's evaluator contradicts the robot's belief of the goal.
+    pub world_disagrees: String,
 }
 
 #[derive(Deserialize)]
@@ -225,6 +250,13 @@ struct FileSignal {
     entry_distance: Option<[String; 2]>,
     angle_weight: Option<f64>,
     insertion: Option<[String; 2]>,
+    distance: Option<[String; 2]>,
+    angle: Option<[String; 2]>,
+    in_box: Option<String>,
+    of: Option<String>,
+    min: Option<[f64; 3]>,
+    max: Option<[f64; 3]>,
+    force: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -416,12 +448,39 @@ pub enum Signal {
         /// The body part.
         part: String,
     },
+    /// Distance between the origins of two frames, metres.
+    Distance {
+        /// One frame.
+        a: String,
+        /// The other.
+        b: String,
+    },
+    /// Angle between the orientations of two frames, radians.
+    Angle {
+        /// One frame.
+        a: String,
+        /// The other.
+        b: String,
+    },
+    /// 1 when `frame`'s origin, expressed in `of`, lies within the box `min`..`max` (metres), else 0.
+    InBox {
+        /// The frame whose position is tested.
+        frame: String,
+        /// The frame the box is in.
+        of: String,
+        /// The box's lower corner.
+        min: [f64; 3],
+        /// The box's upper corner.
+        max: [f64; 3],
+    },
+    /// The wrist sensor's contact force, N.
+    Force,
 }
 
 impl Signal {
     /// Whether the signal is a yes/no one (usable as a bare term of a predicate).
     pub fn is_boolean(&self) -> bool {
-        matches!(self, Signal::Gripper(_))
+        matches!(self, Signal::Gripper(_) | Signal::InBox { .. })
     }
 
     /// The frames the signal reads.
@@ -430,7 +489,9 @@ impl Signal {
             Signal::Unseen { frame } | Signal::FromRest { frame } | Signal::Speed { frame, .. } => {
                 vec![frame]
             }
-            Signal::Gripper(_) => vec![],
+            Signal::Gripper(_) | Signal::Force => vec![],
+            Signal::Distance { a, b } | Signal::Angle { a, b } => vec![a, b],
+            Signal::InBox { frame, of, .. } => vec![frame, of],
             Signal::GraspDistance { object, by } => vec![object, by],
             Signal::EntryDistance { object, part, .. } | Signal::Insertion { object, part } => {
                 vec![object, part]
@@ -456,6 +517,17 @@ impl Signal {
             Signal::Insertion { object, part } => {
                 format!("fraction of {part} inside {object}")
             }
+            Signal::Distance { a, b } => format!("distance {a} to {b} (m)"),
+            Signal::Angle { a, b } => format!("angle between {a} and {b} (rad)"),
+            Signal::InBox {
+                frame,
+                of,
+                min,
+                max,
+            } => {
+                format!("{frame} inside the box {min:?}..{max:?} m of {of} (0/1)")
+            }
+            Signal::Force => "wrist contact force (N)".into(),
         }
     }
 }
@@ -626,6 +698,19 @@ impl ActionSpec {
     }
 }
 
+/// Who decides whether an episode succeeded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Success {
+    /// The simulated world's evaluator (its ground truth, never read by the control path): for
+    /// `tandem-sim`'s world, the shoe fitted on the foot. The robot's belief of the goal that the
+    /// world contradicts is a fault.
+    World,
+    /// The robot's own perception: the goal observed after the settle time (a world without an
+    /// evaluator for this task; the evaluator still counts the safety figures).
+    Perceived,
+}
+
 /// The speed words of announcements.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct SpeedWords {
@@ -681,6 +766,10 @@ pub struct TaskPackage {
     pub near: String,
     /// The `task.toml` file name used in messages.
     pub file: String,
+    /// Who decides success.
+    pub success: Success,
+    /// What the log says at the task's turning points.
+    pub texts: LogTexts,
 }
 
 /// The profile key of a user model (`medium-informative`).
@@ -961,6 +1050,14 @@ impl TaskPackage {
                 (Some(FrameSource::BodyPart { .. }), "part" | "perceived") => true,
                 (Some(FrameSource::Object { .. }), "object" | "perceived") => true,
                 (Some(FrameSource::EndEffector), "ee") => true,
+                (
+                    Some(
+                        FrameSource::EndEffector
+                        | FrameSource::BodyPart { .. }
+                        | FrameSource::Object { .. },
+                    ),
+                    "geometric",
+                ) => true,
                 _ => false,
             };
             if ok {
@@ -974,6 +1071,7 @@ impl TaskPackage {
                         "part" => "a body part frame (body_part = ...) is expected here".into(),
                         "object" => "an object frame (object = ...) is expected here".into(),
                         "ee" => "the end-effector frame is expected here".into(),
+                        "geometric" => "the end effector, a body part or an object is expected here (the base is the robot's reference, not a signal's frame)".into(),
                         _ => "a perceived frame (body_part or object) is expected here".into(),
                     },
                 })
@@ -993,12 +1091,16 @@ impl TaskPackage {
                 s.grasp_distance.is_some(),
                 s.entry_distance.is_some(),
                 s.insertion.is_some(),
+                s.distance.is_some(),
+                s.angle.is_some(),
+                s.in_box.is_some(),
+                s.force.is_some(),
             ];
             if kinds.iter().filter(|x| **x).count() != 1 {
                 return Err(ctx.invalid(
                     &needle,
                     key,
-                    "exactly one of unseen, from_rest, speed, gripper, grasp_distance, entry_distance, insertion",
+                    "exactly one of unseen, from_rest, speed, gripper, grasp_distance, entry_distance, insertion, distance, angle, in_box, force",
                 ));
             }
             let extra = |ok: bool, what: &str| -> Result<(), TaskError> {
@@ -1019,6 +1121,10 @@ impl TaskPackage {
             extra(
                 s.angle_weight.is_none() || s.entry_distance.is_some(),
                 "`angle_weight` belongs to an entry_distance signal",
+            )?;
+            extra(
+                (s.of.is_none() && s.min.is_none() && s.max.is_none()) || s.in_box.is_some(),
+                "`of`, `min` and `max` belong to an in_box signal",
             )?;
             let sig = if let Some(fr) = &s.unseen {
                 want(&format!("{key}.unseen"), &needle, fr, "perceived")?;
@@ -1072,6 +1178,56 @@ impl TaskPackage {
                     part: p.clone(),
                     angle_weight,
                 }
+            } else if let Some([a, b]) = s.distance.as_ref().or(s.angle.as_ref()) {
+                for fr in [a, b] {
+                    want(&key, &needle, fr, "geometric")?;
+                }
+                if s.distance.is_some() {
+                    Signal::Distance {
+                        a: a.clone(),
+                        b: b.clone(),
+                    }
+                } else {
+                    Signal::Angle {
+                        a: a.clone(),
+                        b: b.clone(),
+                    }
+                }
+            } else if let Some(fr) = &s.in_box {
+                want(&format!("{key}.in_box"), &needle, fr, "geometric")?;
+                let of = s.of.clone().ok_or_else(|| {
+                    ctx.invalid(&needle, format!("{key}.of"), "the frame the box is in")
+                })?;
+                want(&format!("{key}.of"), &needle, &of, "geometric")?;
+                let (Some(min), Some(max)) = (s.min, s.max) else {
+                    return Err(ctx.invalid(
+                        &needle,
+                        key,
+                        "the box's corners min = [x, y, z] and max = [x, y, z] (metres)",
+                    ));
+                };
+                if !(0..3).all(|k| min[k].is_finite() && max[k].is_finite() && min[k] <= max[k]) {
+                    return Err(ctx.invalid(
+                        &needle,
+                        key,
+                        format!("finite corners with min <= max, not {min:?}..{max:?}"),
+                    ));
+                }
+                Signal::InBox {
+                    frame: fr.clone(),
+                    of,
+                    min,
+                    max,
+                }
+            } else if let Some(f) = &s.force {
+                if f != "contact" {
+                    return Err(ctx.invalid(
+                        &needle,
+                        format!("{key}.force"),
+                        format!("\"contact\" (the wrist sensor's contact force), not {f:?}"),
+                    ));
+                }
+                Signal::Force
             } else if let Some([o, p]) = &s.insertion {
                 want(&format!("{key}.insertion"), &needle, o, "object")?;
                 want(&format!("{key}.insertion"), &needle, p, "part")?;
@@ -1493,6 +1649,25 @@ impl TaskPackage {
             monitors,
             near: m.near.clone(),
             file,
+            success: f.success,
+            texts: LogTexts {
+                goal: f
+                    .log
+                    .goal
+                    .unwrap_or_else(|| "the goal holds after the settle time".into()),
+                goal_lost: f
+                    .log
+                    .goal_lost
+                    .unwrap_or_else(|| "the goal no longer holds".into()),
+                plan_exhausted: f
+                    .log
+                    .plan_exhausted
+                    .unwrap_or_else(|| "the fixed plan has no action once the goal is lost".into()),
+                world_disagrees: f
+                    .log
+                    .world_disagrees
+                    .unwrap_or_else(|| "but the world says the goal does not hold".into()),
+            },
         })
     }
 
@@ -1647,6 +1822,14 @@ impl TaskPackage {
             s,
             "task {} ({}): {}",
             self.name, self.origin, self.description
+        );
+        let _ = writeln!(
+            s,
+            "success: {}",
+            match self.success {
+                Success::World => "the simulated world's evaluator",
+                Success::Perceived => "the goal as the robot perceives it",
+            }
         );
         let _ = writeln!(
             s,

@@ -327,3 +327,126 @@ fn a_missing_file_is_named() {
         "{msg}"
     );
 }
+
+/// Every one-line deletion and a few value swaps of the shoe package are either a package or an
+/// error that names `task.toml` or the file it reads: never a panic.
+#[test]
+fn mangled_packages_are_errors_never_panics() {
+    let text = std::fs::read_to_string(shoe_dir().join("task.toml")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let files = |rel: &str| -> Result<String, String> {
+        if rel == "task.toml" {
+            unreachable!()
+        }
+        std::fs::read_to_string(shoe_dir().join(rel)).map_err(|e| e.to_string())
+    };
+    let mut variants: Vec<String> = (0..lines.len())
+        .map(|i| {
+            let mut l = lines.clone();
+            l.remove(i);
+            l.join("\n")
+        })
+        .collect();
+    for (from, to) in [
+        ("0.03", "-1e400"),
+        ("= 0.", "= nan"),
+        ("\"foot\"", "\"\""),
+        ("\"shoe\"", "\"ee\""),
+        ("\"ee\"", "\"base\""),
+        ("[[predicates]]", "[predicates]"),
+        ("when = [", "when = [\"not not\", "),
+        ("motion = [", "motion = [{ primitive = \"retreat\" }, "),
+        ("say = \"ask\"", "say = \"inform\""),
+        ("until = \"not foot-away\"", "until = \"not \""),
+    ] {
+        variants.push(text.replacen(from, to, 1));
+        variants.push(text.replace(from, to));
+    }
+    let mut errors = 0;
+    for v in &variants {
+        let r = TaskPackage::from_sources("mangled", &|rel| {
+            if rel == "task.toml" {
+                Ok(v.clone())
+            } else {
+                files(rel)
+            }
+        });
+        if let Err(e) = r {
+            errors += 1;
+            let msg = e.to_string();
+            assert!(msg.starts_with("mangled/"), "{msg}");
+        }
+    }
+    // Most lines matter: deleting them is refused.
+    assert!(
+        errors > variants.len() / 3,
+        "{errors} of {}",
+        variants.len()
+    );
+}
+
+/// The geometric signals (distance and angle between frames, a box in a frame, the contact
+/// force) drive a predicate in a closed-loop episode: `(shoe-released)` decided by the end
+/// effector's distance from the perceived shoe, while the end effector is in a box around the foot
+/// and the contact force is low.
+#[test]
+fn geometric_signals_decide_a_predicate_in_an_episode() {
+    let c = Copy::new("geometric", |t| {
+        t.replace(
+            "[signals]\n",
+            "[signals]\nee_to_shoe = { distance = [\"ee\", \"shoe\"] }\nee_shoe_angle = { angle = [\"ee\", \"shoe\"] }\nee_near_foot = { in_box = \"ee\", of = \"foot\", min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }\ncontact = { force = \"contact\" }\n",
+        )
+        .replace(
+            "when = [\"shoe-fitted\", \"gripper_open\", { signal = \"gripper_to_shoe\", above = 0.05, until_below = 0.03 }]",
+            "when = [\"shoe-fitted\", \"gripper_open\", \"ee_near_foot\", { signal = \"contact\", below = 25.0, until_above = 28.0 }, { signal = \"ee_to_shoe\", above = 0.12, until_below = 0.09 }]",
+        )
+    });
+    let pkg = TaskPackage::load(&c.0).expect("the geometric package");
+    let text = pkg.describe();
+    for want in [
+        "distance ee to shoe (m)",
+        "angle between ee and shoe (rad)",
+        "ee inside the box [-1.0, -1.0, -1.0]..[1.0, 1.0, 1.0] m of foot (0/1)",
+        "wrist contact force (N)",
+        "ee_to_shoe > 0.12 (until < 0.09)",
+    ] {
+        assert!(text.contains(want), "{want:?} not in\n{text}");
+    }
+    let lib = PrimitiveLibrary::learn(&LibraryOptions {
+        cache: false,
+        max_iter: 30,
+        ..LibraryOptions::default()
+    })
+    .expect("learning the primitives");
+    let sc = Scenario {
+        task: Arc::new(pkg),
+        ..Scenario::default()
+    };
+    let s = run_scenario(&lib, &sc, 3, None).unwrap().summary;
+    eprintln!("{}", figures(&s));
+    assert!(s.fitted, "{}", figures(&s));
+    assert_eq!(s.violations, 0);
+    // A box of the wrong way round is refused.
+    let bad = Copy::new("geometric-bad", |t| {
+        t.replace(
+            "[signals]\n",
+            "[signals]\nbox = { in_box = \"ee\", of = \"foot\", min = [1.0, 0.0, 0.0], max = [0.0, 1.0, 1.0] }\n",
+        )
+    });
+    let msg = bad.err().to_string();
+    assert!(
+        msg.contains("signals.box") && msg.contains("min <= max"),
+        "{msg}"
+    );
+    let base = Copy::new("geometric-base", |t| {
+        t.replace(
+            "[signals]\n",
+            "[signals]\nd = { distance = [\"base\", \"foot\"] }\n",
+        )
+    });
+    let msg = base.err().to_string();
+    assert!(
+        msg.contains("signals.d") && msg.contains("frame `base`"),
+        "{msg}"
+    );
+}

@@ -46,6 +46,14 @@ pub(super) struct Cues {
     pub(super) fit_depth: f64,
     /// Whether the gripper is open.
     pub(super) gripper_open: bool,
+    /// The end effector's pose (forward kinematics of the joint states).
+    pub(super) ee: Pose,
+    /// The perceived body part's pose (last seen), if ever seen.
+    pub(super) part: Option<Pose>,
+    /// The object's pose as the robot believes it, if known.
+    pub(super) object: Option<Pose>,
+    /// The wrist sensor's contact force, N.
+    pub(super) force: f64,
 }
 
 /// The weight of a new capture in the foot's and the shoe's low-pass filters, for a camera of
@@ -248,6 +256,10 @@ impl RobotBody<'_> {
             shoe_to_entry,
             fit_depth: self.last_depth,
             gripper_open: matches!(obs.gripper, GripperState::Open | GripperState::Opening),
+            ee: obs.ee_pose,
+            part: foot,
+            object: shoe,
+            force: self.low.contact(),
         }
     }
 }

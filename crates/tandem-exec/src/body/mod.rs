@@ -73,6 +73,8 @@ pub struct RobotBody<'a> {
     signals: Vec<Signal>,
     /// Metres per radian of orientation error in the entry distance (the package's).
     entry_angle_weight: f64,
+    /// The package's frames and what provides them.
+    frames: Vec<(String, crate::task::FrameSource)>,
     foot: FootTrack,
     last_shoe: Option<Pose>,
     last_depth: f64,
@@ -161,6 +163,11 @@ impl<'a> RobotBody<'a> {
             lib,
             abstractor: Abstractor::new(&task.predicates),
             signals: task.signals.iter().map(|(_, s)| s.clone()).collect(),
+            frames: task
+                .frames
+                .iter()
+                .map(|f| (f.name.clone(), f.source.clone()))
+                .collect(),
             entry_angle_weight: task
                 .signals
                 .iter()
@@ -661,8 +668,39 @@ impl RobotBody<'_> {
                 Signal::GraspDistance { .. } => c.gripper_to_shoe,
                 Signal::EntryDistance { .. } => c.shoe_to_entry,
                 Signal::Insertion { .. } => c.fit_depth,
+                Signal::Distance { a, b } => match (self.frame_pose(a, c), self.frame_pose(b, c)) {
+                    (Some(p), Some(q)) => (p.translation.vector - q.translation.vector).norm(),
+                    _ => f64::INFINITY,
+                },
+                Signal::Angle { a, b } => match (self.frame_pose(a, c), self.frame_pose(b, c)) {
+                    (Some(p), Some(q)) => angle_between(&p.rotation, &q.rotation),
+                    _ => f64::INFINITY,
+                },
+                Signal::InBox {
+                    frame,
+                    of,
+                    min,
+                    max,
+                } => match (self.frame_pose(frame, c), self.frame_pose(of, c)) {
+                    (Some(p), Some(q)) => {
+                        let r = q.inverse_transform_point(&p.translation.vector.into());
+                        b((0..3).all(|k| r[k] >= min[k] && r[k] <= max[k]))
+                    }
+                    _ => 0.0,
+                },
+                Signal::Force => c.force,
             })
             .collect()
+    }
+
+    /// The pose of a package frame from the cues (`None`: not perceived yet).
+    fn frame_pose(&self, name: &str, c: &Cues) -> Option<Pose> {
+        match self.frames.iter().find(|(n, _)| n == name).map(|(_, k)| k) {
+            Some(crate::task::FrameSource::EndEffector) => Some(c.ee),
+            Some(crate::task::FrameSource::BodyPart { .. }) => c.part,
+            Some(crate::task::FrameSource::Object { .. }) => c.object,
+            _ => None,
+        }
     }
 }
 
