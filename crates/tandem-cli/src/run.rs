@@ -1,8 +1,9 @@
-//! `tandem run`: shoe-fitting episodes in the simulated world, narrated.
+//! `tandem run`: episodes of a task package in the simulated world, narrated.
 //!
-//! Everything is embedded: the shoe domain and its problems, the teacher that demonstrates the
-//! primitives (learned once and cached in `out/primitives.json`, or `--models FILE`), the world and
-//! the default user. Exit code 0 iff every episode ended with the shoe fitted, 1 otherwise.
+//! Everything is embedded: the shoe task package (`tasks/shoe/`: its domain and problems, or
+//! another package with `--task DIR`), the teacher that demonstrates the primitives (learned once
+//! and cached in `out/primitives.json`, or `--models FILE`), the world and the default user. Exit
+//! code 0 iff every episode ended with the goal reached (the shoe fitted), 1 otherwise.
 
 use crate::files::{self, DEFAULT_MAX_EPISODES, DEFAULT_MAX_INPUT_BYTES};
 use anyhow::{Context, Result};
@@ -91,6 +92,10 @@ pub struct RunArgs {
     /// --force.
     #[arg(long, value_name = "FILE.mcap")]
     bag: Option<PathBuf>,
+    /// Run the task package in this folder (task.toml, domain, problems; `tandem task check
+    /// DIR`) instead of the embedded shoe package.
+    #[arg(long, value_name = "DIR")]
+    task: Option<PathBuf>,
 }
 
 /// Creates the `--bag` recording of an episode on `robot` (ROS topics and frames: the defaults of
@@ -218,8 +223,22 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             files::refuse_existing(p, args.force, flag)?;
         }
     }
+    // A bad task package is reported before anything is learned or written.
+    let task = match &args.task {
+        Some(dir) => {
+            if adapt || args.calibration.is_some() {
+                anyhow::bail!(
+                    "--task: --adapt and --calibration plan with the embedded shoe package's profiles; not supported with another package (yet)"
+                );
+            }
+            std::sync::Arc::new(crate::task::load(dir)?)
+        }
+        None => tandem_exec::task::TaskPackage::shoe(),
+    };
     let lib = load_library(args.models.clone(), args.max_input_bytes)?;
+    crate::task::check_models(&task, &lib)?;
     let sc = Scenario {
+        task,
         label: "run".into(),
         user_model: user,
         user_true,
