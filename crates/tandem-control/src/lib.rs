@@ -12,6 +12,9 @@
 //! - [`pose`]: [`Pose`], [`Twist`], quaternion log / exp maps (rotation vectors).
 //! - [`tracker`]: [`Tracker`], receding-horizon LQT of a position + orientation primitive, called
 //!   every 1 kHz tick; re-solves at 50–100 Hz, reusing the gains when only the targets translate.
+//! - [`trajectory`]: the LQT-tracked path of a primitive at the control rate
+//!   ([`track_euclidean`] by recursive LQT of a double integrator, [`track_pose`] by the
+//!   [`Tracker`] with an ideal end-effector), what `tandem reproduce --trajectory` writes.
 //! - [`urdf`]: serial chains from URDF ([`Chain::from_urdf_file`], [`RobotSpec`]: `panda`, `ur5`,
 //!   `baxter-left` or `FILE.urdf:ROOT:TIP`); the three arms ship with the crate.
 //! - [`rbd`]: rigid-body dynamics (Featherstone 2008): forward kinematics, geometric Jacobian and
@@ -96,6 +99,7 @@ pub mod riccati;
 pub mod robot;
 pub mod system;
 pub mod tracker;
+pub mod trajectory;
 pub mod urdf;
 
 pub use error::{ControlError, Result};
@@ -118,4 +122,5 @@ pub use robot::{
 };
 pub use system::{FixedSystem, LinearSystem};
 pub use tracker::{CartesianState, PosePrecision, PoseTarget, SolveKind, Tracker, TrackerConfig};
+pub use trajectory::{TrackOptions, TrackedPath, track_euclidean, track_pose};
 pub use urdf::{RobotSpec, UrdfError};

@@ -22,14 +22,26 @@
 //! by `1 / f` (sigma_v by `1 / f^2`), so a slow motion is the demonstrated path, slower. The
 //! product's precision is reordered to the tracker's `[p, e, v, w]` ([`PoseTarget`]).
 //!
-//! The cache (`out/primitives.json` by default) stores the models with a hash of everything they
-//! were learned from (teacher settings, shoe geometry, number of demonstrations and states, seed,
-//! model format and crate version); a missing, unreadable or stale file makes them be re-learned.
+//! **The model file** is tandem-motion's one format, a set of named primitives
+//! ([`tandem_motion::ModelSet`], `{"format": "tandem-hsmm", "version": 2, "primitives": [...]}`),
+//! the same file `tandem learn --name PRIMITIVE` writes:
+//! - the cache (`out/primitives.json` by default) is such a set with the provenance
+//!   `learner: "teacher"` and a hash of everything the models were learned from (teacher
+//!   settings, shoe geometry, number of demonstrations and states, seed, model format and crate
+//!   version); a missing or stale cache (or a cache of the older executive format, `"format": 2`)
+//!   makes them be re-learned and the file rewritten;
+//! - any other set (`tandem learn`'s, or one a user assembled) is taken as it is and never
+//!   replaced: it must hold every primitive of [`Primitive::ALL`] by name
+//!   ([`SkillError::NotInFile`] names the first one missing and those the file holds), each a
+//!   TP-HSMM over position, velocity and orientation (3-D) in the 3 frames robot base, foot,
+//!   shoe (in that order), all with the same sample period `dt` ([`SkillError::Unusable`]
+//!   otherwise). Its `nominal_steps` defaults to the sum of the mean state durations.
 
 use crate::dispatch::Primitive;
 use crate::trace::DemoPaths;
 use nalgebra::{DMatrix, DVector, SMatrix, UnitQuaternion};
 use serde::{Deserialize, Serialize};
+use tandem_motion::model_file::TEACHER_LEARNER;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tandem_control::PoseTarget;
@@ -38,9 +50,9 @@ use tandem_motion::{
 };
 use tandem_sim::{FramePose, N_FRAMES, ShoeGeometry, Teacher, TeacherConfig};
 
-/// Format version of the model file; bump when the model layout changes (2: the models are
-/// `tandem_motion::TpHsmm`s).
-pub const MODEL_FORMAT: u32 = 2;
+/// Version of the executive's learner, part of the cache hash; bump when the models change (2: the
+/// models are `tandem_motion::TpHsmm`s; 3: the file is tandem-motion's model set, version 2).
+pub const MODEL_FORMAT: u32 = 3;
 
 /// The learner's fixed choices, part of the cache hash: a change re-learns the models.
 const LEARNER: &str = "tandem_motion::TpHsmm: frames robot/foot/shoe; features p,v,q; independent features (3x3 blocks); end dwell 50; reg 4e-6; init_reg 1e-4; kbins";
@@ -76,6 +88,32 @@ pub enum SkillError {
     /// Invalid options.
     #[error("invalid primitive-learning option: {0}")]
     Options(String),
+    /// A model file (not the teacher's cache) lacks a primitive the task needs.
+    #[error(
+        "{}: no model of primitive {name:?}, which the task needs (the file holds: {}); learn it with `tandem learn DEMOS --name {name} --add -o {}`",
+        path.display(), if available.is_empty() { "none".to_string() } else { available.join(", ") }, path.display()
+    )]
+    NotInFile {
+        /// The file.
+        path: PathBuf,
+        /// The missing primitive.
+        name: &'static str,
+        /// The primitives the file holds.
+        available: Vec<String>,
+    },
+    /// A primitive of a model file cannot drive the executive (wrong features, frames or `dt`).
+    #[error("{}: primitive {primitive:?}: {msg}", path.display())]
+    Unusable {
+        /// The file.
+        path: PathBuf,
+        /// The primitive.
+        primitive: String,
+        /// What is wrong and what is expected.
+        msg: String,
+    },
+    /// A tandem model file that cannot be read (unsupported version, invalid parameters).
+    #[error("{0}")]
+    Unreadable(tandem_motion::MotionError),
     /// The model path holds a file that is not a primitives cache: it is never replaced.
     #[error(
         "{0} exists and is not a tandem primitives file; refusing to overwrite it (choose another --models path)"
@@ -198,15 +236,8 @@ impl SkillModel {
     }
 }
 
-/// The file format of the cache.
-#[derive(Serialize, Deserialize)]
-struct ModelFile {
-    format: u32,
-    hash: String,
-    dt: f64,
-    models: Vec<SkillModel>,
-    demos: DemoPaths,
-}
+/// The names of the task frames, in the models' frame order (written into the model file).
+pub const FRAME_NAMES: [&str; N_FRAMES] = ["base", "foot", "shoe"];
 
 /// The learned primitives.
 #[derive(Clone, Debug)]
@@ -357,21 +388,44 @@ impl PrimitiveLibrary {
         })
     }
 
-    /// Loads the cached models if the file exists and its hash matches, else learns them and writes
-    /// the file (atomically). Returns the library and whether it was (re-)learned.
+    /// Loads the model file if it exists: the teacher's cache when its hash matches (else the
+    /// models are re-learned and the cache rewritten, atomically), any other model set as it is
+    /// (see the module doc; never replaced). Without a file the models are learned and written.
+    /// Returns the library and whether it was (re-)learned.
     pub fn load_or_learn(opts: &LibraryOptions) -> Result<(PrimitiveLibrary, bool), SkillError> {
         let hash = opts.hash();
         let path = opts.resolved_path();
         if let Some(p) = &path
-            && let Some(lib) = Self::try_load(p, &hash)
-        {
-            return Ok((lib, false));
-        }
-        if let Some(p) = &path
             && p.exists()
-            && !Self::is_cache_file(p)
         {
-            return Err(SkillError::Foreign(p.clone()));
+            let text = std::fs::read_to_string(p).ok();
+            let parsed = text
+                .as_deref()
+                .map(|t| tandem_motion::ModelSet::from_json(t, p));
+            match parsed {
+                Some(Ok(set)) if set.provenance.learner == TEACHER_LEARNER => {
+                    if let Some(lib) = Self::from_cache(&set, &hash) {
+                        return Ok((lib, false));
+                    }
+                }
+                Some(Ok(set)) => return Ok((Self::from_set(&set, p)?, false)),
+                Some(Err(e)) if !Self::is_old_cache(text.as_deref()) => {
+                    let ours = text
+                        .as_deref()
+                        .and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok())
+                        .is_some_and(|v| {
+                            v.get("format").and_then(|f| f.as_str())
+                                == Some(tandem_motion::model_file::FORMAT)
+                        });
+                    return Err(if ours {
+                        SkillError::Unreadable(e)
+                    } else {
+                        SkillError::Foreign(p.clone())
+                    });
+                }
+                Some(Err(_)) => {}
+                None => return Err(SkillError::Foreign(p.clone())),
+            }
         }
         let lib = Self::learn(opts)?;
         if let Some(p) = &path {
@@ -380,13 +434,10 @@ impl PrimitiveLibrary {
         Ok((lib, true))
     }
 
-    /// Whether `path` is a primitives cache of ours (of any format version or hash: a JSON object with
-    /// `format`, `hash` and `models`), i.e. a file that may be
-    /// replaced when stale. Anything else the user keeps there is left alone.
-    fn is_cache_file(path: &Path) -> bool {
-        std::fs::read_to_string(path)
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+    /// Whether `text` is a primitives cache of the executive's format before model-file version 2
+    /// (a JSON object with a numeric `format`, `hash` and `models`): stale, may be replaced.
+    fn is_old_cache(text: Option<&str>) -> bool {
+        text.and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok())
             .is_some_and(|v| {
                 v.get("format").is_some_and(|f| f.is_u64())
                     && v.get("hash").is_some_and(|h| h.is_string())
@@ -394,26 +445,115 @@ impl PrimitiveLibrary {
             })
     }
 
-    /// Reads a model file; `None` if missing, unreadable, of another format or stale.
-    fn try_load(path: &Path, hash: &str) -> Option<PrimitiveLibrary> {
-        let text = std::fs::read_to_string(path).ok()?;
-        let f: ModelFile = serde_json::from_str(&text).ok()?;
-        if f.format != MODEL_FORMAT || f.hash != hash {
+    /// The teacher's cache as a library; `None` if stale (another hash) or incomplete.
+    fn from_cache(set: &tandem_motion::ModelSet, hash: &str) -> Option<PrimitiveLibrary> {
+        if set.provenance.hash.as_deref() != Some(hash) {
             return None;
         }
-        let models: BTreeMap<Primitive, SkillModel> =
-            f.models.into_iter().map(|m| (m.primitive, m)).collect();
-        if Primitive::ALL.iter().any(|p| !models.contains_key(p))
-            || models.values().any(|m| m.validate().is_err())
-        {
-            return None;
+        let mut lib = Self::from_set(set, Path::new("cache")).ok()?;
+        lib.demos = set
+            .extra
+            .get("demos")
+            .and_then(|d| serde_json::from_value(d.clone()).ok())
+            .unwrap_or_default();
+        lib.hash = hash.to_string();
+        Some(lib)
+    }
+
+    /// A library from a model set (see the module doc for what it must hold); `path` names the
+    /// file in errors.
+    pub fn from_set(
+        set: &tandem_motion::ModelSet,
+        path: &Path,
+    ) -> Result<PrimitiveLibrary, SkillError> {
+        let mut models = BTreeMap::new();
+        let mut dt: Option<(f64, &str)> = None;
+        for prim in Primitive::ALL {
+            let n = set.get(prim.name()).ok_or_else(|| SkillError::NotInFile {
+                path: path.to_path_buf(),
+                name: prim.name(),
+                available: set.names().iter().map(|s| s.to_string()).collect(),
+            })?;
+            let unusable = |msg: String| SkillError::Unusable {
+                path: path.to_path_buf(),
+                primitive: n.name.clone(),
+                msg,
+            };
+            let tp = match &n.model {
+                tandem_motion::Model::TpHsmm(tp) => tp.clone(),
+                tandem_motion::Model::Hsmm(_) => {
+                    return Err(unusable(format!(
+                        "a plain HSMM; the executive needs a TP-HSMM in the {N_FRAMES} frames {} (learn it from demos with frames: TP JSON, CSV with frame columns or MCAP with --frames)",
+                        FRAME_NAMES.join(", ")
+                    )));
+                }
+            };
+            let n_dt = n.dt.ok_or_else(|| {
+                unusable("no sample period dt (a version-1 file?); re-learn it with `tandem learn ... --dt SECONDS`".into())
+            })?;
+            match dt {
+                Some((d, other)) if (d - n_dt).abs() > 1e-9 * d => {
+                    return Err(unusable(format!(
+                        "dt {n_dt} s differs from {other}'s {d} s; every primitive must share one sample period"
+                    )));
+                }
+                None => dt = Some((n_dt, prim.name())),
+                _ => {}
+            }
+            let nominal_steps = n.nominal_steps.unwrap_or_else(|| {
+                (0..tp.hsmm.n_states())
+                    .map(|k| tp.hsmm.durations.mean_steps(k))
+                    .sum::<f64>()
+                    .round()
+                    .max(2.0) as usize
+            });
+            let m = SkillModel {
+                primitive: prim,
+                tp,
+                nominal_steps,
+                loglik: n.loglik.unwrap_or(f64::NAN),
+                em: n.em.clone(),
+                converged: n.converged,
+            };
+            m.validate().map_err(|e| unusable(e.to_string()))?;
+            models.insert(prim, m);
         }
-        Some(PrimitiveLibrary {
+        Ok(PrimitiveLibrary {
             models,
-            dt: f.dt,
-            demos: f.demos,
-            hash: f.hash,
+            dt: dt.map(|d| d.0).unwrap_or(0.01),
+            demos: DemoPaths::default(),
+            hash: String::new(),
         })
+    }
+
+    /// The library as a model set (the teacher's cache: provenance `teacher` and the hash; the
+    /// demonstrations' paths in `extra.demos`).
+    pub fn to_set(&self) -> tandem_motion::ModelSet {
+        let mut extra = serde_json::Map::new();
+        if let Ok(d) = serde_json::to_value(&self.demos) {
+            extra.insert("demos".into(), d);
+        }
+        tandem_motion::ModelSet {
+            primitives: self
+                .models
+                .values()
+                .map(|m| tandem_motion::NamedModel {
+                    name: m.primitive.name().to_string(),
+                    frames: FRAME_NAMES.iter().map(|s| s.to_string()).collect(),
+                    dt: Some(self.dt),
+                    nominal_steps: Some(m.nominal_steps),
+                    loglik: m.loglik.is_finite().then_some(m.loglik),
+                    em: m.em.clone(),
+                    converged: m.converged,
+                    model: tandem_motion::Model::TpHsmm(m.tp.clone()),
+                })
+                .collect(),
+            provenance: tandem_motion::Provenance {
+                learner: TEACHER_LEARNER.into(),
+                hash: Some(self.hash.clone()),
+            },
+            extra,
+        }
     }
 
     /// Writes the model file atomically (temporary file in the same directory, then rename).
@@ -422,14 +562,10 @@ impl PrimitiveLibrary {
             path: path.to_path_buf(),
             source,
         };
-        let f = ModelFile {
-            format: MODEL_FORMAT,
-            hash: self.hash.clone(),
-            dt: self.dt,
-            models: self.models.values().cloned().collect(),
-            demos: self.demos.clone(),
-        };
-        let text = serde_json::to_string(&f).map_err(|e| werr(std::io::Error::other(e)))?;
+        let text = self
+            .to_set()
+            .to_json(path)
+            .map_err(|e| werr(std::io::Error::other(e.to_string())))?;
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(werr)?;
         }

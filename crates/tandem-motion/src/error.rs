@@ -114,6 +114,16 @@ pub enum MotionError {
         /// Why.
         msg: String,
     },
+    /// A model file (a set of named primitives) lacks a primitive that was asked for.
+    #[error("{}: no primitive {name:?} (the file holds: {})", path.display(), if available.is_empty() { "none".to_string() } else { available.join(", ") })]
+    MissingPrimitive {
+        /// The file.
+        path: PathBuf,
+        /// The primitive asked for.
+        name: String,
+        /// The primitives the file holds.
+        available: Vec<String>,
+    },
     /// A model file has a format or version this build does not read.
     #[error("{}: unsupported model file: {msg}", path.display())]
     UnsupportedModel {

@@ -672,6 +672,66 @@ pub fn parse_tp_json(
     Ok((out, features))
 }
 
+/// Task-parameterized demonstrations from JSON (the format of [`read_tp_json`]) with the optional
+/// top-level keys `"frames": ["base", "foot", ...]` (the frames' names, in the demos' frame order)
+/// and `"dt"` (the sample period, seconds).
+pub fn read_tp_json_set_limited(path: &Path, limit: u64) -> Result<crate::named::TpDemoSet> {
+    parse_tp_json_set(&read_text_limited(path, limit)?, path)
+}
+
+/// Parses the JSON of [`read_tp_json_set_limited`] (`path` only names the file in messages).
+pub fn parse_tp_json_set(text: &str, path: &Path) -> Result<crate::named::TpDemoSet> {
+    let (demos, features) = parse_tp_json(text, path)?;
+    let bad = |msg: String| MotionError::Json {
+        path: path.to_path_buf(),
+        msg,
+    };
+    let v: serde_json::Value = serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(text))
+        .map_err(|e| parse_err(path, e.line(), format!("invalid JSON: {e}")))?;
+    let n_frames = demos
+        .first()
+        .and_then(|d| d.frames.first())
+        .map(Vec::len)
+        .unwrap_or(0);
+    let frame_names = match v.get("frames") {
+        None => Vec::new(),
+        Some(f) => {
+            let names: Vec<String> = f
+                .as_array()
+                .and_then(|a| a.iter().map(|x| x.as_str().map(String::from)).collect())
+                .ok_or_else(|| bad("\"frames\": expected an array of frame names".into()))?;
+            if names.len() != n_frames {
+                return Err(bad(format!(
+                    "\"frames\" names {} frames, the demos have {n_frames}",
+                    names.len()
+                )));
+            }
+            names
+        }
+    };
+    for (i, d) in demos.iter().enumerate() {
+        if d.frames.iter().any(|f| f.len() != n_frames) {
+            return Err(bad(format!(
+                "demo {i}: {} frames, demo 0 has {n_frames}",
+                d.frames.iter().map(Vec::len).max().unwrap_or(0)
+            )));
+        }
+    }
+    let dt = match v.get("dt") {
+        None => None,
+        Some(x) => match x.as_f64() {
+            Some(d) if d.is_finite() && d > 0.0 => Some(d),
+            _ => return Err(bad(format!("\"dt\": {x} (expected a positive number of seconds)"))),
+        },
+    };
+    Ok(crate::named::TpDemoSet {
+        demos,
+        features,
+        frame_names,
+        dt,
+    })
+}
+
 /// Frames for a reproduction from JSON: `{"frames": [{"A": n x n, "b": n, "q"?: [w, x, y, z]}, ...]}`
 /// (or a bare array of such objects).
 pub fn read_frames_json(path: &Path) -> Result<Vec<crate::tp::Frame>> {

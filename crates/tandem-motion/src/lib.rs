@@ -21,7 +21,8 @@
 //!   state sequence for a horizon and speed); [`TpDemo::with_end_dwell`] adds a rest at the end.
 //! - [`TpGaussian`]: one task-parameterized Gaussian reproduced by the same product;
 //!   [`TpGaussian::fit_end_points`] models where the demonstrations end (a terminal cost).
-//! - [`io`] reads demos (.npy, CSV, TP JSON) and frames; [`model_file`] saves/loads versioned JSON.
+//! - [`io`] reads demos (.npy, CSV, TP JSON, TP CSV with named columns) and frames;
+//!   [`model_file`] saves/loads the versioned model file, a [`ModelSet`] of [`NamedModel`]s.
 //!
 //! ```
 //! use tandem_motion::{Demo, Features, FitOptions, Frame, Speed, TpDemo, TpHsmm};
@@ -64,6 +65,7 @@ pub mod hsmm;
 pub mod io;
 pub mod layout;
 pub mod model_file;
+pub mod named;
 pub mod quaternion;
 mod serde_rows;
 pub mod tp;
@@ -76,7 +78,11 @@ pub use gmm::Gmm;
 pub use hmm::{CovarianceStructure, EmOptions, EmReport, EmWorkspace, Hmm, Init, TransUpdate};
 pub use hsmm::{ForwardVariable, Hsmm, HsmmOptions};
 pub use layout::{Layout, ManifoldGaussian, Segment};
-pub use model_file::{Model, load_model, load_model_limited, save_model, save_model_to};
+pub use named::{PoseTrack, TpDemoSet};
+pub use model_file::{
+    Model, ModelSet, NamedModel, Provenance, load_model, load_model_limited, save_model,
+    save_model_to,
+};
 pub use tp::{
     Feature, Features, FitOptions, Frame, FrameCoupling, Reproduction, TpDemo, TpGaussian, TpHsmm,
 };

@@ -223,7 +223,7 @@ fn bad_model_files_and_options() {
     assert_eq!(back.hsmm().hmm.mu, h.hmm.mu);
     let text = std::fs::read_to_string(&p).unwrap();
     for (from, to, expect) in [
-        ("\"version\": 1", "\"version\": 2", "version 2"),
+        ("\"version\": 2", "\"version\": 3", "version 3"),
         ("\"tandem-hsmm\"", "\"other\"", "format"),
     ] {
         std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
@@ -233,7 +233,7 @@ fn bad_model_files_and_options() {
     // A covariance that is not SPD is refused at load time.
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let mut v2 = v.clone();
-    v2["model"]["hmm"]["sigma"][0][0][0] = serde_json::json!(-1.0);
+    v2["primitives"][0]["model"]["hmm"]["sigma"][0][0][0] = serde_json::json!(-1.0);
     std::fs::write(&p, v2.to_string()).unwrap();
     let e = model_file::load_model(&p).unwrap_err().to_string();
     assert!(e.contains("sigma"), "{e}");

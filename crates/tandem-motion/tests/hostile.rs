@@ -152,7 +152,7 @@ fn absurd_durations_are_refused_on_load() {
         ("sigma_d", 0.0),
     ] {
         let mut w = v.clone();
-        w["model"]["durations"][field][1] = serde_json::json!(value);
+        w["primitives"][0]["model"]["durations"][field][1] = serde_json::json!(value);
         let e = load(&w).unwrap_err().to_string();
         assert!(
             e.contains("state 1") && e.contains("MAX_DURATION_STEPS"),
@@ -160,7 +160,7 @@ fn absurd_durations_are_refused_on_load() {
         );
     }
     let mut w = v.clone();
-    w["model"]["durations"]["mu_d"][0] = serde_json::json!(MAX_DURATION_STEPS);
+    w["primitives"][0]["model"]["durations"]["mu_d"][0] = serde_json::json!(MAX_DURATION_STEPS);
     let m = load(&w).unwrap();
     // The largest accepted duration reproduces in bounded memory and time.
     assert_eq!(m.hsmm().state_sequence(2000, 1.5).unwrap().len(), 2000);
@@ -170,13 +170,13 @@ fn absurd_durations_are_refused_on_load() {
 fn asymmetric_covariance_and_bad_probabilities_are_errors() {
     let v = model_json(&model());
     let mut w = v.clone();
-    let s = w["model"]["hmm"]["sigma"][0][0][1].as_f64().unwrap();
-    w["model"]["hmm"]["sigma"][0][0][1] = serde_json::json!(s + 1e-3);
+    let s = w["primitives"][0]["model"]["hmm"]["sigma"][0][0][1].as_f64().unwrap();
+    w["primitives"][0]["model"]["hmm"]["sigma"][0][0][1] = serde_json::json!(s + 1e-3);
     let e = load(&w).unwrap_err().to_string();
     assert!(e.contains("not symmetric"), "{e}");
     let mut w = v.clone();
-    w["model"]["hmm"]["init_priors"][0] = serde_json::json!(0.9);
-    w["model"]["hmm"]["init_priors"][1] = serde_json::json!(0.9);
+    w["primitives"][0]["model"]["hmm"]["init_priors"][0] = serde_json::json!(0.9);
+    w["primitives"][0]["model"]["hmm"]["init_priors"][1] = serde_json::json!(0.9);
     assert!(
         load(&w)
             .unwrap_err()
@@ -184,10 +184,10 @@ fn asymmetric_covariance_and_bad_probabilities_are_errors() {
             .contains("init_priors sum")
     );
     let mut w = v.clone();
-    w["model"]["trans_d"][0][1] = serde_json::json!(7.0);
+    w["primitives"][0]["model"]["trans_d"][0][1] = serde_json::json!(7.0);
     assert!(load(&w).unwrap_err().to_string().contains("trans_d row 0"));
     let mut w = v.clone();
-    w["model"]["hmm"]["trans"][2][0] = serde_json::json!(0.5);
+    w["primitives"][0]["model"]["hmm"]["trans"][2][0] = serde_json::json!(0.5);
     assert!(load(&w).unwrap_err().to_string().contains("trans row 2"));
 }
 

@@ -29,6 +29,8 @@
 //!   [`tandem_exec::robot::Robot`] whose control thread commands every tick (the executive's
 //!   torques or a hold on the nominal model), enforces the command limits and runs the watchdog;
 //!   [`exec_node::run_exec_node`] runs an episode through it.
+//! - [`tf_demo`]: kinesthetic demonstrations from a bag's `/tf`: the pose of a tip link over
+//!   time in named task frames, composed along the tf tree ([`tf_demo::read_bag_demo`]).
 //! - [`sim_node`]: the simulated world as a robot node (drivers, camera, speaker, the user and
 //!   the evaluator's ground truth, which never crosses the link).
 
@@ -42,3 +44,4 @@ pub mod link;
 pub mod msg;
 pub mod record;
 pub mod sim_node;
+pub mod tf_demo;
