@@ -107,7 +107,8 @@ pub struct PoseTrack {
     pub frames: Vec<Vec<FramePose>>,
 }
 
-/// The median of the positive steps of `t` and a check that every step is within 50 % of it.
+/// The median of the positive steps of `t` (to the nanosecond) and a check that every step is
+/// within 50 % of it.
 /// `t` must be strictly increasing; the error gives the sample index.
 pub fn uniform_step(t: &[f64]) -> std::result::Result<f64, (usize, String)> {
     if t.len() < 2 {
@@ -135,7 +136,9 @@ pub fn uniform_step(t: &[f64]) -> std::result::Result<f64, (usize, String)> {
             ));
         }
     }
-    Ok(med)
+    // Steps computed from decimal times carry rounding noise (0.04 - 0.02 = 0.020000000000000018):
+    // the period is kept to the nanosecond.
+    Ok((med * 1e9).round() / 1e9)
 }
 
 impl PoseTrack {

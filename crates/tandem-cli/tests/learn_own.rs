@@ -1,0 +1,254 @@
+//! Your own demonstrations, end to end through the binary: CSV files with named columns learned
+//! into one model set that `tandem run --models` takes as it is; a missing primitive is a typed
+//! error naming it; a bag recorded by `tandem run --bag` is a source of demos (its /tf); demos
+//! recorded as rosbag2 /tf give the same reproduction as the same demos in JSON.
+
+mod common;
+
+use common::{TempDir, run_tandem};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use std::fmt::Write as _;
+use std::path::Path;
+use tandem_sim::{Primitive, ShoeGeometry, Teacher, TeacherConfig};
+
+fn teacher() -> Teacher {
+    Teacher::new(
+        TeacherConfig::default(),
+        ShoeGeometry::default(),
+        tandem_sim::world::home_pose(),
+    )
+    .unwrap()
+}
+
+const FRAMES: [&str; 3] = ["base", "foot", "shoe"];
+
+/// A teacher demonstration as a CSV file with named columns (what a user's recorder writes).
+fn demo_csv(d: &tandem_sim::Demo) -> String {
+    let mut s = String::from("t,x,y,z,vx,vy,vz,qw,qx,qy,qz");
+    for f in FRAMES {
+        for c in ["x", "y", "z", "qw", "qx", "qy", "qz"] {
+            write!(s, ",{f}.{c}").unwrap();
+        }
+    }
+    s.push('\n');
+    for t in 0..d.len() {
+        let (p, v, q) = (d.pos[t], d.vel[t], d.quat[t]);
+        write!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{}",
+            d.t[t], p.x, p.y, p.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k
+        )
+        .unwrap();
+        for f in &d.frames[t] {
+            write!(
+                s,
+                ",{},{},{},{},{},{},{}",
+                f.b.x, f.b.y, f.b.z, f.q.w, f.q.i, f.q.j, f.q.k
+            )
+            .unwrap();
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn learn_flags() -> Vec<&'static str> {
+    vec![
+        "-k",
+        "8",
+        "--coupling",
+        "independent-features",
+        "--end-dwell",
+        "50",
+        "--reg",
+        "4e-6",
+        "--init-reg",
+        "1e-4",
+        "--max-iter",
+        "60",
+    ]
+}
+
+/// CSV demos of every primitive → one model set → an episode to the goal with `run --models`;
+/// without one primitive the run is refused naming it; the bag of the episode is learned from.
+#[test]
+fn csv_demos_learned_into_a_set_run_an_episode_and_its_bag_is_a_demo_source() {
+    let d = TempDir::new("learn_own_csv");
+    let all = teacher().all_demos(6, 7).unwrap();
+    for (prim, demos) in &all {
+        let mut args: Vec<String> = Vec::new();
+        for (i, demo) in demos.iter().enumerate() {
+            let name = format!("{}-{i}.csv", prim.name());
+            d.write(&name, demo_csv(demo));
+            args.push(name);
+        }
+        let mut full = args.clone();
+        full.insert(0, "learn".into());
+        full.extend(learn_flags().iter().map(|s| s.to_string()));
+        full.extend(["--name".into(), prim.name().into(), "--add".into()]);
+        full.extend(["-o".into(), "set.json".into()]);
+        let (code, out, err) = run_tandem(&d.0, &full);
+        assert!(matches!(code, Some(0) | Some(3)), "{out}\n{err}");
+        assert!(out.contains("frames: base, foot, shoe"), "{out}");
+        if *prim == Primitive::ReleaseShoe {
+            // A set without `retreat`: refused with the primitive named.
+            std::fs::copy(d.path("set.json"), d.path("partial.json")).unwrap();
+        }
+    }
+    let (code, _, err) = run_tandem(&d.0, ["run", "--quiet", "--models", "partial.json"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("partial.json") && err.contains("\"retreat\"") && err.contains("insert_foot"),
+        "{err}"
+    );
+    let before = std::fs::read(d.path("set.json")).unwrap();
+    let (code, out, err) = run_tandem(
+        &d.0,
+        ["run", "--quiet", "--models", "set.json", "--bag", "ep.mcap"],
+    );
+    assert_eq!(code, Some(0), "the episode must end with the shoe fitted:\n{out}\n{err}");
+    assert!(!err.contains("learned the motion primitives"), "{err}");
+    assert_eq!(
+        std::fs::read(d.path("set.json")).unwrap(),
+        before,
+        "a user's model set is never rewritten"
+    );
+    // The recorded bag: the tool in the base, foot and shoe frames from /tf.
+    let (code, out, err) = run_tandem(
+        &d.0,
+        [
+            "learn", "ep.mcap", "--frames", "base_link,foot,shoe", "--tip", "tool0", "-k", "4",
+            "-o", "bag.json", "--max-iter", "20",
+        ],
+    );
+    assert!(matches!(code, Some(0) | Some(3)), "{out}\n{err}");
+    assert!(out.contains("frames: base_link, foot, shoe"), "{out}");
+    let (code, _, err) = run_tandem(
+        &d.0,
+        ["learn", "ep.mcap", "--frames", "base_link,hand", "--tip", "tool0", "-k", "4"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("ep.mcap") && err.contains("\"hand\""), "{err}");
+}
+
+/// The teacher's demos of a primitive written as rosbag2 bags (tf tree base_link → link1 →
+/// tool0, base_link → foot, base_link → shoe) and as one JSON file: learned from either, the
+/// tracked reproductions for a held-out scene end at the held-out demo's end point within the
+/// same error.
+#[test]
+fn mcap_tf_demos_reproduce_as_the_same_demos_in_json() {
+    use tandem_ros::bag::{BagWriter, Qos};
+    use tandem_ros::msg::{Header, TFMessage, Transform, TransformStamped};
+    let d = TempDir::new("learn_own_mcap");
+    let t = teacher();
+    let mut rng = <rand::rngs::SmallRng as rand::SeedableRng>::seed_from_u64(5);
+    let prim = Primitive::GraspShoe;
+    let demos: Vec<tandem_sim::Demo> = (0..5)
+        .map(|_| {
+            let scene = TeacherConfig::default().ranges.sample(&mut rng);
+            t.demonstrate(prim, &scene, &mut rng).unwrap()
+        })
+        .collect();
+    let (train, held) = demos.split_at(4);
+    let held = &held[0];
+    let iso = |p: Vector3<f64>, q: UnitQuaternion<f64>| Isometry3::from_parts(Translation3::from(p), q);
+    let stamped = |t: f64, parent: &str, child: &str, x: &Isometry3<f64>| TransformStamped {
+        header: Header::at(t, parent),
+        child_frame_id: child.into(),
+        transform: Transform::from(x),
+    };
+    // link1 hangs 0.3 m above the base, turned; tool0 is given relative to it.
+    let link1 = iso(
+        Vector3::new(0.0, 0.0, 0.3),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, 0.7),
+    );
+    let mut bags = Vec::new();
+    let mut json_demos = Vec::new();
+    for (i, demo) in train.iter().enumerate() {
+        let name = format!("demo{i}.mcap");
+        let mut b = BagWriter::create(&d.path(&name), false).unwrap();
+        b.declare::<TFMessage>("/tf", Qos::TF).unwrap();
+        for k in 0..demo.len() {
+            let tk = 10.0 + demo.t[k];
+            let tool = iso(demo.pos[k], demo.quat[k]);
+            let f = &demo.frames[k];
+            let m = TFMessage {
+                transforms: vec![
+                    stamped(tk, "base_link", "link1", &link1),
+                    stamped(tk, "link1", "tool0", &(link1.inverse() * tool)),
+                    stamped(tk, "base_link", "foot", &iso(f[1].b, f[1].q)),
+                    stamped(tk, "base_link", "shoe", &iso(f[2].b, f[2].q)),
+                ],
+            };
+            b.write("/tf", (tk * 1e9).round() as u64, &m).unwrap();
+        }
+        b.finish().unwrap();
+        bags.push(name);
+        let rows = |v: &[Vector3<f64>]| v.iter().map(|p| vec![p.x, p.y, p.z]).collect::<Vec<_>>();
+        let f0 = &demo.frames[0];
+        json_demos.push(serde_json::json!({
+            "x": rows(&demo.pos),
+            "dx": rows(&demo.vel),
+            "q": demo.quat.iter().map(|q| vec![q.w, q.i, q.j, q.k]).collect::<Vec<_>>(),
+            "A": [f0.iter().map(|f| (0..3).map(|r| (0..3).map(|c| f.a[(r, c)]).collect::<Vec<_>>()).collect::<Vec<_>>()).collect::<Vec<_>>()],
+            "b": [f0.iter().map(|f| vec![f.b.x, f.b.y, f.b.z]).collect::<Vec<_>>()],
+            "Q": [f0.iter().map(|f| vec![f.q.w, f.q.i, f.q.j, f.q.k]).collect::<Vec<_>>()],
+        }));
+    }
+    d.write(
+        "demos.json",
+        serde_json::json!({"frames": ["base_link", "foot", "shoe"], "dt": 0.01, "demos": json_demos}).to_string(),
+    );
+    let f = &held.frames[0];
+    d.write(
+        "held.json",
+        serde_json::json!({"frames": f.iter().map(|f| serde_json::json!({
+            "A": (0..3).map(|r| (0..3).map(|c| f.a[(r, c)]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            "b": [f.b.x, f.b.y, f.b.z],
+            "q": [f.q.w, f.q.i, f.q.j, f.q.k],
+        })).collect::<Vec<_>>()})
+        .to_string(),
+    );
+    let mut errs = Vec::new();
+    for (src, out_name) in [(bags.clone(), "bag_model.json"), (vec!["demos.json".to_string()], "json_model.json")] {
+        let mut a: Vec<String> = vec!["learn".into()];
+        a.extend(src);
+        a.extend(learn_flags().iter().map(|s| s.to_string()));
+        a.extend(["--frames", "base_link,foot,shoe", "--tip", "tool0", "-o", out_name].map(String::from));
+        if out_name == "json_model.json" {
+            a.retain(|s| s != "--tip" && s != "tool0");
+        }
+        let (code, out, err) = run_tandem(&d.0, &a);
+        assert!(matches!(code, Some(0) | Some(3)), "{out}\n{err}");
+        assert!(out.contains("frames: base_link, foot, shoe"), "{out}");
+        assert!(out.contains("(dt 0.01 s)"), "{out}");
+        let traj = format!("{out_name}.traj.csv");
+        let (code, _, err) = run_tandem(
+            &d.0,
+            ["reproduce", out_name, "--frames", "held.json", "--trajectory", &traj, "-o", "/dev/null", "--force"],
+        );
+        assert_eq!(code, Some(0), "{err}");
+        let text = std::fs::read_to_string(d.path(&traj)).unwrap();
+        assert!(text.starts_with("t,state,x,y,z,vx,vy,vz,qw,qx,qy,qz\n"), "{text:.80}");
+        let last: Vec<f64> = text
+            .lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .map(|v| v.parse().unwrap())
+            .collect();
+        let end = Vector3::new(last[2], last[3], last[4]);
+        errs.push((end - held.pos.last().unwrap()).norm());
+        // Refused without --force.
+        let (code, _, err) = run_tandem(
+            &d.0,
+            ["reproduce", out_name, "--frames", "held.json", "--trajectory", &traj],
+        );
+        assert_eq!(code, Some(2), "{err}");
+        assert!(err.contains("already exists"), "{err}");
+    }
+    eprintln!("end-point errors (bag, json): {errs:?}");
+    assert!(errs.iter().all(|&e| e < 0.02), "{errs:?}");
+    assert!((errs[0] - errs[1]).abs() < 0.005, "{errs:?}");
+    let _ = Path::new("");
+}
