@@ -8,7 +8,6 @@ mod common;
 use common::{TempDir, run_tandem};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::fmt::Write as _;
-use std::path::Path;
 use tandem_sim::{Primitive, ShoeGeometry, Teacher, TeacherConfig};
 
 fn teacher() -> Teacher {
@@ -249,6 +248,5 @@ fn mcap_tf_demos_reproduce_as_the_same_demos_in_json() {
     }
     eprintln!("end-point errors (bag, json): {errs:?}");
     assert!(errs.iter().all(|&e| e < 0.02), "{errs:?}");
-    assert!((errs[0] - errs[1]).abs() < 0.005, "{errs:?}");
-    let _ = Path::new("");
+    assert!((errs[0] - errs[1]).abs() < 0.002, "{errs:?}");
 }

@@ -341,8 +341,9 @@ pub fn bag_demo(reader: &BagReader, opts: &TfDemoOptions) -> Result<TpDemoSet, T
                 .filter(|d| *d > 0.0)
                 .collect();
             d.sort_by(f64::total_cmp);
+            // Stamps are whole nanoseconds: so is their period.
             d.get(d.len() / 2)
-                .copied()
+                .map(|m| (m * 1e9).round() / 1e9)
                 .ok_or_else(|| invalid("the tip's stamps do not advance".into()))?
         }
     };
