@@ -580,6 +580,14 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let set = ModelSet::load_limited(&args.model, args.max_input_bytes).map_err(hint_limit)?;
+    if args.primitive.is_none() && set.primitives.len() > 1 {
+        bail!(
+            "{} holds {} primitives ({}); choose one with --primitive NAME",
+            args.model.display(),
+            set.primitives.len(),
+            set.names().join(", ")
+        );
+    }
     let named = set.pick(args.primitive.as_deref(), &args.model)?;
     let model = named.model.clone();
     let speed = args.speed;
