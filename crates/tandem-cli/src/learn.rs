@@ -280,7 +280,11 @@ fn read_demos(args: &LearnArgs) -> anyhow::Result<Demos> {
                 let mut o = tandem_ros::tf_demo::TfDemoOptions::new(args.frames.clone(), tip);
                 o.topic = args.tf_topic.clone();
                 o.dt = args.dt;
-                let set = tandem_ros::tf_demo::read_bag_demo(p, &o, limit.max(tandem_ros::bag::DEFAULT_MAX_BAG_BYTES))?;
+                let set = tandem_ros::tf_demo::read_bag_demo(
+                    p,
+                    &o,
+                    limit.max(tandem_ros::bag::DEFAULT_MAX_BAG_BYTES),
+                )?;
                 add_tp(set, p)?;
             }
             "json" => {
@@ -299,7 +303,8 @@ fn read_demos(args: &LearnArgs) -> anyhow::Result<Demos> {
                 }
             }
             _ => {
-                let d = io::read_demos_limited(std::slice::from_ref(p), limit).map_err(hint_limit)?;
+                let d =
+                    io::read_demos_limited(std::slice::from_ref(p), limit).map_err(hint_limit)?;
                 sources.extend((0..d.len()).map(|k| (p.clone(), k)));
                 plain.extend(d);
             }
@@ -339,7 +344,9 @@ fn read_demos(args: &LearnArgs) -> anyhow::Result<Demos> {
         }
         None => {
             if !args.frames.is_empty() || args.tip.is_some() {
-                bail!("--frames/--tip apply to task-parameterized demos (.mcap, .json, CSV with named columns)");
+                bail!(
+                    "--frames/--tip apply to task-parameterized demos (.mcap, .json, CSV with named columns)"
+                );
             }
             Ok(Demos::Plain(plain, sources))
         }
@@ -530,7 +537,8 @@ pub fn main(args: LearnArgs) -> anyhow::Result<ExitCode> {
     set.save(&args.output, overwrite)?;
     out(&format!(
         "primitive {name} (dt {}) written to {} (it holds: {})\n",
-        dt.map(|d| format!("{d} s")).unwrap_or_else(|| "unknown".into()),
+        dt.map(|d| format!("{d} s"))
+            .unwrap_or_else(|| "unknown".into()),
         args.output.display(),
         set.names().join(", ")
     ))?;
@@ -576,7 +584,10 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
             ),
         }
         if !(args.control_rate.is_finite() && args.control_rate > 0.0) {
-            bail!("--control-rate {}: expected a positive rate in Hz", args.control_rate);
+            bail!(
+                "--control-rate {}: expected a positive rate in Hz",
+                args.control_rate
+            );
         }
     }
     let set = ModelSet::load_limited(&args.model, args.max_input_bytes).map_err(hint_limit)?;
@@ -709,7 +720,10 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
             (Some(t), _) => tandem_control::track_pose(t, &state_seq, &opts),
             (None, m) => {
                 let with_velocity = matches!(m, Model::TpHsmm(_));
-                let mu: Vec<_> = state_seq.iter().map(|&k| gaussians[k].mu().clone()).collect();
+                let mu: Vec<_> = state_seq
+                    .iter()
+                    .map(|&k| gaussians[k].mu().clone())
+                    .collect();
                 let sigma: Vec<_> = state_seq
                     .iter()
                     .map(|&k| gaussians[k].sigma().clone())
@@ -718,7 +732,13 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<ExitCode> {
             }
         }
         .context("--trajectory: tracking the reproduction")?;
-        let body = trajectory_text(&tracked, &named.name, dt, args.control_rate, ext(path) == "json")?;
+        let body = trajectory_text(
+            &tracked,
+            &named.name,
+            dt,
+            args.control_rate,
+            ext(path) == "json",
+        )?;
         files::write_output(path, body.as_bytes(), args.force)?;
         eprintln!(
             "trajectory ({} samples at {} Hz, {:.3} s) written to {}",

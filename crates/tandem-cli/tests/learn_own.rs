@@ -105,7 +105,11 @@ fn csv_demos_learned_into_a_set_run_an_episode_and_its_bag_is_a_demo_source() {
         &d.0,
         ["run", "--quiet", "--models", "set.json", "--bag", "ep.mcap"],
     );
-    assert_eq!(code, Some(0), "the episode must end with the shoe fitted:\n{out}\n{err}");
+    assert_eq!(
+        code,
+        Some(0),
+        "the episode must end with the shoe fitted:\n{out}\n{err}"
+    );
     assert!(!err.contains("learned the motion primitives"), "{err}");
     assert_eq!(
         std::fs::read(d.path("set.json")).unwrap(),
@@ -116,15 +120,34 @@ fn csv_demos_learned_into_a_set_run_an_episode_and_its_bag_is_a_demo_source() {
     let (code, out, err) = run_tandem(
         &d.0,
         [
-            "learn", "ep.mcap", "--frames", "base_link,foot,shoe", "--tip", "tool0", "-k", "4",
-            "-o", "bag.json", "--max-iter", "20",
+            "learn",
+            "ep.mcap",
+            "--frames",
+            "base_link,foot,shoe",
+            "--tip",
+            "tool0",
+            "-k",
+            "4",
+            "-o",
+            "bag.json",
+            "--max-iter",
+            "20",
         ],
     );
     assert!(matches!(code, Some(0) | Some(3)), "{out}\n{err}");
     assert!(out.contains("frames: base_link, foot, shoe"), "{out}");
     let (code, _, err) = run_tandem(
         &d.0,
-        ["learn", "ep.mcap", "--frames", "base_link,hand", "--tip", "tool0", "-k", "4"],
+        [
+            "learn",
+            "ep.mcap",
+            "--frames",
+            "base_link,hand",
+            "--tip",
+            "tool0",
+            "-k",
+            "4",
+        ],
     );
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("ep.mcap") && err.contains("\"hand\""), "{err}");
@@ -150,7 +173,8 @@ fn mcap_tf_demos_reproduce_as_the_same_demos_in_json() {
         .collect();
     let (train, held) = demos.split_at(4);
     let held = &held[0];
-    let iso = |p: Vector3<f64>, q: UnitQuaternion<f64>| Isometry3::from_parts(Translation3::from(p), q);
+    let iso =
+        |p: Vector3<f64>, q: UnitQuaternion<f64>| Isometry3::from_parts(Translation3::from(p), q);
     let stamped = |t: f64, parent: &str, child: &str, x: &Isometry3<f64>| TransformStamped {
         header: Header::at(t, parent),
         child_frame_id: child.into(),
@@ -209,11 +233,24 @@ fn mcap_tf_demos_reproduce_as_the_same_demos_in_json() {
         .to_string(),
     );
     let mut errs = Vec::new();
-    for (src, out_name) in [(bags.clone(), "bag_model.json"), (vec!["demos.json".to_string()], "json_model.json")] {
+    for (src, out_name) in [
+        (bags.clone(), "bag_model.json"),
+        (vec!["demos.json".to_string()], "json_model.json"),
+    ] {
         let mut a: Vec<String> = vec!["learn".into()];
         a.extend(src);
         a.extend(learn_flags().iter().map(|s| s.to_string()));
-        a.extend(["--frames", "base_link,foot,shoe", "--tip", "tool0", "-o", out_name].map(String::from));
+        a.extend(
+            [
+                "--frames",
+                "base_link,foot,shoe",
+                "--tip",
+                "tool0",
+                "-o",
+                out_name,
+            ]
+            .map(String::from),
+        );
         if out_name == "json_model.json" {
             a.retain(|s| s != "--tip" && s != "tool0");
         }
@@ -224,11 +261,24 @@ fn mcap_tf_demos_reproduce_as_the_same_demos_in_json() {
         let traj = format!("{out_name}.traj.csv");
         let (code, _, err) = run_tandem(
             &d.0,
-            ["reproduce", out_name, "--frames", "held.json", "--trajectory", &traj, "-o", "/dev/null", "--force"],
+            [
+                "reproduce",
+                out_name,
+                "--frames",
+                "held.json",
+                "--trajectory",
+                &traj,
+                "-o",
+                "/dev/null",
+                "--force",
+            ],
         );
         assert_eq!(code, Some(0), "{err}");
         let text = std::fs::read_to_string(d.path(&traj)).unwrap();
-        assert!(text.starts_with("t,state,x,y,z,vx,vy,vz,qw,qx,qy,qz\n"), "{text:.80}");
+        assert!(
+            text.starts_with("t,state,x,y,z,vx,vy,vz,qw,qx,qy,qz\n"),
+            "{text:.80}"
+        );
         let last: Vec<f64> = text
             .lines()
             .last()
@@ -241,7 +291,14 @@ fn mcap_tf_demos_reproduce_as_the_same_demos_in_json() {
         // Refused without --force.
         let (code, _, err) = run_tandem(
             &d.0,
-            ["reproduce", out_name, "--frames", "held.json", "--trajectory", &traj],
+            [
+                "reproduce",
+                out_name,
+                "--frames",
+                "held.json",
+                "--trajectory",
+                &traj,
+            ],
         );
         assert_eq!(code, Some(2), "{err}");
         assert!(err.contains("already exists"), "{err}");
@@ -249,4 +306,64 @@ fn mcap_tf_demos_reproduce_as_the_same_demos_in_json() {
     eprintln!("end-point errors (bag, json): {errs:?}");
     assert!(errs.iter().all(|&e| e < 0.02), "{errs:?}");
     assert!((errs[0] - errs[1]).abs() < 0.002, "{errs:?}");
+}
+
+/// `run --models`: a cache of the executive's format before model-file version 2 is re-learned
+/// and rewritten; a model file of an unknown version and a set whose primitive cannot drive the
+/// executive (a plain HSMM) are refused with the file, the primitive and what is expected.
+#[test]
+fn run_models_old_cache_unknown_version_and_unusable_primitive() {
+    let d = TempDir::new("learn_own_models");
+    d.write(
+        "old.json",
+        r#"{"format": 2, "hash": "0", "dt": 0.01, "models": [], "demos": {"in_foot": {}}}"#,
+    );
+    let (code, _, err) = run_tandem(&d.0, ["run", "--quiet", "--models", "old.json"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("learned the motion primitives"), "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path("old.json")).unwrap()).unwrap();
+    assert_eq!(
+        (v["format"].as_str(), v["version"].as_u64()),
+        (Some("tandem-hsmm"), Some(2))
+    );
+    assert_eq!(v["provenance"]["learner"], "teacher");
+    assert_eq!(v["primitives"].as_array().unwrap().len(), 5);
+
+    d.write(
+        "v3.json",
+        r#"{"format": "tandem-hsmm", "version": 3, "primitives": []}"#,
+    );
+    let (code, _, err) = run_tandem(&d.0, ["run", "--quiet", "--models", "v3.json"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("v3.json") && err.contains("reads versions 1 and 2"),
+        "{err}"
+    );
+
+    let mut csv = String::from("a,b\n");
+    for t in 0..40 {
+        csv += &format!("{},{}\n", t as f64 / 39.0, (t as f64 / 7.0).sin());
+    }
+    d.write("plain.csv", csv);
+    let (code, _, err) = run_tandem(
+        &d.0,
+        [
+            "learn",
+            "plain.csv",
+            "-k",
+            "2",
+            "--name",
+            "grasp_shoe",
+            "-o",
+            "plain.json",
+        ],
+    );
+    assert!(matches!(code, Some(0) | Some(3)), "{err}");
+    let (code, _, err) = run_tandem(&d.0, ["run", "--quiet", "--models", "plain.json"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("plain.json") && err.contains("\"grasp_shoe\"") && err.contains("plain HSMM"),
+        "{err}"
+    );
 }

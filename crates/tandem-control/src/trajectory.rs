@@ -240,7 +240,10 @@ mod tests {
     #[test]
     fn euclidean_tracking_reaches_the_targets_at_the_control_rate() {
         let seq: Vec<usize> = (0..100).map(|t| usize::from(t >= 40)).collect();
-        let means = [DVector::from_vec(vec![0.0, 0.0]), DVector::from_vec(vec![1.0, 0.0])];
+        let means = [
+            DVector::from_vec(vec![0.0, 0.0]),
+            DVector::from_vec(vec![1.0, 0.0]),
+        ];
         let mu: Vec<DVector<f64>> = seq.iter().map(|&s| means[s].clone()).collect();
         let sigma: Vec<DMatrix<f64>> = seq
             .iter()
@@ -251,10 +254,17 @@ mod tests {
         assert_eq!(p.t.len(), 99 * 10 + 1);
         assert!((p.t[1] - 0.001).abs() < 1e-12);
         assert!(p.pos[0][0].abs() < 1e-12 && p.vel[0][0] == 0.0);
-        assert!((p.pos.last().unwrap()[0] - 1.0).abs() < 0.02, "{:?}", p.pos.last());
+        assert!(
+            (p.pos.last().unwrap()[0] - 1.0).abs() < 0.02,
+            "{:?}",
+            p.pos.last()
+        );
         for k in 1..p.t.len() {
             let mid = 0.5 * (p.vel[k][0] + p.vel[k - 1][0]) * 0.001;
-            assert!((p.pos[k][0] - p.pos[k - 1][0] - mid).abs() < 1e-6, "tick {k}");
+            assert!(
+                (p.pos[k][0] - p.pos[k - 1][0] - mid).abs() < 1e-6,
+                "tick {k}"
+            );
         }
         assert_eq!(p.state[500], 1);
         // Bad rates are errors.
@@ -276,7 +286,10 @@ mod tests {
         let seq: Vec<usize> = (0..150).map(|t| usize::from(t >= 30)).collect();
         let p = track_pose(&[a, b], &seq, &TrackOptions::default()).unwrap();
         let end = p.pos.last().unwrap();
-        assert!((end[0] - 0.2).abs() < 0.01 && (end[2] - 0.1).abs() < 0.01, "{end:?}");
+        assert!(
+            (end[0] - 0.2).abs() < 0.01 && (end[2] - 0.1).abs() < 0.01,
+            "{end:?}"
+        );
         let q = p.quat.as_ref().unwrap().last().unwrap();
         assert!(q.angle_to(&goal.rotation) < 0.02);
     }

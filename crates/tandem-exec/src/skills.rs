@@ -41,10 +41,10 @@ use crate::dispatch::Primitive;
 use crate::trace::DemoPaths;
 use nalgebra::{DMatrix, DVector, SMatrix, UnitQuaternion};
 use serde::{Deserialize, Serialize};
-use tandem_motion::model_file::TEACHER_LEARNER;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tandem_control::PoseTarget;
+use tandem_motion::model_file::TEACHER_LEARNER;
 use tandem_motion::{
     EmOptions, Features, FitOptions, Frame, FrameCoupling, Hsmm, HsmmOptions, Init, TpDemo, TpHsmm,
 };

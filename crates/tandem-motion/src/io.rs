@@ -721,7 +721,11 @@ pub fn parse_tp_json_set(text: &str, path: &Path) -> Result<crate::named::TpDemo
         None => None,
         Some(x) => match x.as_f64() {
             Some(d) if d.is_finite() && d > 0.0 => Some(d),
-            _ => return Err(bad(format!("\"dt\": {x} (expected a positive number of seconds)"))),
+            _ => {
+                return Err(bad(format!(
+                    "\"dt\": {x} (expected a positive number of seconds)"
+                )));
+            }
         },
     };
     Ok(crate::named::TpDemoSet {

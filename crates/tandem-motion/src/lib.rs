@@ -78,11 +78,11 @@ pub use gmm::Gmm;
 pub use hmm::{CovarianceStructure, EmOptions, EmReport, EmWorkspace, Hmm, Init, TransUpdate};
 pub use hsmm::{ForwardVariable, Hsmm, HsmmOptions};
 pub use layout::{Layout, ManifoldGaussian, Segment};
-pub use named::{PoseTrack, TpDemoSet};
 pub use model_file::{
     Model, ModelSet, NamedModel, Provenance, load_model, load_model_limited, save_model,
     save_model_to,
 };
+pub use named::{PoseTrack, TpDemoSet};
 pub use tp::{
     Feature, Features, FitOptions, Frame, FrameCoupling, Reproduction, TpDemo, TpGaussian, TpHsmm,
 };

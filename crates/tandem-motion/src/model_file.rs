@@ -166,7 +166,9 @@ impl NamedModel {
         if let Some(dt) = self.dt
             && !(dt.is_finite() && dt > 0.0)
         {
-            return Err(bad(format!("dt = {dt} (expected a positive number of seconds)")));
+            return Err(bad(format!(
+                "dt = {dt} (expected a positive number of seconds)"
+            )));
         }
         self.model.validate().map_err(|e| bad(e.to_string()))
     }
@@ -361,7 +363,11 @@ impl ModelSet {
                     .collect();
                 ModelSet {
                     primitives: vec![NamedModel::new(
-                        if stem.is_empty() { "model".into() } else { stem },
+                        if stem.is_empty() {
+                            "model".into()
+                        } else {
+                            stem
+                        },
                         model,
                     )],
                     ..ModelSet::default()
@@ -469,7 +475,10 @@ mod tests {
         let back = ModelSet::from_json(&set.to_json(p).unwrap(), p).unwrap();
         assert_eq!(back.names(), vec!["a", "b"]);
         let e = back.require("c", p).unwrap_err().to_string();
-        assert!(e.contains("\"c\"") && e.contains("a, b") && e.contains("set.json"), "{e}");
+        assert!(
+            e.contains("\"c\"") && e.contains("a, b") && e.contains("set.json"),
+            "{e}"
+        );
         assert!(back.pick(None, p).is_err());
         // Version 1: one unnamed model, named after the file.
         let v1 = serde_json::json!({"format": "tandem-hsmm", "version": 1, "model": small()});
@@ -477,22 +486,35 @@ mod tests {
         assert_eq!(s.names(), vec!["grasp_shoe"]);
         // Unknown version, old cache, duplicate and bad names.
         let v3 = serde_json::json!({"format": "tandem-hsmm", "version": 3});
-        let e = ModelSet::from_json(&v3.to_string(), p).unwrap_err().to_string();
-        assert!(e.contains("version 3") && e.contains("reads versions 1 and 2"), "{e}");
+        let e = ModelSet::from_json(&v3.to_string(), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("version 3") && e.contains("reads versions 1 and 2"),
+            "{e}"
+        );
         let old = serde_json::json!({"format": 2, "hash": "x", "models": []});
-        let e = ModelSet::from_json(&old.to_string(), p).unwrap_err().to_string();
+        let e = ModelSet::from_json(&old.to_string(), p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("cache written before"), "{e}");
         let mut v: serde_json::Value = serde_json::from_str(&set.to_json(p).unwrap()).unwrap();
         v["primitives"][1]["name"] = "a".into();
-        let e = ModelSet::from_json(&v.to_string(), p).unwrap_err().to_string();
+        let e = ModelSet::from_json(&v.to_string(), p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("twice"), "{e}");
         v["primitives"][1]["name"] = "a b".into();
         assert!(ModelSet::from_json(&v.to_string(), p).is_err());
         v["primitives"][1]["name"] = "b".into();
         v["primitives"][1]["frames"] = serde_json::json!(["world"]);
-        let e = ModelSet::from_json(&v.to_string(), p).unwrap_err().to_string();
+        let e = ModelSet::from_json(&v.to_string(), p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("frame names"), "{e}");
-        let e = ModelSet::from_json("{\"format\":\n 1,,}", p).unwrap_err().to_string();
+        let e = ModelSet::from_json("{\"format\":\n 1,,}", p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2"), "{e}");
     }
 }

@@ -158,9 +158,10 @@ impl PoseTrack {
         let dt = if self.t.is_empty() {
             None
         } else {
-            Some(uniform_step(&self.t).map_err(|(i, m)| {
-                MotionError::InvalidArgument(format!("sample {i}: {m}"))
-            })?)
+            Some(
+                uniform_step(&self.t)
+                    .map_err(|(i, m)| MotionError::InvalidArgument(format!("sample {i}: {m}")))?,
+            )
         };
         let vel: Vec<Vec<f64>> = match &self.vel {
             Some(v) => v.clone(),
@@ -303,7 +304,11 @@ pub fn parse_tp_csv(text: &str, path: &Path) -> Result<TpDemoSet> {
             ));
         }
     };
-    let axes: &[&str] = if n == 3 { &["x", "y", "z"] } else { &["x", "y"] };
+    let axes: &[&str] = if n == 3 {
+        &["x", "y", "z"]
+    } else {
+        &["x", "y"]
+    };
     let group = |prefix: &str, keys: &[&str]| -> Result<Option<Vec<usize>>> {
         let idx: Vec<Option<usize>> = keys.iter().map(|k| col(&format!("{prefix}{k}"))).collect();
         if idx.iter().all(Option::is_none) {
@@ -357,7 +362,14 @@ pub fn parse_tp_csv(text: &str, path: &Path) -> Result<TpDemoSet> {
             perr(
                 path,
                 hl,
-                format!("frame {f}: its origin columns {f}.x,{f}.y{} are missing", if n == 3 { format!(",{f}.z") } else { String::new() }),
+                format!(
+                    "frame {f}: its origin columns {f}.x,{f}.y{} are missing",
+                    if n == 3 {
+                        format!(",{f}.z")
+                    } else {
+                        String::new()
+                    }
+                ),
             )
         })?;
         let quat = if n == 3 {
@@ -365,7 +377,11 @@ pub fn parse_tp_csv(text: &str, path: &Path) -> Result<TpDemoSet> {
         } else {
             None
         };
-        let angle = if n == 2 { col(&format!("{f}.angle")) } else { None };
+        let angle = if n == 2 {
+            col(&format!("{f}.angle"))
+        } else {
+            None
+        };
         frame_cols.push(FrameCols {
             origin,
             quat,
@@ -392,7 +408,11 @@ pub fn parse_tp_csv(text: &str, path: &Path) -> Result<TpDemoSet> {
                 names[i],
                 axes.join(","),
                 axes.join(",v"),
-                if n == 3 { "x,y,z,qw,qx,qy,qz" } else { "x,y,angle" }
+                if n == 3 {
+                    "x,y,z,qw,qx,qy,qz"
+                } else {
+                    "x,y,angle"
+                }
             ),
         ));
     }
@@ -413,7 +433,11 @@ pub fn parse_tp_csv(text: &str, path: &Path) -> Result<TpDemoSet> {
             return Err(perr(
                 path,
                 ln,
-                format!("{} fields, but the header has {}", fields.len(), names.len()),
+                format!(
+                    "{} fields, but the header has {}",
+                    fields.len(),
+                    names.len()
+                ),
             ));
         }
         let mut v = Vec::with_capacity(fields.len());
@@ -424,7 +448,11 @@ pub fn parse_tp_csv(text: &str, path: &Path) -> Result<TpDemoSet> {
                     return Err(perr(
                         path,
                         ln,
-                        format!("column {} ({}): {f:?} is not a finite number", i + 1, names[i]),
+                        format!(
+                            "column {} ({}): {f:?} is not a finite number",
+                            i + 1,
+                            names[i]
+                        ),
                     ));
                 }
             }
@@ -437,7 +465,10 @@ pub fn parse_tp_csv(text: &str, path: &Path) -> Result<TpDemoSet> {
                     ln,
                     format!(
                         "columns {} ({what}): quaternion norm {:.4}, expected 1 (within 1 %)",
-                        cols.iter().map(|c| (c + 1).to_string()).collect::<Vec<_>>().join(","),
+                        cols.iter()
+                            .map(|c| (c + 1).to_string())
+                            .collect::<Vec<_>>()
+                            .join(","),
                         q.norm()
                     ),
                 ));
@@ -520,7 +551,9 @@ mod tests {
     use super::*;
 
     fn csv(rows: usize) -> String {
-        let mut s = String::from("t,x,y,z,qw,qx,qy,qz,foot.x,foot.y,foot.z,foot.qw,foot.qx,foot.qy,foot.qz\n");
+        let mut s = String::from(
+            "t,x,y,z,qw,qx,qy,qz,foot.x,foot.y,foot.z,foot.qw,foot.qx,foot.qy,foot.qz\n",
+        );
         for i in 0..rows {
             let t = i as f64 * 0.01;
             let a = 0.1 * t;
@@ -562,11 +595,23 @@ mod tests {
             (good.replacen("t,x", "t,w", 1), "x,y,z"),
             (good.replacen("foot.qz", "foot.qq", 1), "foot.qz missing"),
             (good.replacen(",qz,", ",zz,", 1), "qz missing"),
-            (good.replacen("t,x,y,z,", "time,x,y,z,", 1), "column 1 (time): unknown"),
-            (good.replacen("\n0.01,", "\n0.5,", 1), "d.csv:4: column 1 (t): t = 0.02 does not increase"),
-            (good.replacen(",1,0,0,0\n", ",2,0,0,0\n", 1), "d.csv:2: columns 12,13,14,15"),
+            (
+                good.replacen("t,x,y,z,", "time,x,y,z,", 1),
+                "column 1 (time): unknown",
+            ),
+            (
+                good.replacen("\n0.01,", "\n0.5,", 1),
+                "d.csv:4: column 1 (t): t = 0.02 does not increase",
+            ),
+            (
+                good.replacen(",1,0,0,0\n", ",2,0,0,0\n", 1),
+                "d.csv:2: columns 12,13,14,15",
+            ),
             ("t,x,y,z\n0,1,2,3\n".into(), "fewer than 2"),
-            ("x,y,z,a.x,a.y,a.z\n1,2,3,4,5,6\n".into(), "no velocity columns"),
+            (
+                "x,y,z,a.x,a.y,a.z\n1,2,3,4,5,6\n".into(),
+                "no velocity columns",
+            ),
             (String::new(), "no header"),
         ];
         for (text, want) in cases {

@@ -170,7 +170,9 @@ fn absurd_durations_are_refused_on_load() {
 fn asymmetric_covariance_and_bad_probabilities_are_errors() {
     let v = model_json(&model());
     let mut w = v.clone();
-    let s = w["primitives"][0]["model"]["hmm"]["sigma"][0][0][1].as_f64().unwrap();
+    let s = w["primitives"][0]["model"]["hmm"]["sigma"][0][0][1]
+        .as_f64()
+        .unwrap();
     w["primitives"][0]["model"]["hmm"]["sigma"][0][0][1] = serde_json::json!(s + 1e-3);
     let e = load(&w).unwrap_err().to_string();
     assert!(e.contains("not symmetric"), "{e}");

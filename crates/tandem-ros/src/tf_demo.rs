@@ -76,7 +76,9 @@ pub enum TfDemoError {
         known: String,
     },
     /// A frame and the tip are in different tf trees.
-    #[error("{path}: frame {frame:?} (root {frame_root:?}) is not connected to tip {tip:?} (root {tip_root:?})")]
+    #[error(
+        "{path}: frame {frame:?} (root {frame_root:?}) is not connected to tip {tip:?} (root {tip_root:?})"
+    )]
     NotConnected {
         /// The bag.
         path: String,
@@ -203,12 +205,16 @@ pub fn bag_demo(reader: &BagReader, opts: &TfDemoOptions) -> Result<TpDemoSet, T
         msg,
     };
     if opts.frames.is_empty() {
-        return Err(invalid("no frames asked for (--frames base,foot,...)".into()));
+        return Err(invalid(
+            "no frames asked for (--frames base,foot,...)".into(),
+        ));
     }
     if let Some(dt) = opts.dt
         && !(dt.is_finite() && dt > 0.0)
     {
-        return Err(invalid(format!("dt = {dt} (expected a positive number of seconds)")));
+        return Err(invalid(format!(
+            "dt = {dt} (expected a positive number of seconds)"
+        )));
     }
     let mut edges: BTreeMap<String, Edge> = BTreeMap::new();
     let mut add = |t: f64, parent: &str, child: &str, tr: &Transform, what: String| {
@@ -281,7 +287,8 @@ pub fn bag_demo(reader: &BagReader, opts: &TfDemoOptions) -> Result<TpDemoSet, T
         topic: opts.topic.clone(),
         known: known(),
     };
-    let is_known = |f: &str| tree.edges.contains_key(f) || tree.edges.values().any(|e| e.parent == f);
+    let is_known =
+        |f: &str| tree.edges.contains_key(f) || tree.edges.values().any(|e| e.parent == f);
     if !tree.edges.contains_key(&opts.tip) {
         return Err(no_frame("tip", &opts.tip));
     }
@@ -322,7 +329,13 @@ pub fn bag_demo(reader: &BagReader, opts: &TfDemoOptions) -> Result<TpDemoSet, T
     }
     let tip_times: Vec<f64> = tip_chain
         .last()
-        .map(|e| e.samples.iter().map(|s| s.0).filter(|t| t.is_finite()).collect())
+        .map(|e| {
+            e.samples
+                .iter()
+                .map(|s| s.0)
+                .filter(|t| t.is_finite())
+                .collect()
+        })
         .unwrap_or_default();
     if !t0.is_finite() || !t1.is_finite() || tip_times.len() < 2 || !(t1 > t0) {
         return Err(invalid(format!(
@@ -379,9 +392,7 @@ pub fn bag_demo(reader: &BagReader, opts: &TfDemoOptions) -> Result<TpDemoSet, T
         );
     }
     track.quat = Some(quats);
-    let (demo, features, _) = track
-        .to_tp_demo()
-        .map_err(|e| invalid(e.to_string()))?;
+    let (demo, features, _) = track.to_tp_demo().map_err(|e| invalid(e.to_string()))?;
     Ok(TpDemoSet {
         demos: vec![demo],
         features,
@@ -401,7 +412,10 @@ mod tests {
         TransformStamped {
             header: Header::at(t, parent),
             child_frame_id: child.into(),
-            transform: Transform::from(&Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), q)),
+            transform: Transform::from(&Isometry3::from_parts(
+                Translation3::new(p[0], p[1], p[2]),
+                q,
+            )),
         }
     }
 
@@ -423,7 +437,8 @@ mod tests {
                 ],
             };
             if k % 4 == 0 {
-                m.transforms.push(tf(t, "base", "foot", [0.6 + 0.1 * t, 0.0, 0.1], 0.0));
+                m.transforms
+                    .push(tf(t, "base", "foot", [0.6 + 0.1 * t, 0.0, 0.1], 0.0));
             }
             b.write("/tf", (t * 1e9) as u64, &m).unwrap();
         }
@@ -443,13 +458,24 @@ mod tests {
         assert_eq!(d.frames.len(), 101);
         assert!((d.frames[50][1].b[0] - 0.65).abs() < 1e-6);
         // Errors name the bag and the frame.
-        let e = read_bag_demo(&p, &TfDemoOptions::new(vec!["shoe".into()], "tool"), 1 << 30)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("d.mcap") && e.contains("\"shoe\"") && e.contains("foot, link1"), "{e}");
-        let e = read_bag_demo(&p, &TfDemoOptions::new(vec!["base".into()], "ee_link"), 1 << 30)
-            .unwrap_err()
-            .to_string();
+        let e = read_bag_demo(
+            &p,
+            &TfDemoOptions::new(vec!["shoe".into()], "tool"),
+            1 << 30,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("d.mcap") && e.contains("\"shoe\"") && e.contains("foot, link1"),
+            "{e}"
+        );
+        let e = read_bag_demo(
+            &p,
+            &TfDemoOptions::new(vec!["base".into()], "ee_link"),
+            1 << 30,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("tip \"ee_link\""), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }
