@@ -410,13 +410,24 @@ impl PrimitiveLibrary {
                 }
                 Some(Ok(set)) => return Ok((Self::from_set(&set, p)?, false)),
                 Some(Err(e)) if !Self::is_old_cache(text.as_deref()) => {
-                    let ours = text
+                    let v = text
                         .as_deref()
-                        .and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok())
-                        .is_some_and(|v| {
-                            v.get("format").and_then(|f| f.as_str())
-                                == Some(tandem_motion::model_file::FORMAT)
-                        });
+                        .and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok());
+                    let ours = v.as_ref().is_some_and(|v| {
+                        v.get("format").and_then(|f| f.as_str())
+                            == Some(tandem_motion::model_file::FORMAT)
+                    });
+                    let teachers = v.as_ref().is_some_and(|v| {
+                        v.pointer("/provenance/learner").and_then(|l| l.as_str())
+                            == Some(TEACHER_LEARNER)
+                    });
+                    // A teacher cache that does not load (damaged parameters, another version
+                    // of the set) is stale: re-learned below.
+                    if teachers {
+                        let lib = Self::learn(opts)?;
+                        lib.save(p)?;
+                        return Ok((lib, true));
+                    }
                     return Err(if ours {
                         SkillError::Unreadable(e)
                     } else {
