@@ -103,7 +103,7 @@ pub fn track_euclidean(
     }
     let d = mu[0].len();
     let n = if with_velocity { d / 2 } else { d };
-    if n == 0 || (with_velocity && d % 2 != 0) {
+    if n == 0 || (with_velocity && !d.is_multiple_of(2)) {
         return Err(ControlError::Dimension {
             what: "Gaussian over [x; dx]".into(),
             expected: "an even dimension 2n".into(),
@@ -154,7 +154,7 @@ pub fn track_euclidean(
         quat: None,
         state: Vec::new(),
     };
-    for step in 0..t_len {
+    for (step, &st) in state.iter().enumerate() {
         let x = &sol.x[step];
         let u = sol.u.get(step);
         let ticks = if u.is_some() { sub } else { 1 };
@@ -172,7 +172,7 @@ pub fn track_euclidean(
             out.t.push(step as f64 * opts.dt + tau);
             out.pos.push(p);
             out.vel.push(v);
-            out.state.push(state[step]);
+            out.state.push(st);
         }
     }
     Ok(out)

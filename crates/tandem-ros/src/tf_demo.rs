@@ -337,7 +337,7 @@ pub fn bag_demo(reader: &BagReader, opts: &TfDemoOptions) -> Result<TpDemoSet, T
                 .collect()
         })
         .unwrap_or_default();
-    if !t0.is_finite() || !t1.is_finite() || tip_times.len() < 2 || !(t1 > t0) {
+    if !t0.is_finite() || !t1.is_finite() || tip_times.len() < 2 || t1 <= t0 {
         return Err(invalid(format!(
             "the tip {} and the frames have no common span of stamped transforms on {} (tip samples: {})",
             opts.tip,
