@@ -141,7 +141,7 @@ fn reproduce_limits_and_hostile_models() {
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     for mu in [1e12, 1e300, -1.0] {
         let mut w = v.clone();
-        w["model"]["durations"]["mu_d"][0] = serde_json::json!(mu);
+        w["primitives"][0]["model"]["durations"]["mu_d"][0] = serde_json::json!(mu);
         d.write("bad.json", w.to_string());
         expect_error(
             &d.0,
@@ -150,8 +150,10 @@ fn reproduce_limits_and_hostile_models() {
         );
     }
     let mut w = v.clone();
-    let s = w["model"]["hmm"]["sigma"][0][0][1].as_f64().unwrap();
-    w["model"]["hmm"]["sigma"][0][0][1] = serde_json::json!(s + 1e-6);
+    let s = w["primitives"][0]["model"]["hmm"]["sigma"][0][0][1]
+        .as_f64()
+        .unwrap();
+    w["primitives"][0]["model"]["hmm"]["sigma"][0][0][1] = serde_json::json!(s + 1e-6);
     d.write("asym.json", w.to_string());
     expect_error(&d.0, &["reproduce", "asym.json"], &["not symmetric"]);
     expect_error(&d.0, &["reproduce", "/dev/zero"], &["--max-input-bytes"]);

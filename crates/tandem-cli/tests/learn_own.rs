@@ -110,6 +110,7 @@ fn csv_demos_learned_into_a_set_run_an_episode_and_its_bag_is_a_demo_source() {
         Some(0),
         "the episode must end with the shoe fitted:\n{out}\n{err}"
     );
+    eprintln!("run --models set.json (learned from CSV files):\n{out}");
     assert!(!err.contains("learned the motion primitives"), "{err}");
     assert_eq!(
         std::fs::read(d.path("set.json")).unwrap(),

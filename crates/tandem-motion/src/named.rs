@@ -253,10 +253,11 @@ fn perr(path: &Path, line: usize, msg: impl Into<String>) -> MotionError {
     }
 }
 
-/// Whether a CSV header (its fields) is one of named columns ([`parse_tp_csv`]): it has `t` or a
-/// frame column.
+/// Whether the first line of a CSV file (its fields) is a header of named columns
+/// ([`parse_tp_csv`]): no field is a number, and one is `t` or a frame column (`NAME.x`).
 pub fn is_named_header(fields: &[&str]) -> bool {
-    fields.iter().any(|f| *f == "t" || f.contains('.'))
+    fields.iter().all(|f| f.parse::<f64>().is_err())
+        && fields.iter().any(|f| *f == "t" || f.contains('.'))
 }
 
 /// The first non-comment line of a CSV text split into trimmed fields.
@@ -566,6 +567,15 @@ mod tests {
             );
         }
         s
+    }
+
+    #[test]
+    fn only_a_header_of_names_with_t_or_a_frame_is_named() {
+        assert!(is_named_header(&["t", "x", "y"]));
+        assert!(is_named_header(&["x", "y", "foot.x", "foot.y"]));
+        assert!(!is_named_header(&["0.01", "0"]));
+        assert!(!is_named_header(&["x", "y", "extra"]));
+        assert!(!is_named_header(&["t", "1.5"]));
     }
 
     #[test]

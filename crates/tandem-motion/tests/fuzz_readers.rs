@@ -1,5 +1,6 @@
 //! Property-based fuzzing (proptest, stable Rust) of the readers of untrusted files: `.npy`, CSV,
-//! task-parameterized demo JSON, frames JSON, and the model-file loader (a model it accepts is
+//! CSV with named columns, task-parameterized demo JSON (with frame names), frames JSON, and the
+//! model-file loader (versions 1 and 2) (a model it accepts is
 //! also reproduced). Each input is a file of the seed corpus (`tests/corpus/`) under a random
 //! list of mutations: byte flips, insertions, deletions, chunk duplication, truncation, and
 //! replacement of a number by a hostile one (1e308, -1, 2^64, 1e-320, ...). The property: the
@@ -200,6 +201,26 @@ fn fuzz_tp_json() {
             return false;
         };
         io::parse_tp_json(&text, Path::new("f.json")).is_ok()
+    });
+}
+
+#[test]
+fn fuzz_named_csv() {
+    fuzz("named-csv", corpus(&["named"]), |b| {
+        let Ok(text) = io::text_from_bytes(b.to_vec(), Path::new("f.csv")) else {
+            return false;
+        };
+        tandem_motion::named::parse_tp_csv(&text, Path::new("f.csv")).is_ok()
+    });
+}
+
+#[test]
+fn fuzz_tp_json_set() {
+    fuzz("tp-json-set", corpus(&["tp"]), |b| {
+        let Ok(text) = io::text_from_bytes(b.to_vec(), Path::new("f.json")) else {
+            return false;
+        };
+        io::parse_tp_json_set(&text, Path::new("f.json")).is_ok()
     });
 }
 
