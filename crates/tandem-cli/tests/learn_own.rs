@@ -181,12 +181,12 @@ fn link1() -> Isometry3<f64> {
     )
 }
 
+/// A stamped transform parent ← child: (parent, child, pose).
+type Edge = (&'static str, &'static str, Isometry3<f64>);
+
 /// The /tf of sample k of a demo (stamped 10 s + t): base_link → link1 → tool0, base_link →
 /// foot, base_link → shoe, as (parent, child, pose).
-fn tf_of(
-    demo: &tandem_sim::Demo,
-    k: usize,
-) -> (f64, Vec<(&'static str, &'static str, Isometry3<f64>)>) {
+fn tf_of(demo: &tandem_sim::Demo, k: usize) -> (f64, Vec<Edge>) {
     let tool = iso(demo.pos[k], demo.quat[k]);
     let f = &demo.frames[k];
     (
