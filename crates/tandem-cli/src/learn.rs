@@ -910,6 +910,40 @@ mod tests {
         let text = std::fs::read_to_string(&out).unwrap();
         assert_eq!(text.lines().count(), 91);
         assert!(text.starts_with("t,state,mu_0,mu_1,sigma_0_0"));
+        // The tracked path as JSON: 90 steps of 10 ms at 1 kHz, positions and velocities of the
+        // two dimensions, no orientation; then refused without --force.
+        let traj = dir.join("path.json");
+        let targs = |force: bool| ReproduceArgs {
+            model: model.clone(),
+            primitive: Some("m".into()),
+            trajectory: Some(traj.clone()),
+            control_rate: 1000.0,
+            lqt_r: 1e-3,
+            dt: Some(0.01),
+            frames: None,
+            speed: Speed::Slow,
+            horizon: Some(90),
+            format: FormatArg::Json,
+            output: Some(dir.join("rep.json")),
+            force,
+            max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
+            max_horizon: DEFAULT_MAX_HORIZON,
+        };
+        assert!(reproduce(targs(false)).is_ok());
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&traj).unwrap()).unwrap();
+        assert_eq!(v["t"].as_array().unwrap().len(), 89 * 10 + 1);
+        assert_eq!(v["position"][0].as_array().unwrap().len(), 2);
+        assert_eq!(v["velocity"][0][0], 0.0);
+        assert!(v["orientation_wxyz"].is_null());
+        assert_eq!(v["axes"], serde_json::json!(["x", "y"]));
+        let e = reproduce(targs(false)).unwrap_err().to_string();
+        assert!(e.contains("already exists"), "{e}");
+        // A wrong primitive name names what the file holds.
+        let mut wrong = targs(true);
+        wrong.primitive = Some("nope".into());
+        let e = reproduce(wrong).unwrap_err().to_string();
+        assert!(e.contains("\"nope\"") && e.contains("holds: m"), "{e}");
         // A plain HSMM given frames is refused.
         let rargs = ReproduceArgs {
             model,
