@@ -283,7 +283,13 @@ fn read_demos(args: &LearnArgs) -> anyhow::Result<Demos> {
                 let set = tandem_ros::tf_demo::read_bag_demo(
                     p,
                     &o,
-                    limit.max(tandem_ros::bag::DEFAULT_MAX_BAG_BYTES),
+                    // Bags are larger than other demos: their own default, unless the flag
+                    // was given another value.
+                    if limit == crate::files::DEFAULT_MAX_INPUT_BYTES {
+                        tandem_ros::bag::DEFAULT_MAX_BAG_BYTES
+                    } else {
+                        limit
+                    },
                 )?;
                 add_tp(set, p)?;
             }

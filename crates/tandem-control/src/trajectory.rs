@@ -80,8 +80,40 @@ impl TrackOptions {
                 ),
             });
         }
+        if k > MAX_TICKS_PER_STEP as f64 {
+            return Err(ControlError::InvalidParameter {
+                name: "tick_dt",
+                reason: format!(
+                    "{k} control periods per step of {} s (at most {MAX_TICKS_PER_STEP}: check the \
+                     model's dt and the control rate)",
+                    self.dt
+                ),
+            });
+        }
         Ok(k as usize)
     }
+}
+
+/// Most control periods per primitive step ([`TrackOptions::dt`] / [`TrackOptions::tick_dt`]).
+pub const MAX_TICKS_PER_STEP: usize = 1_000_000;
+/// Most samples of a tracked path (checked before anything is allocated).
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// The number of samples of a path of `steps` primitive steps at `sub` control periods each,
+/// or an error when it passes [`MAX_SAMPLES`].
+fn samples(steps: usize, sub: usize) -> Result<usize> {
+    steps
+        .saturating_sub(1)
+        .checked_mul(sub)
+        .and_then(|n| n.checked_add(1))
+        .filter(|n| *n <= MAX_SAMPLES)
+        .ok_or_else(|| ControlError::InvalidParameter {
+            name: "tick_dt",
+            reason: format!(
+                "{steps} steps of {sub} control periods each pass the {MAX_SAMPLES} samples a \
+                 tracked path may have"
+            ),
+        })
 }
 
 /// Tracks per-step Gaussians (see the module doc): `mu[t]`, `sigma[t]` over `[x; dx]` (2n
@@ -148,7 +180,7 @@ pub fn track_euclidean(
     x0.rows_mut(0, n).copy_from(&mu[0].rows(0, n));
     let sol = lqt_recursive(&sys, &mus, &qs, &r, &x0)?;
     let mut out = TrackedPath {
-        t: Vec::with_capacity((t_len - 1) * sub + 1),
+        t: Vec::with_capacity(samples(t_len, sub)?),
         pos: Vec::new(),
         vel: Vec::new(),
         quat: None,
@@ -204,7 +236,7 @@ pub fn track_pose(
         pose: pose_at(first.position, first.orientation),
         twist: Twist::new(Vector3::zeros(), Vector3::zeros()),
     };
-    let n_ticks = (seq.len() - 1) * sub + 1;
+    let n_ticks = samples(seq.len(), sub)?;
     let mut out = TrackedPath {
         t: Vec::with_capacity(n_ticks),
         pos: Vec::with_capacity(n_ticks),
@@ -233,6 +265,27 @@ pub fn track_pose(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A step of hours at a fast control rate, or a path of too many samples, is refused before
+    /// anything is allocated.
+    #[test]
+    fn paths_too_long_to_allocate_are_refused() {
+        let huge = TrackOptions {
+            dt: 1.0e4,
+            tick_dt: 1e-3,
+            r: 1e-3,
+        };
+        assert!(huge.check().is_err());
+        let ok = TrackOptions {
+            dt: 1.0,
+            tick_dt: 1e-3,
+            r: 1e-3,
+        };
+        assert_eq!(ok.check().unwrap(), 1000);
+        assert_eq!(samples(3, 1000).unwrap(), 2001);
+        assert!(samples(MAX_SAMPLES, 1000).is_err());
+        assert!(samples(usize::MAX, 2).is_err());
+    }
 
     /// Two states along x: the tracked path starts at rest on the first mean, moves to the second
     /// and the samples between steps follow the exact integrator (positions consistent with the

@@ -499,6 +499,27 @@ impl PrimitiveLibrary {
                     )));
                 }
             };
+            // The frames must come in the executive's order (base, foot, shoe): a set learned
+            // with another order would be reproduced with the frames swapped. The base may have
+            // any other name (`base_link`, `world`); the others must name their part.
+            let frames_ok = n.frames.is_empty()
+                || (n.frames.len() == N_FRAMES
+                    && n.frames.iter().enumerate().all(|(i, f)| {
+                        if i == 0 {
+                            !FRAME_NAMES[1..].iter().any(|o| f.contains(o))
+                        } else {
+                            f.contains(FRAME_NAMES[i])
+                        }
+                    }));
+            if !frames_ok {
+                return Err(unusable(format!(
+                    "its frames are {}; the executive needs {N_FRAMES} in the order {} (the base \
+                     under any name, then the foot and the shoe): re-learn it with --frames in \
+                     that order",
+                    n.frames.join(", "),
+                    FRAME_NAMES.join(", ")
+                )));
+            }
             let n_dt = n.dt.ok_or_else(|| {
                 unusable("no sample period dt (a version-1 file?); re-learn it with `tandem learn ... --dt SECONDS`".into())
             })?;
@@ -669,6 +690,38 @@ impl PrimitiveLibrary {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    /// A set whose frames come in another order than base, foot, shoe is refused by name (it
+    /// would be reproduced with its frames swapped); `base_link` for the base is taken.
+    #[test]
+    fn a_set_with_its_frames_in_another_order_is_refused() {
+        let opts = LibraryOptions {
+            cache: false,
+            max_iter: 5,
+            ..LibraryOptions::default()
+        };
+        let set = PrimitiveLibrary::learn(&opts).unwrap().to_set();
+        let path = Path::new("set.json");
+        let with_frames = |frames: [&str; 3]| {
+            let mut s = set.clone();
+            for m in &mut s.primitives {
+                m.frames = frames.iter().map(|f| f.to_string()).collect();
+            }
+            s
+        };
+        assert!(
+            PrimitiveLibrary::from_set(&with_frames(["base_link", "foot", "shoe"]), path).is_ok()
+        );
+        for bad in [["foot", "base", "shoe"], ["base", "shoe", "foot"]] {
+            match PrimitiveLibrary::from_set(&with_frames(bad), path) {
+                Err(SkillError::Unusable { msg, .. }) => {
+                    assert!(msg.contains("in the order base, foot, shoe"), "{msg}")
+                }
+                Err(e) => panic!("{bad:?}: {e}"),
+                Ok(_) => panic!("{bad:?}: taken with its frames swapped"),
+            }
+        }
+    }
 
     /// Held-out scenes: the last state's product Gaussian lands on the demonstrated end point.
     #[test]

@@ -1127,10 +1127,11 @@ impl TaskPackage {
                 "`of`, `min` and `max` belong to an in_box signal",
             )?;
             let sig = if let Some(fr) = &s.unseen {
-                want(&format!("{key}.unseen"), &needle, fr, "perceived")?;
+                // The body computes these for the body part (the simulated world has one).
+                want(&format!("{key}.unseen"), &needle, fr, "part")?;
                 Signal::Unseen { frame: fr.clone() }
             } else if let Some(fr) = &s.from_rest {
-                want(&format!("{key}.from_rest"), &needle, fr, "perceived")?;
+                want(&format!("{key}.from_rest"), &needle, fr, "part")?;
                 Signal::FromRest { frame: fr.clone() }
             } else if let Some(fr) = &s.speed {
                 want(&format!("{key}.speed"), &needle, fr, "part")?;

@@ -262,6 +262,18 @@ fn bad_packages_are_refused_with_file_key_and_what() {
         &["frames.foot", "no body part `head`"],
     );
     assert!(matches!(e, TaskError::UnprovidedFrame { .. }));
+    // The body measures `unseen` and `from_rest` for the body part: an object there is refused,
+    // not silently measured on the foot.
+    expect(
+        "unseen-object",
+        |t| {
+            t.replace(
+                "foot_unseen = { unseen = \"foot\" }",
+                "foot_unseen = { unseen = \"shoe\" }",
+            )
+        },
+        &["foot_unseen.unseen", "a body part frame"],
+    );
     let e = expect(
         "missing-primitive",
         |t| t.replace("primitive = \"insert_foot\"", "primitive = \"put_on_hat\""),

@@ -360,14 +360,15 @@ pub fn bag_demo(reader: &BagReader, opts: &TfDemoOptions) -> Result<TpDemoSet, T
                 .ok_or_else(|| invalid("the tip's stamps do not advance".into()))?
         }
     };
-    let n = ((t1 - t0) / dt + 1e-9).floor() as usize + 1;
-    if n < 2 || n > opts.max_samples {
+    let nf = ((t1 - t0) / dt + 1e-9).floor() + 1.0;
+    if !(2.0..=opts.max_samples as f64).contains(&nf) {
         return Err(invalid(format!(
-            "{n} samples at dt {dt} s over {:.3} s (expected 2..={})",
+            "{nf} samples at dt {dt} s over {:.3} s (expected 2..={})",
             t1 - t0,
             opts.max_samples
         )));
     }
+    let n = nf as usize;
     let mut track = PoseTrack::default();
     let mut quats = Vec::with_capacity(n);
     let start_poses: Vec<Isometry3<f64>> =
