@@ -397,6 +397,19 @@ fn mangled_packages_are_errors_never_panics() {
     );
 }
 
+/// The shoe package with geometric signals, `(shoe-released)` also needing the end effector in
+/// the box `bbox` (`min = [..], max = [..]`) of the foot frame and a low contact force.
+fn geometric_edit(t: &str, bbox: &str) -> String {
+    t.replace(
+        "[signals]\n",
+        &format!("[signals]\nee_to_shoe = {{ distance = [\"ee\", \"shoe\"] }}\nee_shoe_angle = {{ angle = [\"ee\", \"shoe\"] }}\nee_near_foot = {{ in_box = \"ee\", of = \"foot\", {bbox} }}\ncontact = {{ force = \"contact\" }}\n"),
+    )
+    .replace(
+        "when = [\"shoe-fitted\", \"gripper_open\", { signal = \"gripper_to_shoe\", above = 0.05, until_below = 0.03 }]",
+        "when = [\"shoe-fitted\", \"gripper_open\", \"ee_near_foot\", { signal = \"contact\", below = 25.0, until_above = 28.0 }, { signal = \"ee_to_shoe\", above = 0.12, until_below = 0.09 }]",
+    )
+}
+
 /// The geometric signals (distance and angle between frames, a box in a frame, the contact
 /// force) drive a predicate in a closed-loop episode: `(shoe-released)` decided by the end
 /// effector's distance from the perceived shoe, while the end effector is in a box around the foot
@@ -404,14 +417,7 @@ fn mangled_packages_are_errors_never_panics() {
 #[test]
 fn geometric_signals_decide_a_predicate_in_an_episode() {
     let c = Copy::new("geometric", |t| {
-        t.replace(
-            "[signals]\n",
-            "[signals]\nee_to_shoe = { distance = [\"ee\", \"shoe\"] }\nee_shoe_angle = { angle = [\"ee\", \"shoe\"] }\nee_near_foot = { in_box = \"ee\", of = \"foot\", min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }\ncontact = { force = \"contact\" }\n",
-        )
-        .replace(
-            "when = [\"shoe-fitted\", \"gripper_open\", { signal = \"gripper_to_shoe\", above = 0.05, until_below = 0.03 }]",
-            "when = [\"shoe-fitted\", \"gripper_open\", \"ee_near_foot\", { signal = \"contact\", below = 25.0, until_above = 28.0 }, { signal = \"ee_to_shoe\", above = 0.12, until_below = 0.09 }]",
-        )
+        geometric_edit(t, "min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0]")
     });
     let pkg = TaskPackage::load(&c.0).expect("the geometric package");
     let text = pkg.describe();
@@ -437,7 +443,32 @@ fn geometric_signals_decide_a_predicate_in_an_episode() {
     let s = run_scenario(&lib, &sc, 3, None).unwrap().summary;
     eprintln!("{}", figures(&s));
     assert!(s.fitted, "{}", figures(&s));
+    assert_eq!(
+        s.reason,
+        tandem_exec::log::EndReason::Fitted,
+        "{}",
+        figures(&s)
+    );
     assert_eq!(s.violations, 0);
+    // The same with a box the end effector never enters: `(shoe-released)` is never perceived,
+    // so the robot never ends its episode as done (the signals decide, they are not decoration).
+    let far = Copy::new("geometric-far", |t| {
+        geometric_edit(t, "min = [5.0, 5.0, 5.0], max = [6.0, 6.0, 6.0]")
+    });
+    let far_pkg = TaskPackage::load(&far.0).expect("the far-box package");
+    let sc = Scenario {
+        task: Arc::new(far_pkg),
+        max_time: 60.0,
+        ..Scenario::default()
+    };
+    let s = run_scenario(&lib, &sc, 3, None).unwrap().summary;
+    eprintln!("far box: {}", figures(&s));
+    assert_ne!(
+        s.reason,
+        tandem_exec::log::EndReason::Fitted,
+        "{}",
+        figures(&s)
+    );
     // A box of the wrong way round is refused.
     let bad = Copy::new("geometric-bad", |t| {
         t.replace(
