@@ -790,8 +790,16 @@ pub fn schema_of(ground_name: &str) -> String {
 /// The frames the in-process simulated world provides: (body parts, objects).
 pub const SIM_ENTITIES: (&[&str], &[&str]) = (&["foot"], &["shoe"]);
 
+/// The first line (1-based) whose code, before any `#` comment, contains `needle`: a comment that
+/// mentions a key is not where the key is.
 fn line_of(text: &str, needle: &str) -> Option<usize> {
-    text.lines().position(|l| l.contains(needle)).map(|i| i + 1)
+    text.lines()
+        .position(|l| {
+            l.split('#')
+                .next()
+                .is_some_and(|code| code.contains(needle))
+        })
+        .map(|i| i + 1)
 }
 
 struct Ctx<'a> {
@@ -2008,5 +2016,19 @@ impl TaskPackage {
             })
             .collect::<Vec<_>>()
             .join(" and ")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An error points at the key's line, not at a comment above it that names the key.
+    #[test]
+    fn the_line_of_a_key_skips_comments() {
+        let text = "# speed_bound is in m/s\n[monitors]\nspeed_bound = 0.4 # near the foot\n";
+        assert_eq!(line_of(text, "speed_bound"), Some(3));
+        assert_eq!(line_of(text, "near the foot"), None);
+        assert_eq!(line_of(text, "[monitors]"), Some(2));
     }
 }
