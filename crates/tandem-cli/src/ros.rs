@@ -583,7 +583,7 @@ fn two_processes(
     let outcome: SimOutcome = serde_json::from_str(line).with_context(|| {
         format!(
             "seed {seed}: the robot node printed {line:?} (see {})",
-            out.join(format!("sim-{seed}.err")).display()
+            err_path("sim").display()
         )
     })?;
     let exec_text = String::from_utf8_lossy(&exec.stdout);

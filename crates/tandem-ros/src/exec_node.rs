@@ -32,8 +32,9 @@
 //! computed from stale states, or dropped. The foot is the last one the camera gave, however old;
 //! until one has been seen, only the bound anywhere ([`GUARD_FAR_SPEED`]) applies. The guard runs
 //! in the executive's process: when that process itself is starved of CPU, the robot's own
-//! driver (its hold on a stale command stream) is what acts (measured: with the host taking CPU from the nodes, the
-//! arm alternating between late commands and holds passed the 0.40 m/s bound by 1 %).
+//! driver (its hold on a stale command stream) is what acts. (Measured before the guard: with
+//! the host taking CPU from the nodes, the arm alternating between late commands and holds
+//! passed the 0.40 m/s bound by 1 %.)
 //!
 //! The watchdog: no joint state for `watchdog.joint_states_ms` (or no wrench for
 //! `watchdog.wrench_ms`), or none at all within `watchdog.startup_ms` of the start, halts the
@@ -606,15 +607,18 @@ impl Control {
             }
         }
         drop(g);
+        let (guarded, newly) = self.guard.brakes(&obs, &self.shoe, &self.cfg.limits);
         let (tau, gripper) = match cmd {
             Some(c) if c.tau.iter().all(|v| v.is_finite()) => {
                 self.hold_at = None;
                 (c.tau, c.gripper)
             }
+            // While the guard brakes, the hold is not computed (the brake replaces it).
+            Some(c) if guarded => (Vector7::zeros(), c.gripper),
+            None if guarded => (Vector7::zeros(), stale_gripper),
             Some(c) => (self.hold(&obs), c.gripper),
             None => (self.hold(&obs), stale_gripper),
         };
-        let (guarded, newly) = self.guard.brakes(&obs, &self.shoe, &self.cfg.limits);
         let tau = if guarded {
             if newly {
                 tracing::warn!(
@@ -683,15 +687,16 @@ impl Control {
         let q_h = *self.hold_at.get_or_insert(obs.arm.q);
         let k = self.model.kinematics(&obs.arm.q, &obs.arm.dq);
         let acc = (q_h - obs.arm.q) * HOLD_KP - obs.arm.dq * HOLD_KD;
-        let mut tau = k.gravity + k.mass * acc;
+        self.arm_only(k.gravity + k.mass * acc)
+            .unwrap_or_else(Vector7::zeros)
+    }
+
+    /// `tau` with the joints the arm does not have zeroed, if every value is finite.
+    fn arm_only(&self, mut tau: Vector7) -> Option<Vector7> {
         for i in self.dof..tau.len() {
             tau[i] = 0.0;
         }
-        if tau.iter().all(|v| v.is_finite()) {
-            tau
-        } else {
-            Vector7::zeros()
-        }
+        tau.iter().all(|v| v.is_finite()).then_some(tau)
     }
 
     /// The speed guard's brake: q̈ = −[`GUARD_DAMPING`] q̇ on the nominal model (τ = M q̈ + C q̇ + g).
@@ -707,13 +712,9 @@ impl Control {
             let (lo, hi) = ((-m - k.nle[i]).min(0.0), (m - k.nle[i]).max(0.0));
             tau[i] += damp[i].clamp(lo, hi);
         }
-        for i in self.dof..tau.len() {
-            tau[i] = 0.0;
-        }
-        if tau.iter().all(|v| v.is_finite()) {
-            tau
-        } else {
-            self.hold(obs)
+        match self.arm_only(tau) {
+            Some(t) => t,
+            None => self.hold(obs),
         }
     }
 
