@@ -83,6 +83,10 @@ pub struct ExperimentArgs {
     /// Prior strength of `experiment calibrate`'s calibration (pseudo-counts of the model).
     #[arg(long, default_value_t = tandem_exec::calibrate::DEFAULT_PRIOR_STRENGTH)]
     prior_strength: f64,
+    /// Run the experiments on this task package (a folder, or an embedded package by name:
+    /// `shoe`, the default, or `hat`); recovery, ask and speed only.
+    #[arg(long, value_name = "DIR|NAME")]
+    task: Option<std::path::PathBuf>,
 }
 
 /// --threads, or the number of cores.
@@ -126,7 +130,7 @@ pub(crate) fn print_table(out: &mut dyn Write, t: &ExperimentTable) -> std::io::
             out,
             "  {:<32} ask-bring {:.2}  ask-still {:.2}  inform-after-rep-failure {:.2}  pull-offs {:.2}  re-grasps {:.2}  speeds s/m/q {:.0}%/{:.0}%/{:.0}%  max v near foot {:.3} m/s  max F {:.1} N  violations {}  sim/wall {:.0}x  ends {:?}",
             r.label,
-            r.asks_bring_foot,
+            r.asks_bring_part,
             r.asks_hold_still,
             r.informs_after_repeated_failure,
             r.pull_offs,
@@ -134,7 +138,7 @@ pub(crate) fn print_table(out: &mut dyn Write, t: &ExperimentTable) -> std::io::
             100.0 * r.speed_share[0],
             100.0 * r.speed_share[1],
             100.0 * r.speed_share[2],
-            r.max_speed_near_foot,
+            r.max_speed_near_part,
             r.max_force,
             r.violations,
             r.realtime_factor,
@@ -174,6 +178,11 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         Which::Adapt => Vec::new(),
         Which::Calibrate => return calibrate_main(args),
     };
+    if args.which == Which::Adapt && args.task.is_some() {
+        anyhow::bail!(
+            "experiment adapt plans with the default package's profiles; leave out --task"
+        );
+    }
     if args.which == Which::Adapt {
         crate::files::check_episodes(args.seed, args.episodes.unwrap_or(20), args.max_episodes)?;
         if !(1..=1000).contains(&args.users) {
@@ -216,8 +225,20 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         Some(p) => Some(crate::calibrate::load(p, args.max_input_bytes)?),
         None => None,
     };
+    let task = match &args.task {
+        Some(t) => {
+            if calibration.is_some() {
+                anyhow::bail!(
+                    "--task with --calibration: a calibration is of the default package's domain"
+                );
+            }
+            crate::task::resolve(t)?
+        }
+        None => tandem_exec::task::TaskPackage::embedded(),
+    };
     let t0 = std::time::Instant::now();
-    let lib = load_library(&args, t0)?;
+    let lib = load_library(&args, t0, &task)?;
+    crate::task::check_models(&task, &lib)?;
     let opts = ExperimentOptions {
         episodes: args.episodes,
         seed: args.seed,
@@ -225,6 +246,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
         model_error: args.model_error,
         robot: args.robot.clone(),
         calibration,
+        task,
     };
     let stdout = std::io::stdout();
     let stderr = std::io::stderr();
@@ -315,11 +337,16 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
 
 /// The primitives, from the --models cache or learned (and cached), with a warning for each that
 /// did not converge.
-fn load_library(args: &ExperimentArgs, t0: std::time::Instant) -> Result<PrimitiveLibrary> {
+fn load_library(
+    args: &ExperimentArgs,
+    t0: std::time::Instant,
+    task: &tandem_exec::task::TaskPackage,
+) -> Result<PrimitiveLibrary> {
     let lib_opts = LibraryOptions {
         path: args.models.clone(),
         ..LibraryOptions::default()
-    };
+    }
+    .for_task(task);
     crate::files::prepare_cache(lib_opts.resolved_path().as_deref(), args.max_input_bytes)?;
     let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts)?;
     if learned {
@@ -353,8 +380,11 @@ fn calibrate_main(args: ExperimentArgs) -> Result<ExitCode> {
     }
     tandem_control::Robot::from_spec(&args.robot)
         .with_context(|| format!("--robot {}", args.robot))?;
+    if args.task.is_some() {
+        anyhow::bail!("experiment calibrate runs the default package; leave out --task");
+    }
     let t0 = std::time::Instant::now();
-    let lib = load_library(&args, t0)?;
+    let lib = load_library(&args, t0, &tandem_exec::task::TaskPackage::embedded())?;
     let opts = CalibrateOptions {
         episodes,
         seed: args.seed,

@@ -189,7 +189,7 @@ pub fn warn_unconverged(lib: &tandem_exec::system::PrimitiveLibrary) {
     for (prim, em) in lib.unconverged() {
         eprintln!(
             "warning: the primitive {} did not converge: EM {em}; it is used as learned",
-            prim.name()
+            lib.name(prim)
         );
     }
 }

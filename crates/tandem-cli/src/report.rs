@@ -53,10 +53,10 @@ fn path_svg(trace: &Trace, demos: &DemoPaths) -> Result<String> {
                 .samples
                 .iter()
                 .filter(|x| x.primitive == Some(p))
-                .map(|x| (x.ee_in_foot[0], x.ee_in_foot[2]))
+                .map(|x| (x.ee_in_part[0], x.ee_in_part[2]))
                 .collect();
             let dem: Vec<Vec<(f64, f64)>> = demos
-                .in_foot
+                .in_part
                 .get(&p)
                 .map(|v| {
                     v.iter()

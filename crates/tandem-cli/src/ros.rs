@@ -283,7 +283,11 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
             crate::files::refuse_existing(p, a.force, flag)?;
         }
     }
-    let lib = crate::run::load_library(a.models.clone(), a.max_input_bytes)?;
+    let lib = crate::run::load_library(
+        a.models.clone(),
+        a.max_input_bytes,
+        &tandem_exec::task::TaskPackage::embedded(),
+    )?;
     let mut log = create_log(a.log.as_deref(), a.common.seed, a.force)?;
     let log_path = log.path().map(Path::to_path_buf);
     if !a.quiet && !a.json {
@@ -605,7 +609,11 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
     check_realtime(a.rt_priority)?;
     let exe = std::env::current_exe().context("the tandem binary")?;
     // The in-process figure of the same seeds, with the same defaults as the nodes.
-    let lib = crate::run::load_library(None, crate::files::DEFAULT_MAX_INPUT_BYTES)?;
+    let lib = crate::run::load_library(
+        None,
+        crate::files::DEFAULT_MAX_INPUT_BYTES,
+        &tandem_exec::task::TaskPackage::embedded(),
+    )?;
     // The robot node's camera runs at the configuration's rate (30 Hz by default); the
     // in-process run gets the same camera.
     let inproc_sc = Scenario {
@@ -649,7 +657,7 @@ fn episodes(a: EpisodesArgs) -> Result<ExitCode> {
             verdict(o.evaluation.fitted, o.sim_time),
             if exec_ok { "0" } else { "≠0" },
             o.evaluation.violations,
-            o.evaluation.max_speed_near_foot,
+            o.evaluation.max_speed_near_part,
             report.map_or("?".to_string(), |r| r.control_loop.guarded.to_string()),
             o.driver_holds,
             o.ended_by

@@ -93,8 +93,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE.mcap")]
     bag: Option<PathBuf>,
     /// Run the task package in this folder (task.toml, domain, problems; `tandem task check
-    /// DIR`) instead of the embedded shoe package.
-    #[arg(long, value_name = "DIR")]
+    /// DIR`), or an embedded package by name (`shoe`, the default; `hat`).
+    #[arg(long, value_name = "DIR|NAME")]
     task: Option<PathBuf>,
 }
 
@@ -147,12 +147,17 @@ fn create_log(explicit: Option<&std::path::Path>, seed: u64, force: bool) -> Res
 
 /// The learned primitives: the model file (`models`, or the default cache) if fresh, else
 /// learned from the teacher and cached; warns about primitives whose EM did not converge.
-pub fn load_library(models: Option<PathBuf>, max_input_bytes: u64) -> Result<PrimitiveLibrary> {
+pub fn load_library(
+    models: Option<PathBuf>,
+    max_input_bytes: u64,
+    task: &tandem_exec::task::TaskPackage,
+) -> Result<PrimitiveLibrary> {
     let t0 = std::time::Instant::now();
     let lib_opts = LibraryOptions {
         path: models,
         ..LibraryOptions::default()
-    };
+    }
+    .for_task(task);
     files::prepare_cache(lib_opts.resolved_path().as_deref(), max_input_bytes)?;
     let (lib, learned) = PrimitiveLibrary::load_or_learn(&lib_opts).context("motion primitives")?;
     if learned {
@@ -231,11 +236,11 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                     "--task: --adapt and --calibration plan with the embedded shoe package's profiles; not supported with another package (yet)"
                 );
             }
-            std::sync::Arc::new(crate::task::load(dir)?)
+            crate::task::resolve(dir)?
         }
-        None => tandem_exec::task::TaskPackage::shoe(),
+        None => tandem_exec::task::TaskPackage::embedded(),
     };
-    let lib = load_library(args.models.clone(), args.max_input_bytes)?;
+    let lib = load_library(args.models.clone(), args.max_input_bytes, &task)?;
     crate::task::check_models(&task, &lib)?;
     let sc = Scenario {
         task,
@@ -381,7 +386,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 s.pull_offs,
                 s.trips,
                 s.violations,
-                s.max_speed_near_foot,
+                s.max_speed_near_part,
                 s.max_force,
                 path.display()
             ) + "\n"),

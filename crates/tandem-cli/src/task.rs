@@ -71,6 +71,18 @@ pub fn skeleton(name: &str) -> Vec<(String, String)> {
     files
 }
 
+/// The package `spec` names: the folder if there is one, else the embedded package of that name
+/// (`shoe`, `hat`), else the folder's error.
+pub fn resolve(spec: &Path) -> Result<std::sync::Arc<TaskPackage>> {
+    if !spec.exists()
+        && let Some(name) = spec.to_str()
+        && let Some(p) = TaskPackage::embedded_named(name)
+    {
+        return Ok(p);
+    }
+    Ok(std::sync::Arc::new(load(spec)?))
+}
+
 /// Loads a package folder with a context naming it.
 pub fn load(dir: &Path) -> Result<TaskPackage> {
     let pkg = TaskPackage::load(dir)?;
@@ -92,7 +104,7 @@ pub fn check_models(pkg: &TaskPackage, lib: &tandem_exec::system::PrimitiveLibra
                     anyhow::bail!(
                         "{}: actions.{name}.motion[{j}].primitive: the motion models have no primitive `{}`",
                         pkg.file,
-                        s.primitive.name()
+                        s.name
                     );
                 }
             }
@@ -152,10 +164,10 @@ pub fn main(args: TaskArgs) -> Result<ExitCode> {
             models,
             max_input_bytes,
         } => {
-            let pkg = load(&dir)?;
+            let pkg = resolve(&dir)?;
             let mut text = pkg.describe();
             if let Some(m) = models {
-                let lib = crate::run::load_library(Some(m.clone()), max_input_bytes)?;
+                let lib = crate::run::load_library(Some(m.clone()), max_input_bytes, &pkg)?;
                 check_models(&pkg, &lib)?;
                 text.push_str(&format!(
                     "models: {} has every primitive the motions run\n",

@@ -17,11 +17,11 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn shoe_domain() -> PathBuf {
+fn garment_domain() -> PathBuf {
     root().join("tasks/shoe/domain.ppddl")
 }
 
-fn shoe_problem() -> PathBuf {
+fn garment_problem() -> PathBuf {
     root().join("tasks/shoe/problems/slow-informative.ppddl")
 }
 
@@ -101,11 +101,11 @@ fn num(v: &Value, key: &str) -> f64 {
 // ------------------------------------------------------------------------------------------------
 
 #[test]
-fn plan_json_report_of_the_shoe_domain() {
+fn plan_json_report_of_the_garment_domain() {
     let dir = TempDir::new("plan_json");
     let out = tandem(
         &dir.0,
-        &[&"plan", &shoe_domain(), &shoe_problem(), &"--json"],
+        &[&"plan", &garment_domain(), &garment_problem(), &"--json"],
     );
     out.success("plan --json");
     let v = json(&out.stdout, "plan --json stdout");
@@ -140,8 +140,8 @@ fn plan_json_report_of_the_shoe_domain() {
         &dir.0,
         &[
             &"plan",
-            &shoe_domain(),
-            &shoe_problem(),
+            &garment_domain(),
+            &garment_problem(),
             &"--json",
             &"--solver",
             &"vi",
@@ -161,7 +161,13 @@ fn plan_json_report_of_the_shoe_domain() {
     let pol = dir.path("policy.json");
     let out = tandem(
         &dir.0,
-        &[&"plan", &shoe_domain(), &shoe_problem(), &"--policy", &pol],
+        &[
+            &"plan",
+            &garment_domain(),
+            &garment_problem(),
+            &"--policy",
+            &pol,
+        ],
     );
     out.success("plan --policy");
     let p = json(&std::fs::read_to_string(&pol).unwrap(), "policy file");
@@ -174,7 +180,7 @@ fn plan_json_report_of_the_shoe_domain() {
     assert_eq!(init["action"].as_str(), Some(first), "{init}");
 
     // The plain-text report carries the same figures.
-    let txt = tandem(&dir.0, &[&"plan", &shoe_domain(), &shoe_problem()]);
+    let txt = tandem(&dir.0, &[&"plan", &garment_domain(), &garment_problem()]);
     txt.success("plan (text)");
     assert!(txt.stdout.contains("goal probability"), "{}", txt.stdout);
     assert!(txt.stdout.contains(first), "{}", txt.stdout);
@@ -185,7 +191,7 @@ fn plan_simulation_is_seeded_and_dot_is_written() {
     let dir = TempDir::new("plan_sim");
     let dot = dir.path("policy.dot");
     let run = |dot: Option<&Path>| {
-        let (d, p) = (shoe_domain(), shoe_problem());
+        let (d, p) = (garment_domain(), garment_problem());
         let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![
             &"plan",
             &d,
@@ -341,8 +347,8 @@ fn plan_bad_ppddl_gives_located_diagnostics() {
         &dir.0,
         &[
             &"plan",
-            &shoe_domain(),
-            &shoe_problem(),
+            &garment_domain(),
+            &garment_problem(),
             &"--dot",
             &dir.path("no/such/dir/p.dot"),
         ],
@@ -356,8 +362,8 @@ fn plan_bad_ppddl_gives_located_diagnostics() {
         &dir.0,
         &[
             &"plan",
-            &shoe_domain(),
-            &shoe_problem(),
+            &garment_domain(),
+            &garment_problem(),
             &"--dead-end-penalty",
             &"NaN",
         ],
@@ -1178,8 +1184,8 @@ fn closed_stdout_does_not_panic() {
     let dir = TempDir::new("broken_pipe");
     let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
         .arg("plan")
-        .arg(shoe_domain())
-        .arg(shoe_problem())
+        .arg(garment_domain())
+        .arg(garment_problem())
         .arg("--json")
         .current_dir(&dir.0)
         .stdout(Stdio::piped())
@@ -1223,8 +1229,8 @@ fn plan_simulate_zero_does_not_invent_figures() {
         &dir.0,
         &[
             &"plan",
-            &shoe_domain(),
-            &shoe_problem(),
+            &garment_domain(),
+            &garment_problem(),
             &"--json",
             &"--simulate",
             &"0",

@@ -8,12 +8,12 @@ mod common;
 use common::{TempDir, run_tandem};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::fmt::Write as _;
-use tandem_sim::{Primitive, ShoeGeometry, Teacher, TeacherConfig};
+use tandem_sim::{GarmentGeometry, Primitive, Teacher, TeacherConfig};
 
 fn teacher() -> Teacher {
     Teacher::new(
         TeacherConfig::default(),
-        ShoeGeometry::default(),
+        GarmentGeometry::default(),
         tandem_sim::world::home_pose(),
     )
     .unwrap()
@@ -77,19 +77,19 @@ fn csv_demos_learned_into_a_set_run_an_episode_and_its_bag_is_a_demo_source() {
     for (prim, demos) in &all {
         let mut args: Vec<String> = Vec::new();
         for (i, demo) in demos.iter().enumerate() {
-            let name = format!("{}-{i}.csv", prim.name());
+            let name = format!("{}-{i}.csv", name_of(*prim));
             d.write(&name, demo_csv(demo));
             args.push(name);
         }
         let mut full = args.clone();
         full.insert(0, "learn".into());
         full.extend(learn_flags().iter().map(|s| s.to_string()));
-        full.extend(["--name".into(), prim.name().into(), "--add".into()]);
+        full.extend(["--name".into(), name_of(*prim).into(), "--add".into()]);
         full.extend(["-o".into(), "set.json".into()]);
         let (code, out, err) = run_tandem(&d.0, &full);
         assert!(matches!(code, Some(0) | Some(3)), "{out}\n{err}");
         assert!(out.contains("frames: base, foot, shoe"), "{out}");
-        if *prim == Primitive::ReleaseShoe {
+        if *prim == Primitive::Release {
             // A set without `retreat`: refused with the primitive named.
             std::fs::copy(d.path("set.json"), d.path("partial.json")).unwrap();
         }
@@ -161,8 +161,7 @@ fn grasp_demos() -> (Vec<tandem_sim::Demo>, tandem_sim::Demo) {
     let mut demos: Vec<tandem_sim::Demo> = (0..5)
         .map(|_| {
             let scene = TeacherConfig::default().ranges.sample(&mut rng);
-            t.demonstrate(Primitive::GraspShoe, &scene, &mut rng)
-                .unwrap()
+            t.demonstrate(Primitive::Grasp, &scene, &mut rng).unwrap()
         })
         .collect();
     let held = demos.pop().unwrap();
@@ -442,4 +441,11 @@ fn run_models_old_cache_unknown_version_and_unusable_primitive() {
         err.contains("plain.json") && err.contains("\"grasp_shoe\"") && err.contains("plain HSMM"),
         "{err}"
     );
+}
+
+/// The shoe package's name of a primitive role (its models' names in a model set).
+fn name_of(role: Primitive) -> String {
+    tandem_exec::task::TaskPackage::embedded()
+        .primitive_name(role)
+        .to_string()
 }

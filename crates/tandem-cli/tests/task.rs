@@ -6,23 +6,23 @@ mod common;
 use common::{TempDir, run_tandem};
 use std::path::Path;
 
-fn shoe() -> std::path::PathBuf {
+fn garment() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tasks/shoe")
 }
 
 #[test]
-fn the_shoe_package_checks_and_says_what_it_resolved() {
+fn the_garment_package_checks_and_says_what_it_resolved() {
     let d = TempDir::new("task_check_shoe");
     let (code, out, err) = run_tandem(
         &d.0,
-        ["task".as_ref(), "check".as_ref(), shoe().as_os_str()],
+        ["task".as_ref(), "check".as_ref(), garment().as_os_str()],
     );
     assert_eq!(code, Some(0), "{out}{err}");
     for want in [
         "task shoe",
         "success: the simulated world's evaluator",
         "(shoe-grasped) <- holding and not gripper_open and gripper_to_shoe < 0.03 (until > 0.05)",
-        "release_shoe    motion at ?speed: open, primitive release_shoe; primitive retreat; achieves (shoe-released); near the person",
+        "release_shoe    motion at ?speed: open, primitive release_shoe (release); primitive retreat (retreat); achieves (shoe-released); near the person",
         "ask_bring_foot  ask",
         "monitors: speed <= 0.4 m/s within 0.2 m of foot",
         "ok: 15 ground actions of domain.ppddl bound for each of the 6 user profiles",
@@ -84,7 +84,7 @@ fn a_bad_package_is_an_error_naming_file_and_key() {
     let t = std::fs::read_to_string(&p).unwrap();
     for (edit, want) in [
         (
-            t.replace("primitive = \"grasp_shoe\"", "primitive = \"wave\""),
+            t.replace("primitive = \"pick_item\"", "primitive = \"wave\""),
             "actions.pick.motion[0].primitive: primitive `wave`",
         ),
         (

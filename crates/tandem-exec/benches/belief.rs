@@ -29,7 +29,7 @@ fn case(choice: Choice) -> Case {
     };
     let mut planner = AdaptivePlanner::new(UserBelief::uniform(), cfg, 1).expect("planner");
     let task = planner.task().clone();
-    let fm = FactMap::new(&task, &tandem_exec::task::TaskPackage::shoe()).expect("facts");
+    let fm = FactMap::new(&task, &tandem_exec::task::TaskPackage::embedded()).expect("facts");
     let action = task
         .actions
         .iter()
@@ -43,9 +43,12 @@ fn case(choice: Choice) -> Case {
         failed: true,
         ..Memory::default()
     };
-    let held = Predicates::with(&tandem_exec::task::TaskPackage::shoe(), &["shoe-grasped"]);
+    let held = Predicates::with(
+        &tandem_exec::task::TaskPackage::embedded(),
+        &["shoe-grasped"],
+    );
     let away = Predicates::with(
-        &tandem_exec::task::TaskPackage::shoe(),
+        &tandem_exec::task::TaskPackage::embedded(),
         &["shoe-grasped", "foot-away"],
     );
     let before = fm.to_state(&held, &informed);

@@ -34,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if !s.fitted || s.violations > 0 {
             println!(
                 "seed {seed}: {:?}, {} violations, max v {:.3}, max F {:.1}",
-                s.reason, s.violations, s.max_speed_near_foot, s.max_force
+                s.reason, s.violations, s.max_speed_near_part, s.max_force
             );
             if let Some(d) = &dir {
                 let log = EpisodeLog::create(&d.join(format!("seed-{seed}.jsonl")), true)?;

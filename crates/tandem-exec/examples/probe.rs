@@ -32,7 +32,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for seed in seed0..seed0 + n {
         if std::env::var_os("PROBE_SCENE").is_some() {
             let c = tandem_sim::WorldConfig::with_random_scene(seed);
-            let h = c.shoe.ee_for_shoe(&c.scene.shoe_stand).translation.vector;
+            let h = c
+                .garment
+                .ee_for_garment(&c.scene.garment_stand)
+                .translation
+                .vector;
             let sh = nalgebra::Vector3::from(tandem_exec::body::SHOULDER);
             println!(
                 "seed {seed}: grasp pose {:.3} m from the shoulder",
@@ -60,7 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 s.replans,
                 s.violations,
                 s.max_force,
-                s.max_speed_near_foot,
+                s.max_speed_near_part,
                 s.sim_time
             );
         }

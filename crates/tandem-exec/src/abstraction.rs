@@ -183,7 +183,7 @@ mod tests {
 
     impl Sig {
         fn new() -> Sig {
-            let pkg = TaskPackage::shoe();
+            let pkg = TaskPackage::embedded();
             let names: Vec<String> = pkg.signals.iter().map(|(n, _)| n.clone()).collect();
             let mut s = Sig {
                 v: vec![0.0; names.len()],
@@ -200,14 +200,14 @@ mod tests {
         }
     }
 
-    fn shoe() -> (Abstractor, std::sync::Arc<TaskPackage>) {
-        let pkg = TaskPackage::shoe();
+    fn garment() -> (Abstractor, std::sync::Arc<TaskPackage>) {
+        let pkg = TaskPackage::embedded();
         (Abstractor::new(&pkg.predicates), pkg)
     }
 
     #[test]
     fn hysteresis_keeps_predicates_stable_between_thresholds() {
-        let (mut a, pkg) = shoe();
+        let (mut a, pkg) = garment();
         let mut c = Sig::new();
         let moving = |p: Predicates| p.fact(&pkg, "foot-moving");
         c.set("foot_speed", 0.05); // between off (0.035) and on (0.07)
@@ -221,8 +221,8 @@ mod tests {
     }
 
     #[test]
-    fn grasp_at_foot_fitted_released_sequence() {
-        let (mut a, pkg) = shoe();
+    fn grasp_at_part_fitted_released_sequence() {
+        let (mut a, pkg) = garment();
         let f = |p: Predicates, n: &str| p.fact(&pkg, n);
         let mut c = Sig::new();
         c.set("holding", 1.0);
@@ -255,8 +255,8 @@ mod tests {
     }
 
     #[test]
-    fn unseen_foot_becomes_away_and_keeps_moving_verdict() {
-        let (mut a, pkg) = shoe();
+    fn unseen_part_becomes_away_and_keeps_moving_verdict() {
+        let (mut a, pkg) = garment();
         let f = |p: Predicates, n: &str| p.fact(&pkg, n);
         let mut c = Sig::new();
         c.set("foot_speed", 0.08);
@@ -280,7 +280,7 @@ mod tests {
 
     #[test]
     fn open_gripper_never_holds() {
-        let (mut a, pkg) = shoe();
+        let (mut a, pkg) = garment();
         let mut c = Sig::new();
         c.set("holding", 1.0);
         c.set("gripper_open", 1.0);
@@ -290,7 +290,7 @@ mod tests {
 
     #[test]
     fn confirmation_time_delays_the_rising_edge_only() {
-        let mut pkg = (*TaskPackage::shoe()).clone();
+        let mut pkg = (*TaskPackage::embedded()).clone();
         let i = pkg.predicate("shoe-fitted").unwrap();
         pkg.predicates[i].confirm = 0.5;
         let mut a = Abstractor::new(&pkg.predicates);

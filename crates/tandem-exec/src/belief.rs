@@ -420,7 +420,7 @@ impl AdaptivePlanner {
             }
         }
         let facts =
-            FactMap::new(t0, &crate::task::TaskPackage::shoe()).map_err(PlannerError::from)?;
+            FactMap::new(t0, &crate::task::TaskPackage::embedded()).map_err(PlannerError::from)?;
         let mut me = AdaptivePlanner {
             policies,
             facts,
@@ -867,13 +867,13 @@ mod tests {
     }
 
     #[test]
-    fn a_withdrawn_foot_after_a_quick_approach_points_to_slower_users() {
+    fn a_withdrawn_part_after_a_quick_approach_points_to_slower_users() {
         let mut ad = planner(
             Choice::MostProbable { hysteresis: 1.0 },
             UserBelief::uniform(),
         );
         let task = ad.task().clone();
-        let fm = FactMap::new(&task, &crate::task::TaskPackage::shoe()).unwrap();
+        let fm = FactMap::new(&task, &crate::task::TaskPackage::embedded()).unwrap();
         let a = task
             .actions
             .iter()
@@ -881,7 +881,7 @@ mod tests {
             .unwrap();
         let before = fm.to_state(
             &crate::abstraction::Predicates::with(
-                &crate::task::TaskPackage::shoe(),
+                &crate::task::TaskPackage::embedded(),
                 &["shoe-grasped"],
             ),
             &crate::symbolic::Memory {
@@ -891,7 +891,7 @@ mod tests {
         );
         let after = fm.to_state(
             &crate::abstraction::Predicates::with(
-                &crate::task::TaskPackage::shoe(),
+                &crate::task::TaskPackage::embedded(),
                 &["shoe-grasped", "foot-away"],
             ),
             &crate::symbolic::Memory {
@@ -935,7 +935,7 @@ mod tests {
     fn remarks_move_the_verbosity_belief() {
         let mut ad = planner(Choice::Thompson { confident: 0.9 }, UserBelief::uniform());
         let task = ad.task().clone();
-        let fm = FactMap::new(&task, &crate::task::TaskPackage::shoe()).unwrap();
+        let fm = FactMap::new(&task, &crate::task::TaskPackage::embedded()).unwrap();
         let inform = task
             .actions
             .iter()

@@ -295,7 +295,7 @@ impl Calibration {
     /// every profile's entries (see [`calibrated_task`]).
     pub fn validate(&self) -> Result<(), CalibrationError> {
         check_strength(self.prior_strength)?;
-        let expected = shoe_domain_name()?;
+        let expected = garment_domain_name()?;
         if self.domain != expected {
             return Err(CalibrationError::Domain {
                 found: self.domain.clone(),
@@ -349,21 +349,21 @@ fn check_strength(k: f64) -> Result<(), CalibrationError> {
 }
 
 /// The embedded domain's name (`shoe-fitting`).
-pub fn shoe_domain_name() -> Result<String, CalibrationError> {
+pub fn garment_domain_name() -> Result<String, CalibrationError> {
     Ok(load_task(UserModel::default())?.domain)
 }
 
 /// 1-based line of byte offset `at` (LF, CRLF or CR line ends).
 fn line_of(bytes: &[u8], at: usize) -> usize {
-    let head = &bytes[..at.min(bytes.len())];
+    let prefix = &bytes[..at.min(bytes.len())];
     let mut line = 1;
     let mut i = 0;
-    while i < head.len() {
-        match head[i] {
+    while i < prefix.len() {
+        match prefix[i] {
             b'\n' => line += 1,
             b'\r' => {
                 line += 1;
-                if head.get(i + 1) == Some(&b'\n') {
+                if prefix.get(i + 1) == Some(&b'\n') {
                     i += 1;
                 }
             }
@@ -404,14 +404,14 @@ fn intended_fact(spec: &ActionSpec) -> Option<String> {
     match spec {
         ActionSpec::Motion { achieves, .. } => achieves
             .first()
-            .map(|&i| format!("({})", TaskPackage::shoe().predicates[i].fact)),
+            .map(|&i| format!("({})", TaskPackage::embedded().predicates[i].fact)),
         ActionSpec::Say { .. } => None,
     }
 }
 
 /// The shoe package's spec of a ground action.
 fn spec_of(action: &str) -> Option<ActionSpec> {
-    TaskPackage::shoe().action_of(action).cloned()
+    TaskPackage::embedded().action_of(action).cloned()
 }
 
 /// Observations of one (action, pre-state).
@@ -472,7 +472,7 @@ impl Calibrator {
         check_strength(prior_strength)?;
         Ok(Calibrator {
             prior_strength,
-            domain: shoe_domain_name()?,
+            domain: garment_domain_name()?,
             profiles: BTreeMap::new(),
             primitives: BTreeMap::new(),
             episodes: 0,
@@ -765,7 +765,7 @@ impl Calibrator {
     ) -> Result<Vec<Entry>, CalibrationError> {
         let k = self.prior_strength;
         let task = &acc.task;
-        let fm = FactMap::new(task, &TaskPackage::shoe()).map_err(PlannerError::from)?;
+        let fm = FactMap::new(task, &TaskPackage::embedded()).map_err(PlannerError::from)?;
         let observable = |s: &State| fm.to_state(&fm.predicates(s), &Memory::default());
         // Pool: (action, observable pre-state) -> (speed, observable successor -> count, the
         // full pre-states seen).

@@ -113,7 +113,7 @@ impl Default for ExecConfig {
             max_time: 150.0,
             settle_time: 3.0,
             ask_wait: 4.0,
-            task: TaskPackage::shoe(),
+            task: TaskPackage::embedded(),
         }
     }
 }
@@ -338,8 +338,8 @@ pub fn run_episode_with(
             break;
         };
         let (spec, speed) = (&bound.spec, bound.speed);
-        let prims: Vec<crate::dispatch::Primitive> = match spec {
-            ActionSpec::Motion { steps, .. } => steps.iter().map(|s| s.primitive).collect(),
+        let prims: Vec<&str> = match spec {
+            ActionSpec::Motion { steps, .. } => steps.iter().map(|s| s.name.as_str()).collect(),
             ActionSpec::Say { .. } => Vec::new(),
         };
         let is_motion = spec.is_motion();
@@ -350,7 +350,7 @@ pub fn run_episode_with(
                 step: sum.actions,
                 action: name.clone(),
                 speed: speed.map(|s| s.name().to_string()),
-                primitives: prims.iter().map(|p| p.name().to_string()).collect(),
+                primitives: prims.iter().map(|p| p.to_string()).collect(),
                 predicted: predicted
                     .iter()
                     .map(|x| PredictedOutcome {
@@ -425,7 +425,7 @@ pub fn run_episode_with(
                 if is_inform && memory.repeated_failure {
                     sum.informs_after_repeated_failure += 1;
                 }
-                sum.asks_bring_foot += usize::from(*request == Some(Request::BringBack));
+                sum.asks_bring_part += usize::from(*request == Some(Request::BringBack));
                 sum.asks_hold_still += usize::from(*request == Some(Request::HoldStill));
                 let spoken = body.utter(*request, &text);
                 log.push(
@@ -560,7 +560,7 @@ fn finish(
         sum.scares = ev.scares;
         sum.pull_offs = ev.pull_offs;
         sum.violations = ev.violations;
-        sum.max_speed_near_foot = ev.max_speed_near_foot;
+        sum.max_speed_near_part = ev.max_speed_near_part;
         sum.max_force = ev.max_force;
     }
     match ev.filter(|_| world_decides) {
@@ -577,7 +577,7 @@ fn finish(
             sum.scares = ev.scares;
             sum.pull_offs = ev.pull_offs;
             sum.violations = ev.violations;
-            sum.max_speed_near_foot = ev.max_speed_near_foot;
+            sum.max_speed_near_part = ev.max_speed_near_part;
             sum.max_force = ev.max_force;
         }
         None => {

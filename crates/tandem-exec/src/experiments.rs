@@ -58,6 +58,8 @@ pub struct ExperimentOptions {
     pub robot: tandem_control::RobotSpec,
     /// Calibrated outcome probabilities for every condition's planner (`None`: hand-set).
     pub calibration: Option<std::sync::Arc<crate::calibrate::Calibration>>,
+    /// The task package every condition runs (default: the embedded default package).
+    pub task: std::sync::Arc<crate::task::TaskPackage>,
 }
 
 impl Default for ExperimentOptions {
@@ -69,6 +71,7 @@ impl Default for ExperimentOptions {
             model_error: tandem_sim::DEFAULT_MODEL_ERROR,
             robot: tandem_control::RobotSpec::Panda,
             calibration: None,
+            task: crate::task::TaskPackage::embedded(),
         }
     }
 }
@@ -88,6 +91,7 @@ fn run_groups(
     for sc in groups.iter().flat_map(|(s, _)| s) {
         Scenario {
             robot: opts.robot.clone(),
+            task: opts.task.clone(),
             ..sc.clone()
         }
         .validate()?;
@@ -111,6 +115,7 @@ fn run_groups(
                     .calibration
                     .clone()
                     .or_else(|| groups[g].0[c].calibration.clone()),
+                task: opts.task.clone(),
                 ..groups[g].0[c].clone()
             };
             let out = run_scenario(lib, &sc, opts.seed + i, None).map(|o| o.summary);
@@ -139,12 +144,12 @@ fn safety_check(rows: &[(Row, Vec<EpisodeSummary>)]) -> Check {
     let v: usize = rows.iter().map(|(r, _)| r.violations).sum();
     let vmax = rows
         .iter()
-        .map(|(r, _)| r.max_speed_near_foot)
+        .map(|(r, _)| r.max_speed_near_part)
         .fold(0.0, f64::max);
     let fmax = rows.iter().map(|(r, _)| r.max_force).fold(0.0, f64::max);
     check(
         format!(
-            "safety: {v} violations (max end-effector speed near the foot {vmax:.3} m/s, max contact force {fmax:.1} N)"
+            "safety: {v} violations (max end-effector speed near the body part {vmax:.3} m/s, max contact force {fmax:.1} N)"
         ),
         v == 0,
     )
@@ -206,8 +211,8 @@ pub fn conditions(kind: ExperimentKind) -> Vec<Scenario> {
             };
             let scenarios = [
                 sc("calm user (population defaults)", medium_inf, p0),
-                sc("jumpy user (foot withdrawn)", medium_inf, jumpy),
-                sc("fidgety user (foot moving)", medium_inf, fidgety),
+                sc("jumpy user (withdraws)", medium_inf, jumpy),
+                sc("fidgety user (moves about)", medium_inf, fidgety),
                 sc("jumpy+fidgety, non-informative", non_inf, both),
             ];
             scenarios.to_vec()
@@ -278,18 +283,28 @@ pub fn run_experiments_with(
         })
         .collect();
     let rows = run_groups(lib, &groups, opts, on_episode)?;
-    Ok(kinds.iter().zip(rows).map(|(&k, r)| table(k, r)).collect())
+    Ok(kinds
+        .iter()
+        .zip(rows)
+        .map(|(&k, r)| table(k, r, &opts.task))
+        .collect())
 }
 
-/// The table and checks of an experiment from its rows.
-fn table(kind: ExperimentKind, rows: Rows) -> ExperimentTable {
+/// The table and checks of an experiment from its rows; the texts name the task's body part and
+/// garment.
+fn table(kind: ExperimentKind, rows: Rows, task: &crate::task::TaskPackage) -> ExperimentTable {
+    let (part, object) = task
+        .world
+        .as_ref()
+        .map(|w| (w.body_part.as_str(), w.object.as_str()))
+        .unwrap_or(("body part", "garment"));
     match kind {
         ExperimentKind::Recovery => {
             let (r, f) = (&rows[0].0, &rows[1].0);
             let checks = vec![
                 check(
                     format!(
-                        "replanning ends fitted in {:.1} % (>= 98 %)",
+                        "replanning ends with the {object} on in {:.1} % (>= 98 %)",
                         100.0 * r.success_rate
                     ),
                     r.success_rate >= 0.98,
@@ -313,8 +328,9 @@ fn table(kind: ExperimentKind, rows: Rows) -> ExperimentTable {
             ];
             ExperimentTable {
                 name: "recovery".into(),
-                title: "recovery after the user pulls the shoe off (pull-off probability 0.4)"
-                    .into(),
+                title: format!(
+                    "recovery after the user pulls the {object} off (pull-off probability 0.4)"
+                ),
                 rows: rows.into_iter().map(|(r, _)| r).collect(),
                 checks,
             }
@@ -324,15 +340,15 @@ fn table(kind: ExperimentKind, rows: Rows) -> ExperimentTable {
             let checks = vec![
                 check(
                     format!(
-                        "foot withdrawn -> ask to bring it back: {:.2} asks/episode (jumpy) vs {:.2} (calm)",
-                        r(1).asks_bring_foot,
-                        r(0).asks_bring_foot
+                        "{part} withdrawn -> ask to bring it back: {:.2} asks/episode (jumpy) vs {:.2} (calm)",
+                        r(1).asks_bring_part,
+                        r(0).asks_bring_part
                     ),
-                    r(1).asks_bring_foot > 0.0 && r(1).asks_bring_foot > r(0).asks_bring_foot,
+                    r(1).asks_bring_part > 0.0 && r(1).asks_bring_part > r(0).asks_bring_part,
                 ),
                 check(
                     format!(
-                        "foot moving -> ask to hold still: {:.2} asks/episode (fidgety) vs {:.2} (calm)",
+                        "{part} moving -> ask to hold still: {:.2} asks/episode (fidgety) vs {:.2} (calm)",
                         r(2).asks_hold_still,
                         r(0).asks_hold_still
                     ),

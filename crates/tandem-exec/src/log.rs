@@ -58,7 +58,7 @@ impl EndReason {
     /// Short human-readable phrase.
     pub fn describe(self) -> &'static str {
         match self {
-            EndReason::Fitted => "shoe fitted",
+            EndReason::Fitted => "garment on",
             EndReason::Timeout => "timeout (simulated-time budget exhausted)",
             EndReason::MaxActions => "action budget exhausted",
             EndReason::NoAction => "no applicable action in the observed state",

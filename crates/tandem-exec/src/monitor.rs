@@ -23,7 +23,7 @@ pub struct MonitorConfig {
     /// Foot unseen for longer than this trips `foot_lost`, seconds.
     pub lost_after: f64,
     /// Foot speed above this trips `foot_fast`, m/s.
-    pub foot_fast: f64,
+    pub part_fast: f64,
     /// Shoe farther than this from the gripper while it should be held trips `shoe_slip`, metres.
     pub slip_dist: f64,
     /// "Near the foot": end-effector (or held shoe) closer than this to the foot, metres.
@@ -43,7 +43,7 @@ impl Default for MonitorConfig {
     fn default() -> Self {
         MonitorConfig {
             lost_after: 0.3,
-            foot_fast: 0.25,
+            part_fast: 0.25,
             slip_dist: 0.04,
             near_radius: 0.20,
             ee_speed_bound: 0.25,
@@ -58,21 +58,21 @@ impl Default for MonitorConfig {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct MonitorInput {
     /// Seconds since perception last saw the foot.
-    pub foot_unseen_for: f64,
+    pub part_unseen_for: f64,
     /// Filtered foot speed, m/s.
-    pub foot_speed: f64,
+    pub part_speed: f64,
     /// Whether the motion requires the shoe to be held.
     pub expect_holding: bool,
     /// Distance between gripper and shoe, metres.
-    pub gripper_to_shoe: f64,
+    pub gripper_to_garment: f64,
     /// End-effector speed, m/s.
     pub ee_speed: f64,
     /// Distance of the end-effector (or the held shoe) to the foot, metres.
-    pub dist_to_foot: f64,
+    pub dist_to_part: f64,
     /// Contact-force proxy between shoe and foot, newtons.
     pub force: f64,
     /// Whether the foot matters for this motion (approach, insert): enables foot monitors.
-    pub foot_relevant: bool,
+    pub part_relevant: bool,
 }
 
 /// Which monitor tripped.
@@ -80,11 +80,11 @@ pub struct MonitorInput {
 #[serde(rename_all = "snake_case")]
 pub enum MonitorKind {
     /// The foot has not been seen for too long.
-    FootLost,
+    PartLost,
     /// The foot moves fast near the shoe.
-    FootFast,
+    PartFast,
     /// The held shoe slipped out of the gripper.
-    ShoeSlip,
+    GarmentSlip,
     /// End-effector speed near the foot approaching its bound.
     SafetySpeed,
     /// Contact force approaching its bound.
@@ -95,9 +95,9 @@ impl MonitorKind {
     /// The name used in the log.
     pub fn name(self) -> &'static str {
         match self {
-            MonitorKind::FootLost => "foot_lost",
-            MonitorKind::FootFast => "foot_fast",
-            MonitorKind::ShoeSlip => "shoe_slip",
+            MonitorKind::PartLost => "part_lost",
+            MonitorKind::PartFast => "part_fast",
+            MonitorKind::GarmentSlip => "garment_slip",
             MonitorKind::SafetySpeed => "safety_speed",
             MonitorKind::SafetyForce => "safety_force",
         }
@@ -119,22 +119,22 @@ impl Trip {
     /// Human-readable description with units.
     pub fn describe(&self) -> String {
         match self.kind {
-            MonitorKind::FootLost => format!(
-                "foot not seen for {:.2} s (> {:.2} s)",
+            MonitorKind::PartLost => format!(
+                "body part not seen for {:.2} s (> {:.2} s)",
                 self.value, self.bound
             ),
-            MonitorKind::FootFast => format!(
-                "foot moving at {:.2} m/s (> {:.2} m/s)",
+            MonitorKind::PartFast => format!(
+                "body part moving at {:.2} m/s (> {:.2} m/s)",
                 self.value, self.bound
             ),
-            MonitorKind::ShoeSlip => {
+            MonitorKind::GarmentSlip => {
                 format!(
-                    "shoe {:.3} m from the gripper (> {:.3} m): slipping",
+                    "garment {:.3} m from the gripper (> {:.3} m): slipping",
                     self.value, self.bound
                 )
             }
             MonitorKind::SafetySpeed => format!(
-                "end-effector at {:.3} m/s near the foot (> {:.3} m/s)",
+                "end-effector at {:.3} m/s near the body part (> {:.3} m/s)",
                 self.value, self.bound
             ),
             MonitorKind::SafetyForce => {
@@ -155,7 +155,7 @@ impl Monitors {
     /// Checks all monitors; returns the first trip (safety first, then slip, then foot).
     pub fn check(&self, m: &MonitorInput) -> Option<Trip> {
         let c = &self.cfg;
-        let near = m.dist_to_foot < c.near_radius;
+        let near = m.dist_to_part < c.near_radius;
         let v_trip = c.trip_fraction * c.ee_speed_bound;
         if near && m.ee_speed > v_trip {
             return Some(Trip {
@@ -172,26 +172,26 @@ impl Monitors {
                 bound: f_trip,
             });
         }
-        if m.expect_holding && m.gripper_to_shoe > c.slip_dist {
+        if m.expect_holding && m.gripper_to_garment > c.slip_dist {
             return Some(Trip {
-                kind: MonitorKind::ShoeSlip,
-                value: m.gripper_to_shoe,
+                kind: MonitorKind::GarmentSlip,
+                value: m.gripper_to_garment,
                 bound: c.slip_dist,
             });
         }
-        if m.foot_relevant {
-            if m.foot_unseen_for > c.lost_after {
+        if m.part_relevant {
+            if m.part_unseen_for > c.lost_after {
                 return Some(Trip {
-                    kind: MonitorKind::FootLost,
-                    value: m.foot_unseen_for,
+                    kind: MonitorKind::PartLost,
+                    value: m.part_unseen_for,
                     bound: c.lost_after,
                 });
             }
-            if near && m.foot_unseen_for == 0.0 && m.foot_speed > c.foot_fast {
+            if near && m.part_unseen_for == 0.0 && m.part_speed > c.part_fast {
                 return Some(Trip {
-                    kind: MonitorKind::FootFast,
-                    value: m.foot_speed,
-                    bound: c.foot_fast,
+                    kind: MonitorKind::PartFast,
+                    value: m.part_speed,
+                    bound: c.part_fast,
                 });
             }
         }
@@ -203,7 +203,7 @@ impl Monitors {
 #[derive(Clone, Debug, Default)]
 pub struct SafetyCheck {
     /// Highest end-effector speed seen near the foot, m/s.
-    pub max_speed_near_foot: f64,
+    pub max_speed_near_part: f64,
     /// Highest contact force seen, N.
     pub max_force: f64,
     /// Ticks on which a bound was crossed.
@@ -217,14 +217,14 @@ impl SafetyCheck {
         &mut self,
         cfg: &MonitorConfig,
         ee_speed: f64,
-        dist_to_foot: f64,
+        dist_to_part: f64,
         force: f64,
     ) -> Option<(&'static str, f64, f64)> {
-        if dist_to_foot < cfg.near_radius {
-            self.max_speed_near_foot = self.max_speed_near_foot.max(ee_speed);
+        if dist_to_part < cfg.near_radius {
+            self.max_speed_near_part = self.max_speed_near_part.max(ee_speed);
             if ee_speed > cfg.ee_speed_bound {
                 self.violations += 1;
-                return Some(("ee_speed_near_foot", ee_speed, cfg.ee_speed_bound));
+                return Some(("ee_speed_near_part", ee_speed, cfg.ee_speed_bound));
             }
         }
         self.max_force = self.max_force.max(force);
@@ -242,14 +242,14 @@ mod tests {
 
     fn quiet() -> MonitorInput {
         MonitorInput {
-            foot_unseen_for: 0.0,
-            foot_speed: 0.0,
+            part_unseen_for: 0.0,
+            part_speed: 0.0,
             expect_holding: true,
-            gripper_to_shoe: 0.0,
+            gripper_to_garment: 0.0,
             ee_speed: 0.05,
-            dist_to_foot: 0.1,
+            dist_to_part: 0.1,
             force: 1.0,
-            foot_relevant: true,
+            part_relevant: true,
         }
     }
 
@@ -264,25 +264,25 @@ mod tests {
         let mut i = quiet();
         i.ee_speed = 0.24; // above 0.9 * 0.25 near the foot
         assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::SafetySpeed));
-        i.dist_to_foot = 0.5; // far from the foot: fast is fine
+        i.dist_to_part = 0.5; // far from the foot: fast is fine
         assert_eq!(m.check(&i), None);
         let mut i = quiet();
         i.force = 22.0;
         assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::SafetyForce));
         let mut i = quiet();
-        i.gripper_to_shoe = 0.05;
-        assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::ShoeSlip));
+        i.gripper_to_garment = 0.05;
+        assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::GarmentSlip));
         i.expect_holding = false;
         assert_eq!(m.check(&i), None);
         let mut i = quiet();
-        i.foot_unseen_for = 0.4;
-        assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::FootLost));
-        i.foot_relevant = false;
+        i.part_unseen_for = 0.4;
+        assert_eq!(m.check(&i).map(|t| t.kind), Some(MonitorKind::PartLost));
+        i.part_relevant = false;
         assert_eq!(m.check(&i), None);
         let mut i = quiet();
-        i.foot_speed = 0.3;
+        i.part_speed = 0.3;
         let t = m.check(&i).unwrap();
-        assert_eq!(t.kind, MonitorKind::FootFast);
+        assert_eq!(t.kind, MonitorKind::PartFast);
         assert!(t.describe().contains("m/s"));
     }
 

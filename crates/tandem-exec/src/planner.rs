@@ -13,12 +13,14 @@ use crate::user::UserModel;
 use tandem_mdp::{PlanConfig, Policy, SolverKind};
 use tandem_ppddl::Task;
 
-/// The shoe-fitting domain, embedded (the shoe package's, `tasks/shoe/domain.ppddl`).
-pub const DOMAIN: &str = include_str!("../../../tasks/shoe/domain.ppddl");
+/// The default embedded package's domain text.
+pub fn domain_text() -> &'static str {
+    crate::task::embedded_file("domain.ppddl").unwrap_or("")
+}
 
-/// The shoe package's problem text for a user model (embedded).
+/// The default embedded package's problem text for a user model.
 pub fn problem_text(m: UserModel) -> &'static str {
-    crate::task::shoe_file(&format!(
+    crate::task::embedded_file(&format!(
         "problems/{}",
         crate::task::profile_key(m) + ".ppddl"
     ))
@@ -29,7 +31,7 @@ pub fn problem_text(m: UserModel) -> &'static str {
 #[derive(Debug, thiserror::Error)]
 pub enum PlannerError {
     /// The domain or problem text did not load (parse or grounding diagnostic).
-    #[error("shoe domain ({problem}): {source}")]
+    #[error("domain ({problem}): {source}")]
     Load {
         /// The problem file.
         problem: String,
@@ -37,7 +39,7 @@ pub enum PlannerError {
         source: tandem_ppddl::LoadError,
     },
     /// The solver failed.
-    #[error("solving the shoe domain: {0}")]
+    #[error("solving the domain: {0}")]
     Solve(#[from] tandem_mdp::MdpError),
     /// The task lacks a fact of the contract.
     #[error(transparent)]
@@ -47,7 +49,7 @@ pub enum PlannerError {
 /// Grounds the embedded domain with the problem of `m`.
 pub fn load_task(m: UserModel) -> Result<Task, PlannerError> {
     load_task_from(
-        DOMAIN,
+        domain_text(),
         problem_text(m),
         &format!("{}-{}.ppddl", m.speed, m.verbosity_name()),
     )
@@ -101,7 +103,7 @@ mod tests {
                 .best_action(&init)
                 .expect("an action from the initial state");
             let name = p.task().actions[a].name.clone();
-            let pkg = TaskPackage::shoe();
+            let pkg = TaskPackage::embedded();
             assert!(pkg.action_of(&name).is_some(), "{name}");
             pkg.bind(p.task()).unwrap();
         }

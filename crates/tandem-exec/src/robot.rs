@@ -20,7 +20,7 @@ use crate::monitor::{MonitorConfig, SafetyCheck};
 use nalgebra::Vector3;
 use tandem_control::Vector7;
 use tandem_sim::world::{ArmCommand, Command, GripperCommand, Observation, Utterance, World};
-use tandem_sim::{EventKind, Pose, ShoeGeometry, UserRemark, WorldConfig};
+use tandem_sim::{EventKind, GarmentGeometry, Pose, UserRemark, WorldConfig};
 
 /// What the executive knows of the robot and the task before it starts: nominal values, never
 /// the plant's truth.
@@ -31,11 +31,11 @@ pub struct RobotInfo {
     /// The control period, seconds (1 ms).
     pub dt: f64,
     /// The task's shoe geometry (its length, the handle the gripper holds).
-    pub shoe: ShoeGeometry,
+    pub garment: GarmentGeometry,
     /// Where the foot usually rests (used until the camera has seen it).
-    pub foot_rest: Pose,
+    pub part_rest: Pose,
     /// Where the shoe usually stands (used until the camera has seen it).
-    pub shoe_stand: Pose,
+    pub garment_stand: Pose,
     /// How long the gripper takes to open or close, seconds.
     pub gripper_move_time: f64,
     /// The nominal payload of a held shoe: mass (kg) and centre of mass in the tool frame (m),
@@ -52,11 +52,11 @@ impl RobotInfo {
         RobotInfo {
             robot,
             dt: cfg.dt,
-            shoe: cfg.shoe,
-            foot_rest: cfg.scene.foot_rest,
-            shoe_stand: cfg.scene.shoe_stand,
+            garment: cfg.garment,
+            part_rest: cfg.scene.part_rest,
+            garment_stand: cfg.scene.garment_stand,
             gripper_move_time: cfg.gripper.move_time,
-            payload_prior: Some((cfg.plant.shoe_mass, cfg.shoe.com_in_tool())),
+            payload_prior: Some((cfg.plant.garment_mass, cfg.garment.com_in_tool())),
             camera_period: f64::from(cfg.perception.period_ticks) * cfg.dt,
         }
     }
@@ -142,7 +142,7 @@ pub trait GroundTruth {
     /// start) into the episode log.
     fn log_tick(&mut self, log: &mut EpisodeLog);
     /// The true foot pose (for report traces).
-    fn foot_pose(&self) -> Pose;
+    fn part_pose(&self) -> Pose;
     /// The last tick's safety record: end-effector speed, true distance to the foot, contact
     /// force.
     fn safety_record(&self) -> tandem_sim::world::SafetyRecord;
@@ -162,7 +162,7 @@ pub struct Evaluation {
     /// Ticks above a safety bound.
     pub violations: usize,
     /// Highest end-effector speed near the foot, m/s.
-    pub max_speed_near_foot: f64,
+    pub max_speed_near_part: f64,
     /// Highest contact force, N.
     pub max_force: f64,
 }
@@ -179,6 +179,8 @@ pub struct SimRobot {
     cfg: MonitorConfig,
     violations_logged: usize,
     violating: Option<&'static str>,
+    /// The body part's and the garment's names in the narration.
+    names: (String, String),
 }
 
 impl SimRobot {
@@ -194,7 +196,18 @@ impl SimRobot {
             cfg,
             violations_logged: 0,
             violating: None,
+            names: ("body part".into(), "garment".into()),
         }
+    }
+
+    /// The robot of `world` for the task package `task`: its monitors' bounds are the
+    /// evaluator's, its world's entity names the narration's.
+    pub fn for_task(world: World, task: &crate::task::TaskPackage) -> SimRobot {
+        let mut r = SimRobot::new(world, task.monitors);
+        if let Some(w) = &task.world {
+            r.names = (w.body_part.clone(), w.object.clone());
+        }
+        r
     }
 }
 
@@ -274,7 +287,7 @@ impl GroundTruth for SimRobot {
         // entry), at most 50 per episode; every tick is counted.
         let crossed =
             self.safety
-                .check(&self.cfg, rec.ee_speed, rec.dist_to_foot, rec.contact_force);
+                .check(&self.cfg, rec.ee_speed, rec.dist_to_part, rec.contact_force);
         let onset = crossed.is_some_and(|(w, _, _)| self.violating != Some(w));
         self.violating = crossed.map(|c| c.0);
         if let Some((what, value, bound)) = crossed
@@ -293,19 +306,19 @@ impl GroundTruth for SimRobot {
         }
         let events: Vec<_> = self.world.drain_events().collect();
         for e in events {
-            if let Some(mut text) = describe_event(&e.kind) {
+            if let Some(mut text) = describe_event(&e.kind, &self.names.0, &self.names.1) {
                 if e.kind == EventKind::GraspFailed
                     && let Some(why) = self.world.last_grasp_failure()
                 {
-                    text = format!("{text}: {}", describe_grasp_failure(&why));
+                    text = format!("{text}: {}", describe_grasp_failure(&why, &self.names.1));
                 }
                 log.push(e.t, Record::UserEvent { event: text });
             }
         }
     }
 
-    fn foot_pose(&self) -> Pose {
-        self.world.foot_pose()
+    fn part_pose(&self) -> Pose {
+        self.world.part_pose()
     }
 
     fn safety_record(&self) -> tandem_sim::world::SafetyRecord {
@@ -318,21 +331,21 @@ impl GroundTruth for SimRobot {
         Evaluation {
             fitted: w.is_fitted()
                 && w.gripper() != tandem_sim::world::GripperState::Closed
-                && w.shoe_place() == tandem_sim::ShoePlace::OnFoot,
+                && w.garment_place() == tandem_sim::GarmentPlace::OnPart,
             scares: s.scares as usize,
             pull_offs: s.pull_offs as usize,
             violations: self.safety.violations,
-            max_speed_near_foot: self.safety.max_speed_near_foot,
+            max_speed_near_part: self.safety.max_speed_near_part,
             max_force: self.safety.max_force,
         }
     }
 }
 
 /// Why a grasp failed, for the narration (ground truth of the world, like every world event).
-fn describe_grasp_failure(f: &tandem_sim::GraspFailure) -> String {
+fn describe_grasp_failure(f: &tandem_sim::GraspFailure, garment: &str) -> String {
     use tandem_sim::GraspFailure as G;
     match f {
-        G::NotGraspable => "the shoe cannot be grasped there".into(),
+        G::NotGraspable => format!("the {garment} cannot be grasped there"),
         G::NotAtHandle { pos_err, ang_err } => format!(
             "{:.1} cm and {:.0} deg from the handle",
             100.0 * pos_err,
@@ -340,50 +353,51 @@ fn describe_grasp_failure(f: &tandem_sim::GraspFailure) -> String {
         ),
         G::TooFast { speed } => format!("the gripper moved at {speed:.2} m/s"),
         G::Injected => "injected fault".into(),
-        G::Slipped => "the shoe slipped".into(),
+        G::Slipped => format!("the {garment} slipped"),
     }
 }
 
-/// Narration text for a world event (ground truth about the user; `None` for internal ones).
-pub fn describe_event(k: &EventKind) -> Option<String> {
+/// Narration text for a world event (ground truth about the user; `None` for internal ones),
+/// naming the world's body part and garment as the task package does.
+pub fn describe_event(k: &EventKind, part: &str, garment: &str) -> Option<String> {
     use tandem_sim::{AskKind, ScareCause};
     let ask = |a: &AskKind| match a {
-        AskKind::BringFoot => "bring the foot back",
-        AskKind::HoldStill => "hold still",
+        AskKind::BringPart => format!("bring the {part} back"),
+        AskKind::HoldStill => "hold still".to_string(),
     };
     Some(match k {
         EventKind::Scared(ScareCause::TooFast) => {
-            "startled by the speed: jerks the foot away".into()
+            format!("startled by the speed: jerks the {part} away")
         }
         EventKind::Scared(ScareCause::Pushed) => {
-            "hurt by the push of the shoe: pulls the foot away".into()
+            format!("hurt by the push of the {garment}: pulls the {part} away")
         }
         EventKind::Scared(ScareCause::Unannounced) => {
-            "startled by an unannounced motion: jerks the foot away".into()
+            format!("startled by an unannounced motion: jerks the {part} away")
         }
-        EventKind::FidgetStarted => "gets tired and starts moving the foot about".into(),
-        EventKind::FidgetEnded => "keeps the foot still again".into(),
-        EventKind::FootDropped => "lets the tired foot sink".into(),
-        EventKind::CameBackUnasked => "brings the foot back unasked".into(),
+        EventKind::FidgetStarted => format!("gets tired and starts moving the {part} about"),
+        EventKind::FidgetEnded => format!("keeps the {part} still again"),
+        EventKind::PartDropped => format!("lets the tired {part} sink"),
+        EventKind::CameBackUnasked => format!("brings the {part} back unasked"),
         EventKind::Informed => return None,
         EventKind::WillComply(a) => format!("will {}", ask(a)),
         EventKind::Refused(a) => format!("does not {}", ask(a)),
         EventKind::Complied(a) => format!("complies: {}", ask(a)),
-        EventKind::PulledOff { foot_away } => {
-            if *foot_away {
-                "pulls the shoe off and takes the foot away".into()
+        EventKind::PulledOff { part_away } => {
+            if *part_away {
+                format!("pulls the {garment} off and takes the {part} away")
             } else {
-                "pulls the shoe off, keeps the foot close".into()
+                format!("pulls the {garment} off, keeps the {part} close")
             }
         }
-        EventKind::Grasped => "(gripper: shoe grasped)".into(),
+        EventKind::Grasped => format!("(gripper: {garment} grasped)"),
         EventKind::GraspFailed => "(gripper: grasp failed)".into(),
-        EventKind::Released => "(gripper: shoe released)".into(),
-        EventKind::Fitted => "(the shoe is on)".into(),
-        EventKind::SlippedOut => "(the shoe slipped out of the gripper)".into(),
-        EventKind::ShoeFell => "(the shoe fell)".into(),
-        EventKind::PickedUp => "picks the fallen shoe up".into(),
-        EventKind::FootJumped => "the foot jumps sideways".into(),
+        EventKind::Released => format!("(gripper: {garment} released)"),
+        EventKind::Fitted => format!("(the {garment} is on)"),
+        EventKind::SlippedOut => format!("(the {garment} slipped out of the gripper)"),
+        EventKind::GarmentFell => format!("(the {garment} fell)"),
+        EventKind::PickedUp => format!("picks the fallen {garment} up"),
+        EventKind::PartJumped => format!("the {part} jumps sideways"),
         EventKind::GripperStuck => "(fault: the gripper is stuck)".into(),
     })
 }

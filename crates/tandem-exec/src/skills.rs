@@ -48,14 +48,14 @@ use tandem_motion::model_file::TEACHER_LEARNER;
 use tandem_motion::{
     EmOptions, Features, FitOptions, Frame, FrameCoupling, Hsmm, HsmmOptions, Init, TpDemo, TpHsmm,
 };
-use tandem_sim::{FramePose, N_FRAMES, ShoeGeometry, Teacher, TeacherConfig};
+use tandem_sim::{FramePose, GarmentGeometry, N_FRAMES, Teacher, TeacherConfig};
 
 /// Version of the executive's learner, part of the cache hash; bump when the models change (2: the
 /// models are `tandem_motion::TpHsmm`s; 3: the file is tandem-motion's model set, version 2).
 pub const MODEL_FORMAT: u32 = 3;
 
 /// The learner's fixed choices, part of the cache hash: a change re-learns the models.
-const LEARNER: &str = "tandem_motion::TpHsmm: frames robot/foot/shoe; features p,v,q; independent features (3x3 blocks); end dwell 50; reg 4e-6; init_reg 1e-4; kbins";
+const LEARNER: &str = "tandem_motion::TpHsmm: frames base/part/garment; features p,v,q; independent features (3x3 blocks); end dwell 50; reg 4e-6; init_reg 1e-4; kbins";
 
 /// Tangent dimension of the world features: position, velocity, orientation (3 each).
 const BLOCK: usize = 9;
@@ -70,13 +70,13 @@ pub enum SkillError {
     #[error("motion model of {primitive}: {source}")]
     Motion {
         /// Which primitive.
-        primitive: &'static str,
+        primitive: String,
         /// The error.
         source: tandem_motion::MotionError,
     },
     /// The library has no model of this primitive.
     #[error("no learned model for primitive {0}")]
-    Missing(&'static str),
+    Missing(String),
     /// The cache file could not be written.
     #[error("cannot write the model file {path}: {source}")]
     Write {
@@ -97,7 +97,7 @@ pub enum SkillError {
         /// The file.
         path: PathBuf,
         /// The missing primitive.
-        name: &'static str,
+        name: String,
         /// The primitives the file holds.
         available: Vec<String>,
     },
@@ -139,6 +139,68 @@ pub struct LibraryOptions {
     pub teacher: TeacherConfig,
     /// EM iterations at most.
     pub max_iter: usize,
+    /// The garment the teacher handles (its geometry and grasp handle: the task's world).
+    pub garment: GarmentGeometry,
+    /// The task's names of the primitives and frames (in the model file and the log).
+    pub names: ModelNames,
+    /// The cache's file name under `out/` when `path` is `None`: `primitives.json` for the
+    /// default package, `primitives-NAME.json` for another ([`LibraryOptions::for_task`]).
+    pub cache_name: String,
+}
+
+/// A task package's names of its primitives (by role) and of the models' three frames (robot
+/// base, body part, garment): what a model set names them.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct ModelNames {
+    /// The name of each role's primitive, in [`Primitive::ALL`] order.
+    pub primitives: Vec<(String, Primitive)>,
+    /// The frames' names in the models' order.
+    pub frames: [String; N_FRAMES],
+}
+
+impl Default for ModelNames {
+    /// The roles' own names; frames `base`, `part`, `garment`.
+    fn default() -> Self {
+        ModelNames {
+            primitives: Primitive::ALL
+                .iter()
+                .map(|p| (p.name().to_string(), *p))
+                .collect(),
+            frames: ["base".into(), "part".into(), "garment".into()],
+        }
+    }
+}
+
+impl ModelNames {
+    /// The names a task package gives: its `[primitives]` (a role it does not name keeps the
+    /// role's name) and its robot base, body-part and object frames.
+    pub fn of_task(task: &crate::task::TaskPackage) -> ModelNames {
+        use crate::task::FrameSource;
+        let d = ModelNames::default();
+        let frame = |want: fn(&FrameSource) -> bool, or: &str| {
+            task.frames
+                .iter()
+                .find(|f| want(&f.source))
+                .map(|f| f.name.clone())
+                .unwrap_or_else(|| or.to_string())
+        };
+        ModelNames {
+            primitives: Primitive::ALL
+                .iter()
+                .map(|&r| (task.primitive_name(r).to_string(), r))
+                .collect(),
+            frames: [
+                frame(|s| matches!(s, FrameSource::RobotBase), &d.frames[0]),
+                frame(|s| matches!(s, FrameSource::BodyPart { .. }), &d.frames[1]),
+                frame(|s| matches!(s, FrameSource::Object { .. }), &d.frames[2]),
+            ],
+        }
+    }
+
+    /// The name of a role's primitive.
+    pub fn name(&self, p: Primitive) -> &str {
+        crate::task::name_of_role(&self.primitives, p)
+    }
 }
 
 impl Default for LibraryOptions {
@@ -153,11 +215,31 @@ impl Default for LibraryOptions {
             seed: 7,
             teacher: TeacherConfig::default(),
             max_iter: 60,
+            garment: GarmentGeometry::default(),
+            names: ModelNames::default(),
+            cache_name: "primitives.json".into(),
         }
+        .for_task(&crate::task::TaskPackage::embedded())
     }
 }
 
 impl LibraryOptions {
+    /// These options for a task package: its names of the primitives and frames, and the
+    /// teacher in its simulated world (the garment and the scene ranges of `[world]`).
+    pub fn for_task(mut self, task: &crate::task::TaskPackage) -> LibraryOptions {
+        self.names = ModelNames::of_task(task);
+        self.cache_name = if task.name == crate::task::TaskPackage::embedded().name {
+            "primitives.json".into()
+        } else {
+            format!("primitives-{}.json", task.name)
+        };
+        if let Some(w) = &task.world {
+            self.garment = w.config.garment;
+            self.teacher.ranges = w.config.ranges;
+        }
+        self
+    }
+
     /// The model file used, if any.
     pub fn resolved_path(&self) -> Option<PathBuf> {
         if !self.cache {
@@ -166,7 +248,7 @@ impl LibraryOptions {
         Some(
             self.path
                 .clone()
-                .unwrap_or_else(|| PathBuf::from("out/primitives.json")),
+                .unwrap_or_else(|| PathBuf::from("out").join(&self.cache_name)),
         )
     }
 
@@ -181,7 +263,8 @@ impl LibraryOptions {
             "seed": self.seed,
             "max_iter": self.max_iter,
             "teacher": self.teacher,
-            "shoe": ShoeGeometry::default(),
+            "garment": self.garment,
+            "names": self.names,
             "home": tandem_sim::world::home_pose(),
         });
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -237,13 +320,13 @@ impl SkillModel {
 }
 
 /// The names of the task frames, in the models' frame order (written into the model file).
-pub const FRAME_NAMES: [&str; N_FRAMES] = ["base", "foot", "shoe"];
-
 /// The learned primitives.
 #[derive(Clone, Debug)]
 pub struct PrimitiveLibrary {
     models: BTreeMap<Primitive, SkillModel>,
     dt: f64,
+    /// The task's names of the primitives and frames.
+    pub names: ModelNames,
     /// The demonstrations' end-effector paths in their foot frame (for reports).
     pub demos: DemoPaths,
     /// The hash of the options they were learned with.
@@ -255,9 +338,9 @@ fn features() -> Features {
     Features::position_velocity_orientation(3)
 }
 
-fn motion_err(p: Primitive) -> impl Fn(tandem_motion::MotionError) -> SkillError {
+fn motion_err(name: &str) -> impl Fn(tandem_motion::MotionError) -> SkillError + '_ {
     move |source| SkillError::Motion {
-        primitive: p.name(),
+        primitive: name.to_string(),
         source,
     }
 }
@@ -324,11 +407,7 @@ impl PrimitiveLibrary {
                 opts.n_states
             )));
         }
-        let teacher = Teacher::new(
-            opts.teacher,
-            ShoeGeometry::default(),
-            tandem_sim::world::home_pose(),
-        )?;
+        let teacher = Teacher::new(opts.teacher, opts.garment, tandem_sim::world::home_pose())?;
         let mut models = BTreeMap::new();
         let mut demos = DemoPaths::default();
         for (prim, ds) in teacher.all_demos(opts.n_demos, opts.seed)? {
@@ -336,7 +415,7 @@ impl PrimitiveLibrary {
                 .iter()
                 .map(tp_demo)
                 .collect::<Result<_, _>>()
-                .map_err(motion_err(prim))?;
+                .map_err(motion_err(opts.names.name(prim)))?;
             let fit = FitOptions {
                 features: features(),
                 hsmm: HsmmOptions {
@@ -353,10 +432,10 @@ impl PrimitiveLibrary {
                 coupling: FrameCoupling::IndependentFeatures,
             };
             let (tp, report) = TpHsmm::fit_with_progress(&tp_demos, &fit, &mut |_, _| {})
-                .map_err(motion_err(prim))?;
+                .map_err(motion_err(opts.names.name(prim)))?;
             let nominal_steps =
                 tp_demos.iter().map(|d| d.demo.len()).sum::<usize>() / tp_demos.len().max(1);
-            demos.in_foot.insert(
+            demos.in_part.insert(
                 prim,
                 ds.iter()
                     .map(|d| {
@@ -385,6 +464,7 @@ impl PrimitiveLibrary {
             dt: opts.teacher.demo_dt,
             demos,
             hash: opts.hash(),
+            names: opts.names.clone(),
         })
     }
 
@@ -404,11 +484,11 @@ impl PrimitiveLibrary {
                 .map(|t| tandem_motion::ModelSet::from_json(t, p));
             match parsed {
                 Some(Ok(set)) if set.provenance.learner == TEACHER_LEARNER => {
-                    if let Some(lib) = Self::from_cache(&set, &hash) {
+                    if let Some(lib) = Self::from_cache(&set, &hash, &opts.names) {
                         return Ok((lib, false));
                     }
                 }
-                Some(Ok(set)) => return Ok((Self::from_set(&set, p)?, false)),
+                Some(Ok(set)) => return Ok((Self::from_set(&set, p, &opts.names)?, false)),
                 Some(Err(e)) if !Self::is_old_cache(text.as_deref()) => {
                     let v = text
                         .as_deref()
@@ -457,11 +537,15 @@ impl PrimitiveLibrary {
     }
 
     /// The teacher's cache as a library; `None` if stale (another hash) or incomplete.
-    fn from_cache(set: &tandem_motion::ModelSet, hash: &str) -> Option<PrimitiveLibrary> {
+    fn from_cache(
+        set: &tandem_motion::ModelSet,
+        hash: &str,
+        names: &ModelNames,
+    ) -> Option<PrimitiveLibrary> {
         if set.provenance.hash.as_deref() != Some(hash) {
             return None;
         }
-        let mut lib = Self::from_set(set, Path::new("cache")).ok()?;
+        let mut lib = Self::from_set(set, Path::new("cache"), names).ok()?;
         lib.demos = set
             .extra
             .get("demos")
@@ -476,13 +560,16 @@ impl PrimitiveLibrary {
     pub fn from_set(
         set: &tandem_motion::ModelSet,
         path: &Path,
+        names: &ModelNames,
     ) -> Result<PrimitiveLibrary, SkillError> {
         let mut models = BTreeMap::new();
         let mut dt: Option<(f64, &str)> = None;
-        for prim in Primitive::ALL {
-            let n = set.get(prim.name()).ok_or_else(|| SkillError::NotInFile {
+        let frame_names = &names.frames;
+        for (pname, prim) in &names.primitives {
+            let prim = *prim;
+            let n = set.get(pname).ok_or_else(|| SkillError::NotInFile {
                 path: path.to_path_buf(),
-                name: prim.name(),
+                name: pname.clone(),
                 available: set.names().iter().map(|s| s.to_string()).collect(),
             })?;
             let unusable = |msg: String| SkillError::Unusable {
@@ -495,7 +582,7 @@ impl PrimitiveLibrary {
                 tandem_motion::Model::Hsmm(_) => {
                     return Err(unusable(format!(
                         "a plain HSMM; the executive needs a TP-HSMM in the {N_FRAMES} frames {} (learn it from demos with frames: TP JSON, CSV with frame columns or MCAP with --frames)",
-                        FRAME_NAMES.join(", ")
+                        frame_names.join(", ")
                     )));
                 }
             };
@@ -506,18 +593,18 @@ impl PrimitiveLibrary {
                 || (n.frames.len() == N_FRAMES
                     && n.frames.iter().enumerate().all(|(i, f)| {
                         if i == 0 {
-                            !FRAME_NAMES[1..].iter().any(|o| f.contains(o))
+                            !frame_names[1..].iter().any(|o| f.contains(o.as_str()))
                         } else {
-                            f.contains(FRAME_NAMES[i])
+                            f.contains(frame_names[i].as_str())
                         }
                     }));
             if !frames_ok {
                 return Err(unusable(format!(
                     "its frames are {}; the executive needs {N_FRAMES} in the order {} (the base \
-                     under any name, then the foot and the shoe): re-learn it with --frames in \
+                     under any name, then the body part and the garment): re-learn it with --frames in \
                      that order",
                     n.frames.join(", "),
-                    FRAME_NAMES.join(", ")
+                    frame_names.join(", ")
                 )));
             }
             let n_dt = n.dt.ok_or_else(|| {
@@ -529,7 +616,7 @@ impl PrimitiveLibrary {
                         "dt {n_dt} s differs from {other}'s {d} s; every primitive must share one sample period"
                     )));
                 }
-                None => dt = Some((n_dt, prim.name())),
+                None => dt = Some((n_dt, pname.as_str())),
                 _ => {}
             }
             let nominal_steps = n.nominal_steps.unwrap_or_else(|| {
@@ -555,6 +642,7 @@ impl PrimitiveLibrary {
             dt: dt.map(|d| d.0).unwrap_or(0.01),
             demos: DemoPaths::default(),
             hash: String::new(),
+            names: names.clone(),
         })
     }
 
@@ -570,8 +658,8 @@ impl PrimitiveLibrary {
                 .models
                 .values()
                 .map(|m| tandem_motion::NamedModel {
-                    name: m.primitive.name().to_string(),
-                    frames: FRAME_NAMES.iter().map(|s| s.to_string()).collect(),
+                    name: self.names.name(m.primitive).to_string(),
+                    frames: self.names.frames.to_vec(),
                     dt: Some(self.dt),
                     nominal_steps: Some(m.nominal_steps),
                     loglik: m.loglik.is_finite().then_some(m.loglik),
@@ -607,6 +695,11 @@ impl PrimitiveLibrary {
         })
     }
 
+    /// The task's name of a role's primitive.
+    pub fn name(&self, p: Primitive) -> &str {
+        self.names.name(p)
+    }
+
     /// The LQT / demonstration time step, seconds.
     pub fn dt(&self) -> f64 {
         self.dt
@@ -614,7 +707,9 @@ impl PrimitiveLibrary {
 
     /// The model of a primitive.
     pub fn model(&self, p: Primitive) -> Result<&SkillModel, SkillError> {
-        self.models.get(&p).ok_or(SkillError::Missing(p.name()))
+        self.models
+            .get(&p)
+            .ok_or_else(|| SkillError::Missing(self.names.name(p).to_string()))
     }
 
     /// The per-state targets (product Gaussians over the frames, as tracker targets) for `frames`
@@ -627,7 +722,7 @@ impl PrimitiveLibrary {
         factor: f64,
     ) -> Result<Vec<PoseTarget>, SkillError> {
         let m = self.model(p)?;
-        let err = motion_err(p);
+        let err = motion_err(self.names.name(p));
         let gs =
             m.tp.reproduce_full_at(&tp_frames(frames).map_err(&err)?, factor)
                 .map_err(&err)?;
@@ -668,7 +763,7 @@ impl PrimitiveLibrary {
         rows: &[Vec<f64>],
     ) -> Result<f64, SkillError> {
         let m = self.model(p)?;
-        let err = motion_err(p);
+        let err = motion_err(self.names.name(p));
         let demo = TpDemo {
             demo: tandem_motion::Demo::from_rows(rows).map_err(&err)?,
             frames: vec![tp_frames(frames).map_err(&err)?],
@@ -682,7 +777,8 @@ impl PrimitiveLibrary {
     pub fn sequence(&self, p: Primitive, factor: f64) -> Result<Vec<usize>, SkillError> {
         let m = self.model(p)?;
         let horizon = ((m.nominal_steps as f64) * factor).round().max(2.0) as usize;
-        m.tp.state_sequence(horizon, factor).map_err(motion_err(p))
+        m.tp.state_sequence(horizon, factor)
+            .map_err(motion_err(self.names.name(p)))
     }
 }
 
@@ -710,10 +806,15 @@ mod tests {
             s
         };
         assert!(
-            PrimitiveLibrary::from_set(&with_frames(["base_link", "foot", "shoe"]), path).is_ok()
+            PrimitiveLibrary::from_set(
+                &with_frames(["base_link", "foot", "shoe"]),
+                path,
+                &opts.names
+            )
+            .is_ok()
         );
         for bad in [["foot", "base", "shoe"], ["base", "shoe", "foot"]] {
-            match PrimitiveLibrary::from_set(&with_frames(bad), path) {
+            match PrimitiveLibrary::from_set(&with_frames(bad), path, &opts.names) {
                 Err(SkillError::Unusable { msg, .. }) => {
                     assert!(msg.contains("in the order base, foot, shoe"), "{msg}")
                 }
@@ -734,7 +835,7 @@ mod tests {
         let lib = PrimitiveLibrary::learn(&opts).unwrap();
         let teacher = Teacher::new(
             opts.teacher,
-            ShoeGeometry::default(),
+            GarmentGeometry::default(),
             tandem_sim::world::home_pose(),
         )
         .unwrap();
@@ -755,7 +856,7 @@ mod tests {
             // 1.2 cm); the free-space ones (release, retreat) end where the noisy demos did.
             if matches!(
                 p,
-                Primitive::GraspShoe | Primitive::ApproachFoot | Primitive::InsertFoot
+                Primitive::Grasp | Primitive::Approach | Primitive::Insert
             ) {
                 assert!(errs.iter().all(|&e| e < 0.01), "{}: {errs:?}", p.name());
             } else {

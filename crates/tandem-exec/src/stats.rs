@@ -23,7 +23,7 @@ pub struct EpisodeSummary {
     /// Replans (outcome not the expected one, or monitor trip).
     pub replans: usize,
     /// `ask_bring_foot` utterances.
-    pub asks_bring_foot: usize,
+    pub asks_bring_part: usize,
     /// `ask_hold_still` utterances.
     pub asks_hold_still: usize,
     /// `inform` utterances.
@@ -41,7 +41,7 @@ pub struct EpisodeSummary {
     /// Safety-bound violations (must be 0).
     pub violations: usize,
     /// Highest end-effector speed near the foot, m/s.
-    pub max_speed_near_foot: f64,
+    pub max_speed_near_part: f64,
     /// Highest contact-force proxy, N.
     pub max_force: f64,
     /// Simulated duration, seconds.
@@ -64,7 +64,7 @@ impl EpisodeSummary {
 
     /// Asks of both kinds.
     pub fn asks(&self) -> usize {
-        self.asks_bring_foot + self.asks_hold_still
+        self.asks_bring_part + self.asks_hold_still
     }
 }
 
@@ -84,7 +84,7 @@ pub struct Row {
     /// Mean asks per episode (both kinds).
     pub asks: f64,
     /// Mean `ask_bring_foot` per episode.
-    pub asks_bring_foot: f64,
+    pub asks_bring_part: f64,
     /// Mean `ask_hold_still` per episode.
     pub asks_hold_still: f64,
     /// Mean informs per episode.
@@ -102,7 +102,7 @@ pub struct Row {
     /// Total safety violations (must be 0).
     pub violations: usize,
     /// Highest end-effector speed near the foot over all episodes, m/s.
-    pub max_speed_near_foot: f64,
+    pub max_speed_near_part: f64,
     /// Highest contact force over all episodes, N.
     pub max_force: f64,
     /// Fraction of motions at each speed (slow, medium, quick).
@@ -148,7 +148,7 @@ impl Row {
             actions: mean(&|e| e.actions as f64),
             replans: mean(&|e| e.replans as f64),
             asks: mean(&|e| e.asks() as f64),
-            asks_bring_foot: mean(&|e| e.asks_bring_foot as f64),
+            asks_bring_part: mean(&|e| e.asks_bring_part as f64),
             asks_hold_still: mean(&|e| e.asks_hold_still as f64),
             informs: mean(&|e| e.informs as f64),
             informs_after_repeated_failure: mean(&|e| e.informs_after_repeated_failure as f64),
@@ -157,9 +157,9 @@ impl Row {
             regrasps: mean(&|e| e.regrasps as f64),
             mean_duration: mean(&|e| e.sim_time),
             violations: eps.iter().map(|e| e.violations).sum(),
-            max_speed_near_foot: eps
+            max_speed_near_part: eps
                 .iter()
-                .map(|e| e.max_speed_near_foot)
+                .map(|e| e.max_speed_near_part)
                 .fold(0.0, f64::max),
             max_force: eps.iter().map(|e| e.max_force).fold(0.0, f64::max),
             speed_share: share,
@@ -221,8 +221,8 @@ mod tests {
             actions: 4,
             motions: 4,
             replans: if fitted { 0 } else { 2 },
-            asks_bring_foot: 1,
-            max_speed_near_foot: 0.1 * seed as f64,
+            asks_bring_part: 1,
+            max_speed_near_part: 0.1 * seed as f64,
             sim_time: 10.0,
             wall_time: 0.1,
             speeds: [4, 0, 0],
@@ -238,7 +238,7 @@ mod tests {
         assert!((r.replans - 1.0).abs() < 1e-12);
         assert!((r.asks - 1.0).abs() < 1e-12);
         assert_eq!(r.speed_share, [1.0, 0.0, 0.0]);
-        assert!((r.max_speed_near_foot - 0.2).abs() < 1e-12);
+        assert!((r.max_speed_near_part - 0.2).abs() < 1e-12);
         assert_eq!(r.reasons.get("fitted"), Some(&1));
         assert!((r.realtime_factor - 100.0).abs() < 1e-9);
     }

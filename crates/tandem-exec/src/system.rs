@@ -11,7 +11,7 @@ use crate::trace::Trace;
 use crate::user::UserModel;
 use tandem_control::{Robot, RobotSpec};
 use tandem_sim::world::{Faults, World};
-use tandem_sim::{UserParams, UserProfile, WorldConfig};
+use tandem_sim::{UserParams, UserProfile};
 
 pub use crate::skills::{LibraryOptions, PrimitiveLibrary, SkillError};
 
@@ -100,7 +100,7 @@ impl Default for Scenario {
             robot: RobotSpec::Panda,
             calibration: None,
             camera_hz: None,
-            task: crate::task::TaskPackage::shoe(),
+            task: crate::task::TaskPackage::embedded(),
         }
     }
 }
@@ -177,10 +177,14 @@ pub fn run_scenario(
 /// The world of `sc`'s episode with `seed`: its scene (random per seed or the default), the
 /// plant's model error, the arm, the simulated user, the faults.
 pub fn scenario_world(sc: &Scenario, seed: u64) -> Result<World, SystemError> {
+    sc.task
+        .check_sim_frames()
+        .map_err(|e| SystemError::Config(e.to_string()))?;
+    let base = sc.task.world.as_ref().map(|w| w.config).unwrap_or_default();
     let mut cfg = if sc.random_scene {
-        WorldConfig::with_random_scene(seed)
+        base.randomized(seed)
     } else {
-        WorldConfig::default()
+        base
     };
     cfg.plant.model_error = sc.model_error;
     if let Some(hz) = sc.camera_hz {

@@ -24,7 +24,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 use tandem_ppddl::Task;
-use tandem_sim::Primitive;
+use tandem_sim::{Primitive, WorldConfig};
 
 /// The version of the `task.toml` format this build reads.
 pub const TASK_FORMAT_VERSION: u32 = 1;
@@ -32,42 +32,109 @@ pub const TASK_FORMAT_VERSION: u32 = 1;
 /// Most bytes read from one file of a package.
 pub const MAX_PACKAGE_FILE_BYTES: u64 = 4 << 20;
 
-/// The shoe package's files, embedded (relative path, text).
-const SHOE_FILES: [(&str, &str); 8] = [
-    ("task.toml", include_str!("../../../tasks/shoe/task.toml")),
+// embedded packages: begin (the one place the executive's code names the shipped tasks: their
+// folders, compiled in as data; the test `no_task_names` checks that nothing else does)
+/// The shipped task packages, embedded: (name, [(relative path, text)]); the first is the
+/// default of `tandem run`.
+const EMBEDDED_PACKAGES: &[(&str, &[(&str, &str)])] = &[
     (
-        "domain.ppddl",
-        include_str!("../../../tasks/shoe/domain.ppddl"),
+        "shoe",
+        &[
+            ("task.toml", include_str!("../../../tasks/shoe/task.toml")),
+            (
+                "domain.ppddl",
+                include_str!("../../../tasks/shoe/domain.ppddl"),
+            ),
+            (
+                "problems/slow-informative.ppddl",
+                include_str!("../../../tasks/shoe/problems/slow-informative.ppddl"),
+            ),
+            (
+                "problems/slow-non-informative.ppddl",
+                include_str!("../../../tasks/shoe/problems/slow-non-informative.ppddl"),
+            ),
+            (
+                "problems/medium-informative.ppddl",
+                include_str!("../../../tasks/shoe/problems/medium-informative.ppddl"),
+            ),
+            (
+                "problems/medium-non-informative.ppddl",
+                include_str!("../../../tasks/shoe/problems/medium-non-informative.ppddl"),
+            ),
+            (
+                "problems/quick-informative.ppddl",
+                include_str!("../../../tasks/shoe/problems/quick-informative.ppddl"),
+            ),
+            (
+                "problems/quick-non-informative.ppddl",
+                include_str!("../../../tasks/shoe/problems/quick-non-informative.ppddl"),
+            ),
+        ],
     ),
     (
-        "problems/slow-informative.ppddl",
-        include_str!("../../../tasks/shoe/problems/slow-informative.ppddl"),
-    ),
-    (
-        "problems/slow-non-informative.ppddl",
-        include_str!("../../../tasks/shoe/problems/slow-non-informative.ppddl"),
-    ),
-    (
-        "problems/medium-informative.ppddl",
-        include_str!("../../../tasks/shoe/problems/medium-informative.ppddl"),
-    ),
-    (
-        "problems/medium-non-informative.ppddl",
-        include_str!("../../../tasks/shoe/problems/medium-non-informative.ppddl"),
-    ),
-    (
-        "problems/quick-informative.ppddl",
-        include_str!("../../../tasks/shoe/problems/quick-informative.ppddl"),
-    ),
-    (
-        "problems/quick-non-informative.ppddl",
-        include_str!("../../../tasks/shoe/problems/quick-non-informative.ppddl"),
+        "hat",
+        &[
+            ("task.toml", include_str!("../../../tasks/hat/task.toml")),
+            (
+                "domain.ppddl",
+                include_str!("../../../tasks/hat/domain.ppddl"),
+            ),
+            (
+                "problems/slow-informative.ppddl",
+                include_str!("../../../tasks/hat/problems/slow-informative.ppddl"),
+            ),
+            (
+                "problems/slow-non-informative.ppddl",
+                include_str!("../../../tasks/hat/problems/slow-non-informative.ppddl"),
+            ),
+            (
+                "problems/medium-informative.ppddl",
+                include_str!("../../../tasks/hat/problems/medium-informative.ppddl"),
+            ),
+            (
+                "problems/medium-non-informative.ppddl",
+                include_str!("../../../tasks/hat/problems/medium-non-informative.ppddl"),
+            ),
+            (
+                "problems/quick-informative.ppddl",
+                include_str!("../../../tasks/hat/problems/quick-informative.ppddl"),
+            ),
+            (
+                "problems/quick-non-informative.ppddl",
+                include_str!("../../../tasks/hat/problems/quick-non-informative.ppddl"),
+            ),
+            ("world.toml", include_str!("../../../tasks/hat/world.toml")),
+        ],
     ),
 ];
+// embedded packages: end
 
-/// The embedded shoe package's text of `rel` (e.g. `domain.ppddl`).
-pub fn shoe_file(rel: &str) -> Option<&'static str> {
-    SHOE_FILES.iter().find(|(p, _)| *p == rel).map(|(_, t)| *t)
+/// The name `names` gives a role's primitive, else the role's own name.
+pub fn name_of_role(names: &[(String, Primitive)], role: Primitive) -> &str {
+    names
+        .iter()
+        .find(|(_, r)| *r == role)
+        .map(|(n, _)| n.as_str())
+        .unwrap_or(role.name())
+}
+
+/// The names of the embedded packages, the default first.
+pub fn embedded_names() -> Vec<&'static str> {
+    EMBEDDED_PACKAGES.iter().map(|(n, _)| *n).collect()
+}
+
+/// The default embedded package's text of `rel` (e.g. `domain.ppddl`).
+pub fn embedded_file(rel: &str) -> Option<&'static str> {
+    embedded_file_of(EMBEDDED_PACKAGES[0].0, rel)
+}
+
+/// The text of `rel` in the embedded package `name`.
+pub fn embedded_file_of(name: &str, rel: &str) -> Option<&'static str> {
+    EMBEDDED_PACKAGES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .and_then(|(_, fs)| fs.iter().find(|(p, _)| *p == rel))
+        .map(|(_, t)| *t)
 }
 
 /// Errors reading or checking a task package. Each names the file and, where there is one, the key
@@ -196,6 +263,17 @@ struct FileTask {
     monitors: FileMonitors,
     #[serde(default)]
     log: FileLog,
+    #[serde(default)]
+    primitives: BTreeMap<String, String>,
+    world: Option<FileWorld>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileWorld {
+    body_part: String,
+    object: String,
+    file: Option<String>,
 }
 
 #[derive(Deserialize, Default)]
@@ -620,7 +698,9 @@ impl GripperStep {
 /// One primitive of a motion with its steps.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct MotionStep {
-    /// The primitive.
+    /// The package's name of the primitive (its model's name in a model set, and in the log).
+    pub name: String,
+    /// Its role: what the teacher demonstrates for it and what the body expects of it.
     pub primitive: Primitive,
     /// Steps before it.
     pub before: Vec<GripperStep>,
@@ -770,6 +850,27 @@ pub struct TaskPackage {
     pub success: Success,
     /// What the log says at the task's turning points.
     pub texts: LogTexts,
+    /// The package's primitives by name, each with its role (`[primitives]`; a role's own name
+    /// needs no entry), in role order.
+    pub primitives: Vec<(String, Primitive)>,
+    /// The in-process simulated world the package runs in (`[world]`); `None`: the package runs
+    /// only on a robot (over ROS 2).
+    pub world: Option<SimWorld>,
+}
+
+/// The simulated world of a package (`[world]` of `task.toml`): which frame is the world's body
+/// part and which its garment, and the world's configuration (`file`, a partial
+/// [`WorldConfig`] in TOML over the simulation's defaults).
+#[derive(Clone, Debug)]
+pub struct SimWorld {
+    /// The entity name the body-part frame names (`body_part = NAME` of `[frames]`).
+    pub body_part: String,
+    /// The entity name the garment's frame names (`object = NAME`).
+    pub object: String,
+    /// The world file (relative to the package), if any.
+    pub file: Option<String>,
+    /// The configuration: the defaults with the file's values.
+    pub config: WorldConfig,
 }
 
 /// The profile key of a user model (`medium-informative`).
@@ -786,9 +887,6 @@ pub fn schema_of(ground_name: &str) -> String {
         .to_ascii_lowercase()
         .replace('-', "_")
 }
-
-/// The frames the in-process simulated world provides: (body parts, objects).
-pub const SIM_ENTITIES: (&[&str], &[&str]) = (&["foot"], &["shoe"]);
 
 /// The first line (1-based) whose code, before any `#` comment, contains `needle`: a comment that
 /// mentions a key is not where the key is.
@@ -826,19 +924,34 @@ impl Ctx<'_> {
 }
 
 impl TaskPackage {
-    /// The embedded shoe-fitting package (`tasks/shoe/`), parsed once.
-    pub fn shoe() -> Arc<TaskPackage> {
-        static SHOE: OnceLock<Arc<TaskPackage>> = OnceLock::new();
-        SHOE.get_or_init(|| {
-            let pkg = TaskPackage::from_sources("embedded:tasks/shoe", &|rel| {
-                shoe_file(rel)
-                    .map(str::to_string)
-                    .ok_or_else(|| format!("no embedded file {rel}"))
-            });
-            // The embedded package is checked by the tests; a broken one cannot be shipped.
-            Arc::new(pkg.unwrap_or_else(|e| panic!("the embedded shoe package: {e}")))
-        })
-        .clone()
+    /// The default embedded package (the first of [`embedded_names`]), parsed once.
+    pub fn embedded() -> Arc<TaskPackage> {
+        Self::embedded_named(EMBEDDED_PACKAGES[0].0)
+            .unwrap_or_else(|| unreachable!("the default package is embedded"))
+    }
+
+    /// The embedded package `name` (see [`embedded_names`]), parsed once; `None` if there is none
+    /// of that name.
+    pub fn embedded_named(name: &str) -> Option<Arc<TaskPackage>> {
+        static PARSED: OnceLock<Vec<Arc<TaskPackage>>> = OnceLock::new();
+        let all = PARSED.get_or_init(|| {
+            EMBEDDED_PACKAGES
+                .iter()
+                .map(|(n, _)| {
+                    let pkg = TaskPackage::from_sources(&format!("embedded:tasks/{n}"), &|rel| {
+                        embedded_file_of(n, rel)
+                            .map(str::to_string)
+                            .ok_or_else(|| format!("no embedded file {rel}"))
+                    });
+                    // The embedded packages are checked by the tests; a broken one cannot ship.
+                    Arc::new(pkg.unwrap_or_else(|e| panic!("the embedded package {n}: {e}")))
+                })
+                .collect()
+        });
+        EMBEDDED_PACKAGES
+            .iter()
+            .position(|(n, _)| *n == name)
+            .map(|i| all[i].clone())
     }
 
     /// Reads and checks the package in `dir` (its `task.toml` and the files it names).
@@ -1434,6 +1547,38 @@ impl TaskPackage {
             v.dedup();
             v
         };
+        // [primitives]: the package's names of its primitives, each with a role.
+        let mut primitives: Vec<(String, Primitive)> = Vec::new();
+        for (name, role) in &f.primitives {
+            let key = format!("primitives.{name}");
+            let Some(r) = Primitive::from_name(role) else {
+                return Err(ctx.invalid(
+                    &format!("{name} "),
+                    key,
+                    format!(
+                        "role `{role}`; expected one of {}",
+                        Primitive::ALL.map(|p| p.name()).join(", ")
+                    ),
+                ));
+            };
+            if Primitive::from_name(name).is_some_and(|own| own != r) {
+                return Err(ctx.invalid(
+                    &format!("{name} "),
+                    key,
+                    format!(
+                        "`{name}` is the name of another role; give the primitive its own name"
+                    ),
+                ));
+            }
+            if let Some((other, _)) = primitives.iter().find(|(_, o)| *o == r) {
+                return Err(ctx.invalid(
+                    &format!("{name} "),
+                    key,
+                    format!("role `{role}` is already `{other}`'s (one primitive per role)"),
+                ));
+            }
+            primitives.push((name.clone(), r));
+        }
         let mut actions = BTreeMap::new();
         for (raw, a) in &f.actions {
             let name = raw.to_ascii_lowercase().replace('-', "_");
@@ -1483,18 +1628,32 @@ impl TaskPackage {
                     }
                     let mut out = Vec::new();
                     for (j, s) in steps.iter().enumerate() {
-                        let Some(p) = Primitive::from_name(&s.primitive) else {
+                        let Some(p) = primitives
+                            .iter()
+                            .find(|(n, _)| *n == s.primitive)
+                            .map(|&(_, r)| r)
+                            .or_else(|| {
+                                // An undeclared name that is a role's names that role.
+                                Primitive::from_name(&s.primitive)
+                            })
+                        else {
                             return Err(TaskError::MissingPrimitive {
                                 file: ctx.at(&needle),
                                 key: format!("{key}.motion[{j}].primitive"),
                                 primitive: s.primitive.clone(),
                                 what: format!(
-                                    "the motion models have {}",
+                                    "not in [primitives] ({}) and not a role ({})",
+                                    primitives
+                                        .iter()
+                                        .map(|(n, _)| n.as_str())
+                                        .collect::<Vec<_>>()
+                                        .join(", "),
                                     Primitive::ALL.map(|p| p.name()).join(", ")
                                 ),
                             });
                         };
                         out.push(MotionStep {
+                            name: s.primitive.clone(),
                             primitive: p,
                             before: s.before.clone(),
                             after: s.after.clone(),
@@ -1627,7 +1786,7 @@ impl TaskPackage {
         }
         let monitors = MonitorConfig {
             lost_after: m.lost_after,
-            foot_fast: m.part_fast,
+            part_fast: m.part_fast,
             slip_dist: m.slip_dist,
             near_radius: m.near_radius,
             ee_speed_bound: m.speed_bound,
@@ -1638,6 +1797,42 @@ impl TaskPackage {
         if f.name.trim().is_empty() {
             return Err(ctx.invalid("name = ", "name", "a non-empty name"));
         }
+        let world = match &f.world {
+            None => None,
+            Some(w) => {
+                let mut config = WorldConfig::default();
+                if let Some(wf) = &w.file {
+                    let wpath = format!("{}/{wf}", origin.trim_end_matches('/'));
+                    let wtext = read(wf).map_err(|what| TaskError::Io {
+                        file: wpath.clone(),
+                        what,
+                    })?;
+                    config = toml::from_str(&wtext).map_err(|e| {
+                        let line = e.span().map(|sp| wtext[..sp.start].lines().count().max(1));
+                        TaskError::Invalid {
+                            file: match line {
+                                Some(l) => format!("{wpath}:{l}"),
+                                None => wpath.clone(),
+                            },
+                            key: "world".into(),
+                            what: e.message().to_string(),
+                        }
+                    })?;
+                    config.validate().map_err(|e| TaskError::Invalid {
+                        file: wpath.clone(),
+                        key: "world".into(),
+                        what: e.to_string(),
+                    })?;
+                }
+                Some(SimWorld {
+                    body_part: w.body_part.clone(),
+                    object: w.object.clone(),
+                    file: w.file.clone(),
+                    config,
+                })
+            }
+        };
+        primitives.sort_by_key(|&(_, r)| r);
         Ok(TaskPackage {
             name: f.name,
             description: f.description,
@@ -1659,6 +1854,8 @@ impl TaskPackage {
             near: m.near.clone(),
             file,
             success: f.success,
+            primitives,
+            world,
             texts: LogTexts {
                 goal: f
                     .log
@@ -1739,10 +1936,23 @@ impl TaskPackage {
         })
     }
 
-    /// Checks that the simulated world provides every perceived frame (its body parts and
-    /// objects, [`SIM_ENTITIES`]).
+    /// The package's name of a role's primitive (the role's own name when `[primitives]` gives
+    /// none).
+    pub fn primitive_name(&self, role: Primitive) -> &str {
+        name_of_role(&self.primitives, role)
+    }
+
+    /// Checks that the package's simulated world ([`TaskPackage::world`]) provides every
+    /// perceived frame (its one body part and one garment).
     pub fn check_sim_frames(&self) -> Result<(), TaskError> {
-        let (parts, objects) = SIM_ENTITIES;
+        let Some(w) = &self.world else {
+            return Err(TaskError::Invalid {
+                file: self.file.clone(),
+                key: "world".into(),
+                what: "the package has no [world]: it runs on a robot (tandem ros exec), not in the in-process simulation".into(),
+            });
+        };
+        let (parts, objects): (&[&str], &[&str]) = (&[w.body_part.as_str()], &[w.object.as_str()]);
         for fr in &self.frames {
             let (kind, entity, have) = match &fr.source {
                 FrameSource::BodyPart { entity, .. } => ("body part", entity, parts),
@@ -1911,7 +2121,7 @@ impl TaskPackage {
                         .map(|st| {
                             let mut v: Vec<String> =
                                 st.before.iter().map(|g| g.name().to_string()).collect();
-                            v.push(format!("primitive {}", st.primitive.name()));
+                            v.push(format!("primitive {} ({})", st.name, st.primitive.name()));
                             v.extend(st.after.iter().map(|g| g.name().to_string()));
                             v.join(", ")
                         })
@@ -1974,7 +2184,7 @@ impl TaskPackage {
             m.force_trip_fraction,
             self.near,
             m.lost_after,
-            m.foot_fast,
+            m.part_fast,
             m.slip_dist
         );
         s

@@ -14,11 +14,11 @@ pub struct TraceSample {
     /// End-effector position, world frame, metres.
     pub ee: [f64; 3],
     /// End-effector position in the (true) foot frame, metres.
-    pub ee_in_foot: [f64; 3],
+    pub ee_in_part: [f64; 3],
     /// True foot (toe-tip) position, world frame, metres.
-    pub foot: [f64; 3],
+    pub part: [f64; 3],
     /// Whether perception saw the foot at this tick.
-    pub foot_seen: bool,
+    pub part_seen: bool,
     /// The primitive running, if any.
     pub primitive: Option<Primitive>,
     /// The HSMM state the reference is in (index in the primitive's model), if a primitive runs.
@@ -35,7 +35,7 @@ pub struct TraceSample {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DemoPaths {
     /// Per primitive, the demonstrations' end-effector positions in their foot frame, metres.
-    pub in_foot: BTreeMap<Primitive, Vec<Vec<[f64; 3]>>>,
+    pub in_part: BTreeMap<Primitive, Vec<Vec<[f64; 3]>>>,
 }
 
 /// The trace of one episode.

@@ -14,7 +14,7 @@ fn small_lib() -> PrimitiveLibrary {
 }
 
 #[test]
-fn seeded_episode_fits_the_shoe() {
+fn seeded_episode_fits_the_garment() {
     let lib = small_lib();
     let sc = Scenario::default();
     let out = run_scenario(
@@ -73,6 +73,6 @@ fn hard_episodes_stay_within_the_safety_bounds() {
         let s = run_scenario(&lib, sc, seed, None).unwrap().summary;
         eprintln!("{}: {s:?}", sc.label);
         assert_eq!(s.violations, 0, "{} seed {seed}: {s:?}", sc.label);
-        assert!(s.max_force < 30.0 && s.max_speed_near_foot < 0.40, "{s:?}");
+        assert!(s.max_force < 30.0 && s.max_speed_near_part < 0.40, "{s:?}");
     }
 }

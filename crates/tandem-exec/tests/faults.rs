@@ -109,9 +109,9 @@ fn perception_dropout_stops_or_waits_and_recovers() {
 }
 
 #[test]
-fn foot_jump_during_insertion_is_handled() {
+fn part_jump_during_insertion_is_handled() {
     let f = Faults {
-        foot_jumps_during_insertion: true,
+        part_jumps_during_insertion: true,
         ..Faults::default()
     };
     let out = run("jump", f, 4);
@@ -146,7 +146,7 @@ fn stuck_gripper_ends_with_a_clear_fault() {
 }
 
 #[test]
-fn an_insertion_against_a_blocked_foot_trips_the_force_monitor_and_yields_below_the_bound() {
+fn an_insertion_against_a_blocked_part_trips_the_force_monitor_and_yields_below_the_bound() {
     // The shoe catches half-way on (a folded heel counter) and the foot cannot give way: pushing
     // on compresses the contact. The wrist sensor must see the force rise past the monitor's
     // threshold, and the arm must yield before the true force reaches the 30 N bound.

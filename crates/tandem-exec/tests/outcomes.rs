@@ -14,7 +14,7 @@ fn grasp_outcomes_are_classified_against_the_domain() {
     };
     let mut p = solve(m).unwrap();
     let task = p.task().clone();
-    let facts = FactMap::new(&task, &tandem_exec::task::TaskPackage::shoe()).unwrap();
+    let facts = FactMap::new(&task, &tandem_exec::task::TaskPackage::embedded()).unwrap();
     let s0 = facts.to_state(
         &Predicates::default(),
         &Memory {
@@ -31,7 +31,10 @@ fn grasp_outcomes_are_classified_against_the_domain() {
     assert!((pred.iter().map(|x| x.prob).sum::<f64>() - 1.0).abs() < 1e-9);
     // Grasped (the shoe domain's 0.9 outcome) is the expected one.
     let grasped = facts.to_state(
-        &Predicates::with(&tandem_exec::task::TaskPackage::shoe(), &["shoe-grasped"]),
+        &Predicates::with(
+            &tandem_exec::task::TaskPackage::embedded(),
+            &["shoe-grasped"],
+        ),
         &Memory::default(),
     );
     assert!(
@@ -53,7 +56,7 @@ fn grasp_outcomes_are_classified_against_the_domain() {
     }
     // The foot going away during a grasp is not in the model at all.
     let away = facts.to_state(
-        &Predicates::with(&tandem_exec::task::TaskPackage::shoe(), &["foot-away"]),
+        &Predicates::with(&tandem_exec::task::TaskPackage::embedded(), &["foot-away"]),
         &Memory::default(),
     );
     assert_eq!(compare(&pred, &away), OutcomeMatch::Unpredicted);
@@ -76,14 +79,17 @@ fn grasp_outcomes_are_classified_against_the_domain() {
 }
 
 #[test]
-fn pulled_off_shoe_is_regrasped() {
+fn pulled_off_garment_is_regrasped() {
     // After the fit and release the user pulled the shoe off: nothing holds but (failed).
     let m = UserModel::default();
     let mut p = solve(m).unwrap();
     let task = p.task().clone();
-    let facts = FactMap::new(&task, &tandem_exec::task::TaskPackage::shoe()).unwrap();
+    let facts = FactMap::new(&task, &tandem_exec::task::TaskPackage::embedded()).unwrap();
     let s = facts.to_state(
-        &Predicates::with(&tandem_exec::task::TaskPackage::shoe(), &["shoe-near-foot"]),
+        &Predicates::with(
+            &tandem_exec::task::TaskPackage::embedded(),
+            &["shoe-near-foot"],
+        ),
         &Memory {
             failed: true,
             informed: true,

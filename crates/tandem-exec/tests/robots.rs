@@ -23,12 +23,12 @@ fn fits_on(robot: RobotSpec, seed: u64) -> usize {
 }
 
 #[test]
-fn the_shoe_is_fitted_by_the_ur5() {
+fn the_garment_is_fitted_by_the_ur5() {
     assert_eq!(fits_on(RobotSpec::Ur5, 3), 0, "UR5: safety violations");
 }
 
 #[test]
-fn the_shoe_is_fitted_by_baxters_left_arm() {
+fn the_garment_is_fitted_by_baxters_left_arm() {
     // Baxter's shoulder (s1, 50 N m) holds the stretched arm only with its counterbalance springs
     // (tandem_control::Counterbalance): without them this episode ended with violations.
     assert_eq!(
@@ -39,7 +39,7 @@ fn the_shoe_is_fitted_by_baxters_left_arm() {
 }
 
 #[test]
-fn a_shoe_resting_on_the_foot_is_not_taken_for_payload() {
+fn a_garment_resting_on_the_part_is_not_taken_for_payload() {
     // UR5 seed 64 with these primitives (seed 46 with the CLI's): after a pull-off the
     // re-grasped shoe's sole rested on the foot 0.16 m from it, the weight estimate took the
     // contact for payload, and the arm then yielded to a phantom upward force: 46 violations

@@ -8,7 +8,7 @@ use tandem_exec::stats::EpisodeSummary;
 use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario, run_scenario};
 use tandem_exec::task::{TaskError, TaskPackage};
 
-fn shoe_dir() -> PathBuf {
+fn garment_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tasks/shoe")
 }
 
@@ -25,7 +25,7 @@ fn figures(s: &EpisodeSummary) -> String {
         s.speeds,
         s.replans,
         s.asks(),
-        s.asks_bring_foot,
+        s.asks_bring_part,
         s.asks_hold_still,
         s.informs,
         s.informs_after_repeated_failure,
@@ -34,7 +34,7 @@ fn figures(s: &EpisodeSummary) -> String {
         s.regrasps,
         s.trips,
         s.violations,
-        s.max_speed_near_foot,
+        s.max_speed_near_part,
         s.max_force
     )
 }
@@ -68,7 +68,7 @@ const BEFORE: [Printed; 5] = [
 ];
 
 #[test]
-fn the_shoe_package_gives_the_figures_of_the_executive_before_packages() {
+fn the_garment_package_gives_the_figures_of_the_executive_before_packages() {
     // The primitives `tandem run` learns (the default options).
     let lib = PrimitiveLibrary::learn(&LibraryOptions {
         cache: false,
@@ -77,7 +77,7 @@ fn the_shoe_package_gives_the_figures_of_the_executive_before_packages() {
     .expect("learning the primitives");
     let embedded = Scenario::default();
     let disk = Scenario {
-        task: Arc::new(TaskPackage::load(&shoe_dir()).expect("tasks/shoe")),
+        task: Arc::new(TaskPackage::load(&garment_dir()).expect("tasks/shoe")),
         ..Scenario::default()
     };
     for (seed, t, actions, motions, replans, asks, informs, scares, pulls, trips, v, f) in BEFORE {
@@ -104,7 +104,7 @@ fn the_shoe_package_gives_the_figures_of_the_executive_before_packages() {
         );
         assert_eq!(format!("{:.1}", s.sim_time), format!("{t:.1}"), "{got}");
         assert_eq!(
-            format!("{:.3}", s.max_speed_near_foot),
+            format!("{:.3}", s.max_speed_near_part),
             format!("{v:.3}"),
             "{got}"
         );
@@ -121,8 +121,8 @@ fn the_shoe_package_gives_the_figures_of_the_executive_before_packages() {
 
 #[test]
 fn the_embedded_package_is_the_folder() {
-    let disk = TaskPackage::load(&shoe_dir()).expect("tasks/shoe");
-    let emb = TaskPackage::shoe();
+    let disk = TaskPackage::load(&garment_dir()).expect("tasks/shoe");
+    let emb = TaskPackage::embedded();
     assert_eq!(disk.domain, emb.domain);
     assert_eq!(disk.problems, emb.problems);
     assert_eq!(disk.predicates, emb.predicates);
@@ -156,7 +156,7 @@ impl Copy {
         ));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(dir.join("problems")).unwrap();
-        let src = shoe_dir();
+        let src = garment_dir();
         for e in std::fs::read_dir(src.join("problems")).unwrap() {
             let p = e.unwrap().path();
             std::fs::copy(&p, dir.join("problems").join(p.file_name().unwrap())).unwrap();
@@ -258,7 +258,12 @@ fn bad_packages_are_refused_with_file_key_and_what() {
     assert!(matches!(e, TaskError::UnprovidedFrame { .. }));
     let e = expect(
         "unprovided-frame",
-        |t| t.replace("body_part = \"foot\"", "body_part = \"head\""),
+        |t| {
+            t.replace(
+                "foot = { body_part = \"foot\"",
+                "foot = { body_part = \"head\"",
+            )
+        },
         &["frames.foot", "no body part `head`"],
     );
     assert!(matches!(e, TaskError::UnprovidedFrame { .. }));
@@ -344,13 +349,13 @@ fn a_missing_file_is_named() {
 /// error that names `task.toml` or the file it reads: never a panic.
 #[test]
 fn mangled_packages_are_errors_never_panics() {
-    let text = std::fs::read_to_string(shoe_dir().join("task.toml")).unwrap();
+    let text = std::fs::read_to_string(garment_dir().join("task.toml")).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     let files = |rel: &str| -> Result<String, String> {
         if rel == "task.toml" {
             unreachable!()
         }
-        std::fs::read_to_string(shoe_dir().join(rel)).map_err(|e| e.to_string())
+        std::fs::read_to_string(garment_dir().join(rel)).map_err(|e| e.to_string())
     };
     let mut variants: Vec<String> = (0..lines.len())
         .map(|i| {

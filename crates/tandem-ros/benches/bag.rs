@@ -39,7 +39,7 @@ fn world_and_obs() -> (World, Observation) {
         w.step(&Command::hold());
     }
     let obs = w.observe();
-    assert!(obs.foot.is_some() && obs.shoe.is_some());
+    assert!(obs.part.is_some() && obs.garment.is_some());
     (w, obs)
 }
 
@@ -63,7 +63,7 @@ fn tick_all_due(b: Bencher) {
     b.bench_local(|| {
         // 20 ms on: control (100 Hz) and tf (50 Hz) are both due, and the camera has news.
         obs.t += 0.02;
-        for m in [&mut obs.foot, &mut obs.shoe].into_iter().flatten() {
+        for m in [&mut obs.part, &mut obs.garment].into_iter().flatten() {
             m.stamp += 0.02;
         }
         rec.tick(black_box(&obs), &tau, tandem_sim::GripperCommand::Keep)
@@ -84,7 +84,7 @@ fn tick_1khz(b: Bencher) {
         obs.t += 0.001;
         // A new capture every 10 ticks (the default camera).
         if k.is_multiple_of(10) {
-            for m in [&mut obs.foot, &mut obs.shoe].into_iter().flatten() {
+            for m in [&mut obs.part, &mut obs.garment].into_iter().flatten() {
                 m.stamp += 0.01;
             }
         }

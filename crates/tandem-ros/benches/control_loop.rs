@@ -75,8 +75,8 @@ fn config(ns: &str) -> RosConfig {
     for topic in [
         &mut t.joint_states,
         &mut t.wrench,
-        &mut t.foot_pose,
-        &mut t.shoe_pose,
+        &mut t.part_pose,
+        &mut t.garment_pose,
         &mut t.gripper_state,
         &mut t.tf,
         &mut t.torque_command,
@@ -120,7 +120,7 @@ impl Rig {
     fn new(transport: Transport, mode: Mode, cfg: RosConfig) -> Rig {
         let arm = tandem_control::Robot::panda();
         let info = RobotInfo::nominal(arm.clone(), &tandem_sim::WorldConfig::default());
-        let asm = Assembler::new(arm.clone(), info.shoe, 0.1);
+        let asm = Assembler::new(arm.clone(), info.garment, 0.1);
         let msgs = SensorMessages::of(&asm.observation(), &joint_names(&arm), &cfg.frames);
         let (exec_link, robot): (Box<dyn ExecLink>, Box<dyn RobotLink>) = match transport {
             Transport::Memory => {
@@ -670,7 +670,7 @@ fn tick_dds(bencher: divan::Bencher) {
 fn assemble_observation(bencher: divan::Bencher) {
     let arm = tandem_control::Robot::panda();
     let cfg = RosConfig::default();
-    let mut asm = Assembler::new(arm.clone(), tandem_sim::ShoeGeometry::default(), 0.1);
+    let mut asm = Assembler::new(arm.clone(), tandem_sim::GarmentGeometry::default(), 0.1);
     let m = SensorMessages::of(&asm.observation(), &joint_names(&arm), &cfg.frames);
     bencher.bench_local(|| {
         asm.wrench(&m.wrench).unwrap();

@@ -20,7 +20,7 @@ use crate::msg::{Header, JointState, Pose as PoseMsg, PoseStamped, Wrench, Wrenc
 use nalgebra::Vector3;
 use tandem_control::{ArmModel, ArmState, Vector7};
 use tandem_sim::world::{GripperState, Observation};
-use tandem_sim::{Measurement, ShoeGeometry};
+use tandem_sim::{GarmentGeometry, Measurement};
 
 /// The messages of one sensor snapshot.
 #[derive(Clone, Debug, PartialEq)]
@@ -32,9 +32,9 @@ pub struct SensorMessages {
     /// The gripper.
     pub gripper: JointState,
     /// The camera's foot, when it has a measurement.
-    pub foot: Option<PoseStamped>,
+    pub part: Option<PoseStamped>,
     /// The camera's shoe, when it has a measurement.
-    pub shoe: Option<PoseStamped>,
+    pub garment: Option<PoseStamped>,
 }
 
 impl SensorMessages {
@@ -68,8 +68,8 @@ impl SensorMessages {
             joint_state,
             wrench,
             gripper,
-            foot: obs.foot.as_ref().map(|m| pose(m, &frames.foot)),
-            shoe: obs.shoe.as_ref().map(|m| pose(m, &frames.shoe)),
+            part: obs.part.as_ref().map(|m| pose(m, &frames.part)),
+            garment: obs.garment.as_ref().map(|m| pose(m, &frames.garment)),
         }
     }
 }
@@ -118,28 +118,28 @@ pub enum BridgeError {
 pub struct Assembler {
     model: ArmModel,
     names: Vec<String>,
-    shoe: ShoeGeometry,
+    garment: GarmentGeometry,
     /// A camera measurement older than this (seconds, by its stamp against the latest joint
     /// state's) is a drop-out.
     pub max_age: f64,
     obs: Observation,
     has_joints: bool,
-    foot: Option<Measurement>,
-    shoe_m: Option<Measurement>,
+    part: Option<Measurement>,
+    garment_m: Option<Measurement>,
 }
 
 impl Assembler {
     /// An assembler for the arm of `robot` (its nominal model) and the task's `shoe`; camera
     /// measurements older than `max_age` seconds are drop-outs.
-    pub fn new(robot: tandem_control::Robot, shoe: ShoeGeometry, max_age: f64) -> Assembler {
+    pub fn new(robot: tandem_control::Robot, garment: GarmentGeometry, max_age: f64) -> Assembler {
         let names = joint_names(&robot);
         let mut model = ArmModel::new(robot);
         let q = model.robot.home;
         let ee_pose = model.tool_pose(&q);
         let obs = Observation {
             t: 0.0,
-            foot: None,
-            shoe: None,
+            part: None,
+            garment: None,
             ee_pose,
             ee_vel: Vector3::zeros(),
             ee_omega: Vector3::zeros(),
@@ -158,12 +158,12 @@ impl Assembler {
         Assembler {
             model,
             names,
-            shoe,
+            garment,
             max_age,
             obs,
             has_joints: false,
-            foot: None,
-            shoe_m: None,
+            part: None,
+            garment_m: None,
         }
     }
 
@@ -251,14 +251,14 @@ impl Assembler {
     }
 
     /// Takes a perceived foot pose.
-    pub fn foot(&mut self, m: &PoseStamped) -> Result<(), BridgeError> {
-        self.foot = Some(measurement(m, "foot pose")?);
+    pub fn part(&mut self, m: &PoseStamped) -> Result<(), BridgeError> {
+        self.part = Some(measurement(m, "foot pose")?);
         Ok(())
     }
 
     /// Takes a perceived shoe pose.
-    pub fn shoe(&mut self, m: &PoseStamped) -> Result<(), BridgeError> {
-        self.shoe_m = Some(measurement(m, "shoe pose")?);
+    pub fn garment(&mut self, m: &PoseStamped) -> Result<(), BridgeError> {
+        self.garment_m = Some(measurement(m, "shoe pose")?);
         Ok(())
     }
 
@@ -266,15 +266,19 @@ impl Assembler {
     pub fn observation(&self) -> Observation {
         let mut o = self.obs;
         let fresh = |m: &Option<Measurement>| m.filter(|m| o.t - m.stamp <= self.max_age);
-        o.foot = fresh(&self.foot);
-        o.shoe = if o.holding { None } else { fresh(&self.shoe_m) };
-        let shoe_est = if o.holding {
-            Some(self.shoe.shoe_for_ee(&o.ee_pose))
+        o.part = fresh(&self.part);
+        o.garment = if o.holding {
+            None
         } else {
-            o.shoe.map(|m| m.pose)
+            fresh(&self.garment_m)
         };
-        o.insertion_estimate = match (o.foot, shoe_est) {
-            (Some(f), Some(s)) => Some(self.shoe.insertion(&s, &f.pose).depth),
+        let garment_est = if o.holding {
+            Some(self.garment.garment_for_ee(&o.ee_pose))
+        } else {
+            o.garment.map(|m| m.pose)
+        };
+        o.insertion_estimate = match (o.part, garment_est) {
+            (Some(f), Some(s)) => Some(self.garment.insertion(&s, &f.pose).depth),
             _ => None,
         };
         o
@@ -318,8 +322,8 @@ mod tests {
         .unwrap();
         let frames = Frames::default();
         let names = joint_names(w.robot());
-        let mut a = Assembler::new(w.robot().clone(), cfg.shoe, 0.1);
-        let mut seen_foot = false;
+        let mut a = Assembler::new(w.robot().clone(), cfg.garment, 0.1);
+        let mut seen_part = false;
         for k in 0..400 {
             // Move a little so that the velocities are not zero.
             let mut c = tandem_control::CartesianCommand::hold(tandem_sim::world::home_pose());
@@ -330,12 +334,12 @@ mod tests {
             a.joint_state(&m.joint_state).unwrap();
             a.wrench(&m.wrench).unwrap();
             a.gripper(&m.gripper).unwrap();
-            if let Some(f) = &m.foot {
-                a.foot(f).unwrap();
-                seen_foot = true;
+            if let Some(f) = &m.part {
+                a.part(f).unwrap();
+                seen_part = true;
             }
-            if let Some(s) = &m.shoe {
-                a.shoe(s).unwrap();
+            if let Some(s) = &m.garment {
+                a.garment(s).unwrap();
             }
             let r = a.observation();
             assert!((r.t - o.t).abs() < 1e-9);
@@ -354,18 +358,18 @@ mod tests {
                 (r.gripper, r.holding, r.slipping),
                 (o.gripper, o.holding, o.slipping)
             );
-            if let (Some(x), Some(y)) = (r.foot, o.foot) {
+            if let (Some(x), Some(y)) = (r.part, o.part) {
                 assert!((x.stamp - y.stamp).abs() < 1e-9);
                 assert!((x.pose.translation.vector - y.pose.translation.vector).norm() < 1e-12);
             }
         }
-        assert!(seen_foot);
+        assert!(seen_part);
     }
 
     #[test]
     fn bad_messages_are_refused_with_what_is_wrong() {
         let robot = tandem_control::Robot::panda();
-        let mut a = Assembler::new(robot, ShoeGeometry::default(), 0.1);
+        let mut a = Assembler::new(robot, GarmentGeometry::default(), 0.1);
         let mut js = JointState {
             name: a.names().to_vec(),
             position: vec![0.0; 7],
@@ -392,7 +396,7 @@ mod tests {
         );
         let mut p = PoseStamped::default();
         p.pose.orientation.w = 2.0;
-        assert_eq!(a.foot(&p).unwrap_err(), BridgeError::BadPose("foot pose"));
+        assert_eq!(a.part(&p).unwrap_err(), BridgeError::BadPose("foot pose"));
         assert_eq!(
             a.gripper(&JointState::default()).unwrap_err(),
             BridgeError::Gripper

@@ -33,9 +33,9 @@ pub struct Topics {
     /// `geometry_msgs/WrenchStamped`, robot → executive, sensor-data QoS: the wrist F/T sensor.
     pub wrench: String,
     /// `geometry_msgs/PoseStamped`, perception → executive, sensor-data QoS: the tracked foot.
-    pub foot_pose: String,
+    pub part_pose: String,
     /// `geometry_msgs/PoseStamped`, perception → executive, sensor-data QoS: the shoe.
-    pub shoe_pose: String,
+    pub garment_pose: String,
     /// `sensor_msgs/JointState`, robot → executive: the gripper (names `gripper`, `holding`,
     /// `slipping`; `position`: opening 1 open / 0 closed / 0.5 moving, then the two flags 0/1;
     /// `velocity[0]`: +1 opening, −1 closing; see [`crate::bridge::gripper_message`]).
@@ -65,8 +65,8 @@ impl Default for Topics {
         Topics {
             joint_states: "/joint_states".into(),
             wrench: "/wrist_ft/wrench".into(),
-            foot_pose: "/perception/foot_pose".into(),
-            shoe_pose: "/perception/shoe_pose".into(),
+            part_pose: "/perception/foot_pose".into(),
+            garment_pose: "/perception/shoe_pose".into(),
             gripper_state: "/gripper/state".into(),
             tf: "/tf".into(),
             torque_command: "/effort_controller/commands".into(),
@@ -89,9 +89,9 @@ pub struct Frames {
     /// The tool (end-effector) frame; the wrist wrench is expressed in it.
     pub tool: String,
     /// The tracked foot (toe-tip frame).
-    pub foot: String,
+    pub part: String,
     /// The shoe.
-    pub shoe: String,
+    pub garment: String,
     /// Prefix of the arm's link frames on `/tf` (`link1`, `link2`, ...).
     pub link_prefix: String,
 }
@@ -101,8 +101,8 @@ impl Default for Frames {
         Frames {
             base: "base_link".into(),
             tool: "tool0".into(),
-            foot: "foot".into(),
-            shoe: "shoe".into(),
+            part: "foot".into(),
+            garment: "shoe".into(),
             link_prefix: "link".into(),
         }
     }
@@ -200,11 +200,11 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "geometry_msgs/WrenchStamped, robot -> executive, sensor-data QoS: wrist F/T sensor, tool frame",
     ),
     (
-        "topics.foot_pose",
+        "topics.part_pose",
         "geometry_msgs/PoseStamped, perception -> executive, sensor-data QoS: the tracked foot (stamp = capture)",
     ),
     (
-        "topics.shoe_pose",
+        "topics.garment_pose",
         "geometry_msgs/PoseStamped, perception -> executive, sensor-data QoS: the shoe (stamp = capture)",
     ),
     (
@@ -251,8 +251,8 @@ const KEY_DOCS: &[(&str, &str)] = &[
         "frames.tool",
         "the end-effector frame; the wrench is expressed in it",
     ),
-    ("frames.foot", "the tracked foot"),
-    ("frames.shoe", "the shoe"),
+    ("frames.part", "the tracked body part (the foot)"),
+    ("frames.garment", "the garment (the shoe)"),
     (
         "frames.link_prefix",
         "prefix of the arm's link frames (link1, link2, ...)",
@@ -388,8 +388,8 @@ impl RosConfig {
         let topics = [
             ("joint_states", &t.joint_states),
             ("wrench", &t.wrench),
-            ("foot_pose", &t.foot_pose),
-            ("shoe_pose", &t.shoe_pose),
+            ("part_pose", &t.part_pose),
+            ("garment_pose", &t.garment_pose),
             ("gripper_state", &t.gripper_state),
             ("tf", &t.tf),
             ("torque_command", &t.torque_command),
@@ -415,8 +415,8 @@ impl RosConfig {
         for (k, name) in [
             ("base", &f.base),
             ("tool", &f.tool),
-            ("foot", &f.foot),
-            ("shoe", &f.shoe),
+            ("part", &f.part),
+            ("garment", &f.garment),
             ("link_prefix", &f.link_prefix),
         ] {
             if name.is_empty() || name.chars().any(|c| c.is_whitespace()) {

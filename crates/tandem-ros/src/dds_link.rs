@@ -103,8 +103,13 @@ impl DdsExecLink {
                 .into_iter()
                 .map(|s| ToExec::Gripper(s.msg)),
         );
-        b.extend(t.foot_pose.take().into_iter().map(|s| ToExec::Foot(s.msg)));
-        b.extend(t.shoe_pose.take().into_iter().map(|s| ToExec::Shoe(s.msg)));
+        b.extend(t.part_pose.take().into_iter().map(|s| ToExec::Part(s.msg)));
+        b.extend(
+            t.garment_pose
+                .take()
+                .into_iter()
+                .map(|s| ToExec::Garment(s.msg)),
+        );
         b.extend(t.heard.take().into_iter().map(|s| ToExec::Heard(s.msg)));
         b.extend(
             t.joint_states
@@ -233,8 +238,8 @@ impl RobotLink for DdsRobotLink {
             ToExec::JointState(x) => t.joint_states.publish(x),
             ToExec::Wrench(x) => t.wrench.publish(x),
             ToExec::Gripper(x) => t.gripper_state.publish(x),
-            ToExec::Foot(x) => t.foot_pose.publish(x),
-            ToExec::Shoe(x) => t.shoe_pose.publish(x),
+            ToExec::Part(x) => t.part_pose.publish(x),
+            ToExec::Garment(x) => t.garment_pose.publish(x),
             ToExec::Heard(x) => t.heard.publish(x),
             ToExec::Tf(x) => t.tf.publish(x),
         })

@@ -158,7 +158,7 @@ impl LinkRobot {
         deadline: Duration,
         interrupt: &'static AtomicBool,
     ) -> Result<LinkRobot, RobotError> {
-        let asm = Assembler::new(info.robot.clone(), info.shoe, 2.5 / cfg.rates.camera);
+        let asm = Assembler::new(info.robot.clone(), info.garment, 2.5 / cfg.rates.camera);
         let shared: Sync = Arc::new((
             Mutex::new(Shared {
                 obs: asm.observation(),
@@ -189,7 +189,7 @@ impl LinkRobot {
             interrupt,
             late_window: std::collections::VecDeque::with_capacity(OVERRUN_WINDOW as usize),
             guard: Guard::default(),
-            shoe: info.shoe,
+            garment: info.garment,
         };
         let thread = std::thread::Builder::new()
             .name("tandem-control".into())
@@ -334,8 +334,8 @@ impl Robot for LinkRobot {
     fn say(&mut self, u: &Utterance) {
         let text = match u {
             Utterance::Inform { text } => text.clone(),
-            Utterance::AskBringFoot => ask_text(tandem_exec::task::Request::BringBack),
-            Utterance::AskHoldStill => ask_text(tandem_exec::task::Request::HoldStill),
+            Utterance::AskToBringBack => ask_text(tandem_exec::task::Request::BringBack),
+            Utterance::AskToHoldStill => ask_text(tandem_exec::task::Request::HoldStill),
         };
         lock(&self.shared)
             .outbox
@@ -386,14 +386,14 @@ struct Control {
     /// The speed guard's state.
     guard: Guard,
     /// The shoe's geometry (for the distance to the foot).
-    shoe: tandem_sim::ShoeGeometry,
+    garment: tandem_sim::GarmentGeometry,
 }
 
 /// The speed guard (see the module doc).
 #[derive(Default)]
 struct Guard {
     /// The last perceived foot (the camera's poses come at 30 Hz, with gaps).
-    foot: Option<tandem_sim::Pose>,
+    part: Option<tandem_sim::Pose>,
     /// When (robot time) the engaged guard engaged.
     engaged_at: Option<f64>,
 }
@@ -403,15 +403,15 @@ impl Guard {
     fn brakes(
         &mut self,
         obs: &Observation,
-        info: &tandem_sim::ShoeGeometry,
+        info: &tandem_sim::GarmentGeometry,
         l: &crate::config::Limits,
     ) -> (bool, bool) {
-        if let Some(m) = obs.foot {
-            self.foot = Some(m.pose);
+        if let Some(m) = obs.part {
+            self.part = Some(m.pose);
         }
         let v = obs.ee_vel.norm();
-        let near = self.foot.is_some_and(|f| {
-            tandem_exec::body::dist_to_foot(info, &f, &obs.ee_pose, obs.holding) < l.guard_distance
+        let near = self.part.is_some_and(|f| {
+            tandem_exec::body::dist_to_part(info, &f, &obs.ee_pose, obs.holding) < l.guard_distance
         });
         let engage = (near && v > l.guard_speed) || v > GUARD_FAR_SPEED;
         let newly = engage && self.engaged_at.is_none();
@@ -505,8 +505,8 @@ impl Control {
                             self.asm.wrench(&m).map_err(|e| e.to_string())
                         }
                         ToExec::Gripper(m) => self.asm.gripper(&m).map_err(|e| e.to_string()),
-                        ToExec::Foot(m) => self.asm.foot(&m).map_err(|e| e.to_string()),
-                        ToExec::Shoe(m) => self.asm.shoe(&m).map_err(|e| e.to_string()),
+                        ToExec::Part(m) => self.asm.part(&m).map_err(|e| e.to_string()),
+                        ToExec::Garment(m) => self.asm.garment(&m).map_err(|e| e.to_string()),
                         ToExec::Tf(_) => Ok(()),
                         ToExec::Heard(s) => {
                             match remark_of(&s.data) {
@@ -607,7 +607,7 @@ impl Control {
             }
         }
         drop(g);
-        let (guarded, newly) = self.guard.brakes(&obs, &self.shoe, &self.cfg.limits);
+        let (guarded, newly) = self.guard.brakes(&obs, &self.garment, &self.cfg.limits);
         let (tau, gripper) = match cmd {
             Some(c) if c.tau.iter().all(|v| v.is_finite()) => {
                 self.hold_at = None;
@@ -837,7 +837,7 @@ pub fn run_exec_node(
             lib,
             tandem_exec::speech::Speaker::new(false),
             false,
-            &tandem_exec::task::TaskPackage::shoe(),
+            &tandem_exec::task::TaskPackage::embedded(),
         )?;
         if let Some(tap) = tap {
             body.set_tap(tap);
@@ -873,7 +873,7 @@ pub fn run_exec_node(
 
 /// The shoe package's text of the ask that makes `r`.
 fn ask_text(r: tandem_exec::task::Request) -> String {
-    tandem_exec::task::TaskPackage::shoe()
+    tandem_exec::task::TaskPackage::embedded()
         .ask_text(r)
         .unwrap_or_default()
         .to_string()

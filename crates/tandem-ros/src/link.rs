@@ -21,9 +21,9 @@ pub enum ToExec {
     /// `gripper_state`.
     Gripper(JointState),
     /// `foot_pose`.
-    Foot(PoseStamped),
+    Part(PoseStamped),
     /// `shoe_pose`.
-    Shoe(PoseStamped),
+    Garment(PoseStamped),
     /// `heard`: what the speech recognizer heard the user say.
     Heard(StringMsg),
     /// `tf`: the tool, the perceived foot and shoe (the executive does not need it).

@@ -198,8 +198,8 @@ pub struct EpisodeRecorder {
     status_every: Every,
     joints: JointState,
     tf: TFMessage,
-    last_foot: Option<f64>,
-    last_shoe: Option<f64>,
+    last_part: Option<f64>,
+    last_garment: Option<f64>,
     last_gripper: GripperCommand,
     last_status: Option<String>,
 }
@@ -224,8 +224,8 @@ impl EpisodeRecorder {
         let t = &cfg.topics;
         bag.declare::<JointState>(&t.joint_states, Qos::SENSOR_DATA)?;
         bag.declare::<WrenchStamped>(&t.wrench, Qos::SENSOR_DATA)?;
-        bag.declare::<PoseStamped>(&t.foot_pose, Qos::SENSOR_DATA)?;
-        bag.declare::<PoseStamped>(&t.shoe_pose, Qos::SENSOR_DATA)?;
+        bag.declare::<PoseStamped>(&t.part_pose, Qos::SENSOR_DATA)?;
+        bag.declare::<PoseStamped>(&t.garment_pose, Qos::SENSOR_DATA)?;
         bag.declare::<JointState>(&t.gripper_state, Qos::SENSOR_DATA)?;
         bag.declare::<TFMessage>(&t.tf, Qos::TF)?;
         bag.declare::<Float64MultiArray>(&t.torque_command, Qos::RELIABLE)?;
@@ -270,8 +270,8 @@ impl EpisodeRecorder {
             status_every: Every::new(opts.status_rate),
             joints,
             tf: TFMessage { transforms },
-            last_foot: None,
-            last_shoe: None,
+            last_part: None,
+            last_garment: None,
             last_gripper: GripperCommand::Keep,
             last_status: None,
         })
@@ -308,8 +308,12 @@ impl EpisodeRecorder {
         }
         self.last_gripper = gripper;
         for (m, last, topic) in [
-            (&obs.foot, &mut self.last_foot, &self.cfg.topics.foot_pose),
-            (&obs.shoe, &mut self.last_shoe, &self.cfg.topics.shoe_pose),
+            (&obs.part, &mut self.last_part, &self.cfg.topics.part_pose),
+            (
+                &obs.garment,
+                &mut self.last_garment,
+                &self.cfg.topics.garment_pose,
+            ),
         ] {
             if let Some(m) = m
                 && *last != Some(m.stamp)
@@ -372,7 +376,7 @@ impl EpisodeRecorder {
         tr.transform = Transform::from(&(prev.inverse() * tool));
         self.tf.transforms.truncate(n + 1);
         let f = &self.cfg.frames;
-        for (m, child) in [(&obs.foot, &f.foot), (&obs.shoe, &f.shoe)] {
+        for (m, child) in [(&obs.part, &f.part), (&obs.garment, &f.garment)] {
             if let Some(m) = m {
                 self.tf.transforms.push(TransformStamped {
                     header: Header::at(m.stamp, &f.base),

@@ -104,19 +104,18 @@ pub fn run_sim_node(
     log: &mut EpisodeLog,
     interrupt: &AtomicBool,
 ) -> Result<SimOutcome, SimNodeError> {
-    let cfg_m = tandem_exec::body::monitor_config();
-    let mut sim = SimRobot::new(world, cfg_m);
+    let mut sim = SimRobot::for_task(world, &tandem_exec::task::TaskPackage::embedded());
     let names = joint_names(&sim.info().robot);
     let dof = names.len();
     let dt = sim.info().dt;
     let tf_every = ((1.0 / cfg.rates.tf) / dt).round().max(1.0) as u64;
     let js_every = ((1.0 / cfg.rates.joint_states) / dt).round().max(1.0) as u64;
-    let shoe = TaskPackage::shoe();
-    let ask_bring = shoe
+    let garment = TaskPackage::embedded();
+    let ask_bring = garment
         .ask_text(Request::BringBack)
         .unwrap_or_default()
         .to_string();
-    let ask_still = shoe
+    let ask_still = garment
         .ask_text(Request::HoldStill)
         .unwrap_or_default()
         .to_string();
@@ -125,7 +124,7 @@ pub fn run_sim_node(
     let mut gripper = GripperCommand::Keep;
     let mut holds = 0u64;
     let refused = std::cell::Cell::new(0u64);
-    let (mut last_foot, mut last_shoe) = (None::<f64>, None::<f64>);
+    let (mut last_part, mut last_garment) = (None::<f64>, None::<f64>);
     let start = Instant::now();
     let mut k: u64 = 0;
     let mut ended_by: String;
@@ -161,9 +160,9 @@ pub fn run_sim_node(
             },
             ToRobot::Say(s) => {
                 let u = if s.data == ask_bring {
-                    Utterance::AskBringFoot
+                    Utterance::AskToBringBack
                 } else if s.data == ask_still {
-                    Utterance::AskHoldStill
+                    Utterance::AskToHoldStill
                 } else {
                     Utterance::Inform { text: s.data }
                 };
@@ -278,7 +277,7 @@ pub fn run_sim_node(
             &names,
             k,
             (tf_every, js_every),
-            (&mut last_foot, &mut last_shoe),
+            (&mut last_part, &mut last_garment),
         );
         match sent {
             Ok(()) => {}
@@ -319,21 +318,21 @@ fn publish(
     names: &[String],
     k: u64,
     (tf_every, js_every): (u64, u64),
-    (last_foot, last_shoe): (&mut Option<f64>, &mut Option<f64>),
+    (last_part, last_garment): (&mut Option<f64>, &mut Option<f64>),
 ) -> Result<(), LinkError> {
     let obs = sim.observe();
     let msgs = SensorMessages::of(&obs, names, &cfg.frames);
-    if let Some(f) = msgs.foot.clone()
-        && *last_foot != obs.foot.map(|m| m.stamp)
+    if let Some(f) = msgs.part.clone()
+        && *last_part != obs.part.map(|m| m.stamp)
     {
-        *last_foot = obs.foot.map(|m| m.stamp);
-        link.send(ToExec::Foot(f))?;
+        *last_part = obs.part.map(|m| m.stamp);
+        link.send(ToExec::Part(f))?;
     }
-    if let Some(s) = msgs.shoe.clone()
-        && *last_shoe != obs.shoe.map(|m| m.stamp)
+    if let Some(s) = msgs.garment.clone()
+        && *last_garment != obs.garment.map(|m| m.stamp)
     {
-        *last_shoe = obs.shoe.map(|m| m.stamp);
-        link.send(ToExec::Shoe(s))?;
+        *last_garment = obs.garment.map(|m| m.stamp);
+        link.send(ToExec::Garment(s))?;
     }
     for (_, r) in sim.heard() {
         link.send(ToExec::Heard(StringMsg {
@@ -350,11 +349,11 @@ fn publish(
             });
         };
         put(&cfg.frames.tool, &obs.ee_pose, obs.t);
-        if let Some(m) = obs.foot {
-            put(&cfg.frames.foot, &m.pose, m.stamp);
+        if let Some(m) = obs.part {
+            put(&cfg.frames.part, &m.pose, m.stamp);
         }
-        if let Some(m) = obs.shoe {
-            put(&cfg.frames.shoe, &m.pose, m.stamp);
+        if let Some(m) = obs.garment {
+            put(&cfg.frames.garment, &m.pose, m.stamp);
         }
         link.send(ToExec::Tf(tf))?;
     }

@@ -55,20 +55,20 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
         }
     });
 
-    let mut foot: Option<PoseStamped> = None;
+    let mut part: Option<PoseStamped> = None;
     let mut joints: Option<JointState> = None;
     let mut lines: Vec<serde_json::Value> = Vec::new();
     let mut status = None;
-    let mut shoe = Vec::new();
+    let mut garment = Vec::new();
     let end = Instant::now() + Duration::from_secs(25);
     while Instant::now() < end {
-        if let Some(s) = topics.foot_pose.take_latest() {
-            foot = Some(s.msg);
+        if let Some(s) = topics.part_pose.take_latest() {
+            part = Some(s.msg);
         }
         if let Some(s) = topics.joint_states.take_latest() {
             joints = Some(s.msg);
         }
-        shoe.extend(topics.shoe_pose.take());
+        garment.extend(topics.garment_pose.take());
         topics
             .torque_command
             .publish(Float64MultiArray::vector("torque", vec![1.5, -2.25, 3.0]))
@@ -81,9 +81,9 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
             .unwrap();
         let st = serde_json::json!({
             "action": "approach",
-            "foot": foot.is_some(),
+            "foot": part.is_some(),
             "joints": joints.is_some(),
-            "refused_shoe": topics.shoe_pose.stats().rejected > 0,
+            "refused_shoe": topics.garment_pose.stats().rejected > 0,
         });
         topics
             .status
@@ -120,15 +120,15 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
     find("done");
 
     // What tandem received from CycloneDDS.
-    let foot = foot.expect("no foot pose from CycloneDDS");
-    assert_eq!(foot.header.frame_id, "camera");
+    let part = part.expect("no foot pose from CycloneDDS");
+    assert_eq!(part.header.frame_id, "camera");
     assert_eq!(
-        (foot.header.stamp.sec, foot.header.stamp.nanosec),
+        (part.header.stamp.sec, part.header.stamp.nanosec),
         (12, 345_000_000)
     );
-    let p = foot.pose.position;
+    let p = part.pose.position;
     assert_eq!((p.x, p.y, p.z), (0.1, -0.2, 0.3));
-    let q = foot.pose.orientation;
+    let q = part.pose.orientation;
     assert_eq!((q.x, q.y, q.z, q.w), (0.0, 0.0, 0.6, 0.8));
     let joints = joints.expect("no joint state from CycloneDDS");
     assert_eq!(joints.name[0], "joint1");
@@ -182,13 +182,13 @@ fn cyclonedds_exchanges_ros2_messages_with_tandem() {
     assert_eq!(w.received, 0);
     // Its fake PoseStamped (a string under the PoseStamped name) does match: every sample of it
     // is refused as undecodable, none handed out.
-    shoe.extend(topics.shoe_pose.take());
-    let s = topics.shoe_pose.stats();
+    garment.extend(topics.garment_pose.take());
+    let s = topics.garment_pose.stats();
     eprintln!(
         "shoe topic: {} received, {} refused (last: {:?})",
         s.received, s.rejected, s.last_rejection
     );
-    assert!(shoe.is_empty() && s.received == 0, "{shoe:?}");
+    assert!(garment.is_empty() && s.received == 0, "{garment:?}");
     assert!(s.rejected > 0);
     let why = s.last_rejection.unwrap().to_string();
     assert!(

@@ -36,7 +36,7 @@ struct Run {
     stats: LoopStats,
 }
 
-fn run(guard_distance: f64, foot_seen: bool) -> Run {
+fn run(guard_distance: f64, part_seen: bool) -> Run {
     let robot = Robot::panda();
     let n = robot.dof();
     let mut cfg = RosConfig::default();
@@ -44,11 +44,11 @@ fn run(guard_distance: f64, foot_seen: bool) -> Run {
     cfg.watchdog.wrench_ms = 60_000.0;
     cfg.limits.guard_distance = guard_distance;
     let info = RobotInfo::nominal(robot.clone(), &tandem_sim::WorldConfig::default());
-    let shoe = info.shoe;
+    let garment = info.garment;
     let mut arm = ArmSim::new(robot.clone(), robot.home, 1e-3).expect("the arm");
     // The foot lies where the gripper starts, along the base's x axis (toe at the gripper).
     let ee0 = arm.kinematics().pose;
-    let foot = tandem_sim::Pose::from_parts(ee0.translation, nalgebra::UnitQuaternion::identity());
+    let part = tandem_sim::Pose::from_parts(ee0.translation, nalgebra::UnitQuaternion::identity());
     let joint_state = |arm: &ArmSim, t: f64| JointState {
         header: Header::at(t, "base_link"),
         name: joint_names(&robot),
@@ -56,13 +56,13 @@ fn run(guard_distance: f64, foot_seen: bool) -> Run {
         velocity: arm.state.dq.as_slice()[..n].to_vec(),
         effort: vec![0.0; n],
     };
-    let foot_msg = |t: f64| PoseStamped {
+    let part_msg = |t: f64| PoseStamped {
         header: Header::at(t, "base_link"),
         pose: Pose {
             position: Point {
-                x: foot.translation.x,
-                y: foot.translation.y,
-                z: foot.translation.z,
+                x: part.translation.x,
+                y: part.translation.y,
+                z: part.translation.z,
             },
             orientation: Quaternion {
                 x: 0.0,
@@ -73,8 +73,8 @@ fn run(guard_distance: f64, foot_seen: bool) -> Run {
         },
     };
     let (exec_end, mut robot_end) = memory_pair();
-    if foot_seen {
-        robot_end.send(ToExec::Foot(foot_msg(0.001))).unwrap();
+    if part_seen {
+        robot_end.send(ToExec::Part(part_msg(0.001))).unwrap();
     }
     robot_end
         .send(ToExec::JointState(joint_state(&arm, 0.001)))
@@ -112,13 +112,13 @@ fn run(guard_distance: f64, foot_seen: bool) -> Run {
         arm.step(&t);
         let kin = arm.kinematics();
         let v = Osc::twist(&kin, &arm.state.dq).linear.norm();
-        let d = tandem_exec::body::dist_to_foot(&shoe, &foot, &kin.pose, false);
+        let d = tandem_exec::body::dist_to_part(&garment, &part, &kin.pose, false);
         if d < 0.20 {
             max_speed_near = max_speed_near.max(v);
         }
         let time = 0.002 + k as f64 * 1e-3;
-        if foot_seen && k % 33 == 0 {
-            robot_end.send(ToExec::Foot(foot_msg(time))).unwrap();
+        if part_seen && k % 33 == 0 {
+            robot_end.send(ToExec::Part(part_msg(time))).unwrap();
         }
         robot_end
             .send(ToExec::JointState(joint_state(&arm, time)))
@@ -126,7 +126,7 @@ fn run(guard_distance: f64, foot_seen: bool) -> Run {
     }
     let stats = exec.join().expect("the executive thread");
     eprintln!(
-        "guard distance {guard_distance} m, foot seen {foot_seen}: {max_speed_near:.4} m/s at most near the foot; {stats:?}"
+        "guard distance {guard_distance} m, foot seen {part_seen}: {max_speed_near:.4} m/s at most near the foot; {stats:?}"
     );
     Run {
         max_speed_near,
@@ -135,7 +135,7 @@ fn run(guard_distance: f64, foot_seen: bool) -> Run {
 }
 
 #[test]
-fn an_executive_accelerating_near_the_foot_is_braked_below_the_bound() {
+fn an_executive_accelerating_near_the_part_is_braked_below_the_bound() {
     let guarded = run(RosConfig::default().limits.guard_distance, true);
     let s = guarded.stats;
     // The executive keeps accelerating: the guard brakes, releases, and brakes again; each

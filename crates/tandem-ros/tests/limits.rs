@@ -306,9 +306,9 @@ fn malformed_sensor_messages_are_refused_and_counted_never_a_panic() {
         1.0,
     )));
     bad.push(ToExec::Gripper(JointState::default()));
-    bad.push(ToExec::Foot(pose(0.0, 2.0)));
-    bad.push(ToExec::Foot(pose(f64::NAN, 1.0)));
-    bad.push(ToExec::Shoe(pose(0.0, 0.0)));
+    bad.push(ToExec::Part(pose(0.0, 2.0)));
+    bad.push(ToExec::Part(pose(f64::NAN, 1.0)));
+    bad.push(ToExec::Garment(pose(0.0, 0.0)));
     let n_bad = bad.len() as u64;
     // Good ones between them are taken.
     robot_end.send(ToExec::Wrench(wrench(1.0))).unwrap();
@@ -318,7 +318,7 @@ fn malformed_sensor_messages_are_refused_and_counted_never_a_panic() {
             1.0,
         )))
         .unwrap();
-    robot_end.send(ToExec::Foot(pose(0.5, 1.0))).unwrap();
+    robot_end.send(ToExec::Part(pose(0.5, 1.0))).unwrap();
     for m in bad {
         robot_end.send(m).unwrap();
     }

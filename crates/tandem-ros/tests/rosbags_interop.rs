@@ -191,18 +191,18 @@ fn rosbags_reads_what_tandem_wrote() {
     // The foot: one pose per camera measurement, stamped at its capture.
     let mut stamps: Vec<f64> = seen
         .iter()
-        .filter_map(|o| o.foot)
+        .filter_map(|o| o.part)
         .map(|m| m.stamp)
         .collect();
     stamps.dedup();
-    let foot = got["foot"].as_array().unwrap();
-    assert_eq!(foot.len(), stamps.len());
-    assert!(foot.len() >= 50, "a 100 Hz camera over a second");
-    for f in foot {
+    let part = got["foot"].as_array().unwrap();
+    assert_eq!(part.len(), stamps.len());
+    assert!(part.len() >= 50, "a 100 Hz camera over a second");
+    for f in part {
         let st = f["stamp"].as_u64().unwrap();
         let m = seen
             .iter()
-            .filter_map(|o| o.foot)
+            .filter_map(|o| o.part)
             .find(|m| Time::from_secs(m.stamp).nanos() == st)
             .expect("a measurement with this stamp");
         assert_eq!(f["frame"], "base_link");

@@ -44,7 +44,7 @@ fn lockstep_config() -> RosConfig {
 const SILENT_WATCHDOG_MS: f64 = 300.0;
 
 #[test]
-fn the_executive_fits_the_shoe_through_messages_alone() {
+fn the_executive_fits_the_garment_through_messages_alone() {
     let lib = lib();
     let cfg = lockstep_config();
     let (exec_end, mut robot_end) = memory_pair();

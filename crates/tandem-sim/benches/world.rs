@@ -49,7 +49,7 @@ fn sixty_seconds_scripted(b: Bencher) {
 fn teacher_all_demos(b: Bencher) {
     let t = Teacher::new(
         TeacherConfig::default(),
-        ShoeGeometry::default(),
+        GarmentGeometry::default(),
         home_pose(),
     )
     .unwrap();

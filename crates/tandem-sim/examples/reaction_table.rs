@@ -29,7 +29,7 @@ fn episode(pref: Speed, informative: bool, factor: f64, seed: u64) -> Tally {
         informative,
     };
     let mut w = World::new(cfg, profile, UserParams::default(), Faults::default(), seed).unwrap();
-    let teacher = Teacher::new(TeacherConfig::default(), cfg.shoe, home_pose()).unwrap();
+    let teacher = Teacher::new(TeacherConfig::default(), cfg.garment, home_pose()).unwrap();
     let mut rng = SmallRng::seed_from_u64(seed);
     let mut tally = Tally::default();
     for prim in Primitive::ALL {
@@ -52,7 +52,7 @@ fn episode(pref: Speed, informative: bool, factor: f64, seed: u64) -> Tally {
             factor,
         };
         let mut gripper = GripperCommand::Keep;
-        if prim == Primitive::ReleaseShoe {
+        if prim == Primitive::Release {
             gripper = GripperCommand::Open;
         }
         while !r.done(w.time()) {
@@ -62,7 +62,7 @@ fn episode(pref: Speed, informative: bool, factor: f64, seed: u64) -> Tally {
         }
         for _ in 0..300 {
             let c = Command::cartesian(r.command(w.time()));
-            let g = if prim == Primitive::GraspShoe {
+            let g = if prim == Primitive::Grasp {
                 GripperCommand::Close
             } else {
                 GripperCommand::Keep
@@ -74,20 +74,20 @@ fn episode(pref: Speed, informative: bool, factor: f64, seed: u64) -> Tally {
             eprintln!(
                 "{seed} {}: place {:?} fitted {} ins {:?} foot {:?} force {:.1}",
                 prim.name(),
-                w.shoe_place(),
+                w.garment_place(),
                 w.is_fitted(),
                 w.insertion(),
-                w.foot_mode(),
+                w.part_mode(),
                 w.contact_force()
             );
         }
         match prim {
-            Primitive::ApproachFoot => tally.away_approach += scared as u32,
-            Primitive::InsertFoot => tally.away_insert += scared as u32,
+            Primitive::Approach => tally.away_approach += scared as u32,
+            Primitive::Insert => tally.away_insert += scared as u32,
             _ => {}
         }
-        if prim == Primitive::ReleaseShoe {
-            tally.fitted += (w.shoe_place() == ShoePlace::OnFoot && w.is_fitted()) as u32;
+        if prim == Primitive::Release {
+            tally.fitted += (w.garment_place() == GarmentPlace::OnPart && w.is_fitted()) as u32;
         }
     }
     for _ in 0..3000 {

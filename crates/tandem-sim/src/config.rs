@@ -2,11 +2,11 @@
 //! parameters of every part of the world.
 
 use crate::error::{SimError, check_pos, check_prob, check_range};
-use crate::foot::FootConfig;
+use crate::garment::{ContactModel, GarmentGeometry};
 use crate::geom::{Pose, pose, pose_is_finite, ypr};
+use crate::part::PartConfig;
 use crate::perception::PerceptionConfig;
-use crate::shoe::{ContactModel, ShoeGeometry};
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use rand::RngExt;
 use rand::rngs::SmallRng;
 use serde::{Deserialize, Serialize};
@@ -14,11 +14,12 @@ use std::f64::consts::PI;
 
 /// Where things are (world = robot base frame, metres).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct Scene {
     /// The foot frame (toe tip, x towards the toes, z up) when the user holds the foot out.
-    pub foot_rest: Pose,
+    pub part_rest: Pose,
     /// The shoe frame on its stand.
-    pub shoe_stand: Pose,
+    pub garment_stand: Pose,
     /// The shoe frame when the user holds it out by their side (after picking it up, or a pull-off
     /// with the foot going away).
     pub user_hand: Pose,
@@ -29,8 +30,8 @@ impl Default for Scene {
     /// user's hand at (0.34, 0.32, 0.22); every shoe facing the robot (yaw pi).
     fn default() -> Self {
         Scene {
-            foot_rest: pose(Vector3::new(0.42, 0.05, 0.22), ypr(PI, 0.0, 0.0)),
-            shoe_stand: pose(Vector3::new(0.32, -0.34, 0.10), ypr(PI, 0.0, 0.0)),
+            part_rest: pose(Vector3::new(0.42, 0.05, 0.22), ypr(PI, 0.0, 0.0)),
+            garment_stand: pose(Vector3::new(0.32, -0.34, 0.10), ypr(PI, 0.0, 0.0)),
             user_hand: pose(Vector3::new(0.34, 0.32, 0.22), ypr(PI, 0.0, 0.0)),
         }
     }
@@ -38,13 +39,14 @@ impl Default for Scene {
 
 /// Ranges of random scenes (uniform), for the teacher and for randomised episodes.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SceneRanges {
     /// Foot toe-tip position box: lower corner, metres.
-    pub foot_min: Vector3<f64>,
+    pub part_min: Vector3<f64>,
     /// Foot toe-tip position box: upper corner, metres.
-    pub foot_max: Vector3<f64>,
+    pub part_max: Vector3<f64>,
     /// Foot orientation: yaw about pi, pitch, roll half-ranges, radians.
-    pub foot_ypr: Vector3<f64>,
+    pub part_ypr: Vector3<f64>,
     /// Shoe stand position box: lower corner.
     pub stand_min: Vector3<f64>,
     /// Shoe stand position box: upper corner.
@@ -55,6 +57,11 @@ pub struct SceneRanges {
     pub hand_min: Vector3<f64>,
     /// User's hand position box: upper corner.
     pub hand_max: Vector3<f64>,
+    /// A fixed turn applied after the body part's yaw/pitch/roll, in its own frame (identity for
+    /// the foot; a head whose frame has x up is the yawed frame turned by -90 deg about y).
+    pub part_tilt: UnitQuaternion<f64>,
+    /// The same for the garment on its stand and in the user's hand.
+    pub garment_tilt: UnitQuaternion<f64>,
 }
 
 impl Default for SceneRanges {
@@ -63,14 +70,16 @@ impl Default for SceneRanges {
     /// hand in [0.30, 0.38] x [0.26, 0.36] x [0.18, 0.28] m.
     fn default() -> Self {
         SceneRanges {
-            foot_min: Vector3::new(0.38, -0.05, 0.18),
-            foot_max: Vector3::new(0.46, 0.15, 0.27),
-            foot_ypr: Vector3::new(0.3, 0.15, 0.08),
+            part_min: Vector3::new(0.38, -0.05, 0.18),
+            part_max: Vector3::new(0.46, 0.15, 0.27),
+            part_ypr: Vector3::new(0.3, 0.15, 0.08),
             stand_min: Vector3::new(0.28, -0.40, 0.08),
             stand_max: Vector3::new(0.36, -0.28, 0.14),
             stand_yaw: 0.3,
             hand_min: Vector3::new(0.30, 0.26, 0.18),
             hand_max: Vector3::new(0.38, 0.36, 0.28),
+            part_tilt: UnitQuaternion::identity(),
+            garment_tilt: UnitQuaternion::identity(),
         }
     }
 }
@@ -86,19 +95,19 @@ fn sym(rng: &mut SmallRng, half: f64) -> f64 {
 impl SceneRanges {
     /// Draws a scene uniformly from the ranges.
     pub fn sample(&self, rng: &mut SmallRng) -> Scene {
-        let fp = uniform_box(rng, &self.foot_min, &self.foot_max);
+        let fp = uniform_box(rng, &self.part_min, &self.part_max);
         let fq = ypr(
-            PI + sym(rng, self.foot_ypr.x),
-            sym(rng, self.foot_ypr.y),
-            sym(rng, self.foot_ypr.z),
-        );
+            PI + sym(rng, self.part_ypr.x),
+            sym(rng, self.part_ypr.y),
+            sym(rng, self.part_ypr.z),
+        ) * self.part_tilt;
         let sp = uniform_box(rng, &self.stand_min, &self.stand_max);
-        let sq = ypr(PI + sym(rng, self.stand_yaw), 0.0, 0.0);
+        let sq = ypr(PI + sym(rng, self.stand_yaw), 0.0, 0.0) * self.garment_tilt;
         let hp = uniform_box(rng, &self.hand_min, &self.hand_max);
-        let hq = ypr(PI + sym(rng, self.stand_yaw), 0.0, 0.0);
+        let hq = ypr(PI + sym(rng, self.stand_yaw), 0.0, 0.0) * self.garment_tilt;
         Scene {
-            foot_rest: pose(fp, fq),
-            shoe_stand: pose(sp, sq),
+            part_rest: pose(fp, fq),
+            garment_stand: pose(sp, sq),
             user_hand: pose(hp, hq),
         }
     }
@@ -106,6 +115,7 @@ impl SceneRanges {
 
 /// Gripper and grasp parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GripperConfig {
     /// Time to close or open, seconds.
     pub move_time: f64,
@@ -155,17 +165,20 @@ impl GripperConfig {
 
 /// Everything about the world except the user and the faults.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct WorldConfig {
     /// Simulation time step, seconds (1 ms: the 1 kHz control rate).
     pub dt: f64,
     /// Where things are.
     pub scene: Scene,
+    /// Where things may be: the ranges random scenes are drawn from ([`WorldConfig::randomized`]).
+    pub ranges: SceneRanges,
     /// Shoe geometry and grasp handle.
-    pub shoe: ShoeGeometry,
+    pub garment: GarmentGeometry,
     /// Contact-force proxy and fit.
     pub contact: ContactModel,
     /// Foot motion.
-    pub foot: FootConfig,
+    pub part: PartConfig,
     /// Camera.
     pub perception: PerceptionConfig,
     /// Gripper.
@@ -181,9 +194,10 @@ impl Default for WorldConfig {
         WorldConfig {
             dt: 1e-3,
             scene: Scene::default(),
-            shoe: ShoeGeometry::default(),
+            ranges: SceneRanges::default(),
+            garment: GarmentGeometry::default(),
             contact: ContactModel::default(),
-            foot: FootConfig::default(),
+            part: PartConfig::default(),
             perception: PerceptionConfig::default(),
             gripper: GripperConfig::default(),
             pick_up_delay: 3.0,
@@ -195,11 +209,16 @@ impl Default for WorldConfig {
 impl WorldConfig {
     /// The default configuration with a scene drawn from [`SceneRanges::default`] by `seed`.
     pub fn with_random_scene(seed: u64) -> WorldConfig {
+        WorldConfig::default().randomized(seed)
+    }
+
+    /// This configuration with a scene drawn from its own [`WorldConfig::ranges`] by `seed`.
+    pub fn randomized(&self, seed: u64) -> WorldConfig {
         use rand::SeedableRng;
         let mut rng = SmallRng::seed_from_u64(seed ^ 0x5ce9_e5ce_9e5c_e9e5);
         WorldConfig {
-            scene: SceneRanges::default().sample(&mut rng),
-            ..WorldConfig::default()
+            scene: self.ranges.sample(&mut rng),
+            ..*self
         }
     }
 
@@ -207,8 +226,8 @@ impl WorldConfig {
     pub fn validate(&self) -> Result<(), SimError> {
         check_range("dt", self.dt, 1e-5, 0.01)?;
         for (f, p) in [
-            ("scene.foot_rest", &self.scene.foot_rest),
-            ("scene.shoe_stand", &self.scene.shoe_stand),
+            ("scene.foot_rest", &self.scene.part_rest),
+            ("scene.shoe_stand", &self.scene.garment_stand),
             ("scene.user_hand", &self.scene.user_hand),
         ] {
             if !pose_is_finite(p) {
@@ -219,9 +238,9 @@ impl WorldConfig {
                 });
             }
         }
-        self.shoe.validate()?;
+        self.garment.validate()?;
         self.contact.validate()?;
-        self.foot.validate()?;
+        self.part.validate()?;
         self.perception.validate()?;
         self.gripper.validate()?;
         check_range("pick_up_delay", self.pick_up_delay, 0.0, 1e4)?;
@@ -232,8 +251,8 @@ impl WorldConfig {
     /// The shoe pose the user holds out in front of the foot after pulling it off with the foot
     /// staying close: the entry pose, 1.5 cm further out (close enough that
     /// grasping it there leaves the shoe at the foot, ready for insertion).
-    pub fn shoe_in_front_of(&self, foot: &Pose) -> Pose {
-        let e = self.shoe.entry_shoe_pose(foot);
+    pub fn garment_in_front_of(&self, part: &Pose) -> Pose {
+        let e = self.garment.entry_garment_pose(part);
         e * nalgebra::Translation3::new(0.015, 0.0, 0.0)
     }
 }

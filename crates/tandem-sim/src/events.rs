@@ -18,7 +18,7 @@ pub enum ScareCause {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum AskKind {
     /// "Please bring your foot back."
-    BringFoot,
+    BringPart,
     /// "Please keep your foot still."
     HoldStill,
 }
@@ -100,7 +100,7 @@ pub enum EventKind {
     /// The user stopped fidgeting on their own.
     FidgetEnded,
     /// The tired user let the foot sink.
-    FootDropped,
+    PartDropped,
     /// The user brought the foot back without being asked.
     CameBackUnasked,
     /// The user heard an inform utterance.
@@ -114,7 +114,7 @@ pub enum EventKind {
     /// The user pulled the fitted shoe off; `foot_away`: the foot goes away too.
     PulledOff {
         /// Whether the foot is withdrawn as well.
-        foot_away: bool,
+        part_away: bool,
     },
     /// The gripper closed on the shoe and holds it.
     Grasped,
@@ -127,11 +127,11 @@ pub enum EventKind {
     /// The shoe slipped out of the gripper under a large contact force.
     SlippedOut,
     /// The shoe fell to the floor.
-    ShoeFell,
+    GarmentFell,
     /// The user picked the fallen shoe up and holds it out.
     PickedUp,
     /// The foot jumped (injected fault).
-    FootJumped,
+    PartJumped,
     /// The gripper is stuck from now on (injected fault).
     GripperStuck,
 }

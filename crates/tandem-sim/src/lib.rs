@@ -23,7 +23,7 @@
 //! - [`Teacher`]: kinesthetic demonstrations ([`Demo`]) of each [`Primitive`] in varied scenes, with
 //!   the task frames robot / foot / shoe ([`FramePose`] = {A, b, q}) at each step; [`reach`] checks
 //!   them against the Panda's inverse kinematics.
-//! - [`shoe`]: frames, insertion depth and contact-force proxy; [`foot`]: the foot's motion;
+//! - [`garment`]: frames, insertion depth and contact-force proxy; [`part`]: the body part's motion;
 //!   [`perception`]: the camera; [`scripted`]: a simple scripted controller for tests and benches.
 //!
 //! ```
@@ -38,20 +38,20 @@
 //!     assert!(safety.ee_speed.is_finite());
 //! }
 //! let obs = world.observe();
-//! assert!(obs.foot.is_some() || world.perception_dropout());
+//! assert!(obs.part.is_some() || world.perception_dropout());
 //! ```
 #![warn(missing_docs)]
 
 pub mod config;
 pub mod error;
 pub mod events;
-pub mod foot;
+pub mod garment;
 pub mod geom;
+pub mod part;
 pub mod perception;
 pub mod plant;
 pub mod reach;
 pub mod scripted;
-pub mod shoe;
 pub mod teacher;
 pub mod user;
 pub mod world;
@@ -59,11 +59,11 @@ pub mod world;
 pub use config::{GripperConfig, Scene, SceneRanges, WorldConfig};
 pub use error::SimError;
 pub use events::{AskKind, Event, EventKind, GraspFailure, ScareCause, Stats, UserRemark};
-pub use foot::{FootConfig, FootMode};
+pub use garment::{Contact, ContactModel, GarmentGeometry, GarmentPlace, Insertion};
 pub use geom::{FramePose, Pose};
+pub use part::{PartConfig, PartMode};
 pub use perception::{Measurement, PerceptionConfig};
 pub use plant::{DEFAULT_MODEL_ERROR, Plant, PlantConfig, PlantTruth};
-pub use shoe::{Contact, ContactModel, Insertion, ShoeGeometry, ShoePlace};
 pub use teacher::{Demo, FRAME_NAMES, N_FRAMES, Primitive, Teacher, TeacherConfig};
 pub use user::{Speed, UserParams, UserProfile};
 pub use world::{

@@ -24,6 +24,7 @@ pub const MAX_IN_FLIGHT: usize = 64;
 
 /// Camera parameters (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PerceptionConfig {
     /// Latency from capture to availability, ticks (ms at 1 kHz).
     pub latency_ticks: u32,
@@ -36,9 +37,9 @@ pub struct PerceptionConfig {
     /// Foot orientation noise std per axis (rotation vector), radians.
     pub rot_sigma: f64,
     /// Shoe position noise std per axis, metres.
-    pub shoe_pos_sigma: f64,
+    pub garment_pos_sigma: f64,
     /// Shoe orientation noise std per axis, radians.
-    pub shoe_rot_sigma: f64,
+    pub garment_rot_sigma: f64,
     /// Hazard of a drop-out burst starting, 1/s.
     pub dropout_rate: f64,
     /// Mean duration of a drop-out burst, s.
@@ -57,8 +58,8 @@ impl Default for PerceptionConfig {
             hold_ticks: 15,
             pos_sigma: 0.002,
             rot_sigma: 0.02,
-            shoe_pos_sigma: 0.002,
-            shoe_rot_sigma: 0.02,
+            garment_pos_sigma: 0.002,
+            garment_rot_sigma: 0.02,
             dropout_rate: 0.03,
             dropout_mean: 0.25,
             force_sigma: 0.2,
@@ -85,8 +86,18 @@ impl PerceptionConfig {
         check_range("perception.hold_ticks", self.hold_ticks as f64, 0.0, 1e9)?;
         check_range("perception.pos_sigma", self.pos_sigma, 0.0, 1.0)?;
         check_range("perception.rot_sigma", self.rot_sigma, 0.0, 3.0)?;
-        check_range("perception.shoe_pos_sigma", self.shoe_pos_sigma, 0.0, 1.0)?;
-        check_range("perception.shoe_rot_sigma", self.shoe_rot_sigma, 0.0, 3.0)?;
+        check_range(
+            "perception.shoe_pos_sigma",
+            self.garment_pos_sigma,
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            "perception.shoe_rot_sigma",
+            self.garment_rot_sigma,
+            0.0,
+            3.0,
+        )?;
         check_range("perception.dropout_rate", self.dropout_rate, 0.0, 1e3)?;
         check_range("perception.dropout_mean", self.dropout_mean, 1e-6, 1e3)?;
         check_range("perception.force_sigma", self.force_sigma, 0.0, 1e3)?;
@@ -106,8 +117,8 @@ pub struct Measurement {
 #[derive(Clone, Copy, Debug)]
 struct Capture {
     avail_tick: u64,
-    foot: Option<Measurement>,
-    shoe: Option<Measurement>,
+    part: Option<Measurement>,
+    garment: Option<Measurement>,
 }
 
 /// The camera state: delay line and drop-out process.
@@ -164,7 +175,7 @@ impl Camera {
     }
 
     /// One tick at tick index `k` (time `t`): capture if due, advance the delay line.
-    pub(crate) fn step(&mut self, k: u64, t: f64, dt: f64, foot: &Pose, shoe: Option<&Pose>) {
+    pub(crate) fn step(&mut self, k: u64, t: f64, dt: f64, part: &Pose, garment: Option<&Pose>) {
         let c = self.cfg;
         if t >= self.dropout_until && self.dropout.advance(c.dropout_rate, dt, &mut self.rng) {
             let u: f64 = self.rng.random();
@@ -176,19 +187,19 @@ impl Camera {
             let cap = if self.in_burst {
                 Capture {
                     avail_tick: k + c.latency_ticks as u64,
-                    foot: None,
-                    shoe: None,
+                    part: None,
+                    garment: None,
                 }
             } else {
-                let f = noisy(foot, c.pos_sigma, c.rot_sigma, &mut self.rng);
-                let s = shoe.map(|s| Measurement {
-                    pose: noisy(s, c.shoe_pos_sigma, c.shoe_rot_sigma, &mut self.rng),
+                let f = noisy(part, c.pos_sigma, c.rot_sigma, &mut self.rng);
+                let s = garment.map(|s| Measurement {
+                    pose: noisy(s, c.garment_pos_sigma, c.garment_rot_sigma, &mut self.rng),
                     stamp: t,
                 });
                 Capture {
                     avail_tick: k + c.latency_ticks as u64,
-                    foot: Some(Measurement { pose: f, stamp: t }),
-                    shoe: s,
+                    part: Some(Measurement { pose: f, stamp: t }),
+                    garment: s,
                 }
             };
             if self.len == MAX_IN_FLIGHT {
@@ -218,14 +229,14 @@ impl Camera {
     }
 
     /// The latest available foot measurement, if any.
-    pub(crate) fn foot(&self) -> Option<Measurement> {
-        self.latest.and_then(|c| c.foot)
+    pub(crate) fn part(&self) -> Option<Measurement> {
+        self.latest.and_then(|c| c.part)
     }
 
     /// The latest available shoe measurement, if any (the shoe is not tracked by the camera while
     /// in the gripper).
-    pub(crate) fn shoe(&self) -> Option<Measurement> {
-        self.latest.and_then(|c| c.shoe)
+    pub(crate) fn garment(&self) -> Option<Measurement> {
+        self.latest.and_then(|c| c.garment)
     }
 }
 
@@ -246,9 +257,9 @@ mod tests {
         let dt = 1e-3;
         for k in 0..200u64 {
             let t = k as f64 * dt;
-            let foot = pose(Vector3::new(t, 0.0, 0.0), UnitQuaternion::identity());
-            cam.step(k, t, dt, &foot, None);
-            let m = cam.foot();
+            let part = pose(Vector3::new(t, 0.0, 0.0), UnitQuaternion::identity());
+            cam.step(k, t, dt, &part, None);
+            let m = cam.part();
             if k < cfg.latency_ticks as u64 {
                 assert!(m.is_none(), "tick {k}");
             } else {
@@ -261,17 +272,17 @@ mod tests {
     }
 
     #[test]
-    fn forced_burst_hides_the_foot() {
+    fn forced_burst_hides_the_part() {
         let cfg = PerceptionConfig {
             dropout_rate: 0.0,
             ..Default::default()
         };
         let mut cam = Camera::new(cfg, Some((0.5, 0.3)), SmallRng::seed_from_u64(2));
-        let foot = Pose::identity();
+        let part = Pose::identity();
         let mut seen = [0u32; 3];
         for k in 0..1500u64 {
             let t = k as f64 * 1e-3;
-            cam.step(k, t, 1e-3, &foot, None);
+            cam.step(k, t, 1e-3, &part, None);
             let slot = if t < 0.5 {
                 0
             } else if (0.6..0.8).contains(&t) {
@@ -279,7 +290,7 @@ mod tests {
             } else {
                 2
             };
-            if cam.foot().is_some() {
+            if cam.part().is_some() {
                 seen[slot] += 1;
             }
         }

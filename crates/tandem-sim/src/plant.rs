@@ -37,11 +37,12 @@ pub const DEFAULT_MODEL_ERROR: f64 = 0.15;
 
 /// How the plant differs from the controller's model (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PlantConfig {
     /// The spread X (0 = exact model; 0.15 by default).
     pub model_error: f64,
     /// Nominal mass of the shoe, kg.
-    pub shoe_mass: f64,
+    pub garment_mass: f64,
     /// Integration substeps per world tick.
     pub substeps: u32,
 }
@@ -50,7 +51,7 @@ impl Default for PlantConfig {
     fn default() -> Self {
         Self {
             model_error: DEFAULT_MODEL_ERROR,
-            shoe_mass: 0.55,
+            garment_mass: 0.55,
             substeps: 2,
         }
     }
@@ -60,7 +61,7 @@ impl PlantConfig {
     /// Validates the parameters.
     pub fn validate(&self) -> Result<(), SimError> {
         check_range("plant.model_error", self.model_error, 0.0, 0.9)?;
-        check_range("plant.shoe_mass", self.shoe_mass, 0.0, 5.0)?;
+        check_range("plant.shoe_mass", self.garment_mass, 0.0, 5.0)?;
         check_range("plant.substeps", self.substeps as f64, 1.0, 100.0)?;
         Ok(())
     }
@@ -74,9 +75,9 @@ pub struct PlantTruth {
     /// Centre-of-mass shift of each body, body frame, metres.
     pub com_shifts: Vec<[f64; 3]>,
     /// The shoe's mass, kg.
-    pub shoe_mass: f64,
+    pub garment_mass: f64,
     /// The shoe's centre-of-mass offset from its nominal place, metres.
-    pub shoe_com_shift: [f64; 3],
+    pub garment_com_shift: [f64; 3],
     /// Viscous friction per joint, N m s/rad.
     pub viscous: Vector7,
     /// Coulomb friction per joint, N m.
@@ -161,8 +162,8 @@ impl Plant {
             coulomb[i] = s * (0.2 + 0.6 * rng.random::<f64>());
             tau_bias[i] = s * 0.3 * sym(&mut rng);
         }
-        let shoe_mass = (cfg.shoe_mass + s * 0.25 * sym(&mut rng)).max(0.05);
-        let shoe_com_shift = [
+        let garment_mass = (cfg.garment_mass + s * 0.25 * sym(&mut rng)).max(0.05);
+        let garment_com_shift = [
             x * 0.03 * sym(&mut rng),
             x * 0.03 * sym(&mut rng),
             x * 0.03 * sym(&mut rng),
@@ -194,8 +195,8 @@ impl Plant {
         let truth = PlantTruth {
             mass_factors,
             com_shifts,
-            shoe_mass,
-            shoe_com_shift,
+            garment_mass,
+            garment_com_shift,
             viscous,
             coulomb,
             tau_bias,
@@ -307,8 +308,8 @@ impl Plant {
     /// (metres); the plant adds its own mass and offset ([`PlantTruth`]). The payload is a point
     /// mass with the rotational inertia of a 25 cm × 10 cm × 10 cm box.
     pub fn grasp_payload(&mut self, com_in_tool: &Vector3<f64>) {
-        let m = self.truth.shoe_mass;
-        let c_tool = com_in_tool + Vector3::from(self.truth.shoe_com_shift);
+        let m = self.truth.garment_mass;
+        let c_tool = com_in_tool + Vector3::from(self.truth.garment_com_shift);
         let c_tip = self.nominal_tool.transform_point(&c_tool.into()).coords;
         let (a, b, c) = (0.25, 0.1, 0.1);
         let inertia = Matrix3::from_diagonal(&Vector3::new(

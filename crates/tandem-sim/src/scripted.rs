@@ -122,17 +122,17 @@ impl Scripted {
         });
     }
 
-    fn foot_seen(w: &World) -> Pose {
+    fn part_seen(w: &World) -> Pose {
         w.observe()
-            .foot
+            .part
             .map(|m| m.pose)
-            .unwrap_or_else(|| w.foot_rest_pose())
+            .unwrap_or_else(|| w.part_rest_pose())
     }
 
     /// The command for this tick (call once per tick, before `world.step`).
     pub fn command(&mut self, w: &World) -> Command {
         let t = w.time();
-        let g = w.config().shoe;
+        let g = w.config().garment;
         if self.mv.is_none() {
             let up = Vector3::new(0.0, 0.0, 0.10);
             match self.phase {
@@ -148,20 +148,21 @@ impl Scripted {
                 Phase::Approach => {
                     // 6 cm beyond the entry pose, so that the straight path does not cut
                     // through the toes (the contact pushes back).
-                    let f = Self::foot_seen(w);
-                    let out = g.entry_shoe_pose(&f) * nalgebra::Translation3::new(0.06, 0.0, 0.0);
-                    self.start(w, g.ee_for_shoe(&out));
+                    let f = Self::part_seen(w);
+                    let out =
+                        g.entry_garment_pose(&f) * nalgebra::Translation3::new(0.06, 0.0, 0.0);
+                    self.start(w, g.ee_for_garment(&out));
                 }
                 Phase::Insert => {
-                    let f = Self::foot_seen(w);
+                    let f = Self::part_seen(w);
                     self.start(
                         w,
-                        g.ee_for_shoe(&(f * nalgebra::Translation3::new(0.005, 0.0, 0.0))),
+                        g.ee_for_garment(&(f * nalgebra::Translation3::new(0.005, 0.0, 0.0))),
                     );
                 }
                 Phase::Release => {
                     let e = w.ee_pose();
-                    let fx = w.foot_pose().rotation * Vector3::x();
+                    let fx = w.part_pose().rotation * Vector3::x();
                     self.start(
                         w,
                         pose(

@@ -16,8 +16,8 @@
 
 use crate::config::{Scene, SceneRanges};
 use crate::error::{SimError, check_pos, check_range};
+use crate::garment::GarmentGeometry;
 use crate::geom::{FramePose, Pose};
-use crate::shoe::ShoeGeometry;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
@@ -28,20 +28,22 @@ use serde::{Deserialize, Serialize};
 pub const N_FRAMES: usize = 3;
 
 /// Names of the task frames, in the order of [`Demo::frames`].
-pub const FRAME_NAMES: [&str; N_FRAMES] = ["robot", "foot", "shoe"];
+pub const FRAME_NAMES: [&str; N_FRAMES] = ["robot", "part", "garment"];
 
-/// The motion primitives the teacher demonstrates.
+/// The roles of the motion primitives the teacher demonstrates: a task package names its own
+/// primitives and gives each one of these roles (the shoe's `grasp_shoe` is a `grasp`, a hat's
+/// `grasp_hat` too); the role says what the teacher shows and what the executive expects of it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Primitive {
     /// From the home pose to the shoe's grasp pose (on the stand), via a pre-grasp point above it.
-    GraspShoe,
+    Grasp,
     /// From the grasp pose (stand or the user's hand) to the entry pose in front of the foot.
-    ApproachFoot,
+    Approach,
     /// From the entry pose along the foot axis until the shoe is on (depth 0.98).
-    InsertFoot,
+    Insert,
     /// After opening the gripper: up off the heel loop and back towards the robot.
-    ReleaseShoe,
+    Release,
     /// From the released pose back home.
     Retreat,
 }
@@ -49,21 +51,20 @@ pub enum Primitive {
 impl Primitive {
     /// All primitives in task order.
     pub const ALL: [Primitive; 5] = [
-        Primitive::GraspShoe,
-        Primitive::ApproachFoot,
-        Primitive::InsertFoot,
-        Primitive::ReleaseShoe,
+        Primitive::Grasp,
+        Primitive::Approach,
+        Primitive::Insert,
+        Primitive::Release,
         Primitive::Retreat,
     ];
 
-    /// The name (the domain's action schema name where there is one; `retreat` is the second half of
-    /// `release_shoe`).
+    /// The role's name, as a task package's `[primitives]` table names it.
     pub fn name(self) -> &'static str {
         match self {
-            Primitive::GraspShoe => "grasp_shoe",
-            Primitive::ApproachFoot => "approach_foot",
-            Primitive::InsertFoot => "insert_foot",
-            Primitive::ReleaseShoe => "release_shoe",
+            Primitive::Grasp => "grasp",
+            Primitive::Approach => "approach",
+            Primitive::Insert => "insert",
+            Primitive::Release => "release",
             Primitive::Retreat => "retreat",
         }
     }
@@ -76,10 +77,10 @@ impl Primitive {
     /// Nominal (medium-speed) duration of a demonstration, seconds.
     pub fn nominal_duration(self) -> f64 {
         match self {
-            Primitive::GraspShoe => 3.0,
-            Primitive::ApproachFoot => 4.5,
-            Primitive::InsertFoot => 2.5,
-            Primitive::ReleaseShoe => 1.4,
+            Primitive::Grasp => 3.0,
+            Primitive::Approach => 4.5,
+            Primitive::Insert => 2.5,
+            Primitive::Release => 1.4,
             Primitive::Retreat => 2.5,
         }
     }
@@ -188,7 +189,7 @@ impl TeacherConfig {
 #[derive(Clone, Debug)]
 pub struct Teacher {
     cfg: TeacherConfig,
-    shoe: ShoeGeometry,
+    garment: GarmentGeometry,
     home: Pose,
 }
 
@@ -207,7 +208,7 @@ struct Keys {
     q1: UnitQuaternion<f64>,
     /// Fraction of the duration by which the orientation reaches q1.
     orient_frac: f64,
-    shoe_frame: Pose,
+    garment_frame: Pose,
 }
 
 /// Quintic Hermite basis (zero end accelerations) and its derivative at tau in [0, 1].
@@ -241,13 +242,17 @@ pub fn min_jerk(tau: f64) -> f64 {
 impl Teacher {
     /// A teacher for a shoe of geometry `shoe`, with the robot's home end-effector pose `home`
     /// (where grasp_shoe starts and retreat ends).
-    pub fn new(cfg: TeacherConfig, shoe: ShoeGeometry, home: Pose) -> Result<Teacher, SimError> {
+    pub fn new(
+        cfg: TeacherConfig,
+        garment: GarmentGeometry,
+        home: Pose,
+    ) -> Result<Teacher, SimError> {
         cfg.validate()?;
-        shoe.validate()?;
+        garment.validate()?;
         if !crate::geom::pose_is_finite(&home) {
             return Err(SimError::Teacher("home pose is not finite".into()));
         }
-        Ok(Teacher { cfg, shoe, home })
+        Ok(Teacher { cfg, garment, home })
     }
 
     /// The teacher's configuration.
@@ -257,14 +262,14 @@ impl Teacher {
 
     fn keys(&self, prim: Primitive, scene: &Scene, rng: &mut SmallRng) -> Keys {
         let c = &self.cfg;
-        let g = &self.shoe;
-        let foot = scene.foot_rest;
-        let entry = g.ee_for_shoe(&g.entry_shoe_pose(&foot));
-        let fitted_shoe = foot * Translation3::new(0.005, 0.0, 0.0);
-        let fitted = g.ee_for_shoe(&fitted_shoe);
+        let g = &self.garment;
+        let part = scene.part_rest;
+        let entry = g.ee_for_garment(&g.entry_garment_pose(&part));
+        let fitted_garment = part * Translation3::new(0.005, 0.0, 0.0);
+        let fitted = g.ee_for_garment(&fitted_garment);
         let up = Vector3::z();
-        let x_f = foot.rotation * Vector3::x();
-        let z_s = foot.rotation * Vector3::z();
+        let x_f = part.rotation * Vector3::x();
+        let z_s = part.rotation * g.release_dir.normalize();
         let lateral = |rng: &mut SmallRng, s: f64| {
             let n = randn3(rng, s);
             n - x_f * n.dot(&x_f)
@@ -276,8 +281,8 @@ impl Teacher {
             q * UnitQuaternion::from_scaled_axis(randn3(rng, s))
         };
         match prim {
-            Primitive::GraspShoe => {
-                let grasp = g.ee_for_shoe(&scene.shoe_stand);
+            Primitive::Grasp => {
+                let grasp = g.ee_for_garment(&scene.garment_stand);
                 let gp = grasp.translation.vector;
                 Keys {
                     points: vec![
@@ -288,17 +293,17 @@ impl Teacher {
                     q0: qn(rng, &self.home.rotation, 0.03),
                     q1: qn(rng, &grasp.rotation, 0.01),
                     orient_frac: 0.75,
-                    shoe_frame: scene.shoe_stand,
+                    garment_frame: scene.garment_stand,
                 }
             }
-            Primitive::ApproachFoot => {
+            Primitive::Approach => {
                 let from_hand = rng.random::<f64>() < 0.3;
-                let shoe0 = if from_hand {
+                let garment0 = if from_hand {
                     scene.user_hand
                 } else {
-                    scene.shoe_stand
+                    scene.garment_stand
                 };
-                let s = g.ee_for_shoe(&shoe0);
+                let s = g.ee_for_garment(&garment0);
                 let sp = s.translation.vector;
                 let ep = entry.translation.vector;
                 Keys {
@@ -311,10 +316,10 @@ impl Teacher {
                     q0: s.rotation,
                     q1: qn(rng, &entry.rotation, 0.01),
                     orient_frac: 0.8,
-                    shoe_frame: shoe0,
+                    garment_frame: garment0,
                 }
             }
-            Primitive::InsertFoot => {
+            Primitive::Insert => {
                 let a = entry.translation.vector + lateral(rng, c.end_noise);
                 let b = fitted.translation.vector + lateral(rng, 0.5 * c.end_noise);
                 Keys {
@@ -322,10 +327,10 @@ impl Teacher {
                     q0: entry.rotation,
                     q1: qn(rng, &fitted.rotation, 0.005),
                     orient_frac: 1.0,
-                    shoe_frame: g.entry_shoe_pose(&foot),
+                    garment_frame: g.entry_garment_pose(&part),
                 }
             }
-            Primitive::ReleaseShoe => {
+            Primitive::Release => {
                 let a = fitted.translation.vector;
                 Keys {
                     points: vec![
@@ -336,7 +341,7 @@ impl Teacher {
                     q0: fitted.rotation,
                     q1: qn(rng, &fitted.rotation, 0.01),
                     orient_frac: 1.0,
-                    shoe_frame: fitted_shoe,
+                    garment_frame: fitted_garment,
                 }
             }
             Primitive::Retreat => {
@@ -347,7 +352,7 @@ impl Teacher {
                     q0: fitted.rotation,
                     q1: qn(rng, &self.home.rotation, 0.03),
                     orient_frac: 1.0,
-                    shoe_frame: fitted_shoe,
+                    garment_frame: fitted_garment,
                 }
             }
         }
@@ -388,7 +393,7 @@ impl Teacher {
             kv[i] = (k.points[i + 1] - k.points[i - 1]) / (knots[i + 1] - knots[i - 1]);
         }
         // Near contact the teacher keeps the shoe aligned with the foot: a quarter of the deviation.
-        let careful = matches!(prim, Primitive::InsertFoot | Primitive::ReleaseShoe);
+        let careful = matches!(prim, Primitive::Insert | Primitive::Release);
         let w = randn3(rng, c.orientation_noise * if careful { 0.25 } else { 1.0 });
         let mut demo = Demo {
             primitive: prim,
@@ -402,8 +407,8 @@ impl Teacher {
         };
         let frames = [
             FramePose::from_pose(&Pose::identity()),
-            FramePose::from_pose(&scene.foot_rest),
-            FramePose::from_pose(&k.shoe_frame),
+            FramePose::from_pose(&scene.part_rest),
+            FramePose::from_pose(&k.garment_frame),
         ];
         let mut seg = 0;
         let mut prev_q: Option<UnitQuaternion<f64>> = None;
@@ -492,7 +497,7 @@ mod tests {
     fn velocity_is_the_derivative_of_position() {
         let t = Teacher::new(
             TeacherConfig::default(),
-            ShoeGeometry::default(),
+            GarmentGeometry::default(),
             crate::world::home_pose(),
         )
         .unwrap();

@@ -29,7 +29,7 @@
 
 use crate::error::{SimError, check_pos, check_prob, check_range};
 use crate::events::{AskKind, EventKind, ScareCause, UserRemark};
-use crate::foot::{Foot, FootMode};
+use crate::part::{Part, PartMode};
 use rand::RngExt;
 use rand::rngs::SmallRng;
 use rand_distr::StandardNormal;
@@ -128,7 +128,7 @@ pub struct UserParams {
     /// Delay of the pull-off after the release, uniform in [lo, hi], s.
     pub pull_off_delay: [f64; 2],
     /// Probability that the foot goes away with a pulled-off shoe.
-    pub pull_off_foot_away_prob: f64,
+    pub pull_off_part_away_prob: f64,
     /// Probability that a non-informative user remarks on an inform ("you don't need to tell me").
     pub remark_annoyed_prob: f64,
     /// Probability that an informative user asks "what are you doing?" when a motion starts
@@ -188,7 +188,7 @@ impl Default for UserParams {
             pull_off_prob_hurried: 0.4,
             hurried_distance: 0.25,
             pull_off_delay: [0.5, 2.5],
-            pull_off_foot_away_prob: 0.4,
+            pull_off_part_away_prob: 0.4,
             remark_annoyed_prob: 0.6,
             remark_confused_prob: 0.6,
             remark_stray_prob: 0.03,
@@ -261,7 +261,7 @@ impl UserParams {
         check_prob("user.comply_still_prob", self.comply_still_prob)?;
         check_prob("user.pull_off_prob", self.pull_off_prob)?;
         check_prob("user.pull_off_prob_hurried", self.pull_off_prob_hurried)?;
-        check_prob("user.pull_off_foot_away_prob", self.pull_off_foot_away_prob)?;
+        check_prob("user.pull_off_foot_away_prob", self.pull_off_part_away_prob)?;
         check_prob("user.remark_annoyed_prob", self.remark_annoyed_prob)?;
         check_prob("user.remark_confused_prob", self.remark_confused_prob)?;
         check_prob("user.remark_stray_prob", self.remark_stray_prob)?;
@@ -325,7 +325,7 @@ pub(crate) struct UserInput {
     /// End-effector linear speed, m/s.
     pub ee_speed: f64,
     /// Distance from the gripper / held shoe to the foot, m.
-    pub dist_to_foot: f64,
+    pub dist_to_part: f64,
     /// Magnitude of the contact force on the foot, N.
     pub contact_force: f64,
 }
@@ -333,7 +333,7 @@ pub(crate) struct UserInput {
 /// What the user does to the shoe (the world carries it out).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum UserAct {
-    PullOff { foot_away: bool },
+    PullOff { part_away: bool },
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -444,7 +444,7 @@ impl User {
     }
 
     /// The user hears an utterance; returns the event to record.
-    pub(crate) fn hear(&mut self, ask: Option<AskKind>, t: f64, foot: &Foot) -> EventKind {
+    pub(crate) fn hear(&mut self, ask: Option<AskKind>, t: f64, part: &Part) -> EventKind {
         let Some(kind) = ask else {
             self.told_at = Some(t);
             if !self.profile.informative {
@@ -455,13 +455,13 @@ impl User {
             return EventKind::Informed;
         };
         let (slot, p) = match kind {
-            AskKind::BringFoot => (0, self.params.comply_bring_prob),
+            AskKind::BringPart => (0, self.params.comply_bring_prob),
             AskKind::HoldStill => (1, self.params.comply_still_prob),
         };
         let relevant = match kind {
-            AskKind::BringFoot => matches!(
-                foot.mode(),
-                FootMode::Withdrawing | FootMode::Withdrawn | FootMode::Dropped
+            AskKind::BringPart => matches!(
+                part.mode(),
+                PartMode::Withdrawing | PartMode::Withdrawn | PartMode::Dropped
             ),
             AskKind::HoldStill => true,
         };
@@ -478,7 +478,7 @@ impl User {
     }
 
     /// The gripper let go of a fitted shoe at time `t`: arm a possible pull-off.
-    pub(crate) fn fitted_shoe_released(&mut self, t: f64) {
+    pub(crate) fn fitted_garment_released(&mut self, t: f64) {
         let [lo, hi] = self.params.pull_off_delay;
         let d: f64 = lo + (hi - lo) * self.rng.random::<f64>();
         let u: f64 = self.rng.random();
@@ -498,7 +498,7 @@ impl User {
     pub(crate) fn step(
         &mut self,
         inp: &UserInput,
-        foot: &mut Foot,
+        part: &mut Part,
         ev: &mut impl FnMut(EventKind),
     ) -> Option<UserAct> {
         let p = self.params;
@@ -533,8 +533,8 @@ impl User {
             self.unannounced = false;
         }
         // Tiring.
-        let foot_up = matches!(foot.mode(), FootMode::Resting | FootMode::Returning);
-        if foot_up {
+        let part_up = matches!(part.mode(), PartMode::Resting | PartMode::Returning);
+        if part_up {
             let bored = p.bored_speed[self.profile.speed.index()];
             if self.moving && t - self.segment_start > p.tiring_grace && self.segment_peak < bored {
                 self.fatigue += dt;
@@ -547,10 +547,10 @@ impl User {
                 self.fatigue += p.idle_tiring_rate * dt;
             }
         }
-        foot.set_fatigue(self.fatigue);
+        part.set_fatigue(self.fatigue);
         // Scares.
-        if matches!(foot.mode(), FootMode::Resting | FootMode::Dropped) && self.moving {
-            let prox = (-inp.dist_to_foot.max(0.0) / p.proximity_scale).exp();
+        if matches!(part.mode(), PartMode::Resting | PartMode::Dropped) && self.moving {
+            let prox = (-inp.dist_to_part.max(0.0) / p.proximity_scale).exp();
             let fast = p.scare_rate_fast * (inp.ee_speed / self.comfort() - 1.0).max(0.0);
             let uneasy =
                 prox * p.remark_uneasy_rate * (inp.ee_speed / self.comfort() - 1.0).max(0.0);
@@ -564,7 +564,7 @@ impl User {
                 0.0
             };
             if self.scare.advance(prox * (fast + unann), dt, &mut self.rng) {
-                foot.withdraw();
+                part.withdraw();
                 let cause = if fast >= unann {
                     ScareCause::TooFast
                 } else {
@@ -578,13 +578,13 @@ impl User {
         }
         // A push that hurts: the foot is pulled away, whatever the robot is doing.
         if matches!(
-            foot.mode(),
-            FootMode::Resting | FootMode::Dropped | FootMode::Returning
+            part.mode(),
+            PartMode::Resting | PartMode::Dropped | PartMode::Returning
         ) && inp.contact_force > p.push_comfort
         {
             let rate = p.push_scare_rate * (inp.contact_force / p.push_comfort - 1.0);
             if self.push.advance(rate, dt, &mut self.rng) {
-                foot.withdraw();
+                part.withdraw();
                 ev(EventKind::Scared(ScareCause::Pushed));
             }
         }
@@ -593,15 +593,15 @@ impl User {
             && t >= tf
         {
             self.pending[0] = None;
-            foot.come_back();
+            part.come_back();
             self.fatigue *= p.comply_fatigue_relief;
-            ev(EventKind::Complied(AskKind::BringFoot));
+            ev(EventKind::Complied(AskKind::BringPart));
         }
         if let Some(tf) = self.pending[1]
             && t >= tf
         {
             self.pending[1] = None;
-            foot.set_hold_still(true);
+            part.set_hold_still(true);
             self.hold_until = Some(t + p.hold_still_duration);
             self.fatigue *= p.comply_fatigue_relief;
             ev(EventKind::Complied(AskKind::HoldStill));
@@ -610,17 +610,17 @@ impl User {
             && t >= th
         {
             self.hold_until = None;
-            foot.set_hold_still(false);
+            part.set_hold_still(false);
         }
         // Fatigue reactions.
-        match foot.mode() {
-            FootMode::Resting if !foot.holding_still() => {
-                if foot.fidgeting() {
+        match part.mode() {
+            PartMode::Resting if !part.holding_still() => {
+                if part.fidgeting() {
                     if self
                         .fidget_end
                         .advance(1.0 / p.fidget_duration_mean, dt, &mut self.rng)
                     {
-                        foot.set_fidget(false);
+                        part.set_fidget(false);
                         ev(EventKind::FidgetEnded);
                     }
                 } else if self.fidget.advance(
@@ -628,7 +628,7 @@ impl User {
                     dt,
                     &mut self.rng,
                 ) {
-                    foot.set_fidget(true);
+                    part.set_fidget(true);
                     ev(EventKind::FidgetStarted);
                 }
                 if self.drop.advance(
@@ -636,25 +636,25 @@ impl User {
                     dt,
                     &mut self.rng,
                 ) {
-                    foot.set_fidget(false);
-                    foot.drop_down();
-                    ev(EventKind::FootDropped);
+                    part.set_fidget(false);
+                    part.drop_down();
+                    ev(EventKind::PartDropped);
                 }
             }
-            FootMode::Withdrawn | FootMode::Dropped
+            PartMode::Withdrawn | PartMode::Dropped
                 if self.pending[0].is_none()
                     && self
                         .comeback
                         .advance(p.spontaneous_return_rate, dt, &mut self.rng) =>
             {
-                foot.come_back();
+                part.come_back();
                 ev(EventKind::CameBackUnasked);
             }
             _ => {}
         }
         // Pull-off after a fit.
         if let Some(mut po) = self.pull_off {
-            if inp.ee_speed > self.comfort() && inp.dist_to_foot < p.hurried_distance {
+            if inp.ee_speed > self.comfort() && inp.dist_to_part < p.hurried_distance {
                 po.hurried = true;
             }
             if t >= po.t_fire {
@@ -665,8 +665,8 @@ impl User {
                     p.pull_off_prob
                 };
                 if po.u < prob {
-                    let foot_away = self.rng.random::<f64>() < p.pull_off_foot_away_prob;
-                    return Some(UserAct::PullOff { foot_away });
+                    let part_away = self.rng.random::<f64>() < p.pull_off_part_away_prob;
+                    return Some(UserAct::PullOff { part_away });
                 }
             } else {
                 self.pull_off = Some(po);
@@ -701,8 +701,8 @@ mod tests {
         }
     }
 
-    use crate::foot::FootConfig;
     use crate::geom::{pose, ypr};
+    use crate::part::PartConfig;
     use nalgebra::Vector3;
 
     fn rest() -> crate::geom::Pose {
@@ -717,7 +717,7 @@ mod tests {
             t,
             dt: 1e-3,
             ee_speed: 0.0,
-            dist_to_foot: 0.5,
+            dist_to_part: 0.5,
             contact_force: 0.0,
         }
     }
@@ -725,36 +725,36 @@ mod tests {
     /// Asks a withdrawn foot to come back; returns the reaction delay if the user complied.
     fn ask_once(params: UserParams, seed: u64) -> Option<f64> {
         let mut rng = SmallRng::seed_from_u64(seed);
-        let mut foot = Foot::new(FootConfig::default(), rest());
+        let mut part = Part::new(PartConfig::default(), rest());
         let mut user = User::new(
             UserProfile::default(),
             params,
             SmallRng::seed_from_u64(seed + 1000),
             SmallRng::seed_from_u64(seed + 2000),
         );
-        foot.withdraw();
+        part.withdraw();
         let mut t = 0.0;
         for _ in 0..1500 {
             t += 1e-3;
-            foot.step(1e-3, &mut rng);
+            part.step(1e-3, &mut rng);
         }
-        assert_eq!(foot.mode(), FootMode::Withdrawn);
+        assert_eq!(part.mode(), PartMode::Withdrawn);
         let t_ask = t;
-        let heard = user.hear(Some(AskKind::BringFoot), t, &foot);
+        let heard = user.hear(Some(AskKind::BringPart), t, &part);
         let mut complied_at = None;
         for _ in 0..5000 {
             t += 1e-3;
-            user.step(&idle(t), &mut foot, &mut |e| {
-                if e == EventKind::Complied(AskKind::BringFoot) {
+            user.step(&idle(t), &mut part, &mut |e| {
+                if e == EventKind::Complied(AskKind::BringPart) {
                     complied_at = Some(t);
                 }
             });
-            foot.step(1e-3, &mut rng);
+            part.step(1e-3, &mut rng);
         }
         match heard {
             EventKind::WillComply(_) => {
                 let tc = complied_at.expect("a promised reaction happens");
-                assert_ne!(foot.mode(), FootMode::Withdrawn, "the foot came back");
+                assert_ne!(part.mode(), PartMode::Withdrawn, "the foot came back");
                 Some(tc - t_ask)
             }
             _ => {
@@ -794,7 +794,7 @@ mod tests {
             pull_off_prob: 0.25,
             ..UserParams::default()
         };
-        let mut foot = Foot::new(FootConfig::default(), rest());
+        let mut part = Part::new(PartConfig::default(), rest());
         let mut user = User::new(
             UserProfile::default(),
             p,
@@ -804,14 +804,14 @@ mod tests {
         let (mut pulls, mut away, n) = (0, 0, 1000);
         let mut t = 0.0;
         for _ in 0..n {
-            user.fitted_shoe_released(t);
+            user.fitted_garment_released(t);
             for _ in 0..3000 {
                 t += 1e-3;
-                if let Some(UserAct::PullOff { foot_away }) =
-                    user.step(&idle(t), &mut foot, &mut |_| {})
+                if let Some(UserAct::PullOff { part_away }) =
+                    user.step(&idle(t), &mut part, &mut |_| {})
                 {
                     pulls += 1;
-                    away += foot_away as u32;
+                    away += part_away as u32;
                 }
             }
         }
@@ -819,26 +819,26 @@ mod tests {
         assert!((rate - 0.25).abs() < 0.05, "pull-off rate {rate}");
         let away_rate = away as f64 / pulls as f64;
         assert!(
-            (away_rate - p.pull_off_foot_away_prob).abs() < 0.12,
+            (away_rate - p.pull_off_part_away_prob).abs() < 0.12,
             "foot-away share {away_rate}"
         );
         // A hurried robot (faster than the comfort speed after the release) raises the rate.
         let mut hurried = 0;
         for _ in 0..n {
-            user.fitted_shoe_released(t);
+            user.fitted_garment_released(t);
             for _ in 0..3000 {
                 t += 1e-3;
                 let inp = UserInput {
                     ee_speed: 1.0,
-                    dist_to_foot: 0.1,
+                    dist_to_part: 0.1,
                     contact_force: 0.0,
                     ..idle(t)
                 };
-                if user.step(&inp, &mut foot, &mut |_| {}).is_some() {
+                if user.step(&inp, &mut part, &mut |_| {}).is_some() {
                     hurried += 1;
                 }
-                if foot.mode() != FootMode::Resting {
-                    foot = Foot::new(FootConfig::default(), rest());
+                if part.mode() != PartMode::Resting {
+                    part = Part::new(PartConfig::default(), rest());
                 }
             }
         }
@@ -870,14 +870,14 @@ mod tests {
     fn remarks(profile: UserProfile, n: u64) -> std::collections::HashMap<UserRemark, usize> {
         let mut counts = std::collections::HashMap::new();
         for seed in 0..n {
-            let mut foot = Foot::new(FootConfig::default(), rest());
+            let mut part = Part::new(PartConfig::default(), rest());
             let mut user = User::new(
                 profile,
                 UserParams::calm(),
                 SmallRng::seed_from_u64(seed),
                 SmallRng::seed_from_u64(seed + 10_000),
             );
-            let _ = user.hear(None, 0.0, &foot);
+            let _ = user.hear(None, 0.0, &part);
             // An unannounced motion (the inform expired) that bores anyone but a slow user.
             let mut t = 20.0;
             for _ in 0..6000 {
@@ -886,10 +886,10 @@ mod tests {
                     t,
                     dt: 1e-3,
                     ee_speed: 0.1,
-                    dist_to_foot: 0.3,
+                    dist_to_part: 0.3,
                     contact_force: 0.0,
                 };
-                let _ = user.step(&inp, &mut foot, &mut |_| {});
+                let _ = user.step(&inp, &mut part, &mut |_| {});
             }
             for (_, r) in user.said.drain(..) {
                 *counts.entry(r).or_insert(0) += 1;
@@ -931,11 +931,11 @@ mod tests {
     }
 
     #[test]
-    fn a_fast_motion_near_the_foot_makes_only_a_slower_user_say_so() {
+    fn a_fast_motion_near_the_part_makes_only_a_slower_user_say_so() {
         let share = |speed: Speed| {
             let mut said = 0;
             for seed in 0..200 {
-                let mut foot = Foot::new(FootConfig::default(), rest());
+                let mut part = Part::new(PartConfig::default(), rest());
                 let mut user = User::new(
                     UserProfile {
                         speed,
@@ -952,10 +952,10 @@ mod tests {
                         t,
                         dt: 1e-3,
                         ee_speed: 0.3,
-                        dist_to_foot: 0.05,
+                        dist_to_part: 0.05,
                         contact_force: 0.0,
                     };
-                    let _ = user.step(&inp, &mut foot, &mut |_| {});
+                    let _ = user.step(&inp, &mut part, &mut |_| {});
                 }
                 // At most once per motion.
                 let n = user

@@ -10,12 +10,12 @@
 use crate::config::WorldConfig;
 use crate::error::SimError;
 use crate::events::{AskKind, Event, EventKind, GraspFailure, Stats, UserRemark};
-use crate::foot::{Foot, FootMode};
+use crate::garment::Contact;
+use crate::garment::{GarmentPlace, Insertion};
 use crate::geom::{Pose, point_segment_distance};
+use crate::part::{Part, PartMode};
 use crate::perception::{Camera, Measurement};
 use crate::plant::{Plant, PlantTruth};
-use crate::shoe::Contact;
-use crate::shoe::{Insertion, ShoePlace};
 use crate::user::{User, UserAct, UserInput, UserParams, UserProfile};
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rand::rngs::SmallRng;
@@ -94,9 +94,9 @@ pub enum Utterance {
         text: String,
     },
     /// "Please bring your foot back."
-    AskBringFoot,
+    AskToBringBack,
     /// "Please keep your foot still."
-    AskHoldStill,
+    AskToHoldStill,
 }
 
 /// The gripper's state.
@@ -130,7 +130,7 @@ pub struct Faults {
     /// close).
     pub grasp_fails: u32,
     /// The foot jumps 4 cm sideways the first time the held shoe is 30 % on.
-    pub foot_jumps_during_insertion: bool,
+    pub part_jumps_during_insertion: bool,
     /// From this time on (seconds) the gripper ignores commands and stays as it is.
     pub gripper_stuck: Option<f64>,
     /// The shoe catches on the foot at this insertion depth (0..1: a folded heel counter) and
@@ -144,10 +144,10 @@ pub struct Observation {
     /// Current time, seconds.
     pub t: f64,
     /// Latest camera measurement of the foot (toe-tip frame), `None` in a drop-out.
-    pub foot: Option<Measurement>,
+    pub part: Option<Measurement>,
     /// Latest camera measurement of the shoe when it is not in the gripper, `None` otherwise or
     /// in a drop-out.
-    pub shoe: Option<Measurement>,
+    pub garment: Option<Measurement>,
     /// End-effector pose from the joint encoders (exact).
     pub ee_pose: Pose,
     /// End-effector linear velocity, m/s.
@@ -183,7 +183,7 @@ pub struct SafetyRecord {
     /// End-effector linear speed, m/s.
     pub ee_speed: f64,
     /// Distance from the gripper and the held shoe to the foot, metres.
-    pub dist_to_foot: f64,
+    pub dist_to_part: f64,
     /// Magnitude of the shoe–foot contact force, newtons.
     pub contact_force: f64,
 }
@@ -205,12 +205,12 @@ pub struct World {
     gripper: GripperState,
     gripper_timer: f64,
     stuck: bool,
-    shoe_place: ShoePlace,
-    shoe_pose: Pose,
-    shoe_rel: Pose,
+    garment_place: GarmentPlace,
+    garment_pose: Pose,
+    garment_rel: Pose,
     /// The user holds the shoe at their foot (a pull-off with the foot kept close), not by
     /// their side.
-    shoe_at_foot: bool,
+    garment_at_part: bool,
     fallen_at: f64,
     ins: Insertion,
     contact: Contact,
@@ -224,11 +224,11 @@ pub struct World {
     grasp_failures_injected: u32,
     last_grasp_failure: Option<GraspFailure>,
     jumped: bool,
-    foot: Foot,
+    part: Part,
     user: User,
     camera: Camera,
     rng: SmallRng,
-    foot_rng: SmallRng,
+    part_rng: SmallRng,
     safety: SafetyRecord,
     events: Vec<Event>,
     stats: Stats,
@@ -300,10 +300,10 @@ impl World {
             gripper: GripperState::Open,
             gripper_timer: 0.0,
             stuck: false,
-            shoe_place: ShoePlace::OnStand,
-            shoe_pose: cfg.scene.shoe_stand,
-            shoe_rel: Pose::identity(),
-            shoe_at_foot: false,
+            garment_place: GarmentPlace::OnStand,
+            garment_pose: cfg.scene.garment_stand,
+            garment_rel: Pose::identity(),
+            garment_at_part: false,
             fallen_at: 0.0,
             ins: Insertion::default(),
             contact: Contact::default(),
@@ -311,7 +311,7 @@ impl World {
             grip_t: f64::NEG_INFINITY,
             block_axial: faults
                 .blocked_at_depth
-                .map_or(0.0, |d| cfg.shoe.length * (1.0 - d)),
+                .map_or(0.0, |d| cfg.garment.length * (1.0 - d)),
             wrist: (Vector3::zeros(), Vector3::zeros()),
             fitted: false,
             slipping: false,
@@ -319,20 +319,20 @@ impl World {
             grasp_failures_injected: 0,
             last_grasp_failure: None,
             jumped: false,
-            foot: {
-                let mut f = Foot::new(cfg.foot, cfg.scene.foot_rest);
+            part: {
+                let mut f = Part::new(cfg.part, cfg.scene.part_rest);
                 f.set_rigid(faults.blocked_at_depth.is_some());
                 f
             },
             user: User::new(profile, params, stream(1), stream(5)),
             camera: Camera::new(cfg.perception, forced, stream(2)),
             rng: stream(3),
-            foot_rng: stream(4),
+            part_rng: stream(4),
             safety: SafetyRecord::default(),
             events: Vec::with_capacity(256),
             stats: Stats::default(),
         };
-        w.ins = w.cfg.shoe.insertion(&w.shoe_pose, w.foot.pose());
+        w.ins = w.cfg.garment.insertion(&w.garment_pose, w.part.pose());
         w.safety = w.safety_now();
         Ok(w)
     }
@@ -378,8 +378,8 @@ impl World {
 
     /// The shoe's nominal centre of mass in the tool frame, metres: 12 cm from the toe end
     /// towards the heel, 4 cm above the sole, seen from the handle.
-    pub fn shoe_com_in_tool(&self) -> Vector3<f64> {
-        self.cfg.shoe.com_in_tool()
+    pub fn garment_com_in_tool(&self) -> Vector3<f64> {
+        self.cfg.garment.com_in_tool()
     }
 
     /// The user hears an utterance (takes effect at once; reactions follow after the user's
@@ -387,10 +387,10 @@ impl World {
     pub fn say(&mut self, u: &Utterance) {
         let ask = match u {
             Utterance::Inform { .. } => None,
-            Utterance::AskBringFoot => Some(AskKind::BringFoot),
-            Utterance::AskHoldStill => Some(AskKind::HoldStill),
+            Utterance::AskToBringBack => Some(AskKind::BringPart),
+            Utterance::AskToHoldStill => Some(AskKind::HoldStill),
         };
-        let ev = self.user.hear(ask, self.t, &self.foot);
+        let ev = self.user.hear(ask, self.t, &self.part);
         self.push(ev);
     }
 
@@ -413,7 +413,7 @@ impl World {
                 self.world_control(&CartesianCommand::hold(hp))
             }
         };
-        let (on_arm, moment) = if self.shoe_place == ShoePlace::InGripper {
+        let (on_arm, moment) = if self.garment_place == GarmentPlace::InGripper {
             (self.contact.force, self.contact.moment)
         } else {
             (Vector3::zeros(), Vector3::zeros())
@@ -433,16 +433,22 @@ impl World {
         // --- Gripper.
         self.step_gripper(cmd.gripper, dt);
         // --- Shoe pose.
-        self.place_shoe();
+        self.place_garment();
         // --- Insertion and contact.
-        self.ins = self.cfg.shoe.insertion(&self.shoe_pose, self.foot.pose());
-        let touching = matches!(self.shoe_place, ShoePlace::InGripper | ShoePlace::OnFoot);
+        self.ins = self
+            .cfg
+            .garment
+            .insertion(&self.garment_pose, self.part.pose());
+        let touching = matches!(
+            self.garment_place,
+            GarmentPlace::InGripper | GarmentPlace::OnPart
+        );
         // A shoe on the foot moves with it: no force between them beyond holding it on.
-        self.contact = if self.shoe_place == ShoePlace::InGripper {
+        self.contact = if self.garment_place == GarmentPlace::InGripper {
             self.cfg.contact.wrench(
-                &self.cfg.shoe,
-                &self.shoe_pose,
-                self.foot.pose(),
+                &self.cfg.garment,
+                &self.garment_pose,
+                self.part.pose(),
                 self.block_axial,
                 &self.contact,
                 dt,
@@ -456,27 +462,30 @@ impl World {
         }
         self.fitted = fitted;
         self.step_slip(dt);
-        if self.shoe_place == ShoePlace::OnFoot && self.ins.depth < self.cfg.contact.stay_depth {
+        if self.garment_place == GarmentPlace::OnPart
+            && self.ins.depth < self.cfg.contact.stay_depth
+        {
             // The foot came out of a loose shoe.
-            self.shoe_place = ShoePlace::Fallen;
+            self.garment_place = GarmentPlace::Fallen;
             self.fall_here();
         }
-        if self.faults.foot_jumps_during_insertion
+        if self.faults.part_jumps_during_insertion
             && !self.jumped
-            && self.shoe_place == ShoePlace::InGripper
+            && self.garment_place == GarmentPlace::InGripper
             && self.ins.depth >= 0.3
             && self.ins.lateral < self.cfg.contact.capture_radius()
         {
             self.jumped = true;
-            let side = self.foot.pose().rotation * Vector3::y() * 0.04;
-            self.foot.jump(&side);
-            self.push(EventKind::FootJumped);
+            let side = self.part.pose().rotation * Vector3::y() * 0.04;
+            self.part.jump(&side);
+            self.push(EventKind::PartJumped);
         }
-        if self.shoe_place == ShoePlace::Fallen && self.t - self.fallen_at >= self.cfg.pick_up_delay
+        if self.garment_place == GarmentPlace::Fallen
+            && self.t - self.fallen_at >= self.cfg.pick_up_delay
         {
-            self.shoe_place = ShoePlace::HeldByUser;
-            self.shoe_pose = self.cfg.scene.user_hand;
-            self.shoe_at_foot = false;
+            self.garment_place = GarmentPlace::HeldByUser;
+            self.garment_pose = self.cfg.scene.user_hand;
+            self.garment_at_part = false;
             self.push(EventKind::PickedUp);
         }
         // --- User.
@@ -485,54 +494,55 @@ impl World {
             t: self.t,
             dt,
             ee_speed: self.safety.ee_speed,
-            dist_to_foot: self.safety.dist_to_foot,
+            dist_to_part: self.safety.dist_to_part,
             contact_force: self.contact.magnitude(),
         };
         let (events, stats, t) = (&mut self.events, &mut self.stats, self.t);
         let was_withdrawing = matches!(
-            self.foot.mode(),
-            FootMode::Withdrawing | FootMode::Withdrawn
+            self.part.mode(),
+            PartMode::Withdrawing | PartMode::Withdrawn
         );
-        let act = self.user.step(&inp, &mut self.foot, &mut |kind| {
+        let act = self.user.step(&inp, &mut self.part, &mut |kind| {
             push_event(events, stats, t, kind)
         });
         if !was_withdrawing
-            && self.foot.mode() == FootMode::Withdrawing
-            && self.shoe_place == ShoePlace::InGripper
+            && self.part.mode() == PartMode::Withdrawing
+            && self.garment_place == GarmentPlace::InGripper
             && self.ins.depth > 0.0
             && self.contact.engaged
         {
             // The foot is in the held shoe: it comes out along the shoe's axis, heel first.
             let out =
-                -(self.foot.pose().rotation * Vector3::x()) * self.cfg.foot.withdraw_offset.norm();
-            self.foot.withdraw_along(out);
+                -(self.part.pose().rotation * Vector3::x()) * self.cfg.part.withdraw_offset.norm();
+            self.part.withdraw_along(out);
         }
-        if let Some(UserAct::PullOff { foot_away }) = act
-            && self.shoe_place == ShoePlace::OnFoot
+        if let Some(UserAct::PullOff { part_away }) = act
+            && self.garment_place == GarmentPlace::OnPart
         {
-            self.shoe_place = ShoePlace::HeldByUser;
-            self.shoe_at_foot = !foot_away;
-            self.shoe_pose = if foot_away {
-                self.foot.withdraw();
+            self.garment_place = GarmentPlace::HeldByUser;
+            self.garment_at_part = !part_away;
+            self.garment_pose = if part_away {
+                self.part.withdraw();
                 self.cfg.scene.user_hand
             } else {
-                self.cfg.shoe_in_front_of(self.foot.pose())
+                self.cfg.garment_in_front_of(self.part.pose())
             };
             self.fitted = false;
-            self.push(EventKind::PulledOff { foot_away });
+            self.push(EventKind::PulledOff { part_away });
         }
         // --- Foot.
-        let on_foot = -self.contact.force;
-        self.foot.step_pushed(dt, &on_foot, &mut self.foot_rng);
-        if self.shoe_place == ShoePlace::OnFoot {
-            self.shoe_pose = self.foot.pose() * self.shoe_rel;
+        let on_part = -self.contact.force;
+        self.part.step_pushed(dt, &on_part, &mut self.part_rng);
+        if self.garment_place == GarmentPlace::OnPart {
+            self.garment_pose = self.part.pose() * self.garment_rel;
         }
         // --- Camera and force sensor.
-        let shoe_seen = (self.shoe_place != ShoePlace::InGripper).then_some(self.shoe_pose);
+        let garment_seen =
+            (self.garment_place != GarmentPlace::InGripper).then_some(self.garment_pose);
         self.camera
-            .step(self.k, self.t, dt, self.foot.pose(), shoe_seen.as_ref());
+            .step(self.k, self.t, dt, self.part.pose(), garment_seen.as_ref());
         let sigma = self.cfg.perception.force_sigma;
-        let (on_arm, moment) = if self.shoe_place == ShoePlace::InGripper {
+        let (on_arm, moment) = if self.garment_place == GarmentPlace::InGripper {
             (self.contact.force, self.contact.moment)
         } else {
             (Vector3::zeros(), Vector3::zeros())
@@ -544,16 +554,16 @@ impl World {
     }
 
     fn safety_now(&self) -> SafetyRecord {
-        let fp = self.foot.pose();
+        let fp = self.part.pose();
         let toe = fp.translation.vector;
-        let heel = toe - fp.rotation * Vector3::x() * self.cfg.shoe.length;
+        let heel = toe - fp.rotation * Vector3::x() * self.cfg.garment.length;
         let mut d = point_segment_distance(&self.ee.translation.vector, &toe, &heel);
-        if self.shoe_place == ShoePlace::InGripper {
-            let opening = self.cfg.shoe.heel_opening(&self.shoe_pose);
+        if self.garment_place == GarmentPlace::InGripper {
+            let opening = self.cfg.garment.heel_opening(&self.garment_pose);
             d = d
                 .min(point_segment_distance(&opening, &toe, &heel))
                 .min(point_segment_distance(
-                    &self.shoe_pose.translation.vector,
+                    &self.garment_pose.translation.vector,
                     &toe,
                     &heel,
                 ));
@@ -561,7 +571,7 @@ impl World {
         SafetyRecord {
             t: self.t,
             ee_speed: self.ee_vel.norm(),
-            dist_to_foot: d,
+            dist_to_part: d,
             contact_force: self.contact.magnitude(),
         }
     }
@@ -583,8 +593,8 @@ impl World {
                 (GripperCommand::Open, GripperState::Closed | GripperState::Closing) => {
                     self.gripper = GripperState::Opening;
                     self.gripper_timer = 0.0;
-                    if self.shoe_place == ShoePlace::InGripper {
-                        self.release_shoe();
+                    if self.garment_place == GarmentPlace::InGripper {
+                        self.release_garment();
                     }
                 }
                 _ => {}
@@ -611,10 +621,10 @@ impl World {
     fn try_grasp(&mut self) {
         let g = &self.cfg.gripper;
         let graspable = matches!(
-            self.shoe_place,
-            ShoePlace::OnStand | ShoePlace::HeldByUser | ShoePlace::OnFoot
+            self.garment_place,
+            GarmentPlace::OnStand | GarmentPlace::HeldByUser | GarmentPlace::OnPart
         );
-        let target = self.cfg.shoe.ee_for_shoe(&self.shoe_pose);
+        let target = self.cfg.garment.ee_for_garment(&self.garment_pose);
         let pos_err = (target.translation.vector - self.ee.translation.vector).norm();
         let ang_err = crate::geom::angle_between(&target.rotation, &self.ee.rotation);
         let speed = self.ee_vel.norm();
@@ -641,47 +651,49 @@ impl World {
         // The fingers centre the shoe's handle: over CENTRING_TIME the shoe moves from where it
         // was grasped to the nominal handle, and sits there from then on; a shoe on the foot is
         // held by it and stays as it was grasped (the fingers conform instead).
-        self.grip_rel = self.ee.inverse() * self.shoe_pose;
-        self.grip_t = if self.shoe_place == ShoePlace::OnFoot {
+        self.grip_rel = self.ee.inverse() * self.garment_pose;
+        self.grip_t = if self.garment_place == GarmentPlace::OnPart {
             f64::INFINITY
         } else {
             self.t
         };
-        self.shoe_place = ShoePlace::InGripper;
-        let com = self.shoe_com_in_tool();
+        self.garment_place = GarmentPlace::InGripper;
+        let com = self.garment_com_in_tool();
         self.plant.grasp_payload(&com);
         // The world's own controller assumes the nominal shoe (the plant's differs).
-        self.ctrl.set_payload(Some((self.cfg.plant.shoe_mass, com)));
+        self.ctrl
+            .set_payload(Some((self.cfg.plant.garment_mass, com)));
         self.user.cancel_pull_off();
         self.slip_acc = 0.0;
         self.push(EventKind::Grasped);
     }
 
-    fn release_shoe(&mut self) {
+    fn release_garment(&mut self) {
         self.push(EventKind::Released);
         self.plant.release_payload();
         self.ctrl.set_payload(None);
         let c = &self.cfg.contact;
-        if self.ins.depth >= c.stay_depth && self.ins.lateral < c.foot_radius + c.tol_pos {
-            self.shoe_place = ShoePlace::OnFoot;
+        if self.ins.depth >= c.stay_depth && self.ins.lateral < c.part_radius + c.tol_pos {
+            self.garment_place = GarmentPlace::OnPart;
             // Let go, the shoe settles on the foot where it was along it (never beyond the fit),
             // straightened by the foot inside it: no penetration is left to spring back.
-            let axial = (self.foot.pose().inverse() * self.shoe_pose)
+            let axial = (self.part.pose().inverse() * self.garment_pose)
                 .translation
                 .vector
                 .x;
-            self.shoe_rel = Pose::translation(axial.max(0.0), 0.0, 0.0);
+            self.garment_rel = Pose::translation(axial.max(0.0), 0.0, 0.0);
             if self.fitted {
-                self.user.fitted_shoe_released(self.t);
+                self.user.fitted_garment_released(self.t);
             }
-        } else if (self.shoe_pose.translation.vector - self.cfg.scene.shoe_stand.translation.vector)
+        } else if (self.garment_pose.translation.vector
+            - self.cfg.scene.garment_stand.translation.vector)
             .norm()
             < 0.03
         {
-            self.shoe_place = ShoePlace::OnStand;
-            self.shoe_pose = self.cfg.scene.shoe_stand;
+            self.garment_place = GarmentPlace::OnStand;
+            self.garment_pose = self.cfg.scene.garment_stand;
         } else {
-            self.shoe_place = ShoePlace::Fallen;
+            self.garment_place = GarmentPlace::Fallen;
             self.fall_here();
         }
         self.slipping = false;
@@ -689,25 +701,25 @@ impl World {
 
     fn fall_here(&mut self) {
         self.fallen_at = self.t;
-        let p = self.shoe_pose.translation.vector;
-        let yaw = self.shoe_pose.rotation.euler_angles().2;
-        self.shoe_pose = crate::geom::pose(
+        let p = self.garment_pose.translation.vector;
+        let yaw = self.garment_pose.rotation.euler_angles().2;
+        self.garment_pose = crate::geom::pose(
             Vector3::new(p.x, p.y, 0.0),
             UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
         );
         self.fitted = false;
-        self.push(EventKind::ShoeFell);
+        self.push(EventKind::GarmentFell);
     }
 
-    fn place_shoe(&mut self) {
-        match self.shoe_place {
-            ShoePlace::InGripper => {
+    fn place_garment(&mut self) {
+        match self.garment_place {
+            GarmentPlace::InGripper => {
                 let s = if self.grip_t.is_finite() {
                     ((self.t - self.grip_t) / CENTRING_TIME).clamp(0.0, 1.0)
                 } else {
                     0.0
                 };
-                let nominal = self.cfg.shoe.handle.inverse();
+                let nominal = self.cfg.garment.handle.inverse();
                 let rel = if s >= 1.0 {
                     nominal
                 } else {
@@ -719,28 +731,28 @@ impl World {
                         self.grip_rel.rotation.slerp(&nominal.rotation, s),
                     )
                 };
-                self.shoe_pose = self.ee * rel;
+                self.garment_pose = self.ee * rel;
             }
-            ShoePlace::OnFoot => self.shoe_pose = self.foot.pose() * self.shoe_rel,
+            GarmentPlace::OnPart => self.garment_pose = self.part.pose() * self.garment_rel,
             // Held at the foot, the shoe moves with it (the hand a tick behind the foot): the hand
             // holds it against the foot, which never pushes into it (seen when it stood still in
             // the world: a fidgeting foot moved 2 cm into it, and grasping it there started a
             // 37 N contact).
-            ShoePlace::HeldByUser if self.shoe_at_foot => {
-                self.shoe_pose = self.cfg.shoe_in_front_of(self.foot.pose());
+            GarmentPlace::HeldByUser if self.garment_at_part => {
+                self.garment_pose = self.cfg.garment_in_front_of(self.part.pose());
             }
-            ShoePlace::OnStand | ShoePlace::HeldByUser | ShoePlace::Fallen => {}
+            GarmentPlace::OnStand | GarmentPlace::HeldByUser | GarmentPlace::Fallen => {}
         }
     }
 
     fn step_slip(&mut self, dt: f64) {
-        self.slipping = self.shoe_place == ShoePlace::InGripper
+        self.slipping = self.garment_place == GarmentPlace::InGripper
             && self.contact.magnitude() > self.cfg.gripper.slip_force;
         if self.slipping {
             self.slip_acc += dt;
             if self.slip_acc >= self.cfg.gripper.slip_time {
                 self.push(EventKind::SlippedOut);
-                self.release_shoe();
+                self.release_garment();
             }
         } else {
             self.slip_acc = (self.slip_acc - dt).max(0.0);
@@ -750,22 +762,22 @@ impl World {
     /// What the robot perceives now.
     pub fn observe(&self) -> Observation {
         let holding =
-            self.gripper == GripperState::Closed && self.shoe_place == ShoePlace::InGripper;
-        let foot = self.camera.foot();
-        let shoe = self.camera.shoe();
-        let shoe_est = if holding {
-            Some(self.cfg.shoe.shoe_for_ee(&self.ee))
+            self.gripper == GripperState::Closed && self.garment_place == GarmentPlace::InGripper;
+        let part = self.camera.part();
+        let garment = self.camera.garment();
+        let garment_est = if holding {
+            Some(self.cfg.garment.garment_for_ee(&self.ee))
         } else {
-            shoe.map(|m| m.pose)
+            garment.map(|m| m.pose)
         };
-        let insertion_estimate = match (foot, shoe_est) {
-            (Some(f), Some(s)) => Some(self.cfg.shoe.insertion(&s, &f.pose).depth),
+        let insertion_estimate = match (part, garment_est) {
+            (Some(f), Some(s)) => Some(self.cfg.garment.insertion(&s, &f.pose).depth),
             _ => None,
         };
         Observation {
             t: self.t,
-            foot,
-            shoe,
+            part,
+            garment,
             ee_pose: self.ee,
             ee_vel: self.ee_vel,
             ee_omega: self.ee_omega,
@@ -818,38 +830,38 @@ impl World {
     }
 
     /// True foot pose (toe-tip frame).
-    pub fn foot_pose(&self) -> Pose {
-        *self.foot.pose()
+    pub fn part_pose(&self) -> Pose {
+        *self.part.pose()
     }
 
     /// True foot velocity, m/s.
-    pub fn foot_velocity(&self) -> Vector3<f64> {
-        self.foot.velocity()
+    pub fn part_velocity(&self) -> Vector3<f64> {
+        self.part.velocity()
     }
 
     /// What the foot is doing.
-    pub fn foot_mode(&self) -> FootMode {
-        self.foot.mode()
+    pub fn part_mode(&self) -> PartMode {
+        self.part.mode()
     }
 
     /// Whether the user is fidgeting.
-    pub fn foot_fidgeting(&self) -> bool {
-        self.foot.fidgeting()
+    pub fn part_fidgeting(&self) -> bool {
+        self.part.fidgeting()
     }
 
     /// The pose the user holds the foot at when resting.
-    pub fn foot_rest_pose(&self) -> Pose {
-        self.foot.rest_pose()
+    pub fn part_rest_pose(&self) -> Pose {
+        self.part.rest_pose()
     }
 
     /// True shoe pose.
-    pub fn shoe_pose(&self) -> Pose {
-        self.shoe_pose
+    pub fn garment_pose(&self) -> Pose {
+        self.garment_pose
     }
 
     /// Where the shoe is.
-    pub fn shoe_place(&self) -> ShoePlace {
-        self.shoe_place
+    pub fn garment_place(&self) -> GarmentPlace {
+        self.garment_place
     }
 
     /// True insertion geometry of the shoe on the foot.
@@ -930,22 +942,22 @@ impl World {
 
     /// The end-effector pose that grasps the shoe where it is now.
     pub fn grasp_pose(&self) -> Pose {
-        self.cfg.shoe.ee_for_shoe(&self.shoe_pose)
+        self.cfg.garment.ee_for_garment(&self.garment_pose)
     }
 
     /// The end-effector pose that holds the shoe at the entry pose of the foot's current pose.
     pub fn entry_ee_pose(&self) -> Pose {
         self.cfg
-            .shoe
-            .ee_for_shoe(&self.cfg.shoe.entry_shoe_pose(self.foot.pose()))
+            .garment
+            .ee_for_garment(&self.cfg.garment.entry_garment_pose(self.part.pose()))
     }
 
     /// The end-effector pose with the shoe fully fitted on the foot's current pose (depth 0.98,
     /// as the teacher demonstrates).
     pub fn fitted_ee_pose(&self) -> Pose {
         self.cfg
-            .shoe
-            .ee_for_shoe(&(self.foot.pose() * Translation3::new(0.005, 0.0, 0.0)))
+            .garment
+            .ee_for_garment(&(self.part.pose() * Translation3::new(0.005, 0.0, 0.0)))
     }
 }
 
@@ -961,7 +973,7 @@ fn push_event(events: &mut Vec<Event>, stats: &mut Stats, t: f64, kind: EventKin
             }
         }
         EventKind::FidgetStarted => stats.fidgets += 1,
-        EventKind::FootDropped => stats.drops += 1,
+        EventKind::PartDropped => stats.drops += 1,
         EventKind::Complied(_) => stats.complied += 1,
         EventKind::Refused(_) => stats.refused += 1,
         EventKind::PulledOff { .. } => stats.pull_offs += 1,

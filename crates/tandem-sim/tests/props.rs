@@ -22,16 +22,16 @@ fn any_pose() -> impl Strategy<Value = Pose> {
 
 proptest! {
     #[test]
-    fn insertion_and_force_are_finite_and_vanish_off_the_foot(shoe in any_pose(), foot in any_pose(), v in -5.0f64..5.0) {
-        let g = ShoeGeometry::default();
+    fn insertion_and_force_are_finite_and_vanish_off_the_part(garment in any_pose(), part in any_pose(), v in -5.0f64..5.0) {
+        let g = GarmentGeometry::default();
         let c = ContactModel::default();
-        let ins = g.insertion(&shoe, &foot);
+        let ins = g.insertion(&garment, &part);
         prop_assert!((0.0..=1.0).contains(&ins.depth));
         prop_assert!(ins.lateral >= 0.0 && ins.angle >= 0.0 && ins.angle <= std::f64::consts::PI + 1e-9);
         // The previous tick a little further along the foot axis: a sliding, penetrating contact.
-        let before = shoe * nalgebra::Translation3::new(v * 1e-3, 0.0, 0.0);
-        let prev = c.wrench(&g, &before, &foot, 0.0, &Contact::default(), 1e-3);
-        let w = c.wrench(&g, &shoe, &foot, 0.0, &prev, 1e-3);
+        let before = garment * nalgebra::Translation3::new(v * 1e-3, 0.0, 0.0);
+        let prev = c.wrench(&g, &before, &part, 0.0, &Contact::default(), 1e-3);
+        let w = c.wrench(&g, &garment, &part, 0.0, &prev, 1e-3);
         let f = w.magnitude();
         prop_assert!(f.is_finite() && f >= 0.0 && w.point.iter().all(|x| x.is_finite()));
         // Off the foot there is no force.
@@ -39,8 +39,8 @@ proptest! {
             prop_assert_eq!(f, 0.0);
         }
         // The grasp handle is a rigid transform: round trip.
-        let back = g.shoe_for_ee(&g.ee_for_shoe(&shoe));
-        prop_assert!((back.translation.vector - shoe.translation.vector).norm() < 1e-9);
+        let back = g.garment_for_ee(&g.ee_for_garment(&garment));
+        prop_assert!((back.translation.vector - garment.translation.vector).norm() < 1e-9);
     }
 }
 
@@ -61,12 +61,12 @@ proptest! {
             let g = if seed % 2 == 0 { GripperCommand::Close } else { GripperCommand::Open };
             for _ in 0..50 {
                 let r = w.step(&Command { arm: ArmCommand::Torques(Vector7::from(*tau)), gripper: g });
-                prop_assert!(r.ee_speed.is_finite() && r.dist_to_foot.is_finite() && r.contact_force.is_finite());
+                prop_assert!(r.ee_speed.is_finite() && r.dist_to_part.is_finite() && r.contact_force.is_finite());
             }
         }
         let o = w.observe();
         prop_assert!(o.arm.q.iter().chain(o.arm.dq.iter()).all(|x| x.is_finite()));
         prop_assert!(o.ee_pose.translation.vector.iter().all(|x| x.is_finite()));
-        prop_assert!(w.foot_pose().translation.vector.iter().all(|x| x.is_finite()));
+        prop_assert!(w.part_pose().translation.vector.iter().all(|x| x.is_finite()));
     }
 }

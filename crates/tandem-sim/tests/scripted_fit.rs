@@ -4,7 +4,7 @@ use tandem_sim::scripted::{Phase, Scripted};
 use tandem_sim::*;
 
 #[test]
-fn scripted_controller_fits_the_shoe() {
+fn scripted_controller_fits_the_garment() {
     let profile = UserProfile {
         speed: Speed::Quick,
         informative: false,
@@ -28,7 +28,7 @@ fn scripted_controller_fits_the_shoe() {
         "t = {:.2}, phase {:?}, place {:?}, fitted {}, ins {:?}, stats {:?}, max force {max_force}",
         w.time(),
         s.phase(),
-        w.shoe_place(),
+        w.garment_place(),
         w.is_fitted(),
         w.insertion(),
         w.stats()

@@ -8,7 +8,7 @@ use tandem_sim::*;
 fn teacher() -> Teacher {
     Teacher::new(
         TeacherConfig::default(),
-        ShoeGeometry::default(),
+        GarmentGeometry::default(),
         home_pose(),
     )
     .unwrap()
@@ -69,11 +69,11 @@ fn demos_are_smooth_varied_and_well_formed() {
             );
         }
         // Variety: the foot frames and the durations differ between demonstrations.
-        let foot0 = demos[0].frames[0][1].b;
+        let part0 = demos[0].frames[0][1].b;
         assert!(
             demos[1..]
                 .iter()
-                .all(|d| (d.frames[0][1].b - foot0).norm() > 1e-3)
+                .all(|d| (d.frames[0][1].b - part0).norm() > 1e-3)
         );
         let durs: Vec<f64> = demos.iter().map(|d| d.duration()).collect();
         let spread = durs.iter().cloned().fold(f64::MIN, f64::max)
@@ -85,25 +85,25 @@ fn demos_are_smooth_varied_and_well_formed() {
 #[test]
 fn demos_end_where_the_task_needs_them() {
     let t = teacher();
-    let g = ShoeGeometry::default();
+    let g = GarmentGeometry::default();
     let c = ContactModel::default();
-    for d in t.demos(Primitive::InsertFoot, 4, 5).unwrap() {
-        let foot = d.scene.foot_rest;
+    for d in t.demos(Primitive::Insert, 4, 5).unwrap() {
+        let part = d.scene.part_rest;
         let n = d.len();
-        let shoe_end = g.shoe_for_ee(&tandem_sim::geom::pose(d.pos[n - 1], d.quat[n - 1]));
-        let ins = g.insertion(&shoe_end, &foot);
+        let garment_end = g.garment_for_ee(&tandem_sim::geom::pose(d.pos[n - 1], d.quat[n - 1]));
+        let ins = g.insertion(&garment_end, &part);
         assert!(c.is_fitted(&ins), "insert demo ends fitted: {ins:?}");
         // Along the way the shoe stays aligned: no force beyond a little friction.
         for k in 0..n {
-            let s = g.shoe_for_ee(&tandem_sim::geom::pose(d.pos[k], d.quat[k]));
+            let s = g.garment_for_ee(&tandem_sim::geom::pose(d.pos[k], d.quat[k]));
             let f = c
-                .wrench(&g, &s, &foot, 0.0, &tandem_sim::Contact::default(), 1e-3)
+                .wrench(&g, &s, &part, 0.0, &tandem_sim::Contact::default(), 1e-3)
                 .magnitude();
             assert!(f < 1.0, "force {f} at step {k}");
         }
     }
-    for d in t.demos(Primitive::GraspShoe, 4, 6).unwrap() {
-        let target = g.ee_for_shoe(&d.scene.shoe_stand);
+    for d in t.demos(Primitive::Grasp, 4, 6).unwrap() {
+        let target = g.ee_for_garment(&d.scene.garment_stand);
         let end = d.pos[d.len() - 1];
         assert!((end - target.translation.vector).norm() < 0.01);
     }
@@ -174,9 +174,9 @@ fn other_arms_start_at_the_pandas_home_tcp() {
 #[test]
 fn demos_are_reproducible_from_the_seed() {
     let t = teacher();
-    let a = t.demos(Primitive::ApproachFoot, 3, 1).unwrap();
-    let b = t.demos(Primitive::ApproachFoot, 3, 1).unwrap();
-    let c = t.demos(Primitive::ApproachFoot, 3, 2).unwrap();
+    let a = t.demos(Primitive::Approach, 3, 1).unwrap();
+    let b = t.demos(Primitive::Approach, 3, 1).unwrap();
+    let c = t.demos(Primitive::Approach, 3, 2).unwrap();
     assert_eq!(a, b);
     assert_ne!(a, c);
 }

@@ -55,7 +55,7 @@ const QUIET: UserProfile = UserProfile {
 };
 
 #[test]
-fn a_fast_robot_near_the_foot_scares_more_than_a_slow_or_distant_one() {
+fn a_fast_robot_near_the_part_scares_more_than_a_slow_or_distant_one() {
     let n = 30;
     let mut scared = [0u32; 3];
     let mut peak = [0.0f64; 3];
@@ -173,7 +173,7 @@ fn a_robot_slower_than_the_user_likes_tires_them() {
 }
 
 #[test]
-fn the_foot_stays_within_its_bounds_and_finite() {
+fn the_part_stays_within_its_bounds_and_finite() {
     let cfg = WorldConfig::default();
     let params = UserParams {
         fidget_rate_base: 0.3,
@@ -183,17 +183,17 @@ fn the_foot_stays_within_its_bounds_and_finite() {
     for seed in 0..3 {
         let mut w = world(QUIET, params, Faults::default(), seed);
         let centre = w.entry_ee_pose();
-        let rest = w.foot_rest_pose().translation.vector;
-        let (lo, hi) = (cfg.foot.bounds_min, cfg.foot.bounds_max);
+        let rest = w.part_rest_pose().translation.vector;
+        let (lo, hi) = (cfg.part.bounds_min, cfg.part.bounds_max);
         oscillate(&mut w, centre, Vector3::y(), 0.04, 9.0, 40.0, |w| {
-            let p = w.foot_pose().translation.vector;
+            let p = w.part_pose().translation.vector;
             assert!(p.iter().all(|x| x.is_finite()));
             assert!(
                 (0..3).all(|i| p[i] >= lo[i] - 1e-12 && p[i] <= hi[i] + 1e-12),
                 "{p}"
             );
             assert!((p - rest).norm() < 0.45, "foot {p} far from rest {rest}");
-            assert!(w.foot_velocity().norm() < 3.0);
+            assert!(w.part_velocity().norm() < 3.0);
         });
         let s = w.stats();
         assert!(
@@ -208,14 +208,14 @@ fn perception_has_latency_noise_and_drop_outs() {
     let mut cfg = WorldConfig::default();
     cfg.perception.dropout_rate = 1.0;
     let mut w = World::new(cfg, QUIET, UserParams::calm(), Faults::default(), 3).unwrap();
-    let mut truth: Vec<Vector3<f64>> = vec![w.foot_pose().translation.vector];
+    let mut truth: Vec<Vector3<f64>> = vec![w.part_pose().translation.vector];
     let (mut none, mut n, mut se, mut ne) = (0usize, 0usize, 0.0, 0usize);
     while w.time() < 60.0 {
         w.step(&Command::hold());
-        truth.push(w.foot_pose().translation.vector);
+        truth.push(w.part_pose().translation.vector);
         let o = w.observe();
         n += 1;
-        match o.foot {
+        match o.part {
             None => none += 1,
             Some(m) => {
                 let age = o.t - m.stamp;
@@ -243,13 +243,13 @@ fn perception_has_latency_noise_and_drop_outs() {
     )
     .unwrap();
     assert!(
-        w2.observe().foot.is_none(),
+        w2.observe().part.is_none(),
         "nothing seen before the first capture arrives"
     );
 }
 
 #[test]
-fn an_injected_drop_out_burst_hides_the_foot() {
+fn an_injected_drop_out_burst_hides_the_part() {
     let faults = Faults {
         perception_dropout_burst: Some(DropoutBurst {
             start: 1.0,
@@ -264,7 +264,7 @@ fn an_injected_drop_out_burst_hides_the_foot() {
     while w.time() < 4.0 {
         w.step(&Command::hold());
         let t = w.time();
-        let seen = w.observe().foot.is_some();
+        let seen = w.observe().part.is_some();
         if (1.1..3.0).contains(&t) {
             inside += seen as u32;
         } else if t > 0.1 && !(0.99..3.1).contains(&t) {
@@ -282,7 +282,7 @@ fn run_scripted(w: &mut World, speed: f64, t_max: f64) -> Vec<Pose> {
         let c = s.command(w);
         w.step(&c);
         if w.ticks().is_multiple_of(100) {
-            feet.push(w.foot_pose());
+            feet.push(w.part_pose());
         }
     }
     feet
@@ -309,17 +309,17 @@ fn the_world_is_deterministic_for_a_seed() {
 }
 
 #[test]
-fn a_pulled_off_shoe_is_held_out_for_a_new_grasp() {
+fn a_pulled_off_garment_is_held_out_for_a_new_grasp() {
     let params = UserParams {
         pull_off_prob: 1.0,
-        pull_off_foot_away_prob: 0.0,
+        pull_off_part_away_prob: 0.0,
         ..UserParams::calm()
     };
     let mut w = world(QUIET, params, Faults::default(), 2);
     run_scripted(&mut w, 0.2, 25.0);
     assert_eq!(w.stats().fits, 1);
     assert_eq!(w.stats().pull_offs, 1);
-    assert_eq!(w.shoe_place(), ShoePlace::HeldByUser);
+    assert_eq!(w.garment_place(), GarmentPlace::HeldByUser);
     assert!(!w.is_fitted());
     // The foot stayed: the shoe is held right in front of it, near the entry pose.
     let d = (w.grasp_pose().translation.vector - w.entry_ee_pose().translation.vector).norm();
@@ -327,24 +327,24 @@ fn a_pulled_off_shoe_is_held_out_for_a_new_grasp() {
     // Held at the foot, the shoe moves with it (a tick behind): the foot drifts and trembles, the
     // shoe keeps its place in front of it (standing still, it was entered by a fidgeting foot:
     // 3 cm here).
-    let rel0 = w.foot_pose().inverse() * w.shoe_pose();
-    let foot0 = w.foot_pose().translation.vector;
+    let rel0 = w.part_pose().inverse() * w.garment_pose();
+    let part0 = w.part_pose().translation.vector;
     let (mut moved, mut off) = (0.0f64, 0.0f64);
     for _ in 0..3000 {
         w.step(&Command::hold());
-        if w.shoe_place() != ShoePlace::HeldByUser {
+        if w.garment_place() != GarmentPlace::HeldByUser {
             break;
         }
-        let rel = w.foot_pose().inverse() * w.shoe_pose();
+        let rel = w.part_pose().inverse() * w.garment_pose();
         off = off.max((rel.translation.vector - rel0.translation.vector).norm());
-        moved = moved.max((w.foot_pose().translation.vector - foot0).norm());
+        moved = moved.max((w.part_pose().translation.vector - part0).norm());
     }
     assert!(moved > 1e-3, "the foot should have moved: {moved} m");
     assert!(off < 1e-3, "the held shoe left the foot by {off} m");
 }
 
 #[test]
-fn faults_fail_grasps_stick_the_gripper_and_make_the_foot_jump() {
+fn faults_fail_grasps_stick_the_gripper_and_make_the_part_jump() {
     // Two failed grasps, then success.
     let mut w = world(
         QUIET,
@@ -382,7 +382,7 @@ fn faults_fail_grasps_stick_the_gripper_and_make_the_foot_jump() {
         QUIET,
         UserParams::calm(),
         Faults {
-            foot_jumps_during_insertion: true,
+            part_jumps_during_insertion: true,
             ..Faults::default()
         },
         4,
@@ -393,7 +393,7 @@ fn faults_fail_grasps_stick_the_gripper_and_make_the_foot_jump() {
         let c = s.command(&w);
         fmax = fmax.max(w.step(&c).contact_force);
     }
-    assert!(w.events().iter().any(|e| e.kind == EventKind::FootJumped));
+    assert!(w.events().iter().any(|e| e.kind == EventKind::PartJumped));
     assert!(fmax > 10.0, "force spike {fmax}");
 }
 
@@ -405,7 +405,7 @@ fn no_nan_under_faults_and_bad_commands() {
             duration: 3.0,
         }),
         grasp_fails: 1,
-        foot_jumps_during_insertion: true,
+        part_jumps_during_insertion: true,
         gripper_stuck: Some(12.0),
         blocked_at_depth: Some(0.5),
     };
@@ -424,12 +424,12 @@ fn no_nan_under_faults_and_bad_commands() {
             c.arm = ArmCommand::Cartesian(cc);
         }
         if k.is_multiple_of(5000) {
-            w.say(&Utterance::AskHoldStill);
-            w.say(&Utterance::AskBringFoot);
+            w.say(&Utterance::AskToHoldStill);
+            w.say(&Utterance::AskToBringBack);
         }
         let r = w.step(&c);
         assert!(
-            r.ee_speed.is_finite() && r.dist_to_foot.is_finite() && r.contact_force.is_finite()
+            r.ee_speed.is_finite() && r.dist_to_part.is_finite() && r.contact_force.is_finite()
         );
         let o = w.observe();
         assert!(o.ee_pose.translation.vector.iter().all(|x| x.is_finite()));
@@ -440,7 +440,7 @@ fn no_nan_under_faults_and_bad_commands() {
                 .chain(o.tau_measured.iter())
                 .all(|x| x.is_finite())
         );
-        if let Some(m) = o.foot {
+        if let Some(m) = o.part {
             assert!(m.pose.translation.vector.iter().all(|x| x.is_finite()));
         }
         if let Some(d) = o.insertion_estimate {
@@ -479,6 +479,6 @@ fn bad_configurations_are_rejected_with_the_field_named() {
     .to_string();
     assert!(e.contains("pull_off_delay"), "{e}");
     let mut cfg = WorldConfig::default();
-    cfg.scene.foot_rest.translation.vector.x = f64::NAN;
+    cfg.scene.part_rest.translation.vector.x = f64::NAN;
     assert!(World::new(cfg, QUIET, UserParams::default(), Faults::default(), 0).is_err());
 }

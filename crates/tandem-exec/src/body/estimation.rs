@@ -10,7 +10,7 @@ use super::*;
 /// 100 Hz, 6 at 30 Hz; at least 5): with 2 mm measurement noise a plain finite difference would be ~0.3 m/s of noise, the
 /// slope over the window ~0.01 m/s per axis.
 #[derive(Clone, Debug, Default)]
-pub(super) struct FootTrack {
+pub(super) struct PartTrack {
     pub(super) last: Option<(Pose, f64)>,
     /// Low-pass filtered pose (a first-order filter of time constant 45 ms: per 10 ms capture
     /// 0.8 old + 0.2 new, per 33 ms capture 0.48 old + 0.52 new), for the frames.
@@ -31,19 +31,19 @@ pub(super) struct FootTrack {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Cues {
     /// Seconds since the foot was last seen by perception (0 when seen now).
-    pub(super) foot_unseen_for: f64,
+    pub(super) part_unseen_for: f64,
     /// Distance of the (last seen) foot from its rest pose, metres.
-    pub(super) foot_dist_home: f64,
+    pub(super) part_dist_home: f64,
     /// Filtered foot speed, metres per second.
-    pub(super) foot_speed: f64,
+    pub(super) part_speed: f64,
     /// Whether the gripper is closed on an object (finger width says something is between them).
     pub(super) holding: bool,
     /// Distance between the gripper and the shoe's grasp pose, metres (0 while held).
-    pub(super) gripper_to_shoe: f64,
+    pub(super) gripper_to_garment: f64,
     /// Distance of the shoe from the foot's entry pose (in front of the toes, aligned), metres.
-    pub(super) shoe_to_entry: f64,
+    pub(super) garment_to_entry: f64,
     /// Fraction of the foot inside the shoe, 0 (off) to 1 (fully on).
-    pub(super) fit_depth: f64,
+    pub(super) insertion_depth: f64,
     /// Whether the gripper is open.
     pub(super) gripper_open: bool,
     /// The end effector's pose (forward kinematics of the joint states).
@@ -68,25 +68,25 @@ pub(super) fn capture_weight(period: f64) -> f64 {
     }
 }
 
-impl FootTrack {
+impl PartTrack {
     /// A track for a camera of capture period `period` seconds, the velocity fitted over
     /// `window` seconds (the package's speed signal's; its sample count is set by the period).
-    pub(super) fn new(period: f64, window: f64) -> FootTrack {
+    pub(super) fn new(period: f64, window: f64) -> PartTrack {
         let n = (window / period).round();
-        FootTrack {
+        PartTrack {
             window_len: if n.is_finite() {
                 (n as usize).max(5)
             } else {
                 5
             },
             alpha: capture_weight(period),
-            ..FootTrack::default()
+            ..PartTrack::default()
         }
     }
 
     /// Updates from an observation; returns seconds unseen.
     pub(super) fn update(&mut self, obs: &Observation) -> f64 {
-        match obs.foot {
+        match obs.part {
             Some(m) => {
                 self.unseen_since = None;
                 let new = self.last.is_none_or(|(_, st)| m.stamp > st + 1e-9);
@@ -157,22 +157,23 @@ impl FootTrack {
 impl RobotBody<'_> {
     /// The shoe pose as the robot believes it: the held shoe from the gripper pose, else the
     /// camera's last measurement.
-    pub(super) fn shoe_estimate(&mut self, obs: &Observation) -> Option<Pose> {
-        let g = &self.info.shoe;
+    pub(super) fn garment_estimate(&mut self, obs: &Observation) -> Option<Pose> {
+        let g = &self.info.garment;
         if obs.holding {
-            self.last_shoe = Some(g.shoe_for_ee(&obs.ee_pose));
-            self.shoe_stamp = None;
-        } else if let Some(m) = obs.shoe
-            && self.shoe_stamp.is_none_or(|s| m.stamp > s + 1e-9)
+            self.last_garment = Some(g.garment_for_ee(&obs.ee_pose));
+            self.last_held = self.last_garment;
+            self.garment_stamp = None;
+        } else if let Some(m) = obs.garment
+            && self.garment_stamp.is_none_or(|s| m.stamp > s + 1e-9)
         {
             // Low-pass filter over new camera captures (the foot's: `capture_weight`), restarted
             // when the shoe jumped (picked up, pulled off: more than 3 cm).
             let prev = self
-                .last_shoe
+                .last_garment
                 .filter(|p| (p.translation.vector - m.pose.translation.vector).norm() < 0.03);
-            self.last_shoe = Some(match (prev, self.shoe_stamp) {
+            self.last_garment = Some(match (prev, self.garment_stamp) {
                 (Some(f), Some(_)) => {
-                    let a = self.foot.alpha;
+                    let a = self.part.alpha;
                     tandem_sim::geom::pose(
                         f.translation.vector * (1.0 - a) + m.pose.translation.vector * a,
                         f.rotation.slerp(&m.pose.rotation, a),
@@ -180,30 +181,30 @@ impl RobotBody<'_> {
                 }
                 _ => m.pose,
             });
-            self.shoe_stamp = Some(m.stamp);
+            self.garment_stamp = Some(m.stamp);
         }
-        self.last_shoe
+        self.last_garment
     }
 
     /// Distance from the gripper (and the held shoe) to the perceived foot, metres.
     pub(super) fn perceived_dist(&self, obs: &Observation) -> f64 {
-        let Some(fp) = self.foot.pose() else {
+        let Some(fp) = self.part.pose() else {
             return f64::INFINITY;
         };
-        dist_to_foot(&self.info.shoe, &fp, &obs.ee_pose, obs.holding)
+        dist_to_part(&self.info.garment, &fp, &obs.ee_pose, obs.holding)
     }
 
     pub(super) fn cues(&mut self, obs: &Observation, unseen: f64) -> Cues {
-        let g = self.info.shoe;
-        let shoe = self.shoe_estimate(obs);
-        let foot = self.foot.pose();
-        let foot_dist_home = match (foot, self.foot.home) {
+        let g = self.info.garment;
+        let garment = self.garment_estimate(obs);
+        let part = self.part.pose();
+        let part_dist_home = match (part, self.part.home) {
             (Some(f), Some(h)) => (f.translation.vector - h.translation.vector).norm(),
             _ => f64::INFINITY,
         };
-        let shoe_to_entry = match (shoe, foot) {
+        let garment_to_entry = match (garment, part) {
             (Some(s), Some(f)) => {
-                let e = g.entry_shoe_pose(&f);
+                let e = g.entry_garment_pose(&f);
                 let d = (s.translation.vector - e.translation.vector).norm();
                 // An orientation error counts like a position error (the package's
                 // angle_weight, 8 cm per radian for the shoe).
@@ -219,7 +220,7 @@ impl RobotBody<'_> {
         };
         // Insertion depth from the perceived foot and the believed shoe pose; a shoe that is not
         // around the foot (laterally off, misaligned, or beyond the toes) counts as depth 0.
-        if let (Some(s), Some(f)) = (shoe, foot) {
+        if let (Some(s), Some(f)) = (garment, part) {
             let ins = g.insertion(&s, &f);
             self.last_depth = if ins.lateral < 0.02 && ins.angle < 0.3 && ins.axial > -0.05 {
                 ins.depth
@@ -227,28 +228,28 @@ impl RobotBody<'_> {
                 0.0
             };
         }
-        let gripper_to_shoe = if obs.holding {
+        let gripper_to_garment = if obs.holding {
             0.0
         } else {
-            match shoe {
-                Some(s) => {
-                    (g.ee_for_shoe(&s).translation.vector - obs.ee_pose.translation.vector).norm()
-                }
+            match garment {
+                Some(s) => (g.ee_for_garment(&s).translation.vector
+                    - obs.ee_pose.translation.vector)
+                    .norm(),
                 None => f64::INFINITY,
             }
         };
         Cues {
-            foot_unseen_for: unseen,
-            foot_dist_home,
-            foot_speed: self.foot.speed,
+            part_unseen_for: unseen,
+            part_dist_home,
+            part_speed: self.part.speed,
             holding: obs.holding,
-            gripper_to_shoe,
-            shoe_to_entry,
-            fit_depth: self.last_depth,
+            gripper_to_garment,
+            garment_to_entry,
+            insertion_depth: self.last_depth,
             gripper_open: matches!(obs.gripper, GripperState::Open | GripperState::Opening),
             ee: obs.ee_pose,
-            part: foot,
-            object: shoe,
+            part: part,
+            object: garment,
             force: self.low.contact(),
         }
     }
@@ -262,7 +263,7 @@ mod tests {
     fn the_filters_are_set_by_time_not_by_samples() {
         // The simulation's 100 Hz camera keeps its weights exactly.
         assert_eq!(capture_weight(0.01), 0.2);
-        assert_eq!(FootTrack::new(0.01, 0.2).window_len, 20);
+        assert_eq!(PartTrack::new(0.01, 0.2).window_len, 20);
         // Two 10 ms captures forget as much as one 20 ms capture: the same time constant.
         let keep10 = 1.0 - capture_weight(0.01);
         let keep20 = 1.0 - capture_weight(0.02);
@@ -273,9 +274,9 @@ mod tests {
             (a30 - (1.0 - 0.8f64.powf(10.0 / 3.0))).abs() < 1e-6,
             "{a30}"
         );
-        assert_eq!(FootTrack::new(1.0 / 30.0, 0.2).window_len, 6);
+        assert_eq!(PartTrack::new(1.0 / 30.0, 0.2).window_len, 6);
         // A slow camera still fits a line through 5 samples; nonsense periods fall back.
-        assert_eq!(FootTrack::new(0.5, 0.2).window_len, 5);
+        assert_eq!(PartTrack::new(0.5, 0.2).window_len, 5);
         assert_eq!(capture_weight(f64::NAN), 0.2);
     }
 }

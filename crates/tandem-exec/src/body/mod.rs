@@ -51,7 +51,7 @@ mod estimation;
 mod primitive;
 mod safety;
 
-use estimation::{Cues, FootTrack};
+use estimation::{Cues, PartTrack};
 pub use primitive::QUALITY_STRIDE;
 pub use safety::*;
 
@@ -75,8 +75,10 @@ pub struct RobotBody<'a> {
     entry_angle_weight: f64,
     /// The package's frames and what provides them.
     frames: Vec<(String, crate::task::FrameSource)>,
-    foot: FootTrack,
-    last_shoe: Option<Pose>,
+    part: PartTrack,
+    last_garment: Option<Pose>,
+    /// The garment's pose the last time the gripper held it (from the gripper).
+    last_held: Option<Pose>,
     last_depth: f64,
     tracker: Tracker,
     limiter: SpeedLimiter,
@@ -90,7 +92,7 @@ pub struct RobotBody<'a> {
     braking: bool,
     /// When the brake last engaged (s).
     brake_engaged_at: f64,
-    shoe_stamp: Option<f64>,
+    garment_stamp: Option<f64>,
     backing_off: bool,
     /// Measured contact force of the previous tick, N, and its low-passed rate of change, N/s.
     last_force: f64,
@@ -120,7 +122,7 @@ impl<'a> RobotBody<'a> {
         task: &TaskPackage,
     ) -> Result<Self, BodyError> {
         RobotBody::with_robot(
-            Box::new(SimRobot::new(world, task.monitors)),
+            Box::new(SimRobot::for_task(world, task)),
             lib,
             speaker,
             trace,
@@ -176,8 +178,9 @@ impl<'a> RobotBody<'a> {
                     _ => None,
                 })
                 .unwrap_or(0.0),
-            foot: FootTrack::new(camera_period, task.speed_window().unwrap_or(0.2)),
-            last_shoe: None,
+            part: PartTrack::new(camera_period, task.speed_window().unwrap_or(0.2)),
+            last_garment: None,
+            last_held: None,
             last_depth: 0.0,
             tracker,
             limiter,
@@ -190,7 +193,7 @@ impl<'a> RobotBody<'a> {
             brakes: 0,
             braking: false,
             brake_engaged_at: 0.0,
-            shoe_stamp: None,
+            garment_stamp: None,
             backing_off: false,
             last_force: 0.0,
             force_rate: 0.0,
@@ -237,7 +240,7 @@ impl<'a> RobotBody<'a> {
                     value: self.low.contact(),
                     bound: f_release,
                     detail: format!(
-                        "contact force {:.1} N (> {f_release:.1} N) on the held shoe: released",
+                        "contact force {:.1} N (> {f_release:.1} N) on the held garment: released",
                         self.low.contact()
                     ),
                     action: "release".into(),
@@ -308,7 +311,7 @@ impl<'a> RobotBody<'a> {
         // The evaluator's side (simulation only): ground-truth safety and the world's events.
         let truth = self.robot.truth().map(|t| {
             t.log_tick(log);
-            (t.foot_pose(), t.safety_record())
+            (t.part_pose(), t.safety_record())
         });
         let obs = o;
         let hsmm_state = prim.and_then(|_| self.lib_state());
@@ -316,9 +319,9 @@ impl<'a> RobotBody<'a> {
             self.next_sample = obs.t + Trace::PERIOD;
             // Without an evaluator (a real robot) the trace shows what was perceived.
             let (fp, ee_speed, dist) = match truth {
-                Some((fp, rec)) => (fp, rec.ee_speed, rec.dist_to_foot),
+                Some((fp, rec)) => (fp, rec.ee_speed, rec.dist_to_part),
                 None => (
-                    self.foot.pose().unwrap_or(self.info.foot_rest),
+                    self.part.pose().unwrap_or(self.info.part_rest),
                     obs.ee_vel.norm(),
                     self.perceived_dist(&obs),
                 ),
@@ -336,9 +339,9 @@ impl<'a> RobotBody<'a> {
             tr.samples.push(TraceSample {
                 t: obs.t,
                 ee: obs.ee_pose.translation.vector.into(),
-                ee_in_foot: rel.coords.into(),
-                foot: fp.translation.vector.into(),
-                foot_seen: obs.foot.is_some(),
+                ee_in_part: rel.coords.into(),
+                part: fp.translation.vector.into(),
+                part_seen: obs.part.is_some(),
                 primitive: prim.map(|p| p.0),
                 hsmm_state,
                 ee_speed,
@@ -388,29 +391,29 @@ impl<'a> RobotBody<'a> {
         self.backing_off = true;
         let o = self.robot.observe();
         let dir = self
-            .foot
+            .part
             .pose()
             .map(|f| f.rotation * Vector3::x())
             .unwrap_or_else(Vector3::x);
-        let g = self.info.shoe;
+        let g = self.info.garment;
         let rel0 = self
-            .foot
+            .part
             .pose()
-            .map(|f| g.insertion(&g.shoe_for_ee(&o.ee_pose), &f).axial);
+            .map(|f| g.insertion(&g.garment_for_ee(&o.ee_pose), &f).axial);
         let (t0, mut low_since) = (o.t, None::<f64>);
         let (c, reach) = (self.low.robot().shoulder(), self.low.robot().reach());
         let f_low = 0.2 * self.monitors.cfg.force_bound;
         loop {
             let o = self.robot.observe();
-            self.foot.update(&o);
+            self.part.update(&o);
             // Slide out along the foot, move with it, and give way to the push (admittance).
             let mut v_des =
-                self.foot.vel + dir * YIELD_SPEED + self.low.contact_force() * YIELD_ADMITTANCE;
+                self.part.vel + dir * YIELD_SPEED + self.low.contact_force() * YIELD_ADMITTANCE;
             // Never towards the foot: drop a component along the direction to it.
             if let Some(u) = self
-                .foot
+                .part
                 .pose()
-                .and_then(|fp| towards_foot(&fp, g.length, &o.ee_pose.translation.vector))
+                .and_then(|fp| towards_part(&fp, g.length, &o.ee_pose.translation.vector))
             {
                 let towards = v_des.dot(&u);
                 if towards > 0.0 {
@@ -445,8 +448,8 @@ impl<'a> RobotBody<'a> {
             if self.halted.is_some() {
                 break;
             }
-            let out = match (rel0, self.foot.pose()) {
-                (Some(r0), Some(f)) => g.insertion(&g.shoe_for_ee(&o.ee_pose), &f).axial - r0,
+            let out = match (rel0, self.part.pose()) {
+                (Some(r0), Some(f)) => g.insertion(&g.garment_for_ee(&o.ee_pose), &f).axial - r0,
                 _ => (o.t - t0) * YIELD_SPEED,
             };
             if self.low.contact() < f_low {
@@ -476,12 +479,12 @@ impl<'a> RobotBody<'a> {
     /// few demonstrations at the stand extrapolates imperfectly to a shoe held elsewhere.
     fn align_for_grasp(&mut self, log: &mut EpisodeLog) {
         let obs = self.robot.observe();
-        let Some(shoe) = self.shoe_estimate(&obs) else {
+        let Some(garment) = self.garment_estimate(&obs) else {
             return;
         };
-        let g = self.info.shoe;
+        let g = self.info.garment;
         let reach = self.low.robot().grasp_reach();
-        self.align_to(&g.ee_for_shoe(&shoe), reach, log);
+        self.align_to(&g.ee_for_garment(&garment), reach, log);
     }
 
     /// Fine alignment at the end of the approach, for the same reason as
@@ -490,15 +493,15 @@ impl<'a> RobotBody<'a> {
     /// backed out to the entry (the contact limiting keeps it from pressing on the way).
     fn align_for_insertion(&mut self, log: &mut EpisodeLog) {
         let obs = self.robot.observe();
-        let Some(foot) = self.foot.filtered() else {
+        let Some(part) = self.part.filtered() else {
             return;
         };
         if !obs.holding {
             return;
         }
-        let g = self.info.shoe;
+        let g = self.info.garment;
         let reach = self.low.robot().reach();
-        self.align_to(&g.ee_for_shoe(&g.entry_shoe_pose(&foot)), reach, log);
+        self.align_to(&g.ee_for_garment(&g.entry_garment_pose(&part)), reach, log);
     }
 
     /// The servo of the fine alignments: LQT on the single end-effector target `goal`, at most
@@ -526,7 +529,7 @@ impl<'a> RobotBody<'a> {
             if self.halted.is_some() {
                 break;
             }
-            self.foot.update(&o);
+            self.part.update(&o);
             let err = (o.ee_pose.translation.vector - target.translation.vector).norm();
             if (err < 0.004 && o.ee_vel.norm() < 0.02) || o.t > t_end {
                 break;
@@ -576,7 +579,7 @@ impl<'a> RobotBody<'a> {
                 return;
             }
             let obs = self.tracked_tick(gripper, log, None);
-            self.foot.update(&obs);
+            self.part.update(&obs);
             // A held shoe pressed by the foot (the user moving it into the shoe while the arm
             // holds) makes the arm yield, as during a motion.
             if self.yield_if_pressed(&obs, log, "hold", "holding") {
@@ -660,14 +663,14 @@ impl RobotBody<'_> {
         self.signals
             .iter()
             .map(|s| match s {
-                Signal::Unseen { .. } => c.foot_unseen_for,
-                Signal::FromRest { .. } => c.foot_dist_home,
-                Signal::Speed { .. } => c.foot_speed,
+                Signal::Unseen { .. } => c.part_unseen_for,
+                Signal::FromRest { .. } => c.part_dist_home,
+                Signal::Speed { .. } => c.part_speed,
                 Signal::Gripper(crate::task::GripperSignal::Holding) => b(c.holding),
                 Signal::Gripper(crate::task::GripperSignal::Open) => b(c.gripper_open),
-                Signal::GraspDistance { .. } => c.gripper_to_shoe,
-                Signal::EntryDistance { .. } => c.shoe_to_entry,
-                Signal::Insertion { .. } => c.fit_depth,
+                Signal::GraspDistance { .. } => c.gripper_to_garment,
+                Signal::EntryDistance { .. } => c.garment_to_entry,
+                Signal::Insertion { .. } => c.insertion_depth,
                 Signal::Distance { a, b } => match (self.frame_pose(a, c), self.frame_pose(b, c)) {
                     (Some(p), Some(q)) => (p.translation.vector - q.translation.vector).norm(),
                     _ => f64::INFINITY,
@@ -711,7 +714,7 @@ impl Body for RobotBody<'_> {
 
     fn observe(&mut self) -> Predicates {
         let obs = self.robot.observe();
-        let unseen = self.foot.update(&obs);
+        let unseen = self.part.update(&obs);
         let c = self.cues(&obs, unseen);
         let v = self.signal_values(&c);
         self.abstractor.update(&v, obs.t)
@@ -776,7 +779,7 @@ impl Body for RobotBody<'_> {
         let mut k = 0u64;
         while self.robot.time() < t_end && self.halted.is_none() {
             let obs = self.tracked_tick(GripperCommand::Keep, log, None);
-            let unseen = self.foot.update(&obs);
+            let unseen = self.part.update(&obs);
             k += 1;
             // The force monitor also watches while the arm waits holding the shoe at the foot
             // (a fidgeting foot pushes into the held shoe): yield by sliding the shoe back out.
@@ -804,8 +807,8 @@ impl Body for RobotBody<'_> {
 
     fn utter(&mut self, request: Option<Request>, text: &str) -> bool {
         let u = match request {
-            Some(Request::BringBack) => Utterance::AskBringFoot,
-            Some(Request::HoldStill) => Utterance::AskHoldStill,
+            Some(Request::BringBack) => Utterance::AskToBringBack,
+            Some(Request::HoldStill) => Utterance::AskToHoldStill,
             None => Utterance::Inform {
                 text: text.to_string(),
             },

@@ -8,6 +8,10 @@ use super::*;
 /// durations support a quarter as long: 1.9 % of an episode's time instead of 6.3 %, by perf).
 pub const QUALITY_STRIDE: usize = 4;
 
+/// A garment perceived farther than this (metres) from where the gripper last held it has moved
+/// since the release (fallen, taken): the release and the retreat are then seen from where it was.
+pub const RELEASE_FRAME_JUMP: f64 = 0.05;
+
 /// One sample `[x; v; q]` of the end effector from the encoders (the demonstrations' features),
 /// the quaternion on the hemisphere of `hint` (the target orientation) when one is given.
 fn path_sample(obs: &Observation, hint: Option<nalgebra::UnitQuaternion<f64>>) -> Vec<f64> {
@@ -22,12 +26,14 @@ fn path_sample(obs: &Observation, hint: Option<nalgebra::UnitQuaternion<f64>>) -
 impl RobotBody<'_> {
     /// The task frames now: robot base, perceived foot (or its last pose), the shoe where it is.
     pub(super) fn frames(&mut self, obs: &Observation) -> [FramePose; 3] {
-        let foot = self.foot.filtered().unwrap_or(self.info.foot_rest);
-        let shoe = self.shoe_estimate(obs).unwrap_or(self.info.shoe_stand);
+        let part = self.part.filtered().unwrap_or(self.info.part_rest);
+        let garment = self
+            .garment_estimate(obs)
+            .unwrap_or(self.info.garment_stand);
         [
             FramePose::from_pose(&Pose::identity()),
-            FramePose::from_pose(&foot),
-            FramePose::from_pose(&shoe),
+            FramePose::from_pose(&part),
+            FramePose::from_pose(&garment),
         ]
     }
 
@@ -42,38 +48,47 @@ impl RobotBody<'_> {
         let dt = self.info.dt;
         let factor = speed.duration_factor();
         let r = self.low.robot();
-        let (shoulder, reach) = if prim == Primitive::GraspShoe {
+        let (shoulder, reach) = if prim == Primitive::Grasp {
             (r.shoulder(), r.grasp_reach())
         } else {
             (r.shoulder(), r.reach())
         };
         let obs = self.robot.observe();
         let mut frames = self.frames(&obs);
+        if matches!(prim, Primitive::Release | Primitive::Retreat)
+            && let Some(held) = self.last_held
+            && (held.translation.vector - frames[2].b).norm() > RELEASE_FRAME_JUMP
+        {
+            // The release and the retreat are demonstrated from the garment where the gripper
+            // let go of it: a garment that fell or was taken since is not where they leave from
+            // (seen from the fallen garment, the reproduction would head for it).
+            frames[2] = FramePose::from_pose(&held);
+        }
         let mut targets = self
             .lib
             .targets_at(prim, &frames, factor)
-            .map_err(|e| format!("reproducing {}: {e}", prim.name()))?;
+            .map_err(|e| format!("reproducing {}: {e}", self.lib.name(prim)))?;
         clamp_around(&mut targets, &shoulder, reach);
         let mut current = targets.clone();
         let mut lambda_q = frames[1].q;
         let seq = self
             .lib
             .sequence(prim, factor)
-            .map_err(|e| format!("state sequence of {}: {e}", prim.name()))?;
+            .map_err(|e| format!("state sequence of {}: {e}", self.lib.name(prim)))?;
         self.current_seq = seq.clone();
         self.tracker
             .set_plan(&targets, &seq)
-            .map_err(|e| format!("tracker rejected the plan of {}: {e}", prim.name()))?;
+            .map_err(|e| format!("tracker rejected the plan of {}: {e}", self.lib.name(prim)))?;
         if let Some(tap) = &mut self.tap {
-            tap.primitive(obs.t, prim.name(), &targets, &seq);
+            tap.primitive(obs.t, self.lib.name(prim), &targets, &seq);
         }
         self.limiter.reset();
         let plan_time = seq.len() as f64 * self.lib.dt();
         let t0 = self.robot.time();
         let t_end = t0 + plan_time + 2.0;
         let goal = seq.last().and_then(|&k| targets.get(k)).map(|t| t.position);
-        let expect_holding = matches!(prim, Primitive::ApproachFoot | Primitive::InsertFoot);
-        let foot_relevant = matches!(prim, Primitive::ApproachFoot | Primitive::InsertFoot);
+        let expect_holding = matches!(prim, Primitive::Approach | Primitive::Insert);
+        let part_relevant = matches!(prim, Primitive::Approach | Primitive::Insert);
         let mut k: u64 = 0;
         let mut obs = obs;
         // The tracked path every QUALITY_STRIDE demonstration steps, for the motion-quality record.
@@ -87,7 +102,7 @@ impl RobotBody<'_> {
                     .map(|t| t.orientation);
                 path.push(path_sample(&obs, hint));
             }
-            let unseen = self.foot.update(&obs);
+            let unseen = self.part.update(&obs);
             if k.is_multiple_of(REFRAME_TICKS) && k > 0 {
                 let fresh = self.frames(&obs);
                 // The foot frame (index 1) is the one that moves; the shoe frame is a start frame.
@@ -110,7 +125,7 @@ impl RobotBody<'_> {
                         }
                         if self.tracker.update_targets(&t).is_ok() {
                             if let Some(tap) = &mut self.tap {
-                                tap.primitive(obs.t, prim.name(), &t, &seq);
+                                tap.primitive(obs.t, self.lib.name(prim), &t, &seq);
                             }
                             current = t;
                         }
@@ -119,10 +134,10 @@ impl RobotBody<'_> {
             }
             let (cmd, dist) = self.tracked_command(&obs);
             let mi = MonitorInput {
-                foot_unseen_for: unseen,
-                foot_speed: self.foot.speed,
+                part_unseen_for: unseen,
+                part_speed: self.part.speed,
                 expect_holding,
-                gripper_to_shoe: if obs.holding && !obs.slipping {
+                gripper_to_garment: if obs.holding && !obs.slipping {
                     0.0
                 } else if obs.holding {
                     1.0
@@ -130,14 +145,14 @@ impl RobotBody<'_> {
                     f64::INFINITY
                 },
                 ee_speed: obs.ee_vel.norm(),
-                dist_to_foot: dist,
+                dist_to_part: dist,
                 force: self.low.contact(),
-                foot_relevant,
+                part_relevant,
             };
             // During the insertion a fast-rising force (the foot moving into the shoe) trips the
             // force monitor at half the bound already: the moving arm needs longer to yield.
             let c = &self.monitors.cfg;
-            let early = (prim == Primitive::InsertFoot
+            let early = (prim == Primitive::Insert
                 && obs.holding
                 && self.low.contact() > 0.5 * c.force_bound
                 && self.force_rate > 2.0 * YIELD_FORCE_RATE)
@@ -158,8 +173,10 @@ impl RobotBody<'_> {
                     },
                 );
                 use crate::monitor::MonitorKind;
-                if matches!(trip.kind, MonitorKind::SafetyForce | MonitorKind::ShoeSlip)
-                    && obs.holding
+                if matches!(
+                    trip.kind,
+                    MonitorKind::SafetyForce | MonitorKind::GarmentSlip
+                ) && obs.holding
                 {
                     // Yield: slide the shoe 6 cm back out along the foot axis, then hold.
                     self.back_off(0.06, log);
@@ -213,7 +230,7 @@ impl RobotBody<'_> {
                     Record::MotionQuality {
                         action: format!("{action} {}", speed.name()),
                         speed: speed.name().to_string(),
-                        primitive: prim.name().to_string(),
+                        primitive: self.lib.name(prim).to_string(),
                         steps: path.len(),
                         loglik_per_step: per_step,
                     },

@@ -45,9 +45,9 @@ pub fn clamp_around(targets: &mut [PoseTarget], c: &Vector3<f64>, reach: f64) {
 
 /// Unit vector from `p` to its closest point on the foot segment (toe to heel, `length` metres
 /// along the foot's -x axis from the toe tip); `None` closer than 5 mm.
-pub(super) fn towards_foot(foot: &Pose, length: f64, p: &Vector3<f64>) -> Option<Vector3<f64>> {
-    let toe = foot.translation.vector;
-    let heel = toe - foot.rotation * Vector3::x() * length;
+pub(super) fn towards_part(part: &Pose, length: f64, p: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let toe = part.translation.vector;
+    let heel = toe - part.rotation * Vector3::x() * length;
     let axis = toe - heel;
     let s = ((p - heel).dot(&axis) / axis.norm_squared()).clamp(0.0, 1.0);
     let r = heel + axis * s - p;
@@ -59,14 +59,23 @@ pub(super) fn towards_foot(foot: &Pose, length: f64, p: &Vector3<f64>) -> Option
 /// opening) to the foot's toe-to-heel segment of the foot pose `foot`, metres: the distance the
 /// speed bound near the foot is measured with (the body's brake and monitors, and the boundary's
 /// speed guard, `tandem_ros::exec_node`).
-pub fn dist_to_foot(shoe: &tandem_sim::ShoeGeometry, foot: &Pose, ee: &Pose, holding: bool) -> f64 {
-    let toe = foot.translation.vector;
-    let heel = toe - foot.rotation * Vector3::x() * shoe.length;
+pub fn dist_to_part(
+    garment: &tandem_sim::GarmentGeometry,
+    part: &Pose,
+    ee: &Pose,
+    holding: bool,
+) -> f64 {
+    let toe = part.translation.vector;
+    let heel = toe - part.rotation * Vector3::x() * garment.length;
     let mut d = point_segment_distance(&ee.translation.vector, &toe, &heel);
     if holding {
-        let s = shoe.shoe_for_ee(ee);
+        let s = garment.garment_for_ee(ee);
         d = d
-            .min(point_segment_distance(&shoe.heel_opening(&s), &toe, &heel))
+            .min(point_segment_distance(
+                &garment.heel_opening(&s),
+                &toe,
+                &heel,
+            ))
             .min(point_segment_distance(&s.translation.vector, &toe, &heel));
     }
     d

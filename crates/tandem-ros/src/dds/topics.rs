@@ -17,10 +17,10 @@ pub struct RobotTopics {
     pub wrench: RosPublisher<WrenchStamped>,
     /// `sensor_msgs/JointState` on `topics.gripper_state`.
     pub gripper_state: RosPublisher<JointState>,
-    /// `geometry_msgs/PoseStamped` on `topics.foot_pose`: the perceived foot.
-    pub foot_pose: RosPublisher<PoseStamped>,
-    /// `geometry_msgs/PoseStamped` on `topics.shoe_pose`: the perceived shoe.
-    pub shoe_pose: RosPublisher<PoseStamped>,
+    /// `geometry_msgs/PoseStamped` on `topics.part_pose`: the perceived foot.
+    pub part_pose: RosPublisher<PoseStamped>,
+    /// `geometry_msgs/PoseStamped` on `topics.garment_pose`: the perceived shoe.
+    pub garment_pose: RosPublisher<PoseStamped>,
     /// `tf2_msgs/TFMessage` on `topics.tf`: the arm's links, the foot and the shoe.
     pub tf: RosPublisher<TFMessage>,
     /// `std_msgs/String` on `topics.heard`: what the speech recogniser heard the user say.
@@ -44,8 +44,8 @@ impl RobotTopics {
             joint_states: node.publisher(&t.joint_states, Qos::SensorData)?,
             wrench: node.publisher(&t.wrench, Qos::SensorData)?,
             gripper_state: node.publisher(&t.gripper_state, Qos::SensorData)?,
-            foot_pose: node.publisher(&t.foot_pose, Qos::SensorData)?,
-            shoe_pose: node.publisher(&t.shoe_pose, Qos::SensorData)?,
+            part_pose: node.publisher(&t.part_pose, Qos::SensorData)?,
+            garment_pose: node.publisher(&t.garment_pose, Qos::SensorData)?,
             tf: node.publisher(&t.tf, Qos::Reliable)?,
             heard: node.publisher(&t.heard, Qos::Reliable)?,
             torque_command: node.subscription(&t.torque_command, Qos::Reliable)?,
@@ -65,10 +65,10 @@ pub struct ExecTopics {
     pub wrench: RosSubscription<WrenchStamped>,
     /// `sensor_msgs/JointState` from `topics.gripper_state`.
     pub gripper_state: RosSubscription<JointState>,
-    /// `geometry_msgs/PoseStamped` from `topics.foot_pose`.
-    pub foot_pose: RosSubscription<PoseStamped>,
-    /// `geometry_msgs/PoseStamped` from `topics.shoe_pose`.
-    pub shoe_pose: RosSubscription<PoseStamped>,
+    /// `geometry_msgs/PoseStamped` from `topics.part_pose`.
+    pub part_pose: RosSubscription<PoseStamped>,
+    /// `geometry_msgs/PoseStamped` from `topics.garment_pose`.
+    pub garment_pose: RosSubscription<PoseStamped>,
     /// `std_msgs/String` from `topics.heard`.
     pub heard: RosSubscription<StringMsg>,
     /// `std_msgs/Float64MultiArray` to `topics.torque_command`.
@@ -93,8 +93,8 @@ impl ExecTopics {
             joint_states: node.subscription(&t.joint_states, Qos::SensorData)?,
             wrench: node.subscription(&t.wrench, Qos::SensorData)?,
             gripper_state: node.subscription(&t.gripper_state, Qos::SensorData)?,
-            foot_pose: node.subscription(&t.foot_pose, Qos::SensorData)?,
-            shoe_pose: node.subscription(&t.shoe_pose, Qos::SensorData)?,
+            part_pose: node.subscription(&t.part_pose, Qos::SensorData)?,
+            garment_pose: node.subscription(&t.garment_pose, Qos::SensorData)?,
             heard: node.subscription(&t.heard, Qos::Reliable)?,
             torque_command: node.publisher(&t.torque_command, Qos::Reliable)?,
             gripper_command: node.publisher(&t.gripper_command, Qos::Reliable)?,

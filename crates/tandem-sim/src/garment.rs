@@ -29,23 +29,29 @@
 //! as `J^T f` at the heel opening) and, opposite, on the foot, which yields with the leg's
 //! stiffness ([`crate::foot`]). There is no saturation: a misaligned push can exceed any bound.
 
-use crate::error::{SimError, check_pos};
+use crate::error::{SimError, check_pos, check_range};
 use crate::geom::{Pose, angle_between, pose};
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Shoe geometry and the grasp handle.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ShoeGeometry {
+#[serde(default, deny_unknown_fields)]
+pub struct GarmentGeometry {
     /// Inner length of the shoe (and of the foot), metres.
     pub length: f64,
     /// The end-effector pose in the shoe frame when the gripper holds the shoe by its heel loop.
     pub handle: Pose,
     /// Axial clearance between the heel opening and the toes at the entry pose, metres.
     pub entry_clearance: f64,
+    /// The garment's centre of mass in its own frame, metres (its payload on the gripper).
+    pub com: Vector3<f64>,
+    /// The direction, in the body part's frame, the open gripper leaves the fitted garment by
+    /// (the teacher's release): up off a shoe's heel loop (z), up off a hat's knob (x).
+    pub release_dir: Vector3<f64>,
 }
 
-impl Default for ShoeGeometry {
+impl Default for GarmentGeometry {
     /// A 25 cm shoe held by a loop on the heel counter, 21 cm behind the toe end and 10 cm above the
     /// sole; the handle's orientation is chosen so that a shoe facing the robot (shoe x = -world x,
     /// yaw pi) is held with the end-effector orientation of the Panda's ready pose (gripper pointing
@@ -54,69 +60,84 @@ impl Default for ShoeGeometry {
         let length = 0.25;
         let home = crate::world::home_pose().rotation;
         let facing = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
-        ShoeGeometry {
+        GarmentGeometry {
             length,
             handle: pose(
                 Vector3::new(-0.85 * length, 0.0, 0.10),
                 facing.inverse() * home,
             ),
             entry_clearance: 0.02,
+            com: Vector3::new(-0.12, 0.0, 0.04),
+            release_dir: Vector3::z(),
         }
     }
 }
 
-impl ShoeGeometry {
+impl GarmentGeometry {
     /// The shoe's nominal centre of mass in the tool frame, metres: 12 cm from the toe end
     /// towards the heel, 4 cm above the sole, seen from the handle.
     pub fn com_in_tool(&self) -> Vector3<f64> {
-        let com_shoe = nalgebra::Point3::new(-0.12, 0.0, 0.04);
-        self.handle.inverse_transform_point(&com_shoe).coords
+        self.handle
+            .inverse_transform_point(&nalgebra::Point3::from(self.com))
+            .coords
     }
 
     /// Validates the geometry.
     pub fn validate(&self) -> Result<(), SimError> {
-        check_pos("shoe.length", self.length)?;
-        check_pos("shoe.entry_clearance", self.entry_clearance)?;
+        check_pos("garment.length", self.length)?;
+        check_pos("garment.entry_clearance", self.entry_clearance)?;
         if !crate::geom::pose_is_finite(&self.handle) {
             return Err(SimError::InvalidConfig {
-                field: "shoe.handle",
+                field: "garment.handle",
                 value: f64::NAN,
                 reason: "must be finite",
+            });
+        }
+        for i in 0..3 {
+            check_range("garment.com", self.com[i], -1.0, 1.0)?;
+        }
+        let n = self.release_dir.norm();
+        if !(n.is_finite() && n > 0.1) {
+            return Err(SimError::InvalidConfig {
+                field: "garment.release_dir",
+                value: n,
+                reason: "must be a finite direction (norm > 0.1)",
             });
         }
         Ok(())
     }
 
     /// The end-effector pose that holds a shoe at `shoe` (the grasp pose): `shoe * handle`.
-    pub fn ee_for_shoe(&self, shoe: &Pose) -> Pose {
-        shoe * self.handle
+    pub fn ee_for_garment(&self, garment: &Pose) -> Pose {
+        garment * self.handle
     }
 
     /// The pose of a shoe held by an end-effector at `ee`: `ee * handle^-1`.
-    pub fn shoe_for_ee(&self, ee: &Pose) -> Pose {
+    pub fn garment_for_ee(&self, ee: &Pose) -> Pose {
         ee * self.handle.inverse()
     }
 
     /// The shoe pose in front of the foot, aligned with it, heel opening `entry_clearance` before the
     /// toes (the pose `approach_foot` ends in and `insert_foot` starts from).
-    pub fn entry_shoe_pose(&self, foot: &Pose) -> Pose {
-        foot * Translation3::new(self.length + self.entry_clearance, 0.0, 0.0)
+    pub fn entry_garment_pose(&self, part: &Pose) -> Pose {
+        part * Translation3::new(self.length + self.entry_clearance, 0.0, 0.0)
     }
 
     /// The shoe pose when fully fitted (equal to the foot frame).
-    pub fn fitted_shoe_pose(&self, foot: &Pose) -> Pose {
-        *foot
+    pub fn fitted_garment_pose(&self, part: &Pose) -> Pose {
+        *part
     }
 
     /// Centre of the heel opening of a shoe at `shoe`, world coordinates.
-    pub fn heel_opening(&self, shoe: &Pose) -> Vector3<f64> {
-        shoe.transform_point(&nalgebra::Point3::new(-self.length, 0.0, 0.0))
+    pub fn heel_opening(&self, garment: &Pose) -> Vector3<f64> {
+        garment
+            .transform_point(&nalgebra::Point3::new(-self.length, 0.0, 0.0))
             .coords
     }
 
     /// The relative geometry of a shoe at `shoe` and a foot at `foot` (see the module doc).
-    pub fn insertion(&self, shoe: &Pose, foot: &Pose) -> Insertion {
-        let rel = foot.inverse() * shoe;
+    pub fn insertion(&self, garment: &Pose, part: &Pose) -> Insertion {
+        let rel = part.inverse() * garment;
         let t = rel.translation.vector;
         Insertion {
             depth: (1.0 - t.x / self.length).clamp(0.0, 1.0),
@@ -169,6 +190,7 @@ impl Contact {
 
 /// Parameters of the compliant shoe–foot contact and of the fit (see the module doc for the formula).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ContactModel {
     /// Contact stiffness k_contact at small penetrations, N/m.
     pub k_contact: f64,
@@ -187,7 +209,7 @@ pub struct ContactModel {
     /// Lever arm turning an angular misalignment into a penetration, metres per radian.
     pub lever: f64,
     /// Radius r_f of the foot's (round) cross-section, metres.
-    pub foot_radius: f64,
+    pub part_radius: f64,
     /// Sliding friction of the shoe along the foot without any normal load (0 < depth < 1), N.
     pub slide_friction: f64,
     /// Depth at or above which an aligned shoe counts as fitted.
@@ -211,7 +233,7 @@ impl Default for ContactModel {
             tol_pos: 0.012,
             tol_angle: 0.2,
             lever: 0.08,
-            foot_radius: 0.04,
+            part_radius: 0.04,
             slide_friction: 1.0,
             fit_depth: 0.9,
             stay_depth: 0.3,
@@ -230,7 +252,7 @@ impl ContactModel {
         check_pos("contact.tol_pos", self.tol_pos)?;
         check_pos("contact.tol_angle", self.tol_angle)?;
         crate::error::check_range("contact.lever", self.lever, 0.0, 10.0)?;
-        check_pos("contact.foot_radius", self.foot_radius)?;
+        check_pos("contact.foot_radius", self.part_radius)?;
         crate::error::check_range("contact.slide_friction", self.slide_friction, 0.0, 1e3)?;
         crate::error::check_range("contact.fit_depth", self.fit_depth, 0.0, 1.0)?;
         crate::error::check_range("contact.stay_depth", self.stay_depth, 0.0, 1.0)?;
@@ -262,13 +284,13 @@ impl ContactModel {
         if e >= self.capture_radius() {
             return (0.0, 0.0, e);
         }
-        let r_s = self.foot_radius + self.tol_pos;
+        let r_s = self.part_radius + self.tol_pos;
         // The toe box holds the toes only while the foot's axis is inside the opening; a shoe
         // beside the foot does not push along it (faded in over the last centimetre, so that the
         // force has no jump when the foot's axis enters the opening).
         let inside = ((r_s - e) / 0.01).clamp(0.0, 1.0);
         let pen_axial = inside * (block_axial - ins.axial).max(0.0);
-        let pen_mis = (self.foot_radius - (e - r_s).abs()).max(0.0);
+        let pen_mis = (self.part_radius - (e - r_s).abs()).max(0.0);
         // A rim that has just passed the toe tip has gone into the toes by no more than its
         // overlap along the axis: there the contact is the toes pushing the rim back out (the
         // penalty contact takes the smaller penetration), so the force grows from zero.
@@ -289,14 +311,14 @@ impl ContactModel {
     /// opposite.
     pub fn wrench(
         &self,
-        geom: &ShoeGeometry,
-        shoe: &Pose,
-        foot: &Pose,
+        geom: &GarmentGeometry,
+        garment: &Pose,
+        part: &Pose,
         block_axial: f64,
         prev: &Contact,
         dt: f64,
     ) -> Contact {
-        let ins = geom.insertion(shoe, foot);
+        let ins = geom.insertion(garment, part);
         let (pen_axial, pen_mis, e) = self.penetrations(&ins, geom.length, block_axial);
         let axial_speed = if prev.engaged {
             (ins.axial - prev.axial) / dt
@@ -310,8 +332,8 @@ impl ContactModel {
                 0.0
             }
         };
-        let x_foot = foot.rotation * Vector3::x();
-        let rel = foot.inverse() * shoe;
+        let x_part = part.rotation * Vector3::x();
+        let rel = part.inverse() * garment;
         let lat = Vector3::new(0.0, rel.translation.vector.y, rel.translation.vector.z);
         // Direction across the axis, in the foot frame: the lateral offset, or the way the shoe's
         // axis tilts when it is centred but turned.
@@ -329,7 +351,7 @@ impl ContactModel {
         let f_ax = self.normal_force(pen_axial, rate(pen_axial, prev.pen_axial));
         let f_mis = self.normal_force(pen_mis, rate(pen_mis, prev.pen_mis));
         // Below r_s the wall pushes the shoe back towards the foot axis; beyond it, off the foot.
-        let r_s = self.foot_radius + self.tol_pos;
+        let r_s = self.part_radius + self.tol_pos;
         let side = if e < r_s { -1.0 } else { 1.0 };
         // The part of the wall's penetration due to the shoe being turned against the foot acts as
         // a moment that turns it back into line (lever x force about the axis of the residual
@@ -340,25 +362,25 @@ impl ContactModel {
         } else {
             0.0
         };
-        let back = (foot.rotation * shoe.rotation.inverse()).scaled_axis();
+        let back = (part.rotation * garment.rotation.inverse()).scaled_axis();
         let moment = if back.norm() > 1e-9 {
             back / back.norm() * (self.lever * w_ang * f_mis)
         } else {
             Vector3::zeros()
         };
-        let mut f = x_foot * f_ax + foot.rotation * (across * (side * f_mis * (1.0 - w_ang)));
+        let mut f = x_part * f_ax + part.rotation * (across * (side * f_mis * (1.0 - w_ang)));
         let overlapping =
-            f_ax + f_mis > 0.0 || (ins.depth > 0.0 && e < self.foot_radius + self.tol_pos);
+            f_ax + f_mis > 0.0 || (ins.depth > 0.0 && e < self.part_radius + self.tol_pos);
         if overlapping {
             // Friction opposes the shoe's axial sliding relative to the foot.
             let fr = (self.slide_friction + self.mu * (f_ax + f_mis))
                 * (axial_speed / self.slip_speed).tanh();
-            f -= x_foot * fr;
+            f -= x_part * fr;
         }
         Contact {
             force: f,
             moment,
-            point: geom.heel_opening(shoe),
+            point: geom.heel_opening(garment),
             engaged: overlapping || pen_axial > 0.0,
             axial: ins.axial,
             pen_axial,
@@ -369,7 +391,7 @@ impl ContactModel {
     /// Effective lateral offset beyond which shoe and foot do not touch (the shoe is off the foot):
     /// `tol_pos + 2 foot_radius`, metres.
     pub fn capture_radius(&self) -> f64 {
-        self.tol_pos + 2.0 * self.foot_radius
+        self.tol_pos + 2.0 * self.part_radius
     }
 
     /// Whether the geometry counts as a fitted shoe: deep enough and aligned within twice the
@@ -383,7 +405,7 @@ impl ContactModel {
 
 /// Where the shoe is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum ShoePlace {
+pub enum GarmentPlace {
     /// On its stand, waiting to be picked up.
     OnStand,
     /// Held out by the user's hand (after a pull-off, or after picking it up from the floor).
@@ -391,7 +413,7 @@ pub enum ShoePlace {
     /// In the gripper: moves rigidly with the end-effector.
     InGripper,
     /// On the foot (partly or fully): moves rigidly with the foot.
-    OnFoot,
+    OnPart,
     /// Fell to the floor; the user picks it up and holds it out after a while.
     Fallen,
 }
@@ -401,7 +423,7 @@ mod tests {
     use super::*;
     use crate::geom::ypr;
 
-    fn foot() -> Pose {
+    fn part() -> Pose {
         pose(
             Vector3::new(0.45, 0.05, 0.22),
             ypr(std::f64::consts::PI + 0.2, 0.1, 0.0),
@@ -410,27 +432,27 @@ mod tests {
 
     #[test]
     fn entry_and_fitted_depths() {
-        let g = ShoeGeometry::default();
-        let f = foot();
-        let e = g.insertion(&g.entry_shoe_pose(&f), &f);
+        let g = GarmentGeometry::default();
+        let f = part();
+        let e = g.insertion(&g.entry_garment_pose(&f), &f);
         assert_eq!(e.depth, 0.0);
         assert!((e.axial - (g.length + g.entry_clearance)).abs() < 1e-12);
         assert!(e.lateral < 1e-12 && e.angle < 1e-7);
-        let fit = g.insertion(&g.fitted_shoe_pose(&f), &f);
+        let fit = g.insertion(&g.fitted_garment_pose(&f), &f);
         assert!((fit.depth - 1.0).abs() < 1e-12);
         let c = ContactModel::default();
         assert!(c.is_fitted(&fit));
         let none = Contact::default();
         let w = |s: &Pose| c.wrench(&g, s, &f, 0.0, &none, 1e-3);
-        assert_eq!(w(&g.fitted_shoe_pose(&f)).magnitude(), 0.0);
-        assert_eq!(w(&g.entry_shoe_pose(&f)).magnitude(), 0.0);
+        assert_eq!(w(&g.fitted_garment_pose(&f)).magnitude(), 0.0);
+        assert_eq!(w(&g.entry_garment_pose(&f)).magnitude(), 0.0);
     }
 
     #[test]
     fn handle_round_trip() {
-        let g = ShoeGeometry::default();
-        let s = foot();
-        let back = g.shoe_for_ee(&g.ee_for_shoe(&s));
+        let g = GarmentGeometry::default();
+        let s = part();
+        let back = g.garment_for_ee(&g.ee_for_garment(&s));
         assert!((back.translation.vector - s.translation.vector).norm() < 1e-12);
         // The heel opening is one shoe length behind the toe end.
         assert!((g.heel_opening(&s) - s.translation.vector).norm() - g.length < 1e-12);
@@ -438,18 +460,18 @@ mod tests {
 
     #[test]
     fn force_grows_with_push_and_misalignment() {
-        let g = ShoeGeometry::default();
+        let g = GarmentGeometry::default();
         let c = ContactModel::default();
-        let f = foot();
+        let f = part();
         let none = Contact::default();
         let w = |s: Pose| c.wrench(&g, &s, &f, 0.0, &none, 1e-3);
-        let x_foot = f.rotation * Vector3::x();
+        let x_part = f.rotation * Vector3::x();
         // Pushed 1 cm beyond the fit: the foot pushes the shoe back out along its axis, with the
         // stiffening spring k p (1 + p / p_s).
         let over = w(f * Translation3::new(-0.01, 0.0, 0.0));
         let expect = 600.0 * 0.01 * (1.0 + 0.01 / 0.015);
         assert!(
-            (over.force.dot(&x_foot) - expect).abs() < 1e-9,
+            (over.force.dot(&x_part) - expect).abs() < 1e-9,
             "{}",
             over.force
         );
@@ -459,14 +481,14 @@ mod tests {
         let pen = 0.04 - (0.03 - 0.052f64).abs();
         let fm = 600.0 * pen * (1.0 + pen / 0.015);
         assert!((mis.magnitude() - fm).abs() < 1e-9, "{}", mis.magnitude());
-        let y_foot = f.rotation * Vector3::y();
-        assert!(mis.force.dot(&y_foot) < 0.0, "pushed back towards the axis");
+        let y_part = f.rotation * Vector3::y();
+        assert!(mis.force.dot(&y_part) < 0.0, "pushed back towards the axis");
         assert!(!c.is_fitted(&g.insertion(&(f * Translation3::new(0.1, 0.03, 0.0)), &f)));
         assert_eq!(w(f * Translation3::new(0.1, 0.2, 0.0)).magnitude(), 0.0);
         // The wall's penetration is largest when it crosses the foot's axis, vanishes off the
         // foot, and the force is not capped: at the crossing it is far above the 30 N bound.
         let at = |y: f64| w(f * Translation3::new(0.1, y, 0.0)).magnitude();
-        let r_s = c.foot_radius + c.tol_pos;
+        let r_s = c.part_radius + c.tol_pos;
         assert!(at(r_s) > 80.0, "{}", at(r_s));
         assert!(at(r_s + 0.02) < at(r_s) && at(r_s + 0.02) > 0.0);
         assert_eq!(at(c.capture_radius() + 1e-3), 0.0);
@@ -479,21 +501,21 @@ mod tests {
             &none,
             1e-3,
         );
-        assert!(blocked.force.dot(&x_foot) > 0.0 && blocked.pen_axial > 0.0099);
+        assert!(blocked.force.dot(&x_part) > 0.0 && blocked.pen_axial > 0.0099);
     }
 
     #[test]
     fn friction_opposes_sliding_and_damping_adds_while_penetrating() {
-        let g = ShoeGeometry::default();
+        let g = GarmentGeometry::default();
         let c = ContactModel::default();
-        let f = foot();
-        let x_foot = f.rotation * Vector3::x();
+        let f = part();
+        let x_part = f.rotation * Vector3::x();
         let s0 = f * Translation3::new(0.1, 0.0, 0.0);
         let c0 = c.wrench(&g, &s0, &f, 0.0, &Contact::default(), 1e-3);
         // Sliding on (axial offset decreasing at 5 cm/s): friction pushes the shoe back out.
         let s1 = f * Translation3::new(0.1 - 5e-5, 0.0, 0.0);
         let c1 = c.wrench(&g, &s1, &f, 0.0, &c0, 1e-3);
-        let fr = c1.force.dot(&x_foot);
+        let fr = c1.force.dot(&x_part);
         assert!(fr > 0.0 && fr <= c.slide_friction + 1e-12, "{fr}");
         // Penetrating beyond the fit at 1 cm/s costs damping on top of the spring.
         let p0 = c.wrench(
@@ -514,9 +536,9 @@ mod tests {
         );
         let spring = c.normal_force(0.00501, 0.0);
         assert!(
-            p1.force.dot(&x_foot) > spring,
+            p1.force.dot(&x_part) > spring,
             "{} vs {spring}",
-            p1.force.dot(&x_foot)
+            p1.force.dot(&x_part)
         );
     }
 }

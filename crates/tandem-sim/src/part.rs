@@ -36,7 +36,7 @@ pub const JUMP_TIME: f64 = 0.05;
 
 /// What the foot is doing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum FootMode {
+pub enum PartMode {
     /// Held out at the rest pose, drifting and trembling.
     Resting,
     /// Jerking away towards the withdrawn pose (after a scare or a pull-off).
@@ -51,7 +51,8 @@ pub enum FootMode {
 
 /// Parameters of the foot's motion (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FootConfig {
+#[serde(default, deny_unknown_fields)]
+pub struct PartConfig {
     /// Drift: stationary std per axis, metres.
     pub drift_std: f64,
     /// Drift: natural frequency, rad/s.
@@ -102,13 +103,13 @@ pub struct FootConfig {
     pub leg_damping_ratio: f64,
 }
 
-impl Default for FootConfig {
+impl Default for PartConfig {
     /// Drift 6 mm / 0.8 rad/s / 2 deg; tremor 0.3 mm / 50 rad/s / zeta 0.3 / 0.3 deg; fidget 3 cm at
     /// 2.5 rad/s / 6 deg; withdrawn 28 cm back and 6 cm down (w = 10 rad/s); return at 3.5 rad/s;
     /// dropped 4 cm back and 12 cm down, sinking at 1.2 rad/s; the leg yields to a contact force
     /// with 1.5 kN/m, 3 kg, damping ratio 0.8.
     fn default() -> Self {
-        FootConfig {
+        PartConfig {
             drift_std: 0.006,
             drift_omega: 0.8,
             rot_drift_std: 0.035,
@@ -137,7 +138,7 @@ impl Default for FootConfig {
     }
 }
 
-impl FootConfig {
+impl PartConfig {
     /// Validates the parameters.
     pub fn validate(&self) -> Result<(), SimError> {
         check_range("foot.drift_std", self.drift_std, 0.0, 0.2)?;
@@ -196,10 +197,10 @@ impl Osc3 {
 
 /// The foot's state (see the module doc).
 #[derive(Clone, Debug)]
-pub struct Foot {
-    cfg: FootConfig,
+pub struct Part {
+    cfg: PartConfig,
     rest: Pose,
-    mode: FootMode,
+    mode: PartMode,
     base_p: Vector3<f64>,
     base_v: Vector3<f64>,
     base_q: UnitQuaternion<f64>,
@@ -229,13 +230,13 @@ fn randn3(rng: &mut SmallRng) -> Vector3<f64> {
     )
 }
 
-impl Foot {
+impl Part {
     /// A foot resting at `rest` (the toe-tip pose, foot frame as in [`crate::shoe`]).
-    pub fn new(cfg: FootConfig, rest: Pose) -> Foot {
-        Foot {
+    pub fn new(cfg: PartConfig, rest: Pose) -> Part {
+        Part {
             cfg,
             rest,
-            mode: FootMode::Resting,
+            mode: PartMode::Resting,
             base_p: rest.translation.vector,
             base_v: Vector3::zeros(),
             base_q: rest.rotation,
@@ -285,7 +286,7 @@ impl Foot {
     }
 
     /// The current mode.
-    pub fn mode(&self) -> FootMode {
+    pub fn mode(&self) -> PartMode {
         self.mode
     }
 
@@ -311,8 +312,8 @@ impl Foot {
 
     /// Starts jerking the foot away (no effect if already withdrawing or withdrawn).
     pub fn withdraw(&mut self) {
-        if !matches!(self.mode, FootMode::Withdrawing | FootMode::Withdrawn) {
-            self.mode = FootMode::Withdrawing;
+        if !matches!(self.mode, PartMode::Withdrawing | PartMode::Withdrawn) {
+            self.mode = PartMode::Withdrawing;
             self.fidget = false;
             self.hold_still = false;
         }
@@ -321,15 +322,15 @@ impl Foot {
     /// Starts bringing the foot back to the rest pose (from any mode but resting).
     pub fn come_back(&mut self) {
         self.withdraw_offset = None;
-        if self.mode != FootMode::Resting {
-            self.mode = FootMode::Returning;
+        if self.mode != PartMode::Resting {
+            self.mode = PartMode::Returning;
         }
     }
 
     /// Starts sinking (fatigue); only from rest.
     pub fn drop_down(&mut self) {
-        if self.mode == FootMode::Resting {
-            self.mode = FootMode::Dropped;
+        if self.mode == PartMode::Resting {
+            self.mode = PartMode::Dropped;
             self.hold_still = false;
         }
     }
@@ -395,12 +396,12 @@ impl Foot {
     pub fn step(&mut self, dt: f64, rng: &mut SmallRng) {
         let c = &self.cfg;
         let (anchor, omega) = match self.mode {
-            FootMode::Resting => (self.rest, c.rest_omega),
-            FootMode::Returning => (self.rest, c.return_omega),
-            FootMode::Withdrawing | FootMode::Withdrawn => {
+            PartMode::Resting => (self.rest, c.rest_omega),
+            PartMode::Returning => (self.rest, c.return_omega),
+            PartMode::Withdrawing | PartMode::Withdrawn => {
                 (self.withdrawn_pose(), c.withdraw_omega)
             }
-            FootMode::Dropped => (self.dropped_pose(), c.drop_omega),
+            PartMode::Dropped => (self.dropped_pose(), c.drop_omega),
         };
         // Base: critically damped follower of the anchor.
         let acc = (anchor.translation.vector - self.base_p) * (omega * omega)
@@ -417,8 +418,8 @@ impl Foot {
         let close = (anchor.translation.vector - self.base_p).norm() < 0.01
             && angle_between(&anchor.rotation, &self.base_q) < 0.05;
         match self.mode {
-            FootMode::Withdrawing if close => self.mode = FootMode::Withdrawn,
-            FootMode::Returning if close => self.mode = FootMode::Resting,
+            PartMode::Withdrawing if close => self.mode = PartMode::Withdrawn,
+            PartMode::Returning if close => self.mode = PartMode::Resting,
             _ => {}
         }
         // A jump in progress moves the drift at |offset| / JUMP_TIME.
@@ -490,8 +491,8 @@ mod tests {
 
     #[test]
     fn drift_has_the_configured_spread_and_a_continuous_velocity() {
-        let cfg = FootConfig::default();
-        let mut f = Foot::new(cfg, rest());
+        let cfg = PartConfig::default();
+        let mut f = Part::new(cfg, rest());
         let mut rng = SmallRng::seed_from_u64(3);
         let (mut s2, mut n, mut vsum) = (0.0, 0.0, 0.0f64);
         for k in 0..200_000 {
@@ -516,7 +517,7 @@ mod tests {
     #[test]
     fn fidgeting_is_visibly_faster_than_resting_and_holding_still_calmer() {
         let mean_speed = |fidget: bool, hold: bool| {
-            let mut f = Foot::new(FootConfig::default(), rest());
+            let mut f = Part::new(PartConfig::default(), rest());
             let mut rng = SmallRng::seed_from_u64(8);
             f.set_fidget(fidget);
             f.set_hold_still(hold);
@@ -544,7 +545,7 @@ mod tests {
 
     #[test]
     fn withdraw_and_come_back() {
-        let mut f = Foot::new(FootConfig::default(), rest());
+        let mut f = Part::new(PartConfig::default(), rest());
         let mut rng = SmallRng::seed_from_u64(4);
         f.withdraw();
         let mut vpeak = 0.0f64;
@@ -552,7 +553,7 @@ mod tests {
             f.step(1e-3, &mut rng);
             vpeak = vpeak.max(f.velocity().norm());
         }
-        assert_eq!(f.mode(), FootMode::Withdrawn);
+        assert_eq!(f.mode(), PartMode::Withdrawn);
         assert!(vpeak > 0.5, "withdrawal is quick: {vpeak}");
         let d = (f.pose().translation.vector - f.withdrawn_pose().translation.vector).norm();
         assert!(d < 0.03, "{d}");
@@ -560,31 +561,31 @@ mod tests {
         for _ in 0..4000 {
             f.step(1e-3, &mut rng);
         }
-        assert_eq!(f.mode(), FootMode::Resting);
+        assert_eq!(f.mode(), PartMode::Resting);
         assert!((f.pose().translation.vector - rest().translation.vector).norm() < 0.03);
     }
 
     #[test]
     fn the_leg_yields_to_a_push_with_its_stiffness() {
-        let cfg = FootConfig {
+        let cfg = PartConfig {
             drift_std: 0.0,
             tremor_std: 0.0,
             rot_drift_std: 0.0,
             rot_tremor_std: 0.0,
-            ..FootConfig::default()
+            ..PartConfig::default()
         };
-        let mut foot = Foot::new(cfg, rest());
+        let mut part = Part::new(cfg, rest());
         let mut rng = SmallRng::seed_from_u64(3);
         let push = Vector3::new(30.0, 0.0, 0.0);
         for _ in 0..3000 {
-            foot.step_pushed(1e-3, &push, &mut rng);
+            part.step_pushed(1e-3, &push, &mut rng);
         }
         // Static deflection f / k = 30 / 1500 = 2 cm.
-        let d = foot.pose().translation.vector - rest().translation.vector;
+        let d = part.pose().translation.vector - rest().translation.vector;
         assert!((d.x - 0.02).abs() < 1e-4, "{d}");
-        foot.set_rigid(true);
-        foot.step_pushed(1e-3, &push, &mut rng);
-        let d = foot.pose().translation.vector - rest().translation.vector;
+        part.set_rigid(true);
+        part.step_pushed(1e-3, &push, &mut rng);
+        let d = part.pose().translation.vector - rest().translation.vector;
         assert!(d.norm() < 1e-3, "a rigid foot does not yield: {d}");
     }
 }
