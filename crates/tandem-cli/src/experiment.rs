@@ -128,7 +128,7 @@ pub(crate) fn print_table(out: &mut dyn Write, t: &ExperimentTable) -> std::io::
     for r in &t.rows {
         writeln!(
             out,
-            "  {:<32} ask-bring {:.2}  ask-still {:.2}  inform-after-rep-failure {:.2}  pull-offs {:.2}  re-grasps {:.2}  speeds s/m/q {:.0}%/{:.0}%/{:.0}%  max v near foot {:.3} m/s  max F {:.1} N  violations {}  sim/wall {:.0}x  ends {:?}",
+            "  {:<32} ask-bring {:.2}  ask-still {:.2}  inform-after-rep-failure {:.2}  pull-offs {:.2}  re-grasps {:.2}  speeds s/m/q {:.0}%/{:.0}%/{:.0}%  max v near part {:.3} m/s  max F {:.1} N  violations {}  sim/wall {:.0}x  ends {:?}",
             r.label,
             r.asks_bring_part,
             r.asks_hold_still,
@@ -322,7 +322,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     } else {
         writeln!(
             e,
-            "safety: no violation of the speed bound near the foot or of the force proxy"
+            "safety: no violation of the speed bound near the body part or of the force proxy"
         )?;
     }
     if !failed.is_empty() {

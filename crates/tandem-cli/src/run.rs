@@ -364,7 +364,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         let s = &out.summary;
         files::out(
             &(format!(
-                "summary: seed {seed}: {} ({:?}) in {:.1} s simulated / {:.2} s wall ({:.0}x real time); {} actions ({} motions, speeds slow/medium/quick {}/{}/{}), {} replans, {} asks, {} informs, {} scares, {} pull-offs, {} monitor trips, {} safety violations (max speed near the foot {:.3} m/s, max force {:.1} N); log {}",
+                "summary: seed {seed}: {} ({:?}) in {:.1} s simulated / {:.2} s wall ({:.0}x real time); {} actions ({} motions, speeds slow/medium/quick {}/{}/{}), {} replans, {} asks, {} informs, {} scares, {} pull-offs, {} monitor trips, {} safety violations (max speed near the {} {:.3} m/s, max force {:.1} N); log {}",
                 if s.fitted { "FITTED" } else { "NOT fitted" },
                 s.reason,
                 s.sim_time,
@@ -386,6 +386,10 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 s.pull_offs,
                 s.trips,
                 s.violations,
+                sc.task
+                    .world
+                    .as_ref()
+                    .map_or("body part", |w| w.body_part.as_str()),
                 s.max_speed_near_part,
                 s.max_force,
                 path.display()

@@ -6,9 +6,15 @@
 //! scalar signals are computed from the frames and the sensors ([`Signal`]), how each observable
 //! predicate of the domain is decided from the signals ([`PredicateSpec`]: thresholds with
 //! hysteresis, other predicates, a confirmation time), which facts the executive keeps itself
-//! ([`MemoryFacts`]), what each action schema does ([`ActionSpec`]: primitives with gripper steps at
-//! the speed argument, or an utterance) and the safety monitors' bounds. The shoe-fitting task is
-//! the first package ([`TaskPackage::shoe`], `tasks/shoe/`, embedded in the binary).
+//! ([`MemoryFacts`]), its primitives' names and their roles (`[primitives]`: each name a
+//! [`Primitive`] role, what the teacher demonstrates and the body expects; [`MotionStep`]), what
+//! each action schema does ([`ActionSpec`]: primitives with gripper steps at the speed argument,
+//! or an utterance), the safety monitors' bounds, and the in-process simulated world it runs in
+//! (`[world]`, [`SimWorld`]: which frames' entities are the world's body part and garment, and an
+//! optional world file, a partial [`WorldConfig`] in TOML over the simulation's defaults; without
+//! it the package does not run in simulation). Two packages are embedded in the binary
+//! ([`embedded_names`], [`TaskPackage::embedded_named`]): `tasks/shoe/`, the default
+//! ([`TaskPackage::embedded`]), and `tasks/hat/`.
 //!
 //! [`TaskPackage::load`] reads and checks a package from disk, [`TaskPackage::from_sources`] from
 //! texts; every check names the file, the key and what was expected ([`TaskError`]). A package is
@@ -2056,6 +2062,32 @@ impl TaskPackage {
             self.domain_file,
             self.problems.len(),
             self.problems.keys().cloned().collect::<Vec<_>>().join(", ")
+        );
+        match &self.world {
+            Some(w) => {
+                let _ = writeln!(
+                    s,
+                    "world: the simulation's body part `{}` and garment `{}`, {}",
+                    w.body_part,
+                    w.object,
+                    match &w.file {
+                        Some(f) => format!("configured by {f}"),
+                        None => "its default configuration".to_string(),
+                    }
+                );
+            }
+            None => {
+                let _ = writeln!(s, "world: none (runs on a robot only)");
+            }
+        }
+        let _ = writeln!(
+            s,
+            "primitives: {}",
+            Primitive::ALL
+                .iter()
+                .map(|&r| format!("{} ({})", self.primitive_name(r), r.name()))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         let _ = writeln!(s, "frames:");
         for fr in &self.frames {

@@ -1,5 +1,13 @@
-//! World configuration: the scene (where the foot, the shoe stand and the user's hand are), and the
-//! parameters of every part of the world.
+//! World configuration ([`WorldConfig`]): the scene (where the body part rests, where the
+//! garment's stand and the user's hand are), the ranges random scenes are drawn from (with a fixed
+//! turn of the part after its yaw, pitch and roll, and of the garment after its yaw), and the
+//! parameters of every part of the world (garment geometry, contact, the part's motion, camera,
+//! gripper, plant).
+//!
+//! The defaults are the shoe's world (a foot, a shoe). Every struct is
+//! `#[serde(default, deny_unknown_fields)]`, so a partial TOML is a world: the given values over
+//! the defaults, an unknown key refused. A task package's world file is such a TOML
+//! (`tasks/hat/world.toml`); a pose in it is `{ translation = [x, y, z], rotation = [i, j, k, w] }`.
 
 use crate::error::{SimError, check_pos, check_prob, check_range};
 use crate::garment::{ContactModel, GarmentGeometry};
@@ -226,8 +234,8 @@ impl WorldConfig {
     pub fn validate(&self) -> Result<(), SimError> {
         check_range("dt", self.dt, 1e-5, 0.01)?;
         for (f, p) in [
-            ("scene.foot_rest", &self.scene.part_rest),
-            ("scene.shoe_stand", &self.scene.garment_stand),
+            ("scene.part_rest", &self.scene.part_rest),
+            ("scene.garment_stand", &self.scene.garment_stand),
             ("scene.user_hand", &self.scene.user_hand),
         ] {
             if !pose_is_finite(p) {

@@ -1,33 +1,40 @@
-//! The shoe: its geometry (where the gripper holds it, where its opening is) and the kinematic
-//! insertion model with its contact-force proxy.
+//! The garment: its geometry (where the gripper holds it, where its opening is, its centre of
+//! mass, the way the open gripper leaves it) and the kinematic insertion model with its
+//! contact-force proxy. A garment is slid onto a body part along the part's x axis: a shoe onto
+//! the foot (the defaults), a hat onto a head (a task package's world file, `tasks/hat/world.toml`).
 //!
-//! Frames. The **foot frame** has its origin at the tip of the toes, x along the foot from heel to
-//! toes, z up from the sole. The **shoe frame** has its origin at the inner toe end of the shoe, x
-//! from the heel opening to the toe, z up from the sole; a fully fitted shoe has its frame equal to
-//! the foot frame. The heel opening is at `-length` along the shoe's x.
+//! Frames. The **part frame** has its origin at the body part's tip, x along the part towards the
+//! tip (the foot: at the tip of the toes, x from heel to toes, z up from the sole; the head: on the
+//! crown, x up from chin to crown). The **garment frame** has its origin at the garment's closed
+//! inner end, x from its opening towards that end (the shoe: the inner toe end, z up from the sole;
+//! the hat: the inside of its crown); a garment fully on has its frame equal to the part frame. The
+//! opening (a shoe's heel opening, a hat's rim) is at `-length` along the garment's x.
 //!
-//! Insertion geometry: with `rel = foot^-1 * shoe`, the axial offset `s = rel.x` (metres;
-//! `s = length` when the opening is at the toes, 0 when fitted), the lateral offset
+//! Insertion geometry: with `rel = part^-1 * garment`, the axial offset `s = rel.x` (metres;
+//! `s = length` when the opening is at the tip, 0 when on), the lateral offset
 //! `|(rel.y, rel.z)|` and the angle of `rel.rotation`. The insertion depth is
-//! `clamp(1 - s / length, 0, 1)`. The foot's cross-section is a disc of radius `r_f`
-//! (`foot_radius`), the shoe's opening a ring of radius `r_s = r_f + tol_pos`. The shoe slides on
-//! freely when it is aligned (the foot inside the ring) and pushed along the foot axis; otherwise
-//! the ring's wall cuts into the foot by `pen_mis = max(0, r_f - |e - r_s|)`, with the effective
-//! offset `e = lateral + lever * max(0, angle - tol_angle)` (zero up to `e = tol_pos`, largest when
-//! the wall crosses the foot's axis, zero again once the shoe is off the foot, at
-//! `e = tol_pos + 2 r_f`). Pushing beyond the full fit (or against a blocked toe box) penetrates
-//! axially by `pen_ax = max(0, s_block - s)` while the foot's axis is inside the opening (`e < r_s`); a misaligned rim that has only just passed the toe
-//! tip (by less than `pen_mis`) meets the toes head-on instead, with the axial penetration
-//! `length - s` (the penalty contact takes the smaller penetration, so the force grows from zero).
+//! `clamp(1 - s / length, 0, 1)`. The part's cross-section is a disc of radius `r_f`
+//! (`part_radius`) all along its axis behind the tip (an infinite cylinder: for the foot, a leg),
+//! the garment's opening a ring of radius `r_s = r_f + tol_pos`. The garment slides on freely when
+//! it is aligned (the part inside the ring) and pushed along the part's axis; otherwise the ring's
+//! wall cuts into the part by `pen_mis = max(0, r_f - |e - r_s|)`, with the effective offset
+//! `e = lateral + lever * max(0, angle - tol_angle)` (zero up to `e = tol_pos`, largest when the
+//! wall crosses the part's axis, zero again once the garment is off the part, at
+//! `e = tol_pos + 2 r_f`). Pushing beyond the full fit (or against a blocked closed end, a shoe's
+//! toe box) penetrates axially by `pen_ax = max(0, s_block - s)` while the part's axis is inside
+//! the opening (`e < r_s`); a misaligned rim that has only just passed the tip (by less than
+//! `pen_mis`) meets the tip head-on instead, with the axial penetration `length - s` (the penalty
+//! contact takes the smaller penetration, so the force grows from zero).
 //!
 //! Contact ([`ContactModel::wrench`]): a compliant contact, penalty-based as in most robot
 //! simulators (a Hunt–Crossley-like spring-damper that stiffens as soft tissue compresses onto
 //! bone): each penetration `p` gives a normal force `k p (1 + p / p_stiff) + c min(1, p / p_stiff) p'`
-//! (never pulling), along the foot axis for `pen_ax` and across it (towards or away from the axis) for
-//! `pen_mis`; a Coulomb friction `slide_friction + mu |f_n|`, smoothed by `tanh(v / v_slip)`,
-//! opposes the shoe's axial sliding. The force acts on the shoe (so on the gripper and the arm,
-//! as `J^T f` at the heel opening) and, opposite, on the foot, which yields with the leg's
-//! stiffness ([`crate::foot`]). There is no saturation: a misaligned push can exceed any bound.
+//! (never pulling), along the part's axis for `pen_ax` and across it (towards or away from the
+//! axis) for `pen_mis`; a Coulomb friction `slide_friction + mu |f_n|`, smoothed by
+//! `tanh(v / v_slip)`, opposes the garment's axial sliding. The force acts on the garment (so on
+//! the gripper and the arm, as `J^T f` at the opening) and, opposite, on the part, which yields
+//! with the stiffness of what holds it ([`crate::part`]). There is no saturation: a misaligned push
+//! can exceed any bound.
 
 use crate::error::{SimError, check_pos, check_range};
 use crate::geom::{Pose, angle_between, pose};
@@ -252,7 +259,7 @@ impl ContactModel {
         check_pos("contact.tol_pos", self.tol_pos)?;
         check_pos("contact.tol_angle", self.tol_angle)?;
         crate::error::check_range("contact.lever", self.lever, 0.0, 10.0)?;
-        check_pos("contact.foot_radius", self.part_radius)?;
+        check_pos("contact.part_radius", self.part_radius)?;
         crate::error::check_range("contact.slide_friction", self.slide_friction, 0.0, 1e3)?;
         crate::error::check_range("contact.fit_depth", self.fit_depth, 0.0, 1.0)?;
         crate::error::check_range("contact.stay_depth", self.stay_depth, 0.0, 1.0)?;

@@ -1,12 +1,15 @@
 //! # tandem-sim
 //!
-//! The simulated shoe-fitting world of tandem (after Canal, Pignat, Alenyà, Calinon, Torras,
-//! ICRA 2018): a 7-DoF arm with a gripper, a shoe, the user's foot as a 6-D pose that drifts,
-//! trembles, jerks away, sinks and comes back, a simulated user who reacts to the robot's speed and
-//! verbosity, a camera with noise, latency and drop-outs, and a teacher that gives kinesthetic
-//! demonstrations of each motion primitive.
+//! The simulated dressing world of tandem (after Canal, Pignat, Alenyà, Calinon, Torras,
+//! ICRA 2018): a garment slid onto a body part along the part's x axis. A 7-DoF arm with a
+//! gripper, the garment, the user's body part as a 6-D pose that drifts, trembles, jerks away,
+//! sinks and comes back, a simulated user who reacts to the robot's speed and verbosity, a camera
+//! with noise, latency and drop-outs, and a teacher that gives kinesthetic demonstrations of each
+//! motion primitive. [`WorldConfig`] says which world: its defaults are a shoe and a foot, and a
+//! task package's world file (a partial [`WorldConfig`] in TOML) makes it another, e.g. a hat and a
+//! head (`tasks/hat/world.toml`). One body part and one garment per world.
 //!
-//! The world knows nothing of planners or learned models.
+//! The world knows nothing of planners, learned models or task packages.
 //!
 //! Main types:
 //! - [`World`]: `World::new(config, profile, params, faults, seed)`, [`World::step`] (one 1 kHz
@@ -14,17 +17,23 @@
 //!   controller of `tandem-control`, plus a gripper command), [`World::say`] (an [`Utterance`]),
 //!   [`World::observe`] (the noisy, delayed [`Observation`] the executive sees), ground-truth
 //!   accessors, [`Event`]s and [`Stats`], and the per-tick [`SafetyRecord`] (end-effector speed,
-//!   distance to the foot, contact-force proxy).
+//!   distance to the body part, contact-force proxy).
+//! - [`WorldConfig`]: the scene, the ranges of random scenes ([`WorldConfig::randomized`]), the
+//!   garment's geometry ([`GarmentGeometry`]: length, grasp handle, entry clearance, centre of
+//!   mass, release direction), the contact, the part's motion ([`PartConfig`]), camera, gripper,
+//!   plant.
 //! - [`UserProfile`] (true speed preference and verbosity) and [`UserParams`] (all reaction rates
 //!   and probabilities; the defaults are the simulated population, deliberately not the planner's
 //!   model): see [`user`] for the hazard model.
-//! - [`Faults`]: perception drop-out bursts, failed grasps, a foot that jumps during insertion, a
-//!   stuck gripper.
-//! - [`Teacher`]: kinesthetic demonstrations ([`Demo`]) of each [`Primitive`] in varied scenes, with
-//!   the task frames robot / foot / shoe ([`FramePose`] = {A, b, q}) at each step; [`reach`] checks
-//!   them against the Panda's inverse kinematics.
-//! - [`garment`]: frames, insertion depth and contact-force proxy; [`part`]: the body part's motion;
-//!   [`perception`]: the camera; [`scripted`]: a simple scripted controller for tests and benches.
+//! - [`Faults`]: perception drop-out bursts, failed grasps, a body part that jumps during
+//!   insertion, a stuck gripper.
+//! - [`Teacher`]: kinesthetic demonstrations ([`Demo`]) of each [`Primitive`] role (grasp,
+//!   approach, insert, release, retreat) in varied scenes (drawn from [`TeacherConfig`]'s
+//!   ranges, for a [`GarmentGeometry`]), with the task frames robot / part / garment ([`FramePose`] = {A, b, q}) at each step; [`reach`] checks them
+//!   against the Panda's inverse kinematics.
+//! - [`garment`]: frames, insertion depth and contact-force proxy; [`part`]: the body part's
+//!   motion; [`perception`]: the camera; [`scripted`]: a simple scripted controller for tests and
+//!   benches.
 //!
 //! ```
 //! use tandem_sim::{Faults, UserParams, UserProfile, World, WorldConfig};

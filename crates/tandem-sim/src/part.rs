@@ -1,7 +1,9 @@
-//! The user's foot: a 6-D pose (toe-tip position, unit quaternion) that drifts and trembles around
-//! where the user holds it, jerks away when the user is startled, sinks when the user tires, and
-//! comes back when asked. The *decisions* (when to withdraw, return, drop, fidget) are the simulated
-//! user's ([`crate::user`]); this module is the motion.
+//! The user's body part ([`Part`]: the foot by default, the head in the hat's world): a 6-D pose
+//! (tip position, unit quaternion; see [`crate::garment`] for the frame) that drifts and trembles
+//! around where the user holds it, jerks away when the user is startled, sinks when the user
+//! tires, and comes back when asked. The *decisions* (when to withdraw, return, drop, fidget) are
+//! the simulated user's ([`crate::user`]); this module is the motion, with the amplitudes and
+//! offsets of [`PartConfig`] (a task package's world file sets them for its part).
 //!
 //! Model: pose = anchor-following base + drift + tremor.
 //! - The **base** follows the mode's anchor (rest pose, rest pose sunk by fatigue, withdrawn pose) as
@@ -9,17 +11,18 @@
 //!   withdrawing, moderate when returning, slow when sinking); its orientation follows the anchor's
 //!   the same way, on the rotation vector of the remaining turn.
 //! - **Drift** and **tremor** are stochastic damped oscillators `x'' = -w^2 x - 2 zeta w x' + sigma dW`
-//!   per axis (position and rotation vector), i.e. Ornstein-Uhlenbeck in velocity, so the foot's
+//!   per axis (position and rotation vector), i.e. Ornstein-Uhlenbeck in velocity, so the part's
 //!   velocity is continuous and its finite-difference speed is meaningful. `sigma` is chosen for a
 //!   stationary standard deviation `std`: `Var(x) = sigma^2 / (4 zeta w^3)`. Drift is slow
 //!   (w about 0.8 rad/s, several mm), tremor fast and small (w about 50 rad/s, 0.3 mm). Fidgeting (a
-//!   tired user moving the foot about) uses a larger, faster drift; holding still a smaller one;
+//!   tired user moving the part about) uses a larger, faster drift; holding still a smaller one;
 //!   fatigue inflates the drift by `1 + fatigue / fatigue_drift_tau`.
 //!
-//! - **Yielding** to the shoe's contact force: the leg as a mass-spring-damper about where the
-//!   user holds the foot, `m x'' = f - k x - c x'` (leg stiffness of a relaxed, seated person's
-//!   lower leg: about 1.5 kN/m; Rancourt & Hogan's and Tsuji's stiffness measurements of the human
-//!   limbs are of that order), so the foot is pushed by the contact and pushes back.
+//! - **Yielding** to the garment's contact force: what holds the part as a mass-spring-damper
+//!   about where the user holds it, `m x'' = f - k x - c x'` (`leg_stiffness`, `leg_mass`; the
+//!   default is a relaxed, seated person's lower leg, about 1.5 kN/m: Rancourt & Hogan's and
+//!   Tsuji's stiffness measurements of the human limbs are of that order), so the part is pushed
+//!   by the contact and pushes back.
 //!
 //! Integration: semi-implicit Euler at the world's dt (1 ms); positions are clamped to `bounds`.
 
@@ -141,32 +144,32 @@ impl Default for PartConfig {
 impl PartConfig {
     /// Validates the parameters.
     pub fn validate(&self) -> Result<(), SimError> {
-        check_range("foot.drift_std", self.drift_std, 0.0, 0.2)?;
-        check_pos("foot.drift_omega", self.drift_omega)?;
-        check_range("foot.rot_drift_std", self.rot_drift_std, 0.0, 1.0)?;
-        check_range("foot.tremor_std", self.tremor_std, 0.0, 0.05)?;
-        check_range("foot.tremor_omega", self.tremor_omega, 1e-3, 300.0)?;
-        check_range("foot.tremor_zeta", self.tremor_zeta, 0.05, 5.0)?;
-        check_range("foot.rot_tremor_std", self.rot_tremor_std, 0.0, 0.5)?;
-        check_range("foot.fidget_std", self.fidget_std, 0.0, 0.2)?;
-        check_pos("foot.fidget_omega", self.fidget_omega)?;
-        check_range("foot.rot_fidget_std", self.rot_fidget_std, 0.0, 1.0)?;
-        check_pos("foot.fatigue_drift_tau", self.fatigue_drift_tau)?;
-        check_range("foot.hold_still_gain", self.hold_still_gain, 0.0, 1.0)?;
-        check_range("foot.withdraw_pitch", self.withdraw_pitch, -1.5, 1.5)?;
-        check_range("foot.withdraw_omega", self.withdraw_omega, 1e-3, 100.0)?;
-        check_range("foot.return_omega", self.return_omega, 1e-3, 100.0)?;
-        check_range("foot.rest_omega", self.rest_omega, 1e-3, 100.0)?;
-        check_range("foot.drop_omega", self.drop_omega, 1e-3, 100.0)?;
-        check_pos("foot.leg_stiffness", self.leg_stiffness)?;
-        check_pos("foot.leg_mass", self.leg_mass)?;
-        check_range("foot.leg_damping_ratio", self.leg_damping_ratio, 0.0, 10.0)?;
+        check_range("part.drift_std", self.drift_std, 0.0, 0.2)?;
+        check_pos("part.drift_omega", self.drift_omega)?;
+        check_range("part.rot_drift_std", self.rot_drift_std, 0.0, 1.0)?;
+        check_range("part.tremor_std", self.tremor_std, 0.0, 0.05)?;
+        check_range("part.tremor_omega", self.tremor_omega, 1e-3, 300.0)?;
+        check_range("part.tremor_zeta", self.tremor_zeta, 0.05, 5.0)?;
+        check_range("part.rot_tremor_std", self.rot_tremor_std, 0.0, 0.5)?;
+        check_range("part.fidget_std", self.fidget_std, 0.0, 0.2)?;
+        check_pos("part.fidget_omega", self.fidget_omega)?;
+        check_range("part.rot_fidget_std", self.rot_fidget_std, 0.0, 1.0)?;
+        check_pos("part.fatigue_drift_tau", self.fatigue_drift_tau)?;
+        check_range("part.hold_still_gain", self.hold_still_gain, 0.0, 1.0)?;
+        check_range("part.withdraw_pitch", self.withdraw_pitch, -1.5, 1.5)?;
+        check_range("part.withdraw_omega", self.withdraw_omega, 1e-3, 100.0)?;
+        check_range("part.return_omega", self.return_omega, 1e-3, 100.0)?;
+        check_range("part.rest_omega", self.rest_omega, 1e-3, 100.0)?;
+        check_range("part.drop_omega", self.drop_omega, 1e-3, 100.0)?;
+        check_pos("part.leg_stiffness", self.leg_stiffness)?;
+        check_pos("part.leg_mass", self.leg_mass)?;
+        check_range("part.leg_damping_ratio", self.leg_damping_ratio, 0.0, 10.0)?;
         for i in 0..3 {
-            check_range("foot.withdraw_offset", self.withdraw_offset[i], -1.0, 1.0)?;
-            check_range("foot.drop_offset", self.drop_offset[i], -1.0, 1.0)?;
-            check_range("foot.bounds_min", self.bounds_min[i], -5.0, 5.0)?;
+            check_range("part.withdraw_offset", self.withdraw_offset[i], -1.0, 1.0)?;
+            check_range("part.drop_offset", self.drop_offset[i], -1.0, 1.0)?;
+            check_range("part.bounds_min", self.bounds_min[i], -5.0, 5.0)?;
             check_range(
-                "foot.bounds_max",
+                "part.bounds_max",
                 self.bounds_max[i],
                 self.bounds_min[i],
                 5.0,

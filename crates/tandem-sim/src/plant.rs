@@ -61,7 +61,7 @@ impl PlantConfig {
     /// Validates the parameters.
     pub fn validate(&self) -> Result<(), SimError> {
         check_range("plant.model_error", self.model_error, 0.0, 0.9)?;
-        check_range("plant.shoe_mass", self.garment_mass, 0.0, 5.0)?;
+        check_range("plant.garment_mass", self.garment_mass, 0.0, 5.0)?;
         check_range("plant.substeps", self.substeps as f64, 1.0, 100.0)?;
         Ok(())
     }
