@@ -1803,15 +1803,40 @@ impl TaskPackage {
         if f.name.trim().is_empty() {
             return Err(ctx.invalid("name = ", "name", "a non-empty name"));
         }
+        // Every fluent of the domain is observed or kept: one the executive never sets would
+        // stay false whatever happens, and the planner would plan on a world that never changes.
+        let covered: Vec<String> = predicates
+            .iter()
+            .map(|p| p.fact.as_str())
+            .chain([
+                memory.informed.as_str(),
+                memory.failed.as_str(),
+                memory.repeated_failure.as_str(),
+            ])
+            .map(|f| format!("({})", f.to_ascii_lowercase()))
+            .collect();
+        if let Some(fl) = task0.facts.iter().find(|x| !covered.contains(x)) {
+            return Err(ctx.invalid(
+                "[[predicates]]",
+                "predicates",
+                format!(
+                    "the fluent {fl} of {} is neither observed ([[predicates]]) nor kept ([memory]): the executive would never set it",
+                    f.domain.file
+                ),
+            ));
+        }
         let world = match &f.world {
             None => None,
             Some(w) => {
                 let mut config = WorldConfig::default();
                 if let Some(wf) = &w.file {
                     let wpath = format!("{}/{wf}", origin.trim_end_matches('/'));
-                    let wtext = read(wf).map_err(|what| TaskError::Io {
-                        file: wpath.clone(),
-                        what,
+                    let wtext = read(wf).map_err(|what| {
+                        ctx.invalid(
+                            &format!("\"{wf}\""),
+                            "world.file",
+                            format!("{wpath}: {what}"),
+                        )
                     })?;
                     config = toml::from_str(&wtext).map_err(|e| {
                         let line = e.span().map(|sp| wtext[..sp.start].lines().count().max(1));

@@ -39,9 +39,9 @@ fn the_embedded_hat_is_the_folder_and_names_its_own_models() {
     });
     let w = disk.world.as_ref().expect("the hat has a simulated world");
     assert_eq!((w.body_part.as_str(), w.object.as_str()), ("head", "hat"));
-    // The world file changed the simulation: the head's crown is above the foot's height, the
-    // hat is shallower than a shoe.
-    assert!(w.config.scene.part_rest.translation.z > 0.35);
+    // The world file changed the simulation: the head's crown is above the foot's height (0.22 m),
+    // the hat is shallower than a shoe.
+    assert!(w.config.scene.part_rest.translation.z > 0.25);
     assert!(w.config.garment.length < 0.15);
     let names = tandem_exec::skills::ModelNames::of_task(&disk);
     assert_eq!(

@@ -59,8 +59,11 @@ type Printed = (
     f64,
 );
 
+// Seed 1's highest speed near the foot was 0.335 m/s before the release and the retreat were seen
+// from where the gripper last held a garment that has moved since (`RELEASE_FRAME_JUMP`: the shoe
+// pulled off after its release); every other figure is the executive's before task packages.
 const BEFORE: [Printed; 5] = [
-    (1, 63.2, 21, 10, 3, 1, 10, 0, 1, 0, 0.335, 13.3),
+    (1, 63.2, 21, 10, 3, 1, 10, 0, 1, 0, 0.336, 13.3),
     (2, 41.6, 19, 6, 9, 7, 6, 1, 0, 4, 0.243, 7.4),
     (3, 28.1, 8, 4, 0, 0, 4, 0, 0, 0, 0.324, 1.1),
     (4, 34.5, 15, 5, 6, 5, 5, 2, 0, 1, 0.255, 1.4),
@@ -256,6 +259,58 @@ fn bad_packages_are_refused_with_file_key_and_what() {
         ],
     );
     assert!(matches!(e, TaskError::UnprovidedFrame { .. }));
+    // A fluent of the domain the package neither observes nor keeps would stay false.
+    expect(
+        "uncovered-fluent",
+        |t| {
+            let i = t.find("fact = \"shoe-near-foot\"").unwrap();
+            let start = t[..i].rfind("[[predicates]]").unwrap();
+            let end = i + t[i..].find("\n\n").unwrap();
+            format!("{}{}", &t[..start], &t[end..])
+        },
+        &["predicates", "(shoe-near-foot)", "neither observed"],
+    );
+    // [primitives]: a role that does not exist, two primitives for one role, another role's name.
+    expect(
+        "unknown-role",
+        |t| t.replace("insert_foot = \"insert\"", "insert_foot = \"push\""),
+        &[
+            "primitives.insert_foot",
+            "role `push`",
+            "grasp, approach, insert, release, retreat",
+        ],
+    );
+    expect(
+        "two-for-a-role",
+        |t| t.replace("insert_foot = \"insert\"", "insert_foot = \"approach\""),
+        &["primitives.", "already"],
+    );
+    expect(
+        "role-name-for-another-role",
+        |t| t.replace("retreat = \"retreat\"", "retreat = \"release\""),
+        &["primitives.retreat", "the name of another role"],
+    );
+    // [world]: an unknown key, and a world file that is not there.
+    expect(
+        "world-key",
+        |t| {
+            t.replace(
+                "object = \"shoe\"\n",
+                "object = \"shoe\"\nweather = \"fine\"\n",
+            )
+        },
+        &["unknown field `weather`"],
+    );
+    expect(
+        "world-file-missing",
+        |t| {
+            t.replace(
+                "object = \"shoe\"\n",
+                "object = \"shoe\"\nfile = \"world.toml\"\n",
+            )
+        },
+        &["world.toml"],
+    );
     let e = expect(
         "unprovided-frame",
         |t| {
@@ -497,4 +552,41 @@ fn geometric_signals_decide_a_predicate_in_an_episode() {
         msg.contains("signals.d") && msg.contains("frame `base`"),
         "{msg}"
     );
+}
+
+/// A world file's bad key or value is an error naming the world file, its line and what.
+#[test]
+fn a_bad_world_file_names_the_file_the_line_and_what() {
+    for (tag, world, want) in [
+        (
+            "world-unknown",
+            "[garment]\nlength = 0.1\nlenght = 0.2\n",
+            "unknown field `lenght`",
+        ),
+        ("world-type", "[scene]\npart_rest = 3\n", "world.toml:2"),
+        (
+            "world-range",
+            "[garment]\nlength = -0.1\n",
+            "garment.length",
+        ),
+        (
+            "world-direction",
+            "[garment]\nrelease_dir = [0.0, 0.0, 0.0]\n",
+            "garment.release_dir",
+        ),
+    ] {
+        let c = Copy::new(tag, |t| {
+            t.replace(
+                "object = \"shoe\"\n",
+                "object = \"shoe\"\nfile = \"world.toml\"\n",
+            )
+        });
+        std::fs::write(c.0.join("world.toml"), world).unwrap();
+        let msg = c.err().to_string();
+        eprintln!("{tag}: {msg}");
+        assert!(
+            msg.contains("world.toml") && msg.contains(want),
+            "{tag}: {want:?} not in {msg}"
+        );
+    }
 }
