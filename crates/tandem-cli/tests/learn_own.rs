@@ -84,7 +84,7 @@ fn csv_demos_learned_into_a_set_run_an_episode_and_its_bag_is_a_demo_source() {
         let mut full = args.clone();
         full.insert(0, "learn".into());
         full.extend(learn_flags().iter().map(|s| s.to_string()));
-        full.extend(["--name".into(), name_of(*prim).into(), "--add".into()]);
+        full.extend(["--name".into(), name_of(*prim), "--add".into()]);
         full.extend(["-o".into(), "set.json".into()]);
         let (code, out, err) = run_tandem(&d.0, &full);
         assert!(matches!(code, Some(0) | Some(3)), "{out}\n{err}");

@@ -248,7 +248,7 @@ impl RobotBody<'_> {
             insertion_depth: self.last_depth,
             gripper_open: matches!(obs.gripper, GripperState::Open | GripperState::Opening),
             ee: obs.ee_pose,
-            part: part,
+            part,
             object: garment,
             force: self.low.contact(),
         }
