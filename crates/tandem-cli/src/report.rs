@@ -42,7 +42,7 @@ fn range(vals: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
 
 /// End-effector path in the foot frame (x along the foot, z up), one panel per primitive, with the
 /// demonstrations (thin) and the foot (toe tip at the origin, heel at x = -0.25 m).
-fn path_svg(trace: &Trace, demos: &DemoPaths) -> Result<String> {
+fn path_svg(trace: &Trace, demos: &DemoPaths, names: &Names) -> Result<String> {
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, (1500, 360)).into_drawing_area();
@@ -77,7 +77,10 @@ fn path_svg(trace: &Trace, demos: &DemoPaths) -> Result<String> {
             let (x0, x1) = range(xs, 0.03);
             let (z0, z1) = range(zs, 0.03);
             let mut chart = ChartBuilder::on(area)
-                .caption(format!("{} (foot frame)", p.name()), ("sans-serif", 16))
+                .caption(
+                    format!("{} ({} frame)", names.0.name(p), names.1),
+                    ("sans-serif", 16),
+                )
                 .margin(8)
                 .x_label_area_size(30)
                 .y_label_area_size(40)
@@ -103,7 +106,7 @@ fn path_svg(trace: &Trace, demos: &DemoPaths) -> Result<String> {
                     BLACK.stroke_width(4),
                 ))
                 .map_err(err)?
-                .label("foot")
+                .label(names.1.as_str())
                 .legend(|(x, y)| {
                     PathElement::new(vec![(x, y), (x + 15, y)], BLACK.stroke_width(3))
                 });
@@ -132,7 +135,7 @@ fn path_svg(trace: &Trace, demos: &DemoPaths) -> Result<String> {
 }
 
 /// HSMM state index over time, colour per primitive.
-fn hsmm_svg(trace: &Trace) -> Result<String> {
+fn hsmm_svg(trace: &Trace, names: &Names) -> Result<String> {
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
@@ -174,7 +177,7 @@ fn hsmm_svg(trace: &Trace) -> Result<String> {
                         .map(|&q| Circle::new(q, 2, prim_color(p).filled())),
                 )
                 .map_err(err)?
-                .label(p.name())
+                .label(names.0.name(p).to_string())
                 .legend(move |(x, y)| Circle::new((x + 5, y), 4, prim_color(p).filled()));
         }
         chart
@@ -272,19 +275,23 @@ pub fn check_report_dir(dir: &Path, prefixes: &[String], force: bool) -> Result<
     Ok(())
 }
 
+/// The task's names in a report: its primitives' (by role) and its body part's.
+pub type Names = (tandem_exec::skills::ModelNames, String);
+
 /// Writes the report of one episode into `dir` (files prefixed by `prefix`). Returns the paths.
 pub fn write_report(
     dir: &Path,
     prefix: &str,
     trace: &Trace,
     demos: &DemoPaths,
+    names: &Names,
     log: &[LogLine],
     force: bool,
 ) -> Result<Vec<std::path::PathBuf>> {
     let [a, b, c, d] = REPORT_FILES;
     let files = [
-        (format!("{prefix}{a}"), path_svg(trace, demos)?),
-        (format!("{prefix}{b}"), hsmm_svg(trace)?),
+        (format!("{prefix}{a}"), path_svg(trace, demos, names)?),
+        (format!("{prefix}{b}"), hsmm_svg(trace, names)?),
         (format!("{prefix}{c}"), speed_svg(trace)?),
         (format!("{prefix}{d}"), actions_dot(log)),
     ];

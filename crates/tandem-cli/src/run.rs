@@ -231,12 +231,16 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
     // A bad task package is reported before anything is learned or written.
     let task = match &args.task {
         Some(dir) => {
-            if adapt || args.calibration.is_some() {
+            let pkg = crate::task::resolve(dir)?;
+            let default = tandem_exec::task::TaskPackage::embedded();
+            if (adapt || args.calibration.is_some()) && !std::sync::Arc::ptr_eq(&pkg, &default) {
                 anyhow::bail!(
-                    "--task: --adapt and --calibration plan with the embedded shoe package's profiles; not supported with another package (yet)"
+                    "--task {}: --adapt and --calibration plan with the default package's ({}) profiles; not supported with another package (yet)",
+                    dir.display(),
+                    default.name
                 );
             }
-            crate::task::resolve(dir)?
+            pkg
         }
         None => tandem_exec::task::TaskPackage::embedded(),
     };
@@ -397,8 +401,21 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         )?;
         if let (Some(dir), Some(trace)) = (&args.report, &out.trace) {
             let prefix = report_prefix(seed);
-            let written =
-                crate::report::write_report(dir, &prefix, trace, &lib.demos, &out.log, args.force)?;
+            let written = crate::report::write_report(
+                dir,
+                &prefix,
+                trace,
+                &lib.demos,
+                &(
+                    lib.names.clone(),
+                    sc.task
+                        .world
+                        .as_ref()
+                        .map_or("body part".to_string(), |w| w.body_part.clone()),
+                ),
+                &out.log,
+                args.force,
+            )?;
             let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
             files::out(&format!("report: {}\n", names.join(", ")))?;
         }

@@ -74,7 +74,7 @@ pub fn skeleton(name: &str) -> Vec<(String, String)> {
 /// The package `spec` names: the folder if there is one, else the embedded package of that name
 /// (`shoe`, `hat`), else the folder's error.
 pub fn resolve(spec: &Path) -> Result<std::sync::Arc<TaskPackage>> {
-    if !spec.exists()
+    if !spec.is_dir()
         && let Some(name) = spec.to_str()
         && let Some(p) = TaskPackage::embedded_named(name)
     {

@@ -68,9 +68,13 @@ impl EndReason {
     }
 }
 
-/// Format version of the episode log written now: 2 added `domain` and `log_version` to
-/// [`Record::EpisodeStart`] (and the [`Record::MotionQuality`] record); 1 had neither.
-pub const LOG_FORMAT_VERSION: u32 = 2;
+/// Format version of the episode log written now: 3 names the body part and the garment
+/// generically (monitors `part_lost`, `part_fast`, `garment_slip` and the safety bound
+/// `ee_speed_near_part`, were `foot_*`, `shoe_slip`, `ee_speed_near_foot`) and the primitives by
+/// the package's names; 2 added `domain` and
+/// `log_version` to [`Record::EpisodeStart`] (and the [`Record::MotionQuality`] record); 1 had
+/// neither.
+pub const LOG_FORMAT_VERSION: u32 = 3;
 
 fn log_version_1() -> u32 {
     1

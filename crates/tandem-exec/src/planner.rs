@@ -1,7 +1,7 @@
 //! The embedded shoe-fitting domain and the planner the executive consults.
 //!
 //! The shoe package's domain (`tasks/shoe/domain.ppddl`) and its six user-profile problems are
-//! compiled into the binary (`include_str!`, [`crate::task::TaskPackage::shoe`]), so the executive
+//! compiled into the binary (`include_str!`, [`crate::task::TaskPackage::embedded`]), so the executive
 //! needs no files; another package's come from its folder ([`solve_package`]). The user model picks the
 //! problem (`<speed>-<verbosity>.ppddl`), the text is parsed and grounded by `tandem-ppddl`, and
 //! the task is solved by `tandem-mdp` (value iteration over the reachable states, reward criterion:

@@ -487,6 +487,24 @@ impl PrimitiveLibrary {
                     if let Some(lib) = Self::from_cache(&set, &hash, &opts.names) {
                         return Ok((lib, false));
                     }
+                    // Another task's teacher cache is not this task's to overwrite.
+                    let mut have: Vec<&str> = set.names();
+                    let mut want: Vec<&str> = opts
+                        .names
+                        .primitives
+                        .iter()
+                        .map(|(n, _)| n.as_str())
+                        .collect();
+                    have.sort_unstable();
+                    want.sort_unstable();
+                    if have != want {
+                        return Err(SkillError::Options(format!(
+                            "{} is the teacher's cache of another task (its primitives: {}; this task's: {}); refusing to overwrite it: choose another --models path",
+                            p.display(),
+                            have.join(", "),
+                            want.join(", ")
+                        )));
+                    }
                 }
                 Some(Ok(set)) => return Ok((Self::from_set(&set, p, &opts.names)?, false)),
                 Some(Err(e)) if !Self::is_old_cache(text.as_deref()) => {

@@ -859,8 +859,8 @@ pub struct TaskPackage {
     /// The package's primitives by name, each with its role (`[primitives]`; a role's own name
     /// needs no entry), in role order.
     pub primitives: Vec<(String, Primitive)>,
-    /// The in-process simulated world the package runs in (`[world]`); `None`: the package runs
-    /// only on a robot (over ROS 2).
+    /// The in-process simulated world the package runs in (`[world]`); `None`: none declared,
+    /// which `run`, `experiment` and `task check` refuse (`tandem ros` runs the default package).
     pub world: Option<SimWorld>,
 }
 
@@ -1639,8 +1639,10 @@ impl TaskPackage {
                             .find(|(n, _)| *n == s.primitive)
                             .map(|&(_, r)| r)
                             .or_else(|| {
-                                // An undeclared name that is a role's names that role.
+                                // An undeclared name that is a role's names that role, unless
+                                // [primitives] names that role's primitive otherwise.
                                 Primitive::from_name(&s.primitive)
+                                    .filter(|r| !primitives.iter().any(|(_, o)| o == r))
                             })
                         else {
                             return Err(TaskError::MissingPrimitive {
@@ -1800,8 +1802,18 @@ impl TaskPackage {
             trip_fraction: m.trip_fraction,
             force_trip_fraction: m.force_trip_fraction,
         };
-        if f.name.trim().is_empty() {
-            return Err(ctx.invalid("name = ", "name", "a non-empty name"));
+        if f.name.is_empty()
+            || f.name.len() > 64
+            || !f
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(ctx.invalid(
+                "name = ",
+                "name",
+                "a name of 1 to 64 letters, digits, `_` or `-` (it names the primitives cache, out/primitives-NAME.json)",
+            ));
         }
         // Every fluent of the domain is observed or kept: one the executive never sets would
         // stay false whatever happens, and the planner would plan on a world that never changes.
@@ -1815,7 +1827,11 @@ impl TaskPackage {
             ])
             .map(|f| format!("({})", f.to_ascii_lowercase()))
             .collect();
-        if let Some(fl) = task0.facts.iter().find(|x| !covered.contains(x)) {
+        if let Some(fl) = tasks
+            .iter()
+            .flat_map(|t| t.facts.iter())
+            .find(|x| !covered.contains(x))
+        {
             return Err(ctx.invalid(
                 "[[predicates]]",
                 "predicates",
@@ -1854,6 +1870,23 @@ impl TaskPackage {
                         key: "world".into(),
                         what: e.to_string(),
                     })?;
+                    // Episodes and the teacher draw their scenes from [ranges]: a scene outside
+                    // them would be what `task check` shows but never what runs.
+                    if let Some(k) = config.ranges.contains(&config.scene) {
+                        return Err(TaskError::Invalid {
+                            file: wpath.clone(),
+                            key: k.into(),
+                            what: "outside the [ranges] boxes that random scenes (the experiments', the teacher's) are drawn from: widen [ranges] or move it".into(),
+                        });
+                    }
+                    if config.plant.model_error != WorldConfig::default().plant.model_error {
+                        return Err(TaskError::Invalid {
+                            file: wpath.clone(),
+                            key: "plant.model_error".into(),
+                            what: "set by the command (--model-error), not by the world file"
+                                .into(),
+                        });
+                    }
                 }
                 Some(SimWorld {
                     body_part: w.body_part.clone(),
@@ -1980,7 +2013,7 @@ impl TaskPackage {
             return Err(TaskError::Invalid {
                 file: self.file.clone(),
                 key: "world".into(),
-                what: "the package has no [world]: it runs on a robot (tandem ros exec), not in the in-process simulation".into(),
+                what: "the package has no [world] (body_part, object, optional file): tandem runs a package in its simulated world; `tandem ros` runs the embedded default package".into(),
             });
         };
         let (parts, objects): (&[&str], &[&str]) = (&[w.body_part.as_str()], &[w.object.as_str()]);

@@ -290,6 +290,18 @@ fn bad_packages_are_refused_with_file_key_and_what() {
         |t| t.replace("retreat = \"retreat\"", "retreat = \"release\""),
         &["primitives.retreat", "the name of another role"],
     );
+    // A motion that names a role whose primitive [primitives] names otherwise.
+    expect(
+        "role-renamed",
+        |t| t.replace("primitive = \"insert_foot\"", "primitive = \"insert\""),
+        &["primitive `insert`", "not in [primitives]"],
+    );
+    // The name names the cache file: letters, digits, `_` and `-` only.
+    expect(
+        "bad-name",
+        |t| t.replace("name = \"shoe\"", "name = \"a/../../x\""),
+        &["name", "letters, digits"],
+    );
     // [world]: an unknown key, and a world file that is not there.
     expect(
         "world-key",
@@ -573,6 +585,33 @@ fn a_bad_world_file_names_the_file_the_line_and_what() {
             "world-direction",
             "[garment]\nrelease_dir = [0.0, 0.0, 0.0]\n",
             "garment.release_dir",
+        ),
+        // A rotation that is not a unit quaternion, ranges that are not boxes, a scene the
+        // random scenes never draw, a key the command sets.
+        (
+            "world-quaternion",
+            "[scene]\npart_rest = { translation = [0.42, 0.05, 0.22], rotation = [0.0, 0.0, 1.0, 1.0] }\n",
+            "unit quaternion",
+        ),
+        (
+            "world-box",
+            "[ranges]\npart_min = [0.5, 0.0, 0.0]\npart_max = [0.4, 0.1, 0.3]\n",
+            "ranges.part_max",
+        ),
+        (
+            "world-nan",
+            "[ranges]\nstand_yaw = nan\n",
+            "ranges.stand_yaw",
+        ),
+        (
+            "world-scene-outside",
+            "[scene]\npart_rest = { translation = [0.9, 0.05, 0.22], rotation = [0.0, 0.0, 1.0, 0.0] }\n",
+            "scene.part_rest",
+        ),
+        (
+            "world-model-error",
+            "[plant]\nmodel_error = 0.3\n",
+            "--model-error",
         ),
     ] {
         let c = Copy::new(tag, |t| {

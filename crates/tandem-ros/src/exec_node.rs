@@ -23,7 +23,7 @@
 //!
 //! The speed guard ([`crate::config::Limits::guard_speed`]): on every joint state the control
 //! thread itself computes the end-effector speed on the nominal model and the distance to the
-//! last perceived foot (as the body's brake measures it, [`tandem_exec::body::dist_to_foot`]);
+//! last perceived foot (as the body's brake measures it, [`tandem_exec::body::dist_to_part`]);
 //! above the guard speed near the foot it brakes the arm ([`GUARD_DAMPING`]) in place of the
 //! executive's torques or the hold, latched as the body's brake is (released below
 //! [`tandem_exec::body::BRAKE_RELEASE`] of the guard speed, not before

@@ -66,7 +66,8 @@ pub struct SceneRanges {
     /// User's hand position box: upper corner.
     pub hand_max: Vector3<f64>,
     /// A fixed turn applied after the body part's yaw/pitch/roll, in its own frame (identity for
-    /// the foot; a head whose frame has x up is the yawed frame turned by -90 deg about y).
+    /// the foot; a head whose frame has x up and z towards the robot: a half turn about
+    /// (x + z)/sqrt 2, [0.7071068, 0, 0.7071068, 0]).
     pub part_tilt: UnitQuaternion<f64>,
     /// The same for the garment on its stand and in the user's hand.
     pub garment_tilt: UnitQuaternion<f64>,
@@ -118,6 +119,86 @@ impl SceneRanges {
             garment_stand: pose(sp, sq),
             user_hand: pose(hp, hq),
         }
+    }
+}
+
+/// A rotation read from a file is a unit quaternion `[i, j, k, w]` (nalgebra takes it as it is).
+pub fn check_unit(field: &'static str, q: &UnitQuaternion<f64>) -> Result<(), SimError> {
+    let n = q.quaternion().norm();
+    if !(n.is_finite() && (n - 1.0).abs() < 1e-3) {
+        return Err(SimError::InvalidConfig {
+            field,
+            value: n,
+            reason: "a rotation must be a unit quaternion [i, j, k, w] (its norm is this value)",
+        });
+    }
+    Ok(())
+}
+
+impl SceneRanges {
+    /// Validates the ranges: finite boxes with min <= max, half-ranges in [0, pi], unit tilts.
+    pub fn validate(&self) -> Result<(), SimError> {
+        for (lo_f, hi_f, lo, hi) in [
+            (
+                "ranges.part_min",
+                "ranges.part_max",
+                &self.part_min,
+                &self.part_max,
+            ),
+            (
+                "ranges.stand_min",
+                "ranges.stand_max",
+                &self.stand_min,
+                &self.stand_max,
+            ),
+            (
+                "ranges.hand_min",
+                "ranges.hand_max",
+                &self.hand_min,
+                &self.hand_max,
+            ),
+        ] {
+            for i in 0..3 {
+                check_range(lo_f, lo[i], -5.0, 5.0)?;
+                check_range(hi_f, hi[i], lo[i], 5.0)?;
+            }
+        }
+        for i in 0..3 {
+            check_range("ranges.part_ypr", self.part_ypr[i], 0.0, PI)?;
+        }
+        check_range("ranges.stand_yaw", self.stand_yaw, 0.0, PI)?;
+        check_unit("ranges.part_tilt", &self.part_tilt)?;
+        check_unit("ranges.garment_tilt", &self.garment_tilt)?;
+        Ok(())
+    }
+
+    /// Whether a scene's body part, stand and hand lie in these ranges' boxes (positions).
+    pub fn contains(&self, scene: &Scene) -> Option<&'static str> {
+        let inside = |p: &Vector3<f64>, lo: &Vector3<f64>, hi: &Vector3<f64>| {
+            (0..3).all(|i| p[i] >= lo[i] - 1e-9 && p[i] <= hi[i] + 1e-9)
+        };
+        if !inside(
+            &scene.part_rest.translation.vector,
+            &self.part_min,
+            &self.part_max,
+        ) {
+            return Some("scene.part_rest");
+        }
+        if !inside(
+            &scene.garment_stand.translation.vector,
+            &self.stand_min,
+            &self.stand_max,
+        ) {
+            return Some("scene.garment_stand");
+        }
+        if !inside(
+            &scene.user_hand.translation.vector,
+            &self.hand_min,
+            &self.hand_max,
+        ) {
+            return Some("scene.user_hand");
+        }
+        None
     }
 }
 
@@ -245,7 +326,9 @@ impl WorldConfig {
                     reason: "must be finite",
                 });
             }
+            check_unit(f, &p.rotation)?;
         }
+        self.ranges.validate()?;
         self.garment.validate()?;
         self.contact.validate()?;
         self.part.validate()?;

@@ -100,6 +100,7 @@ impl GarmentGeometry {
                 reason: "must be finite",
             });
         }
+        crate::config::check_unit("garment.handle", &self.handle.rotation)?;
         for i in 0..3 {
             check_range("garment.com", self.com[i], -1.0, 1.0)?;
         }

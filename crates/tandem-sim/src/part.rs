@@ -19,7 +19,7 @@
 //!   fatigue inflates the drift by `1 + fatigue / fatigue_drift_tau`.
 //!
 //! - **Yielding** to the garment's contact force: what holds the part as a mass-spring-damper
-//!   about where the user holds it, `m x'' = f - k x - c x'` (`leg_stiffness`, `leg_mass`; the
+//!   about where the user holds it, `m x'' = f - k x - c x'` (`yield_stiffness`, `yield_mass`; the
 //!   default is a relaxed, seated person's lower leg, about 1.5 kN/m: Rancourt & Hogan's and
 //!   Tsuji's stiffness measurements of the human limbs are of that order), so the part is pushed
 //!   by the contact and pushes back.
@@ -98,12 +98,13 @@ pub struct PartConfig {
     pub bounds_min: Vector3<f64>,
     /// Upper corner of the box.
     pub bounds_max: Vector3<f64>,
-    /// Stiffness of the leg holding the foot against a contact force, N/m.
-    pub leg_stiffness: f64,
-    /// Effective mass of the foot and lower leg moved by a contact force, kg.
-    pub leg_mass: f64,
-    /// Damping ratio of the leg's yielding.
-    pub leg_damping_ratio: f64,
+    /// Stiffness with which the body part, held by the person, yields to a contact force (the
+    /// leg holding a foot; the neck and upper body holding a head), N/m.
+    pub yield_stiffness: f64,
+    /// Effective mass moved by a contact force (the foot and lower leg), kg.
+    pub yield_mass: f64,
+    /// Damping ratio of the yielding.
+    pub yield_damping_ratio: f64,
 }
 
 impl Default for PartConfig {
@@ -134,9 +135,9 @@ impl Default for PartConfig {
             drop_omega: 1.2,
             bounds_min: Vector3::new(0.15, -0.45, 0.0),
             bounds_max: Vector3::new(1.2, 0.45, 0.6),
-            leg_stiffness: 1500.0,
-            leg_mass: 3.0,
-            leg_damping_ratio: 0.8,
+            yield_stiffness: 1500.0,
+            yield_mass: 3.0,
+            yield_damping_ratio: 0.8,
         }
     }
 }
@@ -161,9 +162,14 @@ impl PartConfig {
         check_range("part.return_omega", self.return_omega, 1e-3, 100.0)?;
         check_range("part.rest_omega", self.rest_omega, 1e-3, 100.0)?;
         check_range("part.drop_omega", self.drop_omega, 1e-3, 100.0)?;
-        check_pos("part.leg_stiffness", self.leg_stiffness)?;
-        check_pos("part.leg_mass", self.leg_mass)?;
-        check_range("part.leg_damping_ratio", self.leg_damping_ratio, 0.0, 10.0)?;
+        check_pos("part.yield_stiffness", self.yield_stiffness)?;
+        check_pos("part.yield_mass", self.yield_mass)?;
+        check_range(
+            "part.yield_damping_ratio",
+            self.yield_damping_ratio,
+            0.0,
+            10.0,
+        )?;
         for i in 0..3 {
             check_range("part.withdraw_offset", self.withdraw_offset[i], -1.0, 1.0)?;
             check_range("part.drop_offset", self.drop_offset[i], -1.0, 1.0)?;
@@ -385,10 +391,10 @@ impl Part {
     pub fn step_pushed(&mut self, dt: f64, force: &Vector3<f64>, rng: &mut SmallRng) {
         if !self.rigid {
             let c = &self.cfg;
-            let w = (c.leg_stiffness / c.leg_mass).sqrt();
-            let acc = force / c.leg_mass
+            let w = (c.yield_stiffness / c.yield_mass).sqrt();
+            let acc = force / c.yield_mass
                 - self.yield_x * (w * w)
-                - self.yield_v * (2.0 * c.leg_damping_ratio * w);
+                - self.yield_v * (2.0 * c.yield_damping_ratio * w);
             self.yield_v += acc * dt;
             self.yield_x += self.yield_v * dt;
         }

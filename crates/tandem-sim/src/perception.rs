@@ -87,13 +87,13 @@ impl PerceptionConfig {
         check_range("perception.pos_sigma", self.pos_sigma, 0.0, 1.0)?;
         check_range("perception.rot_sigma", self.rot_sigma, 0.0, 3.0)?;
         check_range(
-            "perception.shoe_pos_sigma",
+            "perception.garment_pos_sigma",
             self.garment_pos_sigma,
             0.0,
             1.0,
         )?;
         check_range(
-            "perception.shoe_rot_sigma",
+            "perception.garment_rot_sigma",
             self.garment_rot_sigma,
             0.0,
             3.0,

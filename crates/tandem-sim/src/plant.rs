@@ -162,7 +162,9 @@ impl Plant {
             coulomb[i] = s * (0.2 + 0.6 * rng.random::<f64>());
             tau_bias[i] = s * 0.3 * sym(&mut rng);
         }
-        let garment_mass = (cfg.garment_mass + s * 0.25 * sym(&mut rng)).max(0.05);
+        // The payload's spread scales with its mass (0.25 kg for the 0.55 kg shoe).
+        let garment_mass =
+            (cfg.garment_mass + s * 0.25 * (cfg.garment_mass / 0.55) * sym(&mut rng)).max(0.05);
         let garment_com_shift = [
             x * 0.03 * sym(&mut rng),
             x * 0.03 * sym(&mut rng),

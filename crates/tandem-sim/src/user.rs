@@ -22,7 +22,7 @@
 //! - **Pull-off**: when the gripper lets go of a fitted shoe, the user pulls it off with probability
 //!   `pull_off_prob` (`pull_off_prob_hurried` if the robot moves faster than the user's comfort speed
 //!   within `hurried_distance` of the foot before it happens) after a delay uniform in `pull_off_delay`; the foot then goes away with
-//!   probability `pull_off_foot_away_prob`.
+//!   probability `pull_off_part_away_prob`.
 //!
 //! The defaults are the simulated *population*, deliberately not the planner's model in
 //! `tasks/shoe/domain.ppddl` (which assumes e.g. 0.8 compliance and 0.1 / 0.3 pull-offs).
@@ -261,7 +261,7 @@ impl UserParams {
         check_prob("user.comply_still_prob", self.comply_still_prob)?;
         check_prob("user.pull_off_prob", self.pull_off_prob)?;
         check_prob("user.pull_off_prob_hurried", self.pull_off_prob_hurried)?;
-        check_prob("user.pull_off_foot_away_prob", self.pull_off_part_away_prob)?;
+        check_prob("user.pull_off_part_away_prob", self.pull_off_part_away_prob)?;
         check_prob("user.remark_annoyed_prob", self.remark_annoyed_prob)?;
         check_prob("user.remark_confused_prob", self.remark_confused_prob)?;
         check_prob("user.remark_stray_prob", self.remark_stray_prob)?;

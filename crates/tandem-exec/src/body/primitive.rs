@@ -54,6 +54,10 @@ impl RobotBody<'_> {
             (r.shoulder(), r.reach())
         };
         let obs = self.robot.observe();
+        if prim == Primitive::Grasp {
+            // A new grasp: the garment's last hold is over.
+            self.last_held = None;
+        }
         let mut frames = self.frames(&obs);
         if matches!(prim, Primitive::Release | Primitive::Retreat)
             && let Some(held) = self.last_held
