@@ -197,7 +197,7 @@ pub enum Record {
     },
     /// A safety bound was exceeded (fails experiments).
     SafetyViolation {
-        /// Which bound (`ee_speed_near_foot`, `contact_force`).
+        /// Which bound (`ee_speed_near_part`, `contact_force`).
         what: String,
         /// Measured value.
         value: f64,

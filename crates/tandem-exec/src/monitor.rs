@@ -4,11 +4,13 @@
 //! monitor that trips returns a [`Trip`], the executive then decelerates the arm to a hold and hands
 //! over to replanning. The monitors (bounds in [`MonitorConfig`]):
 //!
-//! - **foot lost**: perception has not seen the foot for longer than `lost_after` seconds;
-//! - **foot moving fast**: the filtered foot speed exceeds `foot_fast` (m/s) while the shoe is
-//!   near the foot (closer than `near_radius`);
-//! - **shoe slipping**: the shoe should be held but it is farther than `slip_dist` from the gripper;
-//! - **safety**: the end-effector speed near the foot exceeds `trip_fraction` of the safety bound
+//! - **part lost** (`part_lost`): perception has not seen the task's body part for longer than
+//!   `lost_after` seconds;
+//! - **part moving fast** (`part_fast`): its filtered speed exceeds `part_fast` (m/s) while the
+//!   garment is near it (closer than `near_radius`);
+//! - **garment slipping** (`garment_slip`): the garment should be held but it is farther than
+//!   `slip_dist` from the gripper;
+//! - **safety**: the end-effector speed near the body part exceeds `trip_fraction` of the safety bound
 //!   `ee_speed_bound`, or the contact-force proxy exceeds `force_trip_fraction` of `force_bound`.
 //!
 //! The safety monitor trips *below* the bounds, so that the bounds themselves are never crossed;
@@ -22,13 +24,13 @@ use serde::{Deserialize, Serialize};
 pub struct MonitorConfig {
     /// Foot unseen for longer than this trips `foot_lost`, seconds.
     pub lost_after: f64,
-    /// Foot speed above this trips `foot_fast`, m/s.
+    /// Body-part speed above this trips `part_fast`, m/s.
     pub part_fast: f64,
     /// Shoe farther than this from the gripper while it should be held trips `shoe_slip`, metres.
     pub slip_dist: f64,
-    /// "Near the foot": end-effector (or held shoe) closer than this to the foot, metres.
+    /// "Near the body part": end-effector (or held garment) closer than this to it, metres.
     pub near_radius: f64,
-    /// Safety bound on the end-effector speed near the foot, m/s.
+    /// Safety bound on the end-effector speed near the body part, m/s.
     pub ee_speed_bound: f64,
     /// Safety bound on the shoe-foot contact-force proxy, newtons.
     pub force_bound: f64,

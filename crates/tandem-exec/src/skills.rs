@@ -25,17 +25,20 @@
 //! **The model file** is tandem-motion's one format, a set of named primitives
 //! ([`tandem_motion::ModelSet`], `{"format": "tandem-hsmm", "version": 2, "primitives": [...]}`),
 //! the same file `tandem learn --name PRIMITIVE` writes:
-//! - the cache (`out/primitives.json` by default) is such a set with the provenance
-//!   `learner: "teacher"` and a hash of everything the models were learned from (teacher
-//!   settings, shoe geometry, number of demonstrations and states, seed, model format and crate
-//!   version); a missing or stale cache (or a cache of the older executive format, `"format": 2`)
-//!   makes them be re-learned and the file rewritten;
+//! - the cache (`out/primitives.json` for the default package, `out/primitives-NAME.json` for
+//!   another) is such a set with the provenance `learner: "teacher"` and a hash of everything the
+//!   models were learned from (teacher settings and scene ranges, the garment's geometry, the
+//!   package's names, number of demonstrations and states, seed, model format and crate
+//!   version); a missing or stale cache of the same task (or a cache of the older executive
+//!   format, `"format": 2`) makes them be re-learned and the file rewritten; another task's
+//!   teacher cache is refused;
 //! - any other set (`tandem learn`'s, or one a user assembled) is taken as it is and never
-//!   replaced: it must hold every primitive of [`Primitive::ALL`] by name
-//!   ([`SkillError::NotInFile`] names the first one missing and those the file holds), each a
-//!   TP-HSMM over position, velocity and orientation (3-D) in the 3 frames robot base, foot,
-//!   shoe (in that order), all with the same sample period `dt` ([`SkillError::Unusable`]
-//!   otherwise). Its `nominal_steps` defaults to the sum of the mean state durations.
+//!   replaced: it must hold a model of every role ([`Primitive::ALL`]) under the package's name
+//!   for it ([`ModelNames`]; [`SkillError::NotInFile`] names the first one missing and those the
+//!   file holds), each a TP-HSMM over position, velocity and orientation (3-D) in the 3 frames
+//!   robot base, the package's body part and its garment (in that order), all with the same
+//!   sample period `dt` ([`SkillError::Unusable`] otherwise). Its `nominal_steps` defaults to the
+//!   sum of the mean state durations.
 
 use crate::dispatch::Primitive;
 use crate::trace::DemoPaths;

@@ -36,13 +36,16 @@ pub const FRAME_NAMES: [&str; N_FRAMES] = ["robot", "part", "garment"];
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Primitive {
-    /// From the home pose to the shoe's grasp pose (on the stand), via a pre-grasp point above it.
+    /// From the home pose to the garment's grasp pose (on its stand), via a pre-grasp point above
+    /// it (the shoe's `grasp_shoe`, the hat's `grasp_hat`).
     Grasp,
-    /// From the grasp pose (stand or the user's hand) to the entry pose in front of the foot.
+    /// From the grasp pose (stand or the user's hand) to the entry pose of the body part (in
+    /// front of the foot, above the head).
     Approach,
-    /// From the entry pose along the foot axis until the shoe is on (depth 0.98).
+    /// From the entry pose along the part's axis until the garment is on.
     Insert,
-    /// After opening the gripper: up off the heel loop and back towards the robot.
+    /// After opening the gripper: off the garment along `GarmentGeometry::release_dir` (up off a
+    /// shoe's heel loop, up off a hat's knob) and back.
     Release,
     /// From the released pose back home.
     Retreat,
