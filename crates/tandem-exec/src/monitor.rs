@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 /// Bounds of the monitors.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MonitorConfig {
-    /// Foot unseen for longer than this trips `foot_lost`, seconds.
+    /// Body part unseen for longer than this trips `part_lost`, seconds.
     pub lost_after: f64,
     /// Body-part speed above this trips `part_fast`, m/s.
     pub part_fast: f64,
