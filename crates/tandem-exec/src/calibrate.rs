@@ -1424,7 +1424,10 @@ mod tests {
             e.starts_with("bad.jsonl:1: a log of domain \"blocks\""),
             "{e}"
         );
-        let e = err(&log.replace("\"log_version\":2", "\"log_version\":9"));
+        let e = err(&log.replace(
+            &format!("\"log_version\":{LOG_FORMAT_VERSION}"),
+            "\"log_version\":9",
+        ));
         assert!(
             e.starts_with("bad.jsonl:1: episode log format version 9"),
             "{e}"
@@ -1453,7 +1456,7 @@ mod tests {
         // A version-1 log (no domain, no version) is read.
         let v1 = log
             .replace(",\"domain\":\"shoe-fitting\"", "")
-            .replace(",\"log_version\":2", "");
+            .replace(&format!(",\"log_version\":{LOG_FORMAT_VERSION}"), "");
         assert!(!v1.contains("log_version"));
         let mut c = Calibrator::new(2.0).unwrap();
         c.add_log_text(&v1, "v1.jsonl").unwrap();

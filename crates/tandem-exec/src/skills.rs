@@ -155,7 +155,8 @@ pub struct LibraryOptions {
 /// base, body part, garment): what a model set names them.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct ModelNames {
-    /// The name of each role's primitive, in [`Primitive::ALL`] order.
+    /// The name of each role's primitive the task runs, in [`Primitive::ALL`] order (a model set
+    /// must hold these; another role keeps its own name).
     pub primitives: Vec<(String, Primitive)>,
     /// The frames' names in the models' order.
     pub frames: [String; N_FRAMES],
@@ -187,9 +188,22 @@ impl ModelNames {
                 .map(|f| f.name.clone())
                 .unwrap_or_else(|| or.to_string())
         };
+        // The roles the package's motions run: a model set needs those (a role it never runs keeps
+        // its own name in the teacher's cache).
+        let used: Vec<Primitive> = task
+            .actions
+            .values()
+            .flat_map(|a| match a {
+                crate::task::ActionSpec::Motion { steps, .. } => {
+                    steps.iter().map(|s| s.primitive).collect::<Vec<_>>()
+                }
+                crate::task::ActionSpec::Say { .. } => Vec::new(),
+            })
+            .collect();
         ModelNames {
             primitives: Primitive::ALL
                 .iter()
+                .filter(|r| used.contains(r))
                 .map(|&r| (task.primitive_name(r).to_string(), r))
                 .collect(),
             frames: [
@@ -492,12 +506,8 @@ impl PrimitiveLibrary {
                     }
                     // Another task's teacher cache is not this task's to overwrite.
                     let mut have: Vec<&str> = set.names();
-                    let mut want: Vec<&str> = opts
-                        .names
-                        .primitives
-                        .iter()
-                        .map(|(n, _)| n.as_str())
-                        .collect();
+                    let mut want: Vec<&str> =
+                        Primitive::ALL.iter().map(|&r| opts.names.name(r)).collect();
                     have.sort_unstable();
                     want.sort_unstable();
                     if have != want {
