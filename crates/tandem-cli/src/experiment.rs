@@ -227,12 +227,16 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     };
     let task = match &args.task {
         Some(t) => {
-            if calibration.is_some() {
+            let pkg = crate::task::resolve(t)?;
+            let default = tandem_exec::task::TaskPackage::embedded();
+            if calibration.is_some() && !std::sync::Arc::ptr_eq(&pkg, &default) {
                 anyhow::bail!(
-                    "--task with --calibration: a calibration is of the default package's domain"
+                    "--task {} with --calibration: a calibration is of the default package's ({}) domain",
+                    t.display(),
+                    default.name
                 );
             }
-            crate::task::resolve(t)?
+            pkg
         }
         None => tandem_exec::task::TaskPackage::embedded(),
     };

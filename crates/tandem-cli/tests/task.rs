@@ -118,3 +118,24 @@ fn a_bad_package_is_an_error_naming_file_and_key() {
     assert_eq!(code, Some(2));
     assert!(err.contains("nowhere/task.toml: cannot read"), "{err}");
 }
+
+/// The embedded hat checks by name and names its world and primitives; the adaptive planner,
+/// which plans with the default package's profiles, is refused with another package before
+/// anything is learned or written.
+#[test]
+fn the_hat_checks_by_name_and_adapt_is_refused_with_it() {
+    let d = TempDir::new("task_hat");
+    let (code, out, err) = run_tandem(&d.0, ["task", "check", "hat"]);
+    assert_eq!(code, Some(0), "{out}{err}");
+    for want in [
+        "task hat (embedded:tasks/hat)",
+        "world: the simulation's body part `head` and garment `hat`, configured by world.toml",
+        "lower_hat (insert)",
+    ] {
+        assert!(out.contains(want), "{want:?} not in\n{out}");
+    }
+    let (code, out, err) = run_tandem(&d.0, ["run", "--task", "hat", "--adapt", "--quiet"]);
+    assert_eq!(code, Some(2), "{out}{err}");
+    assert!(err.contains("--task hat") && err.contains("--adapt"), "{err}");
+    assert!(!d.path("out").exists(), "nothing is written before the refusal");
+}
