@@ -136,6 +136,12 @@ fn the_hat_checks_by_name_and_adapt_is_refused_with_it() {
     }
     let (code, out, err) = run_tandem(&d.0, ["run", "--task", "hat", "--adapt", "--quiet"]);
     assert_eq!(code, Some(2), "{out}{err}");
-    assert!(err.contains("--task hat") && err.contains("--adapt"), "{err}");
-    assert!(!d.path("out").exists(), "nothing is written before the refusal");
+    assert!(
+        err.contains("--task hat") && err.contains("--adapt"),
+        "{err}"
+    );
+    assert!(
+        !d.path("out").exists(),
+        "nothing is written before the refusal"
+    );
 }
