@@ -390,10 +390,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 s.pull_offs,
                 s.trips,
                 s.violations,
-                sc.task
-                    .world
-                    .as_ref()
-                    .map_or("body part", |w| w.body_part.as_str()),
+                sc.task.entity_names().0,
                 s.max_speed_near_part,
                 s.max_force,
                 path.display()
@@ -406,13 +403,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 &prefix,
                 trace,
                 &lib.demos,
-                &(
-                    lib.names.clone(),
-                    sc.task
-                        .world
-                        .as_ref()
-                        .map_or("body part".to_string(), |w| w.body_part.clone()),
-                ),
+                &(lib.names.clone(), sc.task.entity_names().0.to_string()),
                 &out.log,
                 args.force,
             )?;

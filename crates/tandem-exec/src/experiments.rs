@@ -293,11 +293,7 @@ pub fn run_experiments_with(
 /// The table and checks of an experiment from its rows; the texts name the task's body part and
 /// garment.
 fn table(kind: ExperimentKind, rows: Rows, task: &crate::task::TaskPackage) -> ExperimentTable {
-    let (part, object) = task
-        .world
-        .as_ref()
-        .map(|w| (w.body_part.as_str(), w.object.as_str()))
-        .unwrap_or(("body part", "garment"));
+    let (part, object) = task.entity_names();
     match kind {
         ExperimentKind::Recovery => {
             let (r, f) = (&rows[0].0, &rows[1].0);

@@ -204,9 +204,8 @@ impl SimRobot {
     /// evaluator's, its world's entity names the narration's.
     pub fn for_task(world: World, task: &crate::task::TaskPackage) -> SimRobot {
         let mut r = SimRobot::new(world, task.monitors);
-        if let Some(w) = &task.world {
-            r.names = (w.body_part.clone(), w.object.clone());
-        }
+        let (part, garment) = task.entity_names();
+        r.names = (part.to_string(), garment.to_string());
         r
     }
 }

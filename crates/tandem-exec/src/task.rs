@@ -2000,6 +2000,14 @@ impl TaskPackage {
         })
     }
 
+    /// The names of the simulated world's body part and garment (`[world]`), or the generic
+    /// words `body part` and `garment` without one: what narration, summaries and tables say.
+    pub fn entity_names(&self) -> (&str, &str) {
+        self.world.as_ref().map_or(("body part", "garment"), |w| {
+            (w.body_part.as_str(), w.object.as_str())
+        })
+    }
+
     /// The package's name of a role's primitive (the role's own name when `[primitives]` gives
     /// none).
     pub fn primitive_name(&self, role: Primitive) -> &str {
