@@ -33,6 +33,12 @@ pub struct CalibrateArgs {
     /// Largest log file read, in bytes.
     #[arg(long, default_value_t = DEFAULT_MAX_INPUT_BYTES)]
     max_input_bytes: u64,
+    /// Fit the reaction table of the adaptive robot's belief instead (`tandem_exec::reactions`):
+    /// per motion, announced or not, and the person's profile (the logs' `user_true`, a labelled
+    /// study such as `scripts/reaction-study.sh`), the distribution of what was observed after it.
+    /// The output defaults to out/reactions.json; --prior-strength defaults to 4.
+    #[arg(long)]
+    reactions: bool,
 }
 
 /// Per ground action over all profiles and states: observations, and the count-weighted means of
@@ -93,8 +99,84 @@ pub fn summary(cal: &Calibration) -> String {
     s
 }
 
+/// `tandem calibrate --reactions`: the table, and per motion near the foot the probability of a
+/// "too fast!" and a "go faster" by profile.
+fn reactions_main(args: CalibrateArgs) -> Result<ExitCode> {
+    let output = if args.output == std::path::Path::new("out/calibration.json") {
+        PathBuf::from("out/reactions.json")
+    } else {
+        args.output.clone()
+    };
+    files::refuse_overwrite(&output, args.force)?;
+    let strength = if args.prior_strength == DEFAULT_PRIOR_STRENGTH {
+        tandem_exec::reactions::DEFAULT_REACTION_STRENGTH
+    } else {
+        args.prior_strength
+    };
+    let mut st = tandem_exec::reactions::ReactionStudy::new(strength).context("--prior-strength")?;
+    for p in &args.logs {
+        if *p == output {
+            anyhow::bail!("-o {} is one of the logs", p.display());
+        }
+        let bytes = tandem_motion::io::read_bytes_limited(p, args.max_input_bytes)
+            .map_err(files::hint_limit)
+            .with_context(|| p.display().to_string())?;
+        st.add_log_bytes(&bytes, &p.display().to_string())?;
+    }
+    for w in st.warnings() {
+        eprintln!("warning: {w}");
+    }
+    let t = st.finish();
+    files::write_output(&output, t.to_json().as_bytes(), args.force)?;
+    files::out(&reactions_summary(&t))?;
+    files::out(&format!(
+        "reaction table of {} episode(s) in {} log(s) written to {}\n",
+        t.episodes,
+        args.logs.len(),
+        output.display()
+    ))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Per motion and profile: motions seen, and the share with "too fast!" and with "go faster".
+pub fn reactions_summary(t: &tandem_exec::reactions::ReactionTable) -> String {
+    // (action, profile) -> (n, too fast, go faster), announced or not pooled.
+    let mut rows: BTreeMap<(&str, &str), (u64, u64, u64)> = BTreeMap::new();
+    for c in &t.cells {
+        let r = rows.entry((&c.action, &c.profile)).or_default();
+        r.0 += c.n;
+        for (o, e) in &c.observations {
+            let heard = o.split_once(" | ").map_or("", |x| x.1);
+            r.1 += if heard.contains("too_fast") { e.count } else { 0 };
+            r.2 += if heard.contains("go_faster") { e.count } else { 0 };
+        }
+    }
+    let mut s = format!(
+        "{} episodes, prior strength {}\n{:<22} {:<24} {:>5} {:>9} {:>10}\n",
+        t.episodes, t.prior_strength, "motion", "profile", "n", "too fast", "go faster"
+    );
+    for ((a, p), (n, tf, gf)) in rows {
+        let share = |k: u64| {
+            if n == 0 {
+                "-".to_string()
+            } else {
+                format!("{:.2}", k as f64 / n as f64)
+            }
+        };
+        s += &format!(
+            "{a:<22} {p:<24} {n:>5} {:>9} {:>10}\n",
+            share(tf),
+            share(gf)
+        );
+    }
+    s
+}
+
 /// Entry point of `tandem calibrate`.
 pub fn main(args: CalibrateArgs) -> Result<ExitCode> {
+    if args.reactions {
+        return reactions_main(args);
+    }
     files::refuse_overwrite(&args.output, args.force)?;
     let mut cal = Calibrator::new(args.prior_strength).context("--prior-strength")?;
     for p in &args.logs {
@@ -118,6 +200,28 @@ pub fn main(args: CalibrateArgs) -> Result<ExitCode> {
         args.output.display()
     ))?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// Resolves `--reactions`: `embedded` (the shoe package's table), `none` (the hand-set domain
+/// model and remark rates) or a FILE written by `tandem calibrate --reactions` (the error names
+/// the file, and the line when it is not JSON). A file named `embedded` or `none` is `./embedded`.
+pub fn load_reactions(
+    spec: &str,
+    max_bytes: u64,
+) -> Result<Option<std::sync::Arc<tandem_exec::reactions::ReactionIndex>>> {
+    match spec {
+        "embedded" => Ok(tandem_exec::belief::embedded_reactions()),
+        "none" => Ok(None),
+        f => {
+            let path = std::path::Path::new(f);
+            files::check_input_file(path, max_bytes, "--reactions")?;
+            let t = tandem_exec::reactions::ReactionTable::load(path, max_bytes)
+                .with_context(|| format!("--reactions {f}"))?;
+            Ok(Some(std::sync::Arc::new(
+                tandem_exec::reactions::ReactionIndex::new(&t),
+            )))
+        }
+    }
 }
 
 /// Reads a `--calibration FILE` (the error names the file, and the line when it is not JSON).

@@ -49,6 +49,11 @@ pub struct ExperimentArgs {
     /// times likelier).
     #[arg(long, default_value = "qmdp", value_parser = parse_choice)]
     choice: tandem_exec::belief::Choice,
+    /// What the adaptive robot reads people's reactions with: `embedded` (the shoe package's
+    /// reaction table, learned from a labelled population study), `none` (the hand-set domain
+    /// model and remark rates) or a FILE of `tandem calibrate --reactions`.
+    #[arg(long, default_value = "embedded")]
+    reactions: String,
     /// Base seed; episode i uses seed + i.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -166,6 +171,11 @@ pub(crate) fn print_checks(
 
 /// Entry point of `tandem experiment`.
 pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
+    if args.which != Which::Adapt && args.reactions != "embedded" {
+        anyhow::bail!(
+            "--reactions is read by the adaptive robot of `experiment adapt` only; the other experiments' robots are told the user"
+        );
+    }
     let kinds: Vec<ExperimentKind> = match args.which {
         Which::Recovery => vec![ExperimentKind::Recovery],
         Which::Ask => vec![ExperimentKind::Ask],
@@ -279,6 +289,10 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             robot: args.robot.clone(),
             adapt: tandem_exec::belief::AdaptConfig {
                 choice: args.choice,
+                reactions: crate::calibrate::load_reactions(
+                    &args.reactions,
+                    args.max_input_bytes,
+                )?,
                 ..Default::default()
             },
         };

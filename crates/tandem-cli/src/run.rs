@@ -79,6 +79,11 @@ pub struct RunArgs {
     /// How the adaptive planner acts on its belief: qmdp, thompson, top or top:H.
     #[arg(long, default_value = "qmdp", value_parser = tandem_exec::belief::Choice::parse)]
     choice: tandem_exec::belief::Choice,
+    /// What the adaptive robot reads people's reactions with: `embedded` (the shoe package's
+    /// reaction table, learned from a labelled population study), `none` (the hand-set domain
+    /// model and remark rates) or a FILE of `tandem calibrate --reactions`.
+    #[arg(long, default_value = "embedded")]
+    reactions: String,
     /// The robot's memory of this person (implies --adapt): read at the start if it exists (a
     /// new person starts from the uniform prior), rewritten atomically after every episode.
     #[arg(long)]
@@ -210,6 +215,11 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         Some(p) => read_user_file(p, args.max_input_bytes)?,
         None => None,
     };
+    if !adapt && args.reactions != "embedded" {
+        anyhow::bail!(
+            "--reactions is read by the adaptive planner only: add --adapt (or --user-file)"
+        );
+    }
     if adapt && args.calibration.is_some() {
         anyhow::bail!(
             "--adapt plans with the hand-set profiles; --calibration is not supported with it (yet)"
@@ -266,6 +276,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         };
         let cfg = AdaptConfig {
             choice: args.choice,
+            reactions: crate::calibrate::load_reactions(&args.reactions, args.max_input_bytes)?,
             ..AdaptConfig::default()
         };
         let mut a = AdaptivePlanner::new(start, cfg, args.seed)?;

@@ -294,7 +294,7 @@ pub fn run_adapt(
             ..base.clone()
         };
         let mut ad = match prior {
-            Some(p) => Some(AdaptivePlanner::new(p, opts.adapt, seed0)?),
+            Some(p) => Some(AdaptivePlanner::new(p, opts.adapt.clone(), seed0)?),
             None => None,
         };
         let mut out = Vec::with_capacity(episodes);

@@ -56,7 +56,9 @@ use crate::user::{Speed, UserModel};
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
+use crate::reactions::{ReactionIndex, TableEvidence, observation_key};
 use std::collections::HashMap;
+use std::sync::Arc;
 use tandem_mdp::Policy;
 use tandem_ppddl::{State, Task};
 use tandem_sim::UserRemark;
@@ -108,15 +110,27 @@ pub struct ReactionModel {
     pub go_faster: [f64; 3],
     /// Exponent applied to the domain-outcome factor.
     pub outcome_temper: f64,
+    /// Exponent applied to the learned reaction table's factor ([`AdaptConfig::reactions`]).
+    #[serde(default = "default_table_temper")]
+    pub table_temper: f64,
     /// Exponent applied to every likelihood factor (1: plain Bayes; < 1: tempered).
     pub temper: f64,
     /// Lower bound of every profile's probability after an update.
     pub min_prob: f64,
 }
 
+fn default_table_temper() -> f64 {
+    DEFAULT_TABLE_TEMPER
+}
+
+/// Default exponent of the reaction table's factor: the table's probabilities are estimates from a
+/// few dozen motions per cell, and the motions of one visit are not independent (a tired person
+/// stays tired), so the evidence is damped.
+pub const DEFAULT_TABLE_TEMPER: f64 = 0.7;
+
 impl Default for ReactionModel {
     /// floor 0.02, remarks 0.5 / 0.05, "too fast" 0.08 / 0.25 / 0.6, "go faster" 0.02 / 0.17 /
-    /// 0.23, outcome temper 0.5, temper 1, min_prob 1e-4.
+    /// 0.23, outcome temper 0.5, table temper [`DEFAULT_TABLE_TEMPER`], temper 1, min_prob 1e-4.
     fn default() -> Self {
         ReactionModel {
             floor: 0.02,
@@ -125,6 +139,7 @@ impl Default for ReactionModel {
             too_fast: [0.08, 0.25, 0.6],
             go_faster: [0.02, 0.17, 0.23],
             outcome_temper: 0.5,
+            table_temper: DEFAULT_TABLE_TEMPER,
             temper: 1.0,
             min_prob: 1e-4,
         }
@@ -304,7 +319,7 @@ impl Choice {
 }
 
 /// Settings of user adaptation.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AdaptConfig {
     /// How the belief is acted on.
     pub choice: Choice,
@@ -312,17 +327,48 @@ pub struct AdaptConfig {
     pub model: ReactionModel,
     /// Between episodes, the belief is pulled this far toward the prior.
     pub forget: f64,
+    /// The learned reaction table ([`crate::reactions`]) the belief reads motions with; `None`:
+    /// the hand-set domain model and remark rates of [`ReactionModel`] for every motion.
+    #[serde(skip)]
+    pub reactions: Option<Arc<ReactionIndex>>,
+}
+
+impl PartialEq for AdaptConfig {
+    fn eq(&self, o: &AdaptConfig) -> bool {
+        self.choice == o.choice
+            && self.model == o.model
+            && self.forget == o.forget
+            && match (&self.reactions, &o.reactions) {
+                (None, None) => true,
+                (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+                _ => false,
+            }
+    }
 }
 
 impl Default for AdaptConfig {
-    /// QMDP, the default reaction model, forget 0.05.
+    /// QMDP, the default reaction model, forget 0.05, the shoe package's embedded reaction table.
     fn default() -> Self {
         AdaptConfig {
             choice: Choice::Qmdp,
             model: ReactionModel::default(),
             forget: 0.05,
+            reactions: embedded_reactions(),
         }
     }
+}
+
+/// The embedded reaction table, indexed once (`None` only if it does not load, which a test rules
+/// out).
+pub fn embedded_reactions() -> Option<Arc<ReactionIndex>> {
+    static EMBEDDED: std::sync::OnceLock<Option<Arc<ReactionIndex>>> = std::sync::OnceLock::new();
+    EMBEDDED
+        .get_or_init(|| {
+            crate::reactions::embedded()
+                .ok()
+                .map(|t| Arc::new(ReactionIndex::new(&t)))
+        })
+        .clone()
 }
 
 /// What the robot learned from one action: the evidence and the belief after it.
@@ -565,7 +611,42 @@ impl AdaptivePlanner {
         let mut lik = [1.0; N_PROFILES];
         let mut why = Vec::new();
         let name = &self.policies[0].task().actions[ev.action].name;
-        if ev.motion {
+        let announced = self.facts.memory(ev.before).informed;
+        // The learned table reads a motion's outcome and speed remarks together (module
+        // [`crate::reactions`]); where it has no row, the hand-set model below judges.
+        let mut table_judged = false;
+        if ev.motion
+            && let Some(idx) = &self.cfg.reactions
+        {
+            let task = self.policies[0].task();
+            let remarks: Vec<&str> = ev.heard.iter().map(|r| r.name()).collect();
+            let key = observation_key(&self.facts.observable_facts(task, ev.after), &remarks);
+            match idx.likelihood(name, announced, &key) {
+                TableEvidence::NoRow => {}
+                TableEvidence::Unseen => table_judged = true,
+                TableEvidence::Likelihood(l) => {
+                    table_judged = true;
+                    let (lo, hi) = l
+                        .iter()
+                        .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+                    if hi > 1.2 * lo {
+                        let best: Vec<String> = (0..N_PROFILES)
+                            .filter(|&u| l[u] >= hi - 1e-12)
+                            .map(|u| profiles()[u].to_string())
+                            .collect();
+                        why.push(format!(
+                            "after {name}{} people who are {} see \"{key}\" most often ({hi:.2} against {lo:.2}, learned reactions)",
+                            if announced { " (announced)" } else { "" },
+                            best.join(" or ")
+                        ));
+                    }
+                    for u in 0..N_PROFILES {
+                        lik[u] *= l[u].max(1e-12).powf(m.table_temper);
+                    }
+                }
+            }
+        }
+        if ev.motion && !table_judged {
             let mut l = [0.0; N_PROFILES];
             for (u, pol) in self.policies.iter().enumerate() {
                 let succ: Vec<Successor> =
@@ -598,7 +679,7 @@ impl AdaptivePlanner {
             }
         }
         let remark = |r: UserRemark| ev.heard.contains(&r);
-        if let Some(sp) = ev.speed.filter(|_| ev.motion) {
+        if let Some(sp) = ev.speed.filter(|_| ev.motion && !table_judged) {
             let rank = Speed::index;
             let r = rank(sp);
             // `steps(liked)`: how many speed steps the motion is off in the remark's direction.
@@ -652,7 +733,7 @@ impl AdaptivePlanner {
                 why.push(what.to_string());
             }
         };
-        let unannounced_motion = ev.motion && !self.facts.memory(ev.before).informed;
+        let unannounced_motion = ev.motion && !announced;
         if ev.inform {
             verbosity(
                 false,

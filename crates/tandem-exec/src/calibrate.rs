@@ -354,7 +354,7 @@ pub fn garment_domain_name() -> Result<String, CalibrationError> {
 }
 
 /// 1-based line of byte offset `at` (LF, CRLF or CR line ends).
-fn line_of(bytes: &[u8], at: usize) -> usize {
+pub(crate) fn line_of(bytes: &[u8], at: usize) -> usize {
     let prefix = &bytes[..at.min(bytes.len())];
     let mut line = 1;
     let mut i = 0;
@@ -376,7 +376,7 @@ fn line_of(bytes: &[u8], at: usize) -> usize {
 
 /// Splits text into (1-based line number, line) at LF, CRLF or CR; the flag says whether the text
 /// ends with a line end (so the last line is complete).
-fn split_lines(text: &str) -> (Vec<(usize, &str)>, bool) {
+pub(crate) fn split_lines(text: &str) -> (Vec<(usize, &str)>, bool) {
     let mut out = Vec::new();
     let b = text.as_bytes();
     let (mut start, mut i, mut n) = (0, 0, 1);

@@ -44,6 +44,7 @@ pub mod monitor;
 pub mod narrate;
 pub mod outcome;
 pub mod planner;
+pub mod reactions;
 pub mod robot;
 pub mod skills;
 pub mod speech;

@@ -117,6 +117,15 @@ impl FactMap {
         }
     }
 
+    /// The names of the observable facts that hold in `s` (memory facts left out).
+    pub fn observable_facts<'t>(&self, task: &'t Task, s: &State) -> Vec<&'t str> {
+        self.observed
+            .iter()
+            .filter(|&&f| s.get(f))
+            .filter_map(|&f| task.facts.get(f as usize).map(String::as_str))
+            .collect()
+    }
+
     /// Whether two states agree on every observable fact.
     pub fn same_observables(&self, a: &State, b: &State) -> bool {
         self.predicates(a) == self.predicates(b)
