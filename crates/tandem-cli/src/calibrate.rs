@@ -113,7 +113,8 @@ fn reactions_main(args: CalibrateArgs) -> Result<ExitCode> {
     } else {
         args.prior_strength
     };
-    let mut st = tandem_exec::reactions::ReactionStudy::new(strength).context("--prior-strength")?;
+    let mut st =
+        tandem_exec::reactions::ReactionStudy::new(strength).context("--prior-strength")?;
     for p in &args.logs {
         if *p == output {
             anyhow::bail!("-o {} is one of the logs", p.display());
@@ -147,8 +148,16 @@ pub fn reactions_summary(t: &tandem_exec::reactions::ReactionTable) -> String {
         r.0 += c.n;
         for (o, e) in &c.observations {
             let heard = o.split_once(" | ").map_or("", |x| x.1);
-            r.1 += if heard.contains("too_fast") { e.count } else { 0 };
-            r.2 += if heard.contains("go_faster") { e.count } else { 0 };
+            r.1 += if heard.contains("too_fast") {
+                e.count
+            } else {
+                0
+            };
+            r.2 += if heard.contains("go_faster") {
+                e.count
+            } else {
+                0
+            };
         }
     }
     let mut s = format!(
@@ -208,7 +217,14 @@ pub fn main(args: CalibrateArgs) -> Result<ExitCode> {
 pub fn load_reactions(
     spec: &str,
     max_bytes: u64,
+    choice: tandem_exec::belief::Choice,
 ) -> Result<Option<std::sync::Arc<tandem_exec::reactions::ReactionIndex>>> {
+    if spec == "none" && matches!(choice, tandem_exec::belief::Choice::Knowledge { .. }) {
+        anyhow::bail!(
+            "--choice {}: the knowledge gradient predicts observations from a reaction table; add --reactions embedded (or a FILE of `tandem calibrate --reactions`)",
+            choice.name()
+        );
+    }
     match spec {
         "embedded" => Ok(tandem_exec::belief::embedded_reactions()),
         "none" => Ok(None),

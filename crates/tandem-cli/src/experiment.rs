@@ -45,14 +45,15 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 4)]
     users: usize,
     /// adapt: how the adaptive robot acts on its belief: qmdp (the expected Q under the belief),
-    /// thompson (posterior sampling), top or top:H (the most probable profile, switching at H
-    /// times likelier).
+    /// kg or kg:W (QMDP plus W times the knowledge gradient: motions whose reactions tell the
+    /// profiles apart are worth more while the belief is uncertain), thompson (posterior
+    /// sampling), top or top:H (the most probable profile, switching at H times likelier).
     #[arg(long, default_value = "qmdp", value_parser = parse_choice)]
     choice: tandem_exec::belief::Choice,
-    /// What the adaptive robot reads people's reactions with: `embedded` (the shoe package's
-    /// reaction table, learned from a labelled population study), `none` (the hand-set domain
-    /// model and remark rates) or a FILE of `tandem calibrate --reactions`.
-    #[arg(long, default_value = "embedded")]
+    /// What the adaptive robot reads people's reactions with: `none` (the hand-set domain model
+    /// and remark rates), `embedded` (the shoe package's reaction table, learned from a labelled
+    /// population study) or a FILE of `tandem calibrate --reactions`.
+    #[arg(long, default_value = "none")]
     reactions: String,
     /// Base seed; episode i uses seed + i.
     #[arg(long, default_value_t = 1)]
@@ -171,7 +172,7 @@ pub(crate) fn print_checks(
 
 /// Entry point of `tandem experiment`.
 pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
-    if args.which != Which::Adapt && args.reactions != "embedded" {
+    if args.which != Which::Adapt && args.reactions != "none" {
         anyhow::bail!(
             "--reactions is read by the adaptive robot of `experiment adapt` only; the other experiments' robots are told the user"
         );
@@ -292,6 +293,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
                 reactions: crate::calibrate::load_reactions(
                     &args.reactions,
                     args.max_input_bytes,
+                    args.choice,
                 )?,
                 ..Default::default()
             },

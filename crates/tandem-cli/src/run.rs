@@ -76,13 +76,14 @@ pub struct RunArgs {
     /// is then only the simulated person. The belief carries over from episode to episode.
     #[arg(long)]
     adapt: bool,
-    /// How the adaptive planner acts on its belief: qmdp, thompson, top or top:H.
+    /// How the adaptive planner acts on its belief: qmdp, kg or kg:W (QMDP plus W times the
+    /// knowledge gradient of the motion's observation), thompson, top or top:H.
     #[arg(long, default_value = "qmdp", value_parser = tandem_exec::belief::Choice::parse)]
     choice: tandem_exec::belief::Choice,
-    /// What the adaptive robot reads people's reactions with: `embedded` (the shoe package's
-    /// reaction table, learned from a labelled population study), `none` (the hand-set domain
-    /// model and remark rates) or a FILE of `tandem calibrate --reactions`.
-    #[arg(long, default_value = "embedded")]
+    /// What the adaptive robot reads people's reactions with: `none` (the hand-set domain model
+    /// and remark rates), `embedded` (the shoe package's reaction table, learned from a labelled
+    /// population study) or a FILE of `tandem calibrate --reactions`.
+    #[arg(long, default_value = "none")]
     reactions: String,
     /// The robot's memory of this person (implies --adapt): read at the start if it exists (a
     /// new person starts from the uniform prior), rewritten atomically after every episode.
@@ -215,7 +216,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         Some(p) => read_user_file(p, args.max_input_bytes)?,
         None => None,
     };
-    if !adapt && args.reactions != "embedded" {
+    if !adapt && args.reactions != "none" {
         anyhow::bail!(
             "--reactions is read by the adaptive planner only: add --adapt (or --user-file)"
         );
@@ -276,7 +277,11 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         };
         let cfg = AdaptConfig {
             choice: args.choice,
-            reactions: crate::calibrate::load_reactions(&args.reactions, args.max_input_bytes)?,
+            reactions: crate::calibrate::load_reactions(
+                &args.reactions,
+                args.max_input_bytes,
+                args.choice,
+            )?,
             ..AdaptConfig::default()
         };
         let mut a = AdaptivePlanner::new(start, cfg, args.seed)?;

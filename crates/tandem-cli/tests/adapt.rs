@@ -133,3 +133,46 @@ fn a_person_is_remembered_between_runs() {
         "{names:?}"
     );
 }
+
+#[test]
+fn bad_reaction_tables_and_flags_are_refused_before_anything_runs() {
+    // `--reactions FILE` is checked before an episode runs: the file is named, exit code 2 for a
+    // bad file; a flag that would be silently ignored is an error too.
+    let dir = TempDir::new("adapt_bad_reactions");
+    let cases: [(&str, &str, &str); 3] = [
+        ("garbage.json", "{ not json", "line 1"),
+        (
+            "foreign.json",
+            "{\"format\": \"tandem-user\", \"version\": 1, \"domain\": \"shoe-fitting\", \"prior_strength\": 4, \"episodes\": 0, \"cells\": []}",
+            "format",
+        ),
+        (
+            "other-domain.json",
+            "{\"format\": \"tandem-reactions\", \"version\": 1, \"domain\": \"blocks\", \"prior_strength\": 4, \"episodes\": 0, \"cells\": []}",
+            "domain",
+        ),
+    ];
+    for (name, text, says) in cases {
+        let p = dir.0.join(name);
+        std::fs::write(&p, text).unwrap();
+        let (code, _, err) = tandem(&dir.0, &[&"run", &"--adapt", &"--reactions", &p]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(err.contains(name) && err.contains(says), "{name}: {err}");
+    }
+    let (code, _, err) = tandem(&dir.0, &[&"run", &"--reactions", &"embedded"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--adapt"), "{err}");
+    let (code, _, err) = tandem(&dir.0, &[&"run", &"--adapt", &"--choice", &"kg"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--reactions"), "{err}");
+    let (code, _, err) = tandem(
+        &dir.0,
+        &[&"experiment", &"recovery", &"--reactions", &"embedded"],
+    );
+    assert_ne!(code, 0);
+    assert!(err.contains("experiment adapt"), "{err}");
+    assert!(
+        !dir.0.join("out").join("episode-1.jsonl").exists(),
+        "an episode ran"
+    );
+}

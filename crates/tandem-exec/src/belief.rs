@@ -25,6 +25,13 @@
 //!   0–20 % of the others; "go faster" in 14–19 % one step too slow, 23 % two steps, under 3 %
 //!   otherwise). Far from the foot the remarks say little, so they are not used there.
 //!
+//! **Learned reactions** ([`AdaptConfig::reactions`], opt-in: `--reactions embedded|FILE`): where the reaction table of
+//! [`crate::reactions`] (fitted on a labelled population study) has a row for the motion and
+//! whether it was announced, the motion's observation (the observable facts after it and the speed
+//! remarks heard with it, jointly) is scored by the table instead, L = P(o | a, announced,
+//! u)^`table_temper`, and the two factors above (domain outcome, speed remarks) are not used for
+//! it; the verbosity remarks below are used either way.
+//!
 //! Every factor is raised to `temper` (1: plain Bayes); probabilities are kept above `min_prob`
 //! so that no profile is ever ruled out for good (a user's preferences may change with fatigue).
 //!
@@ -39,7 +46,13 @@
 //!   a profile is drawn from the belief and its policy is followed, which explores in proportion to
 //!   the remaining doubt (a medium user is told apart from a quick one only by running medium and
 //!   hearing no "go faster"); once the most probable profile holds `confident` of the mass, the
-//!   robot acts for it.
+//!   robot acts for it;
+//! - [`Choice::Knowledge`]: QMDP plus `weight` times the knowledge gradient of each motion
+//!   (Ryzhov, Powell & Frazier, Operations Research 2012: an online-learning policy that adds to the
+//!   immediate value the expected improvement of the decision from what the action reveals,
+//!   weighted by the decisions still to come), computed from the reaction table's predictive
+//!   distribution of the motion's observation; it runs a speed whose reactions tell the remaining
+//!   candidates apart while the belief is uncertain, and becomes QMDP as it concentrates.
 //!
 //! All six policies are solved once (value iteration over the reachable states, well under a
 //! millisecond each); a belief update plus the next choice costs microseconds (`cargo bench
@@ -51,12 +64,12 @@
 
 use crate::outcome::Successor;
 use crate::planner::PlannerError;
+use crate::reactions::{ReactionIndex, TableEvidence, observation_key};
 use crate::symbolic::FactMap;
 use crate::user::{Speed, UserModel};
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
-use crate::reactions::{ReactionIndex, TableEvidence, observation_key};
 use std::collections::HashMap;
 use std::sync::Arc;
 use tandem_mdp::Policy;
@@ -123,10 +136,10 @@ fn default_table_temper() -> f64 {
     DEFAULT_TABLE_TEMPER
 }
 
-/// Default exponent of the reaction table's factor: the table's probabilities are estimates from a
-/// few dozen motions per cell, and the motions of one visit are not independent (a tired person
-/// stays tired), so the evidence is damped.
-pub const DEFAULT_TABLE_TEMPER: f64 = 0.7;
+/// Default exponent of the reaction table's factor: 1, plain Bayes (the table's observation is
+/// joint, so a startle and the remark said with it are not counted twice). 0.7 was measured too
+/// and did no better (README, *Learning the user*).
+pub const DEFAULT_TABLE_TEMPER: f64 = 1.0;
 
 impl Default for ReactionModel {
     /// floor 0.02, remarks 0.5 / 0.05, "too fast" 0.08 / 0.25 / 0.6, "go faster" 0.02 / 0.17 /
@@ -267,6 +280,16 @@ pub enum Choice {
     },
     /// argmax_a Σ_u b(u) Q_u(s, a).
     Qmdp,
+    /// The knowledge gradient (Ryzhov, Powell & Frazier, *Operations Research* 60(1), 2012):
+    /// argmax_a Σ_u b(u) Q_u(s, a) + `weight` · KG(a), where KG(a) = E_o[V(b_o)] − V(b) is how much
+    /// a motion's observation o (its predictive distribution from the reaction table) is expected
+    /// to sharpen the belief, V(b) the probability of the most probable speed plus that of the
+    /// most probable verbosity; `weight` is what knowing the person is worth (the penalties saved
+    /// over the motions still to come).
+    Knowledge {
+        /// Reward units per unit of KG (≥ 0; 0 is QMDP).
+        weight: f64,
+    },
     /// Follow the policy of a profile drawn from the belief after every motion, until the most
     /// probable profile has probability `confident`; then act for it.
     Thompson {
@@ -281,11 +304,14 @@ impl Choice {
         let l = s.trim().to_ascii_lowercase();
         let unknown = || {
             format!(
-                "unknown choice {s:?}: expected qmdp, top, top:H (H >= 1), thompson or thompson:C (0 < C <= 1)"
+                "unknown choice {s:?}: expected qmdp, kg, kg:W (W >= 0), top, top:H (H >= 1), thompson or thompson:C (0 < C <= 1)"
             )
         };
         match l.as_str() {
             "qmdp" => Ok(Choice::Qmdp),
+            "kg" => Ok(Choice::Knowledge {
+                weight: DEFAULT_KG_WEIGHT,
+            }),
             "thompson" => Ok(Choice::Thompson { confident: 0.9 }),
             "top" => Ok(Choice::MostProbable { hysteresis: 2.0 }),
             _ => {
@@ -295,6 +321,10 @@ impl Choice {
                     ("top", Some(h)) if h >= 1.0 => Ok(Choice::MostProbable { hysteresis: h }),
                     ("top", _) => Err(format!(
                         "bad hysteresis {x:?} in {s:?}: expected a number >= 1, e.g. top:2"
+                    )),
+                    ("kg", Some(w)) if w >= 0.0 => Ok(Choice::Knowledge { weight: w }),
+                    ("kg", _) => Err(format!(
+                        "bad weight {x:?} in {s:?}: expected a number >= 0, e.g. kg:{DEFAULT_KG_WEIGHT}"
                     )),
                     ("thompson", Some(c)) if c > 0.0 && c <= 1.0 => {
                         Ok(Choice::Thompson { confident: c })
@@ -313,10 +343,14 @@ impl Choice {
         match self {
             Choice::MostProbable { hysteresis } => format!("top:{hysteresis}"),
             Choice::Qmdp => "qmdp".into(),
+            Choice::Knowledge { weight } => format!("kg:{weight}"),
             Choice::Thompson { confident } => format!("thompson:{confident}"),
         }
     }
 }
+
+/// Default weight of [`Choice::Knowledge`], in reward units per unit of knowledge gradient.
+pub const DEFAULT_KG_WEIGHT: f64 = 20.0;
 
 /// Settings of user adaptation.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -347,13 +381,14 @@ impl PartialEq for AdaptConfig {
 }
 
 impl Default for AdaptConfig {
-    /// QMDP, the default reaction model, forget 0.05, the shoe package's embedded reaction table.
+    /// QMDP, the default reaction model, forget 0.05, no reaction table (the hand-set model: the
+    /// embedded table, [`embedded_reactions`], is opt-in until it does better; see the README).
     fn default() -> Self {
         AdaptConfig {
             choice: Choice::Qmdp,
             model: ReactionModel::default(),
             forget: 0.05,
-            reactions: embedded_reactions(),
+            reactions: None,
         }
     }
 }
@@ -529,7 +564,7 @@ impl AdaptivePlanner {
                 Some(c) if b[top] <= hysteresis * b[c] => c,
                 _ => top,
             },
-            Choice::Qmdp => top,
+            Choice::Qmdp | Choice::Knowledge { .. } => top,
         }
     }
 
@@ -586,14 +621,29 @@ impl AdaptivePlanner {
             return Some(*a);
         }
         match self.cfg.choice {
-            Choice::Qmdp => {
+            Choice::Qmdp | Choice::Knowledge { .. } => {
                 if self.policies[0].task().is_goal(s) {
                     return None;
                 }
                 let b = self.belief.p;
-                self.q_row(s)
+                let weight = match self.cfg.choice {
+                    Choice::Knowledge { weight } => weight,
+                    _ => 0.0,
+                };
+                let announced = self.facts.memory(s).informed;
+                let row: Vec<(usize, f64)> = self
+                    .q_row(s)
                     .iter()
                     .map(|(a, q)| (*a, q.iter().zip(b).map(|(q, b)| q * b).sum::<f64>()))
+                    .collect();
+                row.into_iter()
+                    .map(|(a, v)| {
+                        if weight > 0.0 {
+                            (a, v + weight * self.knowledge_gradient(a, announced))
+                        } else {
+                            (a, v)
+                        }
+                    })
                     .filter(|(_, v)| v.is_finite())
                     .fold(None, |best: Option<(usize, f64)>, (a, v)| match best {
                         Some((_, bv)) if bv >= v - 1e-9 => best,
@@ -603,6 +653,37 @@ impl AdaptivePlanner {
             }
             _ => self.policies[self.acting].best_action(s),
         }
+    }
+
+    /// KG(a) of [`Choice::Knowledge`]: the expected gain in V(b) (the most probable speed's plus
+    /// the most probable verbosity's probability) from the observation after action `a`, by the
+    /// reaction table's predictive distribution Σ_u b(u) P(o | a, u); 0 for an action the table
+    /// has no row for.
+    pub fn knowledge_gradient(&self, a: usize, announced: bool) -> f64 {
+        let Some(idx) = &self.cfg.reactions else {
+            return 0.0;
+        };
+        let name = &self.policies[0].task().actions[a].name;
+        let Some(row) = idx.row(name, announced) else {
+            return 0.0;
+        };
+        let value = |b: &[f64; N_PROFILES]| {
+            let sp: [f64; 3] = std::array::from_fn(|k| b[2 * k] + b[2 * k + 1]);
+            let inf: f64 = (0..3).map(|k| b[2 * k]).sum();
+            sp.iter().fold(0.0f64, |m, &x| m.max(x)) + inf.max(1.0 - inf)
+        };
+        let b = self.belief.p;
+        let t = self.cfg.model.table_temper;
+        let mut expected = 0.0;
+        for l in &row {
+            let pred: f64 = (0..N_PROFILES).map(|u| b[u] * l[u]).sum();
+            let post: [f64; N_PROFILES] = std::array::from_fn(|u| b[u] * l[u].max(1e-12).powf(t));
+            let z: f64 = post.iter().sum();
+            if pred > 0.0 && z > 0.0 {
+                expected += pred * value(&post.map(|x| x / z));
+            }
+        }
+        (expected - value(&b)).max(0.0)
     }
 
     /// The likelihood of the evidence under each profile (see the module doc), and why, in words.

@@ -195,7 +195,10 @@ impl ReactionTable {
         }
         let mut seen = BTreeSet::new();
         for c in &self.cells {
-            let at = format!("cell {} (announced {}) {}", c.action, c.announced, c.profile);
+            let at = format!(
+                "cell {} (announced {}) {}",
+                c.action, c.announced, c.profile
+            );
             c.profile
                 .parse::<UserModel>()
                 .map_err(|e| format!("{at}: profile: {e}"))?;
@@ -278,6 +281,27 @@ impl ReactionIndex {
             }
         }
         TableEvidence::Likelihood(out)
+    }
+
+    /// The row of (action, announced): per observation seen there, P(o | u) for every profile u.
+    pub fn row(
+        &self,
+        action: &str,
+        announced: bool,
+    ) -> Option<Vec<[f64; crate::belief::N_PROFILES]>> {
+        let row = self.cells.get(&(action.to_string(), announced))?;
+        Some(
+            row[0]
+                .keys()
+                .filter_map(|o| {
+                    let mut l = [0.0; crate::belief::N_PROFILES];
+                    for (u, cell) in row.iter().enumerate() {
+                        l[u] = *cell.get(o)?;
+                    }
+                    Some(l)
+                })
+                .collect(),
+        )
     }
 
     /// Whether the index has no usable row.
@@ -582,8 +606,11 @@ mod tests {
         let mut st = ReactionStudy::new(2.0).unwrap();
         let ok = ["(shoe-grasped)", "(at-foot)", "(failed)"];
         for _ in 0..8 {
-            st.add_log_bytes(log("medium,informative", true, &["too_fast"], &ok).as_bytes(), "a")
-                .unwrap();
+            st.add_log_bytes(
+                log("medium,informative", true, &["too_fast"], &ok).as_bytes(),
+                "a",
+            )
+            .unwrap();
             st.add_log_bytes(log("quick,informative", true, &[], &ok).as_bytes(), "b")
                 .unwrap();
         }
@@ -640,7 +667,11 @@ mod tests {
         let mut cut = log("medium,informative", true, &[], &["(at-foot)"]);
         cut.push_str("{\"t_sim\":0,\"kind\":\"obs");
         st.add_log_bytes(cut.as_bytes(), "c.jsonl").unwrap();
-        assert!(st.warnings()[0].starts_with("c.jsonl:5:"), "{:?}", st.warnings());
+        assert!(
+            st.warnings()[0].starts_with("c.jsonl:5:"),
+            "{:?}",
+            st.warnings()
+        );
 
         let mut t = st.finish();
         assert!(ReactionTable::from_json("{", "t.json").is_err());
