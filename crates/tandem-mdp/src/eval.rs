@@ -201,7 +201,7 @@ pub fn evaluate<C: Controller>(
             continue;
         };
         store.expand(task, s)?;
-        let ts: Vec<_> = store.transitions_of(s, a).unwrap_or(&[]).to_vec();
+        let ts: Vec<_> = store.transitions_of(s, a).unwrap_or_default().to_vec();
         if ts.is_empty() {
             nodes.push(Node::Stuck);
             continue;
@@ -371,13 +371,13 @@ pub fn simulate<C: Controller>(
                 break;
             };
             store.expand(task, s)?;
-            let ts = store.transitions_of(s, a).unwrap_or(&[]);
+            let ts = store.transitions_of(s, a).unwrap_or_default();
             let Some(last) = ts.last() else { break };
             let mut u: f64 = rng.random::<f64>();
-            let mut pick = *last;
+            let mut pick = last;
             for t in ts {
                 if u < t.prob {
-                    pick = *t;
+                    pick = t;
                     break;
                 }
                 u -= t.prob;

@@ -123,7 +123,7 @@ pub fn policy_dot(p: &mut Policy) -> Result<String, MdpError> {
             continue;
         };
         let name = esc(&p.task().actions[a].name);
-        for t in p.store().transitions_of(id, a).unwrap_or(&[]) {
+        for t in p.store().transitions_of(id, a).unwrap_or_default() {
             let _ = writeln!(
                 out,
                 "  s{id} -> s{} [label=\"{name}\\np={:.4}\"];",

@@ -104,7 +104,7 @@ impl Lrtdp {
         let (v, solved, p) = if store.is_goal(s) {
             (goal_value, true, 1.0)
         } else {
-            let h = self.h.eval(store.state(s));
+            let h = self.h.eval(&store.state(s));
             match cap {
                 Some(d) => ((goal_value + h).min(d), h.is_infinite(), 0.0),
                 None => (goal_value + h, h.is_infinite(), 0.0),
@@ -129,7 +129,7 @@ impl Lrtdp {
             let succ: Vec<StateId> = store
                 .actions(s)
                 .iter()
-                .flat_map(|a| store.transitions(a).iter().map(|t| t.next))
+                .flat_map(|a| store.transitions(&a).iter().map(|t| t.next))
                 .collect();
             for t in succ {
                 self.init_value(store, t);
@@ -151,11 +151,11 @@ impl Lrtdp {
             // bound when the successors' values are, and a retry loop of success probability p
             // is valued in one backup instead of ~1/p.
             let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
-            for t in store.transitions(a) {
+            for t in store.transitions(&a) {
                 let n = t.next as usize;
                 if t.next == s {
                     ws += t.prob;
-                    q += t.prob * self.obj.cost(t);
+                    q += t.prob * self.obj.cost(&t);
                     continue;
                 }
                 wo += t.prob;
@@ -166,7 +166,7 @@ impl Lrtdp {
                 } else {
                     vals.v[n]
                 };
-                q += t.prob * (self.obj.cost(t) + vt);
+                q += t.prob * (self.obj.cost(&t) + vt);
             }
             let q = solve_self_loop(q, ws, wo);
             // Ties (equal Q) go to the action with more probability of reaching a solved state
@@ -181,7 +181,7 @@ impl Lrtdp {
             } else if tie {
                 let mass = |k: usize| -> f64 {
                     store
-                        .transitions(&store.actions(s)[k])
+                        .transitions(&store.actions(s).at(k))
                         .iter()
                         .filter(|t| vals.solved[t.next as usize])
                         .map(|t| t.prob)
@@ -240,7 +240,7 @@ impl Lrtdp {
         let old = self.vi.values().v[i];
         let vals = self.vi.values_mut();
         vals.v[i] = q;
-        vals.act[i] = arg.map_or(NO_ACTION, |k| store.actions(s)[k].action);
+        vals.act[i] = arg.map_or(NO_ACTION, |k| store.actions(s).at(k).action);
         Ok(residual(old, q))
     }
 
@@ -319,7 +319,7 @@ impl Lrtdp {
                 continue;
             }
             let Some(k) = arg else { continue };
-            let a = store.actions(x)[k];
+            let a = store.actions(x).at(k);
             if self.stamp.len() < store.len() {
                 self.stamp.resize(store.len(), 0);
             }
@@ -377,7 +377,7 @@ impl Lrtdp {
                 vals.p[i] = 0.0;
                 break;
             }
-            let ts = store.transitions_of(s, a as usize).unwrap_or(&[]);
+            let ts = store.transitions_of(s, a as usize).unwrap_or_default();
             let mut u: f64 = self.rng.random::<f64>();
             let mut next = ts.last().map_or(s, |t| t.next);
             for t in ts {
@@ -415,7 +415,7 @@ impl Lrtdp {
             store.expand(task, s)?;
             self.vi.values_mut().grow(store.len());
             for a in store.actions(s) {
-                for t in store.transitions(a) {
+                for t in store.transitions(&a) {
                     if !self.vi.values().is_solved(t.next) && seen.insert(t.next) {
                         if seen.len() > self.small_region_vi {
                             return Ok(false);
@@ -442,7 +442,7 @@ impl Lrtdp {
             if a == NO_ACTION {
                 continue;
             }
-            for t in store.transitions_of(s, a as usize).unwrap_or(&[]) {
+            for t in store.transitions_of(s, a as usize).unwrap_or_default() {
                 if seen.insert(t.next) && !store.is_goal(t.next) {
                     env.push(t.next);
                 }
@@ -502,7 +502,7 @@ impl Lrtdp {
             let (q, arg) = self.greedy(store, x);
             worst = worst.max(residual(vals.v[x as usize], q));
             if let Some(k) = arg {
-                for t in store.transitions(&store.actions(x)[k]) {
+                for t in store.transitions(&store.actions(x).at(k)) {
                     if seen.insert(t.next) {
                         stack.push(t.next);
                     }

@@ -295,7 +295,7 @@ impl Policy {
                 continue;
             };
             self.store.expand(&self.task, s)?;
-            for t in self.store.transitions_of(s, a).unwrap_or(&[]) {
+            for t in self.store.transitions_of(s, a).unwrap_or_default() {
                 if seen.insert(t.next) {
                     out.push(t.next);
                 }

@@ -66,7 +66,7 @@ impl Replanner {
         if let Some(&h) = self.hcache.get(&s) {
             return h;
         }
-        let h = self.h.eval(store.state(s));
+        let h = self.h.eval(&store.state(s));
         self.hcache.insert(s, h);
         h
     }
@@ -128,14 +128,15 @@ impl Replanner {
                 return Ok(Some(Plan { steps, cost: gs }));
             }
             store.expand(task, s)?;
+            let obj = &self.obj;
             let succ: Vec<(u32, StateId, f64)> = store
                 .actions(s)
                 .iter()
                 .flat_map(|a| {
                     store
-                        .transitions(a)
+                        .transitions(&a)
                         .iter()
-                        .map(|t| (a.action, t.next, self.obj.cost(t)))
+                        .map(move |t| (a.action, t.next, obj.cost(&t)))
                 })
                 .collect();
             for (a, n, c) in succ {
@@ -262,7 +263,7 @@ impl Solver for Replanner {
                         p.steps[k].0 as usize,
                     )
                     .and_then(|ts| ts.iter().find(|t| t.next == x))
-                    .map_or(0.0, |t| self.obj.cost(t));
+                    .map_or(0.0, |t| self.obj.cost(&t));
                 rest -= c;
                 let xi = x as usize;
                 if vals.solved[xi] {

@@ -2,11 +2,23 @@
 //! successor lists of each (state, action) pair, so that a state is expanded at most once whatever the
 //! solver (value iteration, LRTDP, the determinised replanner, evaluation, simulation).
 //!
-//! Layout: the successors are kept in flat arrays (compressed sparse rows): state -> range of
-//! [`ActionEntry`]s -> range of [`Transition`]s. Outcomes of one action that lead to the same
-//! successor with the same reward are merged (probabilities summed).
+//! **Compact layout** (issue 14, part 2). No state owns an allocation:
+//! - the packed bitsets of all states live in one flat word arena (state `i` is the words
+//!   `[i * w, (i + 1) * w)`), stored once;
+//! - the interning hash table holds only `u32` ids (a `hashbrown::HashTable<u32>`, open
+//!   addressing with one control byte per bucket); a probe hashes and compares the arena words;
+//! - the successors are kept in flat arrays (compressed sparse rows): state -> range of stored
+//!   action entries (`kind`, `start`) -> range of successor ids (4 bytes each). The probabilities
+//!   and rewards of a transition list are not stored per transition: the list of
+//!   (probability, reward) pairs of an expanded (state, action) pair is interned once as a *kind*
+//!   (action, pairs), shared by every state where the action yields the same pairs (in PPDDL the
+//!   outcomes of a ground action are the same in every state, except where conditional effects or
+//!   merged outcomes differ). Values are exact `f64`s: nothing is rounded.
+//!
+//! Outcomes of one action that lead to the same successor with the same reward are merged
+//! (probabilities summed, in outcome order).
 
-use std::collections::HashMap;
+use hashbrown::HashTable;
 use std::hash::{BuildHasherDefault, Hasher};
 
 use tandem_ppddl::{State, Task};
@@ -28,14 +40,188 @@ pub struct Transition {
     pub reward: f64,
 }
 
-/// One applicable ground action of an expanded state and the range of its transitions.
+/// One applicable ground action of an expanded state and the range of its transitions (a value
+/// decoded from the store's compact entry).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ActionEntry {
     /// Index into [`Task::actions`].
     pub action: u32,
+    kind: u32,
     start: u32,
-    end: u32,
 }
+
+/// The stored form of an action entry: its kind and the start of its successor ids.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    kind: u32,
+    start: u32,
+}
+
+/// An interned (action, list of (probability, reward)) pair.
+#[derive(Clone, Copy, Debug)]
+struct Kind {
+    action: u32,
+    start: u32,
+    len: u32,
+}
+
+/// The transitions of one action entry: a view into the store (successor ids and the entry's
+/// interned (probability, reward) pairs), iterated as [`Transition`] values.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Transitions<'a> {
+    next: &'a [u32],
+    pr: &'a [(f64, f64)],
+}
+
+impl<'a> Transitions<'a> {
+    /// Number of transitions.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.next.len()
+    }
+
+    /// Whether there is none.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.next.is_empty()
+    }
+
+    /// Transition `i`.
+    #[inline]
+    pub fn get(&self, i: usize) -> Option<Transition> {
+        let (&next, &(prob, reward)) = (self.next.get(i)?, self.pr.get(i)?);
+        Some(Transition { next, prob, reward })
+    }
+
+    /// The last transition.
+    #[inline]
+    pub fn last(&self) -> Option<Transition> {
+        self.len().checked_sub(1).and_then(|i| self.get(i))
+    }
+
+    /// The transitions, in order.
+    #[inline]
+    pub fn iter(&self) -> TransitionIter<'a> {
+        TransitionIter {
+            next: self.next.iter(),
+            pr: self.pr.iter(),
+        }
+    }
+
+    /// The transitions as a vector.
+    pub fn to_vec(&self) -> Vec<Transition> {
+        self.iter().collect()
+    }
+}
+
+impl<'a> IntoIterator for Transitions<'a> {
+    type Item = Transition;
+    type IntoIter = TransitionIter<'a>;
+    #[inline]
+    fn into_iter(self) -> TransitionIter<'a> {
+        self.iter()
+    }
+}
+
+/// Iterator over [`Transitions`].
+#[derive(Clone, Debug)]
+pub struct TransitionIter<'a> {
+    next: std::slice::Iter<'a, u32>,
+    pr: std::slice::Iter<'a, (f64, f64)>,
+}
+
+impl Iterator for TransitionIter<'_> {
+    type Item = Transition;
+    #[inline]
+    fn next(&mut self) -> Option<Transition> {
+        let &next = self.next.next()?;
+        let &(prob, reward) = self.pr.next()?;
+        Some(Transition { next, prob, reward })
+    }
+    #[inline]
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        self.next.size_hint()
+    }
+}
+
+impl ExactSizeIterator for TransitionIter<'_> {}
+
+/// The applicable actions of an expanded state: a view into the store, iterated as
+/// [`ActionEntry`] values (in ascending action index).
+#[derive(Clone, Copy, Debug)]
+pub struct Actions<'a> {
+    entries: &'a [Entry],
+    kinds: &'a [Kind],
+}
+
+impl<'a> Actions<'a> {
+    /// Number of applicable actions.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether there is none.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// Entry `k` (panics beyond [`Actions::len`], as slice indexing does).
+    #[inline]
+    pub fn at(&self, k: usize) -> ActionEntry {
+        let e = self.entries[k];
+        ActionEntry {
+            action: self.kinds[e.kind as usize].action,
+            kind: e.kind,
+            start: e.start,
+        }
+    }
+
+    /// The entries, in order.
+    #[inline]
+    pub fn iter(&self) -> ActionIter<'a> {
+        ActionIter {
+            entries: self.entries.iter(),
+            kinds: self.kinds,
+        }
+    }
+}
+
+impl<'a> IntoIterator for Actions<'a> {
+    type Item = ActionEntry;
+    type IntoIter = ActionIter<'a>;
+    #[inline]
+    fn into_iter(self) -> ActionIter<'a> {
+        self.iter()
+    }
+}
+
+/// Iterator over [`Actions`].
+#[derive(Clone, Debug)]
+pub struct ActionIter<'a> {
+    entries: std::slice::Iter<'a, Entry>,
+    kinds: &'a [Kind],
+}
+
+impl Iterator for ActionIter<'_> {
+    type Item = ActionEntry;
+    #[inline]
+    fn next(&mut self) -> Option<ActionEntry> {
+        let e = *self.entries.next()?;
+        Some(ActionEntry {
+            action: self.kinds[e.kind as usize].action,
+            kind: e.kind,
+            start: e.start,
+        })
+    }
+    #[inline]
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        self.entries.size_hint()
+    }
+}
+
+impl ExactSizeIterator for ActionIter<'_> {}
 
 /// A fast, non-cryptographic hasher for the packed bitsets (FxHash-style multiply-rotate).
 #[derive(Default, Clone, Copy)]
@@ -70,6 +256,38 @@ impl Hasher for WordHasher {
 /// Hash-map builder used for state interning.
 pub type FastBuild = BuildHasherDefault<WordHasher>;
 
+/// Hash of a packed bitset.
+#[inline]
+fn hash_words(words: &[u64]) -> u64 {
+    let mut h = WordHasher::default();
+    for &w in words {
+        h.write_u64(w);
+    }
+    h.finish()
+}
+
+/// Hash of an action and its (probability, reward) list.
+#[inline]
+fn hash_kind(action: u32, pr: &[(f64, f64)]) -> u64 {
+    let mut h = WordHasher::default();
+    h.write_u64(action as u64);
+    for &(p, r) in pr {
+        h.write_u64(p.to_bits());
+        h.write_u64(r.to_bits());
+    }
+    h.finish()
+}
+
+/// Bitwise equality of (probability, reward) lists (so that interning never merges values that
+/// differ in any bit).
+#[inline]
+fn same_pairs(a: &[(f64, f64)], b: &[(f64, f64)]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(x, y)| x.0.to_bits() == y.0.to_bits() && x.1.to_bits() == y.1.to_bits())
+}
+
 const UNEXPANDED: u32 = u32::MAX;
 
 /// Interned states and cached successor lists, shared by all solvers of one task.
@@ -77,13 +295,23 @@ const UNEXPANDED: u32 = u32::MAX;
 pub struct StateStore {
     n_words: usize,
     n_facts: usize,
-    states: Vec<State>,
-    index: HashMap<State, StateId, FastBuild>,
-    goal: Vec<bool>,
+    /// Number of interned states.
+    n_states: usize,
+    /// The packed bitsets of all states, `n_words` words each.
+    words: Vec<u64>,
+    /// Interning table: state ids, hashed by their arena words.
+    index: HashTable<u32>,
+    /// Goal flag per state, packed.
+    goal: Vec<u64>,
     /// Per state: (start, end) into `acts`, or (UNEXPANDED, _).
     ranges: Vec<(u32, u32)>,
-    acts: Vec<ActionEntry>,
-    trans: Vec<Transition>,
+    acts: Vec<Entry>,
+    /// Successor ids of all action entries.
+    next: Vec<u32>,
+    kinds: Vec<Kind>,
+    /// The (probability, reward) lists of the kinds.
+    pairs: Vec<(f64, f64)>,
+    kind_index: HashTable<u32>,
     limits: Limits,
     clock: Clock,
     /// Per fact: the actions whose precondition requires it (each action is listed under one of
@@ -148,12 +376,16 @@ impl StateStore {
             unindexed,
             n_words: n_facts.div_ceil(64),
             n_facts,
-            states: Vec::new(),
-            index: HashMap::default(),
+            n_states: 0,
+            words: Vec::new(),
+            index: HashTable::new(),
             goal: Vec::new(),
             ranges: Vec::new(),
             acts: Vec::new(),
-            trans: Vec::new(),
+            next: Vec::new(),
+            kinds: Vec::new(),
+            pairs: Vec::new(),
+            kind_index: HashTable::new(),
             limits,
             clock: Clock::new(limits.max_seconds),
         }
@@ -177,7 +409,7 @@ impl StateStore {
 
     /// Estimated heap bytes of the store plus the solvers' per-state tables.
     pub fn estimated_bytes(&self) -> usize {
-        self.heap_bytes() + self.states.len() * SOLVER_BYTES_PER_STATE
+        self.heap_bytes() + self.n_states * SOLVER_BYTES_PER_STATE
     }
 
     /// Checks that `s` has the bitset length of this task.
@@ -193,23 +425,47 @@ impl StateStore {
         }
     }
 
+    /// The packed words of state `id` (64 facts a word, as [`State::words`]).
+    #[inline]
+    pub fn words(&self, id: StateId) -> &[u64] {
+        let i = id as usize * self.n_words;
+        &self.words[i..i + self.n_words]
+    }
+
+    #[inline]
+    fn find(&self, w: &[u64], hash: u64) -> Option<StateId> {
+        let n = self.n_words;
+        let arena = &self.words;
+        self.index
+            .find(hash, |&id| {
+                let i = id as usize * n;
+                &arena[i..i + n] == w
+            })
+            .copied()
+    }
+
     /// The id of `s` if it is already interned.
     #[inline]
     pub fn lookup(&self, s: &State) -> Option<StateId> {
-        self.index.get(s).copied()
+        let w = s.words();
+        if w.len() != self.n_words {
+            return None;
+        }
+        self.find(w, hash_words(w))
     }
 
     /// Interns `s` (checking its size) and returns its id.
     pub fn intern(&mut self, task: &Task, s: &State) -> Result<StateId, MdpError> {
-        if let Some(id) = self.lookup(s) {
+        self.check(s)?;
+        let h = hash_words(s.words());
+        if let Some(id) = self.find(s.words(), h) {
             return Ok(id);
         }
-        self.check(s)?;
-        self.insert(task, s.clone())
+        self.insert(task, s, h)
     }
 
-    fn insert(&mut self, task: &Task, s: State) -> Result<StateId, MdpError> {
-        if self.states.len() >= self.limits.max_states {
+    fn insert(&mut self, task: &Task, s: &State, hash: u64) -> Result<StateId, MdpError> {
+        if self.n_states >= self.limits.max_states {
             return Err(MdpError::Limit {
                 limit: Limit::States,
                 value: format!("{} states", self.limits.max_states),
@@ -217,38 +473,59 @@ impl StateStore {
                 residual: None,
             });
         }
-        if self.states.len() % 1024 == 1023 {
+        if self.n_states % 1024 == 1023 {
             self.check_memory()?;
             self.clock.check("state expansion", None)?;
         }
-        let id = self.states.len() as StateId;
-        self.goal.push(task.is_goal(&s));
-        self.states.push(s.clone());
-        self.index.insert(s, id);
+        let id = self.n_states as StateId;
+        let i = self.n_states;
+        if i % 64 == 0 {
+            self.goal.push(0);
+        }
+        if task.is_goal(s) {
+            self.goal[i / 64] |= 1 << (i % 64);
+        }
+        self.words.extend_from_slice(s.words());
+        self.n_states += 1;
+        let n = self.n_words;
+        let arena = &self.words;
+        self.index.insert_unique(hash, id, |&x| {
+            let j = x as usize * n;
+            hash_words(&arena[j..j + n])
+        });
         self.ranges.push((UNEXPANDED, 0));
         Ok(id)
     }
 
     /// Number of interned states.
     pub fn len(&self) -> usize {
-        self.states.len()
+        self.n_states
     }
 
     /// Whether no state is interned.
     pub fn is_empty(&self) -> bool {
-        self.states.is_empty()
+        self.n_states == 0
     }
 
-    /// The state with id `id`.
-    #[inline]
-    pub fn state(&self, id: StateId) -> &State {
-        &self.states[id as usize]
+    /// The state with id `id` (rebuilt from its packed words).
+    pub fn state(&self, id: StateId) -> State {
+        let mut s = State::empty(self.n_facts);
+        for (wi, &w) in self.words(id).iter().enumerate() {
+            let mut bits = w;
+            while bits != 0 {
+                let b = bits.trailing_zeros();
+                s.set(wi as u32 * 64 + b, true);
+                bits &= bits - 1;
+            }
+        }
+        s
     }
 
     /// Whether state `id` satisfies the goal (goal states are terminal: never expanded).
     #[inline]
     pub fn is_goal(&self, id: StateId) -> bool {
-        self.goal[id as usize]
+        let i = id as usize;
+        (self.goal[i / 64] >> (i % 64)) & 1 == 1
     }
 
     /// Whether state `id` has been expanded.
@@ -262,16 +539,64 @@ impl StateStore {
         self.ranges.iter().filter(|r| r.0 != UNEXPANDED).count()
     }
 
+    /// The kind of (action, pairs), interned.
+    fn kind_of(&mut self, action: u32, pr: &[(f64, f64)]) -> Result<u32, MdpError> {
+        let h = hash_kind(action, pr);
+        let (kinds, pairs) = (&self.kinds, &self.pairs);
+        let found = self.kind_index.find(h, |&k| {
+            let kd = kinds[k as usize];
+            kd.action == action
+                && same_pairs(
+                    &pairs[kd.start as usize..(kd.start + kd.len) as usize],
+                    pr,
+                )
+        });
+        if let Some(&k) = found {
+            return Ok(k);
+        }
+        let k = self.kinds.len() as u32;
+        let start = u32::try_from(self.pairs.len()).map_err(|_| self.index_overflow())?;
+        self.pairs.extend_from_slice(pr);
+        self.kinds.push(Kind {
+            action,
+            start,
+            len: pr.len() as u32,
+        });
+        let (kinds, pairs) = (&self.kinds, &self.pairs);
+        self.kind_index.insert_unique(h, k, |&x| {
+            let kd = kinds[x as usize];
+            hash_kind(
+                kd.action,
+                &pairs[kd.start as usize..(kd.start + kd.len) as usize],
+            )
+        });
+        Ok(k)
+    }
+
+    /// The memory limit error for a successor table beyond 2^32 entries.
+    fn index_overflow(&self) -> MdpError {
+        MdpError::Limit {
+            limit: Limit::Memory,
+            value: format!(
+                "2^32 stored transitions, {} states interned",
+                self.n_states
+            ),
+            during: "state expansion".to_string(),
+            residual: None,
+        }
+    }
+
     /// Expands state `id` (computes and caches the transitions of every applicable action);
     /// a no-op if already expanded. Goal states get no actions.
     pub fn expand(&mut self, task: &Task, id: StateId) -> Result<(), MdpError> {
         if self.is_expanded(id) {
             return Ok(());
         }
-        let a_start = self.acts.len() as u32;
-        if !self.goal[id as usize] {
-            let s = self.states[id as usize].clone();
-            let mut buf: Vec<Transition> = Vec::new();
+        let a_start = u32::try_from(self.acts.len()).map_err(|_| self.index_overflow())?;
+        if !self.is_goal(id) {
+            let s = self.state(id);
+            let mut buf: Vec<(StateId, f64, f64)> = Vec::new();
+            let mut pr: Vec<(f64, f64)> = Vec::new();
             let mut cands: Vec<u32> = self.unindexed.clone();
             for f in s.true_facts() {
                 if let Some(v) = self.by_fact.get(f as usize) {
@@ -280,8 +605,7 @@ impl StateStore {
             }
             cands.sort_unstable();
             for ai in cands {
-                let ai = ai as usize;
-                let act = &task.actions[ai];
+                let act = &task.actions[ai as usize];
                 if !act.applicable(&s) {
                     continue;
                 }
@@ -291,55 +615,72 @@ impl StateStore {
                         continue;
                     }
                     let (next, reward) = o.apply(&s);
-                    let nid = match self.index.get(&next) {
-                        Some(&n) => n,
-                        None => self.insert(task, next)?,
+                    let h = hash_words(next.words());
+                    let nid = match self.find(next.words(), h) {
+                        Some(n) => n,
+                        None => self.insert(task, &next, h)?,
                     };
-                    match buf.iter_mut().find(|t| t.next == nid && t.reward == reward) {
-                        Some(t) => t.prob += o.prob,
-                        None => buf.push(Transition {
-                            next: nid,
-                            prob: o.prob,
-                            reward,
-                        }),
+                    match buf.iter_mut().find(|t| t.0 == nid && t.2 == reward) {
+                        Some(t) => t.1 += o.prob,
+                        None => buf.push((nid, o.prob, reward)),
                     }
                 }
-                let start = self.trans.len() as u32;
-                self.trans.extend_from_slice(&buf);
-                self.acts.push(ActionEntry {
-                    action: ai as u32,
-                    start,
-                    end: self.trans.len() as u32,
-                });
+                pr.clear();
+                pr.extend(buf.iter().map(|t| (t.1, t.2)));
+                let kind = self.kind_of(ai, &pr)?;
+                let start = u32::try_from(self.next.len())
+                    .ok()
+                    .filter(|s| s.checked_add(buf.len() as u32).is_some())
+                    .ok_or_else(|| self.index_overflow())?;
+                self.next.extend(buf.iter().map(|t| t.0));
+                self.acts.push(Entry { kind, start });
             }
         }
-        self.ranges[id as usize] = (a_start, self.acts.len() as u32);
+        let a_end = u32::try_from(self.acts.len()).map_err(|_| self.index_overflow())?;
+        self.ranges[id as usize] = (a_start, a_end);
         Ok(())
     }
 
     /// The applicable actions of an expanded state (empty if unexpanded, goal, or a dead end).
     #[inline]
-    pub fn actions(&self, id: StateId) -> &[ActionEntry] {
+    pub fn actions(&self, id: StateId) -> Actions<'_> {
         let (s, e) = self.ranges[id as usize];
-        if s == UNEXPANDED {
-            &[]
+        let entries = if s == UNEXPANDED {
+            &[][..]
         } else {
             &self.acts[s as usize..e as usize]
+        };
+        Actions {
+            entries,
+            kinds: &self.kinds,
         }
     }
 
     /// The transitions of one action entry.
     #[inline]
-    pub fn transitions(&self, a: &ActionEntry) -> &[Transition] {
-        &self.trans[a.start as usize..a.end as usize]
+    pub fn transitions(&self, a: &ActionEntry) -> Transitions<'_> {
+        let kd = self.kinds[a.kind as usize];
+        let (s, n) = (a.start as usize, kd.len as usize);
+        Transitions {
+            next: &self.next[s..s + n],
+            pr: &self.pairs[kd.start as usize..kd.start as usize + n],
+        }
     }
 
     /// The transitions of ground action `action` in state `id`, if expanded and applicable.
-    pub fn transitions_of(&self, id: StateId, action: usize) -> Option<&[Transition]> {
+    pub fn transitions_of(&self, id: StateId, action: usize) -> Option<Transitions<'_>> {
         self.actions(id)
             .iter()
             .find(|a| a.action as usize == action)
-            .map(|a| self.transitions(a))
+            .map(|a| self.transitions(&a))
+    }
+
+    /// The successor ids of every action of an expanded state (with repetitions).
+    #[inline]
+    pub fn successors(&self, id: StateId) -> impl Iterator<Item = StateId> + '_ {
+        self.actions(id)
+            .iter()
+            .flat_map(move |a| self.transitions(&a).next.iter().copied())
     }
 
     /// Expands every state reachable from `from` (breadth first, not through goal states) and returns
@@ -351,9 +692,9 @@ impl StateStore {
         from: StateId,
         mut stop: impl FnMut(StateId) -> bool,
     ) -> Result<Vec<StateId>, MdpError> {
-        let mut seen = vec![false; self.len()];
+        let mut seen = vec![0u64; self.len().div_ceil(64)];
         let mut order = vec![from];
-        seen[from as usize] = true;
+        seen[from as usize / 64] |= 1 << (from % 64);
         let mut head = 0;
         while head < order.len() {
             let s = order[head];
@@ -362,21 +703,14 @@ impl StateStore {
                 continue;
             }
             self.expand(task, s)?;
-            let (a0, a1) = self.ranges[s as usize];
-            for t in &self.trans[self.acts[a0 as usize..a1 as usize]
-                .first()
-                .map_or(0, |a| a.start as usize)
-                ..self.acts[a0 as usize..a1 as usize]
-                    .last()
-                    .map_or(0, |a| a.end as usize)]
-            {
-                let n = t.next as usize;
-                if n >= seen.len() {
-                    seen.resize(self.len(), false);
-                }
-                if !seen[n] {
-                    seen[n] = true;
-                    order.push(t.next);
+            if seen.len() < self.len().div_ceil(64) {
+                seen.resize(self.len().div_ceil(64), 0);
+            }
+            for n in self.successors(s) {
+                let (w, b) = (n as usize / 64, n % 64);
+                if (seen[w] >> b) & 1 == 0 {
+                    seen[w] |= 1 << b;
+                    order.push(n);
                 }
             }
         }
@@ -392,7 +726,7 @@ impl StateStore {
                 value: format!(
                     "{} MiB, {} states interned",
                     self.limits.max_memory_bytes >> 20,
-                    self.states.len()
+                    self.n_states
                 ),
                 during: "state expansion".to_string(),
                 residual: None,
@@ -401,12 +735,90 @@ impl StateStore {
         Ok(())
     }
 
-    /// Approximate heap memory held by the store, in bytes.
+    /// Heap memory held by the store, in bytes (allocated capacities; the hash tables count one
+    /// control byte and one id per bucket).
     pub fn heap_bytes(&self) -> usize {
-        self.states.len() * (std::mem::size_of::<State>() + self.n_words * 8) * 2
-            + self.index.capacity() * (std::mem::size_of::<State>() + 4)
-            + self.acts.capacity() * std::mem::size_of::<ActionEntry>()
-            + self.trans.capacity() * std::mem::size_of::<Transition>()
-            + self.ranges.capacity() * 8
+        use std::mem::size_of;
+        self.words.capacity() * 8
+            + self.index.capacity() * (size_of::<u32>() + 1)
+            + self.goal.capacity() * 8
+            + self.ranges.capacity() * size_of::<(u32, u32)>()
+            + self.acts.capacity() * size_of::<Entry>()
+            + self.next.capacity() * size_of::<u32>()
+            + self.kinds.capacity() * size_of::<Kind>()
+            + self.pairs.capacity() * size_of::<(f64, f64)>()
+            + self.kind_index.capacity() * (size_of::<u32>() + 1)
+    }
+
+    /// Stored successor ids (transitions) of all expanded states.
+    pub fn transition_count(&self) -> usize {
+        self.next.len()
+    }
+
+    /// Stored action entries of all expanded states.
+    pub fn action_entry_count(&self) -> usize {
+        self.acts.len()
+    }
+
+    /// Interned (action, probability and reward list) kinds.
+    pub fn kind_count(&self) -> usize {
+        self.kinds.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::{chain, gamble};
+
+    #[test]
+    fn states_are_interned_once_and_rebuilt_exactly() {
+        let t = gamble();
+        let mut st = StateStore::new(&t, 100);
+        let s0 = st.intern(&t, &t.init).unwrap();
+        assert_eq!(st.intern(&t, &t.init).unwrap(), s0);
+        let order = st.explore(&t, s0, |_| false).unwrap();
+        assert_eq!(order.len(), st.len());
+        for id in 0..st.len() as StateId {
+            let s = st.state(id);
+            assert_eq!(s.words(), st.words(id));
+            assert_eq!(st.lookup(&s), Some(id));
+            assert_eq!(st.is_goal(id), t.is_goal(&s));
+        }
+        // A state of another size is refused, and unknown states are not found.
+        assert!(st.lookup(&State::empty(t.facts.len() + 64)).is_none());
+        assert!(st.intern(&t, &State::empty(t.facts.len() + 64)).is_err());
+    }
+
+    #[test]
+    fn transitions_match_the_task_and_kinds_are_shared() {
+        let t = chain();
+        let mut st = StateStore::new(&t, 100);
+        let s0 = st.intern(&t, &t.init).unwrap();
+        st.explore(&t, s0, |_| false).unwrap();
+        let mut entries = 0;
+        for id in 0..st.len() as StateId {
+            let s = st.state(id);
+            let acts = st.actions(id);
+            entries += acts.len();
+            for a in acts {
+                let ga = &t.actions[a.action as usize];
+                assert!(ga.applicable(&s));
+                let ts = st.transitions(&a);
+                let total: f64 = ts.iter().map(|x| x.prob).sum();
+                assert!((total - 1.0).abs() < 1e-12);
+                for x in ts {
+                    // Each successor is one of the outcomes applied to s.
+                    assert!(
+                        ga.outcomes
+                            .iter()
+                            .any(|o| st.lookup(&o.apply(&s).0) == Some(x.next))
+                    );
+                }
+            }
+        }
+        assert_eq!(entries, st.action_entry_count());
+        assert!(st.kind_count() <= entries);
+        assert!(st.heap_bytes() > 0);
     }
 }

@@ -204,7 +204,7 @@ pub(crate) fn almost_sure(store: &StateStore, vals: &Values, region: &[StateId])
                     continue;
                 }
                 let ok = store.actions(s).iter().any(|a| {
-                    let ts = store.transitions(a);
+                    let ts = store.transitions(&a);
                     ts.iter().all(|t| good(t.next, &in_x))
                         && ts.iter().any(|t| {
                             target(t.next)
@@ -262,9 +262,9 @@ fn init_from_above(
                 continue;
             }
             for &(k, qp) in &cands[i] {
-                let a = &store.actions(s)[k];
+                let a = &store.actions(s).at(k);
                 if store
-                    .transitions(a)
+                    .transitions(&a)
                     .iter()
                     .any(|t| t.next != s && done[t.next as usize] && vals.p[t.next as usize] > 0.0)
                 {
@@ -323,7 +323,7 @@ pub(crate) fn solve_region(
                     let mut best: f64 = 0.0;
                     for a in store.actions(s) {
                         let q: f64 = store
-                            .transitions(a)
+                            .transitions(&a)
                             .iter()
                             .map(|t| t.prob * vals.p[t.next as usize])
                             .sum();
@@ -365,7 +365,7 @@ pub(crate) fn solve_region(
                             .enumerate()
                             .filter(|(_, a)| {
                                 store
-                                    .transitions(a)
+                                    .transitions(&a)
                                     .iter()
                                     .all(|t| vals.p[t.next as usize] == 1.0)
                             })
@@ -378,7 +378,7 @@ pub(crate) fn solve_region(
                         .enumerate()
                         .filter_map(|(k, a)| {
                             let q: f64 = store
-                                .transitions(a)
+                                .transitions(&a)
                                 .iter()
                                 .map(|t| t.prob * vals.p[t.next as usize])
                                 .sum();
@@ -413,19 +413,19 @@ pub(crate) fn solve_region(
                   k: usize,
                   qp: f64|
      -> f64 {
-        let a = &store.actions(s)[k];
+        let a = &store.actions(s).at(k);
         let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
-        for t in store.transitions(a) {
-            let w = weight(vals, t, qp);
+        for t in store.transitions(&a) {
+            let w = weight(vals, &t, qp);
             if w <= 0.0 {
                 continue;
             }
             if t.next == s {
                 ws += w;
-                q += w * step(t);
+                q += w * step(&t);
             } else {
                 wo += w;
-                q += w * (step(t) + x(t.next));
+                q += w * (step(&t) + x(t.next));
             }
         }
         solve_self_loop(q, ws, wo)
@@ -533,8 +533,8 @@ pub(crate) fn solve_region(
                 continue;
             }
             for &(k, _) in &best_cands[i] {
-                let a = &store.actions(s)[k];
-                let progress = store.transitions(a).iter().any(|t| {
+                let a = &store.actions(s).at(k);
+                let progress = store.transitions(&a).iter().any(|t| {
                     t.next != s && done[t.next as usize] && (!lex || vals.p[t.next as usize] > 0.0)
                 });
                 if progress {
@@ -556,7 +556,7 @@ pub(crate) fn solve_region(
                 state = si,
                 "no proper optimal action found; using the greedy one"
             );
-            vals.act[si] = store.actions(s)[k].action;
+            vals.act[si] = store.actions(s).at(k).action;
         }
     }
     // Goal probability of the decided policy (the penalty model may give up on reachable goals).
@@ -658,7 +658,7 @@ fn tie_break(
                 let mut m: f64 = 0.0;
                 for &(k, _) in &best[i] {
                     let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
-                    for t in store.transitions(&store.actions(s)[k]) {
+                    for t in store.transitions(&store.actions(s).at(k)) {
                         if t.next == s {
                             ws += t.prob;
                         } else {
@@ -690,7 +690,7 @@ fn tie_break(
             let qs: Vec<f64> = best[i]
                 .iter()
                 .map(|&(k, _)| {
-                    let ts = store.transitions(&store.actions(s)[k]);
+                    let ts = store.transitions(&store.actions(s).at(k));
                     ts.iter().map(|t| t.prob * pv(&p2, t.next)).sum::<f64>()
                 })
                 .collect();
