@@ -105,7 +105,69 @@ pub(crate) fn sweep_limit(max_sweeps: usize, during: &str, residual: f64) -> Mdp
 
 /// Per region state: the candidate actions (entry index into `store.actions(s)`, and the MaxProb
 /// Q-value used for conditioning; 1 in the penalty model).
-type Cands = Vec<(usize, f64)>;
+type Cands = Segs;
+
+/// Per region state, a list of (action entry index, value) pairs; all lists in one flat array, so
+/// that no state owns an allocation (issue 14: value iteration's memory per state).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Segs {
+    start: Vec<usize>,
+    len: Vec<u32>,
+    data: Vec<(usize, f64)>,
+}
+
+impl Segs {
+    fn with_capacity(n: usize) -> Self {
+        Segs {
+            start: Vec::with_capacity(n),
+            len: Vec::with_capacity(n),
+            data: Vec::new(),
+        }
+    }
+
+    /// Appends the list of the next state.
+    fn push(&mut self, items: impl IntoIterator<Item = (usize, f64)>) {
+        let s = self.data.len();
+        self.data.extend(items);
+        self.start.push(s);
+        self.len.push((self.data.len() - s) as u32);
+    }
+
+    /// Keeps the first `n` pairs of list `i`.
+    fn truncate(&mut self, i: usize, n: usize) {
+        self.len[i] = self.len[i].min(n as u32);
+    }
+
+    /// Keeps the pairs of list `i` for which `keep` is true (in order).
+    fn retain_by(&mut self, i: usize, keep: &[bool]) {
+        let mut w = 0;
+        let (s, n) = (self.start[i], self.len[i] as usize);
+        for r in 0..n {
+            if keep[r] {
+                self.data[s + w] = self.data[s + r];
+                w += 1;
+            }
+        }
+        self.truncate(i, w);
+    }
+}
+
+impl std::ops::Index<usize> for Segs {
+    type Output = [(usize, f64)];
+    #[inline]
+    fn index(&self, i: usize) -> &[(usize, f64)] {
+        let s = self.start[i];
+        &self.data[s..s + self.len[i] as usize]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Segs {
+    #[inline]
+    fn index_mut(&mut self, i: usize) -> &mut [(usize, f64)] {
+        let s = self.start[i];
+        &mut self.data[s..s + self.len[i] as usize]
+    }
+}
 
 impl Solver for ValueIteration {
     fn name(&self) -> &'static str {
@@ -233,7 +295,7 @@ fn init_from_above(
     store: &StateStore,
     vals: &mut Values,
     region: &[StateId],
-    cands: &[Cands],
+    cands: &Cands,
     q_of: &dyn Fn(&Values, StateId, usize, f64) -> f64,
     max_sweeps: usize,
 ) {
@@ -253,22 +315,23 @@ fn init_from_above(
     for (s, d) in done.iter_mut().enumerate() {
         *d = !in_region[s] && vals.is_solved(s as StateId) && vals.p[s] > 0.0;
     }
-    let mut pick: Vec<Option<(usize, f64)>> = vec![None; region.len()];
+    // The picked candidate per state (its index in the state's list; u32::MAX: none yet).
+    let mut pick: Vec<u32> = vec![u32::MAX; region.len()];
     let mut changed = true;
     while changed {
         changed = false;
         for (i, &s) in region.iter().enumerate() {
-            if pick[i].is_some() || cands[i].is_empty() {
+            if pick[i] != u32::MAX || cands[i].is_empty() {
                 continue;
             }
-            for &(k, qp) in &cands[i] {
-                let a = &store.actions(s).at(k);
+            for (j, &(k, _)) in cands[i].iter().enumerate() {
+                let a = store.actions(s).at(k);
                 if store
                     .transitions(&a)
                     .iter()
                     .any(|t| t.next != s && done[t.next as usize] && vals.p[t.next as usize] > 0.0)
                 {
-                    pick[i] = Some((k, qp));
+                    pick[i] = j as u32;
                     done[s as usize] = true;
                     changed = true;
                     break;
@@ -279,7 +342,7 @@ fn init_from_above(
     for _ in 0..max_sweeps {
         let mut res: f64 = 0.0;
         for (i, &s) in region.iter().enumerate() {
-            if let Some((k, qp)) = pick[i] {
+            if let Some(&(k, qp)) = cands[i].get(pick[i] as usize) {
                 let q = q_of(vals, s, k, qp);
                 res = res.max((q - vals.v[s as usize]).abs() / (1.0 + q.abs()));
                 vals.v[s as usize] = q;
@@ -302,7 +365,8 @@ pub(crate) fn solve_region(
     region: &[StateId],
 ) -> Result<usize, MdpError> {
     let mut sweeps = 0;
-    let cands: Vec<Cands> = match obj.dead_ends {
+    let mut cands = Segs::with_capacity(region.len());
+    match obj.dead_ends {
         DeadEnds::Lexicographic => {
             // 1a. Exactly, by graph analysis: the states from which the goal can be reached
             // with probability 1 (P* = 1).
@@ -350,49 +414,43 @@ pub(crate) fn solve_region(
                     .check("value iteration (goal probabilities)", Some(res))?;
             }
             // 2. MaxProb-greedy actions.
-            region
-                .iter()
-                .map(|&s| {
-                    let ps = vals.p[s as usize];
-                    if ps <= 0.0 {
-                        return Vec::new();
-                    }
-                    if ps == 1.0 {
-                        // Sure state: exactly the actions whose successors are all sure.
-                        return store
+            for &s in region {
+                let ps = vals.p[s as usize];
+                if ps <= 0.0 {
+                    cands.push(std::iter::empty());
+                } else if ps == 1.0 {
+                    // Sure state: exactly the actions whose successors are all sure.
+                    cands.push(
+                        store
                             .actions(s)
                             .iter()
                             .enumerate()
                             .filter(|(_, a)| {
                                 store
-                                    .transitions(&a)
+                                    .transitions(a)
                                     .iter()
                                     .all(|t| vals.p[t.next as usize] == 1.0)
                             })
-                            .map(|(k, _)| (k, 1.0))
-                            .collect();
-                    }
-                    store
-                        .actions(s)
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(k, a)| {
-                            let q: f64 = store
-                                .transitions(&a)
-                                .iter()
-                                .map(|t| t.prob * vals.p[t.next as usize])
-                                .sum();
-                            (q > 0.0 && q >= ps - P_GREEDY_TOL).then_some((k, q))
-                        })
-                        .collect()
-                })
-                .collect()
+                            .map(|(k, _)| (k, 1.0)),
+                    );
+                } else {
+                    cands.push(store.actions(s).iter().enumerate().filter_map(|(k, a)| {
+                        let q: f64 = store
+                            .transitions(&a)
+                            .iter()
+                            .map(|t| t.prob * vals.p[t.next as usize])
+                            .sum();
+                        (q > 0.0 && q >= ps - P_GREEDY_TOL).then_some((k, q))
+                    }));
+                }
+            }
         }
-        DeadEnds::Penalty(_) => region
-            .iter()
-            .map(|&s| (0..store.actions(s).len()).map(|k| (k, 1.0)).collect())
-            .collect(),
-    };
+        DeadEnds::Penalty(_) => {
+            for &s in region {
+                cands.push((0..store.actions(s).len()).map(|k| (k, 1.0)));
+            }
+        }
+    }
     let penalty = obj.penalty();
     let lex = penalty.is_none();
     // 3. The criterion on the (conditioned) MDP.
@@ -495,24 +553,27 @@ pub(crate) fn solve_region(
             done[s] = true;
         }
     }
-    let mut best_cands: Vec<Vec<(usize, f64)>> = Vec::with_capacity(region.len());
+    let mut best_cands = Segs::with_capacity(region.len());
+    let mut bc: Vec<(usize, f64)> = Vec::new();
     for (i, &s) in region.iter().enumerate() {
         let si = s as usize;
         let vs = vals.v[si];
         let tol = 1e-6 * (1.0 + vs.abs());
-        let mut bc: Vec<(usize, f64)> = cands[i]
-            .iter()
-            .map(|&(k, qp)| (k, q_of(vals, s, k, qp), qp))
-            .filter(|&(_, q, _)| q <= vs + tol)
-            .map(|(k, q, _)| (k, q))
-            .collect();
+        bc.clear();
+        bc.extend(
+            cands[i]
+                .iter()
+                .map(|&(k, qp)| (k, q_of(vals, s, k, qp), qp))
+                .filter(|&(_, q, _)| q <= vs + tol)
+                .map(|(k, q, _)| (k, q)),
+        );
         bc.sort_by(|a, b| a.1.total_cmp(&b.1));
         vals.act[si] = NO_ACTION;
         if bc.is_empty() {
             // lexicographic: P* = 0 (no goal reachable); penalty: giving up is best.
             done[si] = true;
         }
-        best_cands.push(bc);
+        best_cands.push(bc.iter().copied());
     }
     tie_break(
         obj,
@@ -629,12 +690,12 @@ fn tie_break(
     store: &StateStore,
     vals: &Values,
     region: &[StateId],
-    cands: &[Cands],
-    best: &mut [Vec<(usize, f64)>],
+    cands: &Cands,
+    best: &mut Segs,
     max_sweeps: usize,
     q_with: &QWith<'_>,
 ) -> Result<(), MdpError> {
-    if !best.iter().any(|b| b.len() > 1) {
+    if !best.len.iter().any(|&b| b > 1) {
         return Ok(());
     }
     let n = store.len();
@@ -695,11 +756,8 @@ fn tie_break(
                 })
                 .collect();
             let top = qs.iter().copied().fold(0.0, f64::max);
-            let mut j = 0;
-            best[i].retain(|_| {
-                j += 1;
-                qs[j - 1] >= top - P_GREEDY_TOL
-            });
+            let keep: Vec<bool> = qs.iter().map(|&q| q >= top - P_GREEDY_TOL).collect();
+            best.retain_by(i, &keep);
         }
     }
     // Expected steps over the tied actions.
@@ -744,7 +802,9 @@ fn tie_break(
             .map(|&(k, q)| (q_with(vals, &x, &one, s, k, qp_of(i, k)), (k, q)))
             .collect();
         keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
-        best[i] = keyed.into_iter().map(|(_, c)| c).collect();
+        for (slot, (_, c)) in best[i].iter_mut().zip(keyed) {
+            *slot = c;
+        }
     }
     Ok(())
 }
