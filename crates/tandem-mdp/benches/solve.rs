@@ -6,7 +6,7 @@
 //! reproduces the competition files (tests/replan.rs checks it against them).
 
 use tandem_mdp::tireworld::triangle_tireworld;
-use tandem_mdp::{Criterion, PlanConfig, Policy, SolverKind};
+use tandem_mdp::{Criterion, DeadEnds, PlanConfig, Policy, SolverKind};
 use tandem_ppddl::{State, Task};
 
 fn main() {
@@ -139,4 +139,75 @@ fn replan_query_unknown(bencher: divan::Bencher, solver: &str) {
             p
         })
         .bench_local_values(|mut p| p.best_action(&s));
+}
+
+/// An IPPC problem of `$TANDEM_SHARED/planning/ppddl` (domain file, problem file), or `None` when
+/// the shared data is not there (the bench then measures nothing and says so).
+fn ippc(domain: &str, problem: &str) -> Option<Task> {
+    let Some(root) = std::env::var_os("TANDEM_SHARED") else {
+        eprintln!("SKIPPED: set TANDEM_SHARED for the IPPC benches");
+        return None;
+    };
+    let dir = std::path::Path::new(&root).join("planning/ppddl");
+    let task = tandem_ppddl::load_files(&dir.join(domain), Some(&dir.join(problem)))
+        .unwrap_or_else(|e| panic!("{problem}: {e}"));
+    Some(task)
+}
+
+fn solve_with(task: Task, solver: SolverKind, dead_ends: DeadEnds) -> Policy {
+    Policy::solve(
+        task,
+        PlanConfig {
+            solver,
+            criterion: Criterion::Cost,
+            dead_ends,
+            ..PlanConfig::default()
+        },
+    )
+    .expect("solve")
+}
+
+/// Dead-end handling (issue 14, part 4): LRTDP, unit cost, with the default lexicographic
+/// criterion (goal probability first) and with a fixed penalty of 500, on two IPPC problems where
+/// the goal cannot be reached surely (tireworld-2006 p01: P* = 0.233; ex-blocksworld-fixed-2008
+/// p02: P* = 0.36).
+#[divan::bench(args = ["tireworld06-p01 lex", "tireworld06-p01 d500", "exbw08f-p02 lex", "exbw08f-p02 d500"], sample_count = 5, sample_size = 1)]
+fn dead_ends_lrtdp(bencher: divan::Bencher, case: &str) {
+    let (name, how) = case.split_once(' ').expect("case");
+    let (dom, prob) = match name {
+        "tireworld06-p01" => ("ippc2006/tireworld/domain.pddl", "ippc2006/tireworld/p01.pddl"),
+        _ => (
+            "ippc2008/ex-blocksworld-fixed/domain.pddl",
+            "ippc2008/ex-blocksworld-fixed/p02.pddl",
+        ),
+    };
+    let Some(task) = ippc(dom, prob) else { return };
+    let de = if how == "lex" {
+        DeadEnds::Lexicographic
+    } else {
+        DeadEnds::Penalty(500.0)
+    };
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve_with(t, SolverKind::Lrtdp, de));
+}
+
+/// Value iteration over every reachable state (issue 14, part 2: the compact store): ex-blocksworld
+/// 2006 p02 (186,690 states) and triangle-tireworld 2008 p04 (843,098 states), unit cost.
+#[divan::bench(args = ["exbw06-p02", "tt08-p04"], sample_count = 3, sample_size = 1)]
+fn vi_reachable(bencher: divan::Bencher, case: &str) {
+    let (dom, prob) = match case {
+        "exbw06-p02" => (
+            "ippc2006/ex-blocksworld/domain.pddl",
+            "ippc2006/ex-blocksworld/p02.pddl",
+        ),
+        _ => (
+            "ippc2008/triangle-tireworld/domain.pddl",
+            "ippc2008/triangle-tireworld/p04.pddl",
+        ),
+    };
+    let Some(task) = ippc(dom, prob) else { return };
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve_with(t, SolverKind::Vi, DeadEnds::Lexicographic));
 }
