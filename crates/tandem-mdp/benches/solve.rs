@@ -175,7 +175,10 @@ fn solve_with(task: Task, solver: SolverKind, dead_ends: DeadEnds) -> Policy {
 fn dead_ends_lrtdp(bencher: divan::Bencher, case: &str) {
     let (name, how) = case.split_once(' ').expect("case");
     let (dom, prob) = match name {
-        "tireworld06-p01" => ("ippc2006/tireworld/domain.pddl", "ippc2006/tireworld/p01.pddl"),
+        "tireworld06-p01" => (
+            "ippc2006/tireworld/domain.pddl",
+            "ippc2006/tireworld/p01.pddl",
+        ),
         _ => (
             "ippc2008/ex-blocksworld-fixed/domain.pddl",
             "ippc2008/ex-blocksworld-fixed/p02.pddl",

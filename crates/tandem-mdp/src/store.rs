@@ -479,7 +479,7 @@ impl StateStore {
         }
         let id = self.n_states as StateId;
         let i = self.n_states;
-        if i % 64 == 0 {
+        if i.is_multiple_of(64) {
             self.goal.push(0);
         }
         if task.is_goal(s) {
@@ -546,10 +546,7 @@ impl StateStore {
         let found = self.kind_index.find(h, |&k| {
             let kd = kinds[k as usize];
             kd.action == action
-                && same_pairs(
-                    &pairs[kd.start as usize..(kd.start + kd.len) as usize],
-                    pr,
-                )
+                && same_pairs(&pairs[kd.start as usize..(kd.start + kd.len) as usize], pr)
         });
         if let Some(&k) = found {
             return Ok(k);
@@ -577,10 +574,7 @@ impl StateStore {
     fn index_overflow(&self) -> MdpError {
         MdpError::Limit {
             limit: Limit::Memory,
-            value: format!(
-                "2^32 stored transitions, {} states interned",
-                self.n_states
-            ),
+            value: format!("2^32 stored transitions, {} states interned", self.n_states),
             during: "state expansion".to_string(),
             residual: None,
         }

@@ -142,8 +142,8 @@ impl Segs {
     fn retain_by(&mut self, i: usize, keep: &[bool]) {
         let mut w = 0;
         let (s, n) = (self.start[i], self.len[i] as usize);
-        for r in 0..n {
-            if keep[r] {
+        for (r, &k) in keep.iter().enumerate().take(n) {
+            if k {
                 self.data[s + w] = self.data[s + r];
                 w += 1;
             }
@@ -471,7 +471,7 @@ pub(crate) fn solve_region(
                   k: usize,
                   qp: f64|
      -> f64 {
-        let a = &store.actions(s).at(k);
+        let a = store.actions(s).at(k);
         let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
         for t in store.transitions(&a) {
             let w = weight(vals, &t, qp);
@@ -594,7 +594,7 @@ pub(crate) fn solve_region(
                 continue;
             }
             for &(k, _) in &best_cands[i] {
-                let a = &store.actions(s).at(k);
+                let a = store.actions(s).at(k);
                 let progress = store.transitions(&a).iter().any(|t| {
                     t.next != s && done[t.next as usize] && (!lex || vals.p[t.next as usize] > 0.0)
                 });
