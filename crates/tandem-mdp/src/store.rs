@@ -677,6 +677,20 @@ impl StateStore {
             .flat_map(move |a| self.transitions(&a).next.iter().copied())
     }
 
+    /// The successor ids of every action of an expanded state, as one slice (the transitions of a
+    /// state's actions are stored together; empty if unexpanded).
+    #[inline]
+    pub fn successor_slice(&self, id: StateId) -> &[StateId] {
+        let (s, e) = self.ranges[id as usize];
+        if s == UNEXPANDED || s == e {
+            return &[];
+        }
+        let first = self.acts[s as usize].start as usize;
+        let last = self.acts[e as usize - 1];
+        let end = last.start as usize + self.kinds[last.kind as usize].len as usize;
+        &self.next[first..end]
+    }
+
     /// Expands every state reachable from `from` (breadth first, not through goal states) and returns
     /// them in discovery order. States for which `stop` returns true are listed but not expanded
     /// further (used to stop at states that are already solved).

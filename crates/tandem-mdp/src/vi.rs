@@ -234,57 +234,191 @@ impl Solver for ValueIteration {
     }
 }
 
+/// Marker for "not in the region" in the per-store-state location map.
+const OUT: u32 = u32::MAX;
+
+/// The strongly connected components of the transition graph restricted to `region` (edges: every
+/// transition of every action of a region state to a region state; `loc` maps a store state to its
+/// index in `region`, or [`OUT`]), by Tarjan's algorithm (Tarjan, "Depth-first search and linear
+/// graph algorithms", SIAM J. Comput. 1972), iteratively. Returns the region indices grouped by
+/// component, each group sorted (region order), and the group boundaries. Tarjan emits a component
+/// only after every component it can reach, so the groups are in reverse topological order: the
+/// order in which values flow back from the goal (topological value iteration, Dai, Mausam, Weld &
+/// Goldsmith, JAIR 2011).
+pub(crate) fn components(
+    store: &StateStore,
+    region: &[StateId],
+    loc: &[u32],
+) -> (Vec<u32>, Vec<u32>) {
+    const UNSEEN: u32 = u32::MAX;
+    let m = region.len();
+    let mut index = vec![UNSEEN; m];
+    let mut low = vec![0u32; m];
+    let mut on_stack = vec![false; m];
+    let mut stack: Vec<u32> = Vec::new();
+    // DFS frames: (region index, cursor into its successor slice).
+    let mut call: Vec<(u32, u32)> = Vec::new();
+    let mut order: Vec<u32> = Vec::with_capacity(m);
+    let mut bounds: Vec<u32> = vec![0];
+    let mut counter = 0u32;
+    for root in 0..m {
+        if index[root] != UNSEEN {
+            continue;
+        }
+        index[root] = counter;
+        low[root] = counter;
+        counter += 1;
+        stack.push(root as u32);
+        on_stack[root] = true;
+        call.push((root as u32, 0));
+        while let Some(&mut (v, ref mut cur)) = call.last_mut() {
+            let succ = store.successor_slice(region[v as usize]);
+            if (*cur as usize) < succ.len() {
+                let t = succ[*cur as usize];
+                *cur += 1;
+                let w = loc[t as usize];
+                if w == OUT {
+                    continue;
+                }
+                let wi = w as usize;
+                if index[wi] == UNSEEN {
+                    index[wi] = counter;
+                    low[wi] = counter;
+                    counter += 1;
+                    stack.push(w);
+                    on_stack[wi] = true;
+                    call.push((w, 0));
+                } else if on_stack[wi] {
+                    low[v as usize] = low[v as usize].min(index[wi]);
+                }
+                continue;
+            }
+            call.pop();
+            let vi = v as usize;
+            if low[vi] == index[vi] {
+                let first = order.len();
+                while let Some(x) = stack.pop() {
+                    on_stack[x as usize] = false;
+                    order.push(x);
+                    if x == v {
+                        break;
+                    }
+                }
+                order[first..].sort_unstable();
+                bounds.push(order.len() as u32);
+            }
+            if let Some(&(p, _)) = call.last() {
+                low[p as usize] = low[p as usize].min(low[vi]);
+            }
+        }
+    }
+    (order, bounds)
+}
+
 /// The states of `region` from which the goal can be reached with probability 1, by the classic
 /// graph fixed point (de Alfaro 1997; Baier & Katoen, "Principles of Model Checking", alg. 45):
 /// X = region; repeat { keep the states of X that can reach the goal (or a solved state with
 /// P = 1) with positive probability using only actions whose successors all stay in X (or are
 /// sure) } until X is stable. Successors outside `region` must be solved (their `p` is final).
+/// The fixed point is computed one strongly connected component at a time, in reverse
+/// topological order ([`components`]): a state's answer depends only on what it can reach, so the
+/// components it reaches are settled before it.
 pub(crate) fn almost_sure(store: &StateStore, vals: &Values, region: &[StateId]) -> Vec<bool> {
-    let n = store.len();
-    const OUT: u32 = u32::MAX;
-    let mut loc = vec![OUT; n];
+    let loc = region_loc(store, region);
+    let (order, bounds) = components(store, region, &loc);
+    almost_sure_in(store, vals, region, &loc, &order, &bounds)
+}
+
+/// The location map of `region`: per store state, its index in `region` or [`OUT`].
+fn region_loc(store: &StateStore, region: &[StateId]) -> Vec<u32> {
+    let mut loc = vec![OUT; store.len()];
     for (i, &s) in region.iter().enumerate() {
         loc[s as usize] = i as u32;
     }
-    let mut in_x = vec![true; region.len()];
-    loop {
-        let good = |t: StateId, in_x: &[bool]| -> bool {
-            match loc[t as usize] {
-                OUT => vals.p[t as usize] == 1.0,
-                i => in_x[i as usize],
-            }
-        };
-        let target = |t: StateId| loc[t as usize] == OUT && vals.p[t as usize] == 1.0;
-        // Backward reachability by repeated passes (regions are visited in reverse BFS order,
-        // so few passes are needed).
-        let mut reach = vec![false; region.len()];
-        let mut changed = true;
-        while changed {
-            changed = false;
-            for (i, &s) in region.iter().enumerate() {
-                if reach[i] || !in_x[i] {
-                    continue;
-                }
-                let ok = store.actions(s).iter().any(|a| {
-                    let ts = store.transitions(&a);
-                    ts.iter().all(|t| good(t.next, &in_x))
-                        && ts.iter().any(|t| {
-                            target(t.next)
-                                || (loc[t.next as usize] != OUT
-                                    && reach[loc[t.next as usize] as usize])
-                        })
-                });
-                if ok {
-                    reach[i] = true;
-                    changed = true;
-                }
-            }
+    loc
+}
+
+/// [`almost_sure`] with the location map and components given.
+fn almost_sure_in(
+    store: &StateStore,
+    vals: &Values,
+    region: &[StateId],
+    loc: &[u32],
+    order: &[u32],
+    bounds: &[u32],
+) -> Vec<bool> {
+    // Per region state: 0 not yet settled (or not in X), 1 in X / reached, settled answers in
+    // `sure`; `comp` says which component a region state belongs to.
+    let mut comp = vec![0u32; region.len()];
+    for c in 0..bounds.len() - 1 {
+        for &i in &order[bounds[c] as usize..bounds[c + 1] as usize] {
+            comp[i as usize] = c as u32;
         }
-        if reach == in_x {
-            return in_x;
-        }
-        in_x = reach;
     }
+    let mut sure = vec![false; region.len()];
+    let mut in_x = vec![false; region.len()];
+    let mut reach = vec![false; region.len()];
+    for c in 0..bounds.len() - 1 {
+        let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
+        for &i in members {
+            in_x[i as usize] = true;
+        }
+        loop {
+            // Inside the component: in X; before it (settled): sure; outside the region: P = 1.
+            let good = |t: StateId, in_x: &[bool], sure: &[bool]| -> bool {
+                match loc[t as usize] {
+                    OUT => vals.p[t as usize] == 1.0,
+                    j if comp[j as usize] == c as u32 => in_x[j as usize],
+                    j => sure[j as usize],
+                }
+            };
+            let target = |t: StateId, sure: &[bool], reach: &[bool]| -> bool {
+                match loc[t as usize] {
+                    OUT => vals.p[t as usize] == 1.0,
+                    j if comp[j as usize] == c as u32 => reach[j as usize],
+                    j => sure[j as usize],
+                }
+            };
+            // Backward reachability by repeated passes (members in reverse BFS order, so few
+            // passes are needed).
+            for &i in members {
+                reach[i as usize] = false;
+            }
+            let mut changed = true;
+            while changed {
+                changed = false;
+                for &i in members {
+                    let i = i as usize;
+                    if reach[i] || !in_x[i] {
+                        continue;
+                    }
+                    let s = region[i];
+                    let ok = store.actions(s).iter().any(|a| {
+                        let ts = store.transitions(&a);
+                        ts.iter().all(|t| good(t.next, &in_x, &sure))
+                            && ts.iter().any(|t| target(t.next, &sure, &reach))
+                    });
+                    if ok {
+                        reach[i] = true;
+                        changed = true;
+                    }
+                }
+            }
+            let stable = members
+                .iter()
+                .all(|&i| reach[i as usize] == in_x[i as usize]);
+            for &i in members {
+                in_x[i as usize] = reach[i as usize];
+            }
+            if stable {
+                for &i in members {
+                    sure[i as usize] = in_x[i as usize];
+                }
+                break;
+            }
+        }
+    }
+    sure
 }
 
 /// Sets `v` on `region` to an upper bound of the optimal value over proper policies.
@@ -370,48 +504,60 @@ pub(crate) fn solve_region(
         DeadEnds::Lexicographic => {
             // 1a. Exactly, by graph analysis: the states from which the goal can be reached
             // with probability 1 (P* = 1).
-            let sure = almost_sure(store, vals, region);
-            // 1b. MaxProb from below on the rest, with the sure states fixed at 1.
+            let loc = region_loc(store, region);
+            let (order, bounds) = components(store, region, &loc);
+            let sure = almost_sure_in(store, vals, region, &loc, &order, &bounds);
+            drop(loc);
+            // 1b. MaxProb from below on the rest, with the sure states fixed at 1, one strongly
+            // connected component at a time in reverse topological order (topological value
+            // iteration): each component iterates until its own change is below `P_EPSILON`,
+            // with the components it reaches already converged.
             for (i, &s) in region.iter().enumerate() {
                 vals.p[s as usize] = if sure[i] { 1.0 } else { 0.0 };
             }
-            let unsure: Vec<StateId> = region
-                .iter()
-                .zip(&sure)
-                .filter(|(_, s)| !**s)
-                .map(|(&r, _)| r)
-                .collect();
-            while !unsure.is_empty() {
-                let mut res: f64 = 0.0;
-                for &s in &unsure {
-                    let mut best: f64 = 0.0;
-                    for a in store.actions(s) {
-                        let q: f64 = store
-                            .transitions(&a)
-                            .iter()
-                            .map(|t| t.prob * vals.p[t.next as usize])
-                            .sum();
-                        best = best.max(q);
+            let mut unsure: Vec<StateId> = Vec::new();
+            for c in 0..bounds.len() - 1 {
+                unsure.clear();
+                unsure.extend(
+                    order[bounds[c] as usize..bounds[c + 1] as usize]
+                        .iter()
+                        .filter(|&&i| !sure[i as usize])
+                        .map(|&i| region[i as usize]),
+                );
+                let mut csweeps = 0;
+                while !unsure.is_empty() {
+                    let mut res: f64 = 0.0;
+                    for &s in &unsure {
+                        let mut best: f64 = 0.0;
+                        for a in store.actions(s) {
+                            let q: f64 = store
+                                .transitions(&a)
+                                .iter()
+                                .map(|t| t.prob * vals.p[t.next as usize])
+                                .sum();
+                            best = best.max(q);
+                        }
+                        // Not sure, so below 1 (rounding could otherwise reach it).
+                        let best = best.min(1.0 - f64::EPSILON);
+                        res = res.max((best - vals.p[s as usize]).abs());
+                        vals.p[s as usize] = best;
                     }
-                    // Not sure, so below 1 (rounding could otherwise reach it).
-                    let best = best.min(1.0 - f64::EPSILON);
-                    res = res.max((best - vals.p[s as usize]).abs());
-                    vals.p[s as usize] = best;
+                    csweeps += 1;
+                    if res < P_EPSILON {
+                        break;
+                    }
+                    if csweeps >= max_sweeps {
+                        return Err(sweep_limit(
+                            max_sweeps,
+                            "value iteration (goal probabilities)",
+                            res,
+                        ));
+                    }
+                    store
+                        .clock()
+                        .check("value iteration (goal probabilities)", Some(res))?;
                 }
-                sweeps += 1;
-                if res < P_EPSILON {
-                    break;
-                }
-                if sweeps >= max_sweeps {
-                    return Err(sweep_limit(
-                        max_sweeps,
-                        "value iteration (goal probabilities)",
-                        res,
-                    ));
-                }
-                store
-                    .clock()
-                    .check("value iteration (goal probabilities)", Some(res))?;
+                sweeps = sweeps.max(csweeps);
             }
             // 2. MaxProb-greedy actions.
             for &s in region {
