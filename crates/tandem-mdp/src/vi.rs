@@ -499,15 +499,16 @@ pub(crate) fn solve_region(
     region: &[StateId],
 ) -> Result<usize, MdpError> {
     let mut sweeps = 0;
+    // The strongly connected components of the region, in reverse topological order: every
+    // iteration below runs one component at a time (topological value iteration).
+    let loc = region_loc(store, region);
+    let (order, bounds) = components(store, region, &loc);
     let mut cands = Segs::with_capacity(region.len());
     match obj.dead_ends {
         DeadEnds::Lexicographic => {
             // 1a. Exactly, by graph analysis: the states from which the goal can be reached
             // with probability 1 (P* = 1).
-            let loc = region_loc(store, region);
-            let (order, bounds) = components(store, region, &loc);
             let sure = almost_sure_in(store, vals, region, &loc, &order, &bounds);
-            drop(loc);
             // 1b. MaxProb from below on the rest, with the sure states fixed at 1, one strongly
             // connected component at a time in reverse topological order (topological value
             // iteration): each component iterates until its own change is below `P_EPSILON`,
@@ -652,39 +653,47 @@ pub(crate) fn solve_region(
         // moves one layer closer to the goal.
         init_from_above(obj, penalty, store, vals, region, &cands, &q_of, max_sweeps);
     }
+    drop(loc);
     let mut vsweeps = 0;
-    loop {
-        let mut res: f64 = 0.0;
-        for (i, &s) in region.iter().enumerate() {
-            if cands[i].is_empty() {
-                continue;
+    for c in 0..bounds.len() - 1 {
+        let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
+        let mut csweeps = 0;
+        loop {
+            let mut res: f64 = 0.0;
+            for &i in members {
+                let i = i as usize;
+                let s = region[i];
+                if cands[i].is_empty() {
+                    continue;
+                }
+                let mut best = f64::INFINITY;
+                for &(k, qp) in &cands[i] {
+                    best = best.min(q_of(vals, s, k, qp));
+                }
+                if let Some(d) = penalty {
+                    best = best.min(d);
+                }
+                let old = vals.v[s as usize];
+                res = res.max((best - old).abs() / (1.0 + best.abs()));
+                vals.v[s as usize] = best;
+                if best.abs() > 1e13 {
+                    return Err(MdpError::NoConvergence {
+                        sweeps: csweeps,
+                        residual: res,
+                        why: "values diverge: the criterion is unbounded (a cycle with positive reward?)",
+                    });
+                }
             }
-            let mut best = f64::INFINITY;
-            for &(k, qp) in &cands[i] {
-                best = best.min(q_of(vals, s, k, qp));
+            csweeps += 1;
+            if res < epsilon {
+                break;
             }
-            if let Some(d) = penalty {
-                best = best.min(d);
+            if csweeps >= max_sweeps {
+                return Err(sweep_limit(max_sweeps, "value iteration", res));
             }
-            let old = vals.v[s as usize];
-            res = res.max((best - old).abs() / (1.0 + best.abs()));
-            vals.v[s as usize] = best;
-            if best.abs() > 1e13 {
-                return Err(MdpError::NoConvergence {
-                    sweeps: vsweeps,
-                    residual: res,
-                    why: "values diverge: the criterion is unbounded (a cycle with positive reward?)",
-                });
-            }
+            store.clock().check("value iteration", Some(res))?;
         }
-        vsweeps += 1;
-        if res < epsilon {
-            break;
-        }
-        if vsweeps >= max_sweeps {
-            return Err(sweep_limit(max_sweeps, "value iteration", res));
-        }
-        store.clock().check("value iteration", Some(res))?;
+        vsweeps = vsweeps.max(csweeps);
     }
     sweeps += vsweeps;
     // 4. Proper policy extraction among the near-optimal actions.
