@@ -989,6 +989,75 @@ mod tests {
     }
 
     #[test]
+    fn components_are_strongly_connected_and_in_reverse_topological_order() {
+        // a <-> b (a cycle), b -> c, c -> c (self-loop), c -> goal, a -> d (a dead end).
+        let t = crate::testutil::B::new(&["a", "b", "c", "d", "goal"])
+            .act("ab", &["a"], &[(1.0, &["b"], &["a"], 0.0)])
+            .act("ad", &["a"], &[(1.0, &["d"], &["a"], 0.0)])
+            .act(
+                "ba",
+                &["b"],
+                &[(0.5, &["a"], &["b"], 0.0), (0.5, &["c"], &["b"], 0.0)],
+            )
+            .act(
+                "cg",
+                &["c"],
+                &[(0.5, &["goal"], &["c"], 0.0), (0.5, &[], &[], 0.0)],
+            )
+            .task(&["a"], &["goal"], 0.0);
+        let mut store = StateStore::new(&t, 100);
+        let s0 = store.intern(&t, &t.init).unwrap();
+        let order = store.explore(&t, s0, |_| false).unwrap();
+        let region: Vec<StateId> = order
+            .iter()
+            .rev()
+            .copied()
+            .filter(|&s| !store.is_goal(s))
+            .collect();
+        let loc = region_loc(&store, &region);
+        let (members, bounds) = components(&store, &region, &loc);
+        let mut comp = vec![usize::MAX; region.len()];
+        for c in 0..bounds.len() - 1 {
+            for &i in &members[bounds[c] as usize..bounds[c + 1] as usize] {
+                comp[i as usize] = c;
+            }
+        }
+        assert!(comp.iter().all(|&c| c != usize::MAX));
+        let name = |s: StateId| -> String {
+            let st = store.state(s);
+            st.true_facts()
+                .map(|f| t.facts[f as usize].clone())
+                .collect()
+        };
+        let at = |n: &str| region.iter().position(|&s| name(s) == n).unwrap();
+        let (a, b, c, d) = (at("(a)"), at("(b)"), at("(c)"), at("(d)"));
+        // a and b form one component, c and d their own; 3 components in all.
+        assert_eq!(comp[a], comp[b]);
+        assert_ne!(comp[a], comp[c]);
+        assert_ne!(comp[a], comp[d]);
+        assert_eq!(bounds.len() - 1, 3);
+        // Every edge inside the region goes to the same or an earlier component.
+        for (i, &s) in region.iter().enumerate() {
+            for n in store.successors(s) {
+                if loc[n as usize] != OUT {
+                    assert!(comp[loc[n as usize] as usize] <= comp[i]);
+                }
+            }
+        }
+        // Goal probabilities: c reaches the goal surely (retry), b with 1 (b -> a -> b ... -> c),
+        // a with 1 (via ab), d never.
+        let mut vals = Values::default();
+        vals.grow(store.len());
+        for s in 0..store.len() as StateId {
+            if store.is_goal(s) {
+                vals.p[s as usize] = 1.0;
+            }
+        }
+        let sure = almost_sure(&store, &vals, &region);
+        assert!(sure[a] && sure[b] && sure[c] && !sure[d]);
+    }
+
+    #[test]
     fn chain_expected_steps_is_four() {
         let t = chain();
         for crit in [Criterion::Cost, Criterion::Reward] {
