@@ -234,6 +234,9 @@ impl Solver for ValueIteration {
     }
 }
 
+/// The component-wise iterations read the clock once per this many state backups.
+const CLOCK_EVERY: usize = 1 << 16;
+
 /// Marker for "not in the region" in the per-store-state location map.
 const OUT: u32 = u32::MAX;
 
@@ -517,6 +520,7 @@ pub(crate) fn solve_region(
                 vals.p[s as usize] = if sure[i] { 1.0 } else { 0.0 };
             }
             let mut unsure: Vec<StateId> = Vec::new();
+            let mut work = 0usize;
             for c in 0..bounds.len() - 1 {
                 unsure.clear();
                 unsure.extend(
@@ -554,9 +558,14 @@ pub(crate) fn solve_region(
                             res,
                         ));
                     }
-                    store
-                        .clock()
-                        .check("value iteration (goal probabilities)", Some(res))?;
+                    // The clock is read once per 2^16 state backups (components are small).
+                    work += unsure.len();
+                    if work >= CLOCK_EVERY {
+                        work = 0;
+                        store
+                            .clock()
+                            .check("value iteration (goal probabilities)", Some(res))?;
+                    }
                 }
                 sweeps = sweeps.max(csweeps);
             }
@@ -655,6 +664,7 @@ pub(crate) fn solve_region(
     }
     drop(loc);
     let mut vsweeps = 0;
+    let mut work = 0usize;
     for c in 0..bounds.len() - 1 {
         let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
         let mut csweeps = 0;
@@ -691,7 +701,11 @@ pub(crate) fn solve_region(
             if csweeps >= max_sweeps {
                 return Err(sweep_limit(max_sweeps, "value iteration", res));
             }
-            store.clock().check("value iteration", Some(res))?;
+            work += members.len();
+            if work >= CLOCK_EVERY {
+                work = 0;
+                store.clock().check("value iteration", Some(res))?;
+            }
         }
         vsweeps = vsweeps.max(csweeps);
     }
