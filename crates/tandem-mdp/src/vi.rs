@@ -105,7 +105,69 @@ pub(crate) fn sweep_limit(max_sweeps: usize, during: &str, residual: f64) -> Mdp
 
 /// Per region state: the candidate actions (entry index into `store.actions(s)`, and the MaxProb
 /// Q-value used for conditioning; 1 in the penalty model).
-type Cands = Vec<(usize, f64)>;
+type Cands = Segs;
+
+/// Per region state, a list of (action entry index, value) pairs; all lists in one flat array, so
+/// that no state owns an allocation (issue 14: value iteration's memory per state).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Segs {
+    start: Vec<usize>,
+    len: Vec<u32>,
+    data: Vec<(usize, f64)>,
+}
+
+impl Segs {
+    fn with_capacity(n: usize) -> Self {
+        Segs {
+            start: Vec::with_capacity(n),
+            len: Vec::with_capacity(n),
+            data: Vec::new(),
+        }
+    }
+
+    /// Appends the list of the next state.
+    fn push(&mut self, items: impl IntoIterator<Item = (usize, f64)>) {
+        let s = self.data.len();
+        self.data.extend(items);
+        self.start.push(s);
+        self.len.push((self.data.len() - s) as u32);
+    }
+
+    /// Keeps the first `n` pairs of list `i`.
+    fn truncate(&mut self, i: usize, n: usize) {
+        self.len[i] = self.len[i].min(n as u32);
+    }
+
+    /// Keeps the pairs of list `i` for which `keep` is true (in order).
+    fn retain_by(&mut self, i: usize, keep: &[bool]) {
+        let mut w = 0;
+        let (s, n) = (self.start[i], self.len[i] as usize);
+        for (r, &k) in keep.iter().enumerate().take(n) {
+            if k {
+                self.data[s + w] = self.data[s + r];
+                w += 1;
+            }
+        }
+        self.truncate(i, w);
+    }
+}
+
+impl std::ops::Index<usize> for Segs {
+    type Output = [(usize, f64)];
+    #[inline]
+    fn index(&self, i: usize) -> &[(usize, f64)] {
+        let s = self.start[i];
+        &self.data[s..s + self.len[i] as usize]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Segs {
+    #[inline]
+    fn index_mut(&mut self, i: usize) -> &mut [(usize, f64)] {
+        let s = self.start[i];
+        &mut self.data[s..s + self.len[i] as usize]
+    }
+}
 
 impl Solver for ValueIteration {
     fn name(&self) -> &'static str {
@@ -172,57 +234,194 @@ impl Solver for ValueIteration {
     }
 }
 
+/// The component-wise iterations read the clock once per this many state backups.
+const CLOCK_EVERY: usize = 1 << 16;
+
+/// Marker for "not in the region" in the per-store-state location map.
+const OUT: u32 = u32::MAX;
+
+/// The strongly connected components of the transition graph restricted to `region` (edges: every
+/// transition of every action of a region state to a region state; `loc` maps a store state to its
+/// index in `region`, or [`OUT`]), by Tarjan's algorithm (Tarjan, "Depth-first search and linear
+/// graph algorithms", SIAM J. Comput. 1972), iteratively. Returns the region indices grouped by
+/// component, each group sorted (region order), and the group boundaries. Tarjan emits a component
+/// only after every component it can reach, so the groups are in reverse topological order: the
+/// order in which values flow back from the goal (topological value iteration, Dai, Mausam, Weld &
+/// Goldsmith, JAIR 2011).
+pub(crate) fn components(
+    store: &StateStore,
+    region: &[StateId],
+    loc: &[u32],
+) -> (Vec<u32>, Vec<u32>) {
+    const UNSEEN: u32 = u32::MAX;
+    let m = region.len();
+    let mut index = vec![UNSEEN; m];
+    let mut low = vec![0u32; m];
+    let mut on_stack = vec![false; m];
+    let mut stack: Vec<u32> = Vec::new();
+    // DFS frames: (region index, cursor into its successor slice).
+    let mut call: Vec<(u32, u32)> = Vec::new();
+    let mut order: Vec<u32> = Vec::with_capacity(m);
+    let mut bounds: Vec<u32> = vec![0];
+    let mut counter = 0u32;
+    for root in 0..m {
+        if index[root] != UNSEEN {
+            continue;
+        }
+        index[root] = counter;
+        low[root] = counter;
+        counter += 1;
+        stack.push(root as u32);
+        on_stack[root] = true;
+        call.push((root as u32, 0));
+        while let Some(&mut (v, ref mut cur)) = call.last_mut() {
+            let succ = store.successor_slice(region[v as usize]);
+            if (*cur as usize) < succ.len() {
+                let t = succ[*cur as usize];
+                *cur += 1;
+                let w = loc[t as usize];
+                if w == OUT {
+                    continue;
+                }
+                let wi = w as usize;
+                if index[wi] == UNSEEN {
+                    index[wi] = counter;
+                    low[wi] = counter;
+                    counter += 1;
+                    stack.push(w);
+                    on_stack[wi] = true;
+                    call.push((w, 0));
+                } else if on_stack[wi] {
+                    low[v as usize] = low[v as usize].min(index[wi]);
+                }
+                continue;
+            }
+            call.pop();
+            let vi = v as usize;
+            if low[vi] == index[vi] {
+                let first = order.len();
+                while let Some(x) = stack.pop() {
+                    on_stack[x as usize] = false;
+                    order.push(x);
+                    if x == v {
+                        break;
+                    }
+                }
+                order[first..].sort_unstable();
+                bounds.push(order.len() as u32);
+            }
+            if let Some(&(p, _)) = call.last() {
+                low[p as usize] = low[p as usize].min(low[vi]);
+            }
+        }
+    }
+    (order, bounds)
+}
+
 /// The states of `region` from which the goal can be reached with probability 1, by the classic
 /// graph fixed point (de Alfaro 1997; Baier & Katoen, "Principles of Model Checking", alg. 45):
 /// X = region; repeat { keep the states of X that can reach the goal (or a solved state with
 /// P = 1) with positive probability using only actions whose successors all stay in X (or are
 /// sure) } until X is stable. Successors outside `region` must be solved (their `p` is final).
+/// The fixed point is computed one strongly connected component at a time, in reverse
+/// topological order ([`components`]): a state's answer depends only on what it can reach, so the
+/// components it reaches are settled before it.
 pub(crate) fn almost_sure(store: &StateStore, vals: &Values, region: &[StateId]) -> Vec<bool> {
-    let n = store.len();
-    const OUT: u32 = u32::MAX;
-    let mut loc = vec![OUT; n];
+    let loc = region_loc(store, region);
+    let (order, bounds) = components(store, region, &loc);
+    almost_sure_in(store, vals, region, &loc, &order, &bounds)
+}
+
+/// The location map of `region`: per store state, its index in `region` or [`OUT`].
+fn region_loc(store: &StateStore, region: &[StateId]) -> Vec<u32> {
+    let mut loc = vec![OUT; store.len()];
     for (i, &s) in region.iter().enumerate() {
         loc[s as usize] = i as u32;
     }
-    let mut in_x = vec![true; region.len()];
-    loop {
-        let good = |t: StateId, in_x: &[bool]| -> bool {
-            match loc[t as usize] {
-                OUT => vals.p[t as usize] == 1.0,
-                i => in_x[i as usize],
-            }
-        };
-        let target = |t: StateId| loc[t as usize] == OUT && vals.p[t as usize] == 1.0;
-        // Backward reachability by repeated passes (regions are visited in reverse BFS order,
-        // so few passes are needed).
-        let mut reach = vec![false; region.len()];
-        let mut changed = true;
-        while changed {
-            changed = false;
-            for (i, &s) in region.iter().enumerate() {
-                if reach[i] || !in_x[i] {
-                    continue;
-                }
-                let ok = store.actions(s).iter().any(|a| {
-                    let ts = store.transitions(a);
-                    ts.iter().all(|t| good(t.next, &in_x))
-                        && ts.iter().any(|t| {
-                            target(t.next)
-                                || (loc[t.next as usize] != OUT
-                                    && reach[loc[t.next as usize] as usize])
-                        })
-                });
-                if ok {
-                    reach[i] = true;
-                    changed = true;
-                }
-            }
+    loc
+}
+
+/// [`almost_sure`] with the location map and components given.
+fn almost_sure_in(
+    store: &StateStore,
+    vals: &Values,
+    region: &[StateId],
+    loc: &[u32],
+    order: &[u32],
+    bounds: &[u32],
+) -> Vec<bool> {
+    // Per region state: 0 not yet settled (or not in X), 1 in X / reached, settled answers in
+    // `sure`; `comp` says which component a region state belongs to.
+    let mut comp = vec![0u32; region.len()];
+    for c in 0..bounds.len() - 1 {
+        for &i in &order[bounds[c] as usize..bounds[c + 1] as usize] {
+            comp[i as usize] = c as u32;
         }
-        if reach == in_x {
-            return in_x;
-        }
-        in_x = reach;
     }
+    let mut sure = vec![false; region.len()];
+    let mut in_x = vec![false; region.len()];
+    let mut reach = vec![false; region.len()];
+    for c in 0..bounds.len() - 1 {
+        let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
+        for &i in members {
+            in_x[i as usize] = true;
+        }
+        loop {
+            // Inside the component: in X; before it (settled): sure; outside the region: P = 1.
+            let good = |t: StateId, in_x: &[bool], sure: &[bool]| -> bool {
+                match loc[t as usize] {
+                    OUT => vals.p[t as usize] == 1.0,
+                    j if comp[j as usize] == c as u32 => in_x[j as usize],
+                    j => sure[j as usize],
+                }
+            };
+            let target = |t: StateId, sure: &[bool], reach: &[bool]| -> bool {
+                match loc[t as usize] {
+                    OUT => vals.p[t as usize] == 1.0,
+                    j if comp[j as usize] == c as u32 => reach[j as usize],
+                    j => sure[j as usize],
+                }
+            };
+            // Backward reachability by repeated passes (members in reverse BFS order, so few
+            // passes are needed).
+            for &i in members {
+                reach[i as usize] = false;
+            }
+            let mut changed = true;
+            while changed {
+                changed = false;
+                for &i in members {
+                    let i = i as usize;
+                    if reach[i] || !in_x[i] {
+                        continue;
+                    }
+                    let s = region[i];
+                    let ok = store.actions(s).iter().any(|a| {
+                        let ts = store.transitions(&a);
+                        ts.iter().all(|t| good(t.next, &in_x, &sure))
+                            && ts.iter().any(|t| target(t.next, &sure, &reach))
+                    });
+                    if ok {
+                        reach[i] = true;
+                        changed = true;
+                    }
+                }
+            }
+            let stable = members
+                .iter()
+                .all(|&i| reach[i as usize] == in_x[i as usize]);
+            for &i in members {
+                in_x[i as usize] = reach[i as usize];
+            }
+            if stable {
+                for &i in members {
+                    sure[i as usize] = in_x[i as usize];
+                }
+                break;
+            }
+        }
+    }
+    sure
 }
 
 /// Sets `v` on `region` to an upper bound of the optimal value over proper policies.
@@ -233,7 +432,7 @@ fn init_from_above(
     store: &StateStore,
     vals: &mut Values,
     region: &[StateId],
-    cands: &[Cands],
+    cands: &Cands,
     q_of: &dyn Fn(&Values, StateId, usize, f64) -> f64,
     max_sweeps: usize,
 ) {
@@ -253,22 +452,23 @@ fn init_from_above(
     for (s, d) in done.iter_mut().enumerate() {
         *d = !in_region[s] && vals.is_solved(s as StateId) && vals.p[s] > 0.0;
     }
-    let mut pick: Vec<Option<(usize, f64)>> = vec![None; region.len()];
+    // The picked candidate per state (its index in the state's list; u32::MAX: none yet).
+    let mut pick: Vec<u32> = vec![u32::MAX; region.len()];
     let mut changed = true;
     while changed {
         changed = false;
         for (i, &s) in region.iter().enumerate() {
-            if pick[i].is_some() || cands[i].is_empty() {
+            if pick[i] != u32::MAX || cands[i].is_empty() {
                 continue;
             }
-            for &(k, qp) in &cands[i] {
-                let a = &store.actions(s)[k];
+            for (j, &(k, _)) in cands[i].iter().enumerate() {
+                let a = store.actions(s).at(k);
                 if store
-                    .transitions(a)
+                    .transitions(&a)
                     .iter()
                     .any(|t| t.next != s && done[t.next as usize] && vals.p[t.next as usize] > 0.0)
                 {
-                    pick[i] = Some((k, qp));
+                    pick[i] = j as u32;
                     done[s as usize] = true;
                     changed = true;
                     break;
@@ -279,7 +479,7 @@ fn init_from_above(
     for _ in 0..max_sweeps {
         let mut res: f64 = 0.0;
         for (i, &s) in region.iter().enumerate() {
-            if let Some((k, qp)) = pick[i] {
+            if let Some(&(k, qp)) = cands[i].get(pick[i] as usize) {
                 let q = q_of(vals, s, k, qp);
                 res = res.max((q - vals.v[s as usize]).abs() / (1.0 + q.abs()));
                 vals.v[s as usize] = q;
@@ -302,64 +502,82 @@ pub(crate) fn solve_region(
     region: &[StateId],
 ) -> Result<usize, MdpError> {
     let mut sweeps = 0;
-    let cands: Vec<Cands> = match obj.dead_ends {
+    // The strongly connected components of the region, in reverse topological order: every
+    // iteration below runs one component at a time (topological value iteration).
+    let loc = region_loc(store, region);
+    let (order, bounds) = components(store, region, &loc);
+    let mut cands = Segs::with_capacity(region.len());
+    match obj.dead_ends {
         DeadEnds::Lexicographic => {
             // 1a. Exactly, by graph analysis: the states from which the goal can be reached
             // with probability 1 (P* = 1).
-            let sure = almost_sure(store, vals, region);
-            // 1b. MaxProb from below on the rest, with the sure states fixed at 1.
+            let sure = almost_sure_in(store, vals, region, &loc, &order, &bounds);
+            // 1b. MaxProb from below on the rest, with the sure states fixed at 1, one strongly
+            // connected component at a time in reverse topological order (topological value
+            // iteration): each component iterates until its own change is below `P_EPSILON`,
+            // with the components it reaches already converged.
             for (i, &s) in region.iter().enumerate() {
                 vals.p[s as usize] = if sure[i] { 1.0 } else { 0.0 };
             }
-            let unsure: Vec<StateId> = region
-                .iter()
-                .zip(&sure)
-                .filter(|(_, s)| !**s)
-                .map(|(&r, _)| r)
-                .collect();
-            while !unsure.is_empty() {
-                let mut res: f64 = 0.0;
-                for &s in &unsure {
-                    let mut best: f64 = 0.0;
-                    for a in store.actions(s) {
-                        let q: f64 = store
-                            .transitions(a)
-                            .iter()
-                            .map(|t| t.prob * vals.p[t.next as usize])
-                            .sum();
-                        best = best.max(q);
+            let mut unsure: Vec<StateId> = Vec::new();
+            let mut work = 0usize;
+            for c in 0..bounds.len() - 1 {
+                unsure.clear();
+                unsure.extend(
+                    order[bounds[c] as usize..bounds[c + 1] as usize]
+                        .iter()
+                        .filter(|&&i| !sure[i as usize])
+                        .map(|&i| region[i as usize]),
+                );
+                let mut csweeps = 0;
+                while !unsure.is_empty() {
+                    let mut res: f64 = 0.0;
+                    for &s in &unsure {
+                        let mut best: f64 = 0.0;
+                        for a in store.actions(s) {
+                            let q: f64 = store
+                                .transitions(&a)
+                                .iter()
+                                .map(|t| t.prob * vals.p[t.next as usize])
+                                .sum();
+                            best = best.max(q);
+                        }
+                        // Not sure, so below 1 (rounding could otherwise reach it).
+                        let best = best.min(1.0 - f64::EPSILON);
+                        res = res.max((best - vals.p[s as usize]).abs());
+                        vals.p[s as usize] = best;
                     }
-                    // Not sure, so below 1 (rounding could otherwise reach it).
-                    let best = best.min(1.0 - f64::EPSILON);
-                    res = res.max((best - vals.p[s as usize]).abs());
-                    vals.p[s as usize] = best;
+                    csweeps += 1;
+                    if res < P_EPSILON {
+                        break;
+                    }
+                    if csweeps >= max_sweeps {
+                        return Err(sweep_limit(
+                            max_sweeps,
+                            "value iteration (goal probabilities)",
+                            res,
+                        ));
+                    }
+                    // The clock is read once per 2^16 state backups (components are small).
+                    work += unsure.len();
+                    if work >= CLOCK_EVERY {
+                        work = 0;
+                        store
+                            .clock()
+                            .check("value iteration (goal probabilities)", Some(res))?;
+                    }
                 }
-                sweeps += 1;
-                if res < P_EPSILON {
-                    break;
-                }
-                if sweeps >= max_sweeps {
-                    return Err(sweep_limit(
-                        max_sweeps,
-                        "value iteration (goal probabilities)",
-                        res,
-                    ));
-                }
-                store
-                    .clock()
-                    .check("value iteration (goal probabilities)", Some(res))?;
+                sweeps = sweeps.max(csweeps);
             }
             // 2. MaxProb-greedy actions.
-            region
-                .iter()
-                .map(|&s| {
-                    let ps = vals.p[s as usize];
-                    if ps <= 0.0 {
-                        return Vec::new();
-                    }
-                    if ps == 1.0 {
-                        // Sure state: exactly the actions whose successors are all sure.
-                        return store
+            for &s in region {
+                let ps = vals.p[s as usize];
+                if ps <= 0.0 {
+                    cands.push(std::iter::empty());
+                } else if ps == 1.0 {
+                    // Sure state: exactly the actions whose successors are all sure.
+                    cands.push(
+                        store
                             .actions(s)
                             .iter()
                             .enumerate()
@@ -369,30 +587,26 @@ pub(crate) fn solve_region(
                                     .iter()
                                     .all(|t| vals.p[t.next as usize] == 1.0)
                             })
-                            .map(|(k, _)| (k, 1.0))
-                            .collect();
-                    }
-                    store
-                        .actions(s)
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(k, a)| {
-                            let q: f64 = store
-                                .transitions(a)
-                                .iter()
-                                .map(|t| t.prob * vals.p[t.next as usize])
-                                .sum();
-                            (q > 0.0 && q >= ps - P_GREEDY_TOL).then_some((k, q))
-                        })
-                        .collect()
-                })
-                .collect()
+                            .map(|(k, _)| (k, 1.0)),
+                    );
+                } else {
+                    cands.push(store.actions(s).iter().enumerate().filter_map(|(k, a)| {
+                        let q: f64 = store
+                            .transitions(&a)
+                            .iter()
+                            .map(|t| t.prob * vals.p[t.next as usize])
+                            .sum();
+                        (q > 0.0 && q >= ps - P_GREEDY_TOL).then_some((k, q))
+                    }));
+                }
+            }
         }
-        DeadEnds::Penalty(_) => region
-            .iter()
-            .map(|&s| (0..store.actions(s).len()).map(|k| (k, 1.0)).collect())
-            .collect(),
-    };
+        DeadEnds::Penalty(_) => {
+            for &s in region {
+                cands.push((0..store.actions(s).len()).map(|k| (k, 1.0)));
+            }
+        }
+    }
     let penalty = obj.penalty();
     let lex = penalty.is_none();
     // 3. The criterion on the (conditioned) MDP.
@@ -413,19 +627,19 @@ pub(crate) fn solve_region(
                   k: usize,
                   qp: f64|
      -> f64 {
-        let a = &store.actions(s)[k];
+        let a = store.actions(s).at(k);
         let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
-        for t in store.transitions(a) {
-            let w = weight(vals, t, qp);
+        for t in store.transitions(&a) {
+            let w = weight(vals, &t, qp);
             if w <= 0.0 {
                 continue;
             }
             if t.next == s {
                 ws += w;
-                q += w * step(t);
+                q += w * step(&t);
             } else {
                 wo += w;
-                q += w * (step(t) + x(t.next));
+                q += w * (step(&t) + x(t.next));
             }
         }
         solve_self_loop(q, ws, wo)
@@ -448,39 +662,52 @@ pub(crate) fn solve_region(
         // moves one layer closer to the goal.
         init_from_above(obj, penalty, store, vals, region, &cands, &q_of, max_sweeps);
     }
+    drop(loc);
     let mut vsweeps = 0;
-    loop {
-        let mut res: f64 = 0.0;
-        for (i, &s) in region.iter().enumerate() {
-            if cands[i].is_empty() {
-                continue;
+    let mut work = 0usize;
+    for c in 0..bounds.len() - 1 {
+        let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
+        let mut csweeps = 0;
+        loop {
+            let mut res: f64 = 0.0;
+            for &i in members {
+                let i = i as usize;
+                let s = region[i];
+                if cands[i].is_empty() {
+                    continue;
+                }
+                let mut best = f64::INFINITY;
+                for &(k, qp) in &cands[i] {
+                    best = best.min(q_of(vals, s, k, qp));
+                }
+                if let Some(d) = penalty {
+                    best = best.min(d);
+                }
+                let old = vals.v[s as usize];
+                res = res.max((best - old).abs() / (1.0 + best.abs()));
+                vals.v[s as usize] = best;
+                if best.abs() > 1e13 {
+                    return Err(MdpError::NoConvergence {
+                        sweeps: csweeps,
+                        residual: res,
+                        why: "values diverge: the criterion is unbounded (a cycle with positive reward?)",
+                    });
+                }
             }
-            let mut best = f64::INFINITY;
-            for &(k, qp) in &cands[i] {
-                best = best.min(q_of(vals, s, k, qp));
+            csweeps += 1;
+            if res < epsilon {
+                break;
             }
-            if let Some(d) = penalty {
-                best = best.min(d);
+            if csweeps >= max_sweeps {
+                return Err(sweep_limit(max_sweeps, "value iteration", res));
             }
-            let old = vals.v[s as usize];
-            res = res.max((best - old).abs() / (1.0 + best.abs()));
-            vals.v[s as usize] = best;
-            if best.abs() > 1e13 {
-                return Err(MdpError::NoConvergence {
-                    sweeps: vsweeps,
-                    residual: res,
-                    why: "values diverge: the criterion is unbounded (a cycle with positive reward?)",
-                });
+            work += members.len();
+            if work >= CLOCK_EVERY {
+                work = 0;
+                store.clock().check("value iteration", Some(res))?;
             }
         }
-        vsweeps += 1;
-        if res < epsilon {
-            break;
-        }
-        if vsweeps >= max_sweeps {
-            return Err(sweep_limit(max_sweeps, "value iteration", res));
-        }
-        store.clock().check("value iteration", Some(res))?;
+        vsweeps = vsweeps.max(csweeps);
     }
     sweeps += vsweeps;
     // 4. Proper policy extraction among the near-optimal actions.
@@ -495,24 +722,27 @@ pub(crate) fn solve_region(
             done[s] = true;
         }
     }
-    let mut best_cands: Vec<Vec<(usize, f64)>> = Vec::with_capacity(region.len());
+    let mut best_cands = Segs::with_capacity(region.len());
+    let mut bc: Vec<(usize, f64)> = Vec::new();
     for (i, &s) in region.iter().enumerate() {
         let si = s as usize;
         let vs = vals.v[si];
         let tol = 1e-6 * (1.0 + vs.abs());
-        let mut bc: Vec<(usize, f64)> = cands[i]
-            .iter()
-            .map(|&(k, qp)| (k, q_of(vals, s, k, qp), qp))
-            .filter(|&(_, q, _)| q <= vs + tol)
-            .map(|(k, q, _)| (k, q))
-            .collect();
+        bc.clear();
+        bc.extend(
+            cands[i]
+                .iter()
+                .map(|&(k, qp)| (k, q_of(vals, s, k, qp), qp))
+                .filter(|&(_, q, _)| q <= vs + tol)
+                .map(|(k, q, _)| (k, q)),
+        );
         bc.sort_by(|a, b| a.1.total_cmp(&b.1));
         vals.act[si] = NO_ACTION;
         if bc.is_empty() {
             // lexicographic: P* = 0 (no goal reachable); penalty: giving up is best.
             done[si] = true;
         }
-        best_cands.push(bc);
+        best_cands.push(bc.iter().copied());
     }
     tie_break(
         obj,
@@ -533,8 +763,8 @@ pub(crate) fn solve_region(
                 continue;
             }
             for &(k, _) in &best_cands[i] {
-                let a = &store.actions(s)[k];
-                let progress = store.transitions(a).iter().any(|t| {
+                let a = store.actions(s).at(k);
+                let progress = store.transitions(&a).iter().any(|t| {
                     t.next != s && done[t.next as usize] && (!lex || vals.p[t.next as usize] > 0.0)
                 });
                 if progress {
@@ -556,7 +786,7 @@ pub(crate) fn solve_region(
                 state = si,
                 "no proper optimal action found; using the greedy one"
             );
-            vals.act[si] = store.actions(s)[k].action;
+            vals.act[si] = store.actions(s).at(k).action;
         }
     }
     // Goal probability of the decided policy (the penalty model may give up on reachable goals).
@@ -629,12 +859,12 @@ fn tie_break(
     store: &StateStore,
     vals: &Values,
     region: &[StateId],
-    cands: &[Cands],
-    best: &mut [Vec<(usize, f64)>],
+    cands: &Cands,
+    best: &mut Segs,
     max_sweeps: usize,
     q_with: &QWith<'_>,
 ) -> Result<(), MdpError> {
-    if !best.iter().any(|b| b.len() > 1) {
+    if !best.len.iter().any(|&b| b > 1) {
         return Ok(());
     }
     let n = store.len();
@@ -658,7 +888,7 @@ fn tie_break(
                 let mut m: f64 = 0.0;
                 for &(k, _) in &best[i] {
                     let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
-                    for t in store.transitions(&store.actions(s)[k]) {
+                    for t in store.transitions(&store.actions(s).at(k)) {
                         if t.next == s {
                             ws += t.prob;
                         } else {
@@ -690,16 +920,13 @@ fn tie_break(
             let qs: Vec<f64> = best[i]
                 .iter()
                 .map(|&(k, _)| {
-                    let ts = store.transitions(&store.actions(s)[k]);
+                    let ts = store.transitions(&store.actions(s).at(k));
                     ts.iter().map(|t| t.prob * pv(&p2, t.next)).sum::<f64>()
                 })
                 .collect();
             let top = qs.iter().copied().fold(0.0, f64::max);
-            let mut j = 0;
-            best[i].retain(|_| {
-                j += 1;
-                qs[j - 1] >= top - P_GREEDY_TOL
-            });
+            let keep: Vec<bool> = qs.iter().map(|&q| q >= top - P_GREEDY_TOL).collect();
+            best.retain_by(i, &keep);
         }
     }
     // Expected steps over the tied actions.
@@ -744,7 +971,9 @@ fn tie_break(
             .map(|&(k, q)| (q_with(vals, &x, &one, s, k, qp_of(i, k)), (k, q)))
             .collect();
         keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
-        best[i] = keyed.into_iter().map(|(_, c)| c).collect();
+        for (slot, (_, c)) in best[i].iter_mut().zip(keyed) {
+            *slot = c;
+        }
     }
     Ok(())
 }
@@ -771,6 +1000,75 @@ mod tests {
                 .action(s0)
                 .map(|a| task.actions[a].name.clone());
         (store, e, a)
+    }
+
+    #[test]
+    fn components_are_strongly_connected_and_in_reverse_topological_order() {
+        // a <-> b (a cycle), b -> c, c -> c (self-loop), c -> goal, a -> d (a dead end).
+        let t = crate::testutil::B::new(&["a", "b", "c", "d", "goal"])
+            .act("ab", &["a"], &[(1.0, &["b"], &["a"], 0.0)])
+            .act("ad", &["a"], &[(1.0, &["d"], &["a"], 0.0)])
+            .act(
+                "ba",
+                &["b"],
+                &[(0.5, &["a"], &["b"], 0.0), (0.5, &["c"], &["b"], 0.0)],
+            )
+            .act(
+                "cg",
+                &["c"],
+                &[(0.5, &["goal"], &["c"], 0.0), (0.5, &[], &[], 0.0)],
+            )
+            .task(&["a"], &["goal"], 0.0);
+        let mut store = StateStore::new(&t, 100);
+        let s0 = store.intern(&t, &t.init).unwrap();
+        let order = store.explore(&t, s0, |_| false).unwrap();
+        let region: Vec<StateId> = order
+            .iter()
+            .rev()
+            .copied()
+            .filter(|&s| !store.is_goal(s))
+            .collect();
+        let loc = region_loc(&store, &region);
+        let (members, bounds) = components(&store, &region, &loc);
+        let mut comp = vec![usize::MAX; region.len()];
+        for c in 0..bounds.len() - 1 {
+            for &i in &members[bounds[c] as usize..bounds[c + 1] as usize] {
+                comp[i as usize] = c;
+            }
+        }
+        assert!(comp.iter().all(|&c| c != usize::MAX));
+        let name = |s: StateId| -> String {
+            let st = store.state(s);
+            st.true_facts()
+                .map(|f| t.facts[f as usize].clone())
+                .collect()
+        };
+        let at = |n: &str| region.iter().position(|&s| name(s) == n).unwrap();
+        let (a, b, c, d) = (at("(a)"), at("(b)"), at("(c)"), at("(d)"));
+        // a and b form one component, c and d their own; 3 components in all.
+        assert_eq!(comp[a], comp[b]);
+        assert_ne!(comp[a], comp[c]);
+        assert_ne!(comp[a], comp[d]);
+        assert_eq!(bounds.len() - 1, 3);
+        // Every edge inside the region goes to the same or an earlier component.
+        for (i, &s) in region.iter().enumerate() {
+            for n in store.successors(s) {
+                if loc[n as usize] != OUT {
+                    assert!(comp[loc[n as usize] as usize] <= comp[i]);
+                }
+            }
+        }
+        // Goal probabilities: c reaches the goal surely (retry), b with 1 (b -> a -> b ... -> c),
+        // a with 1 (via ab), d never.
+        let mut vals = Values::default();
+        vals.grow(store.len());
+        for s in 0..store.len() as StateId {
+            if store.is_goal(s) {
+                vals.p[s as usize] = 1.0;
+            }
+        }
+        let sure = almost_sure(&store, &vals, &region);
+        assert!(sure[a] && sure[b] && sure[c] && !sure[d]);
     }
 
     #[test]
