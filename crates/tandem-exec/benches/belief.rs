@@ -1,6 +1,7 @@
 //! A belief update plus the next action choice of the adaptive planner (issue 12: ≤ 50 µs): the
 //! evidence of an approach whose foot was withdrawn, with a "too fast!" heard, then the action
-//! for the observed state, for each way of acting on the belief.
+//! for the observed state, for each way of acting on the belief, with the hand-set model and with
+//! the learned reaction table (`table+...`).
 //!
 //! Run: `cargo bench -p tandem-exec --bench belief`.
 
@@ -22,9 +23,14 @@ struct Case {
     after: State,
 }
 
-fn case(choice: Choice) -> Case {
+fn case(choice: Choice, table: bool) -> Case {
     let cfg = AdaptConfig {
         choice,
+        reactions: if table {
+            tandem_exec::belief::embedded_reactions()
+        } else {
+            None
+        },
         ..AdaptConfig::default()
     };
     let mut planner = AdaptivePlanner::new(UserBelief::uniform(), cfg, 1).expect("planner");
@@ -64,9 +70,14 @@ fn case(choice: Choice) -> Case {
     }
 }
 
-#[divan::bench(args = ["qmdp", "top", "thompson"])]
+/// `table+C`: with the embedded reaction table (`--reactions embedded`); `kg` needs it.
+#[divan::bench(args = ["qmdp", "top", "thompson", "table+qmdp", "table+kg"])]
 fn update_and_choose(bencher: divan::Bencher, choice: &str) {
-    let mut c = case(Choice::parse(choice).expect("choice"));
+    let (table, choice) = match choice.strip_prefix("table+") {
+        Some(c) => (true, c),
+        None => (false, choice),
+    };
+    let mut c = case(Choice::parse(choice).expect("choice"), table);
     bencher.bench_local(|| {
         let ev = Evidence {
             action: c.action,

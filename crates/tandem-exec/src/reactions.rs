@@ -45,8 +45,8 @@ pub const REACTIONS_FORMAT: &str = "tandem-reactions";
 pub const REACTIONS_VERSION: u32 = 1;
 /// Default prior strength κ of a profile's cell (pseudo-counts of the pooled distribution).
 pub const DEFAULT_REACTION_STRENGTH: f64 = 4.0;
-/// The shoe package's table (fitted on the population study of `scripts/reaction-study.sh`).
-pub const EMBEDDED_REACTIONS: &str = include_str!("../../../tasks/shoe/reactions.json");
+/// The file of a package's reaction table.
+pub const REACTIONS_FILE: &str = "reactions.json";
 
 /// The speed remarks that are part of an observation, in the order they are written.
 const SPEED_REMARKS: [&str; 2] = ["too_fast", "go_faster"];
@@ -226,9 +226,16 @@ impl ReactionTable {
     }
 }
 
-/// The shoe package's embedded table.
+/// The default embedded package's table (the shoe's, fitted on the population study of
+/// `scripts/reaction-study.sh`).
 pub fn embedded() -> Result<ReactionTable, CalibrationError> {
-    ReactionTable::from_json(EMBEDDED_REACTIONS, "tasks/shoe/reactions.json (embedded)")
+    let file = format!("{REACTIONS_FILE} of the embedded default package");
+    let text =
+        crate::task::embedded_file(REACTIONS_FILE).ok_or_else(|| CalibrationError::File {
+            file: file.clone(),
+            msg: "the default package has no reaction table".into(),
+        })?;
+    ReactionTable::from_json(text, &file)
 }
 
 /// A table indexed for the belief update: (action, announced) -> per profile (belief order),

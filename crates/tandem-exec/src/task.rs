@@ -48,6 +48,10 @@ const EMBEDDED_PACKAGES: &[(&str, &[(&str, &str)])] = &[
         &[
             ("task.toml", include_str!("../../../tasks/shoe/task.toml")),
             (
+                "reactions.json",
+                include_str!("../../../tasks/shoe/reactions.json"),
+            ),
+            (
                 "domain.ppddl",
                 include_str!("../../../tasks/shoe/domain.ppddl"),
             ),
