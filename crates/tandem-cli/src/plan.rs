@@ -41,6 +41,13 @@ pub struct PlanArgs {
     /// lexicographic "maximise goal probability first".
     #[arg(long, value_name = "P", allow_negative_numbers = true)]
     pub dead_end_penalty: Option<f64>,
+    /// Maximise the expected total reward discounted by GAMMA in (0, 1) (for tasks whose
+    /// undiscounted reward is unbounded, e.g. IPPC 2008 sysAdmin-SLP): value iteration over the
+    /// reachable states, whatever --solver says; the report gives the discounted value and the
+    /// chosen policy's undiscounted goal probability, expected reward and steps. Needs
+    /// `--criterion reward`; not with --dead-end-penalty, --simulate, --dot or --policy.
+    #[arg(long, value_name = "GAMMA")]
+    pub discount: Option<f64>,
     /// Also simulate N episodes (Monte Carlo) of the closed loop.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub simulate: Option<u64>,
@@ -237,6 +244,125 @@ fn opt(x: Option<f64>) -> String {
     x.map_or_else(|| "infinite".to_string(), |v| format!("{v:.6}"))
 }
 
+/// The report of `--discount` (`--json`): `discounted_value` and its `error_bound` are of the
+/// discounted criterion; `goal_probability`, `expected_reward` and `expected_steps` are the
+/// chosen policy's, undiscounted (the last two only when it reaches the goal surely).
+#[derive(Serialize)]
+struct DiscountReport {
+    domain: String,
+    problem: String,
+    solver: &'static str,
+    criterion: &'static str,
+    metric: &'static str,
+    discount: f64,
+    discounted_value: f64,
+    error_bound: f64,
+    goal_probability: f64,
+    expected_reward: Option<f64>,
+    expected_steps: Option<f64>,
+    states_reachable: usize,
+    policy_states: usize,
+    sweeps: usize,
+    first_action: Option<String>,
+    seconds: f64,
+}
+
+/// `tandem plan --discount GAMMA`: [`tandem_mdp::solve_discounted`] from the initial state.
+fn discounted(args: &PlanArgs, task: tandem_ppddl::Task, gamma: f64) -> anyhow::Result<ExitCode> {
+    let refuse = |why: &str| {
+        eprintln!("error: --discount {why}");
+        Ok(ExitCode::from(EXIT_INPUT))
+    };
+    if matches!(args.criterion, CriterionArg::Cost) {
+        return refuse("is a reward criterion: use it with --criterion reward");
+    }
+    if args.dead_end_penalty.is_some() {
+        return refuse("has no dead-end penalty (a state without actions is worth 0)");
+    }
+    if args.simulate.is_some() || args.dot.is_some() || args.policy.is_some() {
+        return refuse("reports figures only: drop --simulate, --dot and --policy");
+    }
+    let limits = Limits {
+        max_states: args.max_states,
+        max_memory_bytes: usize::try_from(args.max_memory_mb << 20).unwrap_or(usize::MAX),
+        max_seconds: args.max_seconds,
+        max_trials: args.max_trials,
+        max_sweeps: args.max_sweeps,
+    };
+    let t0 = Instant::now();
+    let mut store = tandem_mdp::StateStore::with_limits(&task, limits);
+    let init = match store.intern(&task, &task.init) {
+        Ok(i) => i,
+        Err(e) => return Ok(fail("planning failed", &e)),
+    };
+    let cfg = tandem_mdp::DiscountConfig {
+        gamma,
+        epsilon: 1e-9,
+        max_sweeps: args.max_sweeps,
+    };
+    let sol = match tandem_mdp::solve_discounted(&task, &mut store, init, cfg) {
+        Ok(s) => s,
+        Err(e) => return Ok(fail("planning failed", &e)),
+    };
+    let seconds = t0.elapsed().as_secs_f64();
+    let metric = if task.metric == tandem_ppddl::Metric::MinimizeReward {
+        "minimize"
+    } else {
+        "maximize"
+    };
+    let report = DiscountReport {
+        domain: task.domain.clone(),
+        problem: task.problem.clone(),
+        solver: "vi",
+        criterion: "reward",
+        metric,
+        discount: gamma,
+        discounted_value: sol.discounted_value,
+        error_bound: sol.error_bound,
+        goal_probability: sol.goal_probability,
+        expected_reward: sol.expected_reward,
+        expected_steps: sol.expected_steps,
+        states_reachable: sol.states,
+        policy_states: sol.policy_states,
+        sweeps: sol.sweeps,
+        first_action: sol.policy[init as usize].map(|a| task.actions[a as usize].name.clone()),
+        seconds,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "{} / {}: vi (reward, {}, discount {})",
+            report.domain, report.problem, report.metric, gamma
+        );
+        println!(
+            "  discounted value  {:.6} (within {:.1e})",
+            report.discounted_value, report.error_bound
+        );
+        println!(
+            "  goal probability  {:.6} (undiscounted, of this policy)",
+            report.goal_probability
+        );
+        let unsure = "not evaluated (the goal is not reached surely)".to_string();
+        let fig = |x: Option<f64>| x.map_or_else(|| unsure.clone(), |v| format!("{v:.6}"));
+        println!(
+            "  expected reward   {} (undiscounted)",
+            fig(report.expected_reward)
+        );
+        println!("  expected steps    {}", fig(report.expected_steps));
+        println!(
+            "  first action      {}",
+            report.first_action.as_deref().unwrap_or("(none)")
+        );
+        println!(
+            "  states            {} reachable, {} under the policy, {} sweeps",
+            report.states_reachable, report.policy_states, report.sweeps
+        );
+        println!("  solve time        {:.4} s", report.seconds);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Entry point of `tandem plan`.
 pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
     // Outputs are checked before the (possibly long) solve.
@@ -295,6 +421,9 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(code));
         }
     };
+    if let Some(gamma) = args.discount {
+        return discounted(&args, task, gamma);
+    }
     let solver = match args.solver {
         SolverArg::Vi => SolverKind::Vi,
         SolverArg::Lrtdp => SolverKind::Lrtdp,

@@ -10,6 +10,8 @@
 //!   (lexicographic MaxProb-then-criterion by default, or a fixed penalty);
 //! - solvers behind one [`Solver`] trait: [`ValueIteration`] (exact reference), [`Lrtdp`] (Labeled
 //!   RTDP with h_max on the all-outcomes determinisation) and [`Replanner`] (FF-Replan baseline);
+//! - [`discount`]: the reward criterion with a discount factor (for tasks whose total reward is
+//!   unbounded), with the undiscounted goal probability and reward of its policy;
 //! - [`evaluate`] (exact goal probability, expected reward/cost/steps of any closed-loop
 //!   [`Controller`], including the replanner) and [`simulate`] (seeded Monte Carlo);
 //! - [`export`]: the policy as JSON and its graph as Graphviz DOT (written without ever replacing
@@ -31,6 +33,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod discount;
 pub mod error;
 pub mod eval;
 pub mod export;
@@ -48,6 +51,7 @@ pub mod tireworld;
 pub mod values;
 pub mod vi;
 
+pub use discount::{DiscountConfig, DiscountedSolution, solve_discounted};
 pub use error::MdpError;
 pub use eval::{Controller, Evaluation, PolicyController, Simulation, evaluate, simulate};
 pub use limits::{Limit, Limits};

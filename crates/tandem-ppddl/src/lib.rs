@@ -139,7 +139,9 @@ pub fn select<'a>(
 }
 
 /// Parses a domain text and optionally a separate problem text `(text, file name)`, and merges
-/// them into one [`Ast`] (the domain file's own problems come after the problem file's).
+/// them into one [`Ast`] (the domain file's own problems come after the problem file's). A domain
+/// defined in both texts must be the same token for token (the IPPC 2006 files repeat the folder's
+/// `domain.pddl`); a different definition is an error at the problem file's copy.
 pub fn parse_pair(
     domain_src: &str,
     domain_file: &str,
@@ -152,12 +154,40 @@ pub fn parse_pair(
         problems.append(&mut ast.problems);
         ast.problems = problems;
         for d in past.domains {
-            if !ast.domains.iter().any(|e| e.name.text == d.name.text) {
-                ast.domains.push(d);
+            match ast.domains.iter().find(|e| e.name.text == d.name.text) {
+                None => ast.domains.push(d),
+                Some(e) if same_text(e, &d) => {}
+                Some(e) => {
+                    // IPPC 2006 pitchcatch: every problem file carries its own `pitchcatch`
+                    // domain (its own constants and predicate arities), unlike the folder's
+                    // `domain.pddl`. Using either silently would ground the wrong task.
+                    let (l, c) = e.source.line_col(e.span.start);
+                    return Err(d.source.diag(
+                        d.name.span,
+                        format!(
+                            "this file defines domain `{}` differently from {}:{l}:{c}: give this \
+                             file alone (it holds its own domain), or a problem file without a \
+                             domain",
+                            d.name.text, e.source.name
+                        ),
+                    ));
+                }
             }
         }
     }
     Ok(ast)
+}
+
+/// Whether two domain definitions have the same tokens (spans, layout and comments aside).
+fn same_text(a: &Domain, b: &Domain) -> bool {
+    let sexps = |d: &Domain| {
+        let text = d.source.text.get(d.span.start..d.span.end).unwrap_or("");
+        lexer::read_sexps(&Source::new("", text)).ok()
+    };
+    match (sexps(a), sexps(b)) {
+        (Some(x), Some(y)) => x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| p.same_as(q)),
+        _ => false,
+    }
 }
 
 /// Loads a task from text: the domain (possibly with problems appended) and an optional separate
@@ -245,6 +275,75 @@ fn read(path: &Path, max: u64) -> Result<String, LoadError> {
     })
 }
 
+/// How many link placeholders [`follow_link_placeholder`] follows in a row before giving up.
+pub const MAX_LINK_HOPS: usize = 8;
+
+/// The file `path` stands for: `path` itself, or, when `path` is a *link placeholder*, the file it
+/// names. A placeholder is what git checks out for a symbolic link where links are off
+/// (`core.symlinks=false`, or a copy that lost them): a short file whose whole text is one
+/// relative or absolute path with no parenthesis, e.g. IPPC 2008 `2-tireworlds/p01.pddl` holding
+/// `../triangle-tireworld/p01.pddl`. The path is resolved against the placeholder's folder, as the
+/// link would be; a placeholder naming a missing file, or a chain longer than [`MAX_LINK_HOPS`],
+/// is an error that names it. Any file containing `(` is PPDDL text and is returned unchanged.
+pub fn follow_link_placeholder(path: &Path) -> Result<PathBuf, LoadError> {
+    let mut cur = path.to_path_buf();
+    for _ in 0..=MAX_LINK_HOPS {
+        let Some(target) = placeholder_target(&cur)? else {
+            return Ok(cur);
+        };
+        let next = cur.parent().unwrap_or(Path::new("")).join(target.trim());
+        if !next.is_file() {
+            return Err(LoadError::Io {
+                path: cur.clone(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    format!(
+                        "holds only the path `{}` (a symbolic link checked out as text), and {} \
+                         is not a file",
+                        target.trim(),
+                        next.display()
+                    ),
+                ),
+            });
+        }
+        cur = next;
+    }
+    Err(LoadError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(format!(
+            "more than {MAX_LINK_HOPS} link placeholders (files holding only a path) in a row"
+        )),
+    })
+}
+
+/// The path text of a link placeholder (see [`follow_link_placeholder`]), `None` for any other
+/// file. Only the first bytes are read.
+fn placeholder_target(path: &Path) -> Result<Option<String>, LoadError> {
+    use std::io::Read;
+    const MAX_PLACEHOLDER: u64 = 4096;
+    let io = |source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let f = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::new();
+    f.take(MAX_PLACEHOLDER + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_PLACEHOLDER {
+        return Ok(None);
+    }
+    let Ok(text) = String::from_utf8(bytes) else {
+        return Ok(None);
+    };
+    let t = text.trim();
+    let is_path = !t.is_empty()
+        && t.lines().count() == 1
+        && !t.contains(['(', ')', ';', ' ', '\t'])
+        && (t.contains('/') || t.ends_with(".pddl"));
+    Ok(is_path.then(|| t.to_string()))
+}
+
 /// Loads a task from a domain file (possibly holding the problem too, as the IPPC files do) and an
 /// optional problem file. Takes the first problem; see [`load_files_named`].
 pub fn load_files(domain: &Path, problem: Option<&Path>) -> Result<Task, LoadError> {
@@ -267,6 +366,9 @@ pub fn load_files_with(
     problem_name: Option<&str>,
     limits: &Limits,
 ) -> Result<Task, LoadError> {
+    let domain = &follow_link_placeholder(domain)?;
+    let problem = problem.map(follow_link_placeholder).transpose()?;
+    let problem = problem.as_deref();
     let dsrc = read(domain, limits.max_file_bytes)?;
     let psrc = problem
         .map(|p| read(p, limits.max_file_bytes))
