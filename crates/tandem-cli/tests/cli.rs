@@ -265,6 +265,42 @@ fn plan_single_file_geometric_retries() {
     assert_eq!(v["first_action"], "go");
 }
 
+/// Each `toss` pays 1 and reaches the goal (reward 10) with probability 1/4.
+const TOSS: &str = "(define (domain toss) (:requirements :rewards :probabilistic-effects)
+  (:predicates (done))
+  (:action toss :precondition (not (done))
+     :effect (and (increase (reward) 1) (probabilistic 0.25 (done)))))
+(define (problem p) (:domain toss) (:goal (done)) (:goal-reward 10))
+";
+
+#[test]
+fn plan_discount_reports_the_discounted_value_and_the_undiscounted_figures() {
+    let dir = TempDir::new("plan_discount");
+    let f = dir.write("toss.ppddl", TOSS);
+    let out = tandem(&dir.0, &[&"plan", &f, &"--discount", &"0.9", &"--json"]);
+    out.success("plan --discount");
+    let v = json(&out.stdout, "plan --discount");
+    // V = 1 + 0.9 (0.25 * 10 + 0.75 V), i.e. V = 3.25 / 0.325 = 10.
+    assert!((num(&v, "discounted_value") - 10.0).abs() < 1e-6, "{v}");
+    assert!((num(&v, "goal_probability") - 1.0).abs() < 1e-9, "{v}");
+    // Undiscounted: 4 tosses on average, 4 + 10 reward.
+    assert!((num(&v, "expected_steps") - 4.0).abs() < 1e-9, "{v}");
+    assert!((num(&v, "expected_reward") - 14.0).abs() < 1e-9, "{v}");
+    for (args, needle) in [
+        (vec!["--discount", "1"], "discount factor must lie in (0, 1)"),
+        (vec!["--discount", "0.9", "--criterion", "cost"], "--criterion reward"),
+        (vec!["--discount", "0.9", "--dead-end-penalty", "5"], "dead-end penalty"),
+        (vec!["--discount", "0.9", "--simulate", "3"], "drop --simulate"),
+    ] {
+        let mut a: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"plan", &f];
+        a.extend(args.iter().map(|x| x as &dyn AsRef<std::ffi::OsStr>));
+        let out = tandem(&dir.0, &a);
+        out.failure("plan --discount, refused");
+        assert_eq!(out.code, Some(2), "{args:?}: {}", out.stderr);
+        assert!(out.stderr.contains(needle), "{args:?}: {}", out.stderr);
+    }
+}
+
 /// Asserts a PPDDL diagnostic: exit 2, `name:line:col` (line and column positive), a caret line,
 /// the `needle` in the message, no panic.
 fn assert_diagnostic(out: &Out, name: &str, needle: &str) -> (usize, usize) {

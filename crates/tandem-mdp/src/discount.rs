@@ -261,9 +261,9 @@ mod tests {
         max_sweeps: 100_000,
     };
 
-    /// One state that pays 1 per `stay` forever, and `go` to the goal (reward 5): the discounted
-    /// values are 1 / (1 - gamma) = 10 for staying and 5 for going, so with gamma 0.9 the policy
-    /// stays (never reaches the goal), and with gamma 0.5 (2 vs 5) it goes.
+    /// One state that pays 1 per `stay` forever, and `go` to the goal (reward 5, paid on arrival,
+    /// so discounted once): staying is worth 1 / (1 - gamma), going 5 gamma; with gamma 0.9
+    /// (10 vs 4.5) the policy stays and never reaches the goal, with gamma 0.5 (2 vs 2.5) it goes.
     const LOOP: &str = "(define (domain d) (:requirements :rewards)
       (:predicates (done))
       (:action stay :precondition (not (done)) :effect (increase (reward) 1))
@@ -284,7 +284,7 @@ mod tests {
         assert_eq!(t.actions[sol.policy[init as usize].unwrap() as usize].name, "stay");
         let sol = solve_discounted(&t, &mut store, init, DiscountConfig { gamma: 0.5, ..CFG })
             .unwrap();
-        assert!((sol.discounted_value - 5.0).abs() < 1e-8, "{sol:?}");
+        assert!((sol.discounted_value - 2.5).abs() < 1e-8, "{sol:?}");
         assert_eq!(sol.goal_probability, 1.0);
         assert_eq!(sol.expected_reward, Some(5.0));
         assert_eq!(sol.expected_steps, Some(1.0));

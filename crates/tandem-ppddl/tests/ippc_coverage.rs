@@ -17,9 +17,10 @@ fn ppddl_dir(test: &str) -> Option<PathBuf> {
 }
 
 /// Problems whose grounding exceeds a default limit of `tandem plan`, with that limit's flag (as
-/// measured in release with `examples/ground_stats`). They are checked here under a smaller
-/// limit of the same kind (`CHECK_LIMITS`), so that the test stays fast in debug: what is
-/// asserted is that grounding ends with that flag, not a panic or an unbounded allocation.
+/// measured in release with `examples/ground_stats`; sysAdmin-SLP p14 and p15 take 64 s and 139 s
+/// to get there). They are checked here with that one limit lowered ([`check_limits`]), so that
+/// the test stays fast in debug: what is asserted is that grounding ends at that flag, named in
+/// the message, not a panic or an unbounded allocation.
 const LIMIT_BOUND: &[(&str, &str)] = &[
     ("ippc2008/rectangle-tireworld/p13-x30-y30-h8-v8-u100-s13.pddl", "--max-ground-size"),
     ("ippc2008/rectangle-tireworld/p14-x30-y30-h25-v20-u700-s14.pddl", "--max-ground-size"),
@@ -46,14 +47,18 @@ const SLOW: &[(&str, &str)] = &[
     ("ippc2008/rectangle-tireworld/p12-x20-y20-h15-v15-u300-s12.pddl", "--max-ground-size"),
 ];
 
-/// The small limits the [`LIMIT_BOUND`] and [`SLOW`] problems are checked under.
-fn check_limits() -> Limits {
-    Limits {
-        max_outcomes: 1 << 10,
-        max_ground_size: 200_000,
-        max_bindings: 100_000,
-        ..Limits::default()
+/// The default limits with the one behind `flag` lowered, so that a [`LIMIT_BOUND`] or [`SLOW`]
+/// problem reaches it within a fraction of a second (the others stay at their defaults: the flag
+/// reached is the one reached with the defaults).
+fn check_limits(flag: &str) -> Limits {
+    let mut l = Limits::default();
+    match flag {
+        "--max-outcomes" => l.max_outcomes = 1 << 10,
+        "--max-ground-size" => l.max_ground_size = 200_000,
+        "--max-bindings" => l.max_bindings = 100_000,
+        _ => panic!("no such limit {flag}"),
     }
+    l
 }
 
 /// IPPC 2006 elevators p07: `)07` at line 33, a stray number `07` between two actions of its
@@ -120,7 +125,9 @@ fn every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit() {
     // 10 IPPC 2006 domains with 15 problems and a sample each, and IPPC 2008's 158 problems.
     assert_eq!(files.len(), 318, "problem files found");
     let (mut grounded, mut limited) = (0, 0);
-    let mut domains_seen = std::collections::BTreeSet::new();
+    // Per domain folder: (problems grounded, stopped at a limit, malformed).
+    let mut per_domain: std::collections::BTreeMap<String, (usize, usize, usize)> =
+        Default::default();
     for f in &files {
         let rel = f.strip_prefix(&dir).unwrap().to_string_lossy().into_owned();
         let (d, p) = inputs(f);
@@ -129,30 +136,35 @@ fn every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit() {
             .chain(SLOW)
             .find(|(n, _)| rel == *n || following(&dir, &rel) == *n)
             .map(|&(_, flag)| flag);
-        let limits = if expect_limit.is_some() {
-            check_limits()
-        } else {
-            Limits::default()
-        };
+        let limits = expect_limit.map_or_else(Limits::default, check_limits);
+        let folder = rel.rsplit_once('/').map_or("", |(f, _)| f).to_string();
+        let counts = per_domain.entry(folder).or_default();
         let r = load_files_with(&d, p.as_deref(), None, &limits);
         match (r, expect_limit) {
             (Ok(t), None) => {
                 check_probabilities(&t, &rel);
                 grounded += 1;
-                domains_seen.insert(f.parent().unwrap().to_path_buf());
+                counts.0 += 1;
             }
             (Err(LoadError::Limit { flag, message }), Some(want)) => {
                 assert_eq!(flag, want, "{rel}: {message}");
                 assert!(message.contains(want), "{rel}: the message names the flag: {message}");
                 limited += 1;
+                counts.1 += 1;
             }
             (Err(LoadError::Diagnostic(e)), None) if rel == MALFORMED => {
                 assert_eq!((e.line, e.col), (33, 4), "{rel}: {e}");
                 assert!(e.message.contains("found the number"), "{e}");
+                counts.2 += 1;
             }
             (Ok(_), Some(flag)) => panic!("{rel}: expected to stop at {flag} under {limits:?}"),
             (Err(e), _) => panic!("{rel} failed to load:\n{e}"),
         }
+    }
+    eprintln!("| domain | problem files | grounded | stopped at a limit | malformed |");
+    eprintln!("|---|---|---|---|---|");
+    for (d, (g, l, m)) in &per_domain {
+        eprintln!("| {d} | {} | {g} | {l} | {m} |", g + l + m);
     }
     eprintln!(
         "{} files: {grounded} grounded, {limited} stopped at a limit, 1 malformed",
@@ -160,7 +172,8 @@ fn every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit() {
     );
     assert_eq!(grounded + limited + 1, files.len());
     // Every one of the 21 domain folders has problems that ground.
-    assert_eq!(domains_seen.len(), 21, "{domains_seen:?}");
+    assert_eq!(per_domain.len(), 21, "{per_domain:?}");
+    assert!(per_domain.values().all(|c| c.0 > 0), "{per_domain:?}");
 }
 
 /// `rel` after following its link placeholder, relative to `dir` (`2-tireworlds/p11...` is
