@@ -287,10 +287,22 @@ fn plan_discount_reports_the_discounted_value_and_the_undiscounted_figures() {
     assert!((num(&v, "expected_steps") - 4.0).abs() < 1e-9, "{v}");
     assert!((num(&v, "expected_reward") - 14.0).abs() < 1e-9, "{v}");
     for (args, needle) in [
-        (vec!["--discount", "1"], "discount factor must lie in (0, 1)"),
-        (vec!["--discount", "0.9", "--criterion", "cost"], "--criterion reward"),
-        (vec!["--discount", "0.9", "--dead-end-penalty", "5"], "dead-end penalty"),
-        (vec!["--discount", "0.9", "--simulate", "3"], "drop --simulate"),
+        (
+            vec!["--discount", "1"],
+            "discount factor must lie in (0, 1)",
+        ),
+        (
+            vec!["--discount", "0.9", "--criterion", "cost"],
+            "--criterion reward",
+        ),
+        (
+            vec!["--discount", "0.9", "--dead-end-penalty", "5"],
+            "dead-end penalty",
+        ),
+        (
+            vec!["--discount", "0.9", "--simulate", "3"],
+            "drop --simulate",
+        ),
     ] {
         let mut a: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"plan", &f];
         a.extend(args.iter().map(|x| x as &dyn AsRef<std::ffi::OsStr>));

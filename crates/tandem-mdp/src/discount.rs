@@ -185,11 +185,22 @@ pub fn solve_discounted(
                 if store.is_goal(s) || policy[s as usize].is_none() {
                     continue;
                 }
-                let y: f64 = trans(s)
-                    .iter()
-                    .map(|t| t.prob * ((if reward { t.reward } else { 0.0 }) + x[t.next as usize]))
-                    .sum::<f64>()
-                    + step;
+                // Self-loops solved for: x = q + w_self x, i.e. x = q / (1 - w_self), with
+                // 1 - w_self taken as the weight of the other transitions (as in `crate::vi`).
+                let (mut q, mut w_other) = (step, 0.0f64);
+                for t in trans(s) {
+                    let r = if reward { t.reward } else { 0.0 };
+                    q += t.prob * r;
+                    if t.next != s {
+                        q += t.prob * x[t.next as usize];
+                        w_other += t.prob;
+                    }
+                }
+                if w_other <= 0.0 {
+                    // Never leaves: no goal (P stays 0, and the rest is not evaluated).
+                    continue;
+                }
+                let y = q / w_other;
                 d = d.max((y - x[s as usize]).abs());
                 x[s as usize] = y;
             }
@@ -281,9 +292,12 @@ mod tests {
         assert!(sol.error_bound < 1e-9);
         assert_eq!(sol.goal_probability, 0.0);
         assert_eq!(sol.expected_reward, None);
-        assert_eq!(t.actions[sol.policy[init as usize].unwrap() as usize].name, "stay");
-        let sol = solve_discounted(&t, &mut store, init, DiscountConfig { gamma: 0.5, ..CFG })
-            .unwrap();
+        assert_eq!(
+            t.actions[sol.policy[init as usize].unwrap() as usize].name,
+            "stay"
+        );
+        let sol =
+            solve_discounted(&t, &mut store, init, DiscountConfig { gamma: 0.5, ..CFG }).unwrap();
         assert!((sol.discounted_value - 2.5).abs() < 1e-8, "{sol:?}");
         assert_eq!(sol.goal_probability, 1.0);
         assert_eq!(sol.expected_reward, Some(5.0));
@@ -307,9 +321,12 @@ mod tests {
             let sol =
                 solve_discounted(&t, &mut store, init, DiscountConfig { gamma, ..CFG }).unwrap();
             let exact = (1.0 + gamma * 0.25 * 10.0) / (1.0 - gamma * 0.75);
-            assert!((sol.discounted_value - exact).abs() < 1e-7, "{gamma}: {sol:?}");
+            assert!(
+                (sol.discounted_value - exact).abs() < 1e-7,
+                "{gamma}: {sol:?}"
+            );
             // Undiscounted: 4 tosses expected, each paying 1, then the goal reward.
-            assert!((sol.goal_probability - 1.0).abs() < 1e-12);
+            assert!((sol.goal_probability - 1.0).abs() < 1e-12, "{sol:?}");
             assert!((sol.expected_steps.unwrap() - 4.0).abs() < 1e-9);
             assert!((sol.expected_reward.unwrap() - 14.0).abs() < 1e-9);
         }

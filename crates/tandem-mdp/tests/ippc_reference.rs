@@ -85,7 +85,11 @@ fn sysadmin_slp_p01_under_a_discount_reaches_the_goal_surely() {
     else {
         return;
     };
-    let task = load(&dir, "ippc2008/sysAdmin-SLP/p01-n4-l1-s1.pddl", Some("domain.pddl"));
+    let task = load(
+        &dir,
+        "ippc2008/sysAdmin-SLP/p01-n4-l1-s1.pddl",
+        Some("domain.pddl"),
+    );
     let mut store = StateStore::new(&task, 1000);
     let init = store.intern(&task, &task.init).unwrap();
     let sol = solve_discounted(
@@ -105,10 +109,16 @@ fn sysadmin_slp_p01_under_a_discount_reaches_the_goal_surely() {
     let r = sol.expected_reward.unwrap();
     let steps = sol.expected_steps.unwrap();
     // At least 4 reboots from "all down", each paying at most 3 (the computers up before it).
-    assert!(steps >= 4.0 && r > 500.0 && r < 500.0 + 4.0 * steps, "{sol:?}");
+    assert!(
+        steps >= 4.0 && r > 500.0 && r < 500.0 + 4.0 * steps,
+        "{sol:?}"
+    );
     // The discounted value lies between the goal reward discounted over the expected steps
     // (Jensen) and the undiscounted reward.
-    assert!(sol.discounted_value < r && sol.discounted_value > 0.0, "{sol:?}");
+    assert!(
+        sol.discounted_value < r && sol.discounted_value > 0.0,
+        "{sol:?}"
+    );
     // Undiscounted, the reward is unbounded: value iteration on the plain reward criterion does
     // not settle (its values keep growing), within a small sweep budget.
     let e = Policy::solve(

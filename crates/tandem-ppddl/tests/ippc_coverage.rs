@@ -9,7 +9,7 @@
 //! checked out as a text file holding its target's path) is followed.
 
 use std::path::{Path, PathBuf};
-use tandem_ppddl::{LoadError, Limits, Task, follow_link_placeholder, load_files_with, load_str};
+use tandem_ppddl::{Limits, LoadError, Task, follow_link_placeholder, load_files_with, load_str};
 
 /// `$TANDEM_SHARED/planning/ppddl`, or `None` after a visible SKIPPED line.
 fn ppddl_dir(test: &str) -> Option<PathBuf> {
@@ -22,20 +22,56 @@ fn ppddl_dir(test: &str) -> Option<PathBuf> {
 /// the test stays fast in debug: what is asserted is that grounding ends at that flag, named in
 /// the message, not a panic or an unbounded allocation.
 const LIMIT_BOUND: &[(&str, &str)] = &[
-    ("ippc2008/rectangle-tireworld/p13-x30-y30-h8-v8-u100-s13.pddl", "--max-ground-size"),
-    ("ippc2008/rectangle-tireworld/p14-x30-y30-h25-v20-u700-s14.pddl", "--max-ground-size"),
-    ("ippc2008/rectangle-tireworld/p15-x60-y60-h15-v25-u1500-s15.pddl", "--max-bindings"),
+    (
+        "ippc2008/rectangle-tireworld/p13-x30-y30-h8-v8-u100-s13.pddl",
+        "--max-ground-size",
+    ),
+    (
+        "ippc2008/rectangle-tireworld/p14-x30-y30-h25-v20-u700-s14.pddl",
+        "--max-ground-size",
+    ),
+    (
+        "ippc2008/rectangle-tireworld/p15-x60-y60-h15-v25-u1500-s15.pddl",
+        "--max-bindings",
+    ),
     ("ippc2008/sysAdmin-SLP/p05-n12-l6-s5.pddl", "--max-outcomes"),
     ("ippc2008/sysAdmin-SLP/p06-n16-l8-s6.pddl", "--max-outcomes"),
-    ("ippc2008/sysAdmin-SLP/p07-n20-l10-s7.pddl", "--max-outcomes"),
-    ("ippc2008/sysAdmin-SLP/p08-n25-l12-s8.pddl", "--max-outcomes"),
-    ("ippc2008/sysAdmin-SLP/p09-n30-l15-s9.pddl", "--max-outcomes"),
-    ("ippc2008/sysAdmin-SLP/p10-n60-l30-s10.pddl", "--max-outcomes"),
-    ("ippc2008/sysAdmin-SLP/p11-n120-l60-s11.pddl", "--max-outcomes"),
-    ("ippc2008/sysAdmin-SLP/p12-n240-l120-s12.pddl", "--max-outcomes"),
-    ("ippc2008/sysAdmin-SLP/p13-n480-l240-s13.pddl", "--max-outcomes"),
-    ("ippc2008/sysAdmin-SLP/p14-n960-l480-s14.pddl", "--max-ground-size"),
-    ("ippc2008/sysAdmin-SLP/p15-n1920-l960-s15.pddl", "--max-ground-size"),
+    (
+        "ippc2008/sysAdmin-SLP/p07-n20-l10-s7.pddl",
+        "--max-outcomes",
+    ),
+    (
+        "ippc2008/sysAdmin-SLP/p08-n25-l12-s8.pddl",
+        "--max-outcomes",
+    ),
+    (
+        "ippc2008/sysAdmin-SLP/p09-n30-l15-s9.pddl",
+        "--max-outcomes",
+    ),
+    (
+        "ippc2008/sysAdmin-SLP/p10-n60-l30-s10.pddl",
+        "--max-outcomes",
+    ),
+    (
+        "ippc2008/sysAdmin-SLP/p11-n120-l60-s11.pddl",
+        "--max-outcomes",
+    ),
+    (
+        "ippc2008/sysAdmin-SLP/p12-n240-l120-s12.pddl",
+        "--max-outcomes",
+    ),
+    (
+        "ippc2008/sysAdmin-SLP/p13-n480-l240-s13.pddl",
+        "--max-outcomes",
+    ),
+    (
+        "ippc2008/sysAdmin-SLP/p14-n960-l480-s14.pddl",
+        "--max-ground-size",
+    ),
+    (
+        "ippc2008/sysAdmin-SLP/p15-n1920-l960-s15.pddl",
+        "--max-ground-size",
+    ),
 ];
 
 /// Problems that ground within the default limits but take seconds in release (sysAdmin-SLP p04:
@@ -43,8 +79,14 @@ const LIMIT_BOUND: &[(&str, &str)] = &[
 /// 1.5 s): checked under a small limit here like [`LIMIT_BOUND`], with the flag they reach.
 const SLOW: &[(&str, &str)] = &[
     ("ippc2008/sysAdmin-SLP/p04-n8-l4-s4.pddl", "--max-outcomes"),
-    ("ippc2008/rectangle-tireworld/p11-x20-y20-h5-v5-u80-s11.pddl", "--max-ground-size"),
-    ("ippc2008/rectangle-tireworld/p12-x20-y20-h15-v15-u300-s12.pddl", "--max-ground-size"),
+    (
+        "ippc2008/rectangle-tireworld/p11-x20-y20-h5-v5-u80-s11.pddl",
+        "--max-ground-size",
+    ),
+    (
+        "ippc2008/rectangle-tireworld/p12-x20-y20-h15-v15-u300-s12.pddl",
+        "--max-ground-size",
+    ),
 ];
 
 /// The default limits with the one behind `flag` lowered, so that a [`LIMIT_BOUND`] or [`SLOW`]
@@ -107,17 +149,23 @@ fn problem_files(dir: &Path) -> Vec<PathBuf> {
 }
 
 fn check_probabilities(t: &Task, file: &str) {
-    assert!(!t.facts.is_empty() || !t.actions.is_empty(), "{file}: empty");
+    assert!(
+        !t.facts.is_empty() || !t.actions.is_empty(),
+        "{file}: empty"
+    );
     for a in &t.actions {
         let s: f64 = a.outcomes.iter().map(|o| o.prob).sum();
-        assert!((s - 1.0).abs() < 1e-9, "{file}: {}: outcomes sum to {s}", a.name);
+        assert!(
+            (s - 1.0).abs() < 1e-9,
+            "{file}: {}: outcomes sum to {s}",
+            a.name
+        );
     }
 }
 
 #[test]
 fn every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit() {
-    let Some(dir) =
-        ppddl_dir("every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit")
+    let Some(dir) = ppddl_dir("every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit")
     else {
         return;
     };
@@ -125,8 +173,9 @@ fn every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit() {
     // 10 IPPC 2006 domains with 15 problems and a sample each, and IPPC 2008's 158 problems.
     assert_eq!(files.len(), 318, "problem files found");
     let (mut grounded, mut limited) = (0, 0);
-    // Per domain folder: (problems grounded, stopped at a limit, malformed).
-    let mut per_domain: std::collections::BTreeMap<String, (usize, usize, usize)> =
+    // Per domain folder: (problems grounded, stopped at a default limit, malformed, grounding in
+    // release but checked here at a lowered limit).
+    let mut per_domain: std::collections::BTreeMap<String, (usize, usize, usize, usize)> =
         Default::default();
     for f in &files {
         let rel = f.strip_prefix(&dir).unwrap().to_string_lossy().into_owned();
@@ -148,9 +197,19 @@ fn every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit() {
             }
             (Err(LoadError::Limit { flag, message }), Some(want)) => {
                 assert_eq!(flag, want, "{rel}: {message}");
-                assert!(message.contains(want), "{rel}: the message names the flag: {message}");
+                assert!(
+                    message.contains(want),
+                    "{rel}: the message names the flag: {message}"
+                );
                 limited += 1;
-                counts.1 += 1;
+                if SLOW
+                    .iter()
+                    .any(|(n, _)| rel == *n || following(&dir, &rel) == *n)
+                {
+                    counts.3 += 1;
+                } else {
+                    counts.1 += 1;
+                }
             }
             (Err(LoadError::Diagnostic(e)), None) if rel == MALFORMED => {
                 assert_eq!((e.line, e.col), (33, 4), "{rel}: {e}");
@@ -161,14 +220,20 @@ fn every_ippc_2006_and_2008_problem_grounds_or_stops_at_a_named_limit() {
             (Err(e), _) => panic!("{rel} failed to load:\n{e}"),
         }
     }
-    eprintln!("| domain | problem files | grounded | stopped at a limit | malformed |");
-    eprintln!("|---|---|---|---|---|");
-    for (d, (g, l, m)) in &per_domain {
-        eprintln!("| {d} | {} | {g} | {l} | {m} |", g + l + m);
-    }
     eprintln!(
-        "{} files: {grounded} grounded, {limited} stopped at a limit, 1 malformed",
-        files.len()
+        "| domain | problem files | grounded | grounded in release (here: at a lowered limit) | \
+         stop at a default limit | malformed |"
+    );
+    eprintln!("|---|---|---|---|---|---|");
+    for (d, (g, l, m, slow)) in &per_domain {
+        eprintln!("| {d} | {} | {g} | {slow} | {l} | {m} |", g + l + m + slow);
+    }
+    let slow: usize = per_domain.values().map(|c| c.3).sum();
+    eprintln!(
+        "{} files: {grounded} grounded, {slow} grounded in release (checked at a lowered limit), \
+         {} stop at a default limit, 1 malformed",
+        files.len(),
+        limited - slow
     );
     assert_eq!(grounded + limited + 1, files.len());
     // Every one of the 21 domain folders has problems that ground.
@@ -259,7 +324,10 @@ fn a_link_placeholder_is_followed_and_a_dangling_one_is_named() {
     let e = load_files_with(&tmp.join("dangling.pddl"), None, None, &Limits::default())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("dangling.pddl") && e.contains("../nowhere/x.pddl"), "{e}");
+    assert!(
+        e.contains("dangling.pddl") && e.contains("../nowhere/x.pddl"),
+        "{e}"
+    );
     // A loop of placeholders stops after MAX_LINK_HOPS.
     std::fs::write(tmp.join("loop.pddl"), "loop.pddl").unwrap();
     let e = load_files_with(&tmp.join("loop.pddl"), None, None, &Limits::default())
