@@ -75,7 +75,7 @@ const LIMIT_BOUND: &[(&str, &str)] = &[
 ];
 
 /// Problems that ground within the default limits but take seconds in release (sysAdmin-SLP p04:
-/// 8 actions of 262144 outcomes each, 26 s; the 20x20 rectangle-tireworlds: 163k actions,
+/// 8 actions of 32768 outcomes each, 26 s; the 20x20 rectangle-tireworlds: 163k actions,
 /// 1.5 s): checked under a small limit here like [`LIMIT_BOUND`], with the flag they reach.
 const SLOW: &[(&str, &str)] = &[
     ("ippc2008/sysAdmin-SLP/p04-n8-l4-s4.pddl", "--max-outcomes"),
