@@ -13,7 +13,8 @@ use std::time::Instant;
 
 use clap::builder::TypedValueParser as _;
 use serde::Serialize;
-use tandem_mdp::{Criterion, DeadEnds, Limits, MdpError, PlanConfig, Policy, SolverKind, export};
+use tandem_mdp::{
+    Criterion, DeadEnds, HeuristicKind, Limits, MdpError, PlanConfig, Policy, SolverKind, export};
 
 // Exit codes: the CLI's one scheme (crate::files): a write error is bad output like bad input,
 // a limit that stops a solve is a result short of its tolerance.
@@ -31,6 +32,11 @@ pub struct PlanArgs {
     /// determinisation replanner (FF-Replan baseline).
     #[arg(long, value_enum, default_value = "lrtdp")]
     pub solver: SolverArg,
+    /// LRTDP's admissible heuristic on the all-outcomes determinisation: LM-cut (Helmert &
+    /// Domshlak 2009; max(LM-cut, h_max) where conditional effects or disjunctive conditions had
+    /// to be relaxed), h_max, or zero. Only for `--solver lrtdp`.
+    #[arg(long, value_enum, default_value = "lmcut")]
+    pub heuristic: HeuristicArg,
     /// Criterion: optimise the expected reward (goal reward included) in the direction of the
     /// problem's `(:metric maximize|minimize (reward))` (maximise without one), or minimise the
     /// expected cost to the goal (unit action costs, or the action rewards as costs when the domain
@@ -183,10 +189,21 @@ fn check_output(flag: &str, out: &Path, inputs: &[&Path], force: bool) -> Result
 pub enum SolverArg {
     /// Value iteration over the reachable states.
     Vi,
-    /// Labeled RTDP with h_max.
+    /// Labeled RTDP with an admissible heuristic (`--heuristic`).
     Lrtdp,
     /// Determinisation replanner.
     Replan,
+}
+
+/// `--heuristic` values.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum HeuristicArg {
+    /// LM-cut (the default).
+    Lmcut,
+    /// h_max.
+    Hmax,
+    /// h = 0.
+    Zero,
 }
 
 /// `--criterion` values.
@@ -208,6 +225,9 @@ struct Report {
     domain: String,
     problem: String,
     solver: &'static str,
+    /// LRTDP's heuristic (`--heuristic`); absent for the other solvers.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    heuristic: Option<&'static str>,
     criterion: &'static str,
     /// Direction of the reward criterion: the problem's `(:metric maximize|minimize (reward))`.
     metric: &'static str,
@@ -313,6 +333,11 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         criterion,
         dead_ends,
         seed: args.seed,
+        heuristic: match args.heuristic {
+            HeuristicArg::Lmcut => HeuristicKind::LmCut,
+            HeuristicArg::Hmax => HeuristicKind::HMax,
+            HeuristicArg::Zero => HeuristicKind::Zero,
+        },
         limits: Limits {
             max_states: args.max_states,
             max_memory_bytes: usize::try_from(args.max_memory_mb << 20).unwrap_or(usize::MAX),
@@ -384,6 +409,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         domain: policy.task().domain.clone(),
         problem: policy.task().problem.clone(),
         solver: solver.name(),
+        heuristic: (solver == SolverKind::Lrtdp).then(|| config.heuristic.name()),
         criterion: criterion.name(),
         metric,
         dead_ends: match dead_ends {
@@ -414,9 +440,13 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
             Criterion::Reward => format!("reward, {}", report.metric),
             Criterion::Cost => "cost".to_string(),
         };
+        let solver = match report.heuristic {
+            Some(h) => format!("{} with {h}", report.solver),
+            None => report.solver.to_string(),
+        };
         println!(
-            "{} / {}: {} ({criterion}, dead ends {})",
-            report.domain, report.problem, report.solver, report.dead_ends
+            "{} / {}: {solver} ({criterion}, dead ends {})",
+            report.domain, report.problem, report.dead_ends
         );
         let given = if args.dead_end_penalty.is_none() {
             " (given the goal is reached)"

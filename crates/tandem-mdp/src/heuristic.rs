@@ -57,6 +57,8 @@ struct Scratch {
     dist: Vec<f64>,
     settled: Vec<bool>,
     count: Vec<u32>,
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<(u64, u32)>>,
+    deque: std::collections::VecDeque<(f64, u32)>,
 }
 
 /// Precompiled h_max for one task and objective.
@@ -254,8 +256,10 @@ impl HMax {
         sc.count.extend(r.rules.iter().map(|x| x.pre.len() as u32));
         // The queue: a heap in general, a deque when every rule costs 0 or 1 (then the front
         // always holds a smallest tentative cost).
-        let mut heap = std::collections::BinaryHeap::new();
-        let mut deque = std::collections::VecDeque::new();
+        let mut heap = std::mem::take(&mut sc.heap);
+        let mut deque = std::mem::take(&mut sc.deque);
+        heap.clear();
+        deque.clear();
         let zero_one = r.zero_one;
         let push = |a: u32,
                     c: f64,
@@ -316,6 +320,8 @@ impl HMax {
                 h = h.max(d);
                 goal_left -= 1;
                 if goal_left == 0 {
+                    sc.heap = heap;
+                    sc.deque = deque;
                     return h;
                 }
             }
@@ -333,6 +339,8 @@ impl HMax {
                 }
             }
         }
+        sc.heap = heap;
+        sc.deque = deque;
         f64::INFINITY
     }
 
@@ -371,6 +379,72 @@ impl HMax {
             if !changed {
                 return relaxed_cost(&self.goal, &costs, false);
             }
+        }
+    }
+}
+
+/// Which admissible heuristic guides LRTDP (`tandem plan --heuristic`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeuristicKind {
+    /// h = 0 everywhere (blind search; dead ends are found only by the search itself).
+    Zero,
+    /// [`HMax`]: h_max on the delete relaxation of the all-outcomes determinisation.
+    HMax,
+    /// [`crate::lmcut::LmCut`]: LM-cut on the same relaxation (the default; at least h_max).
+    #[default]
+    LmCut,
+}
+
+impl HeuristicKind {
+    /// Lower-case name, as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            HeuristicKind::Zero => "zero",
+            HeuristicKind::HMax => "hmax",
+            HeuristicKind::LmCut => "lmcut",
+        }
+    }
+}
+
+/// A compiled admissible heuristic: a lower bound on the expected cost to the goal under
+/// non-negative costs, +inf only where the goal is provably unreachable.
+#[derive(Clone, Debug)]
+pub enum Heuristic {
+    /// h = 0.
+    Zero,
+    /// h_max ([`HMax`]).
+    HMax(HMax),
+    /// LM-cut ([`crate::lmcut::LmCut`]).
+    LmCut(crate::lmcut::LmCut),
+}
+
+impl Heuristic {
+    /// Compiles `kind` for `task` with the step costs of `obj`.
+    pub fn new(kind: HeuristicKind, task: &Task, obj: &Objective) -> Self {
+        match kind {
+            HeuristicKind::Zero => Heuristic::Zero,
+            HeuristicKind::HMax => Heuristic::HMax(HMax::new(task, obj)),
+            HeuristicKind::LmCut => Heuristic::LmCut(crate::lmcut::LmCut::new(task, obj)),
+        }
+    }
+
+    /// Which heuristic this is.
+    pub fn kind(&self) -> HeuristicKind {
+        match self {
+            Heuristic::Zero => HeuristicKind::Zero,
+            Heuristic::HMax(_) => HeuristicKind::HMax,
+            Heuristic::LmCut(_) => HeuristicKind::LmCut,
+        }
+    }
+
+    /// h(s).
+    #[inline]
+    pub fn eval(&self, s: &State) -> f64 {
+        match self {
+            Heuristic::Zero => 0.0,
+            Heuristic::HMax(h) => h.eval(s),
+            Heuristic::LmCut(h) => h.eval(s),
         }
     }
 }

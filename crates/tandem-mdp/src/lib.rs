@@ -9,7 +9,8 @@
 //! - [`Objective`]: the `reward` or `cost` [`Criterion`] and the dead-end model [`DeadEnds`]
 //!   (lexicographic MaxProb-then-criterion by default, or a fixed penalty);
 //! - solvers behind one [`Solver`] trait: [`ValueIteration`] (exact reference), [`Lrtdp`] (Labeled
-//!   RTDP with h_max on the all-outcomes determinisation) and [`Replanner`] (FF-Replan baseline);
+//!   RTDP guided by LM-cut, or h_max, on the all-outcomes determinisation: [`HeuristicKind`]) and
+//!   [`Replanner`] (FF-Replan baseline);
 //! - [`evaluate`] (exact goal probability, expected reward/cost/steps of any closed-loop
 //!   [`Controller`], including the replanner) and [`simulate`] (seeded Monte Carlo);
 //! - [`export`]: the policy as JSON and its graph as Graphviz DOT (written without ever replacing
@@ -36,6 +37,7 @@ pub mod eval;
 pub mod export;
 pub mod heuristic;
 pub mod limits;
+pub mod lmcut;
 pub mod lrtdp;
 pub mod objective;
 pub mod policy;
@@ -50,6 +52,7 @@ pub mod vi;
 
 pub use error::MdpError;
 pub use eval::{Controller, Evaluation, PolicyController, Simulation, evaluate, simulate};
+pub use heuristic::HeuristicKind;
 pub use limits::{Limit, Limits};
 pub use lrtdp::Lrtdp;
 pub use objective::{Criterion, DeadEnds, Objective};

@@ -1,6 +1,7 @@
 //! Labeled RTDP (Bonet & Geffner, "Labeled RTDP: improving the convergence of real-time dynamic
-//! programming", ICAPS 2003) with the admissible h_max heuristic on the all-outcomes determinisation
-//! ([`crate::heuristic::HMax`]).
+//! programming", ICAPS 2003) with an admissible heuristic on the all-outcomes determinisation:
+//! LM-cut by default ([`crate::lmcut::LmCut`]), or h_max ([`crate::heuristic::HMax`]) or zero
+//! ([`HeuristicKind`]).
 //!
 //! Trials follow the greedy policy from the start, sampling outcomes, and back values up; on the way
 //! back `check_solved` labels a state solved once every state its greedy policy can reach has a
@@ -20,7 +21,7 @@ use rand::{RngExt, SeedableRng};
 use tandem_ppddl::Task;
 
 use crate::error::MdpError;
-use crate::heuristic::HMax;
+use crate::heuristic::{Heuristic, HeuristicKind};
 use crate::limits::Limit;
 use crate::objective::{Criterion, DeadEnds, Objective};
 use crate::solver::{SolveStats, Solver};
@@ -28,11 +29,11 @@ use crate::store::{StateId, StateStore};
 use crate::values::{NO_ACTION, Values};
 use crate::vi::{P_EPSILON, ValueIteration, solve_self_loop, sweep_limit};
 
-/// Labeled RTDP with h_max.
+/// Labeled RTDP with an admissible heuristic (LM-cut by default).
 #[derive(Clone, Debug)]
 pub struct Lrtdp {
     obj: Objective,
-    h: HMax,
+    h: Heuristic,
     vi: ValueIteration,
     /// Residual threshold for labelling a state solved (absolute, in criterion units).
     pub epsilon: f64,
@@ -64,10 +65,21 @@ impl Lrtdp {
         dead_ends: DeadEnds,
         seed: u64,
     ) -> Result<Self, MdpError> {
+        Self::with_heuristic(task, criterion, dead_ends, seed, HeuristicKind::default())
+    }
+
+    /// As [`Lrtdp::new`], guided by the heuristic `kind`.
+    pub fn with_heuristic(
+        task: &Task,
+        criterion: Criterion,
+        dead_ends: DeadEnds,
+        seed: u64,
+        kind: HeuristicKind,
+    ) -> Result<Self, MdpError> {
         let obj = Objective::new(task, criterion, dead_ends)?;
         crate::objective::require_nonnegative_costs(task, &obj, "LRTDP (admissible heuristic)")?;
         Ok(Lrtdp {
-            h: HMax::new(task, &obj),
+            h: Heuristic::new(kind, task, &obj),
             vi: ValueIteration::with_objective(obj),
             obj,
             epsilon: 1e-9,
@@ -81,6 +93,11 @@ impl Lrtdp {
             stamp: Vec::new(),
             epoch: 0,
         })
+    }
+
+    /// The heuristic guiding the trials.
+    pub fn heuristic(&self) -> HeuristicKind {
+        self.h.kind()
     }
 
     /// Sets the sweep cap of the value iteration LRTDP falls back to (and of its own goal

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 use tandem_ppddl::{State, Task};
 
 use crate::error::MdpError;
+use crate::heuristic::HeuristicKind;
 use crate::eval::{Evaluation, PolicyController, Simulation, evaluate, simulate};
 use crate::limits::Limits;
 use crate::lrtdp::Lrtdp;
@@ -19,7 +20,7 @@ use crate::vi::ValueIteration;
 pub enum SolverKind {
     /// Value iteration over all reachable states ([`crate::vi`]).
     Vi,
-    /// Labeled RTDP with h_max ([`crate::lrtdp`]).
+    /// Labeled RTDP ([`crate::lrtdp`]) with [`PlanConfig::heuristic`].
     Lrtdp,
     /// All-outcomes determinisation replanner ([`crate::replan`]).
     Replan,
@@ -47,18 +48,21 @@ pub struct PlanConfig {
     pub dead_ends: DeadEnds,
     /// Seed of LRTDP's trial sampling.
     pub seed: u64,
+    /// LRTDP's heuristic (LM-cut by default; ignored by the other solvers).
+    pub heuristic: HeuristicKind,
     /// Resource limits of every solve, re-solve and evaluation ([`crate::limits`]).
     pub limits: Limits,
 }
 
 impl Default for PlanConfig {
-    /// LRTDP, reward criterion, lexicographic dead ends, seed 0, default [`Limits`].
+    /// LRTDP with LM-cut, reward criterion, lexicographic dead ends, seed 0, default [`Limits`].
     fn default() -> Self {
         PlanConfig {
             solver: SolverKind::Lrtdp,
             criterion: Criterion::Reward,
             dead_ends: DeadEnds::Lexicographic,
             seed: 0,
+            heuristic: HeuristicKind::default(),
             limits: Limits::default(),
         }
     }
@@ -117,7 +121,13 @@ impl Policy {
                 AnySolver::Vi(vi)
             }
             SolverKind::Lrtdp => {
-                let mut lr = Lrtdp::new(&task, config.criterion, config.dead_ends, config.seed)?;
+                let mut lr = Lrtdp::with_heuristic(
+                    &task,
+                    config.criterion,
+                    config.dead_ends,
+                    config.seed,
+                    config.heuristic,
+                )?;
                 lr.max_trials = config.limits.max_trials;
                 lr.set_max_sweeps(config.limits.max_sweeps);
                 AnySolver::Lrtdp(Box::new(lr))

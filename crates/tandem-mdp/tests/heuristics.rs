@@ -1,0 +1,278 @@
+//! Property test of the admissible heuristics on random small tasks (5 facts, preconditions with
+//! negative literals, 1-3 outcomes, conditional effects, costs 1-3 or unit costs, dead ends): in
+//! every one of the 32 states,
+//! - h_max ≤ LM-cut ≤ h+ (the optimal delete-relaxed plan cost, found by brute force over the 2^10
+//!   relaxed atom sets);
+//! - LM-cut ≤ V*(s), the exact optimal expected cost of value iteration from s (conditioned on
+//!   reaching the goal, lexicographic dead ends), wherever the goal can be reached;
+//! - LM-cut = +inf only where the goal cannot be reached (P*(s) = 0);
+//! - LRTDP with LM-cut, with h_max and with the zero heuristic find the same value and goal
+//!   probability as value iteration at the start.
+
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+use tandem_mdp::heuristic::HMax;
+use tandem_mdp::lmcut::LmCut;
+use tandem_mdp::{Criterion, DeadEnds, HeuristicKind, Objective, PlanConfig, Policy, SolverKind};
+use tandem_ppddl::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
+
+const N: u32 = 5;
+
+fn lits(mask_pos: u32, mask_neg: u32) -> Condition {
+    let pos: Vec<u32> = (0..N).filter(|i| mask_pos >> i & 1 == 1).collect();
+    let neg: Vec<u32> = (0..N)
+        .filter(|i| mask_neg >> i & 1 == 1 && mask_pos >> i & 1 == 0)
+        .collect();
+    Condition::Lits { pos, neg }
+}
+
+fn bits(m: u32) -> Vec<u32> {
+    (0..N).filter(|b| m >> b & 1 == 1).collect()
+}
+
+/// (cond pos, cond neg, add, del): one effect; cond masks 0 = unconditional.
+type Eff = (u32, u32, u32, u32);
+/// (weight, cost, effects)
+type Out = (u32, u8, Vec<Eff>);
+type Act = (u32, u32, Vec<Out>);
+
+fn build(acts: &[Act], goal: u32, init: u32, unit: bool) -> Task {
+    let actions = acts
+        .iter()
+        .enumerate()
+        .map(|(i, (pp, pn, outs))| {
+            let wsum: u32 = outs.iter().map(|o| o.0).sum();
+            GroundAction {
+                name: format!("a{i}"),
+                schema: 0,
+                args: vec![],
+                pre: lits(*pp, *pn),
+                outcomes: outs
+                    .iter()
+                    .map(|(w, c, effs)| Outcome {
+                        prob: *w as f64 / wsum as f64,
+                        effects: effs
+                            .iter()
+                            .enumerate()
+                            .map(|(k, &(cp, cn, add, del))| Effect {
+                                cond: if cp | cn == 0 {
+                                    Condition::True
+                                } else {
+                                    lits(cp, cn)
+                                },
+                                add: bits(add),
+                                del: bits(del),
+                                // The cost is carried by the first effect, unconditionally.
+                                reward: if k == 0 && !unit {
+                                    -(*c as f64)
+                                } else {
+                                    0.0
+                                },
+                            })
+                            .collect(),
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    let mut s = State::empty(N as usize);
+    for b in 0..N {
+        s.set(b, init >> b & 1 == 1);
+    }
+    Task {
+        domain: "random".into(),
+        problem: "p".into(),
+        facts: (0..N).map(|i| format!("(f{i})")).collect(),
+        actions,
+        init: s,
+        goal: lits(goal, 0),
+        goal_reward: 0.0,
+        metric: Metric::MaximizeReward,
+        has_rewards: !unit,
+    }
+}
+
+fn sparse() -> impl Strategy<Value = u32> {
+    (0u32..32, 0u32..32).prop_map(|(a, b)| a & b)
+}
+
+fn arb_task() -> impl Strategy<Value = Task> {
+    // The first effect is unconditional (it carries the cost); further ones are conditional.
+    let eff = (sparse(), sparse(), sparse(), sparse());
+    let out = (1u32..5, 1u8..4, prop::collection::vec(eff, 1..4)).prop_map(|(w, c, mut es)| {
+        es[0].0 = 0;
+        es[0].1 = 0;
+        (w, c, es)
+    });
+    let act = (sparse(), sparse(), prop::collection::vec(out, 1..4));
+    (
+        prop::collection::vec(act, 1..9),
+        1u32..32,
+        0u32..32,
+        any::<bool>(),
+    )
+        .prop_map(|(a, g, i, unit)| build(&a, g, i, unit))
+}
+
+/// h+(s): the least cost of a delete-relaxed plan, by Dijkstra over the sets of relaxed atoms
+/// (atom 2f: f true, 2f + 1: f false; a conditional effect fires when its condition's atoms are
+/// in the set before the action).
+fn h_plus(t: &Task, obj: &Objective, s: &State) -> f64 {
+    let atoms = |c: &Condition| -> u32 {
+        match c {
+            Condition::True => 0,
+            Condition::Lits { pos, neg } => {
+                pos.iter().map(|&f| 1 << (2 * f)).sum::<u32>()
+                    + neg.iter().map(|&f| 1 << (2 * f + 1)).sum::<u32>()
+            }
+            other => panic!("the builder makes literal conditions only: {other:?}"),
+        }
+    };
+    let mut start = 0u32;
+    for f in 0..N {
+        start |= if s.get(f) { 1 } else { 2 } << (2 * f);
+    }
+    let goal = atoms(&t.goal);
+    let n = 1usize << (2 * N);
+    let mut dist = vec![f64::INFINITY; n];
+    let mut done = vec![false; n];
+    dist[start as usize] = 0.0;
+    loop {
+        let Some(r) = (0..n)
+            .filter(|&r| !done[r] && dist[r].is_finite())
+            .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+        else {
+            return f64::INFINITY;
+        };
+        done[r] = true;
+        let r32 = r as u32;
+        if r32 & goal == goal {
+            return dist[r];
+        }
+        for a in &t.actions {
+            let pre = atoms(&a.pre);
+            if r32 & pre != pre {
+                continue;
+            }
+            for o in &a.outcomes {
+                let cost = if obj.unit_cost {
+                    1.0
+                } else {
+                    tandem_mdp::objective::least_cost(o, obj.reward_sign).max(0.0)
+                };
+                let mut next = r32;
+                for e in &o.effects {
+                    let c = atoms(&e.cond);
+                    if r32 & c == c {
+                        for &f in &e.add {
+                            next |= 1 << (2 * f);
+                        }
+                        for &f in &e.del {
+                            next |= 1 << (2 * f + 1);
+                        }
+                    }
+                }
+                let d = dist[r] + cost;
+                if d < dist[next as usize] {
+                    dist[next as usize] = d;
+                }
+            }
+        }
+    }
+}
+
+fn solve(t: &Task, solver: SolverKind, heuristic: HeuristicKind) -> Policy {
+    Policy::solve(
+        t.clone(),
+        PlanConfig {
+            solver,
+            criterion: Criterion::Cost,
+            dead_ends: DeadEnds::Lexicographic,
+            heuristic,
+            seed: 3,
+            ..PlanConfig::default()
+        },
+    )
+    .expect("solve")
+}
+
+/// Returns (some state has LM-cut > h_max, some state has 0 < LM-cut < +inf).
+fn check(t: &Task) -> Result<(bool, bool), TestCaseError> {
+    let obj = Objective::new(t, Criterion::Cost, DeadEnds::Lexicographic).unwrap();
+    let lm = LmCut::new(t, &obj);
+    let hm = HMax::new(t, &obj);
+    let (mut stronger, mut informative) = (false, false);
+    for m in 0..(1u32 << N) {
+        let mut s = State::empty(N as usize);
+        for b in 0..N {
+            s.set(b, m >> b & 1 == 1);
+        }
+        let (l, h, hp) = (lm.eval(&s), hm.eval(&s), h_plus(t, &obj, &s));
+        prop_assert!(h <= l + 1e-9, "state {m:05b}: h_max {h} > LM-cut {l}");
+        prop_assert!(l <= hp + 1e-9, "state {m:05b}: LM-cut {l} > h+ {hp}");
+        stronger |= l > h + 1e-9;
+        informative |= l > 0.0 && l.is_finite();
+        let mut ts = t.clone();
+        ts.init = s.clone();
+        let mut vi = solve(&ts, SolverKind::Vi, HeuristicKind::default());
+        let p = vi.goal_probability(&s).unwrap();
+        let v = vi.value(&s).unwrap();
+        if p > 0.0 {
+            prop_assert!(l.is_finite(), "state {m:05b}: LM-cut +inf, P* {p}");
+            prop_assert!(
+                l <= v + 1e-9 * (1.0 + v.abs()),
+                "state {m:05b}: LM-cut {l} > V* {v} (P* {p})"
+            );
+        }
+    }
+    // LRTDP with every heuristic agrees with value iteration at the start.
+    let mut vi = solve(t, SolverKind::Vi, HeuristicKind::default());
+    let (v0, p0) = (
+        vi.value(&t.init).unwrap(),
+        vi.goal_probability(&t.init).unwrap(),
+    );
+    for kind in [
+        HeuristicKind::LmCut,
+        HeuristicKind::HMax,
+        HeuristicKind::Zero,
+    ] {
+        let mut lr = solve(t, SolverKind::Lrtdp, kind);
+        let (v, p) = (
+            lr.value(&t.init).unwrap(),
+            lr.goal_probability(&t.init).unwrap(),
+        );
+        prop_assert!((p - p0).abs() < 1e-9, "{kind:?}: P {p} vs vi {p0}");
+        if p0 > 0.0 {
+            prop_assert!(
+                (v - v0).abs() < 1e-6 * (1.0 + v0.abs()),
+                "{kind:?}: value {v} vs vi {v0}"
+            );
+        }
+    }
+    Ok((stronger, informative))
+}
+
+#[test]
+fn lmcut_is_between_hmax_and_h_plus_and_below_the_optimal_expected_cost() {
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases: 200,
+        ..ProptestConfig::default()
+    });
+    let (stronger, informative) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
+    runner
+        .run(&arb_task(), |t| {
+            let (s, i) = check(&t)?;
+            stronger.set(stronger.get() + s as usize);
+            informative.set(informative.get() + i as usize);
+            Ok(())
+        })
+        .unwrap();
+    eprintln!(
+        "random tasks: LM-cut > h_max somewhere in {} of 200, informative in {}",
+        stronger.get(),
+        informative.get()
+    );
+    // The test must exercise the cases where LM-cut is stronger than h_max.
+    assert!(stronger.get() >= 10, "too few: {}", stronger.get());
+    assert!(informative.get() >= 50, "too few: {}", informative.get());
+}
