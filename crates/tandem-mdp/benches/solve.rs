@@ -4,9 +4,14 @@
 //! planner takes 0.75 s on this machine, 10-17 s for p04); the shoe domain in under 1 ms; a
 //! replanning query in under 10 µs. The tireworld problems come from the crate's generator, which
 //! reproduces the competition files (tests/replan.rs checks it against them).
+//!
+//! Issue 14 (`heuristic_*`): LRTDP with LM-cut and with h_max, unit cost, dead-end penalty 500 (the
+//! setting of the mdp-lib reference values): triangle-tireworld p03 (target 20 ms), p04 (0.3 s),
+//! p05 (2 s), and blocksworld-2006 p01 (0.5 s) read from `$TANDEM_SHARED/planning/ppddl`
+//! (default: the `shared` folder beside the repository; skipped with a note when absent).
 
 use tandem_mdp::tireworld::triangle_tireworld;
-use tandem_mdp::{Criterion, PlanConfig, Policy, SolverKind};
+use tandem_mdp::{Criterion, DeadEnds, HeuristicKind, PlanConfig, Policy, SolverKind};
 use tandem_ppddl::{State, Task};
 
 fn main() {
@@ -75,6 +80,78 @@ fn tireworld_p05_lrtdp(bencher: divan::Bencher) {
     bencher
         .with_inputs(|| task.clone())
         .bench_values(|t| solve(t, SolverKind::Lrtdp, Criterion::Cost));
+}
+
+fn heuristic_kind(name: &str) -> HeuristicKind {
+    match name {
+        "lmcut" => HeuristicKind::LmCut,
+        "hmax" => HeuristicKind::HMax,
+        _ => HeuristicKind::Zero,
+    }
+}
+
+/// LRTDP with `heuristic`, cost criterion, dead-end penalty 500.
+fn solve_penalty(task: Task, heuristic: &str) -> Policy {
+    Policy::solve(
+        task,
+        PlanConfig {
+            solver: SolverKind::Lrtdp,
+            criterion: Criterion::Cost,
+            dead_ends: DeadEnds::Penalty(500.0),
+            heuristic: heuristic_kind(heuristic),
+            ..PlanConfig::default()
+        },
+    )
+    .expect("solve")
+}
+
+/// Triangle-tireworld p03 (value 19.2178), LRTDP with each heuristic.
+#[divan::bench(args = ["lmcut", "hmax"], sample_count = 20, sample_size = 1)]
+fn heuristic_tireworld_p03(bencher: divan::Bencher, heuristic: &str) {
+    let task = tireworld(3);
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve_penalty(t, heuristic));
+}
+
+/// Triangle-tireworld p04 (value 27.0546), LRTDP with each heuristic.
+#[divan::bench(args = ["lmcut", "hmax"], sample_count = 5, sample_size = 1)]
+fn heuristic_tireworld_p04(bencher: divan::Bencher, heuristic: &str) {
+    let task = tireworld(4);
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve_penalty(t, heuristic));
+}
+
+/// Triangle-tireworld p05 (value 35.0137), LRTDP with each heuristic; two samples.
+#[divan::bench(args = ["lmcut", "hmax"], sample_count = 2, sample_size = 1)]
+fn heuristic_tireworld_p05(bencher: divan::Bencher, heuristic: &str) {
+    let task = tireworld(5);
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve_penalty(t, heuristic));
+}
+
+/// Blocksworld (IPPC 2006) p01 (value 19.4443), LRTDP with each heuristic.
+#[divan::bench(args = ["lmcut", "hmax"], sample_count = 5, sample_size = 1)]
+fn heuristic_blocksworld_p01(bencher: divan::Bencher, heuristic: &str) {
+    let shared = std::env::var_os("TANDEM_SHARED")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared")
+        });
+    let dir = shared.join("planning/ppddl/ippc2006/blocksworld");
+    let task = match tandem_ppddl::load_files(&dir.join("domain.pddl"), Some(&dir.join("p01.pddl")))
+    {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("SKIPPED heuristic_blocksworld_p01: {}: {e}", dir.display());
+            return;
+        }
+    };
+    bencher
+        .with_inputs(|| task.clone())
+        .bench_values(|t| solve_penalty(t, heuristic));
 }
 
 /// The shoe-fitting domain (medium speed, informative user), reward criterion.

@@ -34,7 +34,7 @@
 //!
 //! h = +inf exactly when the relaxed goal is unreachable from the state (a proven dead end).
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -45,10 +45,15 @@ use crate::objective::Objective;
 
 const NONE: u32 = u32::MAX;
 
+/// Evaluations after which [`LmCut::eval`] gives way to h_max if LM-cut never exceeded it.
+pub const PROBATION: u32 = 256;
+
 /// Precompiled LM-cut for one task and objective.
 #[derive(Clone, Debug)]
 pub struct LmCut {
-    n_facts: usize,
+    /// The state atoms that matter, as (fact, polarity): atom `2 * fact` when the polarity is
+    /// true, `2 * fact + 1` otherwise.
+    state_atoms: Vec<(u32, bool)>,
     n_atoms: usize,
     /// The artificial atom every operator without precondition requires.
     init_atom: u32,
@@ -68,9 +73,15 @@ pub struct LmCut {
     /// Per atom: the operators that add it.
     ach_off: Vec<u32>,
     ach: Vec<u32>,
-    /// h_max on the uncompiled relaxation, when the compilation weakened something (then the
-    /// value is max(LM-cut, h_max)).
-    hmax: Option<HMax>,
+    /// h_max on the uncompiled relaxation: part of the value when the compilation weakened
+    /// something (max(LM-cut, h_max)), and the whole of it after an unproductive probation.
+    hmax: HMax,
+    /// Whether the compilation was exact (then LM-cut ≥ h_max by construction).
+    exact: bool,
+    /// Evaluations of the probation left (see [`LmCut::eval`]).
+    probe: Cell<u32>,
+    /// Whether LM-cut exceeded h_max in some evaluated state.
+    gained: Cell<bool>,
     /// Whether the goal is trivially true (no goal atom).
     goal_empty: bool,
     /// Whether the goal condition is unsatisfiable.
@@ -84,6 +95,11 @@ struct Scratch {
     cost: Vec<f64>,
     unsat: Vec<u32>,
     sup: Vec<u32>,
+    /// Per atom, the first operator it is the precondition choice of; `next`/`prev` link the
+    /// operators of one choice (an intrusive list, updated when a choice changes).
+    head: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
     done: Vec<bool>,
     heap: BinaryHeap<Reverse<(u64, u32)>>,
     zone: Vec<bool>,
@@ -139,6 +155,32 @@ fn implicant(c: &Condition, out: &mut Vec<u32>, exact: &mut bool) -> bool {
                 true
             }
         },
+    }
+}
+
+/// Puts `op` first in the list of the operators whose precondition choice is `a`.
+#[inline]
+fn link(sc: &mut Scratch, op: u32, a: u32) {
+    let h = sc.head[a as usize];
+    sc.next[op as usize] = h;
+    sc.prev[op as usize] = NONE;
+    if h != NONE {
+        sc.prev[h as usize] = op;
+    }
+    sc.head[a as usize] = op;
+}
+
+/// Takes `op` out of the list of choice `a`.
+#[inline]
+fn unlink(sc: &mut Scratch, op: u32, a: u32) {
+    let (p, n) = (sc.prev[op as usize], sc.next[op as usize]);
+    if p == NONE {
+        sc.head[a as usize] = n;
+    } else {
+        sc.next[p as usize] = n;
+    }
+    if n != NONE {
+        sc.prev[n as usize] = p;
     }
 }
 
@@ -246,6 +288,44 @@ impl LmCut {
                 p.push(init_atom);
             }
         }
+        // Backward relevance: an atom matters if it is the goal atom or a precondition of an
+        // operator that adds an atom that matters; other operators and effects never enter a
+        // cut nor change the h_max of an atom that matters, so they are dropped (exactly).
+        let mut ach_l = vec![Vec::new(); n_atoms];
+        for (i, e) in effs.iter().enumerate() {
+            for &a in e {
+                ach_l[a as usize].push(i as u32);
+            }
+        }
+        let mut rel = vec![false; n_atoms];
+        let mut op_rel = vec![false; pres.len()];
+        let mut work = vec![goal_atom];
+        rel[goal_atom as usize] = true;
+        while let Some(a) = work.pop() {
+            for &op in &ach_l[a as usize] {
+                if !std::mem::replace(&mut op_rel[op as usize], true) {
+                    for &p in &pres[op as usize] {
+                        if !std::mem::replace(&mut rel[p as usize], true) {
+                            work.push(p);
+                        }
+                    }
+                }
+            }
+        }
+        let mut kept = Vec::new();
+        for (i, (p, mut e)) in pres.into_iter().zip(effs).enumerate() {
+            if op_rel[i] {
+                e.retain(|&a| rel[a as usize]);
+                kept.push((p, e, costs[i]));
+            }
+        }
+        let pres: Vec<Vec<u32>> = kept.iter().map(|k| k.0.clone()).collect();
+        let effs: Vec<Vec<u32>> = kept.iter().map(|k| k.1.clone()).collect();
+        let costs: Vec<f64> = kept.iter().map(|k| k.2).collect();
+        let state_atoms: Vec<(u32, bool)> = (0..2 * n_facts as u32)
+            .filter(|&a| rel[a as usize])
+            .map(|a| (a / 2, a % 2 == 0))
+            .collect();
         let mut watch_l = vec![Vec::new(); n_atoms];
         let mut ach_l = vec![Vec::new(); n_atoms];
         for (i, (p, e)) in pres.iter().zip(&effs).enumerate() {
@@ -261,7 +341,7 @@ impl LmCut {
         let (watch_off, watch) = flatten(&watch_l);
         let (ach_off, ach) = flatten(&ach_l);
         LmCut {
-            n_facts,
+            state_atoms,
             n_atoms,
             init_atom,
             goal_atom,
@@ -274,7 +354,10 @@ impl LmCut {
             watch,
             ach_off,
             ach,
-            hmax: (!exact).then(|| HMax::new(task, obj)),
+            hmax: HMax::new(task, obj),
+            exact,
+            probe: Cell::new(PROBATION),
+            gained: Cell::new(false),
             goal_empty,
             goal_false,
             scratch: Default::default(),
@@ -282,9 +365,22 @@ impl LmCut {
     }
 
     /// Whether the compilation was exact (STRIPS operators with conjunctive conditions, no
-    /// conditional effects): then the value is LM-cut alone, else max(LM-cut, h_max).
+    /// conditional effects): then LM-cut ≥ h_max by construction, else the value is
+    /// max(LM-cut, h_max).
     pub fn is_exact(&self) -> bool {
-        self.hmax.is_none()
+        self.exact
+    }
+
+    /// Sets the probation of [`LmCut::eval`] (0: h_max from the start unless LM-cut has already
+    /// exceeded it; `u32::MAX`: LM-cut always, in practice).
+    pub fn set_probation(&mut self, n: u32) {
+        self.probe.set(n);
+    }
+
+    /// Whether [`LmCut::eval`] now evaluates h_max only (the probation found no state where
+    /// LM-cut exceeds h_max).
+    pub fn gave_way_to_hmax(&self) -> bool {
+        !self.gained.get() && self.probe.get() == 0
     }
 
     /// Number of relaxed operators (the goal operator included).
@@ -313,20 +409,47 @@ impl LmCut {
         &self.ach[self.ach_off[a] as usize..self.ach_off[a + 1] as usize]
     }
 
-    /// LM-cut(s) (max(LM-cut, h_max) when the compilation was not exact); +inf when the relaxed
-    /// goal is unreachable from `s`.
+    /// The heuristic value LRTDP uses: [`LmCut::eval_lmcut`], on probation. If in the first
+    /// [`PROBATION`] evaluations LM-cut never exceeds h_max, the relaxed task is one where the
+    /// landmarks add nothing to the critical path (triangle-tireworld: every relaxed plan is a
+    /// single route, LM-cut = h+ = h_max in every state), and from then on h_max alone is
+    /// evaluated, several times cheaper. Both are admissible, so the solve's values do not
+    /// change, only its speed.
     pub fn eval(&self, s: &State) -> f64 {
+        if self.gave_way_to_hmax() {
+            return self.hmax.eval(s);
+        }
+        let (v, hm) = self.eval_both(s);
+        if !self.gained.get() {
+            if v > hm + 1e-9 * (1.0 + hm.abs()) {
+                self.gained.set(true);
+            } else {
+                self.probe.set(self.probe.get().saturating_sub(1));
+            }
+        }
+        v
+    }
+
+    /// LM-cut(s), or max(LM-cut, h_max) when the compilation was not exact; +inf exactly when the
+    /// relaxed goal is unreachable from `s`. Always at least h_max(s).
+    pub fn eval_lmcut(&self, s: &State) -> f64 {
+        self.eval_both(s).0
+    }
+
+    /// (the value of [`LmCut::eval_lmcut`], h_max).
+    fn eval_both(&self, s: &State) -> (f64, f64) {
         if self.goal_false {
-            return f64::INFINITY;
+            return (f64::INFINITY, f64::INFINITY);
         }
         if self.goal_empty {
-            return 0.0;
+            return (0.0, 0.0);
         }
-        let lm = self.lmcut(s);
-        match &self.hmax {
-            Some(h) if lm.is_finite() => lm.max(h.eval(s)),
-            _ => lm,
+        let (lm, h_first) = self.lmcut(s);
+        if lm.is_infinite() {
+            return (lm, lm);
         }
+        let hm = if self.exact { h_first } else { self.hmax.eval(s) };
+        (lm.max(hm), hm)
     }
 
     /// Dijkstra from the atoms already queued: settles atoms in increasing h_max; an operator
@@ -350,6 +473,7 @@ impl LmCut {
                         continue;
                     }
                     sc.sup[o] = a;
+                    link(sc, op, a);
                     d + sc.cost[o]
                 } else if sc.sup[o] == a {
                     // Incremental: the choice decreased; re-choose the maximum.
@@ -361,7 +485,11 @@ impl LmCut {
                             best = p;
                         }
                     }
-                    sc.sup[o] = best;
+                    if best != a {
+                        unlink(sc, op, a);
+                        sc.sup[o] = best;
+                        link(sc, op, best);
+                    }
                     bh + sc.cost[o]
                 } else {
                     continue;
@@ -376,7 +504,8 @@ impl LmCut {
         }
     }
 
-    fn lmcut(&self, s: &State) -> f64 {
+    /// (LM-cut, h_max of the compiled task).
+    fn lmcut(&self, s: &State) -> (f64, f64) {
         let mut guard = self.scratch.borrow_mut();
         let sc = &mut *guard;
         let n_ops = self.cost.len();
@@ -389,6 +518,10 @@ impl LmCut {
             .extend((0..n_ops).map(|o| self.pre_off[o + 1] - self.pre_off[o]));
         sc.sup.clear();
         sc.sup.resize(n_ops, NONE);
+        sc.head.clear();
+        sc.head.resize(self.n_atoms, NONE);
+        sc.next.resize(n_ops, NONE);
+        sc.prev.resize(n_ops, NONE);
         sc.done.clear();
         sc.done.resize(self.n_atoms, false);
         sc.zone.clear();
@@ -398,18 +531,21 @@ impl LmCut {
         sc.in_cut.clear();
         sc.in_cut.resize(n_ops, false);
         sc.heap.clear();
-        for f in 0..self.n_facts {
-            let a = if s.get(f as u32) { 2 * f } else { 2 * f + 1 } as u32;
-            sc.h[a as usize] = 0.0;
-            sc.heap.push(Reverse((0f64.to_bits(), a)));
+        for &(f, pos) in &self.state_atoms {
+            if s.get(f) == pos {
+                let a = 2 * f + !pos as u32;
+                sc.h[a as usize] = 0.0;
+                sc.heap.push(Reverse((0f64.to_bits(), a)));
+            }
         }
         sc.h[self.init_atom as usize] = 0.0;
         sc.heap.push(Reverse((0f64.to_bits(), self.init_atom)));
         self.propagate(sc);
         let g = self.goal_atom as usize;
         if sc.h[g].is_infinite() {
-            return f64::INFINITY;
+            return (f64::INFINITY, f64::INFINITY);
         }
+        let h_first = sc.h[g];
         let mut total = 0.0;
         while sc.h[g] > 0.0 {
             // Goal zone: atoms with a zero-cost path to G in the justification graph.
@@ -432,27 +568,29 @@ impl LmCut {
             // Forward from the state, never entering the zone: the cut.
             sc.cut.clear();
             sc.stack.clear();
-            for f in 0..self.n_facts {
-                let a = if s.get(f as u32) { 2 * f } else { 2 * f + 1 } as u32;
-                sc.seen[a as usize] = true;
-                sc.touched.push(a);
-                sc.stack.push(a);
+            for &(f, pos) in &self.state_atoms {
+                if s.get(f) == pos {
+                    let a = 2 * f + !pos as u32;
+                    sc.seen[a as usize] = true;
+                    sc.touched.push(a);
+                    sc.stack.push(a);
+                }
             }
             sc.seen[self.init_atom as usize] = true;
             sc.touched.push(self.init_atom);
             sc.stack.push(self.init_atom);
             while let Some(x) = sc.stack.pop() {
-                for &op in self.watch_of(x) {
+                let mut op = sc.head[x as usize];
+                while op != NONE {
                     let o = op as usize;
-                    if sc.sup[o] != x {
-                        continue;
-                    }
-                    for &e in self.eff_of(op) {
+                    let here = op;
+                    op = sc.next[o];
+                    for &e in self.eff_of(here) {
                         let ei = e as usize;
                         if sc.zone[ei] {
                             if !sc.in_cut[o] {
                                 sc.in_cut[o] = true;
-                                sc.cut.push(op);
+                                sc.cut.push(here);
                             }
                         } else if !sc.seen[ei] {
                             sc.seen[ei] = true;
@@ -491,7 +629,7 @@ impl LmCut {
             }
             self.propagate(sc);
         }
-        total
+        (total, h_first)
     }
 }
 
@@ -516,7 +654,33 @@ mod tests {
         let lm = LmCut::new(&t, &o);
         assert!(lm.is_exact());
         assert_eq!(HMax::new(&t, &o).eval(&t.init), 1.0);
-        assert_eq!(lm.eval(&t.init), 2.0);
+        assert_eq!(lm.eval_lmcut(&t.init), 2.0);
+    }
+
+    /// The probation: on a chain (LM-cut = h_max everywhere) the heuristic gives way to h_max
+    /// after [`PROBATION`] evaluations; where LM-cut is stronger it stays.
+    #[test]
+    fn probation_gives_way_to_hmax_only_where_lmcut_adds_nothing() {
+        let chain = B::new(&["p0", "p1", "g"])
+            .act("s0", &["p0"], &[(1.0, &["p1"], &[], 0.0)])
+            .act("s1", &["p1"], &[(1.0, &["g"], &[], 0.0)])
+            .task(&["p0"], &["g"], 0.0);
+        let lm = LmCut::new(&chain, &obj(&chain));
+        for _ in 0..PROBATION {
+            assert!(!lm.gave_way_to_hmax());
+            assert_eq!(lm.eval(&chain.init), 2.0);
+        }
+        assert!(lm.gave_way_to_hmax());
+        assert_eq!(lm.eval(&chain.init), 2.0);
+        let two = B::new(&["a", "b", "s"])
+            .act("get-a", &["s"], &[(1.0, &["a"], &[], 0.0)])
+            .act("get-b", &["s"], &[(1.0, &["b"], &[], 0.0)])
+            .task(&["s"], &["a", "b"], 0.0);
+        let lm = LmCut::new(&two, &obj(&two));
+        for _ in 0..=PROBATION {
+            assert_eq!(lm.eval(&two.init), 2.0);
+        }
+        assert!(!lm.gave_way_to_hmax());
     }
 
     #[test]
@@ -525,12 +689,12 @@ mod tests {
             .act("ab", &["a"], &[(1.0, &["b"], &[], 0.0)])
             .task(&["s"], &["b"], 0.0);
         let lm = LmCut::new(&t, &obj(&t));
-        assert_eq!(lm.eval(&t.init), f64::INFINITY);
+        assert_eq!(lm.eval_lmcut(&t.init), f64::INFINITY);
         let mut s = t.init.clone();
         s.set(0, true);
-        assert_eq!(lm.eval(&s), 1.0);
+        assert_eq!(lm.eval_lmcut(&s), 1.0);
         s.set(1, true);
-        assert_eq!(lm.eval(&s), 0.0);
+        assert_eq!(lm.eval_lmcut(&s), 0.0);
     }
 
     /// One action with two conditional effects achieving both goals in one application: splitting
@@ -563,10 +727,10 @@ mod tests {
         t.has_rewards = false;
         let lm = LmCut::new(&t, &obj(&t));
         assert!(!lm.is_exact());
-        assert_eq!(lm.eval(&t.init), 1.0);
+        assert_eq!(lm.eval_lmcut(&t.init), 1.0);
         let mut no_c = t.init.clone();
         no_c.set(3, false);
-        assert_eq!(lm.eval(&no_c), f64::INFINITY);
+        assert_eq!(lm.eval_lmcut(&no_c), f64::INFINITY);
     }
 
     /// A chain of three unit steps to the goal, with a parallel two-step route of cost 2 + 2:
@@ -583,6 +747,6 @@ mod tests {
         let o = obj(&t);
         assert!(!o.unit_cost);
         let lm = LmCut::new(&t, &o);
-        assert_eq!(lm.eval(&t.init), 3.0);
+        assert_eq!(lm.eval_lmcut(&t.init), 3.0);
     }
 }

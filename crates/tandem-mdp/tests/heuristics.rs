@@ -207,7 +207,7 @@ fn check(t: &Task) -> Result<(bool, bool), TestCaseError> {
         for b in 0..N {
             s.set(b, m >> b & 1 == 1);
         }
-        let (l, h, hp) = (lm.eval(&s), hm.eval(&s), h_plus(t, &obj, &s));
+        let (l, h, hp) = (lm.eval_lmcut(&s), hm.eval(&s), h_plus(t, &obj, &s));
         prop_assert!(h <= l + 1e-9, "state {m:05b}: h_max {h} > LM-cut {l}");
         prop_assert!(l <= hp + 1e-9, "state {m:05b}: LM-cut {l} > h+ {hp}");
         stronger |= l > h + 1e-9;

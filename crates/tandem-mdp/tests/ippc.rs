@@ -4,7 +4,7 @@
 
 mod common;
 
-use tandem_mdp::{Criterion, SolverKind};
+use tandem_mdp::{Criterion, HeuristicKind, SolverKind};
 
 const TABLE: [(&str, f64, f64); 6] = [
     ("triangle-tireworld-p01.pddl", 1.0, 6.25),
@@ -66,6 +66,39 @@ fn ippc_goal_probability_and_expected_actions_match_the_reference() {
     }
 }
 
+/// LRTDP finds the same value and goal probability at the start with LM-cut (the default) as
+/// with h_max (expansions printed).
+#[test]
+fn lrtdp_values_agree_across_heuristics() {
+    let Some(dir) = common::shared_ppddl("lrtdp_values_agree_across_heuristics") else {
+        return;
+    };
+    for (file, _, _) in TABLE {
+        let task = common::load(&dir.join(file));
+        let init = task.init.clone();
+        let mut got = Vec::new();
+        for kind in [HeuristicKind::LmCut, HeuristicKind::HMax] {
+            let mut pol = common::solve_lrtdp(&task, kind, Criterion::Cost);
+            eprintln!(
+                "{file} lrtdp {}: value {:.6} interned {} expanded {}",
+                kind.name(),
+                pol.value(&init).unwrap(),
+                pol.store().len(),
+                pol.stats.states_expanded
+            );
+            got.push((
+                pol.value(&init).unwrap(),
+                pol.goal_probability(&init).unwrap(),
+                pol.stats.states_expanded,
+            ));
+        }
+        for g in &got[1..] {
+            assert!((g.0 - got[0].0).abs() < 1e-6, "{file}: {got:?}");
+            assert!((g.1 - got[0].1).abs() < 1e-9, "{file}: {got:?}");
+        }
+    }
+}
+
 #[test]
 fn lrtdp_expands_fewer_states_than_value_iteration_on_p03() {
     let Some(dir) = common::shared_ppddl("lrtdp_expands_fewer_states_than_value_iteration_on_p03")
@@ -105,4 +138,41 @@ fn reward_criterion_reaches_the_goal_surely_and_earns_the_goal_reward() {
             assert!(e.expected_steps.is_some());
         }
     }
+}
+
+/// Blocksworld (IPPC 2006) p01 with unit cost and dead-end penalty 500: LRTDP with LM-cut and with
+/// h_max both find mdp-lib's 19.4443 (the shared README's reference), LM-cut with fewer expansions.
+#[test]
+fn blocksworld_2006_p01_same_value_with_either_heuristic() {
+    let Some(dir) = common::shared_ppddl("blocksworld_2006_p01_same_value_with_either_heuristic")
+    else {
+        return;
+    };
+    let dir = dir.join("ippc2006/blocksworld");
+    let task = tandem_ppddl::load_files(&dir.join("domain.pddl"), Some(&dir.join("p01.pddl")))
+        .expect("blocksworld p01");
+    let mut expanded = Vec::new();
+    for kind in [HeuristicKind::LmCut, HeuristicKind::HMax] {
+        let mut pol = tandem_mdp::Policy::solve(
+            task.clone(),
+            tandem_mdp::PlanConfig {
+                solver: SolverKind::Lrtdp,
+                criterion: Criterion::Cost,
+                dead_ends: tandem_mdp::DeadEnds::Penalty(500.0),
+                heuristic: kind,
+                ..tandem_mdp::PlanConfig::default()
+            },
+        )
+        .expect("solve");
+        let v = pol.value(&task.init).unwrap();
+        eprintln!(
+            "blocksworld p01 lrtdp {}: value {v:.6} interned {} expanded {}",
+            kind.name(),
+            pol.store().len(),
+            pol.stats.states_expanded
+        );
+        assert!((v - 19.4443).abs() < 1e-3, "{}: {v}", kind.name());
+        expanded.push(pol.stats.states_expanded);
+    }
+    assert!(expanded[0] < expanded[1], "LM-cut should expand fewer: {expanded:?}");
 }

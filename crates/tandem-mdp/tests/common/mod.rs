@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use tandem_mdp::{Criterion, DeadEnds, PlanConfig, Policy, SolverKind};
+use tandem_mdp::{Criterion, DeadEnds, HeuristicKind, PlanConfig, Policy, SolverKind};
 use tandem_ppddl::Task;
 
 /// The reference-data directory `$TANDEM_SHARED/planning/ppddl`, or `None` after a visible
@@ -29,4 +29,19 @@ pub fn solve(task: &Task, solver: SolverKind, criterion: Criterion) -> Policy {
         },
     )
     .unwrap_or_else(|e| panic!("{}: {e}", solver.name()))
+}
+
+/// Solves with LRTDP guided by `heuristic` (lexicographic dead ends).
+pub fn solve_lrtdp(task: &Task, heuristic: HeuristicKind, criterion: Criterion) -> Policy {
+    Policy::solve(
+        task.clone(),
+        PlanConfig {
+            solver: SolverKind::Lrtdp,
+            criterion,
+            dead_ends: DeadEnds::Lexicographic,
+            heuristic,
+            ..PlanConfig::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("lrtdp with {}: {e}", heuristic.name()))
 }
