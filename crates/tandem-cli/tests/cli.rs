@@ -156,6 +156,31 @@ fn plan_json_report_of_the_garment_domain() {
         "VI {vi_value} vs LRTDP {value}"
     );
     assert_eq!(vi["first_action"], v["first_action"]);
+    assert!(vi.get("heuristic").is_none(), "no heuristic for vi: {vi}");
+    assert_eq!(v["heuristic"], "lmcut");
+
+    // LRTDP with h_max (and with h = 0) finds the same value as with LM-cut, the default.
+    for h in ["hmax", "zero"] {
+        let o = tandem(
+            &dir.0,
+            &[
+                &"plan",
+                &garment_domain(),
+                &garment_problem(),
+                &"--json",
+                &"--heuristic",
+                &h,
+            ],
+        );
+        o.success("plan --heuristic");
+        let o = json(&o.stdout, "plan --heuristic");
+        assert_eq!(o["heuristic"], h);
+        let hv = num(&o, "value");
+        assert!(
+            (hv - value).abs() < 1e-6 * value.abs().max(1.0),
+            "{h} {hv} vs lmcut {value}"
+        );
+    }
 
     // --policy writes the state -> action table; the initial state's action is the first action.
     let pol = dir.path("policy.json");

@@ -42,6 +42,8 @@ struct Rule {
 #[derive(Clone, Debug)]
 struct Rules {
     rules: Vec<Rule>,
+    /// The state atoms that matter (fact, polarity): `2 * fact` if true, `2 * fact + 1` if not.
+    seeds: Vec<(u32, bool)>,
     /// Per relaxed atom: the rules it is a precondition of.
     watch: Vec<Vec<u32>>,
     goal: Vec<u32>,
@@ -117,6 +119,45 @@ fn compile_rules(
             });
         }
     }
+    // Backward relevance: keep the rules that add an atom the goal needs, directly or through
+    // the preconditions of kept rules, and only those atoms of their adds (exact for h_max of the
+    // goal: no other atom's value can reach it).
+    let mut rel = vec![false; 2 * n_facts];
+    for &a in &g {
+        rel[a as usize] = true;
+    }
+    let mut adders = vec![Vec::new(); 2 * n_facts];
+    for (i, r) in rules.iter().enumerate() {
+        for &a in &r.add {
+            adders[a as usize].push(i as u32);
+        }
+    }
+    let mut keep = vec![false; rules.len()];
+    let mut work = g.clone();
+    while let Some(a) = work.pop() {
+        for &ri in &adders[a as usize] {
+            if !std::mem::replace(&mut keep[ri as usize], true) {
+                for &p in &rules[ri as usize].pre {
+                    if !std::mem::replace(&mut rel[p as usize], true) {
+                        work.push(p);
+                    }
+                }
+            }
+        }
+    }
+    let rules: Vec<Rule> = rules
+        .into_iter()
+        .zip(keep)
+        .filter(|(_, k)| *k)
+        .map(|(mut r, _)| {
+            r.add.retain(|&a| rel[a as usize]);
+            r
+        })
+        .collect();
+    let seeds: Vec<(u32, bool)> = (0..2 * n_facts as u32)
+        .filter(|&a| rel[a as usize])
+        .map(|a| (a / 2, a % 2 == 0))
+        .collect();
     let mut watch = vec![Vec::new(); 2 * n_facts];
     for (i, r) in rules.iter().enumerate() {
         for &a in &r.pre {
@@ -130,6 +171,7 @@ fn compile_rules(
     let zero_one = rules.iter().all(|r| r.cost == 0.0 || r.cost == 1.0);
     Some(Rules {
         rules,
+        seeds,
         watch,
         goal: g,
         goal_mark,
@@ -276,10 +318,12 @@ impl HMax {
                 heap.push(Reverse((c.to_bits(), a)));
             }
         };
-        for f in 0..self.n_facts {
-            let a = if s.get(f as u32) { 2 * f } else { 2 * f + 1 };
-            sc.dist[a] = 0.0;
-            push(a as u32, 0.0, &mut heap, &mut deque, false);
+        for &(f, pos) in &r.seeds {
+            if s.get(f) == pos {
+                let a = 2 * f + !pos as u32;
+                sc.dist[a as usize] = 0.0;
+                push(a, 0.0, &mut heap, &mut deque, false);
+            }
         }
         let fire_at = |rule: &Rule,
                        d: f64,
