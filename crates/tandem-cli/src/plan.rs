@@ -14,7 +14,8 @@ use std::time::Instant;
 use clap::builder::TypedValueParser as _;
 use serde::Serialize;
 use tandem_mdp::{
-    Criterion, DeadEnds, HeuristicKind, Limits, MdpError, PlanConfig, Policy, SolverKind, export};
+    Criterion, DeadEnds, HeuristicKind, Limits, MdpError, PlanConfig, Policy, SolverKind, export,
+};
 
 // Exit codes: the CLI's one scheme (crate::files): a write error is bad output like bad input,
 // a limit that stops a solve is a result short of its tolerance.

@@ -448,7 +448,11 @@ impl LmCut {
         if lm.is_infinite() {
             return (lm, lm);
         }
-        let hm = if self.exact { h_first } else { self.hmax.eval(s) };
+        let hm = if self.exact {
+            h_first
+        } else {
+            self.hmax.eval(s)
+        };
         (lm.max(hm), hm)
     }
 

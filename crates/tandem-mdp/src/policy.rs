@@ -4,8 +4,8 @@ use serde::{Deserialize, Serialize};
 use tandem_ppddl::{State, Task};
 
 use crate::error::MdpError;
-use crate::heuristic::HeuristicKind;
 use crate::eval::{Evaluation, PolicyController, Simulation, evaluate, simulate};
+use crate::heuristic::HeuristicKind;
 use crate::limits::Limits;
 use crate::lrtdp::Lrtdp;
 use crate::objective::{Criterion, DeadEnds, Objective};

@@ -63,11 +63,7 @@ fn build(acts: &[Act], goal: u32, init: u32, unit: bool) -> Task {
                                 add: bits(add),
                                 del: bits(del),
                                 // The cost is carried by the first effect, unconditionally.
-                                reward: if k == 0 && !unit {
-                                    -(*c as f64)
-                                } else {
-                                    0.0
-                                },
+                                reward: if k == 0 && !unit { -(*c as f64) } else { 0.0 },
                             })
                             .collect(),
                     })

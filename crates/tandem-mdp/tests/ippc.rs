@@ -174,5 +174,8 @@ fn blocksworld_2006_p01_same_value_with_either_heuristic() {
         assert!((v - 19.4443).abs() < 1e-3, "{}: {v}", kind.name());
         expanded.push(pol.stats.states_expanded);
     }
-    assert!(expanded[0] < expanded[1], "LM-cut should expand fewer: {expanded:?}");
+    assert!(
+        expanded[0] < expanded[1],
+        "LM-cut should expand fewer: {expanded:?}"
+    );
 }
