@@ -217,6 +217,25 @@ fn relaxed_cost(c: &Condition, costs: &[f64], negated: bool) -> f64 {
     }
 }
 
+/// The cost of outcome `o` as a deterministic action of the determinisation: 1 under unit cost,
+/// else the least cost it can incur ([`crate::objective::least_cost`]) clamped at 0.
+pub(crate) fn outcome_cost(obj: &Objective, o: &tandem_ppddl::Outcome) -> f64 {
+    if obj.unit_cost {
+        1.0
+    } else {
+        crate::objective::least_cost(o, obj.reward_sign).max(0.0)
+    }
+}
+
+/// The relaxed atoms an effect achieves: `2f` for an add of f, `2f + 1` for a delete.
+pub(crate) fn effect_atoms(e: &tandem_ppddl::Effect) -> Vec<u32> {
+    e.add
+        .iter()
+        .map(|&f| 2 * f)
+        .chain(e.del.iter().map(|&f| 2 * f + 1))
+        .collect()
+}
+
 impl HMax {
     /// Compiles the determinisation of `task` with the step costs of `obj`: each outcome's cost is
     /// the least cost it can incur (1 under unit cost; else minus the unconditional rewards minus
@@ -230,22 +249,13 @@ impl HMax {
                 if o.prob <= 0.0 {
                     continue;
                 }
-                let cost = if obj.unit_cost {
-                    1.0
-                } else {
-                    crate::objective::least_cost(o, obj.reward_sign).max(0.0)
-                };
+                let cost = outcome_cost(obj, o);
                 let effects = o
                     .effects
                     .iter()
                     .map(|e| RelaxedEffect {
                         cond: e.cond.clone(),
-                        atoms: e
-                            .add
-                            .iter()
-                            .map(|&f| 2 * f)
-                            .chain(e.del.iter().map(|&f| 2 * f + 1))
-                            .collect(),
+                        atoms: effect_atoms(e),
                     })
                     .filter(|e| !e.atoms.is_empty())
                     .collect();

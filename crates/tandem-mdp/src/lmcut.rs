@@ -40,7 +40,7 @@ use std::collections::BinaryHeap;
 
 use tandem_ppddl::{Condition, State, Task};
 
-use crate::heuristic::HMax;
+use crate::heuristic::{HMax, effect_atoms, outcome_cost};
 use crate::objective::Objective;
 
 const NONE: u32 = u32::MAX;
@@ -219,20 +219,11 @@ impl LmCut {
                 if o.prob <= 0.0 {
                     continue;
                 }
-                let cost = if obj.unit_cost {
-                    1.0
-                } else {
-                    crate::objective::least_cost(o, obj.reward_sign).max(0.0)
-                };
+                let cost = outcome_cost(obj, o);
                 let mut base: Vec<u32> = Vec::new();
                 let mut conds: Vec<(Vec<u32>, Vec<u32>)> = Vec::new();
                 for e in &o.effects {
-                    let atoms: Vec<u32> = e
-                        .add
-                        .iter()
-                        .map(|&f| 2 * f)
-                        .chain(e.del.iter().map(|&f| 2 * f + 1))
-                        .collect();
+                    let atoms = effect_atoms(e);
                     if atoms.is_empty() {
                         continue;
                     }

@@ -9,26 +9,15 @@
 //! - LRTDP with LM-cut, with h_max and with the zero heuristic find the same value and goal
 //!   probability as value iteration at the start.
 
+mod common;
+
+use common::{N, bits, lits, random_task, sparse};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use tandem_mdp::heuristic::HMax;
 use tandem_mdp::lmcut::LmCut;
 use tandem_mdp::{Criterion, DeadEnds, HeuristicKind, Objective, PlanConfig, Policy, SolverKind};
-use tandem_ppddl::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
-
-const N: u32 = 5;
-
-fn lits(mask_pos: u32, mask_neg: u32) -> Condition {
-    let pos: Vec<u32> = (0..N).filter(|i| mask_pos >> i & 1 == 1).collect();
-    let neg: Vec<u32> = (0..N)
-        .filter(|i| mask_neg >> i & 1 == 1 && mask_pos >> i & 1 == 0)
-        .collect();
-    Condition::Lits { pos, neg }
-}
-
-fn bits(m: u32) -> Vec<u32> {
-    (0..N).filter(|b| m >> b & 1 == 1).collect()
-}
+use tandem_ppddl::{Condition, Effect, GroundAction, Outcome, State, Task};
 
 /// (cond pos, cond neg, add, del): one effect; cond masks 0 = unconditional.
 type Eff = (u32, u32, u32, u32);
@@ -71,25 +60,7 @@ fn build(acts: &[Act], goal: u32, init: u32, unit: bool) -> Task {
             }
         })
         .collect();
-    let mut s = State::empty(N as usize);
-    for b in 0..N {
-        s.set(b, init >> b & 1 == 1);
-    }
-    Task {
-        domain: "random".into(),
-        problem: "p".into(),
-        facts: (0..N).map(|i| format!("(f{i})")).collect(),
-        actions,
-        init: s,
-        goal: lits(goal, 0),
-        goal_reward: 0.0,
-        metric: Metric::MaximizeReward,
-        has_rewards: !unit,
-    }
-}
-
-fn sparse() -> impl Strategy<Value = u32> {
-    (0u32..32, 0u32..32).prop_map(|(a, b)| a & b)
+    random_task(actions, goal, init, 0.0, !unit)
 }
 
 fn arb_task() -> impl Strategy<Value = Task> {

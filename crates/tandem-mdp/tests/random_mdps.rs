@@ -4,20 +4,13 @@
 //! extracted policy reproduces the solver's own figures (so the policies are proper and optimal);
 //! values to 1e-6 relative, probabilities to 1e-9.
 
+mod common;
+
+use common::{N, lits, random_task, sparse};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use tandem_mdp::{Criterion, DeadEnds, PlanConfig, Policy, SolverKind};
-use tandem_ppddl::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
-
-const N: u32 = 5;
-
-fn lits(mask_pos: u32, mask_neg: u32) -> Condition {
-    let pos: Vec<u32> = (0..N).filter(|i| mask_pos >> i & 1 == 1).collect();
-    let neg: Vec<u32> = (0..N)
-        .filter(|i| mask_neg >> i & 1 == 1 && mask_pos >> i & 1 == 0)
-        .collect();
-    Condition::Lits { pos, neg }
-}
+use tandem_ppddl::{Condition, Effect, GroundAction, Outcome, Task};
 
 type Out = (u32, u32, u32, u8); // add mask, del mask, weight, cost
 type Act = (u32, u32, Vec<Out>);
@@ -48,26 +41,7 @@ fn build(acts: &[Act], goal: u32, init: u32) -> Task {
             }
         })
         .collect();
-    let mut s = State::empty(N as usize);
-    for b in 0..N {
-        s.set(b, init >> b & 1 == 1);
-    }
-    Task {
-        domain: "random".into(),
-        problem: "p".into(),
-        facts: (0..N).map(|i| format!("(f{i})")).collect(),
-        actions,
-        init: s,
-        goal: lits(goal, 0),
-        goal_reward: 20.0,
-        metric: Metric::MaximizeReward,
-        has_rewards: true,
-    }
-}
-
-/// A sparse random 5-bit mask (each bit set with probability 1/4).
-fn sparse() -> impl Strategy<Value = u32> {
-    (0u32..32, 0u32..32).prop_map(|(a, b)| a & b)
+    random_task(actions, goal, init, 20.0, true)
 }
 
 fn arb_task() -> impl Strategy<Value = Task> {

@@ -3,8 +3,9 @@
 
 use std::path::PathBuf;
 
+use proptest::prelude::*;
 use tandem_mdp::{Criterion, DeadEnds, HeuristicKind, PlanConfig, Policy, SolverKind};
-use tandem_ppddl::Task;
+use tandem_ppddl::{Condition, GroundAction, Metric, State, Task};
 
 /// The reference-data directory `$TANDEM_SHARED/planning/ppddl`, or `None` after a visible
 /// SKIPPED line (a failure under `CI=true`); see [`tandem_testkit::shared_dir`].
@@ -44,4 +45,51 @@ pub fn solve_lrtdp(task: &Task, heuristic: HeuristicKind, criterion: Criterion) 
         },
     )
     .unwrap_or_else(|e| panic!("lrtdp with {}: {e}", heuristic.name()))
+}
+
+/// Facts of the random tasks of the property tests.
+pub const N: u32 = 5;
+
+/// The facts of a 5-bit mask, ascending.
+pub fn bits(m: u32) -> Vec<u32> {
+    (0..N).filter(|b| m >> b & 1 == 1).collect()
+}
+
+/// The conjunction of the facts of `mask_pos` and the negations of those of `mask_neg` (a fact in
+/// both is positive).
+pub fn lits(mask_pos: u32, mask_neg: u32) -> Condition {
+    Condition::Lits {
+        pos: bits(mask_pos),
+        neg: bits(mask_neg & !mask_pos),
+    }
+}
+
+/// A sparse random 5-bit mask (each bit set with probability 1/4).
+pub fn sparse() -> impl Strategy<Value = u32> {
+    (0u32..32, 0u32..32).prop_map(|(a, b)| a & b)
+}
+
+/// A random task over the 5 facts: `actions`, the initial state and the goal as masks.
+pub fn random_task(
+    actions: Vec<GroundAction>,
+    goal: u32,
+    init: u32,
+    goal_reward: f64,
+    has_rewards: bool,
+) -> Task {
+    let mut s = State::empty(N as usize);
+    for b in 0..N {
+        s.set(b, init >> b & 1 == 1);
+    }
+    Task {
+        domain: "random".into(),
+        problem: "p".into(),
+        facts: (0..N).map(|i| format!("(f{i})")).collect(),
+        actions,
+        init: s,
+        goal: lits(goal, 0),
+        goal_reward,
+        metric: Metric::MaximizeReward,
+        has_rewards,
+    }
 }
