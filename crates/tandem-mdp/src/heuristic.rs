@@ -468,9 +468,9 @@ pub enum Heuristic {
     /// h = 0.
     Zero,
     /// h_max ([`HMax`]).
-    HMax(HMax),
+    HMax(Box<HMax>),
     /// LM-cut ([`crate::lmcut::LmCut`]).
-    LmCut(crate::lmcut::LmCut),
+    LmCut(Box<crate::lmcut::LmCut>),
 }
 
 impl Heuristic {
@@ -478,8 +478,8 @@ impl Heuristic {
     pub fn new(kind: HeuristicKind, task: &Task, obj: &Objective) -> Self {
         match kind {
             HeuristicKind::Zero => Heuristic::Zero,
-            HeuristicKind::HMax => Heuristic::HMax(HMax::new(task, obj)),
-            HeuristicKind::LmCut => Heuristic::LmCut(crate::lmcut::LmCut::new(task, obj)),
+            HeuristicKind::HMax => Heuristic::HMax(Box::new(HMax::new(task, obj))),
+            HeuristicKind::LmCut => Heuristic::LmCut(Box::new(crate::lmcut::LmCut::new(task, obj))),
         }
     }
 
