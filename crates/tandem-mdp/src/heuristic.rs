@@ -42,6 +42,8 @@ struct Rule {
 #[derive(Clone, Debug)]
 struct Rules {
     rules: Vec<Rule>,
+    /// The state atoms that matter (fact, polarity): `2 * fact` if true, `2 * fact + 1` if not.
+    seeds: Vec<(u32, bool)>,
     /// Per relaxed atom: the rules it is a precondition of.
     watch: Vec<Vec<u32>>,
     goal: Vec<u32>,
@@ -57,6 +59,8 @@ struct Scratch {
     dist: Vec<f64>,
     settled: Vec<bool>,
     count: Vec<u32>,
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<(u64, u32)>>,
+    deque: std::collections::VecDeque<(f64, u32)>,
 }
 
 /// Precompiled h_max for one task and objective.
@@ -115,6 +119,45 @@ fn compile_rules(
             });
         }
     }
+    // Backward relevance: keep the rules that add an atom the goal needs, directly or through
+    // the preconditions of kept rules, and only those atoms of their adds (exact for h_max of the
+    // goal: no other atom's value can reach it).
+    let mut rel = vec![false; 2 * n_facts];
+    for &a in &g {
+        rel[a as usize] = true;
+    }
+    let mut adders = vec![Vec::new(); 2 * n_facts];
+    for (i, r) in rules.iter().enumerate() {
+        for &a in &r.add {
+            adders[a as usize].push(i as u32);
+        }
+    }
+    let mut keep = vec![false; rules.len()];
+    let mut work = g.clone();
+    while let Some(a) = work.pop() {
+        for &ri in &adders[a as usize] {
+            if !std::mem::replace(&mut keep[ri as usize], true) {
+                for &p in &rules[ri as usize].pre {
+                    if !std::mem::replace(&mut rel[p as usize], true) {
+                        work.push(p);
+                    }
+                }
+            }
+        }
+    }
+    let rules: Vec<Rule> = rules
+        .into_iter()
+        .zip(keep)
+        .filter(|(_, k)| *k)
+        .map(|(mut r, _)| {
+            r.add.retain(|&a| rel[a as usize]);
+            r
+        })
+        .collect();
+    let seeds: Vec<(u32, bool)> = (0..2 * n_facts as u32)
+        .filter(|&a| rel[a as usize])
+        .map(|a| (a / 2, a % 2 == 0))
+        .collect();
     let mut watch = vec![Vec::new(); 2 * n_facts];
     for (i, r) in rules.iter().enumerate() {
         for &a in &r.pre {
@@ -128,6 +171,7 @@ fn compile_rules(
     let zero_one = rules.iter().all(|r| r.cost == 0.0 || r.cost == 1.0);
     Some(Rules {
         rules,
+        seeds,
         watch,
         goal: g,
         goal_mark,
@@ -173,6 +217,25 @@ fn relaxed_cost(c: &Condition, costs: &[f64], negated: bool) -> f64 {
     }
 }
 
+/// The cost of outcome `o` as a deterministic action of the determinisation: 1 under unit cost,
+/// else the least cost it can incur ([`crate::objective::least_cost`]) clamped at 0.
+pub(crate) fn outcome_cost(obj: &Objective, o: &tandem_ppddl::Outcome) -> f64 {
+    if obj.unit_cost {
+        1.0
+    } else {
+        crate::objective::least_cost(o, obj.reward_sign).max(0.0)
+    }
+}
+
+/// The relaxed atoms an effect achieves: `2f` for an add of f, `2f + 1` for a delete.
+pub(crate) fn effect_atoms(e: &tandem_ppddl::Effect) -> Vec<u32> {
+    e.add
+        .iter()
+        .map(|&f| 2 * f)
+        .chain(e.del.iter().map(|&f| 2 * f + 1))
+        .collect()
+}
+
 impl HMax {
     /// Compiles the determinisation of `task` with the step costs of `obj`: each outcome's cost is
     /// the least cost it can incur (1 under unit cost; else minus the unconditional rewards minus
@@ -186,22 +249,13 @@ impl HMax {
                 if o.prob <= 0.0 {
                     continue;
                 }
-                let cost = if obj.unit_cost {
-                    1.0
-                } else {
-                    crate::objective::least_cost(o, obj.reward_sign).max(0.0)
-                };
+                let cost = outcome_cost(obj, o);
                 let effects = o
                     .effects
                     .iter()
                     .map(|e| RelaxedEffect {
                         cond: e.cond.clone(),
-                        atoms: e
-                            .add
-                            .iter()
-                            .map(|&f| 2 * f)
-                            .chain(e.del.iter().map(|&f| 2 * f + 1))
-                            .collect(),
+                        atoms: effect_atoms(e),
                     })
                     .filter(|e| !e.atoms.is_empty())
                     .collect();
@@ -254,8 +308,10 @@ impl HMax {
         sc.count.extend(r.rules.iter().map(|x| x.pre.len() as u32));
         // The queue: a heap in general, a deque when every rule costs 0 or 1 (then the front
         // always holds a smallest tentative cost).
-        let mut heap = std::collections::BinaryHeap::new();
-        let mut deque = std::collections::VecDeque::new();
+        let mut heap = std::mem::take(&mut sc.heap);
+        let mut deque = std::mem::take(&mut sc.deque);
+        heap.clear();
+        deque.clear();
         let zero_one = r.zero_one;
         let push = |a: u32,
                     c: f64,
@@ -272,10 +328,12 @@ impl HMax {
                 heap.push(Reverse((c.to_bits(), a)));
             }
         };
-        for f in 0..self.n_facts {
-            let a = if s.get(f as u32) { 2 * f } else { 2 * f + 1 };
-            sc.dist[a] = 0.0;
-            push(a as u32, 0.0, &mut heap, &mut deque, false);
+        for &(f, pos) in &r.seeds {
+            if s.get(f) == pos {
+                let a = 2 * f + !pos as u32;
+                sc.dist[a as usize] = 0.0;
+                push(a, 0.0, &mut heap, &mut deque, false);
+            }
         }
         let fire_at = |rule: &Rule,
                        d: f64,
@@ -316,6 +374,8 @@ impl HMax {
                 h = h.max(d);
                 goal_left -= 1;
                 if goal_left == 0 {
+                    sc.heap = heap;
+                    sc.deque = deque;
                     return h;
                 }
             }
@@ -333,6 +393,8 @@ impl HMax {
                 }
             }
         }
+        sc.heap = heap;
+        sc.deque = deque;
         f64::INFINITY
     }
 
@@ -371,6 +433,74 @@ impl HMax {
             if !changed {
                 return relaxed_cost(&self.goal, &costs, false);
             }
+        }
+    }
+}
+
+/// Which admissible heuristic guides LRTDP (`tandem plan --heuristic`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeuristicKind {
+    /// h = 0 everywhere (blind search; dead ends are found only by the search itself).
+    Zero,
+    /// [`HMax`]: h_max on the delete relaxation of the all-outcomes determinisation (the
+    /// default: LM-cut expands fewer states but costs more per state; on blocksworld-2006 p01 it
+    /// took 2.8x as long, see the README).
+    #[default]
+    HMax,
+    /// [`crate::lmcut::LmCut`]: LM-cut on the same relaxation (at least h_max).
+    LmCut,
+}
+
+impl HeuristicKind {
+    /// Lower-case name, as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            HeuristicKind::Zero => "zero",
+            HeuristicKind::HMax => "hmax",
+            HeuristicKind::LmCut => "lmcut",
+        }
+    }
+}
+
+/// A compiled admissible heuristic: a lower bound on the expected cost to the goal under
+/// non-negative costs, +inf only where the goal is provably unreachable.
+#[derive(Clone, Debug)]
+pub enum Heuristic {
+    /// h = 0.
+    Zero,
+    /// h_max ([`HMax`]).
+    HMax(Box<HMax>),
+    /// LM-cut ([`crate::lmcut::LmCut`]).
+    LmCut(Box<crate::lmcut::LmCut>),
+}
+
+impl Heuristic {
+    /// Compiles `kind` for `task` with the step costs of `obj`.
+    pub fn new(kind: HeuristicKind, task: &Task, obj: &Objective) -> Self {
+        match kind {
+            HeuristicKind::Zero => Heuristic::Zero,
+            HeuristicKind::HMax => Heuristic::HMax(Box::new(HMax::new(task, obj))),
+            HeuristicKind::LmCut => Heuristic::LmCut(Box::new(crate::lmcut::LmCut::new(task, obj))),
+        }
+    }
+
+    /// Which heuristic this is.
+    pub fn kind(&self) -> HeuristicKind {
+        match self {
+            Heuristic::Zero => HeuristicKind::Zero,
+            Heuristic::HMax(_) => HeuristicKind::HMax,
+            Heuristic::LmCut(_) => HeuristicKind::LmCut,
+        }
+    }
+
+    /// h(s).
+    #[inline]
+    pub fn eval(&self, s: &State) -> f64 {
+        match self {
+            Heuristic::Zero => 0.0,
+            Heuristic::HMax(h) => h.eval(s),
+            Heuristic::LmCut(h) => h.eval(s),
         }
     }
 }

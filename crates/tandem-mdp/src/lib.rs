@@ -9,7 +9,8 @@
 //! - [`Objective`]: the `reward` or `cost` [`Criterion`] and the dead-end model [`DeadEnds`]
 //!   (lexicographic MaxProb-then-criterion by default, or a fixed penalty);
 //! - solvers behind one [`Solver`] trait: [`ValueIteration`] (exact reference), [`Lrtdp`] (Labeled
-//!   RTDP with h_max on the all-outcomes determinisation) and [`Replanner`] (FF-Replan baseline);
+//!   RTDP guided by h_max, or LM-cut, on the all-outcomes determinisation: [`HeuristicKind`]) and
+//!   [`Replanner`] (FF-Replan baseline);
 //! - [`discount`]: the reward criterion with a discount factor (for tasks whose total reward is
 //!   unbounded), with the undiscounted goal probability and reward of its policy;
 //! - [`evaluate`] (exact goal probability, expected reward/cost/steps of any closed-loop
@@ -39,6 +40,7 @@ pub mod eval;
 pub mod export;
 pub mod heuristic;
 pub mod limits;
+pub mod lmcut;
 pub mod lrtdp;
 pub mod objective;
 pub mod policy;
@@ -54,6 +56,7 @@ pub mod vi;
 pub use discount::{DiscountConfig, DiscountedSolution, solve_discounted};
 pub use error::MdpError;
 pub use eval::{Controller, Evaluation, PolicyController, Simulation, evaluate, simulate};
+pub use heuristic::HeuristicKind;
 pub use limits::{Limit, Limits};
 pub use lrtdp::Lrtdp;
 pub use objective::{Criterion, DeadEnds, Objective};
