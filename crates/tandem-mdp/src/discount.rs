@@ -115,7 +115,7 @@ pub fn solve_discounted(
             let mut best = f64::NEG_INFINITY;
             for a in store.actions(s) {
                 let q: f64 = store
-                    .transitions(a)
+                    .transitions(&a)
                     .iter()
                     .map(|t| t.prob * (sign * t.reward + gamma * v[t.next as usize]))
                     .sum();
@@ -153,7 +153,7 @@ pub fn solve_discounted(
         let mut best = (f64::NEG_INFINITY, None);
         for a in store.actions(s) {
             let q: f64 = store
-                .transitions(a)
+                .transitions(&a)
                 .iter()
                 .map(|t| t.prob * (sign * t.reward + gamma * v[t.next as usize]))
                 .sum();
@@ -165,10 +165,10 @@ pub fn solve_discounted(
     }
     // The states the policy reaches, and its undiscounted figures there.
     let reach = policy_reach(store, &policy, from);
-    let trans = |s: StateId| -> &[crate::store::Transition] {
+    let trans = |s: StateId| -> crate::store::Transitions<'_> {
         match policy[s as usize] {
-            Some(a) => store.transitions_of(s, a as usize).unwrap_or(&[]),
-            None => &[],
+            Some(a) => store.transitions_of(s, a as usize).unwrap_or_default(),
+            None => crate::store::Transitions::default(),
         }
     };
     let eval = |init_goal: f64, step: f64, reward: bool| -> Result<Vec<f64>, MdpError> {
@@ -248,7 +248,7 @@ fn policy_reach(store: &StateStore, policy: &[Option<u32>], from: StateId) -> Ve
         let Some(a) = policy[s as usize] else {
             continue;
         };
-        for t in store.transitions_of(s, a as usize).unwrap_or(&[]) {
+        for t in store.transitions_of(s, a as usize).unwrap_or_default() {
             if !seen[t.next as usize] {
                 seen[t.next as usize] = true;
                 out.push(t.next);
