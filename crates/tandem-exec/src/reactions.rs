@@ -249,7 +249,8 @@ impl ReactionIndex {
     /// Indexes `t` (validated); an (action, announced) is usable only when all six profiles have a
     /// cell (each with the same observations, as [`ReactionStudy::finish`] writes them).
     pub fn new(t: &ReactionTable) -> ReactionIndex {
-        let mut tmp: HashMap<(String, bool), Vec<Option<HashMap<String, f64>>>> = HashMap::new();
+        type Row = Vec<Option<HashMap<String, f64>>>;
+        let mut tmp: HashMap<(String, bool), Row> = HashMap::new();
         for c in &t.cells {
             let Ok(m) = c.profile.parse::<UserModel>() else {
                 continue;
