@@ -207,9 +207,9 @@ pub enum SolverArg {
 /// `--heuristic` values.
 #[derive(Clone, Copy, clap::ValueEnum)]
 pub enum HeuristicArg {
-    /// LM-cut (the default).
+    /// LM-cut.
     Lmcut,
-    /// h_max.
+    /// h_max (the default).
     Hmax,
     /// h = 0.
     Zero,

@@ -157,10 +157,10 @@ fn plan_json_report_of_the_garment_domain() {
     );
     assert_eq!(vi["first_action"], v["first_action"]);
     assert!(vi.get("heuristic").is_none(), "no heuristic for vi: {vi}");
-    assert_eq!(v["heuristic"], "lmcut");
+    assert_eq!(v["heuristic"], "hmax");
 
-    // LRTDP with h_max (and with h = 0) finds the same value as with LM-cut, the default.
-    for h in ["hmax", "zero"] {
+    // LRTDP with LM-cut (and with h = 0) finds the same value as with h_max, the default.
+    for h in ["lmcut", "zero"] {
         let o = tandem(
             &dir.0,
             &[
@@ -178,7 +178,7 @@ fn plan_json_report_of_the_garment_domain() {
         let hv = num(&o, "value");
         assert!(
             (hv - value).abs() < 1e-6 * value.abs().max(1.0),
-            "{h} {hv} vs lmcut {value}"
+            "{h} {hv} vs hmax {value}"
         );
     }
 

@@ -376,7 +376,7 @@ pub(crate) fn line_of(bytes: &[u8], at: usize) -> usize {
 
 /// Splits text into (1-based line number, line) at LF, CRLF or CR; the flag says whether the text
 /// ends with a line end (so the last line is complete).
-pub(crate) fn split_lines(text: &str) -> (Vec<(usize, &str)>, bool) {
+fn split_lines(text: &str) -> (Vec<(usize, &str)>, bool) {
     let mut out = Vec::new();
     let b = text.as_bytes();
     let (mut start, mut i, mut n) = (0, 0, 1);
@@ -396,6 +396,47 @@ pub(crate) fn split_lines(text: &str) -> (Vec<(usize, &str)>, bool) {
         out.push((n, &text[start..]));
     }
     (out, complete)
+}
+
+/// Reads an episode log's bytes record by record (`file` names it in errors and warnings): UTF-8
+/// with an optional BOM, LF, CRLF or CR line ends, blank lines skipped; a line that is not a record
+/// is an error naming the file and line, except a last line cut off (no line end, not valid JSON),
+/// which is skipped with a warning. `each` gets every record with its 1-based line.
+pub(crate) fn read_log_bytes(
+    bytes: &[u8],
+    file: &str,
+    warnings: &mut Vec<String>,
+    each: &mut dyn FnMut(&Record, usize) -> Result<(), CalibrationError>,
+) -> Result<(), CalibrationError> {
+    let text = std::str::from_utf8(bytes).map_err(|e| CalibrationError::Line {
+        file: file.to_string(),
+        line: line_of(bytes, e.valid_up_to()),
+        msg: format!("not UTF-8 text: {e}"),
+    })?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let (lines, complete) = split_lines(text);
+    let last = lines.len();
+    for (k, (n, l)) in lines.into_iter().enumerate() {
+        if l.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<LogLine>(l) {
+            Ok(line) => each(&line.record, n)?,
+            Err(e) if k + 1 == last && !complete && (e.is_eof() || e.is_syntax()) => {
+                warnings.push(format!(
+                    "{file}:{n}: the last line is cut off (no line end, not valid JSON: {e}); skipped"
+                ));
+            }
+            Err(e) => {
+                return Err(CalibrationError::Line {
+                    file: file.to_string(),
+                    line: n,
+                    msg: format!("not an episode-log record: {e}"),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The fact a motion must make true to succeed (the executive's own test, on the logged facts:
@@ -494,43 +535,19 @@ impl Calibrator {
     /// Reads one log file's bytes (`file` names it in errors and warnings). A file is a sequence of
     /// episodes; an episode cut off before its end counts with the actions it completed.
     pub fn add_log_bytes(&mut self, bytes: &[u8], file: &str) -> Result<(), CalibrationError> {
-        let text = std::str::from_utf8(bytes).map_err(|e| CalibrationError::Line {
-            file: file.to_string(),
-            line: line_of(bytes, e.valid_up_to()),
-            msg: format!("not UTF-8 text: {e}"),
-        })?;
-        self.add_log_text(text, file)
+        self.cursor = Cursor::default();
+        let mut warnings = std::mem::take(&mut self.warnings);
+        let r = read_log_bytes(bytes, file, &mut warnings, &mut |rec, n| {
+            self.add_record(rec, file, n)
+        });
+        self.warnings = warnings;
+        self.cursor = Cursor::default();
+        r
     }
 
     /// [`Calibrator::add_log_bytes`] for text.
     pub fn add_log_text(&mut self, text: &str, file: &str) -> Result<(), CalibrationError> {
-        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let (lines, complete) = split_lines(text);
-        let last = lines.len();
-        self.cursor = Cursor::default();
-        for (k, (n, l)) in lines.into_iter().enumerate() {
-            if l.trim().is_empty() {
-                continue;
-            }
-            let parsed: Result<LogLine, _> = serde_json::from_str(l);
-            match parsed {
-                Ok(line) => self.add_record(&line.record, file, n)?,
-                Err(e) if k + 1 == last && !complete && (e.is_eof() || e.is_syntax()) => {
-                    self.warnings.push(format!(
-                        "{file}:{n}: the last line is cut off (no line end, not valid JSON: {e}); skipped"
-                    ));
-                }
-                Err(e) => {
-                    return Err(CalibrationError::Line {
-                        file: file.to_string(),
-                        line: n,
-                        msg: format!("not an episode-log record: {e}"),
-                    });
-                }
-            }
-        }
-        self.cursor = Cursor::default();
-        Ok(())
+        self.add_log_bytes(text.as_bytes(), file)
     }
 
     /// Reads the lines of an episode kept in memory (an experiment's [`LogLine`]s); `source`

@@ -32,8 +32,8 @@
 //! (`tasks/shoe/reactions.json`, [`embedded`]), fitted by `scripts/reaction-study.sh` and
 //! `tandem calibrate --reactions`.
 
-use crate::calibrate::{CalibrationError, line_of, split_lines};
-use crate::log::{LOG_FORMAT_VERSION, LogLine, Record};
+use crate::calibrate::{CalibrationError, line_of, read_log_bytes};
+use crate::log::{LOG_FORMAT_VERSION, Record};
 use crate::user::UserModel;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -387,39 +387,17 @@ impl ReactionStudy {
         self.episodes
     }
 
-    /// Reads one log file's bytes (`file` names it in errors).
+    /// Reads one log file's bytes (`file` names it in errors; the reader of
+    /// [`crate::calibrate`]: a cut-off last line is skipped with a warning).
     pub fn add_log_bytes(&mut self, bytes: &[u8], file: &str) -> Result<(), CalibrationError> {
-        let text = std::str::from_utf8(bytes).map_err(|e| CalibrationError::Line {
-            file: file.to_string(),
-            line: line_of(bytes, e.valid_up_to()),
-            msg: format!("not UTF-8 text: {e}"),
-        })?;
-        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let (lines, complete) = split_lines(text);
-        let last = lines.len();
         self.cur = StudyCursor::default();
-        for (k, (n, l)) in lines.into_iter().enumerate() {
-            if l.trim().is_empty() {
-                continue;
-            }
-            match serde_json::from_str::<LogLine>(l) {
-                Ok(line) => self.add_record(&line.record, file, n)?,
-                Err(e) if k + 1 == last && !complete && (e.is_eof() || e.is_syntax()) => {
-                    self.warnings.push(format!(
-                        "{file}:{n}: the last line is cut off (no line end, not valid JSON: {e}); skipped"
-                    ));
-                }
-                Err(e) => {
-                    return Err(CalibrationError::Line {
-                        file: file.to_string(),
-                        line: n,
-                        msg: format!("not an episode-log record: {e}"),
-                    });
-                }
-            }
-        }
+        let mut warnings = std::mem::take(&mut self.warnings);
+        let r = read_log_bytes(bytes, file, &mut warnings, &mut |rec, n| {
+            self.add_record(rec, file, n)
+        });
+        self.warnings = warnings;
         self.cur = StudyCursor::default();
-        Ok(())
+        r
     }
 
     fn add_record(&mut self, r: &Record, file: &str, line: usize) -> Result<(), CalibrationError> {

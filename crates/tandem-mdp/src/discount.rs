@@ -108,18 +108,21 @@ pub fn solve_discounted(
         .copied()
         .filter(|&s| !store.is_goal(s) && !store.actions(s).is_empty())
         .collect();
+    // Q(s, a) = Σ p (sign · r + γ V(s')), the discounted Bellman backup of one action.
+    let backup = |v: &[f64], a: &crate::store::ActionEntry| -> f64 {
+        store
+            .transitions(a)
+            .iter()
+            .map(|t| t.prob * (sign * t.reward + gamma * v[t.next as usize]))
+            .sum()
+    };
     let mut sweeps = 0;
     let delta = loop {
         let mut delta = 0.0f64;
         for &s in &region {
             let mut best = f64::NEG_INFINITY;
             for a in store.actions(s) {
-                let q: f64 = store
-                    .transitions(&a)
-                    .iter()
-                    .map(|t| t.prob * (sign * t.reward + gamma * v[t.next as usize]))
-                    .sum();
-                best = best.max(q);
+                best = best.max(backup(&v, &a));
             }
             delta = delta.max((best - v[s as usize]).abs());
             v[s as usize] = best;
@@ -152,11 +155,7 @@ pub fn solve_discounted(
     for &s in &region {
         let mut best = (f64::NEG_INFINITY, None);
         for a in store.actions(s) {
-            let q: f64 = store
-                .transitions(&a)
-                .iter()
-                .map(|t| t.prob * (sign * t.reward + gamma * v[t.next as usize]))
-                .sum();
+            let q = backup(&v, &a);
             if q > best.0 + 1e-12 * (1.0 + q.abs()) {
                 best = (q, Some(a.action));
             }

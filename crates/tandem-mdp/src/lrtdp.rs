@@ -1,6 +1,6 @@
 //! Labeled RTDP (Bonet & Geffner, "Labeled RTDP: improving the convergence of real-time dynamic
 //! programming", ICAPS 2003) with an admissible heuristic on the all-outcomes determinisation:
-//! LM-cut by default ([`crate::lmcut::LmCut`]), or h_max ([`crate::heuristic::HMax`]) or zero
+//! h_max by default ([`crate::heuristic::HMax`]), or LM-cut ([`crate::lmcut::LmCut`]) or zero
 //! ([`HeuristicKind`]).
 //!
 //! Trials follow the greedy policy from the start, sampling outcomes, and back values up; on the way
@@ -29,7 +29,7 @@ use crate::store::{StateId, StateStore};
 use crate::values::{NO_ACTION, Values};
 use crate::vi::{P_EPSILON, ValueIteration, solve_self_loop, sweep_limit};
 
-/// Labeled RTDP with an admissible heuristic (LM-cut by default).
+/// Labeled RTDP with an admissible heuristic (h_max by default).
 #[derive(Clone, Debug)]
 pub struct Lrtdp {
     obj: Objective,

@@ -66,8 +66,8 @@ fn ippc_goal_probability_and_expected_actions_match_the_reference() {
     }
 }
 
-/// LRTDP finds the same value and goal probability at the start with LM-cut (the default) as
-/// with h_max (expansions printed).
+/// LRTDP finds the same value and goal probability at the start with LM-cut as with h_max (the
+/// default; expansions printed).
 #[test]
 fn lrtdp_values_agree_across_heuristics() {
     let Some(dir) = common::shared_ppddl("lrtdp_values_agree_across_heuristics") else {
