@@ -1176,6 +1176,42 @@ mod tests {
     }
 
     #[test]
+    fn the_knowledge_gradient_values_telling_motions_while_the_belief_is_unsure() {
+        let cfg = AdaptConfig {
+            choice: Choice::Knowledge {
+                weight: DEFAULT_KG_WEIGHT,
+            },
+            reactions: embedded_reactions(),
+            ..AdaptConfig::default()
+        };
+        assert!(cfg.reactions.is_some(), "the embedded table loads");
+        let task = planner(Choice::Qmdp, UserBelief::uniform()).task().clone();
+        let id = |n: &str| task.actions.iter().position(|a| a.name == n).unwrap();
+        let unsure = AdaptivePlanner::new(UserBelief::uniform(), cfg.clone(), 1).unwrap();
+        let medium = UserModel {
+            speed: Speed::Medium,
+            informative: true,
+        };
+        let sure = AdaptivePlanner::new(UserBelief::told(medium, 0.999), cfg, 1).unwrap();
+        for speed in ["slow", "medium", "quick"] {
+            let a = id(&format!("approach_foot {speed}"));
+            let (u, c) = (
+                unsure.knowledge_gradient(a, true),
+                sure.knowledge_gradient(a, true),
+            );
+            // KG is an expected gain of a convex function of the belief: never negative, and it
+            // vanishes as the belief becomes certain.
+            assert!(u > 1e-3, "{speed}: KG {u} under the uniform belief");
+            assert!(
+                (0.0..1e-3).contains(&c),
+                "{speed}: KG {c} under a sure belief"
+            );
+        }
+        // A speech act has no row in the table: no information value.
+        assert_eq!(unsure.knowledge_gradient(id("inform"), false), 0.0);
+    }
+
+    #[test]
     fn choices_parse() {
         assert_eq!(Choice::parse("QMDP").unwrap(), Choice::Qmdp);
         assert_eq!(
