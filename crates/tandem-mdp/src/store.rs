@@ -319,6 +319,19 @@ pub struct StateStore {
     by_fact: Vec<Vec<u32>>,
     /// Actions without a positive precondition literal (always checked).
     unindexed: Vec<u32>,
+    /// Reused buffers of [`StateStore::expand`] (no allocation per expanded state or outcome).
+    scratch: ExpandScratch,
+}
+
+/// The buffers [`StateStore::expand`] reuses.
+#[derive(Clone, Debug, Default)]
+struct ExpandScratch {
+    state: State,
+    next: State,
+    adds: Vec<u32>,
+    cands: Vec<u32>,
+    buf: Vec<(StateId, f64, f64)>,
+    pr: Vec<(f64, f64)>,
 }
 
 /// The positive literals a condition requires (top-level conjunction only).
@@ -388,6 +401,7 @@ impl StateStore {
             kind_index: HashTable::new(),
             limits,
             clock: Clock::new(limits.max_seconds),
+            scratch: ExpandScratch::default(),
         }
     }
 
@@ -510,14 +524,7 @@ impl StateStore {
     /// The state with id `id` (rebuilt from its packed words).
     pub fn state(&self, id: StateId) -> State {
         let mut s = State::empty(self.n_facts);
-        for (wi, &w) in self.words(id).iter().enumerate() {
-            let mut bits = w;
-            while bits != 0 {
-                let b = bits.trailing_zeros();
-                s.set(wi as u32 * 64 + b, true);
-                bits &= bits - 1;
-            }
-        }
+        s.copy_from_words(self.words(id));
         s
     }
 
@@ -588,50 +595,71 @@ impl StateStore {
         }
         let a_start = u32::try_from(self.acts.len()).map_err(|_| self.index_overflow())?;
         if !self.is_goal(id) {
-            let s = self.state(id);
-            let mut buf: Vec<(StateId, f64, f64)> = Vec::new();
-            let mut pr: Vec<(f64, f64)> = Vec::new();
-            let mut cands: Vec<u32> = self.unindexed.clone();
-            for f in s.true_facts() {
-                if let Some(v) = self.by_fact.get(f as usize) {
-                    cands.extend_from_slice(v);
-                }
-            }
-            cands.sort_unstable();
-            for ai in cands {
-                let act = &task.actions[ai as usize];
-                if !act.applicable(&s) {
-                    continue;
-                }
-                buf.clear();
-                for o in &act.outcomes {
-                    if o.prob <= 0.0 {
-                        continue;
-                    }
-                    let (next, reward) = o.apply(&s);
-                    let h = hash_words(next.words());
-                    let nid = match self.find(next.words(), h) {
-                        Some(n) => n,
-                        None => self.insert(task, &next, h)?,
-                    };
-                    match buf.iter_mut().find(|t| t.0 == nid && t.2 == reward) {
-                        Some(t) => t.1 += o.prob,
-                        None => buf.push((nid, o.prob, reward)),
-                    }
-                }
-                pr.clear();
-                pr.extend(buf.iter().map(|t| (t.1, t.2)));
-                let kind = self.kind_of(ai, &pr)?;
-                let start = u32::try_from(self.next.len())
-                    .ok()
-                    .filter(|s| s.checked_add(buf.len() as u32).is_some())
-                    .ok_or_else(|| self.index_overflow())?;
-                self.next.extend(buf.iter().map(|t| t.0));
-                self.acts.push(Entry { kind, start });
-            }
+            let mut sc = std::mem::take(&mut self.scratch);
+            let r = self.expand_actions(task, id, &mut sc);
+            self.scratch = sc;
+            r?;
         }
         let a_end = u32::try_from(self.acts.len()).map_err(|_| self.index_overflow())?;
         self.ranges[id as usize] = (a_start, a_end);
+        Ok(())
+    }
+
+    /// The action entries of non-goal state `id`, appended to `acts` and `next`.
+    fn expand_actions(
+        &mut self,
+        task: &Task,
+        id: StateId,
+        sc: &mut ExpandScratch,
+    ) -> Result<(), MdpError> {
+        let n = self.n_words;
+        let at = id as usize * n;
+        sc.state.copy_from_words(&self.words[at..at + n]);
+        let s = &sc.state;
+        sc.cands.clear();
+        sc.cands.extend_from_slice(&self.unindexed);
+        for (wi, &w) in s.words().iter().enumerate() {
+            let mut bits = w;
+            while bits != 0 {
+                let f = wi * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if let Some(v) = self.by_fact.get(f) {
+                    sc.cands.extend_from_slice(v);
+                }
+            }
+        }
+        sc.cands.sort_unstable();
+        for &ai in &sc.cands {
+            let act = &task.actions[ai as usize];
+            if !act.applicable(s) {
+                continue;
+            }
+            sc.buf.clear();
+            for o in &act.outcomes {
+                if o.prob <= 0.0 {
+                    continue;
+                }
+                let reward = o.apply_into(s, &mut sc.next, &mut sc.adds);
+                let h = hash_words(sc.next.words());
+                let nid = match self.find(sc.next.words(), h) {
+                    Some(n) => n,
+                    None => self.insert(task, &sc.next, h)?,
+                };
+                match sc.buf.iter_mut().find(|t| t.0 == nid && t.2 == reward) {
+                    Some(t) => t.1 += o.prob,
+                    None => sc.buf.push((nid, o.prob, reward)),
+                }
+            }
+            sc.pr.clear();
+            sc.pr.extend(sc.buf.iter().map(|t| (t.1, t.2)));
+            let kind = self.kind_of(ai, &sc.pr)?;
+            let start = u32::try_from(self.next.len())
+                .ok()
+                .filter(|s| s.checked_add(sc.buf.len() as u32).is_some())
+                .ok_or_else(|| self.index_overflow())?;
+            self.next.extend(sc.buf.iter().map(|t| t.0));
+            self.acts.push(Entry { kind, start });
+        }
         Ok(())
     }
 

@@ -48,6 +48,14 @@ impl State {
         &self.words
     }
 
+    /// Overwrites this state with packed `words` (as [`State::words`] gives them), reusing its
+    /// allocation.
+    #[inline]
+    pub fn copy_from_words(&mut self, words: &[u64]) {
+        self.words.clear();
+        self.words.extend_from_slice(words);
+    }
+
     /// Indices of the true facts, ascending.
     pub fn true_facts(&self) -> impl Iterator<Item = u32> + '_ {
         self.words.iter().enumerate().flat_map(|(w, &bits)| {
@@ -122,9 +130,17 @@ impl Outcome {
     /// Applies the outcome to `s`: deletes, then adds, of every effect whose condition holds in `s`.
     /// Returns the successor and the reward collected.
     pub fn apply(&self, s: &State) -> (State, f64) {
-        let mut next = s.clone();
+        let mut next = State::default();
+        let reward = self.apply_into(s, &mut next, &mut Vec::new());
+        (next, reward)
+    }
+
+    /// [`Outcome::apply`] into `next` (overwritten, its allocation reused), with `adds` as scratch
+    /// space; returns the reward. What a solver expanding many states calls.
+    pub fn apply_into(&self, s: &State, next: &mut State, adds: &mut Vec<u32>) -> f64 {
+        next.copy_from_words(s.words());
+        adds.clear();
         let mut reward = 0.0;
-        let mut adds: Vec<u32> = Vec::new();
         for e in &self.effects {
             if e.cond.holds(s) {
                 for &d in &e.del {
@@ -134,10 +150,10 @@ impl Outcome {
                 reward += e.reward;
             }
         }
-        for a in adds {
+        for &a in adds.iter() {
             next.set(a, true);
         }
-        (next, reward)
+        reward
     }
 }
 
