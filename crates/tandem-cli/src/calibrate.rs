@@ -20,16 +20,17 @@ pub struct CalibrateArgs {
     /// Episode logs (JSON Lines, as `tandem run` writes them).
     #[arg(required = true)]
     logs: Vec<PathBuf>,
-    /// The calibration file to write.
-    #[arg(short, long, default_value = "out/calibration.json")]
-    output: PathBuf,
+    /// The file to write (default out/calibration.json; with --reactions, out/reactions.json).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
     /// Overwrite the output if it exists.
     #[arg(long)]
     force: bool,
     /// Prior strength κ: the hand-set model counts as this many observations of each action in
-    /// each state (Dirichlet prior κ·P_model).
-    #[arg(long, default_value_t = DEFAULT_PRIOR_STRENGTH)]
-    prior_strength: f64,
+    /// each state (Dirichlet prior κ·P_model; default 2); with --reactions, the pooled
+    /// distribution counts as this many observations of each profile (default 4).
+    #[arg(long)]
+    prior_strength: Option<f64>,
     /// Largest log file read, in bytes.
     #[arg(long, default_value_t = DEFAULT_MAX_INPUT_BYTES)]
     max_input_bytes: u64,
@@ -102,17 +103,14 @@ pub fn summary(cal: &Calibration) -> String {
 /// `tandem calibrate --reactions`: the table, and per motion near the foot the probability of a
 /// "too fast!" and a "go faster" by profile.
 fn reactions_main(args: CalibrateArgs) -> Result<ExitCode> {
-    let output = if args.output == std::path::Path::new("out/calibration.json") {
-        PathBuf::from("out/reactions.json")
-    } else {
-        args.output.clone()
-    };
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/reactions.json"));
     files::refuse_overwrite(&output, args.force)?;
-    let strength = if args.prior_strength == DEFAULT_PRIOR_STRENGTH {
-        tandem_exec::reactions::DEFAULT_REACTION_STRENGTH
-    } else {
-        args.prior_strength
-    };
+    let strength = args
+        .prior_strength
+        .unwrap_or(tandem_exec::reactions::DEFAULT_REACTION_STRENGTH);
     let mut st =
         tandem_exec::reactions::ReactionStudy::new(strength).context("--prior-strength")?;
     for p in &args.logs {
@@ -186,10 +184,15 @@ pub fn main(args: CalibrateArgs) -> Result<ExitCode> {
     if args.reactions {
         return reactions_main(args);
     }
-    files::refuse_overwrite(&args.output, args.force)?;
-    let mut cal = Calibrator::new(args.prior_strength).context("--prior-strength")?;
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/calibration.json"));
+    files::refuse_overwrite(&output, args.force)?;
+    let mut cal = Calibrator::new(args.prior_strength.unwrap_or(DEFAULT_PRIOR_STRENGTH))
+        .context("--prior-strength")?;
     for p in &args.logs {
-        if *p == args.output {
+        if *p == output {
             anyhow::bail!("-o {} is one of the logs", p.display());
         }
         let bytes = tandem_motion::io::read_bytes_limited(p, args.max_input_bytes)
@@ -201,12 +204,12 @@ pub fn main(args: CalibrateArgs) -> Result<ExitCode> {
         eprintln!("warning: {w}");
     }
     let c = cal.finish()?;
-    files::write_output(&args.output, c.to_json().as_bytes(), args.force)?;
+    files::write_output(&output, c.to_json().as_bytes(), args.force)?;
     files::out(&summary(&c))?;
     files::out(&format!(
         "calibration of {} log(s) written to {}\n",
         args.logs.len(),
-        args.output.display()
+        output.display()
     ))?;
     Ok(ExitCode::SUCCESS)
 }
