@@ -445,7 +445,7 @@ pub enum HeuristicKind {
     Zero,
     /// [`HMax`]: h_max on the delete relaxation of the all-outcomes determinisation (the
     /// default: LM-cut expands fewer states but costs more per state; on blocksworld-2006 p01 it
-    /// took 2.8x as long, see the README).
+    /// took 3.5x as long, see the README).
     #[default]
     HMax,
     /// [`crate::lmcut::LmCut`]: LM-cut on the same relaxation (at least h_max).
