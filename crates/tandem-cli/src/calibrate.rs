@@ -126,6 +126,13 @@ fn reactions_main(args: CalibrateArgs) -> Result<ExitCode> {
         eprintln!("warning: {w}");
     }
     let t = st.finish();
+    if t.cells.is_empty() {
+        anyhow::bail!(
+            "{} log(s), {} episode(s): no motion with its outcome; nothing to fit a reaction table on (nothing written)",
+            args.logs.len(),
+            t.episodes
+        );
+    }
     files::write_output(&output, t.to_json().as_bytes(), args.force)?;
     files::out(&reactions_summary(&t))?;
     files::out(&format!(
@@ -229,7 +236,11 @@ pub fn load_reactions(
         );
     }
     match spec {
-        "embedded" => Ok(tandem_exec::belief::embedded_reactions()),
+        "embedded" => {
+            // The embedded table's own error, if it does not load (a test rules it out).
+            tandem_exec::reactions::embedded().context("--reactions embedded")?;
+            Ok(tandem_exec::belief::embedded_reactions())
+        }
         "none" => Ok(None),
         f => {
             let path = std::path::Path::new(f);

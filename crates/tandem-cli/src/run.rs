@@ -216,6 +216,12 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         Some(p) => read_user_file(p, args.max_input_bytes)?,
         None => None,
     };
+    if !adapt && args.choice != tandem_exec::belief::Choice::Qmdp {
+        anyhow::bail!(
+            "--choice {} is how the adaptive planner acts on its belief: add --adapt (or --user-file)",
+            args.choice.name()
+        );
+    }
     if !adapt && args.reactions != "none" {
         anyhow::bail!(
             "--reactions is read by the adaptive planner only: add --adapt (or --user-file)"

@@ -162,6 +162,9 @@ fn bad_reaction_tables_and_flags_are_refused_before_anything_runs() {
     let (code, _, err) = tandem(&dir.0, &[&"run", &"--reactions", &"embedded"]);
     assert_ne!(code, 0);
     assert!(err.contains("--adapt"), "{err}");
+    let (code, _, err) = tandem(&dir.0, &[&"run", &"--choice", &"thompson"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--adapt"), "{err}");
     let (code, _, err) = tandem(&dir.0, &[&"run", &"--adapt", &"--choice", &"kg"]);
     assert_ne!(code, 0);
     assert!(err.contains("--reactions"), "{err}");

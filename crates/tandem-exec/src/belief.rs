@@ -299,7 +299,8 @@ pub enum Choice {
 }
 
 impl Choice {
-    /// Parses `top` (hysteresis 2), `top:H`, `qmdp`, `thompson` (confident 0.9), `thompson:C`.
+    /// Parses `top` (hysteresis 2), `top:H`, `qmdp`, `kg` (weight [`DEFAULT_KG_WEIGHT`]), `kg:W`,
+    /// `thompson` (confident 0.9), `thompson:C`.
     pub fn parse(s: &str) -> Result<Choice, String> {
         let l = s.trim().to_ascii_lowercase();
         let unknown = || {
@@ -673,7 +674,8 @@ impl AdaptivePlanner {
             sp.iter().fold(0.0f64, |m, &x| m.max(x)) + inf.max(1.0 - inf)
         };
         let b = self.belief.p;
-        let t = self.cfg.model.table_temper;
+        // The exponent the update applies (the table's, then every factor's: see `learn`).
+        let t = self.cfg.model.table_temper * self.cfg.model.temper;
         let mut expected = 0.0;
         for l in &row {
             let pred: f64 = (0..N_PROFILES).map(|u| b[u] * l[u]).sum();

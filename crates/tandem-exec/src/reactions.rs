@@ -166,7 +166,9 @@ impl ReactionTable {
         ReactionTable::from_json(text, &file)
     }
 
-    /// Checks the format, version, domain, profile names, and that every cell is a distribution.
+    /// Checks the format, version, domain, profile names and ground actions, that every motion
+    /// (action, announced) has a cell for each of the six profiles, all listing the same
+    /// observations, and that every cell is a distribution.
     pub fn validate(&self) -> Result<(), String> {
         if self.format != REACTIONS_FORMAT {
             return Err(format!(
@@ -193,6 +195,9 @@ impl ReactionTable {
                 self.prior_strength
             ));
         }
+        let task = crate::planner::load_task(UserModel::all()[0]).map_err(|e| e.to_string())?;
+        // Per (action, announced): the profiles given and the observations of the first cell.
+        let mut rows: BTreeMap<(&str, bool), (usize, Vec<&String>)> = BTreeMap::new();
         let mut seen = BTreeSet::new();
         for c in &self.cells {
             let at = format!(
@@ -208,6 +213,22 @@ impl ReactionTable {
             if c.observations.is_empty() {
                 return Err(format!("{at}: no observations"));
             }
+            if !task.actions.iter().any(|a| a.name == c.action) {
+                return Err(format!(
+                    "{at}: {:?} is not a ground action of the {domain} domain",
+                    c.action
+                ));
+            }
+            let keys: Vec<&String> = c.observations.keys().collect();
+            let row = rows
+                .entry((c.action.as_str(), c.announced))
+                .or_insert_with(|| (0, keys.clone()));
+            row.0 += 1;
+            if row.1 != keys {
+                return Err(format!(
+                    "{at}: its observations differ from the other profiles' of the same motion (every cell of a motion lists the same observations)"
+                ));
+            }
             let mut sum = 0.0;
             for (o, e) in &c.observations {
                 if !(e.prob.is_finite() && e.prob > 0.0 && e.prob <= 1.0) {
@@ -220,6 +241,14 @@ impl ReactionTable {
             }
             if (sum - 1.0).abs() > 1e-6 {
                 return Err(format!("{at}: probabilities sum to {sum}, not 1"));
+            }
+        }
+        for ((action, announced), (n, _)) in &rows {
+            if *n != crate::belief::N_PROFILES {
+                return Err(format!(
+                    "motion {action} (announced {announced}): {n} profiles, every motion needs all {}",
+                    crate::belief::N_PROFILES
+                ));
             }
         }
         Ok(())
@@ -355,8 +384,8 @@ impl ReactionStudy {
     pub fn new(prior_strength: f64) -> Result<ReactionStudy, CalibrationError> {
         if !(prior_strength.is_finite() && prior_strength > 0.0 && prior_strength <= 1e6) {
             return Err(CalibrationError::File {
-                file: "--prior-strength".into(),
-                msg: format!("{prior_strength} must be a number in (0, 1e6]"),
+                file: "the reaction study".into(),
+                msg: format!("prior strength {prior_strength} must be a number in (0, 1e6]"),
             });
         }
         let pkg = crate::task::TaskPackage::embedded();
@@ -661,6 +690,16 @@ mod tests {
 
         let mut t = st.finish();
         assert!(ReactionTable::from_json("{", "t.json").is_err());
+        let mut five = t.clone();
+        five.cells.pop();
+        let e = ReactionTable::from_json(&five.to_json(), "t.json").unwrap_err();
+        assert!(e.to_string().contains("5 profiles"), "{e}");
+        let mut unknown = t.clone();
+        for c in &mut unknown.cells {
+            c.action = "fly_away quick".into();
+        }
+        let e = ReactionTable::from_json(&unknown.to_json(), "t.json").unwrap_err();
+        assert!(e.to_string().contains("not a ground action"), "{e}");
         t.cells[0].observations.values_mut().next().unwrap().prob = 0.9;
         let e = ReactionTable::from_json(&t.to_json(), "t.json").unwrap_err();
         assert!(e.to_string().contains("sum to"), "{e}");
