@@ -100,6 +100,25 @@ pub fn summary(cal: &Calibration) -> String {
     s
 }
 
+/// What reads one log's bytes (a calibrator's or a reaction study's `add_log_bytes`).
+type AddLog<'a> =
+    dyn FnMut(&[u8], &str) -> Result<(), tandem_exec::calibrate::CalibrationError> + 'a;
+
+/// Reads every log of `args` (each at most --max-input-bytes; none may be the `output`) into
+/// `add` (bytes, the file's name).
+fn read_logs(args: &CalibrateArgs, output: &std::path::Path, add: &mut AddLog<'_>) -> Result<()> {
+    for p in &args.logs {
+        if p == output {
+            anyhow::bail!("-o {} is one of the logs", p.display());
+        }
+        let bytes = tandem_motion::io::read_bytes_limited(p, args.max_input_bytes)
+            .map_err(files::hint_limit)
+            .with_context(|| p.display().to_string())?;
+        add(&bytes, &p.display().to_string())?;
+    }
+    Ok(())
+}
+
 /// `tandem calibrate --reactions`: the table, and per motion near the foot the probability of a
 /// "too fast!" and a "go faster" by profile.
 fn reactions_main(args: CalibrateArgs) -> Result<ExitCode> {
@@ -113,15 +132,7 @@ fn reactions_main(args: CalibrateArgs) -> Result<ExitCode> {
         .unwrap_or(tandem_exec::reactions::DEFAULT_REACTION_STRENGTH);
     let mut st =
         tandem_exec::reactions::ReactionStudy::new(strength).context("--prior-strength")?;
-    for p in &args.logs {
-        if *p == output {
-            anyhow::bail!("-o {} is one of the logs", p.display());
-        }
-        let bytes = tandem_motion::io::read_bytes_limited(p, args.max_input_bytes)
-            .map_err(files::hint_limit)
-            .with_context(|| p.display().to_string())?;
-        st.add_log_bytes(&bytes, &p.display().to_string())?;
-    }
+    read_logs(&args, &output, &mut |b, f| st.add_log_bytes(b, f))?;
     for w in st.warnings() {
         eprintln!("warning: {w}");
     }
@@ -198,15 +209,7 @@ pub fn main(args: CalibrateArgs) -> Result<ExitCode> {
     files::refuse_overwrite(&output, args.force)?;
     let mut cal = Calibrator::new(args.prior_strength.unwrap_or(DEFAULT_PRIOR_STRENGTH))
         .context("--prior-strength")?;
-    for p in &args.logs {
-        if *p == output {
-            anyhow::bail!("-o {} is one of the logs", p.display());
-        }
-        let bytes = tandem_motion::io::read_bytes_limited(p, args.max_input_bytes)
-            .map_err(files::hint_limit)
-            .with_context(|| p.display().to_string())?;
-        cal.add_log_bytes(&bytes, &p.display().to_string())?;
-    }
+    read_logs(&args, &output, &mut |b, f| cal.add_log_bytes(b, f))?;
     for w in cal.warnings() {
         eprintln!("warning: {w}");
     }

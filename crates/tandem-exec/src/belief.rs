@@ -137,8 +137,8 @@ fn default_table_temper() -> f64 {
 }
 
 /// Default exponent of the reaction table's factor: 1, plain Bayes (the table's observation is
-/// joint, so a startle and the remark said with it are not counted twice). 0.7 was measured too
-/// and did no better (README, *Learning the user*).
+/// joint, so a startle and the remark said with it are not counted twice). An exponent of 0.7
+/// (a development build with that constant, no flag) did no better in `experiment adapt`.
 pub const DEFAULT_TABLE_TEMPER: f64 = 1.0;
 
 impl Default for ReactionModel {
