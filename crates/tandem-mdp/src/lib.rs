@@ -11,6 +11,8 @@
 //! - solvers behind one [`Solver`] trait: [`ValueIteration`] (exact reference), [`Lrtdp`] (Labeled
 //!   RTDP guided by h_max, or LM-cut, on the all-outcomes determinisation: [`HeuristicKind`]) and
 //!   [`Replanner`] (FF-Replan baseline);
+//! - [`brtdp`]: anytime planning with bounds (Bounded RTDP, McMahan et al. ICML 2005): a lower
+//!   and an upper bound on the optimal value at the start, returned when a limit stops the solve;
 //! - [`discount`]: the reward criterion with a discount factor (for tasks whose total reward is
 //!   unbounded), with the undiscounted goal probability and reward of its policy;
 //! - [`evaluate`] (exact goal probability, expected reward/cost/steps of any closed-loop
@@ -34,6 +36,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod brtdp;
 pub mod discount;
 pub mod error;
 pub mod eval;
@@ -53,6 +56,7 @@ pub mod tireworld;
 pub mod values;
 pub mod vi;
 
+pub use brtdp::{BoundedSolution, BrtdpConfig, solve_bounded};
 pub use discount::{DiscountConfig, DiscountedSolution, solve_discounted};
 pub use error::MdpError;
 pub use eval::{Controller, Evaluation, PolicyController, Simulation, evaluate, simulate};

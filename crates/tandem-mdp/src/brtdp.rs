@@ -1,0 +1,627 @@
+//! Anytime planning with bounds: Bounded RTDP (McMahan, Likhachev & Gordon, "Bounded real-time
+//! dynamic programming: RTDP with monotone upper bounds and performance guarantees", ICML 2005)
+//! on the internal minimisation form of [`crate::objective`] (issue 14, part 5).
+//!
+//! Every state keeps a lower bound L and an upper bound U on the optimal expected cost V*.
+//! Trials start at the initial state, follow the action greedy on L, back both bounds up (on the way
+//! down and again on the way back), and pick each next state with probability proportional to
+//! P(s'|s,a)·(U(s') − L(s')); a trial ends at a goal, a dead end, or once the expected gap of the
+//! successors falls below (U(s0) − L(s0)) / τ (the paper's test). The solve ends when
+//! U(s0) − L(s0) ≤ ε·(1 + |L(s0)|), or when a [`crate::Limits`] bound (states, memory, seconds,
+//! trials) stops it: then the bounds reached so far are returned ([`BoundedSolution::stopped_by`]),
+//! not an error. Only the states the trials touch are expanded.
+//!
+//! **Soundness.** Both bounds start sound and stay so, because the Bellman operator T is monotone
+//! and V* = T V*: L ≤ V* implies T L ≤ V*, U ≥ V* implies T U ≥ V* (each is also kept monotone:
+//! L never decreases, U never increases). Self-loops are solved for in each backup as in LRTDP
+//! (`vi::solve_self_loop`), which keeps both directions sound.
+//! - L starts at the admissible heuristic (h_max, LM-cut or 0 on the all-outcomes
+//!   determinisation, [`HeuristicKind`]), plus the goal's terminal value. Admissibility needs
+//!   non-negative costs, and the policy guarantee below needs positive ones: tasks with
+//!   zero-cost or negative-cost transitions are refused (use `--solver vi`).
+//! - U starts at the dead-end penalty D in the penalty model (giving up always costs D, so
+//!   V* ≤ D), and at +inf in the lexicographic model, where no finite bound is sound in general
+//!   (a state with P* < 1 has no policy that reaches the goal surely: V = +inf in the sure-goal
+//!   search LRTDP also runs). U(s) becomes finite once some action leads only to states with a
+//!   finite U: it is then the cost of an explicit closed policy.
+//!
+//! **The policy.** U starts with U ≥ T U and is only lowered by backups, so it stays an
+//! "upper bound of its own greedy policy": with positive costs, the policy π that picks at each
+//! state the action of least Q_U (gives up where D is less, and at unexpanded states in the
+//! penalty model) is proper where U is finite and its expected cost is at most U (Bertsekas &
+//! Tsitsiklis 1996, SSP: U ≥ T_π U). [`BoundedSolution::policy`] is that policy; it can be
+//! evaluated exactly ([`BoundedSolution::evaluate_policy`]). In the lexicographic model, a finite
+//! U(s0) therefore certifies P* = 1 at the start. When U(s0) = +inf there is no certified policy:
+//! [`BoundedSolution::first_action`] is then the action greedy on L.
+
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+use tandem_ppddl::Task;
+
+use crate::error::MdpError;
+use crate::eval::{Controller, Evaluation, evaluate};
+use crate::heuristic::{Heuristic, HeuristicKind};
+use crate::limits::Limit;
+use crate::objective::Objective;
+use crate::store::{StateId, StateStore};
+use crate::values::NO_ACTION;
+use crate::vi::solve_self_loop;
+
+/// Settings of [`solve_bounded`] (Bounded RTDP, McMahan et al. ICML 2005).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BrtdpConfig {
+    /// The admissible heuristic giving the initial lower bound.
+    pub heuristic: HeuristicKind,
+    /// Seed of the outcome sampling.
+    pub seed: u64,
+    /// Converged when U(s0) − L(s0) ≤ epsilon · (1 + |L(s0)|).
+    pub epsilon: f64,
+    /// The paper's τ: a trial ends once the expected successor gap is below gap(s0) / τ.
+    pub tau: f64,
+    /// Longest trial (steps) before it is cut short.
+    pub max_trial_len: usize,
+    /// Trials of one solve; reaching it stops the solve with its bounds.
+    pub max_trials: usize,
+}
+
+impl Default for BrtdpConfig {
+    /// h_max, seed 0, ε = 1e-9, τ = 10 (the paper's), trials of at most 100 000 steps, the
+    /// default trial limit.
+    fn default() -> Self {
+        BrtdpConfig {
+            heuristic: HeuristicKind::HMax,
+            seed: 0,
+            epsilon: 1e-9,
+            tau: 10.0,
+            max_trial_len: 100_000,
+            max_trials: crate::limits::Limits::default().max_trials,
+        }
+    }
+}
+
+/// What [`solve_bounded`] found: bounds on the optimal value at the start and the policy greedy on
+/// the upper bound (see the module doc for what is guaranteed).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct BoundedSolution {
+    /// Lower bound on the optimal expected cost at the start (internal minimisation form).
+    pub lower: f64,
+    /// Upper bound on it (+inf: none found yet).
+    pub upper: f64,
+    /// Whether the gap closed to the tolerance (the value is then V* within it).
+    pub converged: bool,
+    /// The limit that stopped the solve before convergence, if any.
+    pub stopped_by: Option<Limit>,
+    /// The limit's message (what was running, the flag that raises it).
+    pub stop_message: Option<String>,
+    /// Trials run.
+    pub trials: usize,
+    /// States expanded in the store.
+    pub states_expanded: usize,
+    /// The policy greedy on U, per interned state (ground action index, or [`NO_ACTION`]: goal,
+    /// give up, unexpanded or no finite bound).
+    #[serde(skip)]
+    pub policy: Vec<u32>,
+    /// The first action: of the certified policy when U(s0) is finite, else greedy on L.
+    pub first_action: Option<usize>,
+    /// Whether `policy` is certified at the start (U(s0) finite: its expected cost is ≤ upper).
+    pub certified: bool,
+    /// The start state.
+    #[serde(skip)]
+    pub start: StateId,
+}
+
+impl BoundedSolution {
+    /// The bounds in the criterion's units ([`Objective::report`]): (lower, upper) on the optimal
+    /// value, `None` where that side is unbounded. For a maximised reward the internal upper bound
+    /// on cost is the lower bound on reward.
+    pub fn report_bounds(&self, obj: &Objective) -> (Option<f64>, Option<f64>) {
+        let (a, b) = (obj.report(self.lower), obj.report(self.upper));
+        let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
+        (lo.is_finite().then_some(lo), hi.is_finite().then_some(hi))
+    }
+
+    /// Exact evaluation ([`evaluate`]) of [`BoundedSolution::policy`] from the start; expands
+    /// nothing new in the lexicographic model when the policy is certified (all its states are
+    /// expanded), and ends episodes at unexpanded states in the penalty model (giving up).
+    /// `None` when the policy is not certified.
+    pub fn evaluate_policy(
+        &self,
+        task: &Task,
+        store: &mut StateStore,
+        obj: &Objective,
+    ) -> Option<Result<Evaluation, MdpError>> {
+        if !self.certified {
+            return None;
+        }
+        let mut c = FixedPolicy(&self.policy);
+        Some(evaluate(task, store, &mut c, obj, self.start))
+    }
+}
+
+/// A stationary policy given as a table (state id -> action), for [`evaluate`].
+struct FixedPolicy<'a>(&'a [u32]);
+
+impl Controller for FixedPolicy<'_> {
+    type Memory = ();
+    fn start(&mut self, _: &Task, _: &mut StateStore, _: StateId) -> Result<(), MdpError> {
+        Ok(())
+    }
+    fn act(
+        &mut self,
+        _: &Task,
+        store: &mut StateStore,
+        s: StateId,
+        _: &(),
+    ) -> Result<Option<usize>, MdpError> {
+        // Only expanded states have a decision (no state is expanded for the policy's sake).
+        Ok(match self.0.get(s as usize) {
+            Some(&a) if a != NO_ACTION && store.is_expanded(s) => Some(a as usize),
+            _ => None,
+        })
+    }
+    fn observe(&mut self, _: &Task, _: &mut StateStore, _: &(), _: StateId) -> Result<(), MdpError> {
+        Ok(())
+    }
+}
+
+struct Bounds {
+    obj: Objective,
+    h: Heuristic,
+    lo: Vec<f64>,
+    up: Vec<f64>,
+    known: Vec<bool>,
+    rng: SmallRng,
+    cfg: BrtdpConfig,
+}
+
+impl Bounds {
+    fn grow(&mut self, n: usize) {
+        if self.lo.len() < n {
+            self.lo.resize(n, 0.0);
+            self.up.resize(n, f64::INFINITY);
+            self.known.resize(n, false);
+        }
+    }
+
+    /// Initial bounds of `s`: the terminal value at goals; [gv + h, D or +inf] elsewhere.
+    fn init(&mut self, store: &StateStore, s: StateId) {
+        self.grow(store.len());
+        let i = s as usize;
+        if self.known[i] {
+            return;
+        }
+        self.known[i] = true;
+        let gv = self.obj.goal_value;
+        if store.is_goal(s) {
+            self.lo[i] = gv;
+            self.up[i] = gv;
+            return;
+        }
+        let h = self.h.eval(&store.state(s));
+        match self.obj.penalty() {
+            Some(d) => {
+                self.lo[i] = (gv + h).min(d);
+                self.up[i] = d;
+            }
+            None => {
+                self.lo[i] = gv + h;
+                self.up[i] = f64::INFINITY;
+            }
+        }
+    }
+
+    /// Expands `s` and initialises its successors.
+    fn ensure(&mut self, task: &Task, store: &mut StateStore, s: StateId) -> Result<(), MdpError> {
+        if !store.is_expanded(s) {
+            store.expand(task, s)?;
+            self.grow(store.len());
+            let succ: Vec<StateId> = store.successors(s).collect();
+            for t in succ {
+                self.init(store, t);
+            }
+        }
+        Ok(())
+    }
+
+    /// (Q_L, Q_U) of action entry `k` of expanded state `s`, self-loops solved for.
+    fn q(&self, store: &StateStore, s: StateId, k: usize) -> (f64, f64) {
+        let a = store.actions(s).at(k);
+        let (mut ql, mut qu, mut ws, mut wo) = (0.0, 0.0, 0.0, 0.0);
+        for t in store.transitions(&a) {
+            let c = self.obj.cost(&t);
+            if t.next == s {
+                ws += t.prob;
+                ql += t.prob * c;
+                qu += t.prob * c;
+            } else {
+                wo += t.prob;
+                let n = t.next as usize;
+                ql += t.prob * (c + self.lo[n]);
+                qu += t.prob * (c + self.up[n]);
+            }
+        }
+        (solve_self_loop(ql, ws, wo), solve_self_loop(qu, ws, wo))
+    }
+
+    /// Backs both bounds of expanded non-goal state `s` up; returns the action entry greedy on L
+    /// (None: no action, or giving up is no worse).
+    fn backup(&mut self, store: &StateStore, s: StateId) -> Option<usize> {
+        let (mut bl, mut bu, mut arg) = (f64::INFINITY, f64::INFINITY, None);
+        for k in 0..store.actions(s).len() {
+            let (ql, qu) = self.q(store, s, k);
+            if ql < bl {
+                bl = ql;
+                arg = Some(k);
+            }
+            bu = bu.min(qu);
+        }
+        if let Some(d) = self.obj.penalty() {
+            if bl >= d {
+                arg = None;
+            }
+            bl = bl.min(d);
+            bu = bu.min(d);
+        }
+        let i = s as usize;
+        // Monotone: L never decreases, U never increases (both stay sound, see the module doc).
+        self.lo[i] = self.lo[i].max(bl);
+        self.up[i] = self.up[i].min(bu);
+        if self.lo[i] > self.up[i] {
+            // Rounding only: both are sound, so they meet at V*.
+            self.lo[i] = self.up[i];
+        }
+        arg
+    }
+
+    fn gap(&self, s: StateId) -> f64 {
+        let i = s as usize;
+        if self.up[i] == self.lo[i] {
+            0.0
+        } else {
+            self.up[i] - self.lo[i]
+        }
+    }
+
+    fn trial(&mut self, task: &Task, store: &mut StateStore, s0: StateId) -> Result<(), MdpError> {
+        let threshold = self.gap(s0) / self.cfg.tau;
+        let mut visited = Vec::new();
+        let mut s = s0;
+        let mut weights: Vec<(StateId, f64)> = Vec::new();
+        loop {
+            if store.is_goal(s) {
+                break;
+            }
+            visited.push(s);
+            if visited.len() > self.cfg.max_trial_len {
+                break;
+            }
+            if visited.len().is_multiple_of(1024) {
+                store.clock().check("Bounded RTDP", None)?;
+            }
+            self.ensure(task, store, s)?;
+            let Some(k) = self.backup(store, s) else {
+                break;
+            };
+            if self.lo[s as usize].is_infinite() {
+                break;
+            }
+            // Next state by P·(U − L); states with an infinite gap first, by P.
+            weights.clear();
+            let mut inf_mass = 0.0;
+            let mut b = 0.0;
+            for t in store.transitions(&store.actions(s).at(k)) {
+                let g = self.gap(t.next);
+                if g.is_infinite() {
+                    // Marked by a negative weight: minus its probability.
+                    inf_mass += t.prob;
+                    weights.push((t.next, -t.prob));
+                } else {
+                    b += t.prob * g;
+                    weights.push((t.next, t.prob * g));
+                }
+            }
+            let next = if inf_mass > 0.0 {
+                let mut u = self.rng.random::<f64>() * inf_mass;
+                let mut pick = None;
+                for &(n, w) in &weights {
+                    if w < 0.0 {
+                        pick = Some(n);
+                        if u < -w {
+                            break;
+                        }
+                        u += w;
+                    }
+                }
+                pick
+            } else if b <= 0.0 || b < threshold {
+                None
+            } else {
+                let mut u = self.rng.random::<f64>() * b;
+                let mut pick = None;
+                for &(n, w) in &weights {
+                    if w > 0.0 {
+                        pick = Some(n);
+                        if u < w {
+                            break;
+                        }
+                        u -= w;
+                    }
+                }
+                pick
+            };
+            match next {
+                Some(n) => s = n,
+                None => break,
+            }
+        }
+        while let Some(x) = visited.pop() {
+            if store.is_expanded(x) {
+                self.backup(store, x);
+            }
+        }
+        Ok(())
+    }
+
+    /// The action entry of least Q_U at expanded state `s` where it is finite (and, in the penalty
+    /// model, below D).
+    fn upper_greedy(&self, store: &StateStore, s: StateId) -> Option<usize> {
+        let mut best = f64::INFINITY;
+        let mut arg = None;
+        for k in 0..store.actions(s).len() {
+            let (_, qu) = self.q(store, s, k);
+            if qu < best {
+                best = qu;
+                arg = Some(k);
+            }
+        }
+        match self.obj.penalty() {
+            Some(d) if best >= d => None,
+            _ => arg,
+        }
+    }
+}
+
+/// Bounded RTDP (McMahan, Likhachev & Gordon, ICML 2005) from `from` for `obj` on `task`,
+/// within the limits of `store` and `cfg.max_trials` (see the module doc). A limit ends the solve
+/// with the bounds reached ([`BoundedSolution::stopped_by`]); errors are kept for tasks the method
+/// refuses (zero or negative costs; in the lexicographic model, a start from which no policy
+/// reaches the goal surely, where the sure-goal search has no finite value to bound).
+pub fn solve_bounded(
+    task: &Task,
+    store: &mut StateStore,
+    from: StateId,
+    obj: &Objective,
+    cfg: BrtdpConfig,
+) -> Result<BoundedSolution, MdpError> {
+    crate::objective::require_nonnegative_costs(task, obj, "Bounded RTDP (admissible bound)")?;
+    if obj.has_zero_cost {
+        return Err(MdpError::Invalid(
+            "Bounded RTDP needs positive action costs (its policy guarantee does not hold with \
+             zero-cost transitions): use --solver vi or lrtdp"
+                .to_string(),
+        ));
+    }
+    if !(cfg.epsilon.is_finite() && cfg.epsilon >= 0.0) {
+        return Err(MdpError::Invalid(format!(
+            "Bounded RTDP tolerance must be finite and non-negative, got {}",
+            cfg.epsilon
+        )));
+    }
+    if !(cfg.tau.is_finite() && cfg.tau > 1.0) {
+        return Err(MdpError::Invalid(format!(
+            "Bounded RTDP's tau must be finite and above 1, got {}",
+            cfg.tau
+        )));
+    }
+    let mut b = Bounds {
+        obj: *obj,
+        h: Heuristic::new(cfg.heuristic, task, obj),
+        lo: Vec::new(),
+        up: Vec::new(),
+        known: Vec::new(),
+        rng: SmallRng::seed_from_u64(cfg.seed),
+        cfg,
+    };
+    b.init(store, from);
+    let mut trials = 0;
+    let mut stopped_by = None;
+    let mut stop_message = None;
+    let i0 = from as usize;
+    let converged = loop {
+        let (l, u) = (b.lo[i0], b.up[i0]);
+        if obj.penalty().is_none() && l.is_infinite() {
+            return Err(MdpError::Invalid(
+                "Bounded RTDP (lexicographic dead ends): no policy reaches the goal with \
+                 certainty from the start (P* < 1), so the sure-goal value it bounds is infinite; \
+                 use --solver vi, or --dead-end-penalty"
+                    .to_string(),
+            ));
+        }
+        if u - l <= cfg.epsilon * (1.0 + l.abs()) || l == u {
+            break true;
+        }
+        if trials >= cfg.max_trials {
+            stopped_by = Some(Limit::Trials);
+            stop_message = Some(format!(
+                "Bounded RTDP: trial limit reached ({} trials); raise it with --max-trials",
+                cfg.max_trials
+            ));
+            break false;
+        }
+        let step = match store.clock().check("Bounded RTDP", None) {
+            Ok(()) => b.trial(task, store, from),
+            Err(e) => Err(e),
+        };
+        match step {
+            Ok(()) => trials += 1,
+            Err(e @ MdpError::Limit { limit, .. }) => {
+                stopped_by = Some(limit);
+                stop_message = Some(e.to_string());
+                trials += 1;
+                break false;
+            }
+            Err(e) => return Err(e),
+        }
+    };
+    // The policy greedy on U, over the expanded states.
+    let n = store.len();
+    b.grow(n);
+    let mut policy = vec![NO_ACTION; n];
+    for (s, p) in policy.iter_mut().enumerate() {
+        let s = s as StateId;
+        if store.is_goal(s) || !store.is_expanded(s) || !b.known[s as usize] {
+            continue;
+        }
+        if obj.penalty().is_none() && b.up[s as usize].is_infinite() {
+            continue;
+        }
+        if let Some(k) = b.upper_greedy(store, s) {
+            *p = store.actions(s).at(k).action;
+        }
+    }
+    let certified = b.up[i0].is_finite();
+    let first_action = if store.is_goal(from) {
+        None
+    } else if certified {
+        (policy[i0] != NO_ACTION).then_some(policy[i0] as usize)
+    } else if store.is_expanded(from) {
+        let mut best = f64::INFINITY;
+        let mut arg = None;
+        for k in 0..store.actions(from).len() {
+            let (ql, _) = b.q(store, from, k);
+            if ql < best {
+                best = ql;
+                arg = Some(store.actions(from).at(k).action as usize);
+            }
+        }
+        arg
+    } else {
+        None
+    };
+    Ok(BoundedSolution {
+        lower: b.lo[i0],
+        upper: b.up[i0],
+        converged,
+        stopped_by,
+        stop_message,
+        trials,
+        states_expanded: store.expanded_count(),
+        policy,
+        first_action,
+        certified,
+        start: from,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objective::{Criterion, DeadEnds};
+    use crate::solver::Solver;
+    use crate::testutil::{chain, gamble, unsure_costly};
+    use crate::vi::ValueIteration;
+
+    /// V* at the start by value iteration (internal form).
+    fn exact(task: &Task, c: Criterion, d: DeadEnds) -> f64 {
+        let mut vi = ValueIteration::new(task, c, d).unwrap();
+        let mut st = StateStore::new(task, 1000);
+        let s0 = st.intern(task, &task.init).unwrap();
+        vi.solve(task, &mut st, s0).unwrap();
+        vi.values().v[s0 as usize]
+    }
+
+    fn run(task: &Task, c: Criterion, d: DeadEnds, trials: usize) -> BoundedSolution {
+        let obj = Objective::new(task, c, d).unwrap();
+        let mut st = StateStore::new(task, 1000);
+        let s0 = st.intern(task, &task.init).unwrap();
+        let cfg = BrtdpConfig {
+            max_trials: trials,
+            heuristic: HeuristicKind::Zero,
+            ..BrtdpConfig::default()
+        };
+        solve_bounded(task, &mut st, s0, &obj, cfg).unwrap()
+    }
+
+    #[test]
+    fn bounds_bracket_the_optimum_and_close_on_it() {
+        for (task, c, d) in [
+            (chain(), Criterion::Cost, DeadEnds::Lexicographic),
+            (chain(), Criterion::Cost, DeadEnds::Penalty(3.0)),
+            (gamble(), Criterion::Cost, DeadEnds::Penalty(5.0)),
+            (gamble(), Criterion::Cost, DeadEnds::Penalty(30.0)),
+            (gamble(), Criterion::Reward, DeadEnds::Lexicographic),
+        ] {
+            let v = exact(&task, c, d);
+            assert!(v.is_finite());
+            let mut last_gap = f64::INFINITY;
+            for k in [1, 2, 3, 5, 10, 100_000] {
+                let b = run(&task, c, d, k);
+                assert!(
+                    b.lower <= v + 1e-12 && v <= b.upper + 1e-12,
+                    "{c:?} {d:?} after {k} trials: {} <= {v} <= {}",
+                    b.lower,
+                    b.upper
+                );
+                let gap = b.upper - b.lower;
+                assert!(gap <= last_gap || gap.is_nan(), "{gap} > {last_gap}");
+                last_gap = gap;
+                if !b.converged {
+                    assert_eq!(b.stopped_by, Some(Limit::Trials));
+                }
+            }
+            let b = run(&task, c, d, 100_000);
+            assert!(b.converged && b.stopped_by.is_none(), "{c:?} {d:?}: {b:?}");
+            assert!((b.upper - v).abs() <= 1e-6 * (1.0 + v.abs()), "{b:?} vs {v}");
+        }
+    }
+
+    #[test]
+    fn the_certified_policy_costs_at_most_the_upper_bound() {
+        let task = gamble();
+        for d in [DeadEnds::Penalty(5.0), DeadEnds::Penalty(2.0)] {
+            let obj = Objective::new(&task, Criterion::Cost, d).unwrap();
+            let mut st = StateStore::new(&task, 1000);
+            let s0 = st.intern(&task, &task.init).unwrap();
+            let b = solve_bounded(&task, &mut st, s0, &obj, BrtdpConfig::default()).unwrap();
+            assert!(b.certified && b.converged);
+            let e = b.evaluate_policy(&task, &mut st, &obj).unwrap().unwrap();
+            let v = e.value.unwrap();
+            assert!(v <= b.upper + 1e-9 && v >= b.lower - 1e-9, "{e:?} {b:?}");
+        }
+        // Penalty 5: the risky step (1 + 0.1 * 5 = 1.5) beats the sure way (3 steps).
+        let b = run(&task, Criterion::Cost, DeadEnds::Penalty(5.0), 100_000);
+        assert!((b.upper - 1.5).abs() < 1e-9, "{b:?}");
+        assert_eq!(task.actions[b.first_action.unwrap()].name, "risky");
+        // Lexicographic: only the sure way counts (3 steps), P* = 1 certified.
+        let b = run(&task, Criterion::Cost, DeadEnds::Lexicographic, 100_000);
+        assert!(b.certified && (b.upper - 3.0).abs() < 1e-9, "{b:?}");
+        assert_eq!(task.actions[b.first_action.unwrap()].name, "safe0");
+    }
+
+    #[test]
+    fn limits_stop_with_sound_bounds_and_bad_tasks_are_refused() {
+        // The state limit: the store cannot grow, the bounds reached so far are returned.
+        let task = chain();
+        let obj = Objective::new(&task, Criterion::Cost, DeadEnds::Lexicographic).unwrap();
+        let mut st = StateStore::new(&task, 2);
+        let s0 = st.intern(&task, &task.init).unwrap();
+        let b = solve_bounded(&task, &mut st, s0, &obj, BrtdpConfig::default()).unwrap();
+        assert_eq!(b.stopped_by, Some(Limit::States), "{b:?}");
+        assert!(!b.converged && b.lower <= 4.0 && b.upper >= 4.0);
+        assert!(b.stop_message.unwrap().contains("--max-states"));
+        // P* < 1 under the lexicographic model: refused with a clear message.
+        let t = unsure_costly();
+        let obj = Objective::new(&t, Criterion::Cost, DeadEnds::Lexicographic).unwrap();
+        let mut st = StateStore::new(&t, 100);
+        let s0 = st.intern(&t, &t.init).unwrap();
+        let e = solve_bounded(&t, &mut st, s0, &obj, BrtdpConfig::default()).unwrap_err();
+        assert!(e.to_string().contains("P* < 1"), "{e}");
+        // A bad tolerance.
+        let cfg = BrtdpConfig {
+            epsilon: f64::NAN,
+            ..BrtdpConfig::default()
+        };
+        assert!(solve_bounded(&t, &mut st, s0, &obj, cfg).is_err());
+    }
+}
