@@ -6,6 +6,9 @@
 //! file that could not be written; 3 a limit
 //! stopped the solve before its tolerance (the message names the limit, the flag that raises it
 //! and the residual); 4 no finite answer (the iteration diverges: the criterion is unbounded).
+//! `--solver brtdp` (anytime, with bounds) exits 0 when its bounds met (solved to optimality within
+//! the tolerance) and 3 when a limit stopped it: it then still prints its report, labelled "not
+//! solved to optimality", with the lower and upper bound reached.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -36,7 +39,7 @@ pub struct PlanArgs {
     /// LRTDP's admissible heuristic on the all-outcomes determinisation: h_max (the default),
     /// LM-cut (Helmert & Domshlak 2009; max(LM-cut, h_max) where conditional effects or
     /// disjunctive conditions had to be relaxed; fewer expansions, more time per state), or zero.
-    /// Only for `--solver lrtdp`.
+    /// Only for `--solver lrtdp` and `--solver brtdp`.
     #[arg(long, value_enum, default_value = "hmax")]
     pub heuristic: HeuristicArg,
     /// Criterion: optimise the expected reward (goal reward included) in the direction of the
@@ -202,6 +205,11 @@ pub enum SolverArg {
     Lrtdp,
     /// Determinisation replanner.
     Replan,
+    /// Bounded RTDP (McMahan, Likhachev & Gordon, ICML 2005): anytime, with a lower and an
+    /// upper bound on the optimal value at the start (lower from `--heuristic`, upper from the
+    /// dead-end penalty or, lexicographically, from closed policies); when a limit stops it, the
+    /// bounds, the gap and the policy greedy on the upper bound are reported (exit 3).
+    Brtdp,
 }
 
 /// `--heuristic` values.
@@ -385,6 +393,238 @@ fn discounted(args: &PlanArgs, task: tandem_ppddl::Task, gamma: f64) -> anyhow::
     Ok(ExitCode::SUCCESS)
 }
 
+/// The report of `--solver brtdp` (`--json`). `value_lower` / `value_upper` bound the optimal
+/// value at the start in criterion units (as `value` of the other solvers; `null`: unbounded on
+/// that side), `gap` is their difference. `steps_lower` / `steps_upper` bound the expected steps
+/// where the minimised cost is the step count (unit costs, e.g. the reward criterion on a task
+/// without action rewards, whose value is the goal reward). `goal_probability_lower` /
+/// `goal_probability_upper` bound P* in the lexicographic model. `policy_*` are the exact figures
+/// of the policy greedy on the upper bound, when it is certified (its cost is at most the upper
+/// bound) and its evaluation fits the limits.
+#[derive(Serialize)]
+struct BoundsReport {
+    domain: String,
+    problem: String,
+    solver: &'static str,
+    heuristic: &'static str,
+    criterion: &'static str,
+    metric: &'static str,
+    dead_ends: String,
+    /// Whether the bounds met (to the tolerance): solved to optimality.
+    solved: bool,
+    status: String,
+    /// The limit that stopped the solve (`seconds`, `memory`, `states`, `trials`), if any.
+    stopped_by: Option<tandem_mdp::Limit>,
+    stop_message: Option<String>,
+    value_lower: Option<f64>,
+    value_upper: Option<f64>,
+    gap: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    steps_lower: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    steps_upper: Option<Option<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    goal_probability_lower: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    goal_probability_upper: Option<f64>,
+    /// Whether the reported policy is the certified one (greedy on a finite upper bound); if not,
+    /// `first_action` is greedy on the lower bound and the policy is not evaluated.
+    policy_certified: bool,
+    first_action: Option<String>,
+    policy_value: Option<f64>,
+    policy_goal_probability: Option<f64>,
+    policy_expected_steps: Option<f64>,
+    policy_states: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    policy_note: Option<String>,
+    trials: usize,
+    states_interned: usize,
+    states_expanded: usize,
+    seconds: f64,
+}
+
+/// `tandem plan --solver brtdp`: [`tandem_mdp::solve_bounded`] from the initial state, then the
+/// exact evaluation of its certified policy (with its own time budget, as for the other solvers).
+fn bounded(args: &PlanArgs, task: tandem_ppddl::Task) -> anyhow::Result<ExitCode> {
+    if args.simulate.is_some() || args.dot.is_some() || args.policy.is_some() {
+        eprintln!("error: --solver brtdp reports figures only: drop --simulate, --dot and --policy");
+        return Ok(ExitCode::from(EXIT_INPUT));
+    }
+    let criterion = match args.criterion {
+        CriterionArg::Reward => Criterion::Reward,
+        CriterionArg::Cost => Criterion::Cost,
+    };
+    let dead_ends = match args.dead_end_penalty {
+        Some(p) => DeadEnds::Penalty(p),
+        None => DeadEnds::Lexicographic,
+    };
+    let heuristic = match args.heuristic {
+        HeuristicArg::Lmcut => HeuristicKind::LmCut,
+        HeuristicArg::Hmax => HeuristicKind::HMax,
+        HeuristicArg::Zero => HeuristicKind::Zero,
+    };
+    let obj = match tandem_mdp::Objective::new(&task, criterion, dead_ends) {
+        Ok(o) => o,
+        Err(e) => return Ok(fail("planning failed", &e)),
+    };
+    let limits = Limits {
+        max_states: args.max_states,
+        max_memory_bytes: usize::try_from(args.max_memory_mb << 20).unwrap_or(usize::MAX),
+        max_seconds: args.max_seconds,
+        max_trials: args.max_trials,
+        max_sweeps: args.max_sweeps,
+    };
+    let t0 = Instant::now();
+    let mut store = tandem_mdp::StateStore::with_limits(&task, limits);
+    let init = match store.intern(&task, &task.init) {
+        Ok(i) => i,
+        Err(e) => return Ok(fail("planning failed", &e)),
+    };
+    let cfg = tandem_mdp::BrtdpConfig {
+        heuristic,
+        seed: args.seed,
+        max_trials: args.max_trials,
+        ..tandem_mdp::BrtdpConfig::default()
+    };
+    let sol = match tandem_mdp::solve_bounded(&task, &mut store, init, &obj, cfg) {
+        Ok(s) => s,
+        Err(e) => return Ok(fail("planning failed", &e)),
+    };
+    let seconds = t0.elapsed().as_secs_f64();
+    let (value_lower, value_upper) = sol.report_bounds(&obj);
+    let gap = match (value_lower, value_upper) {
+        (Some(l), Some(u)) => Some(u - l),
+        _ => None,
+    };
+    let fin = |x: f64| x.is_finite().then_some(x);
+    let (steps_lower, steps_upper) = if obj.unit_cost {
+        (Some(sol.lower), Some(fin(sol.upper)))
+    } else {
+        (None, None)
+    };
+    let (goal_probability_lower, goal_probability_upper) = match dead_ends {
+        DeadEnds::Lexicographic => (Some(if sol.certified { 1.0 } else { 0.0 }), Some(1.0)),
+        DeadEnds::Penalty(_) => (None, None),
+    };
+    let mut policy_note = None;
+    let eval = if sol.certified {
+        store.restart_clock();
+        match sol.evaluate_policy(&task, &mut store, &obj) {
+            Some(Ok(e)) => Some(e),
+            Some(Err(e)) => {
+                policy_note = Some(format!("the policy was not evaluated: {e}"));
+                None
+            }
+            None => None,
+        }
+    } else {
+        policy_note = Some(
+            "no certified policy yet (the upper bound at the start is infinite): the first \
+             action is greedy on the lower bound"
+                .to_string(),
+        );
+        None
+    };
+    let status = if sol.converged {
+        "solved to optimality (the bounds met)".to_string()
+    } else {
+        format!(
+            "not solved to optimality: stopped by the {} limit",
+            sol.stopped_by.map_or("?", |l| l.name())
+        )
+    };
+    let report = BoundsReport {
+        domain: task.domain.clone(),
+        problem: task.problem.clone(),
+        solver: "brtdp",
+        heuristic: heuristic.name(),
+        criterion: criterion.name(),
+        metric: obj.direction(),
+        dead_ends: match dead_ends {
+            DeadEnds::Lexicographic => "lexicographic".to_string(),
+            DeadEnds::Penalty(p) => format!("penalty {p}"),
+        },
+        solved: sol.converged,
+        status,
+        stopped_by: sol.stopped_by,
+        stop_message: sol.stop_message.clone(),
+        value_lower,
+        value_upper,
+        gap,
+        steps_lower,
+        steps_upper,
+        goal_probability_lower,
+        goal_probability_upper,
+        policy_certified: sol.certified,
+        first_action: sol.first_action.map(|a| task.actions[a].name.clone()),
+        policy_value: eval.as_ref().and_then(|e| e.value),
+        policy_goal_probability: eval.as_ref().map(|e| e.goal_probability),
+        policy_expected_steps: eval.as_ref().and_then(|e| e.expected_steps),
+        policy_states: eval.as_ref().map(|e| e.chain_states),
+        policy_note,
+        trials: sol.trials,
+        states_interned: store.len(),
+        states_expanded: sol.states_expanded,
+        seconds,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let crit = match criterion {
+            Criterion::Reward => format!("reward, {}", report.metric),
+            Criterion::Cost => "cost".to_string(),
+        };
+        println!(
+            "{} / {}: brtdp with {} ({crit}, dead ends {})",
+            report.domain, report.problem, report.heuristic, report.dead_ends
+        );
+        println!("  status            {}", report.status);
+        let b = |x: Option<f64>, none: &str| x.map_or_else(|| none.to_string(), |v| format!("{v:.6}"));
+        println!(
+            "  optimal value     in [{}, {}], gap {}",
+            b(report.value_lower, "-inf"),
+            b(report.value_upper, "+inf"),
+            b(report.gap, "infinite")
+        );
+        if let (Some(l), Some(u)) = (report.steps_lower, report.steps_upper) {
+            println!(
+                "  expected steps    optimal in [{l:.6}, {}]",
+                b(u, "+inf")
+            );
+        }
+        if let (Some(l), Some(u)) = (report.goal_probability_lower, report.goal_probability_upper)
+        {
+            println!("  goal probability  optimal in [{l:.6}, {u:.6}]");
+        }
+        println!(
+            "  first action      {}",
+            report.first_action.as_deref().unwrap_or("(none)")
+        );
+        if let Some(e) = &eval {
+            println!(
+                "  policy            value {}, goal probability {:.6}, expected steps {} ({} states)",
+                b(e.value, "infinite"),
+                e.goal_probability,
+                b(e.expected_steps, "infinite"),
+                e.chain_states
+            );
+        }
+        if let Some(n) = &report.policy_note {
+            println!("  note              {n}");
+        }
+        println!(
+            "  states            {} interned, {} expanded; {} trials",
+            report.states_interned, report.states_expanded, report.trials
+        );
+        println!("  solve time        {:.4} s", report.seconds);
+    }
+    if let Some(m) = &report.stop_message {
+        eprintln!("note: not solved to optimality: {m}");
+        return Ok(ExitCode::from(EXIT_LIMIT));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Entry point of `tandem plan`.
 pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
     // Outputs are checked before the (possibly long) solve.
@@ -450,6 +690,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         SolverArg::Vi => SolverKind::Vi,
         SolverArg::Lrtdp => SolverKind::Lrtdp,
         SolverArg::Replan => SolverKind::Replan,
+        SolverArg::Brtdp => return bounded(&args, task),
     };
     let criterion = match args.criterion {
         CriterionArg::Reward => Criterion::Reward,

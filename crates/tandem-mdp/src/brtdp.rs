@@ -363,6 +363,154 @@ impl Bounds {
         Ok(())
     }
 
+    /// Lexicographic model: closes the policy greedy on L from `s0` (expanding at most `budget`
+    /// new states; backing each visited state up on the way, which is sound) and evaluates it on
+    /// its closure; where it reaches the goal with probability 1, its expected cost J_π ≥ V* lowers
+    /// U: U = min(U, J_π), which keeps U ≥ T U (T U ≤ T J_π ≤ T_π J_π = J_π). This is what
+    /// makes U finite through cycles, where backups from U = +inf alone never would. Returns
+    /// whether the policy closed within the budget.
+    fn close(
+        &mut self,
+        task: &Task,
+        store: &mut StateStore,
+        s0: StateId,
+        budget: usize,
+    ) -> Result<bool, MdpError> {
+        use std::collections::HashMap;
+        let mut index: HashMap<StateId, usize> = HashMap::new();
+        let mut order: Vec<StateId> = Vec::new();
+        let mut act: Vec<Option<usize>> = Vec::new();
+        let mut stack = vec![s0];
+        let mut seen = std::collections::HashSet::new();
+        seen.insert(s0);
+        let mut fresh = 0;
+        while let Some(s) = stack.pop() {
+            if store.is_goal(s) {
+                continue;
+            }
+            if !store.is_expanded(s) {
+                if fresh >= budget {
+                    return Ok(false);
+                }
+                fresh += 1;
+                self.ensure(task, store, s)?;
+            }
+            if order.len().is_multiple_of(1024) {
+                store.clock().check("Bounded RTDP (closing a policy)", None)?;
+            }
+            let arg = if self.lo[s as usize].is_infinite() {
+                None
+            } else {
+                self.backup(store, s)
+            };
+            index.insert(s, order.len());
+            order.push(s);
+            act.push(arg);
+            if let Some(k) = arg {
+                for t in store.transitions(&store.actions(s).at(k)) {
+                    if seen.insert(t.next) {
+                        stack.push(t.next);
+                    }
+                }
+            }
+        }
+        // Edges of the closed chain: (successor index or None for a goal, probability, cost).
+        let n = order.len();
+        let mut edges: Vec<Vec<(Option<usize>, f64, f64)>> = Vec::with_capacity(n);
+        for (i, &s) in order.iter().enumerate() {
+            let mut es = Vec::new();
+            if let Some(k) = act[i] {
+                for t in store.transitions(&store.actions(s).at(k)) {
+                    let j = if store.is_goal(t.next) {
+                        None
+                    } else {
+                        Some(index[&t.next])
+                    };
+                    es.push((j, t.prob, self.obj.cost(&t)));
+                }
+            }
+            edges.push(es);
+        }
+        // Sure states: every state they reach can reach the goal (finite Markov chain).
+        let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let mut reach = vec![false; n];
+        let mut queue = Vec::new();
+        for (i, es) in edges.iter().enumerate() {
+            for &(j, _, _) in es {
+                match j {
+                    Some(j) => preds[j].push(i),
+                    None => {
+                        if !reach[i] {
+                            reach[i] = true;
+                            queue.push(i);
+                        }
+                    }
+                }
+            }
+        }
+        while let Some(i) = queue.pop() {
+            for &q in &preds[i] {
+                if !reach[q] {
+                    reach[q] = true;
+                    queue.push(q);
+                }
+            }
+        }
+        let mut bad: Vec<bool> = reach.iter().map(|r| !r).collect();
+        let mut queue: Vec<usize> = (0..n).filter(|&i| bad[i]).collect();
+        while let Some(i) = queue.pop() {
+            for &q in &preds[i] {
+                if !bad[q] {
+                    bad[q] = true;
+                    queue.push(q);
+                }
+            }
+        }
+        // J_π on the sure states by Gauss-Seidel from L (≤ J_π), to the evaluation tolerance
+        // of `eval` (relative change below 1e-13), self-loops solved for.
+        let gv = self.obj.goal_value;
+        let mut x: Vec<f64> = order.iter().map(|&s| self.lo[s as usize]).collect();
+        let cap = store.limits().max_sweeps;
+        let mut sweeps = 0;
+        loop {
+            let mut res: f64 = 0.0;
+            for i in (0..n).rev() {
+                if bad[i] {
+                    continue;
+                }
+                let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
+                for &(j, p, c) in &edges[i] {
+                    if j == Some(i) {
+                        ws += p;
+                        q += p * c;
+                    } else {
+                        wo += p;
+                        q += p * (c + j.map_or(gv, |j| x[j]));
+                    }
+                }
+                let v = solve_self_loop(q, ws, wo);
+                res = res.max((v - x[i]).abs() / (1.0 + v.abs()));
+                x[i] = v;
+            }
+            sweeps += 1;
+            if res < 1e-13 {
+                break;
+            }
+            if sweeps >= cap {
+                return Ok(false);
+            }
+            store
+                .clock()
+                .check("Bounded RTDP (evaluating a policy)", Some(res))?;
+        }
+        for (i, &s) in order.iter().enumerate() {
+            if !bad[i] && x[i] < self.up[s as usize] {
+                self.up[s as usize] = x[i].max(self.lo[s as usize]);
+            }
+        }
+        Ok(!bad.first().copied().unwrap_or(false))
+    }
+
     /// The action entry of least Q_U at expanded state `s` where it is finite (and, in the penalty
     /// model, below D).
     fn upper_greedy(&self, store: &StateStore, s: StateId) -> Option<usize> {
@@ -450,7 +598,16 @@ pub fn solve_bounded(
             break false;
         }
         let step = match store.clock().check("Bounded RTDP", None) {
-            Ok(()) => b.trial(task, store, from),
+            Ok(()) => b.trial(task, store, from).and_then(|()| {
+                // Lexicographic: after trials 1, 2, 4, 8, ..., close and evaluate the policy
+                // greedy on L (at most as many new expansions as the trials made so far).
+                if obj.penalty().is_none() && (trials + 1).is_power_of_two() {
+                    let budget = store.expanded_count().max(1024);
+                    b.close(task, store, from, budget).map(|_| ())
+                } else {
+                    Ok(())
+                }
+            }),
             Err(e) => Err(e),
         };
         match step {
@@ -574,6 +731,28 @@ mod tests {
             assert!(b.converged && b.stopped_by.is_none(), "{c:?} {d:?}: {b:?}");
             assert!((b.upper - v).abs() <= 1e-6 * (1.0 + v.abs()), "{b:?} vs {v}");
         }
+    }
+
+    /// A proper policy through a two-state cycle (s0 -a-> goal or t, t -b-> s0): backups from
+    /// U = +inf never make U finite there; the closure and evaluation of the policy do.
+    #[test]
+    fn a_cyclic_policy_gets_a_finite_upper_bound() {
+        use crate::testutil::B;
+        let task = B::new(&["s0", "t", "goal"])
+            .act(
+                "a",
+                &["s0"],
+                &[
+                    (0.5, &["goal"], &["s0"], -1.0),
+                    (0.5, &["t"], &["s0"], -1.0),
+                ],
+            )
+            .act("b", &["t"], &[(1.0, &["s0"], &["t"], -1.0)])
+            .task(&["s0"], &["goal"], 0.0);
+        assert!((exact(&task, Criterion::Cost, DeadEnds::Lexicographic) - 3.0).abs() < 1e-9);
+        let b = run(&task, Criterion::Cost, DeadEnds::Lexicographic, 100_000);
+        assert!(b.converged && b.certified, "{b:?}");
+        assert!((b.lower - 3.0).abs() < 1e-9 && (b.upper - 3.0).abs() < 1e-9, "{b:?}");
     }
 
     #[test]
