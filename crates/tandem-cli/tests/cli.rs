@@ -1365,3 +1365,118 @@ fn a_bad_robot_is_a_clear_error() {
     out.failure("run --robot missing.urdf");
     assert!(out.stderr.contains("missing.urdf"), "{}", out.stderr);
 }
+
+/// Issue 14, part 5: `--solver brtdp` (Bounded RTDP) reports bounds on the optimal value. Unstopped
+/// on the garment domain they meet at value iteration's value; stopped by a limit, the run still
+/// prints its report (labelled not solved, bounds bracketing the value) and exits 3; bad limits
+/// and flags it cannot honour are clear errors.
+#[test]
+fn plan_brtdp_reports_bounds_and_stops_at_limits_with_them() {
+    let dir = TempDir::new("plan_brtdp");
+    let vi = tandem(
+        &dir.0,
+        &[&"plan", &garment_domain(), &garment_problem(), &"--solver", &"vi", &"--json"],
+    );
+    vi.success("plan --solver vi");
+    let v_star = num(&json(&vi.stdout, "vi"), "value");
+    let out = tandem(
+        &dir.0,
+        &[&"plan", &garment_domain(), &garment_problem(), &"--solver", &"brtdp", &"--json"],
+    );
+    out.success("plan --solver brtdp");
+    let v = json(&out.stdout, "brtdp");
+    assert_eq!(v["solver"], "brtdp");
+    assert_eq!(v["solved"], true);
+    assert!(v["stopped_by"].is_null());
+    let (lo, hi) = (num(&v, "value_lower"), num(&v, "value_upper"));
+    assert!((lo - v_star).abs() < 1e-6 && (hi - v_star).abs() < 1e-6, "{lo} {hi} vs {v_star}");
+    assert!(num(&v, "gap") < 1e-6);
+    assert_eq!(v["policy_certified"], true);
+    assert!((num(&v, "policy_value") - v_star).abs() < 1e-6);
+    assert!((num(&v, "policy_goal_probability") - 1.0).abs() < 1e-9);
+    assert!((num(&v, "goal_probability_lower") - 1.0).abs() < 1e-12);
+
+    // One trial: stopped by the trial limit, with its bounds (exit 3, report on stdout).
+    let out = tandem(
+        &dir.0,
+        &[
+            &"plan",
+            &garment_domain(),
+            &garment_problem(),
+            &"--solver",
+            &"brtdp",
+            &"--max-trials",
+            &"1",
+            &"--json",
+        ],
+    );
+    out.no_panic("brtdp --max-trials 1");
+    assert_eq!(out.code, Some(3), "{}", out.stderr);
+    assert!(out.stderr.contains("not solved to optimality"), "{}", out.stderr);
+    let v = json(&out.stdout, "brtdp --max-trials 1");
+    assert_eq!(v["solved"], false);
+    assert_eq!(v["stopped_by"], "trials");
+    // Maximised reward: the lower bound on reward may be unbounded, the upper one is not.
+    let hi = num(&v, "value_upper");
+    assert!(hi >= v_star - 1e-9, "{hi} < {v_star}");
+    if let Some(lo) = v["value_lower"].as_f64() {
+        assert!(lo <= v_star + 1e-9, "{lo} > {v_star}");
+    }
+
+    // A trap that never converges: the time limit ends it with a lower bound, in the text form.
+    let out = tandem(
+        &dir.0,
+        &[
+            &"plan",
+            &hostile("cycle"),
+            &"--solver",
+            &"brtdp",
+            &"--criterion",
+            &"cost",
+            &"--max-seconds",
+            &"0.5",
+        ],
+    );
+    out.no_panic("brtdp on the cycle");
+    assert!(matches!(out.code, Some(2) | Some(3)), "{}", out.stderr);
+    if out.code == Some(3) {
+        assert!(out.stdout.contains("not solved to optimality"), "{}", out.stdout);
+        assert!(out.stderr.contains("--max-seconds"), "{}", out.stderr);
+    } else {
+        assert!(out.stderr.contains("P* < 1"), "{}", out.stderr);
+    }
+
+    // Bad input: no time, negative time, an output the bounded solver does not write.
+    for bad in ["0", "-1", "nan"] {
+        let out = tandem(
+            &dir.0,
+            &[
+                &"plan",
+                &garment_domain(),
+                &garment_problem(),
+                &"--solver",
+                &"brtdp",
+                &"--max-seconds",
+                &bad,
+            ],
+        );
+        out.failure("brtdp --max-seconds bad");
+        assert_eq!(out.code, Some(2), "{}", out.stderr);
+        assert!(out.stderr.contains("positive number of seconds"), "{}", out.stderr);
+        assert!(out.stdout.is_empty());
+    }
+    let out = tandem(
+        &dir.0,
+        &[
+            &"plan",
+            &garment_domain(),
+            &garment_problem(),
+            &"--solver",
+            &"brtdp",
+            &"--dot",
+            &"x.dot",
+        ],
+    );
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(out.stderr.contains("--solver brtdp"), "{}", out.stderr);
+}

@@ -48,6 +48,11 @@ use crate::store::{StateId, StateStore};
 use crate::values::NO_ACTION;
 use crate::vi::solve_self_loop;
 
+/// In the lexicographic model, once L(s0) exceeds the goal's value by this much (in criterion
+/// units, as LRTDP's `trap_threshold`), the reachable states are analysed once for a sure way to
+/// the goal (`Bounds::mark_unsure`).
+const TRAP_THRESHOLD: f64 = 1e3;
+
 /// Settings of [`solve_bounded`] (Bounded RTDP, McMahan et al. ICML 2005).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BrtdpConfig {
@@ -363,6 +368,70 @@ impl Bounds {
         Ok(())
     }
 
+    /// Lexicographic model: exact graph analysis of the states reachable from `s0` (all of them
+    /// expanded, within the store's limits): the states from which some policy reaches the goal
+    /// with probability 1 (the greatest fixed point R of "can reach the goal using only actions
+    /// that stay in R", de Alfaro 1997). The others have V = +inf in the sure-goal search, so
+    /// both bounds become +inf there (sound, and it ends the trials that would circle in such
+    /// traps, whose L grows without bound). Returns whether `s0` is sure.
+    fn mark_unsure(
+        &mut self,
+        task: &Task,
+        store: &mut StateStore,
+        s0: StateId,
+    ) -> Result<bool, MdpError> {
+        let order = store.explore(task, s0, |_| false)?;
+        self.grow(store.len());
+        for &s in &order {
+            self.init(store, s);
+        }
+        let mut inr = vec![false; store.len()];
+        for &s in &order {
+            inr[s as usize] = true;
+        }
+        loop {
+            // W: the states of R that reach the goal through actions staying in R.
+            let mut w = vec![false; store.len()];
+            for &s in &order {
+                w[s as usize] = store.is_goal(s);
+            }
+            let mut changed = true;
+            let mut sweeps = 0usize;
+            while changed {
+                changed = false;
+                sweeps += 1;
+                if sweeps.is_multiple_of(64) {
+                    store.clock().check("Bounded RTDP (sure states)", None)?;
+                }
+                for &s in order.iter().rev() {
+                    if w[s as usize] || store.is_goal(s) {
+                        continue;
+                    }
+                    let ok = store.actions(s).iter().any(|a| {
+                        let ts = store.transitions(&a);
+                        ts.iter().all(|t| inr[t.next as usize])
+                            && ts.iter().any(|t| w[t.next as usize])
+                    });
+                    if ok {
+                        w[s as usize] = true;
+                        changed = true;
+                    }
+                }
+            }
+            if order.iter().all(|&s| w[s as usize] == inr[s as usize]) {
+                break;
+            }
+            inr = w;
+        }
+        for &s in &order {
+            if !inr[s as usize] {
+                self.lo[s as usize] = f64::INFINITY;
+                self.up[s as usize] = f64::INFINITY;
+            }
+        }
+        Ok(inr[s0 as usize])
+    }
+
     /// Lexicographic model: closes the policy greedy on L from `s0` (expanding at most `budget`
     /// new states; backing each visited state up on the way, which is sound) and evaluates it on
     /// its closure; where it reaches the goal with probability 1, its expected cost J_π ≥ V* lowers
@@ -573,6 +642,7 @@ pub fn solve_bounded(
     };
     b.init(store, from);
     let mut trials = 0;
+    let mut trap_checked = false;
     let mut stopped_by = None;
     let mut stop_message = None;
     let i0 = from as usize;
@@ -588,6 +658,19 @@ pub fn solve_bounded(
         }
         if u - l <= cfg.epsilon * (1.0 + l.abs()) || l == u {
             break true;
+        }
+        if obj.penalty().is_none() && !trap_checked && l - obj.goal_value > TRAP_THRESHOLD {
+            // As LRTDP's trap test: a lower bound this high hints at a trap.
+            trap_checked = true;
+            match b.mark_unsure(task, store, from) {
+                Ok(_) => continue,
+                Err(e @ MdpError::Limit { limit, .. }) => {
+                    stopped_by = Some(limit);
+                    stop_message = Some(e.to_string());
+                    break false;
+                }
+                Err(e) => return Err(e),
+            }
         }
         if trials >= cfg.max_trials {
             stopped_by = Some(Limit::Trials);

@@ -1,0 +1,158 @@
+//! Property test of Bounded RTDP ([`tandem_mdp::solve_bounded`], McMahan et al. ICML 2005) on
+//! random small tasks (5 facts, costs 1-3, possibly with dead ends and unreachable goals): after
+//! any number of trials the bounds bracket the optimal value of value iteration,
+//! L ≤ V* ≤ U; unstopped, they meet at V*; the certified policy's exact cost lies between them.
+//! In the lexicographic model, a start with P* < 1 is refused, and a finite upper bound only
+//! ever appears where P* = 1.
+
+mod common;
+
+use common::{N, lits, random_task, sparse};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+use tandem_mdp::{
+    BrtdpConfig, Criterion, DeadEnds, HeuristicKind, Objective, PlanConfig, Policy, SolverKind,
+    StateStore, solve_bounded,
+};
+use tandem_ppddl::{Condition, Effect, GroundAction, Outcome, Task};
+
+type Out = (u32, u32, u32, u8); // add mask, del mask, weight, cost
+type Act = (u32, u32, Vec<Out>);
+
+fn build(acts: &[Act], goal: u32, init: u32) -> Task {
+    let actions = acts
+        .iter()
+        .enumerate()
+        .map(|(i, (pp, pn, outs))| {
+            let wsum: u32 = outs.iter().map(|o| o.2).sum();
+            GroundAction {
+                name: format!("a{i}"),
+                schema: 0,
+                args: vec![],
+                pre: lits(*pp, *pn),
+                outcomes: outs
+                    .iter()
+                    .map(|(add, del, w, c)| Outcome {
+                        prob: *w as f64 / wsum as f64,
+                        effects: vec![Effect {
+                            cond: Condition::True,
+                            add: (0..N).filter(|b| add >> b & 1 == 1).collect(),
+                            del: (0..N).filter(|b| del >> b & 1 == 1).collect(),
+                            reward: -(*c as f64),
+                        }],
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    random_task(actions, goal, init, 20.0, true)
+}
+
+fn arb_task() -> impl Strategy<Value = Task> {
+    let out = (sparse(), sparse(), 1u32..5, 1u8..4);
+    let act = (sparse(), sparse(), prop::collection::vec(out, 1..4));
+    (prop::collection::vec(act, 1..9), 1u32..32, 0u32..32)
+        .prop_map(|(a, g, i)| build(&a, g & !i | (g & i & 1), i))
+}
+
+/// Returns whether the case was non-trivial (a finite V* of at least 2 with a gap to close).
+fn check(t: &Task) -> Result<bool, TestCaseError> {
+    let mut nontrivial = false;
+    for crit in [Criterion::Cost, Criterion::Reward] {
+        for de in [DeadEnds::Lexicographic, DeadEnds::Penalty(30.0)] {
+            let mut vi = Policy::solve(
+                t.clone(),
+                PlanConfig {
+                    solver: SolverKind::Vi,
+                    criterion: crit,
+                    dead_ends: de,
+                    ..PlanConfig::default()
+                },
+            )
+            .expect("vi");
+            let init = t.init.clone();
+            let p_star = vi.goal_probability(&init).unwrap();
+            let v_star = vi.value(&init).unwrap();
+            let obj = Objective::new(t, crit, de).unwrap();
+            for (trials, h) in [
+                (1, HeuristicKind::Zero),
+                (3, HeuristicKind::HMax),
+                (1_000_000, HeuristicKind::HMax),
+                (1_000_000, HeuristicKind::LmCut),
+            ] {
+                let mut store = StateStore::new(t, 10_000);
+                let s0 = store.intern(t, &t.init).unwrap();
+                let cfg = BrtdpConfig {
+                    heuristic: h,
+                    max_trials: trials,
+                    seed: 3,
+                    ..BrtdpConfig::default()
+                };
+                let sol = match solve_bounded(t, &mut store, s0, &obj, cfg) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        // Only the lexicographic model without a sure way to the goal is refused.
+                        prop_assert!(
+                            de == DeadEnds::Lexicographic && p_star < 1.0 - 1e-9,
+                            "{crit:?} {de:?}: refused with P* = {p_star}: {e}"
+                        );
+                        continue;
+                    }
+                };
+                let (lo, hi) = sol.report_bounds(&obj);
+                let tol = 1e-9 * (1.0 + v_star.abs());
+                if de == DeadEnds::Lexicographic && p_star < 1.0 - 1e-9 {
+                    // No certified policy can exist: no finite upper bound (in cost units), and
+                    // never "converged".
+                    prop_assert!(!sol.certified && !sol.converged, "{sol:?} with P* {p_star}");
+                    continue;
+                }
+                prop_assert!(v_star.is_finite());
+                if let Some(lo) = lo {
+                    prop_assert!(lo <= v_star + tol, "{crit:?} {de:?} {trials}: {lo} > {v_star}");
+                }
+                if let Some(hi) = hi {
+                    prop_assert!(v_star <= hi + tol, "{crit:?} {de:?} {trials}: {hi} < {v_star}");
+                }
+                if trials == 1_000_000 {
+                    prop_assert!(sol.converged, "{crit:?} {de:?}: {sol:?}");
+                    let (lo, hi) = (lo.unwrap(), hi.unwrap());
+                    prop_assert!((hi - lo).abs() <= 1e-6 * (1.0 + v_star.abs()));
+                    prop_assert!((lo - v_star).abs() <= 1e-6 * (1.0 + v_star.abs()));
+                    if v_star.abs() >= 2.0 && sol.trials > 1 {
+                        nontrivial = true;
+                    }
+                }
+                if sol.certified {
+                    let e = sol.evaluate_policy(t, &mut store, &obj).unwrap().unwrap();
+                    let pv = e.value.unwrap();
+                    // The certified policy is at least as good as the bound on its side.
+                    let (l, u) = (lo.unwrap_or(f64::NEG_INFINITY), hi.unwrap_or(f64::INFINITY));
+                    prop_assert!(pv >= l - tol && pv <= u + tol, "{pv} not in [{l}, {u}]");
+                    if de == DeadEnds::Lexicographic {
+                        prop_assert!((e.goal_probability - 1.0).abs() < 1e-9);
+                    }
+                }
+            }
+        }
+    }
+    Ok(nontrivial)
+}
+
+#[test]
+fn bounds_bracket_value_iteration_and_meet_at_it() {
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases: 300,
+        ..ProptestConfig::default()
+    });
+    let nontrivial = std::cell::Cell::new(0usize);
+    runner
+        .run(&arb_task(), |t| {
+            if check(&t)? {
+                nontrivial.set(nontrivial.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    assert!(nontrivial.get() >= 30, "only {} non-trivial cases", nontrivial.get());
+}
