@@ -91,7 +91,7 @@ pub struct PlanArgs {
     pub max_memory_mb: u64,
     /// Limit: wall-clock seconds of the solve (and, separately, of the evaluation).
     #[arg(long, value_name = "S", default_value_t = Limits::default().max_seconds,
-          value_parser = positive_seconds)]
+          value_parser = positive_seconds, allow_negative_numbers = true)]
     pub max_seconds: f64,
     /// Limit: LRTDP trials.
     #[arg(long, value_name = "N", default_value_t = Limits::default().max_trials,
