@@ -120,6 +120,41 @@ pub struct PlanArgs {
     pub max_ground_size: usize,
 }
 
+impl PlanArgs {
+    /// The solver limits of the flags.
+    fn limits(&self) -> Limits {
+        Limits {
+            max_states: self.max_states,
+            max_memory_bytes: usize::try_from(self.max_memory_mb << 20).unwrap_or(usize::MAX),
+            max_seconds: self.max_seconds,
+            max_trials: self.max_trials,
+            max_sweeps: self.max_sweeps,
+        }
+    }
+
+    /// `--criterion` and `--dead-end-penalty`.
+    fn objective(&self) -> (Criterion, DeadEnds) {
+        let criterion = match self.criterion {
+            CriterionArg::Reward => Criterion::Reward,
+            CriterionArg::Cost => Criterion::Cost,
+        };
+        let dead_ends = match self.dead_end_penalty {
+            Some(p) => DeadEnds::Penalty(p),
+            None => DeadEnds::Lexicographic,
+        };
+        (criterion, dead_ends)
+    }
+
+    /// `--heuristic`.
+    fn heuristic_kind(&self) -> HeuristicKind {
+        match self.heuristic {
+            HeuristicArg::Lmcut => HeuristicKind::LmCut,
+            HeuristicArg::Hmax => HeuristicKind::HMax,
+            HeuristicArg::Zero => HeuristicKind::Zero,
+        }
+    }
+}
+
 fn positive_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
@@ -312,13 +347,7 @@ fn discounted(args: &PlanArgs, task: tandem_ppddl::Task, gamma: f64) -> anyhow::
     if args.simulate.is_some() || args.dot.is_some() || args.policy.is_some() {
         return refuse("reports figures only: drop --simulate, --dot and --policy");
     }
-    let limits = Limits {
-        max_states: args.max_states,
-        max_memory_bytes: usize::try_from(args.max_memory_mb << 20).unwrap_or(usize::MAX),
-        max_seconds: args.max_seconds,
-        max_trials: args.max_trials,
-        max_sweeps: args.max_sweeps,
-    };
+    let limits = args.limits();
     let t0 = Instant::now();
     let mut store = tandem_mdp::StateStore::with_limits(&task, limits);
     let init = match store.intern(&task, &task.init) {
@@ -447,33 +476,18 @@ struct BoundsReport {
 /// exact evaluation of its certified policy (with its own time budget, as for the other solvers).
 fn bounded(args: &PlanArgs, task: tandem_ppddl::Task) -> anyhow::Result<ExitCode> {
     if args.simulate.is_some() || args.dot.is_some() || args.policy.is_some() {
-        eprintln!("error: --solver brtdp reports figures only: drop --simulate, --dot and --policy");
+        eprintln!(
+            "error: --solver brtdp reports figures only: drop --simulate, --dot and --policy"
+        );
         return Ok(ExitCode::from(EXIT_INPUT));
     }
-    let criterion = match args.criterion {
-        CriterionArg::Reward => Criterion::Reward,
-        CriterionArg::Cost => Criterion::Cost,
-    };
-    let dead_ends = match args.dead_end_penalty {
-        Some(p) => DeadEnds::Penalty(p),
-        None => DeadEnds::Lexicographic,
-    };
-    let heuristic = match args.heuristic {
-        HeuristicArg::Lmcut => HeuristicKind::LmCut,
-        HeuristicArg::Hmax => HeuristicKind::HMax,
-        HeuristicArg::Zero => HeuristicKind::Zero,
-    };
+    let (criterion, dead_ends) = args.objective();
+    let heuristic = args.heuristic_kind();
     let obj = match tandem_mdp::Objective::new(&task, criterion, dead_ends) {
         Ok(o) => o,
         Err(e) => return Ok(fail("planning failed", &e)),
     };
-    let limits = Limits {
-        max_states: args.max_states,
-        max_memory_bytes: usize::try_from(args.max_memory_mb << 20).unwrap_or(usize::MAX),
-        max_seconds: args.max_seconds,
-        max_trials: args.max_trials,
-        max_sweeps: args.max_sweeps,
-    };
+    let limits = args.limits();
     let t0 = Instant::now();
     let mut store = tandem_mdp::StateStore::with_limits(&task, limits);
     let init = match store.intern(&task, &task.init) {
@@ -579,7 +593,8 @@ fn bounded(args: &PlanArgs, task: tandem_ppddl::Task) -> anyhow::Result<ExitCode
             report.domain, report.problem, report.heuristic, report.dead_ends
         );
         println!("  status            {}", report.status);
-        let b = |x: Option<f64>, none: &str| x.map_or_else(|| none.to_string(), |v| format!("{v:.6}"));
+        let b =
+            |x: Option<f64>, none: &str| x.map_or_else(|| none.to_string(), |v| format!("{v:.6}"));
         println!(
             "  optimal value     in [{}, {}], gap {}",
             b(report.value_lower, "-inf"),
@@ -587,13 +602,9 @@ fn bounded(args: &PlanArgs, task: tandem_ppddl::Task) -> anyhow::Result<ExitCode
             b(report.gap, "infinite")
         );
         if let (Some(l), Some(u)) = (report.steps_lower, report.steps_upper) {
-            println!(
-                "  expected steps    optimal in [{l:.6}, {}]",
-                b(u, "+inf")
-            );
+            println!("  expected steps    optimal in [{l:.6}, {}]", b(u, "+inf"));
         }
-        if let (Some(l), Some(u)) = (report.goal_probability_lower, report.goal_probability_upper)
-        {
+        if let (Some(l), Some(u)) = (report.goal_probability_lower, report.goal_probability_upper) {
             println!("  goal probability  optimal in [{l:.6}, {u:.6}]");
         }
         println!(
@@ -692,31 +703,14 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         SolverArg::Replan => SolverKind::Replan,
         SolverArg::Brtdp => return bounded(&args, task),
     };
-    let criterion = match args.criterion {
-        CriterionArg::Reward => Criterion::Reward,
-        CriterionArg::Cost => Criterion::Cost,
-    };
-    let dead_ends = match args.dead_end_penalty {
-        Some(p) => DeadEnds::Penalty(p),
-        None => DeadEnds::Lexicographic,
-    };
+    let (criterion, dead_ends) = args.objective();
     let config = PlanConfig {
         solver,
         criterion,
         dead_ends,
         seed: args.seed,
-        heuristic: match args.heuristic {
-            HeuristicArg::Lmcut => HeuristicKind::LmCut,
-            HeuristicArg::Hmax => HeuristicKind::HMax,
-            HeuristicArg::Zero => HeuristicKind::Zero,
-        },
-        limits: Limits {
-            max_states: args.max_states,
-            max_memory_bytes: usize::try_from(args.max_memory_mb << 20).unwrap_or(usize::MAX),
-            max_seconds: args.max_seconds,
-            max_trials: args.max_trials,
-            max_sweeps: args.max_sweeps,
-        },
+        heuristic: args.heuristic_kind(),
+        limits: args.limits(),
     };
     let t0 = Instant::now();
     let mut policy = match Policy::solve(task, config) {

@@ -1375,13 +1375,27 @@ fn plan_brtdp_reports_bounds_and_stops_at_limits_with_them() {
     let dir = TempDir::new("plan_brtdp");
     let vi = tandem(
         &dir.0,
-        &[&"plan", &garment_domain(), &garment_problem(), &"--solver", &"vi", &"--json"],
+        &[
+            &"plan",
+            &garment_domain(),
+            &garment_problem(),
+            &"--solver",
+            &"vi",
+            &"--json",
+        ],
     );
     vi.success("plan --solver vi");
     let v_star = num(&json(&vi.stdout, "vi"), "value");
     let out = tandem(
         &dir.0,
-        &[&"plan", &garment_domain(), &garment_problem(), &"--solver", &"brtdp", &"--json"],
+        &[
+            &"plan",
+            &garment_domain(),
+            &garment_problem(),
+            &"--solver",
+            &"brtdp",
+            &"--json",
+        ],
     );
     out.success("plan --solver brtdp");
     let v = json(&out.stdout, "brtdp");
@@ -1389,7 +1403,10 @@ fn plan_brtdp_reports_bounds_and_stops_at_limits_with_them() {
     assert_eq!(v["solved"], true);
     assert!(v["stopped_by"].is_null());
     let (lo, hi) = (num(&v, "value_lower"), num(&v, "value_upper"));
-    assert!((lo - v_star).abs() < 1e-6 && (hi - v_star).abs() < 1e-6, "{lo} {hi} vs {v_star}");
+    assert!(
+        (lo - v_star).abs() < 1e-6 && (hi - v_star).abs() < 1e-6,
+        "{lo} {hi} vs {v_star}"
+    );
     assert!(num(&v, "gap") < 1e-6);
     assert_eq!(v["policy_certified"], true);
     assert!((num(&v, "policy_value") - v_star).abs() < 1e-6);
@@ -1412,7 +1429,11 @@ fn plan_brtdp_reports_bounds_and_stops_at_limits_with_them() {
     );
     out.no_panic("brtdp --max-trials 1");
     assert_eq!(out.code, Some(3), "{}", out.stderr);
-    assert!(out.stderr.contains("not solved to optimality"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("not solved to optimality"),
+        "{}",
+        out.stderr
+    );
     let v = json(&out.stdout, "brtdp --max-trials 1");
     assert_eq!(v["solved"], false);
     assert_eq!(v["stopped_by"], "trials");
@@ -1440,7 +1461,11 @@ fn plan_brtdp_reports_bounds_and_stops_at_limits_with_them() {
     out.no_panic("brtdp on the cycle");
     assert!(matches!(out.code, Some(2) | Some(3)), "{}", out.stderr);
     if out.code == Some(3) {
-        assert!(out.stdout.contains("not solved to optimality"), "{}", out.stdout);
+        assert!(
+            out.stdout.contains("not solved to optimality"),
+            "{}",
+            out.stdout
+        );
         assert!(out.stderr.contains("--max-seconds"), "{}", out.stderr);
     } else {
         assert!(out.stderr.contains("P* < 1"), "{}", out.stderr);
@@ -1462,7 +1487,11 @@ fn plan_brtdp_reports_bounds_and_stops_at_limits_with_them() {
         );
         out.failure("brtdp --max-seconds bad");
         assert_eq!(out.code, Some(2), "{}", out.stderr);
-        assert!(out.stderr.contains("positive number of seconds"), "{}", out.stderr);
+        assert!(
+            out.stderr.contains("positive number of seconds"),
+            "{}",
+            out.stderr
+        );
         assert!(out.stdout.is_empty());
     }
     let out = tandem(

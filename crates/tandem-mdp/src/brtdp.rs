@@ -165,7 +165,13 @@ impl Controller for FixedPolicy<'_> {
             _ => None,
         })
     }
-    fn observe(&mut self, _: &Task, _: &mut StateStore, _: &(), _: StateId) -> Result<(), MdpError> {
+    fn observe(
+        &mut self,
+        _: &Task,
+        _: &mut StateStore,
+        _: &(),
+        _: StateId,
+    ) -> Result<(), MdpError> {
         Ok(())
     }
 }
@@ -465,7 +471,9 @@ impl Bounds {
                 self.ensure(task, store, s)?;
             }
             if order.len().is_multiple_of(1024) {
-                store.clock().check("Bounded RTDP (closing a policy)", None)?;
+                store
+                    .clock()
+                    .check("Bounded RTDP (closing a policy)", None)?;
             }
             let arg = if self.lo[s as usize].is_infinite() {
                 None
@@ -812,7 +820,10 @@ mod tests {
             }
             let b = run(&task, c, d, 100_000);
             assert!(b.converged && b.stopped_by.is_none(), "{c:?} {d:?}: {b:?}");
-            assert!((b.upper - v).abs() <= 1e-6 * (1.0 + v.abs()), "{b:?} vs {v}");
+            assert!(
+                (b.upper - v).abs() <= 1e-6 * (1.0 + v.abs()),
+                "{b:?} vs {v}"
+            );
         }
     }
 
@@ -835,7 +846,10 @@ mod tests {
         assert!((exact(&task, Criterion::Cost, DeadEnds::Lexicographic) - 3.0).abs() < 1e-9);
         let b = run(&task, Criterion::Cost, DeadEnds::Lexicographic, 100_000);
         assert!(b.converged && b.certified, "{b:?}");
-        assert!((b.lower - 3.0).abs() < 1e-9 && (b.upper - 3.0).abs() < 1e-9, "{b:?}");
+        assert!(
+            (b.lower - 3.0).abs() < 1e-9 && (b.upper - 3.0).abs() < 1e-9,
+            "{b:?}"
+        );
     }
 
     #[test]

@@ -7,53 +7,14 @@
 
 mod common;
 
-use common::{N, lits, random_task, sparse};
+use common::arb_cost_task as arb_task;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use tandem_mdp::{
     BrtdpConfig, Criterion, DeadEnds, HeuristicKind, Objective, PlanConfig, Policy, SolverKind,
     StateStore, solve_bounded,
 };
-use tandem_ppddl::{Condition, Effect, GroundAction, Outcome, Task};
-
-type Out = (u32, u32, u32, u8); // add mask, del mask, weight, cost
-type Act = (u32, u32, Vec<Out>);
-
-fn build(acts: &[Act], goal: u32, init: u32) -> Task {
-    let actions = acts
-        .iter()
-        .enumerate()
-        .map(|(i, (pp, pn, outs))| {
-            let wsum: u32 = outs.iter().map(|o| o.2).sum();
-            GroundAction {
-                name: format!("a{i}"),
-                schema: 0,
-                args: vec![],
-                pre: lits(*pp, *pn),
-                outcomes: outs
-                    .iter()
-                    .map(|(add, del, w, c)| Outcome {
-                        prob: *w as f64 / wsum as f64,
-                        effects: vec![Effect {
-                            cond: Condition::True,
-                            add: (0..N).filter(|b| add >> b & 1 == 1).collect(),
-                            del: (0..N).filter(|b| del >> b & 1 == 1).collect(),
-                            reward: -(*c as f64),
-                        }],
-                    })
-                    .collect(),
-            }
-        })
-        .collect();
-    random_task(actions, goal, init, 20.0, true)
-}
-
-fn arb_task() -> impl Strategy<Value = Task> {
-    let out = (sparse(), sparse(), 1u32..5, 1u8..4);
-    let act = (sparse(), sparse(), prop::collection::vec(out, 1..4));
-    (prop::collection::vec(act, 1..9), 1u32..32, 0u32..32)
-        .prop_map(|(a, g, i)| build(&a, g & !i | (g & i & 1), i))
-}
+use tandem_ppddl::Task;
 
 /// Returns whether the case was non-trivial (a finite V* of at least 2 with a gap to close).
 fn check(t: &Task) -> Result<bool, TestCaseError> {
@@ -109,10 +70,16 @@ fn check(t: &Task) -> Result<bool, TestCaseError> {
                 }
                 prop_assert!(v_star.is_finite());
                 if let Some(lo) = lo {
-                    prop_assert!(lo <= v_star + tol, "{crit:?} {de:?} {trials}: {lo} > {v_star}");
+                    prop_assert!(
+                        lo <= v_star + tol,
+                        "{crit:?} {de:?} {trials}: {lo} > {v_star}"
+                    );
                 }
                 if let Some(hi) = hi {
-                    prop_assert!(v_star <= hi + tol, "{crit:?} {de:?} {trials}: {hi} < {v_star}");
+                    prop_assert!(
+                        v_star <= hi + tol,
+                        "{crit:?} {de:?} {trials}: {hi} < {v_star}"
+                    );
                 }
                 if trials == 1_000_000 {
                     prop_assert!(sol.converged, "{crit:?} {de:?}: {sol:?}");
@@ -154,5 +121,9 @@ fn bounds_bracket_value_iteration_and_meet_at_it() {
             Ok(())
         })
         .unwrap();
-    assert!(nontrivial.get() >= 30, "only {} non-trivial cases", nontrivial.get());
+    assert!(
+        nontrivial.get() >= 30,
+        "only {} non-trivial cases",
+        nontrivial.get()
+    );
 }

@@ -6,50 +6,11 @@
 
 mod common;
 
-use common::{N, lits, random_task, sparse};
+use common::arb_cost_task as arb_task;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use tandem_mdp::{Criterion, DeadEnds, PlanConfig, Policy, SolverKind};
-use tandem_ppddl::{Condition, Effect, GroundAction, Outcome, Task};
-
-type Out = (u32, u32, u32, u8); // add mask, del mask, weight, cost
-type Act = (u32, u32, Vec<Out>);
-
-fn build(acts: &[Act], goal: u32, init: u32) -> Task {
-    let actions = acts
-        .iter()
-        .enumerate()
-        .map(|(i, (pp, pn, outs))| {
-            let wsum: u32 = outs.iter().map(|o| o.2).sum();
-            GroundAction {
-                name: format!("a{i}"),
-                schema: 0,
-                args: vec![],
-                pre: lits(*pp, *pn),
-                outcomes: outs
-                    .iter()
-                    .map(|(add, del, w, c)| Outcome {
-                        prob: *w as f64 / wsum as f64,
-                        effects: vec![Effect {
-                            cond: Condition::True,
-                            add: (0..N).filter(|b| add >> b & 1 == 1).collect(),
-                            del: (0..N).filter(|b| del >> b & 1 == 1).collect(),
-                            reward: -(*c as f64),
-                        }],
-                    })
-                    .collect(),
-            }
-        })
-        .collect();
-    random_task(actions, goal, init, 20.0, true)
-}
-
-fn arb_task() -> impl Strategy<Value = Task> {
-    let out = (sparse(), sparse(), 1u32..5, 1u8..4);
-    let act = (sparse(), sparse(), prop::collection::vec(out, 1..4));
-    (prop::collection::vec(act, 1..9), 1u32..32, 0u32..32)
-        .prop_map(|(a, g, i)| build(&a, g & !i | (g & i & 1), i))
-}
+use tandem_ppddl::Task;
 
 fn solve(t: &Task, solver: SolverKind, criterion: Criterion, dead_ends: DeadEnds) -> Policy {
     Policy::solve(

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use proptest::prelude::*;
 use tandem_mdp::{Criterion, DeadEnds, HeuristicKind, PlanConfig, Policy, SolverKind};
-use tandem_ppddl::{Condition, GroundAction, Metric, State, Task};
+use tandem_ppddl::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
 
 /// The reference-data directory `$TANDEM_SHARED/planning/ppddl`, or `None` after a visible
 /// SKIPPED line (a failure under `CI=true`); see [`tandem_testkit::shared_dir`].
@@ -92,4 +92,48 @@ pub fn random_task(
         metric: Metric::MaximizeReward,
         has_rewards,
     }
+}
+
+/// One outcome of [`cost_task`]: add mask, del mask, weight, cost.
+pub type CostOut = (u32, u32, u32, u8);
+/// One action of [`cost_task`]: precondition masks (positive, negative) and outcomes.
+pub type CostAct = (u32, u32, Vec<CostOut>);
+
+/// A random task with unconditional effects and costs (minus the rewards) 1-3, goal reward 20.
+pub fn cost_task(acts: &[CostAct], goal: u32, init: u32) -> Task {
+    let actions = acts
+        .iter()
+        .enumerate()
+        .map(|(i, (pp, pn, outs))| {
+            let wsum: u32 = outs.iter().map(|o| o.2).sum();
+            GroundAction {
+                name: format!("a{i}"),
+                schema: 0,
+                args: vec![],
+                pre: lits(*pp, *pn),
+                outcomes: outs
+                    .iter()
+                    .map(|(add, del, w, c)| Outcome {
+                        prob: *w as f64 / wsum as f64,
+                        effects: vec![Effect {
+                            cond: Condition::True,
+                            add: (0..N).filter(|b| add >> b & 1 == 1).collect(),
+                            del: (0..N).filter(|b| del >> b & 1 == 1).collect(),
+                            reward: -(*c as f64),
+                        }],
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    random_task(actions, goal, init, 20.0, true)
+}
+
+/// Random [`cost_task`]s: 1-8 actions of 1-3 outcomes; the goal never holds initially unless
+/// it is only fact 0.
+pub fn arb_cost_task() -> impl Strategy<Value = Task> {
+    let out = (sparse(), sparse(), 1u32..5, 1u8..4);
+    let act = (sparse(), sparse(), prop::collection::vec(out, 1..4));
+    (prop::collection::vec(act, 1..9), 1u32..32, 0u32..32)
+        .prop_map(|(a, g, i)| cost_task(&a, g & !i | (g & i & 1), i))
 }
