@@ -33,11 +33,12 @@ pub struct PlanArgs {
     /// determinisation replanner (FF-Replan baseline).
     #[arg(long, value_enum, default_value = "lrtdp")]
     pub solver: SolverArg,
-    /// LRTDP's admissible heuristic on the all-outcomes determinisation: h_max (the default),
-    /// LM-cut (Helmert & Domshlak 2009; max(LM-cut, h_max) where conditional effects or
-    /// disjunctive conditions had to be relaxed; fewer expansions, more time per state), or zero.
-    /// Only for `--solver lrtdp`.
-    #[arg(long, value_enum, default_value = "hmax")]
+    /// LRTDP's admissible heuristic: `pdb` (the default: h_max on the all-outcomes
+    /// determinisation, then, once 2048 states are expanded, the max of h_max and a probabilistic
+    /// pattern database, which keeps the outcome probabilities), h_max alone, LM-cut (Helmert &
+    /// Domshlak 2009; max(LM-cut, h_max) where conditional effects or disjunctive conditions had
+    /// to be relaxed; fewer expansions, more time per state), or zero. Only for `--solver lrtdp`.
+    #[arg(long, value_enum, default_value = "pdb")]
     pub heuristic: HeuristicArg,
     /// Criterion: optimise the expected reward (goal reward included) in the direction of the
     /// problem's `(:metric maximize|minimize (reward))` (maximise without one), or minimise the
@@ -209,10 +210,14 @@ pub enum SolverArg {
 pub enum HeuristicArg {
     /// LM-cut.
     Lmcut,
-    /// h_max (the default).
+    /// h_max.
     Hmax,
     /// h = 0.
     Zero,
+    /// h_max, then max(h_max, a probabilistic pattern database: the exact expected cost of a
+    /// projection onto the goal's facts and their causal ancestors, within 32768 abstract
+    /// states) once 2048 states are expanded (the default).
+    Pdb,
 }
 
 /// `--criterion` values.
@@ -468,6 +473,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
             HeuristicArg::Lmcut => HeuristicKind::LmCut,
             HeuristicArg::Hmax => HeuristicKind::HMax,
             HeuristicArg::Zero => HeuristicKind::Zero,
+            HeuristicArg::Pdb => HeuristicKind::Pdb,
         },
         limits: Limits {
             max_states: args.max_states,

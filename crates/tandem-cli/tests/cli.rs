@@ -157,10 +157,10 @@ fn plan_json_report_of_the_garment_domain() {
     );
     assert_eq!(vi["first_action"], v["first_action"]);
     assert!(vi.get("heuristic").is_none(), "no heuristic for vi: {vi}");
-    assert_eq!(v["heuristic"], "hmax");
+    assert_eq!(v["heuristic"], "pdb");
 
-    // LRTDP with LM-cut (and with h = 0) finds the same value as with h_max, the default.
-    for h in ["lmcut", "zero"] {
+    // LRTDP with h_max, LM-cut (and with h = 0) finds the same value as with the default.
+    for h in ["hmax", "lmcut", "zero"] {
         let o = tandem(
             &dir.0,
             &[
@@ -178,7 +178,7 @@ fn plan_json_report_of_the_garment_domain() {
         let hv = num(&o, "value");
         assert!(
             (hv - value).abs() < 1e-6 * value.abs().max(1.0),
-            "{h} {hv} vs hmax {value}"
+            "{h} {hv} vs pdb {value}"
         );
     }
 

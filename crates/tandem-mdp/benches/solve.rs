@@ -86,6 +86,7 @@ fn heuristic_kind(name: &str) -> HeuristicKind {
     match name {
         "lmcut" => HeuristicKind::LmCut,
         "hmax" => HeuristicKind::HMax,
+        "pdb" => HeuristicKind::Pdb,
         _ => HeuristicKind::Zero,
     }
 }
@@ -106,7 +107,7 @@ fn solve_penalty(task: Task, heuristic: &str) -> Policy {
 }
 
 /// Triangle-tireworld p03 (value 19.2178), LRTDP with each heuristic.
-#[divan::bench(args = ["lmcut", "hmax"], sample_count = 20, sample_size = 1)]
+#[divan::bench(args = ["pdb", "hmax", "lmcut"], sample_count = 20, sample_size = 1)]
 fn heuristic_tireworld_p03(bencher: divan::Bencher, heuristic: &str) {
     let task = tireworld(3);
     bencher
@@ -115,7 +116,7 @@ fn heuristic_tireworld_p03(bencher: divan::Bencher, heuristic: &str) {
 }
 
 /// Triangle-tireworld p04 (value 27.0546), LRTDP with each heuristic.
-#[divan::bench(args = ["lmcut", "hmax"], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = ["pdb", "hmax", "lmcut"], sample_count = 5, sample_size = 1)]
 fn heuristic_tireworld_p04(bencher: divan::Bencher, heuristic: &str) {
     let task = tireworld(4);
     bencher
@@ -124,7 +125,7 @@ fn heuristic_tireworld_p04(bencher: divan::Bencher, heuristic: &str) {
 }
 
 /// Triangle-tireworld p05 (value 35.0137), LRTDP with each heuristic; two samples.
-#[divan::bench(args = ["lmcut", "hmax"], sample_count = 2, sample_size = 1)]
+#[divan::bench(args = ["pdb", "hmax", "lmcut"], sample_count = 2, sample_size = 1)]
 fn heuristic_tireworld_p05(bencher: divan::Bencher, heuristic: &str) {
     let task = tireworld(5);
     bencher
@@ -133,7 +134,7 @@ fn heuristic_tireworld_p05(bencher: divan::Bencher, heuristic: &str) {
 }
 
 /// Blocksworld (IPPC 2006) p01 (value 19.4443), LRTDP with each heuristic.
-#[divan::bench(args = ["lmcut", "hmax"], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = ["pdb", "hmax", "lmcut"], sample_count = 5, sample_size = 1)]
 fn heuristic_blocksworld_p01(bencher: divan::Bencher, heuristic: &str) {
     let shared = std::env::var_os("TANDEM_SHARED")
         .map(std::path::PathBuf::from)

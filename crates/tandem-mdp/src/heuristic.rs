@@ -443,13 +443,17 @@ impl HMax {
 pub enum HeuristicKind {
     /// h = 0 everywhere (blind search; dead ends are found only by the search itself).
     Zero,
-    /// [`HMax`]: h_max on the delete relaxation of the all-outcomes determinisation (the
-    /// default: LM-cut expands fewer states but costs more per state; on blocksworld-2006 p01 it
-    /// took 3.5x as long, see the README).
-    #[default]
+    /// [`HMax`]: h_max on the delete relaxation of the all-outcomes determinisation.
     HMax,
     /// [`crate::lmcut::LmCut`]: LM-cut on the same relaxation (at least h_max).
     LmCut,
+    /// h_max, then max(h_max, [`crate::pdb::Pdb`]) once the search has expanded
+    /// [`PDB_AFTER_EXPANSIONS`] states: a probabilistic pattern database sees the outcome
+    /// probabilities that the determinisation drops (the default: LM-cut expands fewer states
+    /// than h_max but costs more per state; on blocksworld-2006 p01 it took 3.5x as long, see the
+    /// README).
+    #[default]
+    Pdb,
 }
 
 impl HeuristicKind {
@@ -459,6 +463,7 @@ impl HeuristicKind {
             HeuristicKind::Zero => "zero",
             HeuristicKind::HMax => "hmax",
             HeuristicKind::LmCut => "lmcut",
+            HeuristicKind::Pdb => "pdb",
         }
     }
 }
@@ -473,6 +478,26 @@ pub enum Heuristic {
     HMax(Box<HMax>),
     /// LM-cut ([`crate::lmcut::LmCut`]).
     LmCut(Box<crate::lmcut::LmCut>),
+    /// h_max, then max(h_max, PDB) ([`crate::pdb::Pdb`]) once [`Heuristic::prepare`] has seen
+    /// enough expanded states ([`PDB_AFTER_EXPANSIONS`] in LRTDP); h_max alone when no pattern
+    /// fits the budget.
+    Pdb(Box<HMax>, PdbSlot),
+}
+
+/// Expanded states after which [`HeuristicKind::Pdb`] builds its pattern database: below it the
+/// search is cheaper than the database (the shoe and hat tasks never reach it, so their policies
+/// are those of h_max).
+pub const PDB_AFTER_EXPANSIONS: usize = 2048;
+
+/// The pattern database of [`Heuristic::Pdb`], built on demand.
+#[derive(Clone, Debug)]
+pub enum PdbSlot {
+    /// Not built yet.
+    Deferred,
+    /// Built.
+    Built(Box<crate::pdb::Pdb>),
+    /// Tried: no pattern within the budget.
+    None,
 }
 
 impl Heuristic {
@@ -482,6 +507,7 @@ impl Heuristic {
             HeuristicKind::Zero => Heuristic::Zero,
             HeuristicKind::HMax => Heuristic::HMax(Box::new(HMax::new(task, obj))),
             HeuristicKind::LmCut => Heuristic::LmCut(Box::new(crate::lmcut::LmCut::new(task, obj))),
+            HeuristicKind::Pdb => Heuristic::Pdb(Box::new(HMax::new(task, obj)), PdbSlot::Deferred),
         }
     }
 
@@ -491,6 +517,7 @@ impl Heuristic {
             Heuristic::Zero => HeuristicKind::Zero,
             Heuristic::HMax(_) => HeuristicKind::HMax,
             Heuristic::LmCut(_) => HeuristicKind::LmCut,
+            Heuristic::Pdb(..) => HeuristicKind::Pdb,
         }
     }
 
@@ -501,6 +528,46 @@ impl Heuristic {
             Heuristic::Zero => 0.0,
             Heuristic::HMax(h) => h.eval(s),
             Heuristic::LmCut(h) => h.eval(s),
+            Heuristic::Pdb(h, pdb) => {
+                let hm = h.eval(s);
+                match pdb {
+                    PdbSlot::Built(p) if hm.is_finite() => hm.max(p.eval(s)),
+                    _ => hm,
+                }
+            }
+        }
+    }
+
+    /// Called by the search after each expansion with the number of states expanded so far:
+    /// builds the pattern database of [`Heuristic::Pdb`] once the search has expanded `after`
+    /// states (a no-op for the other heuristics). Values computed before
+    /// stay valid: each was admissible when it was set. Returns whether the heuristic changed
+    /// (then the caller may raise its estimates to the new, stronger bound).
+    pub fn prepare(&mut self, task: &Task, obj: &Objective, expanded: usize, after: usize) -> bool {
+        if let Heuristic::Pdb(_, slot @ PdbSlot::Deferred) = self
+            && expanded >= after
+        {
+            *slot = match crate::pdb::Pdb::build(task, obj) {
+                Some(p) => {
+                    tracing::debug!(
+                        pattern = p.pattern().len(),
+                        abstract_states = p.len(),
+                        "pattern database built"
+                    );
+                    PdbSlot::Built(Box::new(p))
+                }
+                None => PdbSlot::None,
+            };
+            return matches!(slot, PdbSlot::Built(_));
+        }
+        false
+    }
+
+    /// The pattern database in use, if built.
+    pub fn pdb(&self) -> Option<&crate::pdb::Pdb> {
+        match self {
+            Heuristic::Pdb(_, PdbSlot::Built(p)) => Some(p),
+            _ => None,
         }
     }
 }

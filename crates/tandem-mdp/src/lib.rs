@@ -43,6 +43,7 @@ pub mod limits;
 pub mod lmcut;
 pub mod lrtdp;
 pub mod objective;
+pub mod pdb;
 pub mod policy;
 pub mod replan;
 pub mod solver;

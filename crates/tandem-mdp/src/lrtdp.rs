@@ -49,6 +49,9 @@ pub struct Lrtdp {
     /// Estimates above `goal_value + trap_threshold` trigger a goal-reachability test (see
     /// `update`); in criterion units.
     pub trap_threshold: f64,
+    /// With [`HeuristicKind::Pdb`]: the expanded states after which the pattern database is built
+    /// ([`crate::heuristic::PDB_AFTER_EXPANSIONS`] by default; 0 builds it at the first expansion).
+    pub pdb_after: usize,
     trap_checked: std::collections::HashSet<StateId>,
     solves: usize,
     rng: SmallRng,
@@ -87,6 +90,7 @@ impl Lrtdp {
             max_trials: crate::limits::Limits::default().max_trials,
             small_region_vi: 256,
             trap_threshold: 1e3,
+            pdb_after: crate::heuristic::PDB_AFTER_EXPANSIONS,
             trap_checked: Default::default(),
             solves: 0,
             rng: SmallRng::seed_from_u64(seed),
@@ -138,11 +142,44 @@ impl Lrtdp {
         }
     }
 
+    /// After the heuristic got stronger: raises every unsolved estimate to the new bound (the max
+    /// of two lower bounds on V* is one), so that the states seen before do not keep drawing the
+    /// trials.
+    fn raise_estimates(&mut self, store: &StateStore) {
+        let goal_value = self.obj.goal_value;
+        let cap = self.obj.penalty();
+        for i in 0..store.len() {
+            let vals = self.vi.values();
+            if !vals.known[i] || vals.solved[i] || store.is_goal(i as StateId) {
+                continue;
+            }
+            let h = self.h.eval(&store.state(i as StateId));
+            let new = match cap {
+                Some(d) => (goal_value + h).min(d),
+                None => goal_value + h,
+            };
+            let vals = self.vals();
+            if new > vals.v[i] {
+                vals.v[i] = new;
+            }
+            if h.is_infinite() {
+                vals.solved[i] = true;
+                vals.act[i] = NO_ACTION;
+            }
+        }
+    }
+
     /// Expands `s` and initialises its successors.
     fn ensure(&mut self, task: &Task, store: &mut StateStore, s: StateId) -> Result<(), MdpError> {
         if !store.is_expanded(s) {
             store.expand(task, s)?;
             self.vi.values_mut().grow(store.len());
+            if self
+                .h
+                .prepare(task, &self.obj, store.expanded_count(), self.pdb_after)
+            {
+                self.raise_estimates(store);
+            }
             let succ: Vec<StateId> = store
                 .actions(s)
                 .iter()

@@ -297,6 +297,8 @@ pub struct StateStore {
     n_facts: usize,
     /// Number of interned states.
     n_states: usize,
+    /// Number of expanded states.
+    n_expanded: usize,
     /// The packed bitsets of all states, `n_words` words each.
     words: Vec<u64>,
     /// Interning table: state ids, hashed by their arena words.
@@ -390,6 +392,7 @@ impl StateStore {
             n_words: n_facts.div_ceil(64),
             n_facts,
             n_states: 0,
+            n_expanded: 0,
             words: Vec::new(),
             index: HashTable::new(),
             goal: Vec::new(),
@@ -543,7 +546,7 @@ impl StateStore {
 
     /// Number of expanded states.
     pub fn expanded_count(&self) -> usize {
-        self.ranges.iter().filter(|r| r.0 != UNEXPANDED).count()
+        self.n_expanded
     }
 
     /// The kind of (action, pairs), interned.
@@ -602,6 +605,7 @@ impl StateStore {
         }
         let a_end = u32::try_from(self.acts.len()).map_err(|_| self.index_overflow())?;
         self.ranges[id as usize] = (a_start, a_end);
+        self.n_expanded += 1;
         Ok(())
     }
 

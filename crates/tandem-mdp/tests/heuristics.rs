@@ -204,17 +204,11 @@ fn check(t: &Task) -> Result<(bool, bool), TestCaseError> {
         HeuristicKind::Zero,
     ] {
         let mut lr = solve(t, SolverKind::Lrtdp, kind);
-        let (v, p) = (
+        let got = (
             lr.value(&t.init).unwrap(),
             lr.goal_probability(&t.init).unwrap(),
         );
-        prop_assert!((p - p0).abs() < 1e-9, "{kind:?}: P {p} vs vi {p0}");
-        if p0 > 0.0 {
-            prop_assert!(
-                (v - v0).abs() < 1e-6 * (1.0 + v0.abs()),
-                "{kind:?}: value {v} vs vi {v0}"
-            );
-        }
+        same_as_vi(&format!("{kind:?}"), got, (v0, p0))?;
     }
     Ok((stronger, informative))
 }
@@ -242,4 +236,154 @@ fn lmcut_is_between_hmax_and_h_plus_and_below_the_optimal_expected_cost() {
     // The test must exercise the cases where LM-cut is stronger than h_max.
     assert!(stronger.get() >= 10, "too few: {}", stronger.get());
     assert!(informative.get() >= 50, "too few: {}", informative.get());
+}
+
+/// (V*, P*) of `s` by value iteration (cost criterion).
+fn vi_at(t: &Task, dead_ends: DeadEnds, s: &State) -> (f64, f64) {
+    let mut ts = t.clone();
+    ts.init = s.clone();
+    let mut vi = Policy::solve(
+        ts,
+        PlanConfig {
+            solver: SolverKind::Vi,
+            criterion: Criterion::Cost,
+            dead_ends,
+            ..PlanConfig::default()
+        },
+    )
+    .expect("vi");
+    (vi.value(s).unwrap(), vi.goal_probability(s).unwrap())
+}
+
+/// A search's (value, goal probability) at the start equals value iteration's (the value only
+/// where the goal is reachable).
+fn same_as_vi(what: &str, (v, p): (f64, f64), (v0, p0): (f64, f64)) -> Result<(), TestCaseError> {
+    prop_assert!((p - p0).abs() < 1e-9, "{what}: P {p} vs vi {p0}");
+    if p0 > 0.0 {
+        prop_assert!(
+            (v - v0).abs() < 1e-6 * (1.0 + v0.abs()),
+            "{what}: value {v} vs vi {v0}"
+        );
+    }
+    Ok(())
+}
+
+/// Solves `t` under `dead_ends` with LRTDP guided by max(h_max, PDB), the pattern database built
+/// at the first expansion; returns (value, goal probability) at the start.
+fn lrtdp_pdb_now(t: &Task, dead_ends: DeadEnds) -> (f64, f64) {
+    use tandem_mdp::{Lrtdp, Solver, StateStore};
+    if t.is_goal(&t.init) {
+        return (0.0, 1.0);
+    }
+    let mut lr =
+        Lrtdp::with_heuristic(t, Criterion::Cost, dead_ends, 3, HeuristicKind::Pdb).expect("lrtdp");
+    lr.pdb_after = 0;
+    let mut store = StateStore::new(t, 100_000);
+    let s0 = store.intern(t, &t.init).expect("intern");
+    lr.solve(t, &mut store, s0).expect("solve");
+    let i = s0 as usize;
+    (lr.values().v[i], lr.values().p[i])
+}
+
+fn check_pdb(t: &Task) -> Result<bool, TestCaseError> {
+    use tandem_mdp::pdb::Pdb;
+    let mut stronger = false;
+    for dead_ends in [DeadEnds::Lexicographic, DeadEnds::Penalty(20.0)] {
+        let obj = Objective::new(t, Criterion::Cost, dead_ends).unwrap();
+        let Some(pdb) = Pdb::build(t, &obj) else {
+            continue;
+        };
+        let hm = HMax::new(t, &obj);
+        for m in 0..(1u32 << N) {
+            let mut s = State::empty(N as usize);
+            for b in 0..N {
+                s.set(b, m >> b & 1 == 1);
+            }
+            let h = pdb.eval(&s);
+            let (v, p) = vi_at(t, dead_ends, &s);
+            // Penalty model: a bound on V*. Lexicographic: on the cost of the proper policies
+            // where P* = 1, and +inf only where P* < 1.
+            let bound = match dead_ends {
+                DeadEnds::Penalty(_) => Some(v),
+                DeadEnds::Lexicographic => (p > 1.0 - 1e-12).then_some(v),
+            };
+            if let Some(v) = bound {
+                prop_assert!(
+                    h <= v + 1e-9 * (1.0 + v.abs()),
+                    "{dead_ends:?}, state {m:05b}: PDB {h} > V* {v} (P* {p})"
+                );
+            }
+            if h.is_infinite() {
+                prop_assert!(p < 1.0, "state {m:05b}: PDB +inf where P* = 1");
+            }
+            stronger |= h.is_finite() && h > hm.eval(&s) + 1e-9;
+        }
+        // LRTDP guided by it finds the optimum.
+        same_as_vi(
+            &format!("{dead_ends:?}"),
+            lrtdp_pdb_now(t, dead_ends),
+            vi_at(t, dead_ends, &t.init),
+        )?;
+    }
+    Ok(stronger)
+}
+
+#[test]
+fn pattern_database_is_admissible_and_lrtdp_with_it_is_exact() {
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases: 150,
+        ..ProptestConfig::default()
+    });
+    let stronger = std::cell::Cell::new(0);
+    runner
+        .run(&arb_task(), |t| {
+            let s = check_pdb(&t)?;
+            stronger.set(stronger.get() + s as usize);
+            Ok(())
+        })
+        .unwrap();
+    eprintln!(
+        "random tasks: PDB > h_max somewhere in {} of 150",
+        stronger.get()
+    );
+    assert!(stronger.get() >= 10, "too few: {}", stronger.get());
+}
+
+/// On the IPPC triangle-tireworlds the projection onto {vehicle-at, not-flattire, hasspare}
+/// charges each move the expected cost of a flat tyre: well above h_max, below V*.
+#[test]
+fn pattern_database_sees_the_flat_tyres_of_triangle_tireworld() {
+    use tandem_mdp::pdb::Pdb;
+    let text = tandem_mdp::tireworld::triangle_tireworld(2);
+    let t = tandem_ppddl::load_str(&text, "gen.pddl", None).expect("generated problem");
+    let obj = Objective::new(&t, Criterion::Cost, DeadEnds::Penalty(500.0)).unwrap();
+    let pdb = Pdb::build(&t, &obj).expect("a pattern fits");
+    let names: Vec<&str> = pdb
+        .pattern()
+        .iter()
+        .map(|&f| t.facts[f as usize].as_str())
+        .collect();
+    assert!(
+        names.iter().any(|n| n.starts_with("(hasspare")),
+        "{names:?}"
+    );
+    assert!(
+        !names.iter().any(|n| n.starts_with("(spare-in")),
+        "{names:?}"
+    );
+    let (h, hm) = (pdb.eval(&t.init), HMax::new(&t, &obj).eval(&t.init));
+    let mut vi = Policy::solve(
+        t.clone(),
+        PlanConfig {
+            solver: SolverKind::Vi,
+            criterion: Criterion::Cost,
+            dead_ends: DeadEnds::Penalty(500.0),
+            ..PlanConfig::default()
+        },
+    )
+    .expect("vi");
+    let v = vi.value(&t.init).unwrap();
+    eprintln!("triangle-tireworld 2: h_max {hm}, PDB {h}, V* {v}");
+    assert!(h >= 1.5 * hm, "PDB {h} vs h_max {hm}");
+    assert!(h <= v + 1e-9, "PDB {h} > V* {v}");
 }

@@ -77,7 +77,11 @@ fn lrtdp_values_agree_across_heuristics() {
         let task = common::load(&dir.join(file));
         let init = task.init.clone();
         let mut got = Vec::new();
-        for kind in [HeuristicKind::LmCut, HeuristicKind::HMax] {
+        for kind in [
+            HeuristicKind::LmCut,
+            HeuristicKind::HMax,
+            HeuristicKind::Pdb,
+        ] {
             let mut pol = common::solve_lrtdp(&task, kind, Criterion::Cost);
             eprintln!(
                 "{file} lrtdp {}: value {:.6} interned {} expanded {}",
@@ -152,7 +156,11 @@ fn blocksworld_2006_p01_same_value_with_either_heuristic() {
     let task = tandem_ppddl::load_files(&dir.join("domain.pddl"), Some(&dir.join("p01.pddl")))
         .expect("blocksworld p01");
     let mut expanded = Vec::new();
-    for kind in [HeuristicKind::LmCut, HeuristicKind::HMax] {
+    for kind in [
+        HeuristicKind::LmCut,
+        HeuristicKind::HMax,
+        HeuristicKind::Pdb,
+    ] {
         let mut pol = tandem_mdp::Policy::solve(
             task.clone(),
             tandem_mdp::PlanConfig {
@@ -177,5 +185,9 @@ fn blocksworld_2006_p01_same_value_with_either_heuristic() {
     assert!(
         expanded[0] < expanded[1],
         "LM-cut should expand fewer: {expanded:?}"
+    );
+    assert!(
+        expanded[2] < expanded[1],
+        "the pattern database should expand fewer: {expanded:?}"
     );
 }
