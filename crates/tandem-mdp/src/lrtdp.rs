@@ -57,6 +57,8 @@ pub struct Lrtdp {
     rng: SmallRng,
     stamp: Vec<u32>,
     epoch: u32,
+    /// Reused state of `init_value`'s heuristic evaluation.
+    scratch: tandem_ppddl::State,
 }
 
 impl Lrtdp {
@@ -96,6 +98,7 @@ impl Lrtdp {
             rng: SmallRng::seed_from_u64(seed),
             stamp: Vec::new(),
             epoch: 0,
+            scratch: tandem_ppddl::State::default(),
         })
     }
 
@@ -125,7 +128,8 @@ impl Lrtdp {
         let (v, solved, p) = if store.is_goal(s) {
             (goal_value, true, 1.0)
         } else {
-            let h = self.h.eval(&store.state(s));
+            self.scratch.copy_from_words(store.words(s));
+            let h = self.h.eval(&self.scratch);
             match cap {
                 Some(d) => ((goal_value + h).min(d), h.is_infinite(), 0.0),
                 None => (goal_value + h, h.is_infinite(), 0.0),
@@ -180,12 +184,8 @@ impl Lrtdp {
             {
                 self.raise_estimates(store);
             }
-            let succ: Vec<StateId> = store
-                .actions(s)
-                .iter()
-                .flat_map(|a| store.transitions(&a).iter().map(|t| t.next))
-                .collect();
-            for t in succ {
+            for k in 0..store.successor_slice(s).len() {
+                let t = store.successor_slice(s)[k];
                 self.init_value(store, t);
             }
         }
