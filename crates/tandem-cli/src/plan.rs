@@ -242,6 +242,10 @@ struct Report {
     /// LRTDP's heuristic (`--heuristic`); absent for the other solvers.
     #[serde(skip_serializing_if = "Option::is_none")]
     heuristic: Option<&'static str>,
+    /// With `--heuristic pdb`, once the search has built it: the pattern's facts and the
+    /// projection's abstract states.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pattern_database: Option<tandem_mdp::solver::PdbStats>,
     criterion: &'static str,
     /// Direction of the reward criterion: the problem's `(:metric maximize|minimize (reward))`.
     metric: &'static str,
@@ -547,6 +551,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         problem: policy.task().problem.clone(),
         solver: solver.name(),
         heuristic: (solver == SolverKind::Lrtdp).then(|| config.heuristic.name()),
+        pattern_database: policy.stats.pattern_database,
         criterion: criterion.name(),
         metric,
         dead_ends: match dead_ends {
@@ -602,6 +607,12 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
             report.states_reachable, report.states_expanded, report.policy_states
         );
         println!("  solve time        {:.4} s", report.seconds);
+        if let Some(p) = &report.pattern_database {
+            println!(
+                "  pattern database  {} facts, {} abstract states",
+                p.facts, p.abstract_states
+            );
+        }
         if let Some(f) = &report.fallback {
             println!("  note              {f}");
         }

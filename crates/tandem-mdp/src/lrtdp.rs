@@ -662,6 +662,10 @@ impl Solver for Lrtdp {
             states_solved: solved_after.saturating_sub(solved_before),
             iterations: trials,
             fallback,
+            pattern_database: self.h.pdb().map(|p| crate::solver::PdbStats {
+                facts: p.pattern().len(),
+                abstract_states: p.len(),
+            }),
         })
     }
 }

@@ -285,6 +285,7 @@ impl Solver for Replanner {
             states_solved: solved,
             iterations: self.searches - before,
             fallback: None,
+            pattern_database: None,
         })
     }
 }

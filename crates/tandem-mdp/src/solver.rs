@@ -19,6 +19,17 @@ pub struct SolveStats {
     pub iterations: usize,
     /// Set when the solver handed part of the job to another method, and why.
     pub fallback: Option<String>,
+    /// LRTDP with [`crate::HeuristicKind::Pdb`]: the pattern database, once built.
+    pub pattern_database: Option<PdbStats>,
+}
+
+/// The size of a pattern database ([`crate::pdb::Pdb`]).
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq, Eq)]
+pub struct PdbStats {
+    /// Facts in the pattern.
+    pub facts: usize,
+    /// Abstract states reachable in the projection.
+    pub abstract_states: usize,
 }
 
 /// A planner: solves the task from a state, filling its [`Values`] for (at least) every state its

@@ -230,6 +230,7 @@ impl Solver for ValueIteration {
             states_solved: region.len(),
             iterations: sweeps,
             fallback: None,
+            pattern_database: None,
         })
     }
 }

@@ -387,3 +387,37 @@ fn pattern_database_sees_the_flat_tyres_of_triangle_tireworld() {
     assert!(h >= 1.5 * hm, "PDB {h} vs h_max {hm}");
     assert!(h <= v + 1e-9, "PDB {h} > V* {v}");
 }
+
+/// The default heuristic builds its pattern database once LRTDP has expanded 2048 states, and on
+/// triangle-tireworld p03 then expands fewer states than h_max alone, for the same value.
+#[test]
+fn default_heuristic_builds_the_pattern_database_on_a_large_search() {
+    let text = tandem_mdp::tireworld::triangle_tireworld(3);
+    let t = tandem_ppddl::load_str(&text, "gen.pddl", None).expect("generated problem");
+    let mut runs = Vec::new();
+    for kind in [HeuristicKind::default(), HeuristicKind::HMax] {
+        let mut p = Policy::solve(
+            t.clone(),
+            PlanConfig {
+                solver: SolverKind::Lrtdp,
+                criterion: Criterion::Cost,
+                dead_ends: DeadEnds::Penalty(500.0),
+                heuristic: kind,
+                ..PlanConfig::default()
+            },
+        )
+        .expect("solve");
+        runs.push((
+            p.value(&t.init).unwrap(),
+            p.stats.states_expanded,
+            p.stats.pattern_database,
+        ));
+    }
+    eprintln!("pdb / hmax: {runs:?}");
+    assert_eq!(HeuristicKind::default(), HeuristicKind::Pdb);
+    let pdb = runs[0].2.expect("the database is built");
+    assert!(pdb.facts > 0 && pdb.abstract_states > 1, "{pdb:?}");
+    assert!(runs[1].2.is_none(), "h_max alone builds none");
+    assert!((runs[0].0 - runs[1].0).abs() < 1e-6, "{runs:?}");
+    assert!(runs[0].1 < runs[1].1, "{runs:?}");
+}
