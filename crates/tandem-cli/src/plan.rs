@@ -36,11 +36,13 @@ pub struct PlanArgs {
     /// determinisation replanner (FF-Replan baseline).
     #[arg(long, value_enum, default_value = "lrtdp")]
     pub solver: SolverArg,
-    /// LRTDP's admissible heuristic on the all-outcomes determinisation: h_max (the default),
-    /// LM-cut (Helmert & Domshlak 2009; max(LM-cut, h_max) where conditional effects or
-    /// disjunctive conditions had to be relaxed; fewer expansions, more time per state), or zero.
-    /// Only for `--solver lrtdp` and `--solver brtdp`.
-    #[arg(long, value_enum, default_value = "hmax")]
+    /// LRTDP's admissible heuristic: `pdb` (the default: h_max on the all-outcomes
+    /// determinisation, then, once 2048 states are expanded, the max of h_max and a probabilistic
+    /// pattern database, which keeps the outcome probabilities), h_max alone, LM-cut (Helmert &
+    /// Domshlak 2009; max(LM-cut, h_max) where conditional effects or disjunctive conditions had
+    /// to be relaxed; fewer expansions, more time per state), or zero. Only for `--solver lrtdp`
+    /// and `--solver brtdp` (its lower bound).
+    #[arg(long, value_enum, default_value = "pdb")]
     pub heuristic: HeuristicArg,
     /// Criterion: optimise the expected reward (goal reward included) in the direction of the
     /// problem's `(:metric maximize|minimize (reward))` (maximise without one), or minimise the
@@ -151,6 +153,7 @@ impl PlanArgs {
             HeuristicArg::Lmcut => HeuristicKind::LmCut,
             HeuristicArg::Hmax => HeuristicKind::HMax,
             HeuristicArg::Zero => HeuristicKind::Zero,
+            HeuristicArg::Pdb => HeuristicKind::Pdb,
         }
     }
 }
@@ -252,10 +255,14 @@ pub enum SolverArg {
 pub enum HeuristicArg {
     /// LM-cut.
     Lmcut,
-    /// h_max (the default).
+    /// h_max.
     Hmax,
     /// h = 0.
     Zero,
+    /// h_max, then max(h_max, a probabilistic pattern database: the exact expected cost of a
+    /// projection onto the goal's facts and their causal ancestors, within 32768 abstract
+    /// states) once 2048 states are expanded (the default).
+    Pdb,
 }
 
 /// `--criterion` values.
@@ -280,6 +287,10 @@ struct Report {
     /// LRTDP's heuristic (`--heuristic`); absent for the other solvers.
     #[serde(skip_serializing_if = "Option::is_none")]
     heuristic: Option<&'static str>,
+    /// With `--heuristic pdb`, once the search has built it: the pattern's facts and the
+    /// projection's abstract states.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pattern_database: Option<tandem_mdp::solver::PdbStats>,
     criterion: &'static str,
     /// Direction of the reward criterion: the problem's `(:metric maximize|minimize (reward))`.
     metric: &'static str,
@@ -776,6 +787,7 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
         problem: policy.task().problem.clone(),
         solver: solver.name(),
         heuristic: (solver == SolverKind::Lrtdp).then(|| config.heuristic.name()),
+        pattern_database: policy.stats.pattern_database,
         criterion: criterion.name(),
         metric,
         dead_ends: match dead_ends {
@@ -831,6 +843,12 @@ pub fn main(args: PlanArgs) -> anyhow::Result<ExitCode> {
             report.states_reachable, report.states_expanded, report.policy_states
         );
         println!("  solve time        {:.4} s", report.seconds);
+        if let Some(p) = &report.pattern_database {
+            println!(
+                "  pattern database  {} facts, {} abstract states",
+                p.facts, p.abstract_states
+            );
+        }
         if let Some(f) = &report.fallback {
             println!("  note              {f}");
         }

@@ -15,8 +15,8 @@
 //! and V* = T V*: L ≤ V* implies T L ≤ V*, U ≥ V* implies T U ≥ V* (each is also kept monotone:
 //! L never decreases, U never increases). Self-loops are solved for in each backup as in LRTDP
 //! (`vi::solve_self_loop`), which keeps both directions sound.
-//! - L starts at the admissible heuristic (h_max, LM-cut or 0 on the all-outcomes
-//!   determinisation, [`HeuristicKind`]), plus the goal's terminal value. Admissibility needs
+//! - L starts at the admissible heuristic ([`HeuristicKind`]: h_max, LM-cut or 0 on the
+//!   all-outcomes determinisation, or the pattern database), plus the goal's terminal value. Admissibility needs
 //!   non-negative costs, and the policy guarantee below needs positive ones: tasks with
 //!   zero-cost or negative-cost transitions are refused (use `--solver vi`).
 //! - U starts at the dead-end penalty D in the penalty model (giving up always costs D, so
@@ -56,7 +56,8 @@ const TRAP_THRESHOLD: f64 = 1e3;
 /// Settings of [`solve_bounded`] (Bounded RTDP, McMahan et al. ICML 2005).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BrtdpConfig {
-    /// The admissible heuristic giving the initial lower bound.
+    /// The admissible heuristic giving the initial lower bound (with [`HeuristicKind::Pdb`], h_max
+    /// until [`crate::heuristic::PDB_AFTER_EXPANSIONS`] states are expanded, as in LRTDP).
     pub heuristic: HeuristicKind,
     /// Seed of the outcome sampling.
     pub seed: u64,
@@ -227,6 +228,14 @@ impl Bounds {
         if !store.is_expanded(s) {
             store.expand(task, s)?;
             self.grow(store.len());
+            // `--heuristic pdb`: the pattern database is built after as many expansions as in
+            // LRTDP; bounds set before stay sound (each was admissible when set).
+            self.h.prepare(
+                task,
+                &self.obj,
+                store.expanded_count(),
+                crate::heuristic::PDB_AFTER_EXPANSIONS,
+            );
             let succ: Vec<StateId> = store.successors(s).collect();
             for t in succ {
                 self.init(store, t);
