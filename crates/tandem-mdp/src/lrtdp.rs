@@ -11,10 +11,12 @@
 //! Dead ends: with the penalty model V = min(D, min_a Q) and h is capped at D. With the lexicographic
 //! model, a state with h_max = +inf (or no applicable action) has V = +inf; LRTDP then minimises the
 //! cost over the policies that reach the goal with probability 1 (every other policy costs +inf). If
-//! the start itself gets V = +inf, no policy reaches the goal surely (P* < 1) and the solver falls back
-//! to exact value iteration ([`crate::vi`]) over the unsolved states reachable from the start, keeping
-//! the solved ones as boundary ([`SolveStats::fallback`] says so). The same fallback is used when the
-//! task has zero-cost transitions, where LRTDP's trials can cycle without their values growing.
+//! the start itself gets V = +inf, no policy reaches the goal surely (P* < 1) and the solver hands
+//! over to a heuristic search for MaxProb and the conditioned cost (LAO* with exact envelope
+//! solves, see `lrtdp/envelope.rs`), keeping the solved states as boundary ([`SolveStats::fallback`]
+//! says so). The task's zero-cost transitions, where LRTDP's trials can cycle without their values
+//! growing (and h_max bounds no cost), make it fall back to exact value iteration ([`crate::vi`])
+//! over the unsolved states reachable from the start instead.
 
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
@@ -28,6 +30,8 @@ use crate::solver::{SolveStats, Solver};
 use crate::store::{StateId, StateStore};
 use crate::values::{NO_ACTION, Values};
 use crate::vi::{P_EPSILON, ValueIteration, solve_self_loop, sweep_limit};
+
+mod envelope;
 
 /// Labeled RTDP with an admissible heuristic (h_max by default).
 #[derive(Clone, Debug)]
@@ -600,6 +604,9 @@ impl Solver for Lrtdp {
         let solved_before = self.vi.values().solved.iter().filter(|&&b| b).count();
         let mut fallback = None;
         let mut trials = 0;
+        // Whether the P* < 1 case goes to the envelope search (`envelope`) instead of value
+        // iteration over the reachable states.
+        let mut search = false;
         self.solves += 1;
         if self.obj.has_zero_cost {
             fallback = Some("zero-cost transitions: solved by value iteration".to_string());
@@ -636,8 +643,9 @@ impl Solver for Lrtdp {
             if self.obj.dead_ends == DeadEnds::Lexicographic
                 && self.vi.values().v[from as usize].is_infinite()
             {
+                search = true;
                 fallback = Some(
-                    "the goal cannot be reached with certainty (P* < 1): value iteration over the reachable states".to_string(),
+                    "the goal cannot be reached with certainty (P* < 1): lexicographic envelope search (LAO* on MaxProb, then the conditioned cost)".to_string(),
                 );
             }
         }
@@ -645,14 +653,23 @@ impl Solver for Lrtdp {
             // Un-solve the states LRTDP found to be (possibly partial) dead ends; keep the sure ones.
             let vals = self.vi.values_mut();
             for i in 0..vals.v.len() {
+                // (The search keeps the unexpanded ones: h_max = +inf, exact dead ends.)
                 if vals.solved[i]
                     && !store.is_goal(i as StateId)
                     && !(vals.v[i].is_finite() && vals.p[i] == 1.0)
+                    && !(search && !store.is_expanded(i as StateId))
                 {
                     vals.solved[i] = false;
                 }
             }
-            trials += self.vi.solve(task, store, from)?.iterations;
+            trials += if search {
+                let t0 = std::time::Instant::now();
+                let r = self.envelope_search(task, store, from)?;
+                if std::env::var_os("FRET_DEBUG").is_some() { eprintln!("search {:?}", t0.elapsed()); }
+                r
+            } else {
+                self.vi.solve(task, store, from)?.iterations
+            };
         } else if self.obj.penalty().is_some() {
             self.policy_goal_prob(store, from)?;
         }

@@ -502,6 +502,25 @@ pub(crate) fn solve_region(
     vals: &mut Values,
     region: &[StateId],
 ) -> Result<usize, MdpError> {
+    solve_region_from(obj, epsilon, max_sweeps, store, vals, region, false)
+}
+
+/// [`solve_region`]; with `warm`, the criterion's iteration starts from the finite values the
+/// region states already hold instead of 0. Only without zero-cost transitions: every action
+/// then costs something, so every policy that never reaches the goal costs +inf (in the
+/// conditioned MDP), the Bellman operator has a unique fixed point and value iteration converges
+/// to it from any start (Bertsekas & Tsitsiklis, "An analysis of stochastic shortest path
+/// problems", 1991). Used by LRTDP's envelope search, whose successive envelopes change little.
+pub(crate) fn solve_region_from(
+    obj: &Objective,
+    epsilon: f64,
+    max_sweeps: usize,
+    store: &StateStore,
+    vals: &mut Values,
+    region: &[StateId],
+    warm: bool,
+) -> Result<usize, MdpError> {
+    let warm = warm && !obj.has_zero_cost && !obj.has_negative_cost;
     let mut sweeps = 0;
     // The strongly connected components of the region, in reverse topological order: every
     // iteration below runs one component at a time (topological value iteration).
@@ -649,8 +668,11 @@ pub(crate) fn solve_region(
         q_with(vals, &|n| vals.v[n as usize], &|t| obj.cost(t), s, k, qp)
     };
     for (i, &s) in region.iter().enumerate() {
+        let old = vals.v[s as usize];
         vals.v[s as usize] = if cands[i].is_empty() {
             penalty.unwrap_or(f64::INFINITY)
+        } else if warm && old.is_finite() {
+            old
         } else {
             0.0
         };
@@ -745,16 +767,22 @@ pub(crate) fn solve_region(
         }
         best_cands.push(bc.iter().copied());
     }
-    tie_break(
-        obj,
-        store,
-        vals,
-        region,
-        &cands,
-        &mut best_cands,
-        max_sweeps,
-        &q_with,
-    )?;
+    // With unit costs the lexicographic model's value *is* the expected number of steps given the
+    // goal, so the expected-steps ordering of `tie_break` only sorts equal keys by rounding noise;
+    // the warm-started solves (LRTDP's envelope search, which solves often) skip it.
+    if !(warm && lex && obj.unit_cost) {
+        tie_break(
+            obj,
+            store,
+            vals,
+            region,
+            &cands,
+            &mut best_cands,
+            max_sweeps,
+            &q_with,
+            (&order, &bounds),
+        )?;
+    }
     let mut changed = true;
     while changed {
         changed = false;
@@ -852,7 +880,8 @@ type QWith<'a> = dyn Fn(
 /// fewer expected steps (in the lexicographic model: given that the goal is reached). Both are
 /// computed by value iteration restricted to the tied actions (MaxProb from 0, then the expected
 /// steps from 0, which converge from below to the optimum over proper policies since each step
-/// costs 1). The order only breaks ties between actions of equal value, so an iteration that ends
+/// costs 1; these one strongly connected component of the region at a time, `order` and `bounds`
+/// as from [`components`]). The order only breaks ties between actions of equal value, so an iteration that ends
 /// at its sweep cap leaves a valid (if less well broken) order; the clock is still honoured.
 #[allow(clippy::too_many_arguments)]
 fn tie_break(
@@ -864,6 +893,7 @@ fn tie_break(
     best: &mut Segs,
     max_sweeps: usize,
     q_with: &QWith<'_>,
+    (order, bounds): (&[u32], &[u32]),
 ) -> Result<(), MdpError> {
     if !best.len.iter().any(|&b| b > 1) {
         return Ok(());
@@ -939,28 +969,43 @@ fn tie_break(
         j => st[j as usize],
     };
     let one = |_: &crate::store::Transition| 1.0;
-    for _ in 0..cap {
-        let mut res: f64 = 0.0;
-        for (i, &s) in region.iter().enumerate() {
-            if best[i].is_empty() {
-                continue;
+    // One strongly connected component at a time, in reverse topological order (`components`):
+    // a slowly converging loop costs sweeps of its own component only.
+    let mut work = 0usize;
+    for c in 0..bounds.len() - 1 {
+        let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
+        if members.iter().all(|&i| best[i as usize].is_empty()) {
+            continue;
+        }
+        for _ in 0..cap {
+            let mut res: f64 = 0.0;
+            for &i in members {
+                let i = i as usize;
+                let s = region[i];
+                if best[i].is_empty() {
+                    continue;
+                }
+                let x = |t: StateId| steps_at(&st, t);
+                let m = best[i]
+                    .iter()
+                    .map(|&(k, _)| q_with(vals, &x, &one, s, k, qp_of(i, k)))
+                    .fold(f64::INFINITY, f64::min);
+                if m.is_finite() {
+                    res = res.max((m - st[i]).abs() / (1.0 + m));
+                    st[i] = m;
+                }
             }
-            let x = |t: StateId| steps_at(&st, t);
-            let m = best[i]
-                .iter()
-                .map(|&(k, _)| q_with(vals, &x, &one, s, k, qp_of(i, k)))
-                .fold(f64::INFINITY, f64::min);
-            if m.is_finite() {
-                res = res.max((m - st[i]).abs() / (1.0 + m));
-                st[i] = m;
+            if res < 1e-9 {
+                break;
+            }
+            work += members.len();
+            if work >= CLOCK_EVERY {
+                work = 0;
+                store
+                    .clock()
+                    .check("tie-breaking (expected steps)", Some(res))?;
             }
         }
-        if res < 1e-9 {
-            break;
-        }
-        store
-            .clock()
-            .check("tie-breaking (expected steps)", Some(res))?;
     }
     for (i, &s) in region.iter().enumerate() {
         if best[i].len() < 2 {
