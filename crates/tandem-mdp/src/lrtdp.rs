@@ -663,10 +663,7 @@ impl Solver for Lrtdp {
                 }
             }
             trials += if search {
-                let t0 = std::time::Instant::now();
-                let r = self.envelope_search(task, store, from)?;
-                if std::env::var_os("FRET_DEBUG").is_some() { eprintln!("search {:?}", t0.elapsed()); }
-                r
+                self.envelope_search(task, store, from)?
             } else {
                 self.vi.solve(task, store, from)?.iterations
             };

@@ -19,9 +19,14 @@
 //!    exactly their probability, as FRET's trap elimination would; then the conditioned cost and
 //!    the proper-policy extraction).
 //! 3. If the extracted policy π_E reaches a frontier state from the start, every such state is
-//!    expanded (its h_max-dead-end successors recognised) and the search goes back to 1. Otherwise
-//!    the search ends: the states π_E reaches from the start are solved, the rest of E is left
-//!    unsolved with the estimates it had before the search.
+//!    expanded (its h_max-dead-end successors recognised), with a few levels of look-ahead along
+//!    locally best actions below it, and the search goes back to 1. Otherwise the search ends:
+//!    the states π_E reaches from the start are solved, the rest of E is left unsolved with the
+//!    estimates it had before the search.
+//!
+//! E only grows, and only the states of E that can reach a newly added state can change value:
+//! each solve is restricted to those (the others are boundary with their last values), and the
+//! conditioned-cost iteration starts from the last values (`vi::solve_region_from`, warm).
 //!
 //! **Why the result is exact.** P*_E ≥ P* everywhere (a run of any policy either reaches the goal
 //! inside E or stops at a frontier state t, where it could continue with at most P*(t) ≤ P̂(t)).
@@ -46,13 +51,38 @@ use crate::solver::Solver;
 use crate::store::{StateId, StateStore};
 use crate::values::NO_ACTION;
 
-/// Per-store-state role during one iteration.
-const NONE: u8 = 0;
-const IN_E: u8 = 1;
-const FRONTIER: u8 = 2;
-
 /// Levels of look-ahead expansion below each frontier state the policy reaches (`expand_ahead`).
 const LOOKAHEAD: usize = 4;
+
+/// The envelope E of one search, kept across its iterations.
+#[derive(Default)]
+struct Envelope {
+    /// Per store state: whether it is in E.
+    in_e: Vec<bool>,
+    /// E in the order its states joined (breadth first from the start).
+    list: Vec<StateId>,
+    /// Per store state: the states of E it is a successor of.
+    preds: Vec<Vec<StateId>>,
+    /// Per state of E (same order as `list`): its value before the search.
+    prior: Vec<f64>,
+    /// Per store state: whether it is solved in the current iteration (see `ancestors`).
+    todo: Vec<bool>,
+}
+
+impl Envelope {
+    fn grow(&mut self, n: usize) {
+        if self.in_e.len() < n {
+            self.in_e.resize(n, false);
+            self.todo.resize(n, false);
+            self.preds.resize_with(n, Vec::new);
+        }
+    }
+
+    #[inline]
+    fn contains(&self, s: StateId) -> bool {
+        self.in_e.get(s as usize).copied().unwrap_or(false)
+    }
+}
 
 impl Lrtdp {
     /// The search of the module doc from `from` (unsolved, lexicographic model, positive costs);
@@ -63,112 +93,155 @@ impl Lrtdp {
         store: &mut StateStore,
         from: StateId,
     ) -> Result<usize, MdpError> {
-        // Estimates of the states in E before the search (restored where the search leaves them
-        // unsolved, so that later LRTDP trials read admissible values for their own model).
-        let mut prior: Vec<(StateId, f64)> = Vec::new();
-        let mut role: Vec<u8> = Vec::new();
+        let mut env = Envelope::default();
         let mut iterations = 0;
-        // The states expanded since the last envelope solve (None: solve all of E).
-        let mut changed: Option<Vec<StateId>> = None;
         self.ensure(task, store, from)?;
-        loop {
+        let mut changed = self.join(store, &mut env, &[from]);
+        let r = loop {
             iterations += 1;
-            store.clock().check("lexicographic envelope search", None)?;
-            let tt = std::time::Instant::now();
-            let (region, frontier) = self.envelope(store, from, &mut role, &mut prior);
-            let t_env = tt.elapsed();
-            let (obj, epsilon, max_sweeps) = (self.obj, self.vi.epsilon, self.vi.max_sweeps);
-            // Only the states of E that reach a newly expanded one can change value: the others
-            // keep their last solution and are boundary (solved) for this solve.
-            let todo = match &changed {
-                None => region.clone(),
-                Some(c) => ancestors(store, &region, &role, c),
+            if let Err(e) = store.clock().check("lexicographic envelope search", None) {
+                break Err(e);
+            }
+            let open = match self.envelope_step(store, &mut env, from, &changed) {
+                Ok(Some(open)) => open,
+                Ok(None) => break Ok(iterations),
+                Err(e) => break Err(e),
             };
-            let t_anc = tt.elapsed();
-            let vals = self.vi.values_mut();
-            for &t in &frontier {
-                let i = t as usize;
-                vals.solved[i] = true;
-                vals.p[i] = 1.0;
+            match self.expand_ahead(task, store, open, &env) {
+                Ok(expanded) => changed = self.join(store, &mut env, &expanded),
+                Err(e) => break Err(e),
+            }
+        };
+        // Done (or failed): the states of E left unsolved get their prior estimates back.
+        let vals = self.vi.values_mut();
+        for (&s, &v) in env.list.iter().zip(&env.prior) {
+            let i = s as usize;
+            if !vals.solved[i] {
+                vals.v[i] = v;
+                vals.p[i] = 0.0;
                 vals.act[i] = NO_ACTION;
             }
-            if todo.len() < region.len() {
-                for &s in &region {
-                    vals.solved[s as usize] = true;
+        }
+        r
+    }
+
+    /// Adds to E the expanded, unsolved non-goal states among `states` and every such state they
+    /// reach through such states; returns the states added.
+    fn join(&mut self, store: &StateStore, env: &mut Envelope, states: &[StateId]) -> Vec<StateId> {
+        env.grow(store.len());
+        self.vi.values_mut().grow(store.len());
+        let first = env.list.len();
+        let mut queue: std::collections::VecDeque<StateId> = states.iter().copied().collect();
+        while let Some(x) = queue.pop_front() {
+            let vals = self.vi.values();
+            if env.contains(x) || store.is_goal(x) || vals.is_solved(x) || !store.is_expanded(x) {
+                continue;
+            }
+            env.in_e[x as usize] = true;
+            env.list.push(x);
+            env.prior.push(vals.v[x as usize]);
+            for &t in store.successor_slice(x) {
+                let preds = &mut env.preds[t as usize];
+                if preds.last() != Some(&x) {
+                    preds.push(x);
+                }
+                // Goals and dead ends (h_max = +inf) are solved by `init_value`.
+                self.init_value(store, t);
+                if store.is_expanded(t) && !env.contains(t) {
+                    queue.push_back(t);
                 }
             }
-            for &s in &todo {
-                vals.solved[s as usize] = false;
-            }
-            let region_all = region;
-            let region = todo;
-            let t0 = std::time::Instant::now();
-            let solved =
-                crate::vi::solve_region_from(&obj, epsilon, max_sweeps, store, vals, &region, true);
-            if std::env::var_os("FRET_DEBUG2").is_some() { eprintln!("it {iterations} region {}/{} frontier {} sweeps {:?} {:?}", region.len(), region_all.len(), frontier.len(), solved.as_ref().ok(), t0.elapsed()); }
-            // The frontier reached by the extracted policy from the start, and the states it
-            // reaches before (breadth first).
-            let mut reached = Vec::new();
-            let mut open = Vec::new();
-            if solved.is_ok() {
-                let mut seen = std::collections::HashSet::new();
-                seen.insert(from);
-                reached.push(from);
-                let mut k = 0;
-                while k < reached.len() {
-                    let s = reached[k];
-                    k += 1;
-                    let a = vals.act[s as usize];
-                    if role[s as usize] != IN_E || a == NO_ACTION {
-                        continue;
-                    }
-                    for t in store.transitions_of(s, a as usize).unwrap_or_default() {
-                        if seen.insert(t.next) {
-                            reached.push(t.next);
-                        }
-                    }
-                }
-                reached.retain(|&s| match role[s as usize] {
-                    FRONTIER => {
-                        open.push(s);
-                        false
-                    }
-                    r => r == IN_E,
-                });
-            }
-            for &t in &frontier {
+        }
+        env.list[first..].to_vec()
+    }
+
+    /// One iteration (steps 1-3 of the module doc) after `changed` joined E: solves the states of
+    /// E that reach one of them; returns the frontier states the extracted policy reaches from
+    /// `from`, or `None` when there are none (the states it reaches are then left solved).
+    fn envelope_step(
+        &mut self,
+        store: &StateStore,
+        env: &mut Envelope,
+        from: StateId,
+        changed: &[StateId],
+    ) -> Result<Option<Vec<StateId>>, MdpError> {
+        let (obj, epsilon, max_sweeps) = (self.obj, self.vi.epsilon, self.vi.max_sweeps);
+        let todo = ancestors(env, store, self.vi.values(), changed);
+        let vals = self.vi.values_mut();
+        // Boundary for this solve: the frontier (P̂ = 1, Ĉ = goal value + h) and the states of
+        // E that keep their values, marked solved meanwhile.
+        let mut marked = Vec::new();
+        for &s in &todo {
+            vals.solved[s as usize] = false;
+        }
+        for &s in &todo {
+            for &t in store.successor_slice(s) {
                 let i = t as usize;
-                vals.solved[i] = false;
+                if vals.solved[i] || store.is_goal(t) {
+                    continue;
+                }
+                if env.todo[i] {
+                    continue;
+                }
+                if !env.contains(t) {
+                    vals.p[i] = 1.0;
+                    vals.act[i] = NO_ACTION;
+                }
+                vals.solved[i] = true;
+                marked.push(t);
+            }
+        }
+        let solved =
+            crate::vi::solve_region_from(&obj, epsilon, max_sweeps, store, vals, &todo, true);
+        for &t in &marked {
+            let i = t as usize;
+            vals.solved[i] = false;
+            if !env.contains(t) {
                 vals.p[i] = 0.0;
             }
-            let ok = solved.is_ok() && open.is_empty();
-            if !ok {
-                for &s in &region_all {
-                    vals.solved[s as usize] = false;
-                }
-            }
-            if ok || solved.is_err() {
-                // Done (or failed): everything the final policy does not reach gets its prior
-                // estimate back, unsolved.
-                for &s in &reached {
-                    role[s as usize] = NONE;
-                }
-                for &(s, v) in &prior {
-                    let i = s as usize;
-                    if role[i] == IN_E {
-                        vals.solved[i] = false;
-                        vals.v[i] = v;
-                        vals.p[i] = 0.0;
-                        vals.act[i] = NO_ACTION;
-                    }
-                }
-                solved?;
-                return Ok(iterations);
-            }
-            let t_x = tt.elapsed();
-            changed = Some(self.expand_ahead(task, store, open, &role)?);
-            if std::env::var_os("FRET_DEBUG2").is_some() { eprintln!("   env {t_env:?} anc {t_anc:?} pre-expand {t_x:?} all {:?}", tt.elapsed()); }
         }
+        for &s in &todo {
+            vals.solved[s as usize] = false;
+            env.todo[s as usize] = false;
+        }
+        solved?;
+        // The states the extracted policy reaches from the start (breadth first), and the
+        // frontier states among them.
+        let mut seen = vec![false; store.len()];
+        seen[from as usize] = true;
+        let mut reached = vec![from];
+        let mut open = Vec::new();
+        let mut k = 0;
+        while k < reached.len() {
+            let s = reached[k];
+            k += 1;
+            if !env.contains(s) {
+                if !store.is_goal(s) && !vals.is_solved(s) {
+                    open.push(s);
+                }
+                continue;
+            }
+            let a = vals.act[s as usize];
+            if a == NO_ACTION {
+                continue;
+            }
+            for t in store.transitions_of(s, a as usize).unwrap_or_default() {
+                if !seen[t.next as usize] {
+                    seen[t.next as usize] = true;
+                    reached.push(t.next);
+                }
+            }
+        }
+        if !open.is_empty() {
+            return Ok(Some(open));
+        }
+        for &s in &reached {
+            if env.contains(s) {
+                vals.solved[s as usize] = true;
+                vals.known[s as usize] = true;
+            }
+        }
+        Ok(None)
     }
 
     /// Expands the frontier states `open` and, below each, the frontier states that its locally
@@ -179,12 +252,11 @@ impl Lrtdp {
         task: &Task,
         store: &mut StateStore,
         open: Vec<StateId>,
-        role: &[u8],
+        env: &Envelope,
     ) -> Result<Vec<StateId>, MdpError> {
         let mut expanded = Vec::new();
         let mut layer = open;
-        let lookahead: usize = std::env::var("LA").ok().and_then(|x| x.parse().ok()).unwrap_or(LOOKAHEAD);
-        for depth in 0..=lookahead {
+        for depth in 0..=LOOKAHEAD {
             let mut next = Vec::new();
             for s in layer {
                 if store.is_expanded(s) || self.vi.values().is_solved(s) {
@@ -192,10 +264,10 @@ impl Lrtdp {
                 }
                 self.ensure(task, store, s)?;
                 expanded.push(s);
-                if depth == lookahead {
+                if depth == LOOKAHEAD {
                     continue;
                 }
-                if let Some(k) = self.local_best(store, s, role) {
+                if let Some(k) = self.local_best(store, s, env) {
                     for t in store.transitions(&store.actions(s).at(k)) {
                         if !store.is_expanded(t.next) && !self.vi.values().is_solved(t.next) {
                             next.push(t.next);
@@ -212,14 +284,14 @@ impl Lrtdp {
     /// current estimates (solved states: their values; states of the last envelope: their values
     /// there; others: goal probability 1 and their cost estimate): the highest goal probability,
     /// then the lowest conditioned cost.
-    fn local_best(&self, store: &StateStore, s: StateId, role: &[u8]) -> Option<usize> {
+    fn local_best(&self, store: &StateStore, s: StateId, env: &Envelope) -> Option<usize> {
         let vals = self.vi.values();
         let mut best: Option<(usize, f64, f64)> = None;
         for (k, a) in store.actions(s).iter().enumerate() {
             let (mut qp, mut w) = (0.0, 0.0);
             for t in store.transitions(&a) {
                 let n = t.next as usize;
-                let p = if vals.solved[n] || role.get(n) == Some(&IN_E) {
+                let p = if vals.solved[n] || env.contains(t.next) {
                     vals.p[n]
                 } else {
                     1.0
@@ -243,120 +315,48 @@ impl Lrtdp {
         }
         best.map(|b| b.0)
     }
-
-    /// Step 1 of the module doc: the envelope E (non-goal unsolved expanded states reachable from
-    /// `from` through such states; in reverse breadth-first order, the order value iteration
-    /// sweeps in) and its frontier (unexpanded unsolved states; those with h_max = +inf are solved
-    /// as dead ends on the way). Sets `role` accordingly and records the prior value of every state
-    /// that enters E for the first time.
-    fn envelope(
-        &mut self,
-        store: &StateStore,
-        from: StateId,
-        role: &mut Vec<u8>,
-        prior: &mut Vec<(StateId, f64)>,
-    ) -> (Vec<StateId>, Vec<StateId>) {
-        let mut seen = vec![false; store.len()];
-        let mut order = vec![from];
-        seen[from as usize] = true;
-        let mut frontier = Vec::new();
-        let mut k = 0;
-        while k < order.len() {
-            let s = order[k];
-            k += 1;
-            // Goals and dead ends (h_max = +inf) are solved by `init_value`.
-            self.init_value(store, s);
-            if self.vi.values().is_solved(s) {
-                continue;
-            }
-            if !store.is_expanded(s) {
-                frontier.push(s);
-                continue;
-            }
-            for t in store.successor_slice(s) {
-                if !seen[*t as usize] {
-                    seen[*t as usize] = true;
-                    order.push(*t);
-                }
-            }
-        }
-        role.iter_mut().for_each(|r| *r = NONE);
-        role.resize(store.len(), NONE);
-        let vals = self.vi.values();
-        let region: Vec<StateId> = order
-            .iter()
-            .rev()
-            .copied()
-            .filter(|&s| !store.is_goal(s) && !vals.is_solved(s) && store.is_expanded(s))
-            .collect();
-        let mut old_e = vec![false; store.len()];
-        for &(s, _) in prior.iter() {
-            old_e[s as usize] = true;
-        }
-        for &s in &region {
-            role[s as usize] = IN_E;
-            if !old_e[s as usize] {
-                prior.push((s, vals.v[s as usize]));
-            }
-        }
-        for &t in &frontier {
-            role[t as usize] = FRONTIER;
-        }
-        (region, frontier)
-    }
 }
 
-/// The states of `region` (E, in its order) from which one of `changed` can be reached through E
-/// (`changed` included), by breadth-first search on the reversed edges.
+/// The states of E whose value can have changed since `changed` joined E, in the reverse of E's
+/// order (the order value iteration sweeps in); marks them in `env.todo`. These are `changed` and
+/// the states whose current policy reaches one of them (search on the `preds` edges that the
+/// predecessor's decided action takes). The others keep their values exactly: expanding a
+/// frontier state can only make values worse in the lexicographic order (P_E does not grow, and
+/// where it stays, C_E does not fall, h_max being consistent), so an action that was not
+/// optimal stays so, and a state whose policy avoids `changed` keeps its policy and value.
 fn ancestors(
+    env: &mut Envelope,
     store: &StateStore,
-    region: &[StateId],
-    role: &[u8],
+    vals: &crate::values::Values,
     changed: &[StateId],
 ) -> Vec<StateId> {
-    let mut idx = std::collections::HashMap::with_capacity(region.len());
-    for (i, &s) in region.iter().enumerate() {
-        idx.insert(s, i as u32);
+    let mut stack: Vec<StateId> = Vec::new();
+    for &s in changed {
+        if env.contains(s) && !env.todo[s as usize] {
+            env.todo[s as usize] = true;
+            stack.push(s);
+        }
     }
-    // Reversed edges in compressed rows: pred[start[j]..start[j + 1]] are the predecessors of j.
-    let mut count = vec![0u32; region.len() + 1];
-    let mut edges: Vec<(u32, u32)> = Vec::new();
-    for (i, &s) in region.iter().enumerate() {
-        for t in store.successor_slice(s) {
-            if role.get(*t as usize) == Some(&IN_E)
-                && let Some(&j) = idx.get(t)
-            {
-                edges.push((j, i as u32));
-                count[j as usize + 1] += 1;
+    while let Some(x) = stack.pop() {
+        for &p in &env.preds[x as usize] {
+            if env.todo[p as usize] {
+                continue;
+            }
+            let a = vals.act[p as usize];
+            let via_policy = a != NO_ACTION
+                && store
+                    .transitions_of(p, a as usize)
+                    .is_some_and(|ts| ts.iter().any(|t| t.next == x));
+            if via_policy {
+                env.todo[p as usize] = true;
+                stack.push(p);
             }
         }
     }
-    for j in 0..region.len() {
-        count[j + 1] += count[j];
-    }
-    let mut fill = count.clone();
-    let mut pred = vec![0u32; edges.len()];
-    for &(j, i) in &edges {
-        pred[fill[j as usize] as usize] = i;
-        fill[j as usize] += 1;
-    }
-    let mut mark = vec![false; region.len()];
-    let mut stack: Vec<u32> = changed.iter().filter_map(|s| idx.get(s).copied()).collect();
-    for &j in &stack {
-        mark[j as usize] = true;
-    }
-    while let Some(j) = stack.pop() {
-        for &i in &pred[count[j as usize] as usize..count[j as usize + 1] as usize] {
-            if !mark[i as usize] {
-                mark[i as usize] = true;
-                stack.push(i);
-            }
-        }
-    }
-    region
+    env.list
         .iter()
-        .zip(mark)
-        .filter(|(_, m)| *m)
-        .map(|(&s, _)| s)
+        .rev()
+        .copied()
+        .filter(|&s| env.todo[s as usize])
         .collect()
 }
