@@ -669,6 +669,25 @@ impl Solver for Lrtdp {
             };
         } else if self.obj.penalty().is_some() {
             self.policy_goal_prob(store, from)?;
+        } else {
+            // Lexicographic with P* = 1 at the start: the expanded states the trials left at
+            // V = +inf have no sure way to the goal but may reach it with 0 < P* < 1; they are
+            // left unsolved (solved exactly, by the envelope search, when asked for), not
+            // reported as dead ends.
+            let vals = self.vi.values_mut();
+            for i in 0..vals.v.len() {
+                let s = i as StateId;
+                if vals.solved[i]
+                    && vals.v[i].is_infinite()
+                    && store.is_expanded(s)
+                    && !store.is_goal(s)
+                {
+                    vals.solved[i] = false;
+                    vals.act[i] = NO_ACTION;
+                    vals.p[i] = 0.0;
+                    self.trap_checked.remove(&s);
+                }
+            }
         }
         let solved_after = self.vi.values().solved.iter().filter(|&&b| b).count();
         Ok(SolveStats {

@@ -166,7 +166,8 @@ impl Lrtdp {
         changed: &[StateId],
     ) -> Result<Option<Vec<StateId>>, MdpError> {
         let (obj, epsilon, max_sweeps) = (self.obj, self.vi.epsilon, self.vi.max_sweeps);
-        let todo = ancestors(env, store, self.vi.values(), changed);
+        let consistent = self.h.kind() != crate::heuristic::HeuristicKind::LmCut;
+        let todo = ancestors(env, store, self.vi.values(), changed, consistent);
         let vals = self.vi.values_mut();
         // Boundary for this solve: the frontier (P̂ = 1, Ĉ = goal value + h) and the states of
         // E that keep their values, marked solved meanwhile.
@@ -318,17 +319,22 @@ impl Lrtdp {
 }
 
 /// The states of E whose value can have changed since `changed` joined E, in the reverse of E's
-/// order (the order value iteration sweeps in); marks them in `env.todo`. These are `changed` and
-/// the states whose current policy reaches one of them (search on the `preds` edges that the
-/// predecessor's decided action takes). The others keep their values exactly: expanding a
-/// frontier state can only make values worse in the lexicographic order (P_E does not grow, and
-/// where it stays, C_E does not fall, h_max being consistent), so an action that was not
-/// optimal stays so, and a state whose policy avoids `changed` keeps its policy and value.
+/// order (the order value iteration sweeps in); marks them in `env.todo`.
+///
+/// With `policy_only` (a consistent heuristic: h_max, zero), these are `changed` and the states
+/// whose current policy reaches one of them (search on the `preds` edges that the predecessor's
+/// decided action takes). The others keep their values exactly: expanding a frontier state can
+/// only make values worse in the lexicographic order (P_E does not grow, and where it stays, C_E
+/// does not fall: every path from the expanded state t to a frontier state t' costs at least
+/// h(t) - h(t')), so an action that was not optimal stays so, and a state whose policy avoids
+/// `changed` keeps its policy and value. Without (LM-cut, which need not be consistent), every
+/// state of E that can reach `changed` at all.
 fn ancestors(
     env: &mut Envelope,
     store: &StateStore,
     vals: &crate::values::Values,
     changed: &[StateId],
+    policy_only: bool,
 ) -> Vec<StateId> {
     let mut stack: Vec<StateId> = Vec::new();
     for &s in changed {
@@ -343,10 +349,11 @@ fn ancestors(
                 continue;
             }
             let a = vals.act[p as usize];
-            let via_policy = a != NO_ACTION
-                && store
-                    .transitions_of(p, a as usize)
-                    .is_some_and(|ts| ts.iter().any(|t| t.next == x));
+            let via_policy = !policy_only
+                || a != NO_ACTION
+                    && store
+                        .transitions_of(p, a as usize)
+                        .is_some_and(|ts| ts.iter().any(|t| t.next == x));
             if via_policy {
                 env.todo[p as usize] = true;
                 stack.push(p);
