@@ -9,7 +9,9 @@
 //! - [`Objective`]: the `reward` or `cost` [`Criterion`] and the dead-end model [`DeadEnds`]
 //!   (lexicographic MaxProb-then-criterion by default, or a fixed penalty);
 //! - solvers behind one [`Solver`] trait: [`ValueIteration`] (exact reference), [`Lrtdp`] (Labeled
-//!   RTDP guided by h_max, or LM-cut, on the all-outcomes determinisation: [`HeuristicKind`]) and
+//!   RTDP guided by h_max, or LM-cut, on the all-outcomes determinisation: [`HeuristicKind`]; when
+//!   the goal cannot be reached surely, an LAO*-style envelope search for MaxProb and the
+//!   conditioned criterion) and
 //!   [`Replanner`] (FF-Replan baseline);
 //! - [`discount`]: the reward criterion with a discount factor (for tasks whose total reward is
 //!   unbounded), with the undiscounted goal probability and reward of its policy;

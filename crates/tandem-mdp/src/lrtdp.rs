@@ -657,7 +657,7 @@ impl Solver for Lrtdp {
                 if vals.solved[i]
                     && !store.is_goal(i as StateId)
                     && !(vals.v[i].is_finite() && vals.p[i] == 1.0)
-                    && !(search && !store.is_expanded(i as StateId))
+                    && (!search || store.is_expanded(i as StateId))
                 {
                     vals.solved[i] = false;
                 }

@@ -880,9 +880,10 @@ type QWith<'a> = dyn Fn(
 /// fewer expected steps (in the lexicographic model: given that the goal is reached). Both are
 /// computed by value iteration restricted to the tied actions (MaxProb from 0, then the expected
 /// steps from 0, which converge from below to the optimum over proper policies since each step
-/// costs 1; these one strongly connected component of the region at a time, `order` and `bounds`
-/// as from [`components`]). The order only breaks ties between actions of equal value, so an iteration that ends
-/// at its sweep cap leaves a valid (if less well broken) order; the clock is still honoured.
+/// costs 1; the latter one strongly connected component of the region at a time, `order` and
+/// `bounds` as from [`components`]). The order only breaks ties between actions of equal value, so
+/// an iteration that ends at its sweep cap leaves a valid (if less well broken) order; the clock is
+/// still honoured.
 #[allow(clippy::too_many_arguments)]
 fn tie_break(
     obj: &Objective,

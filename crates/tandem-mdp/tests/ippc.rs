@@ -191,3 +191,63 @@ fn blocksworld_2006_p01_same_value_with_either_heuristic() {
         "the pattern database should expand fewer: {expanded:?}"
     );
 }
+
+/// Dead ends the goal cannot avoid (issue 14, part 4): on tireworld-2006 p01 (P* = 0.23328) and
+/// ex-blocksworld-fixed-2008 p02 (P* = 0.36), unit cost, lexicographic, LRTDP's envelope search
+/// finds the goal probability and conditioned cost of value iteration over the reachable space,
+/// its policy's exact evaluation reproduces them, and it expands under a tenth of what value
+/// iteration expands.
+#[test]
+fn envelope_search_matches_value_iteration_on_unavoidable_dead_ends() {
+    let Some(dir) =
+        common::shared_ppddl("envelope_search_matches_value_iteration_on_unavoidable_dead_ends")
+    else {
+        return;
+    };
+    for (sub, problem, p_ref, v_ref) in [
+        ("ippc2006/tireworld", "p01.pddl", 0.23328, 10.4),
+        ("ippc2008/ex-blocksworld-fixed", "p02.pddl", 0.36, 12.0),
+    ] {
+        let d = dir.join(sub);
+        let task = tandem_ppddl::load_files(&d.join("domain.pddl"), Some(&d.join(problem)))
+            .unwrap_or_else(|e| panic!("{sub}/{problem}: {e}"));
+        let mut vi = common::solve(&task, SolverKind::Vi, Criterion::Cost);
+        let mut lr = common::solve(&task, SolverKind::Lrtdp, Criterion::Cost);
+        assert!(
+            lr.stats
+                .fallback
+                .as_deref()
+                .is_some_and(|f| f.contains("envelope search")),
+            "{sub}: {:?}",
+            lr.stats
+        );
+        let init = task.init.clone();
+        let (pv, vv) = (
+            vi.goal_probability(&init).unwrap(),
+            vi.value(&init).unwrap(),
+        );
+        let (pl, vl) = (
+            lr.goal_probability(&init).unwrap(),
+            lr.value(&init).unwrap(),
+        );
+        let el = lr.evaluate().unwrap();
+        eprintln!(
+            "{sub}/{problem}: vi P {pv} value {vv} expanded {}; lrtdp P {pl} value {vl} expanded {}",
+            vi.stats.states_expanded, lr.stats.states_expanded
+        );
+        assert!(
+            (pv - p_ref).abs() < 1e-9 && (vv - v_ref).abs() < 1e-9,
+            "{sub}"
+        );
+        assert!((pl - pv).abs() < 1e-12, "{sub}: {pl} vs {pv}");
+        assert!((vl - vv).abs() < 1e-9, "{sub}: {vl} vs {vv}");
+        assert!((el.goal_probability - pv).abs() < 1e-9, "{sub}: {el:?}");
+        assert!((el.value.unwrap() - vv).abs() < 1e-9, "{sub}: {el:?}");
+        assert!(
+            lr.stats.states_expanded * 10 < vi.stats.states_expanded,
+            "{sub}: {} vs {}",
+            lr.stats.states_expanded,
+            vi.stats.states_expanded
+        );
+    }
+}
