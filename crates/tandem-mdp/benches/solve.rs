@@ -246,9 +246,10 @@ fn solve_with(task: Task, solver: SolverKind, dead_ends: DeadEnds) -> Policy {
 }
 
 /// Dead-end handling (issue 14, part 4): LRTDP, unit cost, with the default lexicographic
-/// criterion (goal probability first) and with a fixed penalty of 500, on two IPPC problems where
-/// the goal cannot be reached surely (tireworld-2006 p01: P* = 0.233; ex-blocksworld-fixed-2008
-/// p02: P* = 0.36).
+/// criterion (goal probability first; here LRTDP's envelope search, as P* < 1) and with a fixed
+/// penalty of 500, on two IPPC problems where the goal cannot be reached surely (tireworld-2006
+/// p01: P* = 0.233; ex-blocksworld-fixed-2008 p02: P* = 0.36). Target: lexicographic within 2x of
+/// the penalty.
 #[divan::bench(args = ["tireworld06-p01 lex", "tireworld06-p01 d500", "exbw08f-p02 lex", "exbw08f-p02 d500"], sample_count = 5, sample_size = 1)]
 fn dead_ends_lrtdp(bencher: divan::Bencher, case: &str) {
     let (name, how) = case.split_once(' ').expect("case");

@@ -770,6 +770,18 @@ pub(crate) fn solve_region_from(
     // With unit costs the lexicographic model's value *is* the expected number of steps given the
     // goal, so the expected-steps ordering of `tie_break` only sorts equal keys by rounding noise;
     // the warm-started solves (LRTDP's envelope search, which solves often) skip it.
+    // Warm (the envelope search): the expected steps one component at a time; otherwise the
+    // region as one block, as value iteration has always broken its ties.
+    let whole: (Vec<u32>, Vec<u32>) = if warm {
+        (Vec::new(), Vec::new())
+    } else {
+        ((0..region.len() as u32).collect(), vec![0, region.len() as u32])
+    };
+    let comps = if warm {
+        (&order[..], &bounds[..])
+    } else {
+        (&whole.0[..], &whole.1[..])
+    };
     if !(warm && lex && obj.unit_cost) {
         tie_break(
             obj,
@@ -780,7 +792,7 @@ pub(crate) fn solve_region_from(
             &mut best_cands,
             max_sweeps,
             &q_with,
-            (&order, &bounds),
+            comps,
         )?;
     }
     let mut changed = true;
@@ -880,8 +892,9 @@ type QWith<'a> = dyn Fn(
 /// fewer expected steps (in the lexicographic model: given that the goal is reached). Both are
 /// computed by value iteration restricted to the tied actions (MaxProb from 0, then the expected
 /// steps from 0, which converge from below to the optimum over proper policies since each step
-/// costs 1; the latter one strongly connected component of the region at a time, `order` and
-/// `bounds` as from [`components`]). The order only breaks ties between actions of equal value, so
+/// costs 1; the latter one block of the region at a time, in the order of `order`, the blocks
+/// delimited by `bounds`: strongly connected components as from [`components`], or the whole
+/// region as one). The order only breaks ties between actions of equal value, so
 /// an iteration that ends at its sweep cap leaves a valid (if less well broken) order; the clock is
 /// still honoured.
 #[allow(clippy::too_many_arguments)]
@@ -970,8 +983,8 @@ fn tie_break(
         j => st[j as usize],
     };
     let one = |_: &crate::store::Transition| 1.0;
-    // One strongly connected component at a time, in reverse topological order (`components`):
-    // a slowly converging loop costs sweeps of its own component only.
+    // One block at a time; with strongly connected components in reverse topological order
+    // (`components`), a slowly converging loop costs sweeps of its own component only.
     let mut work = 0usize;
     for c in 0..bounds.len() - 1 {
         let members = &order[bounds[c] as usize..bounds[c + 1] as usize];

@@ -9,10 +9,10 @@
 //!
 //! 1. The envelope E: the unsolved non-goal states reachable from the start through expanded,
 //!    unsolved states. Its frontier F: the unexpanded states it reaches. A frontier state with
-//!    h_max = +inf is a dead end (P* = 0, exact, solved). Any other frontier state t is given the
-//!    optimistic terminal values P̂(t) = 1 (an upper bound on P*(t)) and Ĉ(t) = goal value +
-//!    h_max(t) (a lower bound on the cost of every path from t to the goal, hence on the
-//!    conditioned cost; costs are positive here).
+//!    h = +inf (LRTDP's admissible heuristic, h_max by default) is a dead end (P* = 0, exact,
+//!    solved). Any other frontier state t is given the optimistic terminal values P̂(t) = 1 (an
+//!    upper bound on P*(t)) and Ĉ(t) = goal value + h(t) (a lower bound on the cost of every path
+//!    from t to the goal, hence on the conditioned cost; costs are positive here).
 //! 2. The MDP M_E (E, with F terminal at those values) is solved exactly by the SCC-wise
 //!    lexicographic value iteration of [`crate::vi`] (`solve_region`: almost-sure analysis, MaxProb
 //!    as least fixed point from below, so traps - end components that never reach the goal - get
@@ -24,8 +24,9 @@
 //!    the states π_E reaches from the start are solved, the rest of E is left unsolved with the
 //!    estimates it had before the search.
 //!
-//! E only grows, and only the states of E that can reach a newly added state can change value:
-//! each solve is restricted to those (the others are boundary with their last values), and the
+//! E only grows, and only the states of E that can reach a newly added state can change value
+//! (with a consistent heuristic, only those whose current policy reaches one: `ancestors`): each
+//! solve is restricted to those (the others are boundary with their last values), and the
 //! conditioned-cost iteration starts from the last values (`vi::solve_region_from`, warm).
 //!
 //! **Why the result is exact.** P*_E ≥ P* everywhere (a run of any policy either reaches the goal
