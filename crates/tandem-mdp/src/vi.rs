@@ -775,7 +775,10 @@ pub(crate) fn solve_region_from(
     let whole: (Vec<u32>, Vec<u32>) = if warm {
         (Vec::new(), Vec::new())
     } else {
-        ((0..region.len() as u32).collect(), vec![0, region.len() as u32])
+        (
+            (0..region.len() as u32).collect(),
+            vec![0, region.len() as u32],
+        )
     };
     let comps = if warm {
         (&order[..], &bounds[..])
