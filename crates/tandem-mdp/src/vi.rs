@@ -224,6 +224,7 @@ impl Solver for ValueIteration {
             store,
             vals,
             &region,
+            false,
         )?;
         Ok(SolveStats {
             states_expanded: store.expanded_count(),
@@ -494,24 +495,14 @@ fn init_from_above(
 
 /// Solves the unsolved, non-goal states `region` (all their successors are in `region` or solved),
 /// in place in `vals`; marks them solved. Returns the number of sweeps.
+///
+/// With `warm`, the criterion's iteration starts from the finite values the region states already
+/// hold instead of 0. Only without zero-cost transitions: every action then costs something, so
+/// every policy that never reaches the goal costs +inf (in the conditioned MDP), the Bellman
+/// operator has a unique fixed point and value iteration converges to it from any start
+/// (Bertsekas & Tsitsiklis, "An analysis of stochastic shortest path problems", 1991). Used by
+/// LRTDP's envelope search, whose successive envelopes change little.
 pub(crate) fn solve_region(
-    obj: &Objective,
-    epsilon: f64,
-    max_sweeps: usize,
-    store: &StateStore,
-    vals: &mut Values,
-    region: &[StateId],
-) -> Result<usize, MdpError> {
-    solve_region_from(obj, epsilon, max_sweeps, store, vals, region, false)
-}
-
-/// [`solve_region`]; with `warm`, the criterion's iteration starts from the finite values the
-/// region states already hold instead of 0. Only without zero-cost transitions: every action
-/// then costs something, so every policy that never reaches the goal costs +inf (in the
-/// conditioned MDP), the Bellman operator has a unique fixed point and value iteration converges
-/// to it from any start (Bertsekas & Tsitsiklis, "An analysis of stochastic shortest path
-/// problems", 1991). Used by LRTDP's envelope search, whose successive envelopes change little.
-pub(crate) fn solve_region_from(
     obj: &Objective,
     epsilon: f64,
     max_sweeps: usize,

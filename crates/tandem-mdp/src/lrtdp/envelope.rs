@@ -27,7 +27,7 @@
 //! E only grows, and only the states of E that can reach a newly added state can change value
 //! (with a consistent heuristic, only those whose current policy reaches one: `ancestors`): each
 //! solve is restricted to those (the others are boundary with their last values), and the
-//! conditioned-cost iteration starts from the last values (`vi::solve_region_from`, warm).
+//! conditioned-cost iteration starts from the last values (`vi::solve_region`, warm).
 //!
 //! **Why the result is exact.** P*_E ≥ P* everywhere (a run of any policy either reaches the goal
 //! inside E or stops at a frontier state t, where it could continue with at most P*(t) ≤ P̂(t)).
@@ -193,8 +193,7 @@ impl Lrtdp {
                 marked.push(t);
             }
         }
-        let solved =
-            crate::vi::solve_region_from(&obj, epsilon, max_sweeps, store, vals, &todo, true);
+        let solved = crate::vi::solve_region(&obj, epsilon, max_sweeps, store, vals, &todo, true);
         for &t in &marked {
             let i = t as usize;
             vals.solved[i] = false;
