@@ -320,11 +320,13 @@ impl Lrtdp {
             self.init_value(store, x);
         }
         let vals = self.vi.values_mut();
-        // Boundary convention of `almost_sure`: p = 1 on goals and sure solved states.
+        // Boundary convention of `almost_sure`: p = 1 on goals and sure solved states. (A solved
+        // state with a finite value and p < 1 was solved exactly, by the envelope search or
+        // value iteration, and is not sure: its p stays.)
         for &x in &order {
             let xi = x as usize;
-            if vals.solved[xi] {
-                vals.p[xi] = if vals.v[xi].is_finite() { 1.0 } else { 0.0 };
+            if vals.solved[xi] && !vals.v[xi].is_finite() {
+                vals.p[xi] = 0.0;
             }
         }
         let region: Vec<StateId> = order
@@ -608,6 +610,9 @@ impl Solver for Lrtdp {
         // iteration over the reachable states.
         let mut search = false;
         self.solves += 1;
+        // The goal-reachability tests of `update` are per solve: a state tested in an earlier
+        // solve may have been un-solved since (by the fallbacks below) and climb again.
+        self.trap_checked.clear();
         if self.obj.has_zero_cost {
             fallback = Some("zero-cost transitions: solved by value iteration".to_string());
         } else if self.solves > 1
@@ -685,7 +690,6 @@ impl Solver for Lrtdp {
                     vals.solved[i] = false;
                     vals.act[i] = NO_ACTION;
                     vals.p[i] = 0.0;
-                    self.trap_checked.remove(&s);
                 }
             }
         }

@@ -10,7 +10,9 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-use tandem_mdp::{Criterion, DeadEnds, HeuristicKind, PlanConfig, Policy, SolverKind};
+use tandem_mdp::{
+    Criterion, DeadEnds, HeuristicKind, Lrtdp, PlanConfig, Policy, Solver, SolverKind, StateStore,
+};
 use tandem_ppddl::{Condition, Effect, GroundAction, Metric, Outcome, State, Task};
 
 /// Facts; the last one is "broken".
@@ -181,6 +183,33 @@ fn check(t: &Task, h: HeuristicKind) -> Result<bool, TestCaseError> {
                 "{crit:?} query: value {v} vs {vv} (P {pv})"
             );
         }
+        // The same queries on a bare LRTDP that re-solves by trials (and the search), not by
+        // value iteration of the small unsolved region as `Policy`'s does here.
+        let mut raw = Lrtdp::with_heuristic(t, crit, DeadEnds::Lexicographic, 3, h).unwrap();
+        // (Trials capped: a solve that does not converge fails the case instead of hanging.)
+        raw.small_region_vi = 0;
+        raw.max_trials = 2_000;
+        raw.max_trial_len = 1_000;
+        let mut store = StateStore::new(t, 1 << 20);
+        for vid in 0..vi.store().len() as u32 {
+            let Some((_, vv, pv)) = vi.entry(vid) else {
+                continue;
+            };
+            let id = store.intern(t, &vi.store().state(vid)).unwrap();
+            let r = raw.solve(t, &mut store, id);
+            prop_assert!(r.is_ok(), "{crit:?} re-solve from {vid}: {r:?}");
+            let (p, v) = (raw.values().p[id as usize], raw.values().v[id as usize]);
+            prop_assert!(raw.values().is_solved(id));
+            prop_assert!((p - pv).abs() < 1e-9, "{crit:?} re-solve: P {p} vs {pv}");
+            prop_assert!(
+                if pv > 0.0 {
+                    (v - vv).abs() <= 1e-6 * (1.0 + vv.abs())
+                } else {
+                    v.is_infinite()
+                },
+                "{crit:?} re-solve: value {v} vs {vv} (P {pv})"
+            );
+        }
         partial |= searched
             && ev.goal_probability > 0.0
             && lr.stats.states_expanded < vi.stats.states_expanded;
@@ -192,6 +221,8 @@ fn check(t: &Task, h: HeuristicKind) -> Result<bool, TestCaseError> {
 fn envelope_search_matches_value_iteration_on_random_tasks_with_dead_ends() {
     let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
         cases: 1000,
+        // A failing case re-solves from every state: shrinking stays short.
+        max_shrink_iters: 64,
         ..ProptestConfig::default()
     });
     let partial = std::cell::Cell::new(0usize);
