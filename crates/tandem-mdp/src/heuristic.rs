@@ -563,6 +563,19 @@ impl Heuristic {
         false
     }
 
+    /// A lower bound on the cost *conditioned on reaching the goal*, +inf only where the goal is
+    /// unreachable (P* = 0), for LRTDP's envelope search (the lexicographic criterion where the
+    /// goal is not sure): h itself, but the h_max part of [`Heuristic::Pdb`] (the pattern
+    /// database bounds the cost of proper policies only, and is +inf wherever P* < 1; see
+    /// [`crate::pdb`]).
+    #[inline]
+    pub fn eval_conditioned(&self, s: &State) -> f64 {
+        match self {
+            Heuristic::Pdb(h, _) => h.eval(s),
+            h => h.eval(s),
+        }
+    }
+
     /// The pattern database in use, if built.
     pub fn pdb(&self) -> Option<&crate::pdb::Pdb> {
         match self {

@@ -656,13 +656,15 @@ impl Solver for Lrtdp {
         }
         if fallback.is_some() {
             // Un-solve the states LRTDP found to be (possibly partial) dead ends; keep the sure ones.
+            // (The search keeps the unexpanded ones, h = +inf: exact dead ends, unless a pattern
+            // database, +inf wherever P* < 1, was in use.)
+            let keep_unexpanded = search && self.h.pdb().is_none();
             let vals = self.vi.values_mut();
             for i in 0..vals.v.len() {
-                // (The search keeps the unexpanded ones: h_max = +inf, exact dead ends.)
                 if vals.solved[i]
                     && !store.is_goal(i as StateId)
                     && !(vals.v[i].is_finite() && vals.p[i] == 1.0)
-                    && (!search || store.is_expanded(i as StateId))
+                    && (!keep_unexpanded || store.is_expanded(i as StateId))
                 {
                     vals.solved[i] = false;
                 }
@@ -678,13 +680,15 @@ impl Solver for Lrtdp {
             // Lexicographic with P* = 1 at the start: the expanded states the trials left at
             // V = +inf have no sure way to the goal but may reach it with 0 < P* < 1; they are
             // left unsolved (solved exactly, by the envelope search, when asked for), not
-            // reported as dead ends.
+            // reported as dead ends. So are the unexpanded ones a pattern database put at +inf
+            // (it does wherever P* < 1); h_max's are exact dead ends.
+            let pdb = self.h.pdb().is_some();
             let vals = self.vi.values_mut();
             for i in 0..vals.v.len() {
                 let s = i as StateId;
                 if vals.solved[i]
                     && vals.v[i].is_infinite()
-                    && store.is_expanded(s)
+                    && (pdb || store.is_expanded(s))
                     && !store.is_goal(s)
                 {
                     vals.solved[i] = false;

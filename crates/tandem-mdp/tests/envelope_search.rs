@@ -4,7 +4,8 @@
 //! no action removes and every action forbids), every state the search leaves solved has the goal
 //! probability and conditioned value that value iteration gives it (1e-9 and 1e-6 relative), and
 //! the exact evaluation of the search's policy from the start reproduces both, as do replanning
-//! queries from every reachable state. LRTDP is guided by h_max or LM-cut (half the tasks each).
+//! queries from every reachable state. LRTDP is guided by h_max, LM-cut or the pattern database
+//! (a third of the tasks each; the re-solving LRTDP builds the database at once).
 //! It also checks that the search ran, and expanded less than the reachable space, on enough of
 //! the tasks.
 
@@ -111,8 +112,9 @@ fn solve(t: &Task, solver: SolverKind, criterion: Criterion, heuristic: Heuristi
 }
 
 /// Checks one task with LRTDP guided by `h` (h_max, consistent: the search re-solves only along
-/// the policy; LM-cut, not necessarily consistent: every ancestor); returns whether the envelope
-/// search ran on it and expanded fewer states than value iteration.
+/// the policy; LM-cut, not necessarily consistent: every ancestor; the pattern database, whose
+/// values bound proper policies only: the search reads its h_max part); returns whether the
+/// envelope search ran on it and expanded fewer states than value iteration.
 fn check(t: &Task, h: HeuristicKind) -> Result<bool, TestCaseError> {
     let mut partial = false;
     for crit in [Criterion::Cost, Criterion::Reward] {
@@ -188,6 +190,8 @@ fn check(t: &Task, h: HeuristicKind) -> Result<bool, TestCaseError> {
         let mut raw = Lrtdp::with_heuristic(t, crit, DeadEnds::Lexicographic, 3, h).unwrap();
         // (Trials capped: a solve that does not converge fails the case instead of hanging.)
         raw.small_region_vi = 0;
+        // (The pattern database, if that is the heuristic, from the first expansion.)
+        raw.pdb_after = 0;
         raw.max_trials = 2_000;
         raw.max_trial_len = 1_000;
         let mut store = StateStore::new(t, 1 << 20);
@@ -227,12 +231,12 @@ fn envelope_search_matches_value_iteration_on_random_tasks_with_dead_ends() {
     });
     let partial = std::cell::Cell::new(0usize);
     runner
-        .run(&(arb_task(), prop::bool::ANY), |(t, lmcut)| {
-            let h = if lmcut {
-                HeuristicKind::LmCut
-            } else {
-                HeuristicKind::HMax
-            };
+        .run(&(arb_task(), 0u8..3), |(t, k)| {
+            let h = [
+                HeuristicKind::HMax,
+                HeuristicKind::LmCut,
+                HeuristicKind::Pdb,
+            ][k as usize];
             if check(&t, h)? {
                 partial.set(partial.get() + 1);
             }

@@ -9,8 +9,8 @@
 //!
 //! 1. The envelope E: the unsolved non-goal states reachable from the start through expanded,
 //!    unsolved states. Its frontier F: the unexpanded states it reaches. A frontier state with
-//!    h = +inf (LRTDP's admissible heuristic, h_max by default) is a dead end (P* = 0, exact,
-//!    solved). Any other frontier state t is given the optimistic terminal values P̂(t) = 1 (an
+//!    h = +inf (LRTDP's admissible heuristic; of the pattern-database heuristic, only its h_max
+//!    part: `Heuristic::eval_conditioned`) is a dead end (P* = 0, exact, solved). Any other frontier state t is given the optimistic terminal values P̂(t) = 1 (an
 //!    upper bound on P*(t)) and Ĉ(t) = goal value + h(t) (a lower bound on the cost of every path
 //!    from t to the goal, hence on the conditioned cost; costs are positive here).
 //! 2. The MDP M_E (E, with F terminal at those values) is solved exactly by the SCC-wise
@@ -96,6 +96,9 @@ impl Lrtdp {
     ) -> Result<usize, MdpError> {
         let mut env = Envelope::default();
         let mut iterations = 0;
+        // No pattern database is built during the search (its values do not bound the
+        // conditioned cost); one built before is read through `frontier_init`.
+        let pdb_after = std::mem::replace(&mut self.pdb_after, usize::MAX);
         self.ensure(task, store, from)?;
         let mut changed = self.join(store, &mut env, &[from]);
         let r = loop {
@@ -123,7 +126,33 @@ impl Lrtdp {
                 vals.act[i] = NO_ACTION;
             }
         }
+        self.pdb_after = pdb_after;
         r
+    }
+
+    /// Initialises successor `t` of a state of E: [`Lrtdp::init_value`], then, when a pattern
+    /// database is in use, the bound of an unexpanded state from the heuristic's h_max part
+    /// ([`crate::heuristic::Heuristic::eval_conditioned`]): +inf there is a dead end, otherwise the
+    /// state is an unsolved frontier state at goal value + h_max.
+    fn frontier_init(&mut self, store: &StateStore, t: StateId) {
+        self.init_value(store, t);
+        if self.h.pdb().is_none() || store.is_goal(t) || store.is_expanded(t) {
+            return;
+        }
+        self.scratch.copy_from_words(store.words(t));
+        let hc = self.h.eval_conditioned(&self.scratch);
+        let goal_value = self.obj.goal_value;
+        let vals = self.vi.values_mut();
+        let i = t as usize;
+        if hc.is_infinite() {
+            vals.solved[i] = true;
+            vals.v[i] = f64::INFINITY;
+            vals.act[i] = NO_ACTION;
+        } else {
+            vals.solved[i] = false;
+            vals.v[i] = goal_value + hc;
+        }
+        vals.p[i] = 0.0;
     }
 
     /// Adds to E the expanded, unsolved non-goal states among `states` and every such state they
@@ -146,8 +175,8 @@ impl Lrtdp {
                 if preds.last() != Some(&x) {
                     preds.push(x);
                 }
-                // Goals and dead ends (h_max = +inf) are solved by `init_value`.
-                self.init_value(store, t);
+                // Goals and dead ends (h_max = +inf) are solved by `frontier_init`.
+                self.frontier_init(store, t);
                 if store.is_expanded(t) && !env.contains(t) {
                     queue.push_back(t);
                 }
