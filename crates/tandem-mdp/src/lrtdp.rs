@@ -11,10 +11,12 @@
 //! Dead ends: with the penalty model V = min(D, min_a Q) and h is capped at D. With the lexicographic
 //! model, a state with h_max = +inf (or no applicable action) has V = +inf; LRTDP then minimises the
 //! cost over the policies that reach the goal with probability 1 (every other policy costs +inf). If
-//! the start itself gets V = +inf, no policy reaches the goal surely (P* < 1) and the solver falls back
-//! to exact value iteration ([`crate::vi`]) over the unsolved states reachable from the start, keeping
-//! the solved ones as boundary ([`SolveStats::fallback`] says so). The same fallback is used when the
-//! task has zero-cost transitions, where LRTDP's trials can cycle without their values growing.
+//! the start itself gets V = +inf, no policy reaches the goal surely (P* < 1) and the solver hands
+//! over to a heuristic search for MaxProb and the conditioned cost (LAO* with exact envelope
+//! solves, see `lrtdp/envelope.rs`), keeping the solved states as boundary ([`SolveStats::fallback`]
+//! says so). The task's zero-cost transitions, where LRTDP's trials can cycle without their values
+//! growing (and h_max bounds no cost), make it fall back to exact value iteration ([`crate::vi`])
+//! over the unsolved states reachable from the start instead.
 
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
@@ -28,6 +30,8 @@ use crate::solver::{SolveStats, Solver};
 use crate::store::{StateId, StateStore};
 use crate::values::{NO_ACTION, Values};
 use crate::vi::{P_EPSILON, ValueIteration, solve_self_loop, sweep_limit};
+
+mod envelope;
 
 /// Labeled RTDP with an admissible heuristic (h_max by default).
 #[derive(Clone, Debug)]
@@ -316,11 +320,13 @@ impl Lrtdp {
             self.init_value(store, x);
         }
         let vals = self.vi.values_mut();
-        // Boundary convention of `almost_sure`: p = 1 on goals and sure solved states.
+        // Boundary convention of `almost_sure`: p = 1 on goals and sure solved states. (A solved
+        // state with a finite value and p < 1 was solved exactly, by the envelope search or
+        // value iteration, and is not sure: its p stays.)
         for &x in &order {
             let xi = x as usize;
-            if vals.solved[xi] {
-                vals.p[xi] = if vals.v[xi].is_finite() { 1.0 } else { 0.0 };
+            if vals.solved[xi] && !vals.v[xi].is_finite() {
+                vals.p[xi] = 0.0;
             }
         }
         let region: Vec<StateId> = order
@@ -600,7 +606,13 @@ impl Solver for Lrtdp {
         let solved_before = self.vi.values().solved.iter().filter(|&&b| b).count();
         let mut fallback = None;
         let mut trials = 0;
+        // Whether the P* < 1 case goes to the envelope search (`envelope`) instead of value
+        // iteration over the reachable states.
+        let mut search = false;
         self.solves += 1;
+        // The goal-reachability tests of `update` are per solve: a state tested in an earlier
+        // solve may have been un-solved since (by the fallbacks below) and climb again.
+        self.trap_checked.clear();
         if self.obj.has_zero_cost {
             fallback = Some("zero-cost transitions: solved by value iteration".to_string());
         } else if self.solves > 1
@@ -636,25 +648,54 @@ impl Solver for Lrtdp {
             if self.obj.dead_ends == DeadEnds::Lexicographic
                 && self.vi.values().v[from as usize].is_infinite()
             {
+                search = true;
                 fallback = Some(
-                    "the goal cannot be reached with certainty (P* < 1): value iteration over the reachable states".to_string(),
+                    "the goal cannot be reached with certainty (P* < 1): lexicographic envelope search (LAO* on MaxProb, then the conditioned cost)".to_string(),
                 );
             }
         }
         if fallback.is_some() {
             // Un-solve the states LRTDP found to be (possibly partial) dead ends; keep the sure ones.
+            // (The search keeps the unexpanded ones, h = +inf: exact dead ends, unless a pattern
+            // database, +inf wherever P* < 1, was in use.)
+            let keep_unexpanded = search && self.h.pdb().is_none();
             let vals = self.vi.values_mut();
             for i in 0..vals.v.len() {
                 if vals.solved[i]
                     && !store.is_goal(i as StateId)
                     && !(vals.v[i].is_finite() && vals.p[i] == 1.0)
+                    && (!keep_unexpanded || store.is_expanded(i as StateId))
                 {
                     vals.solved[i] = false;
                 }
             }
-            trials += self.vi.solve(task, store, from)?.iterations;
+            trials += if search {
+                self.envelope_search(task, store, from)?
+            } else {
+                self.vi.solve(task, store, from)?.iterations
+            };
         } else if self.obj.penalty().is_some() {
             self.policy_goal_prob(store, from)?;
+        } else {
+            // Lexicographic with P* = 1 at the start: the expanded states the trials left at
+            // V = +inf have no sure way to the goal but may reach it with 0 < P* < 1; they are
+            // left unsolved (solved exactly, by the envelope search, when asked for), not
+            // reported as dead ends. So are the unexpanded ones a pattern database put at +inf
+            // (it does wherever P* < 1); h_max's are exact dead ends.
+            let pdb = self.h.pdb().is_some();
+            let vals = self.vi.values_mut();
+            for i in 0..vals.v.len() {
+                let s = i as StateId;
+                if vals.solved[i]
+                    && vals.v[i].is_infinite()
+                    && (pdb || store.is_expanded(s))
+                    && !store.is_goal(s)
+                {
+                    vals.solved[i] = false;
+                    vals.act[i] = NO_ACTION;
+                    vals.p[i] = 0.0;
+                }
+            }
         }
         let solved_after = self.vi.values().solved.iter().filter(|&&b| b).count();
         Ok(SolveStats {
