@@ -763,19 +763,7 @@ pub(crate) fn solve_region(
     // the warm-started solves (LRTDP's envelope search, which solves often) skip it.
     // Warm (the envelope search): the expected steps one component at a time; otherwise the
     // region as one block, as value iteration has always broken its ties.
-    let whole: (Vec<u32>, Vec<u32>) = if warm {
-        (Vec::new(), Vec::new())
-    } else {
-        (
-            (0..region.len() as u32).collect(),
-            vec![0, region.len() as u32],
-        )
-    };
-    let comps = if warm {
-        (&order[..], &bounds[..])
-    } else {
-        (&whole.0[..], &whole.1[..])
-    };
+    let comps = warm.then_some((&order[..], &bounds[..]));
     if !(warm && lex && obj.unit_cost) {
         tie_break(
             obj,
@@ -886,9 +874,8 @@ type QWith<'a> = dyn Fn(
 /// fewer expected steps (in the lexicographic model: given that the goal is reached). Both are
 /// computed by value iteration restricted to the tied actions (MaxProb from 0, then the expected
 /// steps from 0, which converge from below to the optimum over proper policies since each step
-/// costs 1; the latter one block of the region at a time, in the order of `order`, the blocks
-/// delimited by `bounds`: strongly connected components as from [`components`], or the whole
-/// region as one). The order only breaks ties between actions of equal value, so
+/// costs 1; the latter one block of the region at a time: with `blocks = Some((order, bounds))`,
+/// the strongly connected components as from [`components`], else the whole region as one). The order only breaks ties between actions of equal value, so
 /// an iteration that ends at its sweep cap leaves a valid (if less well broken) order; the clock is
 /// still honoured.
 #[allow(clippy::too_many_arguments)]
@@ -901,7 +888,7 @@ fn tie_break(
     best: &mut Segs,
     max_sweeps: usize,
     q_with: &QWith<'_>,
-    (order, bounds): (&[u32], &[u32]),
+    blocks: Option<(&[u32], &[u32])>,
 ) -> Result<(), MdpError> {
     if !best.len.iter().any(|&b| b > 1) {
         return Ok(());
@@ -979,16 +966,20 @@ fn tie_break(
     let one = |_: &crate::store::Transition| 1.0;
     // One block at a time; with strongly connected components in reverse topological order
     // (`components`), a slowly converging loop costs sweeps of its own component only.
+    // Without blocks: the region as one block, in region order (no index array is allocated).
+    let whole = [0, region.len() as u32];
+    let bounds: &[u32] = blocks.map_or(&whole[..], |(_, b)| b);
+    let at = |p: usize| -> usize { blocks.map_or(p, |(o, _)| o[p] as usize) };
     let mut work = 0usize;
     for c in 0..bounds.len() - 1 {
-        let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
-        if members.iter().all(|&i| best[i as usize].is_empty()) {
+        let (lo, hi) = (bounds[c] as usize, bounds[c + 1] as usize);
+        if (lo..hi).all(|p| best[at(p)].is_empty()) {
             continue;
         }
         for _ in 0..cap {
             let mut res: f64 = 0.0;
-            for &i in members {
-                let i = i as usize;
+            for p in lo..hi {
+                let i = at(p);
                 let s = region[i];
                 if best[i].is_empty() {
                     continue;
@@ -1006,7 +997,7 @@ fn tie_break(
             if res < 1e-9 {
                 break;
             }
-            work += members.len();
+            work += hi - lo;
             if work >= CLOCK_EVERY {
                 work = 0;
                 store
