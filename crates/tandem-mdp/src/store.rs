@@ -654,6 +654,14 @@ impl StateStore {
                     None => sc.buf.push((nid, o.prob, reward)),
                 }
             }
+            // An action that leaves the state as it is and pays nothing, whatever the outcome, is
+            // not stored: repeating the state at no gain is never part of an optimal policy (nor
+            // of QMDP's choice, nor a proper policy), and domains whose actions all apply in
+            // every state through conditional effects (IPPC 2008 boxworld: ~750 per state) would
+            // otherwise store hundreds of no-ops per state.
+            if sc.buf.iter().all(|t| t.0 == id && t.2 == 0.0) {
+                continue;
+            }
             sc.pr.clear();
             sc.pr.extend(sc.buf.iter().map(|t| (t.1, t.2)));
             let kind = self.kind_of(ai, &sc.pr)?;
@@ -667,7 +675,8 @@ impl StateStore {
         Ok(())
     }
 
-    /// The applicable actions of an expanded state (empty if unexpanded, goal, or a dead end).
+    /// The applicable actions of an expanded state (empty if unexpanded, goal, or a dead end),
+    /// without those that leave the state unchanged and pay no reward in every outcome.
     #[inline]
     pub fn actions(&self, id: StateId) -> Actions<'_> {
         let (s, e) = self.ranges[id as usize];
@@ -860,5 +869,31 @@ mod tests {
         assert_eq!(entries, st.action_entry_count());
         assert!(st.kind_count() <= entries);
         assert!(st.heap_bytes() > 0);
+    }
+
+    #[test]
+    fn actions_that_change_nothing_and_pay_nothing_are_not_stored() {
+        let t = crate::testutil::B::new(&["a", "g"])
+            .act("noop", &[], &[(1.0, &[], &[], 0.0)])
+            // Re-adds a fact that is already true: no change either.
+            .act("again", &["a"], &[(1.0, &["a"], &[], 0.0)])
+            // No change, but a reward: kept (a criterion may value it).
+            .act("paid", &[], &[(1.0, &[], &[], 1.0)])
+            // Changes the state in one outcome: kept.
+            .act(
+                "try",
+                &["a"],
+                &[(0.5, &["g"], &[], 0.0), (0.5, &[], &[], 0.0)],
+            )
+            .task(&["a"], &["g"], 0.0);
+        let mut st = StateStore::new(&t, 100);
+        let s0 = st.intern(&t, &t.init).unwrap();
+        st.expand(&t, s0).unwrap();
+        let names: Vec<&str> = st
+            .actions(s0)
+            .iter()
+            .map(|a| t.actions[a.action as usize].name.as_str())
+            .collect();
+        assert_eq!(names, ["paid", "try"]);
     }
 }
