@@ -4,12 +4,13 @@
 //! A [`tandem_ppddl::Task`] is an MDP given implicitly (bitset states, ground actions with
 //! probabilistic outcomes and rewards). This crate turns it into a [`Policy`]:
 //!
-//! - [`StateStore`]: states interned to dense [`StateId`]s, successor lists cached per (state, action),
-//!   shared by every solver;
+//! - [`StateStore`]: states interned to dense [`StateId`]s, successor lists cached per (state, action)
+//!   (actions that change nothing and pay nothing left out), shared by every solver;
 //! - [`Objective`]: the `reward` or `cost` [`Criterion`] and the dead-end model [`DeadEnds`]
 //!   (lexicographic MaxProb-then-criterion by default, or a fixed penalty);
 //! - solvers behind one [`Solver`] trait: [`ValueIteration`] (exact reference), [`Lrtdp`] (Labeled
-//!   RTDP guided by h_max, or LM-cut, on the all-outcomes determinisation: [`HeuristicKind`]; when
+//!   RTDP guided by h_max, then h_max and a probabilistic pattern database ([`pdb`], the default),
+//!   or LM-cut: [`HeuristicKind`]; when
 //!   the goal cannot be reached surely, an LAO*-style envelope search for MaxProb and the
 //!   conditioned criterion) and
 //!   [`Replanner`] (FF-Replan baseline);
