@@ -11,8 +11,8 @@
 //! is applicable in it when its precondition is not false under three-valued logic (facts outside
 //! the pattern are unknown), and each outcome changes the pattern's facts as it would in any
 //! concrete state (the pattern is closed under the conditions of the effects that touch it, so
-//! these are known). An outcome costs the least it can cost concretely ([`outcome_cost`]). Every
-//! concrete transition therefore has an abstract image with the same probability and at most the
+//! these are known). An outcome costs the least it can cost concretely (as in h_max: 1 under unit
+//! cost, else the least cost of its effects, clamped at 0). Every concrete transition therefore has an abstract image with the same probability and at most the
 //! same cost: every concrete policy is mirrored by an abstract one that is no costlier, and the
 //! abstract optimum is a lower bound on the concrete one.
 //!
