@@ -13,8 +13,9 @@
 //! concrete state (the pattern is closed under the conditions of the effects that touch it, so
 //! these are known). An outcome costs the least it can cost concretely (as in h_max: 1 under unit
 //! cost, else the least cost of its effects, clamped at 0). Every concrete transition therefore
-//! has an abstract image with the same probability and at most the same cost: every concrete policy is mirrored by an abstract one that is no costlier, and the
-//! abstract optimum is a lower bound on the concrete one.
+//! has an abstract image with the same probability and at most the same cost: every concrete
+//! policy is mirrored by an abstract one that is no costlier, and the abstract optimum is a lower
+//! bound on the concrete one.
 //!
 //! **The dead-end models.** With the penalty D, the abstract values are those of the same model
 //! (V = min(D, min_a Q)). With the lexicographic model, the solvers that use a heuristic minimise
