@@ -358,6 +358,9 @@ fn discounted(args: &PlanArgs, task: tandem_ppddl::Task, gamma: f64) -> anyhow::
     if args.simulate.is_some() || args.dot.is_some() || args.policy.is_some() {
         return refuse("reports figures only: drop --simulate, --dot and --policy");
     }
+    if matches!(args.solver, SolverArg::Brtdp) {
+        return refuse("is solved by value iteration: drop --solver brtdp");
+    }
     let limits = args.limits();
     let t0 = Instant::now();
     let mut store = tandem_mdp::StateStore::with_limits(&task, limits);

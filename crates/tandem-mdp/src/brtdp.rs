@@ -90,7 +90,10 @@ impl Default for BrtdpConfig {
 /// the upper bound (see the module doc for what is guaranteed).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct BoundedSolution {
-    /// Lower bound on the optimal expected cost at the start (internal minimisation form).
+    /// Lower bound on the optimal expected cost at the start (internal minimisation form). In the
+    /// lexicographic model before a policy is certified, it bounds the cost conditioned on reaching
+    /// the goal (goal value + h_max at the start, or the search's bound if lower): the search's
+    /// own bound holds only for the policies that reach the goal surely, and P* = 1 is not known.
     pub lower: f64,
     /// Upper bound on it (+inf: none found yet).
     pub upper: f64,
@@ -449,8 +452,9 @@ impl Bounds {
 
     /// Lexicographic model: closes the policy greedy on L from `s0` (expanding at most `budget`
     /// new states; backing each visited state up on the way, which is sound) and evaluates it on
-    /// its closure; where it reaches the goal with probability 1, its expected cost J_π ≥ V* lowers
-    /// U: U = min(U, J_π), which keeps U ≥ T U (T U ≤ T J_π ≤ T_π J_π = J_π). This is what
+    /// its closure; where it reaches the goal with probability 1, a verified bound y ≥ J_π ≥ V* on
+    /// its expected cost (T_π y ≤ y, checked) lowers U: U = min(U, y), which keeps U ≥ T U
+    /// (T U ≤ T y ≤ T_π y ≤ y). This is what
     /// makes U finite through cycles, where backups from U = +inf alone never would. Returns
     /// whether the policy closed within the budget.
     fn close(
@@ -589,9 +593,35 @@ impl Bounds {
                 .clock()
                 .check("Bounded RTDP (evaluating a policy)", Some(res))?;
         }
+        // The iterate approaches J_π from below, so it is not itself an upper bound. Raised by
+        // δ(1 + z), z = x - goal value (the cost still to pay), it is one if T_π y ≤ y: for a proper
+        // π, T_π is monotone and its iterates from such a y fall to J_π, so J_π ≤ y. At the fixed
+        // point T_π y - y = -δ c̄ (c̄ the expected immediate cost, positive), so the check holds
+        // once the residual is below δ c̄; the smallest δ of the schedule that passes is used,
+        // and where none does (a chain that mixes too slowly for the tolerance) U is left as it is.
+        let mut y: Vec<f64> = vec![0.0; n];
+        let mut verified = false;
+        for delta in [1e-12, 1e-11, 1e-10] {
+            for i in 0..n {
+                y[i] = x[i] + delta * (1.0 + (x[i] - gv).max(0.0));
+            }
+            verified = (0..n).filter(|&i| !bad[i]).all(|i| {
+                let q: f64 = edges[i]
+                    .iter()
+                    .map(|&(j, p, c)| p * (c + j.map_or(gv, |j| y[j])))
+                    .sum();
+                q <= y[i]
+            });
+            if verified {
+                break;
+            }
+        }
+        if !verified {
+            return Ok(false);
+        }
         for (i, &s) in order.iter().enumerate() {
-            if !bad[i] && x[i] < self.up[s as usize] {
-                self.up[s as usize] = x[i].max(self.lo[s as usize]);
+            if !bad[i] && y[i] < self.up[s as usize] {
+                self.up[s as usize] = y[i].max(self.lo[s as usize]);
             }
         }
         Ok(!bad.first().copied().unwrap_or(false))
@@ -756,8 +786,18 @@ pub fn solve_bounded(
     } else {
         None
     };
+    // Lexicographic model: until a policy is certified, P* = 1 is not known, and L bounds only the
+    // value over the policies that reach the goal surely; the criterion's value (conditioned on
+    // reaching the goal, what value iteration reports) is bounded by the heuristic's path-cost
+    // bound instead (h_max, which also bounds conditioned costs).
+    let lower = if obj.penalty().is_none() && !certified && !store.is_goal(from) {
+        let hc = b.h.eval_conditioned(&store.state(from));
+        b.lo[i0].min(obj.goal_value + hc)
+    } else {
+        b.lo[i0]
+    };
     Ok(BoundedSolution {
-        lower: b.lo[i0],
+        lower,
         upper: b.up[i0],
         converged,
         stopped_by,

@@ -93,6 +93,8 @@ pub fn solve_discounted(
     let obj = Objective::new(task, Criterion::Reward, DeadEnds::Lexicographic)?;
     let sign = obj.reward_sign;
     let goal_value = sign * task.goal_reward;
+    // Staying put for free is an option worth 0 here.
+    store.keep_idle_actions()?;
     let order = store.explore(task, from, |_| false)?;
     let n = store.len();
     let mut v = vec![0.0f64; n];
@@ -329,6 +331,37 @@ mod tests {
             assert!((sol.expected_steps.unwrap() - 4.0).abs() < 1e-9);
             assert!((sol.expected_reward.unwrap() - 14.0).abs() < 1e-9);
         }
+    }
+
+    /// Waiting for free beats a costly way to the goal: the idle action is kept (the store leaves
+    /// such actions out for the other criteria).
+    #[test]
+    fn a_free_wait_is_worth_zero() {
+        let t = task(
+            "(define (domain d) (:requirements :rewards)
+              (:predicates (done))
+              (:action wait :effect (and))
+              (:action go :precondition (not (done))
+                :effect (and (done) (decrease (reward) 100))))
+              (define (problem p) (:domain d) (:goal (done)) (:goal-reward 5)
+              (:metric maximize (reward)))",
+        );
+        let mut store = StateStore::new(&t, 100);
+        let init = store.intern(&t, &t.init).unwrap();
+        let sol = solve_discounted(&t, &mut store, init, CFG).unwrap();
+        assert!(sol.discounted_value.abs() < 1e-9, "{sol:?}");
+        assert_eq!(
+            t.actions[sol.policy[init as usize].unwrap() as usize].name,
+            "wait"
+        );
+        // A store that has expanded without idle actions is refused.
+        let mut used = StateStore::new(&t, 100);
+        let s0 = used.intern(&t, &t.init).unwrap();
+        used.expand(&t, s0).unwrap();
+        assert!(matches!(
+            solve_discounted(&t, &mut used, s0, CFG),
+            Err(MdpError::Invalid(_))
+        ));
     }
 
     #[test]

@@ -63,6 +63,8 @@ pub struct Lrtdp {
     epoch: u32,
     /// Reused state of `init_value`'s heuristic evaluation.
     scratch: tandem_ppddl::State,
+    /// Set while `check_solved` runs: the pattern database is not built then.
+    checking: bool,
 }
 
 impl Lrtdp {
@@ -103,6 +105,7 @@ impl Lrtdp {
             stamp: Vec::new(),
             epoch: 0,
             scratch: tandem_ppddl::State::default(),
+            checking: false,
         })
     }
 
@@ -182,9 +185,10 @@ impl Lrtdp {
         if !store.is_expanded(s) {
             store.expand(task, s)?;
             self.vi.values_mut().grow(store.len());
-            if self
-                .h
-                .prepare(task, &self.obj, store.expanded_count(), self.pdb_after)
+            if !self.checking
+                && self
+                    .h
+                    .prepare(task, &self.obj, store.expanded_count(), self.pdb_after)
             {
                 self.raise_estimates(store);
             }
@@ -450,7 +454,12 @@ impl Lrtdp {
             s = next;
         }
         while let Some(x) = visited.pop() {
-            if !self.check_solved(task, store, x)? {
+            // No new heuristic during a labelling test: its states were tested against the old
+            // estimates, and raising them midway could label unconverged values solved.
+            self.checking = true;
+            let solved = self.check_solved(task, store, x);
+            self.checking = false;
+            if !solved? {
                 break;
             }
         }

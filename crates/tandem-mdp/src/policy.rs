@@ -48,7 +48,7 @@ pub struct PlanConfig {
     pub dead_ends: DeadEnds,
     /// Seed of LRTDP's trial sampling.
     pub seed: u64,
-    /// LRTDP's heuristic (h_max by default; ignored by the other solvers).
+    /// LRTDP's heuristic ([`HeuristicKind::Pdb`] by default; ignored by the other solvers).
     pub heuristic: HeuristicKind,
     /// Resource limits of every solve, re-solve and evaluation ([`crate::limits`]).
     pub limits: Limits,

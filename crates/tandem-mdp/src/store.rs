@@ -299,6 +299,9 @@ pub struct StateStore {
     n_states: usize,
     /// Number of expanded states.
     n_expanded: usize,
+    /// Whether actions that change nothing and pay nothing are stored (see
+    /// [`StateStore::keep_idle_actions`]).
+    keep_idle: bool,
     /// The packed bitsets of all states, `n_words` words each.
     words: Vec<u64>,
     /// Interning table: state ids, hashed by their arena words.
@@ -393,6 +396,7 @@ impl StateStore {
             n_facts,
             n_states: 0,
             n_expanded: 0,
+            keep_idle: false,
             words: Vec::new(),
             index: HashTable::new(),
             goal: Vec::new(),
@@ -544,6 +548,21 @@ impl StateStore {
         self.ranges[id as usize].0 != UNEXPANDED
     }
 
+    /// Stores, from now on, also the actions that leave a state unchanged and pay nothing in every
+    /// outcome (left out by default: no minimisation uses them). The discounted criterion needs
+    /// them, since staying put at no cost is worth 0 there, more than any run of negative
+    /// rewards. Refused once a state is expanded (its actions would be missing).
+    pub fn keep_idle_actions(&mut self) -> Result<(), MdpError> {
+        if self.n_expanded > 0 && !self.keep_idle {
+            return Err(MdpError::Invalid(
+                "idle actions must be kept from the first expansion on: use a fresh state store"
+                    .to_string(),
+            ));
+        }
+        self.keep_idle = true;
+        Ok(())
+    }
+
     /// Number of expanded states.
     pub fn expanded_count(&self) -> usize {
         self.n_expanded
@@ -659,7 +678,7 @@ impl StateStore {
             // of QMDP's choice, nor a proper policy), and domains whose actions all apply in
             // every state through conditional effects (IPPC 2008 boxworld: ~750 per state) would
             // otherwise store hundreds of no-ops per state.
-            if sc.buf.iter().all(|t| t.0 == id && t.2 == 0.0) {
+            if !self.keep_idle && sc.buf.iter().all(|t| t.0 == id && t.2 == 0.0) {
                 continue;
             }
             sc.pr.clear();
