@@ -238,6 +238,7 @@ impl Bounds {
                 &self.obj,
                 store.expanded_count(),
                 crate::heuristic::PDB_AFTER_EXPANSIONS,
+                store.clock(),
             );
             let succ: Vec<StateId> = store.successors(s).collect();
             for t in succ {

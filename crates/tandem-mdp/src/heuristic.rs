@@ -543,11 +543,18 @@ impl Heuristic {
     /// states (a no-op for the other heuristics). Values computed before
     /// stay valid: each was admissible when it was set. Returns whether the heuristic changed
     /// (then the caller may raise its estimates to the new, stronger bound).
-    pub fn prepare(&mut self, task: &Task, obj: &Objective, expanded: usize, after: usize) -> bool {
+    pub fn prepare(
+        &mut self,
+        task: &Task,
+        obj: &Objective,
+        expanded: usize,
+        after: usize,
+        clock: &crate::limits::Clock,
+    ) -> bool {
         if let Heuristic::Pdb(_, slot @ PdbSlot::Deferred) = self
             && expanded >= after
         {
-            *slot = match crate::pdb::Pdb::build(task, obj) {
+            *slot = match crate::pdb::Pdb::build_within(task, obj, Some(clock)) {
                 Some(p) => {
                     tracing::debug!(
                         pattern = p.pattern().len(),

@@ -186,9 +186,13 @@ impl Lrtdp {
             store.expand(task, s)?;
             self.vi.values_mut().grow(store.len());
             if !self.checking
-                && self
-                    .h
-                    .prepare(task, &self.obj, store.expanded_count(), self.pdb_after)
+                && self.h.prepare(
+                    task,
+                    &self.obj,
+                    store.expanded_count(),
+                    self.pdb_after,
+                    store.clock(),
+                )
             {
                 self.raise_estimates(store);
             }

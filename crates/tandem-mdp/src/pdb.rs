@@ -43,6 +43,7 @@ use hashbrown::HashMap;
 use tandem_ppddl::{Condition, State, Task};
 
 use crate::heuristic::outcome_cost;
+use crate::limits::Clock;
 use crate::objective::Objective;
 use crate::store::FastBuild;
 
@@ -298,7 +299,7 @@ fn enumerate(
 }
 
 /// Optimal abstract values (see the module doc for the two dead-end models).
-fn solve(sp: &Space, obj: &Objective) -> Vec<f64> {
+fn solve(sp: &Space, obj: &Objective, clock: Option<&Clock>) -> Vec<f64> {
     let n = sp.states.len();
     let acts = |s: usize| &sp.acts[sp.act_start[s] as usize..sp.act_start[s + 1] as usize];
     // Lexicographic: the states from which the goal is almost surely reachable (de Alfaro's
@@ -365,11 +366,12 @@ fn solve(sp: &Space, obj: &Objective) -> Vec<f64> {
                 best = best.min(q);
             }
             if best.is_finite() {
-                residual = residual.max(best - v[s]);
+                residual = residual.max((best - v[s]) / (1.0 + best.abs()));
                 v[s] = best;
             }
         }
-        if residual < 1e-10 {
+        // Relative change; an early stop (the sweep cap, the caller's clock) stays admissible.
+        if residual < 1e-12 || clock.is_some_and(|c| c.expired()) {
             break;
         }
     }
@@ -388,6 +390,13 @@ impl Pdb {
     /// Selects a pattern and solves its projection; None when even the goal's facts give an
     /// abstract space over the budget (or the goal mentions no fact).
     pub fn build(task: &Task, obj: &Objective) -> Option<Self> {
+        Self::build_within(task, obj, None)
+    }
+
+    /// [`Pdb::build`], its value iteration cut short (still admissible) when `clock` expires, so
+    /// that a solve's `--max-seconds` holds. The construction itself is bounded by
+    /// [`PDB_MAX_STATES`] and [`PDB_MAX_WORK`].
+    pub fn build_within(task: &Task, obj: &Objective, clock: Option<&Clock>) -> Option<Self> {
         let n_facts = task.facts.len();
         let mut known = vec![false; n_facts];
         let mut goal_facts = Vec::new();
@@ -457,7 +466,7 @@ impl Pdb {
                 break;
             }
         }
-        let values = solve(&space, obj);
+        let values = solve(&space, obj, clock);
         let pattern: Vec<u32> = (0..n_facts as u32).filter(|&f| known[f as usize]).collect();
         let mut table: HashMap<Vec<u64>, f64, FastBuild> = HashMap::default();
         let mut key = Vec::new();
