@@ -108,22 +108,6 @@ fn check(t: &Task) -> Result<bool, TestCaseError> {
 
 #[test]
 fn bounds_bracket_value_iteration_and_meet_at_it() {
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        cases: 300,
-        ..ProptestConfig::default()
-    });
-    let nontrivial = std::cell::Cell::new(0usize);
-    runner
-        .run(&arb_task(), |t| {
-            if check(&t)? {
-                nontrivial.set(nontrivial.get() + 1);
-            }
-            Ok(())
-        })
-        .unwrap();
-    assert!(
-        nontrivial.get() >= 30,
-        "only {} non-trivial cases",
-        nontrivial.get()
-    );
+    let nontrivial = common::count_cases(300, &arb_task(), |t| check(&t));
+    assert!(nontrivial >= 30, "only {} non-trivial cases", nontrivial);
 }

@@ -330,23 +330,9 @@ fn check_pdb(t: &Task) -> Result<bool, TestCaseError> {
 
 #[test]
 fn pattern_database_is_admissible_and_lrtdp_with_it_is_exact() {
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        cases: 150,
-        ..ProptestConfig::default()
-    });
-    let stronger = std::cell::Cell::new(0);
-    runner
-        .run(&arb_task(), |t| {
-            let s = check_pdb(&t)?;
-            stronger.set(stronger.get() + s as usize);
-            Ok(())
-        })
-        .unwrap();
-    eprintln!(
-        "random tasks: PDB > h_max somewhere in {} of 150",
-        stronger.get()
-    );
-    assert!(stronger.get() >= 10, "too few: {}", stronger.get());
+    let stronger = common::count_cases(150, &arb_task(), |t| check_pdb(&t));
+    eprintln!("random tasks: PDB > h_max somewhere in {} of 150", stronger);
+    assert!(stronger >= 10, "too few: {}", stronger);
 }
 
 /// On the IPPC triangle-tireworlds the projection onto {vehicle-at, not-flattire, hasspare}

@@ -86,26 +86,14 @@ fn check(t: &Task) -> Result<bool, TestCaseError> {
 
 #[test]
 fn vi_and_lrtdp_agree_and_evaluation_matches() {
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        cases: 500,
-        ..ProptestConfig::default()
-    });
-    let nontrivial = std::cell::Cell::new(0usize);
-    runner
-        .run(&arb_task(), |t| {
-            if check(&t)? {
-                nontrivial.set(nontrivial.get() + 1);
-            }
-            Ok(())
-        })
-        .unwrap();
+    let nontrivial = common::count_cases(500, &arb_task(), |t| check(&t));
     eprintln!(
         "random MDPs: {} of 500 reach the goal after 2+ expected actions",
-        nontrivial.get()
+        nontrivial
     );
     assert!(
-        nontrivial.get() >= 40,
+        nontrivial >= 40,
         "too few interesting cases: {}",
-        nontrivial.get()
+        nontrivial
     );
 }

@@ -137,3 +137,26 @@ pub fn arb_cost_task() -> impl Strategy<Value = Task> {
     (prop::collection::vec(act, 1..9), 1u32..32, 0u32..32)
         .prop_map(|(a, g, i)| cost_task(&a, g & !i | (g & i & 1), i))
 }
+
+/// Runs `check` on `cases` tasks drawn from `strategy` (proptest, shrinking a failure); returns
+/// how many of them `check` found non-trivial.
+pub fn count_cases<S: Strategy>(
+    cases: u32,
+    strategy: &S,
+    check: impl Fn(S::Value) -> Result<bool, proptest::test_runner::TestCaseError>,
+) -> usize {
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases,
+        ..ProptestConfig::default()
+    });
+    let n = std::cell::Cell::new(0usize);
+    runner
+        .run(strategy, |t| {
+            if check(t)? {
+                n.set(n.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    n.get()
+}
