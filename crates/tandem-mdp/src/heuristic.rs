@@ -449,9 +449,9 @@ pub enum HeuristicKind {
     LmCut,
     /// h_max, then max(h_max, [`crate::pdb::Pdb`]) once the search has expanded
     /// [`PDB_AFTER_EXPANSIONS`] states: a probabilistic pattern database sees the outcome
-    /// probabilities that the determinisation drops (the default: LM-cut expands fewer states
-    /// than h_max but costs more per state; on blocksworld-2006 p01 it took 3.5x as long, see the
-    /// README).
+    /// probabilities that the determinisation drops. The default (LM-cut is not: it expands fewer
+    /// states than h_max but costs more per state; on blocksworld-2006 p01 it took 3.5x as long,
+    /// see the README).
     #[default]
     Pdb,
 }

@@ -185,11 +185,12 @@ struct Space {
     outs: Vec<(f64, f64, u32)>,
 }
 
-/// Enumerates the abstract space reachable from the projected initial state; None when it exceeds
+/// Enumerates the abstract space reachable from the projected initial state (`costs`: per action
+/// and outcome, [`outcome_cost`]); None when it exceeds
 /// `max_states` or the work budget `work` (decremented).
 fn enumerate(
     task: &Task,
-    obj: &Objective,
+    costs: &[Vec<f64>],
     known: &[bool],
     max_states: usize,
     work: &mut usize,
@@ -213,11 +214,6 @@ fn enumerate(
             None => unindexed.push(i),
         }
     }
-    let costs: Vec<Vec<f64>> = task
-        .actions
-        .iter()
-        .map(|a| a.outcomes.iter().map(|o| outcome_cost(obj, o)).collect())
-        .collect();
     let mut init = State::empty(n_facts);
     for &f in &pattern {
         init.set(f, task.init.get(f));
@@ -408,8 +404,13 @@ impl Pdb {
             known[f as usize] = true;
         }
         close(task, &mut known);
+        let costs: Vec<Vec<f64>> = task
+            .actions
+            .iter()
+            .map(|a| a.outcomes.iter().map(|o| outcome_cost(obj, o)).collect())
+            .collect();
         let mut work = PDB_MAX_WORK;
-        let mut space = enumerate(task, obj, &known, PDB_MAX_STATES, &mut work)?;
+        let mut space = enumerate(task, &costs, &known, PDB_MAX_STATES, &mut work)?;
         let mut failed: Vec<String> = Vec::new();
         loop {
             // Candidate predicates, in causal order: those the preconditions of the actions that
@@ -447,7 +448,7 @@ impl Pdb {
                 // A predicate may multiply the abstract space by at most PDB_MAX_GROWTH (so that a
                 // failing trial costs little against the search it guides).
                 let cap = PDB_MAX_STATES.min(PDB_MAX_GROWTH * space.states.len().max(64));
-                match enumerate(task, obj, &trial, cap, &mut work) {
+                match enumerate(task, &costs, &trial, cap, &mut work) {
                     Some(sp) => {
                         known = trial;
                         space = sp;
