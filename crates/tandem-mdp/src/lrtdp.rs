@@ -1,7 +1,8 @@
 //! Labeled RTDP (Bonet & Geffner, "Labeled RTDP: improving the convergence of real-time dynamic
-//! programming", ICAPS 2003) with an admissible heuristic on the all-outcomes determinisation:
-//! h_max by default ([`crate::heuristic::HMax`]), or LM-cut ([`crate::lmcut::LmCut`]) or zero
-//! ([`HeuristicKind`]).
+//! programming", ICAPS 2003) with an admissible heuristic:
+//! by default h_max ([`crate::heuristic::HMax`]) and, once 2048 states are expanded, the max of
+//! h_max and a probabilistic pattern database ([`crate::pdb`]); or LM-cut ([`crate::lmcut::LmCut`])
+//! or zero ([`HeuristicKind`]).
 //!
 //! Trials follow the greedy policy from the start, sampling outcomes, and back values up; on the way
 //! back `check_solved` labels a state solved once every state its greedy policy can reach has a
@@ -33,7 +34,7 @@ use crate::vi::{P_EPSILON, ValueIteration, solve_self_loop, sweep_limit};
 
 mod envelope;
 
-/// Labeled RTDP with an admissible heuristic (h_max by default).
+/// Labeled RTDP with an admissible heuristic ([`HeuristicKind::Pdb`] by default).
 #[derive(Clone, Debug)]
 pub struct Lrtdp {
     obj: Objective,
