@@ -188,6 +188,8 @@ struct Bounds {
     known: Vec<bool>,
     rng: SmallRng,
     cfg: BrtdpConfig,
+    /// Reused state of `init`'s heuristic evaluation.
+    scratch: tandem_ppddl::State,
 }
 
 impl Bounds {
@@ -213,7 +215,8 @@ impl Bounds {
             self.up[i] = gv;
             return;
         }
-        let h = self.h.eval(&store.state(s));
+        self.scratch.copy_from_words(store.words(s));
+        let h = self.h.eval(&self.scratch);
         match self.obj.penalty() {
             Some(d) => {
                 self.lo[i] = (gv + h).min(d);
@@ -240,8 +243,8 @@ impl Bounds {
                 crate::heuristic::PDB_AFTER_EXPANSIONS,
                 store.clock(),
             );
-            let succ: Vec<StateId> = store.successors(s).collect();
-            for t in succ {
+            for k in 0..store.successor_slice(s).len() {
+                let t = store.successor_slice(s)[k];
                 self.init(store, t);
             }
         }
@@ -687,6 +690,7 @@ pub fn solve_bounded(
         known: Vec::new(),
         rng: SmallRng::seed_from_u64(cfg.seed),
         cfg,
+        scratch: tandem_ppddl::State::default(),
     };
     b.init(store, from);
     let mut trials = 0;

@@ -117,8 +117,8 @@ pub fn cost_task(acts: &[CostAct], goal: u32, init: u32) -> Task {
                         prob: *w as f64 / wsum as f64,
                         effects: vec![Effect {
                             cond: Condition::True,
-                            add: (0..N).filter(|b| add >> b & 1 == 1).collect(),
-                            del: (0..N).filter(|b| del >> b & 1 == 1).collect(),
+                            add: bits(*add),
+                            del: bits(*del),
                             reward: -(*c as f64),
                         }],
                     })
