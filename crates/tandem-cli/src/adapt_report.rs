@@ -11,17 +11,18 @@ fn print_condition(out: &mut dyn Write, c: &Condition) -> std::io::Result<()> {
     writeln!(out, "\n-- {} ({} people) --", c.name, c.visits.len())?;
     writeln!(
         out,
-        "{:>7} {:>10} {:>7} {:>9} {:>8} {:>7} {:>9}",
-        "episode", "preferred", "scares", "unwanted", "success", "dur[s]", "top=true"
+        "{:>7} {:>10} {:>7} {:>9} {:>7} {:>8} {:>7} {:>9}",
+        "episode", "preferred", "scares", "unwanted", "asked", "success", "dur[s]", "top=true"
     )?;
     for r in &c.per_index {
         writeln!(
             out,
-            "{:>7} {:>9.0}% {:>7.2} {:>9.2} {:>7.0}% {:>7.1} {:>9}",
+            "{:>7} {:>9.0}% {:>7.2} {:>9.2} {:>7.2} {:>7.0}% {:>7.1} {:>9}",
             r.episode,
             100.0 * r.preferred_share,
             r.scares,
             r.unwanted_informs,
+            r.questions,
             100.0 * r.success,
             r.duration,
             r.top_correct
@@ -40,7 +41,7 @@ fn print_report(out: &mut dyn Write, rep: &AdaptReport) -> std::io::Result<()> {
     )?;
     writeln!(
         out,
-        "preferred = share of motions at the person's preferred speed; unwanted = informs to a non-informative person (not after repeated failures); top=true = the belief's most probable profile is the person's at the episode's end"
+        "preferred = share of motions at the person's preferred speed; unwanted = informs to a non-informative person (not after repeated failures); asked = preference questions per visit (--ask); top=true = the belief's most probable profile is the person's at the episode's end"
     )?;
     for c in &rep.conditions {
         print_condition(out, c)?;

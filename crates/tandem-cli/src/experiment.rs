@@ -55,6 +55,10 @@ pub struct ExperimentArgs {
     /// population study) or a FILE of `tandem calibrate --reactions`.
     #[arg(long, default_value = "none")]
     reactions: String,
+    /// adapt: let the adaptive robot ask people about their preferences when the answer is
+    /// worth more than the bother (`tandem run --ask`).
+    #[arg(long)]
+    ask: bool,
     /// Base seed; episode i uses seed + i.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -177,6 +181,11 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             "--reactions is read by the adaptive robot of `experiment adapt` only; the other experiments' robots are told the user"
         );
     }
+    if args.which != Which::Adapt && args.ask {
+        anyhow::bail!(
+            "--ask is the adaptive robot's, of `experiment adapt` only; the other experiments' robots are told the user"
+        );
+    }
     let kinds: Vec<ExperimentKind> = match args.which {
         Which::Recovery => vec![ExperimentKind::Recovery],
         Which::Ask => vec![ExperimentKind::Ask],
@@ -295,6 +304,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
                     args.max_input_bytes,
                     args.choice,
                 )?,
+                ask: args.ask.then(tandem_exec::belief::AskPolicy::default),
                 ..Default::default()
             },
         };

@@ -85,6 +85,11 @@ pub struct RunArgs {
     /// population study) or a FILE of `tandem calibrate --reactions`.
     #[arg(long, default_value = "none")]
     reactions: String,
+    /// Let the adaptive robot ask the person how fast it should move and whether it should say
+    /// what it does, when the answer is worth more than the bother (value of information
+    /// against the cost of a question; `tandem_exec::belief::AdaptivePlanner::question`).
+    #[arg(long)]
+    ask: bool,
     /// The robot's memory of this person (implies --adapt): read at the start if it exists (a
     /// new person starts from the uniform prior), rewritten atomically after every episode.
     #[arg(long)]
@@ -222,6 +227,9 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             args.choice.name()
         );
     }
+    if !adapt && args.ask {
+        anyhow::bail!("--ask is the adaptive planner's: add --adapt (or --user-file)");
+    }
     if !adapt && args.reactions != "none" {
         anyhow::bail!(
             "--reactions is read by the adaptive planner only: add --adapt (or --user-file)"
@@ -288,6 +296,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 args.max_input_bytes,
                 args.choice,
             )?,
+            ask: args.ask.then(tandem_exec::belief::AskPolicy::default),
             ..AdaptConfig::default()
         };
         let mut a = AdaptivePlanner::new(start, cfg, args.seed)?;

@@ -84,6 +84,9 @@ pub struct Visit {
     pub scares: usize,
     /// Informs the person did not want.
     pub unwanted_informs: usize,
+    /// Preference questions asked (`--ask`).
+    #[serde(default)]
+    pub questions: usize,
     /// Whether the shoe ended fitted.
     pub fitted: bool,
     /// Simulated duration, s.
@@ -109,6 +112,7 @@ impl Visit {
             } else {
                 s.informs.saturating_sub(s.informs_after_repeated_failure)
             },
+            questions: s.questions,
             fitted: s.fitted,
             duration: s.sim_time,
             violations: s.violations,
@@ -129,6 +133,9 @@ pub struct IndexRow {
     pub scares: f64,
     /// Mean unwanted informs.
     pub unwanted_informs: f64,
+    /// Mean preference questions asked.
+    #[serde(default)]
+    pub questions: f64,
     /// Success rate.
     pub success: f64,
     /// Mean duration, s.
@@ -147,6 +154,7 @@ fn index_row(k: usize, visits: &[&Visit]) -> IndexRow {
         preferred_share: pref as f64 / motions.max(1) as f64,
         scares: visits.iter().map(|v| v.scares).sum::<usize>() as f64 / n,
         unwanted_informs: visits.iter().map(|v| v.unwanted_informs).sum::<usize>() as f64 / n,
+        questions: visits.iter().map(|v| v.questions).sum::<usize>() as f64 / n,
         success: visits.iter().filter(|v| v.fitted).count() as f64 / n,
         duration: visits.iter().map(|v| v.duration).sum::<f64>() / n,
         top_correct: (!tops.is_empty())

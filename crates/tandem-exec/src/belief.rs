@@ -74,7 +74,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 use tandem_mdp::Policy;
 use tandem_ppddl::{State, Task};
-use tandem_sim::UserRemark;
+use tandem_sim::{Question, UserRemark};
 
 /// Number of user profiles.
 pub const N_PROFILES: usize = 6;
@@ -130,10 +130,26 @@ pub struct ReactionModel {
     pub temper: f64,
     /// Lower bound of every profile's probability after an update.
     pub min_prob: f64,
+    /// Probability the robot gives an answer to a preference question ([`Question`]) that says
+    /// nothing ("as you like"), for every profile.
+    #[serde(default = "default_answer_vague")]
+    pub answer_vague: f64,
+    /// Probability the robot gives a non-vague answer that states the person's true preference;
+    /// the rest is spread evenly over the other speeds (or the other verbosity).
+    #[serde(default = "default_answer_true")]
+    pub answer_true: f64,
 }
 
 fn default_table_temper() -> f64 {
     DEFAULT_TABLE_TEMPER
+}
+
+fn default_answer_vague() -> f64 {
+    0.15
+}
+
+fn default_answer_true() -> f64 {
+    0.8
 }
 
 /// Default exponent of the reaction table's factor: 1, plain Bayes (the table's observation is
@@ -143,7 +159,9 @@ pub const DEFAULT_TABLE_TEMPER: f64 = 1.0;
 
 impl Default for ReactionModel {
     /// floor 0.02, remarks 0.5 / 0.05, "too fast" 0.08 / 0.25 / 0.6, "go faster" 0.02 / 0.17 /
-    /// 0.23, outcome temper 0.5, table temper [`DEFAULT_TABLE_TEMPER`], temper 1, min_prob 1e-4.
+    /// 0.23, outcome temper 0.5, table temper [`DEFAULT_TABLE_TEMPER`], temper 1, min_prob 1e-4;
+    /// answers vague 0.15, true 0.8 (less sure of people's words than the simulated population
+    /// warrants: 0.1 and 0.9 there).
     fn default() -> Self {
         ReactionModel {
             floor: 0.02,
@@ -155,6 +173,8 @@ impl Default for ReactionModel {
             table_temper: DEFAULT_TABLE_TEMPER,
             temper: 1.0,
             min_prob: 1e-4,
+            answer_vague: default_answer_vague(),
+            answer_true: default_answer_true(),
         }
     }
 }
@@ -353,6 +373,30 @@ impl Choice {
 /// Default weight of [`Choice::Knowledge`], in reward units per unit of knowledge gradient.
 pub const DEFAULT_KG_WEIGHT: f64 = 20.0;
 
+/// When the robot asks the person about their preferences (see [`AdaptivePlanner::question`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AskPolicy {
+    /// Cost of asking, reward units: the time a question takes (the shoe domain's R_d of one
+    /// action, 1).
+    pub time_cost: f64,
+    /// Added cost for a person who does not want to be talked to (the shoe domain's P_β of an
+    /// unwanted inform, 2), weighted by the belief that the person is non-informative.
+    pub unwanted_cost: f64,
+    /// Each question is asked at most this many times per episode.
+    pub max_per_episode: u32,
+}
+
+impl Default for AskPolicy {
+    /// Time cost 1, unwanted cost 2, at most 2 times per question and episode.
+    fn default() -> Self {
+        AskPolicy {
+            time_cost: 1.0,
+            unwanted_cost: 2.0,
+            max_per_episode: 2,
+        }
+    }
+}
+
 /// Settings of user adaptation.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AdaptConfig {
@@ -366,6 +410,9 @@ pub struct AdaptConfig {
     /// the hand-set domain model and remark rates of [`ReactionModel`] for every motion.
     #[serde(skip)]
     pub reactions: Option<Arc<ReactionIndex>>,
+    /// Whether and when the robot asks the person about their preferences; `None`: never.
+    #[serde(default)]
+    pub ask: Option<AskPolicy>,
 }
 
 impl PartialEq for AdaptConfig {
@@ -373,6 +420,7 @@ impl PartialEq for AdaptConfig {
         self.choice == o.choice
             && self.model == o.model
             && self.forget == o.forget
+            && self.ask == o.ask
             && match (&self.reactions, &o.reactions) {
                 (None, None) => true,
                 (Some(a), Some(b)) => Arc::ptr_eq(a, b),
@@ -390,6 +438,7 @@ impl Default for AdaptConfig {
             model: ReactionModel::default(),
             forget: 0.05,
             reactions: None,
+            ask: None,
         }
     }
 }
@@ -464,6 +513,11 @@ pub struct AdaptivePlanner {
     q_cache: HashMap<State, Vec<(usize, [f64; N_PROFILES])>>,
     /// An announced motion: in this state, this action runs (until the next motion).
     promised: Option<(State, usize)>,
+    /// Questions asked in this episode, per [`Question`] (in [`Question::ALL`] order).
+    asked: [u32; 2],
+    /// R[u][w] = V_u(s) − V_u^{π_w}(s) per state: the regret of following profile w's policy
+    /// when the person is u ([`AdaptivePlanner::question`]).
+    regret_cache: HashMap<State, [[f64; N_PROFILES]; N_PROFILES]>,
 }
 
 impl AdaptivePlanner {
@@ -512,6 +566,8 @@ impl AdaptivePlanner {
             rng: SmallRng::seed_from_u64(seed ^ 0xbe11_ef00_u64),
             q_cache: HashMap::new(),
             promised: None,
+            asked: [0; 2],
+            regret_cache: HashMap::new(),
         };
         me.acting = me.pick_acting(None);
         Ok(me)
@@ -543,6 +599,8 @@ impl AdaptivePlanner {
         self.belief.forget(prior, self.cfg.forget);
         self.rng = SmallRng::seed_from_u64(seed ^ 0xbe11_ef00_u64);
         self.acting = self.pick_acting(None);
+        self.asked = [0; 2];
+        self.promised = None;
     }
 
     fn pick_acting(&mut self, current: Option<usize>) -> usize {
@@ -834,6 +892,258 @@ impl AdaptivePlanner {
         (lik, why)
     }
 
+    /// V_u^{π_w}(s): the expected reward (the goal's terminal reward included, as in
+    /// [`AdaptivePlanner::best_action`]'s Q-values) of following profile `w`'s policy from `s`
+    /// when the person is profile `u`, by iterative policy evaluation over the states the policy
+    /// reaches under u's outcome model (Gauss-Seidel to 1e-9, at most 10 000 sweeps). Where w's
+    /// policy has no action, u's own optimal value is used.
+    fn cross_value(&mut self, u: usize, w: usize, s: &State) -> f64 {
+        let mut index: HashMap<State, usize> = HashMap::new();
+        let mut states: Vec<State> = vec![s.clone()];
+        index.insert(s.clone(), 0);
+        // Per state: terminal value, or transitions (prob, reward, next index or goal value).
+        enum Node {
+            Fixed(f64),
+            Act(Vec<(f64, f64, Result<usize, f64>)>),
+        }
+        let mut nodes: Vec<Node> = Vec::new();
+        let mut i = 0;
+        while i < states.len() && states.len() <= 10_000 {
+            let x = states[i].clone();
+            i += 1;
+            let task_u = self.policies[u].task();
+            if task_u.is_goal(&x) {
+                nodes.push(Node::Fixed(task_u.goal_reward));
+                continue;
+            }
+            let Some(a) = self.policies[w].best_action(&x) else {
+                let v = self.policies[u].value(&x).unwrap_or(f64::NEG_INFINITY);
+                nodes.push(Node::Fixed(v));
+                continue;
+            };
+            let task_u = self.policies[u].task();
+            let mut tr = Vec::new();
+            for o in task_u.actions[a].outcomes.iter().filter(|o| o.prob > 0.0) {
+                let (next, r) = o.apply(&x);
+                let to = if task_u.is_goal(&next) {
+                    Err(task_u.goal_reward)
+                } else {
+                    let n = states.len();
+                    Ok(*index.entry(next.clone()).or_insert_with(|| {
+                        states.push(next);
+                        n
+                    }))
+                };
+                tr.push((o.prob, r, to));
+            }
+            nodes.push(Node::Act(tr));
+        }
+        if nodes.len() < states.len() {
+            // Beyond the state cap: u's own values for the rest (never in the shoe domain).
+            for x in &states[nodes.len()..] {
+                let v = self.policies[u].value(x).unwrap_or(f64::NEG_INFINITY);
+                nodes.push(Node::Fixed(v));
+            }
+        }
+        let mut v = vec![0.0f64; nodes.len()];
+        for _ in 0..10_000 {
+            let mut delta = 0.0f64;
+            for k in 0..nodes.len() {
+                let nv = match &nodes[k] {
+                    Node::Fixed(x) => *x,
+                    Node::Act(tr) => tr
+                        .iter()
+                        .map(|&(p, r, to)| p * (r + to.map_or_else(|g| g, |j| v[j])))
+                        .sum(),
+                };
+                delta = delta.max((nv - v[k]).abs());
+                v[k] = nv;
+            }
+            if delta < 1e-9 {
+                break;
+            }
+        }
+        v[0]
+    }
+
+    /// The regret matrix R[u][w] = V_u^{π_u}(s) − V_u^{π_w}(s) ≥ 0 at `s` (cached per state).
+    fn regret(&mut self, s: &State) -> [[f64; N_PROFILES]; N_PROFILES] {
+        if let Some(r) = self.regret_cache.get(s) {
+            return *r;
+        }
+        let mut r = [[0.0; N_PROFILES]; N_PROFILES];
+        for (u, row) in r.iter_mut().enumerate() {
+            let own = self.cross_value(u, u, s);
+            for (w, x) in row.iter_mut().enumerate() {
+                *x = if w == u {
+                    0.0
+                } else {
+                    (own - self.cross_value(u, w, s)).max(0.0)
+                };
+            }
+        }
+        self.regret_cache.insert(s.clone(), r);
+        r
+    }
+
+    /// P(answer | u) under the robot's answer model ([`ReactionModel::answer_vague`],
+    /// [`ReactionModel::answer_true`]); `None` for a remark that is not an answer.
+    pub fn answer_likelihood(&self, answer: UserRemark) -> Option<[f64; N_PROFILES]> {
+        let m = &self.cfg.model;
+        let (v, t) = (m.answer_vague, m.answer_true);
+        let speed = |k: usize| -> [f64; N_PROFILES] {
+            std::array::from_fn(|u| {
+                (1.0 - v)
+                    * if PROFILES[u].speed.index() == k {
+                        t
+                    } else {
+                        (1.0 - t) / 2.0
+                    }
+            })
+        };
+        let verbosity = |informative: bool| -> [f64; N_PROFILES] {
+            std::array::from_fn(|u| {
+                (1.0 - v)
+                    * if PROFILES[u].informative == informative {
+                        t
+                    } else {
+                        1.0 - t
+                    }
+            })
+        };
+        Some(match answer {
+            UserRemark::AnswerSlow => speed(0),
+            UserRemark::AnswerMedium => speed(1),
+            UserRemark::AnswerQuick => speed(2),
+            UserRemark::AnswerTellMe => verbosity(true),
+            UserRemark::AnswerDontTell => verbosity(false),
+            UserRemark::AnswerAsYouLike => [v; N_PROFILES],
+            _ => return None,
+        })
+    }
+
+    /// The answers `q` can get.
+    fn answers(q: Question) -> &'static [UserRemark] {
+        match q {
+            Question::Speed => &[
+                UserRemark::AnswerSlow,
+                UserRemark::AnswerMedium,
+                UserRemark::AnswerQuick,
+                UserRemark::AnswerAsYouLike,
+            ],
+            Question::Verbosity => &[
+                UserRemark::AnswerTellMe,
+                UserRemark::AnswerDontTell,
+                UserRemark::AnswerAsYouLike,
+            ],
+        }
+    }
+
+    /// The value of asking `q` in `s` and its cost (both in reward units; see
+    /// [`AdaptivePlanner::question`]).
+    pub fn question_value(&mut self, q: Question, s: &State) -> (f64, f64) {
+        let Some(ask) = self.cfg.ask else {
+            return (0.0, f64::INFINITY);
+        };
+        let r = self.regret(s);
+        let expected_regret = |b: &[f64; N_PROFILES]| -> f64 {
+            (0..N_PROFILES)
+                .map(|w| (0..N_PROFILES).map(|u| b[u] * r[u][w]).sum::<f64>())
+                .fold(f64::INFINITY, f64::min)
+        };
+        let b = self.belief.p;
+        let now = expected_regret(&b);
+        let mut after = 0.0;
+        for &ans in Self::answers(q) {
+            let Some(l) = self.answer_likelihood(ans) else {
+                continue;
+            };
+            let post: [f64; N_PROFILES] = std::array::from_fn(|u| b[u] * l[u]);
+            let z: f64 = post.iter().sum();
+            if z > 0.0 {
+                after += z * expected_regret(&post.map(|x| x / z));
+            }
+        }
+        let cost = ask.time_cost + ask.unwanted_cost * (1.0 - self.belief.informative_marginal());
+        ((now - after).max(0.0), cost)
+    }
+
+    /// The preference question to ask before acting in `s`, if any: the one whose value of
+    /// information exceeds its cost by most (Howard, "Information value theory", IEEE Trans.
+    /// Systems Science and Cybernetics 2(1), 1966). The value of asking q is the expected
+    /// reduction of the regret of committing to the best single profile for the rest of the
+    /// episode, min_w Σ_u b(u) R[u][w] − E_answer[min_w Σ_u b'(u) R[u][w]], with
+    /// R[u][w] = V_u(s) − V_u^{π_w}(s) from policy evaluation of each profile's policy under each
+    /// profile's model, and b' the posterior after the answer under the robot's answer model. It
+    /// ignores what the motions' reactions will still teach (so it values a question somewhat
+    /// high) and the visits to come (somewhat low). The cost is [`AskPolicy::time_cost`] plus
+    /// [`AskPolicy::unwanted_cost`] times the belief that the person is non-informative. Never
+    /// between an inform and the motion it announced, never at a goal, at most
+    /// [`AskPolicy::max_per_episode`] times per question; `None` without [`AdaptConfig::ask`].
+    pub fn question(&mut self, s: &State) -> Option<Question> {
+        let ask = self.cfg.ask?;
+        if self.promised.is_some() || self.policies[0].task().is_goal(s) {
+            return None;
+        }
+        let mut best: Option<(Question, f64)> = None;
+        for (k, q) in Question::ALL.into_iter().enumerate() {
+            if self.asked[k] >= ask.max_per_episode {
+                continue;
+            }
+            let (value, cost) = self.question_value(q, s);
+            let net = value - cost;
+            if net > 0.0 && best.is_none_or(|(_, b)| net > b) {
+                best = Some((q, net));
+            }
+        }
+        best.map(|(q, _)| q)
+    }
+
+    /// Updates the belief with the answers heard after asking `q` (remarks that are not answers
+    /// are ignored here), counts the question, and re-picks the acting profile.
+    pub fn learn_answer(&mut self, q: Question, heard: &[UserRemark]) -> BeliefNote {
+        if let Some(k) = Question::ALL.iter().position(|x| *x == q) {
+            self.asked[k] += 1;
+        }
+        let mut why = Vec::new();
+        let mut lik = [1.0; N_PROFILES];
+        for &r in heard {
+            let Some(l) = self.answer_likelihood(r) else {
+                continue;
+            };
+            for u in 0..N_PROFILES {
+                lik[u] *= l[u];
+            }
+            let what = match r {
+                UserRemark::AnswerSlow => "a person who likes slow",
+                UserRemark::AnswerMedium => "a person who likes medium",
+                UserRemark::AnswerQuick => "a person who likes quick",
+                UserRemark::AnswerTellMe => "an informative person",
+                UserRemark::AnswerDontTell => "a non-informative person",
+                _ => "nothing learned",
+            };
+            why.push(format!(
+                "asked about {}, heard \"{}\": {what}",
+                q.name(),
+                r.text()
+            ));
+        }
+        if why.is_empty() {
+            why.push(format!("asked about {}, heard no answer", q.name()));
+        } else {
+            let model = self.cfg.model;
+            self.belief.update(&lik, &model);
+        }
+        if !matches!(self.cfg.choice, Choice::Thompson { .. }) {
+            self.acting = self.pick_acting(Some(self.acting));
+        }
+        BeliefNote {
+            belief: self.belief,
+            why,
+            acting: self.acting(),
+        }
+    }
+
     /// Updates the belief with one action's evidence and re-picks the acting profile.
     pub fn learn(&mut self, ev: &Evidence<'_>) -> BeliefNote {
         let (lik, why) = self.likelihood(ev);
@@ -987,6 +1297,64 @@ mod tests {
             ..AdaptConfig::default()
         };
         AdaptivePlanner::new(prior, cfg, 1).unwrap()
+    }
+
+    fn asking(prior: UserBelief) -> (AdaptivePlanner, State) {
+        let cfg = AdaptConfig {
+            ask: Some(AskPolicy::default()),
+            ..AdaptConfig::default()
+        };
+        let ad = AdaptivePlanner::new(prior, cfg, 1).unwrap();
+        let pol = crate::planner::solve(UserModel::default()).unwrap();
+        let s0 = pol.store().state(pol.init_id()).clone();
+        (ad, s0)
+    }
+
+    #[test]
+    fn a_question_is_worth_asking_only_while_the_answer_matters() {
+        let (mut ad, s0) = asking(UserBelief::uniform());
+        let r = ad.regret(&s0);
+        for (u, row) in r.iter().enumerate() {
+            assert_eq!(row[u], 0.0);
+            for (w, x) in row.iter().enumerate() {
+                assert!(x.is_finite() && *x >= 0.0, "R[{u}][{w}] = {x}");
+            }
+        }
+        // A person served the wrong speed for a whole episode loses more than a question costs.
+        assert!(r[0][4] > 3.0, "slow served quick: regret {}", r[0][4]);
+        let (vs, cs) = ad.question_value(Question::Speed, &s0);
+        let (vv, cv) = ad.question_value(Question::Verbosity, &s0);
+        eprintln!(
+            "uniform: speed {vs:.3} (cost {cs:.3}), verbosity {vv:.3} (cost {cv:.3}); R = {r:?}"
+        );
+        assert!(
+            vs > cs,
+            "under the uniform prior the speed question pays: {vs} vs {cs}"
+        );
+        assert_eq!(ad.question(&s0), Some(Question::Speed));
+        // A sure belief: nothing left to learn, no question.
+        let (mut sure, _) = asking(UserBelief::told(UserModel::default(), 0.999));
+        let (v, c) = sure.question_value(Question::Speed, &s0);
+        assert!(v < 0.01 && v < c, "{v} {c}");
+        assert_eq!(sure.question(&s0), None);
+        // The answer moves the belief toward what was said; each question at most twice.
+        let note = ad.learn_answer(Question::Speed, &[UserRemark::AnswerQuick]);
+        assert_eq!(
+            note.belief
+                .speed_marginal()
+                .iter()
+                .cloned()
+                .fold(0.0, f64::max),
+            note.belief.speed_marginal()[2]
+        );
+        assert!(note.belief.speed_marginal()[2] > 0.7);
+        ad.learn_answer(Question::Speed, &[UserRemark::AnswerAsYouLike]);
+        ad.learn_answer(Question::Verbosity, &[]);
+        ad.learn_answer(Question::Verbosity, &[]);
+        assert_eq!(ad.question(&s0), None, "every question asked twice");
+        ad.new_episode(&UserBelief::uniform(), 2);
+        let (vs, cs) = ad.question_value(Question::Speed, &s0);
+        eprintln!("after 'quickly': speed {vs:.3} (cost {cs:.3})");
     }
 
     #[test]

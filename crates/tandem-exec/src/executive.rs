@@ -64,6 +64,9 @@ pub trait Body {
     /// Tells the user something (the simulated user hears asks, by what they `request`, and
     /// informs); returns whether it was also spoken aloud.
     fn utter(&mut self, request: Option<Request>, text: &str) -> bool;
+    /// Asks the user a preference question (the answer comes through [`Body::heard`]); returns
+    /// whether it was also spoken aloud.
+    fn question(&mut self, q: tandem_sim::Question) -> bool;
     /// What the user said since the last call (the speech recognizer's output).
     fn heard(&mut self) -> Vec<tandem_sim::UserRemark> {
         Vec::new()
@@ -98,6 +101,8 @@ pub struct ExecConfig {
     pub settle_time: f64,
     /// After an ask, wait at most this long for the user to react, seconds.
     pub ask_wait: f64,
+    /// After a preference question, listen this long for the answer, seconds.
+    pub answer_wait: f64,
     /// The task package whose action table and predicates the episode uses.
     pub task: Arc<TaskPackage>,
 }
@@ -113,6 +118,7 @@ impl Default for ExecConfig {
             max_time: 150.0,
             settle_time: 3.0,
             ask_wait: 4.0,
+            answer_wait: 2.0,
             task: TaskPackage::embedded(),
         }
     }
@@ -302,6 +308,50 @@ pub fn run_episode_with(
                 format!("{} actions executed", cfg.max_actions),
             );
             break;
+        }
+        // The adaptive robot may first ask about the person's preferences (`--ask`).
+        if let (true, Planner::Adaptive(ad)) = (cfg.replanning, &mut *policy)
+            && let Some(q) = ad.question(&state)
+        {
+            sum.questions += 1;
+            let spoken = body.question(q);
+            log.push(
+                body.now(),
+                Record::Question {
+                    question: q.name().to_string(),
+                    text: q.text().to_string(),
+                    spoken,
+                },
+            );
+            body.wait_until(cfg.answer_wait, cfg.answer_wait, &|_| false, log);
+            let heard = body.heard();
+            for r in &heard {
+                log.push(
+                    body.now(),
+                    Record::Heard {
+                        remark: r.name().to_string(),
+                        text: r.text().to_string(),
+                    },
+                );
+            }
+            let note = ad.learn_answer(q, &heard);
+            let (top, top_prob) = note.belief.top();
+            log.push(
+                body.now(),
+                Record::Belief {
+                    after: format!("question about {}", q.name()),
+                    top: top.to_string(),
+                    top_prob,
+                    acting: note.acting.to_string(),
+                    posterior: note.belief.describe(crate::belief::N_PROFILES),
+                    why: note.why,
+                },
+            );
+            // The person may have moved while answering: observe again before choosing.
+            pred = body.observe();
+            seen.0 |= pred.0;
+            state = facts.to_state(&pred, &memory);
+            continue;
         }
         log.push(
             body.now(),

@@ -132,6 +132,16 @@ pub enum Record {
         /// Whether it was also spoken through espeak-ng.
         spoken: bool,
     },
+    /// The adaptive robot asked the person about their preferences (`--ask`); the answer
+    /// follows as [`Record::Heard`], and what was learned as [`Record::Belief`].
+    Question {
+        /// Which preference (`speed`, `verbosity`).
+        question: String,
+        /// What was said.
+        text: String,
+        /// Whether it was also spoken through espeak-ng.
+        spoken: bool,
+    },
     /// A monitor stopped a motion.
     MonitorTrip {
         /// Which monitor.

@@ -43,6 +43,12 @@ pub fn narrate(l: &LogLine) -> Option<String> {
                 if *spoken { " (spoken)" } else { "" }
             )
         }
+        Record::Question { text, spoken, .. } => {
+            format!(
+                "robot asks: \"{text}\"{}",
+                if *spoken { " (spoken)" } else { "" }
+            )
+        }
         Record::MonitorTrip {
             monitor, detail, ..
         } => {

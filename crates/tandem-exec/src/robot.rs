@@ -379,6 +379,7 @@ pub fn describe_event(k: &EventKind, part: &str, garment: &str) -> Option<String
         EventKind::PartDropped => format!("lets the tired {part} sink"),
         EventKind::CameBackUnasked => format!("brings the {part} back unasked"),
         EventKind::Informed => return None,
+        EventKind::Answered(q) => format!("answers the question about {}", q.name()),
         EventKind::WillComply(a) => format!("will {}", ask(a)),
         EventKind::Refused(a) => format!("does not {}", ask(a)),
         EventKind::Complied(a) => format!("complies: {}", ask(a)),

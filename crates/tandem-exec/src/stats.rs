@@ -30,6 +30,9 @@ pub struct EpisodeSummary {
     pub informs: usize,
     /// `inform` utterances made while `(repeated-failure)` held.
     pub informs_after_repeated_failure: usize,
+    /// Preference questions asked (the adaptive robot's `--ask`).
+    #[serde(default)]
+    pub questions: usize,
     /// User scares (the simulated user jerked the foot away; ground truth).
     pub scares: usize,
     /// Times the user pulled the shoe off after a fit (ground truth).

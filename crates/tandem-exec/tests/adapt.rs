@@ -90,3 +90,63 @@ fn a_told_planner_logs_no_belief_but_what_it_hears() {
         "no remark heard"
     );
 }
+
+#[test]
+fn an_asking_robot_asks_a_new_person_and_not_a_known_one() {
+    // `--ask`: from the uniform prior the answer is worth more than the question, so the robot
+    // asks how fast to move before its first motion, hears the answer and acts on it; once it
+    // is sure of the person (a belief near certainty), it asks nothing.
+    use tandem_exec::belief::AskPolicy;
+    let quick = UserModel {
+        speed: Speed::Quick,
+        informative: false,
+    };
+    let sc = Scenario {
+        user_true: quick,
+        ..Scenario::default()
+    };
+    let cfg = AdaptConfig {
+        ask: Some(AskPolicy::default()),
+        ..AdaptConfig::default()
+    };
+    let mut asked_and_right = 0;
+    for seed in [1, 2, 3, 4] {
+        let mut ad = AdaptivePlanner::new(UserBelief::uniform(), cfg.clone(), seed).unwrap();
+        let out = run_scenario_with(lib(), &sc, seed, None, Some(&mut ad)).unwrap();
+        let recs: Vec<&Record> = out.log.iter().map(|l| &l.record).collect();
+        let first_q = recs
+            .iter()
+            .position(|r| matches!(r, Record::Question { question, .. } if question == "speed"));
+        let first_motion = recs
+            .iter()
+            .position(|r| matches!(r, Record::Action { primitives, .. } if !primitives.is_empty()));
+        let (Some(q), Some(m)) = (first_q, first_motion) else {
+            panic!("seed {seed}: no speed question or no motion");
+        };
+        assert!(q < m, "seed {seed}: asked after the first motion");
+        // The answer is heard and the belief record says what it taught.
+        assert!(
+            recs[q..m].iter().any(
+                |r| matches!(r, Record::Heard { remark, .. } if remark.starts_with("answer_"))
+            ),
+            "seed {seed}: no answer heard"
+        );
+        assert!(recs[q..m].iter().any(
+            |r| matches!(r, Record::Belief { why, .. } if why.iter().any(|w| w.contains("asked about speed")))
+        ));
+        assert!(out.summary.questions >= 1 && out.summary.questions <= 4);
+        if ad.belief().top().0.speed == Speed::Quick {
+            asked_and_right += 1;
+        }
+    }
+    assert!(asked_and_right >= 3, "{asked_and_right} of 4 believe quick");
+    // A person the robot is sure of is not asked.
+    let mut sure = AdaptivePlanner::new(UserBelief::told(quick, 0.999), cfg, 9).unwrap();
+    let out = run_scenario_with(lib(), &sc, 9, None, Some(&mut sure)).unwrap();
+    assert_eq!(out.summary.questions, 0);
+    assert!(
+        !out.log
+            .iter()
+            .any(|l| matches!(l.record, Record::Question { .. }))
+    );
+}

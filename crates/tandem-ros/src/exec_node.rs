@@ -336,6 +336,7 @@ impl Robot for LinkRobot {
             Utterance::Inform { text } => text.clone(),
             Utterance::AskToBringBack => ask_text(tandem_exec::task::Request::BringBack),
             Utterance::AskToHoldStill => ask_text(tandem_exec::task::Request::HoldStill),
+            Utterance::Question(q) => q.text().to_string(),
         };
         lock(&self.shared)
             .outbox

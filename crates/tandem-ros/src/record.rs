@@ -564,7 +564,7 @@ impl BagRecording {
             let status = g.status.clone();
             let Some(rec) = g.rec.as_mut() else { return };
             let r = match &line.record {
-                Record::Utterance { text, .. } => rec.say(t, text),
+                Record::Utterance { text, .. } | Record::Question { text, .. } => rec.say(t, text),
                 Record::Heard { text, .. } => rec.heard(t, text),
                 _ if changed => rec.status(t, &status),
                 _ => Ok(()),

@@ -163,6 +163,8 @@ pub fn run_sim_node(
                     Utterance::AskToBringBack
                 } else if s.data == ask_still {
                     Utterance::AskToHoldStill
+                } else if let Some(q) = tandem_sim::Question::of_text(&s.data) {
+                    Utterance::Question(q)
                 } else {
                     Utterance::Inform { text: s.data }
                 };

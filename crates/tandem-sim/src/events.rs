@@ -23,6 +23,48 @@ pub enum AskKind {
     HoldStill,
 }
 
+/// A question the robot asks the user about their preferences (the two factors of Canal et al.'s
+/// user model, ICRA 2018: preferred speed alpha_u and verbosity beta_u). The answer comes back as
+/// a [`UserRemark`] through the speech recognizer, like every other thing the user says.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Question {
+    /// "How fast would you like me to move?"
+    Speed,
+    /// "Shall I tell you what I am going to do before each move?"
+    Verbosity,
+}
+
+impl Question {
+    /// Every question.
+    pub const ALL: [Question; 2] = [Question::Speed, Question::Verbosity];
+
+    /// What the robot says.
+    pub fn text(self) -> &'static str {
+        match self {
+            Question::Speed => {
+                "How fast would you like me to move: slowly, at a normal pace, or quickly?"
+            }
+            Question::Verbosity => "Shall I tell you what I am going to do before each move?",
+        }
+    }
+
+    /// Snake-case name, for logs and files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Question::Speed => "speed",
+            Question::Verbosity => "verbosity",
+        }
+    }
+
+    /// The question a sentence is (exact text, case and surrounding blanks ignored).
+    pub fn of_text(text: &str) -> Option<Question> {
+        let t = text.trim();
+        Question::ALL
+            .into_iter()
+            .find(|q| q.text().eq_ignore_ascii_case(t))
+    }
+}
+
 /// Something the user says that a speech recognizer picks up (what the robot *hears*: unlike the
 /// ground-truth [`EventKind`]s, remarks are a sensor channel, [`crate::World::drain_heard`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -35,16 +77,45 @@ pub enum UserRemark {
     TooFast,
     /// "You can go a bit faster": a user tired by a slow motion.
     GoFaster,
+    /// "Slowly, please": the answer to [`Question::Speed`] of a user who says they like slow.
+    AnswerSlow,
+    /// "At a normal pace": the answer to [`Question::Speed`] for medium.
+    AnswerMedium,
+    /// "Quickly, please": the answer to [`Question::Speed`] for quick.
+    AnswerQuick,
+    /// "Yes, please tell me": the answer to [`Question::Verbosity`] of an informative user.
+    AnswerTellMe,
+    /// "No, just go ahead": the answer to [`Question::Verbosity`] of a non-informative user.
+    AnswerDontTell,
+    /// "As you like": an answer that says nothing.
+    AnswerAsYouLike,
 }
 
 impl UserRemark {
     /// Every remark.
-    pub const ALL: [UserRemark; 4] = [
+    pub const ALL: [UserRemark; 10] = [
         UserRemark::NoNeedToTell,
         UserRemark::WhatAreYouDoing,
         UserRemark::TooFast,
         UserRemark::GoFaster,
+        UserRemark::AnswerSlow,
+        UserRemark::AnswerMedium,
+        UserRemark::AnswerQuick,
+        UserRemark::AnswerTellMe,
+        UserRemark::AnswerDontTell,
+        UserRemark::AnswerAsYouLike,
     ];
+
+    /// Whether this is an answer to a [`Question`] (not a remark on what the robot does).
+    pub fn is_answer(self) -> bool {
+        !matches!(
+            self,
+            UserRemark::NoNeedToTell
+                | UserRemark::WhatAreYouDoing
+                | UserRemark::TooFast
+                | UserRemark::GoFaster
+        )
+    }
 
     /// What the user says.
     pub fn text(self) -> &'static str {
@@ -53,6 +124,12 @@ impl UserRemark {
             UserRemark::WhatAreYouDoing => "what are you doing?",
             UserRemark::TooFast => "too fast!",
             UserRemark::GoFaster => "you can go a bit faster",
+            UserRemark::AnswerSlow => "slowly, please",
+            UserRemark::AnswerMedium => "at a normal pace",
+            UserRemark::AnswerQuick => "quickly, please",
+            UserRemark::AnswerTellMe => "yes, please tell me",
+            UserRemark::AnswerDontTell => "no, just go ahead",
+            UserRemark::AnswerAsYouLike => "as you like",
         }
     }
 
@@ -63,6 +140,12 @@ impl UserRemark {
             UserRemark::WhatAreYouDoing => "what_are_you_doing",
             UserRemark::TooFast => "too_fast",
             UserRemark::GoFaster => "go_faster",
+            UserRemark::AnswerSlow => "answer_slow",
+            UserRemark::AnswerMedium => "answer_medium",
+            UserRemark::AnswerQuick => "answer_quick",
+            UserRemark::AnswerTellMe => "answer_tell_me",
+            UserRemark::AnswerDontTell => "answer_dont_tell",
+            UserRemark::AnswerAsYouLike => "answer_as_you_like",
         }
     }
 }
@@ -105,6 +188,8 @@ pub enum EventKind {
     CameBackUnasked,
     /// The user heard an inform utterance.
     Informed,
+    /// The user was asked about their preferences and answered.
+    Answered(Question),
     /// The user will comply with a request (the reaction follows after the reaction time).
     WillComply(AskKind),
     /// The user does not comply with a request.

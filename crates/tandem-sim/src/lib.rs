@@ -67,7 +67,9 @@ pub mod world;
 
 pub use config::{GripperConfig, Scene, SceneRanges, WorldConfig};
 pub use error::SimError;
-pub use events::{AskKind, Event, EventKind, GraspFailure, ScareCause, Stats, UserRemark};
+pub use events::{
+    AskKind, Event, EventKind, GraspFailure, Question, ScareCause, Stats, UserRemark,
+};
 pub use garment::{Contact, ContactModel, GarmentGeometry, GarmentPlace, Insertion};
 pub use geom::{FramePose, Pose};
 pub use part::{PartConfig, PartMode};

@@ -28,7 +28,7 @@
 //! `tasks/shoe/domain.ppddl` (which assumes e.g. 0.8 compliance and 0.1 / 0.3 pull-offs).
 
 use crate::error::{SimError, check_pos, check_prob, check_range};
-use crate::events::{AskKind, EventKind, ScareCause, UserRemark};
+use crate::events::{AskKind, EventKind, Question, ScareCause, UserRemark};
 use crate::part::{Part, PartMode};
 use rand::RngExt;
 use rand::rngs::SmallRng;
@@ -144,6 +144,13 @@ pub struct UserParams {
     pub remark_bored_after: f64,
     /// Hazard of saying "too fast" per unit of relative excess speed, at contact, 1/s.
     pub remark_uneasy_rate: f64,
+    /// Probability that an answer to a preference question ([`crate::Question`]) says nothing
+    /// ("as you like").
+    pub answer_vague_prob: f64,
+    /// Probability that a non-vague answer states the user's true preference; otherwise it names
+    /// a neighbouring speed (either neighbour of medium) or the other verbosity: stated
+    /// preferences are not always the ones people react by.
+    pub answer_true_prob: f64,
 }
 
 impl Default for UserParams {
@@ -155,7 +162,8 @@ impl Default for UserParams {
     /// compliance 0.7 (bring back) and 0.65 (hold still) after 0.7 s (median); spontaneous return
     /// 0.03 /s; pull-off 0.2 (hurried 0.4) after 0.5-2.5 s, foot away with it in 40 % of the cases;
     /// remarks 0.6 (annoyed, confused) and 0.03 (stray), 0.5 (startled), 0.5 (bored, after 2 s),
-    /// uneasy 12 /s per unit excess speed.
+    /// uneasy 12 /s per unit excess speed; preference questions answered vaguely 10 % of the time,
+    /// otherwise truly 90 %.
     fn default() -> Self {
         UserParams {
             comfort_speed: [0.16, 0.26, 0.50],
@@ -196,6 +204,8 @@ impl Default for UserParams {
             remark_bored_prob: 0.5,
             remark_bored_after: 2.0,
             remark_uneasy_rate: 12.0,
+            answer_vague_prob: 0.1,
+            answer_true_prob: 0.9,
         }
     }
 }
@@ -269,6 +279,8 @@ impl UserParams {
         check_prob("user.remark_bored_prob", self.remark_bored_prob)?;
         check_pos("user.remark_bored_after", self.remark_bored_after)?;
         check_range("user.remark_uneasy_rate", self.remark_uneasy_rate, 0.0, 1e6)?;
+        check_prob("user.answer_vague_prob", self.answer_vague_prob)?;
+        check_prob("user.answer_true_prob", self.answer_true_prob)?;
         check_range("user.pull_off_delay[0]", self.pull_off_delay[0], 0.0, 1e3)?;
         check_range(
             "user.pull_off_delay[1]",
@@ -351,6 +363,8 @@ pub(crate) struct User {
     rng: SmallRng,
     /// The remarks' own stream (drawing from `rng` would change every later reaction).
     remark_rng: SmallRng,
+    /// The answers' own stream (a question must not change any later reaction or remark).
+    answer_rng: SmallRng,
     /// Remarks said since the world last collected them (time, remark).
     pub said: Vec<(f64, UserRemark)>,
     /// Unease about the speed (drawn from `remark_rng`).
@@ -383,10 +397,12 @@ impl User {
         params: UserParams,
         mut rng: SmallRng,
         mut remark_rng: SmallRng,
+        answer_rng: SmallRng,
     ) -> User {
         User {
             profile,
             params,
+            answer_rng,
             uneasy: Hazard::new(&mut remark_rng),
             uneasy_remarked: false,
             remark_rng,
@@ -441,6 +457,53 @@ impl User {
             self.said.remove(0);
         }
         self.said.push((t, remark));
+    }
+
+    /// The user is asked `q` at time `t` and answers at once (the robot waits for the answer):
+    /// "as you like" with probability `answer_vague_prob`, else their true preference with
+    /// probability `answer_true_prob`, else a neighbouring one. Being asked is talk: a
+    /// non-informative user tires of it as of an inform (`inform_annoyance`).
+    pub(crate) fn answer(&mut self, q: Question, t: f64) -> EventKind {
+        if !self.profile.informative {
+            self.fatigue += self.params.inform_annoyance;
+        }
+        let p = self.params;
+        let vague = self.answer_rng.random::<f64>() < p.answer_vague_prob;
+        let honest = self.answer_rng.random::<f64>() < p.answer_true_prob;
+        let side = self.answer_rng.random::<f64>() < 0.5;
+        let remark = if vague {
+            UserRemark::AnswerAsYouLike
+        } else {
+            match q {
+                Question::Speed => {
+                    let true_k = self.profile.speed.index();
+                    let k = if honest {
+                        true_k
+                    } else {
+                        match true_k {
+                            0 => 1,
+                            2 => 1,
+                            _ if side => 0,
+                            _ => 2,
+                        }
+                    };
+                    [
+                        UserRemark::AnswerSlow,
+                        UserRemark::AnswerMedium,
+                        UserRemark::AnswerQuick,
+                    ][k]
+                }
+                Question::Verbosity => {
+                    if self.profile.informative == honest {
+                        UserRemark::AnswerTellMe
+                    } else {
+                        UserRemark::AnswerDontTell
+                    }
+                }
+            }
+        };
+        self.say(t, remark);
+        EventKind::Answered(q)
     }
 
     /// The user hears an utterance; returns the event to record.
@@ -731,6 +794,7 @@ mod tests {
             params,
             SmallRng::seed_from_u64(seed + 1000),
             SmallRng::seed_from_u64(seed + 2000),
+            SmallRng::seed_from_u64(seed + 3000),
         );
         part.withdraw();
         let mut t = 0.0;
@@ -800,6 +864,7 @@ mod tests {
             p,
             SmallRng::seed_from_u64(5),
             SmallRng::seed_from_u64(6),
+            SmallRng::seed_from_u64(7),
         );
         let (mut pulls, mut away, n) = (0, 0, 1000);
         let mut t = 0.0;
@@ -876,6 +941,7 @@ mod tests {
                 UserParams::calm(),
                 SmallRng::seed_from_u64(seed),
                 SmallRng::seed_from_u64(seed + 10_000),
+                SmallRng::seed_from_u64(seed + 20_000),
             );
             let _ = user.hear(None, 0.0, &part);
             // An unannounced motion (the inform expired) that bores anyone but a slow user.
@@ -944,6 +1010,7 @@ mod tests {
                     UserParams::calm(),
                     SmallRng::seed_from_u64(seed),
                     SmallRng::seed_from_u64(seed + 10_000),
+                    SmallRng::seed_from_u64(seed + 20_000),
                 );
                 let mut t = 0.0;
                 for _ in 0..3000 {
@@ -970,5 +1037,70 @@ mod tests {
         };
         assert!(share(Speed::Slow) > 0.9, "{}", share(Speed::Slow));
         assert_eq!(share(Speed::Quick), 0.0);
+    }
+
+    #[test]
+    fn answers_to_preference_questions_state_the_preference_mostly() {
+        let p = UserParams::default();
+        for speed in [Speed::Slow, Speed::Medium, Speed::Quick] {
+            for informative in [true, false] {
+                let profile = UserProfile { speed, informative };
+                let (mut right, mut vague, mut far, mut tell, n) = (0, 0, 0, 0, 2000);
+                for seed in 0..n {
+                    let mut user = User::new(
+                        profile,
+                        p,
+                        SmallRng::seed_from_u64(seed),
+                        SmallRng::seed_from_u64(seed + 10_000),
+                        SmallRng::seed_from_u64(seed + 20_000),
+                    );
+                    assert_eq!(
+                        user.answer(Question::Speed, 1.0),
+                        EventKind::Answered(Question::Speed)
+                    );
+                    assert_eq!(
+                        user.answer(Question::Verbosity, 2.0),
+                        EventKind::Answered(Question::Verbosity)
+                    );
+                    let said: Vec<UserRemark> = user.said.iter().map(|x| x.1).collect();
+                    assert_eq!(said.len(), 2);
+                    assert!(said.iter().all(|r| r.is_answer()));
+                    let k = match said[0] {
+                        UserRemark::AnswerSlow => Some(0),
+                        UserRemark::AnswerMedium => Some(1),
+                        UserRemark::AnswerQuick => Some(2),
+                        UserRemark::AnswerAsYouLike => None,
+                        r => panic!("not a speed answer: {r:?}"),
+                    };
+                    match k {
+                        None => vague += 1,
+                        Some(k) if k == speed.index() => right += 1,
+                        Some(k) if k.abs_diff(speed.index()) == 2 => far += 1,
+                        _ => {}
+                    }
+                    tell += usize::from(said[1] == UserRemark::AnswerTellMe);
+                    // A non-informative user tires of being asked.
+                    assert_eq!(user.fatigue > 0.0, !informative);
+                }
+                let share = |x: usize| x as f64 / n as f64;
+                assert!(
+                    (share(vague) - 0.1).abs() < 0.03,
+                    "{profile:?}: vague {}",
+                    share(vague)
+                );
+                assert!(
+                    (share(right) - 0.81).abs() < 0.04,
+                    "{profile:?}: right {}",
+                    share(right)
+                );
+                assert_eq!(far, 0, "{profile:?}: an answer two speeds off");
+                let tell_expected = if informative { 0.81 } else { 0.09 };
+                assert!(
+                    (share(tell) - tell_expected).abs() < 0.04,
+                    "{profile:?}: tell me {}",
+                    share(tell)
+                );
+            }
+        }
     }
 }

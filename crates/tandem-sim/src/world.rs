@@ -9,7 +9,7 @@
 
 use crate::config::WorldConfig;
 use crate::error::SimError;
-use crate::events::{AskKind, Event, EventKind, GraspFailure, Stats, UserRemark};
+use crate::events::{AskKind, Event, EventKind, GraspFailure, Question, Stats, UserRemark};
 use crate::garment::Contact;
 use crate::garment::{GarmentPlace, Insertion};
 use crate::geom::{Pose, point_segment_distance};
@@ -97,6 +97,9 @@ pub enum Utterance {
     AskToBringBack,
     /// "Please keep your foot still."
     AskToHoldStill,
+    /// A question about the user's preferences; the answer is heard
+    /// ([`World::drain_heard`]).
+    Question(Question),
 }
 
 /// The gripper's state.
@@ -324,7 +327,7 @@ impl World {
                 f.set_rigid(faults.blocked_at_depth.is_some());
                 f
             },
-            user: User::new(profile, params, stream(1), stream(5)),
+            user: User::new(profile, params, stream(1), stream(5), stream(6)),
             camera: Camera::new(cfg.perception, forced, stream(2)),
             rng: stream(3),
             part_rng: stream(4),
@@ -389,6 +392,11 @@ impl World {
             Utterance::Inform { .. } => None,
             Utterance::AskToBringBack => Some(AskKind::BringPart),
             Utterance::AskToHoldStill => Some(AskKind::HoldStill),
+            Utterance::Question(q) => {
+                let ev = self.user.answer(*q, self.t);
+                self.push(ev);
+                return;
+            }
         };
         let ev = self.user.hear(ask, self.t, &self.part);
         self.push(ev);

@@ -817,6 +817,11 @@ impl Body for RobotBody<'_> {
         self.speaker.say(text)
     }
 
+    fn question(&mut self, q: tandem_sim::Question) -> bool {
+        self.robot.say(&Utterance::Question(q));
+        self.speaker.say(q.text())
+    }
+
     fn heard(&mut self) -> Vec<tandem_sim::UserRemark> {
         self.robot.heard().into_iter().map(|(_, r)| r).collect()
     }
