@@ -55,10 +55,18 @@ pub struct ExperimentArgs {
     /// population study) or a FILE of `tandem calibrate --reactions`.
     #[arg(long, default_value = "none")]
     reactions: String,
-    /// adapt: let the adaptive robot ask people about their preferences when the answer is
-    /// worth more than the bother (`tandem run --ask`).
+    /// adapt: the adaptive robot never asks people about their preferences (by default it asks
+    /// when the answer is worth more than the bother; `tandem run --no-ask`).
     #[arg(long)]
-    ask: bool,
+    no_ask: bool,
+    /// adapt: the probability that a simulated person's answer to a preference question states
+    /// their true preference (default 0.9; otherwise a neighbouring one).
+    #[arg(long)]
+    answer_true: Option<f64>,
+    /// adapt: the probability that a simulated person answers a preference question vaguely
+    /// ("as you like"; default 0.1).
+    #[arg(long)]
+    answer_vague: Option<f64>,
     /// Base seed; episode i uses seed + i.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -181,9 +189,25 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             "--reactions is read by the adaptive robot of `experiment adapt` only; the other experiments' robots are told the user"
         );
     }
-    if args.which != Which::Adapt && args.ask {
+    if (args.answer_true.is_some() || args.answer_vague.is_some())
+        && (args.no_ask || args.which != Which::Adapt)
+    {
         anyhow::bail!(
-            "--ask is the adaptive robot's, of `experiment adapt` only; the other experiments' robots are told the user"
+            "--answer-true and --answer-vague are how the simulated people answer the adaptive robot's questions: `experiment adapt` without --no-ask only"
+        );
+    }
+    let d = tandem_sim::UserParams::default();
+    let user_params = tandem_sim::UserParams {
+        answer_true_prob: args.answer_true.unwrap_or(d.answer_true_prob),
+        answer_vague_prob: args.answer_vague.unwrap_or(d.answer_vague_prob),
+        ..d
+    };
+    user_params.validate().map_err(|e| {
+        anyhow::anyhow!("--answer-true / --answer-vague: {e} (a probability in [0, 1])")
+    })?;
+    if args.which != Which::Adapt && args.no_ask {
+        anyhow::bail!(
+            "--no-ask is the adaptive robot's, of `experiment adapt` only; the other experiments' robots are told the user"
         );
     }
     let kinds: Vec<ExperimentKind> = match args.which {
@@ -304,9 +328,10 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
                     args.max_input_bytes,
                     args.choice,
                 )?,
-                ask: args.ask.then(tandem_exec::belief::AskPolicy::default),
+                ask: (!args.no_ask).then(tandem_exec::belief::AskPolicy::default),
                 ..Default::default()
             },
+            user_params,
         };
         let rep = tandem_exec::adapt::run_adapt(&lib, &aopts, &on_episode);
         bar.finish_and_clear();

@@ -85,11 +85,12 @@ pub struct RunArgs {
     /// population study) or a FILE of `tandem calibrate --reactions`.
     #[arg(long, default_value = "none")]
     reactions: String,
-    /// Let the adaptive robot ask the person how fast it should move and whether it should say
-    /// what it does, when the answer is worth more than the bother (value of information
-    /// against the cost of a question; `tandem_exec::belief::AdaptivePlanner::question`).
+    /// Never ask the person about their preferences. By default the adaptive robot asks how fast
+    /// it should move and whether it should say what it does when the answer is worth more than
+    /// the bother (value of information against the cost of a question;
+    /// `tandem_exec::belief::AdaptivePlanner::question`).
     #[arg(long)]
-    ask: bool,
+    no_ask: bool,
     /// The robot's memory of this person (implies --adapt): read at the start if it exists (a
     /// new person starts from the uniform prior), rewritten atomically after every episode.
     #[arg(long)]
@@ -227,8 +228,8 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             args.choice.name()
         );
     }
-    if !adapt && args.ask {
-        anyhow::bail!("--ask is the adaptive planner's: add --adapt (or --user-file)");
+    if !adapt && args.no_ask {
+        anyhow::bail!("--no-ask is the adaptive planner's: add --adapt (or --user-file)");
     }
     if !adapt && args.reactions != "none" {
         anyhow::bail!(
@@ -296,7 +297,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 args.max_input_bytes,
                 args.choice,
             )?,
-            ask: args.ask.then(tandem_exec::belief::AskPolicy::default),
+            ask: (!args.no_ask).then(tandem_exec::belief::AskPolicy::default),
             ..AdaptConfig::default()
         };
         let mut a = AdaptivePlanner::new(start, cfg, args.seed)?;

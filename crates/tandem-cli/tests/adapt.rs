@@ -174,6 +174,35 @@ fn bad_reaction_tables_and_flags_are_refused_before_anything_runs() {
     );
     assert_ne!(code, 0);
     assert!(err.contains("experiment adapt"), "{err}");
+    // The questions' flags: --no-ask is the adaptive robot's; the simulated people's answer
+    // accuracy only means something when the robot asks, and must be a probability.
+    let (code, _, err) = tandem(&dir.0, &[&"run", &"--no-ask"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--no-ask") && err.contains("--adapt"), "{err}");
+    let (code, _, err) = tandem(&dir.0, &[&"experiment", &"speed", &"--no-ask"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("experiment adapt"), "{err}");
+    let (code, _, err) = tandem(
+        &dir.0,
+        &[
+            &"experiment",
+            &"adapt",
+            &"--no-ask",
+            &"--answer-true",
+            &"0.5",
+        ],
+    );
+    assert_ne!(code, 0);
+    assert!(err.contains("--answer-true"), "{err}");
+    let (code, _, err) = tandem(
+        &dir.0,
+        &[&"experiment", &"adapt", &"--answer-vague", &"1.5"],
+    );
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("answer_vague_prob") && err.contains("1.5"),
+        "{err}"
+    );
     assert!(
         !dir.0.join("out").join("episode-1.jsonl").exists(),
         "an episode ran"

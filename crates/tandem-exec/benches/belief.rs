@@ -1,7 +1,9 @@
 //! A belief update plus the next action choice of the adaptive planner (issue 12: ≤ 50 µs): the
 //! evidence of an approach whose foot was withdrawn, with a "too fast!" heard, then the action
 //! for the observed state, for each way of acting on the belief, with the hand-set model and with
-//! the learned reaction table (`table+...`).
+//! the learned reaction table (`table+...`), and with preference questions (`...+ask`: the value
+//! of asking is computed too, from the state's regret matrix, warm); `question_cold`: the first
+//! question check in a state, which evaluates every profile's policy under every profile's model.
 //!
 //! Run: `cargo bench -p tandem-exec --bench belief`.
 
@@ -23,9 +25,10 @@ struct Case {
     after: State,
 }
 
-fn case(choice: Choice, table: bool) -> Case {
+fn case(choice: Choice, table: bool, ask: bool) -> Case {
     let cfg = AdaptConfig {
         choice,
+        ask: ask.then(tandem_exec::belief::AskPolicy::default),
         reactions: if table {
             tandem_exec::belief::embedded_reactions()
         } else {
@@ -62,6 +65,7 @@ fn case(choice: Choice, table: bool) -> Case {
     // Warm the values and Q-rows of the states the bench visits (the executive's first visit
     // pays for them once per episode).
     planner.best_action(&after);
+    planner.question(&after);
     Case {
         planner,
         action,
@@ -71,13 +75,17 @@ fn case(choice: Choice, table: bool) -> Case {
 }
 
 /// `table+C`: with the embedded reaction table (`--reactions embedded`); `kg` needs it.
-#[divan::bench(args = ["qmdp", "top", "thompson", "table+qmdp", "table+kg"])]
+#[divan::bench(args = ["qmdp", "top", "thompson", "table+qmdp", "table+kg", "qmdp+ask"])]
 fn update_and_choose(bencher: divan::Bencher, choice: &str) {
     let (table, choice) = match choice.strip_prefix("table+") {
         Some(c) => (true, c),
         None => (false, choice),
     };
-    let mut c = case(Choice::parse(choice).expect("choice"), table);
+    let (ask, choice) = match choice.strip_suffix("+ask") {
+        Some(c) => (true, c),
+        None => (false, choice),
+    };
+    let mut c = case(Choice::parse(choice).expect("choice"), table, ask);
     bencher.bench_local(|| {
         let ev = Evidence {
             action: c.action,
@@ -91,6 +99,20 @@ fn update_and_choose(bencher: divan::Bencher, choice: &str) {
         };
         let note = c.planner.learn(&ev);
         divan::black_box(note);
+        if ask {
+            divan::black_box(c.planner.question(&c.after));
+        }
         divan::black_box(c.planner.best_action(&c.after))
     });
+}
+
+/// The first question check in a state: the 6 × 6 policy evaluations of its regret matrix.
+#[divan::bench]
+fn question_cold(bencher: divan::Bencher) {
+    bencher
+        .with_inputs(|| case(Choice::Qmdp, false, true))
+        .bench_local_values(|mut c| {
+            let before = c.before.clone();
+            divan::black_box(c.planner.question(&before))
+        });
 }

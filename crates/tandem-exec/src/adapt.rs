@@ -21,6 +21,7 @@ use crate::stats::{Check, EpisodeSummary, run_parallel};
 use crate::system::{PrimitiveLibrary, Scenario, SystemError, run_scenario_with};
 use crate::user::{Speed, UserModel};
 use serde::{Deserialize, Serialize};
+use tandem_sim::UserParams;
 
 /// The weight the mismatch condition's prior gives the told profile.
 pub const MISMATCH_PRIOR_WEIGHT: f64 = 0.5;
@@ -42,6 +43,9 @@ pub struct AdaptOptions {
     pub robot: tandem_control::RobotSpec,
     /// The adaptive robot's settings.
     pub adapt: AdaptConfig,
+    /// The simulated people's reaction parameters (every robot meets the same people; how
+    /// truly they answer a preference question is [`UserParams::answer_true_prob`]).
+    pub user_params: UserParams,
 }
 
 impl Default for AdaptOptions {
@@ -55,6 +59,7 @@ impl Default for AdaptOptions {
             model_error: tandem_sim::DEFAULT_MODEL_ERROR,
             robot: tandem_control::RobotSpec::Panda,
             adapt: AdaptConfig::default(),
+            user_params: UserParams::default(),
         }
     }
 }
@@ -265,6 +270,7 @@ pub fn run_adapt(
     let base = Scenario {
         model_error: opts.model_error,
         robot: opts.robot.clone(),
+        user_params: opts.user_params,
         ..Scenario::default()
     };
     base.validate()?;

@@ -431,14 +431,15 @@ impl PartialEq for AdaptConfig {
 
 impl Default for AdaptConfig {
     /// QMDP, the default reaction model, forget 0.05, no reaction table (the hand-set model: the
-    /// embedded table, [`embedded_reactions`], is opt-in until it does better; see the README).
+    /// embedded table, [`embedded_reactions`], is opt-in until it does better; see the README),
+    /// preference questions on ([`AskPolicy::default`]).
     fn default() -> Self {
         AdaptConfig {
             choice: Choice::Qmdp,
             model: ReactionModel::default(),
             forget: 0.05,
             reactions: None,
-            ask: None,
+            ask: Some(AskPolicy::default()),
         }
     }
 }

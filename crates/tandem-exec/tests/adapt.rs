@@ -27,9 +27,14 @@ fn a_slow_user_told_quick_is_found_out_within_one_episode() {
         user_true: slow,
         ..Scenario::default()
     };
+    // Reactions alone (no questions: `--no-ask`).
+    let cfg = AdaptConfig {
+        ask: None,
+        ..AdaptConfig::default()
+    };
     for seed in [1, 2, 3] {
         let prior = UserBelief::told(quick, 0.5);
-        let mut ad = AdaptivePlanner::new(prior, AdaptConfig::default(), seed).unwrap();
+        let mut ad = AdaptivePlanner::new(prior, cfg.clone(), seed).unwrap();
         let out = run_scenario_with(lib(), &sc, seed, None, Some(&mut ad)).unwrap();
         let b = ad.belief();
         // The told profile has lost most of its 0.5 and slow is on top.
@@ -93,7 +98,7 @@ fn a_told_planner_logs_no_belief_but_what_it_hears() {
 
 #[test]
 fn an_asking_robot_asks_a_new_person_and_not_a_known_one() {
-    // `--ask`: from the uniform prior the answer is worth more than the question, so the robot
+    // Questions (the default): from the uniform prior the answer is worth more than the question, so the robot
     // asks how fast to move before its first motion, hears the answer and acts on it; once it
     // is sure of the person (a belief near certainty), it asks nothing.
     use tandem_exec::belief::AskPolicy;
