@@ -400,7 +400,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         let s = &out.summary;
         files::out(
             &(format!(
-                "summary: seed {seed}: {} ({:?}) in {:.1} s simulated / {:.2} s wall ({:.0}x real time); {} actions ({} motions, speeds slow/medium/quick {}/{}/{}), {} replans, {} asks, {} informs, {} scares, {} pull-offs, {} monitor trips, {} safety violations (max speed near the {} {:.3} m/s, max force {:.1} N); log {}",
+                "summary: seed {seed}: {} ({:?}) in {:.1} s simulated / {:.2} s wall ({:.0}x real time); {} actions ({} motions, speeds slow/medium/quick {}/{}/{}), {} replans, {} asks, {} informs, {}{} scares, {} pull-offs, {} monitor trips, {} safety violations (max speed near the {} {:.3} m/s, max force {:.1} N); log {}",
                 if s.fitted { "FITTED" } else { "NOT fitted" },
                 s.reason,
                 s.sim_time,
@@ -418,6 +418,11 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 s.replans,
                 s.asks(),
                 s.informs,
+                if s.questions > 0 {
+                    format!("{} preference questions, ", s.questions)
+                } else {
+                    String::new()
+                },
                 s.scares,
                 s.pull_offs,
                 s.trips,

@@ -32,6 +32,14 @@
 //! u)^`table_temper`, and the two factors above (domain outcome, speed remarks) are not used for
 //! it; the verbosity remarks below are used either way.
 //!
+//! **Answers to preference questions** ([`AdaptConfig::ask`], on by default; `--no-ask` turns it
+//! off): the robot may ask "how fast would you like me to move?" or "shall I tell you what I am
+//! going to do?" ([`Question`]); the answer is a [`UserRemark`] heard like any other. Its
+//! likelihood is the robot's model of stated preferences: "as you like" with `answer_vague` for
+//! every profile, otherwise the true preference with `answer_true` and the rest spread evenly
+//! (P(say k | u) = (1 − v)·(t if k = α_u else (1 − t)/2) for speed). When to ask is
+//! [`AdaptivePlanner::question`]: value of information against the question's cost.
+//!
 //! Every factor is raised to `temper` (1: plain Bayes); probabilities are kept above `min_prob`
 //! so that no profile is ever ruled out for good (a user's preferences may change with fatigue).
 //!
