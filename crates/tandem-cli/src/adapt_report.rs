@@ -41,7 +41,7 @@ fn print_report(out: &mut dyn Write, rep: &AdaptReport) -> std::io::Result<()> {
     )?;
     writeln!(
         out,
-        "preferred = share of motions at the person's preferred speed; unwanted = informs to a non-informative person (not after repeated failures); asked = preference questions per visit (--ask); top=true = the belief's most probable profile is the person's at the episode's end"
+        "preferred = share of motions at the person's preferred speed; unwanted = informs to a non-informative person (not after repeated failures); asked = preference questions per visit (none with --no-ask); top=true = the belief's most probable profile is the person's at the episode's end"
     )?;
     for c in &rep.conditions {
         print_condition(out, c)?;

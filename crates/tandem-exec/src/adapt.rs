@@ -89,7 +89,7 @@ pub struct Visit {
     pub scares: usize,
     /// Informs the person did not want.
     pub unwanted_informs: usize,
-    /// Preference questions asked (`--ask`).
+    /// Preference questions asked (off with `--no-ask`).
     #[serde(default)]
     pub questions: usize,
     /// Whether the shoe ended fitted.

@@ -309,7 +309,7 @@ pub fn run_episode_with(
             );
             break;
         }
-        // The adaptive robot may first ask about the person's preferences (`--ask`).
+        // The adaptive robot may first ask about the person's preferences (off with `--no-ask`).
         if let (true, Planner::Adaptive(ad)) = (cfg.replanning, &mut *policy)
             && let Some(q) = ad.question(&state)
         {

@@ -132,7 +132,7 @@ pub enum Record {
         /// Whether it was also spoken through espeak-ng.
         spoken: bool,
     },
-    /// The adaptive robot asked the person about their preferences (`--ask`); the answer
+    /// The adaptive robot asked the person about their preferences (off with `--no-ask`); the answer
     /// follows as [`Record::Heard`], and what was learned as [`Record::Belief`].
     Question {
         /// Which preference (`speed`, `verbosity`).

@@ -30,7 +30,7 @@ pub struct EpisodeSummary {
     pub informs: usize,
     /// `inform` utterances made while `(repeated-failure)` held.
     pub informs_after_repeated_failure: usize,
-    /// Preference questions asked (the adaptive robot's `--ask`).
+    /// Preference questions asked (the adaptive robot's; none with `--no-ask`).
     #[serde(default)]
     pub questions: usize,
     /// User scares (the simulated user jerked the foot away; ground truth).
