@@ -2,8 +2,8 @@
 //! evidence of an approach whose foot was withdrawn, with a "too fast!" heard, then the action
 //! for the observed state, for each way of acting on the belief, with the hand-set model and with
 //! the learned reaction table (`table+...`), and with preference questions (`...+ask`: the value
-//! of asking is computed too, from the state's regret matrix, warm); `question_cold`: the first
-//! question check in a state, which evaluates every profile's policy under every profile's model.
+//! of asking is computed too, from the state's regret matrix); `build_planner`: the six profiles
+//! solved, with and without the regret matrices questions need.
 //!
 //! Run: `cargo bench -p tandem-exec --bench belief`.
 
@@ -106,13 +106,14 @@ fn update_and_choose(bencher: divan::Bencher, choice: &str) {
     });
 }
 
-/// The first question check in a state: the 6 × 6 policy evaluations of its regret matrix.
-#[divan::bench]
-fn question_cold(bencher: divan::Bencher) {
-    bencher
-        .with_inputs(|| case(Choice::Qmdp, false, true))
-        .bench_local_values(|mut c| {
-            let before = c.before.clone();
-            divan::black_box(c.planner.question(&before))
-        });
+/// Building the adaptive planner: the six profiles solved, and with questions on (`true`) the
+/// regret matrices of every state they reach (36 policy evaluations), so that no question check
+/// in a known state pays for one.
+#[divan::bench(args = [false, true])]
+fn build_planner(ask: bool) -> AdaptivePlanner {
+    let cfg = AdaptConfig {
+        ask: ask.then(tandem_exec::belief::AskPolicy::default),
+        ..AdaptConfig::default()
+    };
+    AdaptivePlanner::new(UserBelief::uniform(), cfg, 1).expect("planner")
 }

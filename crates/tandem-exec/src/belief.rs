@@ -579,6 +579,21 @@ impl AdaptivePlanner {
             regret_cache: HashMap::new(),
         };
         me.acting = me.pick_acting(None);
+        if me.cfg.ask.is_some() {
+            // Every state of the solved profiles' reachable spaces, once.
+            let mut roots: Vec<State> = Vec::new();
+            let mut seen: std::collections::HashSet<State> = std::collections::HashSet::new();
+            for p in &me.policies {
+                let st = p.store();
+                for id in 0..st.len() as u32 {
+                    let x = st.state(id);
+                    if seen.insert(x.clone()) {
+                        roots.push(x);
+                    }
+                }
+            }
+            me.fill_regret(&roots);
+        }
         Ok(me)
     }
 
@@ -901,23 +916,30 @@ impl AdaptivePlanner {
         (lik, why)
     }
 
-    /// V_u^{π_w}(s): the expected reward (the goal's terminal reward included, as in
-    /// [`AdaptivePlanner::best_action`]'s Q-values) of following profile `w`'s policy from `s`
-    /// when the person is profile `u`, by iterative policy evaluation over the states the policy
-    /// reaches under u's outcome model (Gauss-Seidel to 1e-9, at most 10 000 sweeps). Where w's
-    /// policy has no action, u's own optimal value is used.
-    fn cross_value(&mut self, u: usize, w: usize, s: &State) -> f64 {
+    /// V_u^{π_w} on every state reachable from `roots` under profile `w`'s policy: the expected
+    /// reward (the goal's terminal reward included, as in [`AdaptivePlanner::best_action`]'s
+    /// Q-values) of following w's policy when the person is profile `u`, by iterative policy
+    /// evaluation over those states under u's outcome model (Gauss-Seidel to 1e-9, at most
+    /// 10 000 sweeps, at most 10 000 states). Where w's policy has no action, u's own optimal
+    /// value is used. Returns the states (the roots first, in order) and their values.
+    fn cross_values(&mut self, u: usize, w: usize, roots: &[State]) -> (Vec<State>, Vec<f64>) {
+        const MAX_STATES: usize = 10_000;
         let mut index: HashMap<State, usize> = HashMap::new();
-        let mut states: Vec<State> = vec![s.clone()];
-        index.insert(s.clone(), 0);
-        // Per state: terminal value, or transitions (prob, reward, next index or goal value).
+        let mut states: Vec<State> = Vec::new();
+        for r in roots {
+            if !index.contains_key(r) {
+                index.insert(r.clone(), states.len());
+                states.push(r.clone());
+            }
+        }
+        // Per state: a fixed value, or transitions (prob, reward, next index or goal value).
         enum Node {
             Fixed(f64),
             Act(Vec<(f64, f64, Result<usize, f64>)>),
         }
         let mut nodes: Vec<Node> = Vec::new();
         let mut i = 0;
-        while i < states.len() && states.len() <= 10_000 {
+        while i < states.len() && states.len() <= MAX_STATES {
             let x = states[i].clone();
             i += 1;
             let task_u = self.policies[u].task();
@@ -947,12 +969,12 @@ impl AdaptivePlanner {
             }
             nodes.push(Node::Act(tr));
         }
-        if nodes.len() < states.len() {
-            // Beyond the state cap: u's own values for the rest (never in the shoe domain).
-            for x in &states[nodes.len()..] {
-                let v = self.policies[u].value(x).unwrap_or(f64::NEG_INFINITY);
-                nodes.push(Node::Fixed(v));
-            }
+        // Beyond the state cap: u's own values for the rest (never in the shoe domain).
+        while nodes.len() < states.len() {
+            let v = self.policies[u]
+                .value(&states[nodes.len()])
+                .unwrap_or(f64::NEG_INFINITY);
+            nodes.push(Node::Fixed(v));
         }
         let mut v = vec![0.0f64; nodes.len()];
         for _ in 0..10_000 {
@@ -972,27 +994,47 @@ impl AdaptivePlanner {
                 break;
             }
         }
-        v[0]
+        (states, v)
     }
 
-    /// The regret matrix R[u][w] = V_u^{π_u}(s) − V_u^{π_w}(s) ≥ 0 at `s` (cached per state).
+    /// Fills the regret cache ([`AdaptivePlanner::regret`]) for `roots` and every state their
+    /// policies reach: 36 policy evaluations in all, so that no question check pays for a state
+    /// the solved profiles know.
+    fn fill_regret(&mut self, roots: &[State]) {
+        let mut vals: Vec<Vec<HashMap<State, f64>>> = Vec::with_capacity(N_PROFILES);
+        for u in 0..N_PROFILES {
+            let mut row = Vec::with_capacity(N_PROFILES);
+            for w in 0..N_PROFILES {
+                let (st, v) = self.cross_values(u, w, roots);
+                row.push(st.into_iter().zip(v).collect::<HashMap<State, f64>>());
+            }
+            vals.push(row);
+        }
+        for s in roots {
+            let mut r = [[0.0; N_PROFILES]; N_PROFILES];
+            for (u, row) in r.iter_mut().enumerate() {
+                let own = vals[u][u][s];
+                for (w, x) in row.iter_mut().enumerate() {
+                    *x = if w == u {
+                        0.0
+                    } else {
+                        (own - vals[u][w][s]).max(0.0)
+                    };
+                }
+            }
+            self.regret_cache.insert(s.clone(), r);
+        }
+    }
+
+    /// The regret matrix R[u][w] = V_u^{π_u}(s) − V_u^{π_w}(s) ≥ 0 at `s` (cached per state;
+    /// the states the solved profiles reach are filled when the planner is built with
+    /// questions on).
     fn regret(&mut self, s: &State) -> [[f64; N_PROFILES]; N_PROFILES] {
         if let Some(r) = self.regret_cache.get(s) {
             return *r;
         }
-        let mut r = [[0.0; N_PROFILES]; N_PROFILES];
-        for (u, row) in r.iter_mut().enumerate() {
-            let own = self.cross_value(u, u, s);
-            for (w, x) in row.iter_mut().enumerate() {
-                *x = if w == u {
-                    0.0
-                } else {
-                    (own - self.cross_value(u, w, s)).max(0.0)
-                };
-            }
-        }
-        self.regret_cache.insert(s.clone(), r);
-        r
+        self.fill_regret(std::slice::from_ref(s));
+        self.regret_cache[s]
     }
 
     /// P(answer | u) under the robot's answer model ([`ReactionModel::answer_vague`],
@@ -1329,6 +1371,24 @@ mod tests {
                 assert!(x.is_finite() && *x >= 0.0, "R[{u}][{w}] = {x}");
             }
         }
+        // The matrices filled for every state at construction are those of an evaluation rooted
+        // at the state alone.
+        assert!(
+            ad.regret_cache.len() > 10,
+            "{} states filled",
+            ad.regret_cache.len()
+        );
+        let filled = ad.regret_cache.clone();
+        for (x, rx) in filled.iter().take(8) {
+            ad.regret_cache.clear();
+            let alone = ad.regret(x);
+            for u in 0..N_PROFILES {
+                for w in 0..N_PROFILES {
+                    assert!((alone[u][w] - rx[u][w]).abs() < 1e-6, "{alone:?} vs {rx:?}");
+                }
+            }
+        }
+        ad.regret_cache = filled;
         // A person served the wrong speed for a whole episode loses more than a question costs.
         assert!(r[0][4] > 3.0, "slow served quick: regret {}", r[0][4]);
         let (vs, cs) = ad.question_value(Question::Speed, &s0);
