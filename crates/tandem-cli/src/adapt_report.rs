@@ -36,8 +36,21 @@ fn print_condition(out: &mut dyn Write, c: &Condition) -> std::io::Result<()> {
 fn print_report(out: &mut dyn Write, rep: &AdaptReport) -> std::io::Result<()> {
     writeln!(
         out,
-        "\n== Experiment adapt: learning the user (adaptive robot: {}) ==",
-        rep.choice
+        "\n== Experiment adapt: learning the user (adaptive robot: {}, {}{}) ==",
+        rep.choice,
+        if rep.asking {
+            format!(
+                "asking; people answer truly {:.2}, vaguely {:.2}",
+                rep.answers.0, rep.answers.1
+            )
+        } else {
+            "not asking".to_string()
+        },
+        if rep.learn_outcomes {
+            "; outcomes learned per person"
+        } else {
+            ""
+        }
     )?;
     writeln!(
         out,

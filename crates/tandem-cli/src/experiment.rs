@@ -63,6 +63,10 @@ pub struct ExperimentArgs {
     /// their true preference (default 0.9; otherwise a neighbouring one).
     #[arg(long)]
     answer_true: Option<f64>,
+    /// adapt: between visits the adaptive robot calibrates its outcome models by the person's
+    /// own observed transitions (`tandem run --learn-outcomes`).
+    #[arg(long)]
+    learn_outcomes: bool,
     /// adapt: the probability that a simulated person answers a preference question vaguely
     /// ("as you like"; default 0.1).
     #[arg(long)]
@@ -205,6 +209,9 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     user_params.validate().map_err(|e| {
         anyhow::anyhow!("--answer-true / --answer-vague: {e} (a probability in [0, 1])")
     })?;
+    if args.which != Which::Adapt && args.learn_outcomes {
+        anyhow::bail!("--learn-outcomes is the adaptive robot's, of `experiment adapt` only");
+    }
     if args.which != Which::Adapt && args.no_ask {
         anyhow::bail!(
             "--no-ask is the adaptive robot's, of `experiment adapt` only; the other experiments' robots are told the user"
@@ -332,6 +339,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
                 ..Default::default()
             },
             user_params,
+            learn_outcomes: args.learn_outcomes,
         };
         let rep = tandem_exec::adapt::run_adapt(&lib, &aopts, &on_episode);
         bar.finish_and_clear();

@@ -91,6 +91,12 @@ pub struct RunArgs {
     /// `tandem_exec::belief::AdaptivePlanner::question`).
     #[arg(long)]
     no_ask: bool,
+    /// Plan for this person with outcome probabilities calibrated by their own observed
+    /// transitions (a Dirichlet posterior centred on each profile's model, κ = 2, pooled over
+    /// the memory facts: `tandem_exec::calibrate::person`), kept in the --user-file between runs
+    /// (which records them either way) and gathered over --episodes.
+    #[arg(long)]
+    learn_outcomes: bool,
     /// The robot's memory of this person (implies --adapt): read at the start if it exists (a
     /// new person starts from the uniform prior), rewritten atomically after every episode.
     #[arg(long)]
@@ -228,6 +234,9 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             args.choice.name()
         );
     }
+    if !adapt && args.learn_outcomes {
+        anyhow::bail!("--learn-outcomes is the adaptive planner's: add --adapt (or --user-file)");
+    }
     if !adapt && args.no_ask {
         anyhow::bail!("--no-ask is the adaptive planner's: add --adapt (or --user-file)");
     }
@@ -285,6 +294,11 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
     };
     let prior = UserBelief::uniform();
     let mut visits = user_file.as_ref().map_or(0, |f| f.episodes);
+    // What the robot has seen this person do (the user file's, then this run's episodes).
+    let mut person = user_file
+        .as_ref()
+        .map(|f| f.outcomes.clone())
+        .unwrap_or_default();
     let mut adaptive = if adapt {
         let start = match &user_file {
             Some(f) => f.belief().map_err(anyhow::Error::msg)?,
@@ -301,6 +315,11 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             ..AdaptConfig::default()
         };
         let mut a = AdaptivePlanner::new(start, cfg, args.seed)?;
+        if args.learn_outcomes && person.total() > 0 {
+            a.recalibrate(Some(
+                &person.calibration(tandem_exec::calibrate::DEFAULT_PRIOR_STRENGTH)?,
+            ))?;
+        }
         if user_file.is_some() {
             // A new visit of a known person: the memory fades a little toward the prior.
             a.new_episode(&prior, args.seed);
@@ -341,6 +360,11 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             && i > 0
         {
             a.new_episode(&prior, seed);
+            if args.learn_outcomes && person.total() > 0 {
+                a.recalibrate(Some(
+                    &person.calibration(tandem_exec::calibrate::DEFAULT_PRIOR_STRENGTH)?,
+                ))?;
+            }
         }
         let bag = match &args.bag {
             Some(p) => {
@@ -378,6 +402,9 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         }
         if let Some(a) = &adaptive {
             visits = visits.saturating_add(1);
+            person
+                .add_episode(&out.log, &format!("the episode of seed {seed}"))
+                .context("the person's outcome memory")?;
             files::out(&format!(
                 "belief after seed {seed}: {} (acts for {})\n",
                 a.belief().describe(3),
@@ -385,7 +412,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             ))?;
             if let Some(p) = &args.user_file {
                 // The person's memory is this command's own state: rewritten atomically.
-                let f = UserFile::new(a.belief(), visits);
+                let f = UserFile::new(a.belief(), visits).with_outcomes(person.clone());
                 tandem_motion::io::write_file(p, f.to_json().as_bytes(), true)
                     .with_context(|| format!("--user-file {}", p.display()))?;
             }

@@ -86,6 +86,11 @@ fn a_person_is_remembered_between_runs() {
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(v["format"], "tandem-user");
     assert_eq!(v["episodes"], 1);
+    // The person's observed transitions are kept too (format version 2).
+    assert_eq!(v["version"], 2);
+    let cells = v["outcomes"]["cells"].as_array().expect("outcomes");
+    assert!(!cells.is_empty(), "{text}");
+    let total: u64 = cells.iter().map(|c| c["count"].as_u64().unwrap()).sum();
     let p: f64 = v["posterior"]
         .as_object()
         .unwrap()
@@ -101,6 +106,18 @@ fn a_person_is_remembered_between_runs() {
     let first: std::collections::BTreeMap<String, f64> =
         serde_json::from_value(v["posterior"].clone()).unwrap();
     let (code, out, err) = run("4");
+    let v2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&user).unwrap()).unwrap();
+    let total2: u64 = v2["outcomes"]["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["count"].as_u64().unwrap())
+        .sum();
+    assert!(
+        total2 > total,
+        "the second visit's transitions are added: {total2} vs {total}"
+    );
     assert!(matches!(code, 0 | 1), "exit {code}\n{err}");
     let start = out
         .lines()
@@ -176,6 +193,15 @@ fn bad_reaction_tables_and_flags_are_refused_before_anything_runs() {
     assert!(err.contains("experiment adapt"), "{err}");
     // The questions' flags: --no-ask is the adaptive robot's; the simulated people's answer
     // accuracy only means something when the robot asks, and must be a probability.
+    let (code, _, err) = tandem(&dir.0, &[&"run", &"--learn-outcomes"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("--learn-outcomes") && err.contains("--adapt"),
+        "{err}"
+    );
+    let (code, _, err) = tandem(&dir.0, &[&"experiment", &"ask", &"--learn-outcomes"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("experiment adapt"), "{err}");
     let (code, _, err) = tandem(&dir.0, &[&"run", &"--no-ask"]);
     assert_ne!(code, 0);
     assert!(err.contains("--no-ask") && err.contains("--adapt"), "{err}");

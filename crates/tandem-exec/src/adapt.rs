@@ -46,6 +46,9 @@ pub struct AdaptOptions {
     /// The simulated people's reaction parameters (every robot meets the same people; how
     /// truly they answer a preference question is [`UserParams::answer_true_prob`]).
     pub user_params: UserParams,
+    /// The adaptive robot calibrates its outcome models by each person's own observed
+    /// transitions between visits ([`crate::calibrate::person`]).
+    pub learn_outcomes: bool,
 }
 
 impl Default for AdaptOptions {
@@ -60,6 +63,7 @@ impl Default for AdaptOptions {
             robot: tandem_control::RobotSpec::Panda,
             adapt: AdaptConfig::default(),
             user_params: UserParams::default(),
+            learn_outcomes: false,
         }
     }
 }
@@ -222,6 +226,16 @@ impl Condition {
 pub struct AdaptReport {
     /// The adaptive robot's choice rule.
     pub choice: String,
+    /// Whether the adaptive robot asked preference questions.
+    #[serde(default)]
+    pub asking: bool,
+    /// How truly and how vaguely the simulated people answer them
+    /// ([`UserParams::answer_true_prob`], [`UserParams::answer_vague_prob`]).
+    #[serde(default)]
+    pub answers: (f64, f64),
+    /// Whether the adaptive robot calibrated its outcome models by each person's transitions.
+    #[serde(default)]
+    pub learn_outcomes: bool,
     /// adaptive, told, wrong.
     pub conditions: Vec<Condition>,
     /// The speed experiment's mismatch with adaptation on: per person, two visits.
@@ -312,14 +326,22 @@ pub fn run_adapt(
             None => None,
         };
         let mut out = Vec::with_capacity(episodes);
+        let mut person = crate::calibrate::person::PersonOutcomes::default();
         for e in 0..episodes {
             let seed = seed0.saturating_add(e as u64);
             if let (Some(a), Some(p)) = (ad.as_mut(), prior.as_ref())
                 && e > 0
             {
                 a.new_episode(p, seed);
+                if opts.learn_outcomes {
+                    let cal = person.calibration(crate::calibrate::DEFAULT_PRIOR_STRENGTH)?;
+                    a.recalibrate(Some(&cal))?;
+                }
             }
             let o = run_scenario_with(lib, &sc, seed, None, ad.as_mut())?;
+            if opts.learn_outcomes && ad.is_some() {
+                person.add_episode(&o.log, &format!("{truth}, seed {seed}"))?;
+            }
             out.push(Visit::new(truth, &o.summary, ad.as_ref()));
             let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             on_episode(k, total);
@@ -340,6 +362,12 @@ pub fn run_adapt(
     let checks = checks(&conditions, &mismatch, n_ep);
     Ok(AdaptReport {
         choice: opts.adapt.choice.name(),
+        asking: opts.adapt.ask.is_some(),
+        answers: (
+            opts.user_params.answer_true_prob,
+            opts.user_params.answer_vague_prob,
+        ),
+        learn_outcomes: opts.learn_outcomes,
         conditions,
         mismatch,
         checks,

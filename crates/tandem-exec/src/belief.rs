@@ -138,12 +138,12 @@ pub struct ReactionModel {
     pub temper: f64,
     /// Lower bound of every profile's probability after an update.
     pub min_prob: f64,
-    /// Probability the robot gives an answer to a preference question ([`Question`]) that says
-    /// nothing ("as you like"), for every profile.
+    /// The robot's model of a person's answer to a preference question ([`Question`]): the
+    /// probability that it says nothing ("as you like"), for every profile.
     #[serde(default = "default_answer_vague")]
     pub answer_vague: f64,
-    /// Probability the robot gives a non-vague answer that states the person's true preference;
-    /// the rest is spread evenly over the other speeds (or the other verbosity).
+    /// The robot's model of a non-vague answer: the probability that it states the person's true
+    /// preference; the rest is spread evenly over the other speeds (or the other verbosity).
     #[serde(default = "default_answer_true")]
     pub answer_true: f64,
 }
@@ -405,6 +405,10 @@ impl Default for AskPolicy {
     }
 }
 
+fn default_ask() -> Option<AskPolicy> {
+    Some(AskPolicy::default())
+}
+
 /// Settings of user adaptation.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AdaptConfig {
@@ -418,8 +422,9 @@ pub struct AdaptConfig {
     /// the hand-set domain model and remark rates of [`ReactionModel`] for every motion.
     #[serde(skip)]
     pub reactions: Option<Arc<ReactionIndex>>,
-    /// Whether and when the robot asks the person about their preferences; `None`: never.
-    #[serde(default)]
+    /// Whether and when the robot asks the person about their preferences; `None`: never
+    /// (absent from a serialized config: the default, questions on).
+    #[serde(default = "default_ask")]
     pub ask: Option<AskPolicy>,
 }
 
@@ -503,6 +508,9 @@ pub enum BeliefError {
     /// A profile's task did not load or solve.
     #[error(transparent)]
     Planner(#[from] PlannerError),
+    /// A calibrated profile's task did not build or solve.
+    #[error(transparent)]
+    Calibration(#[from] crate::calibrate::CalibrationError),
     /// The six tasks do not share facts and actions (the user model must enter only through the
     /// rewards and probabilities).
     #[error("the profiles' tasks differ in {0}: the belief needs one state space")]
@@ -523,7 +531,7 @@ pub struct AdaptivePlanner {
     /// An announced motion: in this state, this action runs (until the next motion).
     promised: Option<(State, usize)>,
     /// Questions asked in this episode, per [`Question`] (in [`Question::ALL`] order).
-    asked: [u32; 2],
+    asked: [u32; Question::ALL.len()],
     /// R[u][w] = V_u(s) − V_u^{π_w}(s) per state: the regret of following profile w's policy
     /// when the person is u ([`AdaptivePlanner::question`]).
     regret_cache: HashMap<State, [[f64; N_PROFILES]; N_PROFILES]>,
@@ -546,24 +554,8 @@ impl AdaptivePlanner {
         cfg: AdaptConfig,
         seed: u64,
     ) -> Result<Self, BeliefError> {
-        if policies.len() != N_PROFILES {
-            return Err(BeliefError::Mismatch("number (six profiles needed)"));
-        }
+        check_aligned(&policies)?;
         let t0 = policies[0].task();
-        for p in &policies[1..] {
-            let t = p.task();
-            if t.facts != t0.facts {
-                return Err(BeliefError::Mismatch("facts"));
-            }
-            if t.actions.len() != t0.actions.len()
-                || t.actions
-                    .iter()
-                    .zip(&t0.actions)
-                    .any(|(a, b)| a.name != b.name)
-            {
-                return Err(BeliefError::Mismatch("actions"));
-            }
-        }
         let facts =
             FactMap::new(t0, &crate::task::TaskPackage::embedded()).map_err(PlannerError::from)?;
         let mut me = AdaptivePlanner {
@@ -575,26 +567,36 @@ impl AdaptivePlanner {
             rng: SmallRng::seed_from_u64(seed ^ 0xbe11_ef00_u64),
             q_cache: HashMap::new(),
             promised: None,
-            asked: [0; 2],
+            asked: [0; Question::ALL.len()],
             regret_cache: HashMap::new(),
         };
         me.acting = me.pick_acting(None);
         if me.cfg.ask.is_some() {
-            // Every state of the solved profiles' reachable spaces, once.
-            let mut roots: Vec<State> = Vec::new();
-            let mut seen: std::collections::HashSet<State> = std::collections::HashSet::new();
-            for p in &me.policies {
-                let st = p.store();
-                for id in 0..st.len() as u32 {
-                    let x = st.state(id);
-                    if seen.insert(x.clone()) {
-                        roots.push(x);
-                    }
-                }
-            }
-            me.fill_regret(&roots);
+            me.fill_all_regret();
         }
         Ok(me)
+    }
+
+    /// Re-solves the six profiles with the outcome probabilities of `cal` (e.g. one person's
+    /// calibration, [`crate::calibrate::person`]; `None`: the hand-set models) and keeps the
+    /// belief. Between episodes: the Q-values and regret matrices are recomputed.
+    pub fn recalibrate(
+        &mut self,
+        cal: Option<&crate::calibrate::Calibration>,
+    ) -> Result<(), BeliefError> {
+        let policies = profiles()
+            .iter()
+            .map(|&m| crate::calibrate::solve_with(m, cal))
+            .collect::<Result<Vec<_>, _>>()?;
+        check_aligned(&policies)?;
+        self.policies = policies;
+        self.q_cache.clear();
+        self.regret_cache.clear();
+        self.promised = None;
+        if self.cfg.ask.is_some() {
+            self.fill_all_regret();
+        }
+        Ok(())
     }
 
     /// The current belief.
@@ -623,7 +625,7 @@ impl AdaptivePlanner {
         self.belief.forget(prior, self.cfg.forget);
         self.rng = SmallRng::seed_from_u64(seed ^ 0xbe11_ef00_u64);
         self.acting = self.pick_acting(None);
-        self.asked = [0; 2];
+        self.asked = [0; Question::ALL.len()];
         self.promised = None;
     }
 
@@ -913,6 +915,19 @@ impl AdaptivePlanner {
                 "heard \"what are you doing?\" when an unannounced motion started: an informative user",
             );
         }
+        // An answer to a preference question that came after the robot stopped listening for it.
+        for &r in ev.heard {
+            if let Some(l) = self.answer_likelihood(r) {
+                for u in 0..N_PROFILES {
+                    lik[u] *= l[u];
+                }
+                why.push(format!(
+                    "heard \"{}\" (a late answer): {}",
+                    r.text(),
+                    answer_meaning(r)
+                ));
+            }
+        }
         (lik, why)
     }
 
@@ -920,7 +935,7 @@ impl AdaptivePlanner {
     /// reward (the goal's terminal reward included, as in [`AdaptivePlanner::best_action`]'s
     /// Q-values) of following w's policy when the person is profile `u`, by iterative policy
     /// evaluation over those states under u's outcome model (Gauss-Seidel to 1e-9, at most
-    /// 10 000 sweeps, at most 10 000 states). Where w's policy has no action, u's own optimal
+    /// 10 000 sweeps, at most 10 000 states beyond the roots). Where w's policy has no action, u's own optimal
     /// value is used. Returns the states (the roots first, in order) and their values.
     fn cross_values(&mut self, u: usize, w: usize, roots: &[State]) -> (Vec<State>, Vec<f64>) {
         const MAX_STATES: usize = 10_000;
@@ -938,8 +953,9 @@ impl AdaptivePlanner {
             Act(Vec<(f64, f64, Result<usize, f64>)>),
         }
         let mut nodes: Vec<Node> = Vec::new();
+        let cap = states.len() + MAX_STATES;
         let mut i = 0;
-        while i < states.len() && states.len() <= MAX_STATES {
+        while i < states.len() && states.len() <= cap {
             let x = states[i].clone();
             i += 1;
             let task_u = self.policies[u].task();
@@ -970,6 +986,12 @@ impl AdaptivePlanner {
             nodes.push(Node::Act(tr));
         }
         // Beyond the state cap: u's own values for the rest (never in the shoe domain).
+        if nodes.len() < states.len() {
+            tracing::warn!(
+                "question values: {} states beyond the roots' {MAX_STATES} evaluated; the rest take profile {u}'s own values",
+                states.len() - nodes.len()
+            );
+        }
         while nodes.len() < states.len() {
             let v = self.policies[u]
                 .value(&states[nodes.len()])
@@ -1026,6 +1048,22 @@ impl AdaptivePlanner {
         }
     }
 
+    /// [`AdaptivePlanner::fill_regret`] for every state of the solved profiles' reachable spaces.
+    fn fill_all_regret(&mut self) {
+        let mut roots: Vec<State> = Vec::new();
+        let mut seen: std::collections::HashSet<State> = std::collections::HashSet::new();
+        for p in &self.policies {
+            let st = p.store();
+            for id in 0..st.len() as u32 {
+                let x = st.state(id);
+                if seen.insert(x.clone()) {
+                    roots.push(x);
+                }
+            }
+        }
+        self.fill_regret(&roots);
+    }
+
     /// The regret matrix R[u][w] = V_u^{π_u}(s) − V_u^{π_w}(s) ≥ 0 at `s` (cached per state;
     /// the states the solved profiles reach are filled when the planner is built with
     /// questions on).
@@ -1062,15 +1100,15 @@ impl AdaptivePlanner {
                     }
             })
         };
-        Some(match answer {
-            UserRemark::AnswerSlow => speed(0),
-            UserRemark::AnswerMedium => speed(1),
-            UserRemark::AnswerQuick => speed(2),
-            UserRemark::AnswerTellMe => verbosity(true),
-            UserRemark::AnswerDontTell => verbosity(false),
-            UserRemark::AnswerAsYouLike => [v; N_PROFILES],
-            _ => return None,
-        })
+        if let Some(k) = answer.answered_speed() {
+            Some(speed(k))
+        } else if let Some(inf) = answer.answered_informative() {
+            Some(verbosity(inf))
+        } else if answer == UserRemark::AnswerAsYouLike {
+            Some([v; N_PROFILES])
+        } else {
+            None
+        }
     }
 
     /// The answers `q` can get.
@@ -1109,10 +1147,12 @@ impl AdaptivePlanner {
             let Some(l) = self.answer_likelihood(ans) else {
                 continue;
             };
-            let post: [f64; N_PROFILES] = std::array::from_fn(|u| b[u] * l[u]);
-            let z: f64 = post.iter().sum();
+            // P(answer) under the belief, and the posterior the update would give.
+            let z: f64 = (0..N_PROFILES).map(|u| b[u] * l[u]).sum();
             if z > 0.0 {
-                after += z * expected_regret(&post.map(|x| x / z));
+                let mut post = self.belief;
+                post.update(&l, &self.cfg.model);
+                after += z * expected_regret(&post.p);
             }
         }
         let cost = ask.time_cost + ask.unwanted_cost * (1.0 - self.belief.informative_marginal());
@@ -1137,8 +1177,8 @@ impl AdaptivePlanner {
             return None;
         }
         let mut best: Option<(Question, f64)> = None;
-        for (k, q) in Question::ALL.into_iter().enumerate() {
-            if self.asked[k] >= ask.max_per_episode {
+        for q in Question::ALL {
+            if self.asked[q as usize] >= ask.max_per_episode {
                 continue;
             }
             let (value, cost) = self.question_value(q, s);
@@ -1153,9 +1193,8 @@ impl AdaptivePlanner {
     /// Updates the belief with the answers heard after asking `q` (remarks that are not answers
     /// are ignored here), counts the question, and re-picks the acting profile.
     pub fn learn_answer(&mut self, q: Question, heard: &[UserRemark]) -> BeliefNote {
-        if let Some(k) = Question::ALL.iter().position(|x| *x == q) {
-            self.asked[k] += 1;
-        }
+        let k = q as usize;
+        self.asked[k] = self.asked[k].saturating_add(1);
         let mut why = Vec::new();
         let mut lik = [1.0; N_PROFILES];
         for &r in heard {
@@ -1165,19 +1204,16 @@ impl AdaptivePlanner {
             for u in 0..N_PROFILES {
                 lik[u] *= l[u];
             }
-            let what = match r {
-                UserRemark::AnswerSlow => "a person who likes slow",
-                UserRemark::AnswerMedium => "a person who likes medium",
-                UserRemark::AnswerQuick => "a person who likes quick",
-                UserRemark::AnswerTellMe => "an informative person",
-                UserRemark::AnswerDontTell => "a non-informative person",
-                _ => "nothing learned",
-            };
             why.push(format!(
-                "asked about {}, heard \"{}\": {what}",
+                "asked about {}, heard \"{}\": {}",
                 q.name(),
-                r.text()
+                r.text(),
+                answer_meaning(r)
             ));
+            if r != UserRemark::AnswerAsYouLike {
+                // Asked again, a person repeats what they said: no second question this episode.
+                self.asked[k] = u32::MAX;
+            }
         }
         if why.is_empty() {
             why.push(format!("asked about {}, heard no answer", q.name()));
@@ -1215,6 +1251,43 @@ impl AdaptivePlanner {
     }
 }
 
+/// What an answer says, in words.
+fn answer_meaning(r: UserRemark) -> String {
+    if let Some(k) = r.answered_speed() {
+        format!("a person who likes {}", PROFILES[2 * k].speed)
+    } else {
+        match r.answered_informative() {
+            Some(true) => "an informative person".into(),
+            Some(false) => "a non-informative person".into(),
+            None => "nothing learned".into(),
+        }
+    }
+}
+
+/// The six policies must share facts and actions (the user model enters only through rewards
+/// and probabilities), so that one observed state and one action index answer all six.
+fn check_aligned(policies: &[Policy]) -> Result<(), BeliefError> {
+    if policies.len() != N_PROFILES {
+        return Err(BeliefError::Mismatch("number (six profiles needed)"));
+    }
+    let t0 = policies[0].task();
+    for p in &policies[1..] {
+        let t = p.task();
+        if t.facts != t0.facts {
+            return Err(BeliefError::Mismatch("facts"));
+        }
+        if t.actions.len() != t0.actions.len()
+            || t.actions
+                .iter()
+                .zip(&t0.actions)
+                .any(|(a, b)| a.name != b.name)
+        {
+            return Err(BeliefError::Mismatch("actions"));
+        }
+    }
+    Ok(())
+}
+
 /// The robot's memory of one person: the posterior over their profile, kept between visits
 /// (`--user-file`), written atomically.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -1228,6 +1301,11 @@ pub struct UserFile {
     pub episodes: u64,
     /// The posterior, per profile name (`slow,informative`, ...).
     pub posterior: std::collections::BTreeMap<String, f64>,
+    /// The transitions observed with this person (version 2; empty in version 1 files), from
+    /// which the robot calibrates its outcome models for them ([`crate::calibrate::person`],
+    /// `--learn-outcomes`).
+    #[serde(default)]
+    pub outcomes: crate::calibrate::person::PersonOutcomes,
 }
 
 /// Errors reading a user file.
@@ -1258,8 +1336,8 @@ pub enum UserFileError {
 impl UserFile {
     /// The `format` tag.
     pub const FORMAT: &'static str = "tandem-user";
-    /// The current version.
-    pub const VERSION: u32 = 1;
+    /// The version written now (2: with `outcomes`); versions 1 and 2 are read.
+    pub const VERSION: u32 = 2;
 
     /// A file holding `belief` after `episodes` visits.
     pub fn new(belief: &UserBelief, episodes: u64) -> UserFile {
@@ -1272,7 +1350,14 @@ impl UserFile {
                 .zip(belief.p)
                 .map(|(m, p)| (m.to_string(), p))
                 .collect(),
+            outcomes: Default::default(),
         }
+    }
+
+    /// The same with the person's observed transitions.
+    pub fn with_outcomes(mut self, outcomes: crate::calibrate::person::PersonOutcomes) -> UserFile {
+        self.outcomes = outcomes;
+        self
     }
 
     /// Parses the text of a user file (`path` names it in errors); a BOM is accepted.
@@ -1295,14 +1380,15 @@ impl UserFile {
                 Self::FORMAT
             )));
         }
-        if f.version != Self::VERSION {
+        if !(1..=Self::VERSION).contains(&f.version) {
             return Err(invalid(format!(
-                "version {} is not supported (this build reads version {})",
+                "version {} is not supported (this build reads versions 1 to {})",
                 f.version,
                 Self::VERSION
             )));
         }
         f.belief().map_err(invalid)?;
+        f.outcomes.validate().map_err(invalid)?;
         Ok(f)
     }
 
@@ -1421,9 +1507,22 @@ mod tests {
         ad.learn_answer(Question::Verbosity, &[]);
         ad.learn_answer(Question::Verbosity, &[]);
         assert_eq!(ad.question(&s0), None, "every question asked twice");
+        // A new visit: questions may be asked again, the speed question still worth it after
+        // one "quickly" and a vague answer (the belief is not sure yet), less than before.
         ad.new_episode(&UserBelief::uniform(), 2);
-        let (vs, cs) = ad.question_value(Question::Speed, &s0);
-        eprintln!("after 'quickly': speed {vs:.3} (cost {cs:.3})");
+        let (v2, c2) = ad.question_value(Question::Speed, &s0);
+        assert!(v2 > c2 && v2 < vs, "{v2} vs cost {c2}, first {vs}");
+        // The verbosity answer moves the verbosity marginal, not the speed's.
+        let before = ad.belief().speed_marginal();
+        let note = ad.learn_answer(Question::Verbosity, &[UserRemark::AnswerTellMe]);
+        assert!(note.belief.informative_marginal() > 0.7);
+        for (x, y) in before.iter().zip(note.belief.speed_marginal()) {
+            assert!((x - y).abs() < 1e-9);
+        }
+        // A stated preference is not asked for again in the episode (a person repeats it).
+        assert_eq!(ad.question(&s0), Some(Question::Speed));
+        ad.learn_answer(Question::Speed, &[UserRemark::AnswerQuick]);
+        assert_eq!(ad.question(&s0), None);
     }
 
     #[test]
@@ -1612,6 +1711,30 @@ mod tests {
         assert!(UserFile::parse(&g.to_json(), "v.json").is_err());
         let bom = format!("\u{feff}{}", f.to_json());
         UserFile::parse(&bom, "bom.json").unwrap();
+        // A version 1 file (no outcomes) still reads, as a person with no outcome memory.
+        let v1 = f
+            .to_json()
+            .replace("\"version\": 2", "\"version\": 1")
+            .replace(",\n  \"outcomes\": {\n    \"cells\": []\n  }", "");
+        assert!(
+            !v1.contains("outcomes") && v1.contains("\"version\": 1"),
+            "{v1}"
+        );
+        let old = UserFile::parse(&v1, "v1.json").unwrap();
+        assert_eq!(old.outcomes.total(), 0);
+        // Outcomes that are not of the shoe domain are refused with the file's name.
+        let mut g = f.clone();
+        g.outcomes.cells.push(crate::calibrate::person::PersonCell {
+            action: "fly_away quick".into(),
+            speed: None,
+            pre: Vec::new(),
+            post: Vec::new(),
+            count: 1,
+        });
+        let e = UserFile::parse(&g.to_json(), "o.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("o.json") && e.contains("fly_away"), "{e}");
     }
 
     #[test]

@@ -56,6 +56,7 @@
 //! byte-order mark and LF, CRLF or CR line ends are accepted. Nothing here panics on any input.
 
 pub mod experiment;
+pub mod person;
 
 use crate::log::{LOG_FORMAT_VERSION, LogLine, Record};
 use crate::outcome::successors;
@@ -561,6 +562,18 @@ impl Calibrator {
         Ok(())
     }
 
+    /// The accumulator of profile `m` (created with its hand-set task when new).
+    fn profile_acc(&mut self, m: UserModel) -> Result<&mut ProfileAcc, CalibrationError> {
+        use std::collections::btree_map::Entry as Slot;
+        Ok(match self.profiles.entry(m.to_string()) {
+            Slot::Occupied(o) => o.into_mut(),
+            Slot::Vacant(v) => v.insert(ProfileAcc {
+                task: load_task(m)?,
+                cells: BTreeMap::new(),
+            }),
+        })
+    }
+
     fn task_of(&self, file: &str, line: usize) -> Result<(&str, &Task), CalibrationError> {
         let err = |msg: &str| CalibrationError::Line {
             file: file.to_string(),
@@ -613,16 +626,7 @@ impl Calibrator {
                     .parse()
                     .map_err(|e| err(format!("user_model: {e}")))?;
                 let key = m.to_string();
-                if !self.profiles.contains_key(&key) {
-                    let task = load_task(m)?;
-                    self.profiles.insert(
-                        key.clone(),
-                        ProfileAcc {
-                            task,
-                            cells: BTreeMap::new(),
-                        },
-                    );
-                }
+                self.profile_acc(m)?;
                 let expected = self.profiles.get(&key).map(|a| a.task.problem.clone());
                 if expected.as_deref() != Some(problem.as_str()) {
                     return Err(err(format!(

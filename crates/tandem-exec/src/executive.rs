@@ -325,27 +325,13 @@ pub fn run_episode_with(
             );
             body.wait_until(cfg.answer_wait, cfg.answer_wait, &|_| false, log);
             let heard = body.heard();
-            for r in &heard {
-                log.push(
-                    body.now(),
-                    Record::Heard {
-                        remark: r.name().to_string(),
-                        text: r.text().to_string(),
-                    },
-                );
-            }
+            log_heard(log, body.now(), &heard);
             let note = ad.learn_answer(q, &heard);
-            let (top, top_prob) = note.belief.top();
-            log.push(
+            log_belief(
+                log,
                 body.now(),
-                Record::Belief {
-                    after: format!("question about {}", q.name()),
-                    top: top.to_string(),
-                    top_prob,
-                    acting: note.acting.to_string(),
-                    posterior: note.belief.describe(crate::belief::N_PROFILES),
-                    why: note.why,
-                },
+                format!("question about {}", q.name()),
+                note,
             );
             // The person may have moved while answering: observe again before choosing.
             pred = body.observe();
@@ -505,15 +491,7 @@ pub fn run_episode_with(
         let observed = facts.to_state(&pred, &memory);
         let verdict = compare(&predicted, &observed);
         let heard = body.heard();
-        for r in &heard {
-            log.push(
-                body.now(),
-                Record::Heard {
-                    remark: r.name().to_string(),
-                    text: r.text().to_string(),
-                },
-            );
-        }
+        log_heard(log, body.now(), &heard);
         if let Planner::Adaptive(ad) = policy {
             let before_top = ad.belief().top().0;
             let note = ad.learn(&Evidence {
@@ -532,19 +510,8 @@ pub fn run_episode_with(
                 ),
                 heard: &heard,
             });
-            let (top, top_prob) = note.belief.top();
-            if !note.why.is_empty() || top != before_top {
-                log.push(
-                    body.now(),
-                    Record::Belief {
-                        after: name.clone(),
-                        top: top.to_string(),
-                        top_prob,
-                        acting: note.acting.to_string(),
-                        posterior: note.belief.describe(crate::belief::N_PROFILES),
-                        why: note.why,
-                    },
-                );
+            if !note.why.is_empty() || note.belief.top().0 != before_top {
+                log_belief(log, body.now(), name.clone(), note);
             }
         }
         log.push(
@@ -594,6 +561,35 @@ pub fn run_episode_with(
     let (reason, detail) = end;
     sum.wall_time = wall.elapsed().as_secs_f64();
     finish((world_decides, &pkg.texts), body, log, sum, reason, detail)
+}
+
+/// Logs what the speech recognizer heard.
+fn log_heard(log: &mut EpisodeLog, t: f64, heard: &[tandem_sim::UserRemark]) {
+    for r in heard {
+        log.push(
+            t,
+            Record::Heard {
+                remark: r.name().to_string(),
+                text: r.text().to_string(),
+            },
+        );
+    }
+}
+
+/// Logs a belief update (`after`: the action or question whose evidence it was).
+fn log_belief(log: &mut EpisodeLog, t: f64, after: String, note: crate::belief::BeliefNote) {
+    let (top, top_prob) = note.belief.top();
+    log.push(
+        t,
+        Record::Belief {
+            after,
+            top: top.to_string(),
+            top_prob,
+            acting: note.acting.to_string(),
+            posterior: note.belief.describe(crate::belief::N_PROFILES),
+            why: note.why,
+        },
+    );
 }
 
 fn finish(

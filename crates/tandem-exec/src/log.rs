@@ -73,7 +73,9 @@ impl EndReason {
 /// `ee_speed_near_part`, were `foot_*`, `shoe_slip`, `ee_speed_near_foot`) and the primitives by
 /// the package's names; 2 added `domain` and
 /// `log_version` to [`Record::EpisodeStart`] (and the [`Record::MotionQuality`] record); 1 had
-/// neither.
+/// neither. Records and remark names added within a version (the `belief` record, the
+/// `question` record and the `answer_*` remarks) are new kinds a reader of that version that
+/// predates them refuses; no existing record changed.
 pub const LOG_FORMAT_VERSION: u32 = 3;
 
 fn log_version_1() -> u32 {

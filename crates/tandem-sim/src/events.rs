@@ -29,9 +29,9 @@ pub enum AskKind {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Question {
     /// "How fast would you like me to move?"
-    Speed,
+    Speed = 0,
     /// "Shall I tell you what I am going to do before each move?"
-    Verbosity,
+    Verbosity = 1,
 }
 
 impl Question {
@@ -105,6 +105,44 @@ impl UserRemark {
         UserRemark::AnswerDontTell,
         UserRemark::AnswerAsYouLike,
     ];
+
+    /// The answer to [`Question::Speed`] naming speed `k` (0 slow, 1 medium, 2 quick; larger
+    /// is quick).
+    pub fn speed_answer(k: usize) -> UserRemark {
+        match k {
+            0 => UserRemark::AnswerSlow,
+            1 => UserRemark::AnswerMedium,
+            _ => UserRemark::AnswerQuick,
+        }
+    }
+
+    /// The answer to [`Question::Verbosity`] of a person who wants to be told (`true`) or not.
+    pub fn verbosity_answer(informative: bool) -> UserRemark {
+        if informative {
+            UserRemark::AnswerTellMe
+        } else {
+            UserRemark::AnswerDontTell
+        }
+    }
+
+    /// The speed an answer names (0 slow, 1 medium, 2 quick), if it names one.
+    pub fn answered_speed(self) -> Option<usize> {
+        match self {
+            UserRemark::AnswerSlow => Some(0),
+            UserRemark::AnswerMedium => Some(1),
+            UserRemark::AnswerQuick => Some(2),
+            _ => None,
+        }
+    }
+
+    /// Whether an answer says the person wants to be told, if it says either.
+    pub fn answered_informative(self) -> Option<bool> {
+        match self {
+            UserRemark::AnswerTellMe => Some(true),
+            UserRemark::AnswerDontTell => Some(false),
+            _ => None,
+        }
+    }
 
     /// Whether this is an answer to a [`Question`] (not a remark on what the robot does).
     pub fn is_answer(self) -> bool {
@@ -259,4 +297,42 @@ pub struct Stats {
     pub fits: u32,
     /// Shoe slipped out of the gripper.
     pub slips: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn questions_and_remarks_are_told_apart_by_their_texts() {
+        // A speech topic carries only text: each question and each remark must be recognisable.
+        for q in Question::ALL {
+            assert_eq!(Question::of_text(q.text()), Some(q));
+            assert_eq!(
+                Question::of_text(&format!("  {}\n", q.text().to_uppercase())),
+                Some(q)
+            );
+        }
+        let texts: std::collections::BTreeSet<&str> =
+            UserRemark::ALL.iter().map(|r| r.text()).collect();
+        assert_eq!(texts.len(), UserRemark::ALL.len());
+        for r in UserRemark::ALL {
+            assert_eq!(Question::of_text(r.text()), None);
+            let named = r.answered_speed().is_some() || r.answered_informative().is_some();
+            assert_eq!(
+                named || r == UserRemark::AnswerAsYouLike,
+                r.is_answer(),
+                "{r:?}"
+            );
+        }
+        for k in 0..3 {
+            assert_eq!(UserRemark::speed_answer(k).answered_speed(), Some(k));
+        }
+        for b in [true, false] {
+            assert_eq!(
+                UserRemark::verbosity_answer(b).answered_informative(),
+                Some(b)
+            );
+        }
+    }
 }

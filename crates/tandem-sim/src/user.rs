@@ -363,8 +363,10 @@ pub(crate) struct User {
     rng: SmallRng,
     /// The remarks' own stream (drawing from `rng` would change every later reaction).
     remark_rng: SmallRng,
-    /// The answers' own stream (a question must not change any later reaction or remark).
+    /// The answers' own stream (a question draws nothing from the reaction and remark streams).
     answer_rng: SmallRng,
+    /// The preference stated per question kind ([`Question`] order), once drawn.
+    stated: [Option<UserRemark>; 2],
     /// Remarks said since the world last collected them (time, remark).
     pub said: Vec<(f64, UserRemark)>,
     /// Unease about the speed (drawn from `remark_rng`).
@@ -403,6 +405,7 @@ impl User {
             profile,
             params,
             answer_rng,
+            stated: [None; 2],
             uneasy: Hazard::new(&mut remark_rng),
             uneasy_remarked: false,
             remark_rng,
@@ -460,50 +463,54 @@ impl User {
     }
 
     /// The user is asked `q` at time `t` and answers at once (the robot waits for the answer):
-    /// "as you like" with probability `answer_vague_prob`, else their true preference with
-    /// probability `answer_true_prob`, else a neighbouring one. Being asked is talk: a
-    /// non-informative user tires of it as of an inform (`inform_annoyance`).
+    /// "as you like" with probability `answer_vague_prob`, else the preference they state
+    /// ([`User::draw_statement`], drawn at the first non-vague answer to `q` and repeated after).
+    /// Being asked is talk: a non-informative user tires of it as of an inform
+    /// (`inform_annoyance`).
     pub(crate) fn answer(&mut self, q: Question, t: f64) -> EventKind {
         if !self.profile.informative {
             self.fatigue += self.params.inform_annoyance;
         }
         let p = self.params;
         let vague = self.answer_rng.random::<f64>() < p.answer_vague_prob;
-        let honest = self.answer_rng.random::<f64>() < p.answer_true_prob;
-        let side = self.answer_rng.random::<f64>() < 0.5;
         let remark = if vague {
             UserRemark::AnswerAsYouLike
         } else {
-            match q {
-                Question::Speed => {
-                    let true_k = self.profile.speed.index();
-                    let k = if honest {
-                        true_k
-                    } else {
-                        match true_k {
-                            0 => 1,
-                            2 => 1,
-                            _ if side => 0,
-                            _ => 2,
-                        }
-                    };
-                    [
-                        UserRemark::AnswerSlow,
-                        UserRemark::AnswerMedium,
-                        UserRemark::AnswerQuick,
-                    ][k]
-                }
-                Question::Verbosity => {
-                    if self.profile.informative == honest {
-                        UserRemark::AnswerTellMe
-                    } else {
-                        UserRemark::AnswerDontTell
-                    }
+            // What the person states is drawn once per question kind and kept: asked again, they
+            // say the same (a second answer is no independent evidence).
+            let k = q as usize;
+            match self.stated[k] {
+                Some(r) => r,
+                None => {
+                    let r = self.draw_statement(q);
+                    self.stated[k] = Some(r);
+                    r
                 }
             }
         };
         self.say(t, remark);
         EventKind::Answered(q)
+    }
+
+    /// The preference the person states when asked `q`: the true one with probability
+    /// `answer_true_prob`, else a neighbouring speed (either neighbour of medium) or the other
+    /// verbosity.
+    fn draw_statement(&mut self, q: Question) -> UserRemark {
+        let honest = self.answer_rng.random::<f64>() < self.params.answer_true_prob;
+        let side = self.answer_rng.random::<f64>() < 0.5;
+        match q {
+            Question::Speed => {
+                let true_k = self.profile.speed.index();
+                let k = match (honest, true_k) {
+                    (true, k) => k,
+                    (false, 0 | 2) => 1,
+                    (false, _) if side => 0,
+                    (false, _) => 2,
+                };
+                UserRemark::speed_answer(k)
+            }
+            Question::Verbosity => UserRemark::verbosity_answer(self.profile.informative == honest),
+        }
     }
 
     /// The user hears an utterance; returns the event to record.
@@ -1079,6 +1086,17 @@ mod tests {
                         _ => {}
                     }
                     tell += usize::from(said[1] == UserRemark::AnswerTellMe);
+                    // Asked again, the person repeats the preference they stated (or is vague).
+                    for _ in 0..3 {
+                        user.answer(Question::Speed, 3.0);
+                    }
+                    let speeds: Vec<UserRemark> = user
+                        .said
+                        .iter()
+                        .map(|x| x.1)
+                        .filter(|r| r.answered_speed().is_some())
+                        .collect();
+                    assert!(speeds.windows(2).all(|w| w[0] == w[1]), "{speeds:?}");
                     // A non-informative user tires of being asked.
                     assert_eq!(user.fatigue > 0.0, !informative);
                 }
