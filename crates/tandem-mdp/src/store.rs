@@ -7,8 +7,11 @@
 //!   `[i * w, (i + 1) * w)`), stored once;
 //! - the interning hash table holds only `u32` ids (a `hashbrown::HashTable<u32>`, open
 //!   addressing with one control byte per bucket); a probe hashes and compares the arena words;
-//! - the successors are kept in flat arrays (compressed sparse rows): state -> range of stored
-//!   action entries (`kind`, `start`) -> range of successor ids (4 bytes each). The probabilities
+//! - the successors are kept in one flat array of successor ids (4 bytes each): per state, the
+//!   start of its ids and its *signature*, the list of its stored actions' kinds with the offset of
+//!   each one's ids (interned once, shared by every state with the same applicable actions and
+//!   outcome lists: in triangle-tireworld p05, a few hundred signatures for 10 M expanded states,
+//!   so that the store holds 8 bytes per state and 4 per transition, and nothing per action). The probabilities
 //!   and rewards of a transition list are not stored per transition: the list of
 //!   (probability, reward) pairs of an expanded (state, action) pair is interned once as a *kind*
 //!   (action, pairs), shared by every state where the action yields the same pairs (in PPDDL the
@@ -19,6 +22,7 @@
 //! (probabilities summed, in outcome order).
 
 use hashbrown::HashTable;
+use std::cell::OnceCell;
 use std::hash::{BuildHasherDefault, Hasher};
 
 use tandem_ppddl::{State, Task};
@@ -50,12 +54,28 @@ pub struct ActionEntry {
     start: u32,
 }
 
-/// The stored form of an action entry: its kind and the start of its successor ids.
-#[derive(Clone, Copy, Debug)]
+/// One action entry of a signature: its kind and the offset of its successor ids from the start
+/// of the state's ids.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Entry {
     kind: u32,
-    start: u32,
+    off: u32,
 }
+
+/// An interned signature: a range of [`Entry`]s and the number of successor ids they cover.
+#[derive(Clone, Copy, Debug)]
+struct Sig {
+    start: u32,
+    len: u32,
+    succ: u32,
+}
+
+/// Signatures are deduplicated through their hash index while at least one in
+/// `SIG_SHARING` expanded states shares one (checked from `SIG_INDEXED_MIN` signatures on);
+/// beyond, new signatures are appended without being indexed, so that a task whose states all
+/// differ in their applicable actions pays one [`Sig`] per state and no index.
+const SIG_SHARING: usize = 2;
+const SIG_INDEXED_MIN: usize = 4096;
 
 /// An interned (action, list of (probability, reward)) pair.
 #[derive(Clone, Copy, Debug)]
@@ -152,6 +172,7 @@ impl ExactSizeIterator for TransitionIter<'_> {}
 pub struct Actions<'a> {
     entries: &'a [Entry],
     kinds: &'a [Kind],
+    base: u32,
 }
 
 impl<'a> Actions<'a> {
@@ -174,7 +195,7 @@ impl<'a> Actions<'a> {
         ActionEntry {
             action: self.kinds[e.kind as usize].action,
             kind: e.kind,
-            start: e.start,
+            start: self.base + e.off,
         }
     }
 
@@ -184,6 +205,7 @@ impl<'a> Actions<'a> {
         ActionIter {
             entries: self.entries.iter(),
             kinds: self.kinds,
+            base: self.base,
         }
     }
 }
@@ -202,6 +224,7 @@ impl<'a> IntoIterator for Actions<'a> {
 pub struct ActionIter<'a> {
     entries: std::slice::Iter<'a, Entry>,
     kinds: &'a [Kind],
+    base: u32,
 }
 
 impl Iterator for ActionIter<'_> {
@@ -212,7 +235,7 @@ impl Iterator for ActionIter<'_> {
         Some(ActionEntry {
             action: self.kinds[e.kind as usize].action,
             kind: e.kind,
-            start: e.start,
+            start: self.base + e.off,
         })
     }
     #[inline]
@@ -278,6 +301,17 @@ fn hash_kind(action: u32, pr: &[(f64, f64)]) -> u64 {
     h.finish()
 }
 
+/// Hash of a signature (its kinds; the offsets follow from them).
+#[inline]
+fn hash_sig(entries: &[Entry]) -> u64 {
+    let mut h = WordHasher::default();
+    h.write_u64(entries.len() as u64);
+    for e in entries {
+        h.write_u64(e.kind as u64);
+    }
+    h.finish()
+}
+
 /// Bitwise equality of (probability, reward) lists (so that interning never merges values that
 /// differ in any bit).
 #[inline]
@@ -304,13 +338,22 @@ pub struct StateStore {
     keep_idle: bool,
     /// The packed bitsets of all states, `n_words` words each.
     words: Vec<u64>,
-    /// Interning table: state ids, hashed by their arena words.
-    index: HashTable<u32>,
+    /// Interning table: state ids, hashed by their arena words. Released by
+    /// [`StateStore::release_index`] while a solver only needs ids (value iteration's sweeps), and
+    /// rebuilt from the arena at the next lookup.
+    index: OnceCell<HashTable<u32>>,
     /// Goal flag per state, packed.
     goal: Vec<u64>,
-    /// Per state: (start, end) into `acts`, or (UNEXPANDED, _).
+    /// Per state: (signature, start of its successor ids in `next`), or (UNEXPANDED, _).
     ranges: Vec<(u32, u32)>,
-    acts: Vec<Entry>,
+    /// The interned signatures and their entries.
+    sigs: Vec<Sig>,
+    sig_entries: Vec<Entry>,
+    sig_index: HashTable<u32>,
+    /// Whether new signatures are still indexed (see [`SIG_SHARING`]).
+    sig_indexing: bool,
+    /// Stored action entries of all expanded states.
+    n_entries: usize,
     /// Successor ids of all action entries.
     next: Vec<u32>,
     kinds: Vec<Kind>,
@@ -337,6 +380,7 @@ struct ExpandScratch {
     cands: Vec<u32>,
     buf: Vec<(StateId, f64, f64)>,
     pr: Vec<(f64, f64)>,
+    entries: Vec<Entry>,
 }
 
 /// The positive literals a condition requires (top-level conjunction only).
@@ -398,10 +442,14 @@ impl StateStore {
             n_expanded: 0,
             keep_idle: false,
             words: Vec::new(),
-            index: HashTable::new(),
+            index: OnceCell::from(HashTable::new()),
             goal: Vec::new(),
             ranges: Vec::new(),
-            acts: Vec::new(),
+            sigs: Vec::new(),
+            sig_entries: Vec::new(),
+            sig_index: HashTable::new(),
+            sig_indexing: true,
+            n_entries: 0,
             next: Vec::new(),
             kinds: Vec::new(),
             pairs: Vec::new(),
@@ -453,11 +501,36 @@ impl StateStore {
         &self.words[i..i + self.n_words]
     }
 
+    /// The interning table, rebuilt from the arena if it was released.
+    #[inline]
+    fn index(&self) -> &HashTable<u32> {
+        self.index.get_or_init(|| {
+            let n = self.n_words;
+            let arena = &self.words;
+            let hash = |x: &u32| {
+                let j = *x as usize * n;
+                hash_words(&arena[j..j + n])
+            };
+            let mut t = HashTable::with_capacity(self.n_states);
+            for id in 0..self.n_states as u32 {
+                t.insert_unique(hash(&id), id, hash);
+            }
+            t
+        })
+    }
+
+    /// Releases the interning table (its memory: about 5 to 10 bytes per state) until the next
+    /// lookup or interning, which rebuilds it from the arena (value iteration calls this once the
+    /// reachable states are expanded; its sweeps only use ids).
+    pub fn release_index(&mut self) {
+        self.index = OnceCell::new();
+    }
+
     #[inline]
     fn find(&self, w: &[u64], hash: u64) -> Option<StateId> {
         let n = self.n_words;
         let arena = &self.words;
-        self.index
+        self.index()
             .find(hash, |&id| {
                 let i = id as usize * n;
                 &arena[i..i + n] == w
@@ -494,6 +567,8 @@ impl StateStore {
                 residual: None,
             });
         }
+        // Built before the new state is in the arena (a rebuild would include it).
+        self.index();
         if self.n_states % 1024 == 1023 {
             self.check_memory()?;
             self.clock.check("state expansion", None)?;
@@ -510,7 +585,8 @@ impl StateStore {
         self.n_states += 1;
         let n = self.n_words;
         let arena = &self.words;
-        self.index.insert_unique(hash, id, |&x| {
+        let index = self.index.get_mut().expect("built above");
+        index.insert_unique(hash, id, |&x| {
             let j = x as usize * n;
             hash_words(&arena[j..j + n])
         });
@@ -615,20 +691,69 @@ impl StateStore {
         if self.is_expanded(id) {
             return Ok(());
         }
-        let a_start = u32::try_from(self.acts.len()).map_err(|_| self.index_overflow())?;
-        if !self.is_goal(id) {
-            let mut sc = std::mem::take(&mut self.scratch);
-            let r = self.expand_actions(task, id, &mut sc);
-            self.scratch = sc;
-            r?;
-        }
-        let a_end = u32::try_from(self.acts.len()).map_err(|_| self.index_overflow())?;
-        self.ranges[id as usize] = (a_start, a_end);
+        let base = u32::try_from(self.next.len()).map_err(|_| self.index_overflow())?;
+        let mut sc = std::mem::take(&mut self.scratch);
+        sc.entries.clear();
+        let r = if self.is_goal(id) {
+            Ok(())
+        } else {
+            self.expand_actions(task, id, &mut sc)
+        };
+        let r = r.and_then(|()| self.sig_of(&sc.entries));
+        let n_entries = sc.entries.len();
+        self.scratch = sc;
+        let sig = r?;
+        self.ranges[id as usize] = (sig, base);
+        self.n_entries += n_entries;
         self.n_expanded += 1;
         Ok(())
     }
 
-    /// The action entries of non-goal state `id`, appended to `acts` and `next`.
+    /// The signature of the action entries `entries`, interned (see [`SIG_SHARING`]).
+    fn sig_of(&mut self, entries: &[Entry]) -> Result<u32, MdpError> {
+        let h = hash_sig(entries);
+        let (sigs, all) = (&self.sigs, &self.sig_entries);
+        let at = |g: &Sig| &all[g.start as usize..(g.start + g.len) as usize];
+        if let Some(&g) = self
+            .sig_index
+            .find(h, |&g| at(&sigs[g as usize]) == entries)
+        {
+            return Ok(g);
+        }
+        let g = u32::try_from(self.sigs.len())
+            .ok()
+            .filter(|&g| g != UNEXPANDED)
+            .ok_or_else(|| self.index_overflow())?;
+        let start = u32::try_from(self.sig_entries.len()).map_err(|_| self.index_overflow())?;
+        let succ = entries
+            .last()
+            .map_or(0, |e| e.off + self.kinds[e.kind as usize].len);
+        self.sig_entries.extend_from_slice(entries);
+        self.sigs.push(Sig {
+            start,
+            len: entries.len() as u32,
+            succ,
+        });
+        if self.sig_indexing
+            && self.sigs.len() >= SIG_INDEXED_MIN
+            && self.sigs.len() * SIG_SHARING > self.n_expanded
+        {
+            // Too little sharing: stop indexing (the index would cost more than it saves).
+            self.sig_indexing = false;
+            self.sig_index = HashTable::new();
+        }
+        if self.sig_indexing {
+            let (sigs, all) = (&self.sigs, &self.sig_entries);
+            self.sig_index.insert_unique(h, g, |&x| {
+                let s = sigs[x as usize];
+                hash_sig(&all[s.start as usize..(s.start + s.len) as usize])
+            });
+        }
+        Ok(g)
+    }
+
+    /// The action entries of non-goal state `id` (into `sc.entries`; their successors appended
+    /// to `next`).
     fn expand_actions(
         &mut self,
         task: &Task,
@@ -639,6 +764,7 @@ impl StateStore {
         let at = id as usize * n;
         sc.state.copy_from_words(&self.words[at..at + n]);
         let s = &sc.state;
+        let base = self.next.len();
         sc.cands.clear();
         sc.cands.extend_from_slice(&self.unindexed);
         for (wi, &w) in s.words().iter().enumerate() {
@@ -684,12 +810,15 @@ impl StateStore {
             sc.pr.clear();
             sc.pr.extend(sc.buf.iter().map(|t| (t.1, t.2)));
             let kind = self.kind_of(ai, &sc.pr)?;
-            let start = u32::try_from(self.next.len())
+            let off = u32::try_from(self.next.len() - base)
                 .ok()
-                .filter(|s| s.checked_add(sc.buf.len() as u32).is_some())
+                .filter(|_| {
+                    u32::try_from(self.next.len() + sc.buf.len())
+                        .is_ok_and(|e| e != u32::MAX)
+                })
                 .ok_or_else(|| self.index_overflow())?;
             self.next.extend(sc.buf.iter().map(|t| t.0));
-            self.acts.push(Entry { kind, start });
+            sc.entries.push(Entry { kind, off });
         }
         Ok(())
     }
@@ -698,15 +827,17 @@ impl StateStore {
     /// without those that leave the state unchanged and pay no reward in every outcome.
     #[inline]
     pub fn actions(&self, id: StateId) -> Actions<'_> {
-        let (s, e) = self.ranges[id as usize];
-        let entries = if s == UNEXPANDED {
+        let (g, base) = self.ranges[id as usize];
+        let entries = if g == UNEXPANDED {
             &[][..]
         } else {
-            &self.acts[s as usize..e as usize]
+            let g = self.sigs[g as usize];
+            &self.sig_entries[g.start as usize..(g.start + g.len) as usize]
         };
         Actions {
             entries,
             kinds: &self.kinds,
+            base,
         }
     }
 
@@ -741,14 +872,12 @@ impl StateStore {
     /// state's actions are stored together; empty if unexpanded).
     #[inline]
     pub fn successor_slice(&self, id: StateId) -> &[StateId] {
-        let (s, e) = self.ranges[id as usize];
-        if s == UNEXPANDED || s == e {
+        let (g, base) = self.ranges[id as usize];
+        if g == UNEXPANDED {
             return &[];
         }
-        let first = self.acts[s as usize].start as usize;
-        let last = self.acts[e as usize - 1];
-        let end = last.start as usize + self.kinds[last.kind as usize].len as usize;
-        &self.next[first..end]
+        let n = self.sigs[g as usize].succ as usize;
+        &self.next[base as usize..base as usize + n]
     }
 
     /// Expands every state reachable from `from` (breadth first, not through goal states) and returns
@@ -808,10 +937,12 @@ impl StateStore {
     pub fn heap_bytes(&self) -> usize {
         use std::mem::size_of;
         self.words.capacity() * 8
-            + self.index.capacity() * (size_of::<u32>() + 1)
+            + self.index.get().map_or(0, |t| t.capacity()) * (size_of::<u32>() + 1)
             + self.goal.capacity() * 8
             + self.ranges.capacity() * size_of::<(u32, u32)>()
-            + self.acts.capacity() * size_of::<Entry>()
+            + self.sigs.capacity() * size_of::<Sig>()
+            + self.sig_entries.capacity() * size_of::<Entry>()
+            + self.sig_index.capacity() * (size_of::<u32>() + 1)
             + self.next.capacity() * size_of::<u32>()
             + self.kinds.capacity() * size_of::<Kind>()
             + self.pairs.capacity() * size_of::<(f64, f64)>()
@@ -825,7 +956,12 @@ impl StateStore {
 
     /// Stored action entries of all expanded states.
     pub fn action_entry_count(&self) -> usize {
-        self.acts.len()
+        self.n_entries
+    }
+
+    /// Interned signatures (lists of action kinds shared by states).
+    pub fn signature_count(&self) -> usize {
+        self.sigs.len()
     }
 
     /// Interned (action, probability and reward list) kinds.
