@@ -104,8 +104,109 @@ pub(crate) fn sweep_limit(max_sweeps: usize, during: &str, residual: f64) -> Mdp
 }
 
 /// Per region state: the candidate actions (entry index into `store.actions(s)`, and the MaxProb
-/// Q-value used for conditioning; 1 in the penalty model).
-type Cands = Segs;
+/// Q-value used for conditioning). In the penalty model every action is a candidate with weight
+/// 1, and nothing is stored ([`Cands::All`]).
+#[derive(Clone, Debug)]
+enum Cands {
+    All,
+    Lists(Segs),
+}
+
+impl Cands {
+    /// The candidates of region state `i` (store state `s`).
+    #[inline]
+    fn get<'a>(&'a self, store: &StateStore, i: usize, s: StateId) -> CandIter<'a> {
+        match self {
+            Cands::All => CandIter::All(0..store.actions(s).len()),
+            Cands::Lists(l) => CandIter::List(l[i].iter()),
+        }
+    }
+
+    /// Whether region state `i` has no candidate.
+    #[inline]
+    fn is_empty(&self, store: &StateStore, i: usize, s: StateId) -> bool {
+        match self {
+            Cands::All => store.actions(s).is_empty(),
+            Cands::Lists(l) => l[i].is_empty(),
+        }
+    }
+}
+
+/// Iterator over [`Cands::get`].
+enum CandIter<'a> {
+    All(std::ops::Range<usize>),
+    List(std::slice::Iter<'a, (usize, f64)>),
+}
+
+impl Iterator for CandIter<'_> {
+    type Item = (usize, f64);
+    #[inline]
+    fn next(&mut self) -> Option<(usize, f64)> {
+        match self {
+            CandIter::All(r) => r.next().map(|k| (k, 1.0)),
+            CandIter::List(l) => l.next().copied(),
+        }
+    }
+}
+
+/// Marker in a region state's `act` slot: its near-optimal candidates are in [`Ties`].
+const TIED: u32 = u32::MAX - 1;
+
+/// The near-optimal candidates of the region states, (entry index, Q) sorted by the extraction's
+/// order. Until the extraction decides a region state's action, its `act` slot (which holds
+/// nothing meaningful before) codes the list: [`NO_ACTION`] for none, an entry index for a single
+/// candidate (the common case: nothing else is stored), [`TIED`] for two or more, listed here by
+/// region index (ascending) with their lists.
+#[derive(Clone, Debug, Default)]
+struct Ties {
+    at: Vec<u32>,
+    lists: Segs,
+}
+
+/// A list of [`Ties`] (a single candidate's Q is not kept: `NaN`).
+enum Best<'a> {
+    One([(usize, f64); 1]),
+    Many(&'a [(usize, f64)]),
+}
+
+impl Best<'_> {
+    fn as_slice(&self) -> &[(usize, f64)] {
+        match self {
+            Best::One(a) => a,
+            Best::Many(m) => m,
+        }
+    }
+}
+
+impl Ties {
+    /// Records the list of region state `i` (states in ascending order) and returns its code.
+    fn push(&mut self, i: usize, list: &[(usize, f64)]) -> u32 {
+        match list {
+            [] => NO_ACTION,
+            [(k, _)] => *k as u32,
+            _ => {
+                self.at.push(i as u32);
+                self.lists.push(list.iter().copied());
+                TIED
+            }
+        }
+    }
+
+    /// The list of region state `i` whose `act` slot holds `code`.
+    fn of(&self, code: u32, i: usize) -> Best<'_> {
+        match code {
+            NO_ACTION => Best::Many(&[]),
+            TIED => {
+                let j = self
+                    .at
+                    .binary_search(&(i as u32))
+                    .expect("a tied state is listed");
+                Best::Many(&self.lists[j])
+            }
+            k => Best::One([(k as usize, f64::NAN)]),
+        }
+    }
+}
 
 /// Per region state, a list of (action entry index, value) pairs; all lists in one flat array, so
 /// that no state owns an allocation (issue 14: value iteration's memory per state).
@@ -197,27 +298,42 @@ impl Solver for ValueIteration {
             });
         }
         let solved = vals.solved.clone();
-        let order = store.explore(task, from, |s| {
+        let mut region = store.explore(task, from, |s| {
             solved.get(s as usize).copied().unwrap_or(false)
         })?;
-        vals.grow(store.len());
-        let mut region: Vec<StateId> = Vec::with_capacity(order.len());
-        for &s in order.iter().rev() {
+        drop(solved);
+        // The region (reverse breadth-first order, without goals and solved states) in place of
+        // the explored order; goals reached are marked below.
+        region.reverse();
+        let mut goals: Vec<StateId> = Vec::new();
+        region.retain(|&s| {
             if vals.is_solved(s) {
-                continue;
+                return false;
             }
             if store.is_goal(s) {
-                let i = s as usize;
-                vals.v[i] = self.obj.goal_value;
-                vals.p[i] = 1.0;
-                vals.act[i] = NO_ACTION;
-                vals.solved[i] = true;
-                vals.known[i] = true;
-                continue;
+                goals.push(s);
+                return false;
             }
-            region.push(s);
+            true
+        });
+        region.shrink_to_fit();
+        // Memory (issue 14): the sweeps only use ids, so the interning table is released (rebuilt
+        // at the next lookup), and the components are found before the value table grows to the
+        // store, so that their scratch arrays and the table are never held together.
+        store.release_index();
+        let loc = region_loc(store, &region);
+        let comps = components(store, &region, &loc);
+        let loc = self.obj.penalty().is_none().then_some(loc);
+        vals.grow(store.len());
+        for s in goals {
+            let i = s as usize;
+            vals.v[i] = self.obj.goal_value;
+            vals.p[i] = 1.0;
+            vals.act[i] = NO_ACTION;
+            vals.solved[i] = true;
+            vals.known[i] = true;
         }
-        let sweeps = solve_region(
+        let sweeps = solve_planned(
             &self.obj,
             self.epsilon,
             self.max_sweeps,
@@ -225,6 +341,8 @@ impl Solver for ValueIteration {
             vals,
             &region,
             false,
+            loc,
+            comps,
         )?;
         Ok(SolveStats {
             states_expanded: store.expanded_count(),
@@ -246,15 +364,12 @@ const OUT: u32 = u32::MAX;
 /// transition of every action of a region state to a region state; `loc` maps a store state to its
 /// index in `region`, or [`OUT`]), by Tarjan's algorithm (Tarjan, "Depth-first search and linear
 /// graph algorithms", SIAM J. Comput. 1972), iteratively. Returns the region indices grouped by
-/// component, each group sorted (region order), and the group boundaries. Tarjan emits a component
+/// component, each group sorted (region order), with the group ends as a bitset ([`Comps`]).
+/// Tarjan emits a component
 /// only after every component it can reach, so the groups are in reverse topological order: the
 /// order in which values flow back from the goal (topological value iteration, Dai, Mausam, Weld &
 /// Goldsmith, JAIR 2011).
-pub(crate) fn components(
-    store: &StateStore,
-    region: &[StateId],
-    loc: &[u32],
-) -> (Vec<u32>, Vec<u32>) {
+pub(crate) fn components(store: &StateStore, region: &[StateId], loc: &[u32]) -> Comps {
     const UNSEEN: u32 = u32::MAX;
     let m = region.len();
     let mut index = vec![UNSEEN; m];
@@ -264,7 +379,7 @@ pub(crate) fn components(
     // DFS frames: (region index, cursor into its successor slice).
     let mut call: Vec<(u32, u32)> = Vec::new();
     let mut order: Vec<u32> = Vec::with_capacity(m);
-    let mut bounds: Vec<u32> = vec![0];
+    let mut ends = vec![0u64; m.div_ceil(64)];
     let mut counter = 0u32;
     for root in 0..m {
         if index[root] != UNSEEN {
@@ -310,14 +425,63 @@ pub(crate) fn components(
                     }
                 }
                 order[first..].sort_unstable();
-                bounds.push(order.len() as u32);
+                let last = order.len() - 1;
+                ends[last / 64] |= 1 << (last % 64);
             }
             if let Some(&(p, _)) = call.last() {
                 low[p as usize] = low[p as usize].min(low[vi]);
             }
         }
     }
-    (order, bounds)
+    Comps { order, ends }
+}
+
+/// Strongly connected components of a region ([`components`]): the region indices grouped by
+/// component, in reverse topological order, and one bit per position marking the last member of
+/// each group (a bit instead of a 4-byte boundary per component: in acyclic regions every state
+/// is a component of its own).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Comps {
+    order: Vec<u32>,
+    ends: Vec<u64>,
+}
+
+impl Comps {
+    /// The groups, in order.
+    pub(crate) fn groups(&self) -> CompIter<'_> {
+        CompIter { c: self, at: 0 }
+    }
+
+    /// Number of groups.
+    pub(crate) fn count(&self) -> usize {
+        self.ends.iter().map(|w| w.count_ones() as usize).sum()
+    }
+}
+
+/// Iterator over the groups of [`Comps`].
+pub(crate) struct CompIter<'a> {
+    c: &'a Comps,
+    at: usize,
+}
+
+impl<'a> Iterator for CompIter<'a> {
+    type Item = &'a [u32];
+    fn next(&mut self) -> Option<&'a [u32]> {
+        let lo = self.at;
+        if lo >= self.c.order.len() {
+            return None;
+        }
+        // The next set bit at or after `lo`.
+        let mut w = lo / 64;
+        let mut bits = self.c.ends[w] & (u64::MAX << (lo % 64));
+        while bits == 0 {
+            w += 1;
+            bits = self.c.ends[w];
+        }
+        let hi = w * 64 + bits.trailing_zeros() as usize + 1;
+        self.at = hi;
+        Some(&self.c.order[lo..hi])
+    }
 }
 
 /// The states of `region` from which the goal can be reached with probability 1, by the classic
@@ -330,8 +494,8 @@ pub(crate) fn components(
 /// components it reaches are settled before it.
 pub(crate) fn almost_sure(store: &StateStore, vals: &Values, region: &[StateId]) -> Vec<bool> {
     let loc = region_loc(store, region);
-    let (order, bounds) = components(store, region, &loc);
-    almost_sure_in(store, vals, region, &loc, &order, &bounds)
+    let comps = components(store, region, &loc);
+    almost_sure_in(store, vals, region, &loc, &comps)
 }
 
 /// The location map of `region`: per store state, its index in `region` or [`OUT`].
@@ -349,22 +513,20 @@ fn almost_sure_in(
     vals: &Values,
     region: &[StateId],
     loc: &[u32],
-    order: &[u32],
-    bounds: &[u32],
+    comps: &Comps,
 ) -> Vec<bool> {
     // Per region state: 0 not yet settled (or not in X), 1 in X / reached, settled answers in
     // `sure`; `comp` says which component a region state belongs to.
     let mut comp = vec![0u32; region.len()];
-    for c in 0..bounds.len() - 1 {
-        for &i in &order[bounds[c] as usize..bounds[c + 1] as usize] {
+    for (c, members) in comps.groups().enumerate() {
+        for &i in members {
             comp[i as usize] = c as u32;
         }
     }
     let mut sure = vec![false; region.len()];
     let mut in_x = vec![false; region.len()];
     let mut reach = vec![false; region.len()];
-    for c in 0..bounds.len() - 1 {
-        let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
+    for (c, members) in comps.groups().enumerate() {
         for &i in members {
             in_x[i as usize] = true;
         }
@@ -460,10 +622,10 @@ fn init_from_above(
     while changed {
         changed = false;
         for (i, &s) in region.iter().enumerate() {
-            if pick[i] != u32::MAX || cands[i].is_empty() {
+            if pick[i] != u32::MAX || cands.is_empty(store, i, s) {
                 continue;
             }
-            for (j, &(k, _)) in cands[i].iter().enumerate() {
+            for (j, (k, _)) in cands.get(store, i, s).enumerate() {
                 let a = store.actions(s).at(k);
                 if store
                     .transitions(&a)
@@ -481,7 +643,7 @@ fn init_from_above(
     for _ in 0..max_sweeps {
         let mut res: f64 = 0.0;
         for (i, &s) in region.iter().enumerate() {
-            if let Some(&(k, qp)) = cands[i].get(pick[i] as usize) {
+            if let Some((k, qp)) = cands.get(store, i, s).nth(pick[i] as usize) {
                 let q = q_of(vals, s, k, qp);
                 res = res.max((q - vals.v[s as usize]).abs() / (1.0 + q.abs()));
                 vals.v[s as usize] = q;
@@ -511,18 +673,48 @@ pub(crate) fn solve_region(
     region: &[StateId],
     warm: bool,
 ) -> Result<usize, MdpError> {
-    let warm = warm && !obj.has_zero_cost && !obj.has_negative_cost;
-    let mut sweeps = 0;
     // The strongly connected components of the region, in reverse topological order: every
     // iteration below runs one component at a time (topological value iteration).
     let loc = region_loc(store, region);
-    let (order, bounds) = components(store, region, &loc);
-    let mut cands = Segs::with_capacity(region.len());
+    let comps = components(store, region, &loc);
+    solve_planned(
+        obj,
+        epsilon,
+        max_sweeps,
+        store,
+        vals,
+        region,
+        warm,
+        Some(loc),
+        comps,
+    )
+}
+
+/// [`solve_region`] with the components of the region given, and its location map
+/// ([`region_loc`]) if at hand (the lexicographic model needs it; it is rebuilt if `None`).
+#[allow(clippy::too_many_arguments)]
+fn solve_planned(
+    obj: &Objective,
+    epsilon: f64,
+    max_sweeps: usize,
+    store: &StateStore,
+    vals: &mut Values,
+    region: &[StateId],
+    warm: bool,
+    loc: Option<Vec<u32>>,
+    comps: Comps,
+) -> Result<usize, MdpError> {
+    let warm = warm && !obj.has_zero_cost && !obj.has_negative_cost;
+    let mut sweeps = 0;
+    let mut cands = Cands::All;
     match obj.dead_ends {
         DeadEnds::Lexicographic => {
+            let loc = loc.unwrap_or_else(|| region_loc(store, region));
+            let mut lists = Segs::with_capacity(region.len());
             // 1a. Exactly, by graph analysis: the states from which the goal can be reached
             // with probability 1 (P* = 1).
-            let sure = almost_sure_in(store, vals, region, &loc, &order, &bounds);
+            let sure = almost_sure_in(store, vals, region, &loc, &comps);
+            drop(loc);
             // 1b. MaxProb from below on the rest, with the sure states fixed at 1, one strongly
             // connected component at a time in reverse topological order (topological value
             // iteration): each component iterates until its own change is below `P_EPSILON`,
@@ -532,10 +724,10 @@ pub(crate) fn solve_region(
             }
             let mut unsure: Vec<StateId> = Vec::new();
             let mut work = 0usize;
-            for c in 0..bounds.len() - 1 {
+            for members in comps.groups() {
                 unsure.clear();
                 unsure.extend(
-                    order[bounds[c] as usize..bounds[c + 1] as usize]
+                    members
                         .iter()
                         .filter(|&&i| !sure[i as usize])
                         .map(|&i| region[i as usize]),
@@ -584,10 +776,10 @@ pub(crate) fn solve_region(
             for &s in region {
                 let ps = vals.p[s as usize];
                 if ps <= 0.0 {
-                    cands.push(std::iter::empty());
+                    lists.push(std::iter::empty());
                 } else if ps == 1.0 {
                     // Sure state: exactly the actions whose successors are all sure.
-                    cands.push(
+                    lists.push(
                         store
                             .actions(s)
                             .iter()
@@ -601,7 +793,7 @@ pub(crate) fn solve_region(
                             .map(|(k, _)| (k, 1.0)),
                     );
                 } else {
-                    cands.push(store.actions(s).iter().enumerate().filter_map(|(k, a)| {
+                    lists.push(store.actions(s).iter().enumerate().filter_map(|(k, a)| {
                         let q: f64 = store
                             .transitions(&a)
                             .iter()
@@ -611,12 +803,10 @@ pub(crate) fn solve_region(
                     }));
                 }
             }
+            cands = Cands::Lists(lists);
         }
-        DeadEnds::Penalty(_) => {
-            for &s in region {
-                cands.push((0..store.actions(s).len()).map(|k| (k, 1.0)));
-            }
-        }
+        // Every action, with conditioning weight 1: nothing stored.
+        DeadEnds::Penalty(_) => {}
     }
     let penalty = obj.penalty();
     let lex = penalty.is_none();
@@ -660,7 +850,7 @@ pub(crate) fn solve_region(
     };
     for (i, &s) in region.iter().enumerate() {
         let old = vals.v[s as usize];
-        vals.v[s as usize] = if cands[i].is_empty() {
+        vals.v[s as usize] = if cands.is_empty(store, i, s) {
             penalty.unwrap_or(f64::INFINITY)
         } else if warm && old.is_finite() {
             old
@@ -676,22 +866,20 @@ pub(crate) fn solve_region(
         // moves one layer closer to the goal.
         init_from_above(obj, penalty, store, vals, region, &cands, &q_of, max_sweeps);
     }
-    drop(loc);
     let mut vsweeps = 0;
     let mut work = 0usize;
-    for c in 0..bounds.len() - 1 {
-        let members = &order[bounds[c] as usize..bounds[c + 1] as usize];
+    for members in comps.groups() {
         let mut csweeps = 0;
         loop {
             let mut res: f64 = 0.0;
             for &i in members {
                 let i = i as usize;
                 let s = region[i];
-                if cands[i].is_empty() {
+                if cands.is_empty(store, i, s) {
                     continue;
                 }
                 let mut best = f64::INFINITY;
-                for &(k, qp) in &cands[i] {
+                for (k, qp) in cands.get(store, i, s) {
                     best = best.min(q_of(vals, s, k, qp));
                 }
                 if let Some(d) = penalty {
@@ -725,18 +913,22 @@ pub(crate) fn solve_region(
     }
     sweeps += vsweeps;
     // 4. Proper policy extraction among the near-optimal actions.
+    // The components are only needed below by the warm-started tie-breaking.
+    let blocks = if warm {
+        Some(comps)
+    } else {
+        drop(comps);
+        None
+    };
     let n = store.len();
+    // Region states are unsolved; outside the region, solved states are final.
     let mut done = vec![false; n];
-    let mut in_region = vec![false; n];
-    for &s in region {
-        in_region[s as usize] = true;
+    for (s, d) in done.iter_mut().enumerate() {
+        *d = vals.is_solved(s as StateId) && (vals.p[s] > 0.0 || penalty.is_some());
     }
-    for s in 0..n {
-        if !in_region[s] && vals.is_solved(s as StateId) && (vals.p[s] > 0.0 || penalty.is_some()) {
-            done[s] = true;
-        }
-    }
-    let mut best_cands = Segs::with_capacity(region.len());
+    // The near-optimal candidates of each region state, sorted by Q ([`Ties`]: one candidate is
+    // kept in the state's `act` slot until the extraction below decides it).
+    let mut best_cands = Ties::default();
     let mut bc: Vec<(usize, f64)> = Vec::new();
     for (i, &s) in region.iter().enumerate() {
         let si = s as usize;
@@ -744,26 +936,24 @@ pub(crate) fn solve_region(
         let tol = 1e-6 * (1.0 + vs.abs());
         bc.clear();
         bc.extend(
-            cands[i]
-                .iter()
-                .map(|&(k, qp)| (k, q_of(vals, s, k, qp), qp))
+            cands
+                .get(store, i, s)
+                .map(|(k, qp)| (k, q_of(vals, s, k, qp), qp))
                 .filter(|&(_, q, _)| q <= vs + tol)
                 .map(|(k, q, _)| (k, q)),
         );
         bc.sort_by(|a, b| a.1.total_cmp(&b.1));
-        vals.act[si] = NO_ACTION;
+        vals.act[si] = best_cands.push(i, &bc);
         if bc.is_empty() {
             // lexicographic: P* = 0 (no goal reachable); penalty: giving up is best.
             done[si] = true;
         }
-        best_cands.push(bc.iter().copied());
     }
     // With unit costs the lexicographic model's value *is* the expected number of steps given the
     // goal, so the expected-steps ordering of `tie_break` only sorts equal keys by rounding noise;
     // the warm-started solves (LRTDP's envelope search, which solves often) skip it.
     // Warm (the envelope search): the expected steps one component at a time; otherwise the
     // region as one block, as value iteration has always broken its ties.
-    let comps = warm.then_some((&order[..], &bounds[..]));
     if !(warm && lex && obj.unit_cost) {
         tie_break(
             obj,
@@ -774,9 +964,11 @@ pub(crate) fn solve_region(
             &mut best_cands,
             max_sweeps,
             &q_with,
-            comps,
+            blocks.as_ref(),
         )?;
     }
+    drop(blocks);
+    drop(cands);
     let mut changed = true;
     while changed {
         changed = false;
@@ -785,24 +977,28 @@ pub(crate) fn solve_region(
             if done[si] {
                 continue;
             }
-            for &(k, _) in &best_cands[i] {
+            let mut pick = None;
+            for &(k, _) in best_cands.of(vals.act[si], i).as_slice() {
                 let a = store.actions(s).at(k);
                 let progress = store.transitions(&a).iter().any(|t| {
                     t.next != s && done[t.next as usize] && (!lex || vals.p[t.next as usize] > 0.0)
                 });
                 if progress {
-                    vals.act[si] = a.action;
-                    done[si] = true;
-                    changed = true;
+                    pick = Some(a.action);
                     break;
                 }
+            }
+            if let Some(a) = pick {
+                vals.act[si] = a;
+                done[si] = true;
+                changed = true;
             }
         }
     }
     for (i, &s) in region.iter().enumerate() {
         let si = s as usize;
         if !done[si]
-            && let Some(&(k, _)) = best_cands[i].first()
+            && let Some(&(k, _)) = best_cands.of(vals.act[si], i).as_slice().first()
         {
             // Cannot happen when a proper optimal policy exists; keep the greedy action.
             tracing::warn!(
@@ -885,12 +1081,12 @@ fn tie_break(
     vals: &Values,
     region: &[StateId],
     cands: &Cands,
-    best: &mut Segs,
+    best: &mut Ties,
     max_sweeps: usize,
     q_with: &QWith<'_>,
-    blocks: Option<(&[u32], &[u32])>,
+    blocks: Option<&Comps>,
 ) -> Result<(), MdpError> {
-    if !best.len.iter().any(|&b| b > 1) {
+    if best.at.is_empty() {
         return Ok(());
     }
     let n = store.len();
@@ -898,8 +1094,12 @@ fn tie_break(
     for (i, &s) in region.iter().enumerate() {
         loc[s as usize] = i as u32;
     }
-    let qp_of =
-        |i: usize, k: usize| -> f64 { cands[i].iter().find(|c| c.0 == k).map_or(1.0, |c| c.1) };
+    let qp_of = |i: usize, k: usize| -> f64 {
+        cands
+            .get(store, i, region[i])
+            .find(|c| c.0 == k)
+            .map_or(1.0, |c| c.1)
+    };
     let cap = max_sweeps.min(100_000);
     if obj.penalty().is_some() {
         // Goal probability over the tied actions; outside the region the solved p is final.
@@ -912,7 +1112,7 @@ fn tie_break(
             let mut res: f64 = 0.0;
             for (i, &s) in region.iter().enumerate() {
                 let mut m: f64 = 0.0;
-                for &(k, _) in &best[i] {
+                for &(k, _) in best.of(vals.act[s as usize], i).as_slice() {
                     let (mut q, mut ws, mut wo) = (0.0, 0.0, 0.0);
                     for t in store.transitions(&store.actions(s).at(k)) {
                         if t.next == s {
@@ -939,11 +1139,9 @@ fn tie_break(
                 .clock()
                 .check("tie-breaking (goal probability)", Some(res))?;
         }
-        for (i, &s) in region.iter().enumerate() {
-            if best[i].len() < 2 {
-                continue;
-            }
-            let qs: Vec<f64> = best[i]
+        for j in 0..best.at.len() {
+            let s = region[best.at[j] as usize];
+            let qs: Vec<f64> = best.lists[j]
                 .iter()
                 .map(|&(k, _)| {
                     let ts = store.transitions(&store.actions(s).at(k));
@@ -952,7 +1150,7 @@ fn tie_break(
                 .collect();
             let top = qs.iter().copied().fold(0.0, f64::max);
             let keep: Vec<bool> = qs.iter().map(|&q| q >= top - P_GREEDY_TOL).collect();
-            best.retain_by(i, &keep);
+            best.lists.retain_by(j, &keep);
         }
     }
     // Expected steps over the tied actions.
@@ -967,25 +1165,29 @@ fn tie_break(
     // One block at a time; with strongly connected components in reverse topological order
     // (`components`), a slowly converging loop costs sweeps of its own component only.
     // Without blocks: the region as one block, in region order (no index array is allocated).
-    let whole = [0, region.len() as u32];
-    let bounds: &[u32] = blocks.map_or(&whole[..], |(_, b)| b);
-    let at = |p: usize| -> usize { blocks.map_or(p, |(o, _)| o[p] as usize) };
+    let groups: Box<dyn Iterator<Item = Block<'_>>> = match blocks {
+        None => Box::new(std::iter::once(Block::Whole(region.len()))),
+        Some(c) => Box::new(c.groups().map(Block::Members)),
+    };
+    let none = |i: usize| vals.act[region[i] as usize] == NO_ACTION;
     let mut work = 0usize;
-    for c in 0..bounds.len() - 1 {
-        let (lo, hi) = (bounds[c] as usize, bounds[c + 1] as usize);
-        if (lo..hi).all(|p| best[at(p)].is_empty()) {
+    for b in groups {
+        let len = b.len();
+        if (0..len).all(|p| none(b.at(p))) {
             continue;
         }
         for _ in 0..cap {
             let mut res: f64 = 0.0;
-            for p in lo..hi {
-                let i = at(p);
+            for p in 0..len {
+                let i = b.at(p);
                 let s = region[i];
-                if best[i].is_empty() {
+                if none(i) {
                     continue;
                 }
                 let x = |t: StateId| steps_at(&st, t);
-                let m = best[i]
+                let m = best
+                    .of(vals.act[s as usize], i)
+                    .as_slice()
                     .iter()
                     .map(|&(k, _)| q_with(vals, &x, &one, s, k, qp_of(i, k)))
                     .fold(f64::INFINITY, f64::min);
@@ -997,7 +1199,7 @@ fn tie_break(
             if res < 1e-9 {
                 break;
             }
-            work += hi - lo;
+            work += len;
             if work >= CLOCK_EVERY {
                 work = 0;
                 store
@@ -1006,21 +1208,44 @@ fn tie_break(
             }
         }
     }
-    for (i, &s) in region.iter().enumerate() {
-        if best[i].len() < 2 {
-            continue;
-        }
+    for j in 0..best.at.len() {
+        let i = best.at[j] as usize;
+        let s = region[i];
         let x = |t: StateId| steps_at(&st, t);
-        let mut keyed: Vec<(f64, (usize, f64))> = best[i]
+        let mut keyed: Vec<(f64, (usize, f64))> = best.lists[j]
             .iter()
             .map(|&(k, q)| (q_with(vals, &x, &one, s, k, qp_of(i, k)), (k, q)))
             .collect();
         keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for (slot, (_, c)) in best[i].iter_mut().zip(keyed) {
+        for (slot, (_, c)) in best.lists[j].iter_mut().zip(keyed) {
             *slot = c;
         }
     }
     Ok(())
+}
+
+/// A block of [`tie_break`]'s expected-steps iteration: the whole region in order, or one
+/// component's members.
+enum Block<'a> {
+    Whole(usize),
+    Members(&'a [u32]),
+}
+
+impl Block<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Block::Whole(n) => *n,
+            Block::Members(m) => m.len(),
+        }
+    }
+
+    /// The region index at position `p`.
+    fn at(&self, p: usize) -> usize {
+        match self {
+            Block::Whole(_) => p,
+            Block::Members(m) => m[p] as usize,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -1074,10 +1299,10 @@ mod tests {
             .filter(|&s| !store.is_goal(s))
             .collect();
         let loc = region_loc(&store, &region);
-        let (members, bounds) = components(&store, &region, &loc);
+        let comps = components(&store, &region, &loc);
         let mut comp = vec![usize::MAX; region.len()];
-        for c in 0..bounds.len() - 1 {
-            for &i in &members[bounds[c] as usize..bounds[c + 1] as usize] {
+        for (c, members) in comps.groups().enumerate() {
+            for &i in members {
                 comp[i as usize] = c;
             }
         }
@@ -1094,7 +1319,8 @@ mod tests {
         assert_eq!(comp[a], comp[b]);
         assert_ne!(comp[a], comp[c]);
         assert_ne!(comp[a], comp[d]);
-        assert_eq!(bounds.len() - 1, 3);
+        assert_eq!(comps.count(), 3);
+        assert_eq!(comps.groups().count(), 3);
         // Every edge inside the region goes to the same or an earlier component.
         for (i, &s) in region.iter().enumerate() {
             for n in store.successors(s) {
