@@ -186,7 +186,14 @@ impl Policy {
 
     /// [`Policy::best_action`] with errors (wrong state size, state limit, divergence).
     pub fn try_best_action(&mut self, s: &State) -> Result<Option<usize>, MdpError> {
-        if let Some(id) = self.store.lookup(s) {
+        // The initial state's id is at hand: no lookup (after value iteration, which releases the
+        // store's interning table, a lookup rebuilds it).
+        let known = if *s == self.task.init {
+            Some(self.init)
+        } else {
+            self.store.lookup(s)
+        };
+        if let Some(id) = known {
             let vals = self.solver.get_ref().values();
             if vals.is_solved(id) {
                 return Ok(vals.action(id));

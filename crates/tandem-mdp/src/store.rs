@@ -813,8 +813,7 @@ impl StateStore {
             let off = u32::try_from(self.next.len() - base)
                 .ok()
                 .filter(|_| {
-                    u32::try_from(self.next.len() + sc.buf.len())
-                        .is_ok_and(|e| e != u32::MAX)
+                    u32::try_from(self.next.len() + sc.buf.len()).is_ok_and(|e| e != u32::MAX)
                 })
                 .ok_or_else(|| self.index_overflow())?;
             self.next.extend(sc.buf.iter().map(|t| t.0));

@@ -305,13 +305,14 @@ impl Solver for ValueIteration {
         // The region (reverse breadth-first order, without goals and solved states) in place of
         // the explored order; goals reached are marked below.
         region.reverse();
-        let mut goals: Vec<StateId> = Vec::new();
+        // The goals reached, as a bitset (1 bit per store state instead of 4 bytes per goal).
+        let mut goals = vec![0u64; store.len().div_ceil(64)];
         region.retain(|&s| {
             if vals.is_solved(s) {
                 return false;
             }
             if store.is_goal(s) {
-                goals.push(s);
+                goals[s as usize / 64] |= 1 << (s % 64);
                 return false;
             }
             true
@@ -325,14 +326,19 @@ impl Solver for ValueIteration {
         let comps = components(store, &region, &loc);
         let loc = self.obj.penalty().is_none().then_some(loc);
         vals.grow(store.len());
-        for s in goals {
-            let i = s as usize;
-            vals.v[i] = self.obj.goal_value;
-            vals.p[i] = 1.0;
-            vals.act[i] = NO_ACTION;
-            vals.solved[i] = true;
-            vals.known[i] = true;
+        for (w, &bits) in goals.iter().enumerate() {
+            let mut bits = bits;
+            while bits != 0 {
+                let i = w * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                vals.v[i] = self.obj.goal_value;
+                vals.p[i] = 1.0;
+                vals.act[i] = NO_ACTION;
+                vals.solved[i] = true;
+                vals.known[i] = true;
+            }
         }
+        drop(goals);
         let sweeps = solve_planned(
             &self.obj,
             self.epsilon,
