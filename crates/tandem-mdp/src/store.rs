@@ -1026,6 +1026,68 @@ mod tests {
     }
 
     #[test]
+    fn states_with_the_same_actions_share_one_signature() {
+        // `try` sets x or y (even odds) in every state; the goal is x and y. From {}, {x} and {y}
+        // it has two distinct successors with the same (probability, reward) pairs: one
+        // signature for the three expanded states, each with its own successor ids.
+        let t = crate::testutil::B::new(&["x", "y"])
+            .act("try", &[], &[(0.5, &["x"], &[], 0.0), (0.5, &["y"], &[], 0.0)])
+            .task(&[], &["x", "y"], 0.0);
+        let mut st = StateStore::new(&t, 100);
+        let s0 = st.intern(&t, &t.init).unwrap();
+        let order = st.explore(&t, s0, |_| false).unwrap();
+        assert_eq!(order.len(), 4);
+        assert_eq!(st.expanded_count(), 3);
+        assert_eq!(st.signature_count(), 1);
+        assert_eq!(st.action_entry_count(), 3);
+        for id in 0..st.len() as StateId {
+            let s = st.state(id);
+            if t.is_goal(&s) {
+                assert!(st.actions(id).is_empty() && st.successor_slice(id).is_empty());
+                continue;
+            }
+            let a = st.actions(id).at(0);
+            let ts = st.transitions(&a);
+            assert_eq!(ts.len(), 2);
+            let want: Vec<StateId> = t.actions[0]
+                .outcomes
+                .iter()
+                .map(|o| st.lookup(&o.apply(&s).0).unwrap())
+                .collect();
+            assert_eq!(ts.iter().map(|x| x.next).collect::<Vec<_>>(), want);
+            assert_eq!(st.successor_slice(id), &want[..]);
+        }
+    }
+
+    #[test]
+    fn a_released_index_is_rebuilt_with_the_same_ids() {
+        let t = chain();
+        let mut st = StateStore::new(&t, 100);
+        let s0 = st.intern(&t, &t.init).unwrap();
+        st.explore(&t, s0, |_| false).unwrap();
+        let n = st.len();
+        let held = st.heap_bytes();
+        st.release_index();
+        let released = st.heap_bytes();
+        assert!(released < held);
+        // Lookups rebuild it; interning after a release neither duplicates nor renumbers.
+        for id in 0..n as StateId {
+            assert_eq!(st.lookup(&st.state(id)), Some(id));
+        }
+        assert!(st.heap_bytes() > released);
+        st.release_index();
+        assert_eq!(st.intern(&t, &t.init).unwrap(), s0);
+        let mut fresh = State::empty(t.facts.len());
+        fresh.set(0, true);
+        fresh.set(2, true);
+        st.release_index();
+        let id = st.intern(&t, &fresh).unwrap();
+        assert_eq!(id as usize, n);
+        assert_eq!(st.len(), n + 1);
+        assert_eq!(st.lookup(&fresh), Some(id));
+    }
+
+    #[test]
     fn actions_that_change_nothing_and_pay_nothing_are_not_stored() {
         let t = crate::testutil::B::new(&["a", "g"])
             .act("noop", &[], &[(1.0, &[], &[], 0.0)])

@@ -459,6 +459,7 @@ impl Comps {
     }
 
     /// Number of groups.
+    #[cfg(test)]
     pub(crate) fn count(&self) -> usize {
         self.ends.iter().map(|w| w.count_ones() as usize).sum()
     }
@@ -1346,6 +1347,39 @@ mod tests {
         }
         let sure = almost_sure(&store, &vals, &region);
         assert!(sure[a] && sure[b] && sure[c] && !sure[d]);
+    }
+
+    #[test]
+    fn component_groups_end_at_their_bits_across_words() {
+        let ends_at = [0usize, 63, 64, 130, 199];
+        let mut ends = vec![0u64; 200usize.div_ceil(64)];
+        for &e in &ends_at {
+            ends[e / 64] |= 1 << (e % 64);
+        }
+        let c = Comps {
+            order: (0..200).collect(),
+            ends,
+        };
+        let lens: Vec<usize> = c.groups().map(|g| g.len()).collect();
+        assert_eq!(lens, [1, 63, 1, 66, 69]);
+        assert_eq!(c.count(), 5);
+        let flat: Vec<u32> = c.groups().flatten().copied().collect();
+        assert_eq!(flat, (0..200).collect::<Vec<u32>>());
+        assert_eq!(Comps::default().groups().count(), 0);
+    }
+
+    #[test]
+    fn near_optimal_lists_are_coded_in_the_act_slot_or_listed() {
+        let mut t = Ties::default();
+        assert_eq!(t.push(0, &[]), NO_ACTION);
+        assert_eq!(t.push(1, &[(3, 1.5)]), 3);
+        assert_eq!(t.push(2, &[(1, 1.0), (0, 1.0)]), TIED);
+        assert_eq!(t.push(5, &[(2, 0.5), (4, 0.5), (0, 0.7)]), TIED);
+        assert!(t.of(NO_ACTION, 0).as_slice().is_empty());
+        let one: Vec<usize> = t.of(3, 1).as_slice().iter().map(|c| c.0).collect();
+        assert_eq!(one, [3]);
+        assert_eq!(t.of(TIED, 2).as_slice(), &[(1, 1.0), (0, 1.0)]);
+        assert_eq!(t.of(TIED, 5).as_slice(), &[(2, 0.5), (4, 0.5), (0, 0.7)]);
     }
 
     #[test]
