@@ -8,10 +8,11 @@
 //! - the interning hash table holds only `u32` ids (a `hashbrown::HashTable<u32>`, open
 //!   addressing with one control byte per bucket); a probe hashes and compares the arena words;
 //! - the successors are kept in one flat array of successor ids (4 bytes each): per state, the
-//!   start of its ids and its *signature*, the list of its stored actions' kinds with the offset of
-//!   each one's ids (interned once, shared by every state with the same applicable actions and
-//!   outcome lists: in triangle-tireworld p05, a few hundred signatures for 10 M expanded states,
-//!   so that the store holds 8 bytes per state and 4 per transition, and nothing per action). The probabilities
+//!   start of its block there (4 bytes), which holds its *signature* (the list of its stored
+//!   actions' kinds with the offset of each one's ids, interned once and shared by every state with
+//!   the same applicable actions and outcome lists: in triangle-tireworld p05, 285 signatures for
+//!   10 M expanded states) and then its successor ids; so the store holds 4 bytes per state, 4 per
+//!   expanded state and 4 per transition, and nothing per action. The probabilities
 //!   and rewards of a transition list are not stored per transition: the list of
 //!   (probability, reward) pairs of an expanded (state, action) pair is interned once as a *kind*
 //!   (action, pairs), shared by every state where the action yields the same pairs (in PPDDL the
@@ -344,8 +345,9 @@ pub struct StateStore {
     index: OnceCell<HashTable<u32>>,
     /// Goal flag per state, packed.
     goal: Vec<u64>,
-    /// Per state: (signature, start of its successor ids in `next`), or (UNEXPANDED, _).
-    ranges: Vec<(u32, u32)>,
+    /// Per state: where its block starts in `next` (its signature, then its successor ids), or
+    /// UNEXPANDED.
+    ranges: Vec<u32>,
     /// The interned signatures and their entries.
     sigs: Vec<Sig>,
     sig_entries: Vec<Entry>,
@@ -354,7 +356,7 @@ pub struct StateStore {
     sig_indexing: bool,
     /// Stored action entries of all expanded states.
     n_entries: usize,
-    /// Successor ids of all action entries.
+    /// Per expanded state, its signature and the successor ids of its action entries.
     next: Vec<u32>,
     kinds: Vec<Kind>,
     /// The (probability, reward) lists of the kinds.
@@ -590,7 +592,7 @@ impl StateStore {
             let j = x as usize * n;
             hash_words(&arena[j..j + n])
         });
-        self.ranges.push((UNEXPANDED, 0));
+        self.ranges.push(UNEXPANDED);
         Ok(id)
     }
 
@@ -621,7 +623,7 @@ impl StateStore {
     /// Whether state `id` has been expanded.
     #[inline]
     pub fn is_expanded(&self, id: StateId) -> bool {
-        self.ranges[id as usize].0 != UNEXPANDED
+        self.ranges[id as usize] != UNEXPANDED
     }
 
     /// Stores, from now on, also the actions that leave a state unchanged and pay nothing in every
@@ -691,7 +693,12 @@ impl StateStore {
         if self.is_expanded(id) {
             return Ok(());
         }
-        let base = u32::try_from(self.next.len()).map_err(|_| self.index_overflow())?;
+        let slot = u32::try_from(self.next.len())
+            .ok()
+            .filter(|&b| b < u32::MAX - 1)
+            .ok_or_else(|| self.index_overflow())?;
+        // The signature's slot, then the successor ids.
+        self.next.push(0);
         let mut sc = std::mem::take(&mut self.scratch);
         sc.entries.clear();
         let r = if self.is_goal(id) {
@@ -703,7 +710,8 @@ impl StateStore {
         let n_entries = sc.entries.len();
         self.scratch = sc;
         let sig = r?;
-        self.ranges[id as usize] = (sig, base);
+        self.next[slot as usize] = sig;
+        self.ranges[id as usize] = slot;
         self.n_entries += n_entries;
         self.n_expanded += 1;
         Ok(())
@@ -826,17 +834,17 @@ impl StateStore {
     /// without those that leave the state unchanged and pay no reward in every outcome.
     #[inline]
     pub fn actions(&self, id: StateId) -> Actions<'_> {
-        let (g, base) = self.ranges[id as usize];
-        let entries = if g == UNEXPANDED {
+        let slot = self.ranges[id as usize];
+        let entries = if slot == UNEXPANDED {
             &[][..]
         } else {
-            let g = self.sigs[g as usize];
+            let g = self.sigs[self.next[slot as usize] as usize];
             &self.sig_entries[g.start as usize..(g.start + g.len) as usize]
         };
         Actions {
             entries,
             kinds: &self.kinds,
-            base,
+            base: slot.wrapping_add(1),
         }
     }
 
@@ -871,12 +879,13 @@ impl StateStore {
     /// state's actions are stored together; empty if unexpanded).
     #[inline]
     pub fn successor_slice(&self, id: StateId) -> &[StateId] {
-        let (g, base) = self.ranges[id as usize];
-        if g == UNEXPANDED {
+        let slot = self.ranges[id as usize];
+        if slot == UNEXPANDED {
             return &[];
         }
-        let n = self.sigs[g as usize].succ as usize;
-        &self.next[base as usize..base as usize + n]
+        let n = self.sigs[self.next[slot as usize] as usize].succ as usize;
+        let base = slot as usize + 1;
+        &self.next[base..base + n]
     }
 
     /// Expands every state reachable from `from` (breadth first, not through goal states) and returns
@@ -938,7 +947,7 @@ impl StateStore {
         self.words.capacity() * 8
             + self.index.get().map_or(0, |t| t.capacity()) * (size_of::<u32>() + 1)
             + self.goal.capacity() * 8
-            + self.ranges.capacity() * size_of::<(u32, u32)>()
+            + self.ranges.capacity() * size_of::<u32>()
             + self.sigs.capacity() * size_of::<Sig>()
             + self.sig_entries.capacity() * size_of::<Entry>()
             + self.sig_index.capacity() * (size_of::<u32>() + 1)
@@ -950,7 +959,7 @@ impl StateStore {
 
     /// Stored successor ids (transitions) of all expanded states.
     pub fn transition_count(&self) -> usize {
-        self.next.len()
+        self.next.len() - self.n_expanded
     }
 
     /// Stored action entries of all expanded states.
@@ -1031,7 +1040,11 @@ mod tests {
         // it has two distinct successors with the same (probability, reward) pairs: one
         // signature for the three expanded states, each with its own successor ids.
         let t = crate::testutil::B::new(&["x", "y"])
-            .act("try", &[], &[(0.5, &["x"], &[], 0.0), (0.5, &["y"], &[], 0.0)])
+            .act(
+                "try",
+                &[],
+                &[(0.5, &["x"], &[], 0.0), (0.5, &["y"], &[], 0.0)],
+            )
             .task(&[], &["x", "y"], 0.0);
         let mut st = StateStore::new(&t, 100);
         let s0 = st.intern(&t, &t.init).unwrap();
