@@ -26,6 +26,18 @@
 //!
 //! **Penalty dead ends**: V(s) = min(D, min_a Q(s,a)); a state whose best Q exceeds D gives up (no
 //! action). Extraction as in step 4, with give-up states counting as terminal.
+//!
+//! **Memory** (issue 14). Besides the store and the value table, a solve holds per region state
+//! its id in the region (4 bytes), its place in the component order (4 bytes and one bit) and
+//! the extraction's flag (1 byte per store state). The components' search (Tarjan: 9 bytes per
+//! region state, and the 4-byte location map) runs before the value table grows to the store;
+//! the store's interning table is released for the solve (value iteration only uses ids; the
+//! next lookup rebuilds it); the penalty model stores no candidate list (every action is one,
+//! with weight 1); and a single near-optimal candidate, the common case, is kept in the state's
+//! `act` slot until the extraction decides it ([`Ties`]). The lexicographic model adds its
+//! candidate lists (12 bytes per region state and 16 per candidate) and the almost-sure
+//! analysis; tie-breaking, where two near-optimal candidates remain, its location map and
+//! two values per region state.
 
 use tandem_ppddl::Task;
 
