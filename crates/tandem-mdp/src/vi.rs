@@ -224,7 +224,9 @@ impl Ties {
 /// that no state owns an allocation (issue 14: value iteration's memory per state).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Segs {
-    start: Vec<usize>,
+    /// Start of each list in `data` (fits: the lists hold distinct action entries of the store,
+    /// whose successor ids are indexed by `u32`).
+    start: Vec<u32>,
     len: Vec<u32>,
     data: Vec<(usize, f64)>,
 }
@@ -242,7 +244,7 @@ impl Segs {
     fn push(&mut self, items: impl IntoIterator<Item = (usize, f64)>) {
         let s = self.data.len();
         self.data.extend(items);
-        self.start.push(s);
+        self.start.push(s as u32);
         self.len.push((self.data.len() - s) as u32);
     }
 
@@ -254,7 +256,7 @@ impl Segs {
     /// Keeps the pairs of list `i` for which `keep` is true (in order).
     fn retain_by(&mut self, i: usize, keep: &[bool]) {
         let mut w = 0;
-        let (s, n) = (self.start[i], self.len[i] as usize);
+        let (s, n) = (self.start[i] as usize, self.len[i] as usize);
         for (r, &k) in keep.iter().enumerate().take(n) {
             if k {
                 self.data[s + w] = self.data[s + r];
@@ -269,7 +271,7 @@ impl std::ops::Index<usize> for Segs {
     type Output = [(usize, f64)];
     #[inline]
     fn index(&self, i: usize) -> &[(usize, f64)] {
-        let s = self.start[i];
+        let s = self.start[i] as usize;
         &self.data[s..s + self.len[i] as usize]
     }
 }
@@ -277,7 +279,7 @@ impl std::ops::Index<usize> for Segs {
 impl std::ops::IndexMut<usize> for Segs {
     #[inline]
     fn index_mut(&mut self, i: usize) -> &mut [(usize, f64)] {
-        let s = self.start[i];
+        let s = self.start[i] as usize;
         &mut self.data[s..s + self.len[i] as usize]
     }
 }
