@@ -117,30 +117,57 @@ pub(crate) fn sweep_limit(max_sweeps: usize, during: &str, residual: f64) -> Mdp
 
 /// Per region state: the candidate actions (entry index into `store.actions(s)`, and the MaxProb
 /// Q-value used for conditioning). In the penalty model every action is a candidate with weight
-/// 1, and nothing is stored ([`Cands::All`]).
+/// 1, and nothing is stored ([`Cands::All`]). In the lexicographic model: none where P* = 0;
+/// where P* = 1, the actions whose successors all have P* = 1 (Q_P = 1); elsewhere those with
+/// Q_P >= P* - [`P_GREEDY_TOL`]. Either listed for every region state ([`Cands::Lists`]), or, to
+/// save memory, listed only where 0 < P* < 1 and found from the goal probabilities where P* = 1
+/// ([`Cands::Greedy`]: `at` holds the listed region indices, ascending).
 #[derive(Clone, Debug)]
 enum Cands {
     All,
     Lists(Segs),
+    Greedy { at: Vec<u32>, lists: Segs },
+}
+
+/// Whether every successor of action entry `a` has goal probability 1 in `p`.
+#[inline]
+fn all_sure(store: &StateStore, p: &[f64], a: &crate::store::ActionEntry) -> bool {
+    store
+        .transitions(a)
+        .iter()
+        .all(|t| p[t.next as usize] == 1.0)
 }
 
 impl Cands {
-    /// The candidates of region state `i` (store state `s`).
+    /// The candidates of region state `i` (store state `s`); `p` holds the goal probabilities.
     #[inline]
-    fn get<'a>(&'a self, store: &StateStore, i: usize, s: StateId) -> CandIter<'a> {
+    fn get<'a>(
+        &'a self,
+        store: &'a StateStore,
+        p: &'a [f64],
+        i: usize,
+        s: StateId,
+    ) -> CandIter<'a> {
         match self {
             Cands::All => CandIter::All(0..store.actions(s).len()),
             Cands::Lists(l) => CandIter::List(l[i].iter()),
+            Cands::Greedy { at, lists } => match p[s as usize] {
+                1.0 => CandIter::Sure { store, p, s, k: 0 },
+                x if x <= 0.0 => CandIter::List([].iter()),
+                _ => {
+                    let j = at
+                        .binary_search(&(i as u32))
+                        .expect("an unsure state is listed");
+                    CandIter::List(lists[j].iter())
+                }
+            },
         }
     }
 
     /// Whether region state `i` has no candidate.
     #[inline]
-    fn is_empty(&self, store: &StateStore, i: usize, s: StateId) -> bool {
-        match self {
-            Cands::All => store.actions(s).is_empty(),
-            Cands::Lists(l) => l[i].is_empty(),
-        }
+    fn is_empty(&self, store: &StateStore, p: &[f64], i: usize, s: StateId) -> bool {
+        self.get(store, p, i, s).next().is_none()
     }
 }
 
@@ -148,6 +175,13 @@ impl Cands {
 enum CandIter<'a> {
     All(std::ops::Range<usize>),
     List(std::slice::Iter<'a, (usize, f64)>),
+    /// The entries of `s` from `k` on whose successors are all sure.
+    Sure {
+        store: &'a StateStore,
+        p: &'a [f64],
+        s: StateId,
+        k: usize,
+    },
 }
 
 impl Iterator for CandIter<'_> {
@@ -157,6 +191,17 @@ impl Iterator for CandIter<'_> {
         match self {
             CandIter::All(r) => r.next().map(|k| (k, 1.0)),
             CandIter::List(l) => l.next().copied(),
+            CandIter::Sure { store, p, s, k } => {
+                let acts = store.actions(*s);
+                while *k < acts.len() {
+                    let j = *k;
+                    *k += 1;
+                    if all_sure(store, p, &acts.at(j)) {
+                        return Some((j, 1.0));
+                    }
+                }
+                None
+            }
         }
     }
 }
@@ -363,6 +408,7 @@ impl Solver for ValueIteration {
             false,
             loc,
             comps,
+            true,
         )?;
         Ok(SolveStats {
             states_expanded: store.expanded_count(),
@@ -643,10 +689,10 @@ fn init_from_above(
     while changed {
         changed = false;
         for (i, &s) in region.iter().enumerate() {
-            if pick[i] != u32::MAX || cands.is_empty(store, i, s) {
+            if pick[i] != u32::MAX || cands.is_empty(store, &vals.p, i, s) {
                 continue;
             }
-            for (j, (k, _)) in cands.get(store, i, s).enumerate() {
+            for (j, (k, _)) in cands.get(store, &vals.p, i, s).enumerate() {
                 let a = store.actions(s).at(k);
                 if store
                     .transitions(&a)
@@ -664,7 +710,7 @@ fn init_from_above(
     for _ in 0..max_sweeps {
         let mut res: f64 = 0.0;
         for (i, &s) in region.iter().enumerate() {
-            if let Some((k, qp)) = cands.get(store, i, s).nth(pick[i] as usize) {
+            if let Some((k, qp)) = cands.get(store, &vals.p, i, s).nth(pick[i] as usize) {
                 let q = q_of(vals, s, k, qp);
                 res = res.max((q - vals.v[s as usize]).abs() / (1.0 + q.abs()));
                 vals.v[s as usize] = q;
@@ -708,11 +754,15 @@ pub(crate) fn solve_region(
         warm,
         Some(loc),
         comps,
+        false,
     )
 }
 
 /// [`solve_region`] with the components of the region given, and its location map
 /// ([`region_loc`]) if at hand (the lexicographic model needs it; it is rebuilt if `None`).
+/// With `lean`, the lexicographic candidates of the sure states are not stored but found again at
+/// each use ([`Cands::Greedy`]; value iteration over the whole reachable space, where memory
+/// matters more than the extra pass over their successors).
 #[allow(clippy::too_many_arguments)]
 fn solve_planned(
     obj: &Objective,
@@ -724,6 +774,7 @@ fn solve_planned(
     warm: bool,
     loc: Option<Vec<u32>>,
     comps: Comps,
+    lean: bool,
 ) -> Result<usize, MdpError> {
     let warm = warm && !obj.has_zero_cost && !obj.has_negative_cost;
     let mut sweeps = 0;
@@ -731,7 +782,7 @@ fn solve_planned(
     match obj.dead_ends {
         DeadEnds::Lexicographic => {
             let loc = loc.unwrap_or_else(|| region_loc(store, region));
-            let mut lists = Segs::with_capacity(region.len());
+            let mut lists = Segs::with_capacity(if lean { 0 } else { region.len() });
             // 1a. Exactly, by graph analysis: the states from which the goal can be reached
             // with probability 1 (P* = 1).
             let sure = almost_sure_in(store, vals, region, &loc, &comps);
@@ -794,26 +845,29 @@ fn solve_planned(
                 sweeps = sweeps.max(csweeps);
             }
             // 2. MaxProb-greedy actions.
-            for &s in region {
+            let mut at: Vec<u32> = Vec::new();
+            for (i, &s) in region.iter().enumerate() {
                 let ps = vals.p[s as usize];
                 if ps <= 0.0 {
-                    lists.push(std::iter::empty());
+                    if !lean {
+                        lists.push(std::iter::empty());
+                    }
                 } else if ps == 1.0 {
                     // Sure state: exactly the actions whose successors are all sure.
-                    lists.push(
-                        store
-                            .actions(s)
-                            .iter()
-                            .enumerate()
-                            .filter(|(_, a)| {
-                                store
-                                    .transitions(a)
-                                    .iter()
-                                    .all(|t| vals.p[t.next as usize] == 1.0)
-                            })
-                            .map(|(k, _)| (k, 1.0)),
-                    );
+                    if !lean {
+                        lists.push(
+                            store
+                                .actions(s)
+                                .iter()
+                                .enumerate()
+                                .filter(|(_, a)| all_sure(store, &vals.p, a))
+                                .map(|(k, _)| (k, 1.0)),
+                        );
+                    }
                 } else {
+                    if lean {
+                        at.push(i as u32);
+                    }
                     lists.push(store.actions(s).iter().enumerate().filter_map(|(k, a)| {
                         let q: f64 = store
                             .transitions(&a)
@@ -824,7 +878,11 @@ fn solve_planned(
                     }));
                 }
             }
-            cands = Cands::Lists(lists);
+            cands = if lean {
+                Cands::Greedy { at, lists }
+            } else {
+                Cands::Lists(lists)
+            };
         }
         // Every action, with conditioning weight 1: nothing stored.
         DeadEnds::Penalty(_) => {}
@@ -871,7 +929,7 @@ fn solve_planned(
     };
     for (i, &s) in region.iter().enumerate() {
         let old = vals.v[s as usize];
-        vals.v[s as usize] = if cands.is_empty(store, i, s) {
+        vals.v[s as usize] = if cands.is_empty(store, &vals.p, i, s) {
             penalty.unwrap_or(f64::INFINITY)
         } else if warm && old.is_finite() {
             old
@@ -896,11 +954,11 @@ fn solve_planned(
             for &i in members {
                 let i = i as usize;
                 let s = region[i];
-                if cands.is_empty(store, i, s) {
+                if cands.is_empty(store, &vals.p, i, s) {
                     continue;
                 }
                 let mut best = f64::INFINITY;
-                for (k, qp) in cands.get(store, i, s) {
+                for (k, qp) in cands.get(store, &vals.p, i, s) {
                     best = best.min(q_of(vals, s, k, qp));
                 }
                 if let Some(d) = penalty {
@@ -958,7 +1016,7 @@ fn solve_planned(
         bc.clear();
         bc.extend(
             cands
-                .get(store, i, s)
+                .get(store, &vals.p, i, s)
                 .map(|(k, qp)| (k, q_of(vals, s, k, qp), qp))
                 .filter(|&(_, q, _)| q <= vs + tol)
                 .map(|(k, q, _)| (k, q)),
@@ -1117,7 +1175,7 @@ fn tie_break(
     }
     let qp_of = |i: usize, k: usize| -> f64 {
         cands
-            .get(store, i, region[i])
+            .get(store, &vals.p, i, region[i])
             .find(|c| c.0 == k)
             .map_or(1.0, |c| c.1)
     };
@@ -1394,6 +1452,56 @@ mod tests {
         assert_eq!(one, [3]);
         assert_eq!(t.of(TIED, 2).as_slice(), &[(1, 1.0), (0, 1.0)]);
         assert_eq!(t.of(TIED, 5).as_slice(), &[(2, 0.5), (4, 0.5), (0, 0.7)]);
+    }
+
+    #[test]
+    fn lean_and_listed_candidates_give_the_same_solution() {
+        // Value iteration's solve (components before the table grows, sure candidates found
+        // again at each use) against `solve_region` (every list stored) on the same region.
+        for t in [unsure(), unsure_costly(), gamble(), chain()] {
+            for crit in [Criterion::Cost, Criterion::Reward] {
+                for de in [DeadEnds::Lexicographic, DeadEnds::Penalty(5.0)] {
+                    let mut vi = ValueIteration::new(&t, crit, de).unwrap();
+                    let mut a = StateStore::new(&t, 1000);
+                    let s0 = a.intern(&t, &t.init).unwrap();
+                    vi.solve(&t, &mut a, s0).unwrap();
+                    let mut b = StateStore::new(&t, 1000);
+                    let s0 = b.intern(&t, &t.init).unwrap();
+                    let order = b.explore(&t, s0, |_| false).unwrap();
+                    let mut vals = Values::default();
+                    vals.grow(b.len());
+                    let obj = *vi.objective();
+                    let mut region = Vec::new();
+                    for &s in order.iter().rev() {
+                        if b.is_goal(s) {
+                            let i = s as usize;
+                            vals.v[i] = obj.goal_value;
+                            vals.p[i] = 1.0;
+                            vals.solved[i] = true;
+                        } else {
+                            region.push(s);
+                        }
+                    }
+                    solve_region(
+                        &obj,
+                        vi.epsilon,
+                        vi.max_sweeps,
+                        &b,
+                        &mut vals,
+                        &region,
+                        false,
+                    )
+                    .unwrap();
+                    let got = vi.values();
+                    assert_eq!(a.len(), b.len());
+                    for s in 0..b.len() {
+                        assert_eq!(got.v[s].to_bits(), vals.v[s].to_bits(), "{crit:?} {de:?}");
+                        assert_eq!(got.p[s].to_bits(), vals.p[s].to_bits(), "{crit:?} {de:?}");
+                        assert_eq!(got.act[s], vals.act[s], "{crit:?} {de:?}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
