@@ -34,10 +34,11 @@
 //! the store's interning table is released for the solve (value iteration only uses ids; the
 //! next lookup rebuilds it); the penalty model stores no candidate list (every action is one,
 //! with weight 1); and a single near-optimal candidate, the common case, is kept in the state's
-//! `act` slot until the extraction decides it ([`Ties`]). The lexicographic model adds its
-//! candidate lists (12 bytes per region state and 16 per candidate) and the almost-sure
-//! analysis; tie-breaking, where two near-optimal candidates remain, its location map and
-//! two values per region state.
+//! `act` slot until the extraction decides it ([`Ties`]). The lexicographic model adds the
+//! almost-sure analysis (also run before the value table grows; its answer is one byte per
+//! region state) and the candidate lists of the states with 0 < P* < 1 (those of the sure states
+//! are found again at each use); tie-breaking, where two near-optimal candidates remain, its
+//! location map and two values per region state.
 
 use tandem_ppddl::Task;
 
@@ -383,7 +384,14 @@ impl Solver for ValueIteration {
         store.release_index();
         let loc = region_loc(store, &region);
         let comps = components(store, &region, &loc);
-        let loc = self.obj.penalty().is_none().then_some(loc);
+        // Step 1a too, before the table grows: outside the region, P = 1 on the goals and on
+        // the solved states of P = 1.
+        let sure = self.obj.penalty().is_none().then(|| {
+            let out_sure =
+                |t: StateId| store.is_goal(t) || (vals.is_solved(t) && vals.p[t as usize] == 1.0);
+            almost_sure_in(store, &out_sure, &region, &loc, &comps)
+        });
+        drop(loc);
         vals.grow(store.len());
         for (w, &bits) in goals.iter().enumerate() {
             let mut bits = bits;
@@ -406,7 +414,7 @@ impl Solver for ValueIteration {
             vals,
             &region,
             false,
-            loc,
+            sure,
             comps,
             true,
         )?;
@@ -562,7 +570,7 @@ impl<'a> Iterator for CompIter<'a> {
 pub(crate) fn almost_sure(store: &StateStore, vals: &Values, region: &[StateId]) -> Vec<bool> {
     let loc = region_loc(store, region);
     let comps = components(store, region, &loc);
-    almost_sure_in(store, vals, region, &loc, &comps)
+    almost_sure_in(store, &|t| vals.p[t as usize] == 1.0, region, &loc, &comps)
 }
 
 /// The location map of `region`: per store state, its index in `region` or [`OUT`].
@@ -574,10 +582,11 @@ fn region_loc(store: &StateStore, region: &[StateId]) -> Vec<u32> {
     loc
 }
 
-/// [`almost_sure`] with the location map and components given.
+/// [`almost_sure`] with the location map and components given; `out_sure` says whether a state
+/// outside the region (solved, or a goal) has P = 1.
 fn almost_sure_in(
     store: &StateStore,
-    vals: &Values,
+    out_sure: &dyn Fn(StateId) -> bool,
     region: &[StateId],
     loc: &[u32],
     comps: &Comps,
@@ -601,14 +610,14 @@ fn almost_sure_in(
             // Inside the component: in X; before it (settled): sure; outside the region: P = 1.
             let good = |t: StateId, in_x: &[bool], sure: &[bool]| -> bool {
                 match loc[t as usize] {
-                    OUT => vals.p[t as usize] == 1.0,
+                    OUT => out_sure(t),
                     j if comp[j as usize] == c as u32 => in_x[j as usize],
                     j => sure[j as usize],
                 }
             };
             let target = |t: StateId, sure: &[bool], reach: &[bool]| -> bool {
                 match loc[t as usize] {
-                    OUT => vals.p[t as usize] == 1.0,
+                    OUT => out_sure(t),
                     j if comp[j as usize] == c as u32 => reach[j as usize],
                     j => sure[j as usize],
                 }
@@ -744,22 +753,18 @@ pub(crate) fn solve_region(
     // iteration below runs one component at a time (topological value iteration).
     let loc = region_loc(store, region);
     let comps = components(store, region, &loc);
+    let sure = obj
+        .penalty()
+        .is_none()
+        .then(|| almost_sure_in(store, &|t| vals.p[t as usize] == 1.0, region, &loc, &comps));
+    drop(loc);
     solve_planned(
-        obj,
-        epsilon,
-        max_sweeps,
-        store,
-        vals,
-        region,
-        warm,
-        Some(loc),
-        comps,
-        false,
+        obj, epsilon, max_sweeps, store, vals, region, warm, sure, comps, false,
     )
 }
 
-/// [`solve_region`] with the components of the region given, and its location map
-/// ([`region_loc`]) if at hand (the lexicographic model needs it; it is rebuilt if `None`).
+/// [`solve_region`] with the components of the region given, and in the lexicographic model the
+/// states of P* = 1 ([`almost_sure`], step 1a; found here if `None`).
 /// With `lean`, the lexicographic candidates of the sure states are not stored but found again at
 /// each use ([`Cands::Greedy`]; value iteration over the whole reachable space, where memory
 /// matters more than the extra pass over their successors).
@@ -772,7 +777,7 @@ fn solve_planned(
     vals: &mut Values,
     region: &[StateId],
     warm: bool,
-    loc: Option<Vec<u32>>,
+    sure: Option<Vec<bool>>,
     comps: Comps,
     lean: bool,
 ) -> Result<usize, MdpError> {
@@ -781,12 +786,13 @@ fn solve_planned(
     let mut cands = Cands::All;
     match obj.dead_ends {
         DeadEnds::Lexicographic => {
-            let loc = loc.unwrap_or_else(|| region_loc(store, region));
             let mut lists = Segs::with_capacity(if lean { 0 } else { region.len() });
             // 1a. Exactly, by graph analysis: the states from which the goal can be reached
             // with probability 1 (P* = 1).
-            let sure = almost_sure_in(store, vals, region, &loc, &comps);
-            drop(loc);
+            let sure = sure.unwrap_or_else(|| {
+                let loc = region_loc(store, region);
+                almost_sure_in(store, &|t| vals.p[t as usize] == 1.0, region, &loc, &comps)
+            });
             // 1b. MaxProb from below on the rest, with the sure states fixed at 1, one strongly
             // connected component at a time in reverse topological order (topological value
             // iteration): each component iterates until its own change is below `P_EPSILON`,
