@@ -392,15 +392,25 @@ pub struct AskPolicy {
     pub unwanted_cost: f64,
     /// Each question is asked at most this many times per episode.
     pub max_per_episode: u32,
+    /// Visits to come the robot expects with this person (it keeps the belief between visits,
+    /// so knowing the person is worth as much again at each): the value of a question is the
+    /// episode's regret reduction times 1 + `future_visits`.
+    #[serde(default = "default_future_visits")]
+    pub future_visits: f64,
+}
+
+fn default_future_visits() -> f64 {
+    1.0
 }
 
 impl Default for AskPolicy {
-    /// Time cost 1, unwanted cost 2, at most 2 times per question and episode.
+    /// Time cost 1, unwanted cost 2, at most 2 times per question and episode, one visit to come.
     fn default() -> Self {
         AskPolicy {
             time_cost: 1.0,
             unwanted_cost: 2.0,
             max_per_episode: 2,
+            future_visits: default_future_visits(),
         }
     }
 }
@@ -1156,18 +1166,20 @@ impl AdaptivePlanner {
             }
         }
         let cost = ask.time_cost + ask.unwanted_cost * (1.0 - self.belief.informative_marginal());
-        ((now - after).max(0.0), cost)
+        let visits = 1.0 + ask.future_visits.max(0.0);
+        (visits * (now - after).max(0.0), cost)
     }
 
     /// The preference question to ask before acting in `s`, if any: the one whose value of
     /// information exceeds its cost by most (Howard, "Information value theory", IEEE Trans.
     /// Systems Science and Cybernetics 2(1), 1966). The value of asking q is the expected
     /// reduction of the regret of committing to the best single profile for the rest of the
-    /// episode, min_w Σ_u b(u) R[u][w] − E_answer[min_w Σ_u b'(u) R[u][w]], with
+    /// episode, min_w Σ_u b(u) R[u][w] − E_answer[min_w Σ_u b'(u) R[u][w]], counted for this
+    /// visit and [`AskPolicy::future_visits`] more (the belief is kept between visits), with
     /// R[u][w] = V_u(s) − V_u^{π_w}(s) from policy evaluation of each profile's policy under each
     /// profile's model, and b' the posterior after the answer under the robot's answer model. It
     /// ignores what the motions' reactions will still teach (so it values a question somewhat
-    /// high) and the visits to come (somewhat low). The cost is [`AskPolicy::time_cost`] plus
+    /// high) and takes a later visit to start where this one does. The cost is [`AskPolicy::time_cost`] plus
     /// [`AskPolicy::unwanted_cost`] times the belief that the person is non-informative. Never
     /// between an inform and the motion it announced, never at a goal, at most
     /// [`AskPolicy::max_per_episode`] times per question; `None` without [`AdaptConfig::ask`].
