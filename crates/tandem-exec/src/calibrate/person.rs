@@ -59,7 +59,10 @@ impl PersonOutcomes {
         for (i, c) in self.cells.iter().enumerate() {
             let at = |msg: String| format!("outcomes[{i}] ({:?}): {msg}", c.action);
             if !task.actions.iter().any(|a| a.name == c.action) {
-                return Err(at("not a ground action of the shoe domain".into()));
+                return Err(at(format!(
+                    "not a ground action of the {} domain",
+                    task.domain.as_str()
+                )));
             }
             checked_facts(&task, &c.pre).map_err(|e| at(format!("pre: {e}")))?;
             checked_facts(&task, &c.post).map_err(|e| at(format!("post: {e}")))?;
