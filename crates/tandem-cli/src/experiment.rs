@@ -59,6 +59,10 @@ pub struct ExperimentArgs {
     /// when the answer is worth more than the bother; `tandem run --no-ask`).
     #[arg(long)]
     no_ask: bool,
+    /// adapt: the visits to come with each person that the asking robot counts a question's
+    /// value for, besides this one (the belief is kept between visits; default 1).
+    #[arg(long, value_name = "N")]
+    visits_to_come: Option<f64>,
     /// adapt: the probability that a simulated person's answer to a preference question states
     /// their true preference (default 0.9; otherwise a neighbouring one).
     #[arg(long)]
@@ -212,6 +216,16 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     if args.which != Which::Adapt && args.learn_outcomes {
         anyhow::bail!("--learn-outcomes is the adaptive robot's, of `experiment adapt` only");
     }
+    if let Some(v) = args.visits_to_come {
+        if !(v.is_finite() && v >= 0.0) {
+            anyhow::bail!("--visits-to-come {v}: not a number of visits (>= 0)");
+        }
+        if args.no_ask || args.which != Which::Adapt {
+            anyhow::bail!(
+                "--visits-to-come is the asking robot's, of `experiment adapt` without --no-ask"
+            );
+        }
+    }
     if args.which != Which::Adapt && args.no_ask {
         anyhow::bail!(
             "--no-ask is the adaptive robot's, of `experiment adapt` only; the other experiments' robots are told the user"
@@ -335,7 +349,10 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
                     args.max_input_bytes,
                     args.choice,
                 )?,
-                ask: (!args.no_ask).then(tandem_exec::belief::AskPolicy::default),
+                ask: (!args.no_ask).then(|| {
+                    tandem_exec::belief::AskPolicy::default()
+                        .with_visits_to_come(args.visits_to_come)
+                }),
                 ..Default::default()
             },
             user_params,

@@ -91,6 +91,10 @@ pub struct RunArgs {
     /// `tandem_exec::belief::AdaptivePlanner::question`).
     #[arg(long)]
     no_ask: bool,
+    /// The visits to come with this person that a question's value is counted for, besides this
+    /// one (the belief is kept between visits; default 1; more makes the robot ask more).
+    #[arg(long, value_name = "N")]
+    visits_to_come: Option<f64>,
     /// Plan for this person with outcome probabilities calibrated by their own observed
     /// transitions (a Dirichlet posterior centred on each profile's model, κ = 2, pooled over
     /// the memory facts: `tandem_exec::calibrate::person`), kept in the --user-file between runs
@@ -237,6 +241,16 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
     if !adapt && args.learn_outcomes {
         anyhow::bail!("--learn-outcomes is the adaptive planner's: add --adapt (or --user-file)");
     }
+    if let Some(v) = args.visits_to_come {
+        if !(v.is_finite() && v >= 0.0) {
+            anyhow::bail!("--visits-to-come {v}: not a number of visits (>= 0)");
+        }
+        if !adapt || args.no_ask {
+            anyhow::bail!(
+                "--visits-to-come is the asking adaptive planner's: add --adapt (or --user-file), without --no-ask"
+            );
+        }
+    }
     if !adapt && args.no_ask {
         anyhow::bail!("--no-ask is the adaptive planner's: add --adapt (or --user-file)");
     }
@@ -311,7 +325,9 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 args.max_input_bytes,
                 args.choice,
             )?,
-            ask: (!args.no_ask).then(tandem_exec::belief::AskPolicy::default),
+            ask: (!args.no_ask).then(|| {
+                tandem_exec::belief::AskPolicy::default().with_visits_to_come(args.visits_to_come)
+            }),
             ..AdaptConfig::default()
         };
         let mut a = AdaptivePlanner::new(start, cfg, args.seed)?;

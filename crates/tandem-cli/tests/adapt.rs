@@ -229,6 +229,19 @@ fn bad_reaction_tables_and_flags_are_refused_before_anything_runs() {
         err.contains("answer_vague_prob") && err.contains("1.5"),
         "{err}"
     );
+    // The visits a question counts for: the asking robot's, and a number of visits.
+    for args in [
+        &["run", "--visits-to-come", "3"][..],
+        &["run", "--adapt", "--no-ask", "--visits-to-come", "3"],
+        &["run", "--adapt", "--visits-to-come=-1"],
+        &["experiment", "speed", "--visits-to-come", "3"],
+        &["experiment", "adapt", "--visits-to-come", "NaN"],
+    ] {
+        let a: Vec<&dyn AsRef<std::ffi::OsStr>> = args.iter().map(|x| x as _).collect();
+        let (code, _, err) = tandem(&dir.0, &a);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains("--visits-to-come"), "{args:?}: {err}");
+    }
     assert!(
         !dir.0.join("out").join("episode-1.jsonl").exists(),
         "an episode ran"

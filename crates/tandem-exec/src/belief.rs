@@ -394,13 +394,24 @@ pub struct AskPolicy {
     pub max_per_episode: u32,
     /// Visits to come the robot expects with this person (it keeps the belief between visits,
     /// so knowing the person is worth as much again at each): the value of a question is the
-    /// episode's regret reduction times 1 + `future_visits`.
+    /// episode's regret reduction times 1 + `future_visits`, and up to that many answers (one
+    /// per visit) are looked ahead (`--visits-to-come`).
     #[serde(default = "default_future_visits")]
     pub future_visits: f64,
 }
 
 fn default_future_visits() -> f64 {
     1.0
+}
+
+impl AskPolicy {
+    /// This policy with [`AskPolicy::future_visits`] set to `visits` when given.
+    pub fn with_visits_to_come(self, visits: Option<f64>) -> Self {
+        AskPolicy {
+            future_visits: visits.unwrap_or(self.future_visits),
+            ..self
+        }
+    }
 }
 
 impl Default for AskPolicy {
@@ -1138,36 +1149,69 @@ impl AdaptivePlanner {
         }
     }
 
-    /// The value of asking `q` in `s` and its cost (both in reward units; see
-    /// [`AdaptivePlanner::question`]).
+    /// The value of asking `q` in `s` and its cost per answer (both in reward units; see
+    /// [`AdaptivePlanner::question`]): the best, over k = 1 ..= ⌈1 + future visits⌉, of the
+    /// value of k answers (this one and one at each of the next k − 1 visits) less k − 1 more
+    /// costs, so that asking pays when `value > cost`.
     pub fn question_value(&mut self, q: Question, s: &State) -> (f64, f64) {
         let Some(ask) = self.cfg.ask else {
             return (0.0, f64::INFINITY);
         };
         let r = self.regret(s);
-        let expected_regret = |b: &[f64; N_PROFILES]| -> f64 {
+        let b = self.belief.p;
+        let model = self.cfg.model;
+        // Committing to the best single profile under a (possibly unnormalised) weighting.
+        let committed = |m: &[f64; N_PROFILES]| -> f64 {
             (0..N_PROFILES)
-                .map(|w| (0..N_PROFILES).map(|u| b[u] * r[u][w]).sum::<f64>())
+                .map(|w| (0..N_PROFILES).map(|u| m[u] * r[u][w]).sum::<f64>())
                 .fold(f64::INFINITY, f64::min)
         };
-        let b = self.belief.p;
-        let now = expected_regret(&b);
-        let mut after = 0.0;
-        for &ans in Self::answers(q) {
-            let Some(l) = self.answer_likelihood(ans) else {
-                continue;
-            };
-            // P(answer) under the belief, and the posterior the update would give.
-            let z: f64 = (0..N_PROFILES).map(|u| b[u] * l[u]).sum();
-            if z > 0.0 {
-                let mut post = self.belief;
-                post.update(&l, &self.cfg.model);
-                after += z * expected_regret(&post.p);
-            }
-        }
+        let now = committed(&b);
+        let liks: Vec<[f64; N_PROFILES]> = Self::answers(q)
+            .iter()
+            .filter_map(|&a| self.answer_likelihood(a))
+            .collect();
         let cost = ask.time_cost + ask.unwanted_cost * (1.0 - self.belief.informative_marginal());
         let visits = 1.0 + ask.future_visits.max(0.0);
-        (visits * (now - after).max(0.0), cost)
+        let k_max = (visits.ceil() as usize).clamp(1, MAX_LOOKAHEAD_ANSWERS);
+        // after[k]: expected regret once k answers are heard, E_n[min_w Σ_u b'_n(u) R[u][w]]
+        // over the answer counts n (answers are exchangeable given the profile).
+        let mut after = vec![now; k_max + 1];
+        for (k, slot) in after.iter_mut().enumerate().skip(1) {
+            let mut e = 0.0;
+            for_each_count(liks.len(), k, &mut |n| {
+                let mut pred = [0.0; N_PROFILES];
+                let mut post = [0.0; N_PROFILES];
+                for u in 0..N_PROFILES {
+                    let (mut m, mut t) = (multinomial_coefficient(n), 1.0);
+                    for (a, &na) in n.iter().enumerate() {
+                        m *= liks[a][u].powi(na as i32);
+                        t *= liks[a][u].max(1e-300).powf(model.temper * na as f64);
+                    }
+                    pred[u] = b[u] * m;
+                    post[u] = t;
+                }
+                let z: f64 = pred.iter().sum();
+                if z > 0.0 {
+                    let mut bel = self.belief;
+                    bel.update(&post, &model);
+                    e += z * committed(&bel.p);
+                }
+            });
+            *slot = e;
+        }
+        tracing::trace!(?after, ?r, ?b, "lookahead");
+        // Visit j (0 = this one) profits from min(j + 1, k) answers; a fractional last visit
+        // counts by its fraction.
+        let weight = |j: usize| (visits - j as f64).clamp(0.0, 1.0);
+        let mut best = 0.0f64;
+        for k in 1..=k_max {
+            let value: f64 = (0..visits.ceil() as usize)
+                .map(|j| weight(j) * (now - after[(j + 1).min(k)]).max(0.0))
+                .sum();
+            best = best.max(value - (k - 1) as f64 * cost);
+        }
+        (best, cost)
     }
 
     /// The preference question to ask before acting in `s`, if any: the one whose value of
@@ -1177,9 +1221,15 @@ impl AdaptivePlanner {
     /// episode, min_w Σ_u b(u) R[u][w] − E_answer[min_w Σ_u b'(u) R[u][w]], counted for this
     /// visit and [`AskPolicy::future_visits`] more (the belief is kept between visits), with
     /// R[u][w] = V_u(s) − V_u^{π_w}(s) from policy evaluation of each profile's policy under each
-    /// profile's model, and b' the posterior after the answer under the robot's answer model. It
-    /// ignores what the motions' reactions will still teach (so it values a question somewhat
-    /// high) and takes a later visit to start where this one does. The cost is [`AskPolicy::time_cost`] plus
+    /// profile's model, and b' the posterior after the answer under the robot's answer model.
+    /// Where one answer cannot change the decision but several would (a firm but wrong belief:
+    /// the myopic value is then 0), the value of k answers, one at this visit and one at each of
+    /// the next k − 1, less their k costs, is weighed too (a semi-myopic, "blinkered" value of
+    /// information: Tolpin & Shimony, "Semimyopic measurement selection for optimization under
+    /// uncertainty", IEEE Trans. SMC-B 42(2), 2012; answers are exchangeable given the profile,
+    /// so the expectation runs over answer counts, k ≤ 1 + future visits and ≤ 6). It ignores
+    /// what the motions' reactions will still teach (so it values a question somewhat high) and
+    /// takes a later visit to start where this one does. The cost is [`AskPolicy::time_cost`] plus
     /// [`AskPolicy::unwanted_cost`] times the belief that the person is non-informative. Never
     /// between an inform and the motion it announced, never at a goal, at most
     /// [`AskPolicy::max_per_episode`] times per question; `None` without [`AdaptConfig::ask`].
@@ -1194,6 +1244,7 @@ impl AdaptivePlanner {
                 continue;
             }
             let (value, cost) = self.question_value(q, s);
+            tracing::debug!(question = q.name(), value, cost, "value of a question");
             let net = value - cost;
             if net > 0.0 && best.is_none_or(|(_, b)| net > b) {
                 best = Some((q, net));
@@ -1261,6 +1312,40 @@ impl AdaptivePlanner {
             acting: self.acting(),
         }
     }
+}
+
+/// At most this many answers are looked ahead in [`AdaptivePlanner::question_value`].
+const MAX_LOOKAHEAD_ANSWERS: usize = 6;
+
+/// Calls `f` with every vector of `kinds` non-negative counts summing to `k`.
+fn for_each_count(kinds: usize, k: usize, f: &mut dyn FnMut(&[usize])) {
+    fn rec(n: &mut Vec<usize>, i: usize, left: usize, f: &mut dyn FnMut(&[usize])) {
+        if i + 1 == n.len() {
+            n[i] = left;
+            f(n);
+            return;
+        }
+        for c in 0..=left {
+            n[i] = c;
+            rec(n, i + 1, left - c, f);
+        }
+    }
+    if kinds > 0 {
+        rec(&mut vec![0; kinds], 0, k, f);
+    }
+}
+
+/// k! / Π n_a! for the counts `n` summing to k.
+fn multinomial_coefficient(n: &[usize]) -> f64 {
+    let mut c = 1.0;
+    let mut total = 0usize;
+    for &na in n {
+        for i in 1..=na {
+            total += 1;
+            c = c * total as f64 / i as f64;
+        }
+    }
+    c
 }
 
 /// What an answer says, in words.
@@ -1457,6 +1542,66 @@ mod tests {
         let pol = crate::planner::solve(UserModel::default()).unwrap();
         let s0 = pol.store().state(pol.init_id()).clone();
         (ad, s0)
+    }
+
+    #[test]
+    fn answer_counts_cover_every_sequence_once() {
+        // Σ_n k!/Π n_a! Π p_a^n_a = (Σ_a p_a)^k = 1 over the count vectors of k answers.
+        let p: [f64; 4] = [0.5, 0.2, 0.2, 0.1];
+        for k in 1..=MAX_LOOKAHEAD_ANSWERS {
+            let (mut total, mut vectors) = (0.0, 0usize);
+            for_each_count(p.len(), k, &mut |n| {
+                assert_eq!(n.iter().sum::<usize>(), k);
+                vectors += 1;
+                total += multinomial_coefficient(n)
+                    * n.iter()
+                        .zip(p)
+                        .map(|(&c, q)| q.powi(c as i32))
+                        .product::<f64>();
+            });
+            assert!((total - 1.0).abs() < 1e-12, "k = {k}: {total}");
+            // C(k + 3, 3) vectors of four counts.
+            assert_eq!(vectors, (k + 1) * (k + 2) * (k + 3) / 6);
+        }
+        assert_eq!(multinomial_coefficient(&[2, 1, 0]), 3.0);
+    }
+
+    #[test]
+    fn a_second_answer_counts_where_one_cannot_change_the_decision() {
+        // Mostly slow: one "at a normal pace" (likelihood ratio 8) leaves committing to slow
+        // best, so a single answer is worth nothing; two such answers (this visit and the next)
+        // would change the decision.
+        let mut p = [0.0067; N_PROFILES];
+        p[1] = 0.79;
+        p[3] = 0.13;
+        p[5] = 0.06;
+        let s: f64 = p.iter().sum();
+        let prior = UserBelief {
+            p: p.map(|x| x / s),
+        };
+        let value = |future_visits: f64| {
+            let cfg = AdaptConfig {
+                ask: Some(AskPolicy {
+                    future_visits,
+                    ..AskPolicy::default()
+                }),
+                ..AdaptConfig::default()
+            };
+            let mut ad = AdaptivePlanner::new(prior, cfg, 1).unwrap();
+            let pol = crate::planner::solve(UserModel::default()).unwrap();
+            let s0 = pol.store().state(pol.init_id()).clone();
+            ad.question_value(Question::Speed, &s0)
+        };
+        let (one, cost) = value(0.0);
+        assert!(one.abs() < 1e-9, "one answer: {one}");
+        // Answers at this visit and the next ones would, net of their costs.
+        let (two, cost2) = value(1.0);
+        let (many, _) = value(5.0);
+        eprintln!("one {one}, two {two}, six {many}; cost {cost}");
+        assert_eq!(cost, cost2);
+        assert!(many > 0.0, "answers over six visits: {many}");
+        // More visits to come can only make knowing worth more.
+        assert!(many >= two && two >= one, "{many} vs {two} vs {one}");
     }
 
     #[test]
