@@ -25,7 +25,7 @@ use tandem_exec::system::Scenario;
 use tandem_exec::user::UserModel;
 use tandem_ros::config::RosConfig;
 use tandem_ros::dds_link::{DdsExecLink, DdsRobotLink};
-use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node};
+use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node_with};
 use tandem_ros::sim_node::{SimNodeOptions, SimOutcome, run_sim_node};
 
 /// Flags of `tandem ros`.
@@ -107,7 +107,19 @@ struct ExecArgs {
     /// on a halt or SIGINT too). Refused if it exists, unless --force.
     #[arg(long, value_name = "FILE.mcap")]
     bag: Option<PathBuf>,
-    /// Largest --models or --config file read, in bytes.
+    /// Learn the person instead of being told (--user is then unused): a belief over the six
+    /// profiles from what the robot perceives through the topics, and preference questions on
+    /// the say topic when an answer is worth the bother (as `tandem run --adapt`).
+    #[arg(long)]
+    adapt: bool,
+    /// The robot's memory of this person (implies --adapt): read at the start if it exists,
+    /// rewritten atomically after the episode (as `tandem run --user-file`).
+    #[arg(long, value_name = "FILE")]
+    user_file: Option<PathBuf>,
+    /// With --adapt: never ask the person about their preferences.
+    #[arg(long)]
+    no_ask: bool,
+    /// Largest --models, --config or --user-file file read, in bytes.
     #[arg(long, default_value_t = crate::files::DEFAULT_MAX_INPUT_BYTES)]
     max_input_bytes: u64,
 }
@@ -268,6 +280,45 @@ const LOCKSTEP_WATCHDOG_MS: f64 = 1000.0;
 
 fn exec(a: ExecArgs) -> Result<ExitCode> {
     let user: UserModel = a.user.parse().context("--user")?;
+    let adapt = a.adapt || a.user_file.is_some();
+    if a.no_ask && !adapt {
+        anyhow::bail!("--no-ask is the adaptive planner's: add --adapt (or --user-file)");
+    }
+    // The person's memory is read (and checked) before anything else is done.
+    let user_file = match &a.user_file {
+        Some(p) => crate::run::read_user_file(p, a.max_input_bytes)?,
+        None => None,
+    };
+    let mut adaptive = if adapt {
+        use tandem_exec::belief::{AdaptConfig, AdaptivePlanner, AskPolicy, UserBelief};
+        let prior = UserBelief::uniform();
+        let start = match &user_file {
+            Some(f) => f.belief().map_err(anyhow::Error::msg)?,
+            None => prior,
+        };
+        let cfg = AdaptConfig {
+            ask: (!a.no_ask).then(AskPolicy::default),
+            ..AdaptConfig::default()
+        };
+        let mut ad = AdaptivePlanner::new(start, cfg, a.common.seed)?;
+        if user_file.is_some() {
+            // A new visit of a known person: the memory fades a little toward the prior.
+            ad.new_episode(&prior, a.common.seed);
+        }
+        if !a.quiet && !a.json {
+            println!(
+                "belief at the start ({}): {}",
+                match &user_file {
+                    Some(f) => format!("from {} visits", f.episodes),
+                    None => "a new person, uniform prior".to_string(),
+                },
+                ad.belief().describe(3)
+            );
+        }
+        Some(ad)
+    } else {
+        None
+    };
     let mut cfg = config(&a.common, a.max_input_bytes)?;
     check_realtime(a.common.rt_priority)?;
     if a.common.lockstep {
@@ -329,7 +380,42 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     let tap = bag
         .as_ref()
         .map(|(_, b)| -> Box<dyn tandem_exec::robot::Tap> { b.tap() });
-    let out = run_exec_node(&lib, Box::new(link), &cfg, &opts, log, tap, &INTERRUPTED)?;
+    let out = run_exec_node_with(
+        &lib,
+        Box::new(link),
+        &cfg,
+        &opts,
+        log,
+        tap,
+        &INTERRUPTED,
+        adaptive.as_mut(),
+    )?;
+    if let Some(ad) = &adaptive {
+        if !a.quiet && !a.json {
+            println!(
+                "belief after the episode: {} (acts for {})",
+                ad.belief().describe(3),
+                ad.acting()
+            );
+        }
+        if let Some(p) = &a.user_file {
+            let mut person = user_file
+                .as_ref()
+                .map(|f| f.outcomes.clone())
+                .unwrap_or_default();
+            person
+                .add_episode(&out.log, &format!("the episode of seed {}", a.common.seed))
+                .context("the person's outcome memory")?;
+            let visits = user_file
+                .as_ref()
+                .map_or(0, |f| f.episodes)
+                .saturating_add(1);
+            // The person's memory is this command's own state: rewritten atomically.
+            let f = tandem_exec::belief::UserFile::new(ad.belief(), visits).with_outcomes(person);
+            tandem_motion::io::write_file(p, f.to_json().as_bytes(), true)
+                .with_context(|| format!("--user-file {}", p.display()))?;
+        }
+    }
     let bag_note = match &bag {
         Some((p, b)) => {
             let sum = b

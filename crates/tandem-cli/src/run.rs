@@ -138,7 +138,7 @@ pub fn open_bag(
 }
 
 /// Reads a user file (`None`: it does not exist yet, a new person).
-fn read_user_file(path: &std::path::Path, limit: u64) -> Result<Option<UserFile>> {
+pub(crate) fn read_user_file(path: &std::path::Path, limit: u64) -> Result<Option<UserFile>> {
     match std::fs::symlink_metadata(path) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => anyhow::bail!("--user-file {}: {e}", path.display()),

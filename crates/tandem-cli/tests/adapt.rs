@@ -43,12 +43,22 @@ fn bad_user_files_are_refused_and_left_alone() {
         let (code, _, err) = tandem(&dir.0, &[&"run", &"--quiet", &"--user-file", &p]);
         assert_eq!(code, 2, "{name}: exit {code}\n{err}");
         assert!(err.contains(name) && err.contains(needle), "{name}: {err}");
+        // The ROS executive reads the same memory, before it opens a node.
+        let (code, _, err) = tandem(&dir.0, &[&"ros", &"exec", &"--quiet", &"--user-file", &p]);
+        assert_eq!(code, 2, "ros exec, {name}: exit {code}\n{err}");
+        assert!(
+            err.contains(name) && err.contains(needle),
+            "ros exec, {name}: {err}"
+        );
         assert_eq!(
             std::fs::read_to_string(&p).unwrap(),
             text,
             "{name} was modified"
         );
     }
+    let (code, _, err) = tandem(&dir.0, &[&"ros", &"exec", &"--no-ask"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--no-ask") && err.contains("--adapt"), "{err}");
     let (code, _, err) = tandem(&dir.0, &[&"run", &"--adapt", &"--choice", &"greedy"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("greedy") && err.contains("qmdp"), "{err}");

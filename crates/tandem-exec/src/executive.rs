@@ -87,8 +87,10 @@ pub trait Body {
 pub struct ExecConfig {
     /// The planner's belief of the user (picks the problem); used for the log only here.
     pub user_model: UserModel,
-    /// The simulated user's true profile (for the log).
-    pub user_true: UserModel,
+    /// The simulated user's true profile, for the log (the evaluator's ground truth: the
+    /// executive never reads it); `None` where the executive cannot know it (a real robot's
+    /// person, `tandem ros exec`).
+    pub user_true: Option<UserModel>,
     /// Seed (for the log).
     pub seed: u64,
     /// Replan on unexpected outcomes (true) or execute the nominal plan open-loop (false).
@@ -111,7 +113,7 @@ impl Default for ExecConfig {
     fn default() -> Self {
         ExecConfig {
             user_model: UserModel::default(),
-            user_true: UserModel::default(),
+            user_true: Some(UserModel::default()),
             seed: 0,
             replanning: true,
             max_actions: 40,
@@ -220,7 +222,7 @@ pub fn run_episode_with(
                     a.acting()
                 ),
             },
-            user_true: cfg.user_true.to_string(),
+            user_true: cfg.user_true.map(|m| m.to_string()).unwrap_or_default(),
             problem: policy.task().problem.clone(),
             replanning: cfg.replanning,
             domain: task.domain.clone(),

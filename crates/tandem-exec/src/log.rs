@@ -93,7 +93,8 @@ pub enum Record {
         /// The planner's belief of the user's preferences, e.g. `slow,informative`; for a learning
         /// planner `learning (<posterior>; acting for <profile>)`.
         user_model: String,
-        /// The simulated user's true preferences.
+        /// The simulated user's true preferences; empty where the executive cannot know them
+        /// (`tandem ros exec`).
         user_true: String,
         /// Problem name from the PPDDL problem.
         problem: String,

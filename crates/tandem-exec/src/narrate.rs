@@ -17,10 +17,15 @@ pub fn narrate(l: &LogLine) -> Option<String> {
             replanning,
             ..
         } => format!(
-            "episode seed {seed}: {} (problem {problem}); the simulated user is {user_true}{}",
+            "episode seed {seed}: {} (problem {problem}){}{}",
             match user_model.strip_prefix("learning ") {
                 Some(b) => format!("planner is learning the user {b}"),
                 None => format!("planner believes the user is {user_model}"),
+            },
+            if user_true.is_empty() {
+                String::new()
+            } else {
+                format!("; the simulated user is {user_true}")
             },
             if *replanning {
                 ""

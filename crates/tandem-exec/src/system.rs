@@ -241,7 +241,7 @@ pub fn run_scenario_with(
     let mut log = extras.log.unwrap_or_default();
     let ec = ExecConfig {
         user_model: sc.user_model,
-        user_true: sc.user_true,
+        user_true: Some(sc.user_true),
         seed,
         replanning: sc.replanning,
         max_actions: sc.max_actions,

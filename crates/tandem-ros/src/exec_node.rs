@@ -816,12 +816,36 @@ pub fn run_exec_node(
     tap: Option<Box<dyn tandem_exec::robot::Tap>>,
     interrupt: &'static AtomicBool,
 ) -> Result<ExecOutcome, ExecNodeError> {
+    run_exec_node_with(lib, link, cfg, opts, log, tap, interrupt, None)
+}
+
+/// [`run_exec_node`] with, when given, the adaptive planner (issue 12) instead of the told user
+/// model: it learns the person from what the robot perceives through the messages (outcomes,
+/// what the person says on the speech topic, their answers to its preference questions, which it
+/// asks on the say topic), so a robot that serves the same person again can keep `adaptive`'s
+/// belief between episodes ([`tandem_exec::belief::UserFile`]). `opts.user_model` is then
+/// unused.
+#[allow(clippy::too_many_arguments)]
+pub fn run_exec_node_with(
+    lib: &tandem_exec::skills::PrimitiveLibrary,
+    link: Box<dyn ExecLink>,
+    cfg: &RosConfig,
+    opts: &ExecNodeOptions,
+    log: tandem_exec::log::EpisodeLog,
+    tap: Option<Box<dyn tandem_exec::robot::Tap>>,
+    interrupt: &'static AtomicBool,
+    adaptive: Option<&mut tandem_exec::belief::AdaptivePlanner>,
+) -> Result<ExecOutcome, ExecNodeError> {
     use tandem_exec::executive::{ExecConfig, Planner, run_episode_with};
     let robot = tandem_control::Robot::from_spec(&opts.robot)?;
     let mut info = RobotInfo::nominal(robot, &tandem_sim::WorldConfig::default());
     // The camera's rate is the configuration's (the robot node publishes at it).
     info.camera_period = 1.0 / cfg.rates.camera;
-    let mut policy = tandem_exec::planner::solve(opts.user_model)?;
+    let mut told = None;
+    let planner = match adaptive {
+        Some(a) => Planner::Adaptive(a),
+        None => Planner::Told(told.insert(tandem_exec::planner::solve(opts.user_model)?)),
+    };
     let mut link_robot = LinkRobot::start(link, info, cfg, opts.deadline, interrupt)?;
     let sender = link_robot.sender();
     let mut status = crate::link::Status::default();
@@ -845,14 +869,15 @@ pub fn run_exec_node(
         }
         let ec = ExecConfig {
             user_model: opts.user_model,
-            user_true: opts.user_model,
+            // The person is on the robot's side: the executive does not know who they are.
+            user_true: None,
             seed: opts.seed,
             replanning: opts.replanning,
             max_actions: opts.max_actions,
             max_time: opts.max_time,
             ..ExecConfig::default()
         };
-        let summary = run_episode_with(Planner::Told(&mut policy), &mut body, &ec, &mut log);
+        let summary = run_episode_with(planner, &mut body, &ec, &mut log);
         (
             summary,
             tandem_exec::executive::Body::halted(&body).is_some(),

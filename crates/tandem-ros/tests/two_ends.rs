@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use tandem_exec::log::{EndReason, EpisodeLog, Record};
 use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario};
 use tandem_ros::config::RosConfig;
-use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node};
+use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node, run_exec_node_with};
 use tandem_ros::link::{LinkError, RobotLink, ToExec, ToRobot, memory_pair};
 use tandem_ros::sim_node::{SimNodeOptions, run_sim_node};
 use tandem_sim::world::World;
@@ -116,6 +116,78 @@ fn the_executive_fits_the_garment_through_messages_alone() {
         sim_log
             .iter()
             .any(|l| matches!(l.record, Record::UserEvent { .. }))
+    );
+}
+
+#[test]
+fn an_adaptive_executive_asks_and_learns_the_person_through_messages_alone() {
+    // The robot's simulated person likes quick motions and is never told to the executive: it
+    // starts from the uniform prior, asks on the say topic, hears the answer on the speech topic.
+    let lib = lib();
+    let cfg = lockstep_config();
+    let (exec_end, mut robot_end) = memory_pair();
+    let person: tandem_exec::user::UserModel = "quick,informative".parse().unwrap();
+    let sc = Scenario {
+        user_model: person,
+        user_true: person,
+        ..Scenario::default()
+    };
+    let world = tandem_exec::system::scenario_world(&sc, 5).unwrap();
+    let sim_cfg = cfg.clone();
+    let robot = std::thread::spawn(move || {
+        let opts = SimNodeOptions {
+            lockstep: true,
+            seed: 5,
+            ..SimNodeOptions::default()
+        };
+        let mut log = EpisodeLog::memory();
+        let never = AtomicBool::new(false);
+        run_sim_node(world, &mut robot_end, &sim_cfg, &opts, &mut log, &never)
+    });
+    let opts = ExecNodeOptions {
+        seed: 5,
+        deadline: Duration::from_millis(100),
+        ..ExecNodeOptions::default()
+    };
+    let prior = tandem_exec::belief::UserBelief::uniform();
+    let mut ad = tandem_exec::belief::AdaptivePlanner::new(
+        prior,
+        tandem_exec::belief::AdaptConfig::default(),
+        5,
+    )
+    .unwrap();
+    let out = run_exec_node_with(
+        &lib,
+        Box::new(exec_end),
+        &cfg,
+        &opts,
+        EpisodeLog::memory(),
+        None,
+        &NEVER,
+        Some(&mut ad),
+    )
+    .expect("the executive node runs");
+    let sim = robot.join().unwrap().expect("the robot node runs");
+    assert_eq!(out.summary.reason, EndReason::Fitted, "{:?}", out.summary);
+    assert_eq!(sim.evaluation.violations, 0);
+    // It asked how fast to move, heard an answer through the speech topic, and learned from it.
+    let asked = out
+        .log
+        .iter()
+        .position(|l| matches!(&l.record, Record::Question { question, .. } if question == "speed"))
+        .expect("a speed question on the say topic");
+    assert!(
+        out.log[asked..].iter().any(|l| matches!(
+            &l.record,
+            Record::Heard { remark, .. } if remark.starts_with("answer")
+        )),
+        "an answer heard after the question"
+    );
+    let speed = ad.belief().speed_marginal();
+    eprintln!("belief after the episode: {}", ad.belief().describe(3));
+    assert!(
+        speed[2] > 0.5 && speed[2] > speed[0] && speed[2] > speed[1],
+        "the quick person found out: {speed:?}"
     );
 }
 
