@@ -483,6 +483,9 @@ struct BoundsReport {
     trials: usize,
     states_interned: usize,
     states_expanded: usize,
+    /// The RFF closure's work, where it ran (`tandem_mdp::brtdp::ClosureReport`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    closure: Option<tandem_mdp::brtdp::ClosureReport>,
     seconds: f64,
 }
 
@@ -593,6 +596,7 @@ fn bounded(args: &PlanArgs, task: tandem_ppddl::Task) -> anyhow::Result<ExitCode
         trials: sol.trials,
         states_interned: store.len(),
         states_expanded: sol.states_expanded,
+        closure: sol.closure,
         seconds,
     };
     if args.json {
@@ -641,6 +645,27 @@ fn bounded(args: &PlanArgs, task: tandem_ppddl::Task) -> anyhow::Result<ExitCode
             "  states            {} interned, {} expanded; {} trials",
             report.states_interned, report.states_expanded, report.trials
         );
+        if let Some(c) = &report.closure {
+            println!(
+                "  RFF closure       {}: {} plans, {} searches ({} nodes), {} states proved \
+                 unsure, {} covered{}",
+                if c.completed {
+                    format!("closed at {:.2} s", c.seconds)
+                } else {
+                    "not closed".to_string()
+                },
+                c.plans,
+                c.searches,
+                c.search_nodes,
+                c.unsure,
+                c.covered,
+                if c.completed {
+                    format!(", {} states reached from the start", c.closed_states)
+                } else {
+                    String::new()
+                }
+            );
+        }
         println!("  solve time        {:.4} s", report.seconds);
     }
     if let Some(m) = &report.stop_message {

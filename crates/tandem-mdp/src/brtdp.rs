@@ -43,6 +43,8 @@ use crate::error::MdpError;
 use crate::eval::{Controller, Evaluation, evaluate};
 use crate::heuristic::{Heuristic, HeuristicKind};
 use crate::limits::Limit;
+use crate::rff::{DetPlanner, Search};
+use std::collections::{HashMap, HashSet};
 use crate::objective::Objective;
 use crate::store::{StateId, StateStore};
 use crate::values::NO_ACTION;
@@ -118,6 +120,31 @@ pub struct BoundedSolution {
     /// The start state.
     #[serde(skip)]
     pub start: StateId,
+    /// What the RFF closure did, where it ran (lexicographic model, no upper bound at the start
+    /// after the first closing of the policy greedy on L).
+    pub closure: Option<ClosureReport>,
+}
+
+/// The work of the RFF closure ([`solve_bounded`]; Teichteil-Königsbuch, Kuter & Infantes, AAMAS
+/// 2010).
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct ClosureReport {
+    /// Determinised plans added to the policy.
+    pub plans: usize,
+    /// Determinised searches run (plans, proofs of no plan, searches cut by the budget).
+    pub searches: usize,
+    /// Nodes those searches expanded.
+    pub search_nodes: usize,
+    /// States proved to have no sure way to the goal (P* < 1).
+    pub unsure: usize,
+    /// States the policy covers.
+    pub covered: usize,
+    /// Whether every state the policy reaches was covered, and the policy evaluated.
+    pub completed: bool,
+    /// States of the closed policy from the start (0 until completed).
+    pub closed_states: usize,
+    /// Seconds into the solve when the closure was completed (0 until then).
+    pub seconds: f64,
 }
 
 impl BoundedSolution {
@@ -192,7 +219,77 @@ struct Bounds {
     scratch: tandem_ppddl::State,
 }
 
+/// Nodes one determinised search of the RFF closure may expand.
+const RFF_MAX_NODES: usize = 1_000_000;
+
+/// The state of the RFF closure ([`Bounds::rff_close`]), kept between its calls.
+struct Closure {
+    planner: DetPlanner,
+    /// The partial policy: state -> action entry.
+    policy: HashMap<StateId, usize>,
+    /// Per state, the policy states that had an action into it (stale entries are checked).
+    preds: HashMap<StateId, Vec<StateId>>,
+    /// States the policy reaches that are still to cover.
+    stack: Vec<StateId>,
+    /// The states proved unsure (no sure way to the goal), by their words.
+    unsure: HashSet<Vec<u64>>,
+    started: bool,
+    evaluated: bool,
+    /// Determinised plans made, states proved unsure, states of the closed policy.
+    plans: usize,
+    marked: usize,
+    closed_states: usize,
+    seconds: f64,
+}
+
+impl Closure {
+    fn new(task: &Task, obj: &Objective) -> Self {
+        Closure {
+            planner: DetPlanner::new(task, obj),
+            policy: HashMap::new(),
+            preds: HashMap::new(),
+            stack: Vec::new(),
+            unsure: HashSet::new(),
+            started: false,
+            evaluated: false,
+            plans: 0,
+            marked: 0,
+            closed_states: 0,
+            seconds: 0.0,
+        }
+    }
+
+    /// `s` is proved unsure: the policy states whose action can reach it lose that action and are
+    /// covered again.
+    fn revise(&mut self, store: &StateStore, s: StateId) {
+        for p in self.preds.remove(&s).unwrap_or_default() {
+            if let Some(&k) = self.policy.get(&p)
+                && store
+                    .transitions(&store.actions(p).at(k))
+                    .iter()
+                    .any(|t| t.next == s)
+            {
+                self.policy.remove(&p);
+                self.stack.push(p);
+            }
+        }
+    }
+}
+
 impl Bounds {
+    fn new(task: &Task, obj: &Objective, cfg: BrtdpConfig) -> Self {
+        Bounds {
+            obj: *obj,
+            h: Heuristic::new(cfg.heuristic, task, obj),
+            lo: Vec::new(),
+            up: Vec::new(),
+            known: Vec::new(),
+            rng: SmallRng::seed_from_u64(cfg.seed),
+            cfg,
+            scratch: tandem_ppddl::State::default(),
+        }
+    }
+
     fn grow(&mut self, n: usize) {
         if self.lo.len() < n {
             self.lo.resize(n, 0.0);
@@ -468,8 +565,6 @@ impl Bounds {
         s0: StateId,
         budget: usize,
     ) -> Result<bool, MdpError> {
-        use std::collections::HashMap;
-        let mut index: HashMap<StateId, usize> = HashMap::new();
         let mut order: Vec<StateId> = Vec::new();
         let mut act: Vec<Option<usize>> = Vec::new();
         let mut stack = vec![s0];
@@ -497,7 +592,6 @@ impl Bounds {
             } else {
                 self.backup(store, s)
             };
-            index.insert(s, order.len());
             order.push(s);
             act.push(arg);
             if let Some(k) = arg {
@@ -508,6 +602,21 @@ impl Bounds {
                 }
             }
         }
+        self.evaluate_chain(store, &order, &act)
+    }
+
+    /// Evaluates the stationary policy `act` (an action entry, or `None`: no action) on the states
+    /// `order` (`order[0]` the start; every non-goal successor of an action taken is in `order`),
+    /// and lowers U by the verified bound y ≥ J_π where it reaches the goal with probability 1
+    /// (see [`Bounds::close`]). Returns whether the start is such a state.
+    fn evaluate_chain(
+        &mut self,
+        store: &StateStore,
+        order: &[StateId],
+        act: &[Option<usize>],
+    ) -> Result<bool, MdpError> {
+        let index: std::collections::HashMap<StateId, usize> =
+            order.iter().enumerate().map(|(i, &s)| (s, i)).collect();
         // Edges of the closed chain: (successor index or None for a goal, probability, cost).
         let n = order.len();
         let mut edges: Vec<Vec<(Option<usize>, f64, f64)>> = Vec::with_capacity(n);
@@ -631,6 +740,168 @@ impl Bounds {
         Ok(!bad.first().copied().unwrap_or(false))
     }
 
+    /// Lexicographic model: evaluates the policy greedy on U from `s0` (over expanded states, no
+    /// new expansion) as [`Bounds::close`] does the one greedy on L: its verified bound
+    /// y ≥ J_π lowers U where it reaches the goal surely (a policy-iteration step; U ≥ T U is kept
+    /// by the same argument). With U ≥ T U, J_π ≤ U already, so this can only tighten U.
+    fn close_upper(&mut self, store: &StateStore, s0: StateId) -> Result<bool, MdpError> {
+        let mut order = Vec::new();
+        let mut act = Vec::new();
+        let mut seen = std::collections::HashSet::new();
+        let mut stack = vec![s0];
+        seen.insert(s0);
+        while let Some(s) = stack.pop() {
+            if store.is_goal(s) {
+                continue;
+            }
+            let k = if store.is_expanded(s) && self.up[s as usize].is_finite() {
+                self.upper_greedy(store, s)
+            } else {
+                None
+            };
+            order.push(s);
+            act.push(k);
+            if let Some(k) = k {
+                for t in store.transitions(&store.actions(s).at(k)) {
+                    if seen.insert(t.next) {
+                        stack.push(t.next);
+                    }
+                }
+            }
+        }
+        self.evaluate_chain(store, &order, &act)
+    }
+
+    /// Lexicographic model: the RFF-style closure (Teichteil-Königsbuch, Kuter & Infantes,
+    /// "Incremental plan aggregation for generating policies in MDPs", AAMAS 2010), resumed from
+    /// `c` until `deadline` (seconds on the store's clock). A plan of the all-outcomes
+    /// determinisation ([`crate::rff::DetPlanner`], greedy best-first on h_add) is made from the
+    /// start, then from every state an action of the partial policy can reach that the policy does
+    /// not cover yet, each search ending at a goal or at a covered state; every state of a plan
+    /// gets the plan's action (its other outcomes join the states to cover). Where no plan exists
+    /// that avoids the actions with an outcome in a state proved unsure, the state has no sure way
+    /// to the goal (P* < 1, see [`crate::rff`]): both bounds become +inf there (sound, as in
+    /// [`Bounds::mark_unsure`]), and the policy states with an action into it are planned again.
+    /// Once every state the policy reaches is covered (full closure: only then is its value a
+    /// bound), the policy is evaluated exactly by [`Bounds::evaluate_chain`], which lowers U
+    /// where it reaches the goal surely. Returns whether the closure was completed.
+    fn rff_close(
+        &mut self,
+        task: &Task,
+        store: &mut StateStore,
+        s0: StateId,
+        c: &mut Closure,
+        deadline: f64,
+    ) -> Result<bool, MdpError> {
+        if c.evaluated {
+            return Ok(true);
+        }
+        if !c.started {
+            c.started = true;
+            c.stack.push(s0);
+        }
+        while let Some(s) = c.stack.pop() {
+            if store.is_goal(s) || c.policy.contains_key(&s) {
+                continue;
+            }
+            self.ensure(task, store, s)?;
+            if self.lo[s as usize].is_infinite() {
+                // Proved unsure (by this closure, the trap test or the heuristic).
+                c.revise(store, s);
+                continue;
+            }
+            if store.clock().elapsed() > deadline {
+                c.stack.push(s);
+                return Ok(false);
+            }
+            store.clock().check("Bounded RTDP (RFF closure)", None)?;
+            let st = store.state(s);
+            let found = {
+                let (policy, unsure, lo) = (&c.policy, &c.unsure, &self.lo);
+                let st_ref: &StateStore = store;
+                c.planner.plan(
+                    task,
+                    &st,
+                    |x| st_ref.lookup(x).is_some_and(|id| policy.contains_key(&id)),
+                    |x| {
+                        unsure.contains(x.words())
+                            || st_ref
+                                .lookup(x)
+                                .is_some_and(|id| lo.get(id as usize).is_some_and(|l| l.is_infinite()))
+                    },
+                    RFF_MAX_NODES,
+                    st_ref.clock(),
+                    deadline,
+                )
+            };
+            match found {
+                Search::Plan(steps) => {
+                    c.plans += 1;
+                    for (x, a) in steps {
+                        let id = store.intern(task, &x)?;
+                        if c.policy.contains_key(&id) || store.is_goal(id) {
+                            continue;
+                        }
+                        self.ensure(task, store, id)?;
+                        let Some(k) = store.actions(id).iter().position(|e| e.action == a) else {
+                            return Err(MdpError::Invalid(format!(
+                                "RFF closure: the planned action {} is not stored at its state",
+                                task.actions[a as usize].name
+                            )));
+                        };
+                        c.policy.insert(id, k);
+                        for t in store.transitions(&store.actions(id).at(k)) {
+                            c.preds.entry(t.next).or_default().push(id);
+                            if !store.is_goal(t.next) && !c.policy.contains_key(&t.next) {
+                                c.stack.push(t.next);
+                            }
+                        }
+                    }
+                }
+                Search::NoPlan => {
+                    c.marked += 1;
+                    c.unsure.insert(store.words(s).to_vec());
+                    self.lo[s as usize] = f64::INFINITY;
+                    self.up[s as usize] = f64::INFINITY;
+                    if s == s0 {
+                        return Ok(false);
+                    }
+                    c.revise(store, s);
+                }
+                Search::Budget => {
+                    c.stack.push(s);
+                    return Ok(false);
+                }
+            }
+        }
+        // Closed: the policy's states from the start, each with its action.
+        let mut order = Vec::new();
+        let mut act = Vec::new();
+        let mut seen = std::collections::HashSet::new();
+        let mut stack = vec![s0];
+        seen.insert(s0);
+        while let Some(s) = stack.pop() {
+            if store.is_goal(s) {
+                continue;
+            }
+            let k = c.policy.get(&s).copied();
+            order.push(s);
+            act.push(k);
+            if let Some(k) = k {
+                for t in store.transitions(&store.actions(s).at(k)) {
+                    if seen.insert(t.next) {
+                        stack.push(t.next);
+                    }
+                }
+            }
+        }
+        c.evaluated = true;
+        c.closed_states = order.len();
+        c.seconds = store.clock().elapsed();
+        self.evaluate_chain(store, &order, &act)?;
+        Ok(true)
+    }
+
     /// The action entry of least Q_U at expanded state `s` where it is finite (and, in the penalty
     /// model, below D).
     fn upper_greedy(&self, store: &StateStore, s: StateId) -> Option<usize> {
@@ -682,19 +953,11 @@ pub fn solve_bounded(
             cfg.tau
         )));
     }
-    let mut b = Bounds {
-        obj: *obj,
-        h: Heuristic::new(cfg.heuristic, task, obj),
-        lo: Vec::new(),
-        up: Vec::new(),
-        known: Vec::new(),
-        rng: SmallRng::seed_from_u64(cfg.seed),
-        cfg,
-        scratch: tandem_ppddl::State::default(),
-    };
+    let mut b = Bounds::new(task, obj, cfg);
     b.init(store, from);
     let mut trials = 0;
     let mut trap_checked = false;
+    let mut closure: Option<Closure> = None;
     let mut stopped_by = None;
     let mut stop_message = None;
     let i0 = from as usize;
@@ -738,7 +1001,18 @@ pub fn solve_bounded(
                 // greedy on L (at most as many new expansions as the trials made so far).
                 if obj.penalty().is_none() && (trials + 1).is_power_of_two() {
                     let budget = store.expanded_count().max(1024);
-                    b.close(task, store, from, budget).map(|_| ())
+                    b.close(task, store, from, budget)?;
+                    if b.up[i0].is_finite() {
+                        b.close_upper(store, from)?;
+                    } else if b.lo[i0].is_finite() {
+                        // Still no upper bound: the RFF closure, resumed, with half the time
+                        // left (see `Bounds::rff_close`).
+                        let now = store.clock().elapsed();
+                        let left = (store.limits().max_seconds - now).max(0.0);
+                        let c = closure.get_or_insert_with(|| Closure::new(task, obj));
+                        b.rff_close(task, store, from, c, now + left / 2.0)?;
+                    }
+                    Ok(())
                 } else {
                     Ok(())
                 }
@@ -756,6 +1030,15 @@ pub fn solve_bounded(
             Err(e) => return Err(e),
         }
     };
+    // Stopped with a certified policy: one last evaluation of the policy greedy on U (its own
+    // time budget: the store's clock is restarted, as for the caller's evaluation of the policy).
+    if !converged && obj.penalty().is_none() && b.up[i0].is_finite() {
+        store.restart_clock();
+        match b.close_upper(store, from) {
+            Ok(_) | Err(MdpError::Limit { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
     // The policy greedy on U, over the expanded states.
     let n = store.len();
     b.grow(n);
@@ -813,6 +1096,16 @@ pub fn solve_bounded(
         first_action,
         certified,
         start: from,
+        closure: closure.map(|c| ClosureReport {
+            plans: c.plans,
+            searches: c.planner.searches,
+            search_nodes: c.planner.expanded,
+            unsure: c.marked,
+            covered: c.policy.len(),
+            completed: c.evaluated,
+            closed_states: c.closed_states,
+            seconds: c.seconds,
+        }),
     })
 }
 
@@ -927,6 +1220,106 @@ mod tests {
         let b = run(&task, Criterion::Cost, DeadEnds::Lexicographic, 100_000);
         assert!(b.certified && (b.upper - 3.0).abs() < 1e-9, "{b:?}");
         assert_eq!(task.actions[b.first_action.unwrap()].name, "safe0");
+    }
+
+    /// s0: `risky` reaches the goal in one step with 0.5, else the trap t, whose only action takes
+    /// the key k but deletes t, which the goal action `go` (t and k) needs: t is a dead end the
+    /// delete relaxation does not see (h_max finite), only the determinised search proves it. The
+    /// sure way is `safe0`, `safe1` (2 steps, 1 each), `slow` a sure detour of 3.
+    fn trap() -> Task {
+        use crate::testutil::B;
+        B::new(&["s0", "a", "b", "t", "k", "goal"])
+            .act(
+                "risky",
+                &["s0"],
+                &[
+                    (0.5, &["goal"], &["s0"], -1.0),
+                    (0.5, &["t"], &["s0"], -1.0),
+                ],
+            )
+            .act("get", &["t"], &[(1.0, &["k"], &["t"], -1.0)])
+            .act("go", &["t", "k"], &[(1.0, &["goal"], &[], -1.0)])
+            .act("slow", &["s0"], &[(1.0, &["b"], &["s0"], -1.0)])
+            .act("slow1", &["b"], &[(1.0, &["a"], &["b"], -1.0)])
+            .act(
+                "safe0",
+                &["s0"],
+                &[(0.5, &["a"], &["s0"], -1.0), (0.5, &[], &[], -1.0)],
+            )
+            .act("safe1", &["a"], &[(1.0, &["goal"], &["a"], -1.0)])
+            .task(&["s0"], &["goal"], 0.0)
+    }
+
+    /// Runs the RFF closure alone (no trials) from the start of `task`.
+    fn closure_of(task: &Task, deadline: f64) -> (Bounds, Closure, StateStore, StateId, Objective) {
+        let obj = Objective::new(task, Criterion::Cost, DeadEnds::Lexicographic).unwrap();
+        let mut st = StateStore::new(task, 1000);
+        let s0 = st.intern(task, &task.init).unwrap();
+        let cfg = BrtdpConfig {
+            heuristic: HeuristicKind::Zero,
+            ..BrtdpConfig::default()
+        };
+        let mut b = Bounds::new(task, &obj, cfg);
+        b.init(&st, s0);
+        let mut c = Closure::new(task, &obj);
+        b.rff_close(task, &mut st, s0, &mut c, deadline).unwrap();
+        (b, c, st, s0, obj)
+    }
+
+    #[test]
+    fn the_rff_closure_bounds_by_the_exact_value_of_a_sure_policy() {
+        for task in [trap(), crate::testutil::B::new(&["s0", "goal"])
+            .act("g", &["s0"], &[(0.5, &["goal"], &["s0"], -1.0), (0.5, &[], &[], -1.0)])
+            .task(&["s0"], &["goal"], 0.0)]
+        {
+            let (b, c, mut st, s0, obj) = closure_of(&task, f64::INFINITY);
+            assert!(c.evaluated && c.closed_states > 0, "{}", task.actions[0].name);
+            let u = b.up[s0 as usize];
+            assert!(u.is_finite());
+            // U(s0) is the exact value of the closed policy (within the δ of the verification).
+            let mut table = vec![NO_ACTION; st.len()];
+            for (&s, &k) in &c.policy {
+                table[s as usize] = st.actions(s).at(k).action;
+            }
+            let e = evaluate(&task, &mut st, &mut FixedPolicy(&table), &obj, s0).unwrap();
+            assert!((e.goal_probability - 1.0).abs() < 1e-12, "{e:?}");
+            let j = e.value.unwrap();
+            assert!(j <= u && u - j <= 1e-9 * (1.0 + j), "{j} vs U = {u}");
+            // And above the optimum of value iteration.
+            let v = exact(&task, Criterion::Cost, DeadEnds::Lexicographic);
+            assert!(u >= v - 1e-12, "U = {u} < V* = {v}");
+        }
+        // The trap: risky's plan is tried first (the goal in one step), its other outcome t is
+        // proved a dead end by the search (h_max does not see it), and the policy avoids it.
+        let task = trap();
+        let (b, c, st, s0, _) = closure_of(&task, f64::INFINITY);
+        assert_eq!(c.marked, 1, "t is proved unsure by the search");
+        let mut t = task.init.clone();
+        t.set(task.fact_index("(s0)").unwrap(), false);
+        t.set(task.fact_index("(t)").unwrap(), true);
+        let tid = st.lookup(&t).expect("t interned");
+        assert!(b.lo[tid as usize].is_infinite() && b.up[tid as usize].is_infinite());
+        let first = st.actions(s0).at(c.policy[&s0]).action;
+        assert_ne!(task.actions[first as usize].name, "risky");
+        assert!(c.plans >= 2, "{}", c.plans);
+        // The optimum is safe0 then safe1: 2 + 1 = 3 expected steps; the greedy search may take
+        // slow (3 sure steps); either way U is that policy's exact cost.
+        let u = b.up[s0 as usize];
+        assert!((u - 3.0).abs() < 1e-9, "{u}");
+    }
+
+    #[test]
+    fn the_rff_closure_proves_an_unsure_start_and_stops_at_its_deadline() {
+        // No sure way: both actions can fall in the dead end; the start is proved unsure.
+        let (b, c, ..) = closure_of(&unsure_costly(), f64::INFINITY);
+        assert!(!c.evaluated);
+        assert!(b.lo[0].is_infinite() && b.up[0].is_infinite());
+        // A deadline already passed: nothing is planned, U stays +inf, and the closure resumes.
+        let task = trap();
+        let (mut b, mut c, mut st, s0, _) = closure_of(&task, -1.0);
+        assert!(!c.evaluated && c.plans == 0 && b.up[s0 as usize].is_infinite());
+        assert!(b.rff_close(&task, &mut st, s0, &mut c, f64::INFINITY).unwrap());
+        assert!(b.up[s0 as usize].is_finite());
     }
 
     #[test]

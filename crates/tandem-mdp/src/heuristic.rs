@@ -31,22 +31,22 @@ struct DetAction {
 
 /// A relaxed rule with a conjunctive precondition: fires once every atom of `pre` is reached.
 #[derive(Clone, Debug)]
-struct Rule {
-    pre: Vec<u32>,
-    cost: f64,
-    add: Vec<u32>,
+pub(crate) struct Rule {
+    pub(crate) pre: Vec<u32>,
+    pub(crate) cost: f64,
+    pub(crate) add: Vec<u32>,
 }
 
 /// The rule form of the relaxation, used when every condition is a conjunction of literals
 /// (then h_max is computed by a Dijkstra-like sweep with precondition counters).
 #[derive(Clone, Debug)]
-struct Rules {
-    rules: Vec<Rule>,
+pub(crate) struct Rules {
+    pub(crate) rules: Vec<Rule>,
     /// The state atoms that matter (fact, polarity): `2 * fact` if true, `2 * fact + 1` if not.
-    seeds: Vec<(u32, bool)>,
+    pub(crate) seeds: Vec<(u32, bool)>,
     /// Per relaxed atom: the rules it is a precondition of.
-    watch: Vec<Vec<u32>>,
-    goal: Vec<u32>,
+    pub(crate) watch: Vec<Vec<u32>>,
+    pub(crate) goal: Vec<u32>,
     goal_mark: Vec<bool>,
     /// Every rule costs 0 or 1: a double-ended queue replaces the heap (0-1 BFS).
     zero_one: bool,
@@ -280,6 +280,18 @@ impl HMax {
     /// used instead of the generic fixed point).
     pub fn is_conjunctive(&self) -> bool {
         self.rules.is_some()
+    }
+
+    /// The conjunctive rule form of the relaxation (one rule per conditional effect of each
+    /// determinised outcome, its precondition the action's and the effect's condition), when
+    /// every condition is a conjunction of literals; what [`crate::rff`]'s h_add sums over.
+    pub(crate) fn rules(&self) -> Option<&Rules> {
+        self.rules.as_ref()
+    }
+
+    /// The number of facts of the task.
+    pub(crate) fn n_facts(&self) -> usize {
+        self.n_facts
     }
 
     /// h_max(s): a lower bound on the cost from `s` to the goal (+inf: goal unreachable).

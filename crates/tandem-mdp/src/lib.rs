@@ -52,6 +52,7 @@ pub mod objective;
 pub mod pdb;
 pub mod policy;
 pub mod replan;
+pub mod rff;
 pub mod solver;
 pub mod store;
 #[cfg(test)]
