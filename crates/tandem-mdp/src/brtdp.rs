@@ -217,7 +217,14 @@ struct Bounds {
     cfg: BrtdpConfig,
     /// Reused state of `init`'s heuristic evaluation.
     scratch: tandem_ppddl::State,
+    /// Whether the RFF closure has run.
+    rff_tried: bool,
 }
+
+/// The share of the time limit after which the RFF closure runs if no upper bound at the start
+/// was found by then (then resumed at the doubling points while U(s0) = +inf). Problems that
+/// Bounded RTDP solves within it never run the closure.
+const RFF_AFTER: f64 = 1.0 / 16.0;
 
 /// Nodes one determinised search of the RFF closure may expand.
 const RFF_MAX_NODES: usize = 1_000_000;
@@ -287,7 +294,17 @@ impl Bounds {
             rng: SmallRng::seed_from_u64(cfg.seed),
             cfg,
             scratch: tandem_ppddl::State::default(),
+            rff_tried: false,
         }
+    }
+
+    /// Lexicographic model: whether the RFF closure is due before the next doubling point, the
+    /// solve having used [`RFF_AFTER`] of its time without an upper bound at the start.
+    fn rff_due(&self, store: &StateStore, s0: StateId) -> bool {
+        self.obj.penalty().is_none()
+            && !self.rff_tried
+            && self.up[s0 as usize].is_infinite()
+            && store.clock().elapsed() > RFF_AFTER * store.limits().max_seconds
     }
 
     fn grow(&mut self, n: usize) {
@@ -422,6 +439,10 @@ impl Bounds {
             }
             if visited.len().is_multiple_of(1024) {
                 store.clock().check("Bounded RTDP", None)?;
+                if self.rff_due(store, s0) {
+                    // Long trials and no upper bound yet: end this one for the RFF closure.
+                    break;
+                }
             }
             self.ensure(task, store, s)?;
             let Some(k) = self.backup(store, s) else {
@@ -714,7 +735,7 @@ impl Bounds {
         // and where none does (a chain that mixes too slowly for the tolerance) U is left as it is.
         let mut y: Vec<f64> = vec![0.0; n];
         let mut verified = false;
-        for delta in [1e-12, 1e-11, 1e-10] {
+        for delta in [1e-12, 1e-11, 1e-10, 1e-8, 1e-6, 1e-4] {
             for i in 0..n {
                 y[i] = x[i] + delta * (1.0 + (x[i] - gv).max(0.0));
             }
@@ -999,17 +1020,25 @@ pub fn solve_bounded(
             Ok(()) => b.trial(task, store, from).and_then(|()| {
                 // Lexicographic: after trials 1, 2, 4, 8, ..., close and evaluate the policy
                 // greedy on L (at most as many new expansions as the trials made so far).
-                if obj.penalty().is_none() && (trials + 1).is_power_of_two() {
+                let late = b.rff_due(store, from);
+                if obj.penalty().is_none() && ((trials + 1).is_power_of_two() || late) {
                     let budget = store.expanded_count().max(1024);
-                    b.close(task, store, from, budget)?;
+                    if !late {
+                        b.close(task, store, from, budget)?;
+                    }
                     if b.up[i0].is_finite() {
-                        b.close_upper(store, from)?;
-                    } else if b.lo[i0].is_finite() {
-                        // Still no upper bound: the RFF closure, resumed, with half the time
-                        // left (see `Bounds::rff_close`).
+                        if b.rff_tried {
+                            // After the closure (whose policy is not greedy): a policy-iteration
+                            // step on the policy greedy on U.
+                            b.close_upper(store, from)?;
+                        }
+                    } else if b.lo[i0].is_finite() && (late || b.rff_tried) {
+                        // Still no upper bound, after a share of the time: the RFF closure (or
+                        // its resumption), with half the time left (see `Bounds::rff_close`).
                         let now = store.clock().elapsed();
                         let left = (store.limits().max_seconds - now).max(0.0);
                         let c = closure.get_or_insert_with(|| Closure::new(task, obj));
+                        b.rff_tried = true;
                         b.rff_close(task, store, from, c, now + left / 2.0)?;
                     }
                     Ok(())
