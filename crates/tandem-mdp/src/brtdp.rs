@@ -33,6 +33,21 @@
 //! evaluated exactly ([`BoundedSolution::evaluate_policy`]). In the lexicographic model, a finite
 //! U(s0) therefore certifies P* = 1 at the start. When U(s0) = +inf there is no certified policy:
 //! [`BoundedSolution::first_action`] is then the action greedy on L.
+//!
+//! **Closed policies (lexicographic model).** U becomes finite there only through explicit
+//! policies that are closed (every state they reach has an action) and evaluated exactly: a
+//! verified y ≥ J_π (T_π y ≤ y) lowers U, U = min(U, y), which keeps U ≥ T U (T U ≤ T y ≤ T_π y ≤
+//! y). Three are tried: the policy greedy on L after trials 1, 2, 4, 8, …; where the solve has used
+//! 1/16 of its time without a finite U(s0) (large tasks whose greedy policy never closes: IPPC
+//! 2008 boxworld, IPPC 2006 random), the RFF-style closure (Teichteil-Königsbuch, Kuter &
+//! Infantes, "Incremental plan aggregation for generating policies in MDPs", AAMAS 2010):
+//! satisficing plans of the all-outcomes determinisation ([`crate::rff`]) from the start and then
+//! from every state the partial policy reaches and does not cover, until none is left (resumed at
+//! the doubling points while U(s0) = +inf); after it, the policy greedy on U at the same doubling
+//! points and once when a limit stops the solve (a policy-iteration step: J_π ≤ U already, so it
+//! only tightens). Where the determinised search proves that a state has no sure way to the goal
+//! (no plan that avoids the states already so proved), both bounds become +inf there (sound:
+//! V = +inf in the sure-goal search).
 
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};

@@ -16,6 +16,8 @@
 //!   [`Replanner`] (FF-Replan baseline);
 //! - [`brtdp`]: anytime planning with bounds (Bounded RTDP, McMahan et al. ICML 2005): a lower
 //!   and an upper bound on the optimal value at the start, returned when a limit stops the solve;
+//!   the upper bound in the lexicographic model from closed policies, among them the RFF-style
+//!   closure of determinised plans ([`rff`], Teichteil-Königsbuch et al. AAMAS 2010);
 //! - [`discount`]: the reward criterion with a discount factor (for tasks whose total reward is
 //!   unbounded), with the undiscounted goal probability and reward of its policy;
 //! - [`evaluate`] (exact goal probability, expected reward/cost/steps of any closed-loop
