@@ -58,12 +58,12 @@ use crate::error::MdpError;
 use crate::eval::{Controller, Evaluation, evaluate};
 use crate::heuristic::{Heuristic, HeuristicKind};
 use crate::limits::Limit;
-use crate::rff::{DetPlanner, Search};
-use std::collections::{HashMap, HashSet};
 use crate::objective::Objective;
+use crate::rff::{Budget, DetPlanner, Search};
 use crate::store::{StateId, StateStore};
 use crate::values::NO_ACTION;
 use crate::vi::solve_self_loop;
+use std::collections::{HashMap, HashSet};
 
 /// In the lexicographic model, once L(s0) exceeds the goal's value by this much (in criterion
 /// units, as LRTDP's `trap_threshold`), the reachable states are analysed once for a sure way to
@@ -861,13 +861,15 @@ impl Bounds {
                     |x| st_ref.lookup(x).is_some_and(|id| policy.contains_key(&id)),
                     |x| {
                         unsure.contains(x.words())
-                            || st_ref
-                                .lookup(x)
-                                .is_some_and(|id| lo.get(id as usize).is_some_and(|l| l.is_infinite()))
+                            || st_ref.lookup(x).is_some_and(|id| {
+                                lo.get(id as usize).is_some_and(|l| l.is_infinite())
+                            })
                     },
-                    RFF_MAX_NODES,
-                    st_ref.clock(),
-                    deadline,
+                    Budget {
+                        max_nodes: RFF_MAX_NODES,
+                        clock: st_ref.clock(),
+                        deadline,
+                    },
                 )
             };
             match found {
@@ -1312,12 +1314,22 @@ mod tests {
 
     #[test]
     fn the_rff_closure_bounds_by_the_exact_value_of_a_sure_policy() {
-        for task in [trap(), crate::testutil::B::new(&["s0", "goal"])
-            .act("g", &["s0"], &[(0.5, &["goal"], &["s0"], -1.0), (0.5, &[], &[], -1.0)])
-            .task(&["s0"], &["goal"], 0.0)]
-        {
+        for task in [
+            trap(),
+            crate::testutil::B::new(&["s0", "goal"])
+                .act(
+                    "g",
+                    &["s0"],
+                    &[(0.5, &["goal"], &["s0"], -1.0), (0.5, &[], &[], -1.0)],
+                )
+                .task(&["s0"], &["goal"], 0.0),
+        ] {
             let (b, c, mut st, s0, obj) = closure_of(&task, f64::INFINITY);
-            assert!(c.evaluated && c.closed_states > 0, "{}", task.actions[0].name);
+            assert!(
+                c.evaluated && c.closed_states > 0,
+                "{}",
+                task.actions[0].name
+            );
             let u = b.up[s0 as usize];
             assert!(u.is_finite());
             // U(s0) is the exact value of the closed policy (within the δ of the verification).
@@ -1362,7 +1374,10 @@ mod tests {
         let task = trap();
         let (mut b, mut c, mut st, s0, _) = closure_of(&task, -1.0);
         assert!(!c.evaluated && c.plans == 0 && b.up[s0 as usize].is_infinite());
-        assert!(b.rff_close(&task, &mut st, s0, &mut c, f64::INFINITY).unwrap());
+        assert!(
+            b.rff_close(&task, &mut st, s0, &mut c, f64::INFINITY)
+                .unwrap()
+        );
         assert!(b.up[s0 as usize].is_finite());
     }
 

@@ -49,6 +49,18 @@ pub enum Search {
     Budget,
 }
 
+/// The budget of one [`DetPlanner::plan`]: at most `max_nodes` expansions, until `clock` passes
+/// `deadline` seconds.
+#[derive(Clone, Copy, Debug)]
+pub struct Budget<'a> {
+    /// Expansions.
+    pub max_nodes: usize,
+    /// The clock of the solve.
+    pub clock: &'a Clock,
+    /// Seconds on `clock`.
+    pub deadline: f64,
+}
+
 /// h_add (sum of the relaxed atom costs, Bonet & Geffner 2001) or h_max as the guide, on the
 /// all-outcomes determinisation of one task (see the module doc).
 #[derive(Debug)]
@@ -148,19 +160,21 @@ impl DetPlanner {
     }
 
     /// Greedy best-first search from `start` to a goal state of `task` or a state `done` accepts,
-    /// never applying an action `avoid` refuses (called with the state and the successor of each
-    /// of its outcomes), within `max_nodes` expansions and until `clock` passes `deadline`
-    /// seconds. Outcomes that leave the state unchanged are skipped.
+    /// never applying an action `avoid` refuses (called with the successor of each of its
+    /// outcomes), within `budget`. Outcomes that leave the state unchanged are skipped.
     pub fn plan(
         &mut self,
         task: &Task,
         start: &State,
         mut done: impl FnMut(&State) -> bool,
         mut avoid: impl FnMut(&State) -> bool,
-        max_nodes: usize,
-        clock: &Clock,
-        deadline: f64,
+        budget: Budget<'_>,
     ) -> Search {
+        let Budget {
+            max_nodes,
+            clock,
+            deadline,
+        } = budget;
         self.searches += 1;
         if task.is_goal(start) || done(start) {
             return Search::Plan(Vec::new());
@@ -259,7 +273,11 @@ mod tests {
         let task = B::new(&["a", "b", "c", "g1", "g2"])
             .act("ab", &["a"], &[(1.0, &["b"], &["a"], -1.0)])
             .act("ba", &["b"], &[(1.0, &["a"], &["b"], -1.0)])
-            .act("bc", &["b"], &[(0.5, &["c"], &["b"], -1.0), (0.5, &[], &[], -1.0)])
+            .act(
+                "bc",
+                &["b"],
+                &[(0.5, &["c"], &["b"], -1.0), (0.5, &[], &[], -1.0)],
+            )
             .act("cg", &["c"], &[(1.0, &["g1"], &[], -1.0)])
             .act("cg2", &["c"], &[(1.0, &["g2"], &[], -1.0)])
             .task(&["a"], &["g1", "g2"], 0.0);
@@ -267,7 +285,12 @@ mod tests {
         // h_add: g1 and g2 each cost 3 from a (h_max would be 3).
         assert_eq!(p.h(&task.init), 6.0);
         let clock = Clock::new(60.0);
-        let Search::Plan(steps) = p.plan(&task, &task.init, |_| false, |_| false, 100, &clock, 60.0)
+        let budget = |max_nodes| Budget {
+            max_nodes,
+            clock: &clock,
+            deadline: 60.0,
+        };
+        let Search::Plan(steps) = p.plan(&task, &task.init, |_| false, |_| false, budget(100))
         else {
             panic!("no plan")
         };
@@ -280,18 +303,18 @@ mod tests {
         assert_eq!(steps[0].0, task.init);
         // Accepted states end the search early; refused actions are never used.
         let b = task.fact_index("(b)").unwrap();
-        let Search::Plan(steps) = p.plan(&task, &task.init, |s| s.get(b), |_| false, 100, &clock, 60.0)
+        let Search::Plan(steps) = p.plan(&task, &task.init, |s| s.get(b), |_| false, budget(100))
         else {
             panic!("no plan")
         };
         assert_eq!(steps.len(), 1);
         let c = task.fact_index("(c)").unwrap();
         assert_eq!(
-            p.plan(&task, &task.init, |_| false, |s| s.get(c), 100, &clock, 60.0),
+            p.plan(&task, &task.init, |_| false, |s| s.get(c), budget(100)),
             Search::NoPlan
         );
         assert_eq!(
-            p.plan(&task, &task.init, |_| false, |_| false, 1, &clock, 60.0),
+            p.plan(&task, &task.init, |_| false, |_| false, budget(1)),
             Search::Budget
         );
     }
