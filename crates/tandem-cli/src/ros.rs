@@ -289,6 +289,27 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         Some(p) => crate::run::read_user_file(p, a.max_input_bytes)?,
         None => None,
     };
+    let mut cfg = config(&a.common, a.max_input_bytes)?;
+    check_realtime(a.common.rt_priority)?;
+    if a.common.lockstep {
+        let w = &mut cfg.watchdog;
+        w.joint_states_ms = w.joint_states_ms.max(LOCKSTEP_WATCHDOG_MS);
+        w.wrench_ms = w.wrench_ms.max(LOCKSTEP_WATCHDOG_MS);
+    }
+    tandem_control::Robot::from_spec(&a.common.robot)
+        .with_context(|| format!("--robot {}", a.common.robot))?;
+    // An existing --log or --bag is refused before anything is learned or created.
+    for (flag, p) in [("--log", &a.log), ("--bag", &a.bag)] {
+        if let Some(p) = p {
+            crate::files::refuse_existing(p, a.force, flag)?;
+        }
+    }
+    let lib = crate::run::load_library(
+        a.models.clone(),
+        a.max_input_bytes,
+        &tandem_exec::task::TaskPackage::embedded(),
+    )?;
+    // The adaptive planner (its six profiles solved) once every flag and file is checked.
     let mut adaptive = if adapt {
         use tandem_exec::belief::{AdaptConfig, AdaptivePlanner, AskPolicy, UserBelief};
         let prior = UserBelief::uniform();
@@ -319,26 +340,6 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     } else {
         None
     };
-    let mut cfg = config(&a.common, a.max_input_bytes)?;
-    check_realtime(a.common.rt_priority)?;
-    if a.common.lockstep {
-        let w = &mut cfg.watchdog;
-        w.joint_states_ms = w.joint_states_ms.max(LOCKSTEP_WATCHDOG_MS);
-        w.wrench_ms = w.wrench_ms.max(LOCKSTEP_WATCHDOG_MS);
-    }
-    tandem_control::Robot::from_spec(&a.common.robot)
-        .with_context(|| format!("--robot {}", a.common.robot))?;
-    // An existing --log or --bag is refused before anything is learned or created.
-    for (flag, p) in [("--log", &a.log), ("--bag", &a.bag)] {
-        if let Some(p) = p {
-            crate::files::refuse_existing(p, a.force, flag)?;
-        }
-    }
-    let lib = crate::run::load_library(
-        a.models.clone(),
-        a.max_input_bytes,
-        &tandem_exec::task::TaskPackage::embedded(),
-    )?;
     let mut log = create_log(a.log.as_deref(), a.common.seed, a.force)?;
     let log_path = log.path().map(Path::to_path_buf);
     if !a.quiet && !a.json {
@@ -390,6 +391,15 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         &INTERRUPTED,
         adaptive.as_mut(),
     )?;
+    let bag_note = match &bag {
+        Some((p, b)) => {
+            let sum = b
+                .finish()
+                .with_context(|| format!("--bag {}", p.display()))?;
+            format!("; bag {} ({} messages)", p.display(), sum.message_count)
+        }
+        None => String::new(),
+    };
     if let Some(ad) = &adaptive {
         if !a.quiet && !a.json {
             println!(
@@ -398,7 +408,14 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
                 ad.acting()
             );
         }
-        if let Some(p) = &a.user_file {
+        // An episode cut short by SIGINT or by the robot link is not a visit to remember.
+        let cut = INTERRUPTED.load(Ordering::Relaxed) || link_halt(&out.log).is_some();
+        if cut && let Some(p) = &a.user_file {
+            eprintln!(
+                "warning: the episode was cut short; --user-file {} is left as it was",
+                p.display()
+            );
+        } else if let Some(p) = &a.user_file {
             let mut person = user_file
                 .as_ref()
                 .map(|f| f.outcomes.clone())
@@ -416,15 +433,6 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
                 .with_context(|| format!("--user-file {}", p.display()))?;
         }
     }
-    let bag_note = match &bag {
-        Some((p, b)) => {
-            let sum = b
-                .finish()
-                .with_context(|| format!("--bag {}", p.display()))?;
-            format!("; bag {} ({} messages)", p.display(), sum.message_count)
-        }
-        None => String::new(),
-    };
     if let Some(e) = out.log_error {
         eprintln!("warning: the log could not be written completely: {e}");
     }
@@ -463,21 +471,31 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         );
     }
     let _ = std::io::stdout().flush();
-    let halted = out.log.iter().rev().find_map(|l| match &l.record {
-        tandem_exec::log::Record::EpisodeEnd { detail, .. } => Some(detail.clone()),
-        _ => None,
-    });
     Ok(if INTERRUPTED.load(Ordering::Relaxed) {
         ExitCode::from(130)
-    } else if halted.as_deref().is_some_and(|d| {
-        d.contains("robot silent") || d.contains("robot link") || d.contains("executive overrun")
-    }) {
+    } else if link_halt(&out.log).is_some() {
         ExitCode::from(3)
     } else if s.fitted {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
+}
+
+/// How the robot boundary ended the episode, if it did (robot silent, link failed, executive
+/// overrun): the episode end's detail.
+fn link_halt(log: &[tandem_exec::log::LogLine]) -> Option<String> {
+    log.iter()
+        .rev()
+        .find_map(|l| match &l.record {
+            tandem_exec::log::Record::EpisodeEnd { detail, .. } => Some(detail.clone()),
+            _ => None,
+        })
+        .filter(|d| {
+            d.contains("robot silent")
+                || d.contains("robot link")
+                || d.contains("executive overrun")
+        })
 }
 
 fn sim(a: SimArgs) -> Result<ExitCode> {

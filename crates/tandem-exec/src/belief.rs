@@ -1172,6 +1172,9 @@ impl AdaptivePlanner {
             .filter_map(|&a| self.answer_likelihood(a))
             .collect();
         let cost = ask.time_cost + ask.unwanted_cost * (1.0 - self.belief.informative_marginal());
+        if liks.is_empty() {
+            return (0.0, cost);
+        }
         let visits = 1.0 + ask.future_visits.max(0.0);
         let k_max = (visits.ceil() as usize).clamp(1, MAX_LOOKAHEAD_ANSWERS);
         // after[k]: expected regret once k answers are heard, E_n[min_w Σ_u b'_n(u) R[u][w]]
@@ -1186,7 +1189,8 @@ impl AdaptivePlanner {
                     let (mut m, mut t) = (multinomial_coefficient(n), 1.0);
                     for (a, &na) in n.iter().enumerate() {
                         m *= liks[a][u].powi(na as i32);
-                        t *= liks[a][u].max(1e-300).powf(model.temper * na as f64);
+                        // Untempered: `update` applies the temper itself.
+                        t *= liks[a][u].powi(na as i32);
                     }
                     pred[u] = b[u] * m;
                     post[u] = t;
@@ -1201,15 +1205,18 @@ impl AdaptivePlanner {
             *slot = e;
         }
         tracing::trace!(?after, ?r, ?b, "lookahead");
-        // Visit j (0 = this one) profits from min(j + 1, k) answers; a fractional last visit
-        // counts by its fraction.
+        // Visit j (0 = this one) profits from min(j + 1, k) answers, and the answer asked at
+        // visit j costs there; a fractional last visit counts (gains and cost) by its fraction.
+        // Visits from k − 1 on all profit from k answers: summed in closed form, so any number of
+        // visits costs k_max terms.
         let weight = |j: usize| (visits - j as f64).clamp(0.0, 1.0);
+        let gain = |k: usize| (now - after[k]).max(0.0);
         let mut best = 0.0f64;
         for k in 1..=k_max {
-            let value: f64 = (0..visits.ceil() as usize)
-                .map(|j| weight(j) * (now - after[(j + 1).min(k)]).max(0.0))
-                .sum();
-            best = best.max(value - (k - 1) as f64 * cost);
+            let early: f64 = (0..k - 1).map(|j| weight(j) * gain(j + 1)).sum();
+            let late = (visits - (k - 1) as f64).max(0.0) * gain(k);
+            let later_costs: f64 = (1..k).map(|j| weight(j) * cost).sum();
+            best = best.max(early + late - later_costs);
         }
         (best, cost)
     }
@@ -1227,7 +1234,9 @@ impl AdaptivePlanner {
     /// the next k − 1, less their k costs, is weighed too (a semi-myopic, "blinkered" value of
     /// information: Tolpin & Shimony, "Semimyopic measurement selection for optimization under
     /// uncertainty", IEEE Trans. SMC-B 42(2), 2012; answers are exchangeable given the profile,
-    /// so the expectation runs over answer counts, k ≤ 1 + future visits and ≤ 6). It ignores
+    /// so the expectation runs over answer counts, k ≤ 1 + future visits and ≤ 6; the floor
+    /// `min_prob` is applied once to k answers' product, where the belief applies it after each,
+    /// so the value of k ≥ 2 answers is approximate there). It ignores
     /// what the motions' reactions will still teach (so it values a question somewhat high) and
     /// takes a later visit to start where this one does. The cost is [`AskPolicy::time_cost`] plus
     /// [`AskPolicy::unwanted_cost`] times the belief that the person is non-informative. Never
@@ -1244,7 +1253,12 @@ impl AdaptivePlanner {
                 continue;
             }
             let (value, cost) = self.question_value(q, s);
-            tracing::debug!(question = q.name(), value, cost, "value of a question");
+            tracing::debug!(
+                question = q.name(),
+                value_net_of_later_answers = value,
+                cost,
+                "value of a question"
+            );
             let net = value - cost;
             if net > 0.0 && best.is_none_or(|(_, b)| net > b) {
                 best = Some((q, net));

@@ -458,6 +458,12 @@ impl ReactionStudy {
                         self.domain
                     )));
                 }
+                if user_true.is_empty() {
+                    return Err(err(
+                        "the log names no person (an executive that cannot know them, as `tandem ros exec`): a reaction study needs labelled logs, as `tandem run` writes"
+                            .to_string(),
+                    ));
+                }
                 let m: UserModel = user_true
                     .parse()
                     .map_err(|e| err(format!("user_true (the person's profile): {e}")))?;

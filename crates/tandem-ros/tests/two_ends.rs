@@ -170,6 +170,11 @@ fn an_adaptive_executive_asks_and_learns_the_person_through_messages_alone() {
     let sim = robot.join().unwrap().expect("the robot node runs");
     assert_eq!(out.summary.reason, EndReason::Fitted, "{:?}", out.summary);
     assert_eq!(sim.evaluation.violations, 0);
+    // The executive's log names no person: it cannot know who is in front of the robot.
+    assert!(out.log.iter().any(|l| matches!(
+        &l.record,
+        Record::EpisodeStart { user_true, .. } if user_true.is_empty()
+    )));
     // It asked how fast to move, heard an answer through the speech topic, and learned from it.
     let asked = out
         .log
