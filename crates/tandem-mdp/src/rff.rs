@@ -211,9 +211,9 @@ impl DetPlanner {
         while let Some(Reverse((_, ni))) = open.pop() {
             n_expanded += 1;
             self.expanded += 1;
-            if n_expanded > max_nodes
-                || (n_expanded.is_multiple_of(64) && clock.elapsed() > deadline)
-            {
+            // The clock at every expansion: one expansion evaluates h_add for every applicable
+            // action's outcomes (Boxworld: ~750 actions, tens of milliseconds).
+            if n_expanded > max_nodes || clock.elapsed() > deadline {
                 return Search::Budget;
             }
             let s = nodes[ni as usize].0.clone();
