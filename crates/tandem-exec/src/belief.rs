@@ -1150,9 +1150,9 @@ impl AdaptivePlanner {
     }
 
     /// The value of asking `q` in `s` and its cost per answer (both in reward units; see
-    /// [`AdaptivePlanner::question`]): the best, over k = 1 ..= ⌈1 + future visits⌉, of the
-    /// value of k answers (this one and one at each of the next k − 1 visits) less k − 1 more
-    /// costs, so that asking pays when `value > cost`.
+    /// [`AdaptivePlanner::question`]): the best, over k = 1 ..= min(⌈1 + future visits⌉, 6), of
+    /// the value of k answers (this one and one at each of the next k − 1 visits) less the costs
+    /// of the k − 1 later ones, so that asking pays when `value > cost`.
     pub fn question_value(&mut self, q: Question, s: &State) -> (f64, f64) {
         let Some(ask) = self.cfg.ask else {
             return (0.0, f64::INFINITY);
