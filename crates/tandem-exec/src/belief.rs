@@ -392,16 +392,41 @@ pub struct AskPolicy {
     pub unwanted_cost: f64,
     /// Each question is asked at most this many times per episode.
     pub max_per_episode: u32,
-    /// Visits to come the robot expects with this person (it keeps the belief between visits,
-    /// so knowing the person is worth as much again at each): the value of a question is the
+    /// Visits to come the robot counts with this person (it keeps the belief between visits,
+    /// so knowing the person is worth something again at each): the value of a question is the
     /// episode's regret reduction times 1 + `future_visits`, and up to that many answers (one
-    /// per visit) are looked ahead (`--visits-to-come`).
+    /// per visit) are looked ahead (`--visits-to-come`). Default: [`memory_horizon`] of the
+    /// default forget, 19.
     #[serde(default = "default_future_visits")]
     pub future_visits: f64,
 }
 
 fn default_future_visits() -> f64 {
-    1.0
+    memory_horizon(DEFAULT_FORGET)
+}
+
+/// Default of [`AdaptConfig::forget`]: between visits the belief is pulled 5 % of the way back
+/// to the prior (a person's preferences may change).
+pub const DEFAULT_FORGET: f64 = 0.05;
+
+/// Most visits [`memory_horizon`] counts (a memory that never fades: about three years of daily
+/// visits).
+pub const MAX_MEMORY_HORIZON: f64 = 1000.0;
+
+/// The visits to come over which what the robot learns now keeps its worth, when the belief is
+/// pulled a share `forget` back to the prior between visits ([`UserBelief::forget`]) and the
+/// person is visited indefinitely: what is known at visit 0 is held with weight (1 − f)^j at
+/// visit j, so the visits to come count Σ_{j ≥ 1} (1 − f)^j = (1 − f)/f (19 at f = 0.05; at
+/// most [`MAX_MEMORY_HORIZON`]; 0 at f ≥ 1). The robot is not told the last visit: a care robot
+/// that dresses a resident does not know which visit will be the last one.
+pub fn memory_horizon(forget: f64) -> f64 {
+    if forget.is_nan() || forget >= 1.0 {
+        return 0.0;
+    }
+    if forget <= 0.0 {
+        return MAX_MEMORY_HORIZON;
+    }
+    ((1.0 - forget) / forget).min(MAX_MEMORY_HORIZON)
 }
 
 impl AskPolicy {
@@ -415,7 +440,8 @@ impl AskPolicy {
 }
 
 impl Default for AskPolicy {
-    /// Time cost 1, unwanted cost 2, at most 2 times per question and episode, one visit to come.
+    /// Time cost 1, unwanted cost 2, at most 2 times per question and episode, the visits to
+    /// come of the default memory ([`memory_horizon`] of [`DEFAULT_FORGET`]: 19).
     fn default() -> Self {
         AskPolicy {
             time_cost: 1.0,
@@ -471,7 +497,7 @@ impl Default for AdaptConfig {
         AdaptConfig {
             choice: Choice::Qmdp,
             model: ReactionModel::default(),
-            forget: 0.05,
+            forget: DEFAULT_FORGET,
             reactions: None,
             ask: Some(AskPolicy::default()),
         }
@@ -1694,6 +1720,25 @@ mod tests {
         assert_eq!(ad.question(&s0), Some(Question::Speed));
         ad.learn_answer(Question::Speed, &[UserRemark::AnswerQuick]);
         assert_eq!(ad.question(&s0), None);
+    }
+
+    #[test]
+    fn the_memory_horizon_is_the_discounted_count_of_visits_to_come() {
+        for f in [0.05f64, 0.2, 0.5, 0.9] {
+            // Σ_{j ≥ 1} (1 − f)^j, summed term by term.
+            let sum: f64 = (1..20_000).map(|j| (1.0f64 - f).powi(j)).sum();
+            assert!((memory_horizon(f) - sum).abs() < 1e-6, "{f}: {sum}");
+        }
+        assert!((memory_horizon(DEFAULT_FORGET) - 19.0).abs() < 1e-9);
+        assert_eq!(memory_horizon(0.0), MAX_MEMORY_HORIZON);
+        assert_eq!(memory_horizon(1e-9), MAX_MEMORY_HORIZON);
+        assert_eq!(memory_horizon(1.0), 0.0);
+        assert_eq!(memory_horizon(f64::NAN), 0.0);
+        // The default asking robot counts the default memory's horizon.
+        let cfg = AdaptConfig::default();
+        let ask = cfg.ask.unwrap();
+        assert_eq!(ask.future_visits, memory_horizon(cfg.forget));
+        assert_eq!(AskPolicy::default(), ask);
     }
 
     #[test]
