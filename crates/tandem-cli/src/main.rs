@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod adapt;
 mod adapt_report;
 mod bag;
 mod calibrate;

@@ -79,8 +79,25 @@ struct Common {
     rt_priority: Option<i32>,
 }
 
-/// Flags of `tandem ros exec`.
+/// Flags of `tandem ros exec`. The adaptive planner's are `tandem run`'s; three of their help
+/// texts say what they mean for the one episode of a node.
 #[derive(clap::Args)]
+#[command(
+    mut_arg("adapt", |a| a.help(
+        "Learn the person instead of being told (--user is then unused): a belief over the six \
+         profiles from what the robot perceives through the topics, and preference questions on \
+         the say topic when an answer is worth the bother (as `tandem run --adapt`)"
+    )),
+    mut_arg("learn_outcomes", |a| a.help(
+        "Plan for this person with outcome probabilities calibrated by the transitions the \
+         --user-file recorded on their earlier visits (as `tandem run --learn-outcomes`; the file \
+         records this episode's either way)"
+    )),
+    mut_arg("user_file", |a| a.value_name("FILE").help(
+        "The robot's memory of this person (implies --adapt): read at the start if it exists, \
+         rewritten atomically after the episode (as `tandem run --user-file`)"
+    )),
+)]
 struct ExecArgs {
     #[command(flatten)]
     common: Common,
@@ -107,18 +124,8 @@ struct ExecArgs {
     /// on a halt or SIGINT too). Refused if it exists, unless --force.
     #[arg(long, value_name = "FILE.mcap")]
     bag: Option<PathBuf>,
-    /// Learn the person instead of being told (--user is then unused): a belief over the six
-    /// profiles from what the robot perceives through the topics, and preference questions on
-    /// the say topic when an answer is worth the bother (as `tandem run --adapt`).
-    #[arg(long)]
-    adapt: bool,
-    /// The robot's memory of this person (implies --adapt): read at the start if it exists,
-    /// rewritten atomically after the episode (as `tandem run --user-file`).
-    #[arg(long, value_name = "FILE")]
-    user_file: Option<PathBuf>,
-    /// With --adapt: never ask the person about their preferences.
-    #[arg(long)]
-    no_ask: bool,
+    #[command(flatten)]
+    adapt: crate::adapt::AdaptArgs,
     /// Largest --models, --config or --user-file file read, in bytes.
     #[arg(long, default_value_t = crate::files::DEFAULT_MAX_INPUT_BYTES)]
     max_input_bytes: u64,
@@ -280,14 +287,23 @@ const LOCKSTEP_WATCHDOG_MS: f64 = 1000.0;
 
 fn exec(a: ExecArgs) -> Result<ExitCode> {
     let user: UserModel = a.user.parse().context("--user")?;
-    let adapt = a.adapt || a.user_file.is_some();
-    if a.no_ask && !adapt {
-        anyhow::bail!("--no-ask is the adaptive planner's: add --adapt (or --user-file)");
+    let adapt = a.adapt.enabled();
+    a.adapt.check()?;
+    if a.adapt.learn_outcomes && a.adapt.user_file.is_none() {
+        anyhow::bail!(
+            "--learn-outcomes calibrates from the transitions the --user-file recorded: add --user-file (ros exec runs one episode)"
+        );
     }
     // The person's memory is read (and checked) before anything else is done.
-    let user_file = match &a.user_file {
+    let user_file = match &a.adapt.user_file {
         Some(p) => crate::run::read_user_file(p, a.max_input_bytes)?,
         None => None,
+    };
+    // So is the --reactions table: the planner's settings, before any node or solve.
+    let adapt_cfg = if adapt {
+        Some(a.adapt.config(a.max_input_bytes)?)
+    } else {
+        None
     };
     let mut cfg = config(&a.common, a.max_input_bytes)?;
     check_realtime(a.common.rt_priority)?;
@@ -310,22 +326,19 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         &tandem_exec::task::TaskPackage::embedded(),
     )?;
     // The adaptive planner (its six profiles solved) once every flag and file is checked.
-    let mut adaptive = if adapt {
-        use tandem_exec::belief::{AdaptConfig, AdaptivePlanner, AskPolicy, UserBelief};
-        let prior = UserBelief::uniform();
-        let start = match &user_file {
-            Some(f) => f.belief().map_err(anyhow::Error::msg)?,
-            None => prior,
-        };
-        let cfg = AdaptConfig {
-            ask: (!a.no_ask).then(AskPolicy::default),
-            ..AdaptConfig::default()
-        };
-        let mut ad = AdaptivePlanner::new(start, cfg, a.common.seed)?;
-        if user_file.is_some() {
-            // A new visit of a known person: the memory fades a little toward the prior.
-            ad.new_episode(&prior, a.common.seed);
-        }
+    // What the robot has seen this person do on earlier visits.
+    let person = user_file
+        .as_ref()
+        .map(|f| f.outcomes.clone())
+        .unwrap_or_default();
+    let mut adaptive = if let Some(adapt_cfg) = adapt_cfg {
+        let ad = a.adapt.planner(
+            adapt_cfg,
+            user_file.as_ref(),
+            &person,
+            &tandem_exec::belief::UserBelief::uniform(),
+            a.common.seed,
+        )?;
         if !a.quiet && !a.json {
             println!(
                 "belief at the start ({}): {}",
@@ -410,16 +423,13 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
         }
         // An episode cut short by SIGINT or by the robot link is not a visit to remember.
         let cut = INTERRUPTED.load(Ordering::Relaxed) || link_halt(&out.log).is_some();
-        if cut && let Some(p) = &a.user_file {
+        if cut && let Some(p) = &a.adapt.user_file {
             eprintln!(
                 "warning: the episode was cut short; --user-file {} is left as it was",
                 p.display()
             );
-        } else if let Some(p) = &a.user_file {
-            let mut person = user_file
-                .as_ref()
-                .map(|f| f.outcomes.clone())
-                .unwrap_or_default();
+        } else if let Some(p) = &a.adapt.user_file {
+            let mut person = person;
             person
                 .add_episode(&out.log, &format!("the episode of seed {}", a.common.seed))
                 .context("the person's outcome memory")?;

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use tandem_exec::belief::{AdaptConfig, AdaptivePlanner, UserBelief, UserFile};
+use tandem_exec::belief::{UserBelief, UserFile};
 use tandem_exec::log::{EpisodeLog, LogError, fresh_default_path};
 use tandem_exec::narrate::narrate;
 use tandem_exec::system::{
@@ -71,40 +71,8 @@ pub struct RunArgs {
     /// Most episodes accepted by --episodes.
     #[arg(long, default_value_t = DEFAULT_MAX_EPISODES)]
     max_episodes: usize,
-    /// Learn the user instead of being told: the planner starts from the uniform prior (or the
-    /// --user-file's posterior) over the six profiles and updates it after every action; --user
-    /// is then only the simulated person. The belief carries over from episode to episode.
-    #[arg(long)]
-    adapt: bool,
-    /// How the adaptive planner acts on its belief: qmdp, kg or kg:W (QMDP plus W times the
-    /// knowledge gradient of the motion's observation), thompson, top or top:H.
-    #[arg(long, default_value = "qmdp", value_parser = tandem_exec::belief::Choice::parse)]
-    choice: tandem_exec::belief::Choice,
-    /// What the adaptive robot reads people's reactions with: `none` (the hand-set domain model
-    /// and remark rates), `embedded` (the shoe package's reaction table, learned from a labelled
-    /// population study) or a FILE of `tandem calibrate --reactions`.
-    #[arg(long, default_value = "none")]
-    reactions: String,
-    /// Never ask the person about their preferences. By default the adaptive robot asks how fast
-    /// it should move and whether it should say what it does when the answer is worth more than
-    /// the bother (value of information against the cost of a question;
-    /// `tandem_exec::belief::AdaptivePlanner::question`).
-    #[arg(long)]
-    no_ask: bool,
-    /// The visits to come with this person that a question's value is counted for, besides this
-    /// one (the belief is kept between visits; default 1; more makes the robot ask more).
-    #[arg(long, value_name = "N")]
-    visits_to_come: Option<f64>,
-    /// Plan for this person with outcome probabilities calibrated by their own observed
-    /// transitions (a Dirichlet posterior centred on each profile's model, κ = 2, pooled over
-    /// the memory facts: `tandem_exec::calibrate::person`), kept in the --user-file between runs
-    /// (which records them either way) and gathered over --episodes.
-    #[arg(long)]
-    learn_outcomes: bool,
-    /// The robot's memory of this person (implies --adapt): read at the start if it exists (a
-    /// new person starts from the uniform prior), rewritten atomically after every episode.
-    #[arg(long)]
-    user_file: Option<PathBuf>,
+    #[command(flatten)]
+    adapt: crate::adapt::AdaptArgs,
     /// Plan with the outcome probabilities of this calibration file (`tandem calibrate`).
     #[arg(long)]
     calibration: Option<PathBuf>,
@@ -226,39 +194,13 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             .collect();
         crate::report::check_report_dir(dir, &prefixes, args.force)?;
     }
-    let adapt = args.adapt || args.user_file.is_some();
+    let adapt = args.adapt.enabled();
     // A corrupt or foreign user file is reported before anything runs.
-    let user_file = match &args.user_file {
+    let user_file = match &args.adapt.user_file {
         Some(p) => read_user_file(p, args.max_input_bytes)?,
         None => None,
     };
-    if !adapt && args.choice != tandem_exec::belief::Choice::Qmdp {
-        anyhow::bail!(
-            "--choice {} is how the adaptive planner acts on its belief: add --adapt (or --user-file)",
-            args.choice.name()
-        );
-    }
-    if !adapt && args.learn_outcomes {
-        anyhow::bail!("--learn-outcomes is the adaptive planner's: add --adapt (or --user-file)");
-    }
-    if let Some(v) = args.visits_to_come {
-        if !(v.is_finite() && v >= 0.0) {
-            anyhow::bail!("--visits-to-come {v}: not a number of visits (>= 0)");
-        }
-        if !adapt || args.no_ask {
-            anyhow::bail!(
-                "--visits-to-come is the asking adaptive planner's: add --adapt (or --user-file), without --no-ask"
-            );
-        }
-    }
-    if !adapt && args.no_ask {
-        anyhow::bail!("--no-ask is the adaptive planner's: add --adapt (or --user-file)");
-    }
-    if !adapt && args.reactions != "none" {
-        anyhow::bail!(
-            "--reactions is read by the adaptive planner only: add --adapt (or --user-file)"
-        );
-    }
+    args.adapt.check()?;
     if adapt && args.calibration.is_some() {
         anyhow::bail!(
             "--adapt plans with the hand-set profiles; --calibration is not supported with it (yet)"
@@ -314,32 +256,10 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
         .map(|f| f.outcomes.clone())
         .unwrap_or_default();
     let mut adaptive = if adapt {
-        let start = match &user_file {
-            Some(f) => f.belief().map_err(anyhow::Error::msg)?,
-            None => prior,
-        };
-        let cfg = AdaptConfig {
-            choice: args.choice,
-            reactions: crate::calibrate::load_reactions(
-                &args.reactions,
-                args.max_input_bytes,
-                args.choice,
-            )?,
-            ask: (!args.no_ask).then(|| {
-                tandem_exec::belief::AskPolicy::default().with_visits_to_come(args.visits_to_come)
-            }),
-            ..AdaptConfig::default()
-        };
-        let mut a = AdaptivePlanner::new(start, cfg, args.seed)?;
-        if args.learn_outcomes && person.total() > 0 {
-            a.recalibrate(Some(
-                &person.calibration(tandem_exec::calibrate::DEFAULT_PRIOR_STRENGTH)?,
-            ))?;
-        }
-        if user_file.is_some() {
-            // A new visit of a known person: the memory fades a little toward the prior.
-            a.new_episode(&prior, args.seed);
-        }
+        let cfg = args.adapt.config(args.max_input_bytes)?;
+        let a = args
+            .adapt
+            .planner(cfg, user_file.as_ref(), &person, &prior, args.seed)?;
         if !args.quiet {
             files::out(&format!(
                 "belief at the start ({}): {}\n",
@@ -376,11 +296,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             && i > 0
         {
             a.new_episode(&prior, seed);
-            if args.learn_outcomes && person.total() > 0 {
-                a.recalibrate(Some(
-                    &person.calibration(tandem_exec::calibrate::DEFAULT_PRIOR_STRENGTH)?,
-                ))?;
-            }
+            args.adapt.learn_outcomes(a, &person)?;
         }
         let bag = match &args.bag {
             Some(p) => {
@@ -426,7 +342,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 a.belief().describe(3),
                 a.acting()
             ))?;
-            if let Some(p) = &args.user_file {
+            if let Some(p) = &args.adapt.user_file {
                 // The person's memory is this command's own state: rewritten atomically.
                 let f = UserFile::new(a.belief(), visits).with_outcomes(person.clone());
                 tandem_motion::io::write_file(p, f.to_json().as_bytes(), true)

@@ -6,7 +6,7 @@
 //!
 //! Every child process is killed and reaped on every path ([`Proc`]'s drop) and every wait has
 //! a limit. Each test that talks DDS has a domain of its own (`tandem_testkit::dds_domain`,
-//! slots 0..=2 of this binary).
+//! slots 0..=3 of this binary).
 
 mod common;
 
@@ -640,6 +640,74 @@ fn bad_input_to_the_nodes_is_refused_with_the_file_named() {
         assert!(
             !d.path("k.jsonl").exists(),
             "{args:?}: the refusal left the --log file behind"
+        );
+        assert!(
+            t0.elapsed() < Duration::from_secs(15),
+            "{args:?}: refused late"
+        );
+    }
+}
+
+/// The adaptive planner's flags of `tandem ros exec` are `tandem run`'s, checked by the same
+/// code: without --adapt, out of range or naming a missing file they are refused (exit 2, the
+/// flag or the file named) before any node is opened, anything learned or any log created.
+#[test]
+fn the_adaptive_flags_of_ros_exec_are_checked_before_anything_runs() {
+    let d = TempDir::new("ros_adapt_flags");
+    // Refused before the node: the domain is only there should one be opened after all.
+    let domain = tandem_testkit::dds_domain(3).to_string();
+    let limit = Duration::from_secs(60);
+    // (A name in the test's directory: the helper names its output files after the arguments.)
+    let missing = "nonexistent-reactions.json";
+    for (args, needles) in [
+        (
+            &["--choice", "thompson"][..],
+            &["--choice thompson", "--adapt"][..],
+        ),
+        (&["--learn-outcomes"], &["--learn-outcomes", "--adapt"]),
+        (&["--reactions", "embedded"], &["--reactions", "--adapt"]),
+        (&["--visits-to-come", "2"], &["--visits-to-come", "--adapt"]),
+        (
+            &["--adapt", "--no-ask", "--visits-to-come", "2"],
+            &["--visits-to-come", "--no-ask"],
+        ),
+        (
+            &["--adapt", "--visits-to-come", "-1"],
+            &["--visits-to-come -1", "not a number of visits"],
+        ),
+        (
+            &["--adapt", "--visits-to-come=NaN"],
+            &["--visits-to-come NaN"],
+        ),
+        (
+            &["--adapt", "--reactions", missing],
+            &["--reactions", missing],
+        ),
+        (
+            &["--adapt", "--choice", "kg"],
+            &["--choice kg", "--reactions"],
+        ),
+        // One episode: the transitions to calibrate by are those of the --user-file.
+        (
+            &["--adapt", "--learn-outcomes"],
+            &["--learn-outcomes", "--user-file"],
+        ),
+    ] {
+        let mut all = vec!["ros", "exec", "--domain", &domain, "--log", "x.jsonl"];
+        all.extend_from_slice(args);
+        let t0 = Instant::now();
+        let (code, out, err) = tandem(&d.0, &all, limit);
+        assert_eq!(code, Some(2), "{args:?}: {out}{err}");
+        for n in needles {
+            assert!(err.contains(n), "{args:?}: {n:?} not in {err}");
+        }
+        assert!(
+            !d.path("x.jsonl").exists() && !d.path("out").exists(),
+            "{args:?}: a log or the primitives were written before the refusal"
+        );
+        assert!(
+            !err.contains("tandem_exec: domain"),
+            "{args:?}: a node was opened: {err}"
         );
         assert!(
             t0.elapsed() < Duration::from_secs(15),
