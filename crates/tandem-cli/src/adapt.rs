@@ -147,3 +147,42 @@ impl AdaptArgs {
         Ok(a)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(learn_outcomes: bool) -> AdaptArgs {
+        AdaptArgs {
+            adapt: true,
+            choice: Choice::Qmdp,
+            reactions: "none".into(),
+            no_ask: true,
+            visits_to_come: None,
+            learn_outcomes,
+            user_file: None,
+        }
+    }
+
+    #[test]
+    fn learn_outcomes_replans_with_the_persons_calibration_and_only_with_it() {
+        // One transition seen three times (a cell of a user file written by `tandem run`).
+        let person: PersonOutcomes = serde_json::from_str(
+            r#"{"cells": [{"action": "grasp_shoe quick", "speed": "quick", "pre": [],
+                "post": ["(shoe-grasped)"], "count": 3}]}"#,
+        )
+        .unwrap();
+        let prior = UserBelief::uniform();
+        let actions = |a: &AdaptArgs, p: &PersonOutcomes| {
+            let cfg = a.config(1 << 20).unwrap();
+            let planner = a.planner(cfg, None, p, &prior, 1).unwrap();
+            planner.task().actions.len()
+        };
+        let hand_set = actions(&args(false), &person);
+        // The calibrated task splits the observed action by its pre-state: more ground actions.
+        let calibrated = actions(&args(true), &person);
+        assert!(calibrated > hand_set, "{calibrated} vs {hand_set}");
+        // Nothing seen yet: nothing to calibrate by, the hand-set models.
+        assert_eq!(actions(&args(true), &PersonOutcomes::default()), hand_set);
+    }
+}
