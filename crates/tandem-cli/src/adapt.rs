@@ -31,7 +31,8 @@ pub struct AdaptArgs {
     #[arg(long)]
     pub no_ask: bool,
     /// The visits to come with this person that a question's value is counted for, besides this
-    /// one (the belief is kept between visits; default 1; more makes the robot ask more).
+    /// one (the belief is kept between visits; default 19, the visits over which the memory keeps
+    /// an answer's worth: Σ_j 0.95^j; fewer makes the robot ask less).
     // A negative count is taken as the value (and refused by `check`, naming the flag), not
     // as an unknown flag.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
