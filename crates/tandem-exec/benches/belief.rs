@@ -3,7 +3,8 @@
 //! for the observed state, for each way of acting on the belief, with the hand-set model and with
 //! the learned reaction table (`table+...`), and with preference questions (`...+ask`: the value
 //! of asking is computed too, from the state's regret matrix); `build_planner`: the six profiles
-//! solved, with and without the regret matrices questions need.
+//! solved, with and without the regret matrices questions need; `question_for_a_new_person`: the
+//! question check at the uniform prior, its costliest case.
 //!
 //! Run: `cargo bench -p tandem-exec --bench belief`.
 
@@ -116,4 +117,21 @@ fn build_planner(ask: bool) -> AdaptivePlanner {
         ..AdaptConfig::default()
     };
     AdaptivePlanner::new(UserBelief::uniform(), cfg, 1).expect("planner")
+}
+
+/// The question check where it costs most: a new person (the uniform prior) in the start state,
+/// where every lookahead of k ≤ 6 answers is weighed for both questions
+/// (`AdaptivePlanner::question`; the `update_and_choose` cases above reach a firm belief, where
+/// the larger k are pruned).
+#[divan::bench]
+fn question_for_a_new_person(bencher: divan::Bencher) {
+    let cfg = AdaptConfig {
+        ask: Some(tandem_exec::belief::AskPolicy::default()),
+        ..AdaptConfig::default()
+    };
+    let mut planner = AdaptivePlanner::new(UserBelief::uniform(), cfg, 1).expect("planner");
+    let told = tandem_exec::planner::solve(tandem_exec::user::UserModel::default()).expect("solve");
+    let start = told.store().state(told.init_id()).clone();
+    planner.question(&start);
+    bencher.bench_local(|| divan::black_box(planner.question(&start)));
 }

@@ -262,7 +262,15 @@ impl UserBelief {
     pub fn update(&mut self, lik: &[f64; N_PROFILES], model: &ReactionModel) {
         let mut post = [0.0; N_PROFILES];
         for i in 0..N_PROFILES {
-            post[i] = self.p[i] * lik[i].max(1e-300).powf(model.temper);
+            let l = lik[i].max(1e-300);
+            // x^1 = x exactly: the power is skipped at plain Bayes (the question check runs this
+            // hundreds of times per state).
+            post[i] = self.p[i]
+                * if model.temper == 1.0 {
+                    l
+                } else {
+                    l.powf(model.temper)
+                };
         }
         let s: f64 = post.iter().sum();
         if !(s.is_finite() && s > 0.0) {
@@ -1203,20 +1211,25 @@ impl AdaptivePlanner {
         }
         let visits = 1.0 + ask.future_visits.max(0.0);
         let k_max = (visits.ceil() as usize).clamp(1, MAX_LOOKAHEAD_ANSWERS);
+        // pw[a][u][n] = P(answer a | u)^n, n ≤ k_max (the same powers as `powi`, looked up).
+        let pw: Vec<[[f64; MAX_LOOKAHEAD_ANSWERS + 1]; N_PROFILES]> = liks
+            .iter()
+            .map(|l| std::array::from_fn(|u| std::array::from_fn(|n| l[u].powi(n as i32))))
+            .collect();
         // after[k]: expected regret once k answers are heard, E_n[min_w Σ_u b'_n(u) R[u][w]]
         // over the answer counts n (answers are exchangeable given the profile).
-        let mut after = vec![now; k_max + 1];
-        for (k, slot) in after.iter_mut().enumerate().skip(1) {
+        let expected_after = |k: usize| -> f64 {
             let mut e = 0.0;
             for_each_count(liks.len(), k, &mut |n| {
+                let coefficient = multinomial_coefficient(n);
                 let mut pred = [0.0; N_PROFILES];
                 let mut post = [0.0; N_PROFILES];
                 for u in 0..N_PROFILES {
-                    let (mut m, mut t) = (multinomial_coefficient(n), 1.0);
+                    let (mut m, mut t) = (coefficient, 1.0);
                     for (a, &na) in n.iter().enumerate() {
-                        m *= liks[a][u].powi(na as i32);
+                        m *= pw[a][u][na];
                         // Untempered: `update` applies the temper itself.
-                        t *= liks[a][u].powi(na as i32);
+                        t *= pw[a][u][na];
                     }
                     pred[u] = b[u] * m;
                     post[u] = t;
@@ -1228,22 +1241,31 @@ impl AdaptivePlanner {
                     e += z * committed(&bel.p);
                 }
             });
-            *slot = e;
-        }
-        tracing::trace!(?after, ?r, ?b, "lookahead");
+            e
+        };
+        let mut after = vec![now; k_max + 1];
         // Visit j (0 = this one) profits from min(j + 1, k) answers, and the answer asked at
         // visit j costs there; a fractional last visit counts (gains and cost) by its fraction.
         // Visits from k − 1 on all profit from k answers: summed in closed form, so any number of
         // visits costs k_max terms.
         let weight = |j: usize| (visits - j as f64).clamp(0.0, 1.0);
-        let gain = |k: usize| (now - after[k]).max(0.0);
+        let later_costs = |k: usize| -> f64 { (1..k).map(|j| weight(j) * cost).sum() };
         let mut best = 0.0f64;
         for k in 1..=k_max {
+            // No gain exceeds `now` (the value of perfect information), so k or more answers are
+            // worth at most Σ_j weight(j)·now = visits·now less the costs of the k − 1 later
+            // ones: once that cannot beat the best so far, the larger k are skipped (exactly the
+            // same maximum).
+            if k > 1 && visits * now - later_costs(k) <= best {
+                break;
+            }
+            after[k] = expected_after(k);
+            let gain = |k: usize| (now - after[k]).max(0.0);
             let early: f64 = (0..k - 1).map(|j| weight(j) * gain(j + 1)).sum();
             let late = (visits - (k - 1) as f64).max(0.0) * gain(k);
-            let later_costs: f64 = (1..k).map(|j| weight(j) * cost).sum();
-            best = best.max(early + late - later_costs);
+            best = best.max(early + late - later_costs(k));
         }
+        tracing::trace!(?after, ?r, ?b, "lookahead");
         (best, cost)
     }
 
