@@ -111,7 +111,7 @@ impl AdaptArgs {
     /// With `--learn-outcomes` and transitions seen: re-solves the profiles with the outcome
     /// probabilities calibrated by this person's (`tandem_exec::calibrate::person`, prior
     /// strength `DEFAULT_PRIOR_STRENGTH`).
-    pub fn learn_outcomes(
+    pub fn recalibrate_for_person(
         &self,
         planner: &mut AdaptivePlanner,
         person: &PersonOutcomes,
@@ -140,7 +140,7 @@ impl AdaptArgs {
             None => *prior,
         };
         let mut a = AdaptivePlanner::new(start, cfg, seed)?;
-        self.learn_outcomes(&mut a, person)?;
+        self.recalibrate_for_person(&mut a, person)?;
         if user_file.is_some() {
             // A new visit of a known person: the memory fades a little toward the prior.
             a.new_episode(prior, seed);

@@ -62,7 +62,7 @@ pub struct ExperimentArgs {
     /// adapt: the visits to come with each person that the asking robot counts a question's
     /// value for, besides this one (the belief is kept between visits; default 19, the visits
     /// over which the memory keeps an answer's worth: Σ_j 0.95^j).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     visits_to_come: Option<f64>,
     /// adapt: the probability that a simulated person's answer to a preference question states
     /// their true preference (default 0.9; otherwise a neighbouring one).

@@ -126,7 +126,7 @@ struct ExecArgs {
     bag: Option<PathBuf>,
     #[command(flatten)]
     adapt: crate::adapt::AdaptArgs,
-    /// Largest --models, --config or --user-file file read, in bytes.
+    /// Largest --models, --config, --user-file or --reactions file read, in bytes.
     #[arg(long, default_value_t = crate::files::DEFAULT_MAX_INPUT_BYTES)]
     max_input_bytes: u64,
 }
@@ -288,12 +288,14 @@ const LOCKSTEP_WATCHDOG_MS: f64 = 1000.0;
 fn exec(a: ExecArgs) -> Result<ExitCode> {
     let user: UserModel = a.user.parse().context("--user")?;
     let adapt = a.adapt.enabled();
-    a.adapt.check()?;
+    // Checked first: --learn-outcomes alone needs a --user-file (which implies --adapt), not
+    // only --adapt.
     if a.adapt.learn_outcomes && a.adapt.user_file.is_none() {
         anyhow::bail!(
             "--learn-outcomes calibrates from the transitions the --user-file recorded: add --user-file (ros exec runs one episode)"
         );
     }
+    a.adapt.check()?;
     // The person's memory is read (and checked) before anything else is done.
     let user_file = match &a.adapt.user_file {
         Some(p) => crate::run::read_user_file(p, a.max_input_bytes)?,

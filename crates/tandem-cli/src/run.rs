@@ -296,7 +296,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
             && i > 0
         {
             a.new_episode(&prior, seed);
-            args.adapt.learn_outcomes(a, &person)?;
+            args.adapt.recalibrate_for_person(a, &person)?;
         }
         let bag = match &args.bag {
             Some(p) => {

@@ -664,7 +664,10 @@ fn the_adaptive_flags_of_ros_exec_are_checked_before_anything_runs() {
             &["--choice", "thompson"][..],
             &["--choice thompson", "--adapt"][..],
         ),
-        (&["--learn-outcomes"], &["--learn-outcomes", "--adapt"]),
+        (
+            &["--learn-outcomes"],
+            &["--learn-outcomes", "add --user-file"],
+        ),
         (&["--reactions", "embedded"], &["--reactions", "--adapt"]),
         (&["--visits-to-come", "2"], &["--visits-to-come", "--adapt"]),
         (

@@ -403,8 +403,9 @@ pub struct AskPolicy {
     /// Visits to come the robot counts with this person (it keeps the belief between visits,
     /// so knowing the person is worth something again at each): the value of a question is the
     /// episode's regret reduction times 1 + `future_visits`, and up to that many answers (one
-    /// per visit) are looked ahead (`--visits-to-come`). Default: [`memory_horizon`] of the
-    /// default forget, 19.
+    /// per visit) are looked ahead (`--visits-to-come`). Default: [`memory_horizon`] of
+    /// [`DEFAULT_FORGET`], 19 (a config with another `forget` sets this too if it wants the
+    /// horizon to follow).
     #[serde(default = "default_future_visits")]
     pub future_visits: f64,
 }
@@ -434,7 +435,8 @@ pub fn memory_horizon(forget: f64) -> f64 {
     if forget <= 0.0 {
         return MAX_MEMORY_HORIZON;
     }
-    ((1.0 - forget) / forget).min(MAX_MEMORY_HORIZON)
+    // 1/f − 1 rather than (1 − f)/f: exactly 19 at f = 0.05.
+    (1.0 / forget - 1.0).min(MAX_MEMORY_HORIZON)
 }
 
 impl AskPolicy {
@@ -1211,38 +1213,7 @@ impl AdaptivePlanner {
         }
         let visits = 1.0 + ask.future_visits.max(0.0);
         let k_max = (visits.ceil() as usize).clamp(1, MAX_LOOKAHEAD_ANSWERS);
-        // pw[a][u][n] = P(answer a | u)^n, n ≤ k_max (the same powers as `powi`, looked up).
-        let pw: Vec<[[f64; MAX_LOOKAHEAD_ANSWERS + 1]; N_PROFILES]> = liks
-            .iter()
-            .map(|l| std::array::from_fn(|u| std::array::from_fn(|n| l[u].powi(n as i32))))
-            .collect();
-        // after[k]: expected regret once k answers are heard, E_n[min_w Σ_u b'_n(u) R[u][w]]
-        // over the answer counts n (answers are exchangeable given the profile).
-        let expected_after = |k: usize| -> f64 {
-            let mut e = 0.0;
-            for_each_count(liks.len(), k, &mut |n| {
-                let coefficient = multinomial_coefficient(n);
-                let mut pred = [0.0; N_PROFILES];
-                let mut post = [0.0; N_PROFILES];
-                for u in 0..N_PROFILES {
-                    let (mut m, mut t) = (coefficient, 1.0);
-                    for (a, &na) in n.iter().enumerate() {
-                        m *= pw[a][u][na];
-                        // Untempered: `update` applies the temper itself.
-                        t *= pw[a][u][na];
-                    }
-                    pred[u] = b[u] * m;
-                    post[u] = t;
-                }
-                let z: f64 = pred.iter().sum();
-                if z > 0.0 {
-                    let mut bel = self.belief;
-                    bel.update(&post, &model);
-                    e += z * committed(&bel.p);
-                }
-            });
-            e
-        };
+        let mut lookahead = AnswerLookahead::new(self.belief, &liks, model, &r);
         let mut after = vec![now; k_max + 1];
         // Visit j (0 = this one) profits from min(j + 1, k) answers, and the answer asked at
         // visit j costs there; a fractional last visit counts (gains and cost) by its fraction.
@@ -1255,16 +1226,18 @@ impl AdaptivePlanner {
             // No gain exceeds `now` (the value of perfect information), so k or more answers are
             // worth at most Σ_j weight(j)·now = visits·now less the costs of the k − 1 later
             // ones: once that cannot beat the best so far, the larger k are skipped (exactly the
-            // same maximum).
-            if k > 1 && visits * now - later_costs(k) <= best {
+            // same maximum; a negative cost would make more answers cheaper: never pruned).
+            if k > 1 && cost >= 0.0 && visits * now - later_costs(k) <= best {
                 break;
             }
-            after[k] = expected_after(k);
+            after[k] = lookahead.after(k);
             let gain = |k: usize| (now - after[k]).max(0.0);
             let early: f64 = (0..k - 1).map(|j| weight(j) * gain(j + 1)).sum();
             let late = (visits - (k - 1) as f64).max(0.0) * gain(k);
             best = best.max(early + late - later_costs(k));
         }
+        // The expected regrets of the k weighed (the pruned larger k are left out).
+        after.truncate(lookahead.weighed() + 1);
         tracing::trace!(?after, ?r, ?b, "lookahead");
         (best, cost)
     }
@@ -1397,7 +1370,115 @@ fn for_each_count(kinds: usize, k: usize, f: &mut dyn FnMut(&[usize])) {
     }
 }
 
-/// k! / Π n_a! for the counts `n` summing to k.
+/// The expected regret of committing to the best single profile after k answers to one question
+/// ([`AdaptivePlanner::question_value`]): E_n[min_w Σ_u b'_n(u) R[u][w]] over the answer counts
+/// n (answers are exchangeable given the profile), b'_n the posterior after one update with the
+/// counts' likelihood.
+///
+/// An answer with the same likelihood for every profile ("as you like") teaches nothing: among k
+/// answers, j such ones only scale the posterior by v^j, which the normalisation removes. So with
+/// v the summed likelihood of those answers and n the counts of the others (|n| = m), the
+/// expectation is Σ_{m ≤ k} k!/(k − m)! · v^{k−m} · S_m, with S_m = Σ_{|n| = m} Z(n) C(n) / Π_a n_a!,
+/// Z(n) = Σ_u b(u) Π_a P(a | u)^{n_a} the predictive weight and C(n) the committed regret at the
+/// posterior after n. S_m does not depend on k, so k = 1 ..= K costs the count vectors of the
+/// telling answers up to K once.
+struct AnswerLookahead<'a> {
+    belief: UserBelief,
+    model: ReactionModel,
+    regret: &'a [[f64; N_PROFILES]; N_PROFILES],
+    /// Summed likelihood of the answers that tell no profile apart.
+    flat: f64,
+    /// pw[a][u][n] = P(a | u)^n for the telling answers, n ≤ [`MAX_LOOKAHEAD_ANSWERS`].
+    pw: Vec<[[f64; MAX_LOOKAHEAD_ANSWERS + 1]; N_PROFILES]>,
+    /// S_0, S_1, ... as far as computed.
+    s: Vec<f64>,
+}
+
+impl<'a> AnswerLookahead<'a> {
+    fn new(
+        belief: UserBelief,
+        liks: &[[f64; N_PROFILES]],
+        model: ReactionModel,
+        regret: &'a [[f64; N_PROFILES]; N_PROFILES],
+    ) -> Self {
+        let flat = |l: &[f64; N_PROFILES]| l.iter().all(|&x| x == l[0]);
+        AnswerLookahead {
+            belief,
+            model,
+            regret,
+            flat: liks.iter().filter(|l| flat(l)).map(|l| l[0]).sum(),
+            pw: liks
+                .iter()
+                .filter(|l| !flat(l))
+                .map(|l| std::array::from_fn(|u| std::array::from_fn(|n| l[u].powi(n as i32))))
+                .collect(),
+            s: Vec::new(),
+        }
+    }
+
+    fn committed(&self, m: &[f64; N_PROFILES]) -> f64 {
+        let r = self.regret;
+        (0..N_PROFILES)
+            .map(|w| (0..N_PROFILES).map(|u| m[u] * r[u][w]).sum::<f64>())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// S_m (see the type's doc).
+    fn s_m(&self, m: usize) -> f64 {
+        let b = self.belief.p;
+        let mut total = 0.0;
+        let mut each = |n: &[usize]| {
+            let mut post = [1.0; N_PROFILES];
+            for (u, x) in post.iter_mut().enumerate() {
+                for (a, &na) in n.iter().enumerate() {
+                    *x *= self.pw[a][u][na];
+                }
+            }
+            let z: f64 = (0..N_PROFILES).map(|u| b[u] * post[u]).sum();
+            if z > 0.0 {
+                let mut bel = self.belief;
+                // Untempered: `update` applies the temper itself.
+                bel.update(&post, &self.model);
+                let inv_factorials: f64 = n
+                    .iter()
+                    .map(|&na| (1..=na).map(|i| 1.0 / i as f64).product::<f64>())
+                    .product();
+                total += z * self.committed(&bel.p) * inv_factorials;
+            }
+        };
+        if self.pw.is_empty() {
+            if m == 0 {
+                each(&[]);
+            }
+        } else {
+            for_each_count(self.pw.len(), m, &mut each);
+        }
+        total
+    }
+
+    /// The largest number of answers weighed so far.
+    fn weighed(&self) -> usize {
+        self.s.len().saturating_sub(1)
+    }
+
+    /// The expected committed regret after `k` ≤ [`MAX_LOOKAHEAD_ANSWERS`] answers.
+    fn after(&mut self, k: usize) -> f64 {
+        while self.s.len() <= k {
+            let m = self.s.len();
+            let s = self.s_m(m);
+            self.s.push(s);
+        }
+        (0..=k)
+            .map(|m| {
+                let falling: f64 = (k - m + 1..=k).map(|i| i as f64).product();
+                falling * self.flat.powi((k - m) as i32) * self.s[m]
+            })
+            .sum()
+    }
+}
+
+/// k! / Π n_a! for the counts `n` summing to k (checks [`for_each_count`] in the tests).
+#[cfg(test)]
 fn multinomial_coefficient(n: &[usize]) -> f64 {
     let mut c = 1.0;
     let mut total = 0usize;
@@ -1745,13 +1826,155 @@ mod tests {
     }
 
     #[test]
+    fn the_answer_lookahead_equals_the_sum_over_every_answer_sequence() {
+        // Against brute force: every sequence of k answers, its likelihood's product, one update.
+        let b = UserBelief {
+            p: [0.05, 0.4, 0.2, 0.15, 0.12, 0.08],
+        };
+        // A regret matrix: 0 on the diagonal, uneven elsewhere.
+        let r: [[f64; N_PROFILES]; N_PROFILES] = std::array::from_fn(|u| {
+            std::array::from_fn(|w| {
+                if u == w {
+                    0.0
+                } else {
+                    1.0 + ((u * 7 + w * 3) % 11) as f64
+                }
+            })
+        });
+        for (vague, model) in [
+            (true, ReactionModel::default()),
+            (
+                false,
+                ReactionModel {
+                    answer_vague: 0.0,
+                    ..ReactionModel::default()
+                },
+            ),
+            (
+                true,
+                ReactionModel {
+                    temper: 0.7,
+                    min_prob: 0.01,
+                    ..ReactionModel::default()
+                },
+            ),
+        ] {
+            let ad_liks = |q: Question| -> Vec<[f64; N_PROFILES]> {
+                let cfg = AdaptConfig {
+                    model,
+                    ..AdaptConfig::default()
+                };
+                let ad = AdaptivePlanner::new(b, cfg, 1).unwrap();
+                AdaptivePlanner::answers(q)
+                    .iter()
+                    .filter_map(|&a| ad.answer_likelihood(a))
+                    .collect()
+            };
+            for q in Question::ALL {
+                let liks = ad_liks(q);
+                let mut la = AnswerLookahead::new(b, &liks, model, &r);
+                for k in 1..=4usize {
+                    let mut brute = 0.0;
+                    let total = liks.len().pow(k as u32);
+                    for code in 0..total {
+                        let mut lik = [1.0; N_PROFILES];
+                        let mut c = code;
+                        for _ in 0..k {
+                            let a = c % liks.len();
+                            c /= liks.len();
+                            for u in 0..N_PROFILES {
+                                lik[u] *= liks[a][u];
+                            }
+                        }
+                        let z: f64 = (0..N_PROFILES).map(|u| b.p[u] * lik[u]).sum();
+                        if z > 0.0 {
+                            let mut post = b;
+                            post.update(&lik, &model);
+                            brute += z * la.committed(&post.p);
+                        }
+                    }
+                    let fast = la.after(k);
+                    assert!(
+                        (fast - brute).abs() <= 1e-9 * brute.abs().max(1.0),
+                        "{q:?} k = {k}, vague {vague}: {fast} vs {brute}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pruning_the_larger_lookaheads_leaves_the_value_of_a_question_as_it_is() {
+        // The value without pruning: the best over every k of the same net value.
+        let unpruned = |ad: &mut AdaptivePlanner, q: Question, s: &State| -> f64 {
+            let ask = ad.cfg.ask.unwrap();
+            let r = ad.regret(s);
+            let liks: Vec<[f64; N_PROFILES]> = AdaptivePlanner::answers(q)
+                .iter()
+                .filter_map(|&a| ad.answer_likelihood(a))
+                .collect();
+            let mut la = AnswerLookahead::new(ad.belief, &liks, ad.cfg.model, &r);
+            let now = la.committed(&ad.belief.p);
+            let cost = ask.time_cost + ask.unwanted_cost * (1.0 - ad.belief.informative_marginal());
+            let visits = 1.0 + ask.future_visits.max(0.0);
+            let k_max = (visits.ceil() as usize).clamp(1, MAX_LOOKAHEAD_ANSWERS);
+            let after: Vec<f64> = (0..=k_max)
+                .map(|k| if k == 0 { now } else { la.after(k) })
+                .collect();
+            let weight = |j: usize| (visits - j as f64).clamp(0.0, 1.0);
+            let gain = |k: usize| (now - after[k]).max(0.0);
+            (1..=k_max)
+                .map(|k| {
+                    let early: f64 = (0..k - 1).map(|j| weight(j) * gain(j + 1)).sum();
+                    let late = (visits - (k - 1) as f64).max(0.0) * gain(k);
+                    let later: f64 = (1..k).map(|j| weight(j) * cost).sum();
+                    early + late - later
+                })
+                .fold(0.0f64, f64::max)
+        };
+        let mut slowish = [0.0067; N_PROFILES];
+        slowish[1] = 0.79;
+        slowish[3] = 0.13;
+        slowish[5] = 0.06;
+        let z: f64 = slowish.iter().sum();
+        let beliefs = [
+            UserBelief::uniform(),
+            UserBelief::told(UserModel::default(), 0.999),
+            UserBelief::told(UserModel::default(), 0.9),
+            UserBelief {
+                p: slowish.map(|x| x / z),
+            },
+        ];
+        // A firm belief (0.999, 0.9) with many visits to come is where the larger k are pruned.
+        for b in beliefs {
+            for visits in [0.0, 0.5, 1.0, 4.0, 19.0, 1000.0] {
+                let cfg = AdaptConfig {
+                    ask: Some(AskPolicy {
+                        future_visits: visits,
+                        ..AskPolicy::default()
+                    }),
+                    ..AdaptConfig::default()
+                };
+                let mut ad = AdaptivePlanner::new(b, cfg, 1).unwrap();
+                let pol = crate::planner::solve(UserModel::default()).unwrap();
+                let s0 = pol.store().state(pol.init_id()).clone();
+                for q in Question::ALL {
+                    let (v, _) = ad.question_value(q, &s0);
+                    let reference = unpruned(&mut ad, q, &s0);
+                    assert_eq!(v, reference, "{q:?} at {b:?}, {visits} visits to come");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn the_memory_horizon_is_the_discounted_count_of_visits_to_come() {
         for f in [0.05f64, 0.2, 0.5, 0.9] {
             // Σ_{j ≥ 1} (1 − f)^j, summed term by term.
             let sum: f64 = (1..20_000).map(|j| (1.0f64 - f).powi(j)).sum();
             assert!((memory_horizon(f) - sum).abs() < 1e-6, "{f}: {sum}");
         }
-        assert!((memory_horizon(DEFAULT_FORGET) - 19.0).abs() < 1e-9);
+        assert_eq!(memory_horizon(DEFAULT_FORGET), 19.0);
         assert_eq!(memory_horizon(0.0), MAX_MEMORY_HORIZON);
         assert_eq!(memory_horizon(1e-9), MAX_MEMORY_HORIZON);
         assert_eq!(memory_horizon(1.0), 0.0);
@@ -1760,7 +1983,7 @@ mod tests {
         let cfg = AdaptConfig::default();
         let ask = cfg.ask.unwrap();
         assert_eq!(ask.future_visits, memory_horizon(cfg.forget));
-        assert_eq!(AskPolicy::default(), ask);
+        assert_eq!(ask.future_visits, 19.0);
     }
 
     #[test]
