@@ -1195,14 +1195,6 @@ impl AdaptivePlanner {
         };
         let r = self.regret(s);
         let b = self.belief.p;
-        let model = self.cfg.model;
-        // Committing to the best single profile under a (possibly unnormalised) weighting.
-        let committed = |m: &[f64; N_PROFILES]| -> f64 {
-            (0..N_PROFILES)
-                .map(|w| (0..N_PROFILES).map(|u| m[u] * r[u][w]).sum::<f64>())
-                .fold(f64::INFINITY, f64::min)
-        };
-        let now = committed(&b);
         let liks: Vec<[f64; N_PROFILES]> = Self::answers(q)
             .iter()
             .filter_map(|&a| self.answer_likelihood(a))
@@ -1211,9 +1203,10 @@ impl AdaptivePlanner {
         if liks.is_empty() {
             return (0.0, cost);
         }
+        let mut lookahead = AnswerLookahead::new(self.belief, &liks, self.cfg.model, &r);
+        let now = lookahead.committed(&b);
         let visits = 1.0 + ask.future_visits.max(0.0);
         let k_max = (visits.ceil() as usize).clamp(1, MAX_LOOKAHEAD_ANSWERS);
-        let mut lookahead = AnswerLookahead::new(self.belief, &liks, model, &r);
         let mut after = vec![now; k_max + 1];
         // Visit j (0 = this one) profits from min(j + 1, k) answers, and the answer asked at
         // visit j costs there; a fractional last visit counts (gains and cost) by its fraction.
@@ -1416,6 +1409,8 @@ impl<'a> AnswerLookahead<'a> {
         }
     }
 
+    /// The expected regret of committing to the best single profile under the (possibly
+    /// unnormalised) weighting `m`: min_w Σ_u m(u) R[u][w].
     fn committed(&self, m: &[f64; N_PROFILES]) -> f64 {
         let r = self.regret;
         (0..N_PROFILES)
