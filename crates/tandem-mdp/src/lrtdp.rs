@@ -365,6 +365,9 @@ impl Lrtdp {
         self.epoch
     }
 
+    /// CHECK-SOLVED of LRTDP (Bonet & Geffner, ICAPS 2003): the states of the greedy graph
+    /// from `s` are labelled solved when every residual is within epsilon and the graph, after
+    /// the final backups, is closed over solved states; otherwise they are backed up.
     fn check_solved(
         &mut self,
         task: &Task,
@@ -411,6 +414,24 @@ impl Lrtdp {
                     } else {
                         0.0
                     };
+            }
+            // The final backups may switch a state to a tied action (equal Q within 1e-12, the
+            // tie going to more mass on solved states) whose successors the check did not
+            // visit: one of them may be unsolved, its value still a heuristic bound, so the
+            // greedy graph is not closed. Then nothing is labelled, and the trials go on.
+            let closed_graph = closed.iter().all(|&x| {
+                let a = self.vi.values().act[x as usize];
+                a == NO_ACTION
+                    || store
+                        .transitions_of(x, a as usize)
+                        .is_some_and(|ts| ts.iter().all(|t| self.vi.values().is_solved(t.next)))
+            });
+            if !closed_graph {
+                let vals = self.vi.values_mut();
+                for &x in &closed {
+                    vals.solved[x as usize] = false;
+                }
+                rv = false;
             }
         } else {
             while let Some(x) = closed.pop() {

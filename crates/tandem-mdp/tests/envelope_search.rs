@@ -229,8 +229,7 @@ fn envelope_search_matches_value_iteration_on_random_tasks_with_dead_ends() {
         // A failing case re-solves from every state: shrinking stays short.
         max_shrink_iters: 64,
         // The same 1000 tasks on every run (CI is reproducible); PROPTEST_RNG_SEED=N draws
-        // others. A random draw found the case of
-        // `lrtdp_stores_the_greedy_action_of_its_final_values` (ignored: a known bug).
+        // others (a random draw found `lrtdp_stores_the_greedy_action_of_its_final_values`).
         rng_seed: match base.rng_seed {
             proptest::test_runner::RngSeed::Random => {
                 proptest::test_runner::RngSeed::Fixed(20_261_224)
@@ -266,12 +265,12 @@ fn envelope_search_matches_value_iteration_on_random_tasks_with_dead_ends() {
 }
 
 /// A case a random draw of the property test above found (CI, 2026-12-24): at the state
-/// {f0, f1, f3, f4, f5} LRTDP's policy takes a6 (Q 4.67) where a4 (Q 3, a retry loop of
-/// self-loop probability 3/8) is best, although its value there is a4's, 3; the policy's cost
-/// from the start is 7.64 against value iteration's 6.93. The action LRTDP stores for a solved
-/// state is not always the greedy one of its final values. Not fixed yet.
+/// {f0, f1, f3, f4, f5} a4 (a retry loop of self-loop probability 3/8, Q 3) and a6 (Q 3 too while
+/// its successor {f0, f3, f4, f5} still had its h_max bound 2; 4.67 once that state is solved)
+/// tied, and the labelling's final backup switched to a6, the tie going to more mass on solved
+/// states, and labelled the state solved with an unsolved successor: LRTDP's policy cost 7.64
+/// against value iteration's 6.93. `Lrtdp::check_solved` now labels only a closed greedy graph.
 #[test]
-#[ignore = "known bug: LRTDP's stored action at a solved state can be stale (issue 14 follow-up)"]
 fn lrtdp_stores_the_greedy_action_of_its_final_values() {
     let acts: Vec<Act> = vec![
         (20, 0, vec![(0, 0, 2, 3, false), (33, 16, 3, 3, false)]),
