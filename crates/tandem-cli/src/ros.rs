@@ -25,7 +25,7 @@ use tandem_exec::system::Scenario;
 use tandem_exec::user::UserModel;
 use tandem_ros::config::RosConfig;
 use tandem_ros::dds_link::{DdsExecLink, DdsRobotLink};
-use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node_with};
+use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node};
 use tandem_ros::sim_node::{SimNodeOptions, SimOutcome, run_sim_node};
 
 /// Flags of `tandem ros`.
@@ -396,7 +396,7 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
     let tap = bag
         .as_ref()
         .map(|(_, b)| -> Box<dyn tandem_exec::robot::Tap> { b.tap() });
-    let out = run_exec_node_with(
+    let out = run_exec_node(
         &lib,
         Box::new(link),
         &cfg,
@@ -439,10 +439,7 @@ fn exec(a: ExecArgs) -> Result<ExitCode> {
                 .as_ref()
                 .map_or(0, |f| f.episodes)
                 .saturating_add(1);
-            // The person's memory is this command's own state: rewritten atomically.
-            let f = tandem_exec::belief::UserFile::new(ad.belief(), visits).with_outcomes(person);
-            tandem_motion::io::write_file(p, f.to_json().as_bytes(), true)
-                .with_context(|| format!("--user-file {}", p.display()))?;
+            crate::run::write_user_file(p, ad.belief(), visits, person)?;
         }
     }
     if let Some(e) = out.log_error {

@@ -118,6 +118,20 @@ pub(crate) fn read_user_file(path: &std::path::Path, limit: u64) -> Result<Optio
     Ok(Some(UserFile::parse(&text, &path.display().to_string())?))
 }
 
+/// Rewrites the user file atomically (the person's memory is this command's own state): the
+/// belief after `visits` visits and every transition seen with the person.
+pub(crate) fn write_user_file(
+    path: &std::path::Path,
+    belief: &tandem_exec::belief::UserBelief,
+    visits: u64,
+    person: tandem_exec::calibrate::person::PersonOutcomes,
+) -> Result<()> {
+    let f = UserFile::new(belief, visits).with_outcomes(person);
+    tandem_motion::io::write_file(path, f.to_json().as_bytes(), true)
+        .with_context(|| format!("--user-file {}", path.display()))?;
+    Ok(())
+}
+
 /// Creates the episode log: the --log file (no clobber without --force), or a fresh
 /// out/episode-<seed>[-k].jsonl created with `create_new`, the next name tried when another
 /// process took this one between the check and the creation.
@@ -343,10 +357,7 @@ pub fn main(args: RunArgs) -> Result<ExitCode> {
                 a.acting()
             ))?;
             if let Some(p) = &args.adapt.user_file {
-                // The person's memory is this command's own state: rewritten atomically.
-                let f = UserFile::new(a.belief(), visits).with_outcomes(person.clone());
-                tandem_motion::io::write_file(p, f.to_json().as_bytes(), true)
-                    .with_context(|| format!("--user-file {}", p.display()))?;
+                write_user_file(p, a.belief(), visits, person.clone())?;
             }
         }
         if let Some(e) = &out.log_error {

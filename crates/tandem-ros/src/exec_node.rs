@@ -804,29 +804,16 @@ pub enum ExecNodeError {
 }
 
 /// Runs one episode of the executive against the robot on `link` (see the module doc): the
-/// told user model's policy, the learned primitives of `lib`, the status on the status topic at
-/// every action, replan and end; `tap` sees every tick and primitive (a bag); `log` is the episode log (the same records as in-process, but
-/// for the simulation's ground truth, which stays on the robot's side).
-pub fn run_exec_node(
-    lib: &tandem_exec::skills::PrimitiveLibrary,
-    link: Box<dyn ExecLink>,
-    cfg: &RosConfig,
-    opts: &ExecNodeOptions,
-    log: tandem_exec::log::EpisodeLog,
-    tap: Option<Box<dyn tandem_exec::robot::Tap>>,
-    interrupt: &'static AtomicBool,
-) -> Result<ExecOutcome, ExecNodeError> {
-    run_exec_node_with(lib, link, cfg, opts, log, tap, interrupt, None)
-}
-
-/// [`run_exec_node`] with, when given, the adaptive planner (issue 12) instead of the told user
-/// model: it learns the person from what the robot perceives through the messages (outcomes,
-/// what the person says on the speech topic, their answers to its preference questions, which it
-/// asks on the say topic), so a robot that serves the same person again can keep `adaptive`'s
-/// belief between episodes ([`tandem_exec::belief::UserFile`]). `opts.user_model` is then
-/// unused.
+/// told user model's policy (`opts.user_model`), or, when `adaptive` is given, the adaptive
+/// planner (issue 12), which learns the person from what the robot perceives through the
+/// messages (outcomes, what the person says on the speech topic, their answers to its preference
+/// questions, asked on the say topic), so a robot that serves the same person again can keep its
+/// belief between episodes ([`tandem_exec::belief::UserFile`]); the learned primitives of `lib`;
+/// the status on the status topic at every action, replan and end; `tap` sees every tick and
+/// primitive (a bag); `log` is the episode log (the same records as in-process, but for the
+/// simulation's ground truth, which stays on the robot's side).
 #[allow(clippy::too_many_arguments)]
-pub fn run_exec_node_with(
+pub fn run_exec_node(
     lib: &tandem_exec::skills::PrimitiveLibrary,
     link: Box<dyn ExecLink>,
     cfg: &RosConfig,

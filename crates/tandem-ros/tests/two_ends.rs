@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use tandem_exec::log::{EndReason, EpisodeLog, Record};
 use tandem_exec::system::{LibraryOptions, PrimitiveLibrary, Scenario};
 use tandem_ros::config::RosConfig;
-use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node, run_exec_node_with};
+use tandem_ros::exec_node::{ExecNodeOptions, run_exec_node};
 use tandem_ros::link::{LinkError, RobotLink, ToExec, ToRobot, memory_pair};
 use tandem_ros::sim_node::{SimNodeOptions, run_sim_node};
 use tandem_sim::world::World;
@@ -39,6 +39,31 @@ fn lockstep_config() -> RosConfig {
     cfg
 }
 
+/// The simulated robot's node in lockstep on its own thread, serving `world` on `robot_end`:
+/// its outcome and its (the evaluator's) log lines when the executive is done.
+fn lockstep_robot(
+    world: World,
+    mut robot_end: tandem_ros::link::MemoryRobotLink,
+    cfg: &RosConfig,
+    seed: u64,
+) -> std::thread::JoinHandle<(
+    Result<tandem_ros::sim_node::SimOutcome, tandem_ros::sim_node::SimNodeError>,
+    Vec<tandem_exec::log::LogLine>,
+)> {
+    let cfg = cfg.clone();
+    std::thread::spawn(move || {
+        let opts = SimNodeOptions {
+            lockstep: true,
+            seed,
+            ..SimNodeOptions::default()
+        };
+        let mut log = EpisodeLog::memory();
+        let never = AtomicBool::new(false);
+        let out = run_sim_node(world, &mut robot_end, &cfg, &opts, &mut log, &never);
+        (out, log.lines().to_vec())
+    })
+}
+
 /// The watchdog of the silent-robot test, ms: above the scheduling stalls of a loaded virtual
 /// machine, so that only the robot's silence trips it.
 const SILENT_WATCHDOG_MS: f64 = 300.0;
@@ -47,19 +72,8 @@ const SILENT_WATCHDOG_MS: f64 = 300.0;
 fn the_executive_fits_the_garment_through_messages_alone() {
     let lib = lib();
     let cfg = lockstep_config();
-    let (exec_end, mut robot_end) = memory_pair();
-    let sim_cfg = cfg.clone();
-    let robot = std::thread::spawn(move || {
-        let opts = SimNodeOptions {
-            lockstep: true,
-            seed: 3,
-            ..SimNodeOptions::default()
-        };
-        let mut log = EpisodeLog::memory();
-        let never = AtomicBool::new(false);
-        let out = run_sim_node(world(3), &mut robot_end, &sim_cfg, &opts, &mut log, &never);
-        (out, log.lines().to_vec())
-    });
+    let (exec_end, robot_end) = memory_pair();
+    let robot = lockstep_robot(world(3), robot_end, &cfg, 3);
     let opts = ExecNodeOptions {
         seed: 3,
         // Lockstep: the robot waits for every command, so the control thread may wait long.
@@ -74,6 +88,7 @@ fn the_executive_fits_the_garment_through_messages_alone() {
         EpisodeLog::memory(),
         None,
         &NEVER,
+        None,
     )
     .expect("the executive node runs");
     let (sim, sim_log) = robot.join().unwrap();
@@ -125,7 +140,7 @@ fn an_adaptive_executive_asks_and_learns_the_person_through_messages_alone() {
     // starts from the uniform prior, asks on the say topic, hears the answer on the speech topic.
     let lib = lib();
     let cfg = lockstep_config();
-    let (exec_end, mut robot_end) = memory_pair();
+    let (exec_end, robot_end) = memory_pair();
     let person: tandem_exec::user::UserModel = "quick,informative".parse().unwrap();
     let sc = Scenario {
         user_model: person,
@@ -133,17 +148,7 @@ fn an_adaptive_executive_asks_and_learns_the_person_through_messages_alone() {
         ..Scenario::default()
     };
     let world = tandem_exec::system::scenario_world(&sc, 5).unwrap();
-    let sim_cfg = cfg.clone();
-    let robot = std::thread::spawn(move || {
-        let opts = SimNodeOptions {
-            lockstep: true,
-            seed: 5,
-            ..SimNodeOptions::default()
-        };
-        let mut log = EpisodeLog::memory();
-        let never = AtomicBool::new(false);
-        run_sim_node(world, &mut robot_end, &sim_cfg, &opts, &mut log, &never)
-    });
+    let robot = lockstep_robot(world, robot_end, &cfg, 5);
     let opts = ExecNodeOptions {
         seed: 5,
         deadline: Duration::from_millis(100),
@@ -156,7 +161,7 @@ fn an_adaptive_executive_asks_and_learns_the_person_through_messages_alone() {
         5,
     )
     .unwrap();
-    let out = run_exec_node_with(
+    let out = run_exec_node(
         &lib,
         Box::new(exec_end),
         &cfg,
@@ -167,7 +172,7 @@ fn an_adaptive_executive_asks_and_learns_the_person_through_messages_alone() {
         Some(&mut ad),
     )
     .expect("the executive node runs");
-    let sim = robot.join().unwrap().expect("the robot node runs");
+    let sim = robot.join().unwrap().0.expect("the robot node runs");
     assert_eq!(out.summary.reason, EndReason::Fitted, "{:?}", out.summary);
     assert_eq!(sim.evaluation.violations, 0);
     // The executive's log names no person: it cannot know who is in front of the robot.
@@ -254,6 +259,7 @@ fn a_silent_robot_halts_the_executive_within_the_watchdog() {
         EpisodeLog::memory(),
         None,
         &NEVER,
+        None,
     )
     .expect("the executive node runs");
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
