@@ -65,9 +65,11 @@ fn print_report(out: &mut dyn Write, rep: &AdaptReport) -> std::io::Result<()> {
     )?;
     writeln!(
         out,
-        "{:<26} {:>22} {:>22}",
-        "profile", "preferred a/t/w", "scares a/t/w"
+        "{:<26} {:>22} {:>22} {:>18}",
+        "profile", "preferred a/t/w", "scares a/t/w", "adaptive: off at 3"
     )?;
+    let adaptive = rep.conditions.first();
+    let third = 2.min(adaptive.map_or(0, |c| c.per_index.len().saturating_sub(1)));
     for m in UserModel::all() {
         let n = m.to_string();
         let r: Vec<_> = rep
@@ -75,16 +77,19 @@ fn print_report(out: &mut dyn Write, rep: &AdaptReport) -> std::io::Result<()> {
             .iter()
             .map(|c| c.mean_from(2.min(c.per_index.len().saturating_sub(1)), Some(&n)))
             .collect();
+        let (off, people) = adaptive.map_or((0, 0), |c| c.people_off(third, Some(&n)));
         writeln!(
             out,
-            "{:<26} {:>6.0}%/{:>4.0}%/{:>4.0}%    {:>5.2}/{:>5.2}/{:>5.2}",
+            "{:<26} {:>6.0}%/{:>4.0}%/{:>4.0}%    {:>5.2}/{:>5.2}/{:>5.2} {:>11} of {:<3}",
             n,
             100.0 * r[0].preferred_share,
             100.0 * r[1].preferred_share,
             100.0 * r[2].preferred_share,
             r[0].scares,
             r[1].scares,
-            r[2].scares
+            r[2].scares,
+            off,
+            people
         )?;
     }
     print_condition(out, &rep.mismatch)?;

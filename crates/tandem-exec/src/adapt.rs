@@ -209,6 +209,21 @@ impl Condition {
         index_row(from, &at)
     }
 
+    /// People, optionally of one profile, with at least one motion of visit `k` (0-based) at
+    /// another speed than theirs, and how many people had a visit `k`: `(off, people)`. With
+    /// `users_per_profile` people a profile's share of motions moves by about 1/people per person,
+    /// so a per-profile check at 90 % cannot spare a single person below ten people.
+    pub fn people_off(&self, k: usize, user: Option<&str>) -> (usize, usize) {
+        let at: Vec<&Visit> = self
+            .visits
+            .iter()
+            .filter_map(|v| v.get(k))
+            .filter(|v| user.is_none_or(|u| v.user == u))
+            .collect();
+        let off = at.iter().filter(|v| v.preferred < v.motions).count();
+        (off, at.len())
+    }
+
     /// Means at one index (0-based), optionally of one profile.
     pub fn at(&self, k: usize, user: Option<&str>) -> IndexRow {
         let at: Vec<&Visit> = self
@@ -382,9 +397,10 @@ fn checks(c: &[Condition], mismatch: &Condition, n_ep: usize) -> Vec<Check> {
         let name = m.to_string();
         let at3 = ad.at(third, Some(&name)).preferred_share;
         let from3 = ad.mean_from(third, Some(&name)).preferred_share;
+        let (off, people) = ad.people_off(third, Some(&name));
         out.push(Check {
             what: format!(
-                "{name}: from episode 3 on, {:.0} % of the motions at the preferred speed (episode 3: {:.0} %; >= 90 %)",
+                "{name}: from episode 3 on, {:.0} % of the motions at the preferred speed (episode 3: {:.0} %, {off} of {people} people off their speed; >= 90 %)",
                 100.0 * from3,
                 100.0 * at3
             ),
@@ -407,16 +423,17 @@ fn checks(c: &[Condition], mismatch: &Condition, n_ep: usize) -> Vec<Check> {
         ),
         passed: top1 >= 0.8,
     });
-    let slow_end = mismatch
+    let found = mismatch
         .visits
         .iter()
         .filter(|v| v.first().and_then(|x| x.top_speed.as_deref()) == Some("slow"))
-        .count() as f64
-        / mismatch.visits.len().max(1) as f64;
+        .count();
+    let people = mismatch.visits.len();
+    let slow_end = found as f64 / people.max(1) as f64;
     let second = mismatch.at(1, None).preferred_share;
     out.push(Check {
         what: format!(
-            "mismatch (told quick, user slow) with adaptation: after one episode the robot believes the user likes slow in {:.0} % of the cases, and runs {:.0} % of the second episode's motions slow (>= 90 %)",
+            "mismatch (told quick, user slow) with adaptation: after one episode the robot believes the user likes slow in {:.0} % of the cases ({found} of {people}), and runs {:.0} % of the second episode's motions slow (>= 90 %)",
             100.0 * slow_end,
             100.0 * second
         ),
@@ -433,4 +450,84 @@ fn checks(c: &[Condition], mismatch: &Condition, n_ep: usize) -> Vec<Check> {
         passed: v == 0,
     });
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three visits of one person, every one with 4 motions; `off_at_third`: the third runs
+    /// none of them at the person's speed.
+    fn person(user: UserModel, off_at_third: bool) -> Vec<Visit> {
+        (0..3)
+            .map(|k| Visit {
+                user: user.to_string(),
+                preferred: if off_at_third && k == 2 { 0 } else { 4 },
+                motions: 4,
+                scares: 1,
+                unwanted_informs: 0,
+                questions: 0,
+                fitted: true,
+                duration: 50.0,
+                violations: 0,
+                top_correct: Some(true),
+                top_speed: Some(user.speed.to_string()),
+            })
+            .collect()
+    }
+
+    fn report(users_per_profile: usize) -> (Vec<Condition>, Condition) {
+        let medium_inf = UserModel {
+            speed: Speed::Medium,
+            informative: true,
+        };
+        let people = |off: bool| -> Vec<Vec<Visit>> {
+            UserModel::all()
+                .into_iter()
+                .flat_map(|m| {
+                    (0..users_per_profile).map(move |i| person(m, off && m == medium_inf && i == 0))
+                })
+                .collect()
+        };
+        let slow = UserModel {
+            speed: Speed::Slow,
+            informative: true,
+        };
+        let mismatch = (0..2 * users_per_profile)
+            .map(|_| person(slow, false)[..2].to_vec())
+            .collect();
+        (
+            vec![
+                Condition::new("adaptive", people(true)),
+                Condition::new("told", people(false)),
+                Condition::new("wrong", people(false)),
+            ],
+            Condition::new("mismatch, adaptive", mismatch),
+        )
+    }
+
+    #[test]
+    fn one_person_served_off_their_speed_is_a_quarter_of_four_and_a_tenth_of_ten() {
+        let (c4, m4) = report(4);
+        assert_eq!(c4[0].people_off(2, Some("medium,informative")), (1, 4));
+        assert_eq!(c4[0].people_off(2, Some("slow,informative")), (0, 4));
+        assert_eq!(c4[0].people_off(1, None), (0, 24));
+        let all4 = checks(&c4, &m4, 3);
+        let failed: Vec<&Check> = all4.iter().filter(|c| !c.passed).collect();
+        assert_eq!(failed.len(), 1, "{failed:?}");
+        assert!(
+            failed[0]
+                .what
+                .starts_with("medium,informative: from episode 3 on, 75 %"),
+            "{}",
+            failed[0].what
+        );
+        assert!(failed[0].what.contains("1 of 4 people off their speed"));
+        // With ten people per profile the same single person leaves the profile at 90 %.
+        let (c10, m10) = report(10);
+        assert_eq!(c10[0].people_off(2, Some("medium,informative")), (1, 10));
+        let all = checks(&c10, &m10, 3);
+        assert!(all.iter().all(|c| c.passed), "{all:?}");
+        assert!(all.iter().any(|c| c.what.contains("(20 of 20)")));
+    }
 }
