@@ -41,8 +41,9 @@ pub struct ExperimentArgs {
     /// visits per person, 20).
     #[arg(long)]
     episodes: Option<usize>,
-    /// adapt: simulated people per profile.
-    #[arg(long, default_value_t = 4)]
+    /// adapt: simulated people per profile (with fewer than ten, one person served off their
+    /// speed is more than a tenth of a profile, so a per-profile check at 90 % spares nobody).
+    #[arg(long, default_value_t = tandem_exec::adapt::DEFAULT_USERS_PER_PROFILE)]
     users: usize,
     /// adapt: how the adaptive robot acts on its belief: qmdp (the expected Q under the belief),
     /// kg or kg:W (QMDP plus W times the knowledge gradient: motions whose reactions tell the

@@ -23,6 +23,11 @@ use crate::user::{Speed, UserModel};
 use serde::{Deserialize, Serialize};
 use tandem_sim::UserParams;
 
+/// Simulated people per profile of [`AdaptOptions::default`] (`--users`): ten, the fewest for
+/// which a per-profile check at 90 % of the motions survives one person served off their speed
+/// for a whole visit (with four, that one person is a quarter of the profile's motions).
+pub const DEFAULT_USERS_PER_PROFILE: usize = 10;
+
 /// The weight the mismatch condition's prior gives the told profile.
 pub const MISMATCH_PRIOR_WEIGHT: f64 = 0.5;
 
@@ -52,10 +57,11 @@ pub struct AdaptOptions {
 }
 
 impl Default for AdaptOptions {
-    /// 4 people per profile, 20 visits, seed 1, 2 threads, the default adaptation.
+    /// [`DEFAULT_USERS_PER_PROFILE`] people per profile, 20 visits, seed 1, 2 threads, the
+    /// default adaptation.
     fn default() -> Self {
         AdaptOptions {
-            users_per_profile: 4,
+            users_per_profile: DEFAULT_USERS_PER_PROFILE,
             episodes: 20,
             seed: 1,
             threads: 2,
