@@ -59,37 +59,39 @@ fn print_report(out: &mut dyn Write, rep: &AdaptReport) -> std::io::Result<()> {
     for c in &rep.conditions {
         print_condition(out, c)?;
     }
-    writeln!(
-        out,
-        "\n-- per profile, episodes 3 and later (adaptive / told / wrong) --"
-    )?;
-    writeln!(
-        out,
-        "{:<26} {:>22} {:>22} {:>18}",
-        "profile", "preferred a/t/w", "scares a/t/w", "adaptive: off at 3"
-    )?;
     let adaptive = rep.conditions.first();
     let third = 2.min(adaptive.map_or(0, |c| c.per_index.len().saturating_sub(1)));
+    writeln!(
+        out,
+        "\n-- per profile, episodes {} and later (adaptive / told / wrong) --",
+        third + 1
+    )?;
+    writeln!(
+        out,
+        "{:<26} {:>22} {:>22} {:>20}",
+        "profile",
+        "preferred a/t/w",
+        "scares a/t/w",
+        format!("adaptive: off at {}", third + 1)
+    )?;
     for m in UserModel::all() {
         let n = m.to_string();
         let r: Vec<_> = rep
             .conditions
             .iter()
-            .map(|c| c.mean_from(2.min(c.per_index.len().saturating_sub(1)), Some(&n)))
+            .map(|c| c.mean_from(third.min(c.per_index.len().saturating_sub(1)), Some(&n)))
             .collect();
         let (off, people) = adaptive.map_or((0, 0), |c| c.people_off(third, Some(&n)));
+        let col = |f: &dyn Fn(&tandem_exec::adapt::IndexRow) -> String| {
+            r.iter().map(f).collect::<Vec<_>>().join("/")
+        };
         writeln!(
             out,
-            "{:<26} {:>6.0}%/{:>4.0}%/{:>4.0}%    {:>5.2}/{:>5.2}/{:>5.2} {:>11} of {:<3}",
+            "{:<26} {:>22} {:>22} {:>20}",
             n,
-            100.0 * r[0].preferred_share,
-            100.0 * r[1].preferred_share,
-            100.0 * r[2].preferred_share,
-            r[0].scares,
-            r[1].scares,
-            r[2].scares,
-            off,
-            people
+            col(&|x| format!("{:.0}%", 100.0 * x.preferred_share)),
+            col(&|x| format!("{:.2}", x.scares)),
+            format!("{off} of {people}")
         )?;
     }
     print_condition(out, &rep.mismatch)?;

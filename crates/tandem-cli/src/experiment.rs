@@ -41,10 +41,10 @@ pub struct ExperimentArgs {
     /// visits per person, 20).
     #[arg(long)]
     episodes: Option<usize>,
-    /// adapt: simulated people per profile (with fewer than ten, one person served off their
-    /// speed is more than a tenth of a profile, so a per-profile check at 90 % spares nobody).
-    #[arg(long, default_value_t = tandem_exec::adapt::DEFAULT_USERS_PER_PROFILE)]
-    users: usize,
+    /// adapt: simulated people per profile (default 10; one person served off their speed for a
+    /// visit of average length is about 1/N of the profile's motions).
+    #[arg(long, value_name = "N")]
+    users: Option<usize>,
     /// adapt: how the adaptive robot acts on its belief: qmdp (the expected Q under the belief),
     /// kg or kg:W (QMDP plus W times the knowledge gradient: motions whose reactions tell the
     /// profiles apart are worth more while the belief is uncertain), thompson (posterior
@@ -228,6 +228,14 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
             );
         }
     }
+    if args.which != Which::Adapt && args.users.is_some() {
+        anyhow::bail!(
+            "--users (people per profile) is `experiment adapt`'s only; the other experiments run --episodes episodes per condition"
+        );
+    }
+    let users = args
+        .users
+        .unwrap_or(tandem_exec::adapt::DEFAULT_USERS_PER_PROFILE);
     if args.which != Which::Adapt && args.no_ask {
         anyhow::bail!(
             "--no-ask is the adaptive robot's, of `experiment adapt` only; the other experiments' robots are told the user"
@@ -252,12 +260,12 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     }
     if args.which == Which::Adapt {
         crate::files::check_episodes(args.seed, args.episodes.unwrap_or(20), args.max_episodes)?;
-        if !(1..=1000).contains(&args.users) {
-            anyhow::bail!("--users {}: must be in 1..=1000", args.users);
+        if !(1..=1000).contains(&users) {
+            anyhow::bail!("--users {users}: must be in 1..=1000");
         }
         // Person u of 6 * users starts at seed + u * max(visits, 1000).
         let visits = args.episodes.unwrap_or(20) as u64;
-        let last = (6 * args.users as u64)
+        let last = (6 * users as u64)
             .checked_mul(visits.max(1000))
             .and_then(|x| x.checked_add(visits))
             .and_then(|x| args.seed.checked_add(x));
@@ -338,7 +346,7 @@ pub fn main(args: ExperimentArgs) -> Result<ExitCode> {
     };
     if args.which == Which::Adapt {
         let aopts = tandem_exec::adapt::AdaptOptions {
-            users_per_profile: args.users,
+            users_per_profile: users,
             episodes: args.episodes.unwrap_or(20),
             seed: args.seed,
             threads: opts.threads,

@@ -23,9 +23,11 @@ use crate::user::{Speed, UserModel};
 use serde::{Deserialize, Serialize};
 use tandem_sim::UserParams;
 
-/// Simulated people per profile of [`AdaptOptions::default`] (`--users`): ten, the fewest for
-/// which a per-profile check at 90 % of the motions survives one person served off their speed
-/// for a whole visit (with four, that one person is a quarter of the profile's motions).
+/// Simulated people per profile of [`AdaptOptions::default`] (`--users`): ten. A profile's share
+/// of motions at the preferred speed pools its people's motions, so one person served off their
+/// speed for a visit of average length moves it by about 1/people: with four, a quarter, so a
+/// per-profile check at 90 % holds only if nearly every person is served right; with ten, about
+/// the tenth the threshold spares (less if that person's visit is longer than most).
 pub const DEFAULT_USERS_PER_PROFILE: usize = 10;
 
 /// The weight the mismatch condition's prior gives the told profile.
@@ -216,9 +218,8 @@ impl Condition {
     }
 
     /// People, optionally of one profile, with at least one motion of visit `k` (0-based) at
-    /// another speed than theirs, and how many people had a visit `k`: `(off, people)`. With
-    /// `users_per_profile` people a profile's share of motions moves by about 1/people per person,
-    /// so a per-profile check at 90 % cannot spare a single person below ten people.
+    /// another speed than theirs, and how many people had a visit `k`: `(off, people)` (the
+    /// per-profile share pools motions, so this says whether a low share is one person or many).
     pub fn people_off(&self, k: usize, user: Option<&str>) -> (usize, usize) {
         let at: Vec<&Visit> = self
             .visits
@@ -462,8 +463,9 @@ fn checks(c: &[Condition], mismatch: &Condition, n_ep: usize) -> Vec<Check> {
 mod tests {
     use super::*;
 
-    /// Three visits of one person, every one with 4 motions; `off_at_third`: the third runs
-    /// none of them at the person's speed.
+    /// Three visits of one person, every one with 4 motions (visits of equal length; a longer
+    /// visit weighs more in the pooled share); `off_at_third`: the third runs none of them at the
+    /// person's speed.
     fn person(user: UserModel, off_at_third: bool) -> Vec<Visit> {
         (0..3)
             .map(|k| Visit {

@@ -403,15 +403,11 @@ pub struct AskPolicy {
     /// Visits to come the robot counts with this person (it keeps the belief between visits,
     /// so knowing the person is worth something again at each): the value of a question is the
     /// episode's regret reduction times 1 + `future_visits`, and up to that many answers (one
-    /// per visit) are looked ahead (`--visits-to-come`). Default: [`memory_horizon`] of
-    /// [`DEFAULT_FORGET`], 19 (a config with another `forget` sets this too if it wants the
-    /// horizon to follow).
-    #[serde(default = "default_future_visits")]
-    pub future_visits: f64,
-}
-
-fn default_future_visits() -> f64 {
-    memory_horizon(DEFAULT_FORGET)
+    /// per visit) are looked ahead (`--visits-to-come`). `None` (the default): the horizon of
+    /// the config's own memory, [`memory_horizon`] of [`AdaptConfig::forget`] (19 at
+    /// [`DEFAULT_FORGET`]); see [`AskPolicy::visits_to_come`].
+    #[serde(default)]
+    pub future_visits: Option<f64>,
 }
 
 /// Default of [`AdaptConfig::forget`]: between visits the belief is pulled 5 % of the way back
@@ -443,21 +439,31 @@ impl AskPolicy {
     /// This policy with [`AskPolicy::future_visits`] set to `visits` when given.
     pub fn with_visits_to_come(self, visits: Option<f64>) -> Self {
         AskPolicy {
-            future_visits: visits.unwrap_or(self.future_visits),
+            future_visits: visits.or(self.future_visits),
             ..self
         }
+    }
+
+    /// The visits to come a question's value counts for a memory that forgets `forget` between
+    /// visits: [`AskPolicy::future_visits`] when set, else [`memory_horizon`]`(forget)`; never
+    /// below 0.
+    pub fn visits_to_come(&self, forget: f64) -> f64 {
+        self.future_visits
+            .unwrap_or_else(|| memory_horizon(forget))
+            .max(0.0)
     }
 }
 
 impl Default for AskPolicy {
     /// Time cost 1, unwanted cost 2, at most 2 times per question and episode, the visits to
-    /// come of the default memory ([`memory_horizon`] of [`DEFAULT_FORGET`]: 19).
+    /// come of the config's memory (`None`: [`memory_horizon`] of [`AdaptConfig::forget`], 19 at
+    /// [`DEFAULT_FORGET`]).
     fn default() -> Self {
         AskPolicy {
             time_cost: 1.0,
             unwanted_cost: 2.0,
             max_per_episode: 2,
-            future_visits: default_future_visits(),
+            future_visits: None,
         }
     }
 }
@@ -1205,7 +1211,7 @@ impl AdaptivePlanner {
         }
         let mut lookahead = AnswerLookahead::new(self.belief, &liks, self.cfg.model, &r);
         let now = lookahead.committed(&b);
-        let visits = 1.0 + ask.future_visits.max(0.0);
+        let visits = 1.0 + ask.visits_to_come(self.cfg.forget);
         let k_max = (visits.ceil() as usize).clamp(1, MAX_LOOKAHEAD_ANSWERS);
         let mut after = vec![now; k_max + 1];
         // Visit j (0 = this one) profits from min(j + 1, k) answers, and the answer asked at
@@ -1720,7 +1726,7 @@ mod tests {
         let value = |future_visits: f64| {
             let cfg = AdaptConfig {
                 ask: Some(AskPolicy {
-                    future_visits,
+                    future_visits: Some(future_visits),
                     ..AskPolicy::default()
                 }),
                 ..AdaptConfig::default()
@@ -1911,7 +1917,7 @@ mod tests {
             let mut la = AnswerLookahead::new(ad.belief, &liks, ad.cfg.model, &r);
             let now = la.committed(&ad.belief.p);
             let cost = ask.time_cost + ask.unwanted_cost * (1.0 - ad.belief.informative_marginal());
-            let visits = 1.0 + ask.future_visits.max(0.0);
+            let visits = 1.0 + ask.visits_to_come(ad.cfg.forget);
             let k_max = (visits.ceil() as usize).clamp(1, MAX_LOOKAHEAD_ANSWERS);
             let after: Vec<f64> = (0..=k_max)
                 .map(|k| if k == 0 { now } else { la.after(k) })
@@ -1945,7 +1951,7 @@ mod tests {
             for visits in [0.0, 0.5, 1.0, 4.0, 19.0, 1000.0] {
                 let cfg = AdaptConfig {
                     ask: Some(AskPolicy {
-                        future_visits: visits,
+                        future_visits: Some(visits),
                         ..AskPolicy::default()
                     }),
                     ..AdaptConfig::default()
@@ -1974,11 +1980,16 @@ mod tests {
         assert_eq!(memory_horizon(1e-9), MAX_MEMORY_HORIZON);
         assert_eq!(memory_horizon(1.0), 0.0);
         assert_eq!(memory_horizon(f64::NAN), 0.0);
-        // The default asking robot counts the default memory's horizon.
+        // The default asking robot counts the default memory's horizon, and a config that forgets
+        // faster a shorter one, unless it sets its own count.
         let cfg = AdaptConfig::default();
         let ask = cfg.ask.unwrap();
-        assert_eq!(ask.future_visits, memory_horizon(cfg.forget));
-        assert_eq!(ask.future_visits, 19.0);
+        assert_eq!(ask.future_visits, None);
+        assert_eq!(ask.visits_to_come(cfg.forget), 19.0);
+        assert_eq!(ask.visits_to_come(0.2), 4.0);
+        assert_eq!(ask.with_visits_to_come(Some(1.0)).visits_to_come(0.2), 1.0);
+        assert_eq!(ask.with_visits_to_come(Some(-3.0)).visits_to_come(0.2), 0.0);
+        assert_eq!(ask.with_visits_to_come(None).visits_to_come(0.5), 1.0);
     }
 
     #[test]
