@@ -239,30 +239,35 @@ fn bad_reaction_tables_and_flags_are_refused_before_anything_runs() {
         err.contains("answer_vague_prob") && err.contains("1.5"),
         "{err}"
     );
-    // The people per profile: `experiment adapt`'s, and a count in 1..=1000.
-    for args in [
-        &["experiment", "recovery", "--users", "10"][..],
-        &["experiment", "all", "--users", "4"],
-        &["experiment", "adapt", "--users", "0"],
-        &["experiment", "adapt", "--users", "1001"],
+    // The people per profile: `experiment adapt`'s, and a count in 1..=1000. The visits a
+    // question counts for: the asking robot's, and a number of visits.
+    for (args, flag) in [
+        (&["experiment", "recovery", "--users", "10"][..], "--users"),
+        (&["experiment", "all", "--users", "4"], "--users"),
+        (&["experiment", "adapt", "--users", "0"], "--users"),
+        (&["experiment", "adapt", "--users", "1001"], "--users"),
+        (&["run", "--visits-to-come", "3"], "--visits-to-come"),
+        (
+            &["run", "--adapt", "--no-ask", "--visits-to-come", "3"],
+            "--visits-to-come",
+        ),
+        (
+            &["run", "--adapt", "--visits-to-come=-1"],
+            "--visits-to-come",
+        ),
+        (
+            &["experiment", "speed", "--visits-to-come", "3"],
+            "--visits-to-come",
+        ),
+        (
+            &["experiment", "adapt", "--visits-to-come", "NaN"],
+            "--visits-to-come",
+        ),
     ] {
         let a: Vec<&dyn AsRef<std::ffi::OsStr>> = args.iter().map(|x| x as _).collect();
         let (code, _, err) = tandem(&dir.0, &a);
         assert_eq!(code, 2, "{args:?}: {err}");
-        assert!(err.contains("--users"), "{args:?}: {err}");
-    }
-    // The visits a question counts for: the asking robot's, and a number of visits.
-    for args in [
-        &["run", "--visits-to-come", "3"][..],
-        &["run", "--adapt", "--no-ask", "--visits-to-come", "3"],
-        &["run", "--adapt", "--visits-to-come=-1"],
-        &["experiment", "speed", "--visits-to-come", "3"],
-        &["experiment", "adapt", "--visits-to-come", "NaN"],
-    ] {
-        let a: Vec<&dyn AsRef<std::ffi::OsStr>> = args.iter().map(|x| x as _).collect();
-        let (code, _, err) = tandem(&dir.0, &a);
-        assert_eq!(code, 2, "{args:?}: {err}");
-        assert!(err.contains("--visits-to-come"), "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?}: {err}");
     }
     assert!(
         !dir.0.join("out").join("episode-1.jsonl").exists(),

@@ -217,29 +217,27 @@ impl Condition {
         index_row(from, &at)
     }
 
+    /// The visits with index `k` (0-based), optionally of one profile.
+    fn visits_at(&self, k: usize, user: Option<&str>) -> Vec<&Visit> {
+        self.visits
+            .iter()
+            .filter_map(|v| v.get(k))
+            .filter(|v| user.is_none_or(|u| v.user == u))
+            .collect()
+    }
+
     /// People, optionally of one profile, with at least one motion of visit `k` (0-based) at
     /// another speed than theirs, and how many people had a visit `k`: `(off, people)` (the
     /// per-profile share pools motions, so this says whether a low share is one person or many).
     pub fn people_off(&self, k: usize, user: Option<&str>) -> (usize, usize) {
-        let at: Vec<&Visit> = self
-            .visits
-            .iter()
-            .filter_map(|v| v.get(k))
-            .filter(|v| user.is_none_or(|u| v.user == u))
-            .collect();
+        let at = self.visits_at(k, user);
         let off = at.iter().filter(|v| v.preferred < v.motions).count();
         (off, at.len())
     }
 
     /// Means at one index (0-based), optionally of one profile.
     pub fn at(&self, k: usize, user: Option<&str>) -> IndexRow {
-        let at: Vec<&Visit> = self
-            .visits
-            .iter()
-            .filter_map(|v| v.get(k))
-            .filter(|v| user.is_none_or(|u| v.user == u))
-            .collect();
-        index_row(k, &at)
+        index_row(k, &self.visits_at(k, user))
     }
 }
 
