@@ -265,10 +265,15 @@ impl Lrtdp {
                 }
             }
         }
-        if let Some(d) = self.obj.penalty()
-            && best > d
-        {
-            return (d, None);
+        // Penalty model: give up only where acting costs more than D. At a tie (within the
+        // near-optimal tolerance value iteration uses, 1e-6 relative) acting is kept, since it is
+        // the choice with the higher goal probability, value iteration's tie-break; the value
+        // stays min(D, Q).
+        if let Some(d) = self.obj.penalty() {
+            if best > d + 1e-6 * (1.0 + d.abs()) {
+                return (d, None);
+            }
+            return (best.min(d), arg);
         }
         (best, arg)
     }

@@ -407,3 +407,35 @@ fn default_heuristic_builds_the_pattern_database_on_a_large_search() {
     assert!((runs[0].0 - runs[1].0).abs() < 1e-6, "{runs:?}");
     assert!(runs[0].1 < runs[1].1, "{runs:?}");
 }
+
+/// A task a random draw of `pattern_database_is_admissible_and_lrtdp_with_it_is_exact` found
+/// (one action, three outcomes, init {f0, f2, f4}, goal {f1, f2, f3, f4}, dead-end penalty 20):
+/// acting and giving up both cost 20 (up to rounding), and LRTDP gave up (goal probability 0)
+/// where value iteration breaks the tie toward the higher goal probability (0.245). LRTDP now gives
+/// up only where acting costs more than the penalty beyond value iteration's tolerance.
+#[test]
+fn lrtdp_with_the_pattern_database_finds_the_goal_probability_of_value_iteration() {
+    let t = build(
+        &[(
+            0,
+            0,
+            vec![
+                (3, 1, vec![(0, 0, 0, 0b00100)]),
+                (
+                    4,
+                    3,
+                    vec![(0, 0, 0b00010, 0b00011), (0b10001, 0b00100, 0b01100, 0)],
+                ),
+                (3, 3, vec![(0, 0, 0, 0), (0, 0b00100, 0, 0b00011)]),
+            ],
+        )],
+        0b11110,
+        0b10101,
+        false,
+    );
+    for dead_ends in [DeadEnds::Penalty(20.0), DeadEnds::Lexicographic] {
+        let got = lrtdp_pdb_now(&t, dead_ends);
+        let want = vi_at(&t, dead_ends, &t.init);
+        same_as_vi(&format!("{dead_ends:?}"), got, want).unwrap();
+    }
+}
