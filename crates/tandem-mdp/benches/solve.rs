@@ -136,11 +136,11 @@ fn heuristic_tireworld_p05(bencher: divan::Bencher, heuristic: &str) {
 /// Blocksworld (IPPC 2006) p01 (value 19.4443), LRTDP with each heuristic.
 #[divan::bench(args = ["pdb", "hmax", "lmcut"], sample_count = 5, sample_size = 1)]
 fn heuristic_blocksworld_p01(bencher: divan::Bencher, heuristic: &str) {
-    let shared = std::env::var_os("TANDEM_SHARED")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared")
-        });
+    // A relative TANDEM_SHARED is taken from the workspace root (benches run in the crate's
+    // folder), as the tests take it.
+    let shared = tandem_testkit::shared_path().unwrap_or_else(|| {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared")
+    });
     let dir = shared.join("planning/ppddl/ippc2006/blocksworld");
     let task = match tandem_ppddl::load_files(&dir.join("domain.pddl"), Some(&dir.join("p01.pddl")))
     {
@@ -222,7 +222,7 @@ fn replan_query_unknown(bencher: divan::Bencher, solver: &str) {
 /// An IPPC problem of `$TANDEM_SHARED/planning/ppddl` (domain file, problem file), or `None` when
 /// the shared data is not there (the bench then measures nothing and says so).
 fn ippc(domain: &str, problem: &str) -> Option<Task> {
-    let Some(root) = std::env::var_os("TANDEM_SHARED") else {
+    let Some(root) = tandem_testkit::shared_path() else {
         eprintln!("SKIPPED: set TANDEM_SHARED for the IPPC benches");
         return None;
     };
