@@ -266,9 +266,9 @@ impl Lrtdp {
             }
         }
         // Penalty model: give up only where acting costs more than D. At a tie (within the
-        // near-optimal tolerance value iteration uses, 1e-6 relative) acting is kept, since it is
-        // the choice with the higher goal probability, value iteration's tie-break; the value
-        // stays min(D, Q).
+        // near-optimal tolerance value iteration uses, 1e-6 relative) acting is kept, as value
+        // iteration keeps it: its tie-break prefers the higher goal probability, and giving up
+        // has none. The value stays min(D, Q).
         if let Some(d) = self.obj.penalty() {
             if best > d + 1e-6 * (1.0 + d.abs()) {
                 return (d, None);
