@@ -265,12 +265,12 @@ impl Lrtdp {
                 }
             }
         }
-        // Penalty model: give up only where acting costs more than D. At a tie (within the
-        // near-optimal tolerance value iteration uses, 1e-6 relative) acting is kept, as value
-        // iteration keeps it: its tie-break prefers the higher goal probability, and giving up
-        // has none. The value stays min(D, Q).
+        // Penalty model: give up only where acting costs more than D. At a tie (within value
+        // iteration's near-optimal tolerance) acting is kept, as value iteration keeps it: its
+        // tie-break prefers the higher goal probability, and giving up has none. The value stays
+        // min(D, Q).
         if let Some(d) = self.obj.penalty() {
-            if best > d + 1e-6 * (1.0 + d.abs()) {
+            if best > d + crate::vi::near_optimal_tolerance(d) {
                 return (d, None);
             }
             return (best.min(d), arg);

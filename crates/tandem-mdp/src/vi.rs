@@ -54,6 +54,13 @@ pub const P_EPSILON: f64 = 1e-12;
 /// Slack for MaxProb-greedy actions.
 pub const P_GREEDY_TOL: f64 = 1e-9;
 
+/// How far above a state's value an action's Q may be and still count as optimal (relative:
+/// 1e-6 (1 + |v|)): value iteration's near-optimal candidates, among which the tie-break decides,
+/// and LRTDP's test for giving up in the penalty model.
+pub(crate) fn near_optimal_tolerance(v: f64) -> f64 {
+    1e-6 * (1.0 + v.abs())
+}
+
 /// Value iteration (Gauss-Seidel) over all states reachable from the start.
 #[derive(Clone, Debug)]
 pub struct ValueIteration {
@@ -1018,7 +1025,7 @@ fn solve_planned(
     for (i, &s) in region.iter().enumerate() {
         let si = s as usize;
         let vs = vals.v[si];
-        let tol = 1e-6 * (1.0 + vs.abs());
+        let tol = near_optimal_tolerance(vs);
         bc.clear();
         bc.extend(
             cands

@@ -223,20 +223,13 @@ fn check(t: &Task, h: HeuristicKind) -> Result<bool, TestCaseError> {
 
 #[test]
 fn envelope_search_matches_value_iteration_on_random_tasks_with_dead_ends() {
-    let base = ProptestConfig::default();
+    // The same 1000 tasks on every run, as every property test's (`PROPTEST_RNG_SEED` in
+    // .cargo/config.toml; a random draw found `lrtdp_stores_the_greedy_action_of_its_final_values`).
     let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
         cases: 1000,
         // A failing case re-solves from every state: shrinking stays short.
         max_shrink_iters: 64,
-        // The same 1000 tasks on every run (CI is reproducible); PROPTEST_RNG_SEED=N draws
-        // others (a random draw found `lrtdp_stores_the_greedy_action_of_its_final_values`).
-        rng_seed: match base.rng_seed {
-            proptest::test_runner::RngSeed::Random => {
-                proptest::test_runner::RngSeed::Fixed(20_261_224)
-            }
-            fixed => fixed,
-        },
-        ..base
+        ..ProptestConfig::default()
     });
     let partial = std::cell::Cell::new(0usize);
     runner
